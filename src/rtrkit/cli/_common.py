@@ -1,0 +1,156 @@
+"""Parsing of command-line values (angles, lengths, lock lists) and output helpers."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+from ..errors import CommandError
+from ..robot import Robot, load_robot
+from ..tendons import tendon_index
+
+console = Console()
+err_console = Console(stderr=True)
+
+_NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+
+
+def parse_length_m(text: str, *, what: str = "length") -> float:
+    """``3mm``, ``0.003m``, ``-2.5 mm`` or a bare number (metres) -> metres."""
+    m = re.fullmatch(rf"\s*({_NUM})\s*(mm|cm|m)?\s*", text)
+    if not m:
+        raise CommandError(f"{what}: {text!r} is not a length (examples: 3mm, 0.003m, 0.003)")
+    value = float(m.group(1)) * {"mm": 1e-3, "cm": 1e-2, "m": 1.0, None: 1.0}[m.group(2)]
+    if not math.isfinite(value):
+        raise CommandError(f"{what}: {text!r} is not finite")
+    return value
+
+
+def parse_angle_rad(text: str, *, what: str = "angle") -> float:
+    """``16deg``, ``16°``, ``0.28rad`` or a bare number (degrees) -> radians."""
+    m = re.fullmatch(rf"\s*({_NUM})\s*(deg|°|rad)?\s*", text)
+    if not m:
+        raise CommandError(f"{what}: {text!r} is not an angle (examples: 16deg, -19.43, 0.3rad)")
+    value = float(m.group(1))
+    if not math.isfinite(value):
+        raise CommandError(f"{what}: {text!r} is not finite")
+    return value if m.group(2) == "rad" else math.radians(value)
+
+
+def parse_locks(robot: Robot, specs: Iterable[str]) -> dict[int, float]:
+    """``3=16deg,2,4,6`` (repeatable) -> {joint number (1-based): lock angle (deg)}."""
+    locks: dict[int, float] = {}
+    for spec in specs:
+        for item in spec.split(","):
+            item = item.strip()
+            if not item:
+                continue
+            joint_text, _, angle_text = item.partition("=")
+            try:
+                joint = int(joint_text)
+            except ValueError:
+                raise CommandError(
+                    f"--lock: {item!r} is not a joint number (give e.g. 3=16deg,2,4)"
+                ) from None
+            if not 1 <= joint <= robot.n_joints:
+                raise CommandError(
+                    f"--lock: joint {joint} does not exist; {robot.name} has joints 1..{robot.n_joints}"
+                )
+            angle = parse_angle_rad(angle_text, what=f"--lock {joint}") if angle_text else 0.0
+            locks[joint] = math.degrees(angle)
+    return locks
+
+
+def parse_tendon_values(specs: Iterable[str], *, option: str, kind: str) -> dict[int, float]:
+    """``t2=3mm`` (repeatable) -> {tendon index: value (m or N)}."""
+    out: dict[int, float] = {}
+    for spec in specs:
+        for item in spec.split(","):
+            item = item.strip()
+            if not item:
+                continue
+            name, eq, value_text = item.partition("=")
+            if not eq:
+                raise CommandError(f"{option}: {item!r} needs the form t2=3mm")
+            try:
+                k = tendon_index(name)
+            except Exception as exc:
+                raise CommandError(f"{option}: {exc}") from None
+            if k in out:
+                raise CommandError(f"{option}: tendon {name} given twice")
+            if kind == "length":
+                out[k] = parse_length_m(value_text, what=f"{option} {name}")
+            else:
+                try:
+                    out[k] = float(value_text.strip().removesuffix("N"))
+                except ValueError:
+                    raise CommandError(f"{option}: {value_text!r} is not a tension in N") from None
+                if out[k] < 0:
+                    raise CommandError(f"{option} {name}: tension {out[k]} N < 0; a tendon cannot push")
+    return out
+
+
+def parse_group_angles(specs: Iterable[str]) -> dict[int, float]:
+    """``x=-19.43deg`` (repeatable) -> {group (0 x, 1 y): angle rad}."""
+    out: dict[int, float] = {}
+    for spec in specs:
+        for item in spec.split(","):
+            item = item.strip()
+            if not item:
+                continue
+            name, eq, value = item.partition("=")
+            g = {"x": 0, "y": 1}.get(name.strip().lower())
+            if g is None or not eq:
+                raise CommandError(f"--angle: {item!r} needs the form x=-19.43deg or y=10deg")
+            out[g] = parse_angle_rad(value, what=f"--angle {name}")
+    return out
+
+
+def get_robot(name_or_path: str) -> Robot:
+    return load_robot(name_or_path)
+
+
+def to_jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): to_jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [to_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return to_jsonable(obj.tolist())
+    if isinstance(obj, (np.floating,)):
+        return float(obj)
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def print_json(obj: Any) -> None:
+    print(json.dumps(to_jsonable(obj), indent=2))
+
+
+def table(title: str, columns: list[str], rows: Iterable[Iterable[Any]]) -> Table:
+    t = Table(title=title, title_justify="left")
+    for c in columns:
+        t.add_column(c, justify="right" if c not in ("state", "axis", "field", "tendon") else "left")
+    for row in rows:
+        t.add_row(*[_fmt(v) for v in row])
+    return t
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    return str(v)

@@ -1,0 +1,213 @@
+"""Core commands: info, pose, reproduce table2, demo."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+import yaml
+
+from .. import ideal
+from ..errors import CommandError
+from ..kinematics import tip_pose_batch
+from ..robot import TENDON_NAMES
+from ..state import RobotState
+from ._app import app, reproduce_app
+from ._common import (
+    console,
+    get_robot,
+    parse_group_angles,
+    parse_locks,
+    parse_tendon_values,
+    print_json,
+    table,
+)
+
+RobotArg = Annotated[str, typer.Argument(help="preset name (paper-prototype, planar-6, planar-7, spatial-7) or robot YAML path")]
+JsonOpt = Annotated[bool, typer.Option("--json", help="print JSON for machines")]
+
+
+@app.command()
+def info(
+    robot: RobotArg,
+    as_json: JsonOpt = False,
+    as_yaml: Annotated[bool, typer.Option("--yaml", help="print the full description as a robot file")] = False,
+) -> None:
+    """The robot's parameters and derived quantities."""
+    rb = get_robot(robot)
+    if as_json:
+        print_json(rb.to_dict())
+        return
+    if as_yaml:
+        print(rb.to_yaml(), end="")
+        return
+    s = rb.summary()
+    rows = [
+        ("name", s["name"]),
+        ("kind", s["kind"] + (f" {s['segments']}" if s["segments"] else "")),
+        ("joints", f"{s['n_joints']} ({s['axes']})" + (", planar" if s["planar"] else ", spatial")),
+        ("pitch L = d1 + d3", f"{s['pitch_m'] * 1e3:.4g} mm"),
+        ("d1, d3, r", f"{s['d1_m'] * 1e3:.4g}, {s['d3_m'] * 1e3:.4g}, {s['r_m'] * 1e3:.4g} mm"),
+        ("tip offset", f"{s['tip_offset_m'] * 1e3:.4g} mm"),
+        ("total length (base hole plane to tip)", f"{s['total_length_m'] * 1e3:.4g} mm"),
+        ("joint limits", _compact(s["limit_deg"], "°")),
+        ("k_free", _compact(s["k_free_nm_per_rad"], " N·m/rad")),
+        ("k_lock", "rigid" if s["k_lock_nm_per_rad"] is None else _compact(s["k_lock_nm_per_rad"], " N·m/rad")),
+        ("friction mu", f"{s['mu']:g}"),
+        ("max bend per joint", f"{s['max_bend_per_joint_deg']:.4g}°"),
+        ("max bend, x-group / y-group", f"{s['max_bend_x_deg']:.4g}° / {s['max_bend_y_deg']:.4g}°"),
+    ]
+    console.print(table(rb.name, ["field", "value"], rows))
+    if rb.description:
+        console.print(rb.description, style="dim")
+
+
+def _compact(values: list[float], unit: str) -> str:
+    if all(math.isclose(v, values[0]) for v in values):
+        return f"{values[0]:.4g}{unit} (all joints)"
+    return ", ".join(f"{v:.4g}" for v in values) + unit
+
+
+def _pose_result(rb, state: RobotState) -> dict:  # type: ignore[no-untyped-def]
+    pos, rot = tip_pose_batch(rb, state.theta_rad)
+    disp = ideal.displacement_for_angles(rb, state.theta_rad)
+    return {
+        "robot": rb.name,
+        "theta_deg": [float(v) for v in state.theta_deg],
+        "locked": [bool(v) for v in state.locked],
+        "displacement_m": {k: float(v) for k, v in zip(TENDON_NAMES, disp, strict=True)},
+        "tension_n": {k: float(v) for k, v in zip(TENDON_NAMES, state.tension_n, strict=True)},
+        "tip_position_m": [float(v) for v in pos],
+        "tip_z_axis": [float(v) for v in rot[:, 2]],
+        "model": "ideal (frictionless, unloaded; free joints of a group share one angle)",
+    }
+
+
+@app.command()
+def pose(
+    robot: RobotArg,
+    lock: Annotated[list[str] | None, typer.Option("--lock", help="joints to lock, e.g. 3=16deg,2,4,6 (default angle 0°)")] = None,
+    pull: Annotated[list[str] | None, typer.Option("--pull", help="pull a tendon from the start posture, e.g. t2=3mm (negative pays out; bare numbers are metres); repeatable")] = None,
+    angle: Annotated[list[str] | None, typer.Option("--angle", help="common free angle of a group instead of --pull, e.g. x=-19.43deg")] = None,
+    plot: Annotated[Path | None, typer.Option("--plot", help="write a figure of the posture")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Lock joints, pull or pay out tendons, and show the resulting ideal state.
+
+    Start posture: locked joints at their lock angles, free joints at 0°. ``--pull``
+    displacements count from that posture; the JSON ``displacement_m`` counts from the
+    straight robot (MODEL.md). With both groups driven on a spatial robot, the two
+    total-length equations are solved together.
+    """
+    rb = get_robot(robot)
+    locks = parse_locks(rb, lock or [])
+    pulls = parse_tendon_values(pull or [], option="--pull", kind="length")
+    angles = parse_group_angles(angle or [])
+    if rb.is_planar and 1 in angles:
+        raise CommandError(f"--angle y: {rb.name} is planar (x-joints only)")
+    start = RobotState.from_locks(rb, locks)
+    result = ideal.step(rb, start, [], displacement_m=pulls, angle_rad=angles, relative=True, relock=False)
+    state = result.after
+    out = _pose_result(rb, state)
+    if plot is not None:
+        from ..plotting import plot_posture
+
+        ghosts = [(start.theta_rad, start.locked)] if (pulls or angles) else []
+        path = plot_posture(rb, state.theta_rad, state.locked, plot,
+                            title=f"{rb.name}: ideal posture", ghosts=ghosts, ghost_label="start posture")
+        out["plot"] = str(path)
+    if as_json:
+        print_json(out)
+        return
+    rows = [
+        (j + 1, rb.axis_names[j], "locked" if state.locked[j] else "free", float(state.theta_deg[j]))
+        for j in range(rb.n_joints)
+    ]
+    console.print(table(f"{rb.name}: ideal state", ["joint", "axis", "state", "theta_deg"], rows))
+    console.print(table("tendons", ["tendon", "displacement_mm", "tension_n"], [
+        (k, out["displacement_m"][k] * 1e3, out["tension_n"][k]) for k in TENDON_NAMES
+    ]))
+    tp = np.array(out["tip_position_m"]) * 1e3
+    tz = out["tip_z_axis"]
+    console.print(f"tip position: ({tp[0]:.4f}, {tp[1]:.4f}, {tp[2]:.4f}) mm   "
+                  f"tip z axis: ({tz[0]:.5f}, {tz[1]:.5f}, {tz[2]:.5f})")
+    if plot is not None:
+        console.print(f"figure: {out['plot']}")
+
+
+@reproduce_app.command("table2")
+def reproduce_table2(as_json: JsonOpt = False) -> None:
+    """The paper's Table II: 7 joints, ideal case, force control, two lock patterns."""
+    from ..reproduce import TABLE2_TENSION_N, table2
+
+    cases = table2()
+    if as_json:
+        print_json({
+            "tension_t1_n": TABLE2_TENSION_N,
+            "cases": [
+                {"case": c.case, "locked": c.locked, "theta_deg": c.theta_deg, "paper_theta_deg": c.paper_theta_deg}
+                for c in cases
+            ],
+        })
+        return
+    rows = []
+    for j in range(7, 0, -1):
+        row: list[object] = []
+        for c in cases:
+            row += [j, "Locked" if c.locked[j - 1] else "Free", f"{c.theta_deg[j - 1]:.2f}",
+                    f"{c.paper_theta_deg[j - 1]:.2f}"]
+        rows.append(row)
+    cols = ["Joint No.", "State", "Angle (°)", "paper"]
+    console.print(table(
+        f"Table II — RTR follows the constant-curvature model (t1 at {TABLE2_TENSION_N} N, μ = 0); "
+        "case 1 | case 2", cols + cols, rows))
+
+
+@app.command()
+def demo(
+    out: Annotated[Path, typer.Option("--out", help="output folder")] = Path("rtr-demo"),
+    robot: Annotated[str, typer.Option("--robot", help="robot preset or file")] = "paper-prototype",
+) -> None:
+    """The main job: walk the robot through unlock-bend-lock steps, one figure per step."""
+    from ..plotting import plot_posture, plot_sequence
+
+    rb = get_robot(robot)
+    out.mkdir(parents=True, exist_ok=True)
+    state = RobotState.straight(rb)
+    n = rb.n_joints
+    third = max(1, n // 3)
+    steps = [
+        ("contract: unlock the proximal joints, bend +20°",
+         list(range(0, third * 2)), {}, {0: math.radians(20.0)}),
+        ("swing: unlock the distal joints (they snap), pull t1 by 4 mm",
+         list(range(third * 2, n)), {0: 0.004}, {}),
+        ("extend: unlock the middle joints, bend -10°",
+         list(range(third, third * 2)), {}, {0: math.radians(-10.0)}),
+    ]
+    if not rb.is_planar:
+        steps[0][3][1] = math.radians(10.0)
+    postures = [(state.theta_rad, state.locked)]
+    labels = ["start"]
+    rows = []
+    for i, (what, unlock, pulls, angles) in enumerate(steps, start=1):
+        res = ideal.step(rb, state, unlock, displacement_m=pulls, angle_rad=angles, relative=True)
+        path = plot_posture(rb, res.driven.theta_rad, res.driven.locked, out / f"step{i}.png",
+                            title=f"step {i}: {what}", ghosts=[(state.theta_rad, state.locked)])
+        state = res.after
+        postures.append((state.theta_rad, state.locked))
+        labels.append(f"after step {i}")
+        rows.append((i, ",".join(str(j + 1) for j in res.unlock),
+                     " ".join(f"{v * 1e3:+.2f}" for v in res.displacement_m),
+                     " ".join(f"{v:+.1f}" for v in state.theta_deg), str(path)))
+    summary = plot_sequence(rb, postures, labels, out / "summary.png", title=f"{rb.name}: time-phased steps")
+    console.print(table(f"demo on {rb.name} (ideal model)",
+                        ["step", "unlocked", "displacement t1..t4 (mm)", "theta_deg after", "figure"], rows))
+    console.print(f"summary figure: {summary}")
+    console.print(f"figures written to {out.resolve()}/")
+
+
+def _dump_yaml(data: dict) -> str:  # pragma: no cover - helper for users
+    return yaml.safe_dump(data, sort_keys=False)
