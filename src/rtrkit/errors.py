@@ -47,7 +47,9 @@ class JointLimitError(RtrError):
     Carries the 1-based joint numbers and the angles (degrees) that were needed.
     """
 
-    def __init__(self, message: str, *, joints: list[int], theta_deg: list[float], limit_deg: list[float]):
+    def __init__(
+        self, message: str, *, joints: list[int], theta_deg: list[float], limit_deg: list[float]
+    ):
         self.joints = joints
         self.theta_deg = theta_deg
         self.limit_deg = limit_deg

@@ -55,7 +55,9 @@ def _group_k(robot: Robot, joints: NDArray[np.int64], g: int) -> float:
     return float(k[0]) if k.size else float(robot.k_free_per_joint[robot.groups[g]][0])
 
 
-def equilibrium_residual(robot: Robot, g: int, theta_rad: ArrayLike, tension_n: ArrayLike, k: float) -> FloatArray:
+def equilibrium_residual(
+    robot: Robot, g: int, theta_rad: ArrayLike, tension_n: ArrayLike, k: float
+) -> FloatArray:
     """``K θ + Σ_k T_k ∂l_k/∂θ`` for a free joint of group ``g``; vectorised over θ."""
     t = np.asarray(theta_rad, dtype=float)[..., None]
     dl = form_length_derivative(t, FORM[g], robot.d1, robot.d3, robot.r)
@@ -100,7 +102,9 @@ def free_angle_under_tension(
     return 0.5 * (lo + hi)
 
 
-def holding_tensions(robot: Robot, theta_rad: ArrayLike, free: ArrayLike, prior_tension_n: ArrayLike) -> FloatArray:
+def holding_tensions(
+    robot: Robot, theta_rad: ArrayLike, free: ArrayLike, prior_tension_n: ArrayLike
+) -> FloatArray:
     """Motor tensions (4,) that hold the free joints at their (common) group angles.
 
     For each group with free joints, the pulling tendon (t1 for θ < 0 on x, t2 for θ > 0;
@@ -134,7 +138,9 @@ def holding_tensions(robot: Robot, theta_rad: ArrayLike, free: ArrayLike, prior_
     for row, g in enumerate(active):
         th = angle[g]
         dl = form_length_derivative(th, FORM[g], robot.d1, robot.d3, robot.r)  # (4,)
-        b[row] = -ks[g] * th - dl @ np.where(np.isin(np.arange(4), [pull[h] for h in active]), 0.0, tension)
+        b[row] = -ks[g] * th - dl @ np.where(
+            np.isin(np.arange(4), [pull[h] for h in active]), 0.0, tension
+        )
         for col, h in enumerate(active):
             a[row, col] = dl[pull[h]]
     sol = np.linalg.solve(a, b)
@@ -183,7 +189,12 @@ def solve_group_angles(
 
     def residual(th: FloatArray) -> FloatArray:
         lengths = form_length(th[:, None], FORM[robot.axis_index], d1, d3, r)  # (n, 4)
-        return np.array([lengths[:, k].sum() - (total0[k] - delta) for g, (k, delta) in ((g, targets[g]) for g in groups)])
+        return np.array(
+            [
+                lengths[:, k].sum() - (total0[k] - delta)
+                for g, (k, delta) in ((g, targets[g]) for g in groups)
+            ]
+        )
 
     # Decoupled closed-form start: the other group's joints held at their current angles.
     for g in groups:
@@ -202,7 +213,7 @@ def solve_group_angles(
             ) from None
     if len(groups) == 2:
         # Coupled Newton: unknowns (θ_x, θ_y) over the free joints of both groups.
-        for it in range(max_iter):
+        for _ in range(max_iter):
             res = residual(theta)
             if np.max(np.abs(res)) < tol_m:
                 break
@@ -261,7 +272,9 @@ def parse_unlock(robot: Robot, unlock: Sequence[int]) -> NDArray[np.int64]:
     """Validate 0-based joint indices to unlock."""
     idx = np.asarray(sorted(set(int(i) for i in unlock)), dtype=np.int64)
     if idx.size and (idx.min() < 0 or idx.max() >= robot.n_joints):
-        raise CommandError(f"unlock: joint {int(idx.max()) + 1} does not exist; valid joints are 1..{robot.n_joints}")
+        raise CommandError(
+            f"unlock: joint {int(idx.max()) + 1} does not exist; valid joints are 1..{robot.n_joints}"
+        )
     return idx
 
 
@@ -313,7 +326,9 @@ def step(
                 "tendon (or one angle) per group — t1/t2 and t3/t4 are antagonistic pairs"
             )
         if robot.is_planar and g == 1:
-            raise CommandError(f"{TENDON_NAMES[k]} bends y-joints; {robot.name} is planar (x-joints only)")
+            raise CommandError(
+                f"{TENDON_NAMES[k]} bends y-joints; {robot.name} is planar (x-joints only)"
+            )
         targets[g] = (k, float(delta) + (float(d_now[k]) if relative else 0.0))
     for g, ang in angle_rad.items():
         idx = robot.groups[g][free[robot.groups[g]]]
@@ -337,9 +352,17 @@ def step(
     tension = holding_tensions(robot, theta, free, unlocked.tension_n)
     d_after = displacements(robot, theta)
     change = d_after - displacements(robot, state.theta_rad)
-    sign = np.where(change > 1e-15, 1, np.where(change < -1e-15, -1, state.motion_sign)).astype(np.int8)
+    sign = np.where(change > 1e-15, 1, np.where(change < -1e-15, -1, state.motion_sign)).astype(
+        np.int8
+    )
     driven = unlocked.replace(theta_rad=theta, tension_n=tension, motion_sign=sign)
-    after = driven.replace(locked=driven.locked | np.isin(np.arange(robot.n_joints), parse_unlock(robot, unlock))) if relock else driven
+    after = (
+        driven.replace(
+            locked=driven.locked | np.isin(np.arange(robot.n_joints), parse_unlock(robot, unlock))
+        )
+        if relock
+        else driven
+    )
     return StepResult(
         before=state,
         unlocked=unlocked,

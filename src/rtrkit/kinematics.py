@@ -229,7 +229,9 @@ def tip_pose_batch(
     axis = np.ascontiguousarray(robot.axis_index, dtype=np.int64)
     kernel = _get_numba_kernel() if backend in ("auto", "numba") else None
     if backend == "numba" and kernel is None:
-        raise CommandError("backend 'numba' asked for, but numba is not installed (pip install rtrkit[fast])")
+        raise CommandError(
+            "backend 'numba' asked for, but numba is not installed (pip install rtrkit[fast])"
+        )
     if backend not in ("auto", "numba", "numpy"):
         raise CommandError(f"backend {backend!r} is unknown; valid: auto, numba, numpy")
     if kernel is not None:

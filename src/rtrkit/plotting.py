@@ -75,10 +75,25 @@ def draw_posture(
     pts, joints = backbone_points(robot, theta_rad)
     h, v = plane
     mm = 1e3
-    ax.plot(pts[:, h] * mm, pts[:, v] * mm, linestyle, color=color, lw=2.5, alpha=alpha, label=label,
-            solid_capstyle="round")
-    ax.plot(pts[-1, h] * mm, pts[-1, v] * mm, marker="^", color=color, alpha=alpha, markersize=7,
-            linestyle="none")
+    ax.plot(
+        pts[:, h] * mm,
+        pts[:, v] * mm,
+        linestyle,
+        color=color,
+        lw=2.5,
+        alpha=alpha,
+        label=label,
+        solid_capstyle="round",
+    )
+    ax.plot(
+        pts[-1, h] * mm,
+        pts[-1, v] * mm,
+        marker="^",
+        color=color,
+        alpha=alpha,
+        markersize=7,
+        linestyle="none",
+    )
     if show_joints:
         lk = np.asarray(locked, dtype=bool)
         if lk.any():
@@ -138,8 +153,18 @@ def plot_posture(
     fig, axs = new_posture_figure(robot, title=title)
     for ax, (h, v, _) in zip(axs, projections(robot), strict=True):
         for i, (gt, gl) in enumerate(ghosts):
-            draw_posture(ax, robot, gt, gl, plane=(h, v), color="#999999", alpha=0.45,
-                         label=ghost_label if i == 0 else None, show_joints=False, linestyle="--")
+            draw_posture(
+                ax,
+                robot,
+                gt,
+                gl,
+                plane=(h, v),
+                color="#999999",
+                alpha=0.45,
+                label=ghost_label if i == 0 else None,
+                show_joints=False,
+                linestyle="--",
+            )
         draw_posture(ax, robot, theta_rad, locked, plane=(h, v), label="posture")
     handles = _legend_handles()
     if ghosts:
@@ -165,8 +190,16 @@ def plot_sequence(
     n = len(postures)
     for ax, (h, v, _) in zip(axs, projections(robot), strict=True):
         for i, ((t, lk), lab) in enumerate(zip(postures, labels, strict=True)):
-            draw_posture(ax, robot, t, lk, plane=(h, v), color=cmap(i / max(n - 1, 1)), label=lab,
-                         show_joints=(i == n - 1))
+            draw_posture(
+                ax,
+                robot,
+                t,
+                lk,
+                plane=(h, v),
+                color=cmap(i / max(n - 1, 1)),
+                label=lab,
+                show_joints=(i == n - 1),
+            )
     axs[0].legend(loc="lower left", fontsize=8, framealpha=0.9)
     return save(fig, path)
 

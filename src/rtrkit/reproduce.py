@@ -12,10 +12,24 @@ from .state import RobotState
 
 #: Table II of the paper: joint -> (state, angle deg) for case 1 and case 2.
 PAPER_TABLE2 = {
-    1: {7: ("Free", -19.43), 6: ("Locked", 0.0), 5: ("Free", -19.43), 4: ("Locked", 0.0),
-        3: ("Locked", 16.0), 2: ("Locked", 0.0), 1: ("Free", -19.43)},
-    2: {7: ("Free", -19.43), 6: ("Locked", 0.0), 5: ("Locked", 16.0), 4: ("Locked", 0.0),
-        3: ("Locked", 16.0), 2: ("Locked", 0.0), 1: ("Free", -19.43)},
+    1: {
+        7: ("Free", -19.43),
+        6: ("Locked", 0.0),
+        5: ("Free", -19.43),
+        4: ("Locked", 0.0),
+        3: ("Locked", 16.0),
+        2: ("Locked", 0.0),
+        1: ("Free", -19.43),
+    },
+    2: {
+        7: ("Free", -19.43),
+        6: ("Locked", 0.0),
+        5: ("Locked", 16.0),
+        4: ("Locked", 0.0),
+        3: ("Locked", 16.0),
+        2: ("Locked", 0.0),
+        1: ("Free", -19.43),
+    },
 }
 #: Motor tension of t1 that gives −19.43° with MODEL.md's reference parameters (force control).
 TABLE2_TENSION_N = 0.7085

@@ -58,7 +58,9 @@ class JointsSpec(_Spec):
     def _check(self) -> JointsSpec:
         if isinstance(self.axes, str):
             if self.count is None:
-                raise ValueError(f"axes {self.axes!r} needs 'count' (number of joints, 1..{MAX_JOINTS})")
+                raise ValueError(
+                    f"axes {self.axes!r} needs 'count' (number of joints, 1..{MAX_JOINTS})"
+                )
             n = self.count
         else:
             n = len(self.axes)
@@ -74,14 +76,18 @@ class JointsSpec(_Spec):
                 raise ValueError(f"{name} lists {len(value)} values but the robot has {n} joints")
         for i, lim in enumerate(_as_list(self.limit_deg, n)):
             if not (0.0 < lim <= 90.0) or not math.isfinite(lim):
-                raise ValueError(f"limit_deg of joint {i + 1} is {lim}; valid range is (0, 90] degrees")
+                raise ValueError(
+                    f"limit_deg of joint {i + 1} is {lim}; valid range is (0, 90] degrees"
+                )
         for i, k in enumerate(_as_list(self.k_free, n)):
             if not (k > 0.0) or not math.isfinite(k):
                 raise ValueError(f"k_free of joint {i + 1} is {k}; it must be > 0 N·m/rad")
         if self.k_lock is not None:
             for i, k in enumerate(_as_list(self.k_lock, n)):
                 if not (k > 0.0) or not math.isfinite(k):
-                    raise ValueError(f"k_lock of joint {i + 1} is {k}; it must be > 0 N·m/rad or null (rigid)")
+                    raise ValueError(
+                        f"k_lock of joint {i + 1} is {k}; it must be > 0 N·m/rad or null (rigid)"
+                    )
         return self
 
     @property
@@ -118,7 +124,9 @@ class GeometrySpec(_Spec):
                 raise ValueError(f"{name} is {v}; it must be a positive length in metres")
             if v > 10.0:
                 raise ValueError(f"{name} is {v} m; lengths are in metres (valid up to 10 m)")
-        if self.tip_offset is not None and (not math.isfinite(self.tip_offset) or self.tip_offset < 0):
+        if self.tip_offset is not None and (
+            not math.isfinite(self.tip_offset) or self.tip_offset < 0
+        ):
             raise ValueError(f"tip_offset is {self.tip_offset}; it must be >= 0 m")
         return self
 
@@ -363,7 +371,11 @@ def _ro(a: np.ndarray) -> np.ndarray:
 
 def _file_error(exc: ValidationError, source: str) -> RobotFileError:
     """The first validation error as one line: field path, problem, offending value."""
-    err = exc.errors()[0]
+    # A misspelt key shows up twice (unknown + missing): name the unknown one first.
+    errors = sorted(
+        exc.errors(), key=lambda e: {"extra_forbidden": 0, "missing": 2}.get(e["type"], 1)
+    )
+    err = errors[0]
     loc = ".".join(str(p) for p in err["loc"] if not _is_union_tag(p))
     kind = err["type"]
     value = err.get("input")
@@ -377,6 +389,8 @@ def _file_error(exc: ValidationError, source: str) -> RobotFileError:
         msg = f"{err['msg']} (got {value!r})"
     if kind == "literal_error" or "literal" in kind:
         msg = f"{err['msg']} (got {value!r})"
+    if len(errors) > 1:
+        msg += f" (and {len(errors) - 1} more problem{'s' if len(errors) > 2 else ''})"
     return RobotFileError(msg, source=source, field=loc or None)
 
 
@@ -402,7 +416,13 @@ def _preset(
         {
             "name": name,
             "description": description,
-            "joints": {"axes": axes, "count": count, "limit_deg": 54.0, "k_free": 0.01, "k_lock": None},
+            "joints": {
+                "axes": axes,
+                "count": count,
+                "limit_deg": 54.0,
+                "k_free": 0.01,
+                "k_lock": None,
+            },
             "geometry": {"d1": d, "d3": d, "r": 0.004, "tip_offset": 2 * d},
             "friction": {"mu": mu},
             "segments": None,

@@ -47,7 +47,9 @@ class RobotState:
         if self.tension_n.shape != (4,) or self.motion_sign.shape != (4,):
             raise CommandError("state: tension_n and motion_sign need one value per tendon t1..t4")
         if np.any(self.tension_n < 0):
-            raise CommandError(f"state: tension_n {self.tension_n.tolist()} must be >= 0 (tendons cannot push)")
+            raise CommandError(
+                f"state: tension_n {self.tension_n.tolist()} must be >= 0 (tendons cannot push)"
+            )
         if not np.all(np.isin(self.motion_sign, (-1, 1))):
             raise CommandError(f"state: motion_sign {self.motion_sign.tolist()} must be +1 or -1")
 
@@ -110,7 +112,7 @@ class RobotState:
         return ~self.locked
 
     def replace(self, **changes: Any) -> RobotState:
-        values = {
+        values: dict[str, Any] = {
             "theta_rad": self.theta_rad,
             "locked": self.locked,
             "tension_n": self.tension_n,
@@ -128,15 +130,15 @@ class RobotState:
         }
 
 
-def check_limits(robot: Robot, theta_rad: ArrayLike, *, what: str = "joint angle", tol_rad: float = 1e-9) -> None:
+def check_limits(
+    robot: Robot, theta_rad: ArrayLike, *, what: str = "joint angle", tol_rad: float = 1e-9
+) -> None:
     """Raise :class:`JointLimitError` naming every joint beyond its limit. Never clips."""
     t = np.asarray(theta_rad, dtype=float)
     over = np.abs(t) > robot.limit_rad + tol_rad
     if np.any(over):
         idx = np.flatnonzero(over)
-        parts = ", ".join(
-            f"joint {i + 1} at {np.degrees(t[i]):.3f}°" for i in idx[:6]
-        )
+        parts = ", ".join(f"joint {i + 1} at {np.degrees(t[i]):.3f}°" for i in idx[:6])
         more = f" (+{idx.size - 6} more)" if idx.size > 6 else ""
         raise JointLimitError(
             f"{what} beyond the joint limit: {parts}{more}; valid range is "

@@ -178,13 +178,17 @@ def theta_from_shortening_length(length_m: ArrayLike, d1: float, d3: float, r: f
     return phi - np.arcsin(_asin_arg(length_m, d1, d3, r, "shortening-form inverse"))
 
 
-def theta_from_lengthening_length(length_m: ArrayLike, d1: float, d3: float, r: float) -> FloatArray:
+def theta_from_lengthening_length(
+    length_m: ArrayLike, d1: float, d3: float, r: float
+) -> FloatArray:
     """Inverse of :func:`lengthening_length`: ``θ = asin((l² − m)/a) − φ``."""
     _, _, phi = _inverse_constants(d1, d3, r)
     return np.arcsin(_asin_arg(length_m, d1, d3, r, "lengthening-form inverse")) - phi
 
 
-def theta_from_form_length(length_m: ArrayLike, form: int, d1: float, d3: float, r: float) -> FloatArray:
+def theta_from_form_length(
+    length_m: ArrayLike, form: int, d1: float, d3: float, r: float
+) -> FloatArray:
     """Inverse for form +1 (lengthening) or -1 (shortening); on-axis has no sign, so refuse it."""
     if form == -1:
         return theta_from_shortening_length(length_m, d1, d3, r)

@@ -93,7 +93,9 @@ def parse_tendon_values(specs: Iterable[str], *, option: str, kind: str) -> dict
                 except ValueError:
                     raise CommandError(f"{option}: {value_text!r} is not a tension in N") from None
                 if out[k] < 0:
-                    raise CommandError(f"{option} {name}: tension {out[k]} N < 0; a tendon cannot push")
+                    raise CommandError(
+                        f"{option} {name}: tension {out[k]} N < 0; a tendon cannot push"
+                    )
     return out
 
 
@@ -142,7 +144,9 @@ def print_json(obj: Any) -> None:
 def table(title: str, columns: list[str], rows: Iterable[Iterable[Any]]) -> Table:
     t = Table(title=title, title_justify="left")
     for c in columns:
-        t.add_column(c, justify="right" if c not in ("state", "axis", "field", "tendon") else "left")
+        t.add_column(
+            c, justify="right" if c not in ("state", "axis", "field", "tendon") else "left"
+        )
     for row in rows:
         t.add_row(*[_fmt(v) for v in row])
     return t

@@ -26,7 +26,12 @@ from ._common import (
     table,
 )
 
-RobotArg = Annotated[str, typer.Argument(help="preset name (paper-prototype, planar-6, planar-7, spatial-7) or robot YAML path")]
+RobotArg = Annotated[
+    str,
+    typer.Argument(
+        help="preset name (paper-prototype, planar-6, planar-7, spatial-7) or robot YAML path"
+    ),
+]
 JsonOpt = Annotated[bool, typer.Option("--json", help="print JSON for machines")]
 
 
@@ -34,7 +39,9 @@ JsonOpt = Annotated[bool, typer.Option("--json", help="print JSON for machines")
 def info(
     robot: RobotArg,
     as_json: JsonOpt = False,
-    as_yaml: Annotated[bool, typer.Option("--yaml", help="print the full description as a robot file")] = False,
+    as_yaml: Annotated[
+        bool, typer.Option("--yaml", help="print the full description as a robot file")
+    ] = False,
 ) -> None:
     """The robot's parameters and derived quantities."""
     rb = get_robot(robot)
@@ -55,7 +62,12 @@ def info(
         ("total length (base hole plane to tip)", f"{s['total_length_m'] * 1e3:.4g} mm"),
         ("joint limits", _compact(s["limit_deg"], "°")),
         ("k_free", _compact(s["k_free_nm_per_rad"], " N·m/rad")),
-        ("k_lock", "rigid" if s["k_lock_nm_per_rad"] is None else _compact(s["k_lock_nm_per_rad"], " N·m/rad")),
+        (
+            "k_lock",
+            "rigid"
+            if s["k_lock_nm_per_rad"] is None
+            else _compact(s["k_lock_nm_per_rad"], " N·m/rad"),
+        ),
         ("friction mu", f"{s['mu']:g}"),
         ("max bend per joint", f"{s['max_bend_per_joint_deg']:.4g}°"),
         ("max bend, x-group / y-group", f"{s['max_bend_x_deg']:.4g}° / {s['max_bend_y_deg']:.4g}°"),
@@ -89,10 +101,26 @@ def _pose_result(rb, state: RobotState) -> dict:  # type: ignore[no-untyped-def]
 @app.command()
 def pose(
     robot: RobotArg,
-    lock: Annotated[list[str] | None, typer.Option("--lock", help="joints to lock, e.g. 3=16deg,2,4,6 (default angle 0°)")] = None,
-    pull: Annotated[list[str] | None, typer.Option("--pull", help="pull a tendon from the start posture, e.g. t2=3mm (negative pays out; bare numbers are metres); repeatable")] = None,
-    angle: Annotated[list[str] | None, typer.Option("--angle", help="common free angle of a group instead of --pull, e.g. x=-19.43deg")] = None,
-    plot: Annotated[Path | None, typer.Option("--plot", help="write a figure of the posture")] = None,
+    lock: Annotated[
+        list[str] | None,
+        typer.Option("--lock", help="joints to lock, e.g. 3=16deg,2,4,6 (default angle 0°)"),
+    ] = None,
+    pull: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--pull",
+            help="pull a tendon from the start posture, e.g. t2=3mm (negative pays out; bare numbers are metres); repeatable",
+        ),
+    ] = None,
+    angle: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--angle", help="common free angle of a group instead of --pull, e.g. x=-19.43deg"
+        ),
+    ] = None,
+    plot: Annotated[
+        Path | None, typer.Option("--plot", help="write a figure of the posture")
+    ] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Lock joints, pull or pay out tendons, and show the resulting ideal state.
@@ -109,31 +137,51 @@ def pose(
     if rb.is_planar and 1 in angles:
         raise CommandError(f"--angle y: {rb.name} is planar (x-joints only)")
     start = RobotState.from_locks(rb, locks)
-    result = ideal.step(rb, start, [], displacement_m=pulls, angle_rad=angles, relative=True, relock=False)
+    result = ideal.step(
+        rb, start, [], displacement_m=pulls, angle_rad=angles, relative=True, relock=False
+    )
     state = result.after
     out = _pose_result(rb, state)
     if plot is not None:
         from ..plotting import plot_posture
 
         ghosts = [(start.theta_rad, start.locked)] if (pulls or angles) else []
-        path = plot_posture(rb, state.theta_rad, state.locked, plot,
-                            title=f"{rb.name}: ideal posture", ghosts=ghosts, ghost_label="start posture")
+        path = plot_posture(
+            rb,
+            state.theta_rad,
+            state.locked,
+            plot,
+            title=f"{rb.name}: ideal posture",
+            ghosts=ghosts,
+            ghost_label="start posture",
+        )
         out["plot"] = str(path)
     if as_json:
         print_json(out)
         return
     rows = [
-        (j + 1, rb.axis_names[j], "locked" if state.locked[j] else "free", float(state.theta_deg[j]))
+        (
+            j + 1,
+            rb.axis_names[j],
+            "locked" if state.locked[j] else "free",
+            float(state.theta_deg[j]),
+        )
         for j in range(rb.n_joints)
     ]
     console.print(table(f"{rb.name}: ideal state", ["joint", "axis", "state", "theta_deg"], rows))
-    console.print(table("tendons", ["tendon", "displacement_mm", "tension_n"], [
-        (k, out["displacement_m"][k] * 1e3, out["tension_n"][k]) for k in TENDON_NAMES
-    ]))
+    console.print(
+        table(
+            "tendons",
+            ["tendon", "displacement_mm", "tension_n"],
+            [(k, out["displacement_m"][k] * 1e3, out["tension_n"][k]) for k in TENDON_NAMES],
+        )
+    )
     tp = np.array(out["tip_position_m"]) * 1e3
     tz = out["tip_z_axis"]
-    console.print(f"tip position: ({tp[0]:.4f}, {tp[1]:.4f}, {tp[2]:.4f}) mm   "
-                  f"tip z axis: ({tz[0]:.5f}, {tz[1]:.5f}, {tz[2]:.5f})")
+    console.print(
+        f"tip position: ({tp[0]:.4f}, {tp[1]:.4f}, {tp[2]:.4f}) mm   "
+        f"tip z axis: ({tz[0]:.5f}, {tz[1]:.5f}, {tz[2]:.5f})"
+    )
     if plot is not None:
         console.print(f"figure: {out['plot']}")
 
@@ -145,25 +193,41 @@ def reproduce_table2(as_json: JsonOpt = False) -> None:
 
     cases = table2()
     if as_json:
-        print_json({
-            "tension_t1_n": TABLE2_TENSION_N,
-            "cases": [
-                {"case": c.case, "locked": c.locked, "theta_deg": c.theta_deg, "paper_theta_deg": c.paper_theta_deg}
-                for c in cases
-            ],
-        })
+        print_json(
+            {
+                "tension_t1_n": TABLE2_TENSION_N,
+                "cases": [
+                    {
+                        "case": c.case,
+                        "locked": c.locked,
+                        "theta_deg": c.theta_deg,
+                        "paper_theta_deg": c.paper_theta_deg,
+                    }
+                    for c in cases
+                ],
+            }
+        )
         return
     rows = []
     for j in range(7, 0, -1):
         row: list[object] = []
         for c in cases:
-            row += [j, "Locked" if c.locked[j - 1] else "Free", f"{c.theta_deg[j - 1]:.2f}",
-                    f"{c.paper_theta_deg[j - 1]:.2f}"]
+            row += [
+                j,
+                "Locked" if c.locked[j - 1] else "Free",
+                f"{c.theta_deg[j - 1]:.2f}",
+                f"{c.paper_theta_deg[j - 1]:.2f}",
+            ]
         rows.append(row)
     cols = ["Joint No.", "State", "Angle (°)", "paper"]
-    console.print(table(
-        f"Table II — RTR follows the constant-curvature model (t1 at {TABLE2_TENSION_N} N, μ = 0); "
-        "case 1 | case 2", cols + cols, rows))
+    console.print(
+        table(
+            f"Table II — RTR follows the constant-curvature model (t1 at {TABLE2_TENSION_N} N, μ = 0); "
+            "case 1 | case 2",
+            cols + cols,
+            rows,
+        )
+    )
 
 
 @app.command()
@@ -180,12 +244,24 @@ def demo(
     n = rb.n_joints
     third = max(1, n // 3)
     steps = [
-        ("contract: unlock the proximal joints, bend +20°",
-         list(range(0, third * 2)), {}, {0: math.radians(20.0)}),
-        ("swing: unlock the distal joints (they snap), pull t1 by 4 mm",
-         list(range(third * 2, n)), {0: 0.004}, {}),
-        ("extend: unlock the middle joints, bend -10°",
-         list(range(third, third * 2)), {}, {0: math.radians(-10.0)}),
+        (
+            "contract: unlock the proximal joints, bend +20°",
+            list(range(0, third * 2)),
+            {},
+            {0: math.radians(20.0)},
+        ),
+        (
+            "swing: unlock the distal joints (they snap), pull t1 by 4 mm",
+            list(range(third * 2, n)),
+            {0: 0.004},
+            {},
+        ),
+        (
+            "extend: unlock the middle joints, bend -10°",
+            list(range(third, third * 2)),
+            {},
+            {0: math.radians(-10.0)},
+        ),
     ]
     if not rb.is_planar:
         steps[0][3][1] = math.radians(10.0)
@@ -194,17 +270,36 @@ def demo(
     rows = []
     for i, (what, unlock, pulls, angles) in enumerate(steps, start=1):
         res = ideal.step(rb, state, unlock, displacement_m=pulls, angle_rad=angles, relative=True)
-        path = plot_posture(rb, res.driven.theta_rad, res.driven.locked, out / f"step{i}.png",
-                            title=f"step {i}: {what}", ghosts=[(state.theta_rad, state.locked)])
+        path = plot_posture(
+            rb,
+            res.driven.theta_rad,
+            res.driven.locked,
+            out / f"step{i}.png",
+            title=f"step {i}: {what}",
+            ghosts=[(state.theta_rad, state.locked)],
+        )
         state = res.after
         postures.append((state.theta_rad, state.locked))
         labels.append(f"after step {i}")
-        rows.append((i, ",".join(str(j + 1) for j in res.unlock),
-                     " ".join(f"{v * 1e3:+.2f}" for v in res.displacement_m),
-                     " ".join(f"{v:+.1f}" for v in state.theta_deg), str(path)))
-    summary = plot_sequence(rb, postures, labels, out / "summary.png", title=f"{rb.name}: time-phased steps")
-    console.print(table(f"demo on {rb.name} (ideal model)",
-                        ["step", "unlocked", "displacement t1..t4 (mm)", "theta_deg after", "figure"], rows))
+        rows.append(
+            (
+                i,
+                ",".join(str(j + 1) for j in res.unlock),
+                " ".join(f"{v * 1e3:+.2f}" for v in res.displacement_m),
+                " ".join(f"{v:+.1f}" for v in state.theta_deg),
+                str(path),
+            )
+        )
+    summary = plot_sequence(
+        rb, postures, labels, out / "summary.png", title=f"{rb.name}: time-phased steps"
+    )
+    console.print(
+        table(
+            f"demo on {rb.name} (ideal model)",
+            ["step", "unlocked", "displacement t1..t4 (mm)", "theta_deg after", "figure"],
+            rows,
+        )
+    )
     console.print(f"summary figure: {summary}")
     console.print(f"figures written to {out.resolve()}/")
 
