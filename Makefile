@@ -36,8 +36,8 @@ typecheck: $(STAMP_TEST)
 	$(BIN)/mypy
 
 test: lint typecheck
-	MPLBACKEND=Agg $(BIN)/python -m pytest -n 2 tests
 	MPLBACKEND=Agg $(BIN)/python examples/run_all.py
+	MPLBACKEND=Agg $(BIN)/python -m pytest -n 2 tests
 
 bench: $(STAMP_BENCH)
 	MPLBACKEND=Agg $(BIN)/python benchmarks/run.py
