@@ -6,6 +6,7 @@ STAMP_CORE := $(VENV)/.installed-core
 STAMP_TEST := $(VENV)/.installed-test
 STAMP_BENCH := $(VENV)/.installed-bench
 EXTRAS_TEST := test,fast,sim,dask,anim
+LINT_DIRS := $(wildcard src tests benchmarks examples)
 
 .PHONY: demo test bench lint typecheck clean examples
 
@@ -29,8 +30,8 @@ demo: $(STAMP_CORE)
 	$(BIN)/rtr demo
 
 lint: $(STAMP_TEST)
-	$(BIN)/ruff check src tests benchmarks examples
-	$(BIN)/ruff format --check src tests benchmarks examples
+	$(BIN)/ruff check $(LINT_DIRS)
+	$(BIN)/ruff format --check $(LINT_DIRS)
 
 typecheck: $(STAMP_TEST)
 	$(BIN)/mypy
