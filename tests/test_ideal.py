@@ -191,3 +191,14 @@ def test_per_joint_total_length_equation_holds():
     assert 7 * robot.pitch_m - total == pytest.approx(0.003, abs=1e-13)
     free_x = [0, 4, 6]
     np.testing.assert_allclose(th[free_x], th[0], atol=1e-14)
+
+
+@pytest.mark.parametrize("angle_deg", [-33.0, 21.0])
+def test_displacement_for_common_angle_drives_back_to_that_angle(angle_deg):
+    robot = Robot.load("spatial-7")
+    start = RobotState.from_locks(robot, {2: 0.0, 3: 10.0})
+    k, delta, _ = ideal.displacement_for_common_angle(robot, start, 0, np.radians(angle_deg))
+    assert k == (0 if angle_deg < 0 else 1)
+    res = ideal.step(robot, start, [], displacement_m={k: delta}, relock=False)
+    free_x = robot.groups[0][start.free[robot.groups[0]]]
+    np.testing.assert_allclose(res.after.theta_deg[free_x], angle_deg, atol=1e-9)

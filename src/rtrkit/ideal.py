@@ -242,6 +242,26 @@ def displacement_for_angles(robot: Robot, theta_rad: ArrayLike) -> FloatArray:
     return displacements(robot, theta_rad)
 
 
+def displacement_for_common_angle(
+    robot: Robot, state: RobotState, group: int, angle_rad: float
+) -> tuple[int, float, FloatArray]:
+    """Displacement control: what the driving tendon must reach for a desired common angle.
+
+    Sets the free joints of ``group`` (0 = x, 1 = y) of ``state`` to ``angle_rad`` and returns
+    (tight tendon index, its target displacement Δ from straight in m, all four Δ (4,)).
+    The tight tendon is t1/t4 for a negative angle and t2/t3 for a positive one.
+    """
+    idx = robot.groups[group][state.free[robot.groups[group]]]
+    if idx.size == 0:
+        raise CommandError(f"no free {GROUP_NAMES[group]}-joint: unlock one to command an angle")
+    theta = state.theta_rad.copy()
+    theta[idx] = angle_rad
+    check_limits(robot, theta, what="commanded angle")
+    d = displacements(robot, theta)
+    k = (0 if angle_rad < 0 else 1) if group == 0 else (3 if angle_rad < 0 else 2)
+    return k, float(d[k]), d
+
+
 # ---- the time-phased step -----------------------------------------------------------------
 
 
