@@ -23,5 +23,7 @@ tip_pose_batch(robot, theta[:10])  # compile the kernel once (numba extra)
 t0 = time.perf_counter()
 pos, rot = tip_pose_batch(robot, theta)
 dt = time.perf_counter() - t0
-print(f"{len(theta):,} tip poses in {dt:.3f} s; reach of the sampled tips: "
-      f"{np.linalg.norm(pos, axis=1).max() * 1e3:.2f} mm")
+print(
+    f"{len(theta):,} tip poses in {dt:.3f} s; reach of the sampled tips: "
+    f"{np.linalg.norm(pos, axis=1).max() * 1e3:.2f} mm"
+)
