@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import brentq
 
 from .errors import CommandError, ConvergenceError, JointLimitError
 from .robot import TENDON_NAMES, Robot
@@ -74,17 +75,20 @@ def free_angle_under_tension(
     """
     idx = np.asarray(robot.groups[g] if joints is None else joints, dtype=np.int64)
     k = _group_k(robot, idx, g)
+    tension = np.asarray(tension_n, dtype=float)
+    if not np.any(tension):
+        return 0.0
     lim = float(np.min(robot.limit_rad[idx])) if idx.size else float(np.min(robot.limit_rad))
-    grid = np.linspace(-lim, lim, 2001)
-    res = equilibrium_residual(robot, g, grid, tension_n, k)
-    if abs(res[1000]) < 1e-15:
+    grid = np.linspace(-lim, lim, 401)
+    res = equilibrium_residual(robot, g, grid, tension, k)
+    if abs(res[200]) < 1e-15:
         return 0.0
     sign_change = np.flatnonzero((res[:-1] <= 0) & (res[1:] > 0))  # stable crossings
     if sign_change.size == 0:
         side = "+" if res[-1] < 0 else "-"
         raise JointLimitError(
             f"{GROUP_NAMES[g]}-group free equilibrium under tensions "
-            f"{np.round(np.asarray(tension_n, dtype=float), 6).tolist()} N lies beyond the "
+            f"{np.round(tension, 6).tolist()} N lies beyond the "
             f"{side}{np.degrees(lim):.3g}° stop",
             joints=[int(i + 1) for i in idx],
             theta_deg=[float(np.degrees(lim)) * (1 if side == "+" else -1)] * idx.size,
@@ -92,14 +96,13 @@ def free_angle_under_tension(
         )
     mids = 0.5 * (grid[sign_change] + grid[sign_change + 1])
     i = int(np.argmin(np.abs(mids)))
-    lo, hi = grid[sign_change[i]], grid[sign_change[i] + 1]
-    for _ in range(80):  # bisection: robust and exact to ~1e-16 rad in 80 halvings
-        mid = 0.5 * (lo + hi)
-        if equilibrium_residual(robot, g, mid, tension_n, k) <= 0:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
+    lo, hi = float(grid[sign_change[i]]), float(grid[sign_change[i] + 1])
+
+    def f(theta: float) -> float:
+        return float(equilibrium_residual(robot, g, theta, tension, k))
+
+    # Brent's method on the bracketing grid cell: converges to machine precision (xtol 1e-15 rad).
+    return float(brentq(f, lo, hi, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200))
 
 
 def holding_tensions(
