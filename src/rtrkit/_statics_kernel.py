@@ -1,0 +1,537 @@
+"""The statics Newton loop, written once in scalar-loop form.
+
+Compiled with numba when the optional ``fast`` extra is installed (and the environment
+variable ``RTRKIT_NO_NUMBA`` is not set); otherwise the very same functions run as
+plain Python (correct, about a hundred times slower). :mod:`rtrkit.statics` is the
+public interface; this module has no validation and trusts its packed inputs.
+
+Packed inputs (built by :func:`rtrkit.statics._pack`):
+
+* ``ip`` (int64): ``[n, nvar, tipframe, max_iter, axis(n), var_index(n), disp(4)]``
+  where ``var_index[j]`` is the unknown angle joint j follows (-1 = rigidly fixed) and
+  ``disp[k]`` is 1 for a displacement-controlled tendon.
+* ``fp`` (float64): ``[d1, d3, r, L, tip, mu, tol, len_scale, K(n), theta0(n), sgn(4),
+  force(3), gravity(3), mass(n), var_limit(nvar), avail(4)]``; ``avail[k]`` is the
+  length tendon k may have (N·L − Δ_k).
+
+Status codes: 0 converged, 1 Newton stalled / iteration limit, 2 singular Jacobian,
+3 the stop / slack active set did not settle.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+STATUS_TEXT = {
+    0: "converged",
+    1: "Newton iteration did not converge",
+    2: "singular Jacobian (a displacement-controlled tendon that moves no free joint?)",
+    3: "the set of joints at their stops / slack tendons did not settle",
+}
+
+HDR_I = 4
+HDR_F = 8
+
+
+def _identity(f: Callable[..., Any]) -> Callable[..., Any]:
+    return f
+
+
+def _jit() -> tuple[Callable[..., Any], bool]:
+    if os.environ.get("RTRKIT_NO_NUMBA"):
+        return _identity, False
+    try:
+        import numba  # type: ignore[import-not-found]
+    except ImportError:  # pragma: no cover - depends on the environment
+        return _identity, False
+    return numba.njit(cache=True, nogil=True), True
+
+
+jit, COMPILED = _jit()
+
+
+@jit
+def form_derivs(theta: float, form: int, d1: float, d3: float, r: float) -> tuple[float, float, float]:
+    """Length, first and second derivative of one tendon across one joint."""
+    if form == 0:
+        c = math.cos(theta)
+        s = math.sin(theta)
+        f = math.sqrt(d1 * d1 + d3 * d3 + 2.0 * d1 * d3 * c)
+        f1 = -d1 * d3 * s / f
+        f2 = (-d1 * d3 * c - f1 * f1) / f
+        return f, f1, f2
+    t = form * theta
+    c = math.cos(t)
+    s = math.sin(t)
+    u = d3 + d1 * c + r * s
+    v = d1 * s - r * c + r
+    du = -d1 * s + r * c
+    dv = d1 * c + r * s
+    ddu = -d1 * c - r * s
+    ddv = -d1 * s + r * c
+    f = math.sqrt(u * u + v * v)
+    f1 = (u * du + v * dv) / f
+    f2 = (du * du + u * ddu + dv * dv + v * ddv - f1 * f1) / f
+    # chain rule for t = form * theta (form = ±1): d/dθ = form d/dt, d²/dθ² = d²/dt²
+    return f, form * f1, f2
+
+
+@jit
+def evaluate(
+    theta: np.ndarray,
+    tension: np.ndarray,
+    ip: np.ndarray,
+    fp: np.ndarray,
+    want_jac: bool,
+    res: np.ndarray,
+    jac: np.ndarray,
+    dres_dt: np.ndarray,
+    length: np.ndarray,
+    dlen: np.ndarray,
+) -> None:
+    """Joint residuals (n,), their Jacobian (n, n), ∂res/∂T (n, 4), tendon lengths (4,)
+    and ∂length/∂θ (n, 4) at ``theta`` (n,) with motor tensions ``tension`` (4,)."""
+    n = ip[0]
+    tipframe = ip[2]
+    axis = ip[HDR_I : HDR_I + n]
+    d1 = fp[0]
+    d3 = fp[1]
+    r = fp[2]
+    pitch = fp[3]
+    tip = fp[4]
+    mu = fp[5]
+    o = HDR_F
+    kk = fp[o : o + n]
+    th0 = fp[o + n : o + 2 * n]
+    sgn = fp[o + 2 * n : o + 2 * n + 4]
+    force = fp[o + 2 * n + 4 : o + 2 * n + 7]
+    grav = fp[o + 2 * n + 7 : o + 2 * n + 10]
+    mass = fp[o + 2 * n + 10 : o + 3 * n + 10]
+
+    # ---- frames: rotation columns of link j (j = 0..n) and origins --------------------
+    rot = np.empty((n + 1, 3, 3))
+    org = np.empty((n + 1, 3))
+    for a in range(3):
+        for b in range(3):
+            rot[0, a, b] = 1.0 if a == b else 0.0
+        org[0, a] = 0.0
+    for j in range(n):
+        step = d3 if j == 0 else pitch
+        c = math.cos(theta[j])
+        s = math.sin(theta[j])
+        for a in range(3):
+            org[j + 1, a] = org[j, a] + step * rot[j, a, 2]
+            x = rot[j, a, 0]
+            y = rot[j, a, 1]
+            z = rot[j, a, 2]
+            if axis[j] == 0:
+                rot[j + 1, a, 0] = x
+                rot[j + 1, a, 1] = c * y + s * z
+                rot[j + 1, a, 2] = c * z - s * y
+            else:
+                rot[j + 1, a, 0] = c * x - s * z
+                rot[j + 1, a, 1] = y
+                rot[j + 1, a, 2] = s * x + c * z
+    # joint axes in the world, tip point, world force
+    om = np.empty((n, 3))
+    for j in range(n):
+        for a in range(3):
+            om[j, a] = rot[j + 1, a, axis[j]]
+    ptip = np.empty(3)
+    fw = np.empty(3)
+    for a in range(3):
+        ptip[a] = org[n, a] + tip * rot[n, a, 2]
+    if tipframe == 1:
+        for a in range(3):
+            fw[a] = rot[n, a, 0] * force[0] + rot[n, a, 1] * force[1] + rot[n, a, 2] * force[2]
+    else:
+        for a in range(3):
+            fw[a] = force[a]
+    # X[b] = P - o_b (lever of the tip force about joint b); D[b] = Σ_{j>=b} m_j (c_j - o_b)
+    lever = np.empty((n, 3))
+    dmass = np.zeros((n, 3))
+    msum = 0.0
+    wsum = np.zeros(3)
+    for b in range(n - 1, -1, -1):
+        msum += mass[b]
+        for a in range(3):
+            wsum[a] += mass[b] * (org[b + 1, a] + 0.5 * pitch * rot[b + 1, a, 2])
+        for a in range(3):
+            lever[b, a] = ptip[a] - org[b + 1, a]
+            dmass[b, a] = wsum[a] - msum * org[b + 1, a]
+
+    # ---- tendons with the exponential friction law ------------------------------------
+    for k in range(4):
+        length[k] = 0.0
+    wrap = 0.0  # Σ_{j=2..n} |θ_j| up to the current joint (the whole wrap on the next joint)
+    for j in range(n):
+        if j > 0:
+            wrap += abs(theta[j])
+        rj = kk[j] * (theta[j] - th0[j])
+        djj = kk[j]
+        for k in range(4):
+            ax = axis[j]
+            form = 0
+            if ax == 0:
+                if k == 0:
+                    form = 1
+                elif k == 1:
+                    form = -1
+            else:
+                if k == 2:
+                    form = -1
+                elif k == 3:
+                    form = 1
+            f, f1, f2 = form_derivs(theta[j], form, d1, d3, r)
+            length[k] += f
+            dlen[j, k] = f1
+            e = math.exp(-sgn[k] * mu * wrap)
+            tseg = tension[k] * e
+            rj += tseg * f1
+            dres_dt[j, k] = e * f1
+            if want_jac:
+                djj += tseg * f2
+                # friction: ∂T_{k,j}/∂θ_m = −s_k μ sign(θ_m) T_{k,j} for 2 <= m <= j (1-based)
+                if mu != 0.0:
+                    g = -sgn[k] * mu * tseg * f1
+                    for m in range(1, j + 1):
+                        sm = 1.0 if theta[m] > 0 else (-1.0 if theta[m] < 0 else 0.0)
+                        jac[j, m] += g * sm
+        # external and gravity moments about joint j
+        tau = 0.0
+        cx = om[j, 1] * lever[j, 2] - om[j, 2] * lever[j, 1]
+        cy = om[j, 2] * lever[j, 0] - om[j, 0] * lever[j, 2]
+        cz = om[j, 0] * lever[j, 1] - om[j, 1] * lever[j, 0]
+        tau += fw[0] * cx + fw[1] * cy + fw[2] * cz
+        gx = om[j, 1] * dmass[j, 2] - om[j, 2] * dmass[j, 1]
+        gy = om[j, 2] * dmass[j, 0] - om[j, 0] * dmass[j, 2]
+        gz = om[j, 0] * dmass[j, 1] - om[j, 1] * dmass[j, 0]
+        tau += grav[0] * gx + grav[1] * gy + grav[2] * gz
+        res[j] = rj - tau
+        if want_jac:
+            jac[j, j] += djj
+    if not want_jac:
+        return
+    # ---- Jacobian of the load moments ------------------------------------------------------
+    # world-fixed force F at lever X_b: ∂τ_n/∂θ_m = (F·ω_b)(ω_a·X_b) − (F·X_b)(ω_a·ω_b),
+    # a = min(n, m), b = max(n, m); the same with (g, D_b) for gravity.
+    fo = np.empty(n)
+    fx = np.empty(n)
+    go = np.empty(n)
+    gd = np.empty(n)
+    for b in range(n):
+        fo[b] = fw[0] * om[b, 0] + fw[1] * om[b, 1] + fw[2] * om[b, 2]
+        fx[b] = fw[0] * lever[b, 0] + fw[1] * lever[b, 1] + fw[2] * lever[b, 2]
+        go[b] = grav[0] * om[b, 0] + grav[1] * om[b, 1] + grav[2] * om[b, 2]
+        gd[b] = grav[0] * dmass[b, 0] + grav[1] * dmass[b, 1] + grav[2] * dmass[b, 2]
+    for i in range(n):
+        for m in range(n):
+            a = i if i < m else m
+            b = m if i < m else i
+            oo = om[a, 0] * om[b, 0] + om[a, 1] * om[b, 1] + om[a, 2] * om[b, 2]
+            ox = om[a, 0] * lever[b, 0] + om[a, 1] * lever[b, 1] + om[a, 2] * lever[b, 2]
+            od = om[a, 0] * dmass[b, 0] + om[a, 1] * dmass[b, 1] + om[a, 2] * dmass[b, 2]
+            d = fo[b] * ox - fx[b] * oo + go[b] * od - gd[b] * oo
+            if tipframe == 1:
+                # follower force F = R_N f: ∂F/∂θ_m = ω_m × F, moment lever ω_i × X_i
+                wx = om[m, 1] * fw[2] - om[m, 2] * fw[1]
+                wy = om[m, 2] * fw[0] - om[m, 0] * fw[2]
+                wz = om[m, 0] * fw[1] - om[m, 1] * fw[0]
+                cx = om[i, 1] * lever[i, 2] - om[i, 2] * lever[i, 1]
+                cy = om[i, 2] * lever[i, 0] - om[i, 0] * lever[i, 2]
+                cz = om[i, 0] * lever[i, 1] - om[i, 1] * lever[i, 0]
+                d += wx * cx + wy * cy + wz * cz
+            jac[i, m] -= d
+
+
+@jit
+def newton(
+    theta: np.ndarray,
+    tension: np.ndarray,
+    ip: np.ndarray,
+    fp: np.ndarray,
+    var_state: np.ndarray,
+    disp_state: np.ndarray,
+    info: np.ndarray,
+) -> int:
+    """Damped Newton on the active unknowns (free vars and taut displaced tendons).
+
+    ``info``: [residual, iterations so far (accumulated)]. Returns a status code.
+    """
+    n = ip[0]
+    nvar = ip[1]
+    max_iter = ip[3]
+    var_index = ip[HDR_I + n : HDR_I + 2 * n]
+    tol = fp[6]
+    len_scale = fp[7]
+    avail = fp[HDR_F + 3 * n + 10 + nvar : HDR_F + 3 * n + 14 + nvar]
+    col_of_var = np.full(nvar, -1, dtype=np.int64)
+    col_of_t = np.full(4, -1, dtype=np.int64)
+    q = 0
+    for v in range(nvar):
+        if var_state[v] == 0:
+            col_of_var[v] = q
+            q += 1
+    for k in range(4):
+        if disp_state[k] == 1:
+            col_of_t[k] = q
+            q += 1
+    res = np.empty(n)
+    jac = np.zeros((n, n))
+    dres_dt = np.empty((n, 4))
+    length = np.empty(4)
+    dlen = np.empty((n, 4))
+    big_r = np.zeros(q)
+    big_a = np.zeros((q, q))
+    th_trial = np.empty(n)
+    t_trial = np.empty(4)
+    r_trial = np.zeros(q)
+    if q == 0:
+        evaluate(theta, tension, ip, fp, False, res, jac, dres_dt, length, dlen)
+        info[0] = 0.0
+        return 0
+    for it in range(max_iter + 1):
+        jac[:, :] = 0.0
+        evaluate(theta, tension, ip, fp, True, res, jac, dres_dt, length, dlen)
+        big_r[:] = 0.0
+        big_a[:, :] = 0.0
+        for i in range(n):
+            vi = var_index[i]
+            if vi < 0:
+                continue
+            row = col_of_var[vi]
+            if row < 0:
+                continue
+            big_r[row] += res[i]
+            for m in range(n):
+                vm = var_index[m]
+                if vm < 0:
+                    continue
+                col = col_of_var[vm]
+                if col >= 0:
+                    big_a[row, col] += jac[i, m]
+            for k in range(4):
+                if col_of_t[k] >= 0:
+                    big_a[row, col_of_t[k]] += dres_dt[i, k]
+        for k in range(4):
+            row = col_of_t[k]
+            if row < 0:
+                continue
+            big_r[row] = len_scale * (length[k] - avail[k])
+            for m in range(n):
+                vm = var_index[m]
+                if vm < 0:
+                    continue
+                col = col_of_var[vm]
+                if col >= 0:
+                    big_a[row, col] += len_scale * dlen[m, k]
+        norm = 0.0
+        merit = 0.0
+        for i in range(q):
+            norm = max(norm, abs(big_r[i]))
+            merit += big_r[i] * big_r[i]
+        info[0] = norm
+        if norm <= tol:
+            return 0
+        if it == max_iter:
+            break
+        info[1] += 1.0
+        # solve big_a dx = -big_r (Gaussian elimination with partial pivoting)
+        dx = -big_r.copy()
+        mat = big_a.copy()
+        for c in range(q):
+            p = c
+            best = abs(mat[c, c])
+            for rr in range(c + 1, q):
+                if abs(mat[rr, c]) > best:
+                    best = abs(mat[rr, c])
+                    p = rr
+            if best < 1e-300:
+                return 2
+            if p != c:
+                for cc in range(q):
+                    tmp = mat[c, cc]
+                    mat[c, cc] = mat[p, cc]
+                    mat[p, cc] = tmp
+                tmp = dx[c]
+                dx[c] = dx[p]
+                dx[p] = tmp
+            for rr in range(c + 1, q):
+                fct = mat[rr, c] / mat[c, c]
+                if fct != 0.0:
+                    for cc in range(c, q):
+                        mat[rr, cc] -= fct * mat[c, cc]
+                    dx[rr] -= fct * dx[c]
+        for c in range(q - 1, -1, -1):
+            acc = dx[c]
+            for cc in range(c + 1, q):
+                acc -= mat[c, cc] * dx[cc]
+            dx[c] = acc / mat[c, c]
+        if not np.all(np.isfinite(dx)):
+            return 2
+        # cap the angle step at 0.3 rad (keeps the first steps inside the model's domain)
+        amax = 0.0
+        for v in range(nvar):
+            if col_of_var[v] >= 0:
+                amax = max(amax, abs(dx[col_of_var[v]]))
+        scale = 1.0 if amax <= 0.3 else 0.3 / amax
+        alpha = scale
+        accepted = False
+        for _ls in range(40):
+            for i in range(n):
+                th_trial[i] = theta[i]
+                vi = var_index[i]
+                if vi >= 0 and col_of_var[vi] >= 0:
+                    th_trial[i] = theta[i] + alpha * dx[col_of_var[vi]]
+            for k in range(4):
+                t_trial[k] = tension[k]
+                if col_of_t[k] >= 0:
+                    t_trial[k] = tension[k] + alpha * dx[col_of_t[k]]
+            evaluate(th_trial, t_trial, ip, fp, False, res, jac, dres_dt, length, dlen)
+            r_trial[:] = 0.0
+            for i in range(n):
+                vi = var_index[i]
+                if vi >= 0 and col_of_var[vi] >= 0:
+                    r_trial[col_of_var[vi]] += res[i]
+            for k in range(4):
+                if col_of_t[k] >= 0:
+                    r_trial[col_of_t[k]] = len_scale * (length[k] - avail[k])
+            m2 = 0.0
+            for i in range(q):
+                m2 += r_trial[i] * r_trial[i]
+            if m2 <= (1.0 - 1e-4 * alpha) * merit or m2 == 0.0:
+                accepted = True
+                break
+            alpha *= 0.5
+        if not accepted:
+            # no descent along the Newton direction: the smallest step was taken; the
+            # iteration limit reports a stall
+            pass
+        for i in range(n):
+            theta[i] = th_trial[i]
+        for k in range(4):
+            tension[k] = t_trial[k]
+    return 1
+
+
+@jit
+def solve_one(
+    theta: np.ndarray,
+    tension: np.ndarray,
+    ip: np.ndarray,
+    fp: np.ndarray,
+    var_state: np.ndarray,
+    disp_state: np.ndarray,
+    info: np.ndarray,
+) -> int:
+    """Newton inside an active-set loop for joint stops and slack tendons.
+
+    theta (n,), tension (4,): start in, solution out. var_state (nvar,): 0 free, ±1 at
+    the ± stop (in/out). disp_state (4,): 0 force-controlled, 1 taut, 2 slack (in/out).
+    info (3,): residual, iterations, stop moment violations fixed (diagnostic).
+    """
+    n = ip[0]
+    nvar = ip[1]
+    var_index = ip[HDR_I + n : HDR_I + 2 * n]
+    tol = fp[6]
+    var_lim = fp[HDR_F + 3 * n + 10 : HDR_F + 3 * n + 10 + nvar]
+    avail = fp[HDR_F + 3 * n + 10 + nvar : HDR_F + 3 * n + 14 + nvar]
+    res = np.empty(n)
+    jac = np.zeros((n, n))
+    dres_dt = np.empty((n, 4))
+    length = np.empty(4)
+    dlen = np.empty((n, 4))
+    qsum = np.zeros(max(nvar, 1))
+    info[1] = 0.0
+    for _outer in range(3 * (nvar + 4) + 5):
+        for i in range(n):
+            vi = var_index[i]
+            if vi >= 0 and var_state[vi] != 0:
+                theta[i] = var_state[vi] * var_lim[vi]
+        for k in range(4):
+            if disp_state[k] == 2:
+                tension[k] = 0.0
+        status = newton(theta, tension, ip, fp, var_state, disp_state, info)
+        if status != 0:
+            return status
+        changed = False
+        for i in range(n):
+            vi = var_index[i]
+            if vi >= 0 and var_state[vi] == 0 and abs(theta[i]) > var_lim[vi] + 1e-12:
+                var_state[vi] = 1 if theta[i] > 0 else -1
+                changed = True
+        for k in range(4):
+            if disp_state[k] == 1 and tension[k] < 0.0:
+                disp_state[k] = 2
+                tension[k] = 0.0
+                changed = True
+        if changed:
+            continue
+        evaluate(theta, tension, ip, fp, False, res, jac, dres_dt, length, dlen)
+        qsum[:] = 0.0
+        for i in range(n):
+            vi = var_index[i]
+            if vi >= 0:
+                qsum[vi] += res[i]
+        for v in range(nvar):
+            # the stop supplies the moment qsum: at +limit it may only push back (<= 0)
+            if var_state[v] != 0 and var_state[v] * qsum[v] > tol:
+                var_state[v] = 0
+                changed = True
+        for k in range(4):
+            if disp_state[k] == 2 and length[k] > avail[k] + 1e-15:
+                disp_state[k] = 1
+                changed = True
+        if not changed:
+            return 0
+    return 3
+
+
+@jit
+def solve_many(
+    thetas: np.ndarray,
+    tensions: np.ndarray,
+    forces: np.ndarray,
+    avails: np.ndarray,
+    ip: np.ndarray,
+    fp: np.ndarray,
+    var_states: np.ndarray,
+    disp_states: np.ndarray,
+    infos: np.ndarray,
+    status: np.ndarray,
+    warm: bool,
+) -> None:
+    """Solve B cases: per case its start angles (B, n), tensions (B, 4), tip force (B, 3)
+    and available lengths (B, 4); results in place. ``warm``: start case i from the
+    solution of case i-1 (continuation along a sweep) where that converged."""
+    n = ip[0]
+    nvar = ip[1]
+    o_force = HDR_F + 2 * n + 4
+    o_avail = HDR_F + 3 * n + 10 + nvar
+    f = fp.copy()
+    vs0 = var_states[0].copy()
+    ds0 = disp_states[0].copy()
+    for b in range(thetas.shape[0]):
+        for a in range(3):
+            f[o_force + a] = forces[b, a]
+        for k in range(4):
+            f[o_avail + k] = avails[b, k]
+        if warm and b > 0 and status[b - 1] == 0:
+            for i in range(n):
+                thetas[b, i] = thetas[b - 1, i]
+            for k in range(4):
+                if disp_states[b, k] != 0:
+                    tensions[b, k] = tensions[b - 1, k] if tensions[b - 1, k] > 0 else 0.0
+            var_states[b, :] = var_states[b - 1, :]
+            disp_states[b, :] = disp_states[b - 1, :]
+        else:
+            var_states[b, :] = vs0
+            disp_states[b, :] = ds0
+        status[b] = solve_one(
+            thetas[b], tensions[b], ip, f, var_states[b], disp_states[b], infos[b]
+        )
