@@ -15,7 +15,7 @@ Packed inputs (built by :func:`rtrkit.statics._pack`):
   length tendon k may have (N·L − Δ_k).
 
 Status codes: 0 converged, 1 Newton stalled / iteration limit, 2 singular Jacobian,
-3 the stop / slack active set did not settle.
+3 the stop / slack active set did not settle (4, internal: an iterate reached a stop).
 """
 
 from __future__ import annotations
@@ -269,6 +269,7 @@ def newton(
     var_index = ip[HDR_I + n : HDR_I + 2 * n]
     tol = fp[6]
     len_scale = fp[7]
+    var_lim = fp[HDR_F + 3 * n + 10 : HDR_F + 3 * n + 10 + nvar]
     avail = fp[HDR_F + 3 * n + 10 + nvar : HDR_F + 3 * n + 14 + nvar]
     col_of_var = np.full(nvar, -1, dtype=np.int64)
     col_of_t = np.full(4, -1, dtype=np.int64)
@@ -416,6 +417,16 @@ def newton(
             theta[i] = th_trial[i]
         for k in range(4):
             tension[k] = t_trial[k]
+        # an iterate beyond a stop: rest that unknown on the stop and let the active set
+        # decide (it releases the stop again if the stop would have to pull)
+        hit = False
+        for i in range(n):
+            vi = var_index[i]
+            if vi >= 0 and var_state[vi] == 0 and abs(theta[i]) > var_lim[vi]:
+                var_state[vi] = 1 if theta[i] > 0 else -1
+                hit = True
+        if hit:
+            return 4
     return 1
 
 
@@ -448,7 +459,7 @@ def solve_one(
     dlen = np.empty((n, 4))
     qsum = np.zeros(max(nvar, 1))
     info[1] = 0.0
-    for _outer in range(3 * (nvar + 4) + 5):
+    for _outer in range(4 * (nvar + 4) + 8):
         for i in range(n):
             vi = var_index[i]
             if vi >= 0 and var_state[vi] != 0:
@@ -457,6 +468,8 @@ def solve_one(
             if disp_state[k] == 2:
                 tension[k] = 0.0
         status = newton(theta, tension, ip, fp, var_state, disp_state, info)
+        if status == 4:
+            continue
         if status != 0:
             return status
         changed = False
