@@ -1,0 +1,242 @@
+"""Statics commands: ``rtr statics`` (one equilibrium) and ``rtr stiffness`` (lock patterns)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import typer
+
+from .. import ideal, statics
+from ..errors import CommandError, RtrError
+from ..robot import TENDON_NAMES, Robot
+from ..state import RobotState
+from ..tendons import displacements, tendon_index
+from ._app import app
+from ._common import console, get_robot, parse_locks, parse_tendon_values, print_json, table
+
+RobotArg = Annotated[
+    str,
+    typer.Argument(help="preset name (paper-prototype, planar-6, planar-7, spatial-7) or robot YAML path"),
+]
+JsonOpt = Annotated[bool, typer.Option("--json", help="print JSON for machines")]
+
+
+def parse_vector3(text: str, *, what: str) -> np.ndarray:
+    """``0,-0.0196,0`` -> (3,) floats."""
+    parts = [p for p in text.replace(" ", "").split(",") if p]
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise CommandError(f"{what}: {text!r} is not three numbers (example: 0,-0.0196,0)") from None
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise CommandError(f"{what}: {text!r} needs three finite numbers x,y,z (example: 0,-0.0196,0)")
+    return np.array(values)
+
+
+def _paying_out(specs: list[str]) -> np.ndarray:
+    sign = np.ones(4)
+    for spec in specs:
+        for name in spec.split(","):
+            if name.strip():
+                try:
+                    sign[tendon_index(name)] = -1.0
+                except RtrError as exc:
+                    raise CommandError(f"--paying-out: {exc}") from None
+    return sign
+
+
+def _ideal_posture(
+    rb: Robot, start: RobotState, tension: np.ndarray, pulls: dict[int, float]
+) -> np.ndarray | None:
+    """The ideal model's posture for the same command (None where it has no answer)."""
+    try:
+        if pulls:
+            return ideal.step(rb, start, [], displacement_m=pulls, relative=True, relock=False).after.theta_rad
+        return ideal.force_control_angles(rb, start, tension)
+    except RtrError:
+        return None
+
+
+@app.command("statics")
+def statics_command(
+    robot: RobotArg,
+    lock: Annotated[
+        list[str] | None, typer.Option("--lock", help="locked joints, e.g. 3=16deg,2,4 (default angle 0°); others are free")
+    ] = None,
+    tension: Annotated[
+        list[str] | None, typer.Option("--tension", help="motor-side tension, e.g. t1=0.7085 (N); repeatable")
+    ] = None,
+    pull: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--pull",
+            help="displacement control, e.g. t2=5mm, counted from the start posture (locked joints "
+            "at their angles, free at 0°) as in `rtr pose`; the tension is then solved",
+        ),
+    ] = None,
+    paying_out: Annotated[
+        list[str] | None, typer.Option("--paying-out", help="tendons being paid out (friction hysteresis), e.g. t2")
+    ] = None,
+    mu: Annotated[float | None, typer.Option("--mu", help="friction coefficient (default: the robot's)")] = None,
+    tip_force: Annotated[
+        str | None, typer.Option("--tip-force", help="tip force x,y,z in N, e.g. 0,-0.0196,0")
+    ] = None,
+    force_frame: Annotated[
+        str, typer.Option("--force-frame", help="frame of --tip-force: world (base) or tip")
+    ] = "world",
+    gravity: Annotated[
+        str | None, typer.Option("--gravity", help="gravity x,y,z in m/s², e.g. 0,0,-9.81")
+    ] = None,
+    link_mass: Annotated[float, typer.Option("--link-mass", help="mass of each link, kg")] = 0.0,
+    tol: Annotated[float, typer.Option("--tol", help="residual tolerance, N·m")] = 1e-10,
+    plot: Annotated[
+        Path | None, typer.Option("--plot", help="figure: loaded posture over the ideal one, load drawn")
+    ] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Static equilibrium under tendon tensions/displacements, friction and loads (MODEL.md)."""
+    rb = get_robot(robot)
+    locks = parse_locks(rb, lock or [])
+    tensions = parse_tendon_values(tension or [], option="--tension", kind="tension")
+    pulls = parse_tendon_values(pull or [], option="--pull", kind="length")
+    both = set(tensions) & set(pulls)
+    if both:
+        raise CommandError(
+            f"{', '.join(TENDON_NAMES[k] for k in sorted(both))}: give a tendon either --tension or --pull, not both"
+        )
+    start = RobotState.from_locks(rb, locks)
+    t = np.zeros(4)
+    for k, v in tensions.items():
+        t[k] = v
+    d_start = displacements(rb, start.theta_rad)
+    disp = {k: float(d_start[k] + v) for k, v in pulls.items()}
+    force = parse_vector3(tip_force, what="--tip-force") if tip_force else None
+    grav = parse_vector3(gravity, what="--gravity") if gravity else None
+    if link_mass < 0:
+        raise CommandError(f"--link-mass: {link_mass} kg; it must be >= 0")
+    if link_mass > 0 and grav is None:
+        raise CommandError("--link-mass needs --gravity (e.g. --gravity 0,0,-9.81)")
+    res = statics.solve(
+        rb,
+        start.locked,
+        start.theta_rad,
+        tension_n=t,
+        displacement_m=disp,
+        motion_sign=_paying_out(paying_out or []),
+        mu=mu,
+        tip_force_n=force,
+        force_frame=force_frame,
+        gravity_m_s2=grav,
+        link_mass_kg=link_mass,
+        tol=tol,
+    )
+    ideal_theta = _ideal_posture(rb, start, t, pulls)
+    out: dict[str, Any] = {"robot": rb.name, **res.to_dict()}
+    out["ideal_theta_deg"] = None if ideal_theta is None else [float(v) for v in np.degrees(ideal_theta)]
+    if plot is not None:
+        out["plot"] = str(_plot(rb, res, ideal_theta, plot))
+    if as_json:
+        print_json(out)
+        return
+    stops = set(res.at_stop)
+    rows = [
+        (
+            j + 1,
+            rb.axis_names[j],
+            "locked" if start.locked[j] else "free",
+            float(res.theta_deg[j]),
+            "-" if ideal_theta is None else float(np.degrees(ideal_theta[j])),
+            "at stop" if (j + 1) in stops else "",
+        )
+        for j in range(rb.n_joints)
+    ]
+    console.print(
+        table(
+            f"{rb.name}: statics (μ = {res.mu:g}, tip force {res.force_frame}-fixed)",
+            ["joint", "axis", "state", "theta_deg", "ideal_deg", "stop"],
+            rows,
+        )
+    )
+    trows = []
+    for k, name in enumerate(TENDON_NAMES):
+        mode = "displacement" if name in res.controlled else "force"
+        if name in res.slack:
+            mode += ", slack"
+        trows.append(
+            (
+                name,
+                mode,
+                "paying out" if res.motion_sign[k] < 0 else "pulling in",
+                float(res.tension_n[k]),
+                float(res.segment_tension_n[k, -1]),
+                float(res.displacement_m[k] * 1e3),
+            )
+        )
+    console.print(
+        table(
+            "tendons",
+            ["tendon", "control", "motion", "tension_n", "distal_tension_n", "displacement_mm"],
+            trows,
+        )
+    )
+    tp = res.tip_position_m * 1e3
+    eig = min(res.stiffness_eigenvalues) if res.stiffness_eigenvalues else float("nan")
+    console.print(
+        f"tip position: ({tp[0]:.4f}, {tp[1]:.4f}, {tp[2]:.4f}) mm   residual {res.residual_nm:.2e} N·m "
+        f"after {res.iterations} iterations   {'stable' if res.stable else 'UNSTABLE'} "
+        f"(smallest stiffness eigenvalue {eig:.4g} N·m/rad)"
+    )
+    if plot is not None:
+        console.print(f"figure: {out['plot']}")
+
+
+def _plot(rb: Robot, res: statics.StaticsResult, ideal_theta: np.ndarray | None, path: Path) -> Path:
+    from ..kinematics import link_frames
+    from ..plotting import _legend_handles, draw_posture, new_posture_figure, projections, save
+
+    title = f"{rb.name}: statics (μ = {res.mu:g})"
+    fig, axs = new_posture_figure(rb, title=title)
+    frames = link_frames(rb, res.theta_rad)
+    force = res.tip_force_n if res.force_frame == "world" else frames[-1, :3, :3] @ res.tip_force_n
+    fmag = float(np.linalg.norm(force))
+    reach = rb.total_length_m * 1e3
+    for ax, (h, v, _) in zip(axs, projections(rb), strict=True):
+        if ideal_theta is not None:
+            draw_posture(
+                ax, rb, ideal_theta, res.locked, plane=(h, v), color="#999999", alpha=0.6, show_joints=False, linestyle="--"
+            )
+        draw_posture(ax, rb, res.theta_rad, res.locked, plane=(h, v), color="#1b7837")
+        if fmag > 0:
+            tip = res.tip_position_m * 1e3
+            scale = 0.25 * reach / fmag
+            ax.annotate(
+                "",
+                xy=(tip[h] + force[h] * scale, tip[v] + force[v] * scale),
+                xytext=(tip[h], tip[v]),
+                arrowprops={"arrowstyle": "-|>", "color": "#c51b7d", "lw": 2},
+            )
+        if np.any(res.gravity_m_s2 != 0):
+            g = res.gravity_m_s2 / np.linalg.norm(res.gravity_m_s2)
+            x0, y0 = 0.75 * reach, 0.85 * reach
+            ax.annotate(
+                "g",
+                xy=(x0 + g[h] * 0.15 * reach, y0 + g[v] * 0.15 * reach),
+                xytext=(x0, y0),
+                arrowprops={"arrowstyle": "-|>", "color": "#542788"},
+                color="#542788",
+            )
+    from matplotlib.lines import Line2D
+
+    handles = _legend_handles()
+    handles.append(Line2D([], [], color="#1b7837", lw=2.5, label="loaded (statics)"))
+    if ideal_theta is not None:
+        handles.append(Line2D([], [], color="#999999", linestyle="--", label="ideal (μ = 0, no load)"))
+    if fmag > 0:
+        handles.append(
+            Line2D([], [], color="#c51b7d", marker=">", label=f"tip force {fmag:.4g} N ({res.force_frame}-fixed)")
+        )
+    axs[0].legend(handles=handles, loc="lower left", fontsize=8, framealpha=0.9)
+    return save(fig, path)
