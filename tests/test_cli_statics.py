@@ -78,3 +78,25 @@ def test_statics_bad_input_is_one_line(capsys):
     assert err.startswith("error: --tip-force") and err.count("\n") == 1
     assert run(["statics", "planar-7", "--tension", "t1=1", "--pull", "t1=1mm"]) == 2
     assert "either --tension or --pull" in capsys.readouterr().err
+
+
+def test_stiffness_closed_form_and_cli(capsys, tmp_path):
+    from rtrkit import Robot
+    from rtrkit.stiffness import lock_pattern_stiffness
+
+    rb = Robot.load("planar-7")
+    # straight, unloaded, all free: lateral compliance Σ (tip z − joint z)² / K
+    z_tip = rb.total_length_m
+    z_joint = rb.d3 + rb.pitch_m * np.arange(7)
+    closed = 1.0 / (np.sum((z_tip - z_joint) ** 2) / 0.01)
+    rows = lock_pattern_stiffness(rb, {"free": {}, "1-5 locked": {j: 0.0 for j in range(1, 6)}, "all": {j: 0.0 for j in range(1, 8)}})
+    np.testing.assert_allclose(rows[0].directional_stiffness[0], closed, rtol=1e-12)
+    closed_2 = 1.0 / (np.sum((z_tip - z_joint[5:]) ** 2) / 0.01)
+    np.testing.assert_allclose(rows[1].directional_stiffness[0], closed_2, rtol=1e-12)
+    assert np.all(np.isinf(rows[2].directional_stiffness))  # every joint rigidly locked
+    out = tmp_path / "k.png"
+    data = _json(capsys, ["stiffness", "paper-prototype", "--tension", "t1=0.3", "--plot", str(out), "--json"])
+    assert out.stat().st_size > 10_000 and len(data["patterns"]) == 5
+    assert data["patterns"][0]["axes"] == ["x", "y", "z", "rot x", "rot y", "rot z"]
+    assert run(["stiffness", "planar-7", "--pattern", "none", "--pattern", "2,4"]) == 0
+    assert "tip stiffness" in capsys.readouterr().out

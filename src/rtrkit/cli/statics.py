@@ -240,3 +240,82 @@ def _plot(rb: Robot, res: statics.StaticsResult, ideal_theta: np.ndarray | None,
         )
     axs[0].legend(handles=handles, loc="lower left", fontsize=8, framealpha=0.9)
     return save(fig, path)
+
+
+@app.command("stiffness")
+def stiffness_command(
+    robot: RobotArg,
+    pattern: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--pattern",
+            help="a lock pattern to compare, e.g. 'none' or 2,4,6 or 3=16deg,5 (repeatable; "
+            "default: a representative set)",
+        ),
+    ] = None,
+    tension: Annotated[
+        list[str] | None, typer.Option("--tension", help="motor-side tensions, e.g. t1=0.3 (N)")
+    ] = None,
+    tip_force: Annotated[
+        str | None, typer.Option("--tip-force", help="world-fixed tip force x,y,z in N")
+    ] = None,
+    mu: Annotated[float | None, typer.Option("--mu", help="friction coefficient (default: the robot's)")] = None,
+    plot: Annotated[Path | None, typer.Option("--plot", help="bar chart of the tip stiffness per pattern")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Tip stiffness of lock patterns side by side (compliance at each equilibrium)."""
+    from rich.progress import track
+
+    from ..stiffness import default_patterns, lock_pattern_stiffness, plot_stiffness
+
+    rb = get_robot(robot)
+    if pattern:
+        patterns: dict[str, dict[int, float]] = {}
+        for spec in pattern:
+            patterns[spec] = {} if spec.strip().lower() in ("none", "free", "") else parse_locks(rb, [spec])
+    else:
+        patterns = default_patterns(rb)
+    t = np.zeros(4)
+    for k, v in parse_tendon_values(tension or [], option="--tension", kind="tension").items():
+        t[k] = v
+    force = parse_vector3(tip_force, what="--tip-force") if tip_force else None
+    rows = []
+    for name in track(list(patterns), description="solving lock patterns", disable=as_json, console=console):
+        rows += lock_pattern_stiffness(rb, {name: patterns[name]}, tension_n=t, tip_force_n=force, mu=mu)
+    out: dict[str, Any] = {
+        "robot": rb.name,
+        "tension_n": {k: float(v) for k, v in zip(TENDON_NAMES, t, strict=True)},
+        "patterns": [
+            {
+                "name": r.name,
+                "locked_joints": sorted(r.locks_deg),
+                "lock_deg": {str(j): a for j, a in sorted(r.locks_deg.items())},
+                "axes": list(r.labels),
+                "directional_stiffness": [None if not np.isfinite(v) else float(v) for v in r.directional_stiffness],
+                "compliance": r.compliance,
+                "theta_deg": [float(v) for v in r.result.theta_deg],
+                "tip_position_m": [float(v) for v in r.result.tip_position_m],
+                "stable": r.result.stable,
+                "at_stop": list(r.result.at_stop),
+            }
+            for r in rows
+        ],
+    }
+    if plot is not None:
+        out["plot"] = plot_stiffness(rb, rows, str(plot))
+    if as_json:
+        print_json(out)
+        return
+    labels = rows[0].labels
+    trans = [i for i, lab in enumerate(labels) if not lab.startswith("rot")]
+    cols = ["pattern", "locked", "free"] + [f"k_{labels[i]} N/m" for i in trans] + ["stable"]
+    body = []
+    for r in rows:
+        body.append(
+            [r.name, ",".join(str(j) for j in sorted(r.locks_deg)) or "-", r.n_free]
+            + ["rigid" if not np.isfinite(r.directional_stiffness[i]) else float(r.directional_stiffness[i]) for i in trans]
+            + [r.result.stable]
+        )
+    console.print(table(f"{rb.name}: tip stiffness 1/C_ii by lock pattern (rotations: --json)", cols, body))
+    if plot is not None:
+        console.print(f"figure: {out['plot']}")
