@@ -82,6 +82,12 @@ def form_derivs(theta: float, form: int, d1: float, d3: float, r: float) -> tupl
 
 
 @jit
+def workspace_size(n: int) -> int:
+    """Scratch floats :func:`evaluate` needs for n joints."""
+    return 12 * (n + 1) + 16 * n + 9
+
+
+@jit
 def evaluate(
     theta: np.ndarray,
     tension: np.ndarray,
@@ -93,9 +99,11 @@ def evaluate(
     dres_dt: np.ndarray,
     length: np.ndarray,
     dlen: np.ndarray,
+    ws: np.ndarray,
 ) -> None:
-    """Joint residuals (n,), their Jacobian (n, n), ∂res/∂T (n, 4), tendon lengths (4,)
-    and ∂length/∂θ (n, 4) at ``theta`` (n,) with motor tensions ``tension`` (4,)."""
+    """Joint residuals (n,), their Jacobian (n, n; accumulated into, zero it first),
+    ∂res/∂T (n, 4), tendon lengths (4,) and ∂length/∂θ (n, 4) at ``theta`` (n,) with
+    motor tensions ``tension`` (4,). ``ws``: scratch of :func:`workspace_size` floats."""
     n = ip[0]
     tipframe = ip[2]
     axis = ip[HDR_I : HDR_I + n]
@@ -114,8 +122,23 @@ def evaluate(
     mass = fp[o + 2 * n + 10 : o + 3 * n + 10]
 
     # ---- frames: rotation columns of link j (j = 0..n) and origins --------------------
-    rot = np.empty((n + 1, 3, 3))
-    org = np.empty((n + 1, 3))
+    o1 = 9 * (n + 1)
+    o2 = o1 + 3 * (n + 1)
+    o3 = o2 + 3 * n
+    o4 = o3 + 3 * n
+    o5 = o4 + 3 * n
+    rot = ws[:o1].reshape((n + 1, 3, 3))
+    org = ws[o1:o2].reshape((n + 1, 3))
+    om = ws[o2:o3].reshape((n, 3))
+    lever = ws[o3:o4].reshape((n, 3))
+    dmass = ws[o4:o5].reshape((n, 3))
+    fo = ws[o5 : o5 + n]
+    fx = ws[o5 + n : o5 + 2 * n]
+    go = ws[o5 + 2 * n : o5 + 3 * n]
+    gd = ws[o5 + 3 * n : o5 + 4 * n]
+    ptip = ws[o5 + 4 * n : o5 + 4 * n + 3]
+    fw = ws[o5 + 4 * n + 3 : o5 + 4 * n + 6]
+    wsum = ws[o5 + 4 * n + 6 : o5 + 4 * n + 9]
     for a in range(3):
         for b in range(3):
             rot[0, a, b] = 1.0 if a == b else 0.0
@@ -138,12 +161,9 @@ def evaluate(
                 rot[j + 1, a, 1] = y
                 rot[j + 1, a, 2] = s * x + c * z
     # joint axes in the world, tip point, world force
-    om = np.empty((n, 3))
     for j in range(n):
         for a in range(3):
             om[j, a] = rot[j + 1, a, axis[j]]
-    ptip = np.empty(3)
-    fw = np.empty(3)
     for a in range(3):
         ptip[a] = org[n, a] + tip * rot[n, a, 2]
     if tipframe == 1:
@@ -153,10 +173,9 @@ def evaluate(
         for a in range(3):
             fw[a] = force[a]
     # X[b] = P - o_b (lever of the tip force about joint b); D[b] = Σ_{j>=b} m_j (c_j - o_b)
-    lever = np.empty((n, 3))
-    dmass = np.zeros((n, 3))
     msum = 0.0
-    wsum = np.zeros(3)
+    for a in range(3):
+        wsum[a] = 0.0
     for b in range(n - 1, -1, -1):
         msum += mass[b]
         for a in range(3):
@@ -220,10 +239,6 @@ def evaluate(
     # ---- Jacobian of the load moments ------------------------------------------------------
     # world-fixed force F at lever X_b: ∂τ_n/∂θ_m = (F·ω_b)(ω_a·X_b) − (F·X_b)(ω_a·ω_b),
     # a = min(n, m), b = max(n, m); the same with (g, D_b) for gravity.
-    fo = np.empty(n)
-    fx = np.empty(n)
-    go = np.empty(n)
-    gd = np.empty(n)
     for b in range(n):
         fo[b] = fw[0] * om[b, 0] + fw[1] * om[b, 1] + fw[2] * om[b, 2]
         fx[b] = fw[0] * lever[b, 0] + fw[1] * lever[b, 1] + fw[2] * lever[b, 2]
@@ -250,6 +265,123 @@ def evaluate(
 
 
 @jit
+def _assemble(
+    theta: np.ndarray,
+    tension: np.ndarray,
+    ip: np.ndarray,
+    fp: np.ndarray,
+    want_jac: bool,
+    col_of_var: np.ndarray,
+    col_of_t: np.ndarray,
+    big_r: np.ndarray,
+    big_a: np.ndarray,
+    res: np.ndarray,
+    jac: np.ndarray,
+    dres_dt: np.ndarray,
+    length: np.ndarray,
+    dlen: np.ndarray,
+    ws: np.ndarray,
+) -> float:
+    """Reduced residual (q,) and (if ``want_jac``) Jacobian (q, q) over the active
+    unknowns; returns the squared 2-norm of the residual."""
+    n = ip[0]
+    nvar = ip[1]
+    var_index = ip[HDR_I + n : HDR_I + 2 * n]
+    len_scale = fp[7]
+    avail = fp[HDR_F + 3 * n + 10 + nvar : HDR_F + 3 * n + 14 + nvar]
+    q = big_r.size
+    if want_jac:
+        jac[:, :] = 0.0
+    evaluate(theta, tension, ip, fp, want_jac, res, jac, dres_dt, length, dlen, ws)
+    big_r[:] = 0.0
+    if want_jac:
+        big_a[:, :] = 0.0
+    for i in range(n):
+        vi = var_index[i]
+        if vi < 0:
+            continue
+        row = col_of_var[vi]
+        if row < 0:
+            continue
+        big_r[row] += res[i]
+        if want_jac:
+            for m in range(n):
+                vm = var_index[m]
+                if vm < 0:
+                    continue
+                col = col_of_var[vm]
+                if col >= 0:
+                    big_a[row, col] += jac[i, m]
+            for k in range(4):
+                if col_of_t[k] >= 0:
+                    big_a[row, col_of_t[k]] += dres_dt[i, k]
+    for k in range(4):
+        row = col_of_t[k]
+        if row < 0:
+            continue
+        big_r[row] = len_scale * (length[k] - avail[k])
+        if want_jac:
+            for m in range(n):
+                vm = var_index[m]
+                if vm < 0:
+                    continue
+                col = col_of_var[vm]
+                if col >= 0:
+                    big_a[row, col] += len_scale * dlen[m, k]
+    merit = 0.0
+    for i in range(q):
+        merit += big_r[i] * big_r[i]
+    return merit
+
+
+@jit
+def _max_abs(x: np.ndarray) -> float:
+    out = 0.0
+    for i in range(x.size):
+        out = max(out, abs(x[i]))
+    return out
+
+
+@jit
+def _lu_solve(mat: np.ndarray, rhs: np.ndarray) -> bool:
+    """Solve mat x = rhs in place (rhs becomes x) by Gaussian elimination with partial
+    pivoting; False when singular."""
+    q = rhs.size
+    for c in range(q):
+        p = c
+        best = abs(mat[c, c])
+        for rr in range(c + 1, q):
+            if abs(mat[rr, c]) > best:
+                best = abs(mat[rr, c])
+                p = rr
+        if best < 1e-300:
+            return False
+        if p != c:
+            for cc in range(q):
+                tmp = mat[c, cc]
+                mat[c, cc] = mat[p, cc]
+                mat[p, cc] = tmp
+            tmp = rhs[c]
+            rhs[c] = rhs[p]
+            rhs[p] = tmp
+        for rr in range(c + 1, q):
+            fct = mat[rr, c] / mat[c, c]
+            if fct != 0.0:
+                for cc in range(c, q):
+                    mat[rr, cc] -= fct * mat[c, cc]
+                rhs[rr] -= fct * rhs[c]
+    for c in range(q - 1, -1, -1):
+        acc = rhs[c]
+        for cc in range(c + 1, q):
+            acc -= mat[c, cc] * rhs[cc]
+        rhs[c] = acc / mat[c, c]
+    for c in range(q):
+        if not math.isfinite(rhs[c]):
+            return False
+    return True
+
+
+@jit
 def newton(
     theta: np.ndarray,
     tension: np.ndarray,
@@ -258,19 +390,19 @@ def newton(
     var_state: np.ndarray,
     disp_state: np.ndarray,
     info: np.ndarray,
+    ws: np.ndarray,
 ) -> int:
     """Damped Newton on the active unknowns (free vars and taut displaced tendons).
 
-    ``info``: [residual, iterations so far (accumulated)]. Returns a status code.
+    ``info``: [residual, iterations so far (accumulated)]. Returns a status code. The
+    Jacobian is only formed where another step is needed.
     """
     n = ip[0]
     nvar = ip[1]
     max_iter = ip[3]
     var_index = ip[HDR_I + n : HDR_I + 2 * n]
     tol = fp[6]
-    len_scale = fp[7]
     var_lim = fp[HDR_F + 3 * n + 10 : HDR_F + 3 * n + 10 + nvar]
-    avail = fp[HDR_F + 3 * n + 10 + nvar : HDR_F + 3 * n + 14 + nvar]
     col_of_var = np.full(nvar, -1, dtype=np.int64)
     col_of_t = np.full(4, -1, dtype=np.int64)
     q = 0
@@ -292,97 +424,30 @@ def newton(
     th_trial = np.empty(n)
     t_trial = np.empty(4)
     r_trial = np.zeros(q)
+    dx = np.empty(q)
     if q == 0:
-        evaluate(theta, tension, ip, fp, False, res, jac, dres_dt, length, dlen)
         info[0] = 0.0
         return 0
+    merit = _assemble(theta, tension, ip, fp, True, col_of_var, col_of_t, big_r, big_a, res, jac, dres_dt, length, dlen, ws)
+    norm = _max_abs(big_r)
     for it in range(max_iter + 1):
-        jac[:, :] = 0.0
-        evaluate(theta, tension, ip, fp, True, res, jac, dres_dt, length, dlen)
-        big_r[:] = 0.0
-        big_a[:, :] = 0.0
-        for i in range(n):
-            vi = var_index[i]
-            if vi < 0:
-                continue
-            row = col_of_var[vi]
-            if row < 0:
-                continue
-            big_r[row] += res[i]
-            for m in range(n):
-                vm = var_index[m]
-                if vm < 0:
-                    continue
-                col = col_of_var[vm]
-                if col >= 0:
-                    big_a[row, col] += jac[i, m]
-            for k in range(4):
-                if col_of_t[k] >= 0:
-                    big_a[row, col_of_t[k]] += dres_dt[i, k]
-        for k in range(4):
-            row = col_of_t[k]
-            if row < 0:
-                continue
-            big_r[row] = len_scale * (length[k] - avail[k])
-            for m in range(n):
-                vm = var_index[m]
-                if vm < 0:
-                    continue
-                col = col_of_var[vm]
-                if col >= 0:
-                    big_a[row, col] += len_scale * dlen[m, k]
-        norm = 0.0
-        merit = 0.0
-        for i in range(q):
-            norm = max(norm, abs(big_r[i]))
-            merit += big_r[i] * big_r[i]
         info[0] = norm
         if norm <= tol:
             return 0
         if it == max_iter:
             break
         info[1] += 1.0
-        # solve big_a dx = -big_r (Gaussian elimination with partial pivoting)
-        dx = -big_r.copy()
-        mat = big_a.copy()
-        for c in range(q):
-            p = c
-            best = abs(mat[c, c])
-            for rr in range(c + 1, q):
-                if abs(mat[rr, c]) > best:
-                    best = abs(mat[rr, c])
-                    p = rr
-            if best < 1e-300:
-                return 2
-            if p != c:
-                for cc in range(q):
-                    tmp = mat[c, cc]
-                    mat[c, cc] = mat[p, cc]
-                    mat[p, cc] = tmp
-                tmp = dx[c]
-                dx[c] = dx[p]
-                dx[p] = tmp
-            for rr in range(c + 1, q):
-                fct = mat[rr, c] / mat[c, c]
-                if fct != 0.0:
-                    for cc in range(c, q):
-                        mat[rr, cc] -= fct * mat[c, cc]
-                    dx[rr] -= fct * dx[c]
-        for c in range(q - 1, -1, -1):
-            acc = dx[c]
-            for cc in range(c + 1, q):
-                acc -= mat[c, cc] * dx[cc]
-            dx[c] = acc / mat[c, c]
-        if not np.all(np.isfinite(dx)):
+        for i in range(q):
+            dx[i] = -big_r[i]
+        if not _lu_solve(big_a, dx):
             return 2
         # cap the angle step at 0.3 rad (keeps the first steps inside the model's domain)
         amax = 0.0
         for v in range(nvar):
             if col_of_var[v] >= 0:
                 amax = max(amax, abs(dx[col_of_var[v]]))
-        scale = 1.0 if amax <= 0.3 else 0.3 / amax
-        alpha = scale
-        accepted = False
+        alpha = 1.0 if amax <= 0.3 else 0.3 / amax
+        m2 = merit
         for _ls in range(40):
             for i in range(n):
                 th_trial[i] = theta[i]
@@ -393,26 +458,11 @@ def newton(
                 t_trial[k] = tension[k]
                 if col_of_t[k] >= 0:
                     t_trial[k] = tension[k] + alpha * dx[col_of_t[k]]
-            evaluate(th_trial, t_trial, ip, fp, False, res, jac, dres_dt, length, dlen)
-            r_trial[:] = 0.0
-            for i in range(n):
-                vi = var_index[i]
-                if vi >= 0 and col_of_var[vi] >= 0:
-                    r_trial[col_of_var[vi]] += res[i]
-            for k in range(4):
-                if col_of_t[k] >= 0:
-                    r_trial[col_of_t[k]] = len_scale * (length[k] - avail[k])
-            m2 = 0.0
-            for i in range(q):
-                m2 += r_trial[i] * r_trial[i]
+            m2 = _assemble(th_trial, t_trial, ip, fp, False, col_of_var, col_of_t, r_trial, big_a, res, jac, dres_dt, length, dlen, ws)
             if m2 <= (1.0 - 1e-4 * alpha) * merit or m2 == 0.0:
-                accepted = True
                 break
             alpha *= 0.5
-        if not accepted:
-            # no descent along the Newton direction: the smallest step was taken; the
-            # iteration limit reports a stall
-            pass
+        # (without descent the smallest step is taken; the iteration limit reports a stall)
         for i in range(n):
             theta[i] = th_trial[i]
         for k in range(4):
@@ -427,6 +477,12 @@ def newton(
                 hit = True
         if hit:
             return 4
+        norm = _max_abs(r_trial)
+        if norm <= tol:
+            info[0] = norm
+            return 0
+        merit = _assemble(theta, tension, ip, fp, True, col_of_var, col_of_t, big_r, big_a, res, jac, dres_dt, length, dlen, ws)
+        norm = _max_abs(big_r)
     return 1
 
 
@@ -458,6 +514,7 @@ def solve_one(
     length = np.empty(4)
     dlen = np.empty((n, 4))
     qsum = np.zeros(max(nvar, 1))
+    ws = np.empty(workspace_size(n))
     info[1] = 0.0
     for _outer in range(4 * (nvar + 4) + 8):
         for i in range(n):
@@ -467,7 +524,7 @@ def solve_one(
         for k in range(4):
             if disp_state[k] == 2:
                 tension[k] = 0.0
-        status = newton(theta, tension, ip, fp, var_state, disp_state, info)
+        status = newton(theta, tension, ip, fp, var_state, disp_state, info, ws)
         if status == 4:
             continue
         if status != 0:
@@ -485,7 +542,16 @@ def solve_one(
                 changed = True
         if changed:
             continue
-        evaluate(theta, tension, ip, fp, False, res, jac, dres_dt, length, dlen)
+        constrained = False
+        for v in range(nvar):
+            if var_state[v] != 0:
+                constrained = True
+        for k in range(4):
+            if disp_state[k] == 2:
+                constrained = True
+        if not constrained:
+            return 0
+        evaluate(theta, tension, ip, fp, False, res, jac, dres_dt, length, dlen, ws)
         qsum[:] = 0.0
         for i in range(n):
             vi = var_index[i]

@@ -342,6 +342,7 @@ def _evaluate(prob: _Problem, theta: FloatArray, tension: FloatArray) -> tuple[F
         dres,
         length,
         dlen,
+        np.empty(_k.workspace_size(n)),
     )
     return res, jac, dres, length, dlen
 
