@@ -446,9 +446,10 @@ def test_buckling_is_reported_as_unstable():
 
 def test_non_convergence_raises_with_residual_and_best():
     with pytest.raises(ConvergenceError) as info:
-        statics.solve(PROTO, np.zeros(7, bool), np.zeros(7), tension_n=[0.6, 0, 0.5, 0], max_iter=1)
+        # a tolerance below rounding (1e-30 N·m) cannot be met: every fallback fails too
+        statics.solve(PROTO, np.zeros(7, bool), np.zeros(7), tension_n=[0.6, 0, 0.5, 0], tol=1e-30, max_iter=3)
     err = info.value
-    assert err.residual > 1e-10
+    assert err.residual > 1e-30 and err.residual < 1e-12  # the best iterate is close
     assert isinstance(err.best, statics.StaticsResult) and not err.best.converged
     assert err.best.theta_rad.shape == (7,)
 
@@ -578,3 +579,13 @@ def test_tip_compliance_matches_finite_differences(robot):
         # central differences with h = 1e-5 N on a compliance of ~1 m/N: error ~h² ≈ 1e-10
         np.testing.assert_allclose(comp.matrix[:3, :3], fd, rtol=1e-5, atol=1e-9)
         assert comp.matrix.shape == (6, 6)
+
+
+def test_prepared_solve_equals_solve():
+    locked = np.array([0, 0, 1, 0, 0, 0, 0], bool)
+    fast = statics.PreparedSolve(PROTO, locked, np.zeros(7), tension_n=[0.5, 0, 0.3, 0])
+    for force in ([0, -0.0196, 0], [0.01, 0, 0]):
+        theta, tension, resid, ok = fast(tip_force_n=force)
+        ref = statics.solve(PROTO, locked, np.zeros(7), tension_n=[0.5, 0, 0.3, 0], tip_force_n=force)
+        assert ok and resid <= 1e-10
+        np.testing.assert_allclose(theta, ref.theta_rad, atol=1e-12)

@@ -430,6 +430,7 @@ def newton(
         return 0
     merit = _assemble(theta, tension, ip, fp, True, col_of_var, col_of_t, big_r, big_a, res, jac, dres_dt, length, dlen, ws)
     norm = _max_abs(big_r)
+    poor = 0
     for it in range(max_iter + 1):
         info[0] = norm
         if norm <= tol:
@@ -463,6 +464,10 @@ def newton(
                 break
             alpha *= 0.5
         # (without descent the smallest step is taken; the iteration limit reports a stall)
+        if alpha < 0.1:
+            poor += 1
+            if poor >= 8:
+                return 1  # stalled: solve_one falls back to pseudo-transient continuation
         for i in range(n):
             theta[i] = th_trial[i]
         for k in range(4):
@@ -487,7 +492,97 @@ def newton(
 
 
 @jit
-def solve_one(
+def ptc(
+    theta: np.ndarray,
+    tension: np.ndarray,
+    ip: np.ndarray,
+    fp: np.ndarray,
+    var_state: np.ndarray,
+    disp_state: np.ndarray,
+    info: np.ndarray,
+    ws: np.ndarray,
+    max_steps: int,
+) -> int:
+    """Pseudo-transient continuation, the fallback when plain Newton stalls: steps
+    ``(A + λ I_θ) dx = −r`` with λ, a fictitious spring to the current iterate, starting
+    at the mean joint stiffness and shrinking with the residual (switched evolution
+    relaxation), so the iteration follows the damped motion toward a stable equilibrium
+    and becomes Newton's method near it. Same status codes as :func:`newton`."""
+    n = ip[0]
+    nvar = ip[1]
+    var_index = ip[HDR_I + n : HDR_I + 2 * n]
+    tol = fp[6]
+    kscale = fp[7] * fp[2]  # len_scale · r = mean joint stiffness
+    var_lim = fp[HDR_F + 3 * n + 10 : HDR_F + 3 * n + 10 + nvar]
+    col_of_var = np.full(nvar, -1, dtype=np.int64)
+    col_of_t = np.full(4, -1, dtype=np.int64)
+    q = 0
+    for v in range(nvar):
+        if var_state[v] == 0:
+            col_of_var[v] = q
+            q += 1
+    nang = q
+    for k in range(4):
+        if disp_state[k] == 1:
+            col_of_t[k] = q
+            q += 1
+    res = np.empty(n)
+    jac = np.zeros((n, n))
+    dres_dt = np.empty((n, 4))
+    length = np.empty(4)
+    dlen = np.empty((n, 4))
+    big_r = np.zeros(q)
+    big_a = np.zeros((q, q))
+    dx = np.empty(q)
+    if q == 0:
+        info[0] = 0.0
+        return 0
+    lam = kscale
+    _assemble(theta, tension, ip, fp, True, col_of_var, col_of_t, big_r, big_a, res, jac, dres_dt, length, dlen, ws)
+    norm = _max_abs(big_r)
+    for _step in range(max_steps):
+        info[0] = norm
+        if norm <= tol:
+            return 0
+        info[1] += 1.0
+        for i in range(q):
+            dx[i] = -big_r[i]
+        for i in range(nang):
+            big_a[i, i] += lam
+        if not _lu_solve(big_a, dx):
+            lam *= 10.0
+            _assemble(theta, tension, ip, fp, True, col_of_var, col_of_t, big_r, big_a, res, jac, dres_dt, length, dlen, ws)
+            continue
+        amax = 0.0
+        for i in range(nang):
+            amax = max(amax, abs(dx[i]))
+        scale = 1.0 if amax <= 0.1 else 0.1 / amax
+        for i in range(n):
+            vi = var_index[i]
+            if vi >= 0 and col_of_var[vi] >= 0:
+                theta[i] += scale * dx[col_of_var[vi]]
+        for k in range(4):
+            if col_of_t[k] >= 0:
+                tension[k] += scale * dx[col_of_t[k]]
+        hit = False
+        for i in range(n):
+            vi = var_index[i]
+            if vi >= 0 and var_state[vi] == 0 and abs(theta[i]) > var_lim[vi]:
+                var_state[vi] = 1 if theta[i] > 0 else -1
+                hit = True
+        if hit:
+            return 4
+        _assemble(theta, tension, ip, fp, True, col_of_var, col_of_t, big_r, big_a, res, jac, dres_dt, length, dlen, ws)
+        new = _max_abs(big_r)
+        ratio = new / norm if norm > 0 else 1.0
+        lam = min(max(lam * ratio, 1e-14 * kscale), 1e6 * kscale)
+        norm = new
+    info[0] = norm
+    return 1
+
+
+@jit
+def _active_set(
     theta: np.ndarray,
     tension: np.ndarray,
     ip: np.ndarray,
@@ -515,7 +610,8 @@ def solve_one(
     dlen = np.empty((n, 4))
     qsum = np.zeros(max(nvar, 1))
     ws = np.empty(workspace_size(n))
-    info[1] = 0.0
+    th_start = np.empty(n)
+    t_start = np.empty(4)
     for _outer in range(4 * (nvar + 4) + 8):
         for i in range(n):
             vi = var_index[i]
@@ -524,7 +620,18 @@ def solve_one(
         for k in range(4):
             if disp_state[k] == 2:
                 tension[k] = 0.0
+        for i in range(n):
+            th_start[i] = theta[i]
+        for k in range(4):
+            t_start[k] = tension[k]
         status = newton(theta, tension, ip, fp, var_state, disp_state, info, ws)
+        if status == 1 or status == 2:
+            # Newton stalled: restart from the same point with pseudo-transient continuation
+            for i in range(n):
+                theta[i] = th_start[i]
+            for k in range(4):
+                tension[k] = t_start[k]
+            status = ptc(theta, tension, ip, fp, var_state, disp_state, info, ws, 20 * ip[3])
         if status == 4:
             continue
         if status != 0:
@@ -614,3 +721,54 @@ def solve_many(
         status[b] = solve_one(
             thetas[b], tensions[b], ip, f, var_states[b], disp_states[b], infos[b]
         )
+
+
+@jit
+def solve_one(
+    theta: np.ndarray,
+    tension: np.ndarray,
+    ip: np.ndarray,
+    fp: np.ndarray,
+    var_state: np.ndarray,
+    disp_state: np.ndarray,
+    info: np.ndarray,
+) -> int:
+    """Solve one equilibrium (see :func:`_active_set`); where that fails from the given
+    start, ramp the loads (tip force, gravity, force-controlled tensions, displacements)
+    up in 8 stages from the same start, each stage starting from the last.
+
+    theta (n,), tension (4,): start in, solution out. var_state (nvar,): 0 free, ±1 at
+    the ± stop (in/out). disp_state (4,): 0 force-controlled, 1 taut, 2 slack (in/out).
+    info (3,): residual, iterations.
+    """
+    n = ip[0]
+    nvar = ip[1]
+    info[1] = 0.0
+    th0 = theta.copy()
+    t0 = tension.copy()
+    vs0 = var_state.copy()
+    ds0 = disp_state.copy()
+    status = _active_set(theta, tension, ip, fp, var_state, disp_state, info)
+    if status == 0:
+        return 0
+    o_load = HDR_F + 2 * n + 4
+    o_avail = HDR_F + 3 * n + 10 + nvar
+    straight = n * fp[3]
+    fr = fp.copy()
+    theta[:] = th0
+    var_state[:] = vs0
+    disp_state[:] = ds0
+    for stage in range(1, 9):
+        s = stage / 8.0
+        for a in range(6):
+            fr[o_load + a] = s * fp[o_load + a]
+        for k in range(4):
+            fr[o_avail + k] = straight + s * (fp[o_avail + k] - straight)
+            if disp_state[k] == 0:
+                tension[k] = s * t0[k]
+            elif stage == 1:
+                tension[k] = 0.0
+        status = _active_set(theta, tension, ip, fr, var_state, disp_state, info)
+        if status != 0:
+            return status
+    return status

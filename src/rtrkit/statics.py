@@ -45,6 +45,7 @@ ForceFrame = Literal["world", "tip"]
 
 __all__ = [
     "BatchStaticsResult",
+    "PreparedSolve",
     "StaticsResult",
     "equilibrium_residual",
     "has_compiled_kernel",
@@ -499,10 +500,7 @@ def solve(
         tol=tol,
         max_iter=max_iter,
     )
-    out = _run(prob, prob.theta0, prob.tension0)
-    if out[5] != 0:
-        out = _continuation(prob, out)
-    th, tn, vs, ds, info, status = out
+    th, tn, vs, ds, info, status = _run(prob, prob.theta0, prob.tension0)
     result = _result(prob, th, tn, vs, ds, info, status)
     if status != 0:
         raise ConvergenceError(
@@ -514,35 +512,56 @@ def solve(
     return result
 
 
-def _continuation(prob: _Problem, first: tuple[Any, ...]) -> tuple[Any, ...]:
-    """Fallback when Newton fails from the given start: retry from the straight posture,
-    then ramp the loads (tensions, displacements, tip force, gravity) in 8 steps."""
-    start = prob.theta0.copy()
-    start[prob.var_index >= 0] = 0.0
-    out = _run(prob, start, prob.tension0)
-    if out[5] == 0:
-        return out
-    best = first if first[4][0] <= out[4][0] else out
-    robot = prob.robot
-    n = robot.n_joints
-    o = _k.HDR_F
-    th = start
-    tn = prob.tension0.copy()
-    total_iter = 0.0
-    for s in np.linspace(0.125, 1.0, 8):
-        fp = prob.fp.copy()
-        fp[o + 2 * n + 4 : o + 2 * n + 10] *= s  # tip force and gravity
-        avail0 = straight_lengths(robot)
-        avail = prob.fp[o + 3 * n + 10 + prob.nvar : o + 3 * n + 14 + prob.nvar]
-        fp[o + 3 * n + 10 + prob.nvar : o + 3 * n + 14 + prob.nvar] = avail0 + s * (avail - avail0)
-        step = dataclasses.replace(prob, fp=fp)
-        cur = _run(step, th, np.where(prob.disp_state0 == 1, tn, s * prob.tension0))
-        total_iter += cur[4][1]
-        if cur[5] != 0:
-            return best
-        th, tn = cur[0], cur[1]
-    cur[4][1] = total_iter
-    return cur
+# ---- prepared fast path ----------------------------------------------------------------------
+
+
+class PreparedSolve:
+    """A solve set up once (robot, locks, friction, frames), re-run cheaply for new
+    tensions / tip forces: the compiled kernel with no validation and no result object.
+    For loops that need ~10 µs per equilibrium (planners, calibration). Use
+    :func:`solve` for a checked, fully reported answer.
+
+    ``__call__(tension_n=None, tip_force_n=None, theta_init_rad=None)`` returns
+    ``(theta_rad (n,), tension_n (4,), residual_nm, converged)``; a failed solve returns
+    converged False (no exception).
+    """
+
+    def __init__(self, robot: Robot, locked: ArrayLike, theta_lock_rad: ArrayLike, **kwargs: Any):
+        kwargs.setdefault("tension_n", None)
+        kwargs.setdefault("displacement_m", None)
+        kwargs.setdefault("motion_sign", None)
+        kwargs.setdefault("mu", None)
+        kwargs.setdefault("tip_force_n", None)
+        kwargs.setdefault("force_frame", "world")
+        kwargs.setdefault("gravity_m_s2", None)
+        kwargs.setdefault("link_mass_kg", 0.0)
+        kwargs.setdefault("theta_init_rad", None)
+        kwargs.setdefault("tol", 1e-10)
+        kwargs.setdefault("max_iter", 100)
+        self.problem = _build(robot, locked, theta_lock_rad, **kwargs)
+        n = robot.n_joints
+        self._o_force = _k.HDR_F + 2 * n + 4
+        self._fp = self.problem.fp.copy()
+        self._vs = np.zeros(self.problem.nvar, dtype=np.int64)
+        self._ds = self.problem.disp_state0.copy()
+        self._info = np.zeros(3)
+
+    def __call__(
+        self,
+        tension_n: ArrayLike | None = None,
+        tip_force_n: ArrayLike | None = None,
+        theta_init_rad: ArrayLike | None = None,
+    ) -> tuple[FloatArray, FloatArray, float, bool]:
+        prob = self.problem
+        theta = np.array(prob.theta0 if theta_init_rad is None else theta_init_rad, dtype=float)
+        tension = np.array(prob.tension0 if tension_n is None else tension_n, dtype=float)
+        if tip_force_n is not None:
+            self._fp[self._o_force : self._o_force + 3] = tip_force_n
+        self._vs[:] = 0
+        self._ds[:] = prob.disp_state0
+        self._info[:] = 0.0
+        status = _k.solve_one(theta, tension, prob.ip, self._fp, self._vs, self._ds, self._info)
+        return theta, tension, float(self._info[0]), status == 0
 
 
 # ---- batches ---------------------------------------------------------------------------------
