@@ -12,22 +12,19 @@ angles (free joints straight).
 * baseline: ``scipy.optimize.root(method="hybr")`` with its finite-difference Jacobian
   on :func:`rtrkit.statics.equilibrium_residual` (vectorised numpy) over the free joints.
 
-Figures are per core (numba threads pinned to 1 by ``benchmarks/run.py``).
+Figures are per core: the kernel is serial (no numba threads, no BLAS in the loop).
 Run: ``python benchmarks/bench_statics.py``.
 """
 
 from __future__ import annotations
 
-import os
 import time
 from typing import Any
 
-os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+import numpy as np
+from scipy.optimize import root
 
-import numpy as np  # noqa: E402
-from scipy.optimize import root  # noqa: E402
-
-from rtrkit import Robot, statics  # noqa: E402
+from rtrkit import Robot, statics
 
 
 def _robot(n: int) -> Robot:

@@ -31,7 +31,10 @@ def _json(capsys, argv):
 
 
 def test_statics_json_keys_and_table2(capsys):
-    data = _json(capsys, ["statics", "spatial-7", "--lock", "3=16deg,2,4,6", "--tension", "t1=0.7085", "--json"])
+    data = _json(
+        capsys,
+        ["statics", "spatial-7", "--lock", "3=16deg,2,4,6", "--tension", "t1=0.7085", "--json"],
+    )
     assert KEYS <= set(data)
     # Table II case 1 (the paper prints two decimals)
     np.testing.assert_allclose(data["theta_deg"], [-19.43, 0, 16, 0, -19.43, 0, -19.43], atol=0.005)
@@ -54,9 +57,25 @@ def test_statics_loads_friction_and_plot(capsys, tmp_path):
     data = _json(
         capsys,
         [
-            "statics", "paper-prototype", "--lock", "3=16deg,2,4", "--tension", "t1=0.7085",
-            "--paying-out", "t1", "--tip-force", "0,-0.0196,0", "--force-frame", "tip",
-            "--gravity", "0,0,-9.81", "--link-mass", "0.001", "--plot", str(out), "--json",
+            "statics",
+            "paper-prototype",
+            "--lock",
+            "3=16deg,2,4",
+            "--tension",
+            "t1=0.7085",
+            "--paying-out",
+            "t1",
+            "--tip-force",
+            "0,-0.0196,0",
+            "--force-frame",
+            "tip",
+            "--gravity",
+            "0,0,-9.81",
+            "--link-mass",
+            "0.001",
+            "--plot",
+            str(out),
+            "--json",
         ],
     )
     assert out.stat().st_size > 10_000
@@ -89,13 +108,23 @@ def test_stiffness_closed_form_and_cli(capsys, tmp_path):
     z_tip = rb.total_length_m
     z_joint = rb.d3 + rb.pitch_m * np.arange(7)
     closed = 1.0 / (np.sum((z_tip - z_joint) ** 2) / 0.01)
-    rows = lock_pattern_stiffness(rb, {"free": {}, "1-5 locked": {j: 0.0 for j in range(1, 6)}, "all": {j: 0.0 for j in range(1, 8)}})
+    rows = lock_pattern_stiffness(
+        rb,
+        {
+            "free": {},
+            "1-5 locked": {j: 0.0 for j in range(1, 6)},
+            "all": {j: 0.0 for j in range(1, 8)},
+        },
+    )
     np.testing.assert_allclose(rows[0].directional_stiffness[0], closed, rtol=1e-12)
     closed_2 = 1.0 / (np.sum((z_tip - z_joint[5:]) ** 2) / 0.01)
     np.testing.assert_allclose(rows[1].directional_stiffness[0], closed_2, rtol=1e-12)
     assert np.all(np.isinf(rows[2].directional_stiffness))  # every joint rigidly locked
     out = tmp_path / "k.png"
-    data = _json(capsys, ["stiffness", "paper-prototype", "--tension", "t1=0.3", "--plot", str(out), "--json"])
+    data = _json(
+        capsys,
+        ["stiffness", "paper-prototype", "--tension", "t1=0.3", "--plot", str(out), "--json"],
+    )
     assert out.stat().st_size > 10_000 and len(data["patterns"]) == 5
     assert data["patterns"][0]["axes"] == ["x", "y", "z", "rot x", "rot y", "rot z"]
     assert run(["stiffness", "planar-7", "--pattern", "none", "--pattern", "2,4"]) == 0

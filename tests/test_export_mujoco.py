@@ -24,14 +24,48 @@ TOL_DEG = 0.01
 
 CASES = [
     # robot, locked, lock angles (deg), tensions (N), tip force (N), frame, gravity
-    (PLANAR, [0, 0, 1, 0, 0, 0, 0], [0, 0, 10, 0, 0, 0, 0], [0.5, 0, 0, 0], [0, 0.01, 0], "world", None),
-    (SPATIAL, [0, 1, 1, 1, 0, 1, 0], [0, 0, 16, 0, 0, 0, 0], [0.7085, 0, 0, 0], [0, 0, 0], "world", None),
-    (SPATIAL, [0, 0, 1, 0, 0, 1, 0], [0, 0, -8, 0, 0, 5, 0], [0.3, 0, 0.4, 0], [0.005, 0.01, 0], "tip", None),
-    (SOFT, [1, 0, 0, 1, 0, 0, 0], [10, 0, 0, -10, 0, 0, 0], [0, 0.4, 0, 0.2], [0, 0, -0.01], "world", [0, -9.81, 0]),
+    (
+        PLANAR,
+        [0, 0, 1, 0, 0, 0, 0],
+        [0, 0, 10, 0, 0, 0, 0],
+        [0.5, 0, 0, 0],
+        [0, 0.01, 0],
+        "world",
+        None,
+    ),
+    (
+        SPATIAL,
+        [0, 1, 1, 1, 0, 1, 0],
+        [0, 0, 16, 0, 0, 0, 0],
+        [0.7085, 0, 0, 0],
+        [0, 0, 0],
+        "world",
+        None,
+    ),
+    (
+        SPATIAL,
+        [0, 0, 1, 0, 0, 1, 0],
+        [0, 0, -8, 0, 0, 5, 0],
+        [0.3, 0, 0.4, 0],
+        [0.005, 0.01, 0],
+        "tip",
+        None,
+    ),
+    (
+        SOFT,
+        [1, 0, 0, 1, 0, 0, 0],
+        [10, 0, 0, -10, 0, 0, 0],
+        [0, 0.4, 0, 0.2],
+        [0, 0, -0.01],
+        "world",
+        [0, -9.81, 0],
+    ),
 ]
 
 
-@pytest.mark.parametrize("case", CASES, ids=["planar-world", "table2", "spatial-tip", "compliant-gravity"])
+@pytest.mark.parametrize(
+    "case", CASES, ids=["planar-world", "table2", "spatial-tip", "compliant-gravity"]
+)
 def test_mujoco_rest_matches_statics(case):
     robot, locked, lock_deg, tension, force, frame, gravity = case
     locked = np.array(locked, bool)
@@ -66,7 +100,9 @@ def test_mujoco_rest_matches_statics(case):
 def test_mjcf_structure_and_tendon_lengths():
     locked = np.array([0, 1, 0, 0, 0, 1, 0], bool)
     theta_lock = np.radians([0, 12, 0, 0, 0, -7, 0])
-    model = mujoco.MjModel.from_xml_string(to_mjcf(SPATIAL, locked=locked, theta_lock_rad=theta_lock))
+    model = mujoco.MjModel.from_xml_string(
+        to_mjcf(SPATIAL, locked=locked, theta_lock_rad=theta_lock)
+    )
     # rigid locks are removed joints
     assert model.njnt == 5 and model.ntendon == 4 and model.nu == 4
     data = mujoco.MjData(model)
@@ -77,12 +113,16 @@ def test_mjcf_structure_and_tendon_lengths():
     # MuJoCo's spatial tendon lengths (site to site) equal MODEL.md's closed forms
     np.testing.assert_allclose(data.ten_length, tendon_lengths(SPATIAL, theta), atol=1e-12)
     tip = data.site_xpos[model.site("tip").id]
-    np.testing.assert_allclose(tip, statics.solve(SPATIAL, np.ones(7, bool), theta).tip_position_m, atol=1e-12)
+    np.testing.assert_allclose(
+        tip, statics.solve(SPATIAL, np.ones(7, bool), theta).tip_position_m, atol=1e-12
+    )
 
 
 def test_urdf_is_well_formed():
     locked = np.array([0, 1, 0, 0, 0, 0, 0], bool)
-    root = ET.fromstring(to_urdf(SPATIAL, locked=locked, theta_lock_rad=np.radians([0, 5, 0, 0, 0, 0, 0])))
+    root = ET.fromstring(
+        to_urdf(SPATIAL, locked=locked, theta_lock_rad=np.radians([0, 5, 0, 0, 0, 0, 0]))
+    )
     joints = root.findall("joint")
     assert [j.get("type") for j in joints].count("revolute") == 6
     assert [j.get("type") for j in joints].count("fixed") == 2  # the lock and the tip
@@ -93,7 +133,12 @@ def test_urdf_is_well_formed():
 
 def test_export_cli_writes_both(tmp_path, capsys):
     mj, ur = tmp_path / "r.xml", tmp_path / "r.urdf"
-    assert run(["export", "paper-prototype", "--lock", "3=16deg", "--mjcf", str(mj), "--urdf", str(ur)]) == 0
+    assert (
+        run(
+            ["export", "paper-prototype", "--lock", "3=16deg", "--mjcf", str(mj), "--urdf", str(ur)]
+        )
+        == 0
+    )
     model = mujoco.MjModel.from_xml_path(str(mj))
     assert model.njnt == 6
     ET.parse(ur)

@@ -129,7 +129,9 @@ def test_jacobian_matches_finite_differences(seed, frame):
     for k in range(4):
         e = np.zeros(4)
         e[k] = h
-        fd_t[:, k] = (statics._evaluate(prob, th, t + e)[0] - statics._evaluate(prob, th, t - e)[0]) / (2 * h)
+        fd_t[:, k] = (
+            statics._evaluate(prob, th, t + e)[0] - statics._evaluate(prob, th, t - e)[0]
+        ) / (2 * h)
     # Central differences: truncation ~h²·|r'''| ~ 1e-12 plus rounding ~1e-16/h = 1e-10
     # relative to entries of ~1e-2; 1e-8 absolute leaves a wide margin, yet a wrong term
     # (e.g. a missing friction or follower-force derivative, ~1e-3) fails clearly.
@@ -155,8 +157,12 @@ def test_virtual_work_moment_of_tendon_forces():
         u = vec / np.linalg.norm(vec, axis=1, keepdims=True)
         moment = np.cross(holes[n + 1] - origin, tension[:, None] * u) @ axis  # (4,)
         ax = PROTO.axis_index[n : n + 1]
-        lp = joint_tendon_lengths_geometric(np.array([theta[n] + h]), ax, PROTO.d1, PROTO.d3, PROTO.r)[0]
-        lm = joint_tendon_lengths_geometric(np.array([theta[n] - h]), ax, PROTO.d1, PROTO.d3, PROTO.r)[0]
+        lp = joint_tendon_lengths_geometric(
+            np.array([theta[n] + h]), ax, PROTO.d1, PROTO.d3, PROTO.r
+        )[0]
+        lm = joint_tendon_lengths_geometric(
+            np.array([theta[n] - h]), ax, PROTO.d1, PROTO.d3, PROTO.r
+        )[0]
         # rounding of the differences ~1e-16 m / 1e-7 ~ 1e-9 m of dl/dθ, times T <= 1 N
         np.testing.assert_allclose(moment, -tension * (lp - lm) / (2 * h), atol=5e-9)
     # and the solver's tendon term is exactly that moment (μ = 0, no load, K θ removed)
@@ -168,7 +174,9 @@ def test_virtual_work_moment_of_tendon_forces():
         axis = frames[n + 1, :3, PROTO.axis_index[n]]
         vec = holes[n] - holes[n + 1]
         u = vec / np.linalg.norm(vec, axis=1, keepdims=True)
-        expected.append(np.cross(holes[n + 1] - frames[n + 1, :3, 3], tension[:, None] * u).sum(0) @ axis)
+        expected.append(
+            np.cross(holes[n + 1] - frames[n + 1, :3, 3], tension[:, None] * u).sum(0) @ axis
+        )
     np.testing.assert_allclose(tendon_term, -np.array(expected), atol=1e-15)
 
 
@@ -337,7 +345,9 @@ def test_displacement_control_agrees_with_ideal(locks, lock_deg, dx, dy, which):
 def test_table2_through_the_statics():
     for case, rows in PAPER_TABLE2.items():
         locked = np.array([rows[j][0] == "Locked" for j in range(1, 8)])
-        theta_lock = np.radians([rows[j][1] if rows[j][0] == "Locked" else 0.0 for j in range(1, 8)])
+        theta_lock = np.radians(
+            [rows[j][1] if rows[j][0] == "Locked" else 0.0 for j in range(1, 8)]
+        )
         res = statics.solve(SPATIAL, locked, theta_lock, tension_n=[TABLE2_TENSION_N, 0, 0, 0])
         paper = np.array([rows[j][1] for j in range(1, 8)])
         # the paper prints two decimals
@@ -356,7 +366,13 @@ def test_matches_scipy_root_on_numpy_residual_with_friction_and_load(frame):
     sign = np.array([1, -1, 1, -1.0])
     force = np.array([0.0, -0.0196, 0.01])
     res = statics.solve(
-        PROTO, locked, theta_lock, tension_n=tension, motion_sign=sign, tip_force_n=force, force_frame=frame
+        PROTO,
+        locked,
+        theta_lock,
+        tension_n=tension,
+        motion_sign=sign,
+        tip_force_n=force,
+        force_frame=frame,
     )
     free = ~locked
 
@@ -381,8 +397,12 @@ def test_friction_hysteresis_direction():
     # same motor tension the distal joints therefore bend less while pulling than while
     # paying out, and the segment tensions follow T exp(∓μ Σ|θ|).
     locked = np.zeros(7, bool)
-    pull = statics.solve(PROTO, locked, np.zeros(7), tension_n=[0.6, 0, 0, 0], motion_sign=[1, 1, 1, 1])
-    pay = statics.solve(PROTO, locked, np.zeros(7), tension_n=[0.6, 0, 0, 0], motion_sign=[-1, 1, 1, 1])
+    pull = statics.solve(
+        PROTO, locked, np.zeros(7), tension_n=[0.6, 0, 0, 0], motion_sign=[1, 1, 1, 1]
+    )
+    pay = statics.solve(
+        PROTO, locked, np.zeros(7), tension_n=[0.6, 0, 0, 0], motion_sign=[-1, 1, 1, 1]
+    )
     assert abs(pull.theta_rad[6]) < abs(pay.theta_rad[6])
     assert np.all(np.diff(pull.segment_tension_n[0]) <= 0)
     assert np.all(np.diff(pay.segment_tension_n[0]) >= 0)
@@ -404,7 +424,9 @@ def test_joint_stops_are_reported_with_their_moments():
     d1, d3, r = SPATIAL.d1, SPATIAL.d3, SPATIAL.r
     u = d3 + d1 * math.cos(t) + r * math.sin(t)
     v = d1 * math.sin(t) - r * math.cos(t) + r
-    df = (u * (-d1 * math.sin(t) + r * math.cos(t)) + v * (d1 * math.cos(t) + r * math.sin(t))) / math.hypot(u, v)
+    df = (
+        u * (-d1 * math.sin(t) + r * math.cos(t)) + v * (d1 * math.cos(t) + r * math.sin(t))
+    ) / math.hypot(u, v)
     np.testing.assert_allclose(res.stop_moment_nm[0], 0.01 * t + 3.0 * df, rtol=1e-12)
     assert res.stable
 
@@ -412,7 +434,11 @@ def test_joint_stops_are_reported_with_their_moments():
 def test_stop_is_released_when_it_would_have_to_pull():
     # start beyond the equilibrium's side: the solver must not leave a joint on a stop
     res = statics.solve(
-        SPATIAL, np.zeros(7, bool), np.zeros(7), tension_n=[0.3, 0, 0, 0], theta_init_rad=np.radians([54, 0, 54, 0, 54, 0, 54])
+        SPATIAL,
+        np.zeros(7, bool),
+        np.zeros(7),
+        tension_n=[0.3, 0, 0, 0],
+        theta_init_rad=np.radians([54, 0, 54, 0, 54, 0, 54]),
     )
     assert res.at_stop == ()
     expected = ideal.free_angle_under_tension(SPATIAL, 0, [0.3, 0, 0, 0])
@@ -421,7 +447,9 @@ def test_stop_is_released_when_it_would_have_to_pull():
 
 def test_slack_tendon_is_reported():
     # t2 pulls (θ > 0 shortens t2, lengthens t1); t1 is paid out further than the bend needs
-    res = statics.solve(PLANAR, np.zeros(7, bool), np.zeros(7), tension_n=[0, 0.3, 0, 0], displacement_m={0: -0.004})
+    res = statics.solve(
+        PLANAR, np.zeros(7, bool), np.zeros(7), tension_n=[0, 0.3, 0, 0], displacement_m={0: -0.004}
+    )
     assert res.slack == ("t1",)
     assert res.tension_n[0] == 0.0
     # the slack tendon's path is shorter than what the motor paid out
@@ -430,7 +458,13 @@ def test_slack_tendon_is_reported():
     alone = statics.solve(PLANAR, np.zeros(7, bool), np.zeros(7), tension_n=[0, 0.3, 0, 0])
     np.testing.assert_allclose(res.theta_rad, alone.theta_rad, atol=1e-12)
     # paid out less than the bend needs: t1 is taut and holds tension
-    taut = statics.solve(PLANAR, np.zeros(7, bool), np.zeros(7), tension_n=[0, 0.3, 0, 0], displacement_m={0: -0.0005})
+    taut = statics.solve(
+        PLANAR,
+        np.zeros(7, bool),
+        np.zeros(7),
+        tension_n=[0, 0.3, 0, 0],
+        displacement_m={0: -0.0005},
+    )
     assert taut.slack == () and taut.tension_n[0] > 0
 
 
@@ -447,7 +481,9 @@ def test_buckling_is_reported_as_unstable():
 def test_non_convergence_raises_with_residual_and_best():
     with pytest.raises(ConvergenceError) as info:
         # a tolerance below rounding (1e-30 N·m) cannot be met: every fallback fails too
-        statics.solve(PROTO, np.zeros(7, bool), np.zeros(7), tension_n=[0.6, 0, 0.5, 0], tol=1e-30, max_iter=3)
+        statics.solve(
+            PROTO, np.zeros(7, bool), np.zeros(7), tension_n=[0.6, 0, 0.5, 0], tol=1e-30, max_iter=3
+        )
     err = info.value
     assert err.residual > 1e-30 and err.residual < 1e-12  # the best iterate is close
     assert isinstance(err.best, statics.StaticsResult) and not err.best.converged
@@ -486,7 +522,10 @@ def test_compliant_locks_approach_rigid_locks():
     res = statics.solve(soft, locked, theta_lock, tension_n=[0.7085, 0, 0, 0])
     # locked joints deflect by (moment they carry) / k_lock: that moment is the rigid
     # solve's residual at the locked joints (MODEL.md: locks carry the tendon moment)
-    carried = statics.equilibrium_residual(SPATIAL, rigid.theta_rad, rigid.tension_n) - 0.01 * rigid.theta_rad
+    carried = (
+        statics.equilibrium_residual(SPATIAL, rigid.theta_rad, rigid.tension_n)
+        - 0.01 * rigid.theta_rad
+    )
     predicted = theta_lock[locked] - carried[locked] / 100.0
     # first order in 1/k_lock: the second-order change is ~(moment/k)² · (∂moment/∂θ)/k ≈ 1e-9 rad
     np.testing.assert_allclose(res.theta_rad[locked], predicted, atol=1e-7)
@@ -495,16 +534,26 @@ def test_compliant_locks_approach_rigid_locks():
 
 def test_tdr_joints_of_a_segment_share_their_angle():
     tdr = PROTO.as_tdr([3, 4])
-    res = statics.solve(tdr, np.zeros(7, bool), np.zeros(7), tension_n=[0.5, 0, 0.3, 0], tip_force_n=[0.0, 0.01, 0.0])
+    res = statics.solve(
+        tdr,
+        np.zeros(7, bool),
+        np.zeros(7),
+        tension_n=[0.5, 0, 0.3, 0],
+        tip_force_n=[0.0, 0.01, 0.0],
+    )
     for seg in ([0, 2], [1], [3, 5], [4, 6]):
         assert np.ptp(res.theta_rad[seg]) == 0.0
     # constrained equilibrium: the generalised force of each segment's group vanishes
-    r = statics.equilibrium_residual(tdr, res.theta_rad, res.tension_n, tip_force_n=[0.0, 0.01, 0.0])
+    r = statics.equilibrium_residual(
+        tdr, res.theta_rad, res.tension_n, tip_force_n=[0.0, 0.01, 0.0]
+    )
     for seg in ([0, 2], [1], [3, 5], [4, 6]):
         assert abs(r[seg].sum()) < 1e-10
     # with μ = 0 and no load, an all-free RTR already has equal angles: the TDR agrees
     rtr = statics.solve(SPATIAL, np.zeros(7, bool), np.zeros(7), tension_n=[0.5, 0, 0, 0])
-    tdr0 = statics.solve(SPATIAL.as_tdr([3, 4]), np.zeros(7, bool), np.zeros(7), tension_n=[0.5, 0, 0, 0])
+    tdr0 = statics.solve(
+        SPATIAL.as_tdr([3, 4]), np.zeros(7, bool), np.zeros(7), tension_n=[0.5, 0, 0, 0]
+    )
     np.testing.assert_allclose(tdr0.theta_rad, rtr.theta_rad, atol=1e-8)
 
 
@@ -531,7 +580,9 @@ def test_gravity_on_a_single_joint_closed_form():
 def test_batch_equals_single_solves():
     locked = np.array([0, 1, 0, 0, 1, 0, 0], bool)
     theta_lock = np.radians([0, 10, 0, 0, -5, 0, 0])
-    tensions = np.column_stack([np.linspace(0, 0.8, 9), np.zeros(9), np.linspace(0.2, 0, 9), np.zeros(9)])
+    tensions = np.column_stack(
+        [np.linspace(0, 0.8, 9), np.zeros(9), np.linspace(0.2, 0, 9), np.zeros(9)]
+    )
     forces = np.column_stack([np.zeros(9), np.linspace(-0.02, 0.02, 9), np.zeros(9)])
     for warm in (True, False):
         batch = statics.solve_batch(
@@ -539,14 +590,18 @@ def test_batch_equals_single_solves():
         )
         assert batch.converged.all() and len(batch) == 9
         for i in range(9):
-            one = statics.solve(PROTO, locked, theta_lock, tension_n=tensions[i], tip_force_n=forces[i])
+            one = statics.solve(
+                PROTO, locked, theta_lock, tension_n=tensions[i], tip_force_n=forces[i]
+            )
             np.testing.assert_allclose(batch.theta_rad[i], one.theta_rad, atol=1e-8)
             np.testing.assert_allclose(batch.tip_position_m[i], one.tip_position_m, atol=1e-10)
 
 
 def test_batch_displacement_sweep():
     d = np.linspace(0.0, 0.003, 7)
-    batch = statics.solve_batch(SPATIAL, np.zeros(7, bool), np.zeros(7), displacement_m={1: d}, mu=0.0)
+    batch = statics.solve_batch(
+        SPATIAL, np.zeros(7, bool), np.zeros(7), displacement_m={1: d}, mu=0.0
+    )
     free = np.ones(7, bool)
     for i, di in enumerate(d):
         if di == 0:
@@ -568,8 +623,12 @@ def test_tip_compliance_matches_finite_differences(robot):
     for axis in range(3):
         df = np.zeros(3)
         df[axis] = h
-        p = statics.solve(robot, locked, np.zeros(robot.n_joints), tension_n=tension, tip_force_n=f0 + df)
-        m = statics.solve(robot, locked, np.zeros(robot.n_joints), tension_n=tension, tip_force_n=f0 - df)
+        p = statics.solve(
+            robot, locked, np.zeros(robot.n_joints), tension_n=tension, tip_force_n=f0 + df
+        )
+        m = statics.solve(
+            robot, locked, np.zeros(robot.n_joints), tension_n=tension, tip_force_n=f0 - df
+        )
         cols.append((p.tip_position_m - m.tip_position_m) / (2 * h))
     fd = np.array(cols).T  # (3 positions, 3 forces)
     if robot.is_planar:
@@ -585,7 +644,9 @@ def test_prepared_solve_equals_solve():
     locked = np.array([0, 0, 1, 0, 0, 0, 0], bool)
     fast = statics.PreparedSolve(PROTO, locked, np.zeros(7), tension_n=[0.5, 0, 0.3, 0])
     for force in ([0, -0.0196, 0], [0.01, 0, 0]):
-        theta, tension, resid, ok = fast(tip_force_n=force)
-        ref = statics.solve(PROTO, locked, np.zeros(7), tension_n=[0.5, 0, 0.3, 0], tip_force_n=force)
+        theta, _, resid, ok = fast(tip_force_n=force)
+        ref = statics.solve(
+            PROTO, locked, np.zeros(7), tension_n=[0.5, 0, 0.3, 0], tip_force_n=force
+        )
         assert ok and resid <= 1e-10
         np.testing.assert_allclose(theta, ref.theta_rad, atol=1e-12)

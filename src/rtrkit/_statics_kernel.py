@@ -56,7 +56,9 @@ jit, COMPILED = _jit()
 
 
 @jit
-def form_derivs(theta: float, form: int, d1: float, d3: float, r: float) -> tuple[float, float, float]:
+def form_derivs(
+    theta: float, form: int, d1: float, d3: float, r: float
+) -> tuple[float, float, float]:
     """Length, first and second derivative of one tendon across one joint."""
     if form == 0:
         c = math.cos(theta)
@@ -428,7 +430,23 @@ def newton(
     if q == 0:
         info[0] = 0.0
         return 0
-    merit = _assemble(theta, tension, ip, fp, True, col_of_var, col_of_t, big_r, big_a, res, jac, dres_dt, length, dlen, ws)
+    merit = _assemble(
+        theta,
+        tension,
+        ip,
+        fp,
+        True,
+        col_of_var,
+        col_of_t,
+        big_r,
+        big_a,
+        res,
+        jac,
+        dres_dt,
+        length,
+        dlen,
+        ws,
+    )
     norm = _max_abs(big_r)
     poor = 0
     for it in range(max_iter + 1):
@@ -459,7 +477,23 @@ def newton(
                 t_trial[k] = tension[k]
                 if col_of_t[k] >= 0:
                     t_trial[k] = tension[k] + alpha * dx[col_of_t[k]]
-            m2 = _assemble(th_trial, t_trial, ip, fp, False, col_of_var, col_of_t, r_trial, big_a, res, jac, dres_dt, length, dlen, ws)
+            m2 = _assemble(
+                th_trial,
+                t_trial,
+                ip,
+                fp,
+                False,
+                col_of_var,
+                col_of_t,
+                r_trial,
+                big_a,
+                res,
+                jac,
+                dres_dt,
+                length,
+                dlen,
+                ws,
+            )
             if m2 <= (1.0 - 1e-4 * alpha) * merit or m2 == 0.0:
                 break
             alpha *= 0.5
@@ -486,7 +520,23 @@ def newton(
         if norm <= tol:
             info[0] = norm
             return 0
-        merit = _assemble(theta, tension, ip, fp, True, col_of_var, col_of_t, big_r, big_a, res, jac, dres_dt, length, dlen, ws)
+        merit = _assemble(
+            theta,
+            tension,
+            ip,
+            fp,
+            True,
+            col_of_var,
+            col_of_t,
+            big_r,
+            big_a,
+            res,
+            jac,
+            dres_dt,
+            length,
+            dlen,
+            ws,
+        )
         norm = _max_abs(big_r)
     return 1
 
@@ -538,7 +588,23 @@ def ptc(
         info[0] = 0.0
         return 0
     lam = kscale
-    _assemble(theta, tension, ip, fp, True, col_of_var, col_of_t, big_r, big_a, res, jac, dres_dt, length, dlen, ws)
+    _assemble(
+        theta,
+        tension,
+        ip,
+        fp,
+        True,
+        col_of_var,
+        col_of_t,
+        big_r,
+        big_a,
+        res,
+        jac,
+        dres_dt,
+        length,
+        dlen,
+        ws,
+    )
     norm = _max_abs(big_r)
     for _step in range(max_steps):
         info[0] = norm
@@ -551,7 +617,23 @@ def ptc(
             big_a[i, i] += lam
         if not _lu_solve(big_a, dx):
             lam *= 10.0
-            _assemble(theta, tension, ip, fp, True, col_of_var, col_of_t, big_r, big_a, res, jac, dres_dt, length, dlen, ws)
+            _assemble(
+                theta,
+                tension,
+                ip,
+                fp,
+                True,
+                col_of_var,
+                col_of_t,
+                big_r,
+                big_a,
+                res,
+                jac,
+                dres_dt,
+                length,
+                dlen,
+                ws,
+            )
             continue
         amax = 0.0
         for i in range(nang):
@@ -572,7 +654,23 @@ def ptc(
                 hit = True
         if hit:
             return 4
-        _assemble(theta, tension, ip, fp, True, col_of_var, col_of_t, big_r, big_a, res, jac, dres_dt, length, dlen, ws)
+        _assemble(
+            theta,
+            tension,
+            ip,
+            fp,
+            True,
+            col_of_var,
+            col_of_t,
+            big_r,
+            big_a,
+            res,
+            jac,
+            dres_dt,
+            length,
+            dlen,
+            ws,
+        )
         new = _max_abs(big_r)
         ratio = new / norm if norm > 0 else 1.0
         lam = min(max(lam * ratio, 1e-14 * kscale), 1e6 * kscale)

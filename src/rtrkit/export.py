@@ -110,7 +110,9 @@ def to_mjcf(
         lines.append(f'{indent}<body name="link{j + 1}" pos="0 0 {_f(step)}"{quat}>')
         inner = indent + "  "
         if rigid:
-            lines.append(f"{inner}<!-- joint {j + 1} rigidly locked at {math.degrees(th[j]):.6g} deg: joint removed -->")
+            lines.append(
+                f"{inner}<!-- joint {j + 1} rigidly locked at {math.degrees(th[j]):.6g} deg: joint removed -->"
+            )
         else:
             lim = float(robot.limit_rad[j])
             if lk[j]:
@@ -126,8 +128,12 @@ def to_mjcf(
             f'{inner}<inertial pos="0 0 {_f(pitch / 2)}" mass="{_f(m)}" '
             f'diaginertia="{_f(inertia)} {_f(inertia)} {_f(inertia / 10)}"/>'
         )
-        lines.append(f'{inner}<geom type="capsule" fromto="0 0 0 0 0 {_f(pitch if j < n - 1 else robot.tip_offset_m)}" size="{_f(r / 4)}" mass="0"/>')
-        lines.append(f'{inner}<geom type="box" size="{_f(1.2 * r)} {_f(1.2 * r)} {_f(r / 10)}" pos="0 0 {_f(d1)}" mass="0"/>')
+        lines.append(
+            f'{inner}<geom type="capsule" fromto="0 0 0 0 0 {_f(pitch if j < n - 1 else robot.tip_offset_m)}" size="{_f(r / 4)}" mass="0"/>'
+        )
+        lines.append(
+            f'{inner}<geom type="box" size="{_f(1.2 * r)} {_f(1.2 * r)} {_f(r / 10)}" pos="0 0 {_f(d1)}" mass="0"/>'
+        )
         for k, name in enumerate(TENDON_NAMES):
             x, y = r * HOLE_XY_UNIT[k]
             lines.append(f'{inner}<site name="link{j + 1}_{name}" pos="{_f(x)} {_f(y)} {_f(d1)}"/>')
@@ -146,7 +152,9 @@ def to_mjcf(
         lines.append("    </spatial>")
     lines += ["  </tendon>", "  <actuator>"]
     for name in TENDON_NAMES:
-        lines.append(f'    <motor name="{name}" tendon="{name}" gear="1"/>  <!-- ctrl = -tension (N) -->')
+        lines.append(
+            f'    <motor name="{name}" tendon="{name}" gear="1"/>  <!-- ctrl = -tension (N) -->'
+        )
     lines += ["  </actuator>", "</mujoco>", ""]
     return "\n".join(lines)
 
@@ -239,7 +247,9 @@ def mujoco_equilibrium(
     except ImportError:  # pragma: no cover - depends on the environment
         raise CommandError("mujoco is not installed (pip install rtrkit[sim])") from None
     lk, th = _lock_args(robot, locked, theta_lock_rad)
-    xml = to_mjcf(robot, locked=lk, theta_lock_rad=th, link_mass_kg=link_mass_kg, gravity_m_s2=gravity_m_s2)
+    xml = to_mjcf(
+        robot, locked=lk, theta_lock_rad=th, link_mass_kg=link_mass_kg, gravity_m_s2=gravity_m_s2
+    )
     model = mujoco.MjModel.from_xml_string(xml)
     data = mujoco.MjData(model)
     tension = np.asarray(tension_n, dtype=float)
@@ -263,10 +273,21 @@ def mujoco_equilibrium(
         if np.any(force != 0):
             f_world = force if force_frame == "world" else data.site_xmat[tip].reshape(3, 3) @ force
             data.qfrc_applied[:] = 0.0
-            mujoco.mj_applyFT(model, data, f_world, np.zeros(3), data.site_xpos[tip].copy(), last, data.qfrc_applied)
+            mujoco.mj_applyFT(
+                model,
+                data,
+                f_world,
+                np.zeros(3),
+                data.site_xpos[tip].copy(),
+                last,
+                data.qfrc_applied,
+            )
         mujoco.mj_step(model, data)
         if (i + 1) % window == 0:
-            if np.max(np.abs(data.qpos - prev)) < settle_tol_rad and np.max(np.abs(data.qvel)) < settle_tol_rad:
+            if (
+                np.max(np.abs(data.qpos - prev)) < settle_tol_rad
+                and np.max(np.abs(data.qvel)) < settle_tol_rad
+            ):
                 break
             prev = data.qpos.copy()
     theta = th.copy()

@@ -25,9 +25,8 @@ the equilibrium is called stable when every eigenvalue has a positive real part.
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -102,7 +101,9 @@ class StaticsResult:
     controlled: tuple[str, ...] = ()
     tip_force_n: FloatArray = field(default_factory=lambda: _ro(np.zeros(3)), repr=False)
     gravity_m_s2: FloatArray = field(default_factory=lambda: _ro(np.zeros(3)), repr=False)
-    motion_sign: NDArray[np.int8] = field(default_factory=lambda: _ro(np.ones(4), np.int8), repr=False)
+    motion_sign: NDArray[np.int8] = field(
+        default_factory=lambda: _ro(np.ones(4), np.int8), repr=False
+    )
     stop_moment_nm: FloatArray = field(default_factory=lambda: _ro(np.zeros(0)), repr=False)
     status: str = "converged"
 
@@ -118,9 +119,12 @@ class StaticsResult:
             "locked": [bool(v) for v in self.locked],
             "tension_n": {k: float(v) for k, v in zip(names, self.tension_n, strict=True)},
             "segment_tension_n": {
-                k: [float(x) for x in row] for k, row in zip(names, self.segment_tension_n, strict=True)
+                k: [float(x) for x in row]
+                for k, row in zip(names, self.segment_tension_n, strict=True)
             },
-            "displacement_m": {k: float(v) for k, v in zip(names, self.displacement_m, strict=True)},
+            "displacement_m": {
+                k: float(v) for k, v in zip(names, self.displacement_m, strict=True)
+            },
             "tip_position_m": [float(v) for v in self.tip_position_m],
             "tip_z_axis": [float(v) for v in self.tip_z_axis],
             "residual_nm": float(self.residual_nm),
@@ -167,7 +171,9 @@ class _Problem:
     tol: float
 
 
-def _vec(value: ArrayLike | None, shape: tuple[int, ...], name: str, default: float = 0.0) -> FloatArray:
+def _vec(
+    value: ArrayLike | None, shape: tuple[int, ...], name: str, default: float = 0.0
+) -> FloatArray:
     if value is None:
         return np.full(shape, default, dtype=float)
     try:
@@ -215,10 +221,14 @@ def _build(
         )
     tension = _vec(tension_n, (4,), "tension_n")
     if np.any(tension < 0):
-        raise CommandError(f"tension_n: {tension.tolist()} N; tensions must be >= 0 (a tendon cannot push)")
+        raise CommandError(
+            f"tension_n: {tension.tolist()} N; tensions must be >= 0 (a tendon cannot push)"
+        )
     sgn = _vec(motion_sign, (4,), "motion_sign", default=1.0)
     if not np.all(np.isin(sgn, (-1.0, 1.0))):
-        raise CommandError(f"motion_sign: {sgn.tolist()}; each entry must be +1 (pulling in) or -1 (paying out)")
+        raise CommandError(
+            f"motion_sign: {sgn.tolist()}; each entry must be +1 (pulling in) or -1 (paying out)"
+        )
     mu_v = robot.mu if mu is None else float(mu)
     if not (0.0 <= mu_v <= 2.0) or not math.isfinite(mu_v):
         raise CommandError(f"mu: {mu_v}; valid range is [0, 2]")
@@ -251,7 +261,9 @@ def _build(
     nvar = len(keys)
     var_limit = np.array([robot.limit_rad[var_index == v].min() for v in range(nvar)])
 
-    start = th_lock.copy() if theta_init_rad is None else _vec(theta_init_rad, (n,), "theta_init_rad")
+    start = (
+        th_lock.copy() if theta_init_rad is None else _vec(theta_init_rad, (n,), "theta_init_rad")
+    )
     for v in range(nvar):
         sel = var_index == v
         start[sel] = np.clip(np.mean(start[sel]), -var_limit[v], var_limit[v])
@@ -263,7 +275,9 @@ def _build(
     for key_k, delta in (displacement_m or {}).items():
         k = int(key_k)
         if not 0 <= k <= 3:
-            raise CommandError(f"displacement_m: tendon index {key_k}; valid indices are 0..3 (t1..t4)")
+            raise CommandError(
+                f"displacement_m: tendon index {key_k}; valid indices are 0..3 (t1..t4)"
+            )
         d = float(delta)
         if not math.isfinite(d) or abs(d) > robot.n_joints * robot.pitch_m:
             raise CommandError(
@@ -291,7 +305,16 @@ def _build(
     fp = np.concatenate(
         [
             np.array(
-                [robot.d1, robot.d3, robot.r, robot.pitch_m, robot.tip_offset_m, mu_v, float(tol), kscale / robot.r]
+                [
+                    robot.d1,
+                    robot.d3,
+                    robot.r,
+                    robot.pitch_m,
+                    robot.tip_offset_m,
+                    mu_v,
+                    float(tol),
+                    kscale / robot.r,
+                ]
             ),
             kk,
             th0,
@@ -349,11 +372,15 @@ def _evaluate(prob: _Problem, theta: FloatArray, tension: FloatArray) -> tuple[F
 
 
 def _reduced(
-    prob: _Problem, theta: FloatArray, tension: FloatArray, var_state: NDArray[np.int64], disp_state: NDArray[np.int64]
+    prob: _Problem,
+    theta: FloatArray,
+    tension: FloatArray,
+    var_state: NDArray[np.int64],
+    disp_state: NDArray[np.int64],
 ) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int64]]:
     """Stiffness A (p, p) over the free unknowns, ∂r/∂T B (p, c) and constraint G (c, p)
     for the c taut displacement-controlled tendons; also the free var ids."""
-    res, jac, dres, _, dlen = _evaluate(prob, theta, tension)
+    _, jac, dres, _, dlen = _evaluate(prob, theta, tension)
     free_vars = np.flatnonzero(var_state == 0)
     e = np.zeros((prob.robot.n_joints, free_vars.size))
     for c, v in enumerate(free_vars):
@@ -414,7 +441,9 @@ def _result(
             at_stop.append(j + 1)
             stop_moment[j] = res[j]
     pos, rot = tip_pose_batch(robot, theta)
-    disp = straight_lengths(robot) - joint_tendon_lengths(theta, robot.axis_index, robot.d1, robot.d3, robot.r).sum(axis=0)
+    disp = straight_lengths(robot) - joint_tendon_lengths(
+        theta, robot.axis_index, robot.d1, robot.d3, robot.r
+    ).sum(axis=0)
     controlled = ~np.isnan(prob.disp_target)
     disp = np.where(controlled, np.nan_to_num(prob.disp_target), disp)
     return StaticsResult(
@@ -634,12 +663,18 @@ def solve_batch(
     t_arr = _batch_arg(tension_n, None, 4, "tension_n")
     f_arr = _batch_arg(tip_force_n, None, 3, "tip_force_n")
     i_arr = _batch_arg(theta_init_rad, None, robot.n_joints, "theta_init_rad")
-    d_arr = {int(k): np.atleast_1d(np.asarray(v, dtype=float)) for k, v in (displacement_m or {}).items()}
-    sizes = [a.shape[0] for a in (t_arr, f_arr, i_arr) if a is not None] + [v.size for v in d_arr.values()]
+    d_arr = {
+        int(k): np.atleast_1d(np.asarray(v, dtype=float)) for k, v in (displacement_m or {}).items()
+    }
+    sizes = [a.shape[0] for a in (t_arr, f_arr, i_arr) if a is not None] + [
+        v.size for v in d_arr.values()
+    ]
     b = max(sizes) if sizes else 1
     for s in sizes:
         if s not in (1, b):
-            raise CommandError(f"batch inputs have {sorted(set(sizes))} cases; give one size B (or 1)")
+            raise CommandError(
+                f"batch inputs have {sorted(set(sizes))} cases; give one size B (or 1)"
+            )
     t0 = None if t_arr is None else t_arr[0]
     f0 = None if f_arr is None else f_arr[0]
     prob = _build(
@@ -661,10 +696,14 @@ def solve_batch(
     if kwargs:
         raise CommandError(f"solve_batch: unknown keyword(s) {sorted(kwargs)}")
     n = robot.n_joints
-    tensions = np.ascontiguousarray(np.broadcast_to(prob.tension0 if t_arr is None else t_arr, (b, 4)), dtype=float).copy()
+    tensions = np.ascontiguousarray(
+        np.broadcast_to(prob.tension0 if t_arr is None else t_arr, (b, 4)), dtype=float
+    ).copy()
     if np.any(tensions < 0):
         raise CommandError("tension_n: tensions must be >= 0 (a tendon cannot push)")
-    forces = np.ascontiguousarray(np.broadcast_to(prob.force if f_arr is None else f_arr, (b, 3)), dtype=float).copy()
+    forces = np.ascontiguousarray(
+        np.broadcast_to(prob.force if f_arr is None else f_arr, (b, 3)), dtype=float
+    ).copy()
     avails = np.broadcast_to(straight_lengths(robot), (b, 4)).copy()
     for k, v in d_arr.items():
         avails[:, k] -= np.broadcast_to(v, (b,))
@@ -678,7 +717,19 @@ def solve_batch(
     disp_states = np.broadcast_to(prob.disp_state0, (b, 4)).copy()
     infos = np.zeros((b, 3))
     status = np.zeros(b, dtype=np.int64)
-    _k.solve_many(thetas, tensions, forces, avails, prob.ip, prob.fp, var_states, disp_states, infos, status, bool(warm_start))
+    _k.solve_many(
+        thetas,
+        tensions,
+        forces,
+        avails,
+        prob.ip,
+        prob.fp,
+        var_states,
+        disp_states,
+        infos,
+        status,
+        bool(warm_start),
+    )
     if raise_on_failure and np.any(status != 0):
         i = int(np.flatnonzero(status != 0)[0])
         raise ConvergenceError(
@@ -734,13 +785,20 @@ class Compliance:
         block = self.matrix[np.ix_(idx, idx)]
         ev = np.linalg.eigvalsh(0.5 * (block + block.T))
         with np.errstate(divide="ignore"):
-            out = np.where(ev > 1e-15 * max(float(np.abs(ev).max()), 1e-300), 1.0 / np.maximum(ev, 1e-300), np.inf)
+            out = np.where(
+                ev > 1e-15 * max(float(np.abs(ev).max()), 1e-300),
+                1.0 / np.maximum(ev, 1e-300),
+                np.inf,
+            )
         return np.sort(out)
 
 
 def tip_compliance(robot: Robot, result: StaticsResult) -> Compliance:
     """Tip compliance (6×6 spatial, 3×3 planar) at the equilibrium ``result``."""
-    disp = {TENDON_NAMES.index(t): float(result.displacement_m[TENDON_NAMES.index(t)]) for t in result.controlled}
+    disp = {
+        TENDON_NAMES.index(t): float(result.displacement_m[TENDON_NAMES.index(t)])
+        for t in result.controlled
+    }
     prob = _build(
         robot,
         result.locked,
@@ -758,7 +816,9 @@ def tip_compliance(robot: Robot, result: StaticsResult) -> Compliance:
         max_iter=100,
     )
     if np.any(result.gravity_m_s2 != 0):
-        raise CommandError("tip_compliance: equilibria under gravity are not supported yet (give gravity None)")
+        raise CommandError(
+            "tip_compliance: equilibria under gravity are not supported yet (give gravity None)"
+        )
     n = robot.n_joints
     var_state = np.zeros(prob.nvar, dtype=np.int64)
     stop = set(result.at_stop)
@@ -774,9 +834,9 @@ def tip_compliance(robot: Robot, result: StaticsResult) -> Compliance:
     tip = frames[-1, :3, 3] + robot.tip_offset_m * frames[-1, :3, 2]
     jt = np.zeros((6, p))
     for col, v in enumerate(free_vars):
-        for j in np.flatnonzero(prob.var_index == v):
-            w = frames[j + 1, :3, robot.axis_index[j]]
-            jt[:3, col] += np.cross(w, tip - frames[j + 1, :3, 3])
+        for jj in np.flatnonzero(prob.var_index == v):
+            w = frames[jj + 1, :3, robot.axis_index[jj]]
+            jt[:3, col] += np.cross(w, tip - frames[jj + 1, :3, 3])
             jt[3:, col] += w
     kkt = np.zeros((p + c, p + c))
     kkt[:p, :p] = a
@@ -788,7 +848,9 @@ def tip_compliance(robot: Robot, result: StaticsResult) -> Compliance:
         try:
             s = np.linalg.solve(kkt, np.vstack([np.eye(p), np.zeros((c, p))]))[:p]
         except np.linalg.LinAlgError:
-            raise CommandError("tip_compliance: the stiffness is singular at this equilibrium (buckling point)") from None
+            raise CommandError(
+                "tip_compliance: the stiffness is singular at this equilibrium (buckling point)"
+            ) from None
     full = jt @ s @ jt.T
     if robot.is_planar:
         idx = [1, 2, 3]
@@ -799,7 +861,9 @@ def tip_compliance(robot: Robot, result: StaticsResult) -> Compliance:
     return Compliance(
         matrix=_ro(full[np.ix_(idx, idx)]),
         labels=labels,
-        free_joints=tuple(int(j + 1) for j in range(n) if prob.var_index[j] >= 0 and (j + 1) not in stop),
+        free_joints=tuple(
+            int(j + 1) for j in range(n) if prob.var_index[j] >= 0 and (j + 1) not in stop
+        ),
     )
 
 
@@ -855,4 +919,3 @@ def equilibrium_residual(
             lever = com[j:] - org[j]
             res[j] -= axes[j] @ np.cross(lever, m[j:, None] * g[None, :]).sum(axis=0)
     return res
-

@@ -80,10 +80,14 @@ def lock_pattern_stiffness(
         theta = np.zeros(n)
         for j, ang in locks.items():
             if not 1 <= int(j) <= n:
-                raise CommandError(f"pattern {name!r}: joint {j} does not exist; valid joints are 1..{n}")
+                raise CommandError(
+                    f"pattern {name!r}: joint {j} does not exist; valid joints are 1..{n}"
+                )
             locked[int(j) - 1] = True
             theta[int(j) - 1] = np.radians(float(ang))
-        res = statics.solve(robot, locked, theta, tension_n=tension_n, tip_force_n=tip_force_n, mu=mu)
+        res = statics.solve(
+            robot, locked, theta, tension_n=tension_n, tip_force_n=tip_force_n, mu=mu
+        )
         comp = statics.tip_compliance(robot, res)
         diag = np.diag(comp.matrix)
         with np.errstate(divide="ignore"):
@@ -109,7 +113,12 @@ def plot_stiffness(robot: Robot, rows: Sequence[PatternStiffness], path: str) ->
     trans = [i for i, lab in enumerate(rows[0].labels) if not lab.startswith("rot")]
     fig, ax = plt.subplots(figsize=(max(6.0, 1.5 * len(rows) + 2), 4.6))
     width = 0.8 / len(trans)
-    finite = [r.directional_stiffness[i] for r in rows for i in trans if np.isfinite(r.directional_stiffness[i])]
+    finite = [
+        r.directional_stiffness[i]
+        for r in rows
+        for i in trans
+        if np.isfinite(r.directional_stiffness[i])
+    ]
     top = max(finite) * 3 if finite else 1.0
     colors = ["#1b9e77", "#d95f02", "#7570b3"]
     for c, i in enumerate(trans):
@@ -120,7 +129,14 @@ def plot_stiffness(robot: Robot, rows: Sequence[PatternStiffness], path: str) ->
         for b, v in zip(bars, vals, strict=True):
             if not np.isfinite(v):
                 b.set_hatch("//")
-                ax.text(b.get_x() + b.get_width() / 2, top, "rigid", ha="center", va="bottom", fontsize=7)
+                ax.text(
+                    b.get_x() + b.get_width() / 2,
+                    top,
+                    "rigid",
+                    ha="center",
+                    va="bottom",
+                    fontsize=7,
+                )
     ax.set_yscale("log")
     ax.set_xticks(np.arange(len(rows)))
     ax.set_xticklabels([f"{r.name}\n({r.n_free} free)" for r in rows], fontsize=8)

@@ -12,8 +12,7 @@ import sys
 import typer
 
 from ..errors import RtrError
-from . import core  # noqa: F401  (registers commands)
-from . import export, statics  # noqa: F401
+from . import core, export, statics  # noqa: F401  (register commands)
 from ._app import app, reproduce_app
 
 __all__ = ["app", "main", "reproduce_app", "run"]

@@ -19,9 +19,12 @@ from ._common import console, get_robot, parse_locks
 def export_command(
     robot: Annotated[str, typer.Argument(help="preset name or robot YAML path")],
     mjcf: Annotated[Path | None, typer.Option("--mjcf", help="write a MuJoCo MJCF file")] = None,
-    urdf: Annotated[Path | None, typer.Option("--urdf", help="write a URDF file (tendons omitted)")] = None,
+    urdf: Annotated[
+        Path | None, typer.Option("--urdf", help="write a URDF file (tendons omitted)")
+    ] = None,
     lock: Annotated[
-        list[str] | None, typer.Option("--lock", help="locked joints, e.g. 3=16deg,2 (rigid locks become welds)")
+        list[str] | None,
+        typer.Option("--lock", help="locked joints, e.g. 3=16deg,2 (rigid locks become welds)"),
     ] = None,
     link_mass: Annotated[float, typer.Option("--link-mass", help="mass of each link, kg")] = 1e-3,
 ) -> None:
@@ -33,8 +36,18 @@ def export_command(
     state = RobotState.from_locks(rb, parse_locks(rb, lock or []))
     locked, theta = np.asarray(state.locked), np.asarray(state.theta_rad)
     for path, text in (
-        (mjcf, None if mjcf is None else to_mjcf(rb, locked=locked, theta_lock_rad=theta, link_mass_kg=link_mass)),
-        (urdf, None if urdf is None else to_urdf(rb, locked=locked, theta_lock_rad=theta, link_mass_kg=link_mass)),
+        (
+            mjcf,
+            None
+            if mjcf is None
+            else to_mjcf(rb, locked=locked, theta_lock_rad=theta, link_mass_kg=link_mass),
+        ),
+        (
+            urdf,
+            None
+            if urdf is None
+            else to_urdf(rb, locked=locked, theta_lock_rad=theta, link_mass_kg=link_mass),
+        ),
     ):
         if path is None or text is None:
             continue

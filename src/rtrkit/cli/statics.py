@@ -19,7 +19,9 @@ from ._common import console, get_robot, parse_locks, parse_tendon_values, print
 
 RobotArg = Annotated[
     str,
-    typer.Argument(help="preset name (paper-prototype, planar-6, planar-7, spatial-7) or robot YAML path"),
+    typer.Argument(
+        help="preset name (paper-prototype, planar-6, planar-7, spatial-7) or robot YAML path"
+    ),
 ]
 JsonOpt = Annotated[bool, typer.Option("--json", help="print JSON for machines")]
 
@@ -30,9 +32,13 @@ def parse_vector3(text: str, *, what: str) -> np.ndarray:
     try:
         values = [float(p) for p in parts]
     except ValueError:
-        raise CommandError(f"{what}: {text!r} is not three numbers (example: 0,-0.0196,0)") from None
+        raise CommandError(
+            f"{what}: {text!r} is not three numbers (example: 0,-0.0196,0)"
+        ) from None
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
-        raise CommandError(f"{what}: {text!r} needs three finite numbers x,y,z (example: 0,-0.0196,0)")
+        raise CommandError(
+            f"{what}: {text!r} needs three finite numbers x,y,z (example: 0,-0.0196,0)"
+        )
     return np.array(values)
 
 
@@ -54,7 +60,9 @@ def _ideal_posture(
     """The ideal model's posture for the same command (None where it has no answer)."""
     try:
         if pulls:
-            return ideal.step(rb, start, [], displacement_m=pulls, relative=True, relock=False).after.theta_rad
+            return ideal.step(
+                rb, start, [], displacement_m=pulls, relative=True, relock=False
+            ).after.theta_rad
         return ideal.force_control_angles(rb, start, tension)
     except RtrError:
         return None
@@ -64,10 +72,14 @@ def _ideal_posture(
 def statics_command(
     robot: RobotArg,
     lock: Annotated[
-        list[str] | None, typer.Option("--lock", help="locked joints, e.g. 3=16deg,2,4 (default angle 0°); others are free")
+        list[str] | None,
+        typer.Option(
+            "--lock", help="locked joints, e.g. 3=16deg,2,4 (default angle 0°); others are free"
+        ),
     ] = None,
     tension: Annotated[
-        list[str] | None, typer.Option("--tension", help="motor-side tension, e.g. t1=0.7085 (N); repeatable")
+        list[str] | None,
+        typer.Option("--tension", help="motor-side tension, e.g. t1=0.7085 (N); repeatable"),
     ] = None,
     pull: Annotated[
         list[str] | None,
@@ -78,9 +90,12 @@ def statics_command(
         ),
     ] = None,
     paying_out: Annotated[
-        list[str] | None, typer.Option("--paying-out", help="tendons being paid out (friction hysteresis), e.g. t2")
+        list[str] | None,
+        typer.Option("--paying-out", help="tendons being paid out (friction hysteresis), e.g. t2"),
     ] = None,
-    mu: Annotated[float | None, typer.Option("--mu", help="friction coefficient (default: the robot's)")] = None,
+    mu: Annotated[
+        float | None, typer.Option("--mu", help="friction coefficient (default: the robot's)")
+    ] = None,
     tip_force: Annotated[
         str | None, typer.Option("--tip-force", help="tip force x,y,z in N, e.g. 0,-0.0196,0")
     ] = None,
@@ -93,7 +108,8 @@ def statics_command(
     link_mass: Annotated[float, typer.Option("--link-mass", help="mass of each link, kg")] = 0.0,
     tol: Annotated[float, typer.Option("--tol", help="residual tolerance, N·m")] = 1e-10,
     plot: Annotated[
-        Path | None, typer.Option("--plot", help="figure: loaded posture over the ideal one, load drawn")
+        Path | None,
+        typer.Option("--plot", help="figure: loaded posture over the ideal one, load drawn"),
     ] = None,
     as_json: JsonOpt = False,
 ) -> None:
@@ -135,7 +151,9 @@ def statics_command(
     )
     ideal_theta = _ideal_posture(rb, start, t, pulls)
     out: dict[str, Any] = {"robot": rb.name, **res.to_dict()}
-    out["ideal_theta_deg"] = None if ideal_theta is None else [float(v) for v in np.degrees(ideal_theta)]
+    out["ideal_theta_deg"] = (
+        None if ideal_theta is None else [float(v) for v in np.degrees(ideal_theta)]
+    )
     if plot is not None:
         out["plot"] = str(_plot(rb, res, ideal_theta, plot))
     if as_json:
@@ -193,7 +211,9 @@ def statics_command(
         console.print(f"figure: {out['plot']}")
 
 
-def _plot(rb: Robot, res: statics.StaticsResult, ideal_theta: np.ndarray | None, path: Path) -> Path:
+def _plot(
+    rb: Robot, res: statics.StaticsResult, ideal_theta: np.ndarray | None, path: Path
+) -> Path:
     from ..kinematics import link_frames
     from ..plotting import _legend_handles, draw_posture, new_posture_figure, projections, save
 
@@ -206,7 +226,15 @@ def _plot(rb: Robot, res: statics.StaticsResult, ideal_theta: np.ndarray | None,
     for ax, (h, v, _) in zip(axs, projections(rb), strict=True):
         if ideal_theta is not None:
             draw_posture(
-                ax, rb, ideal_theta, res.locked, plane=(h, v), color="#999999", alpha=0.6, show_joints=False, linestyle="--"
+                ax,
+                rb,
+                ideal_theta,
+                res.locked,
+                plane=(h, v),
+                color="#999999",
+                alpha=0.6,
+                show_joints=False,
+                linestyle="--",
             )
         draw_posture(ax, rb, res.theta_rad, res.locked, plane=(h, v), color="#1b7837")
         if fmag > 0:
@@ -233,10 +261,18 @@ def _plot(rb: Robot, res: statics.StaticsResult, ideal_theta: np.ndarray | None,
     handles = _legend_handles()
     handles.append(Line2D([], [], color="#1b7837", lw=2.5, label="loaded (statics)"))
     if ideal_theta is not None:
-        handles.append(Line2D([], [], color="#999999", linestyle="--", label="ideal (μ = 0, no load)"))
+        handles.append(
+            Line2D([], [], color="#999999", linestyle="--", label="ideal (μ = 0, no load)")
+        )
     if fmag > 0:
         handles.append(
-            Line2D([], [], color="#c51b7d", marker=">", label=f"tip force {fmag:.4g} N ({res.force_frame}-fixed)")
+            Line2D(
+                [],
+                [],
+                color="#c51b7d",
+                marker=">",
+                label=f"tip force {fmag:.4g} N ({res.force_frame}-fixed)",
+            )
         )
     axs[0].legend(handles=handles, loc="lower left", fontsize=8, framealpha=0.9)
     return save(fig, path)
@@ -259,8 +295,12 @@ def stiffness_command(
     tip_force: Annotated[
         str | None, typer.Option("--tip-force", help="world-fixed tip force x,y,z in N")
     ] = None,
-    mu: Annotated[float | None, typer.Option("--mu", help="friction coefficient (default: the robot's)")] = None,
-    plot: Annotated[Path | None, typer.Option("--plot", help="bar chart of the tip stiffness per pattern")] = None,
+    mu: Annotated[
+        float | None, typer.Option("--mu", help="friction coefficient (default: the robot's)")
+    ] = None,
+    plot: Annotated[
+        Path | None, typer.Option("--plot", help="bar chart of the tip stiffness per pattern")
+    ] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Tip stiffness of lock patterns side by side (compliance at each equilibrium)."""
@@ -272,7 +312,9 @@ def stiffness_command(
     if pattern:
         patterns: dict[str, dict[int, float]] = {}
         for spec in pattern:
-            patterns[spec] = {} if spec.strip().lower() in ("none", "free", "") else parse_locks(rb, [spec])
+            patterns[spec] = (
+                {} if spec.strip().lower() in ("none", "free", "") else parse_locks(rb, [spec])
+            )
     else:
         patterns = default_patterns(rb)
     t = np.zeros(4)
@@ -280,8 +322,12 @@ def stiffness_command(
         t[k] = v
     force = parse_vector3(tip_force, what="--tip-force") if tip_force else None
     rows = []
-    for name in track(list(patterns), description="solving lock patterns", disable=as_json, console=console):
-        rows += lock_pattern_stiffness(rb, {name: patterns[name]}, tension_n=t, tip_force_n=force, mu=mu)
+    for name in track(
+        list(patterns), description="solving lock patterns", disable=as_json, console=console
+    ):
+        rows += lock_pattern_stiffness(
+            rb, {name: patterns[name]}, tension_n=t, tip_force_n=force, mu=mu
+        )
     out: dict[str, Any] = {
         "robot": rb.name,
         "tension_n": {k: float(v) for k, v in zip(TENDON_NAMES, t, strict=True)},
@@ -291,7 +337,9 @@ def stiffness_command(
                 "locked_joints": sorted(r.locks_deg),
                 "lock_deg": {str(j): a for j, a in sorted(r.locks_deg.items())},
                 "axes": list(r.labels),
-                "directional_stiffness": [None if not np.isfinite(v) else float(v) for v in r.directional_stiffness],
+                "directional_stiffness": [
+                    None if not np.isfinite(v) else float(v) for v in r.directional_stiffness
+                ],
                 "compliance": r.compliance,
                 "theta_deg": [float(v) for v in r.result.theta_deg],
                 "tip_position_m": [float(v) for v in r.result.tip_position_m],
@@ -313,9 +361,16 @@ def stiffness_command(
     for r in rows:
         body.append(
             [r.name, ",".join(str(j) for j in sorted(r.locks_deg)) or "-", r.n_free]
-            + ["rigid" if not np.isfinite(r.directional_stiffness[i]) else float(r.directional_stiffness[i]) for i in trans]
+            + [
+                "rigid"
+                if not np.isfinite(r.directional_stiffness[i])
+                else float(r.directional_stiffness[i])
+                for i in trans
+            ]
             + [r.result.stable]
         )
-    console.print(table(f"{rb.name}: tip stiffness 1/C_ii by lock pattern (rotations: --json)", cols, body))
+    console.print(
+        table(f"{rb.name}: tip stiffness 1/C_ii by lock pattern (rotations: --json)", cols, body)
+    )
     if plot is not None:
         console.print(f"figure: {out['plot']}")
