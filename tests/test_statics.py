@@ -650,3 +650,82 @@ def test_prepared_solve_equals_solve():
         )
         assert ok and resid <= 1e-10
         np.testing.assert_allclose(theta, ref.theta_rad, atol=1e-12)
+
+
+def test_tip_compliance_under_gravity_matches_finite_differences():
+    g = np.array([0.0, 0.0, -9.81])
+    locked = np.zeros(7, bool)
+    kw = dict(tension_n=[0.3, 0, 0, 0.2], gravity_m_s2=g, link_mass_kg=0.003)
+    base = statics.solve(PROTO, locked, np.zeros(7), tip_force_n=[0, 0, 0], **kw)
+    comp = statics.tip_compliance(PROTO, base)
+    h = 1e-5
+    df = np.array([h, 0.0, 0.0])
+    p = statics.solve(PROTO, locked, np.zeros(7), tip_force_n=df, **kw).tip_position_m
+    m = statics.solve(PROTO, locked, np.zeros(7), tip_force_n=-df, **kw).tip_position_m
+    # central differences, h = 1e-5 N on a compliance of ~1 m/N: error ~1e-10
+    np.testing.assert_allclose(comp.matrix[:3, 0], (p - m) / (2 * h), rtol=1e-5, atol=1e-9)
+
+
+def test_pure_python_fallback_gives_the_same_answer(tmp_path):
+    # RTRKIT_NO_NUMBA runs the same kernel source interpreted (the no-numba install)
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import json, numpy as np\n"
+        "from rtrkit import Robot, statics\n"
+        "rb = Robot.load('paper-prototype')\n"
+        "r = statics.solve(rb, np.array([0,0,1,0,0,0,0], bool), np.radians([0,0,10,0,0,0,0]),"
+        " tension_n=[0.5,0,0.3,0], tip_force_n=[0,-0.0196,0.005])\n"
+        "print(json.dumps([statics.has_compiled_kernel(), r.theta_rad.tolist()]))\n"
+    )
+    env = {**os.environ, "RTRKIT_NO_NUMBA": "1"}
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True
+    )
+    compiled, theta = json.loads(out.stdout)
+    assert compiled is False
+    ref = statics.solve(
+        PROTO,
+        np.array([0, 0, 1, 0, 0, 0, 0], bool),
+        np.radians([0, 0, 10, 0, 0, 0, 0]),
+        tension_n=[0.5, 0, 0.3, 0],
+        tip_force_n=[0, -0.0196, 0.005],
+    )
+    # same arithmetic, compiled or not (numba without fastmath): equal to rounding
+    np.testing.assert_allclose(theta, ref.theta_rad, atol=1e-13)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    locks=lock_patterns,
+    tension=st.lists(st.floats(0.0, 1.5), min_size=4, max_size=4),
+    force=st.lists(st.floats(-0.05, 0.05), min_size=3, max_size=3),
+    frame=st.sampled_from(["world", "tip"]),
+    sign=st.lists(st.sampled_from([-1.0, 1.0]), min_size=4, max_size=4),
+)
+def test_any_answer_satisfies_the_equations(locks, tension, force, frame, sign):
+    # Property: whatever the solver returns solves MODEL.md's equations, checked with the
+    # independent numpy residual; joints on stops are on their limits with a stop moment
+    # pushing back; or the solver raises ConvergenceError (never a silent wrong answer).
+    locked = np.array(locks)
+    kw = dict(tension_n=tension, tip_force_n=force, force_frame=frame, motion_sign=sign)
+    try:
+        res = statics.solve(PROTO, locked, np.zeros(7), **kw)
+    except ConvergenceError as err:
+        assert err.residual > 1e-10
+        return
+    r = statics.equilibrium_residual(
+        PROTO, res.theta_rad, tension, tip_force_n=force, force_frame=frame, motion_sign=sign
+    )
+    stops = np.zeros(7, bool)
+    stops[[j - 1 for j in res.at_stop]] = True
+    free = ~locked & ~stops
+    assert np.abs(r[free]).max(initial=0.0) <= 1e-10
+    lim = PROTO.limit_rad
+    for j in np.flatnonzero(stops):
+        assert abs(abs(res.theta_rad[j]) - lim[j]) < 1e-12
+        assert np.sign(res.theta_rad[j]) * r[j] <= 1e-10  # the stop pushes back
+    assert np.all(np.abs(res.theta_rad[~locked]) <= lim[~locked] + 1e-12)

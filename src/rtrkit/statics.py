@@ -101,6 +101,7 @@ class StaticsResult:
     controlled: tuple[str, ...] = ()
     tip_force_n: FloatArray = field(default_factory=lambda: _ro(np.zeros(3)), repr=False)
     gravity_m_s2: FloatArray = field(default_factory=lambda: _ro(np.zeros(3)), repr=False)
+    link_mass_kg: FloatArray = field(default_factory=lambda: _ro(np.zeros(0)), repr=False)
     motion_sign: NDArray[np.int8] = field(
         default_factory=lambda: _ro(np.ones(4), np.int8), repr=False
     )
@@ -168,6 +169,7 @@ class _Problem:
     force: FloatArray
     force_frame: str
     gravity: FloatArray
+    mass: FloatArray
     tol: float
 
 
@@ -344,6 +346,7 @@ def _build(
         force=force,
         force_frame=force_frame,
         gravity=grav,
+        mass=mass,
         tol=float(tol),
     )
 
@@ -468,6 +471,7 @@ def _result(
         controlled=tuple(TENDON_NAMES[k] for k in range(4) if controlled[k]),
         tip_force_n=_ro(prob.force),
         gravity_m_s2=_ro(prob.gravity),
+        link_mass_kg=_ro(prob.mass),
         motion_sign=_ro(prob.sgn, np.int8),
         stop_moment_nm=_ro(stop_moment),
         status=_k.STATUS_TEXT[status],
@@ -810,15 +814,11 @@ def tip_compliance(robot: Robot, result: StaticsResult) -> Compliance:
         tip_force_n=result.tip_force_n,
         force_frame=result.force_frame,
         gravity_m_s2=result.gravity_m_s2,
-        link_mass_kg=0.0,
+        link_mass_kg=result.link_mass_kg if result.link_mass_kg.size else 0.0,
         theta_init_rad=result.theta_rad,
         tol=result.tol,
         max_iter=100,
     )
-    if np.any(result.gravity_m_s2 != 0):
-        raise CommandError(
-            "tip_compliance: equilibria under gravity are not supported yet (give gravity None)"
-        )
     n = robot.n_joints
     var_state = np.zeros(prob.nvar, dtype=np.int64)
     stop = set(result.at_stop)
