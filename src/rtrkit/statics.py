@@ -37,7 +37,7 @@ from . import _statics_kernel as _k
 from .errors import CommandError, ConvergenceError
 from .kinematics import link_frames, tip_pose_batch
 from .robot import TENDON_NAMES, Robot
-from .tendons import FORM, joint_tendon_length_derivatives, joint_tendon_lengths, straight_lengths
+from .tendons import FORM, joint_tendon_length_derivatives, straight_lengths
 
 FloatArray = NDArray[np.float64]
 ForceFrame = Literal["world", "tip"]
@@ -227,7 +227,7 @@ def _build(
             f"tension_n: {tension.tolist()} N; tensions must be >= 0 (a tendon cannot push)"
         )
     sgn = _vec(motion_sign, (4,), "motion_sign", default=1.0)
-    if not np.all(np.isin(sgn, (-1.0, 1.0))):
+    if not np.all((sgn == 1.0) | (sgn == -1.0)):
         raise CommandError(
             f"motion_sign: {sgn.tolist()}; each entry must be +1 (pulling in) or -1 (paying out)"
         )
@@ -261,14 +261,18 @@ def _build(
         key = (int(robot.segment_index[j]), int(robot.axis_index[j])) if robot.is_tdr else (j, 0)
         var_index[j] = keys.setdefault(key, len(keys))
     nvar = len(keys)
-    var_limit = np.array([robot.limit_rad[var_index == v].min() for v in range(nvar)])
-
+    has = var_index >= 0
     start = (
         th_lock.copy() if theta_init_rad is None else _vec(theta_init_rad, (n,), "theta_init_rad")
     )
-    for v in range(nvar):
-        sel = var_index == v
-        start[sel] = np.clip(np.mean(start[sel]), -var_limit[v], var_limit[v])
+    if robot.is_tdr:
+        var_limit = np.array([robot.limit_rad[var_index == v].min() for v in range(nvar)])
+        for v in range(nvar):
+            sel = var_index == v
+            start[sel] = np.clip(np.mean(start[sel]), -var_limit[v], var_limit[v])
+    else:  # one joint per unknown, in joint order
+        var_limit = robot.limit_rad[has].copy()
+        start[has] = np.clip(start[has], -var_limit, var_limit)
     start[rigid] = th_lock[rigid]
 
     disp_state = np.zeros(4, dtype=np.int64)
@@ -383,11 +387,23 @@ def _reduced(
 ) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int64]]:
     """Stiffness A (p, p) over the free unknowns, ∂r/∂T B (p, c) and constraint G (c, p)
     for the c taut displacement-controlled tendons; also the free var ids."""
-    _, jac, dres, _, dlen = _evaluate(prob, theta, tension)
+    return _reduce(prob, _evaluate(prob, theta, tension), var_state, disp_state)
+
+
+def _reduce(
+    prob: _Problem,
+    ev: tuple[FloatArray, ...],
+    var_state: NDArray[np.int64],
+    disp_state: NDArray[np.int64],
+) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int64]]:
+    _, jac, dres, _, dlen = ev
     free_vars = np.flatnonzero(var_state == 0)
+    col = np.full(max(prob.nvar, 1), -1)
+    col[free_vars] = np.arange(free_vars.size)
+    joint_col = np.where(prob.var_index >= 0, col[np.maximum(prob.var_index, 0)], -1)
+    rows = np.flatnonzero(joint_col >= 0)
     e = np.zeros((prob.robot.n_joints, free_vars.size))
-    for c, v in enumerate(free_vars):
-        e[prob.var_index == v, c] = 1.0
+    e[rows, joint_col[rows]] = 1.0
     taut = np.flatnonzero(disp_state == 1)
     a = e.T @ jac @ e
     b = e.T @ dres[:, taut]
@@ -413,8 +429,11 @@ def _stability(a: FloatArray, b: FloatArray, g: FloatArray) -> tuple[tuple[float
         return (), True
     if w.shape[1] != z.shape[1]:
         w = z
-    eig = np.linalg.eigvals(w.T @ a @ z)
-    re = np.sort(eig.real)
+    m = w.T @ a @ z
+    if np.allclose(m, m.T, rtol=1e-12, atol=1e-15):
+        re = np.linalg.eigvalsh(0.5 * (m + m.T))  # conservative: the energy Hessian
+    else:
+        re = np.sort(np.linalg.eigvals(m).real)
     return tuple(float(v) for v in re), bool(re[0] > 0.0)
 
 
@@ -433,9 +452,10 @@ def _result(
     status: int,
 ) -> StaticsResult:
     robot = prob.robot
-    a, b, g, _ = _reduced(prob, theta, tension, var_state, disp_state)
+    ev = _evaluate(prob, theta, tension)
+    a, b, g, _ = _reduce(prob, ev, var_state, disp_state)
     eig, stable = _stability(a, b, g)
-    res = _evaluate(prob, theta, tension)[0]
+    res, length = ev[0], ev[3]
     stop_moment = np.zeros(robot.n_joints)
     at_stop: list[int] = []
     for j in range(robot.n_joints):
@@ -444,11 +464,8 @@ def _result(
             at_stop.append(j + 1)
             stop_moment[j] = res[j]
     pos, rot = tip_pose_batch(robot, theta)
-    disp = straight_lengths(robot) - joint_tendon_lengths(
-        theta, robot.axis_index, robot.d1, robot.d3, robot.r
-    ).sum(axis=0)
     controlled = ~np.isnan(prob.disp_target)
-    disp = np.where(controlled, np.nan_to_num(prob.disp_target), disp)
+    disp = np.where(controlled, prob.disp_target, robot.n_joints * robot.pitch_m - length)
     return StaticsResult(
         theta_rad=_ro(theta),
         tension_n=_ro(tension),
