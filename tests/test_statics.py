@@ -729,3 +729,18 @@ def test_any_answer_satisfies_the_equations(locks, tension, force, frame, sign):
         assert abs(abs(res.theta_rad[j]) - lim[j]) < 1e-12
         assert np.sign(res.theta_rad[j]) * r[j] <= 1e-10  # the stop pushes back
     assert np.all(np.abs(res.theta_rad[~locked]) <= lim[~locked] + 1e-12)
+
+
+def test_antagonistic_displacements():
+    z = np.zeros(7, bool)
+    # both paid out: nothing holds the robot, it stays straight with both tendons slack
+    both_out = statics.solve(PLANAR, z, np.zeros(7), displacement_m={0: -0.001, 1: -0.001})
+    assert both_out.slack == ("t1", "t2") and np.all(both_out.theta_rad == 0.0)
+    # t1 pulled in, t2 paid out further than the bend needs: t2 slack, t1 alone decides
+    mixed = statics.solve(PLANAR, z, np.zeros(7), displacement_m={0: 0.001, 1: -0.0012})
+    alone = statics.solve(PLANAR, z, np.zeros(7), displacement_m={0: 0.001})
+    assert mixed.slack == ("t2",)
+    np.testing.assert_allclose(mixed.theta_rad, alone.theta_rad, atol=1e-12)
+    # both pulled in: inextensible tendons cannot both shorten; an error, not a posture
+    with pytest.raises(ConvergenceError):
+        statics.solve(PLANAR, z, np.zeros(7), displacement_m={0: 0.001, 1: 0.001})

@@ -842,6 +842,20 @@ def solve_one(
     n = ip[0]
     nvar = ip[1]
     info[1] = 0.0
+    # a displacement-controlled tendon whose path at the start is shorter than what the
+    # motor let out starts slack (the active set tightens it again where needed)
+    res = np.empty(n)
+    jac = np.zeros((n, n))
+    dres_dt = np.empty((n, 4))
+    length = np.empty(4)
+    dlen = np.empty((n, 4))
+    ws = np.empty(workspace_size(n))
+    evaluate(theta, tension, ip, fp, False, res, jac, dres_dt, length, dlen, ws)
+    avail = fp[HDR_F + 3 * n + 10 + nvar : HDR_F + 3 * n + 14 + nvar]
+    for k in range(4):
+        if disp_state[k] == 1 and length[k] < avail[k]:
+            disp_state[k] = 2
+            tension[k] = 0.0
     th0 = theta.copy()
     t0 = tension.copy()
     vs0 = var_state.copy()
