@@ -744,3 +744,48 @@ def test_antagonistic_displacements():
     # both pulled in: inextensible tendons cannot both shorten; an error, not a posture
     with pytest.raises(ConvergenceError):
         statics.solve(PLANAR, z, np.zeros(7), displacement_m={0: 0.001, 1: 0.001})
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    locks=lock_patterns,
+    delta=st.floats(-0.004, 0.004),
+    tendon=st.sampled_from([0, 1, 2, 3]),
+    other=st.floats(0.0, 0.6),
+    force=st.lists(st.floats(-0.03, 0.03), min_size=3, max_size=3),
+    paying_out=st.booleans(),
+)
+def test_any_displacement_answer_satisfies_the_equations(
+    locks, delta, tendon, other, force, paying_out
+):
+    # Property, with friction and a world load: the returned posture satisfies the joint
+    # equations (numpy residual), the displaced tendon's length equation when taut, and
+    # its path is no longer than what the motor let out when slack.
+    locked = np.array(locks)
+    if not np.any(~locked[PROTO.groups[0 if tendon < 2 else 1]]):
+        return  # the tendon would move no free joint: refused (tested elsewhere)
+    tension = np.zeros(4)
+    tension[(tendon + 2) % 4] = other  # a tendon of the other group pulls
+    sign = np.ones(4)
+    if paying_out:
+        sign[tendon] = -1.0
+    kw = dict(tension_n=tension, tip_force_n=force, motion_sign=sign)
+    try:
+        res = statics.solve(PROTO, locked, np.zeros(7), displacement_m={tendon: delta}, **kw)
+    except ConvergenceError as err:
+        assert err.residual > 1e-10
+        return
+    r = statics.equilibrium_residual(
+        PROTO, res.theta_rad, res.tension_n, tip_force_n=force, motion_sign=sign
+    )
+    stops = np.zeros(7, bool)
+    stops[[j - 1 for j in res.at_stop]] = True
+    assert np.abs(r[~locked & ~stops]).max(initial=0.0) <= 1e-10
+    path = tendon_lengths(PROTO, res.theta_rad)[tendon]
+    avail = 7 * PROTO.pitch_m - delta
+    if res.slack:
+        assert res.tension_n[tendon] == 0.0 and path <= avail + 1e-15
+    else:
+        assert res.tension_n[tendon] >= 0.0
+        # length equation tolerance: 1e-10 N·m / (K / r) = 4e-11 m
+        assert abs(path - avail) <= 5e-11

@@ -237,7 +237,7 @@ def _plot(
                 linestyle="--",
             )
         draw_posture(ax, rb, res.theta_rad, res.locked, plane=(h, v), color="#1b7837")
-        if fmag > 0:
+        if fmag > 0 and math.hypot(force[h], force[v]) > 1e-3 * fmag:
             tip = res.tip_position_m * 1e3
             scale = 0.25 * reach / fmag
             ax.annotate(
@@ -246,8 +246,9 @@ def _plot(
                 xytext=(tip[h], tip[v]),
                 arrowprops={"arrowstyle": "-|>", "color": "#c51b7d", "lw": 2},
             )
-        if np.any(res.gravity_m_s2 != 0):
-            g = res.gravity_m_s2 / np.linalg.norm(res.gravity_m_s2)
+        gn = float(np.linalg.norm(res.gravity_m_s2))
+        if gn > 0 and math.hypot(res.gravity_m_s2[h], res.gravity_m_s2[v]) > 1e-3 * gn:
+            g = res.gravity_m_s2 / gn
             x0, y0 = 0.75 * reach, 0.85 * reach
             ax.annotate(
                 "g",
