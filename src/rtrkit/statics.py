@@ -649,14 +649,14 @@ def _batch_arg(value: ArrayLike | None, b: int | None, width: int, name: str) ->
     if value is None:
         return None
     arr = np.asarray(value, dtype=float)
+    if not np.all(np.isfinite(arr)):
+        raise CommandError(f"{name}: contains non-finite values")
     if arr.ndim == 1:
         if arr.shape != (width,):
             raise CommandError(f"{name}: shape {arr.shape}; expected ({width},) or (B, {width})")
         return arr[None, :]
     if arr.ndim != 2 or arr.shape[1] != width or (b is not None and arr.shape[0] not in (1, b)):
         raise CommandError(f"{name}: shape {arr.shape}; expected (B, {width})")
-    if not np.all(np.isfinite(arr)):
-        raise CommandError(f"{name}: contains non-finite values")
     return arr
 
 
