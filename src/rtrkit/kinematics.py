@@ -13,7 +13,10 @@ Two formulations are kept on purpose:
   only the rotation columns and the position, using that ``R · Rot_x(θ)`` changes
   just columns y and z (``y' = c y + s z``, ``z' = −s y + c z``) and
   ``R · Rot_y(θ)`` just x and z (``x' = c x − s z``, ``z' = s x + c z``). With the
-  optional ``numba`` extra it runs compiled; otherwise in cache-sized numpy chunks.
+  optional ``numba`` extra it runs compiled (blocks of configurations in
+  structure-of-arrays form, with a vectorisable fdlibm sin/cos, so that one core does
+  tens of millions of 7-joint poses per second; see docs/performance-fk.md);
+  otherwise in cache-sized numpy chunks.
 
 Planar robots (all x-joints) move in the base y-z plane. Their *heading* is the
 angle of the tip's z axis from the base +z axis, positive toward −y, so that it
@@ -150,6 +153,37 @@ def _tip_pose_numpy(
 _numba_kernel: Callable[..., Any] | None = None
 _numba_tried = False
 
+#: Configurations per block of the compiled kernel: its 3·n + 12 work rows of this length stay
+#: in L1/L2 while the block is processed.
+_BLOCK = 128
+#: Beyond this |θ| (rad), or for a non-finite θ, the kernel reduces θ by libm first: the
+#: two-constant Cody–Waite reduction below is exact only while k·PIO2_HI is (|k| < 2**20).
+_SINCOS_MAX_ABS_RAD = 1.0e5
+# fdlibm's reduction constants and its __kernel_sin / __kernel_cos minimax coefficients on
+# [−π/4, π/4] (error < 1 ulp there); see the kernel's docstring.
+_INV_PIO2 = 6.36619772367581382433e-01
+_PIO2_HI = 1.57079632673412561417e00  # first 33 bits of π/2
+_PIO2_LO = 6.07710050650619224932e-11  # π/2 − _PIO2_HI
+_S = (
+    -1.66666666666666324348e-01,
+    8.33333333332248946124e-03,
+    -1.98412698298579493134e-04,
+    2.75573137070700676789e-06,
+    -2.50507602534068634195e-08,
+    1.58969099521155010221e-10,
+)
+_C = (
+    4.16666666666666019037e-02,
+    -1.38888888888741095749e-03,
+    2.48015872894767294178e-05,
+    -2.75573143513906633035e-07,
+    2.08757232129817482790e-09,
+    -1.13596475577881948265e-11,
+)
+# Fast-math flags without 'reassoc' (which would undo the Cody–Waite and fdlibm
+# compensations) and without 'nnan'/'ninf' (so the range check sees NaN and ±inf).
+_FASTMATH = {"contract", "arcp", "nsz", "afn"}
+
 
 def _get_numba_kernel() -> Callable[..., Any] | None:
     global _numba_kernel, _numba_tried
@@ -161,51 +195,137 @@ def _get_numba_kernel() -> Callable[..., Any] | None:
     except ImportError:
         return None
 
-    @numba.njit(cache=True, fastmath=True, nogil=True)
+    inv_pio2, pio2_hi, pio2_lo = _INV_PIO2, _PIO2_HI, _PIO2_LO
+    s1, s2, s3, s4, s5, s6 = _S
+    c1, c2, c3, c4, c5, c6 = _C
+    block, max_abs = _BLOCK, _SINCOS_MAX_ABS_RAD
+
+    @numba.njit(fastmath=_FASTMATH, inline="always", cache=True)
+    def sincos(x):  # pragma: no cover - compiled
+        # Quadrant k = rint(x·2/π), reduced y = x − k·π/2 in [−π/4, π/4] (two-part π/2).
+        k = np.rint(x * inv_pio2)
+        y = (x - k * pio2_hi) - k * pio2_lo
+        z = y * y
+        sin_y = y + y * z * (s1 + z * (s2 + z * (s3 + z * (s4 + z * (s5 + z * s6)))))
+        hz = 0.5 * z
+        w = 1.0 - hz
+        cos_y = w + (
+            ((1.0 - w) - hz) + z * (z * (c1 + z * (c2 + z * (c3 + z * (c4 + z * (c5 + z * c6))))))
+        )
+        q = np.int64(k) & 3
+        odd = (q & 1) == 1
+        sin_sign = 1.0 - (q & 2)
+        cos_sign = 1.0 - ((q + 1) & 2)
+        return sin_sign * (cos_y if odd else sin_y), cos_sign * (sin_y if odd else cos_y)
+
+    @numba.njit(fastmath=_FASTMATH, nogil=True, cache=True)
     def kernel(theta, axis_index, d3, pitch, tip, pos, rot):  # pragma: no cover - compiled
+        """Tip pose of every row of ``theta`` (b, n) into ``pos`` (b, 3) and ``rot`` (b, 3, 3).
+
+        Works on blocks of ``block`` configurations in structure-of-arrays form, so that the
+        loop over a block vectorises: per joint, sin and cos of the block's angles by fdlibm's
+        polynomials after Cody–Waite reduction (< 1 ulp), then the column update
+        ``R·Rot_x``/``R·Rot_y`` and ``p += L·z``. An angle with |θ| > max_abs (or a
+        non-finite one) is first reduced by libm, ``atan2(sin θ, cos θ)``; NaN stays NaN.
+        """
         b, n = theta.shape
-        for i in range(b):
-            x0, x1, x2 = 1.0, 0.0, 0.0
-            y0, y1, y2 = 0.0, 1.0, 0.0
-            z0, z1, z2 = 0.0, 0.0, 1.0
-            p0, p1, p2 = 0.0, 0.0, 0.0
-            for j in range(n):
-                step = d3 if j == 0 else pitch
-                p0 += step * z0
-                p1 += step * z1
-                p2 += step * z2
-                c = np.cos(theta[i, j])
-                s = np.sin(theta[i, j])
+        ang = np.empty((n, block))
+        x0 = np.empty(block)
+        x1 = np.empty(block)
+        x2 = np.empty(block)
+        y0 = np.empty(block)
+        y1 = np.empty(block)
+        y2 = np.empty(block)
+        z0 = np.empty(block)
+        z1 = np.empty(block)
+        z2 = np.empty(block)
+        p0 = np.empty(block)
+        p1 = np.empty(block)
+        p2 = np.empty(block)
+        for lo in range(0, b, block):
+            m = min(block, b - lo)
+            for k in range(m):
+                for j in range(n):
+                    t = theta[lo + k, j]
+                    if not abs(t) <= max_abs:
+                        t = np.arctan2(np.sin(t), np.cos(t))
+                    ang[j, k] = t
+            # Joint 1 starts from the identity: R = Rot(a1, θ1), p = (0, 0, d3).
+            aj = ang[0]
+            if axis_index[0] == 0:
+                for k in range(m):
+                    s, c = sincos(aj[k])
+                    x0[k] = 1.0
+                    x1[k] = 0.0
+                    x2[k] = 0.0
+                    y0[k] = 0.0
+                    y1[k] = c
+                    y2[k] = s
+                    z0[k] = 0.0
+                    z1[k] = -s
+                    z2[k] = c
+                    p0[k] = 0.0
+                    p1[k] = 0.0
+                    p2[k] = d3
+            else:
+                for k in range(m):
+                    s, c = sincos(aj[k])
+                    x0[k] = c
+                    x1[k] = 0.0
+                    x2[k] = -s
+                    y0[k] = 0.0
+                    y1[k] = 1.0
+                    y2[k] = 0.0
+                    z0[k] = s
+                    z1[k] = 0.0
+                    z2[k] = c
+                    p0[k] = 0.0
+                    p1[k] = 0.0
+                    p2[k] = d3
+            for j in range(1, n):
+                aj = ang[j]
                 if axis_index[j] == 0:
-                    y0, y1, y2, z0, z1, z2 = (
-                        c * y0 + s * z0,
-                        c * y1 + s * z1,
-                        c * y2 + s * z2,
-                        c * z0 - s * y0,
-                        c * z1 - s * y1,
-                        c * z2 - s * y2,
-                    )
+                    for k in range(m):
+                        s, c = sincos(aj[k])
+                        a0, a1, a2 = y0[k], y1[k], y2[k]
+                        b0, b1, b2 = z0[k], z1[k], z2[k]
+                        p0[k] += pitch * b0
+                        p1[k] += pitch * b1
+                        p2[k] += pitch * b2
+                        y0[k] = c * a0 + s * b0
+                        y1[k] = c * a1 + s * b1
+                        y2[k] = c * a2 + s * b2
+                        z0[k] = c * b0 - s * a0
+                        z1[k] = c * b1 - s * a1
+                        z2[k] = c * b2 - s * a2
                 else:
-                    x0, x1, x2, z0, z1, z2 = (
-                        c * x0 - s * z0,
-                        c * x1 - s * z1,
-                        c * x2 - s * z2,
-                        s * x0 + c * z0,
-                        s * x1 + c * z1,
-                        s * x2 + c * z2,
-                    )
-            pos[i, 0] = p0 + tip * z0
-            pos[i, 1] = p1 + tip * z1
-            pos[i, 2] = p2 + tip * z2
-            rot[i, 0, 0] = x0
-            rot[i, 1, 0] = x1
-            rot[i, 2, 0] = x2
-            rot[i, 0, 1] = y0
-            rot[i, 1, 1] = y1
-            rot[i, 2, 1] = y2
-            rot[i, 0, 2] = z0
-            rot[i, 1, 2] = z1
-            rot[i, 2, 2] = z2
+                    for k in range(m):
+                        s, c = sincos(aj[k])
+                        a0, a1, a2 = x0[k], x1[k], x2[k]
+                        b0, b1, b2 = z0[k], z1[k], z2[k]
+                        p0[k] += pitch * b0
+                        p1[k] += pitch * b1
+                        p2[k] += pitch * b2
+                        x0[k] = c * a0 - s * b0
+                        x1[k] = c * a1 - s * b1
+                        x2[k] = c * a2 - s * b2
+                        z0[k] = s * a0 + c * b0
+                        z1[k] = s * a1 + c * b1
+                        z2[k] = s * a2 + c * b2
+            for k in range(m):
+                i = lo + k
+                pos[i, 0] = p0[k] + tip * z0[k]
+                pos[i, 1] = p1[k] + tip * z1[k]
+                pos[i, 2] = p2[k] + tip * z2[k]
+                rot[i, 0, 0] = x0[k]
+                rot[i, 0, 1] = y0[k]
+                rot[i, 0, 2] = z0[k]
+                rot[i, 1, 0] = x1[k]
+                rot[i, 1, 1] = y1[k]
+                rot[i, 1, 2] = z1[k]
+                rot[i, 2, 0] = x2[k]
+                rot[i, 2, 1] = y2[k]
+                rot[i, 2, 2] = z2[k]
 
     _numba_kernel = kernel
     return kernel
@@ -217,29 +337,60 @@ def has_compiled_kernels() -> bool:
 
 
 def tip_pose_batch(
-    robot: Robot, theta_rad: ArrayLike, *, backend: str = "auto"
+    robot: Robot,
+    theta_rad: ArrayLike,
+    *,
+    backend: str = "auto",
+    out: tuple[FloatArray, FloatArray] | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Tip position (..., 3) and orientation ``R_base_tip`` (..., 3, 3) for a batch.
 
     ``backend``: ``"auto"`` (numba when installed), ``"numba"`` or ``"numpy"``.
+    ``out``: optional ``(pos, rot)`` arrays, C-contiguous float64 of shapes (..., 3) and
+    (..., 3, 3), written in place and returned: reusing them across calls over chunks of a
+    large sweep saves the first-touch cost of fresh output memory.
     """
     t = _check_theta(robot, theta_rad)
     batch = t.shape[:-1]
     flat = np.ascontiguousarray(t.reshape(-1, robot.n_joints))
     axis = np.ascontiguousarray(robot.axis_index, dtype=np.int64)
+    if backend not in ("auto", "numba", "numpy"):
+        raise CommandError(f"backend {backend!r} is unknown; valid: auto, numba, numpy")
     kernel = _get_numba_kernel() if backend in ("auto", "numba") else None
     if backend == "numba" and kernel is None:
         raise CommandError(
             "backend 'numba' asked for, but numba is not installed (pip install rtrkit[fast])"
         )
-    if backend not in ("auto", "numba", "numpy"):
-        raise CommandError(f"backend {backend!r} is unknown; valid: auto, numba, numpy")
+    b = flat.shape[0]
+    if out is not None:
+        pos_out, rot_out = out
+        for name, arr, shape in (("pos", pos_out, (*batch, 3)), ("rot", rot_out, (*batch, 3, 3))):
+            if (
+                not isinstance(arr, np.ndarray)
+                or arr.shape != shape
+                or arr.dtype != np.float64
+                or not arr.flags.c_contiguous
+                or not arr.flags.writeable
+            ):
+                got = (
+                    f"{arr.shape} {arr.dtype}"
+                    if isinstance(arr, np.ndarray)
+                    else type(arr).__name__
+                )
+                raise CommandError(
+                    f"out {name} is {got}; expected a writeable C-contiguous float64 array of shape {shape}"
+                )
+        pos, rot = pos_out.reshape(b, 3), rot_out.reshape(b, 3, 3)
+    else:
+        pos, rot = np.empty((b, 3)), np.empty((b, 3, 3))
     if kernel is not None:
-        pos = np.empty((flat.shape[0], 3))
-        rot = np.empty((flat.shape[0], 3, 3))
         kernel(flat, axis, robot.d3, robot.pitch_m, robot.tip_offset_m, pos, rot)
     else:
-        pos, rot = _tip_pose_numpy(flat, axis, robot.d3, robot.pitch_m, robot.tip_offset_m)
+        pos[...], rot[...] = _tip_pose_numpy(
+            flat, axis, robot.d3, robot.pitch_m, robot.tip_offset_m
+        )
+    if out is not None:
+        return out
     return pos.reshape((*batch, 3)), rot.reshape((*batch, 3, 3))
 
 
