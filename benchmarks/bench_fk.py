@@ -6,6 +6,8 @@ geometry. Contenders, on the SAME chain ``Trans(0,0,d3)·Rot(a1,θ1)``, then
 ``Trans(0,0,L)·Rot(a,θ)`` per joint, tip ``Trans(0,0,tip_offset)``:
 
 * ``rtrkit numba`` — :func:`rtrkit.kinematics.tip_pose_batch` with ``backend="numba"``;
+* ``rtrkit numba out=`` — the same writing into preallocated outputs (``out=``), which saves
+  the first touch of fresh output memory (page faults) on every call;
 * ``rtrkit numpy`` — the same with ``backend="numpy"`` (the fallback without the extra);
 * ``rtb ETS.eval`` — roboticstoolbox-python's batched ``ETS.eval(q (m, n)) -> (m, 4, 4)``
   (C extension);
@@ -168,9 +170,12 @@ def bench_chain(
     pos_np, rot_np = tip_pose_batch(robot, check_q, backend="numpy")
     errors["rtrkit numpy"] = _check("rtrkit numpy", chain, pos_np, rot_np, ref_pos, ref_rot)
 
+    out = (np.empty((len(theta), 3)), np.empty((len(theta), 3, 3)))
     runners: dict[str, Callable[[], Any]] = {
         "rtrkit numba": lambda: tip_pose_batch(robot, theta, backend="numba"),
+        "rtrkit numba out=": lambda: tip_pose_batch(robot, theta, backend="numba", out=out),
     }
+    batch = {**batch, "rtrkit numba out=": batch["rtrkit numba"]}
     q_np = theta[: batch["rtrkit numpy"]]
     runners["rtrkit numpy"] = lambda: tip_pose_batch(robot, q_np, backend="numpy")
 
@@ -265,6 +270,7 @@ def main() -> dict[str, Any]:
 
     contenders = [
         "rtrkit numba",
+        "rtrkit numba out=",
         "rtrkit numpy",
         "rtb ETS.eval",
         "pinocchio loop",
@@ -295,19 +301,31 @@ def main() -> dict[str, Any]:
     print(f"all baselines agree with rtrkit to {worst:.1e} (tolerance {AGREEMENT_TOL:g})")
 
     spatial7 = next(r for r in results if r["chain"] == "spatial-7")
-    r_rtb = spatial7["ratios"].get("numba/rtb ETS.eval")
-    r_pin = spatial7["ratios"].get("numba/pinocchio loop")
+    ratios = spatial7["ratios"]
+    r_rtb = ratios.get("numba/rtb ETS.eval")
+    r_pin = ratios.get("numba/pinocchio loop")
+    r_pin_copy = ratios.get("numba/pinocchio loop+copy")
     targets = {
         "rtb": None if r_rtb is None else bool(r_rtb >= TARGET_RTB),
-        "pinocchio": None if r_pin is None else bool(r_pin >= TARGET_PIN),
+        "pinocchio loop": None if r_pin is None else bool(r_pin >= TARGET_PIN),
+        "pinocchio loop+copy": None if r_pin_copy is None else bool(r_pin_copy >= TARGET_PIN),
     }
+
+    def line(label: str, key: str, target: float) -> str:
+        if key not in ratios:
+            return f"  vs {label}: n/a ({spatial7['skipped']})"
+        lo, hi = ratios[f"{key} min..max"]
+        return f"  vs {label}: {ratios[key]:.1f}× (rounds {lo:.1f}..{hi:.1f}; target ≥ {target:g}×)"
+
+    rate = spatial7["configs_per_s"]
     summary = [
-        f"spatial-7: rtrkit numba {spatial7['configs_per_s']['rtrkit numba'] / 1e6:.1f} M configs/s",
-        f"  vs rtb ETS.eval: {r_rtb:.1f}× (target ≥ {TARGET_RTB:g}×)" if r_rtb else "  rtb: n/a",
-        f"  vs pinocchio loop: {r_pin:.1f}× (target ≥ {TARGET_PIN:g}×)"
-        if r_pin
-        else "  pinocchio: n/a",
+        f"spatial-7: rtrkit numba {rate['rtrkit numba'] / 1e6:.1f} M configs/s "
+        f"({rate['rtrkit numba out='] / 1e6:.1f} M/s with out=)",
+        line("rtb ETS.eval", "numba/rtb ETS.eval", TARGET_RTB),
+        line("pinocchio loop", "numba/pinocchio loop", TARGET_PIN),
+        line("pinocchio loop+copy", "numba/pinocchio loop+copy", TARGET_PIN),
     ]
+    print("versions: " + ", ".join(f"{k} {v}" for k, v in _versions().items()))
     for line in summary:
         print(line)
     return {
