@@ -250,6 +250,27 @@ def bench_chain(
     return result
 
 
+def batch_sweep(robot: Robot, sizes: tuple[int, ...], *, rounds: int) -> dict[int, float]:
+    """rtrkit numba throughput (default API, fresh outputs) against the batch size.
+
+    Small batches stay in the core's caches and reuse freed memory; large ones stream from
+    memory and touch fresh output pages on every call.
+    """
+    theta = np.random.default_rng(1).uniform(
+        -robot.limit_rad, robot.limit_rad, (max(sizes), robot.n_joints)
+    )
+    out = {}
+    for size in sizes:
+        q = theta[:size]
+        reps = max(rounds, 2_000_000 // size)
+        tip_pose_batch(robot, q, backend="numba")
+        out[size] = statistics.median(
+            size / _timed(lambda q=q: tip_pose_batch(robot, q, backend="numba"))
+            for _ in range(reps)
+        )
+    return out
+
+
 def _fmt_rate(x: float) -> str:
     return f"{x / 1e6:8.2f} M/s" if x >= 1e5 else f"{x / 1e3:8.1f} k/s"
 
@@ -325,6 +346,12 @@ def main() -> dict[str, Any]:
         line("pinocchio loop", "numba/pinocchio loop", TARGET_PIN),
         line("pinocchio loop+copy", "numba/pinocchio loop+copy", TARGET_PIN),
     ]
+    sizes = (1_000, 10_000) if quick else (1_000, 10_000, 100_000, 1_000_000)
+    sweep = batch_sweep(Robot.load("spatial-7"), sizes, rounds=rounds)
+    print(
+        "rtrkit numba, spatial-7, by batch size: "
+        + ", ".join(f"{k:,}: {v / 1e6:.1f} M/s" for k, v in sweep.items())
+    )
     print("versions: " + ", ".join(f"{k} {v}" for k, v in _versions().items()))
     for line in summary:
         print(line)
@@ -334,6 +361,7 @@ def main() -> dict[str, Any]:
         "rounds": rounds,
         "quick": quick,
         "results": results,
+        "batch_sweep_spatial7": sweep,
         "targets_met": targets,
         "summary": summary,
     }
