@@ -242,11 +242,17 @@ def bench_chain(
         "skipped": skipped,
         "ratios": {},
     }
-    for base in ("rtb ETS.eval", "pinocchio loop", "pinocchio loop+copy"):
+    pairs = [
+        ("numba", "rtrkit numba", "rtb ETS.eval"),
+        ("numba", "rtrkit numba", "pinocchio loop"),
+        ("numba", "rtrkit numba", "pinocchio loop+copy"),
+        ("numba out=", "rtrkit numba out=", "pinocchio loop"),
+    ]
+    for label, ours, base in pairs:
         if base in rate:
-            per_round = [a / b for a, b in zip(rate["rtrkit numba"], rate[base], strict=True)]
-            result["ratios"][f"numba/{base}"] = statistics.median(per_round)
-            result["ratios"][f"numba/{base} min..max"] = (min(per_round), max(per_round))
+            per_round = [a / b for a, b in zip(rate[ours], rate[base], strict=True)]
+            result["ratios"][f"{label}/{base}"] = statistics.median(per_round)
+            result["ratios"][f"{label}/{base} min..max"] = (min(per_round), max(per_round))
     return result
 
 
@@ -304,9 +310,9 @@ def main() -> dict[str, Any]:
     print(
         "| chain | "
         + " | ".join(contenders)
-        + " | numba/rtb | numba/pin loop | numba/pin loop+copy |"
+        + " | numba/rtb | numba/pin loop | numba/pin loop+copy | numba out=/pin loop |"
     )
-    print("|---" * (len(contenders) + 4) + "|")
+    print("|---" * (len(contenders) + 5) + "|")
     for res in results:
         cells = [
             _fmt_rate(res["configs_per_s"][c]) if c in res["configs_per_s"] else "n/a"
@@ -314,7 +320,12 @@ def main() -> dict[str, Any]:
         ]
         ratios = [
             f"{res['ratios'][k]:.1f}×" if k in res["ratios"] else "n/a"
-            for k in ("numba/rtb ETS.eval", "numba/pinocchio loop", "numba/pinocchio loop+copy")
+            for k in (
+                "numba/rtb ETS.eval",
+                "numba/pinocchio loop",
+                "numba/pinocchio loop+copy",
+                "numba out=/pinocchio loop",
+            )
         ]
         print(f"| {res['chain']} | " + " | ".join(cells) + " | " + " | ".join(ratios) + " |")
     print("batch sizes: " + ", ".join(f"{k} {v:,}" for k, v in results[0]["batch"].items()))
@@ -345,6 +356,7 @@ def main() -> dict[str, Any]:
         line("rtb ETS.eval", "numba/rtb ETS.eval", TARGET_RTB),
         line("pinocchio loop", "numba/pinocchio loop", TARGET_PIN),
         line("pinocchio loop+copy", "numba/pinocchio loop+copy", TARGET_PIN),
+        line("pinocchio loop, rtrkit with out=", "numba out=/pinocchio loop", TARGET_PIN),
     ]
     sizes = (1_000, 10_000) if quick else (1_000, 10_000, 100_000, 1_000_000)
     sweep = batch_sweep(Robot.load("spatial-7"), sizes, rounds=rounds)
