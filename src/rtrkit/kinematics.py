@@ -153,7 +153,7 @@ def _tip_pose_numpy(
 _numba_kernel: Callable[..., Any] | None = None
 _numba_tried = False
 
-#: Configurations per block of the compiled kernel: its 3·n + 12 work rows of this length stay
+#: Configurations per block of the compiled kernel: its n + 12 work rows of this length stay
 #: in L1/L2 while the block is processed.
 _BLOCK = 128
 #: Beyond this |θ| (rad), or for a non-finite θ, the kernel reduces θ by libm first: the
