@@ -12,6 +12,7 @@ A robot file is YAML with this shape (see ``docs/conventions.md`` and
     geometry: {d1: 0.005, d3: 0.005, r: 0.004, tip_offset: 0.01}   # metres
     friction: {mu: 0.0}
     segments: null                  # null = RTR; [3, 3] = a 2-segment TDR
+    actuation: {rail: {pulley_pitch: 0.012}}   # optional: pack parameters (rtrkit.actuation)
 
 :class:`Robot` is a frozen pydantic model. What the file says is kept as it was
 written (so a round trip through YAML is exact); normalised per-joint arrays are
@@ -30,6 +31,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from .actuation import ActuationSpec
 from .errors import RobotFileError, UnknownPresetError
 
 AxisName = Literal["x", "y"]
@@ -155,6 +157,10 @@ class Robot(_Spec):
         default=None,
         description="TDR: consecutive joint counts per segment (joints of a segment share "
         "one angle per axis group); null for an RTR",
+    )
+    actuation: ActuationSpec = Field(
+        default_factory=ActuationSpec,
+        description="six-motor actuation pack parameters (rtrkit.actuation); defaults apply",
     )
 
     @model_validator(mode="after")
