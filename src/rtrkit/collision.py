@@ -32,13 +32,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+import math
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import CommandError
-from .kinematics import link_frames
 from .robot import Robot
 
 FloatArray = NDArray[np.float64]
@@ -354,21 +354,49 @@ def segment_box_distance_3d(
 # ---- the robot's links ----------------------------------------------------------------------
 
 
+def backbone_points(robot: Robot, theta_rad: ArrayLike) -> FloatArray:
+    """Centre-line points (..., n_joints + 2, 3): base, joints 1..N, tip (base frame).
+
+    Column-update forward kinematics (``R · Rot_x(θ)`` changes columns y and z only,
+    ``R · Rot_y(θ)`` columns x and z); equal to :func:`rtrkit.kinematics.link_frames`
+    (tested), several times faster on large batches.
+    """
+    t = np.asarray(theta_rad, dtype=float)
+    if t.ndim == 0 or t.shape[-1] != robot.n_joints:
+        raise CommandError(f"joint angles have shape {t.shape}; expected (..., {robot.n_joints})")
+    batch = t.shape[:-1]
+    flat = t.reshape(-1, robot.n_joints)
+    m = flat.shape[0]
+    n = robot.n_joints
+    cx = np.zeros((m, 3))
+    cy = np.zeros((m, 3))
+    cz = np.zeros((m, 3))
+    cx[:, 0] = 1.0
+    cy[:, 1] = 1.0
+    cz[:, 2] = 1.0
+    pts = np.zeros((m, n + 2, 3))
+    c_all, s_all = np.cos(flat), np.sin(flat)
+    p = np.zeros((m, 3))
+    for j in range(n):
+        p = p + (robot.d3 if j == 0 else robot.pitch_m) * cz
+        pts[:, j + 1] = p
+        c = c_all[:, j : j + 1]
+        s = s_all[:, j : j + 1]
+        if robot.axis_index[j] == 0:
+            cy, cz = c * cy + s * cz, c * cz - s * cy
+        else:
+            cx, cz = c * cx - s * cz, s * cx + c * cz
+    pts[:, n + 1] = p + robot.tip_offset_m * cz
+    return pts.reshape((*batch, n + 2, 3))
+
+
 def link_segments(robot: Robot, theta_rad: ArrayLike) -> FloatArray:
     """Centre-line segment of every link: (..., n_joints + 1, 2, 3) endpoints, base frame.
 
     Segment 0: base hole plane centre to joint 1; segment n: joint n to joint n+1; the last:
     joint N to the tip point.
     """
-    frames = link_frames(robot, theta_rad)
-    pts = np.concatenate(
-        [
-            np.zeros((*frames.shape[:-3], 1, 3)),
-            frames[..., 1:, :3, 3],
-            (frames[..., -1, :3, 3] + robot.tip_offset_m * frames[..., -1, :3, 2])[..., None, :],
-        ],
-        axis=-2,
-    )
+    pts = backbone_points(robot, theta_rad)
     return np.stack([pts[..., :-1, :], pts[..., 1:, :]], axis=-2)
 
 
@@ -522,3 +550,69 @@ def check_samples(model: CollisionModel, samples: ArrayLike, spacing_bound_m: fl
         samples=int(s.shape[0]),
         contact=None if clear else model.contact(s[i]),
     )
+
+
+def certify_boxes(
+    model: CollisionModel,
+    base: ArrayLike,
+    directions: ArrayLike,
+    resolution_m: float,
+    *,
+    max_evaluations: int = 200_000,
+) -> MotionCheck:
+    """Certify that every configuration ``base[p] + Σ_i u_i directions[p, i]`` with
+    ``u ∈ [0, 1]^d`` is collision-free, for every problem p.
+
+    base: (P, n); directions: (P, d, n). Branch and bound: a cell with centre ``c`` and
+    half-widths ``h`` is safe when ``clearance(c) > Σ_i h_i (|v_i| · R)`` (no point of the
+    robot is farther than that from where it is at ``c``; clearance is 1-Lipschitz).
+    Failing cells are halved along their widest dimension; a cell whose bound is already
+    below ``resolution_m / 2`` and still fails ends the search: not certified.
+    """
+    b = np.atleast_2d(np.asarray(base, dtype=float))
+    v = np.asarray(directions, dtype=float)
+    if v.ndim == 2:
+        v = v[None]
+    p_n, d, _ = v.shape
+    w = np.abs(v) @ model.reach_from_joint_m()  # (P, d)
+    prob = np.arange(p_n)
+    centre = np.full((p_n, d), 0.5)
+    half = np.full((p_n, d), 0.5)
+    evaluations = 0
+    worst = math.inf
+    worst_theta: FloatArray | None = None
+    while prob.size:
+        theta = b[prob] + np.einsum("cd,cdn->cn", centre, v[prob])
+        clear = model.min_clearance(theta)
+        evaluations += prob.size
+        bound = np.einsum("cd,cd->c", half, w[prob])
+        i = int(np.argmin(clear))
+        if clear[i] < worst:
+            worst = float(clear[i])
+            worst_theta = theta[i]
+        fail = clear <= bound
+        hopeless = fail & (bound <= 0.5 * resolution_m)
+        if hopeless.any() or evaluations > max_evaluations:
+            j = int(np.flatnonzero(hopeless)[0]) if hopeless.any() else i
+            return MotionCheck(False, float(clear[j]), j, resolution_m, evaluations, model.contact(theta[j]))
+        prob, centre, half = prob[fail], centre[fail], half[fail]
+        if not prob.size:
+            break
+        split = np.argmax(half * w[prob], axis=1)
+        rows = np.arange(prob.size)
+        half = half.copy()
+        half[rows, split] *= 0.5
+        lo_c = centre.copy()
+        hi_c = centre.copy()
+        lo_c[rows, split] -= half[rows, split]
+        hi_c[rows, split] += half[rows, split]
+        prob = np.concatenate([prob, prob])
+        centre = np.concatenate([lo_c, hi_c])
+        half = np.concatenate([half, half])
+    return MotionCheck(True, worst, 0, resolution_m, evaluations, None)
+
+
+def certify_segment(model: CollisionModel, theta_a: ArrayLike, theta_b: ArrayLike, resolution_m: float) -> MotionCheck:
+    """Certify the straight joint-space move from ``theta_a`` to ``theta_b`` (n,)."""
+    a = np.asarray(theta_a, dtype=float)
+    return certify_boxes(model, a[None], (np.asarray(theta_b, dtype=float) - a)[None, None], resolution_m)
