@@ -70,7 +70,7 @@ from .kinematics import tip_pose_batch
 from .robot import TENDON_NAMES, Robot
 from .scenario import ConfigGoal, Scenario, TipGoal, load_scenario
 from .state import RobotState
-from .tendons import displacements
+from .tendons import displacements, joint_tendon_lengths
 
 FloatArray = NDArray[np.float64]
 KEY_RESOLUTION_RAD = 1e-7
@@ -425,15 +425,7 @@ class _Node:
     unlock: tuple[int, ...]
     angles: dict[int, float]
     snapped: FloatArray | None  # posture after the snap of the step reaching it
-
-
-def _key(theta: FloatArray) -> bytes:
-    return np.round(theta / KEY_RESOLUTION_RAD).astype(np.int64).tobytes()
-
-
-def _keys(theta: FloatArray) -> list[bytes]:
-    ints = np.round(theta / KEY_RESOLUTION_RAD).astype(np.int64)
-    return [r.tobytes() for r in ints]
+    upto: float = -math.inf  # successors with f <= upto are queued
 
 
 class _Search:
@@ -445,7 +437,10 @@ class _Search:
         self.goals = goals
         self.op_t = operation_time(self.robot)
         rb = self.robot
-        self.sets = unlock_sets(rb, self.spec.unlock_sets)
+        allowed = {GROUP_NAMES.index(g) for g in self.spec.groups}
+        self.sets = [u for u in unlock_sets(rb, self.spec.unlock_sets) if all(int(rb.axis_index[j]) in allowed for j in u)]
+        if not self.sets:
+            raise PlanningError(f"planner.groups {self.spec.groups} leaves no joint of {rb.name} to unlock")
         extra = [scenario.start.theta_rad, *goals]
         if isinstance(scenario.goal, ConfigGoal):
             extra.append(scenario.goal.theta_rad)
@@ -489,7 +484,12 @@ class _Search:
                 assigns.append(a)
                 set_idx.append(si)
                 angs.append(ad)
-        t = (np.array(masks), np.array(assigns), np.array(set_idx), angs, [np.array(s) for s in sets])
+        assigns_arr = np.array(assigns)
+        lengths_a = joint_tendon_lengths(assigns_arr, rb.axis_index, rb.d1, rb.d3, rb.r)  # (C, n, 4)
+        set_masks = np.zeros((len(sets), n), dtype=bool)
+        for i, s in enumerate(sets):
+            set_masks[i, list(s)] = True
+        t = (np.array(masks), assigns_arr, np.array(set_idx), angs, lengths_a, set_masks)
         self._templates[key] = t
         return t
 
@@ -519,6 +519,13 @@ class _Search:
             ends[i] = pos
         self._rail_cache[key] = (times, ends)
         return times, ends
+
+    def hash_keys(self, theta: FloatArray) -> NDArray[np.int64]:
+        """64-bit keys of postures (..., n) on a 1e-7 rad grid (a random linear hash; a
+        collision between distinct postures has probability ~ states² / 2^64)."""
+        ints = np.round(np.asarray(theta) / KEY_RESOLUTION_RAD).astype(np.int64)
+        with np.errstate(over="ignore"):
+            return np.asarray((ints * self._hash).sum(axis=-1))
 
     def heuristic(self, theta: FloatArray, carriage: NDArray[np.int64] | None = None) -> FloatArray:
         """(C,) admissible lower bound on the remaining time: every joint not yet at a goal
@@ -550,19 +557,24 @@ class _Search:
         return False
 
     def run(self) -> tuple[list[_Node] | None, int, str]:
+        """Weighted A* with partial expansion: a node's successors are computed at once
+        (vectorised) but queued in slices of f (``delta``); the node re-enters the queue
+        with the f of its next slice. Returns (path of nodes or None, expansions, reason)."""
         sc = self.sc
         rb = self.robot
         t0 = time.perf_counter()
         start = _Node(sc.start.theta_rad.copy(), sc.start.tension_n.copy(), home_position(rb), 0.0, 0, -1, (), (), {}, None)
         nodes = [start]
-        heap: list[tuple[float, int, int, int]] = []  # (f, steps, tie, node index)
-        best_g: dict[bytes, float] = {_key(start.theta): 0.0}
-        alternates: dict[bytes, list[int]] = {}
-        closed: set[bytes] = set()
-        tie = itertools.count()
-        heapq.heappush(heap, (0.0, 0, next(tie), 0))
+        heap: list[tuple[float, int, int, int, int]] = []  # (f, steps, tie, node, kind)
+        self.best_g: dict[int, float] = {int(self.hash_keys(start.theta)): 0.0}
+        self.alternates: dict[int, list[int]] = {}
+        self.closed: set[int] = set()
+        self.tie = itertools.count()
+        self.cache: dict[int, tuple[Any, ...]] = {}
+        heapq.heappush(heap, (0.0, 0, next(self.tie), 0, 0))
         expansions = 0
         rejected_motion = 0
+        delta = self.op_t
         while heap:
             if expansions >= self.spec.max_expansions:
                 return None, expansions, (
@@ -574,26 +586,28 @@ class _Search:
                     f"search limit reached: {self.spec.time_limit_s:g} s (planner.time_limit_s) after "
                     f"{expansions} states without reaching the goal"
                 )
-            _, _, _, ni = heapq.heappop(heap)
+            fval, _, _, ni, kind = heapq.heappop(heap)
             node = nodes[ni]
-            key = _key(node.theta)
-            if key in closed:
+            if kind == 1:
+                self._push_slice(ni, nodes, heap, node.upto, fval + delta)
+                continue
+            key = int(self.hash_keys(node.theta))
+            if key in self.closed:
                 continue
             if ni != 0:
                 parent = nodes[node.parent]
-                ok = self._validate(parent, node)
-                if not ok:
+                if not self._validate(parent, node):
                     rejected_motion += 1
-                    best_g[key] = math.inf
-                    alts = alternates.get(key, [])
+                    self.best_g[key] = math.inf
+                    alts = self.alternates.get(key, [])
                     if alts:
                         alts.sort(key=lambda i: nodes[i].g)
                         nxt = alts.pop(0)
-                        best_g[key] = nodes[nxt].g
+                        self.best_g[key] = nodes[nxt].g
                         h = float(self.heuristic(nodes[nxt].theta[None, :], np.array([nodes[nxt].carriage]))[0])
-                        heapq.heappush(heap, (nodes[nxt].g + self.weight * h, nodes[nxt].steps, next(tie), nxt))
+                        heapq.heappush(heap, (nodes[nxt].g + self.weight * h, nodes[nxt].steps, next(self.tie), nxt, 0))
                     continue
-            closed.add(key)
+            self.closed.add(key)
             if self.is_goal(node.theta):
                 path = [node]
                 while path[-1].parent >= 0:
@@ -602,11 +616,12 @@ class _Search:
             expansions += 1
             if node.steps >= self.spec.max_steps:
                 continue
-            self._expand(ni, nodes, heap, best_g, alternates, closed, tie)
+            self._push_slice(ni, nodes, heap, -math.inf, fval + delta)
         return None, expansions, (
             "no collision-free plan exists on the planner's lattice "
             f"(angle step {self.spec.angle_step_deg:g}°, unlock sets '{self.spec.unlock_sets}', "
-            f"at most {self.spec.max_steps} steps): all {expansions} reachable states searched"
+            f"groups {','.join(self.spec.groups)}, at most {self.spec.max_steps} steps): all "
+            f"{expansions} reachable states searched"
             + (f"; {rejected_motion} moves rejected for collisions during the motion" if rejected_motion else "")
         )
 
@@ -623,21 +638,23 @@ class _Search:
         chk = certify_step(self.model, parent.theta, node.snapped, node.theta, self.spec.sample_spacing)
         return chk.clear
 
-    def _expand(self, ni: int, nodes: list[_Node], heap: list[tuple[float, int, int, int]], best_g: dict[bytes, float],
-                alternates: dict[bytes, list[int]], closed: set[bytes], tie: Any) -> None:
+    def _successors(self, ni: int, nodes: list[_Node]) -> tuple[Any, ...] | None:
+        """All successors of a node, vectorised, sorted by f (cached for recent nodes)."""
+        if ni in self.cache:
+            return self.cache[ni]
         rb = self.robot
         node = nodes[ni]
         assert node.tension is not None
-        st = RobotState(node.theta, np.ones(rb.n_joints, dtype=bool), node.tension)
         tkey = np.round(node.tension, 12).tobytes()
         if tkey not in self._snap_cache:
             try:
+                st = RobotState(node.theta, np.ones(rb.n_joints, dtype=bool), node.tension)
                 self._snap_cache[tkey] = snap_angles(rb, st)
             except JointLimitError:
                 self._snap_cache[tkey] = None
         snaps = self._snap_cache[tkey]
         if snaps is None:
-            return
+            return None
         free0 = self.start_free if ni == 0 else ()
         if free0:
             sets = [tuple(sorted(set(s) | set(free0))) for s in self.sets]
@@ -645,42 +662,67 @@ class _Search:
         else:
             sets = self.sets
         new_unlock = [tuple(j for j in s if j not in free0) for s in sets]
-        masks, assigns, set_idx, angs, set_arrays = self._template(sets)
+        masks, assigns, set_idx, angs, lengths_a, set_masks = self._template(sets)
         snap_vec = np.array([snaps.get(int(g), 0.0) for g in rb.axis_index])
-        # post-snap posture per set (free start joints are already at equilibrium)
-        set_masks = np.zeros((len(sets), rb.n_joints), dtype=bool)
-        for i, s in enumerate(sets):
-            set_masks[i, list(s)] = True
         snapped_sets = np.where(set_masks, snap_vec[None, :], node.theta[None, :])
         q = np.where(masks, assigns, node.theta[None, :])
         changed = np.any(np.abs(q - node.theta[None, :]) > 1e-12, axis=1)
+        # displacements by per-joint length differences (exact; lengths are per joint)
+        lt = joint_tendon_lengths(node.theta, rb.axis_index, rb.d1, rb.d3, rb.r)  # (n, 4)
+        d_theta = displacements(rb, node.theta)
+        d_q = d_theta - np.einsum("cn,cnk->ck", masks.astype(float), lengths_a) + masks.astype(float) @ lt
         d_snap = displacements(rb, snapped_sets)
-        d_q = displacements(rb, q)
         bend = bend_time(rb, d_q - d_snap[set_idx])
         rail_t, rail_end = self._rail(node.carriage, sets, new_unlock)
         ops = np.array([self.op_t * (len(u) + len(s)) for u, s in zip(new_unlock, sets, strict=True)])
-        cost = ops[set_idx] + rail_t[set_idx] + bend
-        g_new = node.g + cost
-        h = self.heuristic(q, rail_end[set_idx])
-        f = g_new + self.weight * h
-        idx = np.flatnonzero(changed)
-        keys = _keys(q[idx])
-        for c, k in zip(idx.tolist(), keys, strict=True):
-            qc = q[c]
+        g_new = node.g + ops[set_idx] + rail_t[set_idx] + bend
+        f = g_new + self.weight * self.heuristic(q, rail_end[set_idx])
+        hashes = self.hash_keys(q)
+        # Several (set, angle) actions can reach the same posture: keep the cheapest.
+        order = np.lexsort((g_new, hashes))
+        first = np.ones(order.size, dtype=bool)
+        first[1:] = hashes[order[1:]] != hashes[order[:-1]]
+        idx = order[first]
+        idx = idx[changed[idx]]
+        idx = idx[np.argsort(f[idx], kind="stable")]
+        out = (idx, f[idx], g_new, hashes, set_idx, masks, assigns, angs, sets, new_unlock, snapped_sets, rail_end)
+        if len(self.cache) > 64:
+            self.cache.pop(next(iter(self.cache)))
+        self.cache[ni] = out
+        return out
+
+    def _push_slice(self, ni: int, nodes: list[_Node], heap: list[tuple[float, int, int, int, int]], lo: float, hi: float) -> None:
+        succ = self._successors(ni, nodes)
+        if succ is None:
+            return
+        idx, f_sorted, g_new, hashes, set_idx, masks, assigns, angs, sets, new_unlock, snapped_sets, rail_end = succ
+        node = nodes[ni]
+        a = int(np.searchsorted(f_sorted, lo, side="right"))
+        b = int(np.searchsorted(f_sorted, hi, side="right"))
+        closed, best_g, alternates = self.closed, self.best_g, self.alternates
+        for c, k, fc in zip(idx[a:b].tolist(), hashes[idx[a:b]].tolist(), f_sorted[a:b].tolist(), strict=True):
             if k in closed:
                 continue
             gc = float(g_new[c])
-            si = int(set_idx[c])
-            child = _Node(qc, None, int(rail_end[si]), gc, node.steps + 1, ni, sets[si], new_unlock[si], angs[c], snapped_sets[si].copy())
-            if gc >= best_g.get(k, math.inf):
+            known = best_g.get(k, math.inf)
+            if gc >= known:
                 alts = alternates.setdefault(k, [])
-                if len(alts) < 4:
-                    nodes.append(child)
-                    alts.append(len(nodes) - 1)
+                if len(alts) >= 3:
+                    continue
+            si = int(set_idx[c])
+            qc = np.where(masks[c], assigns[c], node.theta)
+            child = _Node(qc, None, int(rail_end[si]), gc, node.steps + 1, ni, sets[si], new_unlock[si], angs[c], snapped_sets[si])
+            nodes.append(child)
+            if gc >= known:
+                alternates[k].append(len(nodes) - 1)
                 continue
             best_g[k] = gc
-            nodes.append(child)
-            heapq.heappush(heap, (float(f[c]), child.steps, next(tie), len(nodes) - 1))
+            heapq.heappush(heap, (fc, child.steps, next(self.tie), len(nodes) - 1, 0))
+        node.upto = hi
+        if b < f_sorted.size:
+            heapq.heappush(heap, (float(f_sorted[b]), node.steps, next(self.tie), ni, 1))
+        else:
+            self.cache.pop(ni, None)
 
 
 # ---- the planner ----------------------------------------------------------------------------

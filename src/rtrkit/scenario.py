@@ -207,6 +207,9 @@ class PlannerSpec(_Spec):
         description="group-ranges: a contiguous range of x-joints and/or of y-joints; "
         "contiguous: a contiguous range of joints; all: every subset",
     )
+    groups: list[Literal["x", "y"]] = Field(
+        default_factory=lambda: ["x", "y"], description="axis groups the planner may bend"
+    )
     max_steps: int = Field(default=6, ge=1, le=30)
     max_expansions: int = Field(default=6000, ge=1, le=10_000_000)
     time_limit_s: float = Field(default=20.0, gt=0, le=3600)
