@@ -559,6 +559,8 @@ def certify_boxes(
     resolution_m: float,
     *,
     max_evaluations: int = 200_000,
+    initial_cell_m: float = 0.004,
+    want_contact: bool = True,
 ) -> MotionCheck:
     """Certify that every configuration ``base[p] + Σ_i u_i directions[p, i]`` with
     ``u ∈ [0, 1]^d`` is collision-free, for every problem p.
@@ -575,9 +577,15 @@ def certify_boxes(
         v = v[None]
     p_n, d, _ = v.shape
     w = np.abs(v) @ model.reach_from_joint_m()  # (P, d)
-    prob = np.arange(p_n)
-    centre = np.full((p_n, d), 0.5)
-    half = np.full((p_n, d), 0.5)
+    # Start from a grid fine enough that each cell's bound is about ``initial_cell_m``
+    # (fewer, larger batches than halving from one cell).
+    per_dim = np.clip(np.ceil(w.max(axis=0) / initial_cell_m), 1, max(1, int(64 ** (1.0 / d)))).astype(int)
+    grids = [(np.arange(k) + 0.5) / k for k in per_dim]
+    mesh = np.stack(np.meshgrid(*grids, indexing="ij"), axis=-1).reshape(-1, d)
+    cells = mesh.shape[0]
+    prob = np.repeat(np.arange(p_n), cells)
+    centre = np.tile(mesh, (p_n, 1))
+    half = np.tile(0.5 / per_dim.astype(float), (p_n * cells, 1))
     evaluations = 0
     worst = math.inf
     worst_theta: FloatArray | None = None
@@ -594,7 +602,9 @@ def certify_boxes(
         hopeless = fail & (bound <= 0.5 * resolution_m)
         if hopeless.any() or evaluations > max_evaluations:
             j = int(np.flatnonzero(hopeless)[0]) if hopeless.any() else i
-            return MotionCheck(False, float(clear[j]), j, resolution_m, evaluations, model.contact(theta[j]))
+            return MotionCheck(
+                False, float(clear[j]), j, resolution_m, evaluations, model.contact(theta[j]) if want_contact else None
+            )
         prob, centre, half = prob[fail], centre[fail], half[fail]
         if not prob.size:
             break
@@ -612,7 +622,11 @@ def certify_boxes(
     return MotionCheck(True, worst, 0, resolution_m, evaluations, None)
 
 
-def certify_segment(model: CollisionModel, theta_a: ArrayLike, theta_b: ArrayLike, resolution_m: float) -> MotionCheck:
+def certify_segment(
+    model: CollisionModel, theta_a: ArrayLike, theta_b: ArrayLike, resolution_m: float, *, want_contact: bool = True
+) -> MotionCheck:
     """Certify the straight joint-space move from ``theta_a`` to ``theta_b`` (n,)."""
     a = np.asarray(theta_a, dtype=float)
-    return certify_boxes(model, a[None], (np.asarray(theta_b, dtype=float) - a)[None, None], resolution_m)
+    return certify_boxes(
+        model, a[None], (np.asarray(theta_b, dtype=float) - a)[None, None], resolution_m, want_contact=want_contact
+    )

@@ -74,6 +74,7 @@ from .tendons import displacements, joint_tendon_lengths
 
 FloatArray = NDArray[np.float64]
 KEY_RESOLUTION_RAD = 1e-7
+STOP_INSET_RAD = math.radians(0.1)
 GROUP_NAMES = ("x", "y")
 
 
@@ -122,31 +123,42 @@ def certify_step(
     theta_snapped: FloatArray,
     theta_after: FloatArray,
     resolution_m: float,
+    *,
+    want_contact: bool = True,
 ) -> MotionCheck:
     """Certify the whole motion of a step: the snap in every unlocking order (the whole box
     spanned by the snapping joints, or else every edge of it), the drive, the lock."""
+    # Quick rejection: the posture after the snap or at the end collides.
+    ends = model.min_clearance(np.stack([theta_snapped, theta_after]))
+    if ends.min() <= 0.0:
+        i = int(np.argmin(ends))
+        th = theta_snapped if i == 0 else theta_after
+        return MotionCheck(False, float(ends[i]), i, resolution_m, 2, model.contact(th) if want_contact else None)
     snapping = np.flatnonzero(np.abs(theta_snapped - theta_before) > 1e-12)
-    evaluations = 0
-    worst = math.inf
+    evaluations = 2
+    worst = float(ends.min())
     if snapping.size:
         n = theta_before.size
         dirs = np.zeros((1, snapping.size, n))
         for i, j in enumerate(snapping):
             dirs[0, i, j] = theta_snapped[j] - theta_before[j]
         # The whole box is cheap to certify far from obstacles; near them fall back to edges.
-        chk = certify_boxes(model, theta_before[None], dirs, resolution_m, max_evaluations=256)
+        chk = certify_boxes(model, theta_before[None], dirs, resolution_m, max_evaluations=256, want_contact=False)
         evaluations += chk.samples
         worst = min(worst, chk.min_clearance_m)
         if not chk.clear and snapping.size > 1:
             edges, _ = step_waypoints(theta_before, theta_snapped, theta_after)
             base = np.stack([a for a, _ in edges])
             dv = np.stack([bb - a for a, bb in edges])[:, None, :]
-            chk = certify_boxes(model, base, dv, resolution_m)
+            chk = certify_boxes(model, base, dv, resolution_m, want_contact=want_contact)
             evaluations += chk.samples
             worst = min(worst, chk.min_clearance_m)
+        elif not chk.clear:
+            chk = certify_boxes(model, theta_before[None], dirs, resolution_m, want_contact=want_contact)
+            evaluations += chk.samples
         if not chk.clear:
             return MotionCheck(False, chk.min_clearance_m, chk.worst_index, resolution_m, evaluations, chk.contact)
-    chk = certify_segment(model, theta_snapped, theta_after, resolution_m)
+    chk = certify_segment(model, theta_snapped, theta_after, resolution_m, want_contact=want_contact)
     evaluations += chk.samples
     worst = min(worst, chk.min_clearance_m)
     return MotionCheck(chk.clear, worst, chk.worst_index, resolution_m, evaluations, chk.contact)
@@ -279,6 +291,10 @@ def angle_values(robot: Robot, step_rad: float, extra: Sequence[FloatArray]) -> 
         lim = float(np.min(robot.limit_rad[idx]))
         k = int(np.floor(lim / step_rad + 1e-9))
         vals = list(np.arange(-k, k + 1) * step_rad)
+        # Values at a stop are moved STOP_INSET inside it: the ideal model's equilibrium
+        # search (ideal.free_angle_under_tension) reports an equilibrium exactly at the stop
+        # as beyond it, so a joint held there could not be unlocked again.
+        vals = [float(np.sign(v) * min(abs(v), lim - STOP_INSET_RAD)) for v in vals]
         for conf in extra:
             vals += [float(v) for v in np.asarray(conf)[idx]]
         arr = np.unique(np.round(np.asarray(vals), 12))
@@ -635,7 +651,7 @@ class _Search:
             node.tension = ideal.holding_tensions(rb, node.theta, free, parent.tension)
         except RtrError:
             return False
-        chk = certify_step(self.model, parent.theta, node.snapped, node.theta, self.spec.sample_spacing)
+        chk = certify_step(self.model, parent.theta, node.snapped, node.theta, self.spec.sample_spacing, want_contact=False)
         return chk.clear
 
     def _successors(self, ni: int, nodes: list[_Node]) -> tuple[Any, ...] | None:
@@ -684,6 +700,9 @@ class _Search:
         first[1:] = hashes[order[1:]] != hashes[order[:-1]]
         idx = order[first]
         idx = idx[changed[idx]]
+        # Drop actions whose snapped posture already collides (one batch per node).
+        snap_ok = self.model.min_clearance(snapped_sets) > 0.0
+        idx = idx[snap_ok[set_idx[idx]]]
         idx = idx[np.argsort(f[idx], kind="stable")]
         out = (idx, f[idx], g_new, hashes, set_idx, masks, assigns, angs, sets, new_unlock, snapped_sets, rail_end)
         if len(self.cache) > 64:
@@ -700,7 +719,16 @@ class _Search:
         a = int(np.searchsorted(f_sorted, lo, side="right"))
         b = int(np.searchsorted(f_sorted, hi, side="right"))
         closed, best_g, alternates = self.closed, self.best_g, self.alternates
-        for c, k, fc in zip(idx[a:b].tolist(), hashes[idx[a:b]].tolist(), f_sorted[a:b].tolist(), strict=True):
+        sl = idx[a:b]
+        if sl.size:
+            # Eager end-posture check for this slice (one batch); the motion is checked lazily.
+            q_sl = np.where(masks[sl], assigns[sl], node.theta[None, :])
+            end_ok = self.model.min_clearance(q_sl) > 0.0
+        else:
+            end_ok = np.zeros(0, dtype=bool)
+        for c, k, fc, ok in zip(sl.tolist(), hashes[sl].tolist(), f_sorted[a:b].tolist(), end_ok.tolist(), strict=True):
+            if not ok:
+                continue
             if k in closed:
                 continue
             gc = float(g_new[c])

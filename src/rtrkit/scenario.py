@@ -215,7 +215,7 @@ class PlannerSpec(_Spec):
     time_limit_s: float = Field(default=20.0, gt=0, le=3600)
     sample_spacing: float = Field(default=0.0005, gt=0, le=0.01, description="m, dense check")
     weight: float = Field(
-        default=1.0, ge=1.0, le=10.0,
+        default=2.0, ge=1.0, le=10.0,
         description="A* heuristic weight; > 1 trades optimality (plan within weight x the lattice optimum) for speed",
     )
     goal_candidates: int = Field(default=8, ge=1, le=100, description="tip goals: final configurations tried")
