@@ -385,7 +385,7 @@ def goal_configurations(
         jtj = np.einsum("bei,bej->bij", jac, jac)
         jtr = np.einsum("bei,be->bi", jac, r)
         eye = np.eye(m_max)[None]
-        a = jtj + lam[:, None, None] * (eye * (np.einsum("bii->bi", jtj)[:, :, None] + 1e-9)) + (~active)[:, :, None] * eye
+        a = jtj + lam[:, None, None] * (eye * (np.einsum("bii->bi", jtj)[:, :, None] + 1e-9)) + (~active)[:, :, None] * eye + 1e-9 * eye
         dp_all = -np.linalg.solve(a, jtr[..., None])[..., 0] * active
         pn = p + dp_all
         th = theta_of(pn)
@@ -821,7 +821,7 @@ def plan(scenario: str | Scenario, *, statics: bool = False) -> Plan:
     steps, program = replay(sc, [(n.unlock, n.moving, n.angles) for n in path[1:]])
     result = Plan(sc, True, None, tuple(steps), program, time.perf_counter() - t0, expansions, _settings(sc), tuple(goals))
     if statics:
-        from .replan_statics import resimulate  # pragma: no cover - optional
+        from .resimulate import resimulate
 
         result = resimulate(result)
     return result

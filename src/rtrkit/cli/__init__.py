@@ -13,6 +13,7 @@ import typer
 
 from ..errors import RtrError
 from . import core  # noqa: F401  (registers commands)
+from . import plan  # noqa: F401
 from ._app import app, reproduce_app
 
 __all__ = ["app", "main", "reproduce_app", "run"]
