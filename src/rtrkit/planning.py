@@ -457,10 +457,8 @@ class _Search:
         self.sets = [u for u in unlock_sets(rb, self.spec.unlock_sets) if all(int(rb.axis_index[j]) in allowed for j in u)]
         if not self.sets:
             raise PlanningError(f"planner.groups {self.spec.groups} leaves no joint of {rb.name} to unlock")
-        extra = [scenario.start.theta_rad, *goals]
-        if isinstance(scenario.goal, ConfigGoal):
-            extra.append(scenario.goal.theta_rad)
-        self.values = angle_values(rb, math.radians(self.spec.angle_step_deg), extra)
+        self.extra_confs = [scenario.start.theta_rad, *goals]
+        self.values = angle_values(rb, math.radians(self.spec.angle_step_deg), [])
         self.goal_arr = np.stack(goals) if goals else np.zeros((0, rb.n_joints))
         self.tol = scenario.goal.tolerance_rad if isinstance(scenario.goal, ConfigGoal) else math.radians(0.01)
         self.start_free = tuple(int(j) for j in np.flatnonzero(scenario.start.free))
@@ -478,6 +476,10 @@ class _Search:
 
     # successors: all (set, angle combination) pairs as arrays
     def _template(self, sets: list[tuple[int, ...]]) -> tuple[Any, ...]:
+        """Every (set, commanded angles) action: the lattice values of each group present,
+        plus, per reference configuration (start, goals), its angles when that
+        configuration has one common angle on the set's joints of each group (so a step can
+        return a block to its start angle or put it at its goal angle)."""
         key = tuple(sets)
         if key in self._templates:
             return self._templates[key]
@@ -490,7 +492,18 @@ class _Search:
             mask[list(s)] = True
             lim = float(np.min(rb.limit_rad[list(s)]))
             value_lists = [self.values[g][np.abs(self.values[g]) <= lim + 1e-12] for g in groups]
-            for combo in itertools.product(*value_lists):
+            combos = set(itertools.product(*[np.round(v, 12).tolist() for v in value_lists]))
+            for conf in self.extra_confs:
+                vals = []
+                for g in groups:
+                    js = [j for j in s if rb.axis_index[j] == g]
+                    v = conf[js]
+                    if np.ptp(v) > 1e-12 or abs(v[0]) > lim + 1e-12:
+                        break
+                    vals.append(round(float(v[0]), 12))
+                else:
+                    combos.add(tuple(vals))
+            for combo in sorted(combos):
                 a = np.zeros(n)
                 ad = {}
                 for g, v in zip(groups, combo, strict=True):
