@@ -619,3 +619,38 @@ def _builtin_scenarios() -> dict[str, str]:
 
 #: Built-in scenarios, usable by name wherever a scenario file is accepted.
 SCENARIOS: dict[str, str] = _builtin_scenarios()
+
+
+def demo_scenario(robot: str = "paper-prototype") -> Scenario:
+    """The obstacle-avoidance demonstration for ``robot``: the built-in scenario for the
+    paper's prototype; for another robot the same task (x-joints from +20° to -20° under a
+    bar 3 mm below the straight tip; a disc for a planar robot)."""
+    from .robot import PRESETS
+
+    if robot == "paper-prototype":
+        return Scenario.load("obstacle-avoidance")
+    ref = robot if robot in PRESETS else str(Path(robot).resolve())
+    try:
+        rb = Robot.load(ref)
+    except RobotFileError as exc:
+        raise ScenarioError(str(exc), field="robot") from None
+    start = [20.0 if a == "x" else 0.0 for a in rb.axis_names]
+    goal = [-v for v in start]
+    z = rb.total_length_m - 0.003
+    bar: dict[str, Any]
+    if rb.is_planar:
+        bar = {"type": "circle", "name": "bar", "centre": [0.0, z], "radius": 0.004}
+    else:
+        half = rb.total_length_m
+        bar = {"type": "capsule", "name": "bar", "a": [-half, 0.0, z], "b": [half, 0.0, z], "radius": 0.004}
+    data = {
+        "name": "obstacle-avoidance",
+        "description": f"The paper's obstacle-avoidance demonstration adapted to {rb.name}.",
+        "robot": ref,
+        "start": {"theta_deg": start},
+        "link_radius": 0.002,
+        "obstacles": [bar],
+        "goal": {"theta_deg": goal},
+        "planner": {"groups": ["x"]},
+    }
+    return Scenario.from_dict(data, source=f"demo for {rb.name}")

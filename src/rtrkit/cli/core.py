@@ -235,73 +235,46 @@ def demo(
     out: Annotated[Path, typer.Option("--out", help="output folder")] = Path("rtr-demo"),
     robot: Annotated[str, typer.Option("--robot", help="robot preset or file")] = "paper-prototype",
 ) -> None:
-    """The main job: walk the robot through unlock-bend-lock steps, one figure per step."""
-    from ..plotting import plot_posture, plot_sequence
+    """The main job: plan the paper's obstacle-avoidance demonstration end to end.
 
-    rb = get_robot(robot)
-    out.mkdir(parents=True, exist_ok=True)
-    state = RobotState.straight(rb)
-    n = rb.n_joints
-    third = max(1, n // 3)
-    steps = [
-        (
-            "contract: unlock the proximal joints, bend +20°",
-            list(range(0, third * 2)),
-            {},
-            {0: math.radians(20.0)},
-        ),
-        (
-            "swing: unlock the distal joints (they snap), pull t1 by 4 mm",
-            list(range(third * 2, n)),
-            {0: 0.004},
-            {},
-        ),
-        (
-            "extend: unlock the middle joints, bend -10°",
-            list(range(third, third * 2)),
-            {},
-            {0: math.radians(-10.0)},
-        ),
-    ]
-    if not rb.is_planar:
-        steps[0][3][1] = math.radians(10.0)
+    Plans the time-phased steps (unlock, drive, lock) around the obstacle with the least
+    execution time on the actuation-pack model, certifies every moment of every step
+    collision-free, compiles the motor program, re-simulates with friction, and writes
+    plan.json, program.json, trajectory.png, animation.gif and one figure per step.
+    """
+    from ..planning import plan
+    from ..plotting import plot_posture, plot_sequence
+    from ..scenario import demo_scenario
+    from .plan import print_plan, write_outputs
+
+    sc = demo_scenario(robot)
+    rb = sc.robot
+    with console.status(f"planning {sc.name} on {rb.name} ..."):
+        result = plan(sc, statics=True)
+    files = write_outputs(result, out)
+    print_plan(result)
+    if not result.feasible:
+        raise typer.Exit(code=1)
+    state = sc.start
     postures = [(state.theta_rad, state.locked)]
     labels = ["start"]
-    rows = []
-    for i, (what, unlock, pulls, angles) in enumerate(steps, start=1):
-        res = ideal.step(rb, state, unlock, displacement_m=pulls, angle_rad=angles, relative=True)
-        path = plot_posture(
+    for i, st in enumerate(result.steps, start=1):
+        plot_posture(
             rb,
-            res.driven.theta_rad,
-            res.driven.locked,
+            st.after.theta_rad,
+            st.after.locked,
             out / f"step{i}.png",
-            title=f"step {i}: {what}",
-            ghosts=[(state.theta_rad, state.locked)],
+            title=f"step {i}: unlock {','.join(str(j + 1) for j in st.unlock)}",
+            ghosts=[(st.before.theta_rad, st.before.locked)],
         )
-        state = res.after
-        postures.append((state.theta_rad, state.locked))
+        postures.append((st.after.theta_rad, st.after.locked))
         labels.append(f"after step {i}")
-        rows.append(
-            (
-                i,
-                ",".join(str(j + 1) for j in res.unlock),
-                " ".join(f"{v * 1e3:+.2f}" for v in res.displacement_m),
-                " ".join(f"{v:+.1f}" for v in state.theta_deg),
-                str(path),
-            )
-        )
-    summary = plot_sequence(
-        rb, postures, labels, out / "summary.png", title=f"{rb.name}: time-phased steps"
-    )
-    console.print(
-        table(
-            f"demo on {rb.name} (ideal model)",
-            ["step", "unlocked", "displacement t1..t4 (mm)", "theta_deg after", "figure"],
-            rows,
-        )
-    )
-    console.print(f"summary figure: {summary}")
+    plot_sequence(rb, postures, labels, out / "summary.png", title=f"{rb.name}: planned steps")
+    for k, v in files.items():
+        console.print(f"{k}: {v}")
     console.print(f"figures written to {out.resolve()}/")
+    if "animation" in files:
+        console.print(f"[bold]animation of the whole motion: {Path(files['animation']).resolve()}[/]")
 
 
 def _dump_yaml(data: dict) -> str:  # pragma: no cover - helper for users

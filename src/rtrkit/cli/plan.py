@@ -64,7 +64,7 @@ def print_plan(result: Plan) -> None:
                 i,
                 ",".join(str(j + 1) for j in s.unlock) or "-",
                 " ".join(f"{v * 1e3:+.2f}" for v in s.displacement_m),
-                " ".join(f"{v:+.1f}" for v in s.after.theta_deg),
+                " ".join(_angle(v) for v in s.after.theta_deg),
                 f"{s.duration_s:.2f}",
                 f"{s.check.min_clearance_m * 1e3:.2f}",
             ]
@@ -72,7 +72,7 @@ def print_plan(result: Plan) -> None:
     console.print(
         table(
             f"{sc.name} on {sc.robot.name}: {len(result.steps)} steps, {result.total_time_s:.2f} s on the pack",
-            ["step", "unlocked", f"displacement {'..'.join((TENDON_NAMES[0], TENDON_NAMES[-1]))} (mm)", "theta_deg after", "duration_s", "clearance_mm"],
+            ["step", "unlock", "Δ t1 t2 t3 t4 (mm)", "θ after (°)", "s", "clear mm"],
             rows,
         )
     )
@@ -92,6 +92,10 @@ def print_plan(result: Plan) -> None:
                 f"{st['max_deviation_deg']:.2f}°"
                 + (f"; steps whose predicted posture collides: {flagged}" if flagged else "; no predicted posture collides")
             )
+
+
+def _angle(v: float) -> str:
+    return f"{v:.0f}" if abs(v - round(v)) < 0.05 else f"{v:.1f}"
 
 
 @app.command("plan")
