@@ -569,6 +569,8 @@ class _Search:
         lo = np.where(mism, self.pulley_lo[None, None, :], np.inf).min(axis=2)
         hi = np.where(mism, self.pulley_hi[None, None, :], -np.inf).max(axis=2)
         any_m = mism.any(axis=2)
+        lo = np.where(any_m, lo, 0.0)
+        hi = np.where(any_m, hi, 0.0)
         if carriage is None:
             carriage = np.full(c_n, self.home)
         cpos = np.asarray(carriage, dtype=float)[:, None]
