@@ -154,7 +154,7 @@ def _timeline(plan: Plan) -> list[dict[str, Any]]:
     return out
 
 
-def motion_frames(plan: Plan, per_step: int = 14) -> list[tuple[NDArray[np.float64], NDArray[np.bool_], str, float]]:
+def motion_frames(plan: Plan, per_step: int = 9) -> list[tuple[NDArray[np.float64], NDArray[np.bool_], str, float]]:
     """(theta, locked, caption, time) frames of the whole motion: for each step the unlocks
     one at a time in the motor program's order (each with its snap), the drive, the locks;
     times from the motor program."""
@@ -172,7 +172,7 @@ def motion_frames(plan: Plan, per_step: int = 14) -> list[tuple[NDArray[np.float
             locked[j] = False
             if abs(step.snapped.theta_rad[j] - theta[j]) > 1e-12:
                 frames.append((theta.copy(), locked.copy(), f"{head}: unlock J{j + 1} (snap)", tj))
-                for s in np.linspace(0, 1, 4)[1:]:
+                for s in np.linspace(0, 1, 3)[1:]:
                     th = theta.copy()
                     th[j] = theta[j] + s * (step.snapped.theta_rad[j] - theta[j])
                     frames.append((th, locked.copy(), f"{head}: unlock J{j + 1} (snap)", tj))
