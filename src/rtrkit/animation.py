@@ -96,11 +96,14 @@ def _extent(plan: Plan, thetas: NDArray[np.float64], plane: tuple[int, int]) -> 
 
 
 def _linewidth_pt(ax: Axes, width_mm: float) -> float:
-    """Matplotlib line width (points) for a width in data units (mm)."""
+    """Matplotlib line width (points) for a width in data units (mm), after layout (equal
+    aspect: the smaller of the two scales is the one drawn)."""
     fig = ax.figure
+    fig.canvas.draw_idle()
     bbox = ax.get_window_extent()
     x0, x1 = ax.get_xlim()
-    px_per_mm = bbox.width / (x1 - x0)
+    y0, y1 = ax.get_ylim()
+    px_per_mm = min(bbox.width / abs(x1 - x0), bbox.height / abs(y1 - y0))
     return max(1.0, width_mm * px_per_mm * 72.0 / fig.dpi)
 
 
@@ -279,6 +282,10 @@ def write_trajectory_figure(plan: Plan, path: str | Path) -> Path:
         ax.set_title(ptitle, fontsize=9)
         ax.grid(True, alpha=0.25)
         draw_obstacles(ax, plan.scenario.obstacles, (h, v), rb.is_planar)
+    at = fig.add_subplot(gs[0, -1])
+    fig.suptitle(f"{plan.scenario.name} on {rb.name}: {len(plan.steps)} steps, {plan.total_time_s:.1f} s", fontsize=10)
+    fig.tight_layout()
+    for ax, (h, v, _) in zip(axs, panels, strict=True):
         _draw_goal(ax, plan, (h, v))
         for k, st in enumerate(states):
             col = cmap(k / max(len(states) - 1, 1))
@@ -291,7 +298,6 @@ def write_trajectory_figure(plan: Plan, path: str | Path) -> Path:
                       label="start" if k == 0 else f"after step {k}") for k in range(len(states))]
     handles.append(Line2D([], [], color="#e4572e", ls="--", label="tip path"))
     axs[0].legend(handles=handles, fontsize=7, loc="best", framealpha=0.85)
-    at = fig.add_subplot(gs[0, -1])
     for j in range(rb.n_joints):
         at.plot(times, np.degrees(thetas[:, j]), lw=1.4, label=f"J{j + 1} ({rb.axis_names[j]})")
     t_acc = 0.0
@@ -303,8 +309,6 @@ def write_trajectory_figure(plan: Plan, path: str | Path) -> Path:
     at.set_title("joint angles (dotted: end of each step)", fontsize=9)
     at.grid(True, alpha=0.3)
     at.legend(fontsize=7, ncol=2)
-    fig.suptitle(f"{plan.scenario.name} on {rb.name}: {len(plan.steps)} steps, {plan.total_time_s:.1f} s", fontsize=10)
-    fig.tight_layout()
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(p, dpi=110)
