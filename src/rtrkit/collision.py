@@ -32,6 +32,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+import functools
 import math
 from typing import Any
 
@@ -453,14 +454,38 @@ class CollisionModel:
                     "(planar: circle, box, polygon; spatial: sphere, box, capsule)"
                 )
 
+    @functools.cached_property
+    def _round_idx(self) -> NDArray[np.int64]:
+        return np.array([i for i, o in enumerate(self.obstacles) if isinstance(o, Circle | Sphere)], dtype=np.int64)
+
+    @functools.cached_property
+    def _other_idx(self) -> list[int]:
+        return [i for i, o in enumerate(self.obstacles) if not isinstance(o, Circle | Sphere)]
+
+    @functools.cached_property
+    def _round_centres(self) -> FloatArray:
+        return np.array([self.obstacles[i].centre_m for i in self._round_idx], dtype=float)
+
+    @functools.cached_property
+    def _round_radii(self) -> FloatArray:
+        return np.array([self.obstacles[i].radius_m for i in self._round_idx], dtype=float)  # type: ignore[union-attr]
+
     def clearances(self, theta_rad: ArrayLike) -> FloatArray:
         """Clearance of every link to every obstacle: (..., n_links, n_obstacles), m."""
         seg = link_segments(self.robot, theta_rad)
         a, b = seg[..., 0, :], seg[..., 1, :]
         if not self.obstacles:
             return np.full((*a.shape[:-1], 0), np.inf)
-        cols = [obstacle_distance(ob, a, b) for ob in self.obstacles]
-        return np.stack(cols, axis=-1) - self.link_radius_m
+        out = np.empty((*a.shape[:-1], len(self.obstacles)))
+        # Discs and balls in one broadcast call; the others one by one.
+        if self._round_idx.size:
+            cen = self._round_centres  # (k, d)
+            dims = slice(1, 3) if cen.shape[1] == 2 else slice(0, 3)
+            d = point_segment_distance(cen, a[..., None, dims], b[..., None, dims]) - self._round_radii
+            out[..., self._round_idx] = d
+        for i in self._other_idx:
+            out[..., i] = obstacle_distance(self.obstacles[i], a, b)
+        return out - self.link_radius_m
 
     def min_clearance(self, theta_rad: ArrayLike) -> FloatArray:
         """Least clearance over links and obstacles: (...), m (inf without obstacles)."""
@@ -599,7 +624,8 @@ def certify_boxes(
             worst = float(clear[i])
             worst_theta = theta[i]
         fail = clear <= bound
-        hopeless = fail & (bound <= 0.5 * resolution_m)
+        # A centre that collides is a colliding configuration of the set: stop at once.
+        hopeless = fail & ((bound <= 0.5 * resolution_m) | (clear <= 0.0))
         if hopeless.any() or evaluations > max_evaluations:
             j = int(np.flatnonzero(hopeless)[0]) if hopeless.any() else i
             return MotionCheck(
