@@ -55,8 +55,30 @@ def main() -> dict[str, Any]:
         sc15 = Scenario.from_dict(data, source=f"{name} (weight 1.5)")
         t15, p15 = _best_of(lambda s=sc15: plan(s), repeat=1)
         spacing = p.scenario.planner.sample_spacing
-        t_bb, _ = _best_of(lambda pp=p: [certify_step(pp.scenario.model, s.before.theta_rad, s.snapped.theta_rad, s.after.theta_rad, spacing) for s in pp.steps])
-        t_dense, ok = _best_of(lambda pp=p: [_dense_certify(pp.scenario.model, s.before.theta_rad, s.snapped.theta_rad, s.after.theta_rad, spacing) for s in pp.steps])
+        t_bb, _ = _best_of(
+            lambda pp=p, spacing=spacing: [
+                certify_step(
+                    pp.scenario.model,
+                    s.before.theta_rad,
+                    s.snapped.theta_rad,
+                    s.after.theta_rad,
+                    spacing,
+                )
+                for s in pp.steps
+            ]
+        )
+        t_dense, ok = _best_of(
+            lambda pp=p, spacing=spacing: [
+                _dense_certify(
+                    pp.scenario.model,
+                    s.before.theta_rad,
+                    s.snapped.theta_rad,
+                    s.after.theta_rad,
+                    spacing,
+                )
+                for s in pp.steps
+            ]
+        )
         assert all(ok)
         rows.append(
             {
@@ -74,9 +96,15 @@ def main() -> dict[str, Any]:
                 "certify_dense_s": t_dense,
             }
         )
-    print(f"{'scenario':22s} {'plan s':>7s} {'steps':>5s} {'dur s':>7s} {'exp':>5s} | {'w1.5 s':>7s} {'dur s':>7s} | {'cert B&B':>9s} {'dense':>8s} {'ratio':>6s}")
+    print(
+        f"{'scenario':22s} {'plan s':>7s} {'steps':>5s} {'dur s':>7s} {'exp':>5s} | {'w1.5 s':>7s} {'dur s':>7s} | {'cert B&B':>9s} {'dense':>8s} {'ratio':>6s}"
+    )
     for r in rows:
-        d15 = f"{r['w15_plan_duration_s']:7.2f}" if r["w15_plan_duration_s"] is not None else "   none"
+        d15 = (
+            f"{r['w15_plan_duration_s']:7.2f}"
+            if r["w15_plan_duration_s"] is not None
+            else "   none"
+        )
         print(
             f"{r['scenario']:22s} {r['planning_s']:7.3f} {r['steps']:5d} {r['plan_duration_s']:7.2f} {r['expansions']:5d} | "
             f"{r['w15_planning_s']:7.2f} {d15} | {r['certify_bb_s'] * 1e3:7.1f}ms {r['certify_dense_s'] * 1e3:6.1f}ms "
@@ -85,7 +113,10 @@ def main() -> dict[str, Any]:
     worst = max(r["planning_s"] for r in rows)
     summary = [
         f"planning: slowest built-in {worst:.2f} s (target < 2 s); "
-        + ", ".join(f"{r['scenario']} {r['planning_s']:.2f} s / {r['plan_duration_s']:.1f} s plan" for r in rows),
+        + ", ".join(
+            f"{r['scenario']} {r['planning_s']:.2f} s / {r['plan_duration_s']:.1f} s plan"
+            for r in rows
+        ),
         "certification: dense sampling / branch-and-bound time = "
         + ", ".join(f"{r['certify_dense_s'] / r['certify_bb_s']:.1f}x" for r in rows),
     ]

@@ -44,8 +44,8 @@ def chain_points(params: dict, theta: np.ndarray) -> np.ndarray:
 
 def _link_samples(pts: np.ndarray) -> np.ndarray:
     out = []
-    for a, b in zip(pts[:-1], pts[1:], strict=True):
-        k = max(2, int(math.ceil(np.linalg.norm(b - a) / POINT_SPACING_M)) + 1)
+    for a, b in itertools.pairwise(pts):
+        k = max(2, math.ceil(np.linalg.norm(b - a) / POINT_SPACING_M) + 1)
         s = np.linspace(0, 1, k)[:, None]
         out.append(a + s * (b - a))
     return np.concatenate(out)
@@ -74,17 +74,23 @@ def point_distance(ob: dict, p3: np.ndarray, planar: bool) -> np.ndarray:
     if planar:
         p = p3[:, 1:]
         if kind == "circle":
-            return np.maximum(np.linalg.norm(p - np.array(ob["centre_m"]), axis=1) - ob["radius_m"], 0.0)
+            return np.maximum(
+                np.linalg.norm(p - np.array(ob["centre_m"]), axis=1) - ob["radius_m"], 0.0
+            )
         v = np.array(ob["vertices_m"])
         d = np.min([_point_seg(p, v[i], v[(i + 1) % len(v)]) for i in range(len(v))], axis=0)
         return np.where(_inside_polygon(p, v), 0.0, d)
     if kind == "sphere":
-        return np.maximum(np.linalg.norm(p3 - np.array(ob["centre_m"]), axis=1) - ob["radius_m"], 0.0)
+        return np.maximum(
+            np.linalg.norm(p3 - np.array(ob["centre_m"]), axis=1) - ob["radius_m"], 0.0
+        )
     if kind == "box":
         q = np.abs(p3 - np.array(ob["centre_m"])) - 0.5 * np.array(ob["size_m"])
         return np.linalg.norm(np.maximum(q, 0.0), axis=1)
     if kind == "capsule":
-        return np.maximum(_point_seg(p3, np.array(ob["a_m"]), np.array(ob["b_m"])) - ob["radius_m"], 0.0)
+        return np.maximum(
+            _point_seg(p3, np.array(ob["a_m"]), np.array(ob["b_m"])) - ob["radius_m"], 0.0
+        )
     raise ValueError(kind)
 
 
@@ -99,7 +105,7 @@ def clearance(scenario: dict, theta: np.ndarray) -> float:
 
 
 def _segment(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    k = max(2, int(math.ceil(np.max(np.abs(b - a)) / MAX_JOINT_STEP_RAD)) + 1)
+    k = max(2, math.ceil(np.max(np.abs(b - a)) / MAX_JOINT_STEP_RAD) + 1)
     s = np.linspace(0, 1, k)[:, None]
     return a + s * (b - a)
 
@@ -138,7 +144,9 @@ def check_plan(data: dict) -> dict:
     for st in data["steps"]:
         unlock = [j - 1 for j in st["unlock"]]
         lock = [j - 1 for j in st["lock"]]
-        assert all(locked[j] for j in unlock), f"step {st['step']} unlocks a joint that is not locked"
+        assert all(locked[j] for j in unlock), (
+            f"step {st['step']} unlocks a joint that is not locked"
+        )
         moving = set(lock)
         assert set(unlock) <= moving and all((j in moving) or locked[j] for j in range(len(axes)))
         snapped = np.radians(st["theta_after_unlock_deg"])
@@ -151,17 +159,23 @@ def check_plan(data: dict) -> dict:
         for g in "xy":
             js = [j for j in moving if axes[j] == g]
             if js:
-                assert np.ptp(after[js]) < 1e-9, f"step {st['step']}: free {g}-joints end at different angles"
+                assert np.ptp(after[js]) < 1e-9, (
+                    f"step {st['step']}: free {g}-joints end at different angles"
+                )
                 snap_js = [j for j in js if j in unlock]
                 if snap_js:
-                    assert np.ptp(snapped[snap_js]) < 1e-9, f"step {st['step']}: {g}-joints snap apart"
+                    assert np.ptp(snapped[snap_js]) < 1e-9, (
+                        f"step {st['step']}: {g}-joints snap apart"
+                    )
         assert np.all(np.abs(after) <= limits + 1e-9) and np.all(np.abs(snapped) <= limits + 1e-9)
         for seg in step_motion(theta, snapped, after):
             for q in seg:
                 c = clearance(sc, q)
                 count += 1
                 worst = min(worst, c)
-                assert c > 0.0, f"step {st['step']}: collision (clearance {c:.3g} m) at {np.degrees(q).round(2)}"
+                assert c > 0.0, (
+                    f"step {st['step']}: collision (clearance {c:.3g} m) at {np.degrees(q).round(2)}"
+                )
         theta = after
         locked = np.ones(len(axes), dtype=bool)
     goal = sc["goal"]
@@ -169,7 +183,10 @@ def check_plan(data: dict) -> dict:
         assert np.max(np.abs(np.degrees(theta) - goal["theta_deg"])) <= goal["tolerance_deg"] + 1e-9
     else:
         pts = chain_points(params, theta)
-        assert np.linalg.norm(pts[-1] - np.array(goal["tip_position_m"])) <= goal["position_tolerance_m"] + 1e-12
+        assert (
+            np.linalg.norm(pts[-1] - np.array(goal["tip_position_m"]))
+            <= goal["position_tolerance_m"] + 1e-12
+        )
         if "direction" in goal:
             z = (pts[-1] - pts[-2]) / np.linalg.norm(pts[-1] - pts[-2])
             ang = math.degrees(math.acos(np.clip(z @ np.array(goal["direction"]), -1, 1)))

@@ -36,7 +36,10 @@ def test_pack_section_defaults_and_round_trip(tmp_path):
     rb = Robot.load("paper-prototype")
     assert rb.actuation.rail.pulley_pitch == 0.012  # default-constructed section
     data = yaml.safe_load(rb.to_yaml())
-    data["actuation"] = {"rail": {"pulley_pitch": 0.02, "layout": "grouped"}, "bending": {"drum_radius": 0.01}}
+    data["actuation"] = {
+        "rail": {"pulley_pitch": 0.02, "layout": "grouped"},
+        "bending": {"drum_radius": 0.01},
+    }
     p = tmp_path / "r.yaml"
     p.write_text(yaml.safe_dump(data))
     r2 = Robot.load(p)
@@ -61,7 +64,9 @@ def test_rail_order_is_optimal_against_brute_force(seed):
     rng = np.random.default_rng(seed)
     rb = Robot.load("planar-7")
     if seed % 2:
-        rb = rb.with_changes(actuation={"rail": {"layout": "grouped", "max_speed_m_s": 0.03, "home_pulley": 7}})
+        rb = rb.with_changes(
+            actuation={"rail": {"layout": "grouped", "max_speed_m_s": 0.03, "home_pulley": 7}}
+        )
     phases = []
     for _ in range(rng.integers(2, 5)):
         k = int(rng.integers(1, 4))
@@ -85,11 +90,17 @@ def test_program_durations_follow_the_pack_parameters():
         actuation={
             "bending": {"drum_radius": 0.005, "max_speed_rad_s": 4.0, "accel_rad_s2": 20.0},
             "rail": {"pulley_pitch": 0.01, "max_speed_m_s": 0.05, "accel_m_s2": 0.5},
-            "winding": {"pulley_radius": 0.004, "max_speed_rad_s": 10.0, "accel_rad_s2": 100.0,
-                        "trigger_travel": 0.002, "slack_travel": 0.001},
+            "winding": {
+                "pulley_radius": 0.004,
+                "max_speed_rad_s": 10.0,
+                "accel_rad_s2": 100.0,
+                "trigger_travel": 0.002,
+                "slack_travel": 0.001,
+            },
             "switching": {"engage_s": 0.1, "microswitch_s": 0.02, "settle_s": 0.05},
         }
     )
+
     # Independent closed forms (trapezoid / triangle as in move_time's docstring):
     def trap(d, v, a):
         return 2 * math.sqrt(d / a) if d <= v * v / a else d / v + v / a
@@ -111,7 +122,9 @@ def test_program_durations_follow_the_pack_parameters():
             assert "microswitch" in c.waits_for and c.detail["pulley"] in c.waits_for
         elif c.motor == "rail":
             assert c.duration_s == pytest.approx(trap(c.detail["distance_m"], 0.05, 0.5), rel=1e-12)
-            assert c.detail["distance_m"] == pytest.approx(abs(c.detail["to_pulley"] - c.detail["from_pulley"]) * 0.01)
+            assert c.detail["distance_m"] == pytest.approx(
+                abs(c.detail["to_pulley"] - c.detail["from_pulley"]) * 0.01
+            )
     assert prog.total_time_s == pytest.approx(sum(c.duration_s for c in prog.commands), rel=1e-12)
     assert sum(prog.step_time_s) == pytest.approx(prog.total_time_s, rel=1e-12)
     # unlocks of a step come before its bend, its locks after

@@ -12,7 +12,17 @@ from rtrkit.scenario import SCENARIOS
 
 
 def test_plan_json_and_files(capsys, tmp_path):
-    rc = run(["plan", "narrow-gap", "--json", "--out", str(tmp_path / "o"), "--no-animation", "--no-statics"])
+    rc = run(
+        [
+            "plan",
+            "narrow-gap",
+            "--json",
+            "--out",
+            str(tmp_path / "o"),
+            "--no-animation",
+            "--no-statics",
+        ]
+    )
     assert rc == 0
     data = json.loads(capsys.readouterr().out)
     assert {"feasible", "reason", "scenario", "steps", "total_time_s"} <= set(data)

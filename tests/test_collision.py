@@ -43,20 +43,34 @@ def _brute_seg_seg(p0, p1, q0, q1, k=801):
 
 def test_point_segment_analytic():
     # perpendicular foot inside, and beyond each end
-    assert point_segment_distance([0.5, 2.0, 0], [0, 0, 0], [1, 0, 0]) == pytest.approx(2.0, abs=EXACT)
-    assert point_segment_distance([3.0, 4.0, 0], [0, 0, 0], [0, 0, 0]) == pytest.approx(5.0, abs=EXACT)
-    assert point_segment_distance([-3.0, 4.0, 0], [0, 0, 0], [1, 0, 0]) == pytest.approx(5.0, abs=EXACT)
+    assert point_segment_distance([0.5, 2.0, 0], [0, 0, 0], [1, 0, 0]) == pytest.approx(
+        2.0, abs=EXACT
+    )
+    assert point_segment_distance([3.0, 4.0, 0], [0, 0, 0], [0, 0, 0]) == pytest.approx(
+        5.0, abs=EXACT
+    )
+    assert point_segment_distance([-3.0, 4.0, 0], [0, 0, 0], [1, 0, 0]) == pytest.approx(
+        5.0, abs=EXACT
+    )
 
 
 def test_segment_segment_3d_analytic():
     # skew perpendicular lines crossing over at distance 1 (common normal along y)
-    assert segment_segment_distance_3d([0, 0, 0], [1, 0, 0], [0.5, 1, -1], [0.5, 1, 1]) == pytest.approx(1.0, abs=EXACT)
+    assert segment_segment_distance_3d(
+        [0, 0, 0], [1, 0, 0], [0.5, 1, -1], [0.5, 1, 1]
+    ) == pytest.approx(1.0, abs=EXACT)
     # parallel, overlapping: the gap
-    assert segment_segment_distance_3d([0, 0, 0], [1, 0, 0], [0.2, 0, 2], [0.7, 0, 2]) == pytest.approx(2.0, abs=EXACT)
+    assert segment_segment_distance_3d(
+        [0, 0, 0], [1, 0, 0], [0.2, 0, 2], [0.7, 0, 2]
+    ) == pytest.approx(2.0, abs=EXACT)
     # parallel, disjoint along the axis: end to end
-    assert segment_segment_distance_3d([0, 0, 0], [1, 0, 0], [2, 1, 0], [3, 1, 0]) == pytest.approx(math.sqrt(2), abs=EXACT)
+    assert segment_segment_distance_3d([0, 0, 0], [1, 0, 0], [2, 1, 0], [3, 1, 0]) == pytest.approx(
+        math.sqrt(2), abs=EXACT
+    )
     # crossing: 0
-    assert segment_segment_distance_3d([-1, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0]) == pytest.approx(0.0, abs=EXACT)
+    assert segment_segment_distance_3d(
+        [-1, 0, 0], [1, 0, 0], [0, -1, 0], [0, 1, 0]
+    ) == pytest.approx(0.0, abs=EXACT)
 
 
 @settings(max_examples=60, deadline=None)
@@ -73,14 +87,22 @@ def test_segment_segment_3d_against_brute_force(v):
 
 def test_segment_segment_2d():
     assert segment_segment_distance_2d([0, 0], [2, 2], [0, 2], [2, 0]) == 0.0  # crossing
-    assert segment_segment_distance_2d([0, 0], [1, 0], [0, 1], [1, 1]) == pytest.approx(1.0, abs=EXACT)
-    assert segment_segment_distance_2d([0, 0], [1, 0], [2, 0], [3, 0]) == pytest.approx(1.0, abs=EXACT)
+    assert segment_segment_distance_2d([0, 0], [1, 0], [0, 1], [1, 1]) == pytest.approx(
+        1.0, abs=EXACT
+    )
+    assert segment_segment_distance_2d([0, 0], [1, 0], [2, 0], [3, 0]) == pytest.approx(
+        1.0, abs=EXACT
+    )
 
 
 def test_polygon_concave_and_inside():
     # L-shaped (concave) polygon: the notch is the square (1..2, 1..2)
     L = np.array([[0, 0], [2, 0], [2, 1], [1, 1], [1, 2], [0, 2]], dtype=float)
-    assert points_in_polygon([[0.5, 0.5], [1.5, 1.5], [0.5, 1.5]], L).tolist() == [True, False, True]
+    assert points_in_polygon([[0.5, 0.5], [1.5, 1.5], [0.5, 1.5]], L).tolist() == [
+        True,
+        False,
+        True,
+    ]
     # a segment inside the notch, 0.25 from both notch edges
     assert segment_polygon_distance([1.25, 1.25], [1.25, 1.9], L) == pytest.approx(0.25, abs=EXACT)
     assert segment_polygon_distance([0.2, 0.2], [0.4, 0.4], L) == 0.0  # inside
@@ -91,7 +113,9 @@ def test_polygon_concave_and_inside():
 def test_rotated_box_2d():
     # a 2×2 square rotated 45°: its corner lies at distance sqrt(2) from the centre on +y
     box = Box2D((0.0, 0.0), (2.0, 2.0), math.radians(45))
-    assert segment_polygon_distance([3.0, -1], [3.0, 1], box.vertices()) == pytest.approx(3 - math.sqrt(2), abs=1e-12)
+    assert segment_polygon_distance([3.0, -1], [3.0, 1], box.vertices()) == pytest.approx(
+        3 - math.sqrt(2), abs=1e-12
+    )
 
 
 def test_segment_box_3d():
@@ -103,7 +127,9 @@ def test_segment_box_3d():
     corner = h
     assert segment_box_distance_3d(corner + 5 * u, corner + u, c, h) == pytest.approx(1.0, abs=1e-9)
     # through the box: 0
-    assert segment_box_distance_3d([-2, 0.1, 0.1], [2, 0.1, 0.1], c, h) == pytest.approx(0.0, abs=1e-12)
+    assert segment_box_distance_3d([-2, 0.1, 0.1], [2, 0.1, 0.1], c, h) == pytest.approx(
+        0.0, abs=1e-12
+    )
 
 
 @settings(max_examples=40, deadline=None)
@@ -134,7 +160,14 @@ def test_backbone_points_match_homogeneous_transforms():
 
 def test_straight_robot_clearances():
     rb = Robot.load("planar-7")  # straight: the centre line is y = 0, z in [0, 75 mm]
-    model = CollisionModel(rb, (Circle((0.02, 0.03), 0.005, "c"), Polygon(((-0.03, 0.1), (-0.01, 0.1), (-0.01, 0.12)), "p")), 0.002)
+    model = CollisionModel(
+        rb,
+        (
+            Circle((0.02, 0.03), 0.005, "c"),
+            Polygon(((-0.03, 0.1), (-0.01, 0.1), (-0.01, 0.12)), "p"),
+        ),
+        0.002,
+    )
     c = model.clearances(np.zeros(7))
     # circle: 20 mm off the line, radius 5, link radius 2 -> 13 mm for the links spanning z = 30 mm
     assert c[:, 0].min() == pytest.approx(0.013, abs=EXACT)
@@ -143,8 +176,11 @@ def test_straight_robot_clearances():
     sp = Robot.load("paper-prototype")
     m3 = CollisionModel(
         sp,
-        (Sphere((0.0, 0.01, 0.04), 0.003, "s"), Box3D((0.0, 0.0, 0.09), (0.02, 0.02, 0.01), "b"),
-         Capsule((-0.01, 0.02, 0.0), (0.01, 0.02, 0.0), 0.001, "k")),
+        (
+            Sphere((0.0, 0.01, 0.04), 0.003, "s"),
+            Box3D((0.0, 0.0, 0.09), (0.02, 0.02, 0.01), "b"),
+            Capsule((-0.01, 0.02, 0.0), (0.01, 0.02, 0.0), 0.001, "k"),
+        ),
         0.002,
     )
     c3 = m3.clearances(np.zeros(7)).min(axis=0)

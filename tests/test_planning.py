@@ -32,19 +32,32 @@ def test_builtin_scenarios_plan_and_recheck(plans, name):
     assert report["min_clearance_m"] > 0.0
     assert report["configurations"] > 10 * len(p.steps)
     # durations: the program's per-step times add up to the total
-    assert math.isclose(sum(s["duration_s"] for s in data["steps"]), data["total_time_s"], rel_tol=1e-12)
+    assert math.isclose(
+        sum(s["duration_s"] for s in data["steps"]), data["total_time_s"], rel_tol=1e-12
+    )
 
 
 def test_paper_demonstrations_need_several_steps(plans):
     # Swinging straight across hits the bar: the obstacle avoidance needs more than one step.
     oa = plans["obstacle-avoidance"]
     assert len(oa.steps) >= 2
-    direct = ideal.step(oa.scenario.robot, oa.scenario.start, [0, 2, 4, 6], angle_rad={0: math.radians(-20)})
-    chk = certify_step(oa.scenario.model, direct.before.theta_rad, direct.unlocked.theta_rad, direct.after.theta_rad, 5e-4)
+    direct = ideal.step(
+        oa.scenario.robot, oa.scenario.start, [0, 2, 4, 6], angle_rad={0: math.radians(-20)}
+    )
+    chk = certify_step(
+        oa.scenario.model,
+        direct.before.theta_rad,
+        direct.unlocked.theta_rad,
+        direct.after.theta_rad,
+        5e-4,
+    )
     assert not chk.clear and chk.contact is not None and chk.contact.obstacle_name == "bar"
     ta = plans["target-alignment"]
     final = ta.to_dict()
-    assert np.linalg.norm(np.array(final["final_tip_position_m"]) - ta.scenario.goal.position_m) <= 0.0015
+    assert (
+        np.linalg.norm(np.array(final["final_tip_position_m"]) - ta.scenario.goal.position_m)
+        <= 0.0015
+    )
 
 
 def test_replay_matches_ideal_steps(plans):
@@ -62,7 +75,7 @@ def test_snap_is_checked_in_every_unlock_order():
     # Two snapping joints: the box edges are the 4 single-joint moves of both orders.
     before = np.zeros(3)
     snapped = np.array([0.3, 0.2, 0.0])
-    edges, drive = step_waypoints(before, snapped, snapped)
+    edges, _drive = step_waypoints(before, snapped, snapped)
     assert len(edges) == 4
     mids = {tuple(np.round(a, 6)) for a, _ in edges} | {tuple(np.round(b, 6)) for _, b in edges}
     assert (0.3, 0.0, 0.0) in mids and (0.0, 0.2, 0.0) in mids
@@ -103,6 +116,9 @@ def test_too_few_steps_reports_the_limit():
 
 def test_unreachable_pose_without_candidates():
     # The channel walls leave no configuration with the tip at this point pointing there.
-    sc = _variant("confined-channel", goal={"tip_position": [0.03, 0.03], "heading_deg": 90, "heading_tolerance_deg": 2})
+    sc = _variant(
+        "confined-channel",
+        goal={"tip_position": [0.03, 0.03], "heading_deg": 90, "heading_tolerance_deg": 2},
+    )
     p = plan(sc)
     assert not p.feasible and "meets the tip goal" in p.reason

@@ -25,10 +25,19 @@ def test_paper_scenarios_use_the_prototype():
     oa = Scenario.load("obstacle-avoidance")
     ta = Scenario.load("target-alignment")
     assert oa.robot.name == ta.robot.name == "paper-prototype"
-    assert isinstance(oa.goal, ConfigGoal) and isinstance(ta.goal, TipGoal) and ta.goal.direction is not None
+    assert (
+        isinstance(oa.goal, ConfigGoal)
+        and isinstance(ta.goal, TipGoal)
+        and ta.goal.direction is not None
+    )
     assert isinstance(oa.obstacles[0], Capsule) and isinstance(ta.obstacles[0], Sphere)
     kinds = {type(o) for n in SCENARIOS for o in Scenario.load(n).obstacles}
-    assert {Circle, Box2D, Polygon, Sphere, Capsule} <= kinds or {Circle, Polygon, Sphere, Capsule} <= kinds
+    assert {Circle, Box2D, Polygon, Sphere, Capsule} <= kinds or {
+        Circle,
+        Polygon,
+        Sphere,
+        Capsule,
+    } <= kinds
 
 
 def _bad(mutate, match):
@@ -41,16 +50,35 @@ def _bad(mutate, match):
 
 def test_validation_messages():
     _bad(lambda d: d.update(colour="red"), "unknown field")
-    _bad(lambda d: d["obstacles"].append({"type": "sphere", "centre": [0, 0, 0.05], "radius": 0.01}), "spatial sphere on the planar")
-    _bad(lambda d: d["obstacles"].append({"type": "circle", "centre": [0, 0.05], "radius": -1}), "radius")
-    _bad(lambda d: d["obstacles"].append({"type": "polygon", "vertices": [[0, 0], [1, 1]]}), "at least 3")
+    _bad(
+        lambda d: d["obstacles"].append({"type": "sphere", "centre": [0, 0, 0.05], "radius": 0.01}),
+        "spatial sphere on the planar",
+    )
+    _bad(
+        lambda d: d["obstacles"].append({"type": "circle", "centre": [0, 0.05], "radius": -1}),
+        "radius",
+    )
+    _bad(
+        lambda d: d["obstacles"].append({"type": "polygon", "vertices": [[0, 0], [1, 1]]}),
+        "at least 3",
+    )
     _bad(lambda d: d.update(goal={"theta_deg": [0] * 7, "tip_position": [0, 0.05]}), "exactly one")
     _bad(lambda d: d.update(goal={"theta_deg": [0] * 6}), "6 angles given")
     _bad(lambda d: d.update(goal={"theta_deg": [60] + [0] * 6}), "beyond the joint limit")
     _bad(lambda d: d.update(goal={"tip_position": [0, 0, 0.05]}), r"planar, give \(y, z\)")
-    _bad(lambda d: d.update(start={"theta_deg": [10] + [0] * 6, "locked": [False] + [True] * 6}), "free equilibrium")
+    _bad(
+        lambda d: d.update(start={"theta_deg": [10] + [0] * 6, "locked": [False] + [True] * 6}),
+        "free equilibrium",
+    )
     _bad(lambda d: d.update(robot="no-such-robot"), "robot")
-    _bad(lambda d: d.update(obstacles=[{"type": "box", "centre": [0, 0, 0.1], "size": [0.01, 0.01, 0.01], "angle_deg": 3}]), "axis-aligned")
+    _bad(
+        lambda d: d.update(
+            obstacles=[
+                {"type": "box", "centre": [0, 0, 0.1], "size": [0.01, 0.01, 0.01], "angle_deg": 3}
+            ]
+        ),
+        "axis-aligned",
+    )
 
 
 def test_file_with_relative_robot_path(tmp_path):
@@ -71,7 +99,9 @@ def test_planar_heading_becomes_a_direction():
     data = yaml.safe_load(SCENARIOS["narrow-gap"])
     data["goal"] = {"tip_position": [0.02, 0.05], "heading_deg": 90}
     sc = Scenario.from_dict(data)
-    np.testing.assert_allclose(sc.goal.direction, [0, -1, 0], atol=1e-15)  # heading +90° tips +z toward -y
+    np.testing.assert_allclose(
+        sc.goal.direction, [0, -1, 0], atol=1e-15
+    )  # heading +90° tips +z toward -y
 
 
 def test_demo_scenario_for_other_robots():

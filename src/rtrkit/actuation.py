@@ -78,8 +78,12 @@ class WindingSpec(_Spec):
     pulley_radius: float = Field(default=0.004, gt=0, le=1.0, description="m")
     max_speed_rad_s: float = Field(default=12.0, gt=0, le=1e4)
     accel_rad_s2: float = Field(default=150.0, gt=0, le=1e6)
-    trigger_travel: float = Field(default=0.002, gt=0, le=1.0, description="m wound until the microswitch closes")
-    slack_travel: float = Field(default=0.0015, ge=0, le=1.0, description="m paid out after it closes")
+    trigger_travel: float = Field(
+        default=0.002, gt=0, le=1.0, description="m wound until the microswitch closes"
+    )
+    slack_travel: float = Field(
+        default=0.0015, ge=0, le=1.0, description="m paid out after it closes"
+    )
 
 
 class SwitchingSpec(_Spec):
@@ -141,7 +145,10 @@ def home_position(robot: Robot) -> int:
 def rail_time(robot: Robot, from_pos: ArrayLike, to_pos: ArrayLike) -> NDArray[np.float64]:
     """Carriage move time between pulley positions (0-based, broadcasting)."""
     rail = robot.actuation.rail
-    d = np.abs(np.asarray(to_pos, dtype=float) - np.asarray(from_pos, dtype=float)) * rail.pulley_pitch
+    d = (
+        np.abs(np.asarray(to_pos, dtype=float) - np.asarray(from_pos, dtype=float))
+        * rail.pulley_pitch
+    )
     return move_time(d, rail.max_speed_m_s, rail.accel_m_s2)
 
 
@@ -187,7 +194,9 @@ def _held_karp(robot: Robot, starts: Sequence[int], targets: Sequence[int]) -> N
     return dp
 
 
-def _held_karp_order(robot: Robot, dp_s: NDArray[np.float64], targets: Sequence[int], end_i: int) -> list[int]:
+def _held_karp_order(
+    robot: Robot, dp_s: NDArray[np.float64], targets: Sequence[int], end_i: int
+) -> list[int]:
     """Backtrack one least-time order (target positions) ending at ``targets[end_i]``."""
     k = len(targets)
     tg = np.asarray(targets)
@@ -197,9 +206,7 @@ def _held_karp_order(robot: Robot, dp_s: NDArray[np.float64], targets: Sequence[
     order = [last]
     while mask != (1 << last):
         prev_mask = mask ^ (1 << last)
-        cands = [
-            (dp_s[prev_mask, j] + d[j, last], j) for j in range(k) if prev_mask & (1 << j)
-        ]
+        cands = [(dp_s[prev_mask, j] + d[j, last], j) for j in range(k) if prev_mask & (1 << j)]
         _, j = min(cands)
         mask, last = prev_mask, j
         order.append(last)
@@ -221,7 +228,9 @@ class RailPlan:
     optimal: bool
 
 
-def optimal_rail_order(robot: Robot, phases: Sequence[Sequence[int]], start: int | None = None) -> RailPlan:
+def optimal_rail_order(
+    robot: Robot, phases: Sequence[Sequence[int]], start: int | None = None
+) -> RailPlan:
     """Least total rail time visiting the pulleys of each phase (0-based positions), phases
     in the given order and pulleys within a phase in any order, from ``start`` (default the
     home pulley). Dynamic programming over phases (state: the carriage's pulley), Held–Karp
@@ -260,14 +269,17 @@ def optimal_rail_order(robot: Robot, phases: Sequence[Sequence[int]], start: int
     total, orders = states[end]
     travel = 0.0
     pos = pos0
-    for seq in orders:
-        if seq:
+    for seq_t in orders:
+        if seq_t:
+            seq = list(seq_t)
             travel += float(np.abs(np.diff([pos, *seq])).sum()) * robot.actuation.rail.pulley_pitch
             pos = seq[-1]
     return RailPlan(tuple(orders), total, travel, optimal)
 
 
-def brute_force_rail_time(robot: Robot, phases: Sequence[Sequence[int]], start: int | None = None) -> float:
+def brute_force_rail_time(
+    robot: Robot, phases: Sequence[Sequence[int]], start: int | None = None
+) -> float:
     """Reference for tests: try every order within every phase (tiny cases only)."""
     pos0 = home_position(robot) if start is None else int(start)
     best = math.inf
@@ -363,7 +375,10 @@ def compile_program(robot: Robot, steps: Sequence[StepMotion]) -> MotorProgram:
 
     for si, st in enumerate(steps):
         t_step = 0.0
-        for phase_i, order in ((2 * si, rail.orders[2 * si]), (2 * si + 1, rail.orders[2 * si + 1])):
+        for phase_i, order in (
+            (2 * si, rail.orders[2 * si]),
+            (2 * si + 1, rail.orders[2 * si + 1]),
+        ):
             if phase_i == 2 * si + 1:
                 dt = float(bend_time(robot, st.displacement_to_m - st.displacement_from_m))
                 cmds.append(
@@ -375,12 +390,20 @@ def compile_program(robot: Robot, steps: Sequence[StepMotion]) -> MotorProgram:
                         dt,
                         None,
                         {
-                            "from_displacement_m": dict(zip(TENDONS, map(float, st.displacement_from_m), strict=True)),
-                            "to_displacement_m": dict(zip(TENDONS, map(float, st.displacement_to_m), strict=True)),
+                            "from_displacement_m": dict(
+                                zip(TENDONS, map(float, st.displacement_from_m), strict=True)
+                            ),
+                            "to_displacement_m": dict(
+                                zip(TENDONS, map(float, st.displacement_to_m), strict=True)
+                            ),
                             "motor_angle_rad": dict(
                                 zip(
                                     TENDONS,
-                                    map(float, (st.displacement_to_m - st.displacement_from_m) / robot.actuation.bending.drum_radius),
+                                    map(
+                                        float,
+                                        (st.displacement_to_m - st.displacement_from_m)
+                                        / robot.actuation.bending.drum_radius,
+                                    ),
                                     strict=True,
                                 )
                             ),
@@ -432,7 +455,9 @@ def compile_program(robot: Robot, steps: Sequence[StepMotion]) -> MotorProgram:
                 t_step += op_t
         step_times.append(t_step)
     total = float(sum(c.duration_s for c in cmds))
-    return MotorProgram(tuple(cmds), total, tuple(step_times), rail, robot.actuation.model_dump(mode="json"))
+    return MotorProgram(
+        tuple(cmds), total, tuple(step_times), rail, robot.actuation.model_dump(mode="json")
+    )
 
 
 def step_time_estimate(

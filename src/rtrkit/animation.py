@@ -23,7 +23,12 @@ if TYPE_CHECKING:
     from .planning import Plan
 
 MM = 1e3
-OBSTACLE_STYLE = {"facecolor": "#c9ced6", "edgecolor": "#59606b", "linewidth": 1.2, "zorder": 1}
+OBSTACLE_STYLE: dict[str, Any] = {
+    "facecolor": "#c9ced6",
+    "edgecolor": "#59606b",
+    "linewidth": 1.2,
+    "zorder": 1,
+}
 
 
 def draw_obstacles(ax: Axes, obstacles: Any, plane: tuple[int, int], planar: bool) -> None:
@@ -35,7 +40,11 @@ def draw_obstacles(ax: Axes, obstacles: Any, plane: tuple[int, int], planar: boo
     h, v = plane
     for ob in obstacles:
         if isinstance(ob, Circle):
-            ax.add_patch(CirclePatch((ob.centre_m[0] * MM, ob.centre_m[1] * MM), ob.radius_m * MM, **OBSTACLE_STYLE))
+            ax.add_patch(
+                CirclePatch(
+                    (ob.centre_m[0] * MM, ob.centre_m[1] * MM), ob.radius_m * MM, **OBSTACLE_STYLE
+                )
+            )
         elif isinstance(ob, Box2D | Polygon):
             ax.add_patch(PolygonPatch(ob.vertices() * MM, closed=True, **OBSTACLE_STYLE))
         elif isinstance(ob, Sphere):
@@ -43,7 +52,14 @@ def draw_obstacles(ax: Axes, obstacles: Any, plane: tuple[int, int], planar: boo
             ax.add_patch(CirclePatch((c[h] * MM, c[v] * MM), ob.radius_m * MM, **OBSTACLE_STYLE))
         elif isinstance(ob, Box3D):
             c, s = np.asarray(ob.centre_m), np.asarray(ob.size_m)
-            ax.add_patch(Rectangle(((c[h] - s[h] / 2) * MM, (c[v] - s[v] / 2) * MM), s[h] * MM, s[v] * MM, **OBSTACLE_STYLE))
+            ax.add_patch(
+                Rectangle(
+                    ((c[h] - s[h] / 2) * MM, (c[v] - s[v] / 2) * MM),
+                    s[h] * MM,
+                    s[v] * MM,
+                    **OBSTACLE_STYLE,
+                )
+            )
         elif isinstance(ob, Capsule):
             a = np.array([ob.a_m[h], ob.a_m[v]]) * MM
             b = np.array([ob.b_m[h], ob.b_m[v]]) * MM
@@ -57,7 +73,9 @@ def draw_obstacles(ax: Axes, obstacles: Any, plane: tuple[int, int], planar: boo
         name = getattr(ob, "name", "")
         if name and not name.startswith(("circle-", "box-", "polygon-", "sphere-", "capsule-")):
             cx, cy = _label_point(ob, h, v)
-            ax.annotate(name, (cx, cy), fontsize=7, color="#3a3f47", ha="center", va="center", zorder=2)
+            ax.annotate(
+                name, (cx, cy), fontsize=7, color="#3a3f47", ha="center", va="center", zorder=2
+            )
 
 
 def _label_point(ob: Any, h: int, v: int) -> tuple[float, float]:
@@ -73,7 +91,9 @@ def _label_point(ob: Any, h: int, v: int) -> tuple[float, float]:
     return c[h] * MM, c[v] * MM
 
 
-def _extent(plan: Plan, thetas: NDArray[np.float64], plane: tuple[int, int]) -> tuple[float, float, float, float]:
+def _extent(
+    plan: Plan, thetas: NDArray[np.float64], plane: tuple[int, int]
+) -> tuple[float, float, float, float]:
     h, v = plane
     pts = backbone_points(plan.scenario.robot, thetas).reshape(-1, 3)
     xs = [pts[:, h].min(), pts[:, h].max()]
@@ -107,22 +127,57 @@ def _linewidth_pt(ax: Axes, width_mm: float) -> float:
     return max(1.0, width_mm * px_per_mm * 72.0 / fig.dpi)
 
 
-def draw_robot(ax: Axes, plan: Plan, theta: NDArray[np.float64], locked: NDArray[np.bool_], plane: tuple[int, int],
-               *, color: str = "#2b6cb0", alpha: float = 1.0, joints: bool = True, zorder: int = 3) -> None:
+def draw_robot(
+    ax: Axes,
+    plan: Plan,
+    theta: NDArray[np.float64],
+    locked: NDArray[np.bool_],
+    plane: tuple[int, int],
+    *,
+    color: str = "#2b6cb0",
+    alpha: float = 1.0,
+    joints: bool = True,
+    zorder: int = 3,
+) -> None:
     rb = plan.scenario.robot
     pts = backbone_points(rb, theta)
     h, v = plane
-    lw = _linewidth_pt(ax, 2 * plan.scenario.link_radius_m * MM) if plan.scenario.link_radius_m > 0 else 2.0
-    ax.plot(pts[:, h] * MM, pts[:, v] * MM, "-", color=color, lw=lw, alpha=alpha * 0.55, solid_capstyle="round", zorder=zorder)
-    ax.plot(pts[:, h] * MM, pts[:, v] * MM, "-", color=color, lw=1.2, alpha=alpha, zorder=zorder + 1)
+    lw = (
+        _linewidth_pt(ax, 2 * plan.scenario.link_radius_m * MM)
+        if plan.scenario.link_radius_m > 0
+        else 2.0
+    )
+    ax.plot(
+        pts[:, h] * MM,
+        pts[:, v] * MM,
+        "-",
+        color=color,
+        lw=lw,
+        alpha=alpha * 0.55,
+        solid_capstyle="round",
+        zorder=zorder,
+    )
+    ax.plot(
+        pts[:, h] * MM, pts[:, v] * MM, "-", color=color, lw=1.2, alpha=alpha, zorder=zorder + 1
+    )
     if joints:
         jp = pts[1:-1]
         lk = np.asarray(locked, dtype=bool)
         if lk.any():
-            ax.plot(jp[lk, h] * MM, jp[lk, v] * MM, zorder=zorder + 2, alpha=alpha, **{**LOCKED_STYLE, "markersize": 5})  # type: ignore[arg-type]
+            ls: dict[str, Any] = {**LOCKED_STYLE, "markersize": 5}
+            ax.plot(jp[lk, h] * MM, jp[lk, v] * MM, zorder=zorder + 2, alpha=alpha, **ls)
         if (~lk).any():
-            ax.plot(jp[~lk, h] * MM, jp[~lk, v] * MM, zorder=zorder + 2, alpha=alpha, **{**FREE_STYLE, "markersize": 6})  # type: ignore[arg-type]
-        ax.plot(pts[-1, h] * MM, pts[-1, v] * MM, marker="^", color=color, markersize=6, linestyle="none", zorder=zorder + 2)
+            fs: dict[str, Any] = {**FREE_STYLE, "markersize": 6}
+            ax.plot(jp[~lk, h] * MM, jp[~lk, v] * MM, zorder=zorder + 2, alpha=alpha, **fs)
+        ax.plot(
+            pts[-1, h] * MM,
+            pts[-1, v] * MM,
+            marker="^",
+            color=color,
+            markersize=6,
+            linestyle="none",
+            zorder=zorder + 2,
+        )
 
 
 def _draw_goal(ax: Axes, plan: Plan, plane: tuple[int, int]) -> None:
@@ -130,14 +185,36 @@ def _draw_goal(ax: Axes, plan: Plan, plane: tuple[int, int]) -> None:
     h, v = plane
     if hasattr(goal, "position_m"):
         p = goal.position_m
-        ax.plot(p[h] * MM, p[v] * MM, marker="*", color="#d62728", markersize=12, linestyle="none", zorder=6)
-        if goal.direction is not None:
-            d = goal.direction
-            ax.annotate("", xy=(p[h] * MM, p[v] * MM), xytext=((p[h] - 0.012 * d[h]) * MM, (p[v] - 0.012 * d[v]) * MM),
-                        arrowprops={"arrowstyle": "->", "color": "#d62728", "lw": 1.5}, zorder=6)
+        ax.plot(
+            p[h] * MM,
+            p[v] * MM,
+            marker="*",
+            color="#d62728",
+            markersize=12,
+            linestyle="none",
+            zorder=6,
+        )
+        if getattr(goal, "direction", None) is not None:
+            d = np.asarray(goal.direction)  # type: ignore[union-attr]
+            ax.annotate(
+                "",
+                xy=(p[h] * MM, p[v] * MM),
+                xytext=((p[h] - 0.012 * d[h]) * MM, (p[v] - 0.012 * d[v]) * MM),
+                arrowprops={"arrowstyle": "->", "color": "#d62728", "lw": 1.5},
+                zorder=6,
+            )
     else:
-        draw_robot(ax, plan, goal.theta_rad, np.ones(plan.scenario.robot.n_joints, dtype=bool), plane,
-                   color="#d62728", alpha=0.35, joints=False, zorder=2)
+        draw_robot(
+            ax,
+            plan,
+            goal.theta_rad,
+            np.ones(plan.scenario.robot.n_joints, dtype=bool),
+            plane,
+            color="#d62728",
+            alpha=0.35,
+            joints=False,
+            zorder=2,
+        )
 
 
 def _timeline(plan: Plan) -> list[dict[str, Any]]:
@@ -157,7 +234,9 @@ def _timeline(plan: Plan) -> list[dict[str, Any]]:
     return out
 
 
-def motion_frames(plan: Plan, per_step: int = 9) -> list[tuple[NDArray[np.float64], NDArray[np.bool_], str, float]]:
+def motion_frames(
+    plan: Plan, per_step: int = 9
+) -> list[tuple[NDArray[np.float64], NDArray[np.bool_], str, float]]:
     """(theta, locked, caption, time) frames of the whole motion: for each step the unlocks
     one at a time in the motor program's order (each with its snap), the drive, the locks;
     times from the motor program."""
@@ -194,11 +273,20 @@ def motion_frames(plan: Plan, per_step: int = 9) -> list[tuple[NDArray[np.float6
             t_end = tj
     final = plan.final_state
     for _ in range(6):
-        frames.append((final.theta_rad, final.locked, f"done: {plan.total_time_s:.1f} s on the pack", max(t_end, plan.total_time_s)))
+        frames.append(
+            (
+                final.theta_rad,
+                final.locked,
+                f"done: {plan.total_time_s:.1f} s on the pack",
+                max(t_end, plan.total_time_s),
+            )
+        )
     return frames
 
 
-def _new_axes(plan: Plan, frames_theta: NDArray[np.float64], title: str, extra_rows: int = 0) -> tuple[Any, list[Axes]]:
+def _new_axes(
+    plan: Plan, frames_theta: NDArray[np.float64], title: str, extra_rows: int = 0
+) -> tuple[Any, list[Axes]]:
     plt = pyplot()
     rb = plan.scenario.robot
     panels = projections(rb)
@@ -222,7 +310,9 @@ def _new_axes(plan: Plan, frames_theta: NDArray[np.float64], title: str, extra_r
     return fig, axs
 
 
-def write_animation(plan: Plan, path: str | Path, *, fps: float = 8.0, on_frame: Any = None) -> Path:
+def write_animation(
+    plan: Plan, path: str | Path, *, fps: float = 8.0, on_frame: Any = None
+) -> Path:
     """Write the GIF of the whole motion (obstacles, links to scale, joint lock states)."""
     import imageio.v2 as imageio
 
@@ -240,8 +330,16 @@ def write_animation(plan: Plan, path: str | Path, *, fps: float = 8.0, on_frame:
         for ax, (h, v, _) in zip(axs, panels, strict=True):
             _draw_goal(ax, plan, (h, v))
             draw_robot(ax, plan, theta, locked, (h, v))
-        txt = axs[0].text(0.02, 0.98, f"{caption}\nt = {t:.1f} s", transform=axs[0].transAxes, va="top", fontsize=8,
-                          bbox={"facecolor": "white", "alpha": 0.85, "edgecolor": "none"}, zorder=10)
+        txt = axs[0].text(
+            0.02,
+            0.98,
+            f"{caption}\nt = {t:.1f} s",
+            transform=axs[0].transAxes,
+            va="top",
+            fontsize=8,
+            bbox={"facecolor": "white", "alpha": 0.85, "edgecolor": "none"},
+            zorder=10,
+        )
         dynamic = [a for ax, b in zip(axs, before, strict=True) for a in set(ax.get_children()) - b]
         if txt not in dynamic:
             dynamic.append(txt)
@@ -252,7 +350,7 @@ def write_animation(plan: Plan, path: str | Path, *, fps: float = 8.0, on_frame:
     pyplot().close(fig)
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    imageio.mimsave(p, images, duration=1.0 / fps, loop=0)
+    imageio.mimsave(p, images, duration=1.0 / fps, loop=0)  # type: ignore[arg-type]
     return p
 
 
@@ -283,19 +381,46 @@ def write_trajectory_figure(plan: Plan, path: str | Path) -> Path:
         ax.grid(True, alpha=0.25)
         draw_obstacles(ax, plan.scenario.obstacles, (h, v), rb.is_planar)
     at = fig.add_subplot(gs[0, -1])
-    fig.suptitle(f"{plan.scenario.name} on {rb.name}: {len(plan.steps)} steps, {plan.total_time_s:.1f} s", fontsize=10)
+    fig.suptitle(
+        f"{plan.scenario.name} on {rb.name}: {len(plan.steps)} steps, {plan.total_time_s:.1f} s",
+        fontsize=10,
+    )
     fig.tight_layout()
     for ax, (h, v, _) in zip(axs, panels, strict=True):
         _draw_goal(ax, plan, (h, v))
         for k, st in enumerate(states):
             col = cmap(k / max(len(states) - 1, 1))
-            draw_robot(ax, plan, st.theta_rad, st.locked, (h, v), color=col, alpha=0.9 if k in (0, len(states) - 1) else 0.6,
-                       joints=k == len(states) - 1)
-        ax.plot(tips[:, h] * MM, tips[:, v] * MM, "--", color="#e4572e", lw=1.2, zorder=7, label="tip path")
+            draw_robot(
+                ax,
+                plan,
+                st.theta_rad,
+                st.locked,
+                (h, v),
+                color=col,
+                alpha=0.9 if k in (0, len(states) - 1) else 0.6,
+                joints=k == len(states) - 1,
+            )
+        ax.plot(
+            tips[:, h] * MM,
+            tips[:, v] * MM,
+            "--",
+            color="#e4572e",
+            lw=1.2,
+            zorder=7,
+            label="tip path",
+        )
     from matplotlib.lines import Line2D
 
-    handles = [Line2D([], [], color=cmap(k / max(len(states) - 1, 1)), lw=3,
-                      label="start" if k == 0 else f"after step {k}") for k in range(len(states))]
+    handles = [
+        Line2D(
+            [],
+            [],
+            color=cmap(k / max(len(states) - 1, 1)),
+            lw=3,
+            label="start" if k == 0 else f"after step {k}",
+        )
+        for k in range(len(states))
+    ]
     handles.append(Line2D([], [], color="#e4572e", ls="--", label="tip path"))
     axs[0].legend(handles=handles, fontsize=7, loc="best", framealpha=0.85)
     for j in range(rb.n_joints):

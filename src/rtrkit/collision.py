@@ -30,10 +30,11 @@ non-adjacent links of a short chain cannot meet).
 
 from __future__ import annotations
 
+import functools
+import itertools
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-import functools
-import math
 from typing import Any
 
 import numpy as np
@@ -306,7 +307,11 @@ def segment_segment_distance_3d(
     par = denom <= 1e-12 * np.maximum(a * e, eps)
     s = np.where(par, 0.0, np.clip((b * f - c * e) / np.where(par, 1.0, denom), 0.0, 1.0))
     t = (b * s + f) / safe_e
-    s = np.where(t < 0, np.clip(-c / safe_a, 0.0, 1.0), np.where(t > 1, np.clip((b - c) / safe_a, 0.0, 1.0), s))
+    s = np.where(
+        t < 0,
+        np.clip(-c / safe_a, 0.0, 1.0),
+        np.where(t > 1, np.clip((b - c) / safe_a, 0.0, 1.0), s),
+    )
     t = np.clip(t, 0.0, 1.0)
     # Degenerate segments.
     s = np.where(a <= eps, 0.0, s)
@@ -407,7 +412,10 @@ def obstacle_distance(obstacle: Obstacle, a: FloatArray, b: FloatArray) -> Float
     Planar obstacles read the (y, z) components.
     """
     if isinstance(obstacle, Circle):
-        return point_segment_distance(np.asarray(obstacle.centre_m), a[..., 1:], b[..., 1:]) - obstacle.radius_m
+        return (
+            point_segment_distance(np.asarray(obstacle.centre_m), a[..., 1:], b[..., 1:])
+            - obstacle.radius_m
+        )
     if isinstance(obstacle, Box2D | Polygon):
         return segment_polygon_distance(a[..., 1:], b[..., 1:], obstacle.vertices())
     if isinstance(obstacle, Sphere):
@@ -456,7 +464,10 @@ class CollisionModel:
 
     @functools.cached_property
     def _round_idx(self) -> NDArray[np.int64]:
-        return np.array([i for i, o in enumerate(self.obstacles) if isinstance(o, Circle | Sphere)], dtype=np.int64)
+        return np.array(
+            [i for i, o in enumerate(self.obstacles) if isinstance(o, Circle | Sphere)],
+            dtype=np.int64,
+        )
 
     @functools.cached_property
     def _other_idx(self) -> list[int]:
@@ -481,7 +492,10 @@ class CollisionModel:
         if self._round_idx.size:
             cen = self._round_centres  # (k, d)
             dims = slice(1, 3) if cen.shape[1] == 2 else slice(0, 3)
-            d = point_segment_distance(cen, a[..., None, dims], b[..., None, dims]) - self._round_radii
+            d = (
+                point_segment_distance(cen, a[..., None, dims], b[..., None, dims])
+                - self._round_radii
+            )
             out[..., self._round_idx] = d
         for i in self._other_idx:
             out[..., i] = obstacle_distance(self.obstacles[i], a, b)
@@ -533,7 +547,7 @@ def dense_path(
     pts = [np.asarray(w, dtype=float) for w in waypoints]
     out = [pts[0][None, :]]
     worst = 0.0
-    for a, b in zip(pts[:-1], pts[1:], strict=True):
+    for a, b in itertools.pairwise(pts):
         bound = float(motion_bound_m(model, b - a))
         count = max(2, int(np.ceil(bound / spacing_m)) + 1)
         worst = max(worst, bound / (count - 1))
@@ -604,7 +618,9 @@ def certify_boxes(
     w = np.abs(v) @ model.reach_from_joint_m()  # (P, d)
     # Start from a grid fine enough that each cell's bound is about ``initial_cell_m``
     # (fewer, larger batches than halving from one cell).
-    per_dim = np.clip(np.ceil(w.max(axis=0) / initial_cell_m), 1, max(1, int(64 ** (1.0 / d)))).astype(int)
+    per_dim = np.clip(
+        np.ceil(w.max(axis=0) / initial_cell_m), 1, max(1, int(64 ** (1.0 / d)))
+    ).astype(int)
     grids = [(np.arange(k) + 0.5) / k for k in per_dim]
     mesh = np.stack(np.meshgrid(*grids, indexing="ij"), axis=-1).reshape(-1, d)
     cells = mesh.shape[0]
@@ -613,7 +629,6 @@ def certify_boxes(
     half = np.tile(0.5 / per_dim.astype(float), (p_n * cells, 1))
     evaluations = 0
     worst = math.inf
-    worst_theta: FloatArray | None = None
     while prob.size:
         theta = b[prob] + np.einsum("cd,cdn->cn", centre, v[prob])
         clear = model.min_clearance(theta)
@@ -622,14 +637,19 @@ def certify_boxes(
         i = int(np.argmin(clear))
         if clear[i] < worst:
             worst = float(clear[i])
-            worst_theta = theta[i]
+            theta[i]
         fail = clear <= bound
         # A centre that collides is a colliding configuration of the set: stop at once.
         hopeless = fail & ((bound <= 0.5 * resolution_m) | (clear <= 0.0))
         if hopeless.any() or evaluations > max_evaluations:
             j = int(np.flatnonzero(hopeless)[0]) if hopeless.any() else i
             return MotionCheck(
-                False, float(clear[j]), j, resolution_m, evaluations, model.contact(theta[j]) if want_contact else None
+                False,
+                float(clear[j]),
+                j,
+                resolution_m,
+                evaluations,
+                model.contact(theta[j]) if want_contact else None,
             )
         prob, centre, half = prob[fail], centre[fail], half[fail]
         if not prob.size:
@@ -649,10 +669,19 @@ def certify_boxes(
 
 
 def certify_segment(
-    model: CollisionModel, theta_a: ArrayLike, theta_b: ArrayLike, resolution_m: float, *, want_contact: bool = True
+    model: CollisionModel,
+    theta_a: ArrayLike,
+    theta_b: ArrayLike,
+    resolution_m: float,
+    *,
+    want_contact: bool = True,
 ) -> MotionCheck:
     """Certify the straight joint-space move from ``theta_a`` to ``theta_b`` (n,)."""
     a = np.asarray(theta_a, dtype=float)
     return certify_boxes(
-        model, a[None], (np.asarray(theta_b, dtype=float) - a)[None, None], resolution_m, want_contact=want_contact
+        model,
+        a[None],
+        (np.asarray(theta_b, dtype=float) - a)[None, None],
+        resolution_m,
+        want_contact=want_contact,
     )

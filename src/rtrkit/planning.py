@@ -57,12 +57,12 @@ from . import ideal
 from .actuation import (
     MotorProgram,
     StepMotion,
+    bend_time,
     compile_program,
     home_position,
     operation_time,
-    rail_time,
     pulley_index,
-    bend_time,
+    rail_time,
 )
 from .collision import CollisionModel, MotionCheck, certify_boxes, certify_segment
 from .errors import CommandError, JointLimitError, PlanningError, RtrError
@@ -133,7 +133,9 @@ def certify_step(
     if ends.min() <= 0.0:
         i = int(np.argmin(ends))
         th = theta_snapped if i == 0 else theta_after
-        return MotionCheck(False, float(ends[i]), i, resolution_m, 2, model.contact(th) if want_contact else None)
+        return MotionCheck(
+            False, float(ends[i]), i, resolution_m, 2, model.contact(th) if want_contact else None
+        )
     snapping = np.flatnonzero(np.abs(theta_snapped - theta_before) > 1e-12)
     evaluations = 2
     worst = float(ends.min())
@@ -143,7 +145,9 @@ def certify_step(
         for i, j in enumerate(snapping):
             dirs[0, i, j] = theta_snapped[j] - theta_before[j]
         # The whole box is cheap to certify far from obstacles; near them fall back to edges.
-        chk = certify_boxes(model, theta_before[None], dirs, resolution_m, max_evaluations=256, want_contact=False)
+        chk = certify_boxes(
+            model, theta_before[None], dirs, resolution_m, max_evaluations=256, want_contact=False
+        )
         evaluations += chk.samples
         worst = min(worst, chk.min_clearance_m)
         if not chk.clear and snapping.size > 1:
@@ -154,11 +158,17 @@ def certify_step(
             evaluations += chk.samples
             worst = min(worst, chk.min_clearance_m)
         elif not chk.clear:
-            chk = certify_boxes(model, theta_before[None], dirs, resolution_m, want_contact=want_contact)
+            chk = certify_boxes(
+                model, theta_before[None], dirs, resolution_m, want_contact=want_contact
+            )
             evaluations += chk.samples
         if not chk.clear:
-            return MotionCheck(False, chk.min_clearance_m, chk.worst_index, resolution_m, evaluations, chk.contact)
-    chk = certify_segment(model, theta_snapped, theta_after, resolution_m, want_contact=want_contact)
+            return MotionCheck(
+                False, chk.min_clearance_m, chk.worst_index, resolution_m, evaluations, chk.contact
+            )
+    chk = certify_segment(
+        model, theta_snapped, theta_after, resolution_m, want_contact=want_contact
+    )
     evaluations += chk.samples
     worst = min(worst, chk.min_clearance_m)
     return MotionCheck(chk.clear, worst, chk.worst_index, resolution_m, evaluations, chk.contact)
@@ -190,10 +200,14 @@ class PlanStep:
             "step": index,
             "unlock": [j + 1 for j in self.unlock],
             "lock": [j + 1 for j in self.lock],
-            "commanded_angle_deg": {GROUP_NAMES[g]: math.degrees(a) for g, a in self.angle_rad.items()},
+            "commanded_angle_deg": {
+                GROUP_NAMES[g]: math.degrees(a) for g, a in self.angle_rad.items()
+            },
             "theta_after_unlock_deg": [float(v) for v in self.snapped.theta_deg],
             "snap_deg": [float(v) for v in self.snapped.theta_deg - self.before.theta_deg],
-            "displacement_after_unlock_m": dict(zip(TENDON_NAMES, map(float, self.displacement_from_m), strict=True)),
+            "displacement_after_unlock_m": dict(
+                zip(TENDON_NAMES, map(float, self.displacement_from_m), strict=True)
+            ),
             "displacement_m": dict(zip(TENDON_NAMES, map(float, self.displacement_m), strict=True)),
             "theta_deg": [float(v) for v in self.after.theta_deg],
             "state": self.after.to_dict(),
@@ -271,7 +285,9 @@ def unlock_sets(robot: Robot, mode: str) -> list[tuple[int, ...]]:
         return _ranges(range(n))
     if mode == "all":
         if n > 12:
-            raise CommandError(f"unlock_sets 'all' on {n} joints is too many subsets; use group-ranges")
+            raise CommandError(
+                f"unlock_sets 'all' on {n} joints is too many subsets; use group-ranges"
+            )
         return [tuple(c) for k in range(1, n + 1) for c in itertools.combinations(range(n), k)]
     gx = _ranges([int(i) for i in robot.groups[0]])
     gy = _ranges([int(i) for i in robot.groups[1]])
@@ -280,7 +296,9 @@ def unlock_sets(robot: Robot, mode: str) -> list[tuple[int, ...]]:
     return out
 
 
-def angle_values(robot: Robot, step_rad: float, extra: Sequence[FloatArray]) -> dict[int, FloatArray]:
+def angle_values(
+    robot: Robot, step_rad: float, extra: Sequence[FloatArray]
+) -> dict[int, FloatArray]:
     """Commanded angle values per group: the lattice k·step within the limits, plus the
     angles of the given configurations (start, goals) for that group's joints."""
     out: dict[int, FloatArray] = {}
@@ -333,7 +351,9 @@ def goal_configurations(
     assert isinstance(goal, TipGoal)
     n = robot.n_joints
     base = scenario.start.theta_rad.copy()
-    n_eq = (2 if robot.is_planar else 3) + ((1 if robot.is_planar else 2) if goal.direction is not None else 0)
+    n_eq = (2 if robot.is_planar else 3) + (
+        (1 if robot.is_planar else 2) if goal.direction is not None else 0
+    )
     cols: list[FloatArray] = []  # per candidate: (n, m) selection matrices
     for nb in range(1, (max_blocks or 3) + 1):
         for cuts in itertools.combinations(range(n + 1), nb + 1):
@@ -364,7 +384,7 @@ def goal_configurations(
             p0.append(np.full(m_max, s) * (np.arange(m_max) < c.shape[1]))
     sel_arr = np.stack(sel_all)  # (B, n, m)
     p = np.stack(p0)  # (B, m)
-    active = sel_arr.any(axis=1)  # (B, m)
+    active: NDArray[np.bool_] = np.asarray(sel_arr.any(axis=1))  # (B, m)
     keep_mask = ~sel_arr.any(axis=2)  # joints not in any block keep the start angle
     lim = robot.limit_rad
 
@@ -381,11 +401,16 @@ def goal_configurations(
             dp = np.zeros(m_max)
             dp[i] = eps
             jac[..., i] = (_tip_residual(robot, goal, theta_of(p + dp)) - r) / eps
-        jac *= active[:, None, :]
+        jac *= np.asarray(active)[:, None, :]
         jtj = np.einsum("bei,bej->bij", jac, jac)
         jtr = np.einsum("bei,be->bi", jac, r)
         eye = np.eye(m_max)[None]
-        a = jtj + lam[:, None, None] * (eye * (np.einsum("bii->bi", jtj)[:, :, None] + 1e-9)) + (~active)[:, :, None] * eye + 1e-9 * eye
+        a = (
+            jtj
+            + lam[:, None, None] * (eye * (np.einsum("bii->bi", jtj)[:, :, None] + 1e-9))
+            + (~active)[:, :, None] * eye
+            + 1e-9 * eye
+        )
         dp_all = -np.linalg.solve(a, jtr[..., None])[..., 0] * active
         pn = p + dp_all
         th = theta_of(pn)
@@ -454,13 +479,23 @@ class _Search:
         self.op_t = operation_time(self.robot)
         rb = self.robot
         allowed = {GROUP_NAMES.index(g) for g in self.spec.groups}
-        self.sets = [u for u in unlock_sets(rb, self.spec.unlock_sets) if all(int(rb.axis_index[j]) in allowed for j in u)]
+        self.sets = [
+            u
+            for u in unlock_sets(rb, self.spec.unlock_sets)
+            if all(int(rb.axis_index[j]) in allowed for j in u)
+        ]
         if not self.sets:
-            raise PlanningError(f"planner.groups {self.spec.groups} leaves no joint of {rb.name} to unlock")
+            raise PlanningError(
+                f"planner.groups {self.spec.groups} leaves no joint of {rb.name} to unlock"
+            )
         self.extra_confs = [scenario.start.theta_rad, *goals]
         self.values = angle_values(rb, math.radians(self.spec.angle_step_deg), [])
         self.goal_arr = np.stack(goals) if goals else np.zeros((0, rb.n_joints))
-        self.tol = scenario.goal.tolerance_rad if isinstance(scenario.goal, ConfigGoal) else math.radians(0.01)
+        self.tol = (
+            scenario.goal.tolerance_rad
+            if isinstance(scenario.goal, ConfigGoal)
+            else math.radians(0.01)
+        )
         self.start_free = tuple(int(j) for j in np.flatnonzero(scenario.start.free))
         self.home = home_position(rb)
         lp = np.array([pulley_index(rb, j, "lock") for j in range(rb.n_joints)])
@@ -472,7 +507,9 @@ class _Search:
         rng = np.random.default_rng(12345)
         self._hash = rng.integers(1, 2**62, size=rb.n_joints, dtype=np.int64) | 1
         self._templates: dict[tuple[tuple[int, ...], ...], tuple[Any, ...]] = {}
-        self._rail_cache: dict[tuple[int, tuple[tuple[int, ...], ...]], tuple[FloatArray, NDArray[np.int64]]] = {}
+        self._rail_cache: dict[
+            tuple[int, tuple[tuple[int, ...], ...]], tuple[FloatArray, NDArray[np.int64]]
+        ] = {}
 
     # successors: all (set, angle combination) pairs as arrays
     def _template(self, sets: list[tuple[int, ...]]) -> tuple[Any, ...]:
@@ -514,7 +551,9 @@ class _Search:
                 set_idx.append(si)
                 angs.append(ad)
         assigns_arr = np.array(assigns)
-        lengths_a = joint_tendon_lengths(assigns_arr, rb.axis_index, rb.d1, rb.d3, rb.r)  # (C, n, 4)
+        lengths_a = joint_tendon_lengths(
+            assigns_arr, rb.axis_index, rb.d1, rb.d3, rb.r
+        )  # (C, n, 4)
         set_masks = np.zeros((len(sets), n), dtype=bool)
         for i, s in enumerate(sets):
             set_masks[i, list(s)] = True
@@ -522,7 +561,9 @@ class _Search:
         self._templates[key] = t
         return t
 
-    def _rail(self, carriage: int, sets: list[tuple[int, ...]], new_unlock: list[tuple[int, ...]]) -> tuple[FloatArray, NDArray[np.int64]]:
+    def _rail(
+        self, carriage: int, sets: list[tuple[int, ...]], new_unlock: list[tuple[int, ...]]
+    ) -> tuple[FloatArray, NDArray[np.int64]]:
         key = (carriage, tuple(new_unlock))
         if key in self._rail_cache:
             return self._rail_cache[key]
@@ -532,7 +573,10 @@ class _Search:
         for i, (s, u) in enumerate(zip(sets, new_unlock, strict=True)):
             pos = carriage
             t = 0.0
-            for pts in (sorted(pulley_index(rb, j, "unlock") for j in u), sorted(pulley_index(rb, j, "lock") for j in s)):
+            for pts in (
+                sorted(pulley_index(rb, j, "unlock") for j in u),
+                sorted(pulley_index(rb, j, "lock") for j in s),
+            ):
                 if not pts:
                     continue
                 best = None
@@ -579,7 +623,9 @@ class _Search:
         return np.asarray((ops + rail).min(axis=1))
 
     def is_goal(self, theta: FloatArray) -> bool:
-        if self.goal_arr.shape[0] and np.any(np.all(np.abs(self.goal_arr - theta) <= self.tol + 1e-12, axis=1)):
+        if self.goal_arr.shape[0] and np.any(
+            np.all(np.abs(self.goal_arr - theta) <= self.tol + 1e-12, axis=1)
+        ):
             return True
         goal = self.sc.goal
         if isinstance(goal, TipGoal):
@@ -594,7 +640,18 @@ class _Search:
         sc = self.sc
         rb = self.robot
         t0 = time.perf_counter()
-        start = _Node(sc.start.theta_rad.copy(), sc.start.tension_n.copy(), home_position(rb), 0.0, 0, -1, (), (), {}, None)
+        start = _Node(
+            sc.start.theta_rad.copy(),
+            sc.start.tension_n.copy(),
+            home_position(rb),
+            0.0,
+            0,
+            -1,
+            (),
+            (),
+            {},
+            None,
+        )
         nodes = [start]
         heap: list[tuple[float, int, int, int, int]] = []  # (f, steps, tie, node, kind)
         self.best_g: dict[int, float] = {int(self.hash_keys(start.theta)): 0.0}
@@ -608,14 +665,22 @@ class _Search:
         delta = self.op_t
         while heap:
             if expansions >= self.spec.max_expansions:
-                return None, expansions, (
-                    f"search limit reached: {expansions} states expanded (planner.max_expansions = "
-                    f"{self.spec.max_expansions}) without reaching the goal"
+                return (
+                    None,
+                    expansions,
+                    (
+                        f"search limit reached: {expansions} states expanded (planner.max_expansions = "
+                        f"{self.spec.max_expansions}) without reaching the goal"
+                    ),
                 )
             if time.perf_counter() - t0 > self.spec.time_limit_s:
-                return None, expansions, (
-                    f"search limit reached: {self.spec.time_limit_s:g} s (planner.time_limit_s) after "
-                    f"{expansions} states without reaching the goal"
+                return (
+                    None,
+                    expansions,
+                    (
+                        f"search limit reached: {self.spec.time_limit_s:g} s (planner.time_limit_s) after "
+                        f"{expansions} states without reaching the goal"
+                    ),
                 )
             fval, _, _, ni, kind = heapq.heappop(heap)
             node = nodes[ni]
@@ -635,8 +700,21 @@ class _Search:
                         alts.sort(key=lambda i: nodes[i].g)
                         nxt = alts.pop(0)
                         self.best_g[key] = nodes[nxt].g
-                        h = float(self.heuristic(nodes[nxt].theta[None, :], np.array([nodes[nxt].carriage]))[0])
-                        heapq.heappush(heap, (nodes[nxt].g + self.weight * h, nodes[nxt].steps, next(self.tie), nxt, 0))
+                        h = float(
+                            self.heuristic(
+                                nodes[nxt].theta[None, :], np.array([nodes[nxt].carriage])
+                            )[0]
+                        )
+                        heapq.heappush(
+                            heap,
+                            (
+                                nodes[nxt].g + self.weight * h,
+                                nodes[nxt].steps,
+                                next(self.tie),
+                                nxt,
+                                0,
+                            ),
+                        )
                     continue
             self.closed.add(key)
             if self.is_goal(node.theta):
@@ -648,12 +726,20 @@ class _Search:
             if node.steps >= self.spec.max_steps:
                 continue
             self._push_slice(ni, nodes, heap, -math.inf, fval + delta)
-        return None, expansions, (
-            "no collision-free plan exists on the planner's lattice "
-            f"(angle step {self.spec.angle_step_deg:g}°, unlock sets '{self.spec.unlock_sets}', "
-            f"groups {','.join(self.spec.groups)}, at most {self.spec.max_steps} steps): all "
-            f"{expansions} reachable states searched"
-            + (f"; {rejected_motion} moves rejected for collisions during the motion" if rejected_motion else "")
+        return (
+            None,
+            expansions,
+            (
+                "no collision-free plan exists on the planner's lattice "
+                f"(angle step {self.spec.angle_step_deg:g}°, unlock sets '{self.spec.unlock_sets}', "
+                f"groups {','.join(self.spec.groups)}, at most {self.spec.max_steps} steps): all "
+                f"{expansions} reachable states searched"
+                + (
+                    f"; {rejected_motion} moves rejected for collisions during the motion"
+                    if rejected_motion
+                    else ""
+                )
+            ),
         )
 
     def _validate(self, parent: _Node, node: _Node) -> bool:
@@ -666,7 +752,14 @@ class _Search:
             node.tension = ideal.holding_tensions(rb, node.theta, free, parent.tension)
         except RtrError:
             return False
-        chk = certify_step(self.model, parent.theta, node.snapped, node.theta, self.spec.sample_spacing, want_contact=False)
+        chk = certify_step(
+            self.model,
+            parent.theta,
+            node.snapped,
+            node.theta,
+            self.spec.sample_spacing,
+            want_contact=False,
+        )
         return chk.clear
 
     def _successors(self, ni: int, nodes: list[_Node]) -> tuple[Any, ...] | None:
@@ -701,11 +794,17 @@ class _Search:
         # displacements by per-joint length differences (exact; lengths are per joint)
         lt = joint_tendon_lengths(node.theta, rb.axis_index, rb.d1, rb.d3, rb.r)  # (n, 4)
         d_theta = displacements(rb, node.theta)
-        d_q = d_theta - np.einsum("cn,cnk->ck", masks.astype(float), lengths_a) + masks.astype(float) @ lt
+        d_q = (
+            d_theta
+            - np.einsum("cn,cnk->ck", masks.astype(float), lengths_a)
+            + masks.astype(float) @ lt
+        )
         d_snap = displacements(rb, snapped_sets)
         bend = bend_time(rb, d_q - d_snap[set_idx])
         rail_t, rail_end = self._rail(node.carriage, sets, new_unlock)
-        ops = np.array([self.op_t * (len(u) + len(s)) for u, s in zip(new_unlock, sets, strict=True)])
+        ops = np.array(
+            [self.op_t * (len(u) + len(s)) for u, s in zip(new_unlock, sets, strict=True)]
+        )
         g_new = node.g + ops[set_idx] + rail_t[set_idx] + bend
         f = g_new + self.weight * self.heuristic(q, rail_end[set_idx])
         hashes = self.hash_keys(q)
@@ -719,17 +818,50 @@ class _Search:
         snap_ok = self.model.min_clearance(snapped_sets) > 0.0
         idx = idx[snap_ok[set_idx[idx]]]
         idx = idx[np.argsort(f[idx], kind="stable")]
-        out = (idx, f[idx], g_new, hashes, set_idx, masks, assigns, angs, sets, new_unlock, snapped_sets, rail_end)
+        out = (
+            idx,
+            f[idx],
+            g_new,
+            hashes,
+            set_idx,
+            masks,
+            assigns,
+            angs,
+            sets,
+            new_unlock,
+            snapped_sets,
+            rail_end,
+        )
         if len(self.cache) > 64:
             self.cache.pop(next(iter(self.cache)))
         self.cache[ni] = out
         return out
 
-    def _push_slice(self, ni: int, nodes: list[_Node], heap: list[tuple[float, int, int, int, int]], lo: float, hi: float) -> None:
+    def _push_slice(
+        self,
+        ni: int,
+        nodes: list[_Node],
+        heap: list[tuple[float, int, int, int, int]],
+        lo: float,
+        hi: float,
+    ) -> None:
         succ = self._successors(ni, nodes)
         if succ is None:
             return
-        idx, f_sorted, g_new, hashes, set_idx, masks, assigns, angs, sets, new_unlock, snapped_sets, rail_end = succ
+        (
+            idx,
+            f_sorted,
+            g_new,
+            hashes,
+            set_idx,
+            masks,
+            assigns,
+            angs,
+            sets,
+            new_unlock,
+            snapped_sets,
+            rail_end,
+        ) = succ
         node = nodes[ni]
         a = int(np.searchsorted(f_sorted, lo, side="right"))
         b = int(np.searchsorted(f_sorted, hi, side="right"))
@@ -741,7 +873,9 @@ class _Search:
             end_ok = self.model.min_clearance(q_sl) > 0.0
         else:
             end_ok = np.zeros(0, dtype=bool)
-        for c, k, fc, ok in zip(sl.tolist(), hashes[sl].tolist(), f_sorted[a:b].tolist(), end_ok.tolist(), strict=True):
+        for c, k, fc, ok in zip(
+            sl.tolist(), hashes[sl].tolist(), f_sorted[a:b].tolist(), end_ok.tolist(), strict=True
+        ):
             if not ok:
                 continue
             if k in closed:
@@ -754,7 +888,18 @@ class _Search:
                     continue
             si = int(set_idx[c])
             qc = np.where(masks[c], assigns[c], node.theta)
-            child = _Node(qc, None, int(rail_end[si]), gc, node.steps + 1, ni, sets[si], new_unlock[si], angs[c], snapped_sets[si])
+            child = _Node(
+                qc,
+                None,
+                int(rail_end[si]),
+                gc,
+                node.steps + 1,
+                ni,
+                sets[si],
+                new_unlock[si],
+                angs[c],
+                snapped_sets[si],
+            )
             nodes.append(child)
             if gc >= known:
                 alternates[k].append(len(nodes) - 1)
@@ -771,12 +916,31 @@ class _Search:
 # ---- the planner ----------------------------------------------------------------------------
 
 
-def _infeasible(scenario: Scenario, reason: str, t0: float, expansions: int = 0, goals: Sequence[FloatArray] = ()) -> Plan:
-    return Plan(scenario, False, reason, (), None, time.perf_counter() - t0, expansions, _settings(scenario), tuple(goals))
+def _infeasible(
+    scenario: Scenario,
+    reason: str,
+    t0: float,
+    expansions: int = 0,
+    goals: Sequence[FloatArray] = (),
+) -> Plan:
+    return Plan(
+        scenario,
+        False,
+        reason,
+        (),
+        None,
+        time.perf_counter() - t0,
+        expansions,
+        _settings(scenario),
+        tuple(goals),
+    )
 
 
 def _settings(scenario: Scenario) -> dict[str, Any]:
-    return {**scenario.planner.model_dump(mode="json"), "algorithm": "A* over ideal time-phased steps; cost = pack execution time, tie-break step count"}
+    return {
+        **scenario.planner.model_dump(mode="json"),
+        "algorithm": "A* over ideal time-phased steps; cost = pack execution time, tie-break step count",
+    }
 
 
 def _describe_contact(model: CollisionModel, theta: FloatArray) -> str:
@@ -799,11 +963,17 @@ def plan(scenario: str | Scenario, *, statics: bool = False) -> Plan:
     if not np.allclose(k, k[0]):
         return _infeasible(sc, "the ideal step model needs equal k_free on every joint", t0)
     if float(model.min_clearance(sc.start.theta_rad)) <= 0.0:
-        return _infeasible(sc, "the start posture collides: " + _describe_contact(model, sc.start.theta_rad), t0)
+        return _infeasible(
+            sc, "the start posture collides: " + _describe_contact(model, sc.start.theta_rad), t0
+        )
     goals: list[FloatArray] = []
     if isinstance(sc.goal, ConfigGoal):
         if float(model.min_clearance(sc.goal.theta_rad)) <= 0.5 * spacing:
-            return _infeasible(sc, "the goal configuration collides: " + _describe_contact(model, sc.goal.theta_rad), t0)
+            return _infeasible(
+                sc,
+                "the goal configuration collides: " + _describe_contact(model, sc.goal.theta_rad),
+                t0,
+            )
         goals = [sc.goal.theta_rad]
     else:
         goal = sc.goal
@@ -822,19 +992,43 @@ def plan(scenario: str | Scenario, *, statics: bool = False) -> Plan:
                 sc,
                 "no collision-free configuration within the joint limits meets the tip goal "
                 f"(position ±{goal.position_tolerance_m * 1e3:g} mm"
-                + (f", direction ±{math.degrees(goal.heading_tolerance_rad):g}°" if goal.direction is not None else "")
+                + (
+                    f", direction ±{math.degrees(goal.heading_tolerance_rad):g}°"
+                    if goal.direction is not None
+                    else ""
+                )
                 + "; tried the start posture with 1-3 blocks of joints bent)",
                 t0,
             )
     search = _Search(sc, goals)
     if search.is_goal(sc.start.theta_rad) and not sc.start.free.any():
-        return Plan(sc, True, None, (), compile_program(rb, []), time.perf_counter() - t0, 0, _settings(sc), tuple(goals),
-                    notes=("the start already meets the goal",))
+        return Plan(
+            sc,
+            True,
+            None,
+            (),
+            compile_program(rb, []),
+            time.perf_counter() - t0,
+            0,
+            _settings(sc),
+            tuple(goals),
+            notes=("the start already meets the goal",),
+        )
     path, expansions, reason = search.run()
     if path is None:
         return _infeasible(sc, reason, t0, expansions, goals)
     steps, program = replay(sc, [(n.unlock, n.moving, n.angles) for n in path[1:]])
-    result = Plan(sc, True, None, tuple(steps), program, time.perf_counter() - t0, expansions, _settings(sc), tuple(goals))
+    result = Plan(
+        sc,
+        True,
+        None,
+        tuple(steps),
+        program,
+        time.perf_counter() - t0,
+        expansions,
+        _settings(sc),
+        tuple(goals),
+    )
     if statics:
         from .resimulate import resimulate
 
@@ -857,21 +1051,41 @@ def replay(
     program = compile_program(
         rb,
         [
-            StepMotion(u, m, displacements(rb, res.unlocked.theta_rad), displacements(rb, res.after.theta_rad))
+            StepMotion(
+                u,
+                m,
+                displacements(rb, res.unlocked.theta_rad),
+                displacements(rb, res.after.theta_rad),
+            )
             for u, m, _, res in raw
         ],
     )
     steps = []
     for i, (u, m, a, res) in enumerate(raw):
-        chk = certify_step(scenario.model, res.before.theta_rad, res.unlocked.theta_rad, res.after.theta_rad,
-                           scenario.planner.sample_spacing)
+        chk = certify_step(
+            scenario.model,
+            res.before.theta_rad,
+            res.unlocked.theta_rad,
+            res.after.theta_rad,
+            scenario.planner.sample_spacing,
+        )
         if not chk.clear:
             raise PlanningError(
                 f"internal: replayed step {i + 1} is not certified collision-free "
                 f"(min clearance {chk.min_clearance_m:.3g} m)"
             )
         steps.append(
-            PlanStep(u, m, a, res.before, res.unlocked, res.after, displacements(rb, res.unlocked.theta_rad),
-                     res.displacement_m, program.step_time_s[i], chk)
+            PlanStep(
+                u,
+                m,
+                a,
+                res.before,
+                res.unlocked,
+                res.after,
+                displacements(rb, res.unlocked.theta_rad),
+                res.displacement_m,
+                program.step_time_s[i],
+                chk,
+            )
         )
     return steps, program

@@ -17,6 +17,8 @@ def resimulate(plan: Plan) -> Plan:
     try:
         from . import statics  # noqa: F401
     except ImportError:
-        info: dict[str, Any] = {"error": "rtrkit.statics is not available in this build; no friction re-simulation"}
+        info: dict[str, Any] = {
+            "error": "rtrkit.statics is not available in this build; no friction re-simulation"
+        }
         return dataclasses.replace(plan, statics=info)
     return dataclasses.replace(plan, statics={"error": "not implemented"})

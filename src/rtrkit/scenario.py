@@ -58,7 +58,9 @@ def _finite(values: list[float], what: str) -> None:
         if not math.isfinite(v):
             raise ValueError(f"{what} has a non-finite value {v}")
         if abs(v) > MAX_LENGTH_M:
-            raise ValueError(f"{what} has {v} m; lengths are in metres (valid up to {MAX_LENGTH_M} m)")
+            raise ValueError(
+                f"{what} has {v} m; lengths are in metres (valid up to {MAX_LENGTH_M} m)"
+            )
 
 
 class CircleSpec(_Spec):
@@ -111,8 +113,10 @@ class PolygonSpec(_Spec):
             if len(v) != 2:
                 raise ValueError(f"vertex {i + 1} has {len(v)} values; give (y, z)")
             _finite(v, f"vertex {i + 1}")
-        v = np.asarray(self.vertices, dtype=float)
-        area = 0.5 * float(np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]))
+        va = np.asarray(self.vertices, dtype=float)
+        area = 0.5 * float(
+            np.sum(va[:, 0] * np.roll(va[:, 1], -1) - np.roll(va[:, 0], -1) * va[:, 1])
+        )
         if abs(area) < 1e-12:
             raise ValueError("the polygon has zero area (collinear vertices)")
         return self
@@ -182,11 +186,15 @@ class GoalSpec(_Spec):
     def _check(self) -> GoalSpec:
         if (self.theta_deg is None) == (self.tip_position is None):
             raise ValueError("give exactly one of theta_deg (a configuration) or tip_position")
-        if self.theta_deg is not None and (self.heading_deg is not None or self.direction is not None):
+        if self.theta_deg is not None and (
+            self.heading_deg is not None or self.direction is not None
+        ):
             raise ValueError("heading_deg / direction go with tip_position, not theta_deg")
         if self.tip_position is not None:
             if len(self.tip_position) not in (2, 3):
-                raise ValueError(f"tip_position has {len(self.tip_position)} values; give (y, z) or (x, y, z)")
+                raise ValueError(
+                    f"tip_position has {len(self.tip_position)} values; give (y, z) or (x, y, z)"
+                )
             _finite(self.tip_position, "tip_position")
         if self.heading_deg is not None and self.direction is not None:
             raise ValueError("give heading_deg (planar) or direction (spatial), not both")
@@ -201,24 +209,31 @@ class GoalSpec(_Spec):
 class PlannerSpec(_Spec):
     """Search settings (the planner's limits)."""
 
-    angle_step_deg: float = Field(default=9.0, gt=0.5, le=54.0, description="lattice of commanded group angles")
+    angle_step_deg: float = Field(
+        default=9.0, gt=0.5, le=54.0, description="lattice of commanded group angles"
+    )
     unlock_sets: Literal["group-ranges", "contiguous", "all"] = Field(
         default="group-ranges",
         description="group-ranges: a contiguous range of x-joints and/or of y-joints; "
         "contiguous: a contiguous range of joints; all: every subset",
     )
     groups: list[Literal["x", "y"]] = Field(
-        default_factory=lambda: ["x", "y"], description="axis groups the planner may bend"
+        default_factory=lambda: ["x", "y"],  # type: ignore[arg-type]
+        description="axis groups the planner may bend",
     )
     max_steps: int = Field(default=6, ge=1, le=30)
     max_expansions: int = Field(default=6000, ge=1, le=10_000_000)
     time_limit_s: float = Field(default=20.0, gt=0, le=3600)
     sample_spacing: float = Field(default=0.0005, gt=0, le=0.01, description="m, dense check")
     weight: float = Field(
-        default=2.0, ge=1.0, le=10.0,
+        default=2.0,
+        ge=1.0,
+        le=10.0,
         description="A* heuristic weight; > 1 trades optimality (plan within weight x the lattice optimum) for speed",
     )
-    goal_candidates: int = Field(default=8, ge=1, le=100, description="tip goals: final configurations tried")
+    goal_candidates: int = Field(
+        default=8, ge=1, le=100, description="tip goals: final configurations tried"
+    )
     seed: int = 0
 
 
@@ -284,7 +299,9 @@ class TipGoal:
         if self.direction is not None:
             out["direction"] = [float(v) for v in self.direction]
             if self.planar:
-                out["heading_deg"] = float(np.degrees(np.arctan2(-self.direction[1], self.direction[2])))
+                out["heading_deg"] = float(
+                    np.degrees(np.arctan2(-self.direction[1], self.direction[2]))
+                )
             out["heading_tolerance_deg"] = float(np.degrees(self.heading_tolerance_rad))
         return out
 
@@ -335,9 +352,13 @@ class Scenario:
     # ---- constructors ---------------------------------------------------------------------
 
     @classmethod
-    def from_dict(cls, data: Any, *, source: str = "<dict>", base_dir: Path | None = None) -> Scenario:
+    def from_dict(
+        cls, data: Any, *, source: str = "<dict>", base_dir: Path | None = None
+    ) -> Scenario:
         if not isinstance(data, dict):
-            raise ScenarioError(f"expected a mapping of scenario fields, got {type(data).__name__}", source=source)
+            raise ScenarioError(
+                f"expected a mapping of scenario fields, got {type(data).__name__}", source=source
+            )
         try:
             spec = ScenarioSpec.model_validate(data)
         except ValidationError as exc:
@@ -346,7 +367,9 @@ class Scenario:
         return _resolve(spec, source=source, base_dir=base_dir)
 
     @classmethod
-    def from_yaml(cls, text: str, *, source: str = "<yaml>", base_dir: Path | None = None) -> Scenario:
+    def from_yaml(
+        cls, text: str, *, source: str = "<yaml>", base_dir: Path | None = None
+    ) -> Scenario:
         try:
             data = yaml.safe_load(text)
         except yaml.YAMLError as exc:
@@ -392,10 +415,18 @@ def _resolve(spec: ScenarioSpec, *, source: str, base_dir: Path | None) -> Scena
     st = spec.start
     theta_deg = [0.0] * n if st.theta_deg is None else st.theta_deg
     if len(theta_deg) != n:
-        raise ScenarioError(f"{len(theta_deg)} angles given; {robot.name} has {n} joints", source=source, field="start.theta_deg")
+        raise ScenarioError(
+            f"{len(theta_deg)} angles given; {robot.name} has {n} joints",
+            source=source,
+            field="start.theta_deg",
+        )
     locked = [True] * n if st.locked == "all" else st.locked
     if len(locked) != n:
-        raise ScenarioError(f"{len(locked)} lock states given; {robot.name} has {n} joints", source=source, field="start.locked")
+        raise ScenarioError(
+            f"{len(locked)} lock states given; {robot.name} has {n} joints",
+            source=source,
+            field="start.locked",
+        )
     tension = np.zeros(4) if st.tension_n is None else np.asarray(st.tension_n, dtype=float)
     start = RobotState(np.radians(theta_deg), np.asarray(locked, dtype=bool), tension)
     try:
@@ -423,7 +454,9 @@ def _resolve(spec: ScenarioSpec, *, source: str, base_dir: Path | None) -> Scena
     for i, ob in enumerate(spec.obstacles):
         field = f"obstacles.{i}"
         name = ob.name or f"{ob.type}-{i + 1}"
-        if isinstance(ob, CircleSpec | PolygonSpec) or (isinstance(ob, BoxSpec) and len(ob.centre) == 2):
+        if isinstance(ob, CircleSpec | PolygonSpec) or (
+            isinstance(ob, BoxSpec) and len(ob.centre) == 2
+        ):
             if not robot.is_planar:
                 raise ScenarioError(
                     f"a planar {ob.type} ({'(y, z)' if ob.type != 'polygon' else 'polygon'}) on the "
@@ -442,33 +475,62 @@ def _resolve(spec: ScenarioSpec, *, source: str, base_dir: Path | None) -> Scena
         elif isinstance(ob, PolygonSpec):
             obstacles.append(Polygon(tuple((v[0], v[1]) for v in ob.vertices), name))
         elif isinstance(ob, BoxSpec) and len(ob.centre) == 2:
-            obstacles.append(Box2D((ob.centre[0], ob.centre[1]), (ob.size[0], ob.size[1]), math.radians(ob.angle_deg), name))
+            obstacles.append(
+                Box2D(
+                    (ob.centre[0], ob.centre[1]),
+                    (ob.size[0], ob.size[1]),
+                    math.radians(ob.angle_deg),
+                    name,
+                )
+            )
         elif isinstance(ob, BoxSpec):
-            obstacles.append(Box3D((ob.centre[0], ob.centre[1], ob.centre[2]), (ob.size[0], ob.size[1], ob.size[2]), name))
+            obstacles.append(
+                Box3D(
+                    (ob.centre[0], ob.centre[1], ob.centre[2]),
+                    (ob.size[0], ob.size[1], ob.size[2]),
+                    name,
+                )
+            )
         elif isinstance(ob, SphereSpec):
             obstacles.append(Sphere((ob.centre[0], ob.centre[1], ob.centre[2]), ob.radius, name))
         elif isinstance(ob, CapsuleSpec):
-            obstacles.append(Capsule((ob.a[0], ob.a[1], ob.a[2]), (ob.b[0], ob.b[1], ob.b[2]), ob.radius, name))
+            obstacles.append(
+                Capsule((ob.a[0], ob.a[1], ob.a[2]), (ob.b[0], ob.b[1], ob.b[2]), ob.radius, name)
+            )
     model = CollisionModel(robot, tuple(obstacles), spec.link_radius)
     # goal
     g = spec.goal
     goal: Goal
     if g.theta_deg is not None:
         if len(g.theta_deg) != n:
-            raise ScenarioError(f"{len(g.theta_deg)} angles given; {robot.name} has {n} joints", source=source, field="goal.theta_deg")
+            raise ScenarioError(
+                f"{len(g.theta_deg)} angles given; {robot.name} has {n} joints",
+                source=source,
+                field="goal.theta_deg",
+            )
         try:
             check_limits(robot, np.radians(g.theta_deg), what="goal angle")
         except Exception as exc:
             raise ScenarioError(str(exc), source=source, field="goal.theta_deg") from None
-        goal = ConfigGoal(np.radians(np.asarray(g.theta_deg, dtype=float)), math.radians(g.tolerance_deg))
+        goal = ConfigGoal(
+            np.radians(np.asarray(g.theta_deg, dtype=float)), math.radians(g.tolerance_deg)
+        )
     else:
         assert g.tip_position is not None  # guaranteed by GoalSpec
         tp = list(g.tip_position)
         if robot.is_planar:
             if len(tp) != 2:
-                raise ScenarioError(f"tip_position has {len(tp)} values; {robot.name} is planar, give (y, z)", source=source, field="goal.tip_position")
+                raise ScenarioError(
+                    f"tip_position has {len(tp)} values; {robot.name} is planar, give (y, z)",
+                    source=source,
+                    field="goal.tip_position",
+                )
             if g.direction is not None:
-                raise ScenarioError("direction is for spatial robots; give heading_deg", source=source, field="goal.direction")
+                raise ScenarioError(
+                    "direction is for spatial robots; give heading_deg",
+                    source=source,
+                    field="goal.direction",
+                )
             pos = np.array([0.0, tp[0], tp[1]])
             direction = None
             if g.heading_deg is not None:
@@ -476,12 +538,30 @@ def _resolve(spec: ScenarioSpec, *, source: str, base_dir: Path | None) -> Scena
                 direction = np.array([0.0, -math.sin(h), math.cos(h)])
         else:
             if len(tp) != 3:
-                raise ScenarioError(f"tip_position has {len(tp)} values; {robot.name} is spatial, give (x, y, z)", source=source, field="goal.tip_position")
+                raise ScenarioError(
+                    f"tip_position has {len(tp)} values; {robot.name} is spatial, give (x, y, z)",
+                    source=source,
+                    field="goal.tip_position",
+                )
             if g.heading_deg is not None:
-                raise ScenarioError("heading_deg is for planar robots; give direction (x, y, z)", source=source, field="goal.heading_deg")
+                raise ScenarioError(
+                    "heading_deg is for planar robots; give direction (x, y, z)",
+                    source=source,
+                    field="goal.heading_deg",
+                )
             pos = np.asarray(tp, dtype=float)
-            direction = None if g.direction is None else np.asarray(g.direction, dtype=float) / np.linalg.norm(g.direction)
-        goal = TipGoal(pos, g.position_tolerance, direction, math.radians(g.heading_tolerance_deg), robot.is_planar)
+            direction = (
+                None
+                if g.direction is None
+                else np.asarray(g.direction, dtype=float) / np.linalg.norm(g.direction)
+            )
+        goal = TipGoal(
+            pos,
+            g.position_tolerance,
+            direction,
+            math.radians(g.heading_tolerance_deg),
+            robot.is_planar,
+        )
     return Scenario(
         name=spec.name,
         description=spec.description,
@@ -505,7 +585,9 @@ def load_scenario(scenario: str | Path | Scenario) -> Scenario:
 # ---- built-in scenarios ---------------------------------------------------------------------
 
 
-def _channel_walls(points_m: list[list[float]], half_width_m: float, thickness_m: float) -> list[list[list[float]]]:
+def _channel_walls(
+    points_m: list[list[float]], half_width_m: float, thickness_m: float
+) -> list[list[list[float]]]:
     """Two wall polygons hugging a polyline (y, z) on both sides (for confined-channel)."""
     pts = np.asarray(points_m, dtype=float)
     seg = np.diff(pts, axis=0)
@@ -524,7 +606,14 @@ def _channel_walls(points_m: list[list[float]], half_width_m: float, thickness_m
 
 
 def _builtin_scenarios() -> dict[str, str]:
-    channel = [[0.0, -0.004], [0.0, 0.005], [-0.00342, 0.0144], [-0.00985, 0.0221], [-0.0185, 0.0271], [-0.0284, 0.0288]]
+    channel = [
+        [0.0, -0.004],
+        [0.0, 0.005],
+        [-0.00342, 0.0144],
+        [-0.00985, 0.0221],
+        [-0.0185, 0.0271],
+        [-0.0284, 0.0288],
+    ]
     left, right = _channel_walls(channel, 0.0035, 0.003)
     docs = {
         "obstacle-avoidance": {
@@ -537,7 +626,13 @@ def _builtin_scenarios() -> dict[str, str]:
             "start": {"theta_deg": [20, 0, 20, 0, 20, 0, 20]},
             "link_radius": 0.002,
             "obstacles": [
-                {"type": "capsule", "name": "bar", "a": [-0.08, 0.0, 0.072], "b": [0.08, 0.0, 0.072], "radius": 0.004}
+                {
+                    "type": "capsule",
+                    "name": "bar",
+                    "a": [-0.08, 0.0, 0.072],
+                    "b": [0.08, 0.0, 0.072],
+                    "radius": 0.004,
+                }
             ],
             "goal": {"theta_deg": [-20, 0, -20, 0, -20, 0, -20]},
             "planner": {"groups": ["x"]},
@@ -550,8 +645,18 @@ def _builtin_scenarios() -> dict[str, str]:
             "robot": "paper-prototype",
             "link_radius": 0.002,
             "obstacles": [
-                {"type": "sphere", "name": "ball-1", "centre": [0.012, -0.010, 0.066], "radius": 0.006},
-                {"type": "sphere", "name": "ball-2", "centre": [0.032, -0.012, 0.034], "radius": 0.006},
+                {
+                    "type": "sphere",
+                    "name": "ball-1",
+                    "centre": [0.012, -0.010, 0.066],
+                    "radius": 0.006,
+                },
+                {
+                    "type": "sphere",
+                    "name": "ball-2",
+                    "centre": [0.032, -0.012, 0.034],
+                    "radius": 0.006,
+                },
             ],
             "goal": {
                 "tip_position": [0.027, -0.0329, 0.0517],
@@ -582,8 +687,18 @@ def _builtin_scenarios() -> dict[str, str]:
             "robot": "planar-7",
             "link_radius": 0.002,
             "obstacles": [
-                {"type": "circle", "name": "post-left", "centre": [-0.0135, 0.03], "radius": 0.0065},
-                {"type": "circle", "name": "post-right", "centre": [0.0135, 0.03], "radius": 0.0065},
+                {
+                    "type": "circle",
+                    "name": "post-left",
+                    "centre": [-0.0135, 0.03],
+                    "radius": 0.0065,
+                },
+                {
+                    "type": "circle",
+                    "name": "post-right",
+                    "centre": [0.0135, 0.03],
+                    "radius": 0.0065,
+                },
                 {"type": "circle", "name": "post-top", "centre": [0.012, 0.071], "radius": 0.005},
             ],
             "goal": {"theta_deg": [0, 0, 0, -30, -30, -30, -30]},
@@ -595,9 +710,24 @@ def _builtin_scenarios() -> dict[str, str]:
             "robot": "planar-7",
             "link_radius": 0.002,
             "obstacles": [
-                {"type": "polygon", "name": "wall", "vertices": [[0.014, 0.0], [0.02, 0.0], [0.02, 0.03], [0.017, 0.034], [0.014, 0.03]]},
+                {
+                    "type": "polygon",
+                    "name": "wall",
+                    "vertices": [
+                        [0.014, 0.0],
+                        [0.02, 0.0],
+                        [0.02, 0.03],
+                        [0.017, 0.034],
+                        [0.014, 0.03],
+                    ],
+                },
             ],
-            "goal": {"tip_position": [0.03, 0.02], "position_tolerance": 0.0015, "heading_deg": -150, "heading_tolerance_deg": 15},
+            "goal": {
+                "tip_position": [0.03, 0.02],
+                "position_tolerance": 0.0015,
+                "heading_deg": -150,
+                "heading_tolerance_deg": 15,
+            },
         },
         "confined-channel": {
             "name": "confined-channel",
@@ -642,7 +772,13 @@ def demo_scenario(robot: str = "paper-prototype") -> Scenario:
         bar = {"type": "circle", "name": "bar", "centre": [0.0, z], "radius": 0.004}
     else:
         half = rb.total_length_m
-        bar = {"type": "capsule", "name": "bar", "a": [-half, 0.0, z], "b": [half, 0.0, z], "radius": 0.004}
+        bar = {
+            "type": "capsule",
+            "name": "bar",
+            "a": [-half, 0.0, z],
+            "b": [half, 0.0, z],
+            "radius": 0.004,
+        }
     data = {
         "name": "obstacle-avoidance",
         "description": f"The paper's obstacle-avoidance demonstration adapted to {rb.name}.",

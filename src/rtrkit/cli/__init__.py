@@ -12,8 +12,10 @@ import sys
 import typer
 
 from ..errors import RtrError
-from . import core  # noqa: F401  (registers commands)
-from . import plan  # noqa: F401
+from . import (
+    core,  # noqa: F401  (registers commands)
+    plan,  # noqa: F401
+)
 from ._app import app, reproduce_app
 
 __all__ = ["app", "main", "reproduce_app", "run"]

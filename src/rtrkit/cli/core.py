@@ -274,7 +274,9 @@ def demo(
         console.print(f"{k}: {v}")
     console.print(f"figures written to {out.resolve()}/")
     if "animation" in files:
-        console.print(f"[bold]animation of the whole motion: {Path(files['animation']).resolve()}[/]")
+        console.print(
+            f"[bold]animation of the whole motion: {Path(files['animation']).resolve()}[/]"
+        )
 
 
 def _dump_yaml(data: dict) -> str:  # pragma: no cover - helper for users

@@ -8,7 +8,6 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from ..robot import TENDON_NAMES
 from ._app import app
 from ._common import console, err_console, print_json, table, to_jsonable
 
@@ -24,18 +23,24 @@ ScenarioArg = Annotated[
 ]
 
 
-def write_outputs(result: Plan, out: Path, *, animation: bool = True, progress: bool = True) -> dict[str, str]:
+def write_outputs(
+    result: Plan, out: Path, *, animation: bool = True, progress: bool = True
+) -> dict[str, str]:
     """plan.json, program.json, trajectory.png and animation.gif into ``out``."""
     from ..animation import motion_frames, write_animation, write_trajectory_figure
 
     out.mkdir(parents=True, exist_ok=True)
     files: dict[str, str] = {}
-    (out / "plan.json").write_text(json.dumps(to_jsonable(result.to_dict()), indent=2), encoding="utf-8")
+    (out / "plan.json").write_text(
+        json.dumps(to_jsonable(result.to_dict()), indent=2), encoding="utf-8"
+    )
     files["plan"] = str(out / "plan.json")
     if not result.feasible:
         return files
     assert result.program is not None
-    (out / "program.json").write_text(json.dumps(to_jsonable(result.program.to_dict()), indent=2), encoding="utf-8")
+    (out / "program.json").write_text(
+        json.dumps(to_jsonable(result.program.to_dict()), indent=2), encoding="utf-8"
+    )
     files["program"] = str(out / "program.json")
     files["trajectory"] = str(write_trajectory_figure(result, out / "trajectory.png"))
     if animation:
@@ -45,7 +50,9 @@ def write_outputs(result: Plan, out: Path, *, animation: bool = True, progress: 
             with Progress(console=err_console, transient=True) as bar:
                 task = bar.add_task("rendering the animation", total=len(motion_frames(result)))
                 files["animation"] = str(
-                    write_animation(result, out / "animation.gif", on_frame=lambda: bar.advance(task))
+                    write_animation(
+                        result, out / "animation.gif", on_frame=lambda: bar.advance(task)
+                    )
                 )
         else:
             files["animation"] = str(write_animation(result, out / "animation.gif"))
@@ -90,7 +97,11 @@ def print_plan(result: Plan) -> None:
             console.print(
                 f"statics re-simulation (mu = {st['mu']:g}): largest predicted deviation "
                 f"{st['max_deviation_deg']:.2f}°"
-                + (f"; steps whose predicted posture collides: {flagged}" if flagged else "; no predicted posture collides")
+                + (
+                    f"; steps whose predicted posture collides: {flagged}"
+                    if flagged
+                    else "; no predicted posture collides"
+                )
             )
 
 
@@ -101,10 +112,16 @@ def _angle(v: float) -> str:
 @app.command("plan")
 def plan_command(
     scenario: ScenarioArg,
-    out: Annotated[Path | None, typer.Option("--out", help="output folder (default ./rtr-plan/<scenario>)")] = None,
+    out: Annotated[
+        Path | None, typer.Option("--out", help="output folder (default ./rtr-plan/<scenario>)")
+    ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="print the plan as JSON")] = False,
-    animation: Annotated[bool, typer.Option("--animation/--no-animation", help="write animation.gif")] = True,
-    statics: Annotated[bool, typer.Option("--statics/--no-statics", help="re-simulate every step with friction")] = True,
+    animation: Annotated[
+        bool, typer.Option("--animation/--no-animation", help="write animation.gif")
+    ] = True,
+    statics: Annotated[
+        bool, typer.Option("--statics/--no-statics", help="re-simulate every step with friction")
+    ] = True,
 ) -> None:
     """Plan unlock–drive–lock steps from the start to the goal around the obstacles.
 
