@@ -12,10 +12,7 @@ import sys
 import typer
 
 from ..errors import RtrError
-from . import (
-    core,  # noqa: F401  (registers commands)
-    plan,  # noqa: F401
-)
+from . import core, export, plan, statics  # noqa: F401  (register commands)
 from ._app import app, reproduce_app
 
 __all__ = ["app", "main", "reproduce_app", "run"]
