@@ -127,6 +127,11 @@ def _linewidth_pt(ax: Axes, width_mm: float) -> float:
     return max(1.0, width_mm * px_per_mm * 72.0 / fig.dpi)
 
 
+def link_width_pt(ax: Axes, plan: Plan) -> float:
+    r = plan.scenario.link_radius_m
+    return _linewidth_pt(ax, 2 * r * MM) if r > 0 else 2.0
+
+
 def draw_robot(
     ax: Axes,
     plan: Plan,
@@ -138,15 +143,13 @@ def draw_robot(
     alpha: float = 1.0,
     joints: bool = True,
     zorder: int = 3,
+    lw: float | None = None,
 ) -> None:
     rb = plan.scenario.robot
     pts = backbone_points(rb, theta)
     h, v = plane
-    lw = (
-        _linewidth_pt(ax, 2 * plan.scenario.link_radius_m * MM)
-        if plan.scenario.link_radius_m > 0
-        else 2.0
-    )
+    if lw is None:
+        lw = link_width_pt(ax, plan)
     ax.plot(
         pts[:, h] * MM,
         pts[:, v] * MM,
@@ -180,7 +183,7 @@ def draw_robot(
         )
 
 
-def _draw_goal(ax: Axes, plan: Plan, plane: tuple[int, int]) -> None:
+def _draw_goal(ax: Axes, plan: Plan, plane: tuple[int, int], lw: float | None = None) -> None:
     goal = plan.scenario.goal
     h, v = plane
     if hasattr(goal, "position_m"):
@@ -214,6 +217,7 @@ def _draw_goal(ax: Axes, plan: Plan, plane: tuple[int, int]) -> None:
             alpha=0.35,
             joints=False,
             zorder=2,
+            lw=lw,
         )
 
 
@@ -323,13 +327,15 @@ def write_animation(
     fig, axs = _new_axes(plan, thetas, f"{plan.scenario.name}: {rb.name}")
     panels = projections(rb)
     dynamic: list[Any] = []
+    widths = [link_width_pt(ax, plan) for ax in axs]  # one full draw per panel, not per frame
+    for ax, (h, v, _), w in zip(axs, panels, widths, strict=True):
+        _draw_goal(ax, plan, (h, v), lw=w)
     for theta, locked, caption, t in frames:
         for art in dynamic:
             art.remove()
         before = [set(ax.get_children()) for ax in axs]
-        for ax, (h, v, _) in zip(axs, panels, strict=True):
-            _draw_goal(ax, plan, (h, v))
-            draw_robot(ax, plan, theta, locked, (h, v))
+        for ax, (h, v, _), w in zip(axs, panels, widths, strict=True):
+            draw_robot(ax, plan, theta, locked, (h, v), lw=w)
         txt = axs[0].text(
             0.02,
             0.98,
@@ -387,7 +393,8 @@ def write_trajectory_figure(plan: Plan, path: str | Path) -> Path:
     )
     fig.tight_layout()
     for ax, (h, v, _) in zip(axs, panels, strict=True):
-        _draw_goal(ax, plan, (h, v))
+        w = link_width_pt(ax, plan)
+        _draw_goal(ax, plan, (h, v), lw=w)
         for k, st in enumerate(states):
             col = cmap(k / max(len(states) - 1, 1))
             draw_robot(
@@ -399,6 +406,7 @@ def write_trajectory_figure(plan: Plan, path: str | Path) -> Path:
                 color=col,
                 alpha=0.9 if k in (0, len(states) - 1) else 0.6,
                 joints=k == len(states) - 1,
+                lw=w,
             )
         ax.plot(
             tips[:, h] * MM,

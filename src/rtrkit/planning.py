@@ -951,7 +951,7 @@ def _describe_contact(model: CollisionModel, theta: FloatArray) -> str:
     return f"{link} meets obstacle {c.obstacle_name!r} (clearance {c.clearance_m * 1e3:.3g} mm)"
 
 
-def plan(scenario: str | Scenario, *, statics: bool = False) -> Plan:
+def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
     """Plan a scenario (name, path or :class:`Scenario`). Never raises for an impossible
     goal: the result has ``feasible = False`` and a ``reason``."""
     t0 = time.perf_counter()
