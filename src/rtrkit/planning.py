@@ -503,6 +503,8 @@ class _Search:
         self.pulley_lo = np.minimum(lp, up).astype(float)
         self.pulley_hi = np.maximum(lp, up).astype(float)
         self.weight = float(self.spec.weight)
+        self.upper_bound = math.inf  # prune successors with g + h >= this (refinement passes)
+        self.time_limit_s = float(self.spec.time_limit_s)
         self._snap_cache: dict[bytes, dict[int, float] | None] = {}
         rng = np.random.default_rng(12345)
         self._hash = rng.integers(1, 2**62, size=rb.n_joints, dtype=np.int64) | 1
@@ -673,12 +675,12 @@ class _Search:
                         f"{self.spec.max_expansions}) without reaching the goal"
                     ),
                 )
-            if time.perf_counter() - t0 > self.spec.time_limit_s:
+            if time.perf_counter() - t0 > self.time_limit_s:
                 return (
                     None,
                     expansions,
                     (
-                        f"search limit reached: {self.spec.time_limit_s:g} s (planner.time_limit_s) after "
+                        f"search limit reached: {self.time_limit_s:g} s (planner.time_limit_s) after "
                         f"{expansions} states without reaching the goal"
                     ),
                 )
@@ -806,14 +808,16 @@ class _Search:
             [self.op_t * (len(u) + len(s)) for u, s in zip(new_unlock, sets, strict=True)]
         )
         g_new = node.g + ops[set_idx] + rail_t[set_idx] + bend
-        f = g_new + self.weight * self.heuristic(q, rail_end[set_idx])
+        h = self.heuristic(q, rail_end[set_idx])
+        f = g_new + self.weight * h
+        within = g_new + h < self.upper_bound - 1e-9
         hashes = self.hash_keys(q)
         # Several (set, angle) actions can reach the same posture: keep the cheapest.
         order = np.lexsort((g_new, hashes))
         first = np.ones(order.size, dtype=bool)
         first[1:] = hashes[order[1:]] != hashes[order[:-1]]
         idx = order[first]
-        idx = idx[changed[idx]]
+        idx = idx[changed[idx] & within[idx]]
         # Drop actions whose snapped posture already collides (one batch per node).
         snap_ok = self.model.min_clearance(snapped_sets) > 0.0
         idx = idx[snap_ok[set_idx[idx]]]
@@ -1017,7 +1021,39 @@ def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
     path, expansions, reason = search.run()
     if path is None:
         return _infeasible(sc, reason, t0, expansions, goals)
+    # Anytime refinement (ARA*-style): lower weights, pruned by the incumbent's cost, while
+    # the refinement budget lasts. The bound holds for the last pass that ran to its end.
+    bound = search.weight
+    passes: list[dict[str, Any]] = [
+        {"weight": search.weight, "cost_estimate_s": path[-1].g, "completed": True}
+    ]
+    t_ref = time.perf_counter()
+    for w in (1.5, 1.2, 1.0):
+        if w >= bound:
+            continue
+        left = sc.planner.improve_time_s - (time.perf_counter() - t_ref)
+        if left <= 0.02:
+            break
+        search.weight = w
+        search.upper_bound = path[-1].g
+        search.time_limit_s = left
+        better, exp_w, why = search.run()
+        expansions += exp_w
+        done = better is not None or not why.startswith("search limit")
+        passes.append(
+            {"weight": w, "cost_estimate_s": better[-1].g if better else None, "completed": done}
+        )
+        if better is not None and better[-1].g < path[-1].g - 1e-9:
+            path = better
+        if done:
+            bound = w
+        else:
+            break
     steps, program = replay(sc, [(n.unlock, n.moving, n.angles) for n in path[1:]])
+    settings = _settings(sc)
+    settings["passes"] = passes
+    settings["suboptimality_bound"] = bound
+    settings["optimal_on_lattice"] = bound == 1.0
     result = Plan(
         sc,
         True,
@@ -1026,7 +1062,7 @@ def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
         program,
         time.perf_counter() - t0,
         expansions,
-        _settings(sc),
+        settings,
         tuple(goals),
     )
     if statics:

@@ -231,6 +231,13 @@ class PlannerSpec(_Spec):
         le=10.0,
         description="A* heuristic weight; > 1 trades optimality (plan within weight x the lattice optimum) for speed",
     )
+    improve_time_s: float = Field(
+        default=0.6,
+        ge=0,
+        le=3600,
+        description="after the first plan, search again with weights 1.5, 1.2, 1 (pruned by the "
+        "plan's cost) for at most this long",
+    )
     goal_candidates: int = Field(
         default=8, ge=1, le=100, description="tip goals: final configurations tried"
     )
