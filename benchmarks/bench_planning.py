@@ -2,8 +2,9 @@
 
 Side by side in one process:
 
-* the planner at its default weight (2) against weight 1.5 (closer to the lattice optimum):
-  planning time and plan duration ratios;
+* the planner as shipped (weight 2, then refinement passes at 1.5, 1.2, 1 for up to
+  0.6 s) against the first weight-2 pass alone (``improve_time_s: 0``): planning time and
+  plan duration;
 * the step certification used by the planner (branch and bound on the joint-space box)
   against uniform dense sampling at the same resolution (0.5 mm point motion between
   samples), on the steps of every plan: time ratio.
@@ -49,11 +50,12 @@ def main() -> dict[str, Any]:
     tip_pose_batch(Scenario.load("narrow-gap").robot, np.zeros((2, 7)))  # JIT warm-up
     rows = []
     for name in SCENARIOS:
-        t_plan, p = _best_of(lambda n=name: plan(n))
+        t_plan, p = _best_of(lambda n=name: plan(n, statics=False))
+        t_stat, _ = _best_of(lambda n=name: plan(n, statics=True), repeat=1)
         data = yaml.safe_load(SCENARIOS[name])
-        data.setdefault("planner", {})["weight"] = 1.5
-        sc15 = Scenario.from_dict(data, source=f"{name} (weight 1.5)")
-        t15, p15 = _best_of(lambda s=sc15: plan(s), repeat=1)
+        data.setdefault("planner", {})["improve_time_s"] = 0.0
+        sc15 = Scenario.from_dict(data, source=f"{name} (first pass only)")
+        t15, p15 = _best_of(lambda s=sc15: plan(s, statics=False))
         spacing = p.scenario.planner.sample_spacing
         t_bb, _ = _best_of(
             lambda pp=p, spacing=spacing: [
@@ -89,6 +91,8 @@ def main() -> dict[str, Any]:
                 "steps": len(p.steps),
                 "plan_duration_s": p.total_time_s,
                 "expansions": p.expansions,
+                "bound": p.settings.get("suboptimality_bound"),
+                "with_statics_s": t_stat,
                 "w15_planning_s": t15,
                 "w15_feasible": p15.feasible,
                 "w15_plan_duration_s": p15.total_time_s if p15.feasible else None,
@@ -97,7 +101,8 @@ def main() -> dict[str, Any]:
             }
         )
     print(
-        f"{'scenario':22s} {'plan s':>7s} {'steps':>5s} {'dur s':>7s} {'exp':>5s} | {'w1.5 s':>7s} {'dur s':>7s} | {'cert B&B':>9s} {'dense':>8s} {'ratio':>6s}"
+        f"{'scenario':22s} {'plan s':>7s} {'+stat s':>7s} {'steps':>5s} {'dur s':>7s} {'bound':>5s} | "
+        f"{'1st s':>6s} {'dur s':>7s} | {'cert B&B':>9s} {'dense':>8s} {'ratio':>6s}"
     )
     for r in rows:
         d15 = (
@@ -106,8 +111,9 @@ def main() -> dict[str, Any]:
             else "   none"
         )
         print(
-            f"{r['scenario']:22s} {r['planning_s']:7.3f} {r['steps']:5d} {r['plan_duration_s']:7.2f} {r['expansions']:5d} | "
-            f"{r['w15_planning_s']:7.2f} {d15} | {r['certify_bb_s'] * 1e3:7.1f}ms {r['certify_dense_s'] * 1e3:6.1f}ms "
+            f"{r['scenario']:22s} {r['planning_s']:7.3f} {r['with_statics_s']:7.3f} {r['steps']:5d} "
+            f"{r['plan_duration_s']:7.2f} {r['bound']:5.1f} | "
+            f"{r['w15_planning_s']:6.2f} {d15} | {r['certify_bb_s'] * 1e3:7.1f}ms {r['certify_dense_s'] * 1e3:6.1f}ms "
             f"{r['certify_dense_s'] / r['certify_bb_s']:6.1f}"
         )
     worst = max(r["planning_s"] for r in rows)
@@ -115,6 +121,11 @@ def main() -> dict[str, Any]:
         f"planning: slowest built-in {worst:.2f} s (target < 2 s); "
         + ", ".join(
             f"{r['scenario']} {r['planning_s']:.2f} s / {r['plan_duration_s']:.1f} s plan"
+            for r in rows
+        ),
+        "first weight-2 pass alone: "
+        + ", ".join(
+            f"{r['scenario']} {r['w15_planning_s']:.2f} s / {r['w15_plan_duration_s']:.1f} s plan"
             for r in rows
         ),
         "certification: dense sampling / branch-and-bound time = "
