@@ -122,3 +122,15 @@ def test_unreachable_pose_without_candidates():
     )
     p = plan(sc)
     assert not p.feasible and "meets the tip goal" in p.reason
+
+
+def test_start_with_free_joints():
+    # Joints 6 and 7 start free at their (zero-tension) equilibrium 0°: the first step
+    # drives them without an unlock operation and locks them.
+    sc = _variant("narrow-gap", start={"locked": [True] * 5 + [False, False]})
+    p = plan(sc, statics=False)
+    assert p.feasible, p.reason
+    assert p.steps[0].unlock == () and set(p.steps[0].lock) >= {5, 6}
+    check_plan(p.to_dict())
+    unlocks = [c for c in p.program.commands if c.step == 1 and c.action == "unlock"]
+    assert unlocks == []

@@ -310,7 +310,7 @@ def _new_axes(
         ax.fill_between([-w, w], [-0.6 * w, -0.6 * w], [0, 0], color="#999999", zorder=0)
         draw_obstacles(ax, plan.scenario.obstacles, (h, v), rb.is_planar)
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
     return fig, axs
 
 
@@ -336,19 +336,17 @@ def write_animation(
         before = [set(ax.get_children()) for ax in axs]
         for ax, (h, v, _), w in zip(axs, panels, widths, strict=True):
             draw_robot(ax, plan, theta, locked, (h, v), lw=w)
-        txt = axs[0].text(
-            0.02,
-            0.98,
-            f"{caption}\nt = {t:.1f} s",
-            transform=axs[0].transAxes,
-            va="top",
-            fontsize=8,
-            bbox={"facecolor": "white", "alpha": 0.85, "edgecolor": "none"},
-            zorder=10,
+        txt = fig.text(
+            0.5,
+            0.015,
+            f"{caption}    t = {t:.1f} s",
+            ha="center",
+            va="bottom",
+            fontsize=9,
+            bbox={"facecolor": "#f4f4f4", "alpha": 0.9, "edgecolor": "none"},
         )
         dynamic = [a for ax, b in zip(axs, before, strict=True) for a in set(ax.get_children()) - b]
-        if txt not in dynamic:
-            dynamic.append(txt)
+        dynamic.append(txt)
         fig.canvas.draw()
         images.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
         if on_frame is not None:
