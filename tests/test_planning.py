@@ -8,6 +8,8 @@ import math
 import numpy as np
 import pytest
 import yaml
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
 
 from plan_check import check_plan
 from rtrkit import ideal
@@ -134,3 +136,33 @@ def test_start_with_free_joints():
     check_plan(p.to_dict())
     unlocks = [c for c in p.program.commands if c.step == 1 and c.action == "unlock"]
     assert unlocks == []
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(
+    st.lists(
+        st.tuples(st.floats(-0.05, 0.05), st.floats(0.02, 0.085), st.floats(0.002, 0.008)),
+        min_size=1,
+        max_size=3,
+    ),
+    st.lists(st.sampled_from([-27.0, -18.0, 0.0, 18.0, 27.0]), min_size=7, max_size=7),
+)
+def test_random_scenarios_plans_recheck(discs, goal):
+    # Random discs and goal postures on planar-7: whatever the planner returns as a plan
+    # must pass the independent re-check; otherwise it must say why.
+    data = {
+        "name": "random",
+        "robot": "planar-7",
+        "link_radius": 0.002,
+        "obstacles": [{"type": "circle", "centre": [y, z], "radius": r} for y, z, r in discs],
+        "goal": {"theta_deg": goal},
+        "planner": {"max_expansions": 300, "time_limit_s": 3, "improve_time_s": 0},
+    }
+    sc = Scenario.from_dict(data)
+    assume(float(sc.model.min_clearance(np.zeros(7))) > 0.001)
+    assume(float(sc.model.min_clearance(np.radians(goal))) > 0.001)
+    p = plan(sc, statics=False)
+    if p.feasible:
+        check_plan(p.to_dict())
+    else:
+        assert p.reason
