@@ -51,7 +51,7 @@ def _group_k(robot: Robot, joints: NDArray[np.int64], g: int) -> float:
     if k.size and not np.allclose(k, k[0]):
         raise CommandError(
             f"the ideal model needs equal k_free within the {GROUP_NAMES[g]}-group; "
-            f"free joints {list(joints + 1)} have {k.tolist()} (use the statics solver)"
+            f"free joints {[int(j) + 1 for j in joints]} have {k.tolist()} (use the statics solver)"
         )
     return float(k[0]) if k.size else float(robot.k_free_per_joint[robot.groups[g]][0])
 
@@ -212,7 +212,7 @@ def solve_group_angles(
         except Exception as exc:
             raise CommandError(
                 f"displacement {delta * 1e3:.4g} mm of {TENDON_NAMES[k]} is unreachable with "
-                f"free joints {list(free_idx[g] + 1)}: {exc}"
+                f"free joints {[int(j) + 1 for j in free_idx[g]]}: {exc}"
             ) from None
     if len(groups) == 2:
         # Coupled Newton: unknowns (θ_x, θ_y) over the free joints of both groups.
@@ -348,12 +348,18 @@ def step(
                 f"{TENDON_NAMES[k]}: the {GROUP_NAMES[g]}-group is already commanded; command one "
                 "tendon (or one angle) per group — t1/t2 and t3/t4 are antagonistic pairs"
             )
-        if robot.is_planar and g == 1:
+        if robot.groups[g].size == 0:
             raise CommandError(
-                f"{TENDON_NAMES[k]} bends y-joints; {robot.name} is planar (x-joints only)"
+                f"{TENDON_NAMES[k]} bends {GROUP_NAMES[g]}-joints; {robot.name} has none "
+                f"(axes {''.join(robot.axis_names)})"
             )
         targets[g] = (k, float(delta) + (float(d_now[k]) if relative else 0.0))
     for g, ang in angle_rad.items():
+        if robot.groups[g].size == 0:
+            raise CommandError(
+                f"angle {GROUP_NAMES[g]}: {robot.name} has no {GROUP_NAMES[g]}-joints "
+                f"(axes {''.join(robot.axis_names)})"
+            )
         idx = robot.groups[g][free[robot.groups[g]]]
         if idx.size == 0:
             raise CommandError(f"angle: no free {GROUP_NAMES[g]}-joint to bend (unlock one first)")

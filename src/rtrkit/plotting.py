@@ -7,13 +7,14 @@ lazily with the Agg backend, so figures work on machines without a display.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .errors import CommandError
 from .kinematics import link_frames
 from .robot import Robot
 
@@ -54,6 +55,10 @@ def backbone_points(robot: Robot, theta_rad: ArrayLike) -> tuple[np.ndarray, np.
 def projections(robot: Robot) -> list[tuple[int, int, str]]:
     """(horizontal index, vertical index, title) of each panel."""
     if robot.is_planar:
+        # a planar robot bends in the plane normal to its common axis: y-z for x-joints,
+        # x-z for a robot whose joints are all y-joints
+        if robot.groups[0].size == 0:
+            return [(0, 2, "x-z plane")]
         return [(1, 2, "y-z plane")]
     return [(1, 2, "y-z projection"), (0, 2, "x-z projection")]
 
@@ -118,6 +123,21 @@ def _legend_handles() -> list[Any]:
     ]
 
 
+def place_legend(ax: Axes, handles: Sequence[Any] | None = None) -> None:
+    """The legend under the panel, outside the axes, so it never hides the posture
+    (a robot bent toward the lower left would otherwise run under it)."""
+    kwargs: dict[str, Any] = {} if handles is None else {"handles": list(handles)}
+    n = len(handles) if handles is not None else len(ax.get_legend_handles_labels()[0])
+    ax.legend(
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.13),
+        ncol=min(3, max(n, 1)),
+        fontsize=8,
+        frameon=False,
+        **kwargs,
+    )
+
+
 def new_posture_figure(robot: Robot, *, title: str | None = None) -> tuple[Figure, list[Axes]]:
     plt = pyplot()
     panels = projections(robot)
@@ -171,7 +191,7 @@ def plot_posture(
         from matplotlib.lines import Line2D
 
         handles.append(Line2D([], [], color="#999999", linestyle="--", label=ghost_label))
-    axs[0].legend(handles=handles, loc="lower left", fontsize=8, framealpha=0.9)
+    place_legend(axs[0], handles)
     return save(fig, path)
 
 
@@ -200,14 +220,46 @@ def plot_sequence(
                 label=lab,
                 show_joints=(i == n - 1),
             )
-    axs[0].legend(loc="lower left", fontsize=8, framealpha=0.9)
+    place_legend(axs[0])
     return save(fig, path)
 
 
-def save(fig: Figure, path: str | Path) -> Path:
+def figure_path(path: str | Path, *, supported: Iterable[str] | None = None) -> Path:
+    """The file a figure will be written to, checked before any work is spent on it.
+
+    A name without a suffix gets ``.png`` (matplotlib would add it silently, and the caller
+    would report a file that does not exist); a directory or a suffix matplotlib cannot
+    write raises :class:`CommandError` naming the path and the valid suffixes.
+    """
     p = Path(path)
+    if p.is_dir():
+        raise CommandError(f"figure {str(path)!r} is a directory; give a file name such as out.png")
+    if not p.suffix:
+        p = p.with_suffix(".png")
+    if supported is None:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        supported = FigureCanvasAgg.get_supported_filetypes()
+    formats = sorted(supported)
+    if p.suffix[1:].lower() not in formats:
+        raise CommandError(
+            f"figure {str(path)!r}: cannot write {p.suffix!r} files; use one of "
+            + ", ".join("." + f for f in formats)
+        )
+    return p
+
+
+def save(fig: Figure, path: str | Path) -> Path:
+    """Write ``fig`` to ``path`` (see :func:`figure_path`) and close it; returns the file."""
+    try:
+        p = figure_path(path, supported=fig.canvas.get_supported_filetypes())
+    except CommandError:
+        pyplot().close(fig)
+        raise
     p.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(p, dpi=110)
-    pyplot().close(fig)
+    try:
+        fig.savefig(p, dpi=110)
+    finally:
+        pyplot().close(fig)
     return p

@@ -869,9 +869,12 @@ def tip_compliance(robot: Robot, result: StaticsResult) -> Compliance:
                 "tip_compliance: the stiffness is singular at this equilibrium (buckling point)"
             ) from None
     full = jt @ s @ jt.T
-    if robot.is_planar:
+    if robot.is_planar and robot.groups[0].size == 0:  # all y-joints: the x-z plane
+        idx = [0, 2, 4]
+        labels: tuple[str, ...] = ("x", "z", "rot y")
+    elif robot.is_planar:
         idx = [1, 2, 3]
-        labels: tuple[str, ...] = ("y", "z", "rot x")
+        labels = ("y", "z", "rot x")
     else:
         idx = list(range(6))
         labels = ("x", "y", "z", "rot x", "rot y", "rot z")

@@ -1,8 +1,8 @@
 """Command line: ``rtr``. Every command takes a preset name or a robot YAML path.
 
-Errors a user can cause (:class:`rtrkit.errors.RtrError`) print one line on stderr and
-exit with status 2, without a traceback. Usage errors (unknown option, missing
-argument) also exit with status 2.
+Errors a user can cause (:class:`rtrkit.errors.RtrError`, and an :class:`OSError` on a
+file the user named) print one line on stderr and exit with status 2, without a traceback.
+Usage errors (unknown option, missing argument) also exit with status 2.
 """
 
 from __future__ import annotations
@@ -30,6 +30,12 @@ def run(argv: list[str] | None = None) -> int:
         return code if isinstance(code, int) else 1
     except RtrError as exc:
         typer.echo(f"error: {exc}", err=True)
+        return 2
+    except OSError as exc:
+        # a file the user named cannot be read or written (a directory, no permission,
+        # a missing parent on a read-only file system): one line, like any user error
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        typer.echo(f"error: {where}{exc.strerror or exc}", err=True)
         return 2
     except KeyboardInterrupt:
         typer.echo("interrupted", err=True)

@@ -64,6 +64,11 @@ def parse_locks(robot: Robot, specs: Iterable[str]) -> dict[int, float]:
                     f"--lock: joint {joint} does not exist; {robot.name} has joints 1..{robot.n_joints}"
                 )
             angle = parse_angle_rad(angle_text, what=f"--lock {joint}") if angle_text else 0.0
+            if joint in locks and not math.isclose(locks[joint], math.degrees(angle)):
+                raise CommandError(
+                    f"--lock: joint {joint} given twice, at {locks[joint]:g}° and "
+                    f"{math.degrees(angle):g}°"
+                )
             locks[joint] = math.degrees(angle)
     return locks
 
@@ -92,6 +97,8 @@ def parse_tendon_values(specs: Iterable[str], *, option: str, kind: str) -> dict
                     out[k] = float(value_text.strip().removesuffix("N"))
                 except ValueError:
                     raise CommandError(f"{option}: {value_text!r} is not a tension in N") from None
+                if not math.isfinite(out[k]):
+                    raise CommandError(f"{option} {name}: {value_text!r} is not a finite tension")
                 if out[k] < 0:
                     raise CommandError(
                         f"{option} {name}: tension {out[k]} N < 0; a tendon cannot push"

@@ -125,17 +125,18 @@ def pose(
 ) -> None:
     """Lock joints, pull or pay out tendons, and show the resulting ideal state.
 
-    Start posture: locked joints at their lock angles, free joints at 0°. ``--pull``
-    displacements count from that posture; the JSON ``displacement_m`` counts from the
-    straight robot (MODEL.md). With both groups driven on a spatial robot, the two
-    total-length equations are solved together.
+    Start posture: locked joints at their lock angles, free joints at 0°. --pull displacements count from that posture; the JSON displacement_m counts from the straight robot (MODEL.md). With both groups driven on a spatial robot, the two total-length equations are solved together.
     """
     rb = get_robot(robot)
     locks = parse_locks(rb, lock or [])
     pulls = parse_tendon_values(pull or [], option="--pull", kind="length")
     angles = parse_group_angles(angle or [])
-    if rb.is_planar and 1 in angles:
-        raise CommandError(f"--angle y: {rb.name} is planar (x-joints only)")
+    for g in angles:
+        if rb.groups[g].size == 0:
+            name = "xy"[g]
+            raise CommandError(
+                f"--angle {name}: {rb.name} has no {name}-joints (axes {''.join(rb.axis_names)})"
+            )
     start = RobotState.from_locks(rb, locks)
     result = ideal.step(
         rb, start, [], displacement_m=pulls, angle_rad=angles, relative=True, relock=False

@@ -28,8 +28,7 @@ def export_command(
     ] = None,
     link_mass: Annotated[float, typer.Option("--link-mass", help="mass of each link, kg")] = 1e-3,
 ) -> None:
-    """Write the robot as MJCF (hinges with k_free, spatial tendons through the holes,
-    tendon motors with ctrl = −tension, rigid locks welded) and/or URDF."""
+    """Write the robot as MJCF (hinges with k_free, spatial tendons through the holes, tendon motors with ctrl = −tension, rigid locks welded) and/or URDF."""
     if mjcf is None and urdf is None:
         raise CommandError("export: give --mjcf PATH and/or --urdf PATH")
     rb = get_robot(robot)

@@ -11,6 +11,7 @@ import typer
 
 from .. import ideal, statics
 from ..errors import CommandError, RtrError
+from ..plotting import figure_path
 from ..robot import TENDON_NAMES, Robot
 from ..state import RobotState
 from ..tendons import displacements, tendon_index
@@ -115,6 +116,8 @@ def statics_command(
 ) -> None:
     """Static equilibrium under tendon tensions/displacements, friction and loads (MODEL.md)."""
     rb = get_robot(robot)
+    if plot is not None:
+        figure_path(plot)  # a bad figure name fails before the solve, not after
     locks = parse_locks(rb, lock or [])
     tensions = parse_tendon_values(tension or [], option="--tension", kind="tension")
     pulls = parse_tendon_values(pull or [], option="--pull", kind="length")
@@ -201,11 +204,17 @@ def statics_command(
         )
     )
     tp = res.tip_position_m * 1e3
-    eig = min(res.stiffness_eigenvalues) if res.stiffness_eigenvalues else float("nan")
+    if res.stiffness_eigenvalues:
+        eig = min(res.stiffness_eigenvalues)
+        stability = (
+            f"{'stable' if res.stable else 'UNSTABLE'} "
+            f"(smallest stiffness eigenvalue {eig:.4g} N·m/rad)"
+        )
+    else:  # every joint is locked or on a stop: nothing left that could buckle
+        stability = "stable (no joint free to move: all locked or at their stops)"
     console.print(
         f"tip position: ({tp[0]:.4f}, {tp[1]:.4f}, {tp[2]:.4f}) mm   residual {res.residual_nm:.2e} N·m "
-        f"after {res.iterations} iterations   {'stable' if res.stable else 'UNSTABLE'} "
-        f"(smallest stiffness eigenvalue {eig:.4g} N·m/rad)"
+        f"after {res.iterations} iterations   {stability}"
     )
     if plot is not None:
         console.print(f"figure: {out['plot']}")
@@ -215,7 +224,14 @@ def _plot(
     rb: Robot, res: statics.StaticsResult, ideal_theta: np.ndarray | None, path: Path
 ) -> Path:
     from ..kinematics import link_frames
-    from ..plotting import _legend_handles, draw_posture, new_posture_figure, projections, save
+    from ..plotting import (
+        _legend_handles,
+        draw_posture,
+        new_posture_figure,
+        place_legend,
+        projections,
+        save,
+    )
 
     title = f"{rb.name}: statics (μ = {res.mu:g})"
     fig, axs = new_posture_figure(rb, title=title)
@@ -271,11 +287,11 @@ def _plot(
                 [],
                 [],
                 color="#c51b7d",
-                marker=">",
-                label=f"tip force {fmag:.4g} N ({res.force_frame}-fixed)",
+                lw=2,
+                label=f"tip force {fmag:.4g} N ({res.force_frame}-fixed; arrow)",
             )
         )
-    axs[0].legend(handles=handles, loc="lower left", fontsize=8, framealpha=0.9)
+    place_legend(axs[0], handles)
     return save(fig, path)
 
 
@@ -310,6 +326,8 @@ def stiffness_command(
     from ..stiffness import default_patterns, lock_pattern_stiffness, plot_stiffness
 
     rb = get_robot(robot)
+    if plot is not None:
+        figure_path(plot)  # a bad figure name fails before the solves, not after
     if pattern:
         patterns: dict[str, dict[int, float]] = {}
         for spec in pattern:
