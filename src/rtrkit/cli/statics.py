@@ -55,6 +55,22 @@ def _paying_out(specs: list[str]) -> np.ndarray:
     return sign
 
 
+def _motion_sign(paying_out: np.ndarray, pulls: dict[int, float]) -> np.ndarray:
+    """Friction sign per tendon (MODEL.md's s_k): a tendon given a negative ``--pull`` is
+    being paid out (-1) whether or not ``--paying-out`` names it; naming a tendon that
+    ``--pull`` pulls in is a contradiction. Other tendons: +1 unless ``--paying-out``."""
+    sign = paying_out.copy()
+    for k, delta in pulls.items():
+        if delta < 0:
+            sign[k] = -1.0
+        elif delta > 0 and paying_out[k] < 0:
+            raise CommandError(
+                f"--paying-out {TENDON_NAMES[k]}: --pull {TENDON_NAMES[k]}={delta * 1e3:g}mm "
+                "pulls it in; a negative --pull pays out"
+            )
+    return sign
+
+
 def _ideal_posture(
     rb: Robot, start: RobotState, tension: np.ndarray, pulls: dict[int, float]
 ) -> np.ndarray | None:
@@ -144,7 +160,7 @@ def statics_command(
         start.theta_rad,
         tension_n=t,
         displacement_m=disp,
-        motion_sign=_paying_out(paying_out or []),
+        motion_sign=_motion_sign(_paying_out(paying_out or []), pulls),
         mu=mu,
         tip_force_n=force,
         force_frame=force_frame,
