@@ -87,8 +87,12 @@ class RobotState:
         try:
             theta = np.radians(np.asarray(data["theta_deg"], dtype=float))
             locked = np.asarray(data.get("locked", [True] * len(theta)), dtype=bool)
-            tension = np.asarray(data.get("tension_n", [0.0] * 4), dtype=float)
-            sign = np.asarray(data.get("motion_sign", [1] * 4), dtype=np.int8)
+            tension = np.asarray(_per_tendon(data.get("tension_n", [0.0] * 4), "tension_n"))
+            sign = np.asarray(_per_tendon(data.get("motion_sign", [1] * 4), "motion_sign"))
+            tension = tension.astype(float)
+            if not np.all(np.isfinite(tension)) or not np.all(np.isin(sign, (-1, 1))):
+                raise ValueError(f"tension_n {tension.tolist()}, motion_sign {sign.tolist()}")
+            sign = sign.astype(np.int8)
         except (KeyError, TypeError, ValueError) as exc:
             raise CommandError(f"state: malformed ({exc})") from None
         if theta.shape != (robot.n_joints,):
@@ -130,11 +134,30 @@ class RobotState:
         }
 
 
+def _per_tendon(value: Any, name: str) -> list[Any]:
+    """``{"t1": .., "t4": ..}`` (what :meth:`RobotState.to_dict` writes) or a list of 4."""
+    if isinstance(value, Mapping):
+        unknown = sorted(set(map(str, value)) - set(TENDON_NAMES))
+        if unknown:
+            raise ValueError(f"{name}: unknown tendon {unknown[0]!r}; valid: t1..t4")
+        missing = [k for k in TENDON_NAMES if k not in value]
+        if missing:
+            raise ValueError(f"{name}: tendon {missing[0]} missing")
+        return [value[k] for k in TENDON_NAMES]
+    return list(value)
+
+
 def check_limits(
     robot: Robot, theta_rad: ArrayLike, *, what: str = "joint angle", tol_rad: float = 1e-9
 ) -> None:
     """Raise :class:`JointLimitError` naming every joint beyond its limit. Never clips."""
     t = np.asarray(theta_rad, dtype=float)
+    if not np.all(np.isfinite(t)):
+        bad = np.flatnonzero(~np.isfinite(t))
+        raise CommandError(
+            f"{what} is not finite: joint {int(bad[0]) + 1} at {t[bad[0]]}"
+            + (f" (+{bad.size - 1} more)" if bad.size > 1 else "")
+        )
     over = np.abs(t) > robot.limit_rad + tol_rad
     if np.any(over):
         idx = np.flatnonzero(over)
