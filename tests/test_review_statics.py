@@ -59,3 +59,30 @@ def test_snap_under_coupled_tensions_matches_the_statics():
     res = statics.solve(rb, locked, s.theta_rad, tension_n=s.tension_n)
     # both solve the same scalar equation to ~1e-12 rad; 1e-8° leaves room for the grids
     assert res.theta_deg[4] == pytest.approx(snapped.theta_deg[4], abs=1e-8)
+
+
+@pytest.mark.parametrize("tension", [40.0, 100.0, 1000.0])
+def test_tendon_far_past_buckling_rests_every_joint_on_its_stop(tension):
+    """t1 at 40..1000 N on planar-7 (K = 0.01 N·m/rad): the free equilibrium lies far beyond
+    −54°, so every joint rests on its −54° stop. Before the review the Newton step went
+    uphill (negative stiffness) to the +54° stops, the active set released them, and the
+    solve gave up ("did not settle")."""
+    rb = Robot.load("planar-7")
+    res = statics.solve(rb, np.zeros(7, bool), np.zeros(7), tension_n=[tension, 0, 0, 0])
+    assert res.converged and res.at_stop == (1, 2, 3, 4, 5, 6, 7)
+    np.testing.assert_allclose(res.theta_deg, -54.0, atol=1e-12)
+    # the stops push back (positive residual = the tendon's pull toward −θ exceeds the
+    # spring): from MODEL.md's virtual work, T·l1'(−54°) − K·54° with l1' the closed form
+    from rtrkit.tendons import form_length_derivative
+
+    lim = math.radians(54.0)
+    dl1 = float(form_length_derivative(-lim, 1, rb.d1, rb.d3, rb.r))
+    assert dl1 > 0
+    np.testing.assert_allclose(res.stop_moment_nm, tension * dl1 - 0.01 * lim, rtol=1e-9)
+
+
+def test_cli_statics_high_tension(capsys):
+    rc = run(["statics", "planar-7", "--tension", "t1=100"])
+    out = capsys.readouterr()
+    assert rc == 0, out.err
+    assert out.out.count("at stop") == 7

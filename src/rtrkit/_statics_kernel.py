@@ -412,10 +412,12 @@ def newton(
         if var_state[v] == 0:
             col_of_var[v] = q
             q += 1
+    constrained = False
     for k in range(4):
         if disp_state[k] == 1:
             col_of_t[k] = q
             q += 1
+            constrained = True
     res = np.empty(n)
     jac = np.zeros((n, n))
     dres_dt = np.empty((n, 4))
@@ -460,6 +462,19 @@ def newton(
             dx[i] = -big_r[i]
         if not _lu_solve(big_a, dx):
             return 2
+        # A Newton step against the joint moments (dx · r > 0 over the angles: the stiffness
+        # is not positive there, e.g. a tendon pulled far past the buckling tension) walks
+        # uphill toward the wrong stop, where the active set releases it again, without
+        # end. Hand such a start to pseudo-transient continuation, which follows the moments.
+        # (only without taut displacement-controlled tendons: with their length equations
+        # the angle step may rightly go against the moments to meet a length)
+        uphill = 0.0
+        if not constrained:
+            for v in range(nvar):
+                if col_of_var[v] >= 0:
+                    uphill += dx[col_of_var[v]] * big_r[col_of_var[v]]
+        if uphill > 0.0:
+            return 1
         # cap the angle step at 0.3 rad (keeps the first steps inside the model's domain)
         amax = 0.0
         for v in range(nvar):
@@ -615,7 +630,15 @@ def ptc(
             dx[i] = -big_r[i]
         for i in range(nang):
             big_a[i, i] += lam
-        if not _lu_solve(big_a, dx):
+        solved = _lu_solve(big_a, dx)
+        uphill = 0.0
+        if solved and q == nang:  # no length equations (see newton)
+            for i in range(nang):
+                uphill += dx[i] * big_r[i]
+        # singular, or still uphill (the stiffness is more negative than −λ: a tendon far
+        # past its buckling tension): a stiffer fictitious spring, until the step follows
+        # the joint moments
+        if not solved or (uphill > 0.0 and lam < 1e12 * kscale):
             lam *= 10.0
             _assemble(
                 theta,
