@@ -172,3 +172,45 @@ def test_posture_legend_lies_outside_the_axes():
     box = axs[0].get_window_extent(renderer)
     pyplot().close(fig)
     assert leg.y1 <= box.y0  # entirely below the panel: it cannot cover the robot
+
+
+def test_export_says_that_friction_is_not_exported(capsys, tmp_path):
+    assert run(["export", "paper-prototype", "--mjcf", str(tmp_path / "m.xml")]) == 0
+    out = capsys.readouterr().out
+    assert "frictionless" in out and "0.085" in out
+    assert run(["export", "planar-7", "--mjcf", str(tmp_path / "p.xml")]) == 0
+    assert "frictionless" not in capsys.readouterr().out  # μ = 0: nothing dropped
+
+
+TDR = """\
+name: tdr-2
+joints: {axes: planar, count: 6}
+geometry: {d1: 0.005, d3: 0.005, r: 0.004}
+segments: [3, 3]
+"""
+
+
+def test_tdr_locks_must_hold_whole_segments(capsys, tmp_path):
+    p = tmp_path / "tdr.yaml"
+    p.write_text(TDR)
+    for command in (
+        ["pose", str(p), "--pull", "t1=1mm"],
+        ["statics", str(p), "--tension", "t1=0.3"],
+    ):
+        msg = _one_line_error(capsys, [*command, "--lock", "2"])
+        assert "segment 1" in msg and "[1, 2, 3]" in msg
+        msg = _one_line_error(capsys, [*command, "--lock", "1,2,3=5deg"])  # unequal angles
+        assert "one angle" in msg
+    rc = run(["pose", str(p), "--lock", "1,2,3", "--pull", "t1=1mm", "--json"])
+    out = capsys.readouterr()
+    assert rc == 0, out.err
+    th = json.loads(out.out)["theta_deg"]
+    assert th[:3] == [0.0, 0.0, 0.0] and th[3] == th[4] == th[5] < 0  # segment 2 bends as one
+    msg = _one_line_error(capsys, ["stiffness", str(p), "--pattern", "2"])
+    assert "--pattern 2" in msg
+    # the default patterns keep only those a TDR can take
+    rc = run(["stiffness", str(p), "--json"])
+    out = capsys.readouterr()
+    assert rc == 0, out.err
+    names = [q["name"] for q in json.loads(out.out)["patterns"]]
+    assert names == ["all free", "proximal half locked", "distal half locked"]

@@ -73,6 +73,28 @@ def parse_locks(robot: Robot, specs: Iterable[str]) -> dict[int, float]:
     return locks
 
 
+def check_tdr_locks(robot: Robot, locks: dict[int, float], *, option: str = "--lock") -> None:
+    """On a TDR the joints of a segment share one angle per axis group (MODEL.md), so a lock
+    must hold all of a segment's joints of one group at one angle, or none of them."""
+    if robot.segments is None or not locks:
+        return
+    for s in range(len(robot.segments)):
+        for g, axis in enumerate("xy"):
+            joints = [
+                int(j) + 1
+                for j in np.flatnonzero(
+                    (np.asarray(robot.segment_index) == s) & (np.asarray(robot.axis_index) == g)
+                )
+            ]
+            held = [locks[j] for j in joints if j in locks]
+            if held and (len(held) != len(joints) or not np.allclose(held, held[0])):
+                raise CommandError(
+                    f"{option}: {robot.name} is a TDR (segments {robot.segments}); the "
+                    f"{axis}-joints {joints} of segment {s + 1} share one angle, so lock all "
+                    "of them at one angle or none"
+                )
+
+
 def parse_tendon_values(specs: Iterable[str], *, option: str, kind: str) -> dict[int, float]:
     """``t2=3mm`` (repeatable) -> {tendon index: value (m or N)}."""
     out: dict[int, float] = {}

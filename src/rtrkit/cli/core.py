@@ -17,6 +17,7 @@ from ..robot import TENDON_NAMES
 from ..state import RobotState
 from ._app import app, reproduce_app
 from ._common import (
+    check_tdr_locks,
     console,
     get_robot,
     parse_group_angles,
@@ -129,6 +130,7 @@ def pose(
     """
     rb = get_robot(robot)
     locks = parse_locks(rb, lock or [])
+    check_tdr_locks(rb, locks)
     pulls = parse_tendon_values(pull or [], option="--pull", kind="length")
     angles = parse_group_angles(angle or [])
     for g in angles:

@@ -53,3 +53,9 @@ def export_command(
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(text, encoding="utf-8")
         console.print(f"wrote {path}")
+    if mjcf is not None and rb.mu > 0:
+        # MuJoCo has no friction of tendons through sites: say so rather than drop μ silently
+        console.print(
+            f"note: {rb.name} has friction mu = {rb.mu:g}; the MJCF model is frictionless "
+            "(MuJoCo has no tendon friction through sites)"
+        )

@@ -16,7 +16,15 @@ from ..robot import TENDON_NAMES, Robot
 from ..state import RobotState
 from ..tendons import displacements, tendon_index
 from ._app import app
-from ._common import console, get_robot, parse_locks, parse_tendon_values, print_json, table
+from ._common import (
+    check_tdr_locks,
+    console,
+    get_robot,
+    parse_locks,
+    parse_tendon_values,
+    print_json,
+    table,
+)
 
 RobotArg = Annotated[
     str,
@@ -53,6 +61,14 @@ def _paying_out(specs: list[str]) -> np.ndarray:
                 except RtrError as exc:
                     raise CommandError(f"--paying-out: {exc}") from None
     return sign
+
+
+def _tdr_ok(rb: Robot, locks: dict[int, float]) -> bool:
+    try:
+        check_tdr_locks(rb, locks)
+    except CommandError:
+        return False
+    return True
 
 
 def _motion_sign(paying_out: np.ndarray, pulls: dict[int, float]) -> np.ndarray:
@@ -135,6 +151,7 @@ def statics_command(
     if plot is not None:
         figure_path(plot)  # a bad figure name fails before the solve, not after
     locks = parse_locks(rb, lock or [])
+    check_tdr_locks(rb, locks)
     tensions = parse_tendon_values(tension or [], option="--tension", kind="tension")
     pulls = parse_tendon_values(pull or [], option="--pull", kind="length")
     both = set(tensions) & set(pulls)
@@ -350,8 +367,11 @@ def stiffness_command(
             patterns[spec] = (
                 {} if spec.strip().lower() in ("none", "free", "") else parse_locks(rb, [spec])
             )
+            check_tdr_locks(rb, patterns[spec], option=f"--pattern {spec}")
     else:
         patterns = default_patterns(rb)
+        if rb.is_tdr:  # keep the patterns a TDR can take (whole segments locked)
+            patterns = {k: v for k, v in patterns.items() if _tdr_ok(rb, v)}
     t = np.zeros(4)
     for k, v in parse_tendon_values(tension or [], option="--tension", kind="tension").items():
         t[k] = v
