@@ -7,6 +7,7 @@ lazily with the Agg backend, so figures work on machines without a display.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -101,10 +102,18 @@ def draw_posture(
     )
     if show_joints:
         lk = np.asarray(locked, dtype=bool)
+        # smaller markers on long chains, so that the backbone stays visible between them
+        shrink = min(1.0, math.sqrt(40.0 / max(len(lk), 1)))
+        locked_style: dict[str, Any] = {**LOCKED_STYLE, "markersize": 7 * shrink}
+        free_style: dict[str, Any] = {
+            **FREE_STYLE,
+            "markersize": 8 * shrink,
+            "markeredgewidth": 2.0 * max(shrink, 0.5),
+        }
         if lk.any():
-            ax.plot(joints[lk, h] * mm, joints[lk, v] * mm, alpha=alpha, **LOCKED_STYLE)  # type: ignore[arg-type]
+            ax.plot(joints[lk, h] * mm, joints[lk, v] * mm, alpha=alpha, **locked_style)  # type: ignore[arg-type]
         if (~lk).any():
-            ax.plot(joints[~lk, h] * mm, joints[~lk, v] * mm, alpha=alpha, **FREE_STYLE)  # type: ignore[arg-type]
+            ax.plot(joints[~lk, h] * mm, joints[~lk, v] * mm, alpha=alpha, **free_style)  # type: ignore[arg-type]
 
 
 def draw_base(ax: Axes, robot: Robot) -> None:

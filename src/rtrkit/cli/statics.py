@@ -232,7 +232,8 @@ def statics_command(
     console.print(
         table(
             "tendons",
-            ["tendon", "control", "motion", "tension_n", "distal_tension_n", "displacement_mm"],
+            # short headers: the table fits 80 columns (JSON keeps the full names)
+            ["tendon", "control", "motion", "tension_n", "distal_n", "disp_mm"],
             trows,
         )
     )
