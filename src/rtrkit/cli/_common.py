@@ -64,8 +64,35 @@ def parse_locks(robot: Robot, specs: Iterable[str]) -> dict[int, float]:
                     f"--lock: joint {joint} does not exist; {robot.name} has joints 1..{robot.n_joints}"
                 )
             angle = parse_angle_rad(angle_text, what=f"--lock {joint}") if angle_text else 0.0
+            if joint in locks and not math.isclose(locks[joint], math.degrees(angle)):
+                raise CommandError(
+                    f"--lock: joint {joint} given twice, at {locks[joint]:g}° and "
+                    f"{math.degrees(angle):g}°"
+                )
             locks[joint] = math.degrees(angle)
     return locks
+
+
+def check_tdr_locks(robot: Robot, locks: dict[int, float], *, option: str = "--lock") -> None:
+    """On a TDR the joints of a segment share one angle per axis group (MODEL.md), so a lock
+    must hold all of a segment's joints of one group at one angle, or none of them."""
+    if robot.segments is None or not locks:
+        return
+    for s in range(len(robot.segments)):
+        for g, axis in enumerate("xy"):
+            joints = [
+                int(j) + 1
+                for j in np.flatnonzero(
+                    (np.asarray(robot.segment_index) == s) & (np.asarray(robot.axis_index) == g)
+                )
+            ]
+            held = [locks[j] for j in joints if j in locks]
+            if held and (len(held) != len(joints) or not np.allclose(held, held[0])):
+                raise CommandError(
+                    f"{option}: {robot.name} is a TDR (segments {robot.segments}); the "
+                    f"{axis}-joints {joints} of segment {s + 1} share one angle, so lock all "
+                    "of them at one angle or none"
+                )
 
 
 def parse_tendon_values(specs: Iterable[str], *, option: str, kind: str) -> dict[int, float]:
@@ -92,6 +119,8 @@ def parse_tendon_values(specs: Iterable[str], *, option: str, kind: str) -> dict
                     out[k] = float(value_text.strip().removesuffix("N"))
                 except ValueError:
                     raise CommandError(f"{option}: {value_text!r} is not a tension in N") from None
+                if not math.isfinite(out[k]):
+                    raise CommandError(f"{option} {name}: {value_text!r} is not a finite tension")
                 if out[k] < 0:
                     raise CommandError(
                         f"{option} {name}: tension {out[k]} N < 0; a tendon cannot push"

@@ -28,8 +28,7 @@ def export_command(
     ] = None,
     link_mass: Annotated[float, typer.Option("--link-mass", help="mass of each link, kg")] = 1e-3,
 ) -> None:
-    """Write the robot as MJCF (hinges with k_free, spatial tendons through the holes,
-    tendon motors with ctrl = −tension, rigid locks welded) and/or URDF."""
+    """Write the robot as MJCF (hinges with k_free, spatial tendons through the holes, tendon motors with ctrl = −tension, rigid locks welded) and/or URDF."""
     if mjcf is None and urdf is None:
         raise CommandError("export: give --mjcf PATH and/or --urdf PATH")
     rb = get_robot(robot)
@@ -54,3 +53,9 @@ def export_command(
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(text, encoding="utf-8")
         console.print(f"wrote {path}")
+    if mjcf is not None and rb.mu > 0:
+        # MuJoCo has no friction of tendons through sites: say so rather than drop μ silently
+        console.print(
+            f"note: {rb.name} has friction mu = {rb.mu:g}; the MJCF model is frictionless "
+            "(MuJoCo has no tendon friction through sites)"
+        )

@@ -11,11 +11,20 @@ import typer
 
 from .. import ideal, statics
 from ..errors import CommandError, RtrError
+from ..plotting import figure_path
 from ..robot import TENDON_NAMES, Robot
 from ..state import RobotState
 from ..tendons import displacements, tendon_index
 from ._app import app
-from ._common import console, get_robot, parse_locks, parse_tendon_values, print_json, table
+from ._common import (
+    check_tdr_locks,
+    console,
+    get_robot,
+    parse_locks,
+    parse_tendon_values,
+    print_json,
+    table,
+)
 
 RobotArg = Annotated[
     str,
@@ -51,6 +60,30 @@ def _paying_out(specs: list[str]) -> np.ndarray:
                     sign[tendon_index(name)] = -1.0
                 except RtrError as exc:
                     raise CommandError(f"--paying-out: {exc}") from None
+    return sign
+
+
+def _tdr_ok(rb: Robot, locks: dict[int, float]) -> bool:
+    try:
+        check_tdr_locks(rb, locks)
+    except CommandError:
+        return False
+    return True
+
+
+def _motion_sign(paying_out: np.ndarray, pulls: dict[int, float]) -> np.ndarray:
+    """Friction sign per tendon (MODEL.md's s_k): a tendon given a negative ``--pull`` is
+    being paid out (-1) whether or not ``--paying-out`` names it; naming a tendon that
+    ``--pull`` pulls in is a contradiction. Other tendons: +1 unless ``--paying-out``."""
+    sign = paying_out.copy()
+    for k, delta in pulls.items():
+        if delta < 0:
+            sign[k] = -1.0
+        elif delta > 0 and paying_out[k] < 0:
+            raise CommandError(
+                f"--paying-out {TENDON_NAMES[k]}: --pull {TENDON_NAMES[k]}={delta * 1e3:g}mm "
+                "pulls it in; a negative --pull pays out"
+            )
     return sign
 
 
@@ -115,7 +148,10 @@ def statics_command(
 ) -> None:
     """Static equilibrium under tendon tensions/displacements, friction and loads (MODEL.md)."""
     rb = get_robot(robot)
+    if plot is not None:
+        figure_path(plot)  # a bad figure name fails before the solve, not after
     locks = parse_locks(rb, lock or [])
+    check_tdr_locks(rb, locks)
     tensions = parse_tendon_values(tension or [], option="--tension", kind="tension")
     pulls = parse_tendon_values(pull or [], option="--pull", kind="length")
     both = set(tensions) & set(pulls)
@@ -141,7 +177,7 @@ def statics_command(
         start.theta_rad,
         tension_n=t,
         displacement_m=disp,
-        motion_sign=_paying_out(paying_out or []),
+        motion_sign=_motion_sign(_paying_out(paying_out or []), pulls),
         mu=mu,
         tip_force_n=force,
         force_frame=force_frame,
@@ -196,16 +232,23 @@ def statics_command(
     console.print(
         table(
             "tendons",
-            ["tendon", "control", "motion", "tension_n", "distal_tension_n", "displacement_mm"],
+            # short headers: the table fits 80 columns (JSON keeps the full names)
+            ["tendon", "control", "motion", "tension_n", "distal_n", "disp_mm"],
             trows,
         )
     )
     tp = res.tip_position_m * 1e3
-    eig = min(res.stiffness_eigenvalues) if res.stiffness_eigenvalues else float("nan")
+    if res.stiffness_eigenvalues:
+        eig = min(res.stiffness_eigenvalues)
+        stability = (
+            f"{'stable' if res.stable else 'UNSTABLE'} "
+            f"(smallest stiffness eigenvalue {eig:.4g} N·m/rad)"
+        )
+    else:  # every joint is locked or on a stop: nothing left that could buckle
+        stability = "stable (no joint free to move: all locked or at their stops)"
     console.print(
         f"tip position: ({tp[0]:.4f}, {tp[1]:.4f}, {tp[2]:.4f}) mm   residual {res.residual_nm:.2e} N·m "
-        f"after {res.iterations} iterations   {'stable' if res.stable else 'UNSTABLE'} "
-        f"(smallest stiffness eigenvalue {eig:.4g} N·m/rad)"
+        f"after {res.iterations} iterations   {stability}"
     )
     if plot is not None:
         console.print(f"figure: {out['plot']}")
@@ -215,7 +258,14 @@ def _plot(
     rb: Robot, res: statics.StaticsResult, ideal_theta: np.ndarray | None, path: Path
 ) -> Path:
     from ..kinematics import link_frames
-    from ..plotting import _legend_handles, draw_posture, new_posture_figure, projections, save
+    from ..plotting import (
+        _legend_handles,
+        draw_posture,
+        new_posture_figure,
+        place_legend,
+        projections,
+        save,
+    )
 
     title = f"{rb.name}: statics (μ = {res.mu:g})"
     fig, axs = new_posture_figure(rb, title=title)
@@ -271,11 +321,11 @@ def _plot(
                 [],
                 [],
                 color="#c51b7d",
-                marker=">",
-                label=f"tip force {fmag:.4g} N ({res.force_frame}-fixed)",
+                lw=2,
+                label=f"tip force {fmag:.4g} N ({res.force_frame}-fixed; arrow)",
             )
         )
-    axs[0].legend(handles=handles, loc="lower left", fontsize=8, framealpha=0.9)
+    place_legend(axs[0], handles)
     return save(fig, path)
 
 
@@ -310,14 +360,19 @@ def stiffness_command(
     from ..stiffness import default_patterns, lock_pattern_stiffness, plot_stiffness
 
     rb = get_robot(robot)
+    if plot is not None:
+        figure_path(plot)  # a bad figure name fails before the solves, not after
     if pattern:
         patterns: dict[str, dict[int, float]] = {}
         for spec in pattern:
             patterns[spec] = (
                 {} if spec.strip().lower() in ("none", "free", "") else parse_locks(rb, [spec])
             )
+            check_tdr_locks(rb, patterns[spec], option=f"--pattern {spec}")
     else:
         patterns = default_patterns(rb)
+        if rb.is_tdr:  # keep the patterns a TDR can take (whole segments locked)
+            patterns = {k: v for k, v in patterns.items() if _tdr_ok(rb, v)}
     t = np.zeros(4)
     for k, v in parse_tendon_values(tension or [], option="--tension", kind="tension").items():
         t[k] = v
