@@ -71,10 +71,14 @@ def test_pose_angle_and_both_groups(capsys):
     assert th[0] < 0 and th[1] > 0
     assert data["displacement_m"]["t1"] == pytest.approx(0.002, abs=1e-12)
     assert data["displacement_m"]["t3"] == pytest.approx(0.001, abs=1e-12)
-    data = _json(
-        capsys, ["pose", "planar-7", "--pull", "t1=-0.002", "--json"]
-    )  # bare metres, paid out
-    assert data["theta_deg"][0] > 0
+    # Paying out t1 from the straight robot bends nothing: nothing pulls, t1 goes slack
+    # (as the statics says). Bare numbers are metres.
+    data = _json(capsys, ["pose", "planar-7", "--pull", "t1=-0.002", "--json"])
+    assert data["slack"] == ["t1"] and data["theta_deg"] == [0.0] * 7
+    assert data["displacement_m"]["t1"] == pytest.approx(-0.002)
+    # Paying out t1 from a posture t1 holds bends the free joints back toward 0°.
+    args = ["pose", "planar-7", "--lock", "1=-20deg", "--angle", "x=-30deg", "--json"]
+    assert _json(capsys, args)["slack"] == []
 
 
 def test_reproduce_table2(capsys):

@@ -202,3 +202,29 @@ def test_displacement_for_common_angle_drives_back_to_that_angle(angle_deg):
     res = ideal.step(robot, start, [], displacement_m={k: delta}, relock=False)
     free_x = robot.groups[0][start.free[robot.groups[0]]]
     np.testing.assert_allclose(res.after.theta_deg[free_x], angle_deg, atol=1e-9)
+
+
+def test_paying_out_bends_back_then_goes_slack():
+    # From a posture held by t1 (x-joints at −30°), paying t1 out lets the joints spring back
+    # toward 0°; paying out more than the bend took leaves t1 slack at 0° (nothing pulls).
+    robot = Robot.load("planar-7")
+    s1 = ideal.step(robot, RobotState.straight(robot), [0, 1, 2], angle_rad={0: np.radians(-30.0)})
+    d1 = float(s1.displacement_m[0])
+    part = ideal.step(robot, s1.after, [0, 1, 2], displacement_m={0: -0.5 * d1}, relative=True)
+    assert part.slack == () and -30.0 < part.after.theta_deg[0] < 0.0
+    over = ideal.step(robot, s1.after, [0, 1, 2], displacement_m={0: -1.5 * d1}, relative=True)
+    assert over.slack == (0,)
+    np.testing.assert_allclose(over.after.theta_rad, 0.0, atol=0)
+    assert over.after.tension_n[0] == 0.0
+
+
+def test_coupled_slack_does_not_bend_the_other_group():
+    # Pulling t3 5 mm bends the y-joints; their on-axis terms shorten t1's path by more than the
+    # 0.02 mm t1 was pulled, so t1 is slack and the x-joints stay at 0° (statics agrees).
+    robot = Robot.load("spatial-7")
+    res = ideal.step(
+        robot, RobotState.straight(robot, locked=False), [], displacement_m={0: 2e-5, 2: 0.005}
+    )
+    assert res.slack == (0,)
+    np.testing.assert_allclose(res.after.theta_rad[robot.groups[0]], 0.0, atol=0)
+    assert np.all(res.after.theta_rad[robot.groups[1]] > 0)

@@ -113,3 +113,15 @@ def test_malformed_yaml(tmp_path):
     p.write_text("- 1\n- 2\n")
     with pytest.raises(RobotFileError, match="mapping"):
         Robot.load(p)
+
+
+def test_types_are_strict_but_integers_are_numbers():
+    # Integers are numbers (limit_deg: 54); quoted numbers and booleans are refused, not coerced.
+    ok = yaml.safe_load(yaml.safe_dump(BASE))
+    ok["joints"]["limit_deg"] = 54
+    ok["geometry"]["d1"] = 1
+    assert Robot.from_dict(ok).limit_rad[0] == pytest.approx(np.radians(54))
+    msg = _err(lambda d: d["geometry"].update(d1="0.005"))
+    assert "geometry.d1" in msg and "'0.005'" in msg
+    msg = _err(lambda d: d["joints"].update(limit_deg=True))
+    assert "joints.limit_deg" in msg and "True" in msg

@@ -39,19 +39,16 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
 from .errors import CommandError
+from .spec import FrozenSpec as _Spec
 
 if TYPE_CHECKING:
     from .robot import Robot
 
 TENDONS = ("t1", "t2", "t3", "t4")
 MAX_EXACT_PHASE = 12  # Held–Karp is exact up to this many pulleys in one phase
-
-
-class _Spec(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 class BendingSpec(_Spec):

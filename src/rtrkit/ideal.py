@@ -276,6 +276,8 @@ class StepResult:
     ``driven``: after driving the tendons (joints still free); ``after``: locked again.
     ``displacement_m`` (4,): motor displacement after the step (tight-tendon geometry).
     ``snap_rad`` (n,): how far each joint moved at unlock.
+    ``slack``: commanded tendons (indices) that went slack because the posture their
+    displacement implies would need them to push; ``displacement_m`` gives their motor position.
     """
 
     before: RobotState
@@ -285,6 +287,7 @@ class StepResult:
     unlock: tuple[int, ...]
     displacement_m: FloatArray
     snap_rad: FloatArray
+    slack: tuple[int, ...] = ()
 
     @property
     def moved(self) -> NDArray[np.bool_]:
@@ -376,10 +379,26 @@ def step(
         tight = [k for k in pair if unlocked.tension_n[k] > 0]
         if tight and (targets or angle_rad):
             targets[g] = (tight[0], float(d_now[tight[0]]))
-    if targets:
-        theta = solve_group_angles(robot, theta, free, targets)
+    # A tendon can only pull its own side (t1, t4 toward θ < 0; t2, t3 toward θ > 0). A
+    # commanded displacement whose posture would need the tendon to push leaves it slack: its
+    # group rests at the free equilibrium with that pair unloaded (θ = 0), and the others are
+    # solved again without it. Reported in ``StepResult.slack``, never dropped silently.
+    slack: dict[int, float] = {}
+    while targets:
+        solved = solve_group_angles(robot, theta, free, targets)
+        pushing = [g for g, (k, _) in targets.items() if _needs_push(robot, free, g, k, solved)]
+        if not pushing:
+            theta = solved
+            break
+        for g in pushing:
+            k, delta = targets.pop(g)
+            slack[k] = delta
+            theta[robot.groups[g][free[robot.groups[g]]]] = 0.0
     tension = holding_tensions(robot, theta, free, unlocked.tension_n)
     d_after = displacements(robot, theta)
+    for k, delta in slack.items():
+        tension[k] = 0.0
+        d_after[k] = delta  # the motor's position; the slack tendon's path is shorter
     change = d_after - displacements(robot, state.theta_rad)
     sign = np.where(change > 1e-15, 1, np.where(change < -1e-15, -1, state.motion_sign)).astype(
         np.int8
@@ -400,7 +419,15 @@ def step(
         unlock=tuple(int(i) for i in parse_unlock(robot, unlock)),
         displacement_m=d_after,
         snap_rad=unlocked.theta_rad - state.theta_rad,
+        slack=tuple(sorted(slack)),
     )
+
+
+def _needs_push(robot: Robot, free: NDArray[np.bool_], g: int, k: int, theta: FloatArray) -> bool:
+    """True if tendon ``k`` would have to push to hold group ``g``'s free joints at ``theta``."""
+    idx = robot.groups[g][free[robot.groups[g]]]
+    side = -1.0 if k in (0, 3) else 1.0  # t1/t4 pull toward θ < 0, t2/t3 toward θ > 0
+    return bool(idx.size) and float(theta[idx[0]]) * side < -1e-12
 
 
 def force_control_angles(robot: Robot, state: RobotState, tension_n: ArrayLike) -> FloatArray:

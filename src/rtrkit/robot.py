@@ -29,19 +29,16 @@ from typing import Any, Literal
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, Field, ValidationError, model_validator
 
 from .actuation import ActuationSpec
 from .errors import RobotFileError, UnknownPresetError
+from .spec import FrozenSpec as _Spec
 
 AxisName = Literal["x", "y"]
 AXIS_INDEX = {"x": 0, "y": 1}
 TENDON_NAMES = ("t1", "t2", "t3", "t4")
 MAX_JOINTS = 200
-
-
-class _Spec(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 class JointsSpec(_Spec):

@@ -39,18 +39,15 @@ from typing import Annotated, Any, Literal
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import Field, ValidationError, model_validator
 
 from .collision import Box2D, Box3D, Capsule, Circle, CollisionModel, Obstacle, Polygon, Sphere
 from .errors import RobotFileError, ScenarioError
 from .robot import Robot, _file_error
+from .spec import FrozenSpec as _Spec
 from .state import RobotState, check_limits
 
 MAX_LENGTH_M = 10.0
-
-
-class _Spec(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 def _finite(values: list[float], what: str) -> None:

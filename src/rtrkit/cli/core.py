@@ -84,9 +84,9 @@ def _compact(values: list[float], unit: str) -> str:
     return ", ".join(f"{v:.4g}" for v in values) + unit
 
 
-def _pose_result(rb, state: RobotState) -> dict:  # type: ignore[no-untyped-def]
+def _pose_result(rb, state: RobotState, result: ideal.StepResult) -> dict:  # type: ignore[no-untyped-def]
     pos, rot = tip_pose_batch(rb, state.theta_rad)
-    disp = ideal.displacement_for_angles(rb, state.theta_rad)
+    disp = result.displacement_m
     return {
         "robot": rb.name,
         "theta_deg": [float(v) for v in state.theta_deg],
@@ -95,6 +95,7 @@ def _pose_result(rb, state: RobotState) -> dict:  # type: ignore[no-untyped-def]
         "tension_n": {k: float(v) for k, v in zip(TENDON_NAMES, state.tension_n, strict=True)},
         "tip_position_m": [float(v) for v in pos],
         "tip_z_axis": [float(v) for v in rot[:, 2]],
+        "slack": [TENDON_NAMES[k] for k in result.slack],
         "model": "ideal (frictionless, unloaded; free joints of a group share one angle)",
     }
 
@@ -144,7 +145,7 @@ def pose(
         rb, start, [], displacement_m=pulls, angle_rad=angles, relative=True, relock=False
     )
     state = result.after
-    out = _pose_result(rb, state)
+    out = _pose_result(rb, state, result)
     if plot is not None:
         from ..plotting import plot_posture
 
@@ -185,6 +186,11 @@ def pose(
         f"tip position: ({tp[0]:.4f}, {tp[1]:.4f}, {tp[2]:.4f}) mm   "
         f"tip z axis: ({tz[0]:.5f}, {tz[1]:.5f}, {tz[2]:.5f})"
     )
+    for name in out["slack"]:
+        console.print(
+            f"[yellow]{name} is slack:[/] the posture its displacement implies would need it to "
+            "push, so it bends nothing; its group rests at the free equilibrium (0°)."
+        )
     if plot is not None:
         console.print(f"figure: {out['plot']}")
 
