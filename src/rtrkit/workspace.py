@@ -621,8 +621,22 @@ def parse_compare(robot: Robot, spec: str) -> Robot:
 
 # ---- figures -----------------------------------------------------------------------------------
 
-#: The paper's colours: red (2-segment TDR), blue (3-segment TDR), mint green (RTR).
-PAPER_COLOURS = ("#3eb489", "#1f4fd1", "#d62728", "#ff9f1c", "#7b2cbf")
+#: The paper's colours: mint green (RTR), red (2-segment TDR), blue (3-segment TDR).
+PAPER_COLOURS = {"RTR": "#3eb489", 2: "#d62728", 3: "#1f4fd1", 1: "#7b2cbf", 4: "#ff9f1c"}
+
+
+def colour_for(result: WorkspaceResult) -> str:
+    if result.kind == "RTR":
+        return PAPER_COLOURS["RTR"]
+    nseg = result.kind.count(",") + 1
+    return PAPER_COLOURS.get(nseg, "#8c564b")
+
+
+def label_for(result: WorkspaceResult) -> str:
+    if result.kind == "RTR":
+        return "RTR"
+    nseg = result.kind.count(",") + 1
+    return f"{nseg}-segment TDR {result.kind[4:]}"
 
 
 def plot_workspaces(
@@ -643,7 +657,7 @@ def plot_workspaces(
     from .plotting import pyplot, save
 
     plt = pyplot()
-    colours = list(colours or PAPER_COLOURS)
+    colours = list(colours) if colours else [colour_for(r) for r in results]
     order = np.argsort([-r.measure for r in results])
     dim = results[0].dim
     names = results[0].plane.split("-") if dim == 2 else ["x", "y", "z"]
@@ -660,7 +674,7 @@ def plot_workspaces(
                 other = ({0, 1, 2} - {ih, iv}).pop()
                 occ = occ.any(axis=other)
             img = np.zeros((*occ.shape, 4))
-            img[occ] = to_rgba(colours[int(i) % len(colours)], alpha=0.85 if rank == 0 else 0.9)
+            img[occ] = to_rgba(colours[int(i)], alpha=0.85 if rank == 0 else 0.9)
             o = np.array(r.cells.origin) * r.step_m
             ext = [o[ih] * 1e3, (o[ih] + occ.shape[0] * h) * 1e3, o[iv] * 1e3, (o[iv] + occ.shape[1] * h) * 1e3]
             ax.imshow(np.transpose(img, (1, 0, 2)), origin="lower", extent=tuple(ext),
@@ -678,7 +692,7 @@ def plot_workspaces(
     unit = "mm²" if dim == 2 else "mm³"
     scale = 1e6 if dim == 2 else 1e9
     handles = [
-        Patch(color=colours[i % len(colours)],
+        Patch(color=colours[i],
               label=f"{labels[i]}: {mname} {results[i].measure * scale:.5g} {unit}")
         for i in range(len(results))
     ]
@@ -686,3 +700,60 @@ def plot_workspaces(
     fig.suptitle(title or f"workspace, grid step {h * 1e3:g} mm")
     save(fig, path)
     return str(path)
+
+
+# ---- the paper's figure ------------------------------------------------------------------------
+
+
+def compare_report(
+    robot: Robot,
+    specs: Sequence[str],
+    step_m: float,
+    path: str | None,
+    *,
+    samples: int = 2_000_000,
+    progress: Progress = None,
+) -> dict[str, Any]:
+    """The workspace of ``robot`` and of the TDRs ``specs`` (``tdr:3,3``), optionally a figure."""
+    main = workspace(robot, step_m, progress=progress)
+    comps = [compare(main, workspace(parse_compare(robot, s), step_m, samples=samples, progress=progress), s)
+             for s in specs]
+    out: dict[str, Any] = {
+        "robot": robot.name,
+        "rtr": main.summary(),
+        "compared": [
+            {
+                "label": c.label,
+                **{k: v for k, v in c.result.summary().items() if k not in ("bbox_min_m", "bbox_max_m")},
+                "fraction_of_rtr": c.fraction_of_rtr,
+                "inside_fraction": c.inside_fraction,
+                "cells_outside_rtr": c.cells_outside,
+            }
+            for c in comps
+        ],
+    }
+    if path is not None:
+        res = [main] + [c.result for c in comps]
+        labels = [label_for(r) for r in res]
+        out["plot"] = plot_workspaces(
+            res, labels, path,
+            title=f"{robot.name}: workspaces, grid step {step_m * 1e3:g} mm",
+        )
+    return out
+
+
+def reproduce_workspace(
+    out_dir: Any, *, step_m: float = 1e-4, spatial_step_m: float | None = 1e-3, progress: Progress = None
+) -> dict[str, Any]:
+    """planar-6 (RTR, TDR [3, 3], TDR [2, 2, 2]) and optionally spatial-7 (RTR, TDR [4, 3], [3, 2, 2])."""
+    from pathlib import Path
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    parts = [compare_report(Robot.load("planar-6"), ["tdr:3,3", "tdr:2,2,2"], step_m,
+                            str(out / "workspace-planar-6.png"), progress=progress)]
+    if spatial_step_m is not None:
+        parts.append(compare_report(Robot.load("spatial-7"), ["tdr:4,3", "tdr:3,2,2"], spatial_step_m,
+                                    str(out / "workspace-spatial-7.png"), samples=4_000_000,
+                                    progress=progress))
+    return {"parts": parts}

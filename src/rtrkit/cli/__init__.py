@@ -12,7 +12,7 @@ import sys
 import typer
 
 from ..errors import RtrError
-from . import core, export, statics  # noqa: F401  (register commands)
+from . import core, export, statics, workspace  # noqa: F401  (register commands)
 from ._app import app, reproduce_app
 
 __all__ = ["app", "main", "reproduce_app", "run"]

@@ -1,0 +1,155 @@
+"""Workspace and dexterity commands: workspace, dexterity, dexterity-map, reproduce workspace/dexterity."""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from ..errors import CommandError
+from ..robot import Robot
+from ._app import app, reproduce_app
+from ._common import console, err_console, get_robot, parse_length_m, print_json, table
+
+RobotArg = Annotated[
+    str,
+    typer.Argument(help="preset name (paper-prototype, planar-6, planar-7, spatial-7) or robot YAML path"),
+]
+JsonOpt = Annotated[bool, typer.Option("--json", help="print JSON for machines")]
+
+
+@contextlib.contextmanager
+def progress_bar(description: str, *, enabled: bool = True) -> Iterator[Callable[[int, int], None]]:
+    """A rich progress bar on stderr; yields ``update(done, total)``."""
+    if not enabled:
+        yield lambda done, total: None
+        return
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                  TimeElapsedColumn(), console=err_console, transient=True) as prog:
+        task = prog.add_task(description, total=None)
+
+        def update(done: int, total: int) -> None:
+            prog.update(task, completed=done, total=total)
+
+        yield update
+
+
+def _step(text: str | None, robot: Robot) -> float:
+    if text is None:
+        return 1e-4 if robot.is_planar else 1e-3
+    h = parse_length_m(text, what="--step")
+    if not (h > 0):
+        raise CommandError(f"--step {text!r}: the grid step must be > 0 (e.g. 0.1mm)")
+    return h
+
+
+@app.command("workspace")
+def workspace_cmd(
+    robot: RobotArg,
+    compare: Annotated[list[str] | None, typer.Option("--compare", help="also compute a TDR of the same robot, e.g. tdr:3,3 (joints per segment); repeatable")] = None,
+    step: Annotated[str | None, typer.Option("--step", help="grid step (default 0.1mm planar, 1mm spatial)")] = None,
+    converge: Annotated[float | None, typer.Option("--converge", help="halve the step until the measure changes by less than this fraction, e.g. 0.005")] = None,
+    method: Annotated[str, typer.Option("--method", help="auto | propagation (the paper's lemma) | sampling (brute force)")] = "auto",
+    samples: Annotated[int, typer.Option("--samples", help="configurations for --method sampling")] = 2_000_000,
+    seed: Annotated[int, typer.Option("--seed", help="random seed for sampling")] = 0,
+    plot: Annotated[Path | None, typer.Option("--plot", help="write the overlaid workspace figure")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Reachable workspace (area planar, volume spatial) on a grid, with TDR comparisons.
+
+    Planar robots work in the base y-z plane. The measure is the area (volume) of the grid
+    cells that the workspace meets; it converges linearly in the step (see --converge).
+    """
+    from .. import workspace as ws
+
+    rb = get_robot(robot)
+    h = _step(step, rb)
+    others = [(spec, ws.parse_compare(rb, spec)) for spec in (compare or [])]
+    results = []
+    with progress_bar(f"workspace {rb.name}", enabled=not as_json) as upd:
+        main = ws.workspace(rb, h, method=method, samples=samples, seed=seed, converge=converge, progress=upd)
+        results.append(main)
+        comps = []
+        for spec, orb in others:
+            m2 = method if (method != "propagation" or orb.is_planar) else "auto"
+            res = ws.workspace(orb, main.step_m, method=m2, samples=samples, seed=seed, progress=upd)
+            comps.append(ws.compare(main, res, spec))
+    out = main.summary()
+    out["compared"] = [
+        {
+            "label": c.label,
+            **{k: v for k, v in c.result.summary().items() if k not in ("bbox_min_m", "bbox_max_m")},
+            "fraction_of_rtr": c.fraction_of_rtr,
+            "inside_fraction": c.inside_fraction,
+            "cells_outside_rtr": c.cells_outside,
+        }
+        for c in comps
+    ]
+    if plot is not None:
+        labels = [ws.label_for(main)] + [ws.label_for(c.result) for c in comps]
+        out["plot"] = ws.plot_workspaces([main] + [c.result for c in comps], labels, str(plot),
+                                         title=f"{rb.name}: workspace (grid step {main.step_m * 1e3:g} mm)")
+    if as_json:
+        print_json(out)
+        return
+    _print_workspace(main, comps, out)
+
+
+def _print_workspace(main: Any, comps: list[Any], out: dict[str, Any]) -> None:
+    planar = main.dim == 2
+    unit, scale = ("mm²", 1e6) if planar else ("mm³", 1e9)
+    rows = [(main.kind, main.measure * scale, main.cells.cells, 1.0, "-", main.method, main.seconds)]
+    for c in comps:
+        rows.append((c.result.kind, c.result.measure * scale, c.result.cells.cells, c.fraction_of_rtr,
+                     c.inside_fraction, c.result.method, c.result.seconds))
+    name = "area" if planar else "volume"
+    console.print(table(
+        f"{main.robot}: workspace, grid step {main.step_m * 1e3:g} mm ({main.plane})",
+        ["robot", f"{name} ({unit})", "cells", "fraction of RTR", "inside RTR", "method", "seconds"], rows))
+    lo, hi = main.cells.bbox_m()
+    console.print("bounding box: " + " × ".join(
+        f"[{a * 1e3:.4g}, {b * 1e3:.4g}]" for a, b in zip(lo, hi, strict=True)) + " mm")
+    if main.history:
+        console.print("refinements: " + ", ".join(f"{s * 1e3:g} mm → {v * scale:.6g}" for s, v in main.history)
+                      + f"; last change {main.rel_change:.3%}, extrapolated {main.extrapolated * scale:.6g} {unit}")
+    if "plot" in out:
+        console.print(f"figure: {out['plot']}")
+
+
+@reproduce_app.command("workspace")
+def reproduce_workspace(
+    out: Annotated[Path, typer.Option("--out", help="output folder for the figures")] = Path("rtr-reproduce"),
+    step: Annotated[str, typer.Option("--step", help="planar grid step")] = "0.1mm",
+    spatial_step: Annotated[str, typer.Option("--spatial-step", help="spatial voxel step")] = "1mm",
+    spatial: Annotated[bool, typer.Option("--spatial/--no-spatial", help="also the spatial volume table and figure")] = True,
+    as_json: JsonOpt = False,
+) -> None:
+    """The paper's workspace figure: planar-6, 2-segment and 3-segment TDRs inside the RTR."""
+    from ..workspace import reproduce_workspace as run
+
+    h = parse_length_m(step, what="--step")
+    hs = parse_length_m(spatial_step, what="--spatial-step")
+    with progress_bar("reproduce workspace", enabled=not as_json) as upd:
+        data = run(out, step_m=h, spatial_step_m=hs if spatial else None, progress=upd)
+    if as_json:
+        print_json(data)
+        return
+    for part in data["parts"]:
+        unit, scale, name = ("mm²", 1e6, "area_m2") if "area_m2" in part["rtr"] else ("mm³", 1e9, "volume_m3")
+        rows = [(part["rtr"]["kind"], part["rtr"][name] * scale, 1.0, "-", part["rtr"]["method"])]
+        for c in part["compared"]:
+            rows.append((c["kind"], c[name] * scale, c["fraction_of_rtr"], c["inside_fraction"], c["method"]))
+        console.print(table(f"{part['robot']}: workspace, step {part['rtr']['step_m'] * 1e3:g} mm",
+                            ["robot", f"{name.split('_')[0]} ({unit})", "fraction of RTR", "inside RTR", "method"],
+                            rows))
+        console.print(f"figure: {part['plot']}")
+
+
+def _fmt_pct(v: float) -> str:
+    return f"{100 * v:.2f}%" if math.isfinite(v) else "-"
