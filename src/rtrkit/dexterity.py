@@ -57,6 +57,8 @@ FloatArray = NDArray[np.float64]
 TWO_PI = 2.0 * math.pi
 #: The last division is solved on 1.25 × its range; crossings beyond the limit are clipped.
 EXTEND = 1.25
+#: Largest grid (points over the first m−1 angles) the m >= 4 method accepts.
+MAX_GRID_POINTS = 200_000_000
 Progress = Callable[[int, int], None] | None
 
 
@@ -637,11 +639,14 @@ def dexterity(
     divisions: Sequence[int] | None = None,
     ratios: Sequence[float] | None = None,
     method: str = "auto",
-    resolution_deg: float = 0.5,
-    outer_resolution_deg: float = 6.0,
+    resolution_deg: float | None = None,
+    outer_resolution_deg: float | None = None,
     progress: Progress = None,
 ) -> DexterityResult:
-    """D_p at ``target_m`` (base frame, metres, x = 0) for the robot, its divisions or ratios."""
+    """D_p at ``target_m`` (base frame, metres, x = 0) for the robot, its divisions or ratios.
+
+    Resolutions default by the number m of divisions: 0.5° for m <= 3; 4° inner and 8° outer above.
+    """
     if divisions is not None and ratios is not None:
         raise CommandError("give either --divisions (joints per division) or --ratios (continuous), not both")
     ty, tz = _target_yz(robot, target_m)
@@ -656,6 +661,9 @@ def dexterity(
             desc = f"TDR {list(robot.segments)}"
         else:
             desc = f"RTR ({robot.n_joints} joints)"
+    r_in, r_out = _default_res(len(divs))
+    resolution_deg = r_in if resolution_deg is None else resolution_deg
+    outer_resolution_deg = r_out if outer_resolution_deg is None else outer_resolution_deg
     t0 = time.perf_counter()
     meth, iv, dirs, worst, sols, sh = dexterity_of_divisions(
         divs, (0.0, robot.d3), (ty, tz), method=method, resolution_deg=resolution_deg,
@@ -771,17 +779,26 @@ def _contour_nd(
         _grid(dv.qmax_rad, res) for dv in divs[m - 3: m - 1]
     ]
     shape = tuple(g.size for g in grids)
-    rest = int(np.prod(shape[1:]))
-    rows = max(2, 1_500_000 // max(rest, 1))
+    total = int(np.prod(shape))
+    if total > MAX_GRID_POINTS:
+        raise CommandError(
+            f"the dexterity grid has {total:.3g} points (resolution {math.degrees(res):g}°, outer "
+            f"{math.degrees(outer_res):g}°); the limit is {MAX_GRID_POINTS:.3g}: give a coarser resolution"
+        )
+    # chunks over the first two axes, overlapping by one grid line so every cell is seen once
+    budget = 1_000_000
+    rest2 = int(np.prod(shape[2:]))
+    c1 = shape[1] if shape[1] * rest2 * 2 <= budget else max(2, budget // (2 * max(rest2, 1)))
+    c0 = max(2, budget // (c1 * max(rest2, 1)))
+    s0s = list(range(0, shape[0] - 1, c0 - 1))
+    s1s = list(range(0, shape[1] - 1, c1 - 1))
+    chunks = [(a, b) for a in s0s for b in s1s]
     intervals: list[FloatArray] = []
     sols: list[FloatArray] = []
     sol_h: list[FloatArray] = []
     worst = 0.0
-    n0 = shape[0]
-    starts = list(range(0, n0 - 1, rows - 1))
-    for ci, s0 in enumerate(starts):
-        e0 = min(n0, s0 + rows)
-        sub = [grids[0][s0:e0], *grids[1:]]
+    for ci, (s0, s1) in enumerate(chunks):
+        sub = [grids[0][s0:s0 + c0], grids[1][s1:s1 + c1], *grids[2:]]
         mesh = np.stack(np.meshgrid(*sub, indexing="ij"), axis=-1)  # (n0c, ..., d)
         for br in _branches(last):
             f, _, valid, delta, _ = _state_residual(divs, base, target, mesh, br)
@@ -832,7 +849,7 @@ def _contour_nd(
             if np.any(good):
                 intervals.append(np.stack([cmin[good], cmax[good]], axis=1))
         if progress is not None:
-            progress(ci + 1, len(starts))
+            progress(ci + 1, len(chunks))
     if not intervals:
         return np.zeros((0, 2)), 0.0, np.zeros((0, m)), np.zeros(0)
     return merge_circle(np.concatenate(intervals)), worst, np.concatenate(sols), np.concatenate(sol_h)
@@ -860,3 +877,380 @@ def _refine_nd(divs, base, target, p0, p1, fa, fb, br, iters: int = 12):  # type
     heading = psi + divs[-1].turn(ql)
     ok = np.abs(ql) <= divs[-1].qmax_rad
     return np.concatenate([p, ql[:, None]], axis=1), heading, np.abs(f), ok
+
+
+# ---- dexterity over division ratios -------------------------------------------------------------
+
+#: The target used for the paper's dexterity-over-divisions analyses (the paper does not give its
+#: "target 3"): 20 mm toward −y and 20 mm above the base plane of planar-6, to the side at mid
+#: height, where the best 3-division ratio has a long middle division as in the paper.
+PAPER_TARGET_M = (0.0, -0.02, 0.02)
+
+
+def _default_res(m: int) -> tuple[float, float]:
+    """(inner, outer) grid resolution in degrees by the number of divisions."""
+    return (0.5, 6.0) if m <= 3 else (4.0, 8.0)
+
+
+@dataclass(frozen=True)
+class DexterityMap:
+    robot: str
+    target_m: tuple[float, float, float]
+    ratios: FloatArray  # (S, k)
+    dexterity: FloatArray  # (S,)
+    resolution_deg: float
+    seed: int
+    seconds: float
+
+    @property
+    def best(self) -> tuple[FloatArray, float]:
+        i = int(np.argmax(self.dexterity))
+        return self.ratios[i], float(self.dexterity[i])
+
+    def summary(self) -> dict[str, Any]:
+        r, d = self.best
+        return {
+            "robot": self.robot,
+            "target_m": list(self.target_m),
+            "divisions": int(self.ratios.shape[1]),
+            "samples": int(self.ratios.shape[0]),
+            "seed": self.seed,
+            "resolution_deg": self.resolution_deg,
+            "best_ratios": r.tolist(),
+            "best_dexterity": d,
+            "mean_dexterity": float(self.dexterity.mean()),
+            "reachable_fraction": float(np.mean(self.dexterity > 0)),
+            "seconds": self.seconds,
+        }
+
+
+def dexterity_map(
+    robot: Robot,
+    target_m: Sequence[float],
+    *,
+    divisions: int = 3,
+    samples: int = 2000,
+    seed: int = 0,
+    resolution_deg: float = 2.0,
+    outer_resolution_deg: float = 12.0,
+    progress: Progress = None,
+) -> DexterityMap:
+    """D_p over ``samples`` division-length ratios drawn uniformly on the simplex (seeded)."""
+    if divisions < 1:
+        raise CommandError(f"--divisions {divisions}: give at least 1")
+    if samples < 1:
+        raise CommandError(f"--samples {samples}: give at least 1")
+    ty, tz = _target_yz(robot, target_m)
+    rng = np.random.default_rng(seed)
+    ratios = rng.dirichlet(np.ones(divisions), size=samples)
+    out = np.zeros(samples)
+    t0 = time.perf_counter()
+    for i, r in enumerate(ratios):
+        divs = divisions_from_ratios(robot, r)
+        _, iv, _, _, _, _ = dexterity_of_divisions(divs, (0.0, robot.d3), (ty, tz), resolution_deg=resolution_deg,
+                                                   outer_resolution_deg=outer_resolution_deg)
+        out[i] = arc_measure(iv) / TWO_PI
+        if progress is not None and (i % 20 == 19 or i == samples - 1):
+            progress(i + 1, samples)
+    return DexterityMap(robot.name, (0.0, ty, tz), ratios, out, resolution_deg, seed, time.perf_counter() - t0)
+
+
+@dataclass(frozen=True)
+class MaxDexterity:
+    divisions: int
+    ratios: FloatArray
+    dexterity: float  # at the final resolution
+    dexterity_search: float  # at the search resolution
+    evaluations: int
+    resolution_deg: tuple[float, float]
+    search_resolution_deg: tuple[float, float]
+    seconds: float
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "divisions": self.divisions,
+            "best_ratios": self.ratios.tolist(),
+            "max_dexterity": self.dexterity,
+            "max_dexterity_percent": 100 * self.dexterity,
+            "search_dexterity": self.dexterity_search,
+            "evaluations": self.evaluations,
+            "resolution_deg": list(self.resolution_deg),
+            "search_resolution_deg": list(self.search_resolution_deg),
+            "seconds": self.seconds,
+        }
+
+
+def max_dexterity(
+    robot: Robot,
+    target_m: Sequence[float],
+    divisions: int,
+    *,
+    samples: int | None = None,
+    seed: int = 0,
+    search_resolution_deg: tuple[float, float] | None = None,
+    resolution_deg: tuple[float, float] | None = None,
+    max_evaluations: int | None = None,
+    progress: Progress = None,
+) -> MaxDexterity:
+    """The largest D_p over continuous division ratios: random simplex samples, then Nelder–Mead
+    (on softmax coordinates) from the best, at a search resolution; the best ratios found are
+    re-evaluated at the final resolution. A lower bound on the true maximum (search) of a lower
+    bound (each D_p is an inner approximation)."""
+    from scipy.optimize import minimize
+
+    k = int(divisions)
+    if k < 1:
+        raise CommandError(f"divisions {k}: give at least 1")
+    ty, tz = _target_yz(robot, target_m)
+    sr = search_resolution_deg or ((2.0, 12.0) if k <= 3 else (6.0, 12.0))
+    fr = resolution_deg or ((0.5, 6.0) if k <= 3 else (4.0, 8.0))
+    n0 = samples if samples is not None else (2000 if k <= 3 else 24 * k)
+    budget = max_evaluations if max_evaluations is not None else (n0 + 60 * (k - 1))
+    t0 = time.perf_counter()
+    evals = 0
+    cache: dict[tuple[float, ...], float] = {}
+
+    def dp(r: FloatArray, res: tuple[float, float]) -> float:
+        nonlocal evals
+        key = (*np.round(r, 6), *res)
+        if key in cache:
+            return cache[key]
+        evals += 1
+        divs = divisions_from_ratios(robot, r)
+        _, iv, _, _, _, _ = dexterity_of_divisions(divs, (0.0, robot.d3), (ty, tz), resolution_deg=res[0],
+                                                   outer_resolution_deg=res[1])
+        v = arc_measure(iv) / TWO_PI
+        cache[key] = v
+        if progress is not None:
+            progress(min(evals, budget), budget)
+        return v
+
+    rng = np.random.default_rng(seed)
+    cand = rng.dirichlet(np.ones(k), size=n0) if k > 1 else np.ones((1, 1))
+    vals = np.array([dp(r, sr) for r in cand])
+    best_r, best_v = cand[int(np.argmax(vals))], float(vals.max())
+    if k > 1 and budget > evals:
+        def neg(z: FloatArray) -> float:
+            w = np.exp(np.concatenate([[0.0], z]))
+            r = w / w.sum()
+            if np.any(r < 0.02):  # a division shorter than 2 % of the robot is not a design
+                return 1.0
+            return -dp(r, sr)
+
+        z0 = np.log(best_r[1:] / best_r[0])
+        opt = minimize(neg, z0, method="Nelder-Mead",
+                       options={"maxfev": budget - evals, "xatol": 1e-3, "fatol": 1e-4,
+                                "initial_simplex": z0 + np.vstack([np.zeros(k - 1), 0.3 * np.eye(k - 1)])})
+        if -opt.fun > best_v:
+            w = np.exp(np.concatenate([[0.0], opt.x]))
+            best_r, best_v = w / w.sum(), float(-opt.fun)
+    final = dp(best_r, fr)
+    return MaxDexterity(k, best_r, final, best_v, evals, fr, sr, time.perf_counter() - t0)
+
+
+# ---- figures --------------------------------------------------------------------------------------
+
+
+def backbone_yz(divs: Sequence[Division], d3: float, q: FloatArray, samples_per_arc: int = 24) -> FloatArray:
+    """Centre line (P, 2) in (y, z) from the base through every joint (or along every arc) to the tip."""
+    pts = [(0.0, 0.0), (0.0, d3)]
+    ey, ez, psi = 0.0, d3, 0.0
+    for d, qi in zip(divs, q, strict=True):
+        if d.kind == "arc":
+            for u in np.linspace(0, 1, samples_per_arc)[1:]:
+                part = Division("arc", d.qmax_rad, length_m=d.length_m * u)
+                cy, cz = part.chord(np.array(qi * u))
+                c, s = math.cos(psi), math.sin(psi)
+                pts.append((ey + c * float(cy) - s * float(cz), ez + s * float(cy) + c * float(cz)))
+            cy, cz = d.chord(np.array(qi))
+            c, s = math.cos(psi), math.sin(psi)
+            ey, ez = ey + c * float(cy) - s * float(cz), ez + s * float(cy) + c * float(cz)
+            psi += float(qi)
+        else:
+            for ell in d.links_m:
+                psi += float(qi)
+                ey, ez = ey - ell * math.sin(psi), ez + ell * math.cos(psi)
+                pts.append((ey, ez))
+    return np.array(pts)
+
+
+def _example_postures(res: DexterityResult, count: int = 4) -> list[tuple[FloatArray, float]]:
+    sols, hs = res.solutions, res.solution_headings_rad
+    if sols.shape[0] == 0:
+        return []
+    start = res.intervals_rad[0, 0] if res.intervals_rad.shape[0] else -math.pi
+    order = np.argsort((hs - start) % TWO_PI)
+    picks = np.unique(np.linspace(0, order.size - 1, min(count, order.size)).astype(int))
+    return [(sols[order[i]], float(hs[order[i]])) for i in picks]
+
+
+def plot_service_arc(
+    results: Sequence[DexterityResult], robot: Robot, path: str, *, labels: Sequence[str] | None = None,
+    postures: int = 4, title: str | None = None, overlay: Sequence[DexterityResult] | None = None,
+) -> str:
+    """The service arc(s) on a ring around the target, with example postures that reach it.
+
+    A heading φ is drawn at ``Q − ρ dir(φ)``: where the tip's last stretch comes from.
+    """
+    from .plotting import pyplot, save
+
+    plt = pyplot()
+    fig, axs = plt.subplots(1, len(results), figsize=(5.6 * len(results), 5.8), squeeze=False)
+    colours = ["#3eb489", "#1f4fd1", "#d62728", "#ff9f1c"]
+    reach = robot.total_length_m * 1e3
+    for ax, res, i in zip(axs[0], results, range(len(results)), strict=True):
+        qy, qz = res.target_m[1] * 1e3, res.target_m[2] * 1e3
+        rho = 0.16 * reach
+        circle = np.linspace(0, TWO_PI, 361)
+        ax.plot(qy + rho * np.cos(circle), qz + rho * np.sin(circle), color="#bbbbbb", lw=1, ls="--",
+                label="service ring")
+        col = colours[i % len(colours)]
+        for k, (lo, hi) in enumerate(res.intervals_rad):
+            phi = np.linspace(lo, hi, max(2, int((hi - lo) / 0.01)))
+            ax.plot(qy + rho * np.sin(phi), qz - rho * np.cos(phi), color=col, lw=5, solid_capstyle="butt",
+                    label="service arc" if k == 0 else None)
+        for k, phi in enumerate(res.directions_rad):
+            ax.plot([qy + rho * math.sin(phi)], [qz - rho * math.cos(phi)], marker="o", color=col,
+                    markersize=8, linestyle="none", label="approach directions" if k == 0 else None)
+        if overlay is not None:
+            ov = overlay[i]
+            for k, phi in enumerate(ov.directions_rad):
+                ax.plot([qy + rho * math.sin(phi)], [qz - rho * math.cos(phi)], marker="o", color="#d62728",
+                        markersize=9, linestyle="none", label=f"{ov.description}: directions" if k == 0 else None)
+            for q, _ in _example_postures(ov, 2):
+                pts = backbone_yz(ov.divisions, robot.d3, q) * 1e3
+                ax.plot(pts[:, 0], pts[:, 1], color="#d62728", lw=1.5, ls="--", alpha=0.8)
+        cmap = plt.get_cmap("plasma")
+        ex = _example_postures(res, postures)
+        for j, (q, phi) in enumerate(ex):
+            pts = backbone_yz(res.divisions, robot.d3, q) * 1e3
+            c = cmap(0.15 + 0.7 * j / max(len(ex) - 1, 1))
+            ax.plot(pts[:, 0], pts[:, 1], color=c, lw=2, alpha=0.9,
+                    label=f"posture, heading {math.degrees(_wrap(np.array(phi))):.1f}°")
+            if res.divisions and res.divisions[0].kind == "joints":
+                ax.plot(pts[2:-1, 0], pts[2:-1, 1], "o", color=c, markersize=3.5)
+        ax.plot([qy], [qz], marker="*", color="black", markersize=13, linestyle="none", label="target Q")
+        w = 2.5 * robot.r * 1e3
+        ax.plot([-w, w], [0, 0], color="black", lw=4)
+        ax.set_aspect("equal")
+        ax.set_xlim(-reach * 1.05, reach * 1.05)
+        ax.set_ylim(-reach * 0.6, reach * 1.1)
+        ax.grid(True, alpha=0.3)
+        ax.set_xlabel("y (mm)")
+        ax.set_ylabel("z (mm)")
+        name = labels[i] if labels else res.description
+        ax.set_title(f"{name}\nD_p = {100 * res.dexterity:.2f} %", fontsize=10)
+        ax.legend(loc="lower left", fontsize=7, framealpha=0.9)
+    fig.suptitle(title or f"{robot.name}: service arc at Q = ({res.target_m[1] * 1e3:g}, {res.target_m[2] * 1e3:g}) mm")
+    save(fig, path)
+    return str(path)
+
+
+def plot_dexterity_map(dmap: DexterityMap, path: str, *, title: str | None = None) -> str:
+    """Three-division ratios on the simplex, coloured by D_p (yellow: many directions)."""
+    from .plotting import pyplot, save
+
+    plt = pyplot()
+    if dmap.ratios.shape[1] != 3:
+        raise CommandError(f"the simplex map needs 3 divisions; got {dmap.ratios.shape[1]}")
+    r = dmap.ratios
+    x = r[:, 1] + 0.5 * r[:, 2]
+    y = (math.sqrt(3) / 2) * r[:, 2]
+    fig, ax = plt.subplots(figsize=(7.0, 6.2))
+    order = np.argsort(dmap.dexterity)
+    sc = ax.scatter(x[order], y[order], c=100 * dmap.dexterity[order], cmap="viridis", s=14, edgecolors="none")
+    tri = np.array([[0, 0], [1, 0], [0.5, math.sqrt(3) / 2], [0, 0]])
+    ax.plot(tri[:, 0], tri[:, 1], color="black", lw=1)
+    best, dbest = dmap.best
+    ax.plot([best[1] + 0.5 * best[2]], [(math.sqrt(3) / 2) * best[2]], marker="*", color="red", markersize=16,
+            linestyle="none", label=f"max D_p {100 * dbest:.2f} % at " + ":".join(f"{v:.2f}" for v in best))
+    for t in (0.2, 0.4, 0.6, 0.8):  # grid lines of constant ratio
+        for a, b in (((t, 1 - t, 0), (t, 0, 1 - t)), ((1 - t, t, 0), (0, t, 1 - t)), ((1 - t, 0, t), (0, 1 - t, t))):
+            pa = (a[1] + 0.5 * a[2], math.sqrt(3) / 2 * a[2])
+            pb = (b[1] + 0.5 * b[2], math.sqrt(3) / 2 * b[2])
+            ax.plot([pa[0], pb[0]], [pa[1], pb[1]], color="#999999", lw=0.5, alpha=0.6)
+    ax.text(-0.03, -0.05, "division 1 (proximal) = 1", ha="left", va="top", fontsize=9)
+    ax.text(1.03, -0.05, "division 2 = 1", ha="right", va="top", fontsize=9)
+    ax.text(0.5, math.sqrt(3) / 2 + 0.03, "division 3 (distal) = 1", ha="center", va="bottom", fontsize=9)
+    ax.set_aspect("equal")
+    ax.set_xlim(-0.08, 1.08)
+    ax.set_ylim(-0.12, 1.0)
+    ax.axis("off")
+    fig.colorbar(sc, ax=ax, shrink=0.75, label="D_p (%)")
+    ax.legend(loc="upper right", fontsize=8)
+    q = dmap.target_m
+    ax.set_title(title or f"{dmap.robot}: D_p over {r.shape[0]} three-division ratios, Q = "
+                 f"({q[1] * 1e3:g}, {q[2] * 1e3:g}) mm", fontsize=10)
+    save(fig, path)
+    return str(path)
+
+
+# ---- the paper's analyses -------------------------------------------------------------------------
+
+#: The paper's Table (maximum D_p for 3..6 divisions, at its unstated "target 3"), percent.
+PAPER_MAX_DP = {3: 21.85, 4: 55.72, 5: 61.50, 6: 66.75}
+
+
+def planar3(robot: Robot | None = None) -> Robot:
+    """The paper's 3-link robot for the TDR/RTR comparison: planar-6's links and limits, 3 joints."""
+    base = robot or Robot.load("planar-6")
+    return base.with_changes(name="planar-3", description="3 planar joints of planar-6",
+                             joints={**base.joints.model_dump(mode="json"), "count": 3})
+
+
+def reproduce_dexterity(
+    out_dir: Any, target_m: Sequence[float] = PAPER_TARGET_M, *, max_divisions: int = 6, progress: Progress = None,
+) -> dict[str, Any]:
+    """Service arcs of a 3-link TDR [2, 1] vs the 3-joint RTR at three targets; the 3-division ratio
+    map (2000 samples) at ``target_m`` with four example ratios; max D_p for 3..max_divisions."""
+    from pathlib import Path
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    p3 = planar3()
+    tdr = p3.as_tdr([2, 1])
+    # three targets reached by the TDR (so that it has directions to compare): its tips at these angles
+    tdr_angles = np.radians([[20.0, -30.0], [-30.0, 45.0], [35.0, 50.0]])
+    tdr_divs = divisions_of(tdr)
+    ty, tz, _ = forward(tdr_divs, (0.0, p3.d3), tdr_angles)
+    comp, rtr_res, tdr_res = [], [], []
+    for y, z in zip(ty, tz, strict=True):
+        t = (0.0, float(y), float(z))
+        r1 = dexterity(p3, t)
+        r2 = dexterity(tdr, t)
+        rtr_res.append(r1)
+        tdr_res.append(r2)
+        comp.append({"target_m": list(t), "rtr": r1.summary(), "tdr": r2.summary()})
+    comp_plot = plot_service_arc(rtr_res, p3, str(out / "dexterity-comparison.png"), overlay=tdr_res,
+                                 labels=[f"target {i + 1}: 3-joint RTR vs TDR [2, 1]" for i in range(3)],
+                                 title="planar-3: service arcs of the RTR (arcs) and the 2-segment TDR (dots)")
+    rb = Robot.load("planar-6")
+    dm = dexterity_map(rb, target_m, divisions=3, samples=2000, progress=progress)
+    map_plot = plot_dexterity_map(dm, str(out / "dexterity-map.png"))
+    # four exemplary ratios: the best and three quantiles of the reachable ones
+    order = np.argsort(dm.dexterity)
+    reach = order[dm.dexterity[order] > 0]
+    picks = [reach[int(f * (reach.size - 1))] for f in (0.25, 0.5, 0.85)] + [order[-1]] if reach.size else []
+    ex = [dexterity(rb, target_m, ratios=list(dm.ratios[i])) for i in picks]
+    ex_plot = plot_service_arc(ex, rb, str(out / "dexterity-examples.png"),
+                               labels=["ratios " + ":".join(f"{v:.2f}" for v in dm.ratios[i]) for i in picks],
+                               title="planar-6, three continuous divisions: example ratios from the map")
+    table = []
+    for k in range(3, max_divisions + 1):
+        mx = max_dexterity(rb, target_m, k, progress=progress)
+        row = mx.summary()
+        if k in PAPER_MAX_DP:
+            row["paper"] = f"{PAPER_MAX_DP[k]:.2f}%"
+        table.append(row)
+    return {
+        "target_m": list(dm.target_m),
+        "target_note": "the paper's target 3 is not given; this target is 20 mm to the side and 20 mm up",
+        "comparison": comp,
+        "map": dm.summary(),
+        "examples": [e.summary() for e in ex],
+        "max_table": table,
+        "comparison_plot": comp_plot,
+        "map_plot": map_plot,
+        "examples_plot": ex_plot,
+        "heading_convention": HEADING_CONVENTION,
+    }

@@ -153,3 +153,156 @@ def reproduce_workspace(
 
 def _fmt_pct(v: float) -> str:
     return f"{100 * v:.2f}%" if math.isfinite(v) else "-"
+
+
+# ---- dexterity -----------------------------------------------------------------------------------
+
+
+def _parse_target(text: str) -> tuple[float, float, float]:
+    parts = [p for p in text.replace(" ", "").split(",") if p]
+    if len(parts) != 3:
+        raise CommandError(f"--target {text!r}: give X,Y,Z in the base frame, e.g. 0,-20mm,20mm (bare numbers: metres)")
+    x, y, z = (parse_length_m(p, what="--target") for p in parts)
+    return x, y, z
+
+
+def _parse_ints(text: str, what: str) -> list[int]:
+    try:
+        return [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise CommandError(f"{what} {text!r}: give joint counts per division, e.g. 2,2,2") from None
+
+
+def _parse_floats(text: str, what: str) -> list[float]:
+    try:
+        return [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise CommandError(f"{what} {text!r}: give fractions of the length, e.g. 0.33,0.47,0.2") from None
+
+
+def _interval_rows(res: Any) -> list[tuple[Any, ...]]:
+    import numpy as np
+
+    rows = [(k + 1, float(np.degrees(lo)), float(np.degrees(hi)), float(np.degrees(hi - lo)))
+            for k, (lo, hi) in enumerate(res.intervals_rad)]
+    return rows
+
+
+@app.command("dexterity")
+def dexterity_cmd(
+    robot: RobotArg,
+    target: Annotated[str, typer.Option("--target", help="target X,Y,Z in the base frame (metres, or with mm); planar robots: x = 0")],
+    divisions: Annotated[str | None, typer.Option("--divisions", help="k-division RTR: joints per division, e.g. 2,2,2")] = None,
+    ratios: Annotated[str | None, typer.Option("--ratios", help="continuous divisions: length fractions, e.g. 0.33,0.47,0.2")] = None,
+    method: Annotated[str, typer.Option("--method", help="auto | analytic (3 one-joint divisions) | contour")] = "auto",
+    resolution: Annotated[float | None, typer.Option("--resolution", help="grid of the inner angles, degrees (default 0.5 for 3 angles, 4 for more)")] = None,
+    outer_resolution: Annotated[float | None, typer.Option("--outer-resolution", help="grid of the outer angles (more than 3), degrees (default 8)")] = None,
+    plot: Annotated[Path | None, typer.Option("--plot", help="write the service-arc figure with example postures")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """D_p at a target: the service arc (intervals of tip heading) of a planar robot.
+
+    Heading: angle of the tip z axis from the base +z axis, positive toward -y (the sum of the
+    joint angles). Fewer than three independent angles: D_p = 0 and the directions are listed.
+    """
+    from .. import dexterity as dx
+
+    rb = get_robot(robot)
+    tgt = _parse_target(target)
+    divs = _parse_ints(divisions, "--divisions") if divisions else None
+    rats = _parse_floats(ratios, "--ratios") if ratios else None
+    m = len(divs) if divs else (len(rats) if rats else (len(rb.segments) if rb.segments else rb.n_joints))
+    r_in, r_out = dx._default_res(m)
+    with progress_bar(f"dexterity {rb.name}", enabled=not as_json) as upd:
+        res = dx.dexterity(rb, tgt, divisions=divs, ratios=rats, method=method,
+                           resolution_deg=resolution or r_in, outer_resolution_deg=outer_resolution or r_out,
+                           progress=upd)
+    out = res.summary()
+    if plot is not None:
+        out["plot"] = dx.plot_service_arc([res], rb, str(plot))
+    if as_json:
+        print_json(out)
+        return
+    console.print(table(
+        f"{rb.name} ({res.description}): service arc at Q = ({tgt[0] * 1e3:g}, {tgt[1] * 1e3:g}, {tgt[2] * 1e3:g}) mm",
+        ["arc", "from_deg", "to_deg", "width_deg"], _interval_rows(res)))
+    if res.independent_angles < 3:
+        import numpy as np
+
+        console.print("directions (deg): " + (", ".join(f"{v:.4f}" for v in np.degrees(res.directions_rad)) or "none: unreachable"))
+    console.print(f"D_p = {100 * res.dexterity:.3f} %   method {res.method}, {res.independent_angles} independent angles, "
+                  f"resolution {out['resolution_deg']:g}°, residual {res.residual_m:.2g} m, {res.seconds:.2f} s")
+    console.print("heading: tip z axis from base +z, positive toward -y (sum of joint angles)", style="dim")
+    if plot is not None:
+        console.print(f"figure: {out['plot']}")
+
+
+@app.command("dexterity-map")
+def dexterity_map_cmd(
+    robot: RobotArg,
+    target: Annotated[str, typer.Option("--target", help="target X,Y,Z in the base frame (x = 0)")] = "0,-20mm,20mm",
+    divisions: Annotated[int, typer.Option("--divisions", help="number of continuous divisions")] = 3,
+    samples: Annotated[int, typer.Option("--samples", help="ratio samples, uniform on the simplex")] = 2000,
+    seed: Annotated[int, typer.Option("--seed")] = 0,
+    resolution: Annotated[float, typer.Option("--resolution", help="inner angle grid, degrees")] = 2.0,
+    plot: Annotated[Path | None, typer.Option("--plot", help="write the simplex colour map (3 divisions)")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """D_p over sampled division-length ratios (continuous, constant-curvature divisions)."""
+    from .. import dexterity as dx
+
+    rb = get_robot(robot)
+    tgt = _parse_target(target)
+    with progress_bar("dexterity map", enabled=not as_json) as upd:
+        dm = dx.dexterity_map(rb, tgt, divisions=divisions, samples=samples, seed=seed,
+                              resolution_deg=resolution, progress=upd)
+    out = dm.summary()
+    if plot is not None:
+        out["plot"] = dx.plot_dexterity_map(dm, str(plot))
+    if as_json:
+        out["ratios"] = dm.ratios.tolist()
+        out["dexterity_values"] = dm.dexterity.tolist()
+        print_json(out)
+        return
+    best, dbest = dm.best
+    console.print(table(f"{rb.name}: D_p over {samples} ratios of {divisions} divisions", ["field", "value"], [
+        ("target (mm)", ", ".join(f"{v * 1e3:g}" for v in tgt)),
+        ("max D_p", f"{100 * dbest:.3f} %"),
+        ("at ratios", ":".join(f"{v:.3f}" for v in best)),
+        ("mean D_p", f"{100 * out['mean_dexterity']:.3f} %"),
+        ("ratios that reach the target", f"{100 * out['reachable_fraction']:.1f} %"),
+        ("seconds", f"{dm.seconds:.2f}"),
+    ]))
+    if plot is not None:
+        console.print(f"figure: {out['plot']}")
+
+
+@reproduce_app.command("dexterity")
+def reproduce_dexterity(
+    out: Annotated[Path, typer.Option("--out", help="output folder for the figures")] = Path("rtr-reproduce"),
+    target: Annotated[str, typer.Option("--target", help="the target (the paper's 'target 3' is not given)")] = "0,-20mm,20mm",
+    max_divisions: Annotated[int, typer.Option("--max-divisions", help="table of max D_p for 3..this")] = 6,
+    as_json: JsonOpt = False,
+) -> None:
+    """The paper's dexterity analyses: 3-link TDR vs 3-division RTR, the ratio map, max D_p vs divisions."""
+    from ..dexterity import reproduce_dexterity as run
+
+    tgt = _parse_target(target)
+    with progress_bar("reproduce dexterity", enabled=not as_json) as upd:
+        data = run(out, tgt, max_divisions=max_divisions, progress=upd)
+    if as_json:
+        print_json(data)
+        return
+    console.print(table("comparison at three targets: 3-link 2-segment TDR vs 3-division RTR (planar-3)",
+                        ["target (mm)", "TDR D_p", "TDR directions (deg)", "RTR D_p", "RTR arcs"],
+                        [(", ".join(f"{v * 1e3:g}" for v in c["target_m"][1:]), _fmt_pct(c["tdr"]["dexterity"]),
+                          ", ".join(f"{v:.1f}" for v in c["tdr"]["directions_deg"]) or "-",
+                          _fmt_pct(c["rtr"]["dexterity"]), len(c["rtr"]["intervals_deg"]))
+                         for c in data["comparison"]]))
+    console.print(table(f"maximum D_p over division ratios at Q = {data['target_m']} m (planar-6, continuous divisions)",
+                        ["divisions", "max D_p", "paper", "best ratios", "seconds"],
+                        [(r["divisions"], _fmt_pct(r["max_dexterity"]), r.get("paper", "-"),
+                          ":".join(f"{v:.3f}" for v in r["best_ratios"]), f"{r['seconds']:.1f}")
+                         for r in data["max_table"]]))
+    for k in ("comparison_plot", "map_plot", "examples_plot"):
+        console.print(f"figure: {data[k]}")
