@@ -274,6 +274,10 @@ def propagate(
     return cur, info
 
 
+SUPERCOVER = False
+ERODE_BULK = True
+
+
 def _sweep(
     a: CellSet, pts: FloatArray, rot: FloatArray, trans: FloatArray, h: float, sub: int
 ) -> tuple[CellSet, FloatArray]:
@@ -283,18 +287,19 @@ def _sweep(
     m = pts.shape[0]
     per = max(1, CHUNK_POINTS // max(m, 1))
 
-    def chunks():  # type: ignore[no-untyped-def]
-        # x_i = Σ_j R_ij p_j + t_i, as (k, m) outer products (faster than einsum here)
+    def chunks(overlap: int = 0, flat: bool = True):  # type: ignore[no-untyped-def]
+        # x_i = Σ_j R_ij p_j + t_i, as (k, m) outer products (faster than einsum here);
+        # ``overlap`` repeats the next angle sample so consecutive pairs span the chunks
         for lo in range(0, k, per):
-            r = rot[lo:lo + per]
-            t = trans[lo:lo + per]
+            r = rot[lo:lo + per + overlap]
+            t = trans[lo:lo + per + overlap]
             comps = []
             for i in range(d):
                 xi = np.multiply.outer(r[:, i, 0], pts[:, 0])
                 for j in range(1, d):
                     xi += np.multiply.outer(r[:, i, j], pts[:, j])
                 xi += t[:, i, None]
-                comps.append(xi.ravel())
+                comps.append(xi.ravel() if flat else xi)
             yield comps
 
     # bounding box: |R p + t − t| = |p| for a pure rotation; in general |x| <= |t| + |p|
@@ -328,6 +333,7 @@ def _sweep(
     mhi = np.floor(moved.max(axis=0) / h).astype(np.int64) + 1
     axes = [np.arange(mlo[i], mhi[i] + 1) for i in range(d)]
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, d)
+    src = a.occupied & ~_face_boundary(a.occupied) if ERODE_BULK else a.occupied
     for lo in range(0, grid.shape[0], CHUNK_POINTS):
         g = grid[lo:lo + CHUNK_POINTS]
         c = (g + 0.5) * h
@@ -335,12 +341,48 @@ def _sweep(
         kk = np.floor(back / h).astype(np.int64) - np.array(a.origin)
         ok = np.all((kk >= 0) & (kk < np.array(a.occupied.shape)), axis=1)
         hit = np.zeros(ok.shape, dtype=bool)
-        hit[ok] = a.occupied[tuple(kk[ok].T)]
+        hit[ok] = src[tuple(kk[ok].T)]
         gi = g[hit] - origin
         occ[tuple(gi.T)] = True
-    # trace the boundary points
-    for comps in chunks():
-        flat[lin(comps)] = True
+    # trace the boundary points: every sample's cell, and between consecutive samples (at most
+    # half a cell apart) the cells that the chord crosses (a "supercover": no cell is skipped)
+    inv_h = 1.0 / h
+    for comps in chunks(overlap=1, flat=False):
+        cells = [np.floor(c * inv_h).astype(np.int64) for c in comps]  # (kc, m) each
+        idx = np.zeros(cells[0].shape, dtype=np.int64)
+        for i in range(d):
+            idx += (cells[i] - origin[i]) * strides[i]
+        flat[idx.ravel()] = True
+        if cells[0].shape[0] < 2 or not SUPERCOVER:
+            continue
+        changed = [cells[i][1:] != cells[i][:-1] for i in range(d)]
+        multi = np.sum(changed, axis=0) >= 2
+        if not np.any(multi):
+            continue
+        sel = np.nonzero(multi)
+        p0 = [comps[i][:-1][sel] for i in range(d)]
+        p1 = [comps[i][1:][sel] for i in range(d)]
+        c0 = [cells[i][:-1][sel] for i in range(d)]
+        c1 = [cells[i][1:][sel] for i in range(d)]
+        # parameter at which the chord crosses the grid plane of each changed axis
+        tcross = []
+        for i in range(d):
+            step_i = c1[i] - c0[i]
+            plane = (np.maximum(c0[i], c1[i])) * h
+            dd = p1[i] - p0[i]
+            tc = np.where(step_i != 0, (plane - p0[i]) / np.where(dd == 0, 1.0, dd), np.inf)
+            tcross.append(tc)
+        tc_arr = np.stack(tcross, axis=1)
+        order = np.argsort(tc_arr, axis=1)
+        cur = np.stack(c0, axis=1)
+        stepv = np.stack([c1[i] - c0[i] for i in range(d)], axis=1)
+        rows = np.arange(cur.shape[0])
+        for s_ in range(d - 1):  # apply the axis changes one by one in crossing order
+            ax = order[:, s_]
+            valid = np.isfinite(tc_arr[rows, ax])
+            cur = cur.copy()
+            cur[rows, ax] += np.where(valid, stepv[rows, ax], 0)
+            flat[((cur - origin) * strides).sum(axis=1)] = True
     bnd = _face_boundary(occ).reshape(-1)
     # exact points on boundary cells, one per sub-cell
     keep: list[FloatArray] = []

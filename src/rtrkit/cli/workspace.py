@@ -240,7 +240,7 @@ def dexterity_cmd(
 @app.command("dexterity-map")
 def dexterity_map_cmd(
     robot: RobotArg,
-    target: Annotated[str, typer.Option("--target", help="target X,Y,Z in the base frame (x = 0)")] = "0,-20mm,20mm",
+    target: Annotated[str, typer.Option("--target", help="target X,Y,Z in the base frame (x = 0)")] = "0,-10mm,30mm",
     divisions: Annotated[int, typer.Option("--divisions", help="number of continuous divisions")] = 3,
     samples: Annotated[int, typer.Option("--samples", help="ratio samples, uniform on the simplex")] = 2000,
     seed: Annotated[int, typer.Option("--seed")] = 0,
@@ -280,7 +280,7 @@ def dexterity_map_cmd(
 @reproduce_app.command("dexterity")
 def reproduce_dexterity(
     out: Annotated[Path, typer.Option("--out", help="output folder for the figures")] = Path("rtr-reproduce"),
-    target: Annotated[str, typer.Option("--target", help="the target (the paper's 'target 3' is not given)")] = "0,-20mm,20mm",
+    target: Annotated[str, typer.Option("--target", help="the target (the paper's 'target 3' is not given)")] = "0,-10mm,30mm",
     max_divisions: Annotated[int, typer.Option("--max-divisions", help="table of max D_p for 3..this")] = 6,
     as_json: JsonOpt = False,
 ) -> None:
