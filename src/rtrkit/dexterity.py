@@ -1073,8 +1073,13 @@ def max_dexterity(
             best_r, best_v = w / w.sum(), float(-opt.fun)
     final = dp(best_r, fr)
     # the seeds (e.g. a split k − 1 optimum) are also judged at the final resolution
-    for sd in seeds:
-        r = np.asarray(sd, dtype=float) / float(np.sum(sd))
+    if len(seeds):
+        sd_all = np.asarray(seeds, dtype=float).reshape(-1, k)
+        sd_all = sd_all / sd_all.sum(axis=1, keepdims=True)
+        top = np.argsort([-dp(r, sr) for r in sd_all])[:2]
+    else:
+        sd_all, top = np.zeros((0, k)), np.zeros(0, dtype=int)
+    for r in sd_all[top]:
         v = dp(r, fr)
         if v > final:
             best_r, final = r, v
@@ -1128,20 +1133,25 @@ def plot_service_arc(
     from .plotting import pyplot, save
 
     plt = pyplot()
-    fig, axs = plt.subplots(1, len(results), figsize=(5.6 * len(results), 5.8), squeeze=False)
-    colours = ["#3eb489", "#1f4fd1", "#d62728", "#ff9f1c"]
+    ncol = 2 if len(results) == 4 else min(len(results), 3)
+    nrow = math.ceil(len(results) / ncol)
+    fig, axg = plt.subplots(nrow, ncol, figsize=(5.6 * ncol, 5.8 * nrow), squeeze=False)
+    axs = [list(axg.ravel())[: len(results)]]
+    for extra in list(axg.ravel())[len(results):]:
+        extra.axis("off")
+    colours = ["#3eb489"]
     reach = robot.total_length_m * 1e3
     for ax, res, i in zip(axs[0], results, range(len(results)), strict=True):
         qy, qz = res.target_m[1] * 1e3, res.target_m[2] * 1e3
-        rho = 0.16 * reach
+        rho = 0.22 * reach
         circle = np.linspace(0, TWO_PI, 361)
         ax.plot(qy + rho * np.cos(circle), qz + rho * np.sin(circle), color="#bbbbbb", lw=1, ls="--",
                 label="service ring")
-        col = colours[i % len(colours)]
+        col = colours[0]
         for k, (lo, hi) in enumerate(res.intervals_rad):
             phi = np.linspace(lo, hi, max(2, int((hi - lo) / 0.01)))
-            ax.plot(qy + rho * np.sin(phi), qz - rho * np.cos(phi), color=col, lw=5, solid_capstyle="butt",
-                    label="service arc" if k == 0 else None)
+            ax.plot(qy + rho * np.sin(phi), qz - rho * np.cos(phi), color=col, lw=6, solid_capstyle="butt",
+                    label="service arc" if k == 0 else None, zorder=6)
         for k, phi in enumerate(res.directions_rad):
             ax.plot([qy + rho * math.sin(phi)], [qz - rho * math.cos(phi)], marker="o", color=col,
                     markersize=8, linestyle="none", label="approach directions" if k == 0 else None)
@@ -1149,7 +1159,8 @@ def plot_service_arc(
             ov = overlay[i]
             for k, phi in enumerate(ov.directions_rad):
                 ax.plot([qy + rho * math.sin(phi)], [qz - rho * math.cos(phi)], marker="o", color="#d62728",
-                        markersize=9, linestyle="none", label=f"{ov.description}: directions" if k == 0 else None)
+                        markersize=9, linestyle="none", label=f"{ov.description}: directions" if k == 0 else None,
+                        zorder=7)
             for q, _ in _example_postures(ov, 2):
                 pts = backbone_yz(ov.divisions, robot.d3, q) * 1e3
                 ax.plot(pts[:, 0], pts[:, 1], color="#d62728", lw=1.5, ls="--", alpha=0.8)

@@ -1,0 +1,186 @@
+"""Dexterity: closed-form 3R inverse kinematics, the contour methods, brute force, the CLI."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from rtrkit.cli import run
+from rtrkit.dexterity import (
+    PAPER_TARGET_M,
+    arc_measure,
+    dexterity,
+    dexterity_map,
+    divisions_from_ratios,
+    divisions_of,
+    forward,
+    max_dexterity,
+    merge_circle,
+    planar3,
+    sample_dexterity,
+    split_seeds,
+)
+from rtrkit.errors import CommandError
+from rtrkit.kinematics import tip_heading_rad, tip_pose_batch
+from rtrkit.robot import Robot
+
+P3 = planar3()
+TARGETS_3R = [(0.0, -0.01, 0.025), (0.0, 0.005, 0.03), (0.0, -0.02, 0.015), (0.0, 0.0, 0.034)]
+
+
+@pytest.mark.parametrize("target", TARGETS_3R)
+def test_three_joints_contour_matches_closed_form_ik(target) -> None:  # type: ignore[no-untyped-def]
+    a = dexterity(P3, target, method="analytic")
+    c = dexterity(P3, target, method="contour")
+    assert a.dexterity > 0
+    # interval ends: analytic by bisection to 1e-9 rad; contour by regula falsi on a 0.5° grid
+    # with the limit crossing interpolated (O(grid²) ≈ 1e-4 rad): agree to 0.02°
+    assert a.intervals_rad.shape == c.intervals_rad.shape
+    assert np.allclose(a.intervals_rad, c.intervals_rad, atol=math.radians(0.02))
+    assert abs(a.dexterity - c.dexterity) < 1e-4
+
+
+@pytest.mark.parametrize("target", TARGETS_3R[:2])
+def test_three_joint_solutions_reach_the_target_through_the_core_kinematics(target) -> None:  # type: ignore[no-untyped-def]
+    res = dexterity(P3, target, method="analytic")
+    pos, rot = tip_pose_batch(P3, res.solutions)
+    # closed-form IK: the tip lands on the target to rounding (1e-12 m on a 35 mm robot)
+    assert np.abs(pos[:, 1] - target[1]).max() < 1e-12
+    assert np.abs(pos[:, 2] - target[2]).max() < 1e-12
+    head = tip_heading_rad(rot[..., 2])
+    d = (head - res.solution_headings_rad + math.pi) % (2 * math.pi) - math.pi
+    assert np.abs(d).max() < 1e-12
+    assert np.all(np.abs(res.solutions) <= np.asarray(P3.limit_rad) + 1e-12)
+    # every sampled heading lies in a reported interval
+    inside = [any(lo - 1e-9 <= h <= hi + 1e-9 or lo - 1e-9 <= h + 2 * math.pi <= hi + 1e-9
+                  for lo, hi in res.intervals_rad) for h in res.solution_headings_rad]
+    assert all(inside)
+
+
+def test_two_independent_angles_give_a_finite_list() -> None:
+    rb = Robot.load("planar-6").as_tdr([3, 3])
+    q = np.radians([20.0, -35.0])
+    ty, tz, psi = forward(divisions_of(rb), (0.0, rb.d3), q)
+    res = dexterity(rb, (0.0, float(ty), float(tz)))
+    assert res.dexterity == 0.0 and res.method == "finite" and res.independent_angles == 2
+    # the heading of the configuration that defined the target is among the directions; the last
+    # division's angle comes from a 10241-point table (step 2.3e-4 rad), linearly interpolated:
+    # error ~ step² ≈ 1e-8 rad
+    assert np.min(np.abs((res.directions_rad - float(psi) + math.pi) % (2 * math.pi) - math.pi)) < 1e-7
+    assert res.residual_m < 1e-9
+
+
+def test_continuous_divisions_inside_the_brute_force_estimate() -> None:
+    rb = Robot.load("planar-6")
+    ratios = [0.33, 0.47, 0.2]
+    target = (0.0, -0.02, 0.04)
+    res = dexterity(rb, target, ratios=ratios)
+    divs = divisions_from_ratios(rb, ratios)
+    # brute force: headings of tips within 1 mm of Q (an outer estimate), 1° bins
+    dp_b, hit = sample_dexterity(divs, (0.0, rb.d3), target[1:], samples=3_000_000, radius_m=1e-3, seed=4)
+    centres = np.radians(np.arange(360) + 0.5) - math.pi
+    in_contour = np.zeros(360, dtype=bool)
+    for lo, hi in res.intervals_rad:
+        d = (centres - lo) % (2 * math.pi)
+        in_contour |= d <= hi - lo
+    # nearly every 1° bin inside the contour's arcs is hit by a sample (sampling gaps allowed: 5 %)
+    assert hit[in_contour].mean() > 0.95
+    # and the outer estimate exceeds the inner one by no more than the 1 mm / 1° blur (10 %)
+    assert res.dexterity - 0.01 < dp_b < res.dexterity + 0.10
+
+
+def test_four_joints_hypercube_method_against_brute_force() -> None:
+    base = Robot.load("planar-6")
+    rb = base.with_changes(name="planar-4", joints={**base.joints.model_dump(mode="json"), "count": 4})
+    target = (0.0, -0.015, 0.025)
+    res = dexterity(rb, target, resolution_deg=2.0, outer_resolution_deg=4.0)
+    assert res.independent_angles == 4 and res.method == "contour" and res.dexterity > 0.02
+    divs = divisions_of(rb)
+    dp_b, hit = sample_dexterity(divs, (0.0, rb.d3), target[1:], samples=3_000_000, radius_m=1e-3, seed=5)
+    centres = np.radians(np.arange(360) + 0.5) - math.pi
+    in_contour = np.zeros(360, dtype=bool)
+    for lo, hi in res.intervals_rad:
+        in_contour |= (centres - lo) % (2 * math.pi) <= hi - lo
+    # 4 angles, ~6000 samples within 1 mm: 95 % of the inner arcs' 1° bins are hit, and the
+    # outer estimate exceeds the inner one by no more than the 1 mm / 1° blur (10 %)
+    assert hit[in_contour].mean() > 0.95
+    assert res.dexterity - 0.01 < dp_b < res.dexterity + 0.10
+    # the solutions reach Q through the core kinematics (the last division's table: ~1e-10 m)
+    pos, _ = tip_pose_batch(rb, res.solutions)
+    assert np.hypot(pos[:, 1] - target[1], pos[:, 2] - target[2]).max() < 1e-8
+    # refining the outer grid changes D_p by less than 1 % (absolute)
+    finer = dexterity(rb, target, resolution_deg=2.0, outer_resolution_deg=2.0)
+    assert abs(finer.dexterity - res.dexterity) < 0.01
+
+
+def test_more_divisions_never_lose_directions() -> None:
+    rb = Robot.load("planar-6")
+    best3 = np.array([0.227, 0.640, 0.133])
+    d3 = dexterity(rb, PAPER_TARGET_M, ratios=list(best3)).dexterity
+    # splitting a division in half keeps every shape of the three (both halves at one curvature):
+    # the 4-division D_p of the split is at least the 3-division one, within the grid loss (1 %)
+    for sd in split_seeds(best3)[:2]:
+        d4 = dexterity(rb, PAPER_TARGET_M, ratios=sd).dexterity
+        assert d4 > d3 - 0.01
+
+
+def test_dexterity_map_and_max_are_reproducible() -> None:
+    rb = Robot.load("planar-6")
+    a = dexterity_map(rb, PAPER_TARGET_M, samples=40, seed=7)
+    b = dexterity_map(rb, PAPER_TARGET_M, samples=40, seed=7)
+    assert np.array_equal(a.dexterity, b.dexterity)
+    assert np.all((a.dexterity >= 0) & (a.dexterity <= 1))
+    assert np.allclose(a.ratios.sum(axis=1), 1.0)
+    mx = max_dexterity(rb, PAPER_TARGET_M, 3, samples=40, max_evaluations=70)
+    assert mx.dexterity >= a.best[1] - 0.01
+
+
+def test_merge_circle() -> None:
+    # [0, 1] ∪ [0.5, 2] = [0, 2]; [3, 3.5] ∪ [3.4, 3.7] = [3, 3.7], which crosses +π
+    iv = merge_circle(np.array([[0.0, 1.0], [0.5, 2.0], [3.0, 3.5], [3.4, 3.7]]))
+    assert arc_measure(iv) == pytest.approx(2.7)
+    assert iv.shape == (2, 2)
+    full = merge_circle(np.array([[-4.0, 3.0]]))
+    assert arc_measure(full) == pytest.approx(2 * math.pi)
+    wrap = merge_circle(np.array([[3.0, 3.3]]))  # crosses +π: one arc
+    assert wrap.shape == (1, 2) and arc_measure(wrap) == pytest.approx(0.3)
+
+
+def test_bad_inputs() -> None:
+    rb = Robot.load("planar-6")
+    with pytest.raises(CommandError, match="x = 0"):
+        dexterity(rb, (0.01, 0.0, 0.03))
+    with pytest.raises(CommandError, match="add up to 6"):
+        dexterity(rb, PAPER_TARGET_M, divisions=[2, 2])
+    with pytest.raises(CommandError, match="add up to 1"):
+        dexterity(rb, PAPER_TARGET_M, ratios=[0.5, 0.6])
+    with pytest.raises(CommandError, match="planar"):
+        dexterity(Robot.load("spatial-7"), PAPER_TARGET_M)
+
+
+def test_cli_dexterity(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    png = tmp_path / "arc.png"
+    rc = run(["dexterity", "planar-6", "--target", "0,-20mm,40mm", "--ratios", "0.33,0.47,0.2",
+              "--plot", str(png), "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    assert 0 < out["dexterity"] <= 1 and out["intervals_deg"] and "heading_convention" in out
+    assert png.stat().st_size > 10_000
+    rc = run(["dexterity", "planar-6", "--target", "0,-20mm,40mm", "--divisions", "3,3", "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["dexterity"] == 0 and out["independent_angles"] == 2
+    assert run(["dexterity", "planar-6", "--target", "5mm,0,30mm"]) == 2
+    assert "x = 0" in capsys.readouterr().err
+
+
+def test_cli_dexterity_map(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    png = tmp_path / "map.png"
+    rc = run(["dexterity-map", "planar-6", "--target", "0,-10mm,30mm", "--samples", "60", "--plot", str(png), "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["samples"] == 60 and len(out["dexterity_values"]) == 60
+    assert png.stat().st_size > 10_000
