@@ -55,8 +55,13 @@ def test_three_joint_solutions_reach_the_target_through_the_core_kinematics(targ
     assert np.abs(d).max() < 1e-12
     assert np.all(np.abs(res.solutions) <= np.asarray(P3.limit_rad) + 1e-12)
     # every sampled heading lies in a reported interval
-    inside = [any(lo - 1e-9 <= h <= hi + 1e-9 or lo - 1e-9 <= h + 2 * math.pi <= hi + 1e-9
-                  for lo, hi in res.intervals_rad) for h in res.solution_headings_rad]
+    inside = [
+        any(
+            lo - 1e-9 <= h <= hi + 1e-9 or lo - 1e-9 <= h + 2 * math.pi <= hi + 1e-9
+            for lo, hi in res.intervals_rad
+        )
+        for h in res.solution_headings_rad
+    ]
     assert all(inside)
 
 
@@ -69,7 +74,9 @@ def test_two_independent_angles_give_a_finite_list() -> None:
     # the heading of the configuration that defined the target is among the directions; the last
     # division's angle comes from a 10241-point table (step 2.3e-4 rad), linearly interpolated:
     # error ~ step² ≈ 1e-8 rad
-    assert np.min(np.abs((res.directions_rad - float(psi) + math.pi) % (2 * math.pi) - math.pi)) < 1e-7
+    assert (
+        np.min(np.abs((res.directions_rad - float(psi) + math.pi) % (2 * math.pi) - math.pi)) < 1e-7
+    )
     assert res.residual_m < 1e-9
 
 
@@ -80,7 +87,9 @@ def test_continuous_divisions_inside_the_brute_force_estimate() -> None:
     res = dexterity(rb, target, ratios=ratios)
     divs = divisions_from_ratios(rb, ratios)
     # brute force: headings of tips within 1 mm of Q (an outer estimate), 1° bins
-    dp_b, hit = sample_dexterity(divs, (0.0, rb.d3), target[1:], samples=3_000_000, radius_m=1e-3, seed=4)
+    dp_b, hit = sample_dexterity(
+        divs, (0.0, rb.d3), target[1:], samples=3_000_000, radius_m=1e-3, seed=4
+    )
     centres = np.radians(np.arange(360) + 0.5) - math.pi
     in_contour = np.zeros(360, dtype=bool)
     for lo, hi in res.intervals_rad:
@@ -94,12 +103,16 @@ def test_continuous_divisions_inside_the_brute_force_estimate() -> None:
 
 def test_four_joints_hypercube_method_against_brute_force() -> None:
     base = Robot.load("planar-6")
-    rb = base.with_changes(name="planar-4", joints={**base.joints.model_dump(mode="json"), "count": 4})
+    rb = base.with_changes(
+        name="planar-4", joints={**base.joints.model_dump(mode="json"), "count": 4}
+    )
     target = (0.0, -0.015, 0.025)
     res = dexterity(rb, target, resolution_deg=2.0, outer_resolution_deg=4.0)
     assert res.independent_angles == 4 and res.method == "contour" and res.dexterity > 0.02
     divs = divisions_of(rb)
-    dp_b, hit = sample_dexterity(divs, (0.0, rb.d3), target[1:], samples=3_000_000, radius_m=1e-3, seed=5)
+    dp_b, hit = sample_dexterity(
+        divs, (0.0, rb.d3), target[1:], samples=3_000_000, radius_m=1e-3, seed=5
+    )
     centres = np.radians(np.arange(360) + 0.5) - math.pi
     in_contour = np.zeros(360, dtype=bool)
     for lo, hi in res.intervals_rad:
@@ -163,8 +176,19 @@ def test_bad_inputs() -> None:
 
 def test_cli_dexterity(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
     png = tmp_path / "arc.png"
-    rc = run(["dexterity", "planar-6", "--target", "0,-20mm,40mm", "--ratios", "0.33,0.47,0.2",
-              "--plot", str(png), "--json"])
+    rc = run(
+        [
+            "dexterity",
+            "planar-6",
+            "--target",
+            "0,-20mm,40mm",
+            "--ratios",
+            "0.33,0.47,0.2",
+            "--plot",
+            str(png),
+            "--json",
+        ]
+    )
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
     assert 0 < out["dexterity"] <= 1 and out["intervals_deg"] and "heading_convention" in out
@@ -179,7 +203,19 @@ def test_cli_dexterity(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def
 
 def test_cli_dexterity_map(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
     png = tmp_path / "map.png"
-    rc = run(["dexterity-map", "planar-6", "--target", "0,-10mm,30mm", "--samples", "60", "--plot", str(png), "--json"])
+    rc = run(
+        [
+            "dexterity-map",
+            "planar-6",
+            "--target",
+            "0,-10mm,30mm",
+            "--samples",
+            "60",
+            "--plot",
+            str(png),
+            "--json",
+        ]
+    )
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
     assert out["samples"] == 60 and len(out["dexterity_values"]) == 60

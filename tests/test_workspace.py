@@ -24,7 +24,9 @@ from rtrkit.workspace import (
 
 def planar(n: int, limit_deg: float = 54.0) -> Robot:
     base = Robot.load("planar-6")
-    return base.with_changes(name=f"planar-{n}", joints={"axes": "planar", "count": n, "limit_deg": limit_deg})
+    return base.with_changes(
+        name=f"planar-{n}", joints={"axes": "planar", "count": n, "limit_deg": limit_deg}
+    )
 
 
 def test_one_joint_is_an_arc() -> None:
@@ -95,11 +97,21 @@ def test_propagation_matches_brute_force_on_three_joints() -> None:
     a = prop.cells
     b = brute.cells
     lo = np.minimum(a.origin, b.origin) - 2
-    hi = np.maximum(np.array(a.origin) + a.occupied.shape, np.array(b.origin) + b.occupied.shape) + 2
+    hi = (
+        np.maximum(np.array(a.origin) + a.occupied.shape, np.array(b.origin) + b.occupied.shape) + 2
+    )
     ga = np.zeros(tuple(hi - lo), dtype=bool)
     gb = np.zeros_like(ga)
-    ga[tuple(slice(a.origin[k] - lo[k], a.origin[k] - lo[k] + a.occupied.shape[k]) for k in range(2))] = a.occupied
-    gb[tuple(slice(b.origin[k] - lo[k], b.origin[k] - lo[k] + b.occupied.shape[k]) for k in range(2))] = b.occupied
+    ga[
+        tuple(
+            slice(a.origin[k] - lo[k], a.origin[k] - lo[k] + a.occupied.shape[k]) for k in range(2)
+        )
+    ] = a.occupied
+    gb[
+        tuple(
+            slice(b.origin[k] - lo[k], b.origin[k] - lo[k] + b.occupied.shape[k]) for k in range(2)
+        )
+    ] = b.occupied
     edge = ga & ~ndimage.binary_erosion(ga)
     band = ndimage.binary_dilation(edge, structure=np.ones((3, 3), dtype=bool))
     assert not np.any((ga ^ gb) & ~band)
@@ -142,7 +154,9 @@ def test_tdr_workspaces_lie_inside_the_rtr() -> None:
 
 
 def test_spatial_volume_propagation_matches_brute_force() -> None:
-    rb = Robot.load("spatial-7").with_changes(name="spatial-3", joints={"axes": "alternate", "count": 3})
+    rb = Robot.load("spatial-7").with_changes(
+        name="spatial-3", joints={"axes": "alternate", "count": 3}
+    )
     h = 5e-4
     prop = workspace(rb, h)
     assert prop.dim == 3 and prop.summary()["volume_m3"] > 0
@@ -168,8 +182,21 @@ def test_spatial_tdr_uses_sampling_and_bad_inputs_raise() -> None:
 
 def test_cli_workspace_json_and_plot(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
     png = tmp_path / "ws.png"
-    rc = run(["workspace", "planar-6", "--step", "0.8mm", "--compare", "tdr:3,3", "--compare", "tdr:2,2,2",
-              "--plot", str(png), "--json"])
+    rc = run(
+        [
+            "workspace",
+            "planar-6",
+            "--step",
+            "0.8mm",
+            "--compare",
+            "tdr:3,3",
+            "--compare",
+            "tdr:2,2,2",
+            "--plot",
+            str(png),
+            "--json",
+        ]
+    )
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
     assert out["method"] == "propagation" and out["step_m"] == pytest.approx(8e-4)

@@ -143,7 +143,9 @@ class Division:
 def divisions_of(robot: Robot, counts: Sequence[int] | None = None) -> list[Division]:
     """Jointed divisions: ``counts`` joints per division, else the TDR's segments, else one per joint."""
     if not robot.is_planar or robot.axis_index[0] != 0:
-        raise CommandError(f"{robot.name}: planar dexterity needs a planar robot with x-axis joints")
+        raise CommandError(
+            f"{robot.name}: planar dexterity needs a planar robot with x-axis joints"
+        )
     if counts is None:
         counts = robot.segments if robot.segments is not None else [1] * robot.n_joints
     counts = list(counts)
@@ -157,7 +159,9 @@ def divisions_of(robot: Robot, counts: Sequence[int] | None = None) -> list[Divi
     for c in counts:
         js = list(range(start, start + c))
         lim = float(np.min(robot.limit_rad[js]))
-        out.append(Division("joints", lim, tuple(links[j] for j in js), joints=tuple(j + 1 for j in js)))
+        out.append(
+            Division("joints", lim, tuple(links[j] for j in js), joints=tuple(j + 1 for j in js))
+        )
         start += c
     return out
 
@@ -171,9 +175,13 @@ def divisions_from_ratios(robot: Robot, ratios: Sequence[float]) -> list[Divisio
     """Continuous constant-curvature divisions with lengths ``ratio_i · S`` and |κ| ≤ θmax / L."""
     r = np.asarray(ratios, dtype=float)
     if r.ndim != 1 or r.size < 1 or np.any(r <= 0) or not np.all(np.isfinite(r)):
-        raise CommandError(f"--ratios {list(ratios)}: give positive fractions of the length, e.g. 0.33,0.47,0.2")
+        raise CommandError(
+            f"--ratios {list(ratios)}: give positive fractions of the length, e.g. 0.33,0.47,0.2"
+        )
     if abs(r.sum() - 1.0) > 1e-3:
-        raise CommandError(f"--ratios {list(ratios)} add up to {r.sum():.6g}; they must add up to 1")
+        raise CommandError(
+            f"--ratios {list(ratios)} add up to {r.sum():.6g}; they must add up to 1"
+        )
     r = r / r.sum()
     s_total = continuous_length_m(robot)
     kmax = float(np.min(robot.limit_rad)) / robot.pitch_m
@@ -189,7 +197,9 @@ def _advance(div: Division, ey: FloatArray, ez: FloatArray, psi: FloatArray, q: 
     return ey + c * cy - s * cz, ez + s * cy + c * cz, psi + div.turn(q)
 
 
-def forward(divs: Sequence[Division], base_m: tuple[float, float], q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+def forward(
+    divs: Sequence[Division], base_m: tuple[float, float], q: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Tip (y, z) and heading for division angles ``q`` (..., m)."""
     q = np.asarray(q, dtype=float)
     ey = np.full(q.shape[:-1], base_m[0])
@@ -282,7 +292,9 @@ class DexterityResult:
             "intervals_deg": np.degrees(self.intervals_rad).tolist(),
             "directions_deg": np.degrees(self.directions_rad).tolist(),
             "resolution_deg": math.degrees(self.resolution_rad),
-            "outer_resolution_deg": None if self.outer_resolution_rad is None else math.degrees(self.outer_resolution_rad),
+            "outer_resolution_deg": None
+            if self.outer_resolution_rad is None
+            else math.degrees(self.outer_resolution_rad),
             "residual_m": self.residual_m,
             "seconds": self.seconds,
             "heading_convention": HEADING_CONVENTION,
@@ -342,7 +354,7 @@ def _contour(
     worst = 0.0
     per = max(1, 400_000 // (ga.size * gb.size))
     for lo in range(0, combos.shape[0], per):
-        oc = combos[lo:lo + per]  # (O, m-3)
+        oc = combos[lo : lo + per]  # (O, m-3)
         no = oc.shape[0]
         ey = np.full(no, base[0])
         ez = np.full(no, base[1])
@@ -378,8 +390,9 @@ def _contour_cells(divs, base, target, oc, ga, gb, f, valid, delta, br, keep):  
     f00, f10, f01, f11 = f[:, :-1, :-1], f[:, 1:, :-1], f[:, :-1, 1:], f[:, 1:, 1:]
     v = valid[:, :-1, :-1] & valid[:, 1:, :-1] & valid[:, :-1, 1:] & valid[:, 1:, 1:]
     dl = delta
-    spread = np.maximum.reduce([dl[:, :-1, :-1], dl[:, 1:, :-1], dl[:, :-1, 1:], dl[:, 1:, 1:]]) - \
-        np.minimum.reduce([dl[:, :-1, :-1], dl[:, 1:, :-1], dl[:, :-1, 1:], dl[:, 1:, 1:]])
+    spread = np.maximum.reduce(
+        [dl[:, :-1, :-1], dl[:, 1:, :-1], dl[:, :-1, 1:], dl[:, 1:, 1:]]
+    ) - np.minimum.reduce([dl[:, :-1, :-1], dl[:, 1:, :-1], dl[:, :-1, 1:], dl[:, 1:, 1:]])
     v &= spread < math.pi / 2
     s00, s10, s01, s11 = f00 > 0, f10 > 0, f01 > 0, f11 > 0
     cross = v & ~((s00 == s10) & (s00 == s01) & (s00 == s11))
@@ -388,7 +401,12 @@ def _contour_cells(divs, base, target, oc, ga, gb, f, valid, delta, br, keep):  
         return np.zeros((0, 2)), np.zeros((0, m)), np.zeros(0), 0.0
     o, i, j = idx[:, 0], idx[:, 1], idx[:, 2]
     # the four edges: bottom (i,j)-(i+1,j), right (i+1,j)-(i+1,j+1), top (i,j+1)-(i+1,j+1), left (i,j)-(i,j+1)
-    ends = [((i, j), (i + 1, j)), ((i + 1, j), (i + 1, j + 1)), ((i, j + 1), (i + 1, j + 1)), ((i, j), (i, j + 1))]
+    ends = [
+        ((i, j), (i + 1, j)),
+        ((i + 1, j), (i + 1, j + 1)),
+        ((i, j + 1), (i + 1, j + 1)),
+        ((i, j), (i, j + 1)),
+    ]
     heads = []
     has = []
     pts = []
@@ -433,8 +451,16 @@ def _contour_cells(divs, base, target, oc, ga, gb, f, valid, delta, br, keep):  
     hm = hm & (aq <= qmax)
     four = (cnt == 4) & np.all(aq <= qmax, axis=1)
     if np.any(four):  # saddle: pair bottom-right and top-left (either pairing is within the cell)
-        iv.append(np.stack([np.minimum(hs[four, 0], hs[four, 1]), np.maximum(hs[four, 0], hs[four, 1])], axis=1))
-        iv.append(np.stack([np.minimum(hs[four, 2], hs[four, 3]), np.maximum(hs[four, 2], hs[four, 3])], axis=1))
+        iv.append(
+            np.stack(
+                [np.minimum(hs[four, 0], hs[four, 1]), np.maximum(hs[four, 0], hs[four, 1])], axis=1
+            )
+        )
+        iv.append(
+            np.stack(
+                [np.minimum(hs[four, 2], hs[four, 3]), np.maximum(hs[four, 2], hs[four, 3])], axis=1
+            )
+        )
     # reject cells whose crossings disagree wildly (a branch cut of the last division, not a contour)
     ivs = np.concatenate(iv)
     ivs = ivs[np.isfinite(ivs).all(axis=1) & (ivs[:, 1] - ivs[:, 0] < math.pi / 2)]
@@ -488,7 +514,10 @@ def _refine_edge(divs, base, target, oc, a0, a1, b0, b1, fa, fb, br, iters: int 
 
 
 def _analytic_3r(
-    divs: Sequence[Division], base: tuple[float, float], target: tuple[float, float], n_headings: int
+    divs: Sequence[Division],
+    base: tuple[float, float],
+    target: tuple[float, float],
+    n_headings: int,
 ) -> tuple[FloatArray, float, FloatArray, FloatArray]:
     """Heading sweep with closed-form 3R inverse kinematics (three one-joint divisions)."""
     l1, l2, l3 = divs[0].links_m[0], divs[1].links_m[0], divs[2].links_m[0]
@@ -546,15 +575,26 @@ def _analytic_3r(
 
 
 def _finite_directions(
-    divs: Sequence[Division], base: tuple[float, float], target: tuple[float, float], res: float, tol_m: float
+    divs: Sequence[Division],
+    base: tuple[float, float],
+    target: tuple[float, float],
+    res: float,
+    tol_m: float,
 ) -> tuple[FloatArray, FloatArray, float]:
     """m = 1 or 2: the finitely many headings (and angles) that reach the target."""
     last = divs[-1]
     if len(divs) == 1:
         heads, qs, worst = [], [], 0.0
         for br in _branches(last):
-            f, q, valid, _ = _last_residual(last, target[0], target[1], np.array([base[0]]),
-                                             np.array([base[1]]), np.zeros(1), br)
+            f, q, valid, _ = _last_residual(
+                last,
+                target[0],
+                target[1],
+                np.array([base[0]]),
+                np.array([base[1]]),
+                np.zeros(1),
+                br,
+            )
             if valid[0] and abs(q[0]) <= last.qmax_rad and abs(f[0]) <= tol_m:
                 heads.append(float(last.turn(q)[0]))
                 qs.append([float(q[0])])
@@ -563,20 +603,31 @@ def _finite_directions(
     ga = _grid(divs[0].qmax_rad, res / 8)
     heads, qs, worst = [], [], 0.0
     for br in _branches(last):
-        ey, ez, psi = _advance(divs[0], np.full(ga.shape, base[0]), np.full(ga.shape, base[1]), np.zeros(ga.shape), ga)
+        ey, ez, psi = _advance(
+            divs[0], np.full(ga.shape, base[0]), np.full(ga.shape, base[1]), np.zeros(ga.shape), ga
+        )
         f, _, valid, delta = _last_residual(last, target[0], target[1], ey, ez, psi, br)
-        ok = valid[:-1] & valid[1:] & ((f[:-1] > 0) != (f[1:] > 0)) & (np.abs(np.diff(delta)) < math.pi / 2)
+        ok = (
+            valid[:-1]
+            & valid[1:]
+            & ((f[:-1] > 0) != (f[1:] > 0))
+            & (np.abs(np.diff(delta)) < math.pi / 2)
+        )
         for k in np.flatnonzero(ok):
             a, b, fa, fb = ga[k], ga[k + 1], f[k], f[k + 1]
             for _ in range(60):  # bisection to machine precision
                 mid = 0.5 * (a + b)
-                e2, z2, p2 = _advance(divs[0], np.array([base[0]]), np.array([base[1]]), np.zeros(1), np.array([mid]))
+                e2, z2, p2 = _advance(
+                    divs[0], np.array([base[0]]), np.array([base[1]]), np.zeros(1), np.array([mid])
+                )
                 fm = _last_residual(last, target[0], target[1], e2, z2, p2, br)[0][0]
                 if (fm > 0) == (fa > 0):
                     a, fa = mid, fm
                 else:
                     b, fb = mid, fm
-            e2, z2, p2 = _advance(divs[0], np.array([base[0]]), np.array([base[1]]), np.zeros(1), np.array([a]))
+            e2, z2, p2 = _advance(
+                divs[0], np.array([base[0]]), np.array([base[1]]), np.zeros(1), np.array([a])
+            )
             fm, ql, _, _ = _last_residual(last, target[0], target[1], e2, z2, p2, br)
             if abs(fm[0]) <= tol_m and abs(ql[0]) <= last.qmax_rad:
                 heads.append(float(p2[0] + last.turn(ql)[0]))
@@ -609,15 +660,18 @@ def dexterity_of_divisions(
         method = "analytic" if rigid3 else "contour"
     if method == "analytic":
         if not rigid3:
-            raise CommandError("method 'analytic' needs exactly three one-joint divisions (a 3-joint RTR)")
+            raise CommandError(
+                "method 'analytic' needs exactly three one-joint divisions (a 3-joint RTR)"
+            )
         n_h = max(360, math.ceil(TWO_PI / res))
         iv, worst, sols, sh = _analytic_3r(divs, base_m, target_yz_m, n_h)
         return method, iv, np.zeros(0), worst, sols, sh
     if method != "contour":
         raise CommandError(f"method {method!r} is unknown; valid: auto, analytic, contour")
     solver = _contour if m == 3 else _contour_nd
-    iv, worst, sols, sh = solver(divs, base_m, target_yz_m, res, math.radians(outer_resolution_deg),
-                                 progress=progress)
+    iv, worst, sols, sh = solver(
+        divs, base_m, target_yz_m, res, math.radians(outer_resolution_deg), progress=progress
+    )
     return method, iv, np.zeros(0), worst, sols, sh
 
 
@@ -648,7 +702,9 @@ def dexterity(
     Resolutions default by the number m of divisions: 0.5° for m <= 3; 4° inner and 8° outer above.
     """
     if divisions is not None and ratios is not None:
-        raise CommandError("give either --divisions (joints per division) or --ratios (continuous), not both")
+        raise CommandError(
+            "give either --divisions (joints per division) or --ratios (continuous), not both"
+        )
     ty, tz = _target_yz(robot, target_m)
     if ratios is not None:
         divs = divisions_from_ratios(robot, ratios)
@@ -666,8 +722,13 @@ def dexterity(
     outer_resolution_deg = r_out if outer_resolution_deg is None else outer_resolution_deg
     t0 = time.perf_counter()
     meth, iv, dirs, worst, sols, sh = dexterity_of_divisions(
-        divs, (0.0, robot.d3), (ty, tz), method=method, resolution_deg=resolution_deg,
-        outer_resolution_deg=outer_resolution_deg, progress=progress,
+        divs,
+        (0.0, robot.d3),
+        (ty, tz),
+        method=method,
+        resolution_deg=resolution_deg,
+        outer_resolution_deg=outer_resolution_deg,
+        progress=progress,
     )
     return DexterityResult(
         robot=robot.name,
@@ -722,7 +783,13 @@ def sample_dexterity(
 
 
 def sample_dexterity_robot(
-    robot: Robot, target_m: Sequence[float], *, samples: int, radius_m: float, bin_deg: float = 1.0, seed: int = 0
+    robot: Robot,
+    target_m: Sequence[float],
+    *,
+    samples: int,
+    radius_m: float,
+    bin_deg: float = 1.0,
+    seed: int = 0,
 ) -> float:
     """Brute force through the core kinematics (tip_pose_batch), for a planar RTR."""
     ty, tz = _target_yz(robot, target_m)
@@ -776,7 +843,7 @@ def _contour_nd(
     d = m - 1
     last = divs[-1]
     grids = [_grid(dv.qmax_rad, outer_res) for dv in divs[: m - 3]] + [
-        _grid(dv.qmax_rad, res) for dv in divs[m - 3: m - 1]
+        _grid(dv.qmax_rad, res) for dv in divs[m - 3 : m - 1]
     ]
     shape = tuple(g.size for g in grids)
     total = int(np.prod(shape))
@@ -798,7 +865,7 @@ def _contour_nd(
     sol_h: list[FloatArray] = []
     worst = 0.0
     for ci, (s0, s1) in enumerate(chunks):
-        sub = [grids[0][s0:s0 + c0], grids[1][s1:s1 + c1], *grids[2:]]
+        sub = [grids[0][s0 : s0 + c0], grids[1][s1 : s1 + c1], *grids[2:]]
         mesh = np.stack(np.meshgrid(*sub, indexing="ij"), axis=-1)  # (n0c, ..., d)
         for br in _branches(last):
             f, _, valid, delta, _ = _state_residual(divs, base, target, mesh, br)
@@ -809,17 +876,29 @@ def _contour_nd(
                 sl0[k] = slice(0, -1)
                 sl1[k] = slice(1, None)
                 t0, t1 = tuple(sl0), tuple(sl1)
-                e = (valid[t0] & valid[t1] & ((f[t0] > 0) != (f[t1] > 0))
-                     & (np.abs(delta[t0] - delta[t1]) < math.pi / 2))
+                e = (
+                    valid[t0]
+                    & valid[t1]
+                    & ((f[t0] > 0) != (f[t1] > 0))
+                    & (np.abs(delta[t0] - delta[t1]) < math.pi / 2)
+                )
                 # per edge: inside crossings (heading, |q_last|) for min and max; the outside
                 # crossing nearest the limit (|q_last|, heading)
-                arr = [np.full(e.shape, np.inf), np.zeros(e.shape), np.full(e.shape, -np.inf), np.zeros(e.shape),
-                       np.full(e.shape, np.inf), np.zeros(e.shape)]
+                arr = [
+                    np.full(e.shape, np.inf),
+                    np.zeros(e.shape),
+                    np.full(e.shape, -np.inf),
+                    np.zeros(e.shape),
+                    np.full(e.shape, np.inf),
+                    np.zeros(e.shape),
+                ]
                 idx = np.nonzero(e)
                 if idx[0].size:
                     p0 = mesh[t0][idx]
                     p1 = mesh[t1][idx]
-                    q, hd, rr, ok = _refine_nd(divs, base, target, p0, p1, f[t0][idx], f[t1][idx], br)
+                    q, hd, rr, ok = _refine_nd(
+                        divs, base, target, p0, p1, f[t0][idx], f[t1][idx], br
+                    )
                     aq = np.abs(q[:, -1])
                     arr[0][idx] = np.where(ok, hd, np.inf)
                     arr[1][idx] = aq
@@ -865,7 +944,12 @@ def _contour_nd(
             progress(ci + 1, len(chunks))
     if not intervals:
         return np.zeros((0, 2)), 0.0, np.zeros((0, m)), np.zeros(0)
-    return merge_circle(np.concatenate(intervals)), worst, np.concatenate(sols), np.concatenate(sol_h)
+    return (
+        merge_circle(np.concatenate(intervals)),
+        worst,
+        np.concatenate(sols),
+        np.concatenate(sol_h),
+    )
 
 
 def _reduce_pair(x: list[FloatArray], y: list[FloatArray]) -> list[FloatArray]:
@@ -873,8 +957,14 @@ def _reduce_pair(x: list[FloatArray], y: list[FloatArray]) -> list[FloatArray]:
     a = x[0] <= y[0]
     b = x[2] >= y[2]
     c = x[4] <= y[4]
-    return [np.where(a, x[0], y[0]), np.where(a, x[1], y[1]), np.where(b, x[2], y[2]),
-            np.where(b, x[3], y[3]), np.where(c, x[4], y[4]), np.where(c, x[5], y[5])]
+    return [
+        np.where(a, x[0], y[0]),
+        np.where(a, x[1], y[1]),
+        np.where(b, x[2], y[2]),
+        np.where(b, x[3], y[3]),
+        np.where(c, x[4], y[4]),
+        np.where(c, x[5], y[5]),
+    ]
 
 
 def _refine_nd(divs, base, target, p0, p1, fa, fb, br, iters: int = 12):  # type: ignore[no-untyped-def]
@@ -969,12 +1059,19 @@ def dexterity_map(
     t0 = time.perf_counter()
     for i, r in enumerate(ratios):
         divs = divisions_from_ratios(robot, r)
-        _, iv, _, _, _, _ = dexterity_of_divisions(divs, (0.0, robot.d3), (ty, tz), resolution_deg=resolution_deg,
-                                                   outer_resolution_deg=outer_resolution_deg)
+        _, iv, _, _, _, _ = dexterity_of_divisions(
+            divs,
+            (0.0, robot.d3),
+            (ty, tz),
+            resolution_deg=resolution_deg,
+            outer_resolution_deg=outer_resolution_deg,
+        )
         out[i] = arc_measure(iv) / TWO_PI
         if progress is not None and (i % 20 == 19 or i == samples - 1):
             progress(i + 1, samples)
-    return DexterityMap(robot.name, (0.0, ty, tz), ratios, out, resolution_deg, seed, time.perf_counter() - t0)
+    return DexterityMap(
+        robot.name, (0.0, ty, tz), ratios, out, resolution_deg, seed, time.perf_counter() - t0
+    )
 
 
 @dataclass(frozen=True)
@@ -1041,8 +1138,9 @@ def max_dexterity(
             return cache[key]
         evals += 1
         divs = divisions_from_ratios(robot, r)
-        _, iv, _, _, _, _ = dexterity_of_divisions(divs, (0.0, robot.d3), (ty, tz), resolution_deg=res[0],
-                                                   outer_resolution_deg=res[1])
+        _, iv, _, _, _, _ = dexterity_of_divisions(
+            divs, (0.0, robot.d3), (ty, tz), resolution_deg=res[0], outer_resolution_deg=res[1]
+        )
         v = arc_measure(iv) / TWO_PI
         cache[key] = v
         if progress is not None:
@@ -1057,6 +1155,7 @@ def max_dexterity(
     vals = np.array([dp(r, sr) for r in cand])
     best_r, best_v = cand[int(np.argmax(vals))], float(vals.max())
     if k > 1 and budget > evals:
+
         def neg(z: FloatArray) -> float:
             w = np.exp(np.concatenate([[0.0], z]))
             r = w / w.sum()
@@ -1065,9 +1164,17 @@ def max_dexterity(
             return -dp(r, sr)
 
         z0 = np.log(best_r[1:] / best_r[0])
-        opt = minimize(neg, z0, method="Nelder-Mead",
-                       options={"maxfev": budget - evals, "xatol": 1e-3, "fatol": 1e-4,
-                                "initial_simplex": z0 + np.vstack([np.zeros(k - 1), 0.3 * np.eye(k - 1)])})
+        opt = minimize(
+            neg,
+            z0,
+            method="Nelder-Mead",
+            options={
+                "maxfev": budget - evals,
+                "xatol": 1e-3,
+                "fatol": 1e-4,
+                "initial_simplex": z0 + np.vstack([np.zeros(k - 1), 0.3 * np.eye(k - 1)]),
+            },
+        )
         if -opt.fun > best_v:
             w = np.exp(np.concatenate([[0.0], opt.x]))
             best_r, best_v = w / w.sum(), float(-opt.fun)
@@ -1089,7 +1196,9 @@ def max_dexterity(
 # ---- figures --------------------------------------------------------------------------------------
 
 
-def backbone_yz(divs: Sequence[Division], d3: float, q: FloatArray, samples_per_arc: int = 24) -> FloatArray:
+def backbone_yz(
+    divs: Sequence[Division], d3: float, q: FloatArray, samples_per_arc: int = 24
+) -> FloatArray:
     """Centre line (P, 2) in (y, z) from the base through every joint (or along every arc) to the tip."""
     pts = [(0.0, 0.0), (0.0, d3)]
     ey, ez, psi = 0.0, d3, 0.0
@@ -1123,8 +1232,14 @@ def _example_postures(res: DexterityResult, count: int = 4) -> list[tuple[FloatA
 
 
 def plot_service_arc(
-    results: Sequence[DexterityResult], robot: Robot, path: str, *, labels: Sequence[str] | None = None,
-    postures: int = 4, title: str | None = None, overlay: Sequence[DexterityResult] | None = None,
+    results: Sequence[DexterityResult],
+    robot: Robot,
+    path: str,
+    *,
+    labels: Sequence[str] | None = None,
+    postures: int = 4,
+    title: str | None = None,
+    overlay: Sequence[DexterityResult] | None = None,
 ) -> str:
     """The service arc(s) on a ring around the target, with example postures that reach it.
 
@@ -1137,7 +1252,7 @@ def plot_service_arc(
     nrow = math.ceil(len(results) / ncol)
     fig, axg = plt.subplots(nrow, ncol, figsize=(5.6 * ncol, 5.8 * nrow), squeeze=False)
     axs = [list(axg.ravel())[: len(results)]]
-    for extra in list(axg.ravel())[len(results):]:
+    for extra in list(axg.ravel())[len(results) :]:
         extra.axis("off")
     colours = ["#3eb489"]
     reach = robot.total_length_m * 1e3
@@ -1145,22 +1260,49 @@ def plot_service_arc(
         qy, qz = res.target_m[1] * 1e3, res.target_m[2] * 1e3
         rho = 0.22 * reach
         circle = np.linspace(0, TWO_PI, 361)
-        ax.plot(qy + rho * np.cos(circle), qz + rho * np.sin(circle), color="#bbbbbb", lw=1, ls="--",
-                label="service ring")
+        ax.plot(
+            qy + rho * np.cos(circle),
+            qz + rho * np.sin(circle),
+            color="#bbbbbb",
+            lw=1,
+            ls="--",
+            label="service ring",
+        )
         col = colours[0]
         for k, (lo, hi) in enumerate(res.intervals_rad):
             phi = np.linspace(lo, hi, max(2, int((hi - lo) / 0.01)))
-            ax.plot(qy + rho * np.sin(phi), qz - rho * np.cos(phi), color=col, lw=6, solid_capstyle="butt",
-                    label="service arc" if k == 0 else None, zorder=6)
+            ax.plot(
+                qy + rho * np.sin(phi),
+                qz - rho * np.cos(phi),
+                color=col,
+                lw=6,
+                solid_capstyle="butt",
+                label="service arc" if k == 0 else None,
+                zorder=6,
+            )
         for k, phi in enumerate(res.directions_rad):
-            ax.plot([qy + rho * math.sin(phi)], [qz - rho * math.cos(phi)], marker="o", color=col,
-                    markersize=8, linestyle="none", label="approach directions" if k == 0 else None)
+            ax.plot(
+                [qy + rho * math.sin(phi)],
+                [qz - rho * math.cos(phi)],
+                marker="o",
+                color=col,
+                markersize=8,
+                linestyle="none",
+                label="approach directions" if k == 0 else None,
+            )
         if overlay is not None:
             ov = overlay[i]
             for k, phi in enumerate(ov.directions_rad):
-                ax.plot([qy + rho * math.sin(phi)], [qz - rho * math.cos(phi)], marker="o", color="#d62728",
-                        markersize=9, linestyle="none", label=f"{ov.description}: directions" if k == 0 else None,
-                        zorder=7)
+                ax.plot(
+                    [qy + rho * math.sin(phi)],
+                    [qz - rho * math.cos(phi)],
+                    marker="o",
+                    color="#d62728",
+                    markersize=9,
+                    linestyle="none",
+                    label=f"{ov.description}: directions" if k == 0 else None,
+                    zorder=7,
+                )
             for q, _ in _example_postures(ov, 2):
                 pts = backbone_yz(ov.divisions, robot.d3, q) * 1e3
                 ax.plot(pts[:, 0], pts[:, 1], color="#d62728", lw=1.5, ls="--", alpha=0.8)
@@ -1169,11 +1311,19 @@ def plot_service_arc(
         for j, (q, phi) in enumerate(ex):
             pts = backbone_yz(res.divisions, robot.d3, q) * 1e3
             c = cmap(0.15 + 0.7 * j / max(len(ex) - 1, 1))
-            ax.plot(pts[:, 0], pts[:, 1], color=c, lw=2, alpha=0.9,
-                    label=f"posture, heading {math.degrees(_wrap(np.array(phi))):.1f}°")
+            ax.plot(
+                pts[:, 0],
+                pts[:, 1],
+                color=c,
+                lw=2,
+                alpha=0.9,
+                label=f"posture, heading {math.degrees(_wrap(np.array(phi))):.1f}°",
+            )
             if res.divisions and res.divisions[0].kind == "joints":
                 ax.plot(pts[2:-1, 0], pts[2:-1, 1], "o", color=c, markersize=3.5)
-        ax.plot([qy], [qz], marker="*", color="black", markersize=13, linestyle="none", label="target Q")
+        ax.plot(
+            [qy], [qz], marker="*", color="black", markersize=13, linestyle="none", label="target Q"
+        )
         w = 2.5 * robot.r * 1e3
         ax.plot([-w, w], [0, 0], color="black", lw=4)
         ax.set_aspect("equal")
@@ -1185,7 +1335,10 @@ def plot_service_arc(
         name = labels[i] if labels else res.description
         ax.set_title(f"{name}\nD_p = {100 * res.dexterity:.2f} %", fontsize=10)
         ax.legend(loc="lower left", fontsize=7, framealpha=0.9)
-    fig.suptitle(title or f"{robot.name}: service arc at Q = ({res.target_m[1] * 1e3:g}, {res.target_m[2] * 1e3:g}) mm")
+    fig.suptitle(
+        title
+        or f"{robot.name}: service arc at Q = ({res.target_m[1] * 1e3:g}, {res.target_m[2] * 1e3:g}) mm"
+    )
     save(fig, path)
     return str(path)
 
@@ -1202,20 +1355,40 @@ def plot_dexterity_map(dmap: DexterityMap, path: str, *, title: str | None = Non
     y = (math.sqrt(3) / 2) * r[:, 2]
     fig, ax = plt.subplots(figsize=(7.0, 6.2))
     order = np.argsort(dmap.dexterity)
-    sc = ax.scatter(x[order], y[order], c=100 * dmap.dexterity[order], cmap="viridis", s=14, edgecolors="none")
+    sc = ax.scatter(
+        x[order], y[order], c=100 * dmap.dexterity[order], cmap="viridis", s=14, edgecolors="none"
+    )
     tri = np.array([[0, 0], [1, 0], [0.5, math.sqrt(3) / 2], [0, 0]])
     ax.plot(tri[:, 0], tri[:, 1], color="black", lw=1)
     best, dbest = dmap.best
-    ax.plot([best[1] + 0.5 * best[2]], [(math.sqrt(3) / 2) * best[2]], marker="*", color="red", markersize=16,
-            linestyle="none", label=f"max D_p {100 * dbest:.2f} % at " + ":".join(f"{v:.2f}" for v in best))
+    ax.plot(
+        [best[1] + 0.5 * best[2]],
+        [(math.sqrt(3) / 2) * best[2]],
+        marker="*",
+        color="red",
+        markersize=16,
+        linestyle="none",
+        label=f"max D_p {100 * dbest:.2f} % at " + ":".join(f"{v:.2f}" for v in best),
+    )
     for t in (0.2, 0.4, 0.6, 0.8):  # grid lines of constant ratio
-        for a, b in (((t, 1 - t, 0), (t, 0, 1 - t)), ((1 - t, t, 0), (0, t, 1 - t)), ((1 - t, 0, t), (0, 1 - t, t))):
+        for a, b in (
+            ((t, 1 - t, 0), (t, 0, 1 - t)),
+            ((1 - t, t, 0), (0, t, 1 - t)),
+            ((1 - t, 0, t), (0, 1 - t, t)),
+        ):
             pa = (a[1] + 0.5 * a[2], math.sqrt(3) / 2 * a[2])
             pb = (b[1] + 0.5 * b[2], math.sqrt(3) / 2 * b[2])
             ax.plot([pa[0], pb[0]], [pa[1], pb[1]], color="#999999", lw=0.5, alpha=0.6)
     ax.text(-0.03, -0.05, "division 1 (proximal) = 1", ha="left", va="top", fontsize=9)
     ax.text(1.03, -0.05, "division 2 = 1", ha="right", va="top", fontsize=9)
-    ax.text(0.5, math.sqrt(3) / 2 + 0.03, "division 3 (distal) = 1", ha="center", va="bottom", fontsize=9)
+    ax.text(
+        0.5,
+        math.sqrt(3) / 2 + 0.03,
+        "division 3 (distal) = 1",
+        ha="center",
+        va="bottom",
+        fontsize=9,
+    )
     ax.set_aspect("equal")
     ax.set_xlim(-0.08, 1.08)
     ax.set_ylim(-0.12, 1.0)
@@ -1223,8 +1396,12 @@ def plot_dexterity_map(dmap: DexterityMap, path: str, *, title: str | None = Non
     fig.colorbar(sc, ax=ax, shrink=0.75, label="D_p (%)")
     ax.legend(loc="upper right", fontsize=8)
     q = dmap.target_m
-    ax.set_title(title or f"{dmap.robot}: D_p over {r.shape[0]} three-division ratios, Q = "
-                 f"({q[1] * 1e3:g}, {q[2] * 1e3:g}) mm", fontsize=10)
+    ax.set_title(
+        title
+        or f"{dmap.robot}: D_p over {r.shape[0]} three-division ratios, Q = "
+        f"({q[1] * 1e3:g}, {q[2] * 1e3:g}) mm",
+        fontsize=10,
+    )
     save(fig, path)
     return str(path)
 
@@ -1238,18 +1415,25 @@ PAPER_MAX_DP = {3: 21.85, 4: 55.72, 5: 61.50, 6: 66.75}
 def split_seeds(ratios: FloatArray) -> list[list[float]]:
     """Each division of ``ratios`` split in half in turn: k + 1 divisions that contain the k."""
     r = list(np.asarray(ratios, dtype=float))
-    return [r[:i] + [r[i] / 2, r[i] / 2] + r[i + 1:] for i in range(len(r))]
+    return [r[:i] + [r[i] / 2, r[i] / 2] + r[i + 1 :] for i in range(len(r))]
 
 
 def planar3(robot: Robot | None = None) -> Robot:
     """The paper's 3-link robot for the TDR/RTR comparison: planar-6's links and limits, 3 joints."""
     base = robot or Robot.load("planar-6")
-    return base.with_changes(name="planar-3", description="3 planar joints of planar-6",
-                             joints={**base.joints.model_dump(mode="json"), "count": 3})
+    return base.with_changes(
+        name="planar-3",
+        description="3 planar joints of planar-6",
+        joints={**base.joints.model_dump(mode="json"), "count": 3},
+    )
 
 
 def reproduce_dexterity(
-    out_dir: Any, target_m: Sequence[float] = PAPER_TARGET_M, *, max_divisions: int = 6, progress: Progress = None,
+    out_dir: Any,
+    target_m: Sequence[float] = PAPER_TARGET_M,
+    *,
+    max_divisions: int = 6,
+    progress: Progress = None,
 ) -> dict[str, Any]:
     """Service arcs of a 3-link TDR [2, 1] vs the 3-joint RTR at three targets; the 3-division ratio
     map (2000 samples) at ``target_m`` with four example ratios; max D_p for 3..max_divisions."""
@@ -1271,25 +1455,39 @@ def reproduce_dexterity(
         rtr_res.append(r1)
         tdr_res.append(r2)
         comp.append({"target_m": list(t), "rtr": r1.summary(), "tdr": r2.summary()})
-    comp_plot = plot_service_arc(rtr_res, p3, str(out / "dexterity-comparison.png"), overlay=tdr_res,
-                                 labels=[f"target {i + 1}: 3-joint RTR vs TDR [2, 1]" for i in range(3)],
-                                 title="planar-3: service arcs of the RTR (arcs) and the 2-segment TDR (dots)")
+    comp_plot = plot_service_arc(
+        rtr_res,
+        p3,
+        str(out / "dexterity-comparison.png"),
+        overlay=tdr_res,
+        labels=[f"target {i + 1}: 3-joint RTR vs TDR [2, 1]" for i in range(3)],
+        title="planar-3: service arcs of the RTR (arcs) and the 2-segment TDR (dots)",
+    )
     rb = Robot.load("planar-6")
     dm = dexterity_map(rb, target_m, divisions=3, samples=2000, progress=progress)
     map_plot = plot_dexterity_map(dm, str(out / "dexterity-map.png"))
     # four exemplary ratios: the best and three quantiles of the reachable ones
     order = np.argsort(dm.dexterity)
     reach = order[dm.dexterity[order] > 0]
-    picks = [reach[int(f * (reach.size - 1))] for f in (0.25, 0.5, 0.85)] + [order[-1]] if reach.size else []
+    picks = (
+        [reach[int(f * (reach.size - 1))] for f in (0.25, 0.5, 0.85)] + [order[-1]]
+        if reach.size
+        else []
+    )
     ex = [dexterity(rb, target_m, ratios=list(dm.ratios[i])) for i in picks]
-    ex_plot = plot_service_arc(ex, rb, str(out / "dexterity-examples.png"),
-                               labels=["ratios " + ":".join(f"{v:.2f}" for v in dm.ratios[i]) for i in picks],
-                               title="planar-6, three continuous divisions: example ratios from the map")
+    ex_plot = plot_service_arc(
+        ex,
+        rb,
+        str(out / "dexterity-examples.png"),
+        labels=["ratios " + ":".join(f"{v:.2f}" for v in dm.ratios[i]) for i in picks],
+        title="planar-6, three continuous divisions: example ratios from the map",
+    )
     table = []
     prev: FloatArray | None = None
     for k in range(3, max_divisions + 1):
-        mx = max_dexterity(rb, target_m, k, seeds=split_seeds(prev) if prev is not None else (),
-                           progress=progress)
+        mx = max_dexterity(
+            rb, target_m, k, seeds=split_seeds(prev) if prev is not None else (), progress=progress
+        )
         prev = mx.ratios
         row = mx.summary()
         if k in PAPER_MAX_DP:

@@ -45,12 +45,19 @@ def run_tasks(
     try:
         from dask.distributed import Client, LocalCluster, as_completed
     except ImportError:  # pragma: no cover - depends on the environment
-        raise CommandError("Dask is not installed: pip install 'rtrkit[dask]' (or use --serial)") from None
+        raise CommandError(
+            "Dask is not installed: pip install 'rtrkit[dask]' (or use --serial)"
+        ) from None
     cluster = None
     if scheduler == "local":
         nw = workers or max(1, min(4, _cpu_count()))
-        cluster = LocalCluster(n_workers=nw, threads_per_worker=1, processes=processes,
-                               dashboard_address=None, silence_logs=40)
+        cluster = LocalCluster(
+            n_workers=nw,
+            threads_per_worker=1,
+            processes=processes,
+            dashboard_address=None,
+            silence_logs=40,
+        )
         client = Client(cluster)
     else:
         try:
@@ -91,10 +98,14 @@ def atlas_task(task: tuple[dict[str, Any], float, float, int, str, float, float]
     robot_dict, y, z, k, mode, res, outer = task
     rb = Robot.from_dict(robot_dict)
     if mode == "equal":
-        r = dexterity(rb, (0.0, y, z), ratios=[1.0 / k] * k, resolution_deg=res, outer_resolution_deg=outer)
+        r = dexterity(
+            rb, (0.0, y, z), ratios=[1.0 / k] * k, resolution_deg=res, outer_resolution_deg=outer
+        )
     else:
         counts = _equal_counts(rb.n_joints, k)
-        r = dexterity(rb, (0.0, y, z), divisions=counts, resolution_deg=res, outer_resolution_deg=outer)
+        r = dexterity(
+            rb, (0.0, y, z), divisions=counts, resolution_deg=res, outer_resolution_deg=outer
+        )
     return float(r.dexterity)
 
 
@@ -124,7 +135,9 @@ class Atlas:
             "z_m": self.z_m.tolist(),
             "divisions": list(self.divisions),
             "dexterity": self.dexterity.tolist(),
-            "max_dexterity": {str(k): float(self.dexterity[i].max()) for i, k in enumerate(self.divisions)},
+            "max_dexterity": {
+                str(k): float(self.dexterity[i].max()) for i, k in enumerate(self.divisions)
+            },
             "resolution_deg": list(self.resolution_deg),
             "scheduler": self.scheduler,
         }
@@ -147,13 +160,29 @@ def dexterity_atlas(
     if mode not in ("equal", "joints"):
         raise CommandError(f"mode {mode!r}: valid are equal (continuous divisions) and joints")
     rd = robot.to_dict()
-    tasks = [(rd, float(y), float(z), int(k), mode, *resolution_deg)
-             for k, y, z in itertools.product(divisions, y_m, z_m)]
-    vals = run_tasks(atlas_task, tasks, scheduler=scheduler, workers=workers, processes=processes,
-                     progress=progress)
+    tasks = [
+        (rd, float(y), float(z), int(k), mode, *resolution_deg)
+        for k, y, z in itertools.product(divisions, y_m, z_m)
+    ]
+    vals = run_tasks(
+        atlas_task,
+        tasks,
+        scheduler=scheduler,
+        workers=workers,
+        processes=processes,
+        progress=progress,
+    )
     arr = np.array(vals, dtype=float).reshape(len(divisions), len(y_m), len(z_m))
-    return Atlas(robot.name, np.asarray(y_m, float), np.asarray(z_m, float), tuple(int(k) for k in divisions),
-                 mode, arr, resolution_deg, scheduler)
+    return Atlas(
+        robot.name,
+        np.asarray(y_m, float),
+        np.asarray(z_m, float),
+        tuple(int(k) for k in divisions),
+        mode,
+        arr,
+        resolution_deg,
+        scheduler,
+    )
 
 
 # ---- design sweep -------------------------------------------------------------------------------
@@ -174,8 +203,14 @@ def design_task(task: tuple[dict[str, Any], int, float, float, float]) -> dict[s
     d["segments"] = None
     rb = Robot.from_dict(d)
     cs, _ = propagate(rb, step_m)
-    return {"n_joints": n, "limit_deg": limit_deg, "pitch_m": pitch_m, "area_m2": cs.measure,
-            "length_m": rb.total_length_m, "step_m": step_m}
+    return {
+        "n_joints": n,
+        "limit_deg": limit_deg,
+        "pitch_m": pitch_m,
+        "area_m2": cs.measure,
+        "length_m": rb.total_length_m,
+        "step_m": step_m,
+    }
 
 
 def design_sweep(
@@ -194,7 +229,15 @@ def design_sweep(
     if not (step_m > 0) or not math.isfinite(step_m):
         raise CommandError(f"--step {step_m}: give a positive grid step")
     rd = robot.to_dict()
-    tasks = [(rd, int(n), float(lim), float(p), float(step_m))
-             for n, lim, p in itertools.product(joints, limits_deg, pitches_m)]
-    return run_tasks(design_task, tasks, scheduler=scheduler, workers=workers, processes=processes,
-                     progress=progress)
+    tasks = [
+        (rd, int(n), float(lim), float(p), float(step_m))
+        for n, lim, p in itertools.product(joints, limits_deg, pitches_m)
+    ]
+    return run_tasks(
+        design_task,
+        tasks,
+        scheduler=scheduler,
+        workers=workers,
+        processes=processes,
+        progress=progress,
+    )

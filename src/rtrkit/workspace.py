@@ -106,7 +106,9 @@ class CellSet:
 def overlap_cells(a: CellSet, b: CellSet) -> int:
     """Number of cells occupied in both sets (same step required)."""
     if not math.isclose(a.step_m, b.step_m, rel_tol=1e-12):
-        raise CommandError(f"cell sets have steps {a.step_m} m and {b.step_m} m; compare equal steps")
+        raise CommandError(
+            f"cell sets have steps {a.step_m} m and {b.step_m} m; compare equal steps"
+        )
     lo = np.maximum(a.origin, b.origin)
     hi = np.minimum(np.array(a.origin) + a.occupied.shape, np.array(b.origin) + b.occupied.shape)
     if np.any(hi <= lo):
@@ -182,7 +184,9 @@ def _rotations(chain: _Chain, joint: int, theta: FloatArray) -> FloatArray:
     return r
 
 
-def _segment_motion(chain: _Chain, joints: Sequence[int], theta: FloatArray) -> tuple[FloatArray, FloatArray]:
+def _segment_motion(
+    chain: _Chain, joints: Sequence[int], theta: FloatArray
+) -> tuple[FloatArray, FloatArray]:
     """Rigid motions of a segment (joints a..b, all at θ): frame b -> frame a−1.
 
     Returns R (K, dim, dim) and t (K, dim) with ``p_{a−1} = R p_b + t``.
@@ -224,8 +228,9 @@ class StageInfo:
 def _face_boundary(occ: BoolArray) -> BoolArray:
     from scipy import ndimage
 
-    inner = ndimage.binary_erosion(occ, structure=ndimage.generate_binary_structure(occ.ndim, 1),
-                                   border_value=0)
+    inner = ndimage.binary_erosion(
+        occ, structure=ndimage.generate_binary_structure(occ.ndim, 1), border_value=0
+    )
     return occ & ~inner
 
 
@@ -255,7 +260,9 @@ def propagate(
     cur = _cellset_from_keys(np.floor(pts / h).astype(np.int64), h, d)
     segs = _segments_of(robot)
     # reach_j: upper bound on the distance from joint j's axis to the tip
-    reach = np.array([chain.offset[j + 1:].sum() + robot.tip_offset_m for j in range(robot.n_joints)])
+    reach = np.array(
+        [chain.offset[j + 1 :].sum() + robot.tip_offset_m for j in range(robot.n_joints)]
+    )
     info: list[StageInfo] = []
     for si, joints in enumerate(reversed(segs)):
         lim = float(chain.limit[joints].min()) if len(joints) > 1 else float(chain.limit[joints[0]])
@@ -291,8 +298,8 @@ def _sweep(
         # x_i = Σ_j R_ij p_j + t_i, as (k, m) outer products (faster than einsum here);
         # ``overlap`` repeats the next angle sample so consecutive pairs span the chunks
         for lo in range(0, k, per):
-            r = rot[lo:lo + per + overlap]
-            t = trans[lo:lo + per + overlap]
+            r = rot[lo : lo + per + overlap]
+            t = trans[lo : lo + per + overlap]
             comps = []
             for i in range(d):
                 xi = np.multiply.outer(r[:, i, 0], pts[:, 0])
@@ -304,7 +311,9 @@ def _sweep(
 
     # bounding box: |R p + t − t| = |p| for a pure rotation; in general |x| <= |t| + |p|
     alo, ahi = a.bbox_m()
-    corners = np.array(np.meshgrid(*[[alo[i], ahi[i]] for i in range(d)], indexing="ij")).reshape(d, -1).T
+    corners = (
+        np.array(np.meshgrid(*[[alo[i], ahi[i]] for i in range(d)], indexing="ij")).reshape(d, -1).T
+    )
     moved = corners @ rot[0].T + trans[0]
     rho = float(np.sqrt((pts**2).sum(axis=1)).max()) if m else 0.0
     tlo = trans.min(axis=0) - rho - h
@@ -320,7 +329,7 @@ def _sweep(
     shape = np.floor(hi_m / h).astype(np.int64) + 2 - origin
     occ = np.zeros(tuple(int(v) for v in shape), dtype=bool)
     flat = occ.reshape(-1)
-    strides = np.array([int(np.prod(shape[i + 1:])) for i in range(d)], dtype=np.int64)
+    strides = np.array([int(np.prod(shape[i + 1 :])) for i in range(d)], dtype=np.int64)
 
     def lin(comps):  # type: ignore[no-untyped-def]
         idx = np.zeros(comps[0].shape[0], dtype=np.int64)
@@ -335,7 +344,7 @@ def _sweep(
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, d)
     src = a.occupied & ~_face_boundary(a.occupied) if ERODE_BULK else a.occupied
     for lo in range(0, grid.shape[0], CHUNK_POINTS):
-        g = grid[lo:lo + CHUNK_POINTS]
+        g = grid[lo : lo + CHUNK_POINTS]
         c = (g + 0.5) * h
         back = (c - trans[0]) @ rot[0]  # R^T (c - t)
         kk = np.floor(back / h).astype(np.int64) - np.array(a.origin)
@@ -390,7 +399,9 @@ def _sweep(
         sel = bnd[lin(comps)]
         xs = np.stack([c[sel] for c in comps], axis=1)
         if xs.shape[0]:
-            _, first = np.unique(_ravel(np.floor(xs * (sub / h)).astype(np.int64)), return_index=True)
+            _, first = np.unique(
+                _ravel(np.floor(xs * (sub / h)).astype(np.int64)), return_index=True
+            )
             keep.append(xs[first])
     if keep:
         allx = np.concatenate(keep)
@@ -469,7 +480,11 @@ def sample_workspace(
         raise CommandError(f"samples {samples}: give at least 1")
     rng = np.random.default_rng(seed)
     m = independent_angle_count(robot)
-    cols = [1, 2] if robot.is_planar and robot.axis_index[0] == 0 else ([0, 2] if robot.is_planar else [0, 1, 2])
+    cols = (
+        [1, 2]
+        if robot.is_planar and robot.axis_index[0] == 0
+        else ([0, 2] if robot.is_planar else [0, 1, 2])
+    )
     keys: list[IntArray] = []
     done = 0
     batch = 500_000
@@ -569,7 +584,9 @@ def workspace(
     history and the Richardson estimate ``2 M(h/2) − M(h)``.
     """
     if method == "auto":
-        method = "sampling" if (not robot.is_planar and robot.segments is not None) else "propagation"
+        method = (
+            "sampling" if (not robot.is_planar and robot.segments is not None) else "propagation"
+        )
     if method not in ("propagation", "sampling"):
         raise CommandError(f"method {method!r} is unknown; valid: auto, propagation, sampling")
     if converge is not None and not (0 < converge < 1):
@@ -653,7 +670,9 @@ def parse_compare(robot: Robot, spec: str) -> Robot:
     try:
         segs = [int(v) for v in s[4:].split(",") if v.strip()]
     except ValueError:
-        raise CommandError(f"--compare {spec!r}: segment sizes must be integers, e.g. tdr:3,3") from None
+        raise CommandError(
+            f"--compare {spec!r}: segment sizes must be integers, e.g. tdr:3,3"
+        ) from None
     if not segs or any(v < 1 for v in segs) or sum(segs) != robot.n_joints:
         raise CommandError(
             f"--compare {spec!r}: segment sizes must be >= 1 and add up to {robot.n_joints} joints"
@@ -693,10 +712,12 @@ def plot_workspaces(
 
     Spatial: three maximum projections (y-z, x-z, x-y) of each voxel set, overlaid.
     """
+    from pathlib import Path
+
     from matplotlib.colors import to_rgba
     from matplotlib.patches import Patch
 
-    from .plotting import pyplot, save
+    from .plotting import pyplot
 
     plt = pyplot()
     colours = list(colours) if colours else [colour_for(r) for r in results]
@@ -704,7 +725,9 @@ def plot_workspaces(
     dim = results[0].dim
     names = results[0].plane.split("-") if dim == 2 else ["x", "y", "z"]
     panels = [(0, 1)] if dim == 2 else [(1, 2), (0, 2), (0, 1)]
-    fig, axs = plt.subplots(1, len(panels), figsize=(6.0 * len(panels), 6.0), squeeze=False)
+    fig, axs = plt.subplots(
+        1, len(panels), figsize=(6.0 * len(panels), 7.0 if dim == 2 else 6.0), squeeze=False
+    )
     lo = np.min([r.cells.bbox_m()[0] for r in results], axis=0)
     hi = np.max([r.cells.bbox_m()[1] for r in results], axis=0)
     h = results[0].step_m
@@ -718,9 +741,19 @@ def plot_workspaces(
             img = np.zeros((*occ.shape, 4))
             img[occ] = to_rgba(colours[int(i)], alpha=0.85 if rank == 0 else 0.9)
             o = np.array(r.cells.origin) * r.step_m
-            ext = [o[ih] * 1e3, (o[ih] + occ.shape[0] * h) * 1e3, o[iv] * 1e3, (o[iv] + occ.shape[1] * h) * 1e3]
-            ax.imshow(np.transpose(img, (1, 0, 2)), origin="lower", extent=tuple(ext),
-                      interpolation="nearest", zorder=1 + rank)
+            ext = [
+                o[ih] * 1e3,
+                (o[ih] + occ.shape[0] * h) * 1e3,
+                o[iv] * 1e3,
+                (o[iv] + occ.shape[1] * h) * 1e3,
+            ]
+            ax.imshow(
+                np.transpose(img, (1, 0, 2)),
+                origin="lower",
+                extent=tuple(ext),
+                interpolation="nearest",
+                zorder=1 + rank,
+            )
         ax.set_xlim(lo[ih] * 1e3 - 2, hi[ih] * 1e3 + 2)
         ax.set_ylim(lo[iv] * 1e3 - 2, hi[iv] * 1e3 + 2)
         ax.set_aspect("equal")
@@ -734,13 +767,23 @@ def plot_workspaces(
     unit = "mm²" if dim == 2 else "mm³"
     scale = 1e6 if dim == 2 else 1e9
     handles = [
-        Patch(color=colours[i],
-              label=f"{labels[i]}: {mname} {results[i].measure * scale:.5g} {unit}")
+        Patch(
+            color=colours[i], label=f"{labels[i]}: {mname} {results[i].measure * scale:.5g} {unit}"
+        )
         for i in range(len(results))
     ]
-    axs[0][0].legend(handles=handles, loc="lower left", fontsize=9, framealpha=0.9)
+    from matplotlib.lines import Line2D
+
+    handles.append(Line2D([], [], marker="s", color="black", linestyle="none", label="base origin"))
     fig.suptitle(title or f"workspace, grid step {h * 1e3:g} mm")
-    save(fig, path)
+    fig.tight_layout(rect=(0, 0.03 + 0.045 * len(handles) if dim == 2 else 0.12, 1, 1))
+    fig.legend(
+        handles=handles, loc="lower center", ncol=1 if dim == 2 else 4, fontsize=9, framealpha=0.9
+    )
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
     return str(path)
 
 
@@ -758,15 +801,23 @@ def compare_report(
 ) -> dict[str, Any]:
     """The workspace of ``robot`` and of the TDRs ``specs`` (``tdr:3,3``), optionally a figure."""
     main = workspace(robot, step_m, progress=progress)
-    comps = [compare(main, workspace(parse_compare(robot, s), step_m, samples=samples, progress=progress), s)
-             for s in specs]
+    comps = [
+        compare(
+            main, workspace(parse_compare(robot, s), step_m, samples=samples, progress=progress), s
+        )
+        for s in specs
+    ]
     out: dict[str, Any] = {
         "robot": robot.name,
         "rtr": main.summary(),
         "compared": [
             {
                 "label": c.label,
-                **{k: v for k, v in c.result.summary().items() if k not in ("bbox_min_m", "bbox_max_m")},
+                **{
+                    k: v
+                    for k, v in c.result.summary().items()
+                    if k not in ("bbox_min_m", "bbox_max_m")
+                },
                 "fraction_of_rtr": c.fraction_of_rtr,
                 "inside_fraction": c.inside_fraction,
                 "cells_outside_rtr": c.cells_outside,
@@ -778,24 +829,44 @@ def compare_report(
         res = [main] + [c.result for c in comps]
         labels = [label_for(r) for r in res]
         out["plot"] = plot_workspaces(
-            res, labels, path,
+            res,
+            labels,
+            path,
             title=f"{robot.name}: workspaces, grid step {step_m * 1e3:g} mm",
         )
     return out
 
 
 def reproduce_workspace(
-    out_dir: Any, *, step_m: float = 1e-4, spatial_step_m: float | None = 1e-3, progress: Progress = None
+    out_dir: Any,
+    *,
+    step_m: float = 1e-4,
+    spatial_step_m: float | None = 1e-3,
+    progress: Progress = None,
 ) -> dict[str, Any]:
     """planar-6 (RTR, TDR [3, 3], TDR [2, 2, 2]) and optionally spatial-7 (RTR, TDR [4, 3], [3, 2, 2])."""
     from pathlib import Path
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    parts = [compare_report(Robot.load("planar-6"), ["tdr:3,3", "tdr:2,2,2"], step_m,
-                            str(out / "workspace-planar-6.png"), progress=progress)]
+    parts = [
+        compare_report(
+            Robot.load("planar-6"),
+            ["tdr:3,3", "tdr:2,2,2"],
+            step_m,
+            str(out / "workspace-planar-6.png"),
+            progress=progress,
+        )
+    ]
     if spatial_step_m is not None:
-        parts.append(compare_report(Robot.load("spatial-7"), ["tdr:4,3", "tdr:3,2,2"], spatial_step_m,
-                                    str(out / "workspace-spatial-7.png"), samples=4_000_000,
-                                    progress=progress))
+        parts.append(
+            compare_report(
+                Robot.load("spatial-7"),
+                ["tdr:4,3", "tdr:3,2,2"],
+                spatial_step_m,
+                str(out / "workspace-spatial-7.png"),
+                samples=4_000_000,
+                progress=progress,
+            )
+        )
     return {"parts": parts}

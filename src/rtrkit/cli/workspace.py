@@ -17,7 +17,9 @@ from ._common import console, err_console, get_robot, parse_length_m, print_json
 
 RobotArg = Annotated[
     str,
-    typer.Argument(help="preset name (paper-prototype, planar-6, planar-7, spatial-7) or robot YAML path"),
+    typer.Argument(
+        help="preset name (paper-prototype, planar-6, planar-7, spatial-7) or robot YAML path"
+    ),
 ]
 JsonOpt = Annotated[bool, typer.Option("--json", help="print JSON for machines")]
 
@@ -30,8 +32,14 @@ def progress_bar(description: str, *, enabled: bool = True) -> Iterator[Callable
         return
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-                  TimeElapsedColumn(), console=err_console, transient=True) as prog:
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}"),
+        TimeElapsedColumn(),
+        console=err_console,
+        transient=True,
+    ) as prog:
         task = prog.add_task(description, total=None)
 
         def update(done: int, total: int) -> None:
@@ -52,13 +60,36 @@ def _step(text: str | None, robot: Robot) -> float:
 @app.command("workspace")
 def workspace_cmd(
     robot: RobotArg,
-    compare: Annotated[list[str] | None, typer.Option("--compare", help="also compute a TDR of the same robot, e.g. tdr:3,3 (joints per segment); repeatable")] = None,
-    step: Annotated[str | None, typer.Option("--step", help="grid step (default 0.1mm planar, 1mm spatial)")] = None,
-    converge: Annotated[float | None, typer.Option("--converge", help="halve the step until the measure changes by less than this fraction, e.g. 0.005")] = None,
-    method: Annotated[str, typer.Option("--method", help="auto | propagation (the paper's lemma) | sampling (brute force)")] = "auto",
-    samples: Annotated[int, typer.Option("--samples", help="configurations for --method sampling")] = 2_000_000,
+    compare: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--compare",
+            help="also compute a TDR of the same robot, e.g. tdr:3,3 (joints per segment); repeatable",
+        ),
+    ] = None,
+    step: Annotated[
+        str | None, typer.Option("--step", help="grid step (default 0.1mm planar, 1mm spatial)")
+    ] = None,
+    converge: Annotated[
+        float | None,
+        typer.Option(
+            "--converge",
+            help="halve the step until the measure changes by less than this fraction, e.g. 0.005",
+        ),
+    ] = None,
+    method: Annotated[
+        str,
+        typer.Option(
+            "--method", help="auto | propagation (the paper's lemma) | sampling (brute force)"
+        ),
+    ] = "auto",
+    samples: Annotated[
+        int, typer.Option("--samples", help="configurations for --method sampling")
+    ] = 2_000_000,
     seed: Annotated[int, typer.Option("--seed", help="random seed for sampling")] = 0,
-    plot: Annotated[Path | None, typer.Option("--plot", help="write the overlaid workspace figure")] = None,
+    plot: Annotated[
+        Path | None, typer.Option("--plot", help="write the overlaid workspace figure")
+    ] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Reachable workspace (area planar, volume spatial) on a grid, with TDR comparisons.
@@ -73,18 +104,24 @@ def workspace_cmd(
     others = [(spec, ws.parse_compare(rb, spec)) for spec in (compare or [])]
     results = []
     with progress_bar(f"workspace {rb.name}", enabled=not as_json) as upd:
-        main = ws.workspace(rb, h, method=method, samples=samples, seed=seed, converge=converge, progress=upd)
+        main = ws.workspace(
+            rb, h, method=method, samples=samples, seed=seed, converge=converge, progress=upd
+        )
         results.append(main)
         comps = []
         for spec, orb in others:
             m2 = method if (method != "propagation" or orb.is_planar) else "auto"
-            res = ws.workspace(orb, main.step_m, method=m2, samples=samples, seed=seed, progress=upd)
+            res = ws.workspace(
+                orb, main.step_m, method=m2, samples=samples, seed=seed, progress=upd
+            )
             comps.append(ws.compare(main, res, spec))
     out = main.summary()
     out["compared"] = [
         {
             "label": c.label,
-            **{k: v for k, v in c.result.summary().items() if k not in ("bbox_min_m", "bbox_max_m")},
+            **{
+                k: v for k, v in c.result.summary().items() if k not in ("bbox_min_m", "bbox_max_m")
+            },
             "fraction_of_rtr": c.fraction_of_rtr,
             "inside_fraction": c.inside_fraction,
             "cells_outside_rtr": c.cells_outside,
@@ -93,8 +130,12 @@ def workspace_cmd(
     ]
     if plot is not None:
         labels = [ws.label_for(main)] + [ws.label_for(c.result) for c in comps]
-        out["plot"] = ws.plot_workspaces([main] + [c.result for c in comps], labels, str(plot),
-                                         title=f"{rb.name}: workspace (grid step {main.step_m * 1e3:g} mm)")
+        out["plot"] = ws.plot_workspaces(
+            [main] + [c.result for c in comps],
+            labels,
+            str(plot),
+            title=f"{rb.name}: workspace (grid step {main.step_m * 1e3:g} mm)",
+        )
     if as_json:
         print_json(out)
         return
@@ -104,30 +145,64 @@ def workspace_cmd(
 def _print_workspace(main: Any, comps: list[Any], out: dict[str, Any]) -> None:
     planar = main.dim == 2
     unit, scale = ("mm²", 1e6) if planar else ("mm³", 1e9)
-    rows = [(main.kind, main.measure * scale, main.cells.cells, 1.0, "-", main.method, main.seconds)]
+    rows = [
+        (main.kind, main.measure * scale, main.cells.cells, 1.0, "-", main.method, main.seconds)
+    ]
     for c in comps:
-        rows.append((c.result.kind, c.result.measure * scale, c.result.cells.cells, c.fraction_of_rtr,
-                     c.inside_fraction, c.result.method, c.result.seconds))
+        rows.append(
+            (
+                c.result.kind,
+                c.result.measure * scale,
+                c.result.cells.cells,
+                c.fraction_of_rtr,
+                c.inside_fraction,
+                c.result.method,
+                c.result.seconds,
+            )
+        )
     name = "area" if planar else "volume"
-    console.print(table(
-        f"{main.robot}: workspace, grid step {main.step_m * 1e3:g} mm ({main.plane})",
-        ["robot", f"{name} ({unit})", "cells", "fraction of RTR", "inside RTR", "method", "seconds"], rows))
+    console.print(
+        table(
+            f"{main.robot}: workspace, grid step {main.step_m * 1e3:g} mm ({main.plane})",
+            [
+                "robot",
+                f"{name} ({unit})",
+                "cells",
+                "fraction of RTR",
+                "inside RTR",
+                "method",
+                "seconds",
+            ],
+            rows,
+        )
+    )
     lo, hi = main.cells.bbox_m()
-    console.print("bounding box: " + " × ".join(
-        f"[{a * 1e3:.4g}, {b * 1e3:.4g}]" for a, b in zip(lo, hi, strict=True)) + " mm")
+    console.print(
+        "bounding box: "
+        + " × ".join(f"[{a * 1e3:.4g}, {b * 1e3:.4g}]" for a, b in zip(lo, hi, strict=True))
+        + " mm"
+    )
     if main.history:
-        console.print("refinements: " + ", ".join(f"{s * 1e3:g} mm → {v * scale:.6g}" for s, v in main.history)
-                      + f"; last change {main.rel_change:.3%}, extrapolated {main.extrapolated * scale:.6g} {unit}")
+        console.print(
+            "refinements: "
+            + ", ".join(f"{s * 1e3:g} mm → {v * scale:.6g}" for s, v in main.history)
+            + f"; last change {main.rel_change:.3%}, extrapolated {main.extrapolated * scale:.6g} {unit}"
+        )
     if "plot" in out:
         console.print(f"figure: {out['plot']}")
 
 
 @reproduce_app.command("workspace")
 def reproduce_workspace(
-    out: Annotated[Path, typer.Option("--out", help="output folder for the figures")] = Path("rtr-reproduce"),
+    out: Annotated[Path, typer.Option("--out", help="output folder for the figures")] = Path(
+        "rtr-reproduce"
+    ),
     step: Annotated[str, typer.Option("--step", help="planar grid step")] = "0.1mm",
     spatial_step: Annotated[str, typer.Option("--spatial-step", help="spatial voxel step")] = "1mm",
-    spatial: Annotated[bool, typer.Option("--spatial/--no-spatial", help="also the spatial volume table and figure")] = True,
+    spatial: Annotated[
+        bool,
+        typer.Option("--spatial/--no-spatial", help="also the spatial volume table and figure"),
+    ] = True,
     as_json: JsonOpt = False,
 ) -> None:
     """The paper's workspace figure: planar-6, 2-segment and 3-segment TDRs inside the RTR."""
@@ -141,13 +216,33 @@ def reproduce_workspace(
         print_json(data)
         return
     for part in data["parts"]:
-        unit, scale, name = ("mm²", 1e6, "area_m2") if "area_m2" in part["rtr"] else ("mm³", 1e9, "volume_m3")
+        unit, scale, name = (
+            ("mm²", 1e6, "area_m2") if "area_m2" in part["rtr"] else ("mm³", 1e9, "volume_m3")
+        )
         rows = [(part["rtr"]["kind"], part["rtr"][name] * scale, 1.0, "-", part["rtr"]["method"])]
         for c in part["compared"]:
-            rows.append((c["kind"], c[name] * scale, c["fraction_of_rtr"], c["inside_fraction"], c["method"]))
-        console.print(table(f"{part['robot']}: workspace, step {part['rtr']['step_m'] * 1e3:g} mm",
-                            ["robot", f"{name.split('_')[0]} ({unit})", "fraction of RTR", "inside RTR", "method"],
-                            rows))
+            rows.append(
+                (
+                    c["kind"],
+                    c[name] * scale,
+                    c["fraction_of_rtr"],
+                    c["inside_fraction"],
+                    c["method"],
+                )
+            )
+        console.print(
+            table(
+                f"{part['robot']}: workspace, step {part['rtr']['step_m'] * 1e3:g} mm",
+                [
+                    "robot",
+                    f"{name.split('_')[0]} ({unit})",
+                    "fraction of RTR",
+                    "inside RTR",
+                    "method",
+                ],
+                rows,
+            )
+        )
         console.print(f"figure: {part['plot']}")
 
 
@@ -161,7 +256,9 @@ def _fmt_pct(v: float) -> str:
 def _parse_target(text: str) -> tuple[float, float, float]:
     parts = [p for p in text.replace(" ", "").split(",") if p]
     if len(parts) != 3:
-        raise CommandError(f"--target {text!r}: give X,Y,Z in the base frame, e.g. 0,-20mm,20mm (bare numbers: metres)")
+        raise CommandError(
+            f"--target {text!r}: give X,Y,Z in the base frame, e.g. 0,-20mm,20mm (bare numbers: metres)"
+        )
     x, y, z = (parse_length_m(p, what="--target") for p in parts)
     return x, y, z
 
@@ -177,27 +274,59 @@ def _parse_floats(text: str, what: str) -> list[float]:
     try:
         return [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
-        raise CommandError(f"{what} {text!r}: give fractions of the length, e.g. 0.33,0.47,0.2") from None
+        raise CommandError(
+            f"{what} {text!r}: give fractions of the length, e.g. 0.33,0.47,0.2"
+        ) from None
 
 
 def _interval_rows(res: Any) -> list[tuple[Any, ...]]:
     import numpy as np
 
-    rows = [(k + 1, float(np.degrees(lo)), float(np.degrees(hi)), float(np.degrees(hi - lo)))
-            for k, (lo, hi) in enumerate(res.intervals_rad)]
+    rows = [
+        (k + 1, float(np.degrees(lo)), float(np.degrees(hi)), float(np.degrees(hi - lo)))
+        for k, (lo, hi) in enumerate(res.intervals_rad)
+    ]
     return rows
 
 
 @app.command("dexterity")
 def dexterity_cmd(
     robot: RobotArg,
-    target: Annotated[str, typer.Option("--target", help="target X,Y,Z in the base frame (metres, or with mm); planar robots: x = 0")],
-    divisions: Annotated[str | None, typer.Option("--divisions", help="k-division RTR: joints per division, e.g. 2,2,2")] = None,
-    ratios: Annotated[str | None, typer.Option("--ratios", help="continuous divisions: length fractions, e.g. 0.33,0.47,0.2")] = None,
-    method: Annotated[str, typer.Option("--method", help="auto | analytic (3 one-joint divisions) | contour")] = "auto",
-    resolution: Annotated[float | None, typer.Option("--resolution", help="grid of the inner angles, degrees (default 0.5 for 3 angles, 4 for more)")] = None,
-    outer_resolution: Annotated[float | None, typer.Option("--outer-resolution", help="grid of the outer angles (more than 3), degrees (default 8)")] = None,
-    plot: Annotated[Path | None, typer.Option("--plot", help="write the service-arc figure with example postures")] = None,
+    target: Annotated[
+        str,
+        typer.Option(
+            "--target",
+            help="target X,Y,Z in the base frame (metres, or with mm); planar robots: x = 0",
+        ),
+    ],
+    divisions: Annotated[
+        str | None,
+        typer.Option("--divisions", help="k-division RTR: joints per division, e.g. 2,2,2"),
+    ] = None,
+    ratios: Annotated[
+        str | None,
+        typer.Option("--ratios", help="continuous divisions: length fractions, e.g. 0.33,0.47,0.2"),
+    ] = None,
+    method: Annotated[
+        str, typer.Option("--method", help="auto | analytic (3 one-joint divisions) | contour")
+    ] = "auto",
+    resolution: Annotated[
+        float | None,
+        typer.Option(
+            "--resolution",
+            help="grid of the inner angles, degrees (default 0.5 for 3 angles, 4 for more)",
+        ),
+    ] = None,
+    outer_resolution: Annotated[
+        float | None,
+        typer.Option(
+            "--outer-resolution", help="grid of the outer angles (more than 3), degrees (default 8)"
+        ),
+    ] = None,
+    plot: Annotated[
+        Path | None,
+        typer.Option("--plot", help="write the service-arc figure with example postures"),
+    ] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """D_p at a target: the service arc (intervals of tip heading) of a planar robot.
@@ -211,28 +340,50 @@ def dexterity_cmd(
     tgt = _parse_target(target)
     divs = _parse_ints(divisions, "--divisions") if divisions else None
     rats = _parse_floats(ratios, "--ratios") if ratios else None
-    m = len(divs) if divs else (len(rats) if rats else (len(rb.segments) if rb.segments else rb.n_joints))
+    m = (
+        len(divs)
+        if divs
+        else (len(rats) if rats else (len(rb.segments) if rb.segments else rb.n_joints))
+    )
     r_in, r_out = dx._default_res(m)
     with progress_bar(f"dexterity {rb.name}", enabled=not as_json) as upd:
-        res = dx.dexterity(rb, tgt, divisions=divs, ratios=rats, method=method,
-                           resolution_deg=resolution or r_in, outer_resolution_deg=outer_resolution or r_out,
-                           progress=upd)
+        res = dx.dexterity(
+            rb,
+            tgt,
+            divisions=divs,
+            ratios=rats,
+            method=method,
+            resolution_deg=resolution or r_in,
+            outer_resolution_deg=outer_resolution or r_out,
+            progress=upd,
+        )
     out = res.summary()
     if plot is not None:
         out["plot"] = dx.plot_service_arc([res], rb, str(plot))
     if as_json:
         print_json(out)
         return
-    console.print(table(
-        f"{rb.name} ({res.description}): service arc at Q = ({tgt[0] * 1e3:g}, {tgt[1] * 1e3:g}, {tgt[2] * 1e3:g}) mm",
-        ["arc", "from_deg", "to_deg", "width_deg"], _interval_rows(res)))
+    console.print(
+        table(
+            f"{rb.name} ({res.description}): service arc at Q = ({tgt[0] * 1e3:g}, {tgt[1] * 1e3:g}, {tgt[2] * 1e3:g}) mm",
+            ["arc", "from_deg", "to_deg", "width_deg"],
+            _interval_rows(res),
+        )
+    )
     if res.independent_angles < 3:
         import numpy as np
 
-        console.print("directions (deg): " + (", ".join(f"{v:.4f}" for v in np.degrees(res.directions_rad)) or "none: unreachable"))
-    console.print(f"D_p = {100 * res.dexterity:.3f} %   method {res.method}, {res.independent_angles} independent angles, "
-                  f"resolution {out['resolution_deg']:g}°, residual {res.residual_m:.2g} m, {res.seconds:.2f} s")
-    console.print("heading: tip z axis from base +z, positive toward -y (sum of joint angles)", style="dim")
+        console.print(
+            "directions (deg): "
+            + (", ".join(f"{v:.4f}" for v in np.degrees(res.directions_rad)) or "none: unreachable")
+        )
+    console.print(
+        f"D_p = {100 * res.dexterity:.3f} %   method {res.method}, {res.independent_angles} independent angles, "
+        f"resolution {out['resolution_deg']:g}°, residual {res.residual_m:.2g} m, {res.seconds:.2f} s"
+    )
+    console.print(
+        "heading: tip z axis from base +z, positive toward -y (sum of joint angles)", style="dim"
+    )
     if plot is not None:
         console.print(f"figure: {out['plot']}")
 
@@ -240,12 +391,22 @@ def dexterity_cmd(
 @app.command("dexterity-map")
 def dexterity_map_cmd(
     robot: RobotArg,
-    target: Annotated[str, typer.Option("--target", help="target X,Y,Z in the base frame (x = 0)")] = "0,-10mm,30mm",
-    divisions: Annotated[int, typer.Option("--divisions", help="number of continuous divisions")] = 3,
-    samples: Annotated[int, typer.Option("--samples", help="ratio samples, uniform on the simplex")] = 2000,
+    target: Annotated[
+        str, typer.Option("--target", help="target X,Y,Z in the base frame (x = 0)")
+    ] = "0,-10mm,30mm",
+    divisions: Annotated[
+        int, typer.Option("--divisions", help="number of continuous divisions")
+    ] = 3,
+    samples: Annotated[
+        int, typer.Option("--samples", help="ratio samples, uniform on the simplex")
+    ] = 2000,
     seed: Annotated[int, typer.Option("--seed")] = 0,
-    resolution: Annotated[float, typer.Option("--resolution", help="inner angle grid, degrees")] = 2.0,
-    plot: Annotated[Path | None, typer.Option("--plot", help="write the simplex colour map (3 divisions)")] = None,
+    resolution: Annotated[
+        float, typer.Option("--resolution", help="inner angle grid, degrees")
+    ] = 2.0,
+    plot: Annotated[
+        Path | None, typer.Option("--plot", help="write the simplex colour map (3 divisions)")
+    ] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """D_p over sampled division-length ratios (continuous, constant-curvature divisions)."""
@@ -254,8 +415,15 @@ def dexterity_map_cmd(
     rb = get_robot(robot)
     tgt = _parse_target(target)
     with progress_bar("dexterity map", enabled=not as_json) as upd:
-        dm = dx.dexterity_map(rb, tgt, divisions=divisions, samples=samples, seed=seed,
-                              resolution_deg=resolution, progress=upd)
+        dm = dx.dexterity_map(
+            rb,
+            tgt,
+            divisions=divisions,
+            samples=samples,
+            seed=seed,
+            resolution_deg=resolution,
+            progress=upd,
+        )
     out = dm.summary()
     if plot is not None:
         out["plot"] = dx.plot_dexterity_map(dm, str(plot))
@@ -265,23 +433,35 @@ def dexterity_map_cmd(
         print_json(out)
         return
     best, dbest = dm.best
-    console.print(table(f"{rb.name}: D_p over {samples} ratios of {divisions} divisions", ["field", "value"], [
-        ("target (mm)", ", ".join(f"{v * 1e3:g}" for v in tgt)),
-        ("max D_p", f"{100 * dbest:.3f} %"),
-        ("at ratios", ":".join(f"{v:.3f}" for v in best)),
-        ("mean D_p", f"{100 * out['mean_dexterity']:.3f} %"),
-        ("ratios that reach the target", f"{100 * out['reachable_fraction']:.1f} %"),
-        ("seconds", f"{dm.seconds:.2f}"),
-    ]))
+    console.print(
+        table(
+            f"{rb.name}: D_p over {samples} ratios of {divisions} divisions",
+            ["field", "value"],
+            [
+                ("target (mm)", ", ".join(f"{v * 1e3:g}" for v in tgt)),
+                ("max D_p", f"{100 * dbest:.3f} %"),
+                ("at ratios", ":".join(f"{v:.3f}" for v in best)),
+                ("mean D_p", f"{100 * out['mean_dexterity']:.3f} %"),
+                ("ratios that reach the target", f"{100 * out['reachable_fraction']:.1f} %"),
+                ("seconds", f"{dm.seconds:.2f}"),
+            ],
+        )
+    )
     if plot is not None:
         console.print(f"figure: {out['plot']}")
 
 
 @reproduce_app.command("dexterity")
 def reproduce_dexterity(
-    out: Annotated[Path, typer.Option("--out", help="output folder for the figures")] = Path("rtr-reproduce"),
-    target: Annotated[str, typer.Option("--target", help="the target (the paper's 'target 3' is not given)")] = "0,-10mm,30mm",
-    max_divisions: Annotated[int, typer.Option("--max-divisions", help="table of max D_p for 3..this")] = 6,
+    out: Annotated[Path, typer.Option("--out", help="output folder for the figures")] = Path(
+        "rtr-reproduce"
+    ),
+    target: Annotated[
+        str, typer.Option("--target", help="the target (the paper's 'target 3' is not given)")
+    ] = "0,-10mm,30mm",
+    max_divisions: Annotated[
+        int, typer.Option("--max-divisions", help="table of max D_p for 3..this")
+    ] = 6,
     as_json: JsonOpt = False,
 ) -> None:
     """The paper's dexterity analyses: 3-link TDR vs 3-division RTR, the ratio map, max D_p vs divisions."""
@@ -293,17 +473,38 @@ def reproduce_dexterity(
     if as_json:
         print_json(data)
         return
-    console.print(table("comparison at three targets: 3-link 2-segment TDR vs 3-division RTR (planar-3)",
-                        ["target (mm)", "TDR D_p", "TDR directions (deg)", "RTR D_p", "RTR arcs"],
-                        [(", ".join(f"{v * 1e3:g}" for v in c["target_m"][1:]), _fmt_pct(c["tdr"]["dexterity"]),
-                          ", ".join(f"{v:.1f}" for v in c["tdr"]["directions_deg"]) or "-",
-                          _fmt_pct(c["rtr"]["dexterity"]), len(c["rtr"]["intervals_deg"]))
-                         for c in data["comparison"]]))
-    console.print(table(f"maximum D_p over division ratios at Q = {data['target_m']} m (planar-6, continuous divisions)",
-                        ["divisions", "max D_p", "paper", "best ratios", "seconds"],
-                        [(r["divisions"], _fmt_pct(r["max_dexterity"]), r.get("paper", "-"),
-                          ":".join(f"{v:.3f}" for v in r["best_ratios"]), f"{r['seconds']:.1f}")
-                         for r in data["max_table"]]))
+    console.print(
+        table(
+            "comparison at three targets: 3-link 2-segment TDR vs 3-division RTR (planar-3)",
+            ["target (mm)", "TDR D_p", "TDR directions (deg)", "RTR D_p", "RTR arcs"],
+            [
+                (
+                    ", ".join(f"{v * 1e3:g}" for v in c["target_m"][1:]),
+                    _fmt_pct(c["tdr"]["dexterity"]),
+                    ", ".join(f"{v:.1f}" for v in c["tdr"]["directions_deg"]) or "-",
+                    _fmt_pct(c["rtr"]["dexterity"]),
+                    len(c["rtr"]["intervals_deg"]),
+                )
+                for c in data["comparison"]
+            ],
+        )
+    )
+    console.print(
+        table(
+            f"maximum D_p over division ratios at Q = {data['target_m']} m (planar-6, continuous divisions)",
+            ["divisions", "max D_p", "paper", "best ratios", "seconds"],
+            [
+                (
+                    r["divisions"],
+                    _fmt_pct(r["max_dexterity"]),
+                    r.get("paper", "-"),
+                    ":".join(f"{v:.3f}" for v in r["best_ratios"]),
+                    f"{r['seconds']:.1f}",
+                )
+                for r in data["max_table"]
+            ],
+        )
+    )
     for k in ("comparison_plot", "map_plot", "examples_plot"):
         console.print(f"figure: {data[k]}")
 
@@ -323,7 +524,9 @@ def _parse_range(text: str, what: str) -> list[float]:
         try:
             n = int(parts[2])
         except ValueError:
-            raise CommandError(f"{what} {text!r}: the count {parts[2]!r} is not an integer") from None
+            raise CommandError(
+                f"{what} {text!r}: the count {parts[2]!r} is not an integer"
+            ) from None
         if n < 1:
             raise CommandError(f"{what} {text!r}: the count must be >= 1")
         return [float(v) for v in np.linspace(a, b, n)]
@@ -339,12 +542,28 @@ def _scheduler(scheduler: str | None, serial: bool) -> str:
 @app.command("atlas")
 def atlas_cmd(
     robot: RobotArg,
-    y: Annotated[str, typer.Option("--y", help="target y values: start:stop:count or a list")] = "-40mm:0mm:5",
-    z: Annotated[str, typer.Option("--z", help="target z values: start:stop:count or a list")] = "0mm:50mm:6",
-    divisions: Annotated[str, typer.Option("--divisions", help="division counts, e.g. 3,4,5,6")] = "3,4,5,6",
-    mode: Annotated[str, typer.Option("--mode", help="equal (equal continuous divisions) | joints (equal joint counts)")] = "equal",
-    scheduler: Annotated[str | None, typer.Option("--scheduler", help="Dask scheduler address (default: a local cluster)")] = None,
-    serial: Annotated[bool, typer.Option("--serial", help="run in this process, without Dask")] = False,
+    y: Annotated[
+        str, typer.Option("--y", help="target y values: start:stop:count or a list")
+    ] = "-40mm:0mm:5",
+    z: Annotated[
+        str, typer.Option("--z", help="target z values: start:stop:count or a list")
+    ] = "0mm:50mm:6",
+    divisions: Annotated[
+        str, typer.Option("--divisions", help="division counts, e.g. 3,4,5,6")
+    ] = "3,4,5,6",
+    mode: Annotated[
+        str,
+        typer.Option(
+            "--mode", help="equal (equal continuous divisions) | joints (equal joint counts)"
+        ),
+    ] = "equal",
+    scheduler: Annotated[
+        str | None,
+        typer.Option("--scheduler", help="Dask scheduler address (default: a local cluster)"),
+    ] = None,
+    serial: Annotated[
+        bool, typer.Option("--serial", help="run in this process, without Dask")
+    ] = False,
     workers: Annotated[int | None, typer.Option("--workers", help="local cluster workers")] = None,
     as_json: JsonOpt = False,
 ) -> None:
@@ -355,27 +574,51 @@ def atlas_cmd(
     ys, zs = _parse_range(y, "--y"), _parse_range(z, "--z")
     ks = _parse_ints(divisions, "--divisions")
     with progress_bar("atlas", enabled=not as_json) as upd:
-        at = dexterity_atlas(rb, ys, zs, ks, mode=mode, scheduler=_scheduler(scheduler, serial),
-                             workers=workers, progress=upd)
+        at = dexterity_atlas(
+            rb,
+            ys,
+            zs,
+            ks,
+            mode=mode,
+            scheduler=_scheduler(scheduler, serial),
+            workers=workers,
+            progress=upd,
+        )
     if as_json:
         print_json(at.summary())
         return
     for i, k in enumerate(at.divisions):
-        rows = [(f"{zs[j] * 1e3:g}", *[_fmt_pct(float(at.dexterity[i, a, j])) for a in range(len(ys))])
-                for j in range(len(zs) - 1, -1, -1)]
-        console.print(table(f"{rb.name}: D_p, {k} divisions ({mode}); columns y (mm), rows z (mm)",
-                            ["z \\ y"] + [f"{v * 1e3:g}" for v in ys], rows))
+        rows = [
+            (f"{zs[j] * 1e3:g}", *[_fmt_pct(float(at.dexterity[i, a, j])) for a in range(len(ys))])
+            for j in range(len(zs) - 1, -1, -1)
+        ]
+        console.print(
+            table(
+                f"{rb.name}: D_p, {k} divisions ({mode}); columns y (mm), rows z (mm)",
+                ["z \\ y"] + [f"{v * 1e3:g}" for v in ys],
+                rows,
+            )
+        )
 
 
 @app.command("design-sweep")
 def design_sweep_cmd(
-    robot: Annotated[str, typer.Argument(help="robot whose stiffness and hole radius are kept")] = "planar-6",
+    robot: Annotated[
+        str, typer.Argument(help="robot whose stiffness and hole radius are kept")
+    ] = "planar-6",
     joints: Annotated[str, typer.Option("--joints", help="joint counts, e.g. 4,6,8")] = "4,6,8",
-    limit: Annotated[str, typer.Option("--limit", help="joint ranges ± in degrees, e.g. 45,54,60")] = "45,54,60",
+    limit: Annotated[
+        str, typer.Option("--limit", help="joint ranges ± in degrees, e.g. 45,54,60")
+    ] = "45,54,60",
     pitch: Annotated[str, typer.Option("--pitch", help="link pitches, e.g. 8mm,10mm")] = "10mm",
     step: Annotated[str, typer.Option("--step", help="grid step")] = "0.4mm",
-    scheduler: Annotated[str | None, typer.Option("--scheduler", help="Dask scheduler address (default: a local cluster)")] = None,
-    serial: Annotated[bool, typer.Option("--serial", help="run in this process, without Dask")] = False,
+    scheduler: Annotated[
+        str | None,
+        typer.Option("--scheduler", help="Dask scheduler address (default: a local cluster)"),
+    ] = None,
+    serial: Annotated[
+        bool, typer.Option("--serial", help="run in this process, without Dask")
+    ] = False,
     workers: Annotated[int | None, typer.Option("--workers", help="local cluster workers")] = None,
     as_json: JsonOpt = False,
 ) -> None:
@@ -387,11 +630,32 @@ def design_sweep_cmd(
     lims = _parse_floats(limit, "--limit")
     ps = [parse_length_m(p, what="--pitch") for p in pitch.split(",") if p.strip()]
     with progress_bar("design sweep", enabled=not as_json) as upd:
-        rows = design_sweep(rb, ns, lims, ps, step_m=parse_length_m(step, what="--step"),
-                            scheduler=_scheduler(scheduler, serial), workers=workers, progress=upd)
+        rows = design_sweep(
+            rb,
+            ns,
+            lims,
+            ps,
+            step_m=parse_length_m(step, what="--step"),
+            scheduler=_scheduler(scheduler, serial),
+            workers=workers,
+            progress=upd,
+        )
     if as_json:
         print_json({"rows": rows})
         return
-    console.print(table("workspace area over designs (planar RTR)", ["joints", "limit_deg", "pitch_mm", "area_mm2", "length_mm"],
-                        [(r["n_joints"], r["limit_deg"], r["pitch_m"] * 1e3, r["area_m2"] * 1e6, r["length_m"] * 1e3)
-                         for r in rows]))
+    console.print(
+        table(
+            "workspace area over designs (planar RTR)",
+            ["joints", "limit_deg", "pitch_mm", "area_mm2", "length_mm"],
+            [
+                (
+                    r["n_joints"],
+                    r["limit_deg"],
+                    r["pitch_m"] * 1e3,
+                    r["area_m2"] * 1e6,
+                    r["length_m"] * 1e3,
+                )
+                for r in rows
+            ],
+        )
+    )
