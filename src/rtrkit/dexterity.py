@@ -128,7 +128,7 @@ class Division:
         _, d, _ = self._table()
         return float(d[0]), float(d[-1])
 
-    def solve_last(self, delta: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    def solve_last(self, delta: FloatArray) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
         """For chord directions ``delta`` (relative to the start heading): angle, chord length,
         and whether ``delta`` lies in the extended range (the caller checks ``|q| <= qmax``)."""
         lo, hi = self.direction_range()
@@ -418,7 +418,7 @@ def _contour_cells(divs, base, target, oc, ga, gb, f, valid, delta, br, keep):  
         e = (fa > 0) != (fb > 0)
         a0, a1 = ga[ia], ga[ib]
         b0, b1 = gb[ja], gb[jb]
-        t, hd, qq, rr = _refine_edge(divs, base, target, oc[o], a0, a1, b0, b1, fa, fb, br)
+        _, hd, qq, rr = _refine_edge(divs, base, target, oc[o], a0, a1, b0, b1, fa, fb, br)
         heads.append(hd)
         has.append(e)
         pts.append(qq)
@@ -614,7 +614,7 @@ def _finite_directions(
             & (np.abs(np.diff(delta)) < math.pi / 2)
         )
         for k in np.flatnonzero(ok):
-            a, b, fa, fb = ga[k], ga[k + 1], f[k], f[k + 1]
+            a, b, fa = ga[k], ga[k + 1], f[k]
             for _ in range(60):  # bisection to machine precision
                 mid = 0.5 * (a + b)
                 e2, z2, p2 = _advance(
@@ -624,7 +624,7 @@ def _finite_directions(
                 if (fm > 0) == (fa > 0):
                     a, fa = mid, fm
                 else:
-                    b, fb = mid, fm
+                    b = mid
             e2, z2, p2 = _advance(
                 divs[0], np.array([base[0]]), np.array([base[1]]), np.zeros(1), np.array([a])
             )
@@ -1058,7 +1058,7 @@ def dexterity_map(
     out = np.zeros(samples)
     t0 = time.perf_counter()
     for i, r in enumerate(ratios):
-        divs = divisions_from_ratios(robot, r)
+        divs = divisions_from_ratios(robot, list(r))
         _, iv, _, _, _, _ = dexterity_of_divisions(
             divs,
             (0.0, robot.d3),
@@ -1137,7 +1137,7 @@ def max_dexterity(
         if key in cache:
             return cache[key]
         evals += 1
-        divs = divisions_from_ratios(robot, r)
+        divs = divisions_from_ratios(robot, list(r))
         _, iv, _, _, _, _ = dexterity_of_divisions(
             divs, (0.0, robot.d3), (ty, tz), resolution_deg=res[0], outer_resolution_deg=res[1]
         )
@@ -1308,7 +1308,7 @@ def plot_service_arc(
                 ax.plot(pts[:, 0], pts[:, 1], color="#d62728", lw=1.5, ls="--", alpha=0.8)
         cmap = plt.get_cmap("plasma")
         ex = _example_postures(res, postures)
-        for j, (q, phi) in enumerate(ex):
+        for j, (q, head) in enumerate(ex):
             pts = backbone_yz(res.divisions, robot.d3, q) * 1e3
             c = cmap(0.15 + 0.7 * j / max(len(ex) - 1, 1))
             ax.plot(
@@ -1317,7 +1317,7 @@ def plot_service_arc(
                 color=c,
                 lw=2,
                 alpha=0.9,
-                label=f"posture, heading {math.degrees(_wrap(np.array(phi))):.1f}°",
+                label=f"posture, heading {math.degrees(_wrap(np.array(head))):.1f}°",
             )
             if res.divisions and res.divisions[0].kind == "joints":
                 ax.plot(pts[2:-1, 0], pts[2:-1, 1], "o", color=c, markersize=3.5)
@@ -1415,7 +1415,7 @@ PAPER_MAX_DP = {3: 21.85, 4: 55.72, 5: 61.50, 6: 66.75}
 def split_seeds(ratios: FloatArray) -> list[list[float]]:
     """Each division of ``ratios`` split in half in turn: k + 1 divisions that contain the k."""
     r = list(np.asarray(ratios, dtype=float))
-    return [r[:i] + [r[i] / 2, r[i] / 2] + r[i + 1 :] for i in range(len(r))]
+    return [[*r[:i], r[i] / 2, r[i] / 2, *r[i + 1 :]] for i in range(len(r))]
 
 
 def planar3(robot: Robot | None = None) -> Robot:

@@ -100,7 +100,7 @@ class CellSet:
         return np.argwhere(self.occupied) + np.array(self.origin, dtype=np.int64)
 
     def centres_m(self) -> FloatArray:
-        return (self.indices() + 0.5) * self.step_m
+        return np.asarray((self.indices() + 0.5) * self.step_m, dtype=np.float64)
 
 
 def overlap_cells(a: CellSet, b: CellSet) -> int:
@@ -766,7 +766,7 @@ def plot_workspaces(
     mname = "area" if dim == 2 else "volume"
     unit = "mm²" if dim == 2 else "mm³"
     scale = 1e6 if dim == 2 else 1e9
-    handles = [
+    handles: list[Any] = [
         Patch(
             color=colours[i], label=f"{labels[i]}: {mname} {results[i].measure * scale:.5g} {unit}"
         )
