@@ -220,3 +220,34 @@ def test_cli_dexterity_map(tmp_path, capsys) -> None:  # type: ignore[no-untyped
     out = json.loads(capsys.readouterr().out)
     assert out["samples"] == 60 and len(out["dexterity_values"]) == 60
     assert png.stat().st_size > 10_000
+
+
+def test_spatial_service_ball() -> None:
+    from rtrkit.dexterity import spatial_dexterity
+    from rtrkit.kinematics import tip_transform
+
+    rb = Robot.load("spatial-7")
+    target = (0.005, -0.01, 0.05)
+    small = spatial_dexterity(rb, target, samples=20_000, seed=1)
+    big = spatial_dexterity(rb, target, samples=60_000, seed=1)
+    assert 0 < small.dexterity <= big.dexterity < 1  # the sampled area grows with the samples
+    # every solution reaches Q through the 4×4 reference kinematics (tol 1e-10 m in the solver)
+    tt = tip_transform(rb, big.solutions[::50])
+    assert np.abs(tt[:, :3, 3] - np.array(target)).max() < 1e-9
+    assert np.allclose(tt[:, :3, 2], big.directions[::50], atol=1e-12)
+    assert np.all(np.abs(big.solutions) <= np.asarray(rb.limit_rad) + 1e-12)
+    # nearly stretched out, the tip can only point close to +z: a small cap
+    reach = rb.total_length_m
+    near_top = spatial_dexterity(rb, (0.0, 0.0, 0.995 * reach), samples=20_000, seed=2)
+    assert near_top.converged > 0
+    assert near_top.directions[:, 2].min() > math.cos(math.radians(30))
+    assert near_top.dexterity < 0.02
+
+
+def test_cli_spatial_dexterity(capsys) -> None:  # type: ignore[no-untyped-def]
+    assert (
+        run(["dexterity", "spatial-7", "--target", "5mm,-10mm,50mm", "--samples", "5000", "--json"])
+        == 0
+    )
+    out = json.loads(capsys.readouterr().out)
+    assert 0 < out["dexterity"] < 1 and out["solutions"] > 0 and out["area_sr"] > 0

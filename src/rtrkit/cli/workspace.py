@@ -327,9 +327,16 @@ def dexterity_cmd(
         Path | None,
         typer.Option("--plot", help="write the service-arc figure with example postures"),
     ] = None,
+    samples: Annotated[
+        int, typer.Option("--samples", help="spatial robots: inverse-kinematics samples")
+    ] = 200_000,
+    bin_deg: Annotated[
+        float, typer.Option("--bin", help="spatial robots: sphere bin size, degrees")
+    ] = 3.0,
     as_json: JsonOpt = False,
 ) -> None:
-    """D_p at a target: the service arc (intervals of tip heading) of a planar robot.
+    """D_p at a target: the service arc (intervals of tip heading) of a planar robot; for a spatial
+    robot D_s, the sampled area of its service ball.
 
     Heading: angle of the tip z axis from the base +z axis, positive toward -y (the sum of the
     joint angles). Fewer than three independent angles: D_p = 0 and the directions are listed.
@@ -338,6 +345,9 @@ def dexterity_cmd(
 
     rb = get_robot(robot)
     tgt = _parse_target(target)
+    if not rb.is_planar:
+        _spatial_dexterity(rb, tgt, samples, bin_deg, as_json)
+        return
     divs = _parse_ints(divisions, "--divisions") if divisions else None
     rats = _parse_floats(ratios, "--ratios") if ratios else None
     m = (
@@ -386,6 +396,33 @@ def dexterity_cmd(
     )
     if plot is not None:
         console.print(f"figure: {out['plot']}")
+
+
+def _spatial_dexterity(
+    rb: Robot, tgt: tuple[float, float, float], samples: int, bin_deg: float, as_json: bool
+) -> None:
+    from .. import dexterity as dx
+
+    if samples < 1 or not (0 < bin_deg <= 45):
+        raise CommandError(
+            f"--samples {samples} / --bin {bin_deg}: give samples >= 1 and a bin in (0, 45] degrees"
+        )
+    with progress_bar(f"service ball {rb.name}", enabled=not as_json) as upd:
+        res = dx.spatial_dexterity(rb, tgt, samples=samples, bin_deg=bin_deg, progress=upd)
+    out = res.summary()
+    if as_json:
+        print_json(out)
+        return
+    rows = [
+        ("D_s", f"{100 * res.dexterity:.3f} %"),
+        ("area", f"{res.area_sr:.4g} sr"),
+        ("solutions", f"{res.converged} of {res.samples} samples"),
+        ("bins hit", f"{res.bins_hit} of {res.bins_total} (about {res.bin_deg:g}°)"),
+        ("residual", f"{res.residual_m:.2g} m"),
+        ("seconds", f"{res.seconds:.2f}"),
+    ]
+    q = f"({tgt[0] * 1e3:g}, {tgt[1] * 1e3:g}, {tgt[2] * 1e3:g}) mm"
+    console.print(table(f"{rb.name}: service ball at Q = {q}", ["field", "value"], rows))
 
 
 @app.command("dexterity-map")
