@@ -251,3 +251,16 @@ def test_cli_spatial_dexterity(capsys) -> None:  # type: ignore[no-untyped-def]
     )
     out = json.loads(capsys.readouterr().out)
     assert 0 < out["dexterity"] < 1 and out["solutions"] > 0 and out["area_sr"] > 0
+
+
+def test_cli_reproduce_dexterity_small(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    rc = run(["reproduce", "dexterity", "--out", str(tmp_path), "--max-divisions", "3", "--json"])
+    assert rc == 0
+    out = json.loads(capsys.readouterr().out)
+    assert [r["divisions"] for r in out["max_table"]] == [3]
+    assert 0 < out["max_table"][0]["max_dexterity"] < 1
+    for c in out["comparison"]:  # the 2-segment TDR: finitely many directions; the RTR: arcs
+        assert c["tdr"]["dexterity"] == 0 and c["tdr"]["directions_deg"]
+        assert c["rtr"]["dexterity"] > 0
+    for k in ("comparison_plot", "map_plot", "examples_plot"):
+        assert (tmp_path / out[k].split("/")[-1]).exists()

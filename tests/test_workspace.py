@@ -212,3 +212,24 @@ def test_cli_workspace_errors(capsys) -> None:  # type: ignore[no-untyped-def]
     assert "add up to 6" in capsys.readouterr().err
     assert run(["workspace", "planar-6", "--step", "-1mm"]) == 2
     assert isinstance(CommandError("x"), RtrError)
+
+
+def test_cli_reproduce_workspace_planar(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    rc = run(
+        [
+            "reproduce",
+            "workspace",
+            "--out",
+            str(tmp_path),
+            "--step",
+            "0.8mm",
+            "--no-spatial",
+            "--json",
+        ]
+    )
+    assert rc == 0
+    part = json.loads(capsys.readouterr().out)["parts"][0]
+    assert part["robot"] == "planar-6"
+    fr = {c["label"]: c["fraction_of_rtr"] for c in part["compared"]}
+    assert 0 < fr["tdr:3,3"] < fr["tdr:2,2,2"] < 1  # the 2-segment TDR inside the 3-segment one
+    assert (tmp_path / "workspace-planar-6.png").exists()
