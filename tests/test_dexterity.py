@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rtrkit.cli import run
 from rtrkit.dexterity import (
@@ -264,3 +266,23 @@ def test_cli_reproduce_dexterity_small(tmp_path, capsys) -> None:  # type: ignor
         assert c["rtr"]["dexterity"] > 0
     for k in ("comparison_plot", "map_plot", "examples_plot"):
         assert (tmp_path / out[k].split("/")[-1]).exists()
+
+
+@settings(max_examples=12, deadline=None, derandomize=True)
+@given(
+    st.floats(-0.9, 0.9),
+    st.floats(-0.9, 0.9),
+    st.floats(-0.9, 0.9),
+)
+def test_contour_equals_closed_form_at_random_reachable_targets(
+    a: float, b: float, c: float
+) -> None:
+    # a target reached by some configuration within the limits (so that D_p > 0 is possible)
+    q = np.array([[a, b, c]]) * np.asarray(P3.limit_rad)
+    pos, _ = tip_pose_batch(P3, q)
+    target = (0.0, float(pos[0, 1]), float(pos[0, 2]))
+    an = dexterity(P3, target, method="analytic")
+    co = dexterity(P3, target, method="contour")
+    # same tolerance as the fixed targets: 0.02° per interval end, so D_p within 0.02 % per end
+    # (a target at full stretch is reached straight only: D_p = 0 for both)
+    assert abs(an.dexterity - co.dexterity) < 2e-4 * max(1, an.intervals_rad.shape[0])

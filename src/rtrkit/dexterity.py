@@ -663,7 +663,9 @@ def dexterity_of_divisions(
             raise CommandError(
                 "method 'analytic' needs exactly three one-joint divisions (a 3-joint RTR)"
             )
-        n_h = max(360, math.ceil(TWO_PI / res))
+        # the heading sweep is cheap: 0.01° (or finer) so that arcs narrower than the inner
+        # resolution are not missed; interval ends are then bisected to ~1e-12 rad
+        n_h = max(36000, math.ceil(TWO_PI / res))
         iv, worst, sols, sh = _analytic_3r(divs, base_m, target_yz_m, n_h)
         return method, iv, np.zeros(0), worst, sols, sh
     if method != "contour":
