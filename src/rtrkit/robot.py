@@ -34,6 +34,7 @@ from pydantic import BaseModel, Field, ValidationError, model_validator
 from .actuation import ActuationSpec
 from .errors import RobotFileError, UnknownPresetError
 from .spec import FrozenSpec as _Spec
+from .spec import safe_load_yaml
 
 AxisName = Literal["x", "y"]
 AXIS_INDEX = {"x": 0, "y": 1}
@@ -188,13 +189,7 @@ class Robot(_Spec):
 
     @classmethod
     def from_yaml(cls, text: str, *, source: str = "<yaml>") -> Robot:
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            mark = getattr(exc, "problem_mark", None)
-            where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-            problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-            raise RobotFileError(f"malformed YAML{where}: {problem}", source=source) from None
+        data = safe_load_yaml(text, source=source, error=RobotFileError)
         return cls.from_dict(data, source=source)
 
     @classmethod

@@ -45,6 +45,7 @@ from .collision import Box2D, Box3D, Capsule, Circle, CollisionModel, Obstacle, 
 from .errors import RobotFileError, ScenarioError
 from .robot import Robot, _file_error
 from .spec import FrozenSpec as _Spec
+from .spec import safe_load_yaml
 from .state import RobotState, check_limits
 
 MAX_LENGTH_M = 10.0
@@ -374,13 +375,7 @@ class Scenario:
     def from_yaml(
         cls, text: str, *, source: str = "<yaml>", base_dir: Path | None = None
     ) -> Scenario:
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            mark = getattr(exc, "problem_mark", None)
-            where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-            problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-            raise ScenarioError(f"malformed YAML{where}: {problem}", source=source) from None
+        data = safe_load_yaml(text, source=source, error=ScenarioError)
         return cls.from_dict(data, source=source, base_dir=base_dir)
 
     @classmethod

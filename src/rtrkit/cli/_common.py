@@ -6,15 +6,24 @@ import json
 import math
 import re
 from collections.abc import Iterable
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
+import typer
 from rich.console import Console
 from rich.table import Table
 
 from ..errors import CommandError
 from ..robot import Robot, load_robot
 from ..tendons import tendon_index
+
+RobotArg = Annotated[
+    str,
+    typer.Argument(
+        help="preset name (paper-prototype, planar-6, planar-7, spatial-7) or robot YAML path"
+    ),
+]
+JsonOpt = Annotated[bool, typer.Option("--json", help="print JSON for machines")]
 
 console = Console()
 err_console = Console(stderr=True)

@@ -17,6 +17,8 @@ from ..robot import TENDON_NAMES
 from ..state import RobotState
 from ._app import app, reproduce_app
 from ._common import (
+    JsonOpt,
+    RobotArg,
     check_tdr_locks,
     console,
     get_robot,
@@ -26,14 +28,6 @@ from ._common import (
     print_json,
     table,
 )
-
-RobotArg = Annotated[
-    str,
-    typer.Argument(
-        help="preset name (paper-prototype, planar-6, planar-7, spatial-7) or robot YAML path"
-    ),
-]
-JsonOpt = Annotated[bool, typer.Option("--json", help="print JSON for machines")]
 
 
 @app.command()

@@ -17,6 +17,8 @@ from ..state import RobotState
 from ..tendons import displacements, tendon_index
 from ._app import app
 from ._common import (
+    JsonOpt,
+    RobotArg,
     check_tdr_locks,
     console,
     get_robot,
@@ -25,14 +27,6 @@ from ._common import (
     print_json,
     table,
 )
-
-RobotArg = Annotated[
-    str,
-    typer.Argument(
-        help="preset name (paper-prototype, planar-6, planar-7, spatial-7) or robot YAML path"
-    ),
-]
-JsonOpt = Annotated[bool, typer.Option("--json", help="print JSON for machines")]
 
 
 def parse_vector3(text: str, *, what: str) -> np.ndarray:

@@ -13,15 +13,16 @@ import typer
 from ..errors import CommandError
 from ..robot import Robot
 from ._app import app, reproduce_app
-from ._common import console, err_console, get_robot, parse_length_m, print_json, table
-
-RobotArg = Annotated[
-    str,
-    typer.Argument(
-        help="preset name (paper-prototype, planar-6, planar-7, spatial-7) or robot YAML path"
-    ),
-]
-JsonOpt = Annotated[bool, typer.Option("--json", help="print JSON for machines")]
+from ._common import (
+    JsonOpt,
+    RobotArg,
+    console,
+    err_console,
+    get_robot,
+    parse_length_m,
+    print_json,
+    table,
+)
 
 
 @contextlib.contextmanager
