@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from numpy.typing import NDArray
 
 from rtrkit.cli import run
 from rtrkit.dexterity import (
@@ -28,6 +29,8 @@ from rtrkit.dexterity import (
 from rtrkit.errors import CommandError
 from rtrkit.kinematics import tip_heading_rad, tip_pose_batch
 from rtrkit.robot import Robot
+
+FloatArray = NDArray[np.float64]
 
 P3 = planar3()
 TARGETS_3R = [(0.0, -0.01, 0.025), (0.0, 0.005, 0.03), (0.0, -0.02, 0.015), (0.0, 0.0, 0.034)]
@@ -133,13 +136,87 @@ def test_four_joints_hypercube_method_against_brute_force() -> None:
 
 def test_more_divisions_never_lose_directions() -> None:
     rb = Robot.load("planar-6")
-    best3 = np.array([0.227, 0.640, 0.133])
+    best3 = np.array([0.347, 0.480, 0.173])  # the 3-division optimum at PAPER_TARGET_M
     d3 = dexterity(rb, PAPER_TARGET_M, ratios=list(best3)).dexterity
     # splitting a division in half keeps every shape of the three (both halves at one curvature):
     # the 4-division D_p of the split is at least the 3-division one, within the grid loss (1 %)
     for sd in split_seeds(best3)[:2]:
         d4 = dexterity(rb, PAPER_TARGET_M, ratios=sd).dexterity
         assert d4 > d3 - 0.01
+
+
+def _projected_headings(
+    ratios: list[float], target_yz: tuple[float, float], samples: int, seed: int
+) -> FloatArray:
+    """Independent of rtrkit.dexterity: random bends, each division its own constant-curvature
+    arc written out here ((1 - cos b)/b, sin b / b), projected Gauss-Newton (minimum norm,
+    clipped to |b| <= kmax s) onto Q; the headings (sum of bends) of the converged ones."""
+    rb = Robot.load("planar-6")
+    s_m = np.asarray(ratios) * ((rb.n_joints - 1) * rb.pitch_m + rb.tip_offset_m)  # S = 60 mm
+    bmax = float(np.min(rb.limit_rad)) / rb.pitch_m * s_m
+    rng = np.random.default_rng(seed)
+    b = rng.uniform(-1, 1, size=(samples, len(ratios))) * bmax
+
+    def tip(b: FloatArray) -> tuple[FloatArray, FloatArray]:
+        y, z, psi = np.zeros(b.shape[0]), np.full(b.shape[0], rb.d3), np.zeros(b.shape[0])
+        for i, s in enumerate(s_m):
+            bi = np.where(np.abs(b[:, i]) < 1e-12, 1e-12, b[:, i])
+            cy, cz = -s * (1 - np.cos(bi)) / bi, s * np.sin(bi) / bi
+            y, z = y + np.cos(psi) * cy - np.sin(psi) * cz, z + np.sin(psi) * cy + np.cos(psi) * cz
+            psi = psi + bi
+        return y, z
+
+    for _ in range(40):
+        y, z = tip(b)
+        r = np.stack([y - target_yz[0], z - target_yz[1]], axis=-1)
+        jac = np.empty((samples, 2, len(ratios)))
+        for j in range(len(ratios)):
+            bp = b.copy()
+            bp[:, j] += 1e-7
+            yp, zp = tip(bp)
+            jac[:, 0, j], jac[:, 1, j] = (yp - y) / 1e-7, (zp - z) / 1e-7
+        jjt = jac @ jac.transpose(0, 2, 1) + 1e-16 * np.eye(2)
+        step = -(jac.transpose(0, 2, 1) @ np.linalg.solve(jjt, r[..., None]))[..., 0]
+        step /= np.maximum(1.0, np.abs(step).max(axis=1) / 0.2)[:, None]
+        b = np.clip(b + step, -bmax, bmax)
+    y, z = tip(b)
+    ok = np.hypot(y - target_yz[0], z - target_yz[1]) < 1e-9
+    return b[ok].sum(axis=1)
+
+
+@pytest.mark.parametrize(
+    ("ratios", "expected"),
+    # D_p at the reconstructed target 3 (docs/workspace.md): the paper's ratios and the optimum
+    # found by `rtr reproduce dexterity`; values from the contour method at 0.1° (equal to 0.5°
+    # to 1e-5), confirmed by this sampler with 60 000 samples (20.58 %, 22.89 %)
+    [([0.33, 0.47, 0.20], 0.20578), ([0.347, 0.480, 0.173], 0.22790)],
+)
+def test_reconstructed_target_against_projected_sampling(
+    ratios: list[float], expected: float
+) -> None:
+    rb = Robot.load("planar-6")
+    res = dexterity(rb, PAPER_TARGET_M, ratios=ratios)
+    # the regression value (1e-4: grid changes of the 0.5° contour move it by < 1e-5)
+    assert res.dexterity == pytest.approx(expected, abs=1e-4)
+    heads = _projected_headings(ratios, PAPER_TARGET_M[1:], samples=40_000, seed=3)
+    # one service arc; every sampled solution's heading lies in it (0.1° slack: the contour's
+    # ends are interpolated inside a 0.5° cell) and the samples reach both of its ends to 0.5°
+    # (~17 000 solutions thin out toward the ends: the largest end gap seen is 0.26°)
+    assert res.intervals_rad.shape == (1, 2)
+    lo, hi = res.intervals_rad[0]
+    d = (heads - lo) % (2 * math.pi)
+    d = np.where(d > math.pi + (hi - lo) / 2, d - 2 * math.pi, d)
+    slack = math.radians(0.1)
+    assert heads.size > 10_000
+    assert np.all((d >= -slack) & (d <= hi - lo + slack))
+    assert d.min() < math.radians(0.5) and d.max() > hi - lo - math.radians(0.5)
+    # and they fill it: 0.1° bins across the arc, at least 90 % hit (sampling gaps near the ends)
+    nb = max(1, round(math.degrees(hi - lo) / 0.1))
+    hit = np.zeros(nb, dtype=bool)
+    hit[np.clip((d / (hi - lo) * nb).astype(int), 0, nb - 1)] = True
+    assert hit.mean() > 0.9
+    # the paper's facts the target was chosen for: max D_p 21.85 % near 0.33:0.47:0.20
+    assert abs(res.dexterity - 0.2185) < 0.015
 
 
 def test_dexterity_map_and_max_are_reproducible() -> None:

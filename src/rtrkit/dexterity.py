@@ -995,10 +995,12 @@ def _refine_nd(divs, base, target, p0, p1, fa, fb, br, iters: int = 12):  # type
 
 # ---- dexterity over division ratios -------------------------------------------------------------
 
-#: The target used for the paper's dexterity-over-divisions analyses (the paper does not give its
-#: "target 3"): 10 mm toward −y and 30 mm above the base plane of planar-6, chosen because there
-#: the best three-division D_p (about 20 %) and its long middle division resemble the paper's.
-PAPER_TARGET_M = (0.0, -0.01, 0.03)
+#: The target used for the paper's dexterity-over-divisions analyses. The paper does not give its
+#: "target 3"; this one is reconstructed (docs/workspace.md, "Target"): of a scan of targets
+#: (x = 0, y and z on a 5 mm then 1 mm grid in planar-6's workspace) it best matches the paper's two
+#: stated facts for three continuous divisions — max D_p 21.85 % at ratios about 0.33:0.47:0.20 —
+#: with 22.8 % at 0.347:0.480:0.173 (D_p 20.58 % at 0.33:0.47:0.20 itself).
+PAPER_TARGET_M = (0.0, -0.05, 0.0)
 
 
 def _default_res(m: int) -> tuple[float, float]:
@@ -1125,7 +1127,10 @@ def max_dexterity(
     if k < 1:
         raise CommandError(f"divisions {k}: give at least 1")
     ty, tz = _target_yz(robot, target_m)
-    sr = search_resolution_deg or ((2.0, 12.0) if k <= 3 else (6.0, 12.0))
+    # 6+ divisions: a coarser search grid (an evaluation costs ~5x less); the final one is unchanged
+    sr = search_resolution_deg or (
+        (2.0, 12.0) if k <= 3 else (6.0, 12.0) if k <= 5 else (8.0, 16.0)
+    )
     fr = resolution_deg or ((0.5, 6.0) if k <= 3 else (4.0, 8.0))
     n0 = samples if samples is not None else (2000 if k <= 3 else 24 * k)
     budget = max_evaluations if max_evaluations is not None else (n0 + 60 * (k - 1))
@@ -1336,7 +1341,8 @@ def plot_service_arc(
         ax.set_ylabel("z (mm)")
         name = labels[i] if labels else res.description
         ax.set_title(f"{name}\nD_p = {100 * res.dexterity:.2f} %", fontsize=10)
-        ax.legend(loc="lower left", fontsize=7, framealpha=0.9)
+        # the legend goes to the lower corner away from the target
+        ax.legend(loc="lower right" if qy < 0 else "lower left", fontsize=7, framealpha=0.9)
     fig.suptitle(
         title
         or f"{robot.name}: service arc at Q = ({res.target_m[1] * 1e3:g}, {res.target_m[2] * 1e3:g}) mm"

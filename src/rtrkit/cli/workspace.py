@@ -430,7 +430,7 @@ def dexterity_map_cmd(
     robot: RobotArg,
     target: Annotated[
         str, typer.Option("--target", help="target X,Y,Z in the base frame (x = 0)")
-    ] = "0,-10mm,30mm",
+    ] = "0,-50mm,0",
     divisions: Annotated[
         int, typer.Option("--divisions", help="number of continuous divisions")
     ] = 3,
@@ -494,8 +494,12 @@ def reproduce_dexterity(
         "rtr-reproduce"
     ),
     target: Annotated[
-        str, typer.Option("--target", help="the target (the paper's 'target 3' is not given)")
-    ] = "0,-10mm,30mm",
+        str,
+        typer.Option(
+            "--target",
+            help="the target (default: the paper's 'target 3' as reconstructed, see docs/workspace.md)",
+        ),
+    ] = "0,-50mm,0",
     max_divisions: Annotated[
         int, typer.Option("--max-divisions", help="table of max D_p for 3..this")
     ] = 6,
