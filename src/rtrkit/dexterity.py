@@ -1503,7 +1503,8 @@ def reproduce_dexterity(
         table.append(row)
     return {
         "target_m": list(dm.target_m),
-        "target_note": "the paper's target 3 is not given; this one is chosen (see PAPER_TARGET_M)",
+        "target_note": "the paper's target 3 is not given; the default is reconstructed from its "
+        "three-division facts (see PAPER_TARGET_M, docs/workspace.md)",
         "comparison": comp,
         "map": dm.summary(),
         "examples": [e.summary() for e in ex],
