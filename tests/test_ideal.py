@@ -228,3 +228,12 @@ def test_coupled_slack_does_not_bend_the_other_group():
     assert res.slack == (0,)
     np.testing.assert_allclose(res.after.theta_rad[robot.groups[0]], 0.0, atol=0)
     assert np.all(res.after.theta_rad[robot.groups[1]] > 0)
+
+
+def test_joint_locked_at_its_limit_can_be_unlocked_again():
+    # Bend to exactly −54° (the stop), lock, unlock a new joint: the held tension's equilibrium
+    # is at the stop itself, which is allowed (not "beyond the stop").
+    robot = Robot.load("planar-7")
+    s1 = ideal.step(robot, RobotState.straight(robot), [0, 1], angle_rad={0: -robot.limit_rad[0]})
+    s2 = ideal.step(robot, s1.after, [2])
+    np.testing.assert_allclose(s2.after.theta_rad[:3], -robot.limit_rad[0], atol=1e-12)

@@ -83,6 +83,13 @@ def free_angle_under_tension(
     res = equilibrium_residual(robot, g, grid, tension, k)
     if abs(res[200]) < 1e-15:
         return 0.0
+    # An equilibrium exactly at a stop (a joint locked at its limit and unlocked again under
+    # the same tension) is inside the range, not beyond it: accept a rounding-size residual.
+    at_stop_tol = 1e-12 * k
+    if abs(res[-1]) <= at_stop_tol:
+        return lim
+    if abs(res[0]) <= at_stop_tol:
+        return -lim
     sign_change = np.flatnonzero((res[:-1] <= 0) & (res[1:] > 0))  # stable crossings
     if sign_change.size == 0:
         side = "+" if res[-1] < 0 else "-"
