@@ -231,9 +231,15 @@ def test_coupled_slack_does_not_bend_the_other_group():
 
 
 def test_joint_locked_at_its_limit_can_be_unlocked_again():
-    # Bend to exactly −54° (the stop), lock, unlock a new joint: the held tension's equilibrium
-    # is at the stop itself, which is allowed (not "beyond the stop").
+    # A joint bent to exactly −54° (its stop) holds a tension whose equilibrium is the stop
+    # itself. Rounding in the held tension (1e-14 relative here) must not turn that into
+    # "beyond the stop" when a joint is unlocked under it.
     robot = Robot.load("planar-7")
+    k, t = ideal.tension_for_angle(robot, 0, -float(robot.limit_rad[0]))
+    tension = np.zeros(4)
+    tension[k] = t * (1 + 1e-14)
+    theta = ideal.free_angle_under_tension(robot, 0, tension)
+    assert theta == pytest.approx(-robot.limit_rad[0], abs=1e-12)
     s1 = ideal.step(robot, RobotState.straight(robot), [0, 1], angle_rad={0: -robot.limit_rad[0]})
     s2 = ideal.step(robot, s1.after, [2])
     np.testing.assert_allclose(s2.after.theta_rad[:3], -robot.limit_rad[0], atol=1e-12)
