@@ -575,6 +575,15 @@ def _parse_range(text: str, what: str) -> list[float]:
     return [parse_length_m(p, what=what) for p in text.split(",") if p.strip()]
 
 
+# The Dask options shared by the sweep commands (atlas, design-sweep).
+SchedulerOpt = Annotated[
+    str | None,
+    typer.Option("--scheduler", help="Dask scheduler address (default: a local cluster)"),
+]
+SerialOpt = Annotated[bool, typer.Option("--serial", help="run in this process, without Dask")]
+WorkersOpt = Annotated[int | None, typer.Option("--workers", help="local cluster workers")]
+
+
 def _scheduler(scheduler: str | None, serial: bool) -> str:
     if serial and scheduler:
         raise CommandError("give either --serial or --scheduler ADDRESS, not both")
@@ -599,14 +608,9 @@ def atlas_cmd(
             "--mode", help="equal (equal continuous divisions) | joints (equal joint counts)"
         ),
     ] = "equal",
-    scheduler: Annotated[
-        str | None,
-        typer.Option("--scheduler", help="Dask scheduler address (default: a local cluster)"),
-    ] = None,
-    serial: Annotated[
-        bool, typer.Option("--serial", help="run in this process, without Dask")
-    ] = False,
-    workers: Annotated[int | None, typer.Option("--workers", help="local cluster workers")] = None,
+    scheduler: SchedulerOpt = None,
+    serial: SerialOpt = False,
+    workers: WorkersOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Dexterity atlas: D_p over a grid of targets (x = 0) for each division count, on Dask."""
@@ -654,14 +658,9 @@ def design_sweep_cmd(
     ] = "45,54,60",
     pitch: Annotated[str, typer.Option("--pitch", help="link pitches, e.g. 8mm,10mm")] = "10mm",
     step: Annotated[str, typer.Option("--step", help="grid step")] = "0.4mm",
-    scheduler: Annotated[
-        str | None,
-        typer.Option("--scheduler", help="Dask scheduler address (default: a local cluster)"),
-    ] = None,
-    serial: Annotated[
-        bool, typer.Option("--serial", help="run in this process, without Dask")
-    ] = False,
-    workers: Annotated[int | None, typer.Option("--workers", help="local cluster workers")] = None,
+    scheduler: SchedulerOpt = None,
+    serial: SerialOpt = False,
+    workers: WorkersOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Design sweep: workspace area of planar RTRs over joint count × range × pitch, on Dask."""
