@@ -51,18 +51,30 @@ GOLDEN_ITERATIONS = 60
 # ---- obstacles ------------------------------------------------------------------------------
 
 
+class _PlanarObstacle:
+    """Mixin of the planar obstacles (coordinates ``(y, z)`` in the base y-z plane)."""
+
+    @property
+    def planar(self) -> bool:
+        return True
+
+
+class _SpatialObstacle:
+    """Mixin of the spatial obstacles (base-frame coordinates ``(x, y, z)``)."""
+
+    @property
+    def planar(self) -> bool:
+        return False
+
+
 @dataclass(frozen=True)
-class Circle:
+class Circle(_PlanarObstacle):
     """Planar disc: centre ``(y, z)`` (m), radius (m)."""
 
     centre_m: tuple[float, float]
     radius_m: float
     name: str = "circle"
     kind: str = field(default="circle", init=False)
-
-    @property
-    def planar(self) -> bool:
-        return True
 
     def describe(self) -> dict[str, Any]:
         return {
@@ -75,7 +87,7 @@ class Circle:
 
 
 @dataclass(frozen=True)
-class Box2D:
+class Box2D(_PlanarObstacle):
     """Planar rectangle: centre ``(y, z)``, full size ``(width along y, height along z)``,
     rotated by ``angle_rad`` (counter-clockwise from +y toward +z)."""
 
@@ -84,10 +96,6 @@ class Box2D:
     angle_rad: float = 0.0
     name: str = "box"
     kind: str = field(default="box", init=False)
-
-    @property
-    def planar(self) -> bool:
-        return True
 
     def vertices(self) -> FloatArray:
         """(4, 2) corners, counter-clockwise."""
@@ -109,16 +117,12 @@ class Box2D:
 
 
 @dataclass(frozen=True)
-class Polygon:
+class Polygon(_PlanarObstacle):
     """Planar simple polygon (convex or not), vertices ``(m, 2)`` as ``(y, z)``."""
 
     vertices_m: tuple[tuple[float, float], ...]
     name: str = "polygon"
     kind: str = field(default="polygon", init=False)
-
-    @property
-    def planar(self) -> bool:
-        return True
 
     def vertices(self) -> FloatArray:
         return np.asarray(self.vertices_m, dtype=float)
@@ -136,17 +140,13 @@ class Polygon:
 
 
 @dataclass(frozen=True)
-class Sphere:
+class Sphere(_SpatialObstacle):
     """Ball: centre ``(x, y, z)`` (m), radius (m)."""
 
     centre_m: tuple[float, float, float]
     radius_m: float
     name: str = "sphere"
     kind: str = field(default="sphere", init=False)
-
-    @property
-    def planar(self) -> bool:
-        return False
 
     def describe(self) -> dict[str, Any]:
         d = 2 * self.radius_m
@@ -160,17 +160,13 @@ class Sphere:
 
 
 @dataclass(frozen=True)
-class Box3D:
+class Box3D(_SpatialObstacle):
     """Axis-aligned box: centre ``(x, y, z)``, full size ``(sx, sy, sz)`` (m)."""
 
     centre_m: tuple[float, float, float]
     size_m: tuple[float, float, float]
     name: str = "box"
     kind: str = field(default="box", init=False)
-
-    @property
-    def planar(self) -> bool:
-        return False
 
     def describe(self) -> dict[str, Any]:
         return {
@@ -182,7 +178,7 @@ class Box3D:
 
 
 @dataclass(frozen=True)
-class Capsule:
+class Capsule(_SpatialObstacle):
     """Capsule: segment ``a``–``b`` (base frame, m) swept by a ball of ``radius_m``."""
 
     a_m: tuple[float, float, float]
@@ -190,10 +186,6 @@ class Capsule:
     radius_m: float
     name: str = "capsule"
     kind: str = field(default="capsule", init=False)
-
-    @property
-    def planar(self) -> bool:
-        return False
 
     def describe(self) -> dict[str, Any]:
         a, b = np.asarray(self.a_m), np.asarray(self.b_m)
