@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import math
 import re
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from typing import Annotated, Any
 
 import numpy as np
@@ -53,32 +53,37 @@ def parse_angle_rad(text: str, *, what: str = "angle") -> float:
     return value if m.group(2) == "rad" else math.radians(value)
 
 
-def parse_locks(robot: Robot, specs: Iterable[str]) -> dict[int, float]:
-    """``3=16deg,2,4,6`` (repeatable) -> {joint number (1-based): lock angle (deg)}."""
-    locks: dict[int, float] = {}
+def _items(specs: Iterable[str]) -> Iterator[str]:
+    """The non-empty, stripped comma-separated items of repeatable option values, in order."""
     for spec in specs:
         for item in spec.split(","):
             item = item.strip()
-            if not item:
-                continue
-            joint_text, _, angle_text = item.partition("=")
-            try:
-                joint = int(joint_text)
-            except ValueError:
-                raise CommandError(
-                    f"--lock: {item!r} is not a joint number (give e.g. 3=16deg,2,4)"
-                ) from None
-            if not 1 <= joint <= robot.n_joints:
-                raise CommandError(
-                    f"--lock: joint {joint} does not exist; {robot.name} has joints 1..{robot.n_joints}"
-                )
-            angle = parse_angle_rad(angle_text, what=f"--lock {joint}") if angle_text else 0.0
-            if joint in locks and not math.isclose(locks[joint], math.degrees(angle)):
-                raise CommandError(
-                    f"--lock: joint {joint} given twice, at {locks[joint]:g}° and "
-                    f"{math.degrees(angle):g}°"
-                )
-            locks[joint] = math.degrees(angle)
+            if item:
+                yield item
+
+
+def parse_locks(robot: Robot, specs: Iterable[str]) -> dict[int, float]:
+    """``3=16deg,2,4,6`` (repeatable) -> {joint number (1-based): lock angle (deg)}."""
+    locks: dict[int, float] = {}
+    for item in _items(specs):
+        joint_text, _, angle_text = item.partition("=")
+        try:
+            joint = int(joint_text)
+        except ValueError:
+            raise CommandError(
+                f"--lock: {item!r} is not a joint number (give e.g. 3=16deg,2,4)"
+            ) from None
+        if not 1 <= joint <= robot.n_joints:
+            raise CommandError(
+                f"--lock: joint {joint} does not exist; {robot.name} has joints 1..{robot.n_joints}"
+            )
+        angle = parse_angle_rad(angle_text, what=f"--lock {joint}") if angle_text else 0.0
+        if joint in locks and not math.isclose(locks[joint], math.degrees(angle)):
+            raise CommandError(
+                f"--lock: joint {joint} given twice, at {locks[joint]:g}° and "
+                f"{math.degrees(angle):g}°"
+            )
+        locks[joint] = math.degrees(angle)
     return locks
 
 
@@ -107,49 +112,39 @@ def check_tdr_locks(robot: Robot, locks: dict[int, float], *, option: str = "--l
 def parse_tendon_values(specs: Iterable[str], *, option: str, kind: str) -> dict[int, float]:
     """``t2=3mm`` (repeatable) -> {tendon index: value (m or N)}."""
     out: dict[int, float] = {}
-    for spec in specs:
-        for item in spec.split(","):
-            item = item.strip()
-            if not item:
-                continue
-            name, eq, value_text = item.partition("=")
-            if not eq:
-                raise CommandError(f"{option}: {item!r} needs the form t2=3mm")
+    for item in _items(specs):
+        name, eq, value_text = item.partition("=")
+        if not eq:
+            raise CommandError(f"{option}: {item!r} needs the form t2=3mm")
+        try:
+            k = tendon_index(name)
+        except Exception as exc:
+            raise CommandError(f"{option}: {exc}") from None
+        if k in out:
+            raise CommandError(f"{option}: tendon {name} given twice")
+        if kind == "length":
+            out[k] = parse_length_m(value_text, what=f"{option} {name}")
+        else:
             try:
-                k = tendon_index(name)
-            except Exception as exc:
-                raise CommandError(f"{option}: {exc}") from None
-            if k in out:
-                raise CommandError(f"{option}: tendon {name} given twice")
-            if kind == "length":
-                out[k] = parse_length_m(value_text, what=f"{option} {name}")
-            else:
-                try:
-                    out[k] = float(value_text.strip().removesuffix("N"))
-                except ValueError:
-                    raise CommandError(f"{option}: {value_text!r} is not a tension in N") from None
-                if not math.isfinite(out[k]):
-                    raise CommandError(f"{option} {name}: {value_text!r} is not a finite tension")
-                if out[k] < 0:
-                    raise CommandError(
-                        f"{option} {name}: tension {out[k]} N < 0; a tendon cannot push"
-                    )
+                out[k] = float(value_text.strip().removesuffix("N"))
+            except ValueError:
+                raise CommandError(f"{option}: {value_text!r} is not a tension in N") from None
+            if not math.isfinite(out[k]):
+                raise CommandError(f"{option} {name}: {value_text!r} is not a finite tension")
+            if out[k] < 0:
+                raise CommandError(f"{option} {name}: tension {out[k]} N < 0; a tendon cannot push")
     return out
 
 
 def parse_group_angles(specs: Iterable[str]) -> dict[int, float]:
     """``x=-19.43deg`` (repeatable) -> {group (0 x, 1 y): angle rad}."""
     out: dict[int, float] = {}
-    for spec in specs:
-        for item in spec.split(","):
-            item = item.strip()
-            if not item:
-                continue
-            name, eq, value = item.partition("=")
-            g = {"x": 0, "y": 1}.get(name.strip().lower())
-            if g is None or not eq:
-                raise CommandError(f"--angle: {item!r} needs the form x=-19.43deg or y=10deg")
-            out[g] = parse_angle_rad(value, what=f"--angle {name}")
+    for item in _items(specs):
+        name, eq, value = item.partition("=")
+        g = {"x": 0, "y": 1}.get(name.strip().lower())
+        if g is None or not eq:
+            raise CommandError(f"--angle: {item!r} needs the form x=-19.43deg or y=10deg")
+        out[g] = parse_angle_rad(value, what=f"--angle {name}")
     return out
 
 
