@@ -288,6 +288,22 @@ def motion_frames(
     return frames
 
 
+def _setup_panel(
+    ax: Axes, plan: Plan, frames_theta: NDArray[np.float64], plane: tuple[int, int], ptitle: str
+) -> None:
+    """Limits (to fit ``frames_theta``), equal aspect, axis labels (mm), title and grid of
+    one projection panel (horizontal axis ``plane[0]``, vertical ``plane[1]``; 0 x, 1 y, 2 z)."""
+    h, v = plane
+    x0, x1, y0, y1 = _extent(plan, frames_theta, plane)
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"{'xyz'[h]} (mm)")
+    ax.set_ylabel(f"{'xyz'[v]} (mm)")
+    ax.set_title(ptitle, fontsize=9)
+    ax.grid(True, alpha=0.25)
+
+
 def _new_axes(
     plan: Plan, frames_theta: NDArray[np.float64], title: str, extra_rows: int = 0
 ) -> tuple[Any, list[Axes]]:
@@ -296,16 +312,8 @@ def _new_axes(
     panels = projections(rb)
     fig, axes = plt.subplots(1, len(panels), figsize=(5.0 * len(panels), 5.0), squeeze=False)
     axs = list(axes[0])
-    names = "xyz"
     for ax, (h, v, ptitle) in zip(axs, panels, strict=True):
-        x0, x1, y0, y1 = _extent(plan, frames_theta, (h, v))
-        ax.set_xlim(x0, x1)
-        ax.set_ylim(y0, y1)
-        ax.set_aspect("equal")
-        ax.set_xlabel(f"{names[h]} (mm)")
-        ax.set_ylabel(f"{names[v]} (mm)")
-        ax.set_title(ptitle, fontsize=9)
-        ax.grid(True, alpha=0.25)
+        _setup_panel(ax, plan, frames_theta, (h, v), ptitle)
         w = 2.5 * rb.r * MM
         ax.fill_between([-w, w], [-0.6 * w, -0.6 * w], [0, 0], color="#999999", zorder=0)
         draw_obstacles(ax, plan.scenario.obstacles, (h, v), rb.is_planar)
@@ -370,19 +378,11 @@ def write_trajectory_figure(plan: Plan, path: str | Path) -> Path:
     fig = plt.figure(figsize=(5.0 * len(panels) + 4.6, 5.0))
     gs = fig.add_gridspec(1, len(panels) + 1, width_ratios=[1.0] * len(panels) + [0.95])
     axs = [fig.add_subplot(gs[0, i]) for i in range(len(panels))]
-    names = "xyz"
     tips = backbone_points(rb, thetas)[:, -1, :]
     cmap = plt.get_cmap("viridis")
     states = [plan.scenario.start] + [s.after for s in plan.steps]
     for ax, (h, v, ptitle) in zip(axs, panels, strict=True):
-        x0, x1, y0, y1 = _extent(plan, thetas, (h, v))
-        ax.set_xlim(x0, x1)
-        ax.set_ylim(y0, y1)
-        ax.set_aspect("equal")
-        ax.set_xlabel(f"{names[h]} (mm)")
-        ax.set_ylabel(f"{names[v]} (mm)")
-        ax.set_title(ptitle, fontsize=9)
-        ax.grid(True, alpha=0.25)
+        _setup_panel(ax, plan, thetas, (h, v), ptitle)
         draw_obstacles(ax, plan.scenario.obstacles, (h, v), rb.is_planar)
     at = fig.add_subplot(gs[0, -1])
     fig.suptitle(
