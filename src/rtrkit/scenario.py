@@ -61,6 +61,14 @@ def _finite(values: list[float], what: str) -> None:
             )
 
 
+def _coords(values: list[float], what: str, n: int, need: str) -> None:
+    """Check that the point ``values`` has ``n`` finite coordinates within range
+    (``need`` ends the message on a wrong count, e.g. "a circle needs (y, z)")."""
+    if len(values) != n:
+        raise ValueError(f"{what} has {len(values)} values; {need}")
+    _finite(values, what)
+
+
 class CircleSpec(_Spec):
     type: Literal["circle"]
     name: str | None = None
@@ -69,9 +77,7 @@ class CircleSpec(_Spec):
 
     @model_validator(mode="after")
     def _check(self) -> CircleSpec:
-        if len(self.centre) != 2:
-            raise ValueError(f"centre has {len(self.centre)} values; a circle needs (y, z)")
-        _finite(self.centre, "centre")
+        _coords(self.centre, "centre", 2, "a circle needs (y, z)")
         return self
 
 
@@ -108,9 +114,7 @@ class PolygonSpec(_Spec):
         if len(self.vertices) < 3:
             raise ValueError(f"{len(self.vertices)} vertices given; a polygon needs at least 3")
         for i, v in enumerate(self.vertices):
-            if len(v) != 2:
-                raise ValueError(f"vertex {i + 1} has {len(v)} values; give (y, z)")
-            _finite(v, f"vertex {i + 1}")
+            _coords(v, f"vertex {i + 1}", 2, "give (y, z)")
         va = np.asarray(self.vertices, dtype=float)
         area = 0.5 * float(
             np.sum(va[:, 0] * np.roll(va[:, 1], -1) - np.roll(va[:, 0], -1) * va[:, 1])
@@ -128,9 +132,7 @@ class SphereSpec(_Spec):
 
     @model_validator(mode="after")
     def _check(self) -> SphereSpec:
-        if len(self.centre) != 3:
-            raise ValueError(f"centre has {len(self.centre)} values; a sphere needs (x, y, z)")
-        _finite(self.centre, "centre")
+        _coords(self.centre, "centre", 3, "a sphere needs (x, y, z)")
         return self
 
 
@@ -144,10 +146,7 @@ class CapsuleSpec(_Spec):
     @model_validator(mode="after")
     def _check(self) -> CapsuleSpec:
         for name in ("a", "b"):
-            v = getattr(self, name)
-            if len(v) != 3:
-                raise ValueError(f"{name} has {len(v)} values; a capsule end needs (x, y, z)")
-            _finite(v, name)
+            _coords(getattr(self, name), name, 3, "a capsule end needs (x, y, z)")
         return self
 
 
