@@ -37,6 +37,9 @@ STATUS_TEXT = {
 HDR_I = 4
 HDR_F = 8
 
+# res, jac, dres_dt, length, dlen: the outputs of :func:`evaluate` (see :func:`_scratch`)
+Scratch = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
 
 def _identity(f: Callable[..., Any]) -> Callable[..., Any]:
     return f
@@ -267,6 +270,95 @@ def evaluate(
 
 
 @jit
+def _var_lim(ip: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """Stop angle of each unknown (nvar,): a view into ``fp``."""
+    o = HDR_F + 3 * ip[0] + 10
+    return fp[o : o + ip[1]]
+
+
+@jit
+def _avail(ip: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """Available length of each tendon (4,): a view into ``fp``."""
+    o = HDR_F + 3 * ip[0] + 10 + ip[1]
+    return fp[o : o + 4]
+
+
+@jit
+def _scratch(n: int) -> Scratch:
+    """Buffers :func:`evaluate` fills for n joints: res (n,), jac (n, n), dres_dt (n, 4),
+    length (4,), dlen (n, 4)."""
+    return np.empty(n), np.zeros((n, n)), np.empty((n, 4)), np.empty(4), np.empty((n, 4))
+
+
+@jit
+def _columns(
+    var_state: np.ndarray, disp_state: np.ndarray, nvar: int
+) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """Columns of the reduced system: col_of_var (nvar,) for the free unknowns, then
+    col_of_t (4,) for the taut displacement-controlled tendons (-1: not an unknown);
+    also the number of angle columns and of all columns."""
+    col_of_var = np.full(nvar, -1, dtype=np.int64)
+    col_of_t = np.full(4, -1, dtype=np.int64)
+    q = 0
+    for v in range(nvar):
+        if var_state[v] == 0:
+            col_of_var[v] = q
+            q += 1
+    nang = q
+    for k in range(4):
+        if disp_state[k] == 1:
+            col_of_t[k] = q
+            q += 1
+    return col_of_var, col_of_t, nang, q
+
+
+@jit
+def _mark_stops(
+    theta: np.ndarray,
+    var_index: np.ndarray,
+    var_state: np.ndarray,
+    var_lim: np.ndarray,
+    margin: float,
+) -> bool:
+    """Rest every free unknown whose joint is past its stop by more than ``margin`` on
+    that stop (var_state ±1); True where any was."""
+    hit = False
+    for i in range(var_index.size):
+        vi = var_index[i]
+        if vi >= 0 and var_state[vi] == 0 and abs(theta[i]) > var_lim[vi] + margin:
+            var_state[vi] = 1 if theta[i] > 0 else -1
+            hit = True
+    return hit
+
+
+@jit
+def _take_step(
+    theta_out: np.ndarray,
+    tension_out: np.ndarray,
+    theta: np.ndarray,
+    tension: np.ndarray,
+    dx: np.ndarray,
+    scale: float,
+    var_index: np.ndarray,
+    col_of_var: np.ndarray,
+    col_of_t: np.ndarray,
+) -> None:
+    """theta_out, tension_out = theta, tension + scale · dx on the active unknowns (the
+    outputs may be the inputs)."""
+    for i in range(var_index.size):
+        th = theta[i]
+        vi = var_index[i]
+        if vi >= 0 and col_of_var[vi] >= 0:
+            th = theta[i] + scale * dx[col_of_var[vi]]
+        theta_out[i] = th
+    for k in range(4):
+        tk = tension[k]
+        if col_of_t[k] >= 0:
+            tk = tension[k] + scale * dx[col_of_t[k]]
+        tension_out[k] = tk
+
+
+@jit
 def _assemble(
     theta: np.ndarray,
     tension: np.ndarray,
@@ -277,20 +369,17 @@ def _assemble(
     col_of_t: np.ndarray,
     big_r: np.ndarray,
     big_a: np.ndarray,
-    res: np.ndarray,
-    jac: np.ndarray,
-    dres_dt: np.ndarray,
-    length: np.ndarray,
-    dlen: np.ndarray,
+    scratch: Scratch,
     ws: np.ndarray,
 ) -> float:
     """Reduced residual (q,) and (if ``want_jac``) Jacobian (q, q) over the active
-    unknowns; returns the squared 2-norm of the residual."""
+    unknowns; returns the squared 2-norm of the residual. ``scratch``: from
+    :func:`_scratch`."""
     n = ip[0]
-    nvar = ip[1]
     var_index = ip[HDR_I + n : HDR_I + 2 * n]
     len_scale = fp[7]
-    avail = fp[HDR_F + 3 * n + 10 + nvar : HDR_F + 3 * n + 14 + nvar]
+    avail = _avail(ip, fp)
+    res, jac, dres_dt, length, dlen = scratch
     q = big_r.size
     if want_jac:
         jac[:, :] = 0.0
@@ -404,25 +493,10 @@ def newton(
     max_iter = ip[3]
     var_index = ip[HDR_I + n : HDR_I + 2 * n]
     tol = fp[6]
-    var_lim = fp[HDR_F + 3 * n + 10 : HDR_F + 3 * n + 10 + nvar]
-    col_of_var = np.full(nvar, -1, dtype=np.int64)
-    col_of_t = np.full(4, -1, dtype=np.int64)
-    q = 0
-    for v in range(nvar):
-        if var_state[v] == 0:
-            col_of_var[v] = q
-            q += 1
-    constrained = False
-    for k in range(4):
-        if disp_state[k] == 1:
-            col_of_t[k] = q
-            q += 1
-            constrained = True
-    res = np.empty(n)
-    jac = np.zeros((n, n))
-    dres_dt = np.empty((n, 4))
-    length = np.empty(4)
-    dlen = np.empty((n, 4))
+    var_lim = _var_lim(ip, fp)
+    col_of_var, col_of_t, nang, q = _columns(var_state, disp_state, nvar)
+    constrained = q > nang
+    scratch = _scratch(n)
     big_r = np.zeros(q)
     big_a = np.zeros((q, q))
     th_trial = np.empty(n)
@@ -432,23 +506,7 @@ def newton(
     if q == 0:
         info[0] = 0.0
         return 0
-    merit = _assemble(
-        theta,
-        tension,
-        ip,
-        fp,
-        True,
-        col_of_var,
-        col_of_t,
-        big_r,
-        big_a,
-        res,
-        jac,
-        dres_dt,
-        length,
-        dlen,
-        ws,
-    )
+    merit = _assemble(theta, tension, ip, fp, True, col_of_var, col_of_t, big_r, big_a, scratch, ws)
     norm = _max_abs(big_r)
     poor = 0
     for it in range(max_iter + 1):
@@ -483,31 +541,11 @@ def newton(
         alpha = 1.0 if amax <= 0.3 else 0.3 / amax
         m2 = merit
         for _ls in range(40):
-            for i in range(n):
-                th_trial[i] = theta[i]
-                vi = var_index[i]
-                if vi >= 0 and col_of_var[vi] >= 0:
-                    th_trial[i] = theta[i] + alpha * dx[col_of_var[vi]]
-            for k in range(4):
-                t_trial[k] = tension[k]
-                if col_of_t[k] >= 0:
-                    t_trial[k] = tension[k] + alpha * dx[col_of_t[k]]
+            _take_step(
+                th_trial, t_trial, theta, tension, dx, alpha, var_index, col_of_var, col_of_t
+            )
             m2 = _assemble(
-                th_trial,
-                t_trial,
-                ip,
-                fp,
-                False,
-                col_of_var,
-                col_of_t,
-                r_trial,
-                big_a,
-                res,
-                jac,
-                dres_dt,
-                length,
-                dlen,
-                ws,
+                th_trial, t_trial, ip, fp, False, col_of_var, col_of_t, r_trial, big_a, scratch, ws
             )
             if m2 <= (1.0 - 1e-4 * alpha) * merit or m2 == 0.0:
                 break
@@ -523,34 +561,14 @@ def newton(
             tension[k] = t_trial[k]
         # an iterate beyond a stop: rest that unknown on the stop and let the active set
         # decide (it releases the stop again if the stop would have to pull)
-        hit = False
-        for i in range(n):
-            vi = var_index[i]
-            if vi >= 0 and var_state[vi] == 0 and abs(theta[i]) > var_lim[vi]:
-                var_state[vi] = 1 if theta[i] > 0 else -1
-                hit = True
-        if hit:
+        if _mark_stops(theta, var_index, var_state, var_lim, 0.0):
             return 4
         norm = _max_abs(r_trial)
         if norm <= tol:
             info[0] = norm
             return 0
         merit = _assemble(
-            theta,
-            tension,
-            ip,
-            fp,
-            True,
-            col_of_var,
-            col_of_t,
-            big_r,
-            big_a,
-            res,
-            jac,
-            dres_dt,
-            length,
-            dlen,
-            ws,
+            theta, tension, ip, fp, True, col_of_var, col_of_t, big_r, big_a, scratch, ws
         )
         norm = _max_abs(big_r)
     return 1
@@ -578,24 +596,9 @@ def ptc(
     var_index = ip[HDR_I + n : HDR_I + 2 * n]
     tol = fp[6]
     kscale = fp[7] * fp[2]  # len_scale · r = mean joint stiffness
-    var_lim = fp[HDR_F + 3 * n + 10 : HDR_F + 3 * n + 10 + nvar]
-    col_of_var = np.full(nvar, -1, dtype=np.int64)
-    col_of_t = np.full(4, -1, dtype=np.int64)
-    q = 0
-    for v in range(nvar):
-        if var_state[v] == 0:
-            col_of_var[v] = q
-            q += 1
-    nang = q
-    for k in range(4):
-        if disp_state[k] == 1:
-            col_of_t[k] = q
-            q += 1
-    res = np.empty(n)
-    jac = np.zeros((n, n))
-    dres_dt = np.empty((n, 4))
-    length = np.empty(4)
-    dlen = np.empty((n, 4))
+    var_lim = _var_lim(ip, fp)
+    col_of_var, col_of_t, nang, q = _columns(var_state, disp_state, nvar)
+    scratch = _scratch(n)
     big_r = np.zeros(q)
     big_a = np.zeros((q, q))
     dx = np.empty(q)
@@ -603,23 +606,7 @@ def ptc(
         info[0] = 0.0
         return 0
     lam = kscale
-    _assemble(
-        theta,
-        tension,
-        ip,
-        fp,
-        True,
-        col_of_var,
-        col_of_t,
-        big_r,
-        big_a,
-        res,
-        jac,
-        dres_dt,
-        length,
-        dlen,
-        ws,
-    )
+    _assemble(theta, tension, ip, fp, True, col_of_var, col_of_t, big_r, big_a, scratch, ws)
     norm = _max_abs(big_r)
     for _step in range(max_steps):
         info[0] = norm
@@ -640,60 +627,16 @@ def ptc(
         # the joint moments
         if not solved or (uphill > 0.0 and lam < 1e12 * kscale):
             lam *= 10.0
-            _assemble(
-                theta,
-                tension,
-                ip,
-                fp,
-                True,
-                col_of_var,
-                col_of_t,
-                big_r,
-                big_a,
-                res,
-                jac,
-                dres_dt,
-                length,
-                dlen,
-                ws,
-            )
+            _assemble(theta, tension, ip, fp, True, col_of_var, col_of_t, big_r, big_a, scratch, ws)
             continue
         amax = 0.0
         for i in range(nang):
             amax = max(amax, abs(dx[i]))
         scale = 1.0 if amax <= 0.1 else 0.1 / amax
-        for i in range(n):
-            vi = var_index[i]
-            if vi >= 0 and col_of_var[vi] >= 0:
-                theta[i] += scale * dx[col_of_var[vi]]
-        for k in range(4):
-            if col_of_t[k] >= 0:
-                tension[k] += scale * dx[col_of_t[k]]
-        hit = False
-        for i in range(n):
-            vi = var_index[i]
-            if vi >= 0 and var_state[vi] == 0 and abs(theta[i]) > var_lim[vi]:
-                var_state[vi] = 1 if theta[i] > 0 else -1
-                hit = True
-        if hit:
+        _take_step(theta, tension, theta, tension, dx, scale, var_index, col_of_var, col_of_t)
+        if _mark_stops(theta, var_index, var_state, var_lim, 0.0):
             return 4
-        _assemble(
-            theta,
-            tension,
-            ip,
-            fp,
-            True,
-            col_of_var,
-            col_of_t,
-            big_r,
-            big_a,
-            res,
-            jac,
-            dres_dt,
-            length,
-            dlen,
-            ws,
-        )
+        _assemble(theta, tension, ip, fp, True, col_of_var, col_of_t, big_r, big_a, scratch, ws)
         new = _max_abs(big_r)
         ratio = new / norm if norm > 0 else 1.0
         lam = min(max(lam * ratio, 1e-14 * kscale), 1e6 * kscale)
@@ -722,13 +665,9 @@ def _active_set(
     nvar = ip[1]
     var_index = ip[HDR_I + n : HDR_I + 2 * n]
     tol = fp[6]
-    var_lim = fp[HDR_F + 3 * n + 10 : HDR_F + 3 * n + 10 + nvar]
-    avail = fp[HDR_F + 3 * n + 10 + nvar : HDR_F + 3 * n + 14 + nvar]
-    res = np.empty(n)
-    jac = np.zeros((n, n))
-    dres_dt = np.empty((n, 4))
-    length = np.empty(4)
-    dlen = np.empty((n, 4))
+    var_lim = _var_lim(ip, fp)
+    avail = _avail(ip, fp)
+    res, jac, dres_dt, length, dlen = _scratch(n)
     qsum = np.zeros(max(nvar, 1))
     ws = np.empty(workspace_size(n))
     th_start = np.empty(n)
@@ -757,12 +696,7 @@ def _active_set(
             continue
         if status != 0:
             return status
-        changed = False
-        for i in range(n):
-            vi = var_index[i]
-            if vi >= 0 and var_state[vi] == 0 and abs(theta[i]) > var_lim[vi] + 1e-12:
-                var_state[vi] = 1 if theta[i] > 0 else -1
-                changed = True
+        changed = _mark_stops(theta, var_index, var_state, var_lim, 1e-12)
         for k in range(4):
             if disp_state[k] == 1 and tension[k] < 0.0:
                 disp_state[k] = 2
@@ -867,14 +801,10 @@ def solve_one(
     info[1] = 0.0
     # a displacement-controlled tendon whose path at the start is shorter than what the
     # motor let out starts slack (the active set tightens it again where needed)
-    res = np.empty(n)
-    jac = np.zeros((n, n))
-    dres_dt = np.empty((n, 4))
-    length = np.empty(4)
-    dlen = np.empty((n, 4))
+    res, jac, dres_dt, length, dlen = _scratch(n)
     ws = np.empty(workspace_size(n))
     evaluate(theta, tension, ip, fp, False, res, jac, dres_dt, length, dlen, ws)
-    avail = fp[HDR_F + 3 * n + 10 + nvar : HDR_F + 3 * n + 14 + nvar]
+    avail = _avail(ip, fp)
     for k in range(4):
         if disp_state[k] == 1 and length[k] < avail[k]:
             disp_state[k] = 2
