@@ -87,6 +87,18 @@ def form_derivs(
 
 
 @jit
+def _cross_dot(
+    w0: float, w1: float, w2: float, a: np.ndarray, i: int, b: np.ndarray, j: int
+) -> float:
+    """w · (a[i] × b[j]) for rows of (., 3) arrays: the moment of w about axis a[i] at
+    lever b[j]."""
+    cx = a[i, 1] * b[j, 2] - a[i, 2] * b[j, 1]
+    cy = a[i, 2] * b[j, 0] - a[i, 0] * b[j, 2]
+    cz = a[i, 0] * b[j, 1] - a[i, 1] * b[j, 0]
+    return w0 * cx + w1 * cy + w2 * cz
+
+
+@jit
 def workspace_size(n: int) -> int:
     """Scratch floats :func:`evaluate` needs for n joints."""
     return 12 * (n + 1) + 16 * n + 9
@@ -228,14 +240,8 @@ def evaluate(
                         jac[j, m] += g * sm
         # external and gravity moments about joint j
         tau = 0.0
-        cx = om[j, 1] * lever[j, 2] - om[j, 2] * lever[j, 1]
-        cy = om[j, 2] * lever[j, 0] - om[j, 0] * lever[j, 2]
-        cz = om[j, 0] * lever[j, 1] - om[j, 1] * lever[j, 0]
-        tau += fw[0] * cx + fw[1] * cy + fw[2] * cz
-        gx = om[j, 1] * dmass[j, 2] - om[j, 2] * dmass[j, 1]
-        gy = om[j, 2] * dmass[j, 0] - om[j, 0] * dmass[j, 2]
-        gz = om[j, 0] * dmass[j, 1] - om[j, 1] * dmass[j, 0]
-        tau += grav[0] * gx + grav[1] * gy + grav[2] * gz
+        tau += _cross_dot(fw[0], fw[1], fw[2], om, j, lever, j)
+        tau += _cross_dot(grav[0], grav[1], grav[2], om, j, dmass, j)
         res[j] = rj - tau
         if want_jac:
             jac[j, j] += djj
@@ -262,10 +268,7 @@ def evaluate(
                 wx = om[m, 1] * fw[2] - om[m, 2] * fw[1]
                 wy = om[m, 2] * fw[0] - om[m, 0] * fw[2]
                 wz = om[m, 0] * fw[1] - om[m, 1] * fw[0]
-                cx = om[i, 1] * lever[i, 2] - om[i, 2] * lever[i, 1]
-                cy = om[i, 2] * lever[i, 0] - om[i, 0] * lever[i, 2]
-                cz = om[i, 0] * lever[i, 1] - om[i, 1] * lever[i, 0]
-                d += wx * cx + wy * cy + wz * cz
+                d += _cross_dot(wx, wy, wz, om, i, lever, i)
             jac[i, m] -= d
 
 

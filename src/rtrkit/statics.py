@@ -357,11 +357,7 @@ def _build(
 
 def _evaluate(prob: _Problem, theta: FloatArray, tension: FloatArray) -> tuple[FloatArray, ...]:
     n = prob.robot.n_joints
-    res = np.empty(n)
-    jac = np.zeros((n, n))
-    dres = np.empty((n, 4))
-    length = np.empty(4)
-    dlen = np.empty((n, 4))
+    res, jac, dres, length, dlen = _k._scratch(n)
     _k.evaluate(
         np.ascontiguousarray(theta, dtype=float),
         np.ascontiguousarray(tension, dtype=float),
