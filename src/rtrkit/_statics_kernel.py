@@ -335,6 +335,14 @@ def _mark_stops(
 
 
 @jit
+def _joint_col(var_index: np.ndarray, col_of_var: np.ndarray, i: int) -> int:
+    """Column of the unknown joint i follows; -1 where it is rigidly fixed or that unknown
+    is not active."""
+    vi = var_index[i]
+    return col_of_var[vi] if vi >= 0 else -1
+
+
+@jit
 def _take_step(
     theta_out: np.ndarray,
     tension_out: np.ndarray,
@@ -350,9 +358,9 @@ def _take_step(
     outputs may be the inputs)."""
     for i in range(var_index.size):
         th = theta[i]
-        vi = var_index[i]
-        if vi >= 0 and col_of_var[vi] >= 0:
-            th = theta[i] + scale * dx[col_of_var[vi]]
+        col = _joint_col(var_index, col_of_var, i)
+        if col >= 0:
+            th = theta[i] + scale * dx[col]
         theta_out[i] = th
     for k in range(4):
         tk = tension[k]
@@ -391,19 +399,13 @@ def _assemble(
     if want_jac:
         big_a[:, :] = 0.0
     for i in range(n):
-        vi = var_index[i]
-        if vi < 0:
-            continue
-        row = col_of_var[vi]
+        row = _joint_col(var_index, col_of_var, i)
         if row < 0:
             continue
         big_r[row] += res[i]
         if want_jac:
             for m in range(n):
-                vm = var_index[m]
-                if vm < 0:
-                    continue
-                col = col_of_var[vm]
+                col = _joint_col(var_index, col_of_var, m)
                 if col >= 0:
                     big_a[row, col] += jac[i, m]
             for k in range(4):
@@ -416,10 +418,7 @@ def _assemble(
         big_r[row] = len_scale * (length[k] - avail[k])
         if want_jac:
             for m in range(n):
-                vm = var_index[m]
-                if vm < 0:
-                    continue
-                col = col_of_var[vm]
+                col = _joint_col(var_index, col_of_var, m)
                 if col >= 0:
                     big_a[row, col] += len_scale * dlen[m, k]
     merit = 0.0
