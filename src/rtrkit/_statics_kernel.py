@@ -753,17 +753,16 @@ def solve_many(
     and available lengths (B, 4); results in place. ``warm``: start case i from the
     solution of case i-1 (continuation along a sweep) where that converged."""
     n = ip[0]
-    nvar = ip[1]
     o_force = HDR_F + 2 * n + 4
-    o_avail = HDR_F + 3 * n + 10 + nvar
     f = fp.copy()
+    f_avail = _avail(ip, f)
     vs0 = var_states[0].copy()
     ds0 = disp_states[0].copy()
     for b in range(thetas.shape[0]):
         for a in range(3):
             f[o_force + a] = forces[b, a]
         for k in range(4):
-            f[o_avail + k] = avails[b, k]
+            f_avail[k] = avails[b, k]
         if warm and b > 0 and status[b - 1] == 0:
             for i in range(n):
                 thetas[b, i] = thetas[b - 1, i]
@@ -799,7 +798,6 @@ def solve_one(
     info (3,): residual, iterations.
     """
     n = ip[0]
-    nvar = ip[1]
     info[1] = 0.0
     # a displacement-controlled tendon whose path at the start is shorter than what the
     # motor let out starts slack (the active set tightens it again where needed)
@@ -819,9 +817,9 @@ def solve_one(
     if status == 0:
         return 0
     o_load = HDR_F + 2 * n + 4
-    o_avail = HDR_F + 3 * n + 10 + nvar
     straight = n * fp[3]
     fr = fp.copy()
+    fr_avail = _avail(ip, fr)
     theta[:] = th0
     var_state[:] = vs0
     disp_state[:] = ds0
@@ -830,7 +828,7 @@ def solve_one(
         for a in range(6):
             fr[o_load + a] = s * fp[o_load + a]
         for k in range(4):
-            fr[o_avail + k] = straight + s * (fp[o_avail + k] - straight)
+            fr_avail[k] = straight + s * (avail[k] - straight)
             if disp_state[k] == 0:
                 tension[k] = s * t0[k]
             elif stage == 1:
