@@ -37,6 +37,9 @@ STATUS_TEXT = {
 HDR_I = 4
 HDR_F = 8
 
+# res, jac, dres_dt, length, dlen: the outputs of :func:`evaluate` (see :func:`_scratch`)
+Scratch = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
 
 def _identity(f: Callable[..., Any]) -> Callable[..., Any]:
     return f
@@ -81,6 +84,18 @@ def form_derivs(
     f2 = (du * du + u * ddu + dv * dv + v * ddv - f1 * f1) / f
     # chain rule for t = form * theta (form = ±1): d/dθ = form d/dt, d²/dθ² = d²/dt²
     return f, form * f1, f2
+
+
+@jit
+def _cross_dot(
+    w0: float, w1: float, w2: float, a: np.ndarray, i: int, b: np.ndarray, j: int
+) -> float:
+    """w · (a[i] × b[j]) for rows of (., 3) arrays: the moment of w about axis a[i] at
+    lever b[j]."""
+    cx = a[i, 1] * b[j, 2] - a[i, 2] * b[j, 1]
+    cy = a[i, 2] * b[j, 0] - a[i, 0] * b[j, 2]
+    cz = a[i, 0] * b[j, 1] - a[i, 1] * b[j, 0]
+    return w0 * cx + w1 * cy + w2 * cz
 
 
 @jit
@@ -225,14 +240,8 @@ def evaluate(
                         jac[j, m] += g * sm
         # external and gravity moments about joint j
         tau = 0.0
-        cx = om[j, 1] * lever[j, 2] - om[j, 2] * lever[j, 1]
-        cy = om[j, 2] * lever[j, 0] - om[j, 0] * lever[j, 2]
-        cz = om[j, 0] * lever[j, 1] - om[j, 1] * lever[j, 0]
-        tau += fw[0] * cx + fw[1] * cy + fw[2] * cz
-        gx = om[j, 1] * dmass[j, 2] - om[j, 2] * dmass[j, 1]
-        gy = om[j, 2] * dmass[j, 0] - om[j, 0] * dmass[j, 2]
-        gz = om[j, 0] * dmass[j, 1] - om[j, 1] * dmass[j, 0]
-        tau += grav[0] * gx + grav[1] * gy + grav[2] * gz
+        tau += _cross_dot(fw[0], fw[1], fw[2], om, j, lever, j)
+        tau += _cross_dot(grav[0], grav[1], grav[2], om, j, dmass, j)
         res[j] = rj - tau
         if want_jac:
             jac[j, j] += djj
@@ -259,11 +268,105 @@ def evaluate(
                 wx = om[m, 1] * fw[2] - om[m, 2] * fw[1]
                 wy = om[m, 2] * fw[0] - om[m, 0] * fw[2]
                 wz = om[m, 0] * fw[1] - om[m, 1] * fw[0]
-                cx = om[i, 1] * lever[i, 2] - om[i, 2] * lever[i, 1]
-                cy = om[i, 2] * lever[i, 0] - om[i, 0] * lever[i, 2]
-                cz = om[i, 0] * lever[i, 1] - om[i, 1] * lever[i, 0]
-                d += wx * cx + wy * cy + wz * cz
+                d += _cross_dot(wx, wy, wz, om, i, lever, i)
             jac[i, m] -= d
+
+
+@jit
+def _var_lim(ip: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """Stop angle of each unknown (nvar,): a view into ``fp``."""
+    o = HDR_F + 3 * ip[0] + 10
+    return fp[o : o + ip[1]]
+
+
+@jit
+def _avail(ip: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """Available length of each tendon (4,): a view into ``fp``."""
+    o = HDR_F + 3 * ip[0] + 10 + ip[1]
+    return fp[o : o + 4]
+
+
+@jit
+def _scratch(n: int) -> Scratch:
+    """Buffers :func:`evaluate` fills for n joints: res (n,), jac (n, n), dres_dt (n, 4),
+    length (4,), dlen (n, 4)."""
+    return np.empty(n), np.zeros((n, n)), np.empty((n, 4)), np.empty(4), np.empty((n, 4))
+
+
+@jit
+def _columns(
+    var_state: np.ndarray, disp_state: np.ndarray, nvar: int
+) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """Columns of the reduced system: col_of_var (nvar,) for the free unknowns, then
+    col_of_t (4,) for the taut displacement-controlled tendons (-1: not an unknown);
+    also the number of angle columns and of all columns."""
+    col_of_var = np.full(nvar, -1, dtype=np.int64)
+    col_of_t = np.full(4, -1, dtype=np.int64)
+    q = 0
+    for v in range(nvar):
+        if var_state[v] == 0:
+            col_of_var[v] = q
+            q += 1
+    nang = q
+    for k in range(4):
+        if disp_state[k] == 1:
+            col_of_t[k] = q
+            q += 1
+    return col_of_var, col_of_t, nang, q
+
+
+@jit
+def _mark_stops(
+    theta: np.ndarray,
+    var_index: np.ndarray,
+    var_state: np.ndarray,
+    var_lim: np.ndarray,
+    margin: float,
+) -> bool:
+    """Rest every free unknown whose joint is past its stop by more than ``margin`` on
+    that stop (var_state ±1); True where any was."""
+    hit = False
+    for i in range(var_index.size):
+        vi = var_index[i]
+        if vi >= 0 and var_state[vi] == 0 and abs(theta[i]) > var_lim[vi] + margin:
+            var_state[vi] = 1 if theta[i] > 0 else -1
+            hit = True
+    return hit
+
+
+@jit
+def _joint_col(var_index: np.ndarray, col_of_var: np.ndarray, i: int) -> int:
+    """Column of the unknown joint i follows; -1 where it is rigidly fixed or that unknown
+    is not active."""
+    vi = var_index[i]
+    return col_of_var[vi] if vi >= 0 else -1
+
+
+@jit
+def _take_step(
+    theta_out: np.ndarray,
+    tension_out: np.ndarray,
+    theta: np.ndarray,
+    tension: np.ndarray,
+    dx: np.ndarray,
+    scale: float,
+    var_index: np.ndarray,
+    col_of_var: np.ndarray,
+    col_of_t: np.ndarray,
+) -> None:
+    """theta_out, tension_out = theta, tension + scale · dx on the active unknowns (the
+    outputs may be the inputs)."""
+    for i in range(var_index.size):
+        th = theta[i]
+        col = _joint_col(var_index, col_of_var, i)
+        if col >= 0:
+            th = theta[i] + scale * dx[col]
+        theta_out[i] = th
+    for k in range(4):
+        tk = tension[k]
+        if col_of_t[k] >= 0:
+            tk = tension[k] + scale * dx[col_of_t[k]]
+        tension_out[k] = tk
 
 
 @jit
@@ -277,20 +380,17 @@ def _assemble(
     col_of_t: np.ndarray,
     big_r: np.ndarray,
     big_a: np.ndarray,
-    res: np.ndarray,
-    jac: np.ndarray,
-    dres_dt: np.ndarray,
-    length: np.ndarray,
-    dlen: np.ndarray,
+    scratch: Scratch,
     ws: np.ndarray,
 ) -> float:
     """Reduced residual (q,) and (if ``want_jac``) Jacobian (q, q) over the active
-    unknowns; returns the squared 2-norm of the residual."""
+    unknowns; returns the squared 2-norm of the residual. ``scratch``: from
+    :func:`_scratch`."""
     n = ip[0]
-    nvar = ip[1]
     var_index = ip[HDR_I + n : HDR_I + 2 * n]
     len_scale = fp[7]
-    avail = fp[HDR_F + 3 * n + 10 + nvar : HDR_F + 3 * n + 14 + nvar]
+    avail = _avail(ip, fp)
+    res, jac, dres_dt, length, dlen = scratch
     q = big_r.size
     if want_jac:
         jac[:, :] = 0.0
@@ -299,19 +399,13 @@ def _assemble(
     if want_jac:
         big_a[:, :] = 0.0
     for i in range(n):
-        vi = var_index[i]
-        if vi < 0:
-            continue
-        row = col_of_var[vi]
+        row = _joint_col(var_index, col_of_var, i)
         if row < 0:
             continue
         big_r[row] += res[i]
         if want_jac:
             for m in range(n):
-                vm = var_index[m]
-                if vm < 0:
-                    continue
-                col = col_of_var[vm]
+                col = _joint_col(var_index, col_of_var, m)
                 if col >= 0:
                     big_a[row, col] += jac[i, m]
             for k in range(4):
@@ -324,10 +418,7 @@ def _assemble(
         big_r[row] = len_scale * (length[k] - avail[k])
         if want_jac:
             for m in range(n):
-                vm = var_index[m]
-                if vm < 0:
-                    continue
-                col = col_of_var[vm]
+                col = _joint_col(var_index, col_of_var, m)
                 if col >= 0:
                     big_a[row, col] += len_scale * dlen[m, k]
     merit = 0.0
@@ -404,25 +495,10 @@ def newton(
     max_iter = ip[3]
     var_index = ip[HDR_I + n : HDR_I + 2 * n]
     tol = fp[6]
-    var_lim = fp[HDR_F + 3 * n + 10 : HDR_F + 3 * n + 10 + nvar]
-    col_of_var = np.full(nvar, -1, dtype=np.int64)
-    col_of_t = np.full(4, -1, dtype=np.int64)
-    q = 0
-    for v in range(nvar):
-        if var_state[v] == 0:
-            col_of_var[v] = q
-            q += 1
-    constrained = False
-    for k in range(4):
-        if disp_state[k] == 1:
-            col_of_t[k] = q
-            q += 1
-            constrained = True
-    res = np.empty(n)
-    jac = np.zeros((n, n))
-    dres_dt = np.empty((n, 4))
-    length = np.empty(4)
-    dlen = np.empty((n, 4))
+    var_lim = _var_lim(ip, fp)
+    col_of_var, col_of_t, nang, q = _columns(var_state, disp_state, nvar)
+    constrained = q > nang
+    scratch = _scratch(n)
     big_r = np.zeros(q)
     big_a = np.zeros((q, q))
     th_trial = np.empty(n)
@@ -432,23 +508,7 @@ def newton(
     if q == 0:
         info[0] = 0.0
         return 0
-    merit = _assemble(
-        theta,
-        tension,
-        ip,
-        fp,
-        True,
-        col_of_var,
-        col_of_t,
-        big_r,
-        big_a,
-        res,
-        jac,
-        dres_dt,
-        length,
-        dlen,
-        ws,
-    )
+    merit = _assemble(theta, tension, ip, fp, True, col_of_var, col_of_t, big_r, big_a, scratch, ws)
     norm = _max_abs(big_r)
     poor = 0
     for it in range(max_iter + 1):
@@ -483,31 +543,11 @@ def newton(
         alpha = 1.0 if amax <= 0.3 else 0.3 / amax
         m2 = merit
         for _ls in range(40):
-            for i in range(n):
-                th_trial[i] = theta[i]
-                vi = var_index[i]
-                if vi >= 0 and col_of_var[vi] >= 0:
-                    th_trial[i] = theta[i] + alpha * dx[col_of_var[vi]]
-            for k in range(4):
-                t_trial[k] = tension[k]
-                if col_of_t[k] >= 0:
-                    t_trial[k] = tension[k] + alpha * dx[col_of_t[k]]
+            _take_step(
+                th_trial, t_trial, theta, tension, dx, alpha, var_index, col_of_var, col_of_t
+            )
             m2 = _assemble(
-                th_trial,
-                t_trial,
-                ip,
-                fp,
-                False,
-                col_of_var,
-                col_of_t,
-                r_trial,
-                big_a,
-                res,
-                jac,
-                dres_dt,
-                length,
-                dlen,
-                ws,
+                th_trial, t_trial, ip, fp, False, col_of_var, col_of_t, r_trial, big_a, scratch, ws
             )
             if m2 <= (1.0 - 1e-4 * alpha) * merit or m2 == 0.0:
                 break
@@ -523,34 +563,14 @@ def newton(
             tension[k] = t_trial[k]
         # an iterate beyond a stop: rest that unknown on the stop and let the active set
         # decide (it releases the stop again if the stop would have to pull)
-        hit = False
-        for i in range(n):
-            vi = var_index[i]
-            if vi >= 0 and var_state[vi] == 0 and abs(theta[i]) > var_lim[vi]:
-                var_state[vi] = 1 if theta[i] > 0 else -1
-                hit = True
-        if hit:
+        if _mark_stops(theta, var_index, var_state, var_lim, 0.0):
             return 4
         norm = _max_abs(r_trial)
         if norm <= tol:
             info[0] = norm
             return 0
         merit = _assemble(
-            theta,
-            tension,
-            ip,
-            fp,
-            True,
-            col_of_var,
-            col_of_t,
-            big_r,
-            big_a,
-            res,
-            jac,
-            dres_dt,
-            length,
-            dlen,
-            ws,
+            theta, tension, ip, fp, True, col_of_var, col_of_t, big_r, big_a, scratch, ws
         )
         norm = _max_abs(big_r)
     return 1
@@ -578,24 +598,9 @@ def ptc(
     var_index = ip[HDR_I + n : HDR_I + 2 * n]
     tol = fp[6]
     kscale = fp[7] * fp[2]  # len_scale · r = mean joint stiffness
-    var_lim = fp[HDR_F + 3 * n + 10 : HDR_F + 3 * n + 10 + nvar]
-    col_of_var = np.full(nvar, -1, dtype=np.int64)
-    col_of_t = np.full(4, -1, dtype=np.int64)
-    q = 0
-    for v in range(nvar):
-        if var_state[v] == 0:
-            col_of_var[v] = q
-            q += 1
-    nang = q
-    for k in range(4):
-        if disp_state[k] == 1:
-            col_of_t[k] = q
-            q += 1
-    res = np.empty(n)
-    jac = np.zeros((n, n))
-    dres_dt = np.empty((n, 4))
-    length = np.empty(4)
-    dlen = np.empty((n, 4))
+    var_lim = _var_lim(ip, fp)
+    col_of_var, col_of_t, nang, q = _columns(var_state, disp_state, nvar)
+    scratch = _scratch(n)
     big_r = np.zeros(q)
     big_a = np.zeros((q, q))
     dx = np.empty(q)
@@ -603,23 +608,7 @@ def ptc(
         info[0] = 0.0
         return 0
     lam = kscale
-    _assemble(
-        theta,
-        tension,
-        ip,
-        fp,
-        True,
-        col_of_var,
-        col_of_t,
-        big_r,
-        big_a,
-        res,
-        jac,
-        dres_dt,
-        length,
-        dlen,
-        ws,
-    )
+    _assemble(theta, tension, ip, fp, True, col_of_var, col_of_t, big_r, big_a, scratch, ws)
     norm = _max_abs(big_r)
     for _step in range(max_steps):
         info[0] = norm
@@ -640,60 +629,16 @@ def ptc(
         # the joint moments
         if not solved or (uphill > 0.0 and lam < 1e12 * kscale):
             lam *= 10.0
-            _assemble(
-                theta,
-                tension,
-                ip,
-                fp,
-                True,
-                col_of_var,
-                col_of_t,
-                big_r,
-                big_a,
-                res,
-                jac,
-                dres_dt,
-                length,
-                dlen,
-                ws,
-            )
+            _assemble(theta, tension, ip, fp, True, col_of_var, col_of_t, big_r, big_a, scratch, ws)
             continue
         amax = 0.0
         for i in range(nang):
             amax = max(amax, abs(dx[i]))
         scale = 1.0 if amax <= 0.1 else 0.1 / amax
-        for i in range(n):
-            vi = var_index[i]
-            if vi >= 0 and col_of_var[vi] >= 0:
-                theta[i] += scale * dx[col_of_var[vi]]
-        for k in range(4):
-            if col_of_t[k] >= 0:
-                tension[k] += scale * dx[col_of_t[k]]
-        hit = False
-        for i in range(n):
-            vi = var_index[i]
-            if vi >= 0 and var_state[vi] == 0 and abs(theta[i]) > var_lim[vi]:
-                var_state[vi] = 1 if theta[i] > 0 else -1
-                hit = True
-        if hit:
+        _take_step(theta, tension, theta, tension, dx, scale, var_index, col_of_var, col_of_t)
+        if _mark_stops(theta, var_index, var_state, var_lim, 0.0):
             return 4
-        _assemble(
-            theta,
-            tension,
-            ip,
-            fp,
-            True,
-            col_of_var,
-            col_of_t,
-            big_r,
-            big_a,
-            res,
-            jac,
-            dres_dt,
-            length,
-            dlen,
-            ws,
-        )
+        _assemble(theta, tension, ip, fp, True, col_of_var, col_of_t, big_r, big_a, scratch, ws)
         new = _max_abs(big_r)
         ratio = new / norm if norm > 0 else 1.0
         lam = min(max(lam * ratio, 1e-14 * kscale), 1e6 * kscale)
@@ -722,13 +667,9 @@ def _active_set(
     nvar = ip[1]
     var_index = ip[HDR_I + n : HDR_I + 2 * n]
     tol = fp[6]
-    var_lim = fp[HDR_F + 3 * n + 10 : HDR_F + 3 * n + 10 + nvar]
-    avail = fp[HDR_F + 3 * n + 10 + nvar : HDR_F + 3 * n + 14 + nvar]
-    res = np.empty(n)
-    jac = np.zeros((n, n))
-    dres_dt = np.empty((n, 4))
-    length = np.empty(4)
-    dlen = np.empty((n, 4))
+    var_lim = _var_lim(ip, fp)
+    avail = _avail(ip, fp)
+    res, jac, dres_dt, length, dlen = _scratch(n)
     qsum = np.zeros(max(nvar, 1))
     ws = np.empty(workspace_size(n))
     th_start = np.empty(n)
@@ -757,12 +698,7 @@ def _active_set(
             continue
         if status != 0:
             return status
-        changed = False
-        for i in range(n):
-            vi = var_index[i]
-            if vi >= 0 and var_state[vi] == 0 and abs(theta[i]) > var_lim[vi] + 1e-12:
-                var_state[vi] = 1 if theta[i] > 0 else -1
-                changed = True
+        changed = _mark_stops(theta, var_index, var_state, var_lim, 1e-12)
         for k in range(4):
             if disp_state[k] == 1 and tension[k] < 0.0:
                 disp_state[k] = 2
@@ -817,17 +753,16 @@ def solve_many(
     and available lengths (B, 4); results in place. ``warm``: start case i from the
     solution of case i-1 (continuation along a sweep) where that converged."""
     n = ip[0]
-    nvar = ip[1]
     o_force = HDR_F + 2 * n + 4
-    o_avail = HDR_F + 3 * n + 10 + nvar
     f = fp.copy()
+    f_avail = _avail(ip, f)
     vs0 = var_states[0].copy()
     ds0 = disp_states[0].copy()
     for b in range(thetas.shape[0]):
         for a in range(3):
             f[o_force + a] = forces[b, a]
         for k in range(4):
-            f[o_avail + k] = avails[b, k]
+            f_avail[k] = avails[b, k]
         if warm and b > 0 and status[b - 1] == 0:
             for i in range(n):
                 thetas[b, i] = thetas[b - 1, i]
@@ -863,18 +798,13 @@ def solve_one(
     info (3,): residual, iterations.
     """
     n = ip[0]
-    nvar = ip[1]
     info[1] = 0.0
     # a displacement-controlled tendon whose path at the start is shorter than what the
     # motor let out starts slack (the active set tightens it again where needed)
-    res = np.empty(n)
-    jac = np.zeros((n, n))
-    dres_dt = np.empty((n, 4))
-    length = np.empty(4)
-    dlen = np.empty((n, 4))
+    res, jac, dres_dt, length, dlen = _scratch(n)
     ws = np.empty(workspace_size(n))
     evaluate(theta, tension, ip, fp, False, res, jac, dres_dt, length, dlen, ws)
-    avail = fp[HDR_F + 3 * n + 10 + nvar : HDR_F + 3 * n + 14 + nvar]
+    avail = _avail(ip, fp)
     for k in range(4):
         if disp_state[k] == 1 and length[k] < avail[k]:
             disp_state[k] = 2
@@ -887,9 +817,9 @@ def solve_one(
     if status == 0:
         return 0
     o_load = HDR_F + 2 * n + 4
-    o_avail = HDR_F + 3 * n + 10 + nvar
     straight = n * fp[3]
     fr = fp.copy()
+    fr_avail = _avail(ip, fr)
     theta[:] = th0
     var_state[:] = vs0
     disp_state[:] = ds0
@@ -898,7 +828,7 @@ def solve_one(
         for a in range(6):
             fr[o_load + a] = s * fp[o_load + a]
         for k in range(4):
-            fr[o_avail + k] = straight + s * (fp[o_avail + k] - straight)
+            fr_avail[k] = straight + s * (avail[k] - straight)
             if disp_state[k] == 0:
                 tension[k] = s * t0[k]
             elif stage == 1:
