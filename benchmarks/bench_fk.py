@@ -45,7 +45,7 @@ from typing import Any  # noqa: E402
 import numpy as np  # noqa: E402
 
 from rtrkit import Robot  # noqa: E402
-from rtrkit.kinematics import has_compiled_kernels, tip_pose_batch  # noqa: E402
+from rtrkit.model.kinematics import has_compiled_kernels, tip_pose_batch  # noqa: E402
 
 #: Agreement required between rtrkit and each baseline (m for positions, unitless for R).
 AGREEMENT_TOL = 1e-9

@@ -29,8 +29,8 @@ def _best_of(fn: Any, repeat: int = 3) -> tuple[float, Any]:
 
 
 def _dense_certify(model: Any, before: Any, snapped: Any, after: Any, spacing: float) -> bool:
-    from rtrkit.collision import check_samples, dense_path
-    from rtrkit.planning import step_waypoints
+    from rtrkit.planning.collision import check_samples, dense_path
+    from rtrkit.planning.planner import step_waypoints
 
     edges, drive = step_waypoints(before, snapped, after)
     ok = True
@@ -43,9 +43,9 @@ def _dense_certify(model: Any, before: Any, snapped: Any, after: Any, spacing: f
 def main() -> dict[str, Any]:
     import yaml
 
-    from rtrkit.kinematics import tip_pose_batch
-    from rtrkit.planning import certify_step, plan
-    from rtrkit.scenario import SCENARIOS, Scenario
+    from rtrkit.model.kinematics import tip_pose_batch
+    from rtrkit.planning.planner import certify_step, plan
+    from rtrkit.planning.scenario import SCENARIOS, Scenario
 
     tip_pose_batch(Scenario.load("narrow-gap").robot, np.zeros((2, 7)))  # JIT warm-up
     rows = []

@@ -14,14 +14,14 @@ from typing import Any
 
 import numpy as np
 
-from rtrkit.dexterity import (
+from rtrkit.analysis.dexterity import (
     PAPER_TARGET_M,
     TWO_PI,
     arc_measure,
     dexterity_of_divisions,
     divisions_from_ratios,
 )
-from rtrkit.robot import Robot
+from rtrkit.model.robot import Robot
 
 PAPER_MAX = 21.85  # percent
 PAPER_RATIOS = np.array([0.33, 0.47, 0.20])

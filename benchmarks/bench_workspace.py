@@ -13,9 +13,9 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from rtrkit.dexterity import PAPER_TARGET_M, dexterity_map, max_dexterity
-from rtrkit.robot import Robot
-from rtrkit.workspace import propagate, sample_workspace, workspace
+from rtrkit.analysis.dexterity import PAPER_TARGET_M, dexterity_map, max_dexterity
+from rtrkit.analysis.workspace import propagate, sample_workspace, workspace
+from rtrkit.model.robot import Robot
 
 
 def _reference_area(rb: Robot, fine: float) -> float:

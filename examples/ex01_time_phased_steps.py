@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 
 from rtrkit import Robot, RobotState, ideal
-from rtrkit.kinematics import tip_pose_batch
-from rtrkit.plotting import plot_sequence
+from rtrkit.model.kinematics import tip_pose_batch
+from rtrkit.viz.plotting import plot_sequence
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "example-out")
 robot = Robot.load("spatial-7")

@@ -10,8 +10,8 @@ import time
 import numpy as np
 
 from rtrkit import Robot
-from rtrkit.kinematics import tip_pose_batch
-from rtrkit.reproduce import table2
+from rtrkit.analysis.reproduce import table2
+from rtrkit.model.kinematics import tip_pose_batch
 
 for case in table2():
     print(f"Table II case {case.case}: " + ", ".join(f"{a:+.2f}" for a in case.theta_deg))

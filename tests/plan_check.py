@@ -3,7 +3,7 @@
 Re-derives the motion from MODEL.md's conventions: forward kinematics from 4×4 transforms,
 the snap of every unlocked joint (every unlocking order), the drive (group angles linear),
 and the clearance of links sampled as points (every 0.2 mm) against each obstacle's solid
-with point-distance formulas (a different formulation from rtrkit.collision's segment
+with point-distance formulas (a different formulation from rtrkit.planning.collision's segment
 distances). Used by the planning tests on every plan they produce.
 """
 

@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 import yaml
 
-from rtrkit.actuation import (
+from rtrkit.model.errors import RobotFileError
+from rtrkit.model.robot import Robot
+from rtrkit.pack.program import (
     StepMotion,
     bend_time,
     brute_force_rail_time,
@@ -20,8 +22,6 @@ from rtrkit.actuation import (
     pulley_index,
     rail_time,
 )
-from rtrkit.errors import RobotFileError
-from rtrkit.robot import Robot
 
 
 def test_move_time_closed_forms():

@@ -10,7 +10,7 @@ import yaml
 
 from rtrkit import Robot
 from rtrkit.cli import run
-from rtrkit.tendons import displacements
+from rtrkit.model.tendons import displacements
 
 
 def _json(capsys, argv):

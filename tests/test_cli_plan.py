@@ -8,7 +8,7 @@ import yaml
 
 from plan_check import check_plan
 from rtrkit.cli import run
-from rtrkit.scenario import SCENARIOS
+from rtrkit.planning.scenario import SCENARIOS
 
 
 def test_plan_json_and_files(capsys, tmp_path):

@@ -101,7 +101,7 @@ def test_statics_bad_input_is_one_line(capsys):
 
 def test_stiffness_closed_form_and_cli(capsys, tmp_path):
     from rtrkit import Robot
-    from rtrkit.stiffness import lock_pattern_stiffness
+    from rtrkit.model.stiffness import lock_pattern_stiffness
 
     rb = Robot.load("planar-7")
     # straight, unloaded, all free: lateral compliance Σ (tip z − joint z)² / K

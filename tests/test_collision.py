@@ -9,7 +9,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rtrkit.collision import (
+from rtrkit.model.errors import CommandError
+from rtrkit.model.kinematics import link_frames
+from rtrkit.model.robot import Robot
+from rtrkit.planning.collision import (
     Box2D,
     Box3D,
     Capsule,
@@ -26,9 +29,6 @@ from rtrkit.collision import (
     segment_segment_distance_2d,
     segment_segment_distance_3d,
 )
-from rtrkit.errors import CommandError
-from rtrkit.kinematics import link_frames
-from rtrkit.robot import Robot
 
 # Closed forms are exact up to rounding: 1e-12 m on millimetre-to-metre inputs.
 EXACT = 1e-12

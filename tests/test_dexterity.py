@@ -11,8 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
 
-from rtrkit.cli import run
-from rtrkit.dexterity import (
+from rtrkit.analysis.dexterity import (
     PAPER_TARGET_M,
     arc_measure,
     dexterity,
@@ -26,9 +25,10 @@ from rtrkit.dexterity import (
     sample_dexterity,
     split_seeds,
 )
-from rtrkit.errors import CommandError
-from rtrkit.kinematics import tip_heading_rad, tip_pose_batch
-from rtrkit.robot import Robot
+from rtrkit.cli import run
+from rtrkit.model.errors import CommandError
+from rtrkit.model.kinematics import tip_heading_rad, tip_pose_batch
+from rtrkit.model.robot import Robot
 
 FloatArray = NDArray[np.float64]
 
@@ -302,8 +302,8 @@ def test_cli_dexterity_map(tmp_path, capsys) -> None:  # type: ignore[no-untyped
 
 
 def test_spatial_service_ball() -> None:
-    from rtrkit.dexterity import spatial_dexterity
-    from rtrkit.kinematics import tip_transform
+    from rtrkit.analysis.dexterity import spatial_dexterity
+    from rtrkit.model.kinematics import tip_transform
 
     rb = Robot.load("spatial-7")
     target = (0.005, -0.01, 0.05)

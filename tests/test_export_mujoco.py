@@ -9,8 +9,8 @@ import pytest
 
 from rtrkit import Robot, statics
 from rtrkit.cli import run
-from rtrkit.export import mujoco_equilibrium, to_mjcf, to_urdf
-from rtrkit.tendons import tendon_lengths
+from rtrkit.export.mjcf import mujoco_equilibrium, to_mjcf, to_urdf
+from rtrkit.model.tendons import tendon_lengths
 
 mujoco = pytest.importorskip("mujoco")  # the `sim` extra; make test installs it
 

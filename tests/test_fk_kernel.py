@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from rtrkit import Robot
-from rtrkit.errors import CommandError
-from rtrkit.kinematics import (
+from rtrkit.model.errors import CommandError
+from rtrkit.model.kinematics import (
     _BLOCK,
     _SINCOS_MAX_ABS_RAD,
     has_compiled_kernels,

@@ -8,10 +8,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rtrkit import Robot, RobotState, ideal
-from rtrkit.errors import CommandError, JointLimitError
-from rtrkit.kinematics import joint_angles_from_segments, tip_pose_batch
-from rtrkit.reproduce import PAPER_TABLE2, table2
-from rtrkit.tendons import displacements, form_length, joint_tendon_lengths_geometric
+from rtrkit.analysis.reproduce import PAPER_TABLE2, table2
+from rtrkit.model.errors import CommandError, JointLimitError
+from rtrkit.model.kinematics import joint_angles_from_segments, tip_pose_batch
+from rtrkit.model.tendons import displacements, form_length, joint_tendon_lengths_geometric
 
 
 def test_table2_reproduced():

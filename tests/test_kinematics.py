@@ -9,8 +9,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from rtrkit import Robot
-from rtrkit.errors import CommandError
-from rtrkit.kinematics import (
+from rtrkit.model.errors import CommandError
+from rtrkit.model.kinematics import (
     has_compiled_kernels,
     joint_angles_from_segments,
     link_frames,

@@ -12,9 +12,9 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from plan_check import check_plan
-from rtrkit import ideal
-from rtrkit.planning import certify_step, plan, replay, step_waypoints
-from rtrkit.scenario import SCENARIOS, Scenario
+from rtrkit.model import ideal
+from rtrkit.planning.planner import certify_step, plan, replay, step_waypoints
+from rtrkit.planning.scenario import SCENARIOS, Scenario
 
 
 @pytest.fixture(scope="module")

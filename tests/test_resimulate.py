@@ -7,10 +7,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from rtrkit.collision import CollisionModel, Sphere
-from rtrkit.kinematics import tip_pose_batch
-from rtrkit.planning import plan
-from rtrkit.resimulate import resimulate
+from rtrkit.model.kinematics import tip_pose_batch
+from rtrkit.planning.collision import CollisionModel, Sphere
+from rtrkit.planning.planner import plan
+from rtrkit.planning.resimulate import resimulate
 
 
 @pytest.fixture(scope="module")

@@ -136,14 +136,14 @@ def test_all_y_robot_can_be_driven_and_bends_toward_plus_x(capsys, all_y):
 
 
 def test_all_y_robot_is_drawn_in_the_x_z_plane(all_y):
-    from rtrkit.plotting import projections
+    from rtrkit.viz.plotting import projections
 
     assert projections(Robot.load(all_y)) == [(0, 2, "x-z plane")]
     assert projections(Robot.load("planar-7")) == [(1, 2, "y-z plane")]
 
 
 def test_all_y_robot_compliance_is_in_the_x_z_plane(all_y):
-    from rtrkit import statics
+    from rtrkit.model import statics
 
     rb = Robot.load(all_y)
     res = statics.solve(rb, np.zeros(3, bool), np.zeros(3))
@@ -161,7 +161,7 @@ def test_all_y_robot_compliance_is_in_the_x_z_plane(all_y):
 
 
 def test_posture_legend_lies_outside_the_axes():
-    from rtrkit.plotting import _legend_handles, new_posture_figure, place_legend, pyplot
+    from rtrkit.viz.plotting import _legend_handles, new_posture_figure, place_legend, pyplot
 
     rb = Robot.load("planar-7")
     fig, axs = new_posture_figure(rb)

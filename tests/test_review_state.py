@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from rtrkit import Robot, ideal
-from rtrkit.errors import CommandError
-from rtrkit.state import RobotState, check_limits
+from rtrkit.model.errors import CommandError
+from rtrkit.model.state import RobotState, check_limits
 
 
 def test_state_json_round_trip():

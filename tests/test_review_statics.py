@@ -11,7 +11,7 @@ import pytest
 
 from rtrkit import Robot, ideal, statics
 from rtrkit.cli import run
-from rtrkit.state import RobotState
+from rtrkit.model.state import RobotState
 
 
 def _statics_json(capsys, argv):
@@ -73,7 +73,7 @@ def test_tendon_far_past_buckling_rests_every_joint_on_its_stop(tension):
     np.testing.assert_allclose(res.theta_deg, -54.0, atol=1e-12)
     # the stops push back (positive residual = the tendon's pull toward −θ exceeds the
     # spring): from MODEL.md's virtual work, T·l1'(−54°) − K·54° with l1' the closed form
-    from rtrkit.tendons import form_length_derivative
+    from rtrkit.model.tendons import form_length_derivative
 
     lim = math.radians(54.0)
     dl1 = float(form_length_derivative(-lim, 1, rb.d1, rb.d3, rb.r))

@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rtrkit import PRESETS, Robot
-from rtrkit.errors import RobotFileError
+from rtrkit.model.errors import RobotFileError
 
 BASE = {
     "name": "t",

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import yaml
 
-from rtrkit.collision import Box2D, Capsule, Circle, Polygon, Sphere
-from rtrkit.errors import ScenarioError
-from rtrkit.scenario import SCENARIOS, ConfigGoal, Scenario, TipGoal, demo_scenario
+from rtrkit.model.errors import ScenarioError
+from rtrkit.planning.collision import Box2D, Capsule, Circle, Polygon, Sphere
+from rtrkit.planning.scenario import SCENARIOS, ConfigGoal, Scenario, TipGoal, demo_scenario
 
 
 @pytest.mark.parametrize("name", list(SCENARIOS))
@@ -82,7 +82,7 @@ def test_validation_messages():
 
 
 def test_file_with_relative_robot_path(tmp_path):
-    from rtrkit.robot import Robot
+    from rtrkit.model.robot import Robot
 
     Robot.load("planar-6").save(tmp_path / "my-robot.yaml")
     data = yaml.safe_load(SCENARIOS["both-sides"])

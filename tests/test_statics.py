@@ -21,11 +21,11 @@ from hypothesis import strategies as st
 from scipy.optimize import root
 
 from rtrkit import Robot, ideal, statics
-from rtrkit.errors import CommandError, ConvergenceError
-from rtrkit.kinematics import elementary_rotation, hole_positions, link_frames
-from rtrkit.reproduce import PAPER_TABLE2, TABLE2_TENSION_N
-from rtrkit.state import RobotState
-from rtrkit.tendons import HOLE_XY_UNIT, joint_tendon_lengths_geometric, tendon_lengths
+from rtrkit.analysis.reproduce import PAPER_TABLE2, TABLE2_TENSION_N
+from rtrkit.model.errors import CommandError, ConvergenceError
+from rtrkit.model.kinematics import elementary_rotation, hole_positions, link_frames
+from rtrkit.model.state import RobotState
+from rtrkit.model.tendons import HOLE_XY_UNIT, joint_tendon_lengths_geometric, tendon_lengths
 
 SPATIAL = Robot.load("spatial-7")
 PROTO = Robot.load("paper-prototype")

@@ -6,9 +6,9 @@ import json
 
 import pytest
 
+from rtrkit.analysis.sweep import design_sweep, dexterity_atlas
 from rtrkit.cli import run
-from rtrkit.robot import Robot
-from rtrkit.sweep import design_sweep, dexterity_atlas
+from rtrkit.model.robot import Robot
 
 pytest.importorskip("dask.distributed")
 

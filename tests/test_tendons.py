@@ -8,9 +8,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rtrkit import Robot
-from rtrkit.errors import DomainError
-from rtrkit.kinematics import hole_positions
-from rtrkit.tendons import (
+from rtrkit.model.errors import DomainError
+from rtrkit.model.kinematics import hole_positions
+from rtrkit.model.tendons import (
     displacement_jacobian,
     displacements,
     form_length,

@@ -10,16 +10,16 @@ import pytest
 from scipy import ndimage
 from scipy.integrate import quad
 
-from rtrkit.cli import run
-from rtrkit.errors import CommandError, RtrError
-from rtrkit.robot import Robot
-from rtrkit.workspace import (
+from rtrkit.analysis.workspace import (
     overlap_cells,
     parse_compare,
     propagate,
     sample_workspace,
     workspace,
 )
+from rtrkit.cli import run
+from rtrkit.model.errors import CommandError, RtrError
+from rtrkit.model.robot import Robot
 
 
 def planar(n: int, limit_deg: float = 54.0) -> Robot:

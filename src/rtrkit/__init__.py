@@ -5,7 +5,7 @@ Conventions: ``docs/conventions.md`` and the project's MODEL.md.
 
 from __future__ import annotations
 
-from .errors import (
+from rtrkit.model.errors import (
     CommandError,
     ConvergenceError,
     DomainError,
@@ -13,8 +13,8 @@ from .errors import (
     RobotFileError,
     RtrError,
 )
-from .robot import PRESETS, Robot, load_robot
-from .state import RobotState
+from rtrkit.model.robot import PRESETS, Robot, load_robot
+from rtrkit.model.state import RobotState
 
 __version__ = "0.1.0"
 

@@ -3,6 +3,9 @@
 Errors a user can cause (:class:`rtrkit.errors.RtrError`, and an :class:`OSError` on a
 file the user named) print one line on stderr and exit with status 2, without a traceback.
 Usage errors (unknown option, missing argument) also exit with status 2.
+
+The cli layer is thin: it parses, calls the library and prints. May import: every layer
+(model, analysis, pack, planning, export, viz), each command importing what it needs lazily.
 """
 
 from __future__ import annotations
@@ -11,9 +14,9 @@ import sys
 
 import typer
 
-from ..errors import RtrError
-from . import core, export, plan, statics, workspace  # noqa: F401  (register commands)
-from ._app import app, reproduce_app
+from rtrkit.cli import core, export, plan, statics, workspace  # noqa: F401  (register commands)
+from rtrkit.cli._app import app, reproduce_app
+from rtrkit.model.errors import RtrError
 
 __all__ = ["app", "main", "reproduce_app", "run"]
 

@@ -13,9 +13,9 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from ..errors import CommandError
-from ..robot import Robot, load_robot
-from ..tendons import tendon_index
+from rtrkit.model.errors import CommandError
+from rtrkit.model.robot import Robot, load_robot
+from rtrkit.model.tendons import tendon_index
 
 RobotArg = Annotated[
     str,

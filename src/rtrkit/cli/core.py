@@ -10,13 +10,8 @@ import numpy as np
 import typer
 import yaml
 
-from .. import ideal
-from ..errors import CommandError
-from ..kinematics import tip_pose_batch
-from ..robot import TENDON_NAMES
-from ..state import RobotState
-from ._app import app, reproduce_app
-from ._common import (
+from rtrkit.cli._app import app, reproduce_app
+from rtrkit.cli._common import (
     JsonOpt,
     RobotArg,
     check_tdr_locks,
@@ -28,6 +23,11 @@ from ._common import (
     print_json,
     table,
 )
+from rtrkit.model import ideal
+from rtrkit.model.errors import CommandError
+from rtrkit.model.kinematics import tip_pose_batch
+from rtrkit.model.robot import TENDON_NAMES
+from rtrkit.model.state import RobotState
 
 
 @app.command()
@@ -141,7 +141,7 @@ def pose(
     state = result.after
     out = _pose_result(rb, state, result)
     if plot is not None:
-        from ..plotting import plot_posture
+        from rtrkit.viz.plotting import plot_posture
 
         ghosts = [(start.theta_rad, start.locked)] if (pulls or angles) else []
         path = plot_posture(
@@ -192,7 +192,7 @@ def pose(
 @reproduce_app.command("table2")
 def reproduce_table2(as_json: JsonOpt = False) -> None:
     """The paper's Table II: 7 joints, ideal case, force control, two lock patterns."""
-    from ..reproduce import TABLE2_TENSION_N, table2
+    from rtrkit.analysis.reproduce import TABLE2_TENSION_N, table2
 
     cases = table2()
     if as_json:
@@ -245,10 +245,10 @@ def demo(
     collision-free, compiles the motor program, re-simulates with friction, and writes
     plan.json, program.json, trajectory.png, animation.gif and one figure per step.
     """
-    from ..planning import plan
-    from ..plotting import plot_posture, plot_sequence
-    from ..scenario import demo_scenario
-    from .plan import print_plan, write_outputs
+    from rtrkit.cli.plan import print_plan, write_outputs
+    from rtrkit.planning.planner import plan
+    from rtrkit.planning.scenario import demo_scenario
+    from rtrkit.viz.plotting import plot_posture, plot_sequence
 
     sc = demo_scenario(robot)
     rb = sc.robot

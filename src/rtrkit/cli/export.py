@@ -8,11 +8,11 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from ..errors import CommandError
-from ..export import to_mjcf, to_urdf
-from ..state import RobotState
-from ._app import app
-from ._common import console, get_robot, parse_locks
+from rtrkit.cli._app import app
+from rtrkit.cli._common import console, get_robot, parse_locks
+from rtrkit.export.mjcf import to_mjcf, to_urdf
+from rtrkit.model.errors import CommandError
+from rtrkit.model.state import RobotState
 
 
 @app.command("export")

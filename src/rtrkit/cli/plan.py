@@ -8,11 +8,11 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from ._app import app
-from ._common import console, err_console, print_json, table, to_jsonable
+from rtrkit.cli._app import app
+from rtrkit.cli._common import console, err_console, print_json, table, to_jsonable
 
 if TYPE_CHECKING:
-    from ..planning import Plan
+    from rtrkit.planning.planner import Plan
 
 ScenarioArg = Annotated[
     str,
@@ -27,7 +27,7 @@ def write_outputs(
     result: Plan, out: Path, *, animation: bool = True, progress: bool = True
 ) -> dict[str, str]:
     """plan.json, program.json, trajectory.png and animation.gif into ``out``."""
-    from ..animation import motion_frames, write_animation, write_trajectory_figure
+    from rtrkit.viz.animation import motion_frames, write_animation, write_trajectory_figure
 
     out.mkdir(parents=True, exist_ok=True)
     files: dict[str, str] = {}
@@ -130,8 +130,8 @@ def plan_command(
     lock) for collisions, compiles the motor program, and writes plan.json, program.json,
     trajectory.png and animation.gif. Exit status 1 when there is no plan.
     """
-    from ..planning import plan as run_plan
-    from ..scenario import load_scenario
+    from rtrkit.planning.planner import plan as run_plan
+    from rtrkit.planning.scenario import load_scenario
 
     sc = load_scenario(scenario)
     if as_json:

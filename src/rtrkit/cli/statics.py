@@ -9,14 +9,8 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
-from .. import ideal, statics
-from ..errors import CommandError, RtrError
-from ..plotting import figure_path
-from ..robot import TENDON_NAMES, Robot
-from ..state import RobotState
-from ..tendons import displacements, tendon_index
-from ._app import app
-from ._common import (
+from rtrkit.cli._app import app
+from rtrkit.cli._common import (
     JsonOpt,
     RobotArg,
     check_tdr_locks,
@@ -27,6 +21,12 @@ from ._common import (
     print_json,
     table,
 )
+from rtrkit.model import ideal, statics
+from rtrkit.model.errors import CommandError, RtrError
+from rtrkit.model.robot import TENDON_NAMES, Robot
+from rtrkit.model.state import RobotState
+from rtrkit.model.tendons import displacements, tendon_index
+from rtrkit.viz.plotting import figure_path
 
 
 def parse_vector3(text: str, *, what: str) -> np.ndarray:
@@ -251,8 +251,8 @@ def statics_command(
 def _plot(
     rb: Robot, res: statics.StaticsResult, ideal_theta: np.ndarray | None, path: Path
 ) -> Path:
-    from ..kinematics import link_frames
-    from ..plotting import (
+    from rtrkit.model.kinematics import link_frames
+    from rtrkit.viz.plotting import (
         _legend_handles,
         draw_posture,
         new_posture_figure,
@@ -351,7 +351,8 @@ def stiffness_command(
     """Tip stiffness of lock patterns side by side (compliance at each equilibrium)."""
     from rich.progress import track
 
-    from ..stiffness import default_patterns, lock_pattern_stiffness, plot_stiffness
+    from rtrkit.model.stiffness import default_patterns, lock_pattern_stiffness
+    from rtrkit.viz.analysis_plots import plot_stiffness
 
     rb = get_robot(robot)
     if plot is not None:

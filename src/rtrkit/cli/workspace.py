@@ -10,10 +10,8 @@ from typing import Annotated, Any
 
 import typer
 
-from ..errors import CommandError
-from ..robot import Robot
-from ._app import app, reproduce_app
-from ._common import (
+from rtrkit.cli._app import app, reproduce_app
+from rtrkit.cli._common import (
     JsonOpt,
     RobotArg,
     console,
@@ -23,6 +21,8 @@ from ._common import (
     print_json,
     table,
 )
+from rtrkit.model.errors import CommandError
+from rtrkit.model.robot import Robot
 
 
 @contextlib.contextmanager
@@ -98,7 +98,8 @@ def workspace_cmd(
     Planar robots work in the base y-z plane. The measure is the area (volume) of the grid
     cells that the workspace meets; it converges linearly in the step (see --converge).
     """
-    from .. import workspace as ws
+    from rtrkit.analysis import workspace as ws
+    from rtrkit.viz import analysis_plots as figs
 
     rb = get_robot(robot)
     h = _step(step, rb)
@@ -130,8 +131,8 @@ def workspace_cmd(
         for c in comps
     ]
     if plot is not None:
-        labels = [ws.label_for(main)] + [ws.label_for(c.result) for c in comps]
-        out["plot"] = ws.plot_workspaces(
+        labels = [figs.label_for(main)] + [figs.label_for(c.result) for c in comps]
+        out["plot"] = figs.plot_workspaces(
             [main] + [c.result for c in comps],
             labels,
             str(plot),
@@ -207,7 +208,7 @@ def reproduce_workspace(
     as_json: JsonOpt = False,
 ) -> None:
     """The paper's workspace figure: planar-6, 2-segment and 3-segment TDRs inside the RTR."""
-    from ..workspace import reproduce_workspace as run
+    from rtrkit.viz.analysis_plots import reproduce_workspace as run
 
     h = parse_length_m(step, what="--step")
     hs = parse_length_m(spatial_step, what="--spatial-step")
@@ -342,7 +343,8 @@ def dexterity_cmd(
     Heading: angle of the tip z axis from the base +z axis, positive toward -y (the sum of the
     joint angles). Fewer than three independent angles: D_p = 0 and the directions are listed.
     """
-    from .. import dexterity as dx
+    from rtrkit.analysis import dexterity as dx
+    from rtrkit.viz import analysis_plots as figs
 
     rb = get_robot(robot)
     tgt = _parse_target(target)
@@ -370,7 +372,7 @@ def dexterity_cmd(
         )
     out = res.summary()
     if plot is not None:
-        out["plot"] = dx.plot_service_arc([res], rb, str(plot))
+        out["plot"] = figs.plot_service_arc([res], rb, str(plot))
     if as_json:
         print_json(out)
         return
@@ -402,7 +404,7 @@ def dexterity_cmd(
 def _spatial_dexterity(
     rb: Robot, tgt: tuple[float, float, float], samples: int, bin_deg: float, as_json: bool
 ) -> None:
-    from .. import dexterity as dx
+    from rtrkit.analysis import dexterity as dx
 
     if samples < 1 or not (0 < bin_deg <= 45):
         raise CommandError(
@@ -448,7 +450,8 @@ def dexterity_map_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """D_p over sampled division-length ratios (continuous, constant-curvature divisions)."""
-    from .. import dexterity as dx
+    from rtrkit.analysis import dexterity as dx
+    from rtrkit.viz import analysis_plots as figs
 
     rb = get_robot(robot)
     tgt = _parse_target(target)
@@ -464,7 +467,7 @@ def dexterity_map_cmd(
         )
     out = dm.summary()
     if plot is not None:
-        out["plot"] = dx.plot_dexterity_map(dm, str(plot))
+        out["plot"] = figs.plot_dexterity_map(dm, str(plot))
     if as_json:
         out["ratios"] = dm.ratios.tolist()
         out["dexterity_values"] = dm.dexterity.tolist()
@@ -507,7 +510,7 @@ def reproduce_dexterity(
     as_json: JsonOpt = False,
 ) -> None:
     """The paper's dexterity analyses: 3-link TDR vs 3-division RTR, the ratio map, max D_p vs divisions."""
-    from ..dexterity import reproduce_dexterity as run
+    from rtrkit.viz.analysis_plots import reproduce_dexterity as run
 
     tgt = _parse_target(target)
     with progress_bar("reproduce dexterity", enabled=not as_json) as upd:
@@ -614,7 +617,7 @@ def atlas_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """Dexterity atlas: D_p over a grid of targets (x = 0) for each division count, on Dask."""
-    from ..sweep import dexterity_atlas
+    from rtrkit.analysis.sweep import dexterity_atlas
 
     rb = get_robot(robot)
     ys, zs = _parse_range(y, "--y"), _parse_range(z, "--z")
@@ -664,7 +667,7 @@ def design_sweep_cmd(
     as_json: JsonOpt = False,
 ) -> None:
     """Design sweep: workspace area of planar RTRs over joint count × range × pitch, on Dask."""
-    from ..sweep import design_sweep
+    from rtrkit.analysis.sweep import design_sweep
 
     rb = get_robot(robot)
     ns = _parse_ints(joints, "--joints")

@@ -27,9 +27,9 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import CommandError
-from .robot import TENDON_NAMES, Robot
-from .tendons import HOLE_XY_UNIT
+from rtrkit.model.errors import CommandError
+from rtrkit.model.robot import TENDON_NAMES, Robot
+from rtrkit.model.tendons import HOLE_XY_UNIT
 
 AXIS_VEC = ("1 0 0", "0 1 0")
 

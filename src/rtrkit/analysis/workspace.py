@@ -1,0 +1,689 @@
+"""Reachable workspace of RTRs and TDRs: area (planar) and volume (spatial) on a grid.
+
+Algorithm (the paper's lemma, ``W_{n-1} = ∪_θ T(θ) W_n``): the set of tip positions
+is propagated from the distal joint to the base as a set of occupied grid cells.
+
+* Stage ``b → a−1`` applies the one-parameter family of rigid motions of a segment
+  (one joint for an RTR; all joints of a TDR segment at one common angle):
+  ``p_{n−1} = R_n(θ) p_n + off_n e_z`` with ``off_1 = d3`` and ``off_n = L``.
+* For a set ``A`` and a connected parameter range ``[lo, hi]``,
+  ``∪_θ M(θ) A = M(lo) A ∪ ∪_θ M(θ) ∂A``: follow ``θ' ↦ M(θ')⁻¹ x`` from the θ that
+  reaches ``x`` back to ``lo``; either it ends inside ``A`` or it crosses ``∂A``. So a
+  stage only has to sweep the *boundary* cells of ``A`` (``~perimeter / h`` of them,
+  not ``~area / h²``) and to add the rigidly moved copy ``M(lo) A`` (mapped by inverse
+  lookup, which leaves no holes).
+* The angular sampling of a stage follows from the grid step: a point at distance
+  ``ρ`` from a joint axis moves ``ρ Δθ`` per sample, so ``Δθ = (h / 2) / Σ_j ρ_j``
+  (sum over the joints of the segment) moves every point by at most half a cell per
+  sample; consecutive samples fall in the same or a neighbouring cell, and the trace
+  of each swept point skips no cell.
+* Boundary cells carry exact reachable points (one per half-cell), not cell centres,
+  so the rounding of one stage does not accumulate into the next.
+
+The measure is the number of occupied cells times ``h²`` (or ``h³``): the area of
+the cells that meet the workspace, which overestimates the area by about
+``perimeter · h · 2/π`` and converges linearly in ``h``. ``converge=`` halves the
+step until the measure changes by less than the given fraction and reports the
+Richardson extrapolation ``2 A(h/2) − A(h)`` beside the finest measure.
+
+:func:`sample_workspace` is the independent brute-force cross-check: tip positions of
+random (seeded) configurations through :func:`rtrkit.kinematics.tip_pose_batch`,
+binned on the same global lattice (cell ``floor(p / h)`` in the base frame).
+
+Coordinates: planar robots (all x-joints) work in the base y-z plane; their rasters are
+indexed (y, z). Spatial rasters are indexed (x, y, z).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rtrkit.model.errors import CommandError
+from rtrkit.model.kinematics import joint_angles_from_segments, tip_pose_batch
+from rtrkit.model.robot import Robot
+
+IntArray = NDArray[np.int64]
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+Progress = Callable[[int, int], None] | None
+
+#: Points handled per vectorised chunk (memory: ~ 8 · d · CHUNK bytes per array).
+CHUNK_POINTS = 1_500_000
+
+
+# ---- occupied-cell sets ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CellSet:
+    """Occupied cells of the lattice ``floor(p / step)``: ``occupied[i] ↔ cell origin + i``.
+
+    occupied: bool array with one axis per coordinate (planar (y, z), spatial (x, y, z)).
+    """
+
+    step_m: float
+    origin: tuple[int, ...]
+    occupied: BoolArray
+
+    @property
+    def dim(self) -> int:
+        return self.occupied.ndim
+
+    @property
+    def cells(self) -> int:
+        return int(np.count_nonzero(self.occupied))
+
+    @property
+    def measure(self) -> float:
+        """Area (m², planar) or volume (m³, spatial) of the occupied cells."""
+        return self.cells * self.step_m**self.dim
+
+    def bbox_m(self) -> tuple[FloatArray, FloatArray]:
+        """(min corner, max corner) of the occupied cells, metres."""
+        if self.cells == 0:
+            z = np.zeros(self.dim)
+            return z, z
+        idx = np.argwhere(self.occupied)
+        lo = (idx.min(axis=0) + np.array(self.origin)) * self.step_m
+        hi = (idx.max(axis=0) + 1 + np.array(self.origin)) * self.step_m
+        return lo, hi
+
+    def indices(self) -> IntArray:
+        """(cells, dim) global lattice indices of the occupied cells."""
+        return np.argwhere(self.occupied) + np.array(self.origin, dtype=np.int64)
+
+    def centres_m(self) -> FloatArray:
+        return np.asarray((self.indices() + 0.5) * self.step_m, dtype=np.float64)
+
+
+def overlap_cells(a: CellSet, b: CellSet) -> int:
+    """Number of cells occupied in both sets (same step required)."""
+    if not math.isclose(a.step_m, b.step_m, rel_tol=1e-12):
+        raise CommandError(
+            f"cell sets have steps {a.step_m} m and {b.step_m} m; compare equal steps"
+        )
+    lo = np.maximum(a.origin, b.origin)
+    hi = np.minimum(np.array(a.origin) + a.occupied.shape, np.array(b.origin) + b.occupied.shape)
+    if np.any(hi <= lo):
+        return 0
+    sa = tuple(slice(int(lo[k] - a.origin[k]), int(hi[k] - a.origin[k])) for k in range(a.dim))
+    sb = tuple(slice(int(lo[k] - b.origin[k]), int(hi[k] - b.origin[k])) for k in range(b.dim))
+    return int(np.count_nonzero(a.occupied[sa] & b.occupied[sb]))
+
+
+def _cellset_from_keys(keys: IntArray, step_m: float, dim: int) -> CellSet:
+    if keys.shape[0] == 0:
+        return CellSet(step_m, (0,) * dim, np.zeros((1,) * dim, dtype=bool))
+    lo = keys.min(axis=0)
+    hi = keys.max(axis=0)
+    occ = np.zeros(tuple(int(v) for v in hi - lo + 1), dtype=bool)
+    occ[tuple((keys - lo).T)] = True
+    return CellSet(step_m, tuple(int(v) for v in lo), occ)
+
+
+# ---- chain description in the plane / space ---------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Chain:
+    dim: int  # 2: planar (y, z) [or (x, z) for all-y robots]; 3: spatial (x, y, z)
+    axis: IntArray  # (n,) 0 x, 1 y
+    offset: FloatArray  # (n,) off_n: d3 for joint 1, L after
+    tip: FloatArray  # (dim,) tip point in frame N
+    limit: FloatArray  # (n,)
+    plane: str
+
+
+def _chain(robot: Robot) -> _Chain:
+    n = robot.n_joints
+    off = np.full(n, robot.pitch_m)
+    off[0] = robot.d3
+    if robot.is_planar:
+        dim = 2
+        plane = "y-z" if robot.axis_index[0] == 0 else "x-z"
+        tip = np.array([0.0, robot.tip_offset_m])
+    else:
+        dim = 3
+        plane = "x-y-z"
+        tip = np.array([0.0, 0.0, robot.tip_offset_m])
+    return _Chain(dim, np.asarray(robot.axis_index), off, tip, np.asarray(robot.limit_rad), plane)
+
+
+def _rotations(chain: _Chain, joint: int, theta: FloatArray) -> FloatArray:
+    """R_joint(θ) for a batch of angles: (K, dim, dim)."""
+    c, s = np.cos(theta), np.sin(theta)
+    k = theta.shape[0]
+    if chain.dim == 2:
+        r = np.empty((k, 2, 2))
+        sign = 1.0 if chain.axis[joint] == 0 else -1.0  # Rot_y in (x, z): x' = c x + s z
+        r[:, 0, 0] = c
+        r[:, 0, 1] = -sign * s
+        r[:, 1, 0] = sign * s
+        r[:, 1, 1] = c
+        return r
+    r = np.zeros((k, 3, 3))
+    if chain.axis[joint] == 0:
+        r[:, 0, 0] = 1.0
+        r[:, 1, 1] = c
+        r[:, 1, 2] = -s
+        r[:, 2, 1] = s
+        r[:, 2, 2] = c
+    else:
+        r[:, 1, 1] = 1.0
+        r[:, 0, 0] = c
+        r[:, 0, 2] = s
+        r[:, 2, 0] = -s
+        r[:, 2, 2] = c
+    return r
+
+
+def _segment_motion(
+    chain: _Chain, joints: Sequence[int], theta: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Rigid motions of a segment (joints a..b, all at θ): frame b -> frame a−1.
+
+    Returns R (K, dim, dim) and t (K, dim) with ``p_{a−1} = R p_b + t``.
+    """
+    k = theta.shape[0]
+    d = chain.dim
+    rot = np.broadcast_to(np.eye(d), (k, d, d)).copy()
+    trans = np.zeros((k, d))
+    ez = np.zeros(d)
+    ez[-1] = 1.0
+    for j in joints:  # proximal to distal: p_{j-1} = R_j p_j + off_j e_z
+        trans = trans + chain.offset[j] * rot @ ez
+        rot = rot @ _rotations(chain, j, theta)
+    return rot, trans
+
+
+def _segments_of(robot: Robot) -> list[list[int]]:
+    if robot.segments is None:
+        return [[j] for j in range(robot.n_joints)]
+    out: list[list[int]] = []
+    start = 0
+    for s in robot.segments:
+        out.append(list(range(start, start + s)))
+        start += s
+    return out
+
+
+# ---- propagation -------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class StageInfo:
+    joints: tuple[int, ...]  # 1-based joints of the stage
+    angle_samples: int
+    boundary_points: int
+    cells: int
+
+
+def _face_boundary(occ: BoolArray) -> BoolArray:
+    from scipy import ndimage
+
+    inner = ndimage.binary_erosion(
+        occ, structure=ndimage.generate_binary_structure(occ.ndim, 1), border_value=0
+    )
+    return occ & ~inner
+
+
+def propagate(
+    robot: Robot,
+    step_m: float,
+    *,
+    progress: Progress = None,
+    sub: int = 2,
+    sample_fraction: float = 0.5,
+) -> tuple[CellSet, list[StageInfo]]:
+    """Occupied cells of the workspace by the distal-to-base lemma (see module doc).
+
+    ``sub``: boundary points are kept one per ``step / sub`` sub-cell; ``sample_fraction``:
+    the largest displacement of any point between angle samples, in cells.
+    """
+    _check_step(robot, step_m)
+    chain = _chain(robot)
+    if chain.dim == 3 and robot.segments is not None:
+        raise CommandError(
+            f"{robot.name}: the propagation method needs one angle per stage; a spatial TDR segment "
+            "has two (x and y): use method='sampling'"
+        )
+    h = float(step_m)
+    d = chain.dim
+    pts = chain.tip[None, :].copy()  # exact reachable points of the current set (frame b)
+    cur = _cellset_from_keys(np.floor(pts / h).astype(np.int64), h, d)
+    segs = _segments_of(robot)
+    # reach_j: upper bound on the distance from joint j's axis to the tip
+    reach = np.array(
+        [chain.offset[j + 1 :].sum() + robot.tip_offset_m for j in range(robot.n_joints)]
+    )
+    info: list[StageInfo] = []
+    for si, joints in enumerate(reversed(segs)):
+        lim = float(chain.limit[joints].min()) if len(joints) > 1 else float(chain.limit[joints[0]])
+        if len(joints) == 1:
+            rho = float(np.sqrt((pts**2).sum(axis=1)).max())
+        else:
+            rho = float(reach[joints].sum())
+        dtheta = sample_fraction * h / max(rho, 1e-300)
+        k = max(2, math.ceil(2 * lim / dtheta) + 1)
+        theta = np.linspace(-lim, lim, k)
+        rot, trans = _segment_motion(chain, joints, theta)
+        cur, pts = _sweep(cur, pts, rot, trans, h, sub)
+        info.append(StageInfo(tuple(j + 1 for j in joints), k, int(pts.shape[0]), cur.cells))
+        if progress is not None:
+            progress(si + 1, len(segs))
+    return cur, info
+
+
+SUPERCOVER = False
+ERODE_BULK = True
+
+
+def _sweep(
+    a: CellSet, pts: FloatArray, rot: FloatArray, trans: FloatArray, h: float, sub: int
+) -> tuple[CellSet, FloatArray]:
+    """One stage: cells of ``∪_k M_k A`` and exact points on its boundary cells."""
+    d = a.dim
+    k = rot.shape[0]
+    m = pts.shape[0]
+    per = max(1, CHUNK_POINTS // max(m, 1))
+
+    def chunks(overlap: int = 0, flat: bool = True):  # type: ignore[no-untyped-def]
+        # x_i = Σ_j R_ij p_j + t_i, as (k, m) outer products (faster than einsum here);
+        # ``overlap`` repeats the next angle sample so consecutive pairs span the chunks
+        for lo in range(0, k, per):
+            r = rot[lo : lo + per + overlap]
+            t = trans[lo : lo + per + overlap]
+            comps = []
+            for i in range(d):
+                xi = np.multiply.outer(r[:, i, 0], pts[:, 0])
+                for j in range(1, d):
+                    xi += np.multiply.outer(r[:, i, j], pts[:, j])
+                xi += t[:, i, None]
+                comps.append(xi.ravel() if flat else xi)
+            yield comps
+
+    # bounding box: |R p + t − t| = |p| for a pure rotation; in general |x| <= |t| + |p|
+    alo, ahi = a.bbox_m()
+    corners = (
+        np.array(np.meshgrid(*[[alo[i], ahi[i]] for i in range(d)], indexing="ij")).reshape(d, -1).T
+    )
+    moved = corners @ rot[0].T + trans[0]
+    rho = float(np.sqrt((pts**2).sum(axis=1)).max()) if m else 0.0
+    tlo = trans.min(axis=0) - rho - h
+    thi = trans.max(axis=0) + rho + h
+    rigid = np.allclose(trans, trans[0])
+    if not rigid:  # moving translation (TDR segment): bound the sweep by the maximum reach
+        tn = float(np.sqrt((trans**2).sum(axis=1)).max())
+        tlo = np.minimum(tlo, -(tn + rho) - h)
+        thi = np.maximum(thi, tn + rho + h)
+    lo_m = np.minimum(tlo, moved.min(axis=0))
+    hi_m = np.maximum(thi, moved.max(axis=0))
+    origin = np.floor(lo_m / h).astype(np.int64) - 1
+    shape = np.floor(hi_m / h).astype(np.int64) + 2 - origin
+    occ = np.zeros(tuple(int(v) for v in shape), dtype=bool)
+    flat = occ.reshape(-1)
+    strides = np.array([int(np.prod(shape[i + 1 :])) for i in range(d)], dtype=np.int64)
+
+    def lin(comps):  # type: ignore[no-untyped-def]
+        idx = np.zeros(comps[0].shape[0], dtype=np.int64)
+        for i in range(d):
+            idx += (np.floor(comps[i] * (1.0 / h)).astype(np.int64) - origin[i]) * strides[i]
+        return idx
+
+    # bulk: M(lo) A by inverse lookup over the moved bounding box
+    mlo = np.floor(moved.min(axis=0) / h).astype(np.int64) - 1
+    mhi = np.floor(moved.max(axis=0) / h).astype(np.int64) + 1
+    axes = [np.arange(mlo[i], mhi[i] + 1) for i in range(d)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, d)
+    src = a.occupied & ~_face_boundary(a.occupied) if ERODE_BULK else a.occupied
+    for lo in range(0, grid.shape[0], CHUNK_POINTS):
+        g = grid[lo : lo + CHUNK_POINTS]
+        c = (g + 0.5) * h
+        back = (c - trans[0]) @ rot[0]  # R^T (c - t)
+        kk = np.floor(back / h).astype(np.int64) - np.array(a.origin)
+        ok = np.all((kk >= 0) & (kk < np.array(a.occupied.shape)), axis=1)
+        hit = np.zeros(ok.shape, dtype=bool)
+        hit[ok] = src[tuple(kk[ok].T)]
+        gi = g[hit] - origin
+        occ[tuple(gi.T)] = True
+    # trace the boundary points: every sample's cell, and between consecutive samples (at most
+    # half a cell apart) the cells that the chord crosses (a "supercover": no cell is skipped)
+    inv_h = 1.0 / h
+    for comps in chunks(overlap=1, flat=False):
+        cells = [np.floor(c * inv_h).astype(np.int64) for c in comps]  # (kc, m) each
+        idx = np.zeros(cells[0].shape, dtype=np.int64)
+        for i in range(d):
+            idx += (cells[i] - origin[i]) * strides[i]
+        flat[idx.ravel()] = True
+        if cells[0].shape[0] < 2 or not SUPERCOVER:
+            continue
+        changed = [cells[i][1:] != cells[i][:-1] for i in range(d)]
+        multi = np.sum(changed, axis=0) >= 2
+        if not np.any(multi):
+            continue
+        sel = np.nonzero(multi)
+        p0 = [comps[i][:-1][sel] for i in range(d)]
+        p1 = [comps[i][1:][sel] for i in range(d)]
+        c0 = [cells[i][:-1][sel] for i in range(d)]
+        c1 = [cells[i][1:][sel] for i in range(d)]
+        # parameter at which the chord crosses the grid plane of each changed axis
+        tcross = []
+        for i in range(d):
+            step_i = c1[i] - c0[i]
+            plane = (np.maximum(c0[i], c1[i])) * h
+            dd = p1[i] - p0[i]
+            tc = np.where(step_i != 0, (plane - p0[i]) / np.where(dd == 0, 1.0, dd), np.inf)
+            tcross.append(tc)
+        tc_arr = np.stack(tcross, axis=1)
+        order = np.argsort(tc_arr, axis=1)
+        cur = np.stack(c0, axis=1)
+        stepv = np.stack([c1[i] - c0[i] for i in range(d)], axis=1)
+        rows = np.arange(cur.shape[0])
+        for s_ in range(d - 1):  # apply the axis changes one by one in crossing order
+            ax = order[:, s_]
+            valid = np.isfinite(tc_arr[rows, ax])
+            cur = cur.copy()
+            cur[rows, ax] += np.where(valid, stepv[rows, ax], 0)
+            flat[((cur - origin) * strides).sum(axis=1)] = True
+    bnd = _face_boundary(occ).reshape(-1)
+    # exact points on boundary cells, one per sub-cell
+    keep: list[FloatArray] = []
+    for comps in chunks():
+        sel = bnd[lin(comps)]
+        xs = np.stack([c[sel] for c in comps], axis=1)
+        if xs.shape[0]:
+            _, first = np.unique(
+                _ravel(np.floor(xs * (sub / h)).astype(np.int64)), return_index=True
+            )
+            keep.append(xs[first])
+    if keep:
+        allx = np.concatenate(keep)
+        _, first = np.unique(_ravel(np.floor(allx * (sub / h)).astype(np.int64)), return_index=True)
+        allx = allx[first]
+    else:
+        allx = np.zeros((0, d))
+    # boundary cells reached only by the bulk copy: their centres stand in
+    hit_cells = np.zeros_like(bnd)
+    if allx.shape[0]:
+        hit_cells[lin([allx[:, i] for i in range(d)])] = True
+    missing = np.flatnonzero(bnd & ~hit_cells)
+    if missing.shape[0]:
+        mi = np.stack(np.unravel_index(missing, occ.shape), axis=1)
+        allx = np.concatenate([allx, (mi + origin + 0.5) * h])
+    return CellSet(h, tuple(int(v) for v in origin), occ), allx
+
+
+def _ravel(keys: IntArray) -> IntArray:
+    """Collision-free int64 key of integer rows (coordinates shifted to be >= 0)."""
+    k = keys - keys.min(axis=0) if keys.shape[0] else keys
+    span = (k.max(axis=0) + 1) if keys.shape[0] else np.ones(keys.shape[1], dtype=np.int64)
+    out = np.zeros(keys.shape[0], dtype=np.int64)
+    for i in range(keys.shape[1]):
+        out = out * int(span[i]) + k[:, i]
+    return out
+
+
+def _check_step(robot: Robot, step_m: float) -> None:
+    if not (step_m > 0) or not math.isfinite(step_m):
+        raise CommandError(f"step {step_m} m: the grid step must be a positive length")
+    reach = robot.total_length_m
+    dim = 2 if robot.is_planar else 3
+    cells = (2 * reach / step_m) ** dim
+    if cells > 4e8:
+        raise CommandError(
+            f"step {step_m * 1e3:g} mm is too fine for {robot.name} (reach {reach * 1e3:.4g} mm): "
+            f"~{cells:.2g} cells; use a step >= {2 * reach / 4e8 ** (1 / dim) * 1e3:.3g} mm"
+        )
+
+
+# ---- brute-force sampling ----------------------------------------------------------------------
+
+
+def independent_angle_count(robot: Robot) -> int:
+    """Independent joint-angle parameters: N for an RTR; per segment and axis group for a TDR."""
+    if robot.segments is None:
+        return robot.n_joints
+    groups = 1 if robot.is_planar else 2
+    return len(robot.segments) * groups
+
+
+def _param_to_joint_angles(robot: Robot, q: FloatArray) -> FloatArray:
+    """Independent parameters in [-1, 1] (..., m) -> joint angles (..., n) within the limits."""
+    if robot.segments is None:
+        return q * np.asarray(robot.limit_rad)
+    nseg = len(robot.segments)
+    seg_lim = np.array([robot.limit_rad[robot.segment_index == s].min() for s in range(nseg)])
+    if robot.is_planar:
+        return joint_angles_from_segments(robot, q * seg_lim)
+    qs = q.reshape((*q.shape[:-1], nseg, 2)) * seg_lim[:, None]
+    return joint_angles_from_segments(robot, qs)
+
+
+def sample_workspace(
+    robot: Robot,
+    step_m: float,
+    samples: int,
+    *,
+    seed: int = 0,
+    progress: Progress = None,
+) -> CellSet:
+    """Brute force: ``samples`` uniform random configurations, tips binned on the lattice."""
+    _check_step(robot, step_m)
+    if samples < 1:
+        raise CommandError(f"samples {samples}: give at least 1")
+    rng = np.random.default_rng(seed)
+    m = independent_angle_count(robot)
+    cols = (
+        [1, 2]
+        if robot.is_planar and robot.axis_index[0] == 0
+        else ([0, 2] if robot.is_planar else [0, 1, 2])
+    )
+    keys: list[IntArray] = []
+    done = 0
+    batch = 500_000
+    while done < samples:
+        nb = min(batch, samples - done)
+        q = rng.uniform(-1.0, 1.0, size=(nb, m))
+        pos, _ = tip_pose_batch(robot, _param_to_joint_angles(robot, q))
+        kk = np.floor(pos[:, cols] / step_m).astype(np.int64)
+        keys.append(np.unique(kk, axis=0))
+        done += nb
+        if progress is not None:
+            progress(done, samples)
+    allk = np.unique(np.concatenate(keys), axis=0)
+    return _cellset_from_keys(allk, step_m, len(cols))
+
+
+# ---- results -----------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class WorkspaceResult:
+    """A workspace on a grid: what was measured, how, and at what step."""
+
+    robot: str
+    kind: str  # "RTR" or "TDR [3, 3]"
+    dim: int  # 2 planar, 3 spatial
+    plane: str  # "y-z" | "x-z" | "x-y-z"
+    method: str  # "propagation" | "sampling"
+    step_m: float
+    cells: CellSet
+    seconds: float
+    samples: int | None = None
+    seed: int | None = None
+    stages: tuple[StageInfo, ...] = ()
+    history: tuple[tuple[float, float], ...] = ()  # (step_m, measure) of each refinement
+    tolerance: float | None = None
+    rel_change: float | None = None
+    extrapolated: float | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def measure(self) -> float:
+        return self.cells.measure
+
+    @property
+    def measure_name(self) -> str:
+        return "area_m2" if self.dim == 2 else "volume_m3"
+
+    def summary(self) -> dict[str, Any]:
+        lo, hi = self.cells.bbox_m()
+        out: dict[str, Any] = {
+            "robot": self.robot,
+            "kind": self.kind,
+            self.measure_name: self.measure,
+            "step_m": self.step_m,
+            "cells": self.cells.cells,
+            "method": self.method,
+            "coordinates": self.plane,
+            "bbox_min_m": lo.tolist(),
+            "bbox_max_m": hi.tolist(),
+            "seconds": self.seconds,
+        }
+        if self.samples is not None:
+            out["samples"] = self.samples
+            out["seed"] = self.seed
+        if self.stages:
+            out["angle_samples_per_stage"] = [s.angle_samples for s in self.stages]
+        if self.history:
+            out["refinements"] = [{"step_m": s, self.measure_name: v} for s, v in self.history]
+            out["tolerance"] = self.tolerance
+            out["rel_change"] = self.rel_change
+            out[self.measure_name.replace("_m", "_extrapolated_m")] = self.extrapolated
+        return out
+
+
+def _kind(robot: Robot) -> str:
+    return "RTR" if robot.segments is None else f"TDR {list(robot.segments)}"
+
+
+def workspace(
+    robot: Robot,
+    step_m: float,
+    *,
+    method: str = "auto",
+    samples: int = 2_000_000,
+    seed: int = 0,
+    converge: float | None = None,
+    max_refinements: int = 4,
+    progress: Progress = None,
+) -> WorkspaceResult:
+    """The workspace of ``robot`` on a grid of step ``step_m``.
+
+    method: "propagation" (the lemma), "sampling" (brute force, ``samples`` configurations
+    with ``seed``), or "auto" (propagation unless a spatial TDR, which has two angles per
+    segment). ``converge``: halve the step (up to ``max_refinements`` times) until the
+    measure changes by less than this fraction; the result is the finest grid, with the
+    history and the Richardson estimate ``2 M(h/2) − M(h)``.
+    """
+    if method == "auto":
+        method = (
+            "sampling" if (not robot.is_planar and robot.segments is not None) else "propagation"
+        )
+    if method not in ("propagation", "sampling"):
+        raise CommandError(f"method {method!r} is unknown; valid: auto, propagation, sampling")
+    if converge is not None and not (0 < converge < 1):
+        raise CommandError(f"converge {converge}: give a fraction in (0, 1), e.g. 0.005")
+
+    def once(h: float) -> tuple[CellSet, list[StageInfo], float]:
+        t0 = time.perf_counter()
+        if method == "propagation":
+            cs, st = propagate(robot, h, progress=progress)
+        else:
+            cs, st = sample_workspace(robot, h, samples, seed=seed, progress=progress), []
+        return cs, st, time.perf_counter() - t0
+
+    h = float(step_m)
+    cs, st, sec = once(h)
+    history = [(h, cs.measure)]
+    rel = None
+    extrap = None
+    total = sec
+    if converge is not None:
+        for _ in range(max_refinements):
+            h /= 2
+            cs2, st2, sec2 = once(h)
+            total += sec2
+            prev = history[-1][1]
+            history.append((h, cs2.measure))
+            rel = abs(cs2.measure - prev) / max(cs2.measure, 1e-300)
+            extrap = 2 * cs2.measure - prev
+            cs, st = cs2, st2
+            if rel < converge:
+                break
+    return WorkspaceResult(
+        robot=robot.name,
+        kind=_kind(robot),
+        dim=cs.dim,
+        plane=_chain(robot).plane,
+        method=method,
+        step_m=h,
+        cells=cs,
+        seconds=total,
+        samples=samples if method == "sampling" else None,
+        seed=seed if method == "sampling" else None,
+        stages=tuple(st),
+        history=tuple(history) if converge is not None else (),
+        tolerance=converge,
+        rel_change=rel,
+        extrapolated=extrap,
+    )
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Containment of a compared robot's workspace in the reference (RTR) workspace."""
+
+    label: str
+    result: WorkspaceResult
+    fraction_of_rtr: float  # |W_other| / |W_rtr|
+    inside_fraction: float  # |W_other ∩ W_rtr| / |W_other| (1 = contained)
+    cells_outside: int
+
+
+def compare(reference: WorkspaceResult, other: WorkspaceResult, label: str) -> Comparison:
+    inter = overlap_cells(reference.cells, other.cells)
+    oc = other.cells.cells
+    return Comparison(
+        label=label,
+        result=other,
+        fraction_of_rtr=other.measure / max(reference.measure, 1e-300),
+        inside_fraction=inter / max(oc, 1),
+        cells_outside=oc - inter,
+    )
+
+
+def parse_compare(robot: Robot, spec: str) -> Robot:
+    """``tdr:3,3`` -> the TDR of ``robot`` with segments [3, 3]; ``rtr`` -> the RTR."""
+    s = spec.strip().lower()
+    if s == "rtr":
+        return robot.as_rtr()
+    if not s.startswith("tdr:"):
+        raise CommandError(f"--compare {spec!r}: give tdr:3,3 (joints per segment) or rtr")
+    try:
+        segs = [int(v) for v in s[4:].split(",") if v.strip()]
+    except ValueError:
+        raise CommandError(
+            f"--compare {spec!r}: segment sizes must be integers, e.g. tdr:3,3"
+        ) from None
+    if not segs or any(v < 1 for v in segs) or sum(segs) != robot.n_joints:
+        raise CommandError(
+            f"--compare {spec!r}: segment sizes must be >= 1 and add up to {robot.n_joints} joints"
+        )
+    return robot.as_tdr(segs)
+
+
+# ---- figures -----------------------------------------------------------------------------------
+
+#: The paper's colours: mint green (RTR), red (2-segment TDR), blue (3-segment TDR).
+PAPER_COLOURS = {"RTR": "#3eb489", 2: "#d62728", 3: "#1f4fd1", 1: "#7b2cbf", 4: "#ff9f1c"}
+
+
+# ---- the paper's figure ------------------------------------------------------------------------

@@ -1,0 +1,465 @@
+"""Robot description: validated robot files, presets and derived quantities.
+
+A robot file is YAML with this shape (see ``docs/conventions.md`` and
+``../shared/MODEL.md``)::
+
+    name: planar-7
+    joints:
+      axes: [x, x, x, x, x, x, x]   # or "alternate" / "planar" with count: 7
+      limit_deg: 54                 # scalar or one per joint
+      k_free: 0.01                  # N·m/rad, scalar or per joint
+      k_lock: null                  # null = rigid lock; number = stiff spring (N·m/rad)
+    geometry: {d1: 0.005, d3: 0.005, r: 0.004, tip_offset: 0.01}   # metres
+    friction: {mu: 0.0}
+    segments: null                  # null = RTR; [3, 3] = a 2-segment TDR
+    actuation: {rail: {pulley_pitch: 0.012}}   # optional: pack parameters (rtrkit.actuation)
+
+:class:`Robot` is a frozen pydantic model. What the file says is kept as it was
+written (so a round trip through YAML is exact); normalised per-joint arrays are
+derived properties (``axis_index``, ``limit_rad``, ``k_free_per_joint`` ...).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, Field, ValidationError, model_validator
+
+from rtrkit.model.actuation import ActuationSpec
+from rtrkit.model.errors import RobotFileError, UnknownPresetError
+from rtrkit.model.spec import FrozenSpec as _Spec
+from rtrkit.model.spec import safe_load_yaml
+
+AxisName = Literal["x", "y"]
+AXIS_INDEX = {"x": 0, "y": 1}
+TENDON_NAMES = ("t1", "t2", "t3", "t4")
+MAX_JOINTS = 200
+
+
+class JointsSpec(_Spec):
+    """Joint axes, limits and stiffness. Scalars apply to every joint."""
+
+    axes: list[AxisName] | Literal["alternate", "planar"] = Field(
+        description="one axis per joint (x or y, in the frame of the link below), "
+        "or the shorthand 'alternate' (x, y, x, ...) / 'planar' (all x) with count"
+    )
+    count: int | None = Field(default=None, ge=1, le=MAX_JOINTS)
+    limit_deg: float | list[float] = 54.0
+    k_free: float | list[float] = 0.01
+    k_lock: float | list[float] | None = None
+
+    @model_validator(mode="after")
+    def _check(self) -> JointsSpec:
+        if isinstance(self.axes, str):
+            if self.count is None:
+                raise ValueError(
+                    f"axes {self.axes!r} needs 'count' (number of joints, 1..{MAX_JOINTS})"
+                )
+            n = self.count
+        else:
+            n = len(self.axes)
+            if n == 0:
+                raise ValueError("axes is empty; give at least one joint")
+            if n > MAX_JOINTS:
+                raise ValueError(f"{n} joints given; at most {MAX_JOINTS}")
+            if self.count is not None and self.count != n:
+                raise ValueError(f"count {self.count} disagrees with the {n} axes listed")
+        for name in ("limit_deg", "k_free", "k_lock"):
+            value = getattr(self, name)
+            if isinstance(value, list) and len(value) != n:
+                raise ValueError(f"{name} lists {len(value)} values but the robot has {n} joints")
+        for i, lim in enumerate(_as_list(self.limit_deg, n)):
+            if not (0.0 < lim <= 90.0) or not math.isfinite(lim):
+                raise ValueError(
+                    f"limit_deg of joint {i + 1} is {lim}; valid range is (0, 90] degrees"
+                )
+        for i, k in enumerate(_as_list(self.k_free, n)):
+            if not (k > 0.0) or not math.isfinite(k):
+                raise ValueError(f"k_free of joint {i + 1} is {k}; it must be > 0 N·m/rad")
+        if self.k_lock is not None:
+            for i, k in enumerate(_as_list(self.k_lock, n)):
+                if not (k > 0.0) or not math.isfinite(k):
+                    raise ValueError(
+                        f"k_lock of joint {i + 1} is {k}; it must be > 0 N·m/rad or null (rigid)"
+                    )
+        return self
+
+    @property
+    def n_joints(self) -> int:
+        if isinstance(self.axes, str):
+            assert self.count is not None  # guaranteed by the validator
+            return self.count
+        return len(self.axes)
+
+    def axis_names(self) -> list[str]:
+        n = self.n_joints
+        if self.axes == "alternate":
+            return ["x" if i % 2 == 0 else "y" for i in range(n)]
+        if self.axes == "planar":
+            return ["x"] * n
+        return list(self.axes)
+
+
+class GeometrySpec(_Spec):
+    """Link geometry in metres (MODEL.md): pitch L = d1 + d3."""
+
+    d1: float = Field(description="joint axis to the hole plane of the link above (m)")
+    d3: float = Field(description="hole plane of a link to the next joint axis (m)")
+    r: float = Field(description="radius of the tendon holes (m)")
+    tip_offset: float | None = Field(
+        default=None, description="tip point on link N at (0, 0, tip_offset); default L"
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> GeometrySpec:
+        for name in ("d1", "d3", "r"):
+            v = getattr(self, name)
+            if not (v > 0.0) or not math.isfinite(v):
+                raise ValueError(f"{name} is {v}; it must be a positive length in metres")
+            if v > 10.0:
+                raise ValueError(f"{name} is {v} m; lengths are in metres (valid up to 10 m)")
+        if self.tip_offset is not None and (
+            not math.isfinite(self.tip_offset) or self.tip_offset < 0
+        ):
+            raise ValueError(f"tip_offset is {self.tip_offset}; it must be >= 0 m")
+        return self
+
+
+class FrictionSpec(_Spec):
+    """Capstan friction between tendons and links (MODEL.md's exponential law)."""
+
+    mu: float = Field(default=0.0, description="friction coefficient, >= 0")
+
+    @model_validator(mode="after")
+    def _check(self) -> FrictionSpec:
+        if not (0.0 <= self.mu <= 2.0) or not math.isfinite(self.mu):
+            raise ValueError(f"mu is {self.mu}; valid range is [0, 2]")
+        return self
+
+
+class Robot(_Spec):
+    """A validated robot description (an RTR, or a TDR when ``segments`` is set)."""
+
+    name: str = Field(min_length=1)
+    description: str = ""
+    joints: JointsSpec
+    geometry: GeometrySpec
+    friction: FrictionSpec = FrictionSpec()
+    segments: list[int] | None = Field(
+        default=None,
+        description="TDR: consecutive joint counts per segment (joints of a segment share "
+        "one angle per axis group); null for an RTR",
+    )
+    actuation: ActuationSpec = Field(
+        default_factory=ActuationSpec,
+        description="six-motor actuation pack parameters (rtrkit.actuation); defaults apply",
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> Robot:
+        if self.segments is not None:
+            if any(s < 1 for s in self.segments):
+                raise ValueError(f"segments {self.segments}: every segment needs >= 1 joint")
+            if sum(self.segments) != self.joints.n_joints:
+                raise ValueError(
+                    f"segments {self.segments} add up to {sum(self.segments)} joints; "
+                    f"the robot has {self.joints.n_joints}"
+                )
+        return self
+
+    # ---- constructors -------------------------------------------------------------------
+
+    @classmethod
+    def from_dict(cls, data: Any, *, source: str = "<dict>") -> Robot:
+        """Validate a mapping; errors become :class:`RobotFileError` naming the field."""
+        if not isinstance(data, dict):
+            raise RobotFileError(
+                f"expected a mapping of robot fields, got {type(data).__name__}", source=source
+            )
+        try:
+            return cls.model_validate(data)
+        except ValidationError as exc:
+            raise _file_error(exc, source) from None
+
+    @classmethod
+    def from_yaml(cls, text: str, *, source: str = "<yaml>") -> Robot:
+        data = safe_load_yaml(text, source=source, error=RobotFileError)
+        return cls.from_dict(data, source=source)
+
+    @classmethod
+    def load(cls, name_or_path: str | Path) -> Robot:
+        """A preset name (see :data:`PRESETS`) or the path of a YAML robot file."""
+        key = str(name_or_path)
+        if key in PRESETS:
+            return cls.from_yaml(PRESETS[key], source=f"preset {key}")
+        path = Path(key)
+        if not path.exists():
+            raise UnknownPresetError(
+                f"no such file, and not a preset (presets: {', '.join(sorted(PRESETS))})",
+                source=key,
+            )
+        if path.is_dir():
+            raise RobotFileError("is a directory, expected a YAML robot file", source=key)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise RobotFileError(f"cannot read: {exc}", source=key) from None
+        return cls.from_yaml(text, source=key)
+
+    # ---- serialisation ------------------------------------------------------------------
+
+    def to_dict(self) -> dict[str, Any]:
+        return self.model_dump(mode="json")
+
+    def to_yaml(self) -> str:
+        return yaml.safe_dump(self.to_dict(), sort_keys=False, default_flow_style=None)
+
+    def save(self, path: str | Path) -> None:
+        Path(path).write_text(self.to_yaml(), encoding="utf-8")
+
+    def with_changes(self, **changes: Any) -> Robot:
+        """A validated copy with top-level fields replaced (nested specs as dicts or specs)."""
+        data = self.to_dict()
+        for k, v in changes.items():
+            data[k] = v.model_dump(mode="json") if isinstance(v, BaseModel) else v
+        return Robot.from_dict(data, source=f"{self.name} (modified)")
+
+    def as_tdr(self, segments: Sequence[int], name: str | None = None) -> Robot:
+        """The traditional TDR with the same structure, divided into ``segments``."""
+        label = name or f"{self.name}-tdr-" + "-".join(str(s) for s in segments)
+        return self.with_changes(segments=list(segments), name=label)
+
+    def as_rtr(self) -> Robot:
+        return self.with_changes(segments=None)
+
+    # ---- derived quantities (SI, per joint) ------------------------------------------------
+
+    @property
+    def n_joints(self) -> int:
+        return self.joints.n_joints
+
+    @functools.cached_property
+    def axis_names(self) -> tuple[str, ...]:
+        return tuple(self.joints.axis_names())
+
+    @functools.cached_property
+    def axis_index(self) -> np.ndarray:
+        """(n_joints,) int: 0 for an x-joint, 1 for a y-joint."""
+        return _ro(np.array([AXIS_INDEX[a] for a in self.axis_names], dtype=np.int64))
+
+    @property
+    def is_planar(self) -> bool:
+        return bool(np.all(self.axis_index == 0)) or bool(np.all(self.axis_index == 1))
+
+    @property
+    def is_tdr(self) -> bool:
+        return self.segments is not None
+
+    @functools.cached_property
+    def limit_rad(self) -> np.ndarray:
+        """(n_joints,) joint limits: each joint lies in [-limit, +limit]."""
+        return _ro(np.radians(np.array(_as_list(self.joints.limit_deg, self.n_joints))))
+
+    @functools.cached_property
+    def k_free_per_joint(self) -> np.ndarray:
+        """(n_joints,) free stiffness, N·m/rad."""
+        return _ro(np.array(_as_list(self.joints.k_free, self.n_joints), dtype=float))
+
+    @functools.cached_property
+    def k_lock_per_joint(self) -> np.ndarray | None:
+        """(n_joints,) lock stiffness N·m/rad, or None for rigid locks."""
+        if self.joints.k_lock is None:
+            return None
+        return _ro(np.array(_as_list(self.joints.k_lock, self.n_joints), dtype=float))
+
+    @property
+    def d1(self) -> float:
+        return self.geometry.d1
+
+    @property
+    def d3(self) -> float:
+        return self.geometry.d3
+
+    @property
+    def r(self) -> float:
+        return self.geometry.r
+
+    @property
+    def pitch_m(self) -> float:
+        """Axis-to-axis pitch L = d1 + d3."""
+        return self.geometry.d1 + self.geometry.d3
+
+    @property
+    def tip_offset_m(self) -> float:
+        t = self.geometry.tip_offset
+        return self.pitch_m if t is None else t
+
+    @property
+    def total_length_m(self) -> float:
+        """Straight length from the base hole plane to the tip point."""
+        return self.d3 + (self.n_joints - 1) * self.pitch_m + self.tip_offset_m
+
+    @property
+    def mu(self) -> float:
+        return self.friction.mu
+
+    @functools.cached_property
+    def groups(self) -> tuple[np.ndarray, ...]:
+        """Joint indices (0-based) of each axis group present: (x-joints, y-joints)."""
+        return tuple(_ro(np.flatnonzero(self.axis_index == g)) for g in (0, 1))
+
+    @functools.cached_property
+    def segment_index(self) -> np.ndarray:
+        """(n_joints,) 0-based segment of each joint (every joint its own for an RTR)."""
+        if self.segments is None:
+            return _ro(np.arange(self.n_joints))
+        return _ro(np.repeat(np.arange(len(self.segments)), self.segments))
+
+    def max_bend_deg(self) -> dict[str, float]:
+        """Largest total bend per axis group (sum of joint limits), degrees."""
+        lim = np.degrees(self.limit_rad)
+        return {a: float(lim[self.axis_index == AXIS_INDEX[a]].sum()) for a in ("x", "y")}
+
+    def summary(self) -> dict[str, Any]:
+        """Parameters and derived quantities, for ``rtr info``."""
+        bend = self.max_bend_deg()
+        return {
+            "name": self.name,
+            "kind": "TDR" if self.is_tdr else "RTR",
+            "segments": self.segments,
+            "n_joints": self.n_joints,
+            "axes": "".join(self.axis_names),
+            "planar": self.is_planar,
+            "pitch_m": self.pitch_m,
+            "d1_m": self.d1,
+            "d3_m": self.d3,
+            "r_m": self.r,
+            "tip_offset_m": self.tip_offset_m,
+            "total_length_m": self.total_length_m,
+            "limit_deg": [float(v) for v in np.degrees(self.limit_rad)],
+            "k_free_nm_per_rad": [float(v) for v in self.k_free_per_joint],
+            "k_lock_nm_per_rad": None
+            if self.k_lock_per_joint is None
+            else [float(v) for v in self.k_lock_per_joint],
+            "mu": self.mu,
+            "max_bend_per_joint_deg": float(np.degrees(self.limit_rad).max()),
+            "max_bend_x_deg": bend["x"],
+            "max_bend_y_deg": bend["y"],
+        }
+
+
+def _as_list(value: float | list[float] | None, n: int) -> list[float]:
+    if value is None:
+        return []
+    if isinstance(value, list):
+        return [float(v) for v in value]
+    return [float(value)] * n
+
+
+def _ro(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
+def _file_error(exc: ValidationError, source: str) -> RobotFileError:
+    """The first validation error as one line: field path, problem, offending value."""
+    # A misspelt key shows up twice (unknown + missing): name the unknown one first.
+    errors = sorted(
+        exc.errors(), key=lambda e: {"extra_forbidden": 0, "missing": 2}.get(e["type"], 1)
+    )
+    err = errors[0]
+    loc = ".".join(str(p) for p in err["loc"] if not _is_union_tag(p))
+    kind = err["type"]
+    value = err.get("input")
+    if kind == "extra_forbidden":
+        msg = "unknown field (check the spelling; see `rtr info planar-7 --yaml` for a valid file)"
+    elif kind == "missing":
+        msg = "required field is missing"
+    elif kind == "value_error":
+        msg = str(err["msg"]).removeprefix("Value error, ")
+    else:
+        msg = f"{err['msg']} (got {value!r})"
+    if kind == "literal_error" or "literal" in kind:
+        msg = f"{err['msg']} (got {value!r})"
+    if len(errors) > 1:
+        msg += f" (and {len(errors) - 1} more problem{'s' if len(errors) > 2 else ''})"
+    return RobotFileError(msg, source=source, field=loc or None)
+
+
+def _is_union_tag(p: object) -> bool:
+    # pydantic inserts the union member's type into the location ("list[...]", "float").
+    return isinstance(p, str) and (
+        p.startswith(("list[", "literal[", "function-", "float", "int", "str"))
+        or p in {"float", "int", "str"}
+    )
+
+
+def _preset(
+    name: str,
+    description: str,
+    *,
+    axes: str,
+    count: int,
+    mu: float = 0.0,
+    pitch_cm: float | None = None,
+) -> str:
+    d = 0.005 if pitch_cm is None else pitch_cm / 200.0
+    return yaml.safe_dump(
+        {
+            "name": name,
+            "description": description,
+            "joints": {
+                "axes": axes,
+                "count": count,
+                "limit_deg": 54.0,
+                "k_free": 0.01,
+                "k_lock": None,
+            },
+            "geometry": {"d1": d, "d3": d, "r": 0.004, "tip_offset": 2 * d},
+            "friction": {"mu": mu},
+            "segments": None,
+        },
+        sort_keys=False,
+    )
+
+
+#: Built-in robots, usable by name wherever a robot file is accepted.
+PRESETS: dict[str, str] = {
+    "paper-prototype": _preset(
+        "paper-prototype",
+        "The paper's 7-joint spatial prototype (alternating x/y axes). The paper gives no "
+        "dimensions; assumed: MODEL.md's reference parameters d1 = d3 = 5 mm (L = 10 mm), "
+        "r = 4 mm, k_free = 0.01 N·m/rad, ±54° limits, and the calibrated friction mu = 0.085.",
+        axes="alternate",
+        count=7,
+        mu=0.085,
+    ),
+    "planar-6": _preset(
+        "planar-6",
+        "The paper's workspace study: 6 planar joints, links of 1 cm, ±54°.",
+        axes="planar",
+        count=6,
+    ),
+    "planar-7": _preset(
+        "planar-7", "7 planar joints with MODEL.md's reference parameters.", axes="planar", count=7
+    ),
+    "spatial-7": _preset(
+        "spatial-7",
+        "7 joints with alternating x/y axes and MODEL.md's reference parameters, frictionless.",
+        axes="alternate",
+        count=7,
+    ),
+}
+
+
+def load_robot(robot: str | Path | Robot) -> Robot:
+    """Accept a :class:`Robot`, a preset name or a YAML path."""
+    if isinstance(robot, Robot):
+        return robot
+    return Robot.load(robot)

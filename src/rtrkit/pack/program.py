@@ -1,0 +1,438 @@
+"""The six-motor actuation pack: parameters, motion times, and plan -> motor program.
+
+The pack (paper, actuation-module figure):
+
+* four **bending motors**, one per driving tendon (antagonistic pairs t1/t2 and t3/t4),
+  each winding its tendon on a drum of ``drum_radius``; they move together
+  (synchronised, every motor finishing at the same time) during the drive of a step;
+* a **rail motor** moving a carriage along a row of 2N **winding pulleys**, a lock
+  and an unlock pulley for every joint, ``pulley_pitch`` apart. Layout ``paired``:
+  ``J1-lock, J1-unlock, J2-lock, J2-unlock, ...``; ``grouped``: all lock pulleys, then
+  all unlock pulleys;
+* a **winding motor** on the carriage that meshes with the pulley it stands at
+  (``engage_s``), winds the trigger tendon until the pulley's **microswitch** closes
+  (the joint has reached its locked or unlocked end; ``trigger_travel`` of tendon),
+  then reverses to slacken the tendon again (``slack_travel``) so that it does not
+  couple with later motions, and settles (``settle_s``).
+
+Every motor moves with a trapezoidal (or, for short moves, triangular) speed profile:
+``t(d) = 2 sqrt(d / a)`` when ``d <= v² / a``, else ``d / v + v / a``
+(:func:`move_time`). The parameters live in the robot file's ``actuation:`` section
+(:class:`ActuationSpec`); every field has a default, so robot files without the
+section stay valid.
+
+A step of a plan compiles to: for each joint to unlock, a rail move to its unlock pulley
+and an unlock operation (wind until the microswitch closes, reverse); one synchronised
+bend of the four motors; for each joint, a rail move to its lock pulley and a lock
+operation. The order in which the pulleys of each phase are visited is chosen to
+minimise the total rail time over the whole plan (:func:`optimal_rail_order`: dynamic
+programming over phases, Held–Karp within a phase, exact).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rtrkit.model.actuation import (  # noqa: F401  (the specs, re-exported)
+    ActuationSpec,
+    BendingSpec,
+    RailSpec,
+    SwitchingSpec,
+    WindingSpec,
+)
+from rtrkit.model.errors import CommandError
+
+if TYPE_CHECKING:
+    from rtrkit.model.robot import Robot
+
+TENDONS = ("t1", "t2", "t3", "t4")
+MAX_EXACT_PHASE = 12  # Held–Karp is exact up to this many pulleys in one phase
+
+
+# ---- motion times --------------------------------------------------------------------------
+
+
+def move_time(distance: ArrayLike, max_speed: float, accel: float) -> NDArray[np.float64]:
+    """Duration of a rest-to-rest trapezoidal move of ``distance`` (any unit, >= 0 after abs)."""
+    d = np.abs(np.asarray(distance, dtype=float))
+    tri = d <= max_speed * max_speed / accel
+    return np.where(tri, 2.0 * np.sqrt(d / accel), d / max_speed + max_speed / accel)
+
+
+def n_pulleys(robot: Robot) -> int:
+    return 2 * robot.n_joints
+
+
+def pulley_index(robot: Robot, joint: int, action: str) -> int:
+    """0-based rail position of joint ``joint`` (0-based)'s ``lock`` or ``unlock`` pulley."""
+    if action not in ("lock", "unlock"):
+        raise CommandError(f"pulley action {action!r}; valid: lock, unlock")
+    n = robot.n_joints
+    if not 0 <= joint < n:
+        raise CommandError(f"joint {joint + 1} does not exist; valid joints are 1..{n}")
+    if robot.actuation.rail.layout == "paired":
+        return 2 * joint + (0 if action == "lock" else 1)
+    return joint + (0 if action == "lock" else n)
+
+
+def pulley_name(joint: int, action: str) -> str:
+    return f"J{joint + 1}-{action}"
+
+
+def home_position(robot: Robot) -> int:
+    home = robot.actuation.rail.home_pulley
+    if home > n_pulleys(robot):
+        raise CommandError(
+            f"actuation.rail.home_pulley is {home}; {robot.name} has pulleys 1..{n_pulleys(robot)}"
+        )
+    return home - 1
+
+
+def rail_time(robot: Robot, from_pos: ArrayLike, to_pos: ArrayLike) -> NDArray[np.float64]:
+    """Carriage move time between pulley positions (0-based, broadcasting)."""
+    rail = robot.actuation.rail
+    d = (
+        np.abs(np.asarray(to_pos, dtype=float) - np.asarray(from_pos, dtype=float))
+        * rail.pulley_pitch
+    )
+    return move_time(d, rail.max_speed_m_s, rail.accel_m_s2)
+
+
+def operation_time(robot: Robot) -> float:
+    """One lock or unlock operation at the pulley (rail move excluded): engage, wind until
+    the microswitch closes, latency, reverse to slacken, settle."""
+    w, s = robot.actuation.winding, robot.actuation.switching
+    wind = float(move_time(w.trigger_travel / w.pulley_radius, w.max_speed_rad_s, w.accel_rad_s2))
+    unwind = float(move_time(w.slack_travel / w.pulley_radius, w.max_speed_rad_s, w.accel_rad_s2))
+    return s.engage_s + wind + s.microswitch_s + unwind + s.settle_s
+
+
+def bend_time(robot: Robot, delta_m: ArrayLike) -> NDArray[np.float64]:
+    """Synchronised move of the four bending motors: the slowest tendon sets the time.
+
+    delta_m: (..., 4) change of each tendon's displacement. Returns (...)."""
+    b = robot.actuation.bending
+    angle = np.abs(np.asarray(delta_m, dtype=float)) / b.drum_radius
+    return np.asarray(move_time(angle, b.max_speed_rad_s, b.accel_rad_s2).max(axis=-1))
+
+
+# ---- rail ordering -------------------------------------------------------------------------
+
+
+def _held_karp(robot: Robot, starts: Sequence[int], targets: Sequence[int]) -> NDArray[np.float64]:
+    """Held–Karp table: ``dp[s, mask, last]`` = least rail time from ``starts[s]`` visiting the
+    targets in ``mask`` once each and ending at ``targets[last]``. Shape (s, 2^k, k)."""
+    k = len(targets)
+    tg = np.asarray(targets)
+    d = rail_time(robot, tg[:, None], tg[None, :])  # (k, k)
+    first = rail_time(robot, np.asarray(starts)[:, None], tg[None, :])  # (s, k)
+    dp = np.full((len(starts), 1 << k, k), np.inf)
+    for j in range(k):
+        dp[:, 1 << j, j] = first[:, j]
+    for mask in range(1, 1 << k):
+        cur = dp[:, mask, :]  # (s, k)
+        for j in range(k):
+            if mask & (1 << j):
+                continue
+            nm = mask | (1 << j)
+            cand = (cur + d[:, j][None, :]).min(axis=1)
+            dp[:, nm, j] = np.minimum(dp[:, nm, j], cand)
+    return dp
+
+
+def _held_karp_order(
+    robot: Robot, dp_s: NDArray[np.float64], targets: Sequence[int], end_i: int
+) -> list[int]:
+    """Backtrack one least-time order (target positions) ending at ``targets[end_i]``."""
+    k = len(targets)
+    tg = np.asarray(targets)
+    d = rail_time(robot, tg[:, None], tg[None, :])
+    mask = (1 << k) - 1
+    last = end_i
+    order = [last]
+    while mask != (1 << last):
+        prev_mask = mask ^ (1 << last)
+        cands = [(dp_s[prev_mask, j] + d[j, last], j) for j in range(k) if prev_mask & (1 << j)]
+        _, j = min(cands)
+        mask, last = prev_mask, j
+        order.append(last)
+    return [int(tg[i]) for i in reversed(order)]
+
+
+def _sweep_orders(start: int, targets: Sequence[int]) -> list[list[int]]:
+    tg = sorted(targets)
+    return [tg, tg[::-1]]
+
+
+@dataclass(frozen=True)
+class RailPlan:
+    """Pulley visiting order for each phase, its rail time, and whether it is proven optimal."""
+
+    orders: tuple[tuple[int, ...], ...]
+    rail_time_s: float
+    rail_travel_m: float
+    optimal: bool
+
+
+def optimal_rail_order(
+    robot: Robot, phases: Sequence[Sequence[int]], start: int | None = None
+) -> RailPlan:
+    """Least total rail time visiting the pulleys of each phase (0-based positions), phases
+    in the given order and pulleys within a phase in any order, from ``start`` (default the
+    home pulley). Dynamic programming over phases (state: the carriage's pulley), Held–Karp
+    within a phase (exact up to ``MAX_EXACT_PHASE`` pulleys; larger phases use the two
+    sweeps and the result says ``optimal: False``)."""
+    pos0 = home_position(robot) if start is None else int(start)
+    states: dict[int, tuple[float, list[tuple[int, ...]]]] = {pos0: (0.0, [])}
+    optimal = True
+    for phase in phases:
+        tg = sorted(set(int(p) for p in phase))
+        if len(tg) != len(list(phase)):
+            raise CommandError(f"rail phase {list(phase)} visits a pulley twice")
+        if not tg:
+            states = {p: (t, [*orders, ()]) for p, (t, orders) in states.items()}
+            continue
+        starts = sorted(states)
+        new: dict[int, tuple[float, list[tuple[int, ...]]]] = {}
+        if len(tg) <= MAX_EXACT_PHASE:
+            dp = _held_karp(robot, starts, tg)
+            full = (1 << len(tg)) - 1
+            for ei, e in enumerate(tg):
+                totals = np.array([states[s][0] for s in starts]) + dp[:, full, ei]
+                si = int(np.argmin(totals))
+                order = _held_karp_order(robot, dp[si], tg, ei)
+                new[e] = (float(totals[si]), [*states[starts[si]][1], tuple(order)])
+        else:
+            optimal = False
+            for s in starts:
+                for seq in _sweep_orders(s, tg):
+                    path = [s, *seq]
+                    t = states[s][0] + float(rail_time(robot, path[:-1], path[1:]).sum())
+                    if seq[-1] not in new or t < new[seq[-1]][0]:
+                        new[seq[-1]] = (t, [*states[s][1], tuple(seq)])
+        states = new
+    end = min(states, key=lambda p: states[p][0])
+    total, orders = states[end]
+    travel = 0.0
+    pos = pos0
+    for seq_t in orders:
+        if seq_t:
+            seq = list(seq_t)
+            travel += float(np.abs(np.diff([pos, *seq])).sum()) * robot.actuation.rail.pulley_pitch
+            pos = seq[-1]
+    return RailPlan(tuple(orders), total, travel, optimal)
+
+
+def brute_force_rail_time(
+    robot: Robot, phases: Sequence[Sequence[int]], start: int | None = None
+) -> float:
+    """Reference for tests: try every order within every phase (tiny cases only)."""
+    pos0 = home_position(robot) if start is None else int(start)
+    best = math.inf
+    for combo in itertools.product(*[list(itertools.permutations(p)) for p in phases]):
+        seq = [pos0, *[q for perm in combo for q in perm]]
+        best = min(best, float(rail_time(robot, seq[:-1], seq[1:]).sum()))
+    return best
+
+
+# ---- motor programs ------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class StepMotion:
+    """What the pack must do for one plan step: unlock ``unlock`` (0-based joints that are
+    locked now), drive the tendons from ``displacement_from_m`` (4,) (after the snap) to
+    ``displacement_to_m`` (4,), lock ``lock`` (0-based)."""
+
+    unlock: tuple[int, ...]
+    lock: tuple[int, ...]
+    displacement_from_m: NDArray[np.float64]
+    displacement_to_m: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Command:
+    """One motor command: ``motor`` (``rail``, ``winding``, ``bending``), ``action``,
+    its expected ``duration_s`` and the event it waits for (None = move complete)."""
+
+    index: int
+    step: int
+    motor: str
+    action: str
+    duration_s: float
+    waits_for: str | None = None
+    detail: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "index": self.index,
+            "step": self.step,
+            "motor": self.motor,
+            "action": self.action,
+            "duration_s": self.duration_s,
+            "waits_for": self.waits_for,
+            **self.detail,
+        }
+
+
+@dataclass(frozen=True)
+class MotorProgram:
+    """The compiled program: commands in order, their total time, per-step times."""
+
+    commands: tuple[Command, ...]
+    total_time_s: float
+    step_time_s: tuple[float, ...]
+    rail: RailPlan
+    parameters: dict[str, Any]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "total_time_s": self.total_time_s,
+            "step_time_s": list(self.step_time_s),
+            "rail_time_s": self.rail.rail_time_s,
+            "rail_travel_m": self.rail.rail_travel_m,
+            "rail_order_optimal": self.rail.optimal,
+            "parameters": self.parameters,
+            "timing_model": "trapezoidal profiles t(d) = 2 sqrt(d/a) if d <= v^2/a else d/v + v/a; "
+            "commands run one after another; the four bending motors move together",
+            "commands": [c.to_dict() for c in self.commands],
+        }
+
+
+def compile_program(robot: Robot, steps: Sequence[StepMotion]) -> MotorProgram:
+    """Compile plan steps into a motor program with rail-optimal pulley order."""
+    phases: list[list[int]] = []
+    for st in steps:
+        phases.append([pulley_index(robot, j, "unlock") for j in st.unlock])
+        phases.append([pulley_index(robot, j, "lock") for j in st.lock])
+    rail = optimal_rail_order(robot, phases)
+    op_t = operation_time(robot)
+    w = robot.actuation.winding
+    cmds: list[Command] = []
+    step_times: list[float] = []
+    pos = home_position(robot)
+    layout = robot.actuation.rail.layout
+    n = robot.n_joints
+
+    def joint_of(p: int) -> tuple[int, str]:
+        if layout == "paired":
+            return p // 2, ("lock" if p % 2 == 0 else "unlock")
+        return (p, "lock") if p < n else (p - n, "unlock")
+
+    for si, st in enumerate(steps):
+        t_step = 0.0
+        for phase_i, order in (
+            (2 * si, rail.orders[2 * si]),
+            (2 * si + 1, rail.orders[2 * si + 1]),
+        ):
+            if phase_i == 2 * si + 1:
+                dt = float(bend_time(robot, st.displacement_to_m - st.displacement_from_m))
+                cmds.append(
+                    Command(
+                        len(cmds),
+                        si + 1,
+                        "bending",
+                        "bend",
+                        dt,
+                        None,
+                        {
+                            "from_displacement_m": dict(
+                                zip(TENDONS, map(float, st.displacement_from_m), strict=True)
+                            ),
+                            "to_displacement_m": dict(
+                                zip(TENDONS, map(float, st.displacement_to_m), strict=True)
+                            ),
+                            "motor_angle_rad": dict(
+                                zip(
+                                    TENDONS,
+                                    map(
+                                        float,
+                                        (st.displacement_to_m - st.displacement_from_m)
+                                        / robot.actuation.bending.drum_radius,
+                                    ),
+                                    strict=True,
+                                )
+                            ),
+                            "synchronised": True,
+                        },
+                    )
+                )
+                t_step += dt
+            for p in order:
+                j, action = joint_of(p)
+                if p != pos:
+                    dt = float(rail_time(robot, pos, p))
+                    cmds.append(
+                        Command(
+                            len(cmds),
+                            si + 1,
+                            "rail",
+                            "move",
+                            dt,
+                            None,
+                            {
+                                "from_pulley": pos + 1,
+                                "to_pulley": p + 1,
+                                "pulley": pulley_name(j, action),
+                                "distance_m": abs(p - pos) * robot.actuation.rail.pulley_pitch,
+                            },
+                        )
+                    )
+                    t_step += dt
+                    pos = p
+                cmds.append(
+                    Command(
+                        len(cmds),
+                        si + 1,
+                        "winding",
+                        action,
+                        op_t,
+                        f"microswitch {pulley_name(j, action)} closes (joint {j + 1} {action}ed); "
+                        "then reverse to slacken",
+                        {
+                            "joint": j + 1,
+                            "pulley": pulley_name(j, action),
+                            "pulley_position": p + 1,
+                            "wind_m": w.trigger_travel,
+                            "slacken_m": w.slack_travel,
+                        },
+                    )
+                )
+                t_step += op_t
+        step_times.append(t_step)
+    total = float(sum(c.duration_s for c in cmds))
+    return MotorProgram(
+        tuple(cmds), total, tuple(step_times), rail, robot.actuation.model_dump(mode="json")
+    )
+
+
+def step_time_estimate(
+    robot: Robot, carriage: int, unlock: Sequence[int], delta_m: ArrayLike
+) -> tuple[float, int]:
+    """Fast estimate used inside the planner (an upper bound on what the compiler achieves
+    for the same step): sweep the unlock pulleys from the nearer end, bend, sweep the lock
+    pulleys from the nearer end. Returns (seconds, carriage position after)."""
+    up = sorted(pulley_index(robot, j, "unlock") for j in unlock)
+    lp = sorted(pulley_index(robot, j, "lock") for j in unlock)
+    t = 2 * len(unlock) * operation_time(robot) + float(bend_time(robot, delta_m))
+    pos = carriage
+    for pts in (up, lp):
+        if not pts:
+            continue
+        best = None
+        for seq in (pts, pts[::-1]):
+            path = [pos, *seq]
+            tt = float(rail_time(robot, path[:-1], path[1:]).sum())
+            if best is None or tt < best[0]:
+                best = (tt, seq[-1])
+        assert best is not None
+        t += best[0]
+        pos = best[1]
+    return t, pos

@@ -1,0 +1,118 @@
+"""Planning results: :class:`Plan` and its :class:`PlanStep` s (values, with their JSON form).
+
+A plan is what the planner (:mod:`rtrkit.planning.planner`) returns and what the statics
+re-simulation (:mod:`rtrkit.planning.resimulate`) annotates; keeping the result types here
+lets both import them without importing each other.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rtrkit.model.kinematics import tip_pose_batch
+from rtrkit.model.robot import TENDON_NAMES
+from rtrkit.model.state import RobotState
+from rtrkit.pack.program import MotorProgram
+from rtrkit.planning.collision import MotionCheck
+from rtrkit.planning.scenario import Scenario
+
+FloatArray = NDArray[np.float64]
+GROUP_NAMES = ("x", "y")
+
+
+@dataclass(frozen=True)
+class PlanStep:
+    """One planned step: ``unlock`` / ``lock`` (0-based joints), the commanded common
+    angles per group, the ideal states (before, after the snap, after locking), the motor
+    displacements (4,) after the snap and after the step, its duration on the pack and the
+    certificate of its motion."""
+
+    unlock: tuple[int, ...]
+    lock: tuple[int, ...]
+    angle_rad: dict[int, float]
+    before: RobotState
+    snapped: RobotState
+    after: RobotState
+    displacement_from_m: FloatArray
+    displacement_m: FloatArray
+    duration_s: float
+    check: MotionCheck
+
+    def to_dict(self, index: int) -> dict[str, Any]:
+        return {
+            "step": index,
+            "unlock": [j + 1 for j in self.unlock],
+            "lock": [j + 1 for j in self.lock],
+            "commanded_angle_deg": {
+                GROUP_NAMES[g]: math.degrees(a) for g, a in self.angle_rad.items()
+            },
+            "theta_after_unlock_deg": [float(v) for v in self.snapped.theta_deg],
+            "snap_deg": [float(v) for v in self.snapped.theta_deg - self.before.theta_deg],
+            "displacement_after_unlock_m": dict(
+                zip(TENDON_NAMES, map(float, self.displacement_from_m), strict=True)
+            ),
+            "displacement_m": dict(zip(TENDON_NAMES, map(float, self.displacement_m), strict=True)),
+            "theta_deg": [float(v) for v in self.after.theta_deg],
+            "state": self.after.to_dict(),
+            "duration_s": self.duration_s,
+            "min_clearance_m": self.check.min_clearance_m,
+            "check_samples": self.check.samples,
+            "check_spacing_bound_m": self.check.spacing_bound_m,
+        }
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A planning result. ``feasible`` False comes with ``reason``."""
+
+    scenario: Scenario
+    feasible: bool
+    reason: str | None
+    steps: tuple[PlanStep, ...]
+    program: MotorProgram | None
+    planning_time_s: float
+    expansions: int
+    settings: dict[str, Any]
+    goal_configurations: tuple[FloatArray, ...] = ()
+    statics: Any = None
+    notes: tuple[str, ...] = field(default_factory=tuple)
+
+    @property
+    def total_time_s(self) -> float:
+        return self.program.total_time_s if self.program is not None else 0.0
+
+    @property
+    def final_state(self) -> RobotState:
+        return self.steps[-1].after if self.steps else self.scenario.start
+
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "feasible": self.feasible,
+            "reason": self.reason,
+            "scenario": self.scenario.to_dict(),
+            "steps": [s.to_dict(i + 1) for i, s in enumerate(self.steps)],
+            "total_time_s": self.total_time_s,
+            "planning_time_s": self.planning_time_s,
+            "expansions": self.expansions,
+            "planner": self.settings,
+            "motion_model": (
+                "per step: unlock (each unlocked joint snaps from its angle to theta_after_unlock; "
+                "any unlocking order), drive (free joints of a group move together, group angles "
+                "linearly and synchronously, to theta_deg), lock (nothing moves); links are capsules "
+                "of link_radius_m around base->joint1->...->jointN->tip"
+            ),
+        }
+        if self.feasible:
+            pos, rot = tip_pose_batch(self.scenario.robot, self.final_state.theta_rad)
+            out["final_tip_position_m"] = [float(v) for v in pos]
+            out["final_tip_z_axis"] = [float(v) for v in rot[:, 2]]
+        if self.statics is not None:
+            out["statics"] = self.statics
+        if self.notes:
+            out["notes"] = list(self.notes)
+        return out
