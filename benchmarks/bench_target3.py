@@ -14,13 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from rtrkit.analysis.dexterity import (
-    PAPER_TARGET_M,
-    TWO_PI,
-    arc_measure,
-    dexterity_of_divisions,
-    divisions_from_ratios,
-)
+from rtrkit.analysis.dexterity_maps import PAPER_TARGET_M
+from rtrkit.analysis.divisions import divisions_from_ratios
+from rtrkit.analysis.heading_intervals import TWO_PI, arc_measure
+from rtrkit.analysis.planar_dexterity import dexterity_of_divisions
 from rtrkit.model.robot import Robot
 
 PAPER_MAX = 21.85  # percent

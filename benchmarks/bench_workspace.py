@@ -13,7 +13,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from rtrkit.analysis.dexterity import PAPER_TARGET_M, dexterity_map, max_dexterity
+from rtrkit.analysis.dexterity_maps import PAPER_TARGET_M, dexterity_map, max_dexterity
 from rtrkit.analysis.workspace import propagate, sample_workspace, workspace
 from rtrkit.model.robot import Robot
 

@@ -11,20 +11,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
 
-from rtrkit.analysis.dexterity import (
+from rtrkit.analysis.dexterity_maps import (
     PAPER_TARGET_M,
-    arc_measure,
-    dexterity,
     dexterity_map,
-    divisions_from_ratios,
-    divisions_of,
-    forward,
     max_dexterity,
-    merge_circle,
     planar3,
-    sample_dexterity,
     split_seeds,
 )
+from rtrkit.analysis.divisions import divisions_from_ratios, divisions_of, forward
+from rtrkit.analysis.heading_intervals import arc_measure, merge_circle
+from rtrkit.analysis.planar_dexterity import dexterity, sample_dexterity
 from rtrkit.cli import run
 from rtrkit.model.errors import CommandError
 from rtrkit.model.kinematics import tip_heading_rad, tip_pose_batch
@@ -302,7 +298,7 @@ def test_cli_dexterity_map(tmp_path, capsys) -> None:  # type: ignore[no-untyped
 
 
 def test_spatial_service_ball() -> None:
-    from rtrkit.analysis.dexterity import spatial_dexterity
+    from rtrkit.analysis.service_ball import spatial_dexterity
     from rtrkit.model.kinematics import tip_transform
 
     rb = Robot.load("spatial-7")

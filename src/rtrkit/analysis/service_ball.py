@@ -104,7 +104,12 @@ def spatial_dexterity(
     The tip z axes of all accepted solutions are binned on equal-area cells of about
     ``bin_deg``; D_s is the hit area over 4π. Every hit bin holds an attained direction; the
     estimate grows with ``samples`` (and counts the bins along the set's edge whole).
+    ``samples`` >= 1 and ``bin_deg`` in (0, 45] (a :class:`CommandError` otherwise).
     """
+    if samples < 1 or not (0 < bin_deg <= 45):
+        raise CommandError(
+            f"--samples {samples} / --bin {bin_deg}: give samples >= 1 and a bin in (0, 45] degrees"
+        )
     t = np.array([float(v) for v in target_m])
     if t.shape != (3,) or not np.all(np.isfinite(t)):
         raise CommandError(f"--target {list(target_m)}: give three coordinates X,Y,Z in metres")

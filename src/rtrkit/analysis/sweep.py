@@ -93,7 +93,7 @@ def _cpu_count() -> int:
 def atlas_task(task: tuple[dict[str, Any], float, float, int, str, float, float]) -> float:
     """D_p at (y, z) for k equal continuous divisions (mode "equal") or k jointed divisions of equal
     joint counts (mode "joints"). Pure function of plain data."""
-    from rtrkit.analysis.dexterity import dexterity
+    from rtrkit.analysis.planar_dexterity import dexterity
 
     robot_dict, y, z, k, mode, res, outer = task
     rb = Robot.from_dict(robot_dict)

@@ -43,89 +43,25 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from rtrkit.analysis.cells import (
+    BoolArray,
+    CellSet,
+    FloatArray,
+    IntArray,
+    _cellset_from_keys,
+    _face_boundary,
+    _ravel,
+    overlap_cells,
+)
 from rtrkit.model.errors import CommandError
 from rtrkit.model.kinematics import joint_angles_from_segments, tip_pose_batch
 from rtrkit.model.robot import Robot
 
-IntArray = NDArray[np.int64]
-FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
 Progress = Callable[[int, int], None] | None
 
 #: Points handled per vectorised chunk (memory: ~ 8 · d · CHUNK bytes per array).
 CHUNK_POINTS = 1_500_000
-
-
-# ---- occupied-cell sets ------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class CellSet:
-    """Occupied cells of the lattice ``floor(p / step)``: ``occupied[i] ↔ cell origin + i``.
-
-    occupied: bool array with one axis per coordinate (planar (y, z), spatial (x, y, z)).
-    """
-
-    step_m: float
-    origin: tuple[int, ...]
-    occupied: BoolArray
-
-    @property
-    def dim(self) -> int:
-        return self.occupied.ndim
-
-    @property
-    def cells(self) -> int:
-        return int(np.count_nonzero(self.occupied))
-
-    @property
-    def measure(self) -> float:
-        """Area (m², planar) or volume (m³, spatial) of the occupied cells."""
-        return self.cells * self.step_m**self.dim
-
-    def bbox_m(self) -> tuple[FloatArray, FloatArray]:
-        """(min corner, max corner) of the occupied cells, metres."""
-        if self.cells == 0:
-            z = np.zeros(self.dim)
-            return z, z
-        idx = np.argwhere(self.occupied)
-        lo = (idx.min(axis=0) + np.array(self.origin)) * self.step_m
-        hi = (idx.max(axis=0) + 1 + np.array(self.origin)) * self.step_m
-        return lo, hi
-
-    def indices(self) -> IntArray:
-        """(cells, dim) global lattice indices of the occupied cells."""
-        return np.argwhere(self.occupied) + np.array(self.origin, dtype=np.int64)
-
-    def centres_m(self) -> FloatArray:
-        return np.asarray((self.indices() + 0.5) * self.step_m, dtype=np.float64)
-
-
-def overlap_cells(a: CellSet, b: CellSet) -> int:
-    """Number of cells occupied in both sets (same step required)."""
-    if not math.isclose(a.step_m, b.step_m, rel_tol=1e-12):
-        raise CommandError(
-            f"cell sets have steps {a.step_m} m and {b.step_m} m; compare equal steps"
-        )
-    lo = np.maximum(a.origin, b.origin)
-    hi = np.minimum(np.array(a.origin) + a.occupied.shape, np.array(b.origin) + b.occupied.shape)
-    if np.any(hi <= lo):
-        return 0
-    sa = tuple(slice(int(lo[k] - a.origin[k]), int(hi[k] - a.origin[k])) for k in range(a.dim))
-    sb = tuple(slice(int(lo[k] - b.origin[k]), int(hi[k] - b.origin[k])) for k in range(b.dim))
-    return int(np.count_nonzero(a.occupied[sa] & b.occupied[sb]))
-
-
-def _cellset_from_keys(keys: IntArray, step_m: float, dim: int) -> CellSet:
-    if keys.shape[0] == 0:
-        return CellSet(step_m, (0,) * dim, np.zeros((1,) * dim, dtype=bool))
-    lo = keys.min(axis=0)
-    hi = keys.max(axis=0)
-    occ = np.zeros(tuple(int(v) for v in hi - lo + 1), dtype=bool)
-    occ[tuple((keys - lo).T)] = True
-    return CellSet(step_m, tuple(int(v) for v in lo), occ)
 
 
 # ---- chain description in the plane / space ---------------------------------------------------
@@ -225,15 +161,6 @@ class StageInfo:
     cells: int
 
 
-def _face_boundary(occ: BoolArray) -> BoolArray:
-    from scipy import ndimage
-
-    inner = ndimage.binary_erosion(
-        occ, structure=ndimage.generate_binary_structure(occ.ndim, 1), border_value=0
-    )
-    return occ & ~inner
-
-
 def propagate(
     robot: Robot,
     step_m: float,
@@ -309,24 +236,7 @@ def _sweep(
                 comps.append(xi.ravel() if flat else xi)
             yield comps
 
-    # bounding box: |R p + t − t| = |p| for a pure rotation; in general |x| <= |t| + |p|
-    alo, ahi = a.bbox_m()
-    corners = (
-        np.array(np.meshgrid(*[[alo[i], ahi[i]] for i in range(d)], indexing="ij")).reshape(d, -1).T
-    )
-    moved = corners @ rot[0].T + trans[0]
-    rho = float(np.sqrt((pts**2).sum(axis=1)).max()) if m else 0.0
-    tlo = trans.min(axis=0) - rho - h
-    thi = trans.max(axis=0) + rho + h
-    rigid = np.allclose(trans, trans[0])
-    if not rigid:  # moving translation (TDR segment): bound the sweep by the maximum reach
-        tn = float(np.sqrt((trans**2).sum(axis=1)).max())
-        tlo = np.minimum(tlo, -(tn + rho) - h)
-        thi = np.maximum(thi, tn + rho + h)
-    lo_m = np.minimum(tlo, moved.min(axis=0))
-    hi_m = np.maximum(thi, moved.max(axis=0))
-    origin = np.floor(lo_m / h).astype(np.int64) - 1
-    shape = np.floor(hi_m / h).astype(np.int64) + 2 - origin
+    moved, origin, shape = _sweep_box(a, pts, rot, trans, h)
     occ = np.zeros(tuple(int(v) for v in shape), dtype=bool)
     flat = occ.reshape(-1)
     strides = np.array([int(np.prod(shape[i + 1 :])) for i in range(d)], dtype=np.int64)
@@ -337,22 +247,7 @@ def _sweep(
             idx += (np.floor(comps[i] * (1.0 / h)).astype(np.int64) - origin[i]) * strides[i]
         return idx
 
-    # bulk: M(lo) A by inverse lookup over the moved bounding box
-    mlo = np.floor(moved.min(axis=0) / h).astype(np.int64) - 1
-    mhi = np.floor(moved.max(axis=0) / h).astype(np.int64) + 1
-    axes = [np.arange(mlo[i], mhi[i] + 1) for i in range(d)]
-    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, d)
-    src = a.occupied & ~_face_boundary(a.occupied) if ERODE_BULK else a.occupied
-    for lo in range(0, grid.shape[0], CHUNK_POINTS):
-        g = grid[lo : lo + CHUNK_POINTS]
-        c = (g + 0.5) * h
-        back = (c - trans[0]) @ rot[0]  # R^T (c - t)
-        kk = np.floor(back / h).astype(np.int64) - np.array(a.origin)
-        ok = np.all((kk >= 0) & (kk < np.array(a.occupied.shape)), axis=1)
-        hit = np.zeros(ok.shape, dtype=bool)
-        hit[ok] = src[tuple(kk[ok].T)]
-        gi = g[hit] - origin
-        occ[tuple(gi.T)] = True
+    _add_bulk_copy(a, rot[0], trans[0], moved, h, occ, origin)
     # trace the boundary points: every sample's cell, and between consecutive samples (at most
     # half a cell apart) the cells that the chord crosses (a "supercover": no cell is skipped)
     inv_h = 1.0 / h
@@ -362,36 +257,8 @@ def _sweep(
         for i in range(d):
             idx += (cells[i] - origin[i]) * strides[i]
         flat[idx.ravel()] = True
-        if cells[0].shape[0] < 2 or not SUPERCOVER:
-            continue
-        changed = [cells[i][1:] != cells[i][:-1] for i in range(d)]
-        multi = np.sum(changed, axis=0) >= 2
-        if not np.any(multi):
-            continue
-        sel = np.nonzero(multi)
-        p0 = [comps[i][:-1][sel] for i in range(d)]
-        p1 = [comps[i][1:][sel] for i in range(d)]
-        c0 = [cells[i][:-1][sel] for i in range(d)]
-        c1 = [cells[i][1:][sel] for i in range(d)]
-        # parameter at which the chord crosses the grid plane of each changed axis
-        tcross = []
-        for i in range(d):
-            step_i = c1[i] - c0[i]
-            plane = (np.maximum(c0[i], c1[i])) * h
-            dd = p1[i] - p0[i]
-            tc = np.where(step_i != 0, (plane - p0[i]) / np.where(dd == 0, 1.0, dd), np.inf)
-            tcross.append(tc)
-        tc_arr = np.stack(tcross, axis=1)
-        order = np.argsort(tc_arr, axis=1)
-        cur = np.stack(c0, axis=1)
-        stepv = np.stack([c1[i] - c0[i] for i in range(d)], axis=1)
-        rows = np.arange(cur.shape[0])
-        for s_ in range(d - 1):  # apply the axis changes one by one in crossing order
-            ax = order[:, s_]
-            valid = np.isfinite(tc_arr[rows, ax])
-            cur = cur.copy()
-            cur[rows, ax] += np.where(valid, stepv[rows, ax], 0)
-            flat[((cur - origin) * strides).sum(axis=1)] = True
+        if cells[0].shape[0] >= 2 and SUPERCOVER:
+            _mark_supercover(comps, cells, h, origin, strides, flat)
     bnd = _face_boundary(occ).reshape(-1)
     # exact points on boundary cells, one per sub-cell
     keep: list[FloatArray] = []
@@ -420,14 +287,102 @@ def _sweep(
     return CellSet(h, tuple(int(v) for v in origin), occ), allx
 
 
-def _ravel(keys: IntArray) -> IntArray:
-    """Collision-free int64 key of integer rows (coordinates shifted to be >= 0)."""
-    k = keys - keys.min(axis=0) if keys.shape[0] else keys
-    span = (k.max(axis=0) + 1) if keys.shape[0] else np.ones(keys.shape[1], dtype=np.int64)
-    out = np.zeros(keys.shape[0], dtype=np.int64)
-    for i in range(keys.shape[1]):
-        out = out * int(span[i]) + k[:, i]
-    return out
+def _sweep_box(
+    a: CellSet, pts: FloatArray, rot: FloatArray, trans: FloatArray, h: float
+) -> tuple[FloatArray, IntArray, IntArray]:
+    """Corners of A's bounding box moved by the first motion, and the lattice origin and
+    shape of a raster that holds every moved copy of A."""
+    d = a.dim
+    m = pts.shape[0]
+    # bounding box: |R p + t − t| = |p| for a pure rotation; in general |x| <= |t| + |p|
+    alo, ahi = a.bbox_m()
+    corners = (
+        np.array(np.meshgrid(*[[alo[i], ahi[i]] for i in range(d)], indexing="ij")).reshape(d, -1).T
+    )
+    moved = corners @ rot[0].T + trans[0]
+    rho = float(np.sqrt((pts**2).sum(axis=1)).max()) if m else 0.0
+    tlo = trans.min(axis=0) - rho - h
+    thi = trans.max(axis=0) + rho + h
+    rigid = np.allclose(trans, trans[0])
+    if not rigid:  # moving translation (TDR segment): bound the sweep by the maximum reach
+        tn = float(np.sqrt((trans**2).sum(axis=1)).max())
+        tlo = np.minimum(tlo, -(tn + rho) - h)
+        thi = np.maximum(thi, tn + rho + h)
+    lo_m = np.minimum(tlo, moved.min(axis=0))
+    hi_m = np.maximum(thi, moved.max(axis=0))
+    origin = np.floor(lo_m / h).astype(np.int64) - 1
+    shape = np.floor(hi_m / h).astype(np.int64) + 2 - origin
+    return moved, origin, shape
+
+
+def _add_bulk_copy(
+    a: CellSet,
+    rot0: FloatArray,
+    trans0: FloatArray,
+    moved: FloatArray,
+    h: float,
+    occ: BoolArray,
+    origin: IntArray,
+) -> None:
+    """Mark in ``occ`` the cells of ``M(lo) A`` (inverse lookup: no holes)."""
+    d = a.dim
+    # bulk: M(lo) A by inverse lookup over the moved bounding box
+    mlo = np.floor(moved.min(axis=0) / h).astype(np.int64) - 1
+    mhi = np.floor(moved.max(axis=0) / h).astype(np.int64) + 1
+    axes = [np.arange(mlo[i], mhi[i] + 1) for i in range(d)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, d)
+    src = a.occupied & ~_face_boundary(a.occupied) if ERODE_BULK else a.occupied
+    for lo in range(0, grid.shape[0], CHUNK_POINTS):
+        g = grid[lo : lo + CHUNK_POINTS]
+        c = (g + 0.5) * h
+        back = (c - trans0) @ rot0  # R^T (c - t)
+        kk = np.floor(back / h).astype(np.int64) - np.array(a.origin)
+        ok = np.all((kk >= 0) & (kk < np.array(a.occupied.shape)), axis=1)
+        hit = np.zeros(ok.shape, dtype=bool)
+        hit[ok] = src[tuple(kk[ok].T)]
+        gi = g[hit] - origin
+        occ[tuple(gi.T)] = True
+
+
+def _mark_supercover(
+    comps: list[FloatArray],
+    cells: list[IntArray],
+    h: float,
+    origin: IntArray,
+    strides: IntArray,
+    flat: BoolArray,
+) -> None:
+    """Mark the cells that the chords between consecutive samples cross (``comps``/``cells``:
+    (k, m) coordinates and cell indices per axis)."""
+    d = len(comps)
+    changed = [cells[i][1:] != cells[i][:-1] for i in range(d)]
+    multi = np.sum(changed, axis=0) >= 2
+    if not np.any(multi):
+        return
+    sel = np.nonzero(multi)
+    p0 = [comps[i][:-1][sel] for i in range(d)]
+    p1 = [comps[i][1:][sel] for i in range(d)]
+    c0 = [cells[i][:-1][sel] for i in range(d)]
+    c1 = [cells[i][1:][sel] for i in range(d)]
+    # parameter at which the chord crosses the grid plane of each changed axis
+    tcross = []
+    for i in range(d):
+        step_i = c1[i] - c0[i]
+        plane = (np.maximum(c0[i], c1[i])) * h
+        dd = p1[i] - p0[i]
+        tc = np.where(step_i != 0, (plane - p0[i]) / np.where(dd == 0, 1.0, dd), np.inf)
+        tcross.append(tc)
+    tc_arr = np.stack(tcross, axis=1)
+    order = np.argsort(tc_arr, axis=1)
+    cur = np.stack(c0, axis=1)
+    stepv = np.stack([c1[i] - c0[i] for i in range(d)], axis=1)
+    rows = np.arange(cur.shape[0])
+    for s_ in range(d - 1):  # apply the axis changes one by one in crossing order
+        ax = order[:, s_]
+        valid = np.isfinite(tc_arr[rows, ax])
+        cur = cur.copy()
+        cur[rows, ax] += np.where(valid, stepv[rows, ax], 0)
+        flat[((cur - origin) * strides).sum(axis=1)] = True
 
 
 def _check_step(robot: Robot, step_m: float) -> None:
@@ -647,6 +602,20 @@ class Comparison:
     inside_fraction: float  # |W_other ∩ W_rtr| / |W_other| (1 = contained)
     cells_outside: int
 
+    def summary(self) -> dict[str, Any]:
+        """The compared workspace's summary (without its bounding box) and its containment."""
+        return {
+            "label": self.label,
+            **{
+                k: v
+                for k, v in self.result.summary().items()
+                if k not in ("bbox_min_m", "bbox_max_m")
+            },
+            "fraction_of_rtr": self.fraction_of_rtr,
+            "inside_fraction": self.inside_fraction,
+            "cells_outside_rtr": self.cells_outside,
+        }
+
 
 def compare(reference: WorkspaceResult, other: WorkspaceResult, label: str) -> Comparison:
     inter = overlap_cells(reference.cells, other.cells)
@@ -658,6 +627,47 @@ def compare(reference: WorkspaceResult, other: WorkspaceResult, label: str) -> C
         inside_fraction=inter / max(oc, 1),
         cells_outside=oc - inter,
     )
+
+
+def workspace_with_comparisons(
+    robot: Robot,
+    step_m: float,
+    compared: Sequence[tuple[str, Robot]],
+    *,
+    method: str = "auto",
+    samples: int = 2_000_000,
+    seed: int = 0,
+    converge: float | None = None,
+    progress: Progress = None,
+) -> tuple[WorkspaceResult, list[Comparison]]:
+    """The workspace of ``robot`` and of each ``(label, robot)`` compared with it.
+
+    The compared robots are computed at the reference's final step (after ``converge``) with
+    the same method, except that "propagation" falls back to "auto" for a spatial compared
+    robot (a spatial TDR segment has two angles, which the propagation does not handle).
+    """
+    main = workspace(
+        robot,
+        step_m,
+        method=method,
+        samples=samples,
+        seed=seed,
+        converge=converge,
+        progress=progress,
+    )
+    comps = []
+    for label, other in compared:
+        m2 = method if (method != "propagation" or other.is_planar) else "auto"
+        res = workspace(
+            other, main.step_m, method=m2, samples=samples, seed=seed, progress=progress
+        )
+        comps.append(compare(main, res, label))
+    return main, comps
+
+
+def default_step_m(robot: Robot) -> float:
+    """The default grid step: 0.1 mm for a planar robot, 1 mm for a spatial one."""
+    return 1e-4 if robot.is_planar else 1e-3
 
 
 def parse_compare(robot: Robot, spec: str) -> Robot:

@@ -13,24 +13,18 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rtrkit.analysis.dexterity import (
-    HEADING_CONVENTION,
+from rtrkit.analysis.dexterity_maps import (
     PAPER_MAX_DP,
     PAPER_TARGET_M,
-    TWO_PI,
     DexterityMap,
-    DexterityResult,
-    Progress,
-    _wrap,
-    backbone_yz,
-    dexterity,
     dexterity_map,
-    divisions_of,
-    forward,
     max_dexterity,
     planar3,
     split_seeds,
 )
+from rtrkit.analysis.divisions import Progress, backbone_yz, divisions_of, forward
+from rtrkit.analysis.heading_intervals import TWO_PI, _wrap
+from rtrkit.analysis.planar_dexterity import HEADING_CONVENTION, DexterityResult, dexterity
 from rtrkit.analysis.workspace import (
     PAPER_COLOURS,
     WorkspaceResult,
@@ -208,20 +202,7 @@ def compare_report(
     out: dict[str, Any] = {
         "robot": robot.name,
         "rtr": main.summary(),
-        "compared": [
-            {
-                "label": c.label,
-                **{
-                    k: v
-                    for k, v in c.result.summary().items()
-                    if k not in ("bbox_min_m", "bbox_max_m")
-                },
-                "fraction_of_rtr": c.fraction_of_rtr,
-                "inside_fraction": c.inside_fraction,
-                "cells_outside_rtr": c.cells_outside,
-            }
-            for c in comps
-        ],
+        "compared": [c.summary() for c in comps],
     }
     if path is not None:
         res = [main] + [c.result for c in comps]
