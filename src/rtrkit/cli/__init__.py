@@ -14,7 +14,11 @@ import sys
 
 import typer
 
-from rtrkit.cli import core, export, plan, statics, workspace  # noqa: F401  (register commands)
+# register the commands; the import order is the order of `rtr --help`
+# isort: off
+from rtrkit.cli import core, export, plan, statics, workspace, dexterity, sweep  # noqa: F401
+
+# isort: on
 from rtrkit.cli._app import app, reproduce_app
 from rtrkit.model.errors import RtrError
 

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import re
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from typing import Annotated, Any
 
 import numpy as np
@@ -191,3 +192,61 @@ def _fmt(v: Any) -> str:
     if isinstance(v, bool):
         return "yes" if v else "no"
     return str(v)
+
+
+@contextlib.contextmanager
+def progress_bar(description: str, *, enabled: bool = True) -> Iterator[Callable[[int, int], None]]:
+    """A rich progress bar on stderr; yields ``update(done, total)``."""
+    if not enabled:
+        yield lambda done, total: None
+        return
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}"),
+        TimeElapsedColumn(),
+        console=err_console,
+        transient=True,
+    ) as prog:
+        task = prog.add_task(description, total=None)
+
+        def update(done: int, total: int) -> None:
+            prog.update(task, completed=done, total=total)
+
+        yield update
+
+
+def parse_target_m(text: str) -> tuple[float, float, float]:
+    """``X,Y,Z`` lengths (bare numbers: metres) in the base frame -> metres."""
+    parts = [p for p in text.replace(" ", "").split(",") if p]
+    if len(parts) != 3:
+        raise CommandError(
+            f"--target {text!r}: give X,Y,Z in the base frame, e.g. 0,-20mm,20mm (bare numbers: metres)"
+        )
+    x, y, z = (parse_length_m(p, what="--target") for p in parts)
+    return x, y, z
+
+
+def parse_ints(text: str, what: str) -> list[int]:
+    """A comma list of joint counts, e.g. ``2,2,2``."""
+    try:
+        return [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise CommandError(f"{what} {text!r}: give joint counts per division, e.g. 2,2,2") from None
+
+
+def parse_floats(text: str, what: str) -> list[float]:
+    """A comma list of numbers, e.g. length fractions ``0.33,0.47,0.2``."""
+    try:
+        return [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise CommandError(
+            f"{what} {text!r}: give fractions of the length, e.g. 0.33,0.47,0.2"
+        ) from None
+
+
+def fmt_pct(v: float) -> str:
+    """A fraction as a percentage with two decimals; "-" when not finite."""
+    return f"{100 * v:.2f}%" if math.isfinite(v) else "-"

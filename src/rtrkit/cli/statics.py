@@ -189,6 +189,13 @@ def statics_command(
     if as_json:
         print_json(out)
         return
+    _print_statics(rb, start, res, ideal_theta, out)
+
+
+def _print_statics(
+    rb: Robot, start: RobotState, res: Any, ideal_theta: Any, out: dict[str, Any]
+) -> None:
+    """The text output of ``rtr statics``: joints, tendons, tip and stability."""
     stops = set(res.at_stop)
     rows = [
         (
@@ -244,7 +251,7 @@ def statics_command(
         f"tip position: ({tp[0]:.4f}, {tp[1]:.4f}, {tp[2]:.4f}) mm   residual {res.residual_nm:.2e} N·m "
         f"after {res.iterations} iterations   {stability}"
     )
-    if plot is not None:
+    if "plot" in out:
         console.print(f"figure: {out['plot']}")
 
 

@@ -1,0 +1,295 @@
+"""Dexterity commands: ``rtr dexterity`` (service arc / ball), ``rtr dexterity-map`` and
+``rtr reproduce dexterity``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from rtrkit.cli._app import app, reproduce_app
+from rtrkit.cli._common import (
+    JsonOpt,
+    RobotArg,
+    console,
+    fmt_pct,
+    get_robot,
+    parse_floats,
+    parse_ints,
+    parse_target_m,
+    print_json,
+    progress_bar,
+    table,
+)
+from rtrkit.model.robot import Robot
+
+
+def _interval_rows(res: Any) -> list[tuple[Any, ...]]:
+    import numpy as np
+
+    rows = [
+        (k + 1, float(np.degrees(lo)), float(np.degrees(hi)), float(np.degrees(hi - lo)))
+        for k, (lo, hi) in enumerate(res.intervals_rad)
+    ]
+    return rows
+
+
+@app.command("dexterity")
+def dexterity_cmd(
+    robot: RobotArg,
+    target: Annotated[
+        str,
+        typer.Option(
+            "--target",
+            help="target X,Y,Z in the base frame (metres, or with mm); planar robots: x = 0",
+        ),
+    ],
+    divisions: Annotated[
+        str | None,
+        typer.Option("--divisions", help="k-division RTR: joints per division, e.g. 2,2,2"),
+    ] = None,
+    ratios: Annotated[
+        str | None,
+        typer.Option("--ratios", help="continuous divisions: length fractions, e.g. 0.33,0.47,0.2"),
+    ] = None,
+    method: Annotated[
+        str, typer.Option("--method", help="auto | analytic (3 one-joint divisions) | contour")
+    ] = "auto",
+    resolution: Annotated[
+        float | None,
+        typer.Option(
+            "--resolution",
+            help="grid of the inner angles, degrees (default 0.5 for 3 angles, 4 for more)",
+        ),
+    ] = None,
+    outer_resolution: Annotated[
+        float | None,
+        typer.Option(
+            "--outer-resolution", help="grid of the outer angles (more than 3), degrees (default 8)"
+        ),
+    ] = None,
+    plot: Annotated[
+        Path | None,
+        typer.Option("--plot", help="write the service-arc figure with example postures"),
+    ] = None,
+    samples: Annotated[
+        int, typer.Option("--samples", help="spatial robots: inverse-kinematics samples")
+    ] = 200_000,
+    bin_deg: Annotated[
+        float, typer.Option("--bin", help="spatial robots: sphere bin size, degrees")
+    ] = 3.0,
+    as_json: JsonOpt = False,
+) -> None:
+    """D_p at a target: the service arc (intervals of tip heading) of a planar robot; for a spatial
+    robot D_s, the sampled area of its service ball.
+
+    Heading: angle of the tip z axis from the base +z axis, positive toward -y (the sum of the
+    joint angles). Fewer than three independent angles: D_p = 0 and the directions are listed.
+    """
+    from rtrkit.analysis.planar_dexterity import dexterity
+    from rtrkit.viz import analysis_plots as figs
+
+    rb = get_robot(robot)
+    tgt = parse_target_m(target)
+    if not rb.is_planar:
+        _spatial_dexterity(rb, tgt, samples, bin_deg, as_json)
+        return
+    divs = parse_ints(divisions, "--divisions") if divisions else None
+    rats = parse_floats(ratios, "--ratios") if ratios else None
+    with progress_bar(f"dexterity {rb.name}", enabled=not as_json) as upd:
+        # a resolution of 0 (or none) takes the default by the number of divisions
+        res = dexterity(
+            rb,
+            tgt,
+            divisions=divs,
+            ratios=rats,
+            method=method,
+            resolution_deg=resolution or None,
+            outer_resolution_deg=outer_resolution or None,
+            progress=upd,
+        )
+    out = res.summary()
+    if plot is not None:
+        out["plot"] = figs.plot_service_arc([res], rb, str(plot))
+    if as_json:
+        print_json(out)
+        return
+    _print_service_arc(res, rb.name, tgt, out)
+
+
+def _print_service_arc(
+    res: Any, name: str, tgt: tuple[float, float, float], out: dict[str, Any]
+) -> None:
+    console.print(
+        table(
+            f"{name} ({res.description}): service arc at Q = ({tgt[0] * 1e3:g}, {tgt[1] * 1e3:g}, {tgt[2] * 1e3:g}) mm",
+            ["arc", "from_deg", "to_deg", "width_deg"],
+            _interval_rows(res),
+        )
+    )
+    if res.independent_angles < 3:
+        import numpy as np
+
+        console.print(
+            "directions (deg): "
+            + (", ".join(f"{v:.4f}" for v in np.degrees(res.directions_rad)) or "none: unreachable")
+        )
+    console.print(
+        f"D_p = {100 * res.dexterity:.3f} %   method {res.method}, {res.independent_angles} independent angles, "
+        f"resolution {out['resolution_deg']:g}°, residual {res.residual_m:.2g} m, {res.seconds:.2f} s"
+    )
+    console.print(
+        "heading: tip z axis from base +z, positive toward -y (sum of joint angles)", style="dim"
+    )
+    if "plot" in out:
+        console.print(f"figure: {out['plot']}")
+
+
+def _spatial_dexterity(
+    rb: Robot, tgt: tuple[float, float, float], samples: int, bin_deg: float, as_json: bool
+) -> None:
+    from rtrkit.analysis.service_ball import spatial_dexterity
+
+    with progress_bar(f"service ball {rb.name}", enabled=not as_json) as upd:
+        res = spatial_dexterity(rb, tgt, samples=samples, bin_deg=bin_deg, progress=upd)
+    out = res.summary()
+    if as_json:
+        print_json(out)
+        return
+    rows = [
+        ("D_s", f"{100 * res.dexterity:.3f} %"),
+        ("area", f"{res.area_sr:.4g} sr"),
+        ("solutions", f"{res.converged} of {res.samples} samples"),
+        ("bins hit", f"{res.bins_hit} of {res.bins_total} (about {res.bin_deg:g}°)"),
+        ("residual", f"{res.residual_m:.2g} m"),
+        ("seconds", f"{res.seconds:.2f}"),
+    ]
+    q = f"({tgt[0] * 1e3:g}, {tgt[1] * 1e3:g}, {tgt[2] * 1e3:g}) mm"
+    console.print(table(f"{rb.name}: service ball at Q = {q}", ["field", "value"], rows))
+
+
+@app.command("dexterity-map")
+def dexterity_map_cmd(
+    robot: RobotArg,
+    target: Annotated[
+        str, typer.Option("--target", help="target X,Y,Z in the base frame (x = 0)")
+    ] = "0,-50mm,0",
+    divisions: Annotated[
+        int, typer.Option("--divisions", help="number of continuous divisions")
+    ] = 3,
+    samples: Annotated[
+        int, typer.Option("--samples", help="ratio samples, uniform on the simplex")
+    ] = 2000,
+    seed: Annotated[int, typer.Option("--seed")] = 0,
+    resolution: Annotated[
+        float, typer.Option("--resolution", help="inner angle grid, degrees")
+    ] = 2.0,
+    plot: Annotated[
+        Path | None, typer.Option("--plot", help="write the simplex colour map (3 divisions)")
+    ] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """D_p over sampled division-length ratios (continuous, constant-curvature divisions)."""
+    from rtrkit.analysis.dexterity_maps import dexterity_map
+    from rtrkit.viz import analysis_plots as figs
+
+    rb = get_robot(robot)
+    tgt = parse_target_m(target)
+    with progress_bar("dexterity map", enabled=not as_json) as upd:
+        dm = dexterity_map(
+            rb,
+            tgt,
+            divisions=divisions,
+            samples=samples,
+            seed=seed,
+            resolution_deg=resolution,
+            progress=upd,
+        )
+    out = dm.summary()
+    if plot is not None:
+        out["plot"] = figs.plot_dexterity_map(dm, str(plot))
+    if as_json:
+        out["ratios"] = dm.ratios.tolist()
+        out["dexterity_values"] = dm.dexterity.tolist()
+        print_json(out)
+        return
+    best, dbest = dm.best
+    console.print(
+        table(
+            f"{rb.name}: D_p over {samples} ratios of {divisions} divisions",
+            ["field", "value"],
+            [
+                ("target (mm)", ", ".join(f"{v * 1e3:g}" for v in tgt)),
+                ("max D_p", f"{100 * dbest:.3f} %"),
+                ("at ratios", ":".join(f"{v:.3f}" for v in best)),
+                ("mean D_p", f"{100 * out['mean_dexterity']:.3f} %"),
+                ("ratios that reach the target", f"{100 * out['reachable_fraction']:.1f} %"),
+                ("seconds", f"{dm.seconds:.2f}"),
+            ],
+        )
+    )
+    if plot is not None:
+        console.print(f"figure: {out['plot']}")
+
+
+@reproduce_app.command("dexterity")
+def reproduce_dexterity(
+    out: Annotated[Path, typer.Option("--out", help="output folder for the figures")] = Path(
+        "rtr-reproduce"
+    ),
+    target: Annotated[
+        str,
+        typer.Option(
+            "--target",
+            help="the target (default: the paper's 'target 3' as reconstructed, see docs/workspace.md)",
+        ),
+    ] = "0,-50mm,0",
+    max_divisions: Annotated[
+        int, typer.Option("--max-divisions", help="table of max D_p for 3..this")
+    ] = 6,
+    as_json: JsonOpt = False,
+) -> None:
+    """The paper's dexterity analyses: 3-link TDR vs 3-division RTR, the ratio map, max D_p vs divisions."""
+    from rtrkit.viz.analysis_plots import reproduce_dexterity as run
+
+    tgt = parse_target_m(target)
+    with progress_bar("reproduce dexterity", enabled=not as_json) as upd:
+        data = run(out, tgt, max_divisions=max_divisions, progress=upd)
+    if as_json:
+        print_json(data)
+        return
+    console.print(
+        table(
+            "comparison at three targets: 3-link 2-segment TDR vs 3-division RTR (planar-3)",
+            ["target (mm)", "TDR D_p", "TDR directions (deg)", "RTR D_p", "RTR arcs"],
+            [
+                (
+                    ", ".join(f"{v * 1e3:g}" for v in c["target_m"][1:]),
+                    fmt_pct(c["tdr"]["dexterity"]),
+                    ", ".join(f"{v:.1f}" for v in c["tdr"]["directions_deg"]) or "-",
+                    fmt_pct(c["rtr"]["dexterity"]),
+                    len(c["rtr"]["intervals_deg"]),
+                )
+                for c in data["comparison"]
+            ],
+        )
+    )
+    console.print(
+        table(
+            f"maximum D_p over division ratios at Q = {data['target_m']} m (planar-6, continuous divisions)",
+            ["divisions", "max D_p", "paper", "best ratios", "seconds"],
+            [
+                (
+                    r["divisions"],
+                    fmt_pct(r["max_dexterity"]),
+                    r.get("paper", "-"),
+                    ":".join(f"{v:.3f}" for v in r["best_ratios"]),
+                    f"{r['seconds']:.1f}",
+                )
+                for r in data["max_table"]
+            ],
+        )
+    )
+    for k in ("comparison_plot", "map_plot", "examples_plot"):
+        console.print(f"figure: {data[k]}")
