@@ -29,6 +29,7 @@ from rtrkit.analysis.dexterity_maps import (
     MaxDexterity,
     dexterity_map,
     max_dexterity,
+    max_dexterity_sequence,
     planar3,
     split_seeds,
 )
@@ -83,6 +84,7 @@ __all__ = [
     "divisions_of",
     "forward",
     "max_dexterity",
+    "max_dexterity_sequence",
     "merge_circle",
     "planar3",
     "sample_dexterity",

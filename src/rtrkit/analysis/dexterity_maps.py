@@ -14,6 +14,7 @@ the paper's comparisons. See docs/workspace.md ("Target").
 
 from __future__ import annotations
 
+import itertools
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -115,10 +116,14 @@ class MaxDexterity:
     resolution_deg: tuple[float, float]
     search_resolution_deg: tuple[float, float]
     seconds: float
+    #: True when the k − 1 optimum (split) beat this count's own search: ``dexterity`` is then
+    #: the k − 1 value, which the split ratios attain too (see :func:`max_dexterity_sequence`)
+    inherited: bool = False
 
     def summary(self) -> dict[str, Any]:
         return {
             "divisions": self.divisions,
+            "inherited_from_fewer_divisions": self.inherited,
             "best_ratios": self.ratios.tolist(),
             "max_dexterity": self.dexterity,
             "max_dexterity_percent": 100 * self.dexterity,
@@ -225,6 +230,65 @@ def max_dexterity(
         if v > final:
             best_r, final = r, v
     return MaxDexterity(k, best_r, final, best_v, evals, fr, sr, time.perf_counter() - t0)
+
+
+def max_dexterity_sequence(
+    robot: Robot,
+    target_m: Sequence[float],
+    counts: Sequence[int],
+    *,
+    seed: int = 0,
+    samples: int | None = None,
+    max_evaluations: int | None = None,
+    progress: Progress = None,
+) -> list[MaxDexterity]:
+    """:func:`max_dexterity` for increasing division counts, never decreasing with the count.
+
+    A k-division robot can take every shape of a (k − 1)-division one: split one division
+    into two halves of the same curvature (``|κ| ≤ θmax / L`` holds for both). So the true
+    maximum is non-decreasing in k, and so must the reported lower bound be. Each count's
+    search is seeded with the previous optimum split in half (:func:`split_seeds`); where the
+    search (at its own, possibly coarser, resolution) still ends below the previous value,
+    the previous value is kept with ``inherited=True`` and, as ratios, the split that
+    scores best at this count's resolution: it attains at least the previous D_p (same
+    shapes), so the kept number is still an honest lower bound for k divisions.
+    """
+    ks = [int(k) for k in counts]
+    if not ks or any(b <= a for a, b in itertools.pairwise(ks)):
+        raise CommandError(f"division counts {ks}: give increasing counts, e.g. 3,4,5,6")
+    out: list[MaxDexterity] = []
+    prev: MaxDexterity | None = None
+    for k in ks:
+        seeds: list[list[float]] = []
+        if prev is not None:
+            seeds = [list(prev.ratios)]
+            for _ in range(k - prev.divisions):
+                seeds = [s2 for s1 in seeds for s2 in split_seeds(np.asarray(s1))][: 4 * k]
+        mx = max_dexterity(
+            robot,
+            target_m,
+            k,
+            seed=seed,
+            samples=samples,
+            max_evaluations=max_evaluations,
+            seeds=seeds,
+            progress=progress,
+        )
+        if prev is not None and mx.dexterity < prev.dexterity:
+            mx = MaxDexterity(
+                k,
+                np.asarray(seeds[0], dtype=float),
+                prev.dexterity,
+                mx.dexterity_search,
+                mx.evaluations,
+                prev.resolution_deg,
+                mx.search_resolution_deg,
+                mx.seconds,
+                inherited=True,
+            )
+        out.append(mx)
+        prev = mx
+    return out
 
 
 # ---- the paper's analyses -------------------------------------------------------------------------

@@ -18,9 +18,8 @@ from rtrkit.analysis.dexterity_maps import (
     PAPER_TARGET_M,
     DexterityMap,
     dexterity_map,
-    max_dexterity,
+    max_dexterity_sequence,
     planar3,
-    split_seeds,
 )
 from rtrkit.analysis.divisions import Progress, backbone_yz, divisions_of, forward
 from rtrkit.analysis.heading_intervals import TWO_PI, _wrap
@@ -492,12 +491,8 @@ def reproduce_dexterity(
         title="planar-6, three continuous divisions: example ratios from the map",
     )
     table = []
-    prev: FloatArray | None = None
-    for k in range(3, max_divisions + 1):
-        mx = max_dexterity(
-            rb, target_m, k, seeds=split_seeds(prev) if prev is not None else (), progress=progress
-        )
-        prev = mx.ratios
+    for mx in max_dexterity_sequence(rb, target_m, range(3, max_divisions + 1), progress=progress):
+        k = mx.divisions
         row = mx.summary()
         if k in PAPER_MAX_DP:
             row["paper"] = f"{PAPER_MAX_DP[k]:.2f}%"
