@@ -168,12 +168,29 @@ def test_spatial_volume_propagation_matches_brute_force() -> None:
     assert abs(prop.measure - brute.measure) / prop.measure < 0.02
 
 
-def test_spatial_tdr_uses_sampling_and_bad_inputs_raise() -> None:
-    rb = Robot.load("spatial-7")
-    r = workspace(rb.as_tdr([4, 3]), 3e-3, samples=20_000)
-    assert r.method == "sampling" and r.samples == 20_000
-    with pytest.raises(CommandError):
-        propagate(rb.as_tdr([4, 3]), 3e-3)
+def test_spatial_tdr_by_propagation_matches_brute_force() -> None:
+    """Spatial TDR (two angles per segment) by the two-parameter stage, against sampling."""
+    rb = (
+        Robot.load("spatial-7")
+        .with_changes(name="spatial-4", joints={"axes": "alternate", "count": 4})
+        .as_tdr([2, 2])
+    )
+    inside = []
+    excess = []
+    for h in (3e-3, 1.5e-3):
+        prop = workspace(rb, h)
+        assert prop.method == "propagation" and prop.stages[-1].angle_samples > 100
+        brute = workspace(rb, h, method="sampling", samples=400_000, seed=3)
+        inside.append(overlap_cells(prop.cells, brute.cells) / brute.cells.cells)
+        excess.append((prop.measure - brute.measure) / prop.measure)
+    # the sampled voxels lie in the propagated set up to voxels met by a sliver; that share
+    # shrinks with the step (2 % at 3 mm, < 1 % at 1.5 mm); the propagated volume is the
+    # larger (400k samples miss voxels that the propagation keeps): within 10 % and 15 %
+    assert inside[0] > 0.97 and inside[1] > 0.99 and inside[1] > inside[0]
+    assert 0 <= excess[0] < 0.1 and 0 <= excess[1] < 0.15
+
+
+def test_bad_workspace_inputs_raise() -> None:
     with pytest.raises(CommandError, match="add up to 6"):
         parse_compare(Robot.load("planar-6"), "tdr:4,4")
     with pytest.raises(CommandError, match="too fine"):

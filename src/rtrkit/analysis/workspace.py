@@ -123,19 +123,23 @@ def _rotations(chain: _Chain, joint: int, theta: FloatArray) -> FloatArray:
 def _segment_motion(
     chain: _Chain, joints: Sequence[int], theta: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
-    """Rigid motions of a segment (joints a..b, all at θ): frame b -> frame a−1.
+    """Rigid motions of a segment (joints a..b): frame b -> frame a−1.
 
+    theta: (K,) one angle for every joint of the segment, or (K, len(joints)) one per joint.
     Returns R (K, dim, dim) and t (K, dim) with ``p_{a−1} = R p_b + t``.
     """
     k = theta.shape[0]
     d = chain.dim
+    per_joint = (
+        theta.reshape(k, -1) if theta.ndim == 2 else np.repeat(theta[:, None], len(joints), 1)
+    )
     rot = np.broadcast_to(np.eye(d), (k, d, d)).copy()
     trans = np.zeros((k, d))
     ez = np.zeros(d)
     ez[-1] = 1.0
-    for j in joints:  # proximal to distal: p_{j-1} = R_j p_j + off_j e_z
+    for i, j in enumerate(joints):  # proximal to distal: p_{j-1} = R_j p_j + off_j e_z
         trans = trans + chain.offset[j] * rot @ ez
-        rot = rot @ _rotations(chain, j, theta)
+        rot = rot @ _rotations(chain, j, per_joint[:, i])
     return rot, trans
 
 
@@ -168,19 +172,25 @@ def propagate(
     progress: Progress = None,
     sub: int = 2,
     sample_fraction: float = 0.5,
+    ranges_rad: FloatArray | None = None,
 ) -> tuple[CellSet, list[StageInfo]]:
     """Occupied cells of the workspace by the distal-to-base lemma (see module doc).
 
     ``sub``: boundary points are kept one per ``step / sub`` sub-cell; ``sample_fraction``:
-    the largest displacement of any point between angle samples, in cells.
+    the largest displacement of any point between angle samples, in cells. ``ranges_rad``:
+    (n, 2) per-joint angle ranges ``[lo, hi]`` replacing ``±limit`` (a locked joint has
+    ``lo == hi``: its stage is one rigid motion); a TDR segment takes, per axis group, the
+    intersection of its joints' ranges.
+
+    A spatial TDR segment has two angles (x group, y group): its stage is the
+    two-parameter family ``M(a, b)``; applying the lemma once per parameter,
+    ``∪_{a,b} M(a, b) A = M(lo_a, lo_b) A ∪ ∪_{a,b} M(a, b) ∂A``, so the stage sweeps the
+    boundary points over the grid of both angles (each sampled so that no point moves
+    more than ``sample_fraction`` cells per sample) and adds one moved copy.
     """
     _check_step(robot, step_m)
     chain = _chain(robot)
-    if chain.dim == 3 and robot.segments is not None:
-        raise CommandError(
-            f"{robot.name}: the propagation method needs one angle per stage; a spatial TDR segment "
-            "has two (x and y): use method='sampling'"
-        )
+    rng_ = _joint_ranges(robot, ranges_rad)
     h = float(step_m)
     d = chain.dim
     pts = chain.tip[None, :].copy()  # exact reachable points of the current set (frame b)
@@ -192,20 +202,56 @@ def propagate(
     )
     info: list[StageInfo] = []
     for si, joints in enumerate(reversed(segs)):
-        lim = float(chain.limit[joints].min()) if len(joints) > 1 else float(chain.limit[joints[0]])
-        if len(joints) == 1:
-            rho = float(np.sqrt((pts**2).sum(axis=1)).max())
-        else:
-            rho = float(reach[joints].sum())
-        dtheta = sample_fraction * h / max(rho, 1e-300)
-        k = max(2, math.ceil(2 * lim / dtheta) + 1)
-        theta = np.linspace(-lim, lim, k)
+        groups = [[j for j in joints if chain.axis[j] == g] for g in (0, 1)]
+        groups = [g for g in groups if g]
+        grids = []
+        for g in groups:
+            lo = float(rng_[g, 0].max())
+            hi = float(rng_[g, 1].min())
+            if hi < lo:
+                raise CommandError(
+                    f"{robot.name}: joints {[j + 1 for j in g]} share one angle but their ranges "
+                    "do not overlap"
+                )
+            if len(joints) == 1:
+                rho = float(np.sqrt((pts**2).sum(axis=1)).max())
+            else:
+                rho = float(reach[g].sum())
+            dtheta = sample_fraction * h / max(rho, 1e-300)
+            k = 1 if hi == lo else max(2, math.ceil((hi - lo) / dtheta) + 1)
+            grids.append(np.linspace(lo, hi, k))
+        mesh = np.stack(np.meshgrid(*grids, indexing="ij"), axis=-1).reshape(-1, len(grids))
+        theta = np.empty((mesh.shape[0], len(joints)))
+        for gi, g in enumerate(groups):
+            for j in g:
+                theta[:, joints.index(j)] = mesh[:, gi]
         rot, trans = _segment_motion(chain, joints, theta)
         cur, pts = _sweep(cur, pts, rot, trans, h, sub)
-        info.append(StageInfo(tuple(j + 1 for j in joints), k, int(pts.shape[0]), cur.cells))
+        info.append(
+            StageInfo(tuple(j + 1 for j in joints), mesh.shape[0], int(pts.shape[0]), cur.cells)
+        )
         if progress is not None:
             progress(si + 1, len(segs))
     return cur, info
+
+
+def _joint_ranges(robot: Robot, ranges_rad: FloatArray | None) -> FloatArray:
+    """(n, 2) angle ranges: ``±limit`` by default; given ranges must lie within the limits."""
+    lim = np.asarray(robot.limit_rad, dtype=float)
+    if ranges_rad is None:
+        return np.stack([-lim, lim], axis=1)
+    r = np.asarray(ranges_rad, dtype=float)
+    if r.shape != (robot.n_joints, 2) or not np.all(np.isfinite(r)):
+        raise CommandError(f"joint ranges have shape {r.shape}; expected ({robot.n_joints}, 2)")
+    tol = 1e-12
+    for j in range(robot.n_joints):
+        lo, hi = r[j]
+        if lo > hi or lo < -lim[j] - tol or hi > lim[j] + tol:
+            raise CommandError(
+                f"joint {j + 1}: range [{math.degrees(lo):.6g}, {math.degrees(hi):.6g}] deg must lie "
+                f"in its limits [{-math.degrees(lim[j]):.6g}, {math.degrees(lim[j]):.6g}] deg"
+            )
+    return np.clip(r, -lim[:, None], lim[:, None])
 
 
 SUPERCOVER = False
@@ -532,16 +578,14 @@ def workspace(
 ) -> WorkspaceResult:
     """The workspace of ``robot`` on a grid of step ``step_m``.
 
-    method: "propagation" (the lemma), "sampling" (brute force, ``samples`` configurations
-    with ``seed``), or "auto" (propagation unless a spatial TDR, which has two angles per
-    segment). ``converge``: halve the step (up to ``max_refinements`` times) until the
+    method: "propagation" (the lemma; a spatial TDR segment's two angles by the two-parameter
+    stage), "sampling" (brute force, ``samples`` configurations with ``seed``), or "auto"
+    (= propagation). ``converge``: halve the step (up to ``max_refinements`` times) until the
     measure changes by less than this fraction; the result is the finest grid, with the
     history and the Richardson estimate ``2 M(h/2) − M(h)``.
     """
     if method == "auto":
-        method = (
-            "sampling" if (not robot.is_planar and robot.segments is not None) else "propagation"
-        )
+        method = "propagation"
     if method not in ("propagation", "sampling"):
         raise CommandError(f"method {method!r} is unknown; valid: auto, propagation, sampling")
     if converge is not None and not (0 < converge < 1):
@@ -643,8 +687,7 @@ def workspace_with_comparisons(
     """The workspace of ``robot`` and of each ``(label, robot)`` compared with it.
 
     The compared robots are computed at the reference's final step (after ``converge``) with
-    the same method, except that "propagation" falls back to "auto" for a spatial compared
-    robot (a spatial TDR segment has two angles, which the propagation does not handle).
+    the same method.
     """
     main = workspace(
         robot,
@@ -657,9 +700,8 @@ def workspace_with_comparisons(
     )
     comps = []
     for label, other in compared:
-        m2 = method if (method != "propagation" or other.is_planar) else "auto"
         res = workspace(
-            other, main.step_m, method=m2, samples=samples, seed=seed, progress=progress
+            other, main.step_m, method=method, samples=samples, seed=seed, progress=progress
         )
         comps.append(compare(main, res, label))
     return main, comps
