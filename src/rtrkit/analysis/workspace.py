@@ -200,8 +200,12 @@ def propagate(
     reach = np.array(
         [chain.offset[j + 1 :].sum() + robot.tip_offset_m for j in range(robot.n_joints)]
     )
-    info: list[StageInfo] = []
-    for si, joints in enumerate(reversed(segs)):
+    # the stages' angle grids (distal first); a stage with one sample (locked) is a fixed rigid
+    # motion F and is merged into a neighbouring free stage (M ↦ F ∘ M for its distal free
+    # neighbour, M ↦ M ∘ F when it is the most distal): the union over θ of a continuous family
+    # is swept the same way, and a lone rigid copy of a raster would lose cells to rounding
+    stages = []
+    for joints in reversed(segs):
         groups = [[j for j in joints if chain.axis[j] == g] for g in (0, 1)]
         groups = [g for g in groups if g]
         grids = []
@@ -213,26 +217,72 @@ def propagate(
                     f"{robot.name}: joints {[j + 1 for j in g]} share one angle but their ranges "
                     "do not overlap"
                 )
+            grids.append((g, lo, hi))
+        stages.append((joints, grids))
+    fixed = [all(lo == hi for _, lo, hi in gr) for _, gr in stages]
+    info: list[StageInfo] = []
+    done = 0
+    i = 0
+    while i < len(stages):
+        # the free stage i (or the first stage if all are fixed), with the fixed ones before it
+        # (more distal: applied first) and after it (more proximal: applied last)
+        start = i
+        while i < len(stages) - 1 and fixed[i]:
+            i += 1
+        end = i + 1
+        while end < len(stages) and fixed[end]:
+            end += 1
+        d_rot = np.eye(d)[None]
+        d_trans = np.zeros((1, d))
+        for k_ in range(start, i):  # fixed distal stages: p' = R p + t composed
+            r_, t_ = _fixed_motion(chain, stages[k_])
+            d_rot, d_trans = r_ @ d_rot, (r_ @ d_trans[..., None])[..., 0] + t_
+        joints, grids = stages[i]
+        moved = pts @ d_rot[0].T + d_trans[0]
+        axes_ = []
+        for g, lo, hi in grids:
             if len(joints) == 1:
-                rho = float(np.sqrt((pts**2).sum(axis=1)).max())
+                rho = float(np.sqrt((moved**2).sum(axis=1)).max())
             else:
                 rho = float(reach[g].sum())
             dtheta = sample_fraction * h / max(rho, 1e-300)
             k = 1 if hi == lo else max(2, math.ceil((hi - lo) / dtheta) + 1)
-            grids.append(np.linspace(lo, hi, k))
-        mesh = np.stack(np.meshgrid(*grids, indexing="ij"), axis=-1).reshape(-1, len(grids))
+            axes_.append(np.linspace(lo, hi, k))
+        mesh = np.stack(np.meshgrid(*axes_, indexing="ij"), axis=-1).reshape(-1, len(axes_))
         theta = np.empty((mesh.shape[0], len(joints)))
-        for gi, g in enumerate(groups):
+        for gi, (g, _, _) in enumerate(grids):
             for j in g:
                 theta[:, joints.index(j)] = mesh[:, gi]
         rot, trans = _segment_motion(chain, joints, theta)
+        rot, trans = rot @ d_rot, (rot @ d_trans[0][:, None])[..., 0] + trans
+        for k_ in range(i + 1, end):  # fixed proximal stages
+            r_, t_ = _fixed_motion(chain, stages[k_])
+            rot, trans = r_ @ rot, (r_ @ trans[..., None])[..., 0] + t_
         cur, pts = _sweep(cur, pts, rot, trans, h, sub)
-        info.append(
-            StageInfo(tuple(j + 1 for j in joints), mesh.shape[0], int(pts.shape[0]), cur.cells)
-        )
-        if progress is not None:
-            progress(si + 1, len(segs))
+        for k_ in range(start, end):
+            info.append(
+                StageInfo(
+                    tuple(j + 1 for j in stages[k_][0]),
+                    mesh.shape[0] if k_ == i else 1,
+                    int(pts.shape[0]),
+                    cur.cells,
+                )
+            )
+            done += 1
+            if progress is not None:
+                progress(done, len(segs))
+        i = end
     return cur, info
+
+
+def _fixed_motion(chain: _Chain, stage) -> tuple[FloatArray, FloatArray]:  # type: ignore[no-untyped-def]
+    """(1, d, d), (1, d): the rigid motion of a stage whose angles are all fixed."""
+    joints, grids = stage
+    theta = np.empty((1, len(joints)))
+    for g, lo, _ in grids:
+        for j in g:
+            theta[0, joints.index(j)] = lo
+    return _segment_motion(chain, joints, theta)
 
 
 def _joint_ranges(robot: Robot, ranges_rad: FloatArray | None) -> FloatArray:
@@ -467,6 +517,27 @@ def _param_to_joint_angles(robot: Robot, q: FloatArray) -> FloatArray:
     return joint_angles_from_segments(robot, qs)
 
 
+def parameter_map(
+    robot: Robot, ranges_rad: FloatArray | None = None
+) -> tuple[IntArray, FloatArray, FloatArray]:
+    """Independent angles: (n,) parameter of each joint, and each parameter's (lo, hi) (m,).
+
+    An RTR has one parameter per joint; a TDR one per segment and axis group (its joints'
+    ranges intersected). ``theta = q[pmap]`` maps parameters (..., m) to joint angles.
+    """
+    r = _joint_ranges(robot, ranges_rad)
+    if robot.segments is None:
+        return np.arange(robot.n_joints), r[:, 0].copy(), r[:, 1].copy()
+    key = robot.segment_index * 2 + np.asarray(robot.axis_index)
+    _, pmap = np.unique(key, return_inverse=True)
+    m = int(pmap.max()) + 1
+    lo = np.array([r[pmap == p, 0].max() for p in range(m)])
+    hi = np.array([r[pmap == p, 1].min() for p in range(m)])
+    if np.any(hi < lo):
+        raise CommandError(f"{robot.name}: joints that share one angle have disjoint ranges")
+    return pmap.astype(np.int64), lo, hi
+
+
 def sample_workspace(
     robot: Robot,
     step_m: float,
@@ -474,13 +545,18 @@ def sample_workspace(
     *,
     seed: int = 0,
     progress: Progress = None,
+    ranges_rad: FloatArray | None = None,
 ) -> CellSet:
-    """Brute force: ``samples`` uniform random configurations, tips binned on the lattice."""
+    """Brute force: ``samples`` uniform random configurations, tips binned on the lattice.
+
+    ``ranges_rad``: (n, 2) per-joint ranges (as for :func:`propagate`); configurations are
+    then drawn uniformly within them."""
     _check_step(robot, step_m)
     if samples < 1:
         raise CommandError(f"samples {samples}: give at least 1")
     rng = np.random.default_rng(seed)
     m = independent_angle_count(robot)
+    pmap, plo, phi = parameter_map(robot, ranges_rad)
     cols = (
         [1, 2]
         if robot.is_planar and robot.axis_index[0] == 0
@@ -491,8 +567,12 @@ def sample_workspace(
     batch = 500_000
     while done < samples:
         nb = min(batch, samples - done)
-        q = rng.uniform(-1.0, 1.0, size=(nb, m))
-        pos, _ = tip_pose_batch(robot, _param_to_joint_angles(robot, q))
+        if ranges_rad is None:  # the original parametrisation (same seeds, same samples)
+            q = rng.uniform(-1.0, 1.0, size=(nb, m))
+            th = _param_to_joint_angles(robot, q)
+        else:
+            th = (plo + rng.uniform(0.0, 1.0, size=(nb, plo.size)) * (phi - plo))[:, pmap]
+        pos, _ = tip_pose_batch(robot, th)
         kk = np.floor(pos[:, cols] / step_m).astype(np.int64)
         keys.append(np.unique(kk, axis=0))
         done += nb
@@ -575,6 +655,8 @@ def workspace(
     converge: float | None = None,
     max_refinements: int = 4,
     progress: Progress = None,
+    ranges_rad: FloatArray | None = None,
+    label: str | None = None,
 ) -> WorkspaceResult:
     """The workspace of ``robot`` on a grid of step ``step_m``.
 
@@ -582,7 +664,9 @@ def workspace(
     stage), "sampling" (brute force, ``samples`` configurations with ``seed``), or "auto"
     (= propagation). ``converge``: halve the step (up to ``max_refinements`` times) until the
     measure changes by less than this fraction; the result is the finest grid, with the
-    history and the Richardson estimate ``2 M(h/2) − M(h)``.
+    history and the Richardson estimate ``2 M(h/2) − M(h)``. ``ranges_rad``: (n, 2)
+    per-joint ranges (locked joints: ``lo == hi``; see :mod:`rtrkit.analysis.confined`);
+    ``label`` is appended to the result's kind.
     """
     if method == "auto":
         method = "propagation"
@@ -594,9 +678,12 @@ def workspace(
     def once(h: float) -> tuple[CellSet, list[StageInfo], float]:
         t0 = time.perf_counter()
         if method == "propagation":
-            cs, st = propagate(robot, h, progress=progress)
+            cs, st = propagate(robot, h, progress=progress, ranges_rad=ranges_rad)
         else:
-            cs, st = sample_workspace(robot, h, samples, seed=seed, progress=progress), []
+            cs = sample_workspace(
+                robot, h, samples, seed=seed, progress=progress, ranges_rad=ranges_rad
+            )
+            st = []
         return cs, st, time.perf_counter() - t0
 
     h = float(step_m)
@@ -619,7 +706,7 @@ def workspace(
                 break
     return WorkspaceResult(
         robot=robot.name,
-        kind=_kind(robot),
+        kind=_kind(robot) + (f", {label}" if label else ""),
         dim=cs.dim,
         plane=_chain(robot).plane,
         method=method,

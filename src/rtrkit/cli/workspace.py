@@ -66,12 +66,30 @@ def workspace_cmd(
     plot: Annotated[
         Path | None, typer.Option("--plot", help="write the overlaid workspace figure")
     ] = None,
+    lock: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--lock",
+            help="lock joints at angles (deg): 1..4=20 or 1..4=20,10,0,5 or 3=15; repeatable. "
+            "The local workspace of the free joints",
+        ),
+    ] = None,
+    channel: Annotated[
+        str | None,
+        typer.Option(
+            "--channel",
+            help="scenario (built-in name or YAML file) whose obstacles and link radius the "
+            "whole body must stay clear of (e.g. confined-channel)",
+        ),
+    ] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Reachable workspace (area planar, volume spatial) on a grid, with TDR comparisons.
 
     Planar robots work in the base y-z plane. The measure is the area (volume) of the grid
     cells that the workspace meets; it converges linearly in the step (see --converge).
+    With --lock / --channel: the local, collision-aware workspace (compared robots get the
+    same locks and channel).
     """
     from rtrkit.analysis import workspace as ws
     from rtrkit.viz import analysis_plots as figs
@@ -79,18 +97,43 @@ def workspace_cmd(
     rb = get_robot(robot)
     h = _step(step, rb)
     others = [(spec, ws.parse_compare(rb, spec)) for spec in (compare or [])]
-    with progress_bar(f"workspace {rb.name}", enabled=not as_json) as upd:
-        main, comps = ws.workspace_with_comparisons(
-            rb,
-            h,
-            others,
-            method=method,
-            samples=samples,
-            seed=seed,
-            converge=converge,
-            progress=upd,
-        )
+    if lock or channel is not None:
+        from rtrkit.analysis import confined
+
+        if converge is not None or method not in ("auto", "propagation"):
+            raise CommandError(
+                "--lock / --channel use their own method; drop --converge and --method"
+            )
+        locks = confined.parse_locks(rb, lock or [])
+        clearance_for = None if channel is None else _clearance_factory(channel)
+
+        with progress_bar(f"workspace {rb.name}", enabled=not as_json) as upd:
+            main, comps = confined.confined_workspaces(
+                rb,
+                h,
+                others,
+                locks=locks,
+                clearance_for=clearance_for,
+                channel=f"channel {channel}" if channel else "",
+                progress=upd,
+            )
+    else:
+        with progress_bar(f"workspace {rb.name}", enabled=not as_json) as upd:
+            main, comps = ws.workspace_with_comparisons(
+                rb,
+                h,
+                others,
+                method=method,
+                samples=samples,
+                seed=seed,
+                converge=converge,
+                progress=upd,
+            )
     out = main.summary()
+    if lock:
+        out.update(confined.parse_locks(rb, lock).summary())
+    if main.extra:
+        out.update(main.extra)
     out["compared"] = [c.summary() for c in comps]
     if plot is not None:
         labels = [figs.label_for(main)] + [figs.label_for(c.result) for c in comps]
@@ -104,6 +147,19 @@ def workspace_cmd(
         print_json(out)
         return
     _print_workspace(main, comps, out)
+
+
+def _clearance_factory(channel: str) -> Any:
+    """Per-robot link clearances among the obstacles of scenario ``channel``."""
+    from rtrkit.planning.collision import CollisionModel
+    from rtrkit.planning.scenario import Scenario
+
+    sc = Scenario.load(channel)
+
+    def clearance_for(r: Robot) -> Any:
+        return CollisionModel(r, sc.obstacles, sc.link_radius_m).link_clearances
+
+    return clearance_for
 
 
 def _print_workspace(main: Any, comps: list[Any], out: dict[str, Any]) -> None:

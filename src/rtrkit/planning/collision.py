@@ -500,6 +500,15 @@ class CollisionModel:
             return np.full(c.shape[:-2], np.inf)
         return np.asarray(c.min(axis=(-1, -2)))
 
+    def link_clearances(self, theta_rad: ArrayLike) -> FloatArray:
+        """Least clearance of each link over the obstacles: (..., n_links), m (inf without
+        obstacles). Each is 1-Lipschitz in its link's points: the clearance function of
+        :func:`rtrkit.analysis.confined.constrained_workspace`."""
+        c = self.clearances(theta_rad)
+        if c.shape[-1] == 0:
+            return np.full(c.shape[:-1], np.inf)
+        return np.asarray(c.min(axis=-1))
+
     def contact(self, theta_rad: ArrayLike) -> Contact | None:
         """The closest link–obstacle pair of one configuration (n,), or None."""
         c = self.clearances(np.asarray(theta_rad, dtype=float))
