@@ -17,6 +17,7 @@ from rtrkit.cli._common import (
     get_robot,
     parse_floats,
     parse_ints,
+    parse_length_m,
     parse_target_m,
     print_json,
     progress_bar,
@@ -79,6 +80,25 @@ def dexterity_cmd(
     bin_deg: Annotated[
         float, typer.Option("--bin", help="spatial robots: sphere bin size, degrees")
     ] = 3.0,
+    lock: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--lock",
+            help="planar: lock joints 1..m at angles (deg), e.g. 1..4=20: the local D_p of the "
+            "free distal joints",
+        ),
+    ] = None,
+    channel: Annotated[
+        str | None,
+        typer.Option(
+            "--channel",
+            help="planar: scenario whose obstacles the whole body must stay clear of; D_p is "
+            "then sampled (--samples configurations, tips within --radius of Q, --bin degrees)",
+        ),
+    ] = None,
+    radius: Annotated[
+        str, typer.Option("--radius", help="with --channel: tip distance counted as at Q")
+    ] = "0.5mm",
     as_json: JsonOpt = False,
 ) -> None:
     """D_p at a target: the service arc (intervals of tip heading) of a planar robot; for a spatial
@@ -97,6 +117,9 @@ def dexterity_cmd(
         return
     divs = parse_ints(divisions, "--divisions") if divisions else None
     rats = parse_floats(ratios, "--ratios") if ratios else None
+    if lock or channel is not None:
+        _confined_dexterity(rb, tgt, lock or [], channel, samples, radius, bin_deg, as_json)
+        return
     with progress_bar(f"dexterity {rb.name}", enabled=not as_json) as upd:
         # a resolution of 0 (or none) takes the default by the number of divisions
         res = dexterity(
@@ -116,6 +139,63 @@ def dexterity_cmd(
         print_json(out)
         return
     _print_service_arc(res, rb.name, tgt, out)
+
+
+def _confined_dexterity(
+    rb: Any,
+    tgt: tuple[float, float, float],
+    lock: list[str],
+    channel: str | None,
+    samples: int,
+    radius: str,
+    bin_deg: float,
+    as_json: bool,
+) -> None:
+    from rtrkit.analysis import confined
+
+    locks = confined.parse_locks(rb, lock)
+    if channel is None:
+        res = confined.local_dexterity(rb, tgt, locks)
+        out = {**res.summary(), **locks.summary()}
+        if as_json:
+            print_json(out)
+            return
+        _print_service_arc(res, rb.name, tgt, out)
+        return
+    from rtrkit.planning.collision import CollisionModel
+    from rtrkit.planning.scenario import Scenario
+
+    sc = Scenario.load(channel)
+    r_m = parse_length_m(radius, what="--radius")
+    dp, hits = confined.sample_dexterity_constrained(
+        rb,
+        tgt,
+        CollisionModel(rb, sc.obstacles, sc.link_radius_m).link_clearances,
+        ranges_rad=confined.lock_ranges(rb, locks),
+        samples=samples,
+        radius_m=r_m,
+        bin_deg=bin_deg,
+    )
+    out = {
+        "robot": rb.name,
+        "target_m": list(tgt),
+        **locks.summary(),
+        "channel": channel,
+        "dexterity_sampled": dp,
+        "dexterity_percent": 100 * dp,
+        "method": "sampling (outer estimate: tips within radius_m count)",
+        "samples": samples,
+        "radius_m": r_m,
+        "bin_deg": bin_deg,
+        "clear_configurations_at_target": hits,
+    }
+    if as_json:
+        print_json(out)
+        return
+    console.print(
+        f"{rb.name} ({locks.describe()}, channel {channel}): sampled D_p = {100 * dp:.2f} % at Q "
+        f"({hits} clear configurations within {r_m * 1e3:g} mm, {bin_deg:g}° bins, {samples} samples)"
+    )
 
 
 def _print_service_arc(

@@ -88,10 +88,12 @@ def colour_for(result: WorkspaceResult) -> str:
 
 
 def label_for(result: WorkspaceResult) -> str:
-    if result.kind == "RTR":
-        return "RTR"
-    nseg = result.kind.count(",") + 1
-    return f"{nseg}-segment TDR {result.kind[4:]}"
+    kind = result.kind.partition(", ")[0]  # "RTR, joints 1..4 locked ..." keeps its tag
+    if kind.startswith("TDR ["):
+        seg, _, rest = result.kind[4:].partition("]")
+        nseg = seg.count(",") + 1
+        return f"{nseg}-segment TDR {seg}]{rest}"
+    return result.kind
 
 
 def plot_workspaces(
