@@ -84,3 +84,26 @@ class PlanningError(RtrError):
 
 class HardwareError(RtrError):
     """A device stopped answering or answered nonsense."""
+
+
+class PackError(HardwareError):
+    """The actuation pack (real or simulated) refused a command, reported a fault, or a
+    program cannot run on it (another robot's program, a pack of another geometry)."""
+
+
+class ProtocolError(PackError):
+    """A frame of the pack protocol is malformed, fails its CRC, or answers out of turn."""
+
+
+class LinkLostError(PackError):
+    """The pack stopped answering: no valid acknowledgement after every retransmission."""
+
+
+class PackFault(PackError):
+    """The pack reported a fault (``code``, e.g. ``NOSWITCH``) during operation ``op``."""
+
+    def __init__(self, message: str, *, code: str, op: int = 0, fields: dict[str, str] | None = None):
+        self.code = code
+        self.op = op
+        self.fields = dict(fields or {})
+        super().__init__(message)

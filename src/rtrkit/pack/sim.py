@@ -1,0 +1,773 @@
+"""A simulated actuation pack that speaks the pack protocol on a pseudo-terminal.
+
+The simulator is firmware plus world: it opens a pty (:func:`os.openpty`), so a driver talks
+to it through real pyserial exactly as to the hardware, and runs a loop that reads frames,
+answers them (:mod:`rtrkit.pack.protocol`, docs/protocol.md) and plays the operations in
+time. Motion times follow the robot file's ``actuation:`` section with the laws of
+:mod:`rtrkit.pack.program` (trapezoidal profiles; ``speed`` runs the clock faster); the
+robot moves by the statics (:class:`rtrkit.pack.world.World`).
+
+Firmware model. Non-volatile (survives a reset): the job id, the last completed operation
+id ``op_done``, the operation started and not finished ``op_run``, each joint's lock state
+(``L`` locked, ``F`` free, ``?`` uncertain: a winding was interrupted before its switch
+closed), the bending motors' positions (absolute encoders, self-locking drives) and the
+fault record. Volatile: the session (HELLO), the sequence window of the last
+``WINDOW`` replies, the rail position (incremental encoder: unknown until HOME).
+
+Fault injection (:class:`FaultSpec`, ``--fault KIND[:key=value]...``):
+``no-switch`` (a pulley's microswitch never closes: the winding runs to its travel limit),
+``stall`` (a motor stalls half-way through an operation), ``corrupt`` / ``drop`` (one byte
+of the line corrupted / lost, ``every=N`` bytes or at ``rate=P`` with ``seed=S``),
+``silent`` (the link goes dead, both ways), ``reset`` (power loss half-way through an
+operation; the pack reboots and reports ``RESET``). ``after=K`` arms a fault once K
+operations have completed; ``joint=N`` restricts it to operations on joint N.
+
+Every operation the pack starts is written to the operation log (``op_log``: JSON lines,
+flushed per line), the record tests use to check that nothing ran twice or was skipped.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import select
+import threading
+import time
+import tty
+from collections import OrderedDict
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rtrkit.model.errors import PackError, ProtocolError
+from rtrkit.model.robot import Robot
+from rtrkit.model.state import RobotState
+from rtrkit.pack import protocol as P
+from rtrkit.pack.program import move_time, n_pulleys, pulley_index, rail_time
+from rtrkit.pack.world import World
+
+WINDOW = 32
+BOOT_S = 0.2  # wall seconds the pack is deaf after a reset
+FAULT_KINDS = ("no-switch", "stall", "corrupt", "drop", "silent", "reset")
+_FAULT_KEYS = {"joint", "after", "every", "rate", "seed", "motor"}
+
+
+@dataclass(frozen=True)
+class FaultSpec:
+    """One injected fault: ``kind`` (one of FAULT_KINDS), ``joint`` (1-based, or None for
+    any), ``after`` (operations completed before it arms), ``every``/``rate``/``seed`` (byte
+    faults), ``motor`` (stall: rail, winding or bending; None = the operation's own)."""
+
+    kind: str
+    joint: int | None = None
+    after: int = 0
+    every: int | None = None
+    rate: float | None = None
+    seed: int = 0
+    motor: str | None = None
+
+    @classmethod
+    def parse(cls, text: str) -> FaultSpec:
+        """``no-switch:joint=3:after=2``, ``corrupt:rate=0.01:seed=4``, ``reset:after=5``."""
+        kind, *parts = text.strip().split(":")
+        if kind not in FAULT_KINDS:
+            raise PackError(f"--fault {text!r}: unknown kind {kind!r}; valid: {', '.join(FAULT_KINDS)}")
+        kw: dict[str, Any] = {}
+        for part in parts:
+            key, eq, value = part.partition("=")
+            if not eq or key not in _FAULT_KEYS:
+                raise PackError(
+                    f"--fault {text!r}: {part!r} is not key=value with key one of "
+                    f"{', '.join(sorted(_FAULT_KEYS))}"
+                )
+            try:
+                if key == "rate":
+                    kw[key] = float(value)
+                    if not 0.0 < kw[key] < 1.0:
+                        raise ValueError
+                elif key == "motor":
+                    if value not in ("rail", "winding", "bending"):
+                        raise ValueError
+                    kw[key] = value
+                else:
+                    kw[key] = int(value)
+                    if kw[key] < (1 if key in ("joint", "every") else 0):
+                        raise ValueError
+            except ValueError:
+                raise PackError(
+                    f"--fault {text!r}: {key}={value!r} out of range (joint, every >= 1; "
+                    "after, seed >= 0; 0 < rate < 1; motor rail|winding|bending)"
+                ) from None
+        if kind in ("corrupt", "drop") and "every" not in kw and "rate" not in kw:
+            kw["every"] = 200
+        return cls(kind, **kw)
+
+
+@dataclass
+class _Op:
+    op: int
+    verb: str
+    fields: dict[str, str]
+    start_wall: float
+    end_wall: float
+    phases: list[tuple[float, Callable[[], None]]]
+    joint: int | None = None
+    motor: str = ""
+    from_m: Any = None
+    to_m: Any = None
+    done_fields: dict[str, Any] = field(default_factory=dict)
+    pack_time_s: float = 0.0
+
+
+class PackSimulator:
+    """The simulated pack on a pty. Use as a context manager, or ``start()`` / ``stop()``.
+
+    ``device`` is the pty's path (give it to the driver); ``link`` also makes a symlink to
+    it. ``start_state`` is the robot's posture when the pack powers up (default straight,
+    every joint locked)."""
+
+    def __init__(
+        self,
+        robot: Robot,
+        *,
+        start_state: RobotState | None = None,
+        speed: float = 1.0,
+        faults: Sequence[FaultSpec] = (),
+        op_log: str | Path | None = None,
+        link: str | Path | None = None,
+    ):
+        if not speed > 0:
+            raise PackError(f"--speed {speed}: must be > 0")
+        self.robot = robot
+        self.speed = float(speed)
+        self.faults = list(faults)
+        self.world = World(robot, start_state)
+        self.n_pulleys = n_pulleys(robot)
+        self.link = Path(link) if link is not None else None
+        self.op_log_path = Path(op_log) if op_log is not None else None
+        self.op_log: list[dict[str, Any]] = []
+        # non-volatile
+        self.job: str | None = None
+        self.op_done = 0
+        self.op_run = 0
+        self.locks = ["L" if v else "F" for v in self.world.locked]
+        self.fault = "NONE"
+        self.fault_op = 0
+        # volatile
+        self.session = False
+        self.last_seq = -1
+        self.window: OrderedDict[int, bytes] = OrderedDict()
+        self.rail: int | None = None  # 0-based; None = unknown (not homed)
+        self.state = "idle"
+        self.current: _Op | None = None
+        self.event_seq = 0
+        self.completed = 0
+        self._rx = bytearray()
+        self._t0 = time.monotonic()
+        self._deaf_until = 0.0
+        self._byte_count = 0
+        self._silent = False
+        self._dead_switch: set[int] = set()  # pulleys whose switch never closes
+        self._used: set[int] = set()  # index of one-shot faults already fired
+        rates = [f for f in self.faults if f.kind in ("corrupt", "drop") and f.rate is not None]
+        self._rng = random.Random(rates[0].seed if rates else 0)
+        self.bytes_corrupted = 0
+        self.bytes_dropped = 0
+        self._true_rail = robot.actuation.rail.home_pulley - 1
+        self.errors = 0
+        self._fd: int | None = None
+        self._slave: int | None = None
+        self.device = ""
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+
+    # ---- lifetime ---------------------------------------------------------------------------
+
+    def start(self) -> PackSimulator:
+        self.world.warm_up()  # compile the statics kernel before the pack answers anything
+        self._t0 = time.monotonic()
+        master, slave = os.openpty()
+        tty.setraw(slave)
+        self._fd, self._slave = master, slave
+        self.device = os.ttyname(slave)
+        if self.link is not None:
+            if self.link.is_symlink() or self.link.exists():
+                self.link.unlink()
+            self.link.symlink_to(self.device)
+        if self.op_log_path is not None:
+            self.op_log_path.parent.mkdir(parents=True, exist_ok=True)
+        self._thread = threading.Thread(target=self._loop, name="rtr-pack-sim", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5)
+            self._thread = None
+        for fd in (self._fd, self._slave):
+            if fd is not None:
+                try:
+                    os.close(fd)
+                except OSError:
+                    pass
+        self._fd = self._slave = None
+        if self.link is not None and self.link.is_symlink():
+            self.link.unlink()
+
+    def __enter__(self) -> PackSimulator:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def serve_forever(self) -> None:
+        """Block until :meth:`stop` (or the thread ends)."""
+        while self._thread is not None and self._thread.is_alive():
+            self._thread.join(timeout=0.5)
+
+    # ---- clock ------------------------------------------------------------------------------
+
+    def pack_time_s(self) -> float:
+        return (time.monotonic() - self._t0) * self.speed
+
+    def _wall(self, pack_dt_s: float) -> float:
+        return pack_dt_s / self.speed
+
+    # ---- I/O --------------------------------------------------------------------------------
+
+    def _loop(self) -> None:
+        assert self._fd is not None
+        fd = self._fd
+        while not self._stop.is_set():
+            now = time.monotonic()
+            timeout = 0.02
+            if self.current is not None and self.current.phases:
+                timeout = max(0.0, min(timeout, self.current.phases[0][0] - now))
+            try:
+                readable, _, _ = select.select([fd], [], [], timeout)
+            except (OSError, ValueError):
+                return
+            if readable:
+                try:
+                    data = os.read(fd, 4096)
+                except OSError:
+                    data = b""
+                if data:
+                    self._receive(data)
+            with self._lock:
+                try:
+                    self._run_phases()
+                    self._tick_boot()
+                except Exception:  # noqa: BLE001 - a simulator bug must not kill the pack
+                    import traceback
+
+                    traceback.print_exc()
+                    self.errors += 1
+
+    def _byte_fault(self, data: bytes) -> bytes:
+        out = bytearray()
+        for b in data:
+            self._byte_count += 1
+            action = ""
+            for f in self.faults:
+                if f.kind not in ("corrupt", "drop"):
+                    continue
+                if f.after and self.completed < f.after:
+                    continue
+                if f.every is not None and self._byte_count % f.every == 0:
+                    action = f.kind
+                elif f.rate is not None and self._rng.random() < f.rate:
+                    action = f.kind
+            if action == "drop":
+                self.bytes_dropped += 1
+                continue
+            if action == "corrupt":
+                self.bytes_corrupted += 1
+                b ^= 1 << self._rng.randrange(7)
+            out.append(b)
+        return bytes(out)
+
+    def _receive(self, data: bytes) -> None:
+        if self._silent or time.monotonic() < self._deaf_until:
+            return
+        data = self._byte_fault(data)
+        self._rx += data
+        while b"\n" in self._rx:
+            line, _, rest = self._rx.partition(b"\n")
+            self._rx = bytearray(rest)
+            if len(line.strip()) == 0:
+                continue
+            with self._lock:
+                try:
+                    self._handle_line(bytes(line))
+                except Exception:  # noqa: BLE001
+                    import traceback
+
+                    traceback.print_exc()
+                    self.errors += 1
+        if len(self._rx) > 4 * P.MAX_FRAME:
+            self._rx.clear()
+
+    def _send(self, frame: P.Frame) -> bytes:
+        raw = P.encode(frame)
+        self._write(raw)
+        return raw
+
+    def _write(self, raw: bytes) -> None:
+        if self._silent or self._fd is None:
+            return
+        raw = self._byte_fault(raw)
+        try:
+            os.write(self._fd, raw)
+        except OSError:
+            pass
+
+    def _event(self, verb: str, **fields: object) -> None:
+        self.event_seq = (self.event_seq + 1) % (P.MAX_SEQ + 1)
+        self._send(P.Frame.make(self.event_seq, verb, event=True, **fields))
+
+    # ---- frames -----------------------------------------------------------------------------
+
+    def _handle_line(self, line: bytes) -> None:
+        try:
+            frame = P.decode(line)
+        except ProtocolError:
+            self._send(P.nak(0, "CRC"))
+            return
+        if frame.event or frame.verb in P.REPLIES:
+            self._send(P.nak(frame.seq, "UNKNOWN"))
+            return
+        seq = frame.seq
+        if frame.verb == "HELLO":
+            reply = self._hello(frame)
+            raw = self._send(reply)
+            if reply.verb == "ACK":
+                self.session = True
+                self.last_seq = seq
+                self.window.clear()
+                self.window[seq] = raw
+            return
+        if not self.session:
+            self._send(P.nak(seq, "NOSESSION"))
+            return
+        if seq in self.window:  # a retransmission: the same reply, nothing executed again
+            self._write(self.window[seq])
+            return
+        if seq != (self.last_seq + 1) % (P.MAX_SEQ + 1):
+            self._send(P.nak(seq, "SEQ", expected=(self.last_seq + 1) % (P.MAX_SEQ + 1)))
+            return
+        try:
+            reply = self._dispatch(frame)
+        except ProtocolError as exc:
+            field_name = str(exc).split("'")[1] if "'" in str(exc) else "?"
+            reply = P.nak(seq, "ARGS", field=field_name)
+        self.last_seq = seq
+        raw = self._send(reply)
+        self.window[seq] = raw
+        while len(self.window) > WINDOW:
+            self.window.popitem(last=False)
+
+    def _hello(self, f: P.Frame) -> P.Frame:
+        try:
+            ver, joints, pulleys = f.int("ver"), f.int("joints"), f.int("pulleys")
+        except ProtocolError:
+            return P.nak(f.seq, "ARGS", field="ver")
+        if ver != P.VERSION:
+            return P.nak(f.seq, "VERSION", have=P.VERSION)
+        if joints != self.robot.n_joints or pulleys != self.n_pulleys:
+            return P.nak(f.seq, "GEOMETRY", joints=self.robot.n_joints, pulleys=self.n_pulleys)
+        return P.ack(
+            f.seq,
+            "HELLO",
+            ver=P.VERSION,
+            joints=self.robot.n_joints,
+            pulleys=self.n_pulleys,
+            layout=self.robot.actuation.rail.layout,
+            job=self.job or "-",
+            op_done=self.op_done,
+            op_run=self.op_run,
+            state=self.state,
+            sim=1,
+            speed=f"{self.speed:g}",
+        )
+
+    def _dispatch(self, f: P.Frame) -> P.Frame:
+        v = f.verb
+        if v == "STATUS":
+            return P.ack(f.seq, "STATUS", **self.status_fields())
+        if v == "POLL":
+            return P.ack(
+                f.seq,
+                "POLL",
+                state=self.state,
+                op_done=self.op_done,
+                op_run=self.op_run,
+                fault=self.fault,
+            )
+        if v == "SIMSTATE":
+            return P.ack(f.seq, "SIMSTATE", theta_udeg=P.int_list(self.world.theta_deg * 1e6))
+        if v == "ESTOP":
+            self._abort("ESTOP")
+            self.state = "estop"
+            return P.ack(f.seq, "ESTOP", op_run=self.op_run)
+        if v == "CLEAR":
+            if self.state == "busy":
+                return P.nak(f.seq, "BUSY", op_run=self.current.op if self.current else 0)
+            self.state = "idle"
+            self.fault = "NONE"
+            return P.ack(f.seq, "CLEAR")
+        if v == "JOB":
+            jid = f.get("id")
+            if jid is None:
+                raise ProtocolError("JOB: field 'id' missing")
+            if jid != self.job:
+                if self.state == "busy":
+                    return P.nak(f.seq, "BUSY", op_run=self.op_run)
+                self.job, self.op_done, self.op_run = jid, 0, 0
+            return P.ack(f.seq, "JOB", id=jid, op_done=self.op_done, op_run=self.op_run)
+        if v not in P.OPERATIONS:
+            return P.nak(f.seq, "UNKNOWN")
+        op = f.int("op")
+        if op < 0:
+            raise ProtocolError("field 'op' must be >= 0")
+        if op > 0:
+            if self.job is None:
+                return P.nak(f.seq, "NOJOB")
+            if op <= self.op_done:
+                return P.ack(f.seq, v, op=op, already=1)
+            if self.current is not None and self.current.op == op:
+                return P.ack(f.seq, v, op=op, running=1)
+        if self.state in ("fault", "estop"):
+            return P.nak(f.seq, "FAULTED", fault=self.fault, fault_op=self.fault_op)
+        if self.current is not None:
+            return P.nak(f.seq, "BUSY", op_run=self.current.op)
+        if op > 0 and op != self.op_done + 1:
+            return P.nak(f.seq, "OPSEQ", expected=self.op_done + 1)
+        started = self._start_op(f, op)
+        if isinstance(started, P.Frame):
+            return started
+        return P.ack(f.seq, v, op=op, dur_us=P.s_to_us(started))
+
+    # ---- operations -------------------------------------------------------------------------
+
+    def _pulley_joint(self, p: int) -> tuple[int, str]:
+        n = self.robot.n_joints
+        if self.robot.actuation.rail.layout == "paired":
+            return p // 2, ("lock" if p % 2 == 0 else "unlock")
+        return (p, "lock") if p < n else (p - n, "unlock")
+
+    def _fault_for(self, kind: str, joint: int | None) -> FaultSpec | None:
+        for i, f in enumerate(self.faults):
+            if f.kind != kind or i in self._used:
+                continue
+            if self.completed < f.after:
+                continue
+            if f.joint is not None and (joint is None or f.joint != joint + 1):
+                continue
+            return f
+        return None
+
+    def _fire(self, f: FaultSpec) -> None:
+        if f.kind in ("stall", "reset", "silent"):
+            self._used.add(self.faults.index(f))
+
+    def _start_op(self, f: P.Frame, op: int) -> float | P.Frame:
+        """Validate and schedule; returns the operation's pack time (s) or a NAK."""
+        rb, act = self.robot, self.robot.actuation
+        v = f.verb
+        now = time.monotonic()
+        pack_dt = 0.0
+        o = _Op(op, v, f.as_dict, now, now, [])
+        if v == "HOME":
+            target = act.rail.home_pulley - 1
+            cur = self._true_rail
+            pack_dt = float(rail_time(rb, cur, target))
+            o.motor = "rail"
+
+            def finish_home() -> None:
+                self.rail = target
+                self._true_rail = target
+
+            o.phases.append((pack_dt, finish_home))
+        elif v == "RAIL":
+            p = f.int("p") - 1
+            if not 0 <= p < self.n_pulleys:
+                return P.nak(f.seq, "ARGS", field="p", valid=f"1..{self.n_pulleys}")
+            if self.rail is None:
+                return P.nak(f.seq, "NOTHOMED")
+            pack_dt = float(rail_time(rb, self.rail, p))
+            o.motor = "rail"
+
+            def finish_rail() -> None:
+                self.rail = p
+                self._true_rail = p
+
+            o.phases.append((pack_dt, finish_rail))
+        elif v in ("WIND", "SLACK"):
+            p = f.int("p") - 1
+            if not 0 <= p < self.n_pulleys:
+                return P.nak(f.seq, "ARGS", field="p", valid=f"1..{self.n_pulleys}")
+            if self.rail is None:
+                return P.nak(f.seq, "NOTHOMED")
+            if self.rail != p:
+                return P.nak(f.seq, "POSITION", rail=self.rail + 1)
+            j, action = self._pulley_joint(p)
+            o.joint, o.motor = j, "winding"
+            w, s = act.winding, act.switching
+            if v == "WIND":
+                limit_m = P.nm_to_m(f.int("limit_nm"))
+                timeout_s = f.int("timeout_ms") * 1e-3
+                if limit_m <= 0 or timeout_s <= 0:
+                    return P.nak(f.seq, "ARGS", field="limit_nm")
+                need = w.trigger_travel
+                dead = p in self._dead_switch
+                nf = self._fault_for("no-switch", j)
+                if nf is not None and not dead:
+                    self._dead_switch.add(p)
+                    dead = True
+                t_switch = s.engage_s + float(
+                    move_time(need / w.pulley_radius, w.max_speed_rad_s, w.accel_rad_s2)
+                )
+                if dead or need > limit_m:
+                    t_lim = s.engage_s + float(
+                        move_time(limit_m / w.pulley_radius, w.max_speed_rad_s, w.accel_rad_s2)
+                    )
+                    if t_lim > timeout_s:
+                        o.phases.append((timeout_s, lambda: self._op_fault("TIMEOUT")))
+                        pack_dt = timeout_s
+                    else:
+                        o.phases.append(
+                            (
+                                t_lim,
+                                lambda: self._op_fault(
+                                    "NOSWITCH", p=p + 1, travel_nm=P.m_to_nm(limit_m)
+                                ),
+                            )
+                        )
+                        pack_dt = t_lim
+                elif t_switch > timeout_s:
+                    o.phases.append((timeout_s, lambda: self._op_fault("TIMEOUT")))
+                    pack_dt = timeout_s
+                else:
+
+                    def switch() -> None:
+                        if action == "unlock":
+                            self.world.unlock(j)
+                            self.locks[j] = "F"
+                        else:
+                            self.world.lock(j)
+                            self.locks[j] = "L"
+                        self._switch_closed = p
+                        self._event("SWITCH", p=p + 1, joint=j + 1, travel_nm=P.m_to_nm(need))
+
+                    pack_dt = t_switch + s.microswitch_s
+                    o.phases.append((t_switch, switch))
+                    o.done_fields = {"travel_nm": P.m_to_nm(need)}
+                    o.phases.append((pack_dt, lambda: None))
+            else:
+                dist = P.nm_to_m(f.int("dist_nm"))
+                if dist < 0:
+                    return P.nak(f.seq, "ARGS", field="dist_nm")
+                pack_dt = (
+                    float(move_time(dist / w.pulley_radius, w.max_speed_rad_s, w.accel_rad_s2))
+                    + s.settle_s
+                )
+
+                def unswitch() -> None:
+                    self._switch_closed = None
+
+                o.phases.append((min(pack_dt, 0.01), unswitch))
+                o.phases.append((pack_dt, lambda: None))
+        elif v == "BEND":
+            try:
+                target = np.array([P.nm_to_m(f.int(f"t{k}_nm")) for k in (1, 2, 3, 4)])
+                dur = P.us_to_s(f.int("dur_us"))
+            except ProtocolError:
+                raise
+            if np.any(np.abs(target) > 0.2) or dur < 0:
+                return P.nak(f.seq, "ARGS", field="t_nm", valid="|t| <= 200000000 nm, dur_us >= 0")
+            from rtrkit.pack.program import bend_time
+
+            pack_dt = max(dur, float(bend_time(rb, target - self.world.motor_m)))
+            o.motor, o.from_m, o.to_m = "bending", self.world.motor_m.copy(), target
+
+            def finish_bend() -> None:
+                self.world.bend(target)
+
+            o.phases.append((pack_dt, finish_bend))
+        # stall / reset / silent faults strike half-way through the operation
+        joint = o.joint
+        for kind in ("stall", "reset", "silent"):
+            ff = self._fault_for(kind, joint)
+            if ff is None:
+                continue
+            if kind == "stall" and ff.motor is not None and ff.motor != o.motor:
+                continue
+            self._fire(ff)
+            half = 0.5 * pack_dt
+            o.phases = [ph for ph in o.phases if ph[0] < half]
+            if kind == "stall":
+                o.phases.append((half, lambda: self._op_fault("STALL", motor=o.motor)))
+            elif kind == "reset":
+                o.phases.append((half, self._power_loss))
+            else:
+                o.phases.insert(0, (half, self._go_silent))
+                o.phases.sort(key=lambda ph: ph[0])
+            break
+        o.phases = [(now + self._wall(t), fn) for t, fn in o.phases]
+        o.end_wall = now + self._wall(pack_dt)
+        o.pack_time_s = pack_dt
+        self.current = o
+        self.op_run = op if op > 0 else self.op_run
+        self.state = "busy"
+        self._log(o, "start")
+        return pack_dt
+
+    _true_rail = 0  # where the carriage physically is (0-based), even when the pack lost it
+    _switch_closed: int | None = None
+
+    def _run_phases(self) -> None:
+        o = self.current
+        now = time.monotonic()
+        while o is not None and o.phases and o.phases[0][0] <= now:
+            _, fn = o.phases.pop(0)
+            fn()
+            if self.current is not o:
+                return
+        if o is not None and not o.phases and self.current is o:
+            self._op_done(o)
+
+    def _op_done(self, o: _Op) -> None:
+        self.current = None
+        self.state = "idle"
+        if o.op > 0:
+            self.op_done = o.op
+            self.op_run = 0
+        self.completed += 1
+        self._log(o, "done")
+        self._event(
+            "DONE",
+            op=o.op,
+            of=o.verb,
+            dur_us=P.s_to_us(o.pack_time_s),
+            **o.done_fields,
+        )
+
+    def _op_fault(self, code: str, **fields: object) -> None:
+        o = self.current
+        if o is None:
+            return
+        self._interrupt(o)
+        self.current = None
+        self.state = "fault"
+        self.fault, self.fault_op = code, o.op
+        self._log(o, "fault", code=code)
+        self._event("FAULT", op=o.op, code=code, **fields)
+
+    def _interrupt(self, o: _Op) -> None:
+        """What an operation stopped half-way leaves uncertain."""
+        if o.motor == "rail":
+            self.rail = None
+            frac = 0.5
+            tgt = self.robot.actuation.rail.home_pulley - 1 if o.verb == "HOME" else int(o.fields["p"]) - 1
+            self._true_rail = int(round(self._true_rail + frac * (tgt - self._true_rail)))
+        elif o.motor == "winding" and o.joint is not None and o.verb == "WIND":
+            if self._switch_closed is None:
+                self.locks[o.joint] = "?"
+        elif o.motor == "bending":
+            now = time.monotonic()
+            span = max(o.end_wall - o.start_wall, 1e-9)
+            frac = min(1.0, max(0.0, (now - o.start_wall) / span))
+            mid = o.from_m + frac * (o.to_m - o.from_m)
+            self.world.bend(mid, commit=False)
+
+    def _abort(self, code: str) -> None:
+        o = self.current
+        if o is None:
+            return
+        self._interrupt(o)
+        self.current = None
+        self.fault, self.fault_op = code, o.op
+        self._log(o, "fault", code=code)
+        self._event("FAULT", op=o.op, code=code)
+
+    def _power_loss(self) -> None:
+        o = self.current
+        if o is not None:
+            self._interrupt(o)
+            self._log(o, "power-loss")
+            self.fault, self.fault_op = "POWER", o.op
+        self.current = None
+        self.state = "fault"
+        self.session = False
+        self.window.clear()
+        self.last_seq = -1
+        self.rail = None
+        self._rx.clear()
+        self._deaf_until = time.monotonic() + BOOT_S
+        self._boot_at = self._deaf_until
+
+    _boot_at = 0.0
+
+    def _go_silent(self) -> None:
+        self._silent = True
+
+    def status_fields(self) -> dict[str, object]:
+        m = self.world.motor_m
+        o = self.current
+        if o is not None and o.motor == "bending":
+            span = max(o.end_wall - o.start_wall, 1e-9)
+            frac = min(1.0, max(0.0, (time.monotonic() - o.start_wall) / span))
+            m = o.from_m + frac * (o.to_m - o.from_m)
+        sw = ["0"] * self.n_pulleys
+        if self._switch_closed is not None:
+            sw[self._switch_closed] = "1"
+        return {
+            "state": self.state,
+            "job": self.job or "-",
+            "op_done": self.op_done,
+            "op_run": self.op_run,
+            "rail": 0 if self.rail is None else self.rail + 1,
+            "homed": int(self.rail is not None),
+            "t1_nm": P.m_to_nm(m[0]),
+            "t2_nm": P.m_to_nm(m[1]),
+            "t3_nm": P.m_to_nm(m[2]),
+            "t4_nm": P.m_to_nm(m[3]),
+            "sw": "".join(sw),
+            "locks": "".join(self.locks),
+            "fault": self.fault,
+            "fault_op": self.fault_op,
+            "clock_us": P.s_to_us(self.pack_time_s()),
+        }
+
+    def _log(self, o: _Op, what: str, **extra: object) -> None:
+        rec = {
+            "op": o.op,
+            "verb": o.verb,
+            "fields": o.fields,
+            "event": what,
+            "pack_time_s": self.pack_time_s(),
+            **extra,
+        }
+        self.op_log.append(rec)
+        if self.op_log_path is not None:
+            with self.op_log_path.open("a", encoding="utf-8") as fh:
+                fh.write(json.dumps(rec) + "\n")
+
+    # ---- boot ------------------------------------------------------------------------------
+
+    def _tick_boot(self) -> None:
+        if self._boot_at and time.monotonic() >= self._boot_at:
+            self._boot_at = 0.0
+            self._event("RESET", cause="POWER", fault_op=self.fault_op)
+
+
+def pulley_for(robot: Robot, joint: int, action: str) -> int:
+    """1-based pulley of joint ``joint`` (1-based) for ``action`` (lock/unlock)."""
+    return pulley_index(robot, joint - 1, action) + 1
