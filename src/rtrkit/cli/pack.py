@@ -1,0 +1,425 @@
+"""``rtr run``, ``rtr pack ...``, ``rtr journal show``: drive the actuation pack.
+
+``rtr run PLAN`` executes a plan's program on a pack (``--port DEVICE``) or on a simulated
+pack started in this process on a pty (``--sim``), with a progress bar, a journal and a
+safe stop. Exit status: 0 done, 1 safe stop, 2 bad input. pyserial and the pack modules
+are imported inside the commands, so ``import rtrkit.cli`` stays light.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any
+
+import typer
+
+from rtrkit.cli._app import app
+from rtrkit.cli._common import console, err_console, print_json, table
+from rtrkit.model.errors import CommandError
+
+if TYPE_CHECKING:
+    from rtrkit.model.robot import Robot
+    from rtrkit.model.state import RobotState
+    from rtrkit.pack.driver import Pack
+    from rtrkit.pack.execute import RunResult
+
+pack_app = typer.Typer(help="Talk to the actuation pack: serve a simulated one, manual control.")
+journal_app = typer.Typer(help="Read run journals.")
+app.add_typer(pack_app, name="pack")
+app.add_typer(journal_app, name="journal")
+
+PortOpt = Annotated[
+    str | None, typer.Option("--port", help="serial device of the pack (e.g. /dev/ttyACM0)")
+]
+SimOpt = Annotated[
+    bool, typer.Option("--sim", help="start a simulated pack in this process (on a pty)")
+]
+SpeedOpt = Annotated[
+    float, typer.Option("--speed", help="simulated pack: clock speed factor (20 = 20x faster)")
+]
+FaultOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--fault",
+        help="simulated pack: inject a fault KIND[:joint=N][:after=K]... (no-switch, stall, "
+        "corrupt, drop, silent, reset; repeatable)",
+    ),
+]
+
+
+@contextlib.contextmanager
+def open_pack(
+    port: str | None,
+    sim: bool,
+    robot: Robot,
+    *,
+    start: RobotState | None = None,
+    speed: float = 1.0,
+    faults: list[str] | None = None,
+    ack_timeout_s: float = 0.2,
+) -> Iterator[tuple[Pack, str]]:
+    """A :class:`Pack` on ``port`` or on an in-process simulated pack; (pack, port label)."""
+    from rtrkit.pack.driver import Pack
+    from rtrkit.pack.sim import FaultSpec, PackSimulator
+
+    if (port is None) == (not sim):
+        raise CommandError("give --port DEVICE (a pack) or --sim (a simulated pack), not both")
+    if faults and not sim:
+        raise CommandError("--fault needs --sim (faults are injected into the simulated pack)")
+    if port is not None:
+        if not Path(port).exists():
+            raise CommandError(f"--port {port}: no such device")
+        with Pack(port, ack_timeout_s=ack_timeout_s) as pk:
+            yield pk, port
+        return
+    specs = [FaultSpec.parse(f) for f in faults or []]
+    with PackSimulator(robot, start_state=start, speed=speed, faults=specs) as simulator:
+        with Pack(simulator.device, ack_timeout_s=ack_timeout_s) as pk:
+            yield pk, f"simulated pack on {simulator.device} (speed {speed:g})"
+
+
+def run_plan(
+    plan: str,
+    *,
+    port: str | None,
+    sim: bool,
+    speed: float,
+    faults: list[str] | None,
+    journal_path: Path | None,
+    resume: bool,
+    robot: str | None,
+    progress: bool,
+    ack_timeout_s: float = 0.2,
+) -> RunResult:
+    """Load, connect, execute with a progress bar; the library does the work."""
+    from rich.progress import BarColumn, Progress, TextColumn
+
+    from rtrkit.pack.execute import execute, load_run_input
+    from rtrkit.pack.journal import Journal
+
+    inp = load_run_input(plan, robot)
+    jpath = journal_path if journal_path is not None else inp.plan_dir / "journal.sqlite"
+    if resume and not jpath.is_file():
+        raise CommandError(f"--resume: journal {jpath} does not exist (give --journal FILE)")
+    total = float(inp.program.get("total_time_s", 0.0)) or 1.0
+    with (
+        Journal(jpath) as journal,
+        open_pack(
+            port,
+            sim,
+            inp.robot,
+            start=inp.start,
+            speed=speed,
+            faults=faults,
+            ack_timeout_s=ack_timeout_s,
+        ) as (pk, label),
+    ):
+        if not progress:
+            return execute(pk, inp, journal, resume=resume, port_label=label)
+        with Progress(
+            TextColumn("[bold]{task.description}"),
+            BarColumn(),
+            TextColumn("{task.fields[left]}"),
+            console=err_console,
+            transient=False,
+        ) as bar:
+            task = bar.add_task("connecting", total=total, left="")
+            steps = max((int(c["step"]) for c in inp.program["commands"]), default=0)
+
+            def on_progress(op: Any, left_s: float) -> None:
+                wall_left = left_s / max(pk.speed, 1e-9)
+                bar.update(
+                    task,
+                    completed=total - left_s,
+                    description=f"step {op.step}/{steps}: {op.label:<24}",
+                    left=f"{wall_left:6.1f} s left",
+                )
+
+            res = execute(pk, inp, journal, resume=resume, on_progress=on_progress, port_label=label)
+            if res.completed:
+                bar.update(task, completed=total, description=f"done: {steps} steps", left="")
+        return res
+
+
+@app.command("run")
+def run_command(
+    plan: Annotated[str, typer.Argument(help="plan folder, its plan.json, or a program.json")],
+    port: PortOpt = None,
+    sim: SimOpt = False,
+    speed: SpeedOpt = 1.0,
+    fault: FaultOpt = None,
+    journal: Annotated[
+        Path | None,
+        typer.Option("--journal", help="journal file (default journal.sqlite beside the plan)"),
+    ] = None,
+    resume: Annotated[
+        bool, typer.Option("--resume", help="continue a stopped or killed run from its journal")
+    ] = False,
+    robot: Annotated[
+        str | None, typer.Option("--robot", help="robot (default: the plan's)")
+    ] = None,
+    ack_timeout: Annotated[
+        float, typer.Option("--ack-timeout", help="seconds to wait for an acknowledgement")
+    ] = 0.2,
+    as_json: Annotated[bool, typer.Option("--json", help="print the result as JSON")] = False,
+) -> None:
+    """Execute a plan on the actuation pack (or a simulated one), journaling every frame.
+
+    Exit status 0 when the plan is done, 1 on a safe stop (fault, lost link, Ctrl-C: the
+    bending motors hold, no joint is unlocked; the message says what to do), 2 on bad input.
+    """
+    if not speed > 0:
+        raise CommandError(f"--speed {speed}: must be > 0")
+    res = run_plan(
+        plan,
+        port=port,
+        sim=sim,
+        speed=speed,
+        faults=fault,
+        journal_path=journal,
+        resume=resume,
+        robot=robot,
+        progress=not as_json,
+        ack_timeout_s=ack_timeout,
+    )
+    report_run(res, plan, as_json=as_json)
+    if not res.completed:
+        raise typer.Exit(code=1)
+
+
+def report_run(res: RunResult, plan: str, *, as_json: bool) -> None:
+    from rtrkit.pack.execute import safe_stop_message
+
+    if as_json:
+        print_json(res.to_dict())
+        return
+    for n in res.notes:
+        console.print(f"note: {n}")
+    if res.completed:
+        console.print(
+            f"done: {res.steps_total} steps, {res.ops_total} operations, "
+            f"{res.pack_time_s:.2f} s of pack time in {res.wall_time_s:.2f} s; "
+            f"locked joints {', '.join(map(str, res.locked)) or 'none'}; "
+            f"{res.retransmissions} retransmissions"
+        )
+        console.print(f"journal: {res.journal}")
+    else:
+        err_console.print(safe_stop_message(res, plan))
+
+
+# ---- rtr pack ... -------------------------------------------------------------------------------
+
+
+@pack_app.command("serve")
+def serve_command(
+    robot: Annotated[str, typer.Argument(help="robot preset or file")],
+    speed: SpeedOpt = 1.0,
+    fault: FaultOpt = None,
+    link: Annotated[
+        Path | None, typer.Option("--link", help="also make this symlink to the pty")
+    ] = None,
+    start: Annotated[
+        str | None,
+        typer.Option("--start", help="start in a plan's start posture (plan folder or plan.json)"),
+    ] = None,
+    op_log: Annotated[
+        Path | None, typer.Option("--op-log", help="write the operation log (JSON lines) here")
+    ] = None,
+) -> None:
+    """Serve a simulated pack on a pseudo-terminal until interrupted (SIGINT/SIGTERM)."""
+    import signal
+    import threading
+
+    from rtrkit.cli._common import get_robot
+    from rtrkit.pack.sim import FaultSpec, PackSimulator
+
+    rb = get_robot(robot)
+    state = None
+    if start is not None:
+        from rtrkit.pack.execute import load_run_input
+
+        inp = load_run_input(start, robot)
+        state = inp.start
+    specs = [FaultSpec.parse(f) for f in fault or []]
+    stop = threading.Event()
+
+    def handler(signum: int, frame: object) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGTERM, handler)
+    signal.signal(signal.SIGINT, handler)
+    with PackSimulator(
+        rb, start_state=state, speed=speed, faults=specs, op_log=op_log, link=link
+    ) as simulator:
+        print(simulator.device, flush=True)
+        if link is not None:
+            err_console.print(f"simulated {rb.name} pack on {simulator.device} (link {link})")
+        while not stop.wait(0.2):
+            pass
+
+
+def _manual(port: str | None, sim: bool, robot: str, body: Any) -> Any:
+    from rtrkit.cli._common import get_robot
+
+    rb = get_robot(robot)
+    with open_pack(port, sim, rb) as (pk, _):
+        pk.hello(rb)
+        return body(pk, rb)
+
+
+RobotOpt = Annotated[
+    str, typer.Option("--robot", help="robot preset or file of the pack")
+]
+
+
+@pack_app.command("status")
+def pack_status(
+    port: PortOpt = None,
+    sim: SimOpt = False,
+    robot: RobotOpt = "paper-prototype",
+    as_json: Annotated[bool, typer.Option("--json", help="print JSON")] = False,
+) -> None:
+    """The pack's state: motor positions, switches, lock states, fault."""
+    st = _manual(port, sim, robot, lambda pk, rb: pk.status())
+    if as_json:
+        print_json(st.to_dict())
+        return
+    rows = [(k, v) for k, v in st.to_dict().items()]
+    console.print(table("pack status", ["field", "value"], rows))
+
+
+def _wind(pk: Pack, rb: Robot, joint: int, action: str) -> str:
+    from rtrkit.pack.execute import LIMIT_FACTOR
+    from rtrkit.pack.program import pulley_index
+
+    if not 1 <= joint <= rb.n_joints:
+        raise CommandError(f"joint {joint} does not exist; {rb.name} has joints 1..{rb.n_joints}")
+    p = pulley_index(rb, joint - 1, action) + 1
+    st = pk.status()
+    if st.state in ("fault", "estop"):
+        pk.clear()
+    if st.rail is None:
+        pk.home()
+    pk.rail(p)
+    w = rb.actuation.winding
+    pk.wind(p, LIMIT_FACTOR * w.trigger_travel, 10.0)
+    pk.slack(p, w.slack_travel)
+    return pk.status().locks
+
+
+@pack_app.command("unlock")
+def pack_unlock(
+    joint: Annotated[int, typer.Argument(help="joint number (1-based)")],
+    port: PortOpt = None,
+    sim: SimOpt = False,
+    robot: RobotOpt = "paper-prototype",
+) -> None:
+    """Unlock one joint (rail to its unlock pulley, wind until the switch closes, slacken)."""
+    locks = _manual(port, sim, robot, lambda pk, rb: _wind(pk, rb, joint, "unlock"))
+    console.print(f"joint {joint} unlocked; lock states now {locks}")
+
+
+@pack_app.command("lock")
+def pack_lock(
+    joint: Annotated[int, typer.Argument(help="joint number (1-based)")],
+    port: PortOpt = None,
+    sim: SimOpt = False,
+    robot: RobotOpt = "paper-prototype",
+) -> None:
+    """Lock one joint."""
+    locks = _manual(port, sim, robot, lambda pk, rb: _wind(pk, rb, joint, "lock"))
+    console.print(f"joint {joint} locked; lock states now {locks}")
+
+
+@pack_app.command("bend")
+def pack_bend(
+    moves: Annotated[list[str], typer.Argument(help="tendon moves, e.g. t2=+1mm t1=-0.5mm")],
+    port: PortOpt = None,
+    sim: SimOpt = False,
+    robot: RobotOpt = "paper-prototype",
+    absolute: Annotated[
+        bool, typer.Option("--absolute", help="positions from straight, not changes")
+    ] = False,
+) -> None:
+    """Move bending motors (changes from where they are, or --absolute positions)."""
+    from rtrkit.cli._common import parse_tendon_values
+    from rtrkit.pack.program import bend_time
+
+    delta = parse_tendon_values(moves, option="bend", kind="length")
+
+    def body(pk: Pack, rb: Robot) -> tuple[float, ...]:
+        st = pk.status()
+        target = list(st.motor_m)
+        for k, v in delta.items():
+            target[k] = v if absolute else target[k] + v
+        if any(abs(v) > 0.05 for v in target):
+            raise CommandError(f"bend: target {target} m beyond ±50 mm of tendon")
+        import numpy as np
+
+        dur = float(bend_time(rb, np.asarray(target) - np.asarray(st.motor_m)))
+        pk.bend(target, dur)
+        return pk.status().motor_m
+
+    pos = _manual(port, sim, robot, body)
+    console.print(
+        "bending motors now at " + ", ".join(f"t{i + 1}={v * 1e3:+.4f}mm" for i, v in enumerate(pos))
+    )
+
+
+# ---- rtr journal show ---------------------------------------------------------------------------
+
+
+@journal_app.command("show")
+def journal_show(
+    file: Annotated[Path, typer.Argument(help="journal file (journal.sqlite)")],
+    as_json: Annotated[bool, typer.Option("--json", help="print JSON")] = False,
+) -> None:
+    """The run journal: sessions, confirmed operations, frame counts."""
+    from rtrkit.pack.journal import open_existing
+
+    with open_existing(file) as j:
+        data = j.summary()
+        ops = j.confirmed()
+    if as_json:
+        data["ops"] = list(ops.values())
+        print_json(data)
+        return
+    meta = data["meta"]
+    console.print(
+        f"journal {file}: job {meta.get('job')}, program {meta.get('program')} "
+        f"({meta.get('robot')}); {data['ops_confirmed']} of {data['ops_total']} operations confirmed"
+    )
+    console.print(
+        table(
+            "sessions",
+            ["id", "kind", "outcome", "retransmissions", "bad frames", "fault"],
+            [
+                (
+                    s["id"],
+                    s["kind"],
+                    s["outcome"] or "(killed)",
+                    s["retransmissions"],
+                    s["bad_frames"],
+                    (s["fault"] or {}).get("code", "") if s["fault"] else "",
+                )
+                for s in data["sessions"]
+            ],
+        )
+    )
+    console.print(
+        table(
+            "operations",
+            ["op", "step", "label", "by", "pack s"],
+            [
+                (o["op"], o["step"], o["label"], o["confirmed_by"], o["pack_time_s"] or 0.0)
+                for o in ops.values()
+            ],
+        )
+    )
+    fr = data["frames"]
+    console.print(
+        f"frames: {fr['tx']} sent ({fr['retransmit']} retransmissions), {fr['rx']} received "
+        f"({fr['bad']} bad)"
+    )

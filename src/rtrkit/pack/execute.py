@@ -1,0 +1,650 @@
+"""Executing a plan on a pack: operations, the journal, safe stop and resume.
+
+A plan's ``program.json`` (:mod:`rtrkit.pack.program`) lists motor commands; the pack
+executes **operations** (docs/protocol.md). :func:`expand_program` turns the program into
+the job's operation list, numbered 1..M (the ids the pack sees): ``HOME`` first, then per
+command a ``RAIL`` move, a lock/unlock as ``WIND`` (until the microswitch closes; travel
+limit ``LIMIT_FACTOR`` × the trigger travel; timeout 2 × its motion time + 1 s) followed
+by ``SLACK``, and ``BEND`` to the command's absolute displacements over its duration. The
+ids are a pure function of the program, so a restarted driver knows what the pack's
+``op_done`` means without having journaled it.
+
+:func:`execute` runs them from the first unconfirmed one, one at a time: send, await
+``DONE``, journal the confirmation with the pack's state in one transaction. Any fault,
+lost link or interrupt ends in a **safe stop**: ``ESTOP`` (rail and winding motors stop,
+bending motors hold position), no further command, and a :class:`RunResult` saying which
+joints are locked, free and uncertain, which one was being operated, and what to do.
+
+Resume (``resume=True``) never trusts the journal alone: it asks the pack (HELLO, STATUS),
+waits for an operation still running, takes the pack's ``op_done`` as the truth (journal
+rows it lacks are added as ``confirmed_by = status``; a journal ahead of the pack is
+refused), clears a fault, re-homes the rail only if the pack lost it, brings the carriage
+back to where the next operation needs it, and checks the lock states against the plan
+before continuing with operation ``op_done + 1``. A joint whose state is uncertain (``?``)
+is accepted only when the next operation is the winding that settles it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import secrets
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rtrkit.model.errors import LinkLostError, PackError, PackFault, RtrError
+from rtrkit.model.robot import Robot, load_robot
+from rtrkit.model.state import RobotState
+from rtrkit.pack.driver import Pack, PackStatus
+from rtrkit.pack.journal import Journal
+from rtrkit.pack.program import move_time
+
+TENDONS = ("t1", "t2", "t3", "t4")
+LIMIT_FACTOR = 2.0
+POSITION_TOL_M = 5e-6  # bending motors must be within this of the plan's start
+
+
+@dataclass(frozen=True)
+class PackOp:
+    """One operation of the job: ``op`` id (1-based), ``verb``, protocol ``fields``, the
+    program ``command`` index and ``step`` it comes from, a ``label`` for people
+    ("unlock joint 3"), its expected pack time, the ``joint`` it operates (1-based) and the
+    rail position it needs (1-based; None if it does not care)."""
+
+    op: int
+    verb: str
+    fields: dict[str, Any]
+    command: int | None
+    step: int
+    label: str
+    expected_s: float
+    joint: int | None = None
+    action: str | None = None
+    needs_rail: int | None = None
+
+
+@dataclass(frozen=True)
+class RunInput:
+    """What ``rtr run`` executes: the robot, the program, the plan's start state, paths."""
+
+    robot: Robot
+    program: dict[str, Any]
+    start: RobotState
+    plan_dir: Path
+    program_path: Path
+    plan: dict[str, Any] | None
+    program_hash: str
+
+
+def load_run_input(path: str | Path, robot: str | None = None) -> RunInput:
+    """A plan folder, its ``plan.json`` or a ``program.json``. The robot comes from the plan
+    (``robot`` overrides; a program alone needs it). Raises :class:`PackError` on a program
+    that does not fit the robot."""
+    p = Path(path)
+    if p.is_dir():
+        folder = p
+        program_path = p / "program.json"
+        plan_path: Path | None = p / "plan.json"
+    elif p.name == "program.json" or (p.is_file() and p.suffix == ".json" and "program" in p.stem):
+        folder, program_path, plan_path = p.parent, p, p.parent / "plan.json"
+    else:
+        folder, plan_path = p.parent, p
+        program_path = p.parent / "program.json"
+    if plan_path is not None and not plan_path.is_file():
+        plan_path = None
+    if not program_path.is_file():
+        raise PackError(
+            f"{path}: no program.json there; give a plan folder, its plan.json or a "
+            "program.json (rtr plan writes them)"
+        )
+    try:
+        text = program_path.read_text(encoding="utf-8")
+        program = json.loads(text)
+        plan = json.loads(plan_path.read_text(encoding="utf-8")) if plan_path else None
+    except (OSError, json.JSONDecodeError) as exc:
+        raise PackError(f"{program_path}: not a readable program ({exc})") from None
+    if not isinstance(program, dict) or not isinstance(program.get("commands"), list):
+        raise PackError(f"{program_path}: no 'commands' list; is it a program.json?")
+    if plan is not None and not plan.get("feasible", True):
+        raise PackError(f"{plan_path}: the plan is infeasible ({plan.get('reason')}); nothing to run")
+    if robot is not None:
+        rb = load_robot(robot)
+    elif plan is not None:
+        src = plan.get("scenario", {}).get("robot_source") or plan.get("scenario", {}).get("robot")
+        if not src:
+            raise PackError(f"{plan_path}: scenario.robot missing; give --robot")
+        ref = Path(src)
+        if ref.suffix and not ref.is_absolute() and (folder / ref).exists():
+            src = str(folder / ref)
+        rb = load_robot(src)
+    else:
+        raise PackError(f"{program_path}: a program alone does not name its robot; give --robot")
+    if plan is not None:
+        start = RobotState.from_dict(rb, plan["scenario"]["start"])
+    else:
+        start = RobotState.straight(rb)
+    check_program(rb, program, str(program_path))
+    digest = hashlib.sha256(text.encode("utf-8")).hexdigest()[:12]
+    return RunInput(rb, program, start, folder, program_path, plan, digest)
+
+
+def check_program(robot: Robot, program: dict[str, Any], source: str) -> None:
+    """Refuse a program written for another robot (actuation, joints, pulleys)."""
+    params = program.get("parameters")
+    mine = robot.actuation.model_dump(mode="json")
+    if params is not None and params != mine:
+        diff = sorted(k for k in set(params) | set(mine) if params.get(k) != mine.get(k))
+        raise PackError(
+            f"{source}: written for another actuation pack (its parameters differ from "
+            f"{robot.name}'s in {', '.join(diff)}): a program for another robot"
+        )
+    n, pulleys = robot.n_joints, 2 * robot.n_joints
+    for c in program["commands"]:
+        j = c.get("joint")
+        if j is not None and not 1 <= int(j) <= n:
+            raise PackError(
+                f"{source}: command {c.get('index')} operates joint {j}; {robot.name} has "
+                f"joints 1..{n}: a program for another robot"
+            )
+        for key in ("to_pulley", "pulley_position"):
+            if key in c and not 1 <= int(c[key]) <= pulleys:
+                raise PackError(
+                    f"{source}: command {c.get('index')} {key} {c[key]}; {robot.name} has "
+                    f"pulleys 1..{pulleys}: a program for another robot"
+                )
+
+
+def expand_program(robot: Robot, program: dict[str, Any]) -> list[PackOp]:
+    """The job's operations (ids 1..M) for a program (see the module docstring)."""
+    w, s = robot.actuation.winding, robot.actuation.switching
+    ops: list[PackOp] = [PackOp(1, "HOME", {}, None, 0, "home the rail", 0.0)]
+
+    def add(**kw: Any) -> None:
+        ops.append(PackOp(len(ops) + 1, **kw))
+
+    for c in program["commands"]:
+        idx, step = int(c["index"]), int(c["step"])
+        if c["motor"] == "rail":
+            p = int(c["to_pulley"])
+            add(
+                verb="RAIL",
+                fields={"p": p},
+                command=idx,
+                step=step,
+                label=f"rail to {c.get('pulley', p)}",
+                expected_s=float(c["duration_s"]),
+            )
+        elif c["motor"] == "winding":
+            j, action, p = int(c["joint"]), str(c["action"]), int(c["pulley_position"])
+            wind_m, slack_m = float(c["wind_m"]), float(c["slacken_m"])
+            t_wind = s.engage_s + float(
+                move_time(wind_m / w.pulley_radius, w.max_speed_rad_s, w.accel_rad_s2)
+            )
+            t_wind += s.microswitch_s
+            t_slack = float(
+                move_time(slack_m / w.pulley_radius, w.max_speed_rad_s, w.accel_rad_s2)
+            ) + s.settle_s
+            add(
+                verb="WIND",
+                fields={
+                    "p": p,
+                    "limit_nm": int(round(LIMIT_FACTOR * wind_m * 1e9)),
+                    "timeout_ms": int(round((2.0 * t_wind + 1.0) * 1e3)),
+                },
+                command=idx,
+                step=step,
+                label=f"{action} joint {j}",
+                expected_s=t_wind,
+                joint=j,
+                action=action,
+                needs_rail=p,
+            )
+            add(
+                verb="SLACK",
+                fields={"p": p, "dist_nm": int(round(slack_m * 1e9))},
+                command=idx,
+                step=step,
+                label=f"{action} joint {j} (slacken)",
+                expected_s=t_slack,
+                joint=j,
+                action=action,
+                needs_rail=p,
+            )
+        elif c["motor"] == "bending":
+            tgt = c["to_displacement_m"]
+            add(
+                verb="BEND",
+                fields={
+                    **{f"{k}_nm": int(round(float(tgt[k]) * 1e9)) for k in TENDONS},
+                    "dur_us": int(round(float(c["duration_s"]) * 1e6)),
+                },
+                command=idx,
+                step=step,
+                label="bend",
+                expected_s=float(c["duration_s"]),
+            )
+        else:
+            raise PackError(f"program command {idx}: unknown motor {c['motor']!r}")
+    return ops
+
+
+def expected_locks(start: RobotState, ops: list[PackOp], upto: int) -> list[bool]:
+    """Lock state (True = locked) after operations 1..upto (the WINDs' switch closures)."""
+    locked = [bool(v) for v in start.locked]
+    for o in ops[:upto]:
+        if o.verb == "WIND" and o.joint is not None:
+            locked[o.joint - 1] = o.action == "lock"
+    return locked
+
+
+def rail_before(robot: Robot, ops: list[PackOp], op: int) -> int:
+    """Where the carriage is (1-based) once operations 1..op-1 are done."""
+    pos = robot.actuation.rail.home_pulley
+    for o in ops[: op - 1]:
+        if o.verb == "RAIL":
+            pos = int(o.fields["p"])
+    return pos
+
+
+@dataclass
+class RunResult:
+    """What a run did. ``completed`` True when every operation is confirmed; otherwise
+    ``fault`` says why it stopped (code, message, operation, label, joint, advice)."""
+
+    completed: bool
+    steps_done: int
+    steps_total: int
+    ops_done: int
+    ops_total: int
+    locked: list[int]
+    free: list[int]
+    uncertain: list[int]
+    motor_positions: dict[str, float]
+    fault: dict[str, Any] | None
+    journal: str
+    pack_time_s: float
+    wall_time_s: float
+    retransmissions: int
+    bad_frames: int
+    notes: list[str] = field(default_factory=list)
+    overhead_s: list[float] = field(default_factory=list, repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "completed": self.completed,
+            "steps_done": self.steps_done,
+            "steps_total": self.steps_total,
+            "ops_done": self.ops_done,
+            "ops_total": self.ops_total,
+            "locked": self.locked,
+            "free": self.free,
+            "uncertain": self.uncertain,
+            "motor_positions": self.motor_positions,
+            "fault": self.fault,
+            "journal": self.journal,
+            "pack_time_s": self.pack_time_s,
+            "wall_time_s": self.wall_time_s,
+            "retransmissions": self.retransmissions,
+            "bad_frames": self.bad_frames,
+            "notes": self.notes,
+        }
+
+
+Progress = Callable[[PackOp, float], None]  # (operation starting, pack seconds left)
+
+ADVICE = {
+    "NOSWITCH": "check joint {joint}'s trigger tendon and the microswitch of its pulley {p}",
+    "TIMEOUT": "check the winding motor and joint {joint}'s trigger tendon",
+    "STALL": "check the {motor} motor for a jam or a torn belt/tendon; the pack re-homes "
+    "what it lost",
+    "ESTOP": "the run was stopped on request",
+    "POWER": "the pack restarted (power loss or reset); check its supply",
+    "NOSESSION": "the pack restarted (power loss or reset); check its supply",
+    "LINK": "check the cable and the pack's power; the pack finishes the operation it was "
+    "doing and holds",
+    "INTERRUPT": "the run was interrupted (Ctrl-C)",
+}
+
+
+def _status_dict(st: PackStatus) -> dict[str, Any]:
+    return st.to_dict()
+
+
+def execute(
+    pack: Pack,
+    inp: RunInput,
+    journal: Journal,
+    *,
+    resume: bool = False,
+    on_progress: Progress | None = None,
+    port_label: str = "",
+) -> RunResult:
+    """Run (or resume) ``inp``'s program on ``pack``, journaling into ``journal``."""
+    rb = inp.robot
+    ops = expand_program(rb, inp.program)
+    steps_total = max((o.step for o in ops), default=0)
+    t_wall0 = time.monotonic()
+    pack_time = 0.0
+    overhead: list[float] = []
+    notes: list[str] = []
+    pack.set_frame_hook(journal.frame)
+    current: PackOp | None = None
+
+    def counters() -> dict[str, int]:
+        return {
+            "retransmissions": pack.retransmissions,
+            "bad_frames": pack.bad_frames,
+            "frames": pack.frames_tx + pack.frames_rx,
+        }
+
+    # ---- handshake and reconciliation (bad input raises before anything moves) -------------
+    info = pack.hello(rb)
+    meta = journal.meta()
+    if resume:
+        if not meta:
+            raise PackError(f"--resume: journal {journal.path} is empty; run without --resume")
+        if meta.get("program_hash") != inp.program_hash:
+            raise PackError(
+                f"--resume: journal {journal.path} belongs to another program "
+                f"({meta.get('program')}, hash {meta.get('program_hash')}; this one "
+                f"{inp.program_hash})"
+            )
+        job = meta["job"]
+        if info.job != job:
+            raise PackError(
+                f"--resume: the pack's last job is {info.job or 'none'}, not this journal's "
+                f"{job}: it has run something else since (or lost its memory); its record of "
+                "this job is gone. Check the robot by hand and start a new run"
+            )
+        journal.start_session("resume", port_label or pack.port)
+    else:
+        job = f"{inp.program_hash[:8]}{secrets.token_hex(2)}"
+        st0 = pack.status()
+        want = _start_displacements(inp)
+        got = np.asarray(st0.motor_m)
+        if np.max(np.abs(got - want)) > POSITION_TOL_M:
+            raise PackError(
+                "the pack's bending motors are at "
+                + ", ".join(f"{k}={v * 1e3:+.4f}mm" for k, v in zip(TENDONS, got, strict=True))
+                + " but the plan starts from "
+                + ", ".join(f"{k}={v * 1e3:+.4f}mm" for k, v in zip(TENDONS, want, strict=True))
+                + ": the robot is not in the plan's start posture"
+            )
+        start_locks = "".join("L" if v else "F" for v in inp.start.locked)
+        if st0.locks != start_locks:
+            raise PackError(
+                f"the pack reports lock states {st0.locks}; the plan starts from {start_locks}"
+            )
+        if st0.state in ("fault", "estop"):
+            raise PackError(
+                f"the pack is in {st0.state} ({st0.fault}); clear it (rtr pack status) first"
+            )
+        journal.reset()
+        journal.set_meta(
+            {
+                "job": job,
+                "program": str(inp.program_path),
+                "program_hash": inp.program_hash,
+                "robot": rb.name,
+                "ops_total": len(ops),
+                "steps_total": steps_total,
+                "created": time.time(),
+            }
+        )
+        journal.start_session("new", port_label or pack.port)
+
+    try:
+        done, _ = pack.open_job(job)
+        if resume:
+            next_op = _reconcile(pack, inp, ops, journal, notes)
+        else:
+            next_op = done + 1
+        for o in ops[next_op - 1 :]:
+            current = o
+            if on_progress is not None:
+                on_progress(o, sum(x.expected_s for x in ops[o.op - 1 :]))
+            t0 = time.monotonic()
+            res = pack.run(o.verb, o.op, **o.fields)
+            wall = time.monotonic() - t0
+            pack_time += res.pack_time_s
+            if res.learnt_by == "event":
+                overhead.append(wall - res.pack_time_s / pack.speed)
+            st = pack.status() if o.verb in ("WIND", "BEND") or o.op == len(ops) else None
+            journal.confirm(
+                o.op,
+                o.verb,
+                command=o.command,
+                step=o.step,
+                label=o.label,
+                by=res.learnt_by,
+                pack_time_s=res.pack_time_s,
+                wall_time_s=wall,
+                state=_status_dict(st) if st is not None else None,
+                counters=counters(),
+            )
+        current = None
+        st = pack.status()
+        journal.end_session("completed", None, counters())
+        return _result(True, st, ops, len(ops), None, journal, pack_time, t_wall0, pack, notes, overhead)
+    except (PackFault, LinkLostError, KeyboardInterrupt, PackError) as exc:
+        if isinstance(exc, PackError) and not isinstance(exc, (PackFault, LinkLostError)) and current is None:
+            journal.end_session("refused", {"message": str(exc)}, counters())
+            raise
+        return _safe_stop(exc, pack, inp, ops, journal, current, pack_time, t_wall0, notes, overhead, counters)
+
+
+def _start_displacements(inp: RunInput) -> Any:
+    from rtrkit.model.tendons import displacements
+
+    return np.asarray(displacements(inp.robot, inp.start.theta_rad), dtype=float)
+
+
+def _reconcile(
+    pack: Pack, inp: RunInput, ops: list[PackOp], journal: Journal, notes: list[str]
+) -> int:
+    """Bring journal and pack into agreement; returns the next operation id to send."""
+    st = pack.status()
+    deadline = time.monotonic() + 30.0
+    while st.state == "busy":  # an operation the killed driver started is still running
+        if time.monotonic() > deadline:
+            raise PackError(f"the pack has been busy with operation {st.op_run} for 30 s")
+        time.sleep(0.02)
+        st = pack.status()
+    confirmed = journal.confirmed()
+    jmax = max(confirmed, default=0)
+    if jmax > st.op_done:
+        raise PackError(
+            f"--resume: the journal confirms operations up to {jmax} but the pack's record "
+            f"ends at {st.op_done}: the pack lost its memory; check the robot by hand"
+        )
+    for k in range(1, st.op_done + 1):
+        if k not in confirmed:
+            o = ops[k - 1]
+            journal.confirm(
+                k,
+                o.verb,
+                command=o.command,
+                step=o.step,
+                label=o.label,
+                by="status",
+                pack_time_s=None,
+                wall_time_s=None,
+                state=st.to_dict() if k == st.op_done else None,
+            )
+            notes.append(f"operation {k} ({o.label}) completed before the restart; the pack says so")
+    if st.state in ("fault", "estop"):
+        notes.append(f"cleared the pack's {st.state} ({st.fault} in operation {st.fault_op})")
+        pack.clear()
+        st = pack.status()
+    nxt = st.op_done + 1
+    if nxt > len(ops):
+        return nxt
+    o = ops[nxt - 1]
+    want = expected_locks(inp.start, ops, nxt - 1)
+    for j, c in enumerate(st.locks, start=1):
+        if c == "?":
+            if not (o.verb == "WIND" and o.joint == j):
+                raise PackError(
+                    f"--resume: joint {j}'s lock state is uncertain and the next operation "
+                    f"({o.label}) does not settle it; check joint {j} by hand"
+                )
+            notes.append(f"joint {j} uncertain: operation {nxt} ({o.label}) winds it to its switch")
+            continue
+        if (c == "L") != want[j - 1]:
+            raise PackError(
+                f"--resume: the pack says joint {j} is {'locked' if c == 'L' else 'free'} but the "
+                f"plan has it {'locked' if want[j - 1] else 'free'} before operation {nxt}"
+            )
+    if st.rail is None and nxt > 1:
+        notes.append("the pack lost the rail position: re-homing the rail")
+        pack.home(op=0)
+        st = pack.status()
+    need = rail_before(inp.robot, ops, nxt) if nxt > 1 else None
+    if need is not None and o.needs_rail is not None and st.rail != need:
+        notes.append(f"carriage back to pulley {need} for operation {nxt}")
+        pack.rail(need, op=0)
+    return nxt
+
+
+def _result(
+    completed: bool,
+    st: PackStatus | None,
+    ops: list[PackOp],
+    ops_done: int,
+    fault: dict[str, Any] | None,
+    journal: Journal,
+    pack_time: float,
+    t_wall0: float,
+    pack: Pack,
+    notes: list[str],
+    overhead: list[float],
+) -> RunResult:
+    steps_total = max((o.step for o in ops), default=0)
+    if completed:
+        steps_done = steps_total
+    else:
+        nxt = ops[ops_done] if ops_done < len(ops) else None
+        steps_done = (nxt.step - 1) if nxt is not None else steps_total
+    return RunResult(
+        completed=completed,
+        steps_done=max(0, steps_done),
+        steps_total=steps_total,
+        ops_done=ops_done,
+        ops_total=len(ops),
+        locked=st.locked_joints if st else [],
+        free=st.free_joints if st else [],
+        uncertain=st.uncertain_joints if st else [],
+        motor_positions=dict(zip(TENDONS, st.motor_m, strict=True)) if st else {},
+        fault=fault,
+        journal=str(journal.path),
+        pack_time_s=pack_time,
+        wall_time_s=time.monotonic() - t_wall0,
+        retransmissions=pack.retransmissions,
+        bad_frames=pack.bad_frames,
+        notes=notes,
+        overhead_s=overhead,
+    )
+
+
+def _safe_stop(
+    exc: BaseException,
+    pack: Pack,
+    inp: RunInput,
+    ops: list[PackOp],
+    journal: Journal,
+    current: PackOp | None,
+    pack_time: float,
+    t_wall0: float,
+    notes: list[str],
+    overhead: list[float],
+    counters: Callable[[], dict[str, int]],
+) -> RunResult:
+    if isinstance(exc, KeyboardInterrupt):
+        code, message = "INTERRUPT", "interrupted (Ctrl-C)"
+    elif isinstance(exc, LinkLostError):
+        code, message = "LINK", str(exc)
+    elif isinstance(exc, PackFault):
+        code, message = exc.code, str(exc)
+    else:
+        code, message = "REFUSED", str(exc)
+    st: PackStatus | None = None
+    stopped = False
+    if code != "LINK":
+        try:
+            if code not in ("POWER", "NOSESSION"):
+                pack.estop()
+                stopped = True
+            else:
+                pack.hello(inp.robot)
+            st = pack.status()
+        except RtrError as exc2:
+            notes.append(f"after the fault the pack did not answer: {exc2}")
+    done = st.op_done if st is not None else max(journal.confirmed(), default=0)
+    fields = exc.fields if isinstance(exc, PackFault) else {}
+    joint = current.joint if current is not None else None
+    advice = ADVICE.get(code, "see the message").format(
+        joint=joint or "?", p=fields.get("p", current.fields.get("p", "?") if current else "?"),
+        motor=fields.get("motor", "?"),
+    )
+    fault = {
+        "code": code,
+        "message": message,
+        "op": current.op if current else None,
+        "operation": current.label if current else None,
+        "step": current.step if current else None,
+        "joint": joint,
+        "estop_sent": stopped,
+        "advice": advice,
+    }
+    if st is not None and done >= (current.op if current else 0) and current is not None:
+        journal.confirm(
+            current.op,
+            current.verb,
+            command=current.command,
+            step=current.step,
+            label=current.label,
+            by="status",
+            pack_time_s=None,
+            wall_time_s=None,
+            state=st.to_dict(),
+        )
+    journal.end_session(
+        "safe-stop", {**fault, "pack": st.to_dict() if st else None}, counters()
+    )
+    return _result(False, st, ops, done, fault, journal, pack_time, t_wall0, pack, notes, overhead)
+
+
+def safe_stop_message(res: RunResult, plan_arg: str) -> str:
+    """What a person reads after a safe stop."""
+    f = res.fault or {}
+    lines = [f"SAFE STOP: {f.get('message')}"]
+    if f.get("operation"):
+        lines.append(
+            f"  was doing: operation {f.get('op')} of {res.ops_total}, step {f.get('step')} "
+            f"of {res.steps_total}: {f.get('operation')}"
+            + (f" (joint {f['joint']} was being operated)" if f.get("joint") else "")
+        )
+    if f.get("code") == "LINK":
+        lines.append("  the pack cannot be reached: its state is unknown to the driver")
+    else:
+        lines.append(
+            "  bending motors hold their positions"
+            + ("; rail and winding stopped (ESTOP)" if f.get("estop_sent") else "")
+            + "; no joint was unlocked by the stop"
+        )
+        lines.append(f"  locked joints: {_joints(res.locked)}")
+        lines.append(f"  free joints (held by the tendons): {_joints(res.free)}")
+        if res.uncertain:
+            lines.append(f"  uncertain (winding interrupted): {_joints(res.uncertain)}")
+    lines.append(f"  next: {f.get('advice')}; then `rtr run {plan_arg} --resume`")
+    lines.append(f"  journal: {res.journal}")
+    return "\n".join(lines)
+
+
+def _joints(js: list[int]) -> str:
+    return ", ".join(map(str, js)) if js else "none"
