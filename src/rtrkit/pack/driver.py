@@ -6,7 +6,9 @@ the *same* frame (same number) when the reply is missing, fails its CRC, or the 
 answers ``NAK CRC``. The pack executes a sequence number at most once and re-sends its
 stored reply to a duplicate, so a retransmission never runs a command twice. The link
 counts as lost when no byte at all has come from the pack for ``silence_s``, or after
-``max_tries`` transmissions of one frame.
+``max_tries`` transmissions of one frame (a noisy line that still carries bytes is worth
+many tries: at 1 % corrupted bytes a 200-byte STATUS reply arrives intact one time in
+eight). A reply that arrives damaged is retransmitted for at once, without waiting.
 
 Operations (HOME, RAIL, WIND, SLACK, BEND) carry an operation id; the pack acknowledges
 at once with the time the operation will take and reports ``DONE`` (or ``FAULT``) when
@@ -148,7 +150,7 @@ class Pack:
         baudrate: int = 115200,
         ack_timeout_s: float = 0.2,
         silence_s: float = 1.5,
-        max_tries: int = 40,
+        max_tries: int = 200,
         on_frame: FrameHook | None = None,
     ):
         try:

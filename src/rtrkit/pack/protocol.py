@@ -80,7 +80,7 @@ NAK_CODES: dict[str, str] = {
 FAULT_CODES: dict[str, str] = {
     "NOSWITCH": "the microswitch did not close within the travel limit",
     "TIMEOUT": "the operation did not finish within its timeout",
-    "STALL": "a motor stalled (motor= says which); its position is uncertain",
+    "STALL": "a motor stalled; its position is uncertain",
     "ESTOP": "the operation was stopped by ESTOP",
     "POWER": "the pack lost power during the operation (reported after the restart)",
 }

@@ -16,8 +16,10 @@ fault record. Volatile: the session (HELLO), the sequence window of the last
 
 Fault injection (:class:`FaultSpec`, ``--fault KIND[:key=value]...``):
 ``no-switch`` (a pulley's microswitch never closes: the winding runs to its travel limit),
-``stall`` (a motor stalls half-way through an operation), ``corrupt`` / ``drop`` (one byte
-of the line corrupted / lost, ``every=N`` bytes or at ``rate=P`` with ``seed=S``),
+``stall`` (a motor stalls half-way through an operation), ``corrupt`` / ``drop`` (bytes of
+the line, both ways, corrupted (one bit flipped) / lost at random, with probability
+``rate=P`` or ``1/every`` per byte, seeded by ``seed=S``; random rather than periodic, so
+that a fixed retransmission cycle cannot fall in step with the fault),
 ``silent`` (the link goes dead, both ways), ``reset`` (power loss half-way through an
 operation; the pack reboots and reports ``RESET``). ``after=K`` arms a fault once K
 operations have completed; ``joint=N`` restricts it to operations on joint N.
@@ -173,7 +175,7 @@ class PackSimulator:
         self._silent = False
         self._dead_switch: set[int] = set()  # pulleys whose switch never closes
         self._used: set[int] = set()  # index of one-shot faults already fired
-        rates = [f for f in self.faults if f.kind in ("corrupt", "drop") and f.rate is not None]
+        rates = [f for f in self.faults if f.kind in ("corrupt", "drop")]
         self._rng = random.Random(rates[0].seed if rates else 0)
         self.bytes_corrupted = 0
         self.bytes_dropped = 0
@@ -280,9 +282,8 @@ class PackSimulator:
                     continue
                 if f.after and self.completed < f.after:
                     continue
-                if f.every is not None and self._byte_count % f.every == 0:
-                    action = f.kind
-                elif f.rate is not None and self._rng.random() < f.rate:
+                rate = f.rate if f.rate is not None else 1.0 / (f.every or 200)
+                if self._rng.random() < rate:
                     action = f.kind
             if action == "drop":
                 self.bytes_dropped += 1
