@@ -206,7 +206,7 @@ def report_run(res: RunResult, plan: str, *, as_json: bool) -> None:
         )
         console.print(f"journal: {res.journal}")
     else:
-        err_console.print(safe_stop_message(res, plan))
+        typer.echo(safe_stop_message(res, plan), err=True)  # plain: no wrapping, no markup
 
 
 # ---- rtr pack ... -------------------------------------------------------------------------------

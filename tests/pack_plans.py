@@ -1,0 +1,54 @@
+"""Helpers for the pack tests: built-in plans written to folders, a simulated pack, checks."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rtrkit.cli._common import to_jsonable
+from rtrkit.model.robot import load_robot
+from rtrkit.model.state import RobotState
+
+
+def write_plan(scenario: str, folder: Path) -> Path:
+    """Plan a built-in scenario (statics re-simulation on) into ``folder``; returns it."""
+    from rtrkit.planning.planner import plan
+    from rtrkit.planning.scenario import Scenario
+
+    result = plan(Scenario.load(scenario), statics=True)
+    assert result.feasible, result.reason
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "plan.json").write_text(json.dumps(to_jsonable(result.to_dict())), encoding="utf-8")
+    assert result.program is not None
+    (folder / "program.json").write_text(
+        json.dumps(to_jsonable(result.program.to_dict())), encoding="utf-8"
+    )
+    return folder
+
+
+def plan_start(folder: Path) -> tuple[Any, RobotState, dict[str, Any]]:
+    data = json.loads((folder / "plan.json").read_text(encoding="utf-8"))
+    rb = load_robot(data["scenario"]["robot_source"])
+    return rb, RobotState.from_dict(rb, data["scenario"]["start"]), data
+
+
+def resim_final_deg(plan: dict[str, Any]) -> np.ndarray:
+    """The plan's statics re-simulation: predicted angles after the last step."""
+    return np.asarray(plan["statics"]["steps"][-1]["theta_deg"], dtype=float)
+
+
+def op_counts(op_log: list[dict[str, Any]]) -> tuple[dict[int, int], dict[int, int]]:
+    """(op id -> times started, op id -> times completed) from a simulator's op log."""
+    starts: dict[int, int] = {}
+    dones: dict[int, int] = {}
+    for r in op_log:
+        if r["op"] == 0:
+            continue
+        if r["event"] == "start":
+            starts[r["op"]] = starts.get(r["op"], 0) + 1
+        elif r["event"] == "done":
+            dones[r["op"]] = dones.get(r["op"], 0) + 1
+    return starts, dones
