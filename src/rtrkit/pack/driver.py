@@ -24,6 +24,7 @@ as callbacks (``@pack.on_event``). ``serial`` is imported when a Pack is opened.
 
 from __future__ import annotations
 
+import secrets
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
@@ -171,7 +172,9 @@ class Pack:
         self._handlers: list[Callable[[P.Frame], None]] = []
         self._events: deque[P.Frame] = deque(maxlen=256)
         self._buf = bytearray()
-        self._seq = 0
+        # a session starts at a random sequence number, so a reply a killed predecessor left
+        # in the line cannot pass for the answer to one of ours
+        self._seq = secrets.randbelow(P.MAX_SEQ - 1000) + 1
         self.speed = 1.0
         self.info: PackInfo | None = None
         self.frames_tx = 0
@@ -180,6 +183,10 @@ class Pack:
         self.bad_frames = 0
         self._last_rx = time.monotonic()
         self._closed = False
+        try:
+            self._ser.reset_input_buffer()  # replies and events meant for a previous host
+        except Exception:  # noqa: BLE001 - not every port supports it
+            pass
         self._ser.write(b"\n")  # end whatever half line a previous host left in the pack
 
     # ---- lifetime ---------------------------------------------------------------------------
