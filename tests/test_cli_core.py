@@ -95,6 +95,10 @@ def test_demo_writes_figures(capsys, tmp_path):
     pngs = sorted(p.name for p in (tmp_path / "d").glob("*.png"))
     assert "summary.png" in pngs and len(pngs) >= 3
     assert str(tmp_path / "d") in out.replace("\n", "")
+    # ... and ran the plan on the simulated pack, saying where its journal is
+    assert "locked joints 1, 2, 3, 4, 5, 6, 7" in out.replace("\n", " ").replace(",  ", ", ")
+    assert (tmp_path / "d" / "journal.sqlite").is_file()
+    assert f"journal: {tmp_path / 'd' / 'journal.sqlite'}" in out.replace("\n", "")
 
 
 def _bad(capsys, tmp_path, mutate):

@@ -237,13 +237,20 @@ def reproduce_table2(as_json: JsonOpt = False) -> None:
 def demo(
     out: Annotated[Path, typer.Option("--out", help="output folder")] = Path("rtr-demo"),
     robot: Annotated[str, typer.Option("--robot", help="robot preset or file")] = "paper-prototype",
+    run_pack: Annotated[
+        bool, typer.Option("--run/--no-run", help="run the plan on a simulated pack")
+    ] = True,
+    pack_speed: Annotated[
+        float, typer.Option("--pack-speed", help="simulated pack's speed factor")
+    ] = 10.0,
 ) -> None:
     """The main job: plan the paper's obstacle-avoidance demonstration end to end.
 
     Plans the time-phased steps (unlock, drive, lock) around the obstacle with the least
     execution time on the actuation-pack model, certifies every moment of every step
     collision-free, compiles the motor program, re-simulates with friction, and writes
-    plan.json, program.json, trajectory.png, animation.gif and one figure per step.
+    plan.json, program.json, trajectory.png, animation.gif and one figure per step; then
+    runs the plan on a simulated pack (pty, pyserial, journal) with a progress bar.
     """
     from rtrkit.cli.plan import print_plan, write_outputs
     from rtrkit.planning.planner import plan
@@ -280,6 +287,24 @@ def demo(
         console.print(
             f"[bold]animation of the whole motion: {Path(files['animation']).resolve()}[/]"
         )
+    if run_pack:
+        from rtrkit.cli.pack import report_run, run_plan
+
+        console.print(f"running the plan on a simulated pack ({pack_speed:g}x speed) ...")
+        res = run_plan(
+            str(out),
+            port=None,
+            sim=True,
+            speed=pack_speed,
+            faults=None,
+            journal_path=None,
+            resume=False,
+            robot=robot,
+            progress=True,
+        )
+        report_run(res, str(out), as_json=False)
+        if not res.completed:
+            raise typer.Exit(code=1)
 
 
 def _dump_yaml(data: dict) -> str:  # pragma: no cover - helper for users

@@ -125,12 +125,35 @@ def load_run_input(path: str | Path, robot: str | None = None) -> RunInput:
     else:
         raise PackError(f"{program_path}: a program alone does not name its robot; give --robot")
     if plan is not None:
+        _check_plan_robot(rb, plan, str(plan_path))
         start = RobotState.from_dict(rb, plan["scenario"]["start"])
     else:
         start = RobotState.straight(rb)
     check_program(rb, program, str(program_path))
     digest = hashlib.sha256(text.encode("utf-8")).hexdigest()[:12]
     return RunInput(rb, program, start, folder, program_path, plan, digest)
+
+
+def _check_plan_robot(robot: Robot, plan: dict[str, Any], source: str) -> None:
+    """The plan records the robot it was made for (``scenario.robot_parameters``)."""
+    recorded = plan.get("scenario", {}).get("robot_parameters")
+    if not isinstance(recorded, dict):
+        return
+    mine = robot.summary()
+    diff = []
+    for key in ("n_joints", "axes", "d1_m", "d3_m", "r_m", "tip_offset_m", "mu", "limit_deg"):
+        a, b = recorded.get(key), mine.get(key)
+        if a is None or b is None:
+            continue
+        same = np.allclose(a, b, rtol=1e-9, atol=1e-12) if not isinstance(a, str) else a == b
+        if not same:
+            diff.append(f"{key} {a} (plan) vs {b} ({robot.name})")
+    if diff:
+        raise PackError(
+            f"{source}: planned for {recorded.get('name')}, not {robot.name}: "
+            + "; ".join(diff[:3])
+            + ": a program for another robot"
+        )
 
 
 def check_program(robot: Robot, program: dict[str, Any], source: str) -> None:

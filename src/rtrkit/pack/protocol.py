@@ -83,6 +83,7 @@ FAULT_CODES: dict[str, str] = {
     "STALL": "a motor stalled; its position is uncertain",
     "ESTOP": "the operation was stopped by ESTOP",
     "POWER": "the pack lost power during the operation (reported after the restart)",
+    "INTERNAL": "the pack's firmware (or simulator) failed; its log says why",
 }
 
 _SEQ_RE = re.compile(r"(0|[1-9][0-9]{0,4})")

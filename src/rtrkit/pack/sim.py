@@ -638,7 +638,13 @@ class PackSimulator:
         now = time.monotonic()
         while o is not None and o.phases and o.phases[0][0] <= now:
             _, fn = o.phases.pop(0)
-            fn()
+            try:
+                fn()
+            except Exception as exc:  # noqa: BLE001 - a simulator bug becomes a pack fault
+                self.errors += 1
+                self.world.notes.append(f"internal error in {o.verb} {o.op}: {exc!r}")
+                self._op_fault("INTERNAL")
+                return
             if self.current is not o:
                 return
         if o is not None and not o.phases and self.current is o:

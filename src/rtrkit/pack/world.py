@@ -125,7 +125,10 @@ class World:
             idx = rb.groups[g][free[rb.groups[g]]]
             if idx.size == 0:
                 continue
-            angles[g] = self._commanded_angle(g, free, target)
+            try:
+                angles[g] = self._commanded_angle(g, free, target)
+            except RtrError as exc:  # the tendons of this group go slack; say so
+                self.notes.append(str(exc))
         moving = [int(j) for j in np.flatnonzero(free)]
         try:
             res_ideal = ideal.step(rb, before, moving, angle_rad=angles)
