@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
+import os
+import shutil
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -13,19 +17,43 @@ from rtrkit.model.robot import load_robot
 from rtrkit.model.state import RobotState
 
 
-def write_plan(scenario: str, folder: Path) -> Path:
-    """Plan a built-in scenario (statics re-simulation on) into ``folder``; returns it."""
-    from rtrkit.planning.planner import plan
-    from rtrkit.planning.scenario import Scenario
+def _code_key(scenario: str) -> str:
+    """Hash of everything a plan depends on: the scenario and the model, pack and planning
+    sources (a plan cached under another version of the code is never reused)."""
+    src = Path(__file__).resolve().parents[1] / "src" / "rtrkit"
+    h = hashlib.sha256(scenario.encode())
+    for sub in ("model", "pack", "planning"):
+        for f in sorted((src / sub).glob("*.py")):
+            h.update(f.name.encode() + f.read_bytes())
+    return h.hexdigest()[:16]
 
-    result = plan(Scenario.load(scenario), statics=True)
-    assert result.feasible, result.reason
+
+def write_plan(scenario: str, folder: Path) -> Path:
+    """Plan a built-in scenario (statics re-simulation on) into ``folder``; returns it.
+
+    The plan is computed once per code version and copied from a cache in the temp folder
+    (pytest-xdist workers would otherwise plan the same scenario each)."""
+    cache = Path(tempfile.gettempdir()) / "rtrkit-test-plans" / _code_key(scenario)
+    if not (cache / "program.json").is_file():
+        from rtrkit.planning.planner import plan
+        from rtrkit.planning.scenario import Scenario
+
+        result = plan(Scenario.load(scenario), statics=True)
+        assert result.feasible, result.reason
+        assert result.program is not None
+        tmp = Path(tempfile.mkdtemp(prefix="plan-", dir=cache.parent.parent))
+        (tmp / "plan.json").write_text(json.dumps(to_jsonable(result.to_dict())), encoding="utf-8")
+        (tmp / "program.json").write_text(
+            json.dumps(to_jsonable(result.program.to_dict())), encoding="utf-8"
+        )
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            os.replace(tmp, cache)  # atomic: a concurrent worker sees all or nothing
+        except OSError:
+            shutil.rmtree(tmp, ignore_errors=True)  # another worker got there first
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / "plan.json").write_text(json.dumps(to_jsonable(result.to_dict())), encoding="utf-8")
-    assert result.program is not None
-    (folder / "program.json").write_text(
-        json.dumps(to_jsonable(result.program.to_dict())), encoding="utf-8"
-    )
+    for name in ("plan.json", "program.json"):
+        shutil.copyfile(cache / name, folder / name)
     return folder
 
 

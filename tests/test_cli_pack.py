@@ -39,7 +39,9 @@ def test_bad_input_exits_2_naming_the_problem(
         capsys, ["run", str(plan_dir), "--sim", "--fault", "corrupt:rate=2"]
     )
     assert "no program.json" in _error(capsys, ["run", str(tmp_path), "--sim"])
-    err = _error(capsys, ["run", str(plan_dir), "--sim", "--resume", "--journal", str(tmp_path / "x")])
+    err = _error(
+        capsys, ["run", str(plan_dir), "--sim", "--resume", "--journal", str(tmp_path / "x")]
+    )
     assert "does not exist" in err
     # a program for another robot: planar-7's program on paper-prototype
     err = _error(capsys, ["run", str(plan_dir), "--sim", "--robot", "paper-prototype"])

@@ -21,7 +21,9 @@ def test_worked_example_of_docs() -> None:
     # docs/protocol.md's worked example; the CRCs there were checked with Python's
     # binascii.crc_hqx(data, 0xFFFF), an independent CRC-CCITT implementation
     assert P.encode(P.Frame.make(7, "RAIL", op=2, p=2)) == b"7 RAIL op=2 p=2*1F3F\n"
-    assert P.encode(P.ack(7, "RAIL", op=2, dur_us=250000)) == b"7 ACK RAIL op=2 dur_us=250000*A95A\n"
+    assert (
+        P.encode(P.ack(7, "RAIL", op=2, dur_us=250000)) == b"7 ACK RAIL op=2 dur_us=250000*A95A\n"
+    )
     assert (
         P.encode(P.Frame.make(3, "DONE", event=True, op=2, of="RAIL", dur_us=250000))
         == b"!3 DONE op=2 of=RAIL dur_us=250000*95F2\n"
@@ -34,9 +36,17 @@ def test_crc_agrees_with_binascii(data: bytes) -> None:
     assert P.crc16_ccitt_false(data) == binascii.crc_hqx(data, 0xFFFF)
 
 
-_verb = st.from_regex(r"[A-Z][A-Z0-9_]{0,7}", fullmatch=True)
-_key = st.from_regex(r"[a-z][a-z0-9_]{0,7}", fullmatch=True)
-_value = st.from_regex(r"[!-)+-<>-~]{1,12}", fullmatch=True)
+_UPPER = "ABCDEFGHIJKLMNOPQRSTUVWXYZ"
+_LOWER = "abcdefghijklmnopqrstuvwxyz"
+_DIGITS = "0123456789"
+_VALUE_CHARS = "".join(chr(c) for c in range(0x21, 0x7F) if chr(c) not in "*=")
+_verb = st.builds(
+    lambda a, b: a + b, st.sampled_from(_UPPER), st.text(_UPPER + _DIGITS + "_", max_size=7)
+)
+_key = st.builds(
+    lambda a, b: a + b, st.sampled_from(_LOWER), st.text(_LOWER + _DIGITS + "_", max_size=7)
+)
+_value = st.text(_VALUE_CHARS, min_size=1, max_size=12)
 frames = st.builds(
     lambda seq, verb, args, fields, event: P.Frame(seq, verb, tuple(args), tuple(fields), event),
     st.integers(0, P.MAX_SEQ),
@@ -81,7 +91,10 @@ def test_a_dropped_byte_is_detected(frame: P.Frame, data: st.DataObject) -> None
         (b"1 STATUS", "does not end"),
         (b"01 STATUS*" + f"{P.crc16_ccitt_false(b'01 STATUS'):04X}".encode(), "sequence"),
         (b"1  STATUS*" + f"{P.crc16_ccitt_false(b'1  STATUS'):04X}".encode(), "one space"),
-        (b"1 STATUS x=1 Y*" + f"{P.crc16_ccitt_false(b'1 STATUS x=1 Y'):04X}".encode(), "out of place"),
+        (
+            b"1 STATUS x=1 Y*" + f"{P.crc16_ccitt_false(b'1 STATUS x=1 Y'):04X}".encode(),
+            "out of place",
+        ),
         (b"1 STATUS*0000", "CRC mismatch"),
         (b"9" * 300, "limit"),
     ],

@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import sqlite3
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
@@ -65,8 +64,15 @@ def test_plan_completes_and_matches_the_resimulation(
     assert out["steps_done"] == out["steps_total"] == len(plan["steps"])
     assert out["locked"] == list(range(1, rb.n_joints + 1)) and sim.world.locked.all()
     assert set(out) >= {
-        "completed", "steps_done", "steps_total", "locked", "motor_positions", "fault",
-        "journal", "pack_time_s", "wall_time_s",
+        "completed",
+        "steps_done",
+        "steps_total",
+        "locked",
+        "motor_positions",
+        "fault",
+        "journal",
+        "pack_time_s",
+        "wall_time_s",
     }
     np.testing.assert_allclose(truth, resim_final_deg(plan), atol=TOL_DEG, rtol=0)
     np.testing.assert_allclose(truth_wire, truth, atol=1e-6)  # µdeg on the wire
@@ -75,7 +81,7 @@ def test_plan_completes_and_matches_the_resimulation(
     if rb.mu > 0:
         ideal = np.asarray(plan["steps"][-1]["theta_deg"])
         assert np.abs(ideal - resim_final_deg(plan)).max() > 10 * TOL_DEG
-    starts, dones = op_counts(sim.op_log)
+    _starts, dones = op_counts(sim.op_log)
     n_ops = len(expand_program(rb, json.loads((folder / "program.json").read_text())))
     assert sorted(dones) == list(range(1, n_ops + 1)) and set(dones.values()) == {1}
     assert out["pack_time_s"] == pytest.approx(
@@ -163,7 +169,7 @@ def test_noisy_line_completes_with_retransmissions(
     plans: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str], fault: str
 ) -> None:
     folder = plans["obstacle-avoidance"]
-    rb, _, plan = plan_start(folder)
+    _rb, _, plan = plan_start(folder)
     journal = tmp_path / "j.sqlite"
     sim = _sim(folder, (fault,))
     try:

@@ -137,7 +137,9 @@ def run_plan(
                     left=f"{wall_left:6.1f} s left",
                 )
 
-            res = execute(pk, inp, journal, resume=resume, on_progress=on_progress, port_label=label)
+            res = execute(
+                pk, inp, journal, resume=resume, on_progress=on_progress, port_label=label
+            )
             if res.completed:
                 bar.update(task, completed=total, description=f"done: {steps} steps", left="")
         return res
@@ -269,9 +271,7 @@ def _manual(port: str | None, sim: bool, robot: str, body: Any) -> Any:
         return body(pk, rb)
 
 
-RobotOpt = Annotated[
-    str, typer.Option("--robot", help="robot preset or file of the pack")
-]
+RobotOpt = Annotated[str, typer.Option("--robot", help="robot preset or file of the pack")]
 
 
 @pack_app.command("status")
@@ -364,7 +364,8 @@ def pack_bend(
 
     pos = _manual(port, sim, robot, body)
     console.print(
-        "bending motors now at " + ", ".join(f"t{i + 1}={v * 1e3:+.4f}mm" for i, v in enumerate(pos))
+        "bending motors now at "
+        + ", ".join(f"t{i + 1}={v * 1e3:+.4f}mm" for i, v in enumerate(pos))
     )
 
 

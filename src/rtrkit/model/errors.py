@@ -102,7 +102,9 @@ class LinkLostError(PackError):
 class PackFault(PackError):
     """The pack reported a fault (``code``, e.g. ``NOSWITCH``) during operation ``op``."""
 
-    def __init__(self, message: str, *, code: str, op: int = 0, fields: dict[str, str] | None = None):
+    def __init__(
+        self, message: str, *, code: str, op: int = 0, fields: dict[str, str] | None = None
+    ):
         self.code = code
         self.op = op
         self.fields = dict(fields or {})

@@ -185,7 +185,7 @@ class Pack:
         self._closed = False
         try:
             self._ser.reset_input_buffer()  # replies and events meant for a previous host
-        except Exception:  # noqa: BLE001 - not every port supports it
+        except Exception:
             pass
         self._ser.write(b"\n")  # end whatever half line a previous host left in the pack
 
@@ -196,7 +196,7 @@ class Pack:
             self._closed = True
             try:
                 self._ser.close()
-            except Exception:  # noqa: BLE001 - closing a dead port must not raise
+            except Exception:
                 pass
 
     def __enter__(self) -> Pack:
@@ -248,7 +248,7 @@ class Pack:
                 return None
             try:
                 chunk = self._ser.read(4096)
-            except Exception as exc:  # noqa: BLE001 - pyserial raises several types
+            except Exception as exc:
                 raise LinkLostError(f"{self.port}: reading failed ({exc})") from None
             if chunk:
                 self._last_rx = time.monotonic()
@@ -258,7 +258,7 @@ class Pack:
             else:
                 time.sleep(min(0.001, max(0.0, deadline - now)))
 
-    def request(self, verb: str, *args: str, **fields: object) -> P.Frame:
+    def request(self, verb: str, *args: str, **fields: Any) -> P.Frame:
         """Send a command and return its ACK. Retransmits on a missing or bad reply; raises
         :class:`PackError` (with ``code``) on a NAK, :class:`LinkLostError` when the pack is
         silent."""
@@ -274,7 +274,7 @@ class Pack:
                 self.retransmissions += 1
             try:
                 self._ser.write(raw)
-            except Exception as exc:  # noqa: BLE001
+            except Exception as exc:
                 raise LinkLostError(f"{self.port}: writing failed ({exc})") from None
             self.frames_tx += 1
             self._hook("tx", frame.text(), "retransmit" if tries > 1 else "")
@@ -290,14 +290,18 @@ class Pack:
                     continue  # an event, or a stale reply to an earlier retransmission
                 elif reply.verb == "NAK":
                     code = reply.args[0] if reply.args else "?"
-                    raise PackError(
-                        f"the pack refused {verb} ({code}: {P.NAK_CODES.get(code, '?')}; "
-                        + " ".join(f"{k}={v}" for k, v in reply.fields)
-                        + ")"
-                    ) if code != "NOSESSION" else PackFault(
-                        "the pack has restarted since the handshake (power loss or reset): "
-                        "it answers NOSESSION",
-                        code="NOSESSION",
+                    raise (
+                        PackError(
+                            f"the pack refused {verb} ({code}: {P.NAK_CODES.get(code, '?')}; "
+                            + " ".join(f"{k}={v}" for k, v in reply.fields)
+                            + ")"
+                        )
+                        if code != "NOSESSION"
+                        else PackFault(
+                            "the pack has restarted since the handshake (power loss or reset): "
+                            "it answers NOSESSION",
+                            code="NOSESSION",
+                        )
                     )
                 else:
                     return reply
@@ -387,7 +391,9 @@ class Pack:
         dur = f.get("dur_us")
         return (P.us_to_s(dur) if dur is not None else 0.0), False
 
-    def wait(self, op: int, verb: str, pack_time_s: float, *, t_sent: float | None = None) -> OpResult:
+    def wait(
+        self, op: int, verb: str, pack_time_s: float, *, t_sent: float | None = None
+    ) -> OpResult:
         """Wait for operation ``op`` to end; raises :class:`PackFault` on its FAULT."""
         t0 = time.monotonic() if t_sent is None else t_sent
         expect = pack_time_s / self.speed
@@ -435,7 +441,8 @@ class Pack:
         what = P.FAULT_CODES.get(code, "fault")
         extra = " ".join(f"{k}={v}" for k, v in fields.items() if k not in ("op", "code"))
         return PackFault(
-            f"the pack reports {code} during operation {op}: {what}" + (f" ({extra})" if extra else ""),
+            f"the pack reports {code} during operation {op}: {what}"
+            + (f" ({extra})" if extra else ""),
             code=code,
             op=op,
             fields=fields,

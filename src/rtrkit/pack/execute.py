@@ -111,7 +111,9 @@ def load_run_input(path: str | Path, robot: str | None = None) -> RunInput:
     if not isinstance(program, dict) or not isinstance(program.get("commands"), list):
         raise PackError(f"{program_path}: no 'commands' list; is it a program.json?")
     if plan is not None and not plan.get("feasible", True):
-        raise PackError(f"{plan_path}: the plan is infeasible ({plan.get('reason')}); nothing to run")
+        raise PackError(
+            f"{plan_path}: the plan is infeasible ({plan.get('reason')}); nothing to run"
+        )
     if robot is not None:
         rb = load_robot(robot)
     elif plan is not None:
@@ -209,15 +211,16 @@ def expand_program(robot: Robot, program: dict[str, Any]) -> list[PackOp]:
                 move_time(wind_m / w.pulley_radius, w.max_speed_rad_s, w.accel_rad_s2)
             )
             t_wind += s.microswitch_s
-            t_slack = float(
-                move_time(slack_m / w.pulley_radius, w.max_speed_rad_s, w.accel_rad_s2)
-            ) + s.settle_s
+            t_slack = (
+                float(move_time(slack_m / w.pulley_radius, w.max_speed_rad_s, w.accel_rad_s2))
+                + s.settle_s
+            )
             add(
                 verb="WIND",
                 fields={
                     "p": p,
-                    "limit_nm": int(round(LIMIT_FACTOR * wind_m * 1e9)),
-                    "timeout_ms": int(round((2.0 * t_wind + 1.0) * 1e3)),
+                    "limit_nm": round(LIMIT_FACTOR * wind_m * 1e9),
+                    "timeout_ms": round((2.0 * t_wind + 1.0) * 1e3),
                 },
                 command=idx,
                 step=step,
@@ -229,7 +232,7 @@ def expand_program(robot: Robot, program: dict[str, Any]) -> list[PackOp]:
             )
             add(
                 verb="SLACK",
-                fields={"p": p, "dist_nm": int(round(slack_m * 1e9))},
+                fields={"p": p, "dist_nm": round(slack_m * 1e9)},
                 command=idx,
                 step=step,
                 label=f"{action} joint {j} (slacken)",
@@ -243,8 +246,8 @@ def expand_program(robot: Robot, program: dict[str, Any]) -> list[PackOp]:
             add(
                 verb="BEND",
                 fields={
-                    **{f"{k}_nm": int(round(float(tgt[k]) * 1e9)) for k in TENDONS},
-                    "dur_us": int(round(float(c["duration_s"]) * 1e6)),
+                    **{f"{k}_nm": round(float(tgt[k]) * 1e9) for k in TENDONS},
+                    "dur_us": round(float(c["duration_s"]) * 1e6),
                 },
                 command=idx,
                 step=step,
@@ -453,12 +456,20 @@ def execute(
         current = None
         st = pack.status()
         journal.end_session("completed", None, counters())
-        return _result(True, st, ops, len(ops), None, journal, pack_time, t_wall0, pack, notes, overhead)
+        return _result(
+            True, st, ops, len(ops), None, journal, pack_time, t_wall0, pack, notes, overhead
+        )
     except (PackFault, LinkLostError, KeyboardInterrupt, PackError) as exc:
-        if isinstance(exc, PackError) and not isinstance(exc, (PackFault, LinkLostError)) and current is None:
+        if (
+            isinstance(exc, PackError)
+            and not isinstance(exc, (PackFault, LinkLostError))
+            and current is None
+        ):
             journal.end_session("refused", {"message": str(exc)}, counters())
             raise
-        return _safe_stop(exc, pack, inp, ops, journal, current, pack_time, t_wall0, notes, overhead, counters)
+        return _safe_stop(
+            exc, pack, inp, ops, journal, current, pack_time, t_wall0, notes, overhead, counters
+        )
 
 
 def _start_displacements(inp: RunInput) -> Any:
@@ -499,7 +510,9 @@ def _reconcile(
                 wall_time_s=None,
                 state=st.to_dict() if k == st.op_done else None,
             )
-            notes.append(f"operation {k} ({o.label}) completed before the restart; the pack says so")
+            notes.append(
+                f"operation {k} ({o.label}) completed before the restart; the pack says so"
+            )
     if st.state in ("fault", "estop"):
         notes.append(f"cleared the pack's {st.state} ({st.fault} in operation {st.fault_op})")
         pack.clear()
@@ -611,7 +624,8 @@ def _safe_stop(
     fields = exc.fields if isinstance(exc, PackFault) else {}
     joint = current.joint if current is not None else None
     advice = ADVICE.get(code, "see the message").format(
-        joint=joint or "?", p=fields.get("p", current.fields.get("p", "?") if current else "?"),
+        joint=joint or "?",
+        p=fields.get("p", current.fields.get("p", "?") if current else "?"),
         motor=fields.get("motor", "?"),
     )
     fault = {
@@ -636,9 +650,7 @@ def _safe_stop(
             wall_time_s=None,
             state=st.to_dict(),
         )
-    journal.end_session(
-        "safe-stop", {**fault, "pack": st.to_dict() if st else None}, counters()
-    )
+    journal.end_session("safe-stop", {**fault, "pack": st.to_dict() if st else None}, counters())
     return _result(False, st, ops, done, fault, journal, pack_time, t_wall0, pack, notes, overhead)
 
 

@@ -88,7 +88,7 @@ class Journal:
         """Empty the journal (a new run into an existing file)."""
         with self._tx():
             for t in ("meta", "sessions", "frames", "ops"):
-                self._db.execute(f"DELETE FROM {t}")  # noqa: S608 - fixed table names
+                self._db.execute(f"DELETE FROM {t}")
 
     # ---- sessions and frames ----------------------------------------------------------------
 

@@ -31,6 +31,7 @@ from __future__ import annotations
 import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 from rtrkit.model.errors import ProtocolError
 
@@ -231,7 +232,7 @@ def decode(line: bytes) -> Frame:
 
 
 def m_to_nm(x_m: float) -> int:
-    return int(round(x_m * 1e9))
+    return round(x_m * 1e9)
 
 
 def nm_to_m(x_nm: int | str) -> float:
@@ -239,7 +240,7 @@ def nm_to_m(x_nm: int | str) -> float:
 
 
 def s_to_us(t_s: float) -> int:
-    return int(round(t_s * 1e6))
+    return round(t_s * 1e6)
 
 
 def us_to_s(t_us: int | str) -> float:
@@ -248,7 +249,7 @@ def us_to_s(t_us: int | str) -> float:
 
 def int_list(values: Iterable[float]) -> str:
     """``1,-2,3`` for a list field (e.g. ``sim_theta_udeg``)."""
-    return ",".join(str(int(round(v))) for v in values)
+    return ",".join(str(round(v)) for v in values)
 
 
 def parse_int_list(text: str) -> list[int]:
@@ -258,11 +259,11 @@ def parse_int_list(text: str) -> list[int]:
         raise ProtocolError(f"{text!r} is not a comma-separated integer list") from None
 
 
-def ack(seq: int, verb: str, **fields: object) -> Frame:
+def ack(seq: int, verb: str, **fields: Any) -> Frame:
     return Frame.make(seq, "ACK", verb, **fields)
 
 
-def nak(seq: int, code: str, **fields: object) -> Frame:
+def nak(seq: int, code: str, **fields: Any) -> Frame:
     if code not in NAK_CODES:
         raise ProtocolError(f"NAK code {code!r}; valid: {', '.join(NAK_CODES)}")
     return Frame.make(seq, "NAK", code, **fields)

@@ -49,7 +49,7 @@ from rtrkit.model.errors import PackError, ProtocolError
 from rtrkit.model.robot import Robot
 from rtrkit.model.state import RobotState
 from rtrkit.pack import protocol as P
-from rtrkit.pack.program import move_time, n_pulleys, pulley_index, rail_time
+from rtrkit.pack.program import bend_time, move_time, n_pulleys, pulley_index, rail_time
 from rtrkit.pack.world import World
 
 WINDOW = 32
@@ -77,7 +77,9 @@ class FaultSpec:
         """``no-switch:joint=3:after=2``, ``corrupt:rate=0.01:seed=4``, ``reset:after=5``."""
         kind, *parts = text.strip().split(":")
         if kind not in FAULT_KINDS:
-            raise PackError(f"--fault {text!r}: unknown kind {kind!r}; valid: {', '.join(FAULT_KINDS)}")
+            raise PackError(
+                f"--fault {text!r}: unknown kind {kind!r}; valid: {', '.join(FAULT_KINDS)}"
+            )
         kw: dict[str, Any] = {}
         for part in parts:
             key, eq, value = part.partition("=")
@@ -266,7 +268,7 @@ class PackSimulator:
                 try:
                     self._run_phases()
                     self._tick_boot()
-                except Exception:  # noqa: BLE001 - a simulator bug must not kill the pack
+                except Exception:
                     import traceback
 
                     traceback.print_exc()
@@ -307,7 +309,7 @@ class PackSimulator:
             with self._lock:
                 try:
                     self._handle_line(bytes(line))
-                except Exception:  # noqa: BLE001
+                except Exception:
                     import traceback
 
                     traceback.print_exc()
@@ -586,20 +588,16 @@ class PackSimulator:
                 o.phases.append((min(pack_dt, 0.01), unswitch))
                 o.phases.append((pack_dt, lambda: None))
         elif v == "BEND":
-            try:
-                target = np.array([P.nm_to_m(f.int(f"t{k}_nm")) for k in (1, 2, 3, 4)])
-                dur = P.us_to_s(f.int("dur_us"))
-            except ProtocolError:
-                raise
-            if np.any(np.abs(target) > 0.2) or dur < 0:
+            goal_m = np.array([P.nm_to_m(f.int(f"t{k}_nm")) for k in (1, 2, 3, 4)])
+            dur = P.us_to_s(f.int("dur_us"))
+            if np.any(np.abs(goal_m) > 0.2) or dur < 0:
                 return P.nak(f.seq, "ARGS", field="t_nm", valid="|t| <= 200000000 nm, dur_us >= 0")
-            from rtrkit.pack.program import bend_time
 
-            pack_dt = max(dur, float(bend_time(rb, target - self.world.motor_m)))
-            o.motor, o.from_m, o.to_m = "bending", self.world.motor_m.copy(), target
+            pack_dt = max(dur, float(bend_time(rb, goal_m - self.world.motor_m)))
+            o.motor, o.from_m, o.to_m = "bending", self.world.motor_m.copy(), goal_m
 
             def finish_bend() -> None:
-                self.world.bend(target)
+                self.world.bend(goal_m)
 
             o.phases.append((pack_dt, finish_bend))
         # stall / reset / silent faults strike half-way through the operation
@@ -640,7 +638,7 @@ class PackSimulator:
             _, fn = o.phases.pop(0)
             try:
                 fn()
-            except Exception as exc:  # noqa: BLE001 - a simulator bug becomes a pack fault
+            except Exception as exc:
                 self.errors += 1
                 self.world.notes.append(f"internal error in {o.verb} {o.op}: {exc!r}")
                 self._op_fault("INTERNAL")
@@ -682,8 +680,12 @@ class PackSimulator:
         if o.motor == "rail":
             self.rail = None
             frac = 0.5
-            tgt = self.robot.actuation.rail.home_pulley - 1 if o.verb == "HOME" else int(o.fields["p"]) - 1
-            self._true_rail = int(round(self._true_rail + frac * (tgt - self._true_rail)))
+            tgt = (
+                self.robot.actuation.rail.home_pulley - 1
+                if o.verb == "HOME"
+                else int(o.fields["p"]) - 1
+            )
+            self._true_rail = round(self._true_rail + frac * (tgt - self._true_rail))
         elif o.motor == "winding" and o.joint is not None and o.verb == "WIND":
             if self._switch_closed is None:
                 self.locks[o.joint] = "?"
