@@ -25,6 +25,7 @@ as callbacks (``@pack.on_event``). ``serial`` is imported when a Pack is opened.
 from __future__ import annotations
 
 import secrets
+import select
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
@@ -184,6 +185,10 @@ class Pack:
         self._last_rx = time.monotonic()
         self._closed = False
         try:
+            self._fileno: int | None = int(self._ser.fileno())
+        except Exception:
+            self._fileno = None
+        try:
             self._ser.reset_input_buffer()  # replies and events meant for a previous host
         except Exception:
             pass
@@ -256,7 +261,17 @@ class Pack:
                 if len(self._buf) > 16 * P.MAX_FRAME:
                     del self._buf[: -P.MAX_FRAME]
             else:
-                time.sleep(min(0.001, max(0.0, deadline - now)))
+                self._await_bytes(min(0.05, max(0.0, deadline - now)))
+
+    def _await_bytes(self, timeout_s: float) -> None:
+        """Sleep until the port is readable or ``timeout_s`` passed (select on POSIX)."""
+        if self._fileno is not None:
+            try:
+                select.select([self._fileno], [], [], timeout_s)
+                return
+            except (OSError, ValueError):
+                self._fileno = None
+        time.sleep(min(timeout_s, 0.001))
 
     def request(self, verb: str, *args: str, **fields: Any) -> P.Frame:
         """Send a command and return its ACK. Retransmits on a missing or bad reply; raises

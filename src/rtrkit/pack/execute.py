@@ -438,8 +438,6 @@ def execute(
             res = pack.run(o.verb, o.op, **o.fields)
             wall = time.monotonic() - t0
             pack_time += res.pack_time_s
-            if res.learnt_by == "event":
-                overhead.append(wall - res.pack_time_s / pack.speed)
             st = pack.status() if o.verb in ("WIND", "BEND") or o.op == len(ops) else None
             journal.confirm(
                 o.op,
@@ -453,6 +451,9 @@ def execute(
                 state=_status_dict(st) if st is not None else None,
                 counters=counters(),
             )
+            if res.learnt_by == "event":
+                # the driver's own time: frames, acknowledgement, status, journal commit
+                overhead.append(time.monotonic() - t0 - res.pack_time_s / pack.speed)
         current = None
         st = pack.status()
         journal.end_session("completed", None, counters())

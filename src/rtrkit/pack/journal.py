@@ -13,9 +13,14 @@ Tables (docs/protocol.md, "Journal"):
 
 Frames are buffered in memory and written together with the confirmation of the
 operation they belong to, in **one transaction per operation**; a safe stop or the end of
-a session flushes the rest. ``synchronous=FULL``: a committed operation survives a crash
-of the driver (``kill -9``) and of the host. The file is the resume's memory
-(:mod:`rtrkit.pack.execute`), never its only source of truth: the pack is asked first.
+a session flushes the rest. WAL with ``synchronous=NORMAL``: a committed operation
+survives a crash of the driver (``kill -9``); a power loss of the *host* may lose the last
+few commits (never corrupt the file). That is enough because the journal is the resume's
+memory (:mod:`rtrkit.pack.execute`), never its only source of truth: the pack's
+non-volatile ``op_done`` is asked first, and a journal *behind* the pack is completed from
+it; only a journal *ahead* of the pack is refused, which a lost commit cannot cause.
+(``synchronous=FULL`` would add an fsync, about 7 ms on the development machine, to every
+operation: the benchmark's overhead budget.)
 """
 
 from __future__ import annotations
@@ -53,7 +58,7 @@ class Journal:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._db = sqlite3.connect(str(self.path), isolation_level=None, timeout=5.0)
             mode = self._db.execute("PRAGMA journal_mode=WAL").fetchone()[0]
-            self._db.execute("PRAGMA synchronous=FULL")
+            self._db.execute("PRAGMA synchronous=NORMAL")
             self._db.executescript(SCHEMA)
         except sqlite3.DatabaseError as exc:
             raise PackError(f"journal {self.path}: not a usable SQLite file ({exc})") from None

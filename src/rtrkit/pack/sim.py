@@ -39,6 +39,7 @@ import time
 import tty
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -183,6 +184,7 @@ class PackSimulator:
         self.bytes_dropped = 0
         self._true_rail = robot.actuation.rail.home_pulley - 1
         self.errors = 0
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="rtr-pack-world")
         self._fd: int | None = None
         self._slave: int | None = None
         self.device = ""
@@ -214,6 +216,7 @@ class PackSimulator:
         if self._thread is not None:
             self._thread.join(timeout=5)
             self._thread = None
+        self._pool.shutdown(wait=True)
         for fd in (self._fd, self._slave):
             if fd is not None:
                 try:
@@ -558,14 +561,11 @@ class PackSimulator:
                     o.phases.append((timeout_s, lambda: self._op_fault("TIMEOUT")))
                     pack_dt = timeout_s
                 else:
+                    ahead = self._ahead(lambda w: w.unlock(j) if action == "unlock" else w.lock(j))
 
                     def switch() -> None:
-                        if action == "unlock":
-                            self.world.unlock(j)
-                            self.locks[j] = "F"
-                        else:
-                            self.world.lock(j)
-                            self.locks[j] = "L"
+                        self.world = ahead.result()
+                        self.locks[j] = "F" if action == "unlock" else "L"
                         self._switch_closed = p
                         self._event("SWITCH", p=p + 1, joint=j + 1, travel_nm=P.m_to_nm(need))
 
@@ -596,8 +596,10 @@ class PackSimulator:
             pack_dt = max(dur, float(bend_time(rb, goal_m - self.world.motor_m)))
             o.motor, o.from_m, o.to_m = "bending", self.world.motor_m.copy(), goal_m
 
+            ahead = self._ahead(lambda w: w.bend(goal_m))
+
             def finish_bend() -> None:
-                self.world.bend(goal_m)
+                self.world = ahead.result()
 
             o.phases.append((pack_dt, finish_bend))
         # stall / reset / silent faults strike half-way through the operation
@@ -627,6 +629,19 @@ class PackSimulator:
         self.state = "busy"
         self._log(o, "start")
         return pack_dt
+
+    def _ahead(self, change: Callable[[World], object]) -> Future[World]:
+        """Work out an operation's effect on a copy of the world while the operation's time
+        runs (the statics kernel releases the GIL), so the solve never delays its DONE; the
+        copy replaces the world when the operation reaches that point, and is dropped if the
+        operation is interrupted first."""
+
+        def work() -> World:
+            w = self.world.copy()
+            change(w)
+            return w
+
+        return self._pool.submit(work)
 
     _true_rail = 0  # where the carriage physically is (0-based), even when the pack lost it
     _switch_closed: int | None = None

@@ -66,6 +66,18 @@ class World:
         self._step_before: RobotState | None = None
         self.notes: list[str] = []
 
+    def copy(self) -> World:
+        """An independent copy (arrays copied; the robot and the frozen twin shared)."""
+        w = World.__new__(World)
+        w.robot = self.robot
+        w.theta_rad = self.theta_rad.copy()
+        w.locked = self.locked.copy()
+        w.twin = self.twin
+        w.motor_m = self.motor_m.copy()
+        w._step_before = self._step_before
+        w.notes = list(self.notes)
+        return w
+
     # ---- operations -------------------------------------------------------------------------
 
     def unlock(self, j: int) -> None:
