@@ -1,8 +1,8 @@
 """kill -9 of the driver at seeded random moments, then ``rtr run --resume``.
 
 The simulated pack runs in its own process (``rtr pack serve``), the driver in another
-(tests/pack_driver_proc.py, the library's driver), so that ``kill -9`` kills the driver
-alone, as a crash would. After 20 kills a real ``rtr run PLAN --resume`` finishes the
+(forked from the test process, running the library's driver as ``rtr run`` does), so that
+``kill -9`` kills the driver alone, as a crash would. After 20 kills a real ``rtr run PLAN --resume`` finishes the
 plan; the pack's operation log must show every operation started once and completed once
 (nothing run twice, nothing skipped), and the pack's ground truth must match the plan's
 statics re-simulation. Both processes are stopped by pid in ``finally``.
@@ -11,6 +11,7 @@ statics re-simulation. Both processes are stopped by pid in ``finally``.
 from __future__ import annotations
 
 import json
+import multiprocessing
 import os
 import random
 import signal
@@ -18,13 +19,15 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 
 from pack_plans import op_counts, plan_start, resim_final_deg, write_plan
 from rtrkit.pack.driver import Pack
-from rtrkit.pack.execute import expand_program
+from rtrkit.pack.execute import execute, expand_program, load_run_input
+from rtrkit.pack.journal import Journal
 
 HERE = Path(__file__).resolve().parent
 KILLS = 20
@@ -50,6 +53,16 @@ def _stop(proc: subprocess.Popen[bytes] | None) -> None:
         proc.wait(timeout=10)
 
 
+def _drive(folder: Path, link: Path, journal_path: Path, go: Any) -> None:
+    """The driver process (forked from the test: no start-up cost): what ``rtr run`` does,
+    resuming when the journal holds a run, as an operator would after a crash."""
+    inp = load_run_input(folder)
+    with Journal(journal_path) as journal, Pack(str(link)) as pack:
+        resume = bool(journal.meta())
+        go.set()
+        execute(pack, inp, journal, resume=resume)
+
+
 def _starts(oplog: Path) -> int:
     if not oplog.exists():
         return 0
@@ -64,7 +77,8 @@ def test_kill_driver_at_random_moments_then_resume(tmp_path: Path) -> None:
     link, oplog, journal = tmp_path / "pack", tmp_path / "ops.jsonl", tmp_path / "j.sqlite"
     rtr = [sys.executable, "-c", "from rtrkit.cli import main; main()"]
     server: subprocess.Popen[bytes] | None = None
-    driver: subprocess.Popen[bytes] | None = None
+    ctx = multiprocessing.get_context("fork")
+    driver: Any = None
     rng = random.Random(SEED)
     try:
         server = subprocess.Popen(
@@ -94,21 +108,10 @@ def test_kill_driver_at_random_moments_then_resume(tmp_path: Path) -> None:
         progressed = 0
         last_done = 0
         for _ in range(KILLS):
-            driver = subprocess.Popen(
-                [
-                    sys.executable,
-                    str(HERE / "pack_driver_proc.py"),
-                    str(folder),
-                    str(link),
-                    str(journal),
-                ],
-                env=_env(),
-                stdout=subprocess.PIPE,
-                stderr=subprocess.PIPE,
-            )
-            assert driver.stdout is not None
-            line = driver.stdout.readline()
-            assert line.strip() == b"go", (line, driver.stderr.read() if driver.stderr else b"")
+            go = ctx.Event()
+            driver = ctx.Process(target=_drive, args=(folder, link, journal, go))
+            driver.start()
+            assert go.wait(30), "the driver did not start"
             if rng.random() < 0.75:
                 # mostly while operations run: wait for the pack to start one for this
                 # driver, then a random moment (mid-operation, between acknowledgement and
@@ -116,14 +119,15 @@ def test_kill_driver_at_random_moments_then_resume(tmp_path: Path) -> None:
                 started = _starts(oplog)
                 t_wait = time.monotonic() + 10
                 while _starts(oplog) == started and time.monotonic() < t_wait:
-                    if driver.poll() is not None:
+                    if not driver.is_alive():
                         break
                     time.sleep(0.005)
                 time.sleep(rng.uniform(0.0, 0.15))
             else:  # during the handshake and the reconciliation
                 time.sleep(rng.uniform(0.0, 0.1))
+            assert driver.pid is not None
             os.kill(driver.pid, signal.SIGKILL)
-            driver.wait(timeout=10)
+            driver.join(timeout=10)
             driver = None
             recs = [json.loads(x) for x in oplog.read_text().splitlines()] if oplog.exists() else []
             done_now = max((r["op"] for r in recs if r["event"] == "done"), default=0)
@@ -152,9 +156,9 @@ def test_kill_driver_at_random_moments_then_resume(tmp_path: Path) -> None:
             pk.hello(rb)
             truth = np.asarray(pk.sim_theta_deg())
     finally:
-        if driver is not None and driver.poll() is None:
+        if driver is not None and driver.is_alive() and driver.pid is not None:
             os.kill(driver.pid, signal.SIGKILL)
-            driver.wait(timeout=10)
+            driver.join(timeout=10)
         _stop(server)
     recs = [json.loads(x) for x in oplog.read_text().splitlines()]
     starts, dones = op_counts(recs)
