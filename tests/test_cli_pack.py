@@ -33,7 +33,8 @@ def test_bad_input_exits_2_naming_the_problem(
     plan_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     assert "no such device" in _error(capsys, ["run", str(plan_dir), "--port", "/dev/nope"])
-    assert "not both" in _error(capsys, ["run", str(plan_dir)])
+    assert "--port DEVICE (a pack) or --sim" in _error(capsys, ["run", str(plan_dir)])
+    assert "not both" in _error(capsys, ["run", str(plan_dir), "--sim", "--port", "/dev/null"])
     assert "unknown kind" in _error(capsys, ["run", str(plan_dir), "--sim", "--fault", "fire"])
     assert "out of range" in _error(
         capsys, ["run", str(plan_dir), "--sim", "--fault", "corrupt:rate=2"]

@@ -64,8 +64,10 @@ def open_pack(
     from rtrkit.pack.driver import Pack
     from rtrkit.pack.sim import FaultSpec, PackSimulator
 
-    if (port is None) == (not sim):
+    if port is not None and sim:
         raise CommandError("give --port DEVICE (a pack) or --sim (a simulated pack), not both")
+    if port is None and not sim:
+        raise CommandError("give --port DEVICE (a pack) or --sim (a simulated pack)")
     if faults and not sim:
         raise CommandError("--fault needs --sim (faults are injected into the simulated pack)")
     if port is not None:
@@ -169,8 +171,8 @@ def run_command(
 ) -> None:
     """Execute a plan on the actuation pack (or a simulated one), journaling every frame.
 
-    Exit status 0 when the plan is done, 1 on a safe stop (fault, lost link, Ctrl-C: the
-    bending motors hold, no joint is unlocked; the message says what to do), 2 on bad input.
+    Exit status: 0 the plan is done; 1 a safe stop (fault, lost link, Ctrl-C), with the
+    bending motors holding, no joint unlocked, and a message saying what to do; 2 bad input.
     """
     if not speed > 0:
         raise CommandError(f"--speed {speed}: must be > 0")
@@ -188,6 +190,12 @@ def run_command(
     )
     report_run(res, plan, as_json=as_json)
     if not res.completed:
+        if sim and not as_json:
+            typer.echo(
+                "  (the simulated pack ended with this command; to resume, run on a pack that "
+                "stays up: `rtr pack serve ROBOT --link PATH --start PLAN`, then --port PATH)",
+                err=True,
+            )
         raise typer.Exit(code=1)
 
 
@@ -286,7 +294,14 @@ def pack_status(
     if as_json:
         print_json(st.to_dict())
         return
-    rows = [(k, v) for k, v in st.to_dict().items()]
+    d = st.to_dict()
+    rows: list[tuple[str, Any]] = [
+        (k, "-" if v is None else v)
+        for k, v in d.items()
+        if k not in ("motor_positions_m", "locked", "free", "uncertain")
+    ]
+    rows += [(f"{k} (mm)", f"{v * 1e3:+.4f}") for k, v in d["motor_positions_m"].items()]
+    rows += [(k, ", ".join(map(str, d[k])) or "-") for k in ("locked", "free", "uncertain")]
     console.print(table("pack status", ["field", "value"], rows))
 
 

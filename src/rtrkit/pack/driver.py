@@ -454,7 +454,17 @@ class Pack:
 
     def _fault(self, code: str, op: int, fields: dict[str, str]) -> PackFault:
         what = P.FAULT_CODES.get(code, "fault")
-        extra = " ".join(f"{k}={v}" for k, v in fields.items() if k not in ("op", "code"))
+        parts = []
+        for k, v in fields.items():
+            if k in ("op", "code"):
+                continue
+            if k.endswith("_nm"):
+                parts.append(f"{k[:-3]} {int(v) * 1e-6:.3f} mm")
+            elif k == "p":
+                parts.append(f"pulley {v}")
+            else:
+                parts.append(f"{k} {v}")
+        extra = ", ".join(parts)
         return PackFault(
             f"the pack reports {code} during operation {op}: {what}"
             + (f" ({extra})" if extra else ""),
