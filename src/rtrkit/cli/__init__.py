@@ -14,7 +14,12 @@ import sys
 
 import typer
 
-from rtrkit.cli import core, export, pack, plan, statics, workspace  # noqa: F401  (register)
+# register the commands; the import order is the order of `rtr --help`
+# isort: off
+from rtrkit.cli import core, export, plan, statics, workspace, dexterity, sweep  # noqa: F401
+from rtrkit.cli import pack  # noqa: F401
+
+# isort: on
 from rtrkit.cli._app import app, reproduce_app
 from rtrkit.model.errors import RtrError
 
