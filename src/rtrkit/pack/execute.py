@@ -333,7 +333,7 @@ ADVICE = {
     "NOSESSION": "the pack restarted (power loss or reset); check its supply",
     "LINK": "check the cable and the pack's power; the pack finishes the operation it was "
     "doing and holds",
-    "INTERRUPT": "the run was interrupted (Ctrl-C)",
+    "INTERRUPT": "nothing to repair (the run was interrupted by Ctrl-C); resume when ready",
 }
 
 

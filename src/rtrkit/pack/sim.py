@@ -365,8 +365,9 @@ class PackSimulator:
         if seq in self.window:  # a retransmission: the same reply, nothing executed again
             self._write(self.window[seq])
             return
-        if seq != (self.last_seq + 1) % (P.MAX_SEQ + 1):
-            self._send(P.nak(seq, "SEQ", expected=(self.last_seq + 1) % (P.MAX_SEQ + 1)))
+        expected = self.last_seq % P.MAX_SEQ + 1  # 1..65535; 65535 is followed by 1
+        if seq != expected:
+            self._send(P.nak(seq, "SEQ", expected=expected))
             return
         try:
             reply = self._dispatch(frame)
