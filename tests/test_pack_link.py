@@ -103,3 +103,21 @@ def test_driver_sequence_wraps(link: tuple[PackSimulator, serial.Serial]) -> Non
             pk.poll()
         assert pk._seq == 3 and pk.retransmissions == 0
     assert json.dumps(sim.status_fields())  # still answering, plain values
+
+
+def test_events_reach_callbacks(link: tuple[PackSimulator, serial.Serial]) -> None:
+    sim, port = link
+    port.close()
+    rb = load_robot("planar-6")
+    seen: list[str] = []
+    with Pack(sim.device) as pk:
+        pk.on_event(lambda ev: seen.append(ev.verb))
+        pk.hello(rb)
+        pk.home()
+        pk.rail(2)
+        done = pk.wind(2, 0.004, 5.0)
+        pk.slack(2, 0.0015)
+        assert pk.status().locks == "FLLLLL"
+    if done.learnt_by == "event":  # (under heavy load the driver may have polled first)
+        assert done.fields.get("travel_nm") == "2000000"
+    assert seen.count("DONE") == 4 and seen.count("SWITCH") == 1
