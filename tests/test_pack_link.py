@@ -13,7 +13,7 @@ import serial
 from rtrkit.model.robot import load_robot
 from rtrkit.pack import protocol as P
 from rtrkit.pack.driver import Pack
-from rtrkit.pack.sim import PackSimulator
+from rtrkit.pack.sim import FaultSpec, PackSimulator
 
 
 @pytest.fixture
@@ -121,3 +121,26 @@ def test_events_reach_callbacks(link: tuple[PackSimulator, serial.Serial]) -> No
     if done.learnt_by == "event":  # (under heavy load the driver may have polled first)
         assert done.fields.get("travel_nm") == "2000000"
     assert seen.count("DONE") == 4 and seen.count("SWITCH") == 1
+
+
+def test_bench_operations_on_a_noisy_line() -> None:
+    """op 0 (bench) operations whose DONE is lost end by POLL once the pack is idle, and a
+    stale DONE of an earlier op 0 never ends a later one early."""
+    rb = load_robot("planar-6")
+    with (
+        PackSimulator(rb, speed=20, faults=[FaultSpec.parse("corrupt:rate=0.02:seed=7")]) as sim,
+        Pack(sim.device, ack_timeout_s=0.05) as pk,
+    ):
+        pk.hello(rb)
+        pk.home()
+        for p in (2, 4, 3):  # J1-unlock, J2-unlock, J2-lock (paired layout)
+            pk.rail(p)
+            pk.wind(p, 0.004, 5.0)
+            pk.slack(p, 0.0015)
+        locks = pk.status().locks
+        assert pk.bad_frames > 0  # the line was noisy
+    assert locks == "FLLLLL"
+    assert [r["verb"] for r in sim.op_log if r["event"] == "done"] == [
+        "HOME",
+        *["RAIL", "WIND", "SLACK"] * 3,
+    ]

@@ -401,6 +401,11 @@ class Pack:
         """Send operation ``verb`` with id ``op``; returns (announced pack time s, whether the
         pack had already completed it)."""
         f = self.request(verb, op=op, **fields)
+        # events read before this ACK belong to earlier operations (a pack reports an
+        # operation's end only after acknowledging it): drop any with the same id (op 0)
+        self._events = deque(
+            (e for e in self._events if e.get("op") != str(op)), maxlen=self._events.maxlen
+        )
         if f.get("already") == "1":
             return 0.0, True
         dur = f.get("dur_us")
@@ -438,7 +443,9 @@ class Pack:
             now = time.monotonic()
             if now >= soft:
                 state, done, _, fault = self.poll()
-                if done >= op:
+                # a job operation is done when the pack's record reaches it; a bench
+                # operation (op 0) has no record: when the pack is idle again
+                if (op > 0 and done >= op) or (op == 0 and state == "idle"):
                     return OpResult(op, verb, pack_time_s, time.monotonic() - t0, "poll", {})
                 if state in ("fault", "estop"):
                     raise self._fault(fault, op, {})
