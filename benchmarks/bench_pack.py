@@ -7,7 +7,7 @@ process. Side by side in the same run:
 
 * **overhead per operation**: for every operation whose end came by its DONE event, the
   wall time from sending it to its journal commit (frame, send, acknowledgement, DONE,
-  the STATUS read after a winding or bend, the commit) minus the pack's own time for it
+  the commit) minus the pack's own time for it
   (what the simulator plays, in real time at speed 1). Reported as the ratio of the total
   overhead to the total pack time (target < 1 %), and per operation (median, max).
 * **wall time of the plan** against ``program.json``'s predicted ``total_time_s``

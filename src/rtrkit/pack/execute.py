@@ -337,10 +337,6 @@ ADVICE = {
 }
 
 
-def _status_dict(st: PackStatus) -> dict[str, Any]:
-    return st.to_dict()
-
-
 def execute(
     pack: Pack,
     inp: RunInput,
@@ -438,7 +434,7 @@ def execute(
             res = pack.run(o.verb, o.op, **o.fields)
             wall = time.monotonic() - t0
             pack_time += res.pack_time_s
-            st = pack.status() if o.verb in ("WIND", "BEND") or o.op == len(ops) else None
+            state = _state_after(pack, o.op, res.fields)
             journal.confirm(
                 o.op,
                 o.verb,
@@ -448,7 +444,7 @@ def execute(
                 by=res.learnt_by,
                 pack_time_s=res.pack_time_s,
                 wall_time_s=wall,
-                state=_status_dict(st) if st is not None else None,
+                state=state,
                 counters=counters(),
             )
             if res.learnt_by == "event":
@@ -471,6 +467,21 @@ def execute(
         return _safe_stop(
             exc, pack, inp, ops, journal, current, pack_time, t_wall0, notes, overhead, counters
         )
+
+
+def _state_after(pack: Pack, op: int, done: dict[str, str]) -> dict[str, Any]:
+    """The pack state after operation ``op``, for the journal: from its DONE event (which
+    carries rail, locks and motor positions), or from STATUS when the event was missed."""
+    if "locks" in done and "rail" in done:
+        rail = int(done["rail"])
+        return {
+            "source": "DONE",
+            "op_done": op,
+            "rail": rail if rail > 0 else None,
+            "locks": done["locks"],
+            "motor_positions_m": {k: int(done[f"{k}_nm"]) * 1e-9 for k in TENDONS},
+        }
+    return {"source": "STATUS", **pack.status().to_dict()}
 
 
 def _start_displacements(inp: RunInput) -> Any:

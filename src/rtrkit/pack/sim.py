@@ -672,12 +672,19 @@ class PackSimulator:
             self.op_run = 0
         self.completed += 1
         self._log(o, "done")
+        m = self.world.motor_m
         self._event(
             "DONE",
             op=o.op,
             of=o.verb,
             dur_us=P.s_to_us(o.pack_time_s),
             **o.done_fields,
+            rail=0 if self.rail is None else self.rail + 1,
+            locks="".join(self.locks),
+            t1_nm=P.m_to_nm(m[0]),
+            t2_nm=P.m_to_nm(m[1]),
+            t3_nm=P.m_to_nm(m[2]),
+            t4_nm=P.m_to_nm(m[3]),
         )
 
     def _op_fault(self, code: str, **fields: object) -> None:
