@@ -130,3 +130,25 @@ def test_ctrl_c_makes_a_safe_stop(plan_dir: Path, tmp_path: Path) -> None:
         assert sim.state == "estop"
     assert not res.completed and res.fault is not None and res.fault["code"] == "INTERRUPT"
     assert res.ops_done == 5 and res.fault["op"] == 6
+
+
+def test_resume_refuses_motors_moved_outside_the_job(
+    plan_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    rb, start, _ = plan_start(plan_dir)
+    journal = tmp_path / "j.sqlite"
+    from rtrkit.pack.sim import FaultSpec
+
+    with PackSimulator(
+        rb, start_state=start, speed=50, faults=[FaultSpec.parse("stall:motor=rail:after=6")]
+    ) as sim:
+        args = ["run", str(plan_dir), "--port", sim.device, "--journal", str(journal)]
+        assert cli(args) == 1
+        capsys.readouterr()
+        with Pack(sim.device) as pk:  # someone moves a motor on the bench
+            pk.hello(rb)
+            pk.clear()
+            st = pk.status()
+            pk.bend([st.motor_m[0], st.motor_m[1] + 1e-3, *st.motor_m[2:]], 0.5)
+        err = _error(capsys, [*args, "--resume"])
+        assert "bending motors moved since operation" in err and "t2" in err

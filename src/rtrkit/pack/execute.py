@@ -19,8 +19,9 @@ Resume (``resume=True``) never trusts the journal alone: it asks the pack (HELLO
 waits for an operation still running, takes the pack's ``op_done`` as the truth (journal
 rows it lacks are added as ``confirmed_by = status``; a journal ahead of the pack is
 refused), clears a fault, re-homes the rail only if the pack lost it, brings the carriage
-back to where the next operation needs it, and checks the lock states against the plan
-before continuing with operation ``op_done + 1``. A joint whose state is uncertain (``?``)
+back to where the next operation needs it, checks the lock states against the plan and the
+bending motors against the journal's last recorded positions (unless the next operation is
+a bend, which sets them absolutely) before continuing with operation ``op_done + 1``. A joint whose state is uncertain (``?``)
 is accepted only when the next operation is the winding that settles it.
 """
 
@@ -524,6 +525,21 @@ def _reconcile(
             )
             notes.append(
                 f"operation {k} ({o.label}) completed before the restart; the pack says so"
+            )
+    nxt_op = ops[st.op_done] if st.op_done < len(ops) else None
+    last = confirmed.get(st.op_done) or {}
+    was = (last.get("state") or {}).get("motor_positions_m")
+    if was and nxt_op is not None and nxt_op.verb != "BEND":
+        now = dict(zip(TENDONS, st.motor_m, strict=True))
+        moved = {k: (was[k], now[k]) for k in TENDONS if abs(was[k] - now[k]) > POSITION_TOL_M}
+        if moved:
+            raise PackError(
+                f"--resume: the bending motors moved since operation {st.op_done} ("
+                + ", ".join(
+                    f"{k} {a * 1e3:+.4f} -> {b * 1e3:+.4f} mm" for k, (a, b) in moved.items()
+                )
+                + "), outside this job: bring them back (rtr pack bend ... --absolute) or "
+                "check the robot by hand"
             )
     if st.state in ("fault", "estop"):
         notes.append(f"cleared the pack's {st.state} ({st.fault} in operation {st.fault_op})")
