@@ -1,0 +1,449 @@
+"""The move generator: which steps the planner may take from a posture, what they cost, and
+which final configurations meet a tip goal.
+
+**Actions** (:class:`MoveGenerator`): an unlock set (:func:`unlock_sets`: contiguous
+ranges per group and their pairs, every contiguous range, or every subset; see
+``PlannerSpec.unlock_sets``) and one commanded common angle per group it contains, taken
+from the lattice ``k · angle_step_deg`` inside the joint limits (:func:`angle_values`) plus
+the angles of the start and goal configurations where those are common on the set. Every
+(set, angles) pair of a node is expanded at once, as arrays: the snapped posture of each
+set (the free equilibrium under the node's held tensions, :func:`~rtrkit.planning.certify.snap_angles`),
+the posture after the step, and its cost on the actuation pack model
+(:mod:`rtrkit.pack.program`): one operation per unlock and lock, the carriage's rail
+sweeps in the faster direction, and the synchronised bend from the snapped tendon
+displacements to the commanded ones (exact per-joint length differences).
+
+**Tip goals** (:func:`goal_configurations`): the start posture with one to three
+contiguous blocks of joints set to common group angles, solved for the tip pose by
+batched Levenberg–Marquardt, kept when inside the limits and clear of obstacles, ranked by
+how few joints change.
+
+The search that orders these moves is :mod:`rtrkit.planning.search`.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rtrkit.model.errors import CommandError, JointLimitError, PlanningError
+from rtrkit.model.kinematics import tip_pose_batch
+from rtrkit.model.robot import Robot
+from rtrkit.model.state import RobotState
+from rtrkit.model.tendons import displacements, joint_tendon_lengths
+from rtrkit.pack.program import bend_time, operation_time, pulley_index, rail_time
+from rtrkit.planning.certify import snap_angles
+from rtrkit.planning.plan import GROUP_NAMES
+from rtrkit.planning.scenario import Scenario, TipGoal
+
+FloatArray = NDArray[np.float64]
+STOP_INSET_RAD = math.radians(0.1)
+__all__ = [
+    "STOP_INSET_RAD",
+    "Actions",
+    "MoveGenerator",
+    "angle_values",
+    "goal_configurations",
+    "unlock_sets",
+]
+
+
+# ---- unlock sets and the angle lattice --------------------------------------------------
+
+
+def _ranges(idx: Sequence[int]) -> list[tuple[int, ...]]:
+    idx = list(idx)
+    return [tuple(idx[i:j]) for i in range(len(idx)) for j in range(i + 1, len(idx) + 1)]
+
+
+def unlock_sets(robot: Robot, mode: str) -> list[tuple[int, ...]]:
+    """Candidate unlock sets (0-based joints)."""
+    n = robot.n_joints
+    if mode == "contiguous":
+        return _ranges(range(n))
+    if mode == "all":
+        if n > 12:
+            raise CommandError(
+                f"unlock_sets 'all' on {n} joints is too many subsets; use group-ranges"
+            )
+        return [tuple(c) for k in range(1, n + 1) for c in itertools.combinations(range(n), k)]
+    gx = _ranges([int(i) for i in robot.groups[0]])
+    gy = _ranges([int(i) for i in robot.groups[1]])
+    out = [*gx, *gy]
+    out += [tuple(sorted(a + b)) for a in gx for b in gy]
+    return out
+
+
+def angle_values(
+    robot: Robot, step_rad: float, extra: Sequence[FloatArray]
+) -> dict[int, FloatArray]:
+    """Commanded angle values per group: the lattice k·step within the limits, plus the
+    angles of the given configurations (start, goals) for that group's joints."""
+    out: dict[int, FloatArray] = {}
+    for g in (0, 1):
+        idx = robot.groups[g]
+        if idx.size == 0:
+            continue
+        lim = float(np.min(robot.limit_rad[idx]))
+        k = int(np.floor(lim / step_rad + 1e-9))
+        vals = list(np.arange(-k, k + 1) * step_rad)
+        # Values at a stop are moved STOP_INSET inside it: the ideal model's equilibrium
+        # search (ideal.free_angle_under_tension) reports an equilibrium exactly at the stop
+        # as beyond it, so a joint held there could not be unlocked again.
+        vals = [float(np.sign(v) * min(abs(v), lim - STOP_INSET_RAD)) for v in vals]
+        for conf in extra:
+            vals += [float(v) for v in np.asarray(conf)[idx]]
+        arr = np.unique(np.round(np.asarray(vals), 12))
+        out[g] = arr[np.abs(arr) <= lim + 1e-12]
+    return out
+
+
+# ---- tip goals: choosing the final configuration ------------------------------------------
+
+
+def _tip_residual(robot: Robot, goal: TipGoal, theta: FloatArray) -> FloatArray:
+    pos, rot = tip_pose_batch(robot, theta)
+    scale = robot.total_length_m
+    r = [(pos - goal.position_m) / scale]
+    if goal.direction is not None:
+        r.append(rot[..., :, 2] - goal.direction)
+    res = np.concatenate(r, axis=-1)
+    if robot.is_planar:
+        keep = [1, 2] + ([4, 5] if goal.direction is not None else [])
+        res = res[..., keep]
+    return res
+
+
+def goal_configurations(
+    scenario: Scenario, *, max_blocks: int | None = None, iterations: int = 40
+) -> list[FloatArray]:
+    """Collision-free configurations meeting a tip goal, ranked by how few joints change.
+
+    Candidates: the start posture with 1..3 contiguous joint blocks set to common angles per
+    group (block unknowns: one angle per group present); all candidates are solved at once
+    by damped Gauss–Newton (Levenberg–Marquardt) with numeric Jacobians, projected onto the
+    joint limits.
+    """
+    robot = scenario.robot
+    goal = scenario.goal
+    assert isinstance(goal, TipGoal)
+    n = robot.n_joints
+    base = scenario.start.theta_rad.copy()
+    n_eq = (2 if robot.is_planar else 3) + (
+        (1 if robot.is_planar else 2) if goal.direction is not None else 0
+    )
+    cols: list[FloatArray] = []  # per candidate: (n, m) selection matrices
+    for nb in range(1, (max_blocks or 3) + 1):
+        for cuts in itertools.combinations(range(n + 1), nb + 1):
+            blocks = [list(range(cuts[i], cuts[i + 1])) for i in range(nb)]
+            sel = []
+            for blk in blocks:
+                for g in (0, 1):
+                    js = [j for j in blk if robot.axis_index[j] == g]
+                    if js:
+                        v = np.zeros(n)
+                        v[js] = 1.0
+                        sel.append(v)
+            if len(sel) < n_eq and nb < (max_blocks or 3):
+                continue
+            cols.append(np.stack(sel, axis=1))
+    if not cols:
+        return []
+    m_max = max(c.shape[1] for c in cols)
+    starts = [0.0, math.radians(20.0), math.radians(-20.0)]
+    sel_all = []
+    p0 = []
+    for c in cols:
+        pad = np.zeros((n, m_max))
+        pad[:, : c.shape[1]] = c
+        for s in starts:
+            sel_all.append(pad)
+            # start from the blocks' current mean angle plus an offset
+            p0.append(np.full(m_max, s) * (np.arange(m_max) < c.shape[1]))
+    sel_arr = np.stack(sel_all)  # (B, n, m)
+    p = np.stack(p0)  # (B, m)
+    active: NDArray[np.bool_] = np.asarray(sel_arr.any(axis=1))  # (B, m)
+    keep_mask = ~sel_arr.any(axis=2)  # joints not in any block keep the start angle
+    lim = robot.limit_rad
+
+    def theta_of(pp: FloatArray) -> FloatArray:
+        return np.where(keep_mask, base, np.einsum("bnm,bm->bn", sel_arr, pp))
+
+    lam = np.full(p.shape[0], 1e-3)
+    eps = 1e-6
+    r = _tip_residual(robot, goal, theta_of(p))
+    cost = (r * r).sum(axis=1)
+    for _ in range(iterations):
+        jac = np.zeros((*r.shape, m_max))
+        for i in range(m_max):
+            dp = np.zeros(m_max)
+            dp[i] = eps
+            jac[..., i] = (_tip_residual(robot, goal, theta_of(p + dp)) - r) / eps
+        jac *= np.asarray(active)[:, None, :]
+        jtj = np.einsum("bei,bej->bij", jac, jac)
+        jtr = np.einsum("bei,be->bi", jac, r)
+        eye = np.eye(m_max)[None]
+        a = (
+            jtj
+            + lam[:, None, None] * (eye * (np.einsum("bii->bi", jtj)[:, :, None] + 1e-9))
+            + (~active)[:, :, None] * eye
+            + 1e-9 * eye
+        )
+        dp_all = -np.linalg.solve(a, jtr[..., None])[..., 0] * active
+        pn = p + dp_all
+        th = theta_of(pn)
+        th = np.clip(th, -lim, lim)  # projection for the iteration only; final check below
+        # recover block parameters from the clipped posture (mean over each block column)
+        cnt = sel_arr.sum(axis=1)
+        pn = np.where(active, np.einsum("bnm,bn->bm", sel_arr, th) / np.where(cnt > 0, cnt, 1), 0.0)
+        rn = _tip_residual(robot, goal, theta_of(pn))
+        cn = (rn * rn).sum(axis=1)
+        better = cn < cost
+        p = np.where(better[:, None], pn, p)
+        r = np.where(better[:, None], rn, r)
+        cost = np.where(better, cn, cost)
+        lam = np.where(better, lam * 0.3, lam * 10.0)
+    theta = theta_of(p)
+    pos, rot = tip_pose_batch(robot, theta)
+    pe, de = goal.errors(pos, rot[..., :, 2])
+    ok = (pe <= 0.5 * goal.position_tolerance_m) & (de <= 0.5 * goal.heading_tolerance_rad)
+    ok &= np.all(np.abs(theta) <= lim + 1e-12, axis=1)
+    if not ok.any():
+        return []
+    cand = theta[ok]
+    clear = scenario.model.min_clearance(cand) > 0.5 * scenario.planner.sample_spacing
+    cand = cand[clear]
+    if cand.shape[0] == 0:
+        return []
+    changed = np.abs(cand - base) > 1e-9
+    score = changed.sum(axis=1) * 1000.0 + np.abs(cand - base).sum(axis=1)
+    order = np.argsort(score)
+    out: list[FloatArray] = []
+    for i in order:
+        c = cand[i]
+        if any(np.max(np.abs(c - o)) < math.radians(1.0) for o in out):
+            continue
+        out.append(c)
+        if len(out) >= scenario.planner.goal_candidates:
+            break
+    return out
+
+
+# ---- the search ---------------------------------------------------------------------------
+
+
+# ---- the actions of one node ----------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Actions:
+    """Every action of one node as arrays: ``C`` actions (a set and its commanded angles)
+    over ``S`` unlock sets, on a robot of ``n`` joints."""
+
+    sets: list[tuple[int, ...]]
+    """(S) joints free during each set's step (at the root: with the start's free joints)."""
+    new_unlock: list[tuple[int, ...]]
+    """(S) joints each set unlocks (the set less the joints already free)."""
+    set_idx: NDArray[np.int64]
+    """(C,) the set of each action."""
+    masks: NDArray[np.bool_]
+    """(C, n) joints each action moves."""
+    assigns: FloatArray
+    """(C, n) commanded angles, rad (on the action's joints)."""
+    angles: list[dict[int, float]]
+    """(C) commanded common angle per group, rad."""
+    theta_after: FloatArray
+    """(C, n) posture after each action, rad."""
+    changed: NDArray[np.bool_]
+    """(C,) whether the action changes the posture."""
+    g_s: FloatArray
+    """(C,) execution time from the start to the end of the action, s."""
+    snapped: FloatArray
+    """(S, n) posture after each set's snap, rad."""
+    snap_clear: NDArray[np.bool_]
+    """(S,) whether the snapped posture is clear of obstacles."""
+    rail_end: NDArray[np.int64]
+    """(S,) the carriage's pulley at the end of each set's step."""
+
+
+class MoveGenerator:
+    """The actions of the planner's nodes (``PlannerSpec``: unlock sets, groups, lattice),
+    their postures and their execution time; caches per tension vector, per set list and
+    per carriage position."""
+
+    def __init__(self, scenario: Scenario, goals: list[FloatArray]):
+        self.robot = rb = scenario.robot
+        self.model = scenario.model
+        spec = scenario.planner
+        self.op_t = operation_time(rb)
+        allowed = {GROUP_NAMES.index(g) for g in spec.groups}
+        self.sets = [
+            u
+            for u in unlock_sets(rb, spec.unlock_sets)
+            if all(int(rb.axis_index[j]) in allowed for j in u)
+        ]
+        if not self.sets:
+            raise PlanningError(
+                f"planner.groups {spec.groups} leaves no joint of {rb.name} to unlock"
+            )
+        self.extra_confs = [scenario.start.theta_rad, *goals]
+        self.values = angle_values(rb, math.radians(spec.angle_step_deg), [])
+        self.start_free = tuple(int(j) for j in np.flatnonzero(scenario.start.free))
+        self._snap_cache: dict[bytes, dict[int, float] | None] = {}
+        self._templates: dict[tuple[tuple[int, ...], ...], tuple[Any, ...]] = {}
+        self._rail_cache: dict[
+            tuple[int, tuple[tuple[int, ...], ...]], tuple[FloatArray, NDArray[np.int64]]
+        ] = {}
+
+    def snaps(self, theta: FloatArray, tension: FloatArray) -> dict[int, float] | None:
+        """Snap angle per group under the held tensions (None: beyond a joint stop)."""
+        rb = self.robot
+        tkey = np.round(tension, 12).tobytes()
+        if tkey not in self._snap_cache:
+            try:
+                st = RobotState(theta, np.ones(rb.n_joints, dtype=bool), tension)
+                self._snap_cache[tkey] = snap_angles(rb, st)
+            except JointLimitError:
+                self._snap_cache[tkey] = None
+        return self._snap_cache[tkey]
+
+    def expand(
+        self, theta: FloatArray, tension: FloatArray, g_s: float, carriage: int, *, root: bool
+    ) -> Actions | None:
+        """Every action from the posture ``theta`` (n,) holding ``tension`` (4,), reached
+        at time ``g_s`` with the carriage at ``carriage``; None when a snap passes a stop.
+        At the ``root`` the start's free joints are part of every set."""
+        rb = self.robot
+        snaps = self.snaps(theta, tension)
+        if snaps is None:
+            return None
+        free0 = self.start_free if root else ()
+        if free0:
+            sets = [tuple(sorted(set(s) | set(free0))) for s in self.sets]
+            sets = list(dict.fromkeys([tuple(free0), *sets]))
+        else:
+            sets = self.sets
+        new_unlock = [tuple(j for j in s if j not in free0) for s in sets]
+        masks, assigns, set_idx, angs, lengths_a, set_masks = self.template(sets)
+        snap_vec = np.array([snaps.get(int(g), 0.0) for g in rb.axis_index])
+        snapped_sets = np.where(set_masks, snap_vec[None, :], theta[None, :])
+        q = np.where(masks, assigns, theta[None, :])
+        changed = np.any(np.abs(q - theta[None, :]) > 1e-12, axis=1)
+        # displacements by per-joint length differences (exact; lengths are per joint)
+        lt = joint_tendon_lengths(theta, rb.axis_index, rb.d1, rb.d3, rb.r)  # (n, 4)
+        d_theta = displacements(rb, theta)
+        d_q = (
+            d_theta
+            - np.einsum("cn,cnk->ck", masks.astype(float), lengths_a)
+            + masks.astype(float) @ lt
+        )
+        d_snap = displacements(rb, snapped_sets)
+        bend = bend_time(rb, d_q - d_snap[set_idx])
+        rail_t, rail_end = self.rail(carriage, sets, new_unlock)
+        ops = np.array(
+            [self.op_t * (len(u) + len(s)) for u, s in zip(new_unlock, sets, strict=True)]
+        )
+        g_new = g_s + ops[set_idx] + rail_t[set_idx] + bend
+        # Actions whose snapped posture already collides are dropped (one batch per node).
+        snap_ok = self.model.min_clearance(snapped_sets) > 0.0
+        return Actions(
+            sets,
+            new_unlock,
+            set_idx,
+            masks,
+            assigns,
+            angs,
+            q,
+            changed,
+            g_new,
+            snapped_sets,
+            snap_ok,
+            rail_end,
+        )
+
+    def template(self, sets: list[tuple[int, ...]]) -> tuple[Any, ...]:
+        """Every (set, commanded angles) action: the lattice values of each group present,
+        plus, per reference configuration (start, goals), its angles when that
+        configuration has one common angle on the set's joints of each group (so a step can
+        return a block to its start angle or put it at its goal angle)."""
+        key = tuple(sets)
+        if key in self._templates:
+            return self._templates[key]
+        rb = self.robot
+        n = rb.n_joints
+        masks, assigns, set_idx, angs = [], [], [], []
+        for si, s in enumerate(sets):
+            groups = sorted({int(rb.axis_index[j]) for j in s})
+            mask = np.zeros(n, dtype=bool)
+            mask[list(s)] = True
+            lim = float(np.min(rb.limit_rad[list(s)]))
+            value_lists = [self.values[g][np.abs(self.values[g]) <= lim + 1e-12] for g in groups]
+            combos = set(itertools.product(*[np.round(v, 12).tolist() for v in value_lists]))
+            for conf in self.extra_confs:
+                vals = []
+                for g in groups:
+                    js = [j for j in s if rb.axis_index[j] == g]
+                    v = conf[js]
+                    if np.ptp(v) > 1e-12 or abs(v[0]) > lim + 1e-12:
+                        break
+                    vals.append(round(float(v[0]), 12))
+                else:
+                    combos.add(tuple(vals))
+            for combo in sorted(combos):
+                a = np.zeros(n)
+                ad = {}
+                for g, v in zip(groups, combo, strict=True):
+                    a[rb.axis_index == g] = v
+                    ad[g] = float(v)
+                masks.append(mask)
+                assigns.append(a)
+                set_idx.append(si)
+                angs.append(ad)
+        assigns_arr = np.array(assigns)
+        lengths_a = joint_tendon_lengths(
+            assigns_arr, rb.axis_index, rb.d1, rb.d3, rb.r
+        )  # (C, n, 4)
+        set_masks = np.zeros((len(sets), n), dtype=bool)
+        for i, s in enumerate(sets):
+            set_masks[i, list(s)] = True
+        t = (np.array(masks), assigns_arr, np.array(set_idx), angs, lengths_a, set_masks)
+        self._templates[key] = t
+        return t
+
+    def rail(
+        self, carriage: int, sets: list[tuple[int, ...]], new_unlock: list[tuple[int, ...]]
+    ) -> tuple[FloatArray, NDArray[np.int64]]:
+        key = (carriage, tuple(new_unlock))
+        if key in self._rail_cache:
+            return self._rail_cache[key]
+        rb = self.robot
+        times = np.zeros(len(sets))
+        ends = np.zeros(len(sets), dtype=np.int64)
+        for i, (s, u) in enumerate(zip(sets, new_unlock, strict=True)):
+            pos = carriage
+            t = 0.0
+            for pts in (
+                sorted(pulley_index(rb, j, "unlock") for j in u),
+                sorted(pulley_index(rb, j, "lock") for j in s),
+            ):
+                if not pts:
+                    continue
+                best = None
+                for seq in (pts, pts[::-1]):
+                    path = [pos, *seq]
+                    tt = float(rail_time(rb, path[:-1], path[1:]).sum())
+                    if best is None or tt < best[0]:
+                        best = (tt, seq[-1])
+                assert best is not None
+                t += best[0]
+                pos = best[1]
+            times[i] = t
+            ends[i] = pos
+        self._rail_cache[key] = (times, ends)
+        return times, ends

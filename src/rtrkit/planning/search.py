@@ -1,0 +1,352 @@
+"""The search: weighted A* over the states reached by ideal time-phased steps.
+
+A node is a posture reached by a sequence of steps (its held tensions are computed when the
+node is taken from the queue). Its successors are the actions of
+:class:`~rtrkit.planning.moves.MoveGenerator`, all computed at once (vectorised) and queued
+in slices of ``f = g + w·h`` (partial expansion: the node re-enters the queue with the f of
+its next slice). Cost ``g``: execution time on the actuation pack model; ties broken by step
+count. Heuristic ``h`` (:meth:`_Search.heuristic`, admissible): every joint not at a goal
+angle needs one unlock and one lock operation, and the carriage must sweep over the span of
+those joints' pulleys. Postures are merged by a 64-bit hash on a 1e-7 rad grid (states that
+differ only in held tensions: the cheaper arrival wins; up to three alternates are kept in
+case the cheapest edge fails its check). Edges are checked lazily, when their end state is
+popped (:meth:`_Search._validate`: holding tensions, then
+:func:`~rtrkit.planning.certify.certify_step`). The planner
+(:func:`rtrkit.planning.planner.plan`) runs it with weight ``PlannerSpec.weight`` and then
+in refinement passes of lower weight, pruned by the incumbent's cost (``upper_bound``).
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rtrkit.model import ideal
+from rtrkit.model.errors import RtrError
+from rtrkit.model.kinematics import tip_pose_batch
+from rtrkit.pack.program import home_position, pulley_index, rail_time
+from rtrkit.planning.certify import certify_step
+from rtrkit.planning.moves import MoveGenerator
+from rtrkit.planning.scenario import ConfigGoal, Scenario, TipGoal
+
+FloatArray = NDArray[np.float64]
+KEY_RESOLUTION_RAD = 1e-7
+__all__ = ["KEY_RESOLUTION_RAD"]
+
+
+@dataclass
+class _Node:
+    theta: FloatArray
+    tension: FloatArray | None  # known once the node is popped
+    carriage: int
+    g: float
+    steps: int
+    parent: int
+    moving: tuple[int, ...]  # joints unlocked-or-free and locked in the step reaching it
+    unlock: tuple[int, ...]
+    angles: dict[int, float]
+    snapped: FloatArray | None  # posture after the snap of the step reaching it
+    upto: float = -math.inf  # successors with f <= upto are queued
+
+
+class _Search:
+    """Weighted A* over the states reached by ideal steps (see the module docstring)."""
+
+    def __init__(self, scenario: Scenario, goals: list[FloatArray]):
+        self.sc = scenario
+        self.robot = rb = scenario.robot
+        self.model = scenario.model
+        self.spec = scenario.planner
+        self.goals = goals
+        self.moves = MoveGenerator(scenario, goals)
+        self.op_t = self.moves.op_t
+        self.goal_arr = np.stack(goals) if goals else np.zeros((0, rb.n_joints))
+        self.tol = (
+            scenario.goal.tolerance_rad
+            if isinstance(scenario.goal, ConfigGoal)
+            else math.radians(0.01)
+        )
+        self.home = home_position(rb)
+        lp = np.array([pulley_index(rb, j, "lock") for j in range(rb.n_joints)])
+        up = np.array([pulley_index(rb, j, "unlock") for j in range(rb.n_joints)])
+        self.pulley_lo = np.minimum(lp, up).astype(float)
+        self.pulley_hi = np.maximum(lp, up).astype(float)
+        self.weight = float(self.spec.weight)
+        self.upper_bound = math.inf  # prune successors with g + h >= this (refinement passes)
+        self.time_limit_s = float(self.spec.time_limit_s)
+        rng = np.random.default_rng(12345)
+        self._hash = rng.integers(1, 2**62, size=rb.n_joints, dtype=np.int64) | 1
+
+    def hash_keys(self, theta: FloatArray) -> NDArray[np.int64]:
+        """64-bit keys of postures (..., n) on a 1e-7 rad grid (a random linear hash; a
+        collision between distinct postures has probability ~ states² / 2^64)."""
+        ints = np.round(np.asarray(theta) / KEY_RESOLUTION_RAD).astype(np.int64)
+        with np.errstate(over="ignore"):
+            return np.asarray((ints * self._hash).sum(axis=-1))
+
+    def heuristic(self, theta: FloatArray, carriage: NDArray[np.int64] | None = None) -> FloatArray:
+        """(C,) admissible lower bound on the remaining time: every joint not yet at a goal
+        angle needs one unlock and one lock operation, and the carriage must at least sweep
+        from its position over the span of those joints' pulleys (a move of the summed
+        distance is never slower than the pieces: the trapezoid time is subadditive)."""
+        c_n = theta.shape[0]
+        if self.goal_arr.shape[0] == 0:
+            return np.zeros(c_n)
+        mism = np.abs(theta[:, None, :] - self.goal_arr[None, :, :]) > self.tol  # (C, G, n)
+        ops = 2.0 * self.op_t * mism.sum(axis=2)
+        lo = np.where(mism, self.pulley_lo[None, None, :], np.inf).min(axis=2)
+        hi = np.where(mism, self.pulley_hi[None, None, :], -np.inf).max(axis=2)
+        any_m = mism.any(axis=2)
+        lo = np.where(any_m, lo, 0.0)
+        hi = np.where(any_m, hi, 0.0)
+        if carriage is None:
+            carriage = np.full(c_n, self.home)
+        cpos = np.asarray(carriage, dtype=float)[:, None]
+        travel = np.where(any_m, (hi - lo) + np.minimum(np.abs(cpos - lo), np.abs(cpos - hi)), 0.0)
+        rail = rail_time(self.robot, 0.0, np.where(any_m, travel, 0.0))
+        return np.asarray((ops + rail).min(axis=1))
+
+    def is_goal(self, theta: FloatArray) -> bool:
+        if self.goal_arr.shape[0] and np.any(
+            np.all(np.abs(self.goal_arr - theta) <= self.tol + 1e-12, axis=1)
+        ):
+            return True
+        goal = self.sc.goal
+        if isinstance(goal, TipGoal):
+            pos, rot = tip_pose_batch(self.robot, theta)
+            return bool(goal.satisfied(pos, rot[:, 2]))
+        return False
+
+    def run(self) -> tuple[list[_Node] | None, int, str]:
+        """Weighted A* with partial expansion: a node's successors are computed at once
+        (vectorised) but queued in slices of f (``delta``); the node re-enters the queue
+        with the f of its next slice. Returns (path of nodes or None, expansions, reason)."""
+        sc = self.sc
+        rb = self.robot
+        t0 = time.perf_counter()
+        start = _Node(
+            sc.start.theta_rad.copy(),
+            sc.start.tension_n.copy(),
+            home_position(rb),
+            0.0,
+            0,
+            -1,
+            (),
+            (),
+            {},
+            None,
+        )
+        nodes = [start]
+        heap: list[tuple[float, int, int, int, int]] = []  # (f, steps, tie, node, kind)
+        self.best_g: dict[int, float] = {int(self.hash_keys(start.theta)): 0.0}
+        self.alternates: dict[int, list[int]] = {}
+        self.closed: set[int] = set()
+        self.tie = itertools.count()
+        self.cache: dict[int, tuple[Any, ...]] = {}
+        heapq.heappush(heap, (0.0, 0, next(self.tie), 0, 0))
+        expansions = 0
+        rejected_motion = 0
+        delta = self.op_t
+        while heap:
+            if expansions >= self.spec.max_expansions:
+                return (
+                    None,
+                    expansions,
+                    (
+                        f"search limit reached: {expansions} states expanded (planner.max_expansions = "
+                        f"{self.spec.max_expansions}) without reaching the goal"
+                    ),
+                )
+            if time.perf_counter() - t0 > self.time_limit_s:
+                return (
+                    None,
+                    expansions,
+                    (
+                        f"search limit reached: {self.time_limit_s:g} s (planner.time_limit_s) after "
+                        f"{expansions} states without reaching the goal"
+                    ),
+                )
+            fval, _, _, ni, kind = heapq.heappop(heap)
+            node = nodes[ni]
+            if kind == 1:
+                self._push_slice(ni, nodes, heap, node.upto, fval + delta)
+                continue
+            key = int(self.hash_keys(node.theta))
+            if key in self.closed:
+                continue
+            if ni != 0:
+                parent = nodes[node.parent]
+                if not self._validate(parent, node):
+                    rejected_motion += 1
+                    self.best_g[key] = math.inf
+                    alts = self.alternates.get(key, [])
+                    if alts:
+                        alts.sort(key=lambda i: nodes[i].g)
+                        nxt = alts.pop(0)
+                        self.best_g[key] = nodes[nxt].g
+                        h = float(
+                            self.heuristic(
+                                nodes[nxt].theta[None, :], np.array([nodes[nxt].carriage])
+                            )[0]
+                        )
+                        heapq.heappush(
+                            heap,
+                            (
+                                nodes[nxt].g + self.weight * h,
+                                nodes[nxt].steps,
+                                next(self.tie),
+                                nxt,
+                                0,
+                            ),
+                        )
+                    continue
+            self.closed.add(key)
+            if self.is_goal(node.theta):
+                path = [node]
+                while path[-1].parent >= 0:
+                    path.append(nodes[path[-1].parent])
+                return path[::-1], expansions, ""
+            expansions += 1
+            if node.steps >= self.spec.max_steps:
+                continue
+            self._push_slice(ni, nodes, heap, -math.inf, fval + delta)
+        return (
+            None,
+            expansions,
+            (
+                "no collision-free plan exists on the planner's lattice "
+                f"(angle step {self.spec.angle_step_deg:g}°, unlock sets '{self.spec.unlock_sets}', "
+                f"groups {','.join(self.spec.groups)}, at most {self.spec.max_steps} steps): all "
+                f"{expansions} reachable states searched"
+                + (
+                    f"; {rejected_motion} moves rejected for collisions during the motion"
+                    if rejected_motion
+                    else ""
+                )
+            ),
+        )
+
+    def _validate(self, parent: _Node, node: _Node) -> bool:
+        """Lazy edge check: tensions after the step, then the certified motion."""
+        rb = self.robot
+        free = np.zeros(rb.n_joints, dtype=bool)
+        free[list(node.moving)] = True
+        assert parent.tension is not None and node.snapped is not None
+        try:
+            node.tension = ideal.holding_tensions(rb, node.theta, free, parent.tension)
+        except RtrError:
+            return False
+        chk = certify_step(
+            self.model,
+            parent.theta,
+            node.snapped,
+            node.theta,
+            self.spec.sample_spacing,
+            want_contact=False,
+        )
+        return chk.clear
+
+    def _successors(self, ni: int, nodes: list[_Node]) -> tuple[Any, ...] | None:
+        """All successors of a node, vectorised, sorted by f (cached for recent nodes):
+        (indices of the kept actions in f order, their f, every action's hash key, the
+        :class:`~rtrkit.planning.moves.Actions`)."""
+        if ni in self.cache:
+            return self.cache[ni]
+        node = nodes[ni]
+        assert node.tension is not None
+        acts = self.moves.expand(node.theta, node.tension, node.g, node.carriage, root=ni == 0)
+        if acts is None:
+            return None
+        g_new, set_idx = acts.g_s, acts.set_idx
+        h = self.heuristic(acts.theta_after, acts.rail_end[set_idx])
+        f = g_new + self.weight * h
+        within = g_new + h < self.upper_bound - 1e-9
+        hashes = self.hash_keys(acts.theta_after)
+        # Several (set, angle) actions can reach the same posture: keep the cheapest.
+        order = np.lexsort((g_new, hashes))
+        first = np.ones(order.size, dtype=bool)
+        first[1:] = hashes[order[1:]] != hashes[order[:-1]]
+        idx = order[first]
+        idx = idx[acts.changed[idx] & within[idx]]
+        idx = idx[acts.snap_clear[set_idx[idx]]]
+        idx = idx[np.argsort(f[idx], kind="stable")]
+        out = (idx, f[idx], hashes, acts)
+        if len(self.cache) > 64:
+            self.cache.pop(next(iter(self.cache)))
+        self.cache[ni] = out
+        return out
+
+    def _push_slice(
+        self,
+        ni: int,
+        nodes: list[_Node],
+        heap: list[tuple[float, int, int, int, int]],
+        lo: float,
+        hi: float,
+    ) -> None:
+        succ = self._successors(ni, nodes)
+        if succ is None:
+            return
+        idx, f_sorted, hashes, acts = succ
+        g_new, set_idx, masks, assigns = acts.g_s, acts.set_idx, acts.masks, acts.assigns
+        angs, sets, new_unlock = acts.angles, acts.sets, acts.new_unlock
+        snapped_sets, rail_end = acts.snapped, acts.rail_end
+        node = nodes[ni]
+        a = int(np.searchsorted(f_sorted, lo, side="right"))
+        b = int(np.searchsorted(f_sorted, hi, side="right"))
+        closed, best_g, alternates = self.closed, self.best_g, self.alternates
+        sl = idx[a:b]
+        if sl.size:
+            # Eager end-posture check for this slice (one batch); the motion is checked lazily.
+            q_sl = np.where(masks[sl], assigns[sl], node.theta[None, :])
+            end_ok = self.model.min_clearance(q_sl) > 0.0
+        else:
+            end_ok = np.zeros(0, dtype=bool)
+        for c, k, fc, ok in zip(
+            sl.tolist(), hashes[sl].tolist(), f_sorted[a:b].tolist(), end_ok.tolist(), strict=True
+        ):
+            if not ok:
+                continue
+            if k in closed:
+                continue
+            gc = float(g_new[c])
+            known = best_g.get(k, math.inf)
+            if gc >= known:
+                alts = alternates.setdefault(k, [])
+                if len(alts) >= 3:
+                    continue
+            si = int(set_idx[c])
+            qc = np.where(masks[c], assigns[c], node.theta)
+            child = _Node(
+                qc,
+                None,
+                int(rail_end[si]),
+                gc,
+                node.steps + 1,
+                ni,
+                sets[si],
+                new_unlock[si],
+                angs[c],
+                snapped_sets[si],
+            )
+            nodes.append(child)
+            if gc >= known:
+                alternates[k].append(len(nodes) - 1)
+                continue
+            best_g[k] = gc
+            heapq.heappush(heap, (fc, child.steps, next(self.tie), len(nodes) - 1, 0))
+        node.upto = hi
+        if b < f_sorted.size:
+            heapq.heappush(heap, (float(f_sorted[b]), node.steps, next(self.tie), ni, 1))
+        else:
+            self.cache.pop(ni, None)
+
+
+# ---- the planner ----------------------------------------------------------------------------
