@@ -1,0 +1,235 @@
+"""The scenario file's schema: validated field by field (pydantic), before any robot is known.
+
+The format is described in :mod:`rtrkit.planning.scenario`, which resolves a
+:class:`ScenarioSpec` against its robot (joint counts, planar or spatial obstacles, limits)
+into a :class:`~rtrkit.planning.scenario.Scenario`. Lengths are metres and are refused
+beyond :data:`MAX_LENGTH_M` (a value in millimetres is the usual mistake); angles are
+degrees (fields ending in ``_deg``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from rtrkit.model.spec import FrozenSpec as _Spec
+
+__all__ = [
+    "MAX_LENGTH_M",
+    "BoxSpec",
+    "CapsuleSpec",
+    "CircleSpec",
+    "GoalSpec",
+    "ObstacleSpec",
+    "PlannerSpec",
+    "PolygonSpec",
+    "ScenarioSpec",
+    "SphereSpec",
+    "StartSpec",
+]
+
+MAX_LENGTH_M = 10.0
+
+
+def _finite(values: list[float], what: str) -> None:
+    for v in values:
+        if not math.isfinite(v):
+            raise ValueError(f"{what} has a non-finite value {v}")
+        if abs(v) > MAX_LENGTH_M:
+            raise ValueError(
+                f"{what} has {v} m; lengths are in metres (valid up to {MAX_LENGTH_M} m)"
+            )
+
+
+def _coords(values: list[float], what: str, n: int, need: str) -> None:
+    """Check that the point ``values`` has ``n`` finite coordinates within range
+    (``need`` ends the message on a wrong count, e.g. "a circle needs (y, z)")."""
+    if len(values) != n:
+        raise ValueError(f"{what} has {len(values)} values; {need}")
+    _finite(values, what)
+
+
+class CircleSpec(_Spec):
+    type: Literal["circle"]
+    name: str | None = None
+    centre: list[float] = Field(description="(y, z) in metres")
+    radius: float = Field(gt=0, le=MAX_LENGTH_M)
+
+    @model_validator(mode="after")
+    def _check(self) -> CircleSpec:
+        _coords(self.centre, "centre", 2, "a circle needs (y, z)")
+        return self
+
+
+class BoxSpec(_Spec):
+    type: Literal["box"]
+    name: str | None = None
+    centre: list[float] = Field(description="(y, z) planar or (x, y, z) spatial, metres")
+    size: list[float] = Field(description="full extents along the same axes, metres")
+    angle_deg: float = Field(default=0.0, description="planar boxes only: rotation")
+
+    @model_validator(mode="after")
+    def _check(self) -> BoxSpec:
+        if len(self.centre) not in (2, 3) or len(self.size) != len(self.centre):
+            raise ValueError(
+                f"centre has {len(self.centre)} and size {len(self.size)} values; "
+                "give both as (y, z) for a planar robot or (x, y, z) for a spatial one"
+            )
+        _finite(self.centre, "centre")
+        _finite(self.size, "size")
+        if any(s <= 0 for s in self.size):
+            raise ValueError(f"size {self.size}: every extent must be > 0 m")
+        if len(self.centre) == 3 and self.angle_deg != 0.0:
+            raise ValueError("angle_deg is for planar boxes; spatial boxes are axis-aligned")
+        return self
+
+
+class PolygonSpec(_Spec):
+    type: Literal["polygon"]
+    name: str | None = None
+    vertices: list[list[float]] = Field(description="(y, z) vertices in metres, in order")
+
+    @model_validator(mode="after")
+    def _check(self) -> PolygonSpec:
+        if len(self.vertices) < 3:
+            raise ValueError(f"{len(self.vertices)} vertices given; a polygon needs at least 3")
+        for i, v in enumerate(self.vertices):
+            _coords(v, f"vertex {i + 1}", 2, "give (y, z)")
+        va = np.asarray(self.vertices, dtype=float)
+        area = 0.5 * float(
+            np.sum(va[:, 0] * np.roll(va[:, 1], -1) - np.roll(va[:, 0], -1) * va[:, 1])
+        )
+        if abs(area) < 1e-12:
+            raise ValueError("the polygon has zero area (collinear vertices)")
+        return self
+
+
+class SphereSpec(_Spec):
+    type: Literal["sphere"]
+    name: str | None = None
+    centre: list[float] = Field(description="(x, y, z) in metres")
+    radius: float = Field(gt=0, le=MAX_LENGTH_M)
+
+    @model_validator(mode="after")
+    def _check(self) -> SphereSpec:
+        _coords(self.centre, "centre", 3, "a sphere needs (x, y, z)")
+        return self
+
+
+class CapsuleSpec(_Spec):
+    type: Literal["capsule"]
+    name: str | None = None
+    a: list[float] = Field(description="(x, y, z) of one end of the axis, metres")
+    b: list[float] = Field(description="(x, y, z) of the other end, metres")
+    radius: float = Field(gt=0, le=MAX_LENGTH_M)
+
+    @model_validator(mode="after")
+    def _check(self) -> CapsuleSpec:
+        for name in ("a", "b"):
+            _coords(getattr(self, name), name, 3, "a capsule end needs (x, y, z)")
+        return self
+
+
+ObstacleSpec = Annotated[
+    CircleSpec | BoxSpec | PolygonSpec | SphereSpec | CapsuleSpec, Field(discriminator="type")
+]
+
+
+class StartSpec(_Spec):
+    theta_deg: list[float] | None = Field(default=None, description="default: all 0")
+    locked: Literal["all"] | list[bool] = "all"
+    tension_n: list[float] | None = Field(default=None, description="t1..t4, default 0")
+
+    @model_validator(mode="after")
+    def _check(self) -> StartSpec:
+        if self.tension_n is not None:
+            if len(self.tension_n) != 4:
+                raise ValueError(f"tension_n has {len(self.tension_n)} values; give t1..t4")
+            if any(t < 0 or not math.isfinite(t) for t in self.tension_n):
+                raise ValueError(f"tension_n {self.tension_n}: tensions must be finite and >= 0 N")
+        return self
+
+
+class GoalSpec(_Spec):
+    theta_deg: list[float] | None = Field(default=None, description="target configuration")
+    tolerance_deg: float = Field(default=0.5, gt=0, le=10)
+    tip_position: list[float] | None = Field(default=None, description="(y, z) or (x, y, z), m")
+    position_tolerance: float = Field(default=0.001, gt=0, le=1.0, description="m")
+    heading_deg: float | None = Field(default=None, description="planar: tip heading (= Σθ)")
+    direction: list[float] | None = Field(default=None, description="spatial: tip z axis")
+    heading_tolerance_deg: float = Field(default=3.0, gt=0, le=180)
+
+    @model_validator(mode="after")
+    def _check(self) -> GoalSpec:
+        if (self.theta_deg is None) == (self.tip_position is None):
+            raise ValueError("give exactly one of theta_deg (a configuration) or tip_position")
+        if self.theta_deg is not None and (
+            self.heading_deg is not None or self.direction is not None
+        ):
+            raise ValueError("heading_deg / direction go with tip_position, not theta_deg")
+        if self.tip_position is not None:
+            if len(self.tip_position) not in (2, 3):
+                raise ValueError(
+                    f"tip_position has {len(self.tip_position)} values; give (y, z) or (x, y, z)"
+                )
+            _finite(self.tip_position, "tip_position")
+        if self.heading_deg is not None and self.direction is not None:
+            raise ValueError("give heading_deg (planar) or direction (spatial), not both")
+        if self.direction is not None:
+            if len(self.direction) != 3:
+                raise ValueError(f"direction has {len(self.direction)} values; give (x, y, z)")
+            if not (np.linalg.norm(self.direction) > 1e-9):
+                raise ValueError(f"direction {self.direction} has zero length")
+        return self
+
+
+class PlannerSpec(_Spec):
+    """Search settings (the planner's limits)."""
+
+    angle_step_deg: float = Field(
+        default=9.0, gt=0.5, le=54.0, description="lattice of commanded group angles"
+    )
+    unlock_sets: Literal["group-ranges", "contiguous", "all"] = Field(
+        default="group-ranges",
+        description="group-ranges: a contiguous range of x-joints and/or of y-joints; "
+        "contiguous: a contiguous range of joints; all: every subset",
+    )
+    groups: list[Literal["x", "y"]] = Field(
+        default_factory=lambda: ["x", "y"],  # type: ignore[arg-type]
+        description="axis groups the planner may bend",
+    )
+    max_steps: int = Field(default=6, ge=1, le=30)
+    max_expansions: int = Field(default=6000, ge=1, le=10_000_000)
+    time_limit_s: float = Field(default=20.0, gt=0, le=3600)
+    sample_spacing: float = Field(default=0.0005, gt=0, le=0.01, description="m, dense check")
+    weight: float = Field(
+        default=2.0,
+        ge=1.0,
+        le=10.0,
+        description="A* heuristic weight; > 1 trades optimality (plan within weight x the lattice optimum) for speed",
+    )
+    improve_time_s: float = Field(
+        default=0.6,
+        ge=0,
+        le=3600,
+        description="after the first plan, search again with weights 1.5, 1.2, 1 (pruned by the "
+        "plan's cost) for at most this long",
+    )
+    goal_candidates: int = Field(
+        default=8, ge=1, le=100, description="tip goals: final configurations tried"
+    )
+    seed: int = 0
+
+
+class ScenarioSpec(_Spec):
+    name: str = Field(min_length=1)
+    description: str = ""
+    robot: str = Field(description="preset name or robot file path")
+    start: StartSpec = StartSpec()
+    link_radius: float = Field(default=0.002, ge=0, le=1.0, description="m")
+    obstacles: list[ObstacleSpec] = Field(default_factory=list)
+    goal: GoalSpec
+    planner: PlannerSpec = PlannerSpec()
