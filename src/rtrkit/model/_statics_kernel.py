@@ -5,7 +5,7 @@ variable ``RTRKIT_NO_NUMBA`` is not set); otherwise the very same functions run 
 plain Python (correct, about a hundred times slower). :mod:`rtrkit.statics` is the
 public interface; this module has no validation and trusts its packed inputs.
 
-Packed inputs (built by :func:`rtrkit.statics._pack`):
+Packed inputs (built by :func:`rtrkit.model.statics_problem._pack`):
 
 * ``ip`` (int64): ``[n, nvar, tipframe, max_iter, axis(n), var_index(n), disp(4)]``
   where ``var_index[j]`` is the unknown angle joint j follows (-1 = rigidly fixed) and
@@ -16,16 +16,45 @@ Packed inputs (built by :func:`rtrkit.statics._pack`):
 
 Status codes: 0 converged, 1 Newton stalled / iteration limit, 2 singular Jacobian,
 3 the stop / slack active set did not settle (4, internal: an iterate reached a stop).
+
+This module holds the solver loop (Newton, pseudo-transient continuation, the stop /
+slack active set, the batch driver); the residual and Jacobian it calls, and the choice
+of compiler, are :mod:`rtrkit.model._statics_kernel_eval` (re-exported here).
 """
 
 from __future__ import annotations
 
 import math
-import os
-from collections.abc import Callable
-from typing import Any
 
 import numpy as np
+
+from rtrkit.model._statics_kernel_eval import (
+    COMPILED,
+    HDR_F,
+    HDR_I,
+    Scratch,
+    _avail,
+    _scratch,
+    _var_lim,
+    evaluate,
+    form_derivs,
+    jit,
+    workspace_size,
+)
+
+__all__ = [
+    "COMPILED",
+    "HDR_F",
+    "HDR_I",
+    "STATUS_TEXT",
+    "Scratch",
+    "evaluate",
+    "form_derivs",
+    "jit",
+    "solve_many",
+    "solve_one",
+    "workspace_size",
+]
 
 STATUS_TEXT = {
     0: "converged",
@@ -33,264 +62,6 @@ STATUS_TEXT = {
     2: "singular Jacobian (a displacement-controlled tendon that moves no free joint?)",
     3: "the set of joints at their stops / slack tendons did not settle",
 }
-
-HDR_I = 4
-HDR_F = 8
-
-# res, jac, dres_dt, length, dlen: the outputs of :func:`evaluate` (see :func:`_scratch`)
-Scratch = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
-
-
-def _identity(f: Callable[..., Any]) -> Callable[..., Any]:
-    return f
-
-
-def _jit() -> tuple[Callable[..., Any], bool]:
-    if os.environ.get("RTRKIT_NO_NUMBA"):
-        return _identity, False
-    try:
-        import numba  # type: ignore[import-not-found]
-    except ImportError:  # pragma: no cover - depends on the environment
-        return _identity, False
-    return numba.njit(cache=True, nogil=True), True
-
-
-jit, COMPILED = _jit()
-
-
-@jit
-def form_derivs(
-    theta: float, form: int, d1: float, d3: float, r: float
-) -> tuple[float, float, float]:
-    """Length, first and second derivative of one tendon across one joint."""
-    if form == 0:
-        c = math.cos(theta)
-        s = math.sin(theta)
-        f = math.sqrt(d1 * d1 + d3 * d3 + 2.0 * d1 * d3 * c)
-        f1 = -d1 * d3 * s / f
-        f2 = (-d1 * d3 * c - f1 * f1) / f
-        return f, f1, f2
-    t = form * theta
-    c = math.cos(t)
-    s = math.sin(t)
-    u = d3 + d1 * c + r * s
-    v = d1 * s - r * c + r
-    du = -d1 * s + r * c
-    dv = d1 * c + r * s
-    ddu = -d1 * c - r * s
-    ddv = -d1 * s + r * c
-    f = math.sqrt(u * u + v * v)
-    f1 = (u * du + v * dv) / f
-    f2 = (du * du + u * ddu + dv * dv + v * ddv - f1 * f1) / f
-    # chain rule for t = form * theta (form = ±1): d/dθ = form d/dt, d²/dθ² = d²/dt²
-    return f, form * f1, f2
-
-
-@jit
-def _cross_dot(
-    w0: float, w1: float, w2: float, a: np.ndarray, i: int, b: np.ndarray, j: int
-) -> float:
-    """w · (a[i] × b[j]) for rows of (., 3) arrays: the moment of w about axis a[i] at
-    lever b[j]."""
-    cx = a[i, 1] * b[j, 2] - a[i, 2] * b[j, 1]
-    cy = a[i, 2] * b[j, 0] - a[i, 0] * b[j, 2]
-    cz = a[i, 0] * b[j, 1] - a[i, 1] * b[j, 0]
-    return w0 * cx + w1 * cy + w2 * cz
-
-
-@jit
-def workspace_size(n: int) -> int:
-    """Scratch floats :func:`evaluate` needs for n joints."""
-    return 12 * (n + 1) + 16 * n + 9
-
-
-@jit
-def evaluate(
-    theta: np.ndarray,
-    tension: np.ndarray,
-    ip: np.ndarray,
-    fp: np.ndarray,
-    want_jac: bool,
-    res: np.ndarray,
-    jac: np.ndarray,
-    dres_dt: np.ndarray,
-    length: np.ndarray,
-    dlen: np.ndarray,
-    ws: np.ndarray,
-) -> None:
-    """Joint residuals (n,), their Jacobian (n, n; accumulated into, zero it first),
-    ∂res/∂T (n, 4), tendon lengths (4,) and ∂length/∂θ (n, 4) at ``theta`` (n,) with
-    motor tensions ``tension`` (4,). ``ws``: scratch of :func:`workspace_size` floats."""
-    n = ip[0]
-    tipframe = ip[2]
-    axis = ip[HDR_I : HDR_I + n]
-    d1 = fp[0]
-    d3 = fp[1]
-    r = fp[2]
-    pitch = fp[3]
-    tip = fp[4]
-    mu = fp[5]
-    o = HDR_F
-    kk = fp[o : o + n]
-    th0 = fp[o + n : o + 2 * n]
-    sgn = fp[o + 2 * n : o + 2 * n + 4]
-    force = fp[o + 2 * n + 4 : o + 2 * n + 7]
-    grav = fp[o + 2 * n + 7 : o + 2 * n + 10]
-    mass = fp[o + 2 * n + 10 : o + 3 * n + 10]
-
-    # ---- frames: rotation columns of link j (j = 0..n) and origins --------------------
-    o1 = 9 * (n + 1)
-    o2 = o1 + 3 * (n + 1)
-    o3 = o2 + 3 * n
-    o4 = o3 + 3 * n
-    o5 = o4 + 3 * n
-    rot = ws[:o1].reshape((n + 1, 3, 3))
-    org = ws[o1:o2].reshape((n + 1, 3))
-    om = ws[o2:o3].reshape((n, 3))
-    lever = ws[o3:o4].reshape((n, 3))
-    dmass = ws[o4:o5].reshape((n, 3))
-    fo = ws[o5 : o5 + n]
-    fx = ws[o5 + n : o5 + 2 * n]
-    go = ws[o5 + 2 * n : o5 + 3 * n]
-    gd = ws[o5 + 3 * n : o5 + 4 * n]
-    ptip = ws[o5 + 4 * n : o5 + 4 * n + 3]
-    fw = ws[o5 + 4 * n + 3 : o5 + 4 * n + 6]
-    wsum = ws[o5 + 4 * n + 6 : o5 + 4 * n + 9]
-    for a in range(3):
-        for b in range(3):
-            rot[0, a, b] = 1.0 if a == b else 0.0
-        org[0, a] = 0.0
-    for j in range(n):
-        step = d3 if j == 0 else pitch
-        c = math.cos(theta[j])
-        s = math.sin(theta[j])
-        for a in range(3):
-            org[j + 1, a] = org[j, a] + step * rot[j, a, 2]
-            x = rot[j, a, 0]
-            y = rot[j, a, 1]
-            z = rot[j, a, 2]
-            if axis[j] == 0:
-                rot[j + 1, a, 0] = x
-                rot[j + 1, a, 1] = c * y + s * z
-                rot[j + 1, a, 2] = c * z - s * y
-            else:
-                rot[j + 1, a, 0] = c * x - s * z
-                rot[j + 1, a, 1] = y
-                rot[j + 1, a, 2] = s * x + c * z
-    # joint axes in the world, tip point, world force
-    for j in range(n):
-        for a in range(3):
-            om[j, a] = rot[j + 1, a, axis[j]]
-    for a in range(3):
-        ptip[a] = org[n, a] + tip * rot[n, a, 2]
-    if tipframe == 1:
-        for a in range(3):
-            fw[a] = rot[n, a, 0] * force[0] + rot[n, a, 1] * force[1] + rot[n, a, 2] * force[2]
-    else:
-        for a in range(3):
-            fw[a] = force[a]
-    # X[b] = P - o_b (lever of the tip force about joint b); D[b] = Σ_{j>=b} m_j (c_j - o_b)
-    msum = 0.0
-    for a in range(3):
-        wsum[a] = 0.0
-    for b in range(n - 1, -1, -1):
-        msum += mass[b]
-        for a in range(3):
-            wsum[a] += mass[b] * (org[b + 1, a] + 0.5 * pitch * rot[b + 1, a, 2])
-        for a in range(3):
-            lever[b, a] = ptip[a] - org[b + 1, a]
-            dmass[b, a] = wsum[a] - msum * org[b + 1, a]
-
-    # ---- tendons with the exponential friction law ------------------------------------
-    for k in range(4):
-        length[k] = 0.0
-    wrap = 0.0  # Σ_{j=2..n} |θ_j| up to the current joint (the whole wrap on the next joint)
-    for j in range(n):
-        if j > 0:
-            wrap += abs(theta[j])
-        rj = kk[j] * (theta[j] - th0[j])
-        djj = kk[j]
-        for k in range(4):
-            ax = axis[j]
-            form = 0
-            if ax == 0:
-                if k == 0:
-                    form = 1
-                elif k == 1:
-                    form = -1
-            else:
-                if k == 2:
-                    form = -1
-                elif k == 3:
-                    form = 1
-            f, f1, f2 = form_derivs(theta[j], form, d1, d3, r)
-            length[k] += f
-            dlen[j, k] = f1
-            e = math.exp(-sgn[k] * mu * wrap)
-            tseg = tension[k] * e
-            rj += tseg * f1
-            dres_dt[j, k] = e * f1
-            if want_jac:
-                djj += tseg * f2
-                # friction: ∂T_{k,j}/∂θ_m = −s_k μ sign(θ_m) T_{k,j} for 2 <= m <= j (1-based)
-                if mu != 0.0:
-                    g = -sgn[k] * mu * tseg * f1
-                    for m in range(1, j + 1):
-                        sm = 1.0 if theta[m] > 0 else (-1.0 if theta[m] < 0 else 0.0)
-                        jac[j, m] += g * sm
-        # external and gravity moments about joint j
-        tau = 0.0
-        tau += _cross_dot(fw[0], fw[1], fw[2], om, j, lever, j)
-        tau += _cross_dot(grav[0], grav[1], grav[2], om, j, dmass, j)
-        res[j] = rj - tau
-        if want_jac:
-            jac[j, j] += djj
-    if not want_jac:
-        return
-    # ---- Jacobian of the load moments ------------------------------------------------------
-    # world-fixed force F at lever X_b: ∂τ_n/∂θ_m = (F·ω_b)(ω_a·X_b) − (F·X_b)(ω_a·ω_b),
-    # a = min(n, m), b = max(n, m); the same with (g, D_b) for gravity.
-    for b in range(n):
-        fo[b] = fw[0] * om[b, 0] + fw[1] * om[b, 1] + fw[2] * om[b, 2]
-        fx[b] = fw[0] * lever[b, 0] + fw[1] * lever[b, 1] + fw[2] * lever[b, 2]
-        go[b] = grav[0] * om[b, 0] + grav[1] * om[b, 1] + grav[2] * om[b, 2]
-        gd[b] = grav[0] * dmass[b, 0] + grav[1] * dmass[b, 1] + grav[2] * dmass[b, 2]
-    for i in range(n):
-        for m in range(n):
-            a = i if i < m else m
-            b = m if i < m else i
-            oo = om[a, 0] * om[b, 0] + om[a, 1] * om[b, 1] + om[a, 2] * om[b, 2]
-            ox = om[a, 0] * lever[b, 0] + om[a, 1] * lever[b, 1] + om[a, 2] * lever[b, 2]
-            od = om[a, 0] * dmass[b, 0] + om[a, 1] * dmass[b, 1] + om[a, 2] * dmass[b, 2]
-            d = fo[b] * ox - fx[b] * oo + go[b] * od - gd[b] * oo
-            if tipframe == 1:
-                # follower force F = R_N f: ∂F/∂θ_m = ω_m × F, moment lever ω_i × X_i
-                wx = om[m, 1] * fw[2] - om[m, 2] * fw[1]
-                wy = om[m, 2] * fw[0] - om[m, 0] * fw[2]
-                wz = om[m, 0] * fw[1] - om[m, 1] * fw[0]
-                d += _cross_dot(wx, wy, wz, om, i, lever, i)
-            jac[i, m] -= d
-
-
-@jit
-def _var_lim(ip: np.ndarray, fp: np.ndarray) -> np.ndarray:
-    """Stop angle of each unknown (nvar,): a view into ``fp``."""
-    o = HDR_F + 3 * ip[0] + 10
-    return fp[o : o + ip[1]]
-
-
-@jit
-def _avail(ip: np.ndarray, fp: np.ndarray) -> np.ndarray:
-    """Available length of each tendon (4,): a view into ``fp``."""
-    o = HDR_F + 3 * ip[0] + 10 + ip[1]
-    return fp[o : o + 4]
-
-
-@jit
-def _scratch(n: int) -> Scratch:
-    """Buffers :func:`evaluate` fills for n joints: res (n,), jac (n, n), dres_dt (n, 4),
-    length (4,), dlen (n, 4)."""
-    return np.empty(n), np.zeros((n, n)), np.empty((n, 4)), np.empty(4), np.empty((n, 4))
 
 
 @jit
