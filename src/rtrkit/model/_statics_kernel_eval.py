@@ -93,6 +93,118 @@ def workspace_size(n: int) -> int:
 
 
 @jit
+def _frames(
+    theta: np.ndarray,
+    axis: np.ndarray,
+    d3: float,
+    pitch: float,
+    tip: float,
+    tipframe: int,
+    force: np.ndarray,
+    mass: np.ndarray,
+    rot: np.ndarray,
+    org: np.ndarray,
+    om: np.ndarray,
+    lever: np.ndarray,
+    dmass: np.ndarray,
+    ptip: np.ndarray,
+    fw: np.ndarray,
+    wsum: np.ndarray,
+) -> None:
+    """Frames of links 0..n (``rot`` (n+1, 3, 3), ``org`` (n+1, 3)), the joint axes in the
+    world ``om`` (n, 3), the tip point ``ptip`` (3,), the tip force in the world ``fw``
+    (3,), and per joint b the tip-force lever ``lever[b] = P − o_b`` and the mass moment
+    ``dmass[b] = Σ_{j>=b} m_j (c_j − o_b)`` (n, 3); ``wsum`` (3,) is scratch."""
+    n = om.shape[0]
+    for a in range(3):
+        for b in range(3):
+            rot[0, a, b] = 1.0 if a == b else 0.0
+        org[0, a] = 0.0
+    for j in range(n):
+        step = d3 if j == 0 else pitch
+        c = math.cos(theta[j])
+        s = math.sin(theta[j])
+        for a in range(3):
+            org[j + 1, a] = org[j, a] + step * rot[j, a, 2]
+            x = rot[j, a, 0]
+            y = rot[j, a, 1]
+            z = rot[j, a, 2]
+            if axis[j] == 0:
+                rot[j + 1, a, 0] = x
+                rot[j + 1, a, 1] = c * y + s * z
+                rot[j + 1, a, 2] = c * z - s * y
+            else:
+                rot[j + 1, a, 0] = c * x - s * z
+                rot[j + 1, a, 1] = y
+                rot[j + 1, a, 2] = s * x + c * z
+    # joint axes in the world, tip point, world force
+    for j in range(n):
+        for a in range(3):
+            om[j, a] = rot[j + 1, a, axis[j]]
+    for a in range(3):
+        ptip[a] = org[n, a] + tip * rot[n, a, 2]
+    if tipframe == 1:
+        for a in range(3):
+            fw[a] = rot[n, a, 0] * force[0] + rot[n, a, 1] * force[1] + rot[n, a, 2] * force[2]
+    else:
+        for a in range(3):
+            fw[a] = force[a]
+    # X[b] = P - o_b (lever of the tip force about joint b); D[b] = Σ_{j>=b} m_j (c_j - o_b)
+    msum = 0.0
+    for a in range(3):
+        wsum[a] = 0.0
+    for b in range(n - 1, -1, -1):
+        msum += mass[b]
+        for a in range(3):
+            wsum[a] += mass[b] * (org[b + 1, a] + 0.5 * pitch * rot[b + 1, a, 2])
+        for a in range(3):
+            lever[b, a] = ptip[a] - org[b + 1, a]
+            dmass[b, a] = wsum[a] - msum * org[b + 1, a]
+
+
+@jit
+def _load_jacobian(
+    tipframe: int,
+    fw: np.ndarray,
+    grav: np.ndarray,
+    om: np.ndarray,
+    lever: np.ndarray,
+    dmass: np.ndarray,
+    fo: np.ndarray,
+    fx: np.ndarray,
+    go: np.ndarray,
+    gd: np.ndarray,
+    jac: np.ndarray,
+) -> None:
+    """Subtract the Jacobian of the tip-force and gravity moments from ``jac`` (n, n);
+    ``fo``, ``fx``, ``go``, ``gd`` (n,) are scratch."""
+    n = om.shape[0]
+    # ---- Jacobian of the load moments ------------------------------------------------------
+    # world-fixed force F at lever X_b: ∂τ_n/∂θ_m = (F·ω_b)(ω_a·X_b) − (F·X_b)(ω_a·ω_b),
+    # a = min(n, m), b = max(n, m); the same with (g, D_b) for gravity.
+    for b in range(n):
+        fo[b] = fw[0] * om[b, 0] + fw[1] * om[b, 1] + fw[2] * om[b, 2]
+        fx[b] = fw[0] * lever[b, 0] + fw[1] * lever[b, 1] + fw[2] * lever[b, 2]
+        go[b] = grav[0] * om[b, 0] + grav[1] * om[b, 1] + grav[2] * om[b, 2]
+        gd[b] = grav[0] * dmass[b, 0] + grav[1] * dmass[b, 1] + grav[2] * dmass[b, 2]
+    for i in range(n):
+        for m in range(n):
+            a = i if i < m else m
+            b = m if i < m else i
+            oo = om[a, 0] * om[b, 0] + om[a, 1] * om[b, 1] + om[a, 2] * om[b, 2]
+            ox = om[a, 0] * lever[b, 0] + om[a, 1] * lever[b, 1] + om[a, 2] * lever[b, 2]
+            od = om[a, 0] * dmass[b, 0] + om[a, 1] * dmass[b, 1] + om[a, 2] * dmass[b, 2]
+            d = fo[b] * ox - fx[b] * oo + go[b] * od - gd[b] * oo
+            if tipframe == 1:
+                # follower force F = R_N f: ∂F/∂θ_m = ω_m × F, moment lever ω_i × X_i
+                wx = om[m, 1] * fw[2] - om[m, 2] * fw[1]
+                wy = om[m, 2] * fw[0] - om[m, 0] * fw[2]
+                wz = om[m, 0] * fw[1] - om[m, 1] * fw[0]
+                d += _cross_dot(wx, wy, wz, om, i, lever, i)
+            jac[i, m] -= d
+
+
+@jit
 def evaluate(
     theta: np.ndarray,
     tension: np.ndarray,
@@ -144,50 +256,24 @@ def evaluate(
     ptip = ws[o5 + 4 * n : o5 + 4 * n + 3]
     fw = ws[o5 + 4 * n + 3 : o5 + 4 * n + 6]
     wsum = ws[o5 + 4 * n + 6 : o5 + 4 * n + 9]
-    for a in range(3):
-        for b in range(3):
-            rot[0, a, b] = 1.0 if a == b else 0.0
-        org[0, a] = 0.0
-    for j in range(n):
-        step = d3 if j == 0 else pitch
-        c = math.cos(theta[j])
-        s = math.sin(theta[j])
-        for a in range(3):
-            org[j + 1, a] = org[j, a] + step * rot[j, a, 2]
-            x = rot[j, a, 0]
-            y = rot[j, a, 1]
-            z = rot[j, a, 2]
-            if axis[j] == 0:
-                rot[j + 1, a, 0] = x
-                rot[j + 1, a, 1] = c * y + s * z
-                rot[j + 1, a, 2] = c * z - s * y
-            else:
-                rot[j + 1, a, 0] = c * x - s * z
-                rot[j + 1, a, 1] = y
-                rot[j + 1, a, 2] = s * x + c * z
-    # joint axes in the world, tip point, world force
-    for j in range(n):
-        for a in range(3):
-            om[j, a] = rot[j + 1, a, axis[j]]
-    for a in range(3):
-        ptip[a] = org[n, a] + tip * rot[n, a, 2]
-    if tipframe == 1:
-        for a in range(3):
-            fw[a] = rot[n, a, 0] * force[0] + rot[n, a, 1] * force[1] + rot[n, a, 2] * force[2]
-    else:
-        for a in range(3):
-            fw[a] = force[a]
-    # X[b] = P - o_b (lever of the tip force about joint b); D[b] = Σ_{j>=b} m_j (c_j - o_b)
-    msum = 0.0
-    for a in range(3):
-        wsum[a] = 0.0
-    for b in range(n - 1, -1, -1):
-        msum += mass[b]
-        for a in range(3):
-            wsum[a] += mass[b] * (org[b + 1, a] + 0.5 * pitch * rot[b + 1, a, 2])
-        for a in range(3):
-            lever[b, a] = ptip[a] - org[b + 1, a]
-            dmass[b, a] = wsum[a] - msum * org[b + 1, a]
+    _frames(
+        theta,
+        axis,
+        d3,
+        pitch,
+        tip,
+        tipframe,
+        force,
+        mass,
+        rot,
+        org,
+        om,
+        lever,
+        dmass,
+        ptip,
+        fw,
+        wsum,
+    )
 
     # ---- tendons with the exponential friction law ------------------------------------
     for k in range(4):
@@ -235,29 +321,7 @@ def evaluate(
             jac[j, j] += djj
     if not want_jac:
         return
-    # ---- Jacobian of the load moments ------------------------------------------------------
-    # world-fixed force F at lever X_b: ∂τ_n/∂θ_m = (F·ω_b)(ω_a·X_b) − (F·X_b)(ω_a·ω_b),
-    # a = min(n, m), b = max(n, m); the same with (g, D_b) for gravity.
-    for b in range(n):
-        fo[b] = fw[0] * om[b, 0] + fw[1] * om[b, 1] + fw[2] * om[b, 2]
-        fx[b] = fw[0] * lever[b, 0] + fw[1] * lever[b, 1] + fw[2] * lever[b, 2]
-        go[b] = grav[0] * om[b, 0] + grav[1] * om[b, 1] + grav[2] * om[b, 2]
-        gd[b] = grav[0] * dmass[b, 0] + grav[1] * dmass[b, 1] + grav[2] * dmass[b, 2]
-    for i in range(n):
-        for m in range(n):
-            a = i if i < m else m
-            b = m if i < m else i
-            oo = om[a, 0] * om[b, 0] + om[a, 1] * om[b, 1] + om[a, 2] * om[b, 2]
-            ox = om[a, 0] * lever[b, 0] + om[a, 1] * lever[b, 1] + om[a, 2] * lever[b, 2]
-            od = om[a, 0] * dmass[b, 0] + om[a, 1] * dmass[b, 1] + om[a, 2] * dmass[b, 2]
-            d = fo[b] * ox - fx[b] * oo + go[b] * od - gd[b] * oo
-            if tipframe == 1:
-                # follower force F = R_N f: ∂F/∂θ_m = ω_m × F, moment lever ω_i × X_i
-                wx = om[m, 1] * fw[2] - om[m, 2] * fw[1]
-                wy = om[m, 2] * fw[0] - om[m, 0] * fw[2]
-                wz = om[m, 0] * fw[1] - om[m, 1] * fw[0]
-                d += _cross_dot(wx, wy, wz, om, i, lever, i)
-            jac[i, m] -= d
+    _load_jacobian(tipframe, fw, grav, om, lever, dmass, fo, fx, go, gd, jac)
 
 
 @jit

@@ -24,13 +24,15 @@ import dataclasses
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from rtrkit.model.errors import ConvergenceError
 from rtrkit.model.kinematics import tip_pose_batch
 from rtrkit.model.robot import TENDON_NAMES
 
 if TYPE_CHECKING:
-    from rtrkit.planning.plan import Plan
+    from rtrkit.planning.plan import Plan, PlanStep
+    from rtrkit.planning.scenario import Scenario
 
 DRIVE_SAMPLES = 6
 PULL = {0: (0, 1), 1: (3, 2)}  # group -> (tendon pulled for θ < 0, tendon pulled for θ > 0)
@@ -42,6 +44,106 @@ def _solve(statics: Any, robot: Any, **kw: Any) -> tuple[Any, bool, str]:
         return res, True, ""
     except ConvergenceError as exc:
         return exc.best, False, str(exc)
+
+
+def _resimulate_step(
+    statics: Any, sc: Scenario, step: PlanStep, i: int, theta: NDArray[np.float64]
+) -> tuple[dict[str, Any], NDArray[np.float64], bool]:
+    """Step ``i`` (1-based) from the locked posture ``theta`` (n,): its record, the
+    predicted posture after it and whether every solve converged."""
+    rb = sc.robot
+    mu = rb.mu
+    n = rb.n_joints
+    moving = np.zeros(n, dtype=bool)
+    moving[list(step.lock)] = True
+    locked = ~moving
+    held = step.before.tension_n.copy()
+    sign = step.after.motion_sign
+    notes: list[str] = []
+    # unlock: force control at the held tensions
+    snap, ok_snap, msg = _solve(
+        statics,
+        rb,
+        locked=locked,
+        theta_lock_rad=theta,
+        tension_n=held,
+        motion_sign=step.before.motion_sign,
+        mu=mu,
+        theta_init_rad=np.where(moving, step.snapped.theta_rad, theta),
+    )
+    if not ok_snap:
+        notes.append(f"unlock: {msg}")
+    postures = [np.asarray(snap.theta_rad)]
+    # drive: displacement control of each bent group's pulling tendon
+    driven: dict[int, tuple[float, float]] = {}
+    for g, a in step.angle_rad.items():
+        js = [j for j in step.lock if int(rb.axis_index[j]) == g]
+        ref = a if abs(a) > 1e-12 else float(step.snapped.theta_rad[js[0]])
+        if abs(ref) < 1e-12:
+            continue
+        k = PULL[g][1] if ref > 0 else PULL[g][0]
+        driven[k] = (float(step.displacement_from_m[k]), float(step.displacement_m[k]))
+    tension = held.copy()
+    for g in step.angle_rad:
+        tension[list(PULL[g])] = 0.0
+    cur = np.asarray(snap.theta_rad)
+    final = snap
+    ok_drive = True
+    for s in np.linspace(0.0, 1.0, DRIVE_SAMPLES + 1)[1:]:
+        disp = {k: d0 + s * (d1 - d0) for k, (d0, d1) in driven.items()}
+        res, ok, msg = _solve(
+            statics,
+            rb,
+            locked=locked,
+            theta_lock_rad=theta,
+            tension_n=tension,
+            displacement_m=disp or None,
+            motion_sign=sign,
+            mu=mu,
+            theta_init_rad=np.where(moving, cur, theta),
+        )
+        if not ok:
+            ok_drive = False
+            notes.append(f"drive at {s:.2f}: {msg}")
+        cur = np.asarray(res.theta_rad)
+        postures.append(cur)
+        final = res
+    pred = np.asarray(final.theta_rad)
+    clear = sc.model.min_clearance(np.stack(postures))
+    worst = int(np.argmin(clear))
+    ideal_after = step.after.theta_rad
+    dev = pred - ideal_after
+    tip_pred = tip_pose_batch(rb, pred)[0]
+    tip_ideal = tip_pose_batch(rb, ideal_after)[0]
+    converged = ok_snap and ok_drive
+    rec: dict[str, Any] = {
+        "step": i,
+        "theta_after_unlock_deg": [float(v) for v in np.degrees(postures[0])],
+        "theta_deg": [float(v) for v in np.degrees(pred)],
+        "ideal_theta_deg": [float(v) for v in np.degrees(ideal_after)],
+        "deviation_deg": [float(v) for v in np.degrees(dev)],
+        "max_deviation_deg": float(np.degrees(np.abs(dev).max())),
+        "tip_deviation_m": float(np.linalg.norm(tip_pred - tip_ideal)),
+        "min_clearance_m": float(clear[worst]),
+        "collides": bool(clear[worst] <= 0.0),
+        "driven_tendons": {
+            TENDON_NAMES[k]: {"from_m": a, "to_m": b} for k, (a, b) in driven.items()
+        },
+        "tension_n": {
+            k: float(v) for k, v in zip(TENDON_NAMES, np.asarray(final.tension_n), strict=True)
+        },
+        "at_stop": [int(j) + 1 for j in getattr(final, "at_stop", ())],
+        "slack": list(getattr(final, "slack", ())),
+        "stable": bool(getattr(final, "stable", True)),
+        "converged": converged,
+    }
+    if rec["collides"]:
+        what = "after the snap" if worst == 0 else f"at {worst / DRIVE_SAMPLES:.0%} of the drive"
+        c = sc.model.contact(postures[worst])
+        rec["collision"] = what + (f": link {c.link} meets {c.obstacle_name!r}" if c else "")
+    if notes:
+        rec["notes"] = notes
+    return rec, pred, converged
 
 
 def resimulate(plan: Plan) -> Plan:
@@ -56,105 +158,13 @@ def resimulate(plan: Plan) -> Plan:
     if not plan.feasible:
         return plan
     sc = plan.scenario
-    rb = sc.robot
-    mu = rb.mu
-    n = rb.n_joints
+    mu = sc.robot.mu
     theta = sc.start.theta_rad.copy()
     out_steps: list[dict[str, Any]] = []
     all_converged = True
     for i, step in enumerate(plan.steps, start=1):
-        moving = np.zeros(n, dtype=bool)
-        moving[list(step.lock)] = True
-        locked = ~moving
-        held = step.before.tension_n.copy()
-        sign = step.after.motion_sign
-        notes: list[str] = []
-        # unlock: force control at the held tensions
-        snap, ok_snap, msg = _solve(
-            statics,
-            rb,
-            locked=locked,
-            theta_lock_rad=theta,
-            tension_n=held,
-            motion_sign=step.before.motion_sign,
-            mu=mu,
-            theta_init_rad=np.where(moving, step.snapped.theta_rad, theta),
-        )
-        if not ok_snap:
-            notes.append(f"unlock: {msg}")
-        postures = [np.asarray(snap.theta_rad)]
-        # drive: displacement control of each bent group's pulling tendon
-        driven: dict[int, tuple[float, float]] = {}
-        for g, a in step.angle_rad.items():
-            js = [j for j in step.lock if int(rb.axis_index[j]) == g]
-            ref = a if abs(a) > 1e-12 else float(step.snapped.theta_rad[js[0]])
-            if abs(ref) < 1e-12:
-                continue
-            k = PULL[g][1] if ref > 0 else PULL[g][0]
-            driven[k] = (float(step.displacement_from_m[k]), float(step.displacement_m[k]))
-        tension = held.copy()
-        for g in step.angle_rad:
-            tension[list(PULL[g])] = 0.0
-        cur = np.asarray(snap.theta_rad)
-        final = snap
-        ok_drive = True
-        for s in np.linspace(0.0, 1.0, DRIVE_SAMPLES + 1)[1:]:
-            disp = {k: d0 + s * (d1 - d0) for k, (d0, d1) in driven.items()}
-            res, ok, msg = _solve(
-                statics,
-                rb,
-                locked=locked,
-                theta_lock_rad=theta,
-                tension_n=tension,
-                displacement_m=disp or None,
-                motion_sign=sign,
-                mu=mu,
-                theta_init_rad=np.where(moving, cur, theta),
-            )
-            if not ok:
-                ok_drive = False
-                notes.append(f"drive at {s:.2f}: {msg}")
-            cur = np.asarray(res.theta_rad)
-            postures.append(cur)
-            final = res
-        pred = np.asarray(final.theta_rad)
-        clear = sc.model.min_clearance(np.stack(postures))
-        worst = int(np.argmin(clear))
-        ideal_after = step.after.theta_rad
-        dev = pred - ideal_after
-        tip_pred = tip_pose_batch(rb, pred)[0]
-        tip_ideal = tip_pose_batch(rb, ideal_after)[0]
-        converged = ok_snap and ok_drive
+        rec, pred, converged = _resimulate_step(statics, sc, step, i, theta)
         all_converged &= converged
-        rec: dict[str, Any] = {
-            "step": i,
-            "theta_after_unlock_deg": [float(v) for v in np.degrees(postures[0])],
-            "theta_deg": [float(v) for v in np.degrees(pred)],
-            "ideal_theta_deg": [float(v) for v in np.degrees(ideal_after)],
-            "deviation_deg": [float(v) for v in np.degrees(dev)],
-            "max_deviation_deg": float(np.degrees(np.abs(dev).max())),
-            "tip_deviation_m": float(np.linalg.norm(tip_pred - tip_ideal)),
-            "min_clearance_m": float(clear[worst]),
-            "collides": bool(clear[worst] <= 0.0),
-            "driven_tendons": {
-                TENDON_NAMES[k]: {"from_m": a, "to_m": b} for k, (a, b) in driven.items()
-            },
-            "tension_n": {
-                k: float(v) for k, v in zip(TENDON_NAMES, np.asarray(final.tension_n), strict=True)
-            },
-            "at_stop": [int(j) + 1 for j in getattr(final, "at_stop", ())],
-            "slack": list(getattr(final, "slack", ())),
-            "stable": bool(getattr(final, "stable", True)),
-            "converged": converged,
-        }
-        if rec["collides"]:
-            what = (
-                "after the snap" if worst == 0 else f"at {worst / DRIVE_SAMPLES:.0%} of the drive"
-            )
-            c = sc.model.contact(postures[worst])
-            rec["collision"] = what + (f": link {c.link} meets {c.obstacle_name!r}" if c else "")
-        if notes:
-            rec["notes"] = notes
         out_steps.append(rec)
         theta = pred  # open loop: the joints lock where the statics puts them
     info = {
