@@ -195,10 +195,17 @@ def _get_numba_kernel() -> Callable[..., Any] | None:
     except ImportError:
         return None
 
+    sincos = _numba_sincos(numba)
+    kernel = _numba_fk_kernel(numba, sincos)
+    _numba_kernel = kernel
+    return kernel
+
+
+def _numba_sincos(numba: Any) -> Callable[..., Any]:
+    """The compiled sin/cos pair of the FK kernel (fdlibm polynomials after Cody–Waite)."""
     inv_pio2, pio2_hi, pio2_lo = _INV_PIO2, _PIO2_HI, _PIO2_LO
     s1, s2, s3, s4, s5, s6 = _S
     c1, c2, c3, c4, c5, c6 = _C
-    block, max_abs = _BLOCK, _SINCOS_MAX_ABS_RAD
 
     @numba.njit(fastmath=_FASTMATH, inline="always", cache=True)
     def sincos(x):  # pragma: no cover - compiled
@@ -217,6 +224,13 @@ def _get_numba_kernel() -> Callable[..., Any] | None:
         sin_sign = 1.0 - (q & 2)
         cos_sign = 1.0 - ((q + 1) & 2)
         return sin_sign * (cos_y if odd else sin_y), cos_sign * (sin_y if odd else cos_y)
+
+    return sincos  # type: ignore[no-any-return]
+
+
+def _numba_fk_kernel(numba: Any, sincos: Callable[..., Any]) -> Callable[..., Any]:
+    """The compiled batched tip-pose kernel (calls ``sincos``)."""
+    block, max_abs = _BLOCK, _SINCOS_MAX_ABS_RAD
 
     @numba.njit(fastmath=_FASTMATH, nogil=True, cache=True)
     def kernel(theta, axis_index, d3, pitch, tip, pos, rot):  # pragma: no cover - compiled
@@ -327,8 +341,7 @@ def _get_numba_kernel() -> Callable[..., Any] | None:
                 rot[i, 2, 1] = y2[k]
                 rot[i, 2, 2] = z2[k]
 
-    _numba_kernel = kernel
-    return kernel
+    return kernel  # type: ignore[no-any-return]
 
 
 def has_compiled_kernels() -> bool:
