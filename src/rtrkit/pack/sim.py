@@ -14,15 +14,7 @@ closed), the bending motors' positions (absolute encoders, self-locking drives) 
 fault record. Volatile: the session (HELLO), the sequence window of the last
 ``WINDOW`` replies, the rail position (incremental encoder: unknown until HOME).
 
-Fault injection (:class:`FaultSpec`, ``--fault KIND[:key=value]...``):
-``no-switch`` (a pulley's microswitch never closes: the winding runs to its travel limit),
-``stall`` (a motor stalls half-way through an operation), ``corrupt`` / ``drop`` (bytes of
-the line, both ways, corrupted (one bit flipped) / lost at random, with probability
-``rate=P`` or ``1/every`` per byte, seeded by ``seed=S``; random rather than periodic, so
-that a fixed retransmission cycle cannot fall in step with the fault),
-``silent`` (the link goes dead, both ways), ``reset`` (power loss half-way through an
-operation; the pack reboots and reports ``RESET``). ``after=K`` arms a fault once K
-operations have completed; ``joint=N`` restricts it to operations on joint N.
+Fault injection: :mod:`rtrkit.pack.faults` (``--fault KIND[:key=value]...``).
 
 Every operation the pack starts is written to the operation log (``op_log``: JSON lines,
 flushed per line), the record tests use to check that nothing ran twice or was skipped.
@@ -50,66 +42,12 @@ from rtrkit.model.errors import PackError, ProtocolError
 from rtrkit.model.robot import Robot
 from rtrkit.model.state import RobotState
 from rtrkit.pack import protocol as P
+from rtrkit.pack.faults import FAULT_KINDS, FaultSpec  # noqa: F401  (re-exported)
 from rtrkit.pack.program import bend_time, move_time, n_pulleys, pulley_index, rail_time
 from rtrkit.pack.world import World
 
 WINDOW = 32
 BOOT_S = 0.2  # wall seconds the pack is deaf after a reset
-FAULT_KINDS = ("no-switch", "stall", "corrupt", "drop", "silent", "reset")
-_FAULT_KEYS = {"joint", "after", "every", "rate", "seed", "motor"}
-
-
-@dataclass(frozen=True)
-class FaultSpec:
-    """One injected fault: ``kind`` (one of FAULT_KINDS), ``joint`` (1-based, or None for
-    any), ``after`` (operations completed before it arms), ``every``/``rate``/``seed`` (byte
-    faults), ``motor`` (stall: rail, winding or bending; None = the operation's own)."""
-
-    kind: str
-    joint: int | None = None
-    after: int = 0
-    every: int | None = None
-    rate: float | None = None
-    seed: int = 0
-    motor: str | None = None
-
-    @classmethod
-    def parse(cls, text: str) -> FaultSpec:
-        """``no-switch:joint=3:after=2``, ``corrupt:rate=0.01:seed=4``, ``reset:after=5``."""
-        kind, *parts = text.strip().split(":")
-        if kind not in FAULT_KINDS:
-            raise PackError(
-                f"--fault {text!r}: unknown kind {kind!r}; valid: {', '.join(FAULT_KINDS)}"
-            )
-        kw: dict[str, Any] = {}
-        for part in parts:
-            key, eq, value = part.partition("=")
-            if not eq or key not in _FAULT_KEYS:
-                raise PackError(
-                    f"--fault {text!r}: {part!r} is not key=value with key one of "
-                    f"{', '.join(sorted(_FAULT_KEYS))}"
-                )
-            try:
-                if key == "rate":
-                    kw[key] = float(value)
-                    if not 0.0 < kw[key] < 1.0:
-                        raise ValueError
-                elif key == "motor":
-                    if value not in ("rail", "winding", "bending"):
-                        raise ValueError
-                    kw[key] = value
-                else:
-                    kw[key] = int(value)
-                    if kw[key] < (1 if key in ("joint", "every") else 0):
-                        raise ValueError
-            except ValueError:
-                raise PackError(
-                    f"--fault {text!r}: {key}={value!r} out of range (joint, every >= 1; "
-                    "after, seed >= 0; 0 < rate < 1; motor rail|winding|bending)"
-                ) from None
-        if kind in ("corrupt", "drop") and "every" not in kw and "rate" not in kw:
-            kw["every"] = 200
-        return cls(kind, **kw)
 
 
 @dataclass
