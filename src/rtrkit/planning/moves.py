@@ -39,7 +39,7 @@ from rtrkit.model.state import RobotState
 from rtrkit.model.tendons import displacements, joint_tendon_lengths
 from rtrkit.pack.program import bend_time, operation_time, pulley_index, rail_time
 from rtrkit.planning.certify import snap_angles
-from rtrkit.planning.plan import GROUP_NAMES
+from rtrkit.planning.results import GROUP_NAMES
 from rtrkit.planning.scenario import Scenario, TipGoal
 
 FloatArray = NDArray[np.float64]

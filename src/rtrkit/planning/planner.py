@@ -44,7 +44,7 @@ refinement passes, the replay) and :func:`replay`; the search is
 :mod:`rtrkit.planning.search`, the move generator (unlock sets, angle lattice, actions and
 their cost, tip-goal configurations) :mod:`rtrkit.planning.moves`, the certification of a
 step's motion :mod:`rtrkit.planning.certify`, the result types
-:mod:`rtrkit.planning.plan`. Their public names are re-exported here.
+:mod:`rtrkit.planning.results`. Their public names are re-exported here.
 """
 
 from __future__ import annotations
@@ -64,7 +64,7 @@ from rtrkit.pack.program import MotorProgram, StepMotion, compile_program
 from rtrkit.planning.certify import certify_step, snap_angles, step_waypoints
 from rtrkit.planning.collision import CollisionModel
 from rtrkit.planning.moves import STOP_INSET_RAD, angle_values, goal_configurations, unlock_sets
-from rtrkit.planning.plan import GROUP_NAMES, Plan, PlanStep
+from rtrkit.planning.results import GROUP_NAMES, Plan, PlanStep
 from rtrkit.planning.scenario import ConfigGoal, Scenario, load_scenario
 from rtrkit.planning.search import KEY_RESOLUTION_RAD, _Search
 

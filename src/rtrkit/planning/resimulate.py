@@ -31,7 +31,7 @@ from rtrkit.model.kinematics import tip_pose_batch
 from rtrkit.model.robot import TENDON_NAMES
 
 if TYPE_CHECKING:
-    from rtrkit.planning.plan import Plan, PlanStep
+    from rtrkit.planning.results import Plan, PlanStep
     from rtrkit.planning.scenario import Scenario
 
 DRIVE_SAMPLES = 6
