@@ -23,6 +23,7 @@ from rtrkit.cli._common import (
 )
 from rtrkit.model import ideal, statics
 from rtrkit.model.errors import CommandError, RtrError
+from rtrkit.model.loads import Payload
 from rtrkit.model.robot import TENDON_NAMES, Robot
 from rtrkit.model.state import RobotState
 from rtrkit.model.tendons import displacements, tendon_index
@@ -133,6 +134,17 @@ def statics_command(
         str | None, typer.Option("--gravity", help="gravity x,y,z in m/s², e.g. 0,0,-9.81")
     ] = None,
     link_mass: Annotated[float, typer.Option("--link-mass", help="mass of each link, kg")] = 0.0,
+    payload: Annotated[
+        float | None,
+        typer.Option(
+            "--payload",
+            help="mass (kg) hung from the tip by a cable over a fixed pulley (needs --pulley)",
+        ),
+    ] = None,
+    pulley: Annotated[
+        str | None,
+        typer.Option("--pulley", help="pulley point x,y,z in m, base frame, e.g. 0,0.12,0.05"),
+    ] = None,
     tol: Annotated[float, typer.Option("--tol", help="residual tolerance, N·m")] = 1e-10,
     plot: Annotated[
         Path | None,
@@ -165,6 +177,15 @@ def statics_command(
         raise CommandError(f"--link-mass: {link_mass} kg; it must be >= 0")
     if link_mass > 0 and grav is None:
         raise CommandError("--link-mass needs --gravity (e.g. --gravity 0,0,-9.81)")
+    if (payload is None) != (pulley is None):
+        raise CommandError(
+            "--payload and --pulley go together (e.g. --payload 0.002 --pulley 0,0.12,0.05)"
+        )
+    load = None
+    if payload is not None and pulley is not None:
+        if not math.isfinite(payload) or payload <= 0:
+            raise CommandError(f"--payload: {payload} kg; it must be > 0")
+        load = Payload(payload, tuple(parse_vector3(pulley, what="--pulley")))  # type: ignore[arg-type]
     res = statics.solve(
         rb,
         start.locked,
@@ -178,6 +199,7 @@ def statics_command(
         gravity_m_s2=grav,
         link_mass_kg=link_mass,
         tol=tol,
+        payload=load,
     )
     ideal_theta = _ideal_posture(rb, start, t, pulls)
     out: dict[str, Any] = {"robot": rb.name, **res.to_dict()}
@@ -265,6 +287,7 @@ def _plot(
     fig, axs = new_posture_figure(rb, title=title)
     frames = link_frames(rb, res.theta_rad)
     force = res.tip_force_n if res.force_frame == "world" else frames[-1, :3, :3] @ res.tip_force_n
+    force = force + res.payload_force_n  # the pulley cable's pull at the equilibrium
     fmag = float(np.linalg.norm(force))
     reach = rb.total_length_m * 1e3
     for ax, (h, v, _) in zip(axs, projections(rb), strict=True):
@@ -316,7 +339,9 @@ def _plot(
                 [],
                 color="#c51b7d",
                 lw=2,
-                label=f"tip force {fmag:.4g} N ({res.force_frame}-fixed; arrow)",
+                label=f"tip force {fmag:.4g} N ({res.force_frame}-fixed; arrow)"
+                if res.payload is None
+                else f"tip force {fmag:.4g} N (payload cable towards the pulley; arrow)",
             )
         )
     place_legend(axs[0], handles)

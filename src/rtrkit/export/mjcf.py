@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rtrkit.model.errors import CommandError
+from rtrkit.model.loads import Payload
 from rtrkit.model.robot import TENDON_NAMES, Robot
 from rtrkit.model.tendons import HOLE_XY_UNIT
 
@@ -236,9 +237,11 @@ def mujoco_equilibrium(
     link_mass_kg: float = 1e-3,
     settle_tol_rad: float = 1e-10,
     max_time_s: float = 20.0,
+    payload: Payload | None = None,
 ) -> tuple[NDArray[np.float64], float]:
     """Step the exported MJCF to rest under constant tendon tensions and a tip force
-    (world- or tip-fixed, applied at the tip site). Returns the joint angles (n,) —
+    (world- or tip-fixed, applied at the tip site); ``payload``: a mass over a fixed
+    pulley, its cable force recomputed from the tip site at every step. Returns the joint angles (n,) —
     rigidly locked joints at their lock angles — and the simulated time to rest.
 
     Needs the ``sim`` extra (mujoco)."""
@@ -270,8 +273,10 @@ def mujoco_equilibrium(
     window = 200
     prev = data.qpos.copy()
     for i in range(steps):
-        if np.any(force != 0):
+        if np.any(force != 0) or payload is not None:
             f_world = force if force_frame == "world" else data.site_xmat[tip].reshape(3, 3) @ force
+            if payload is not None:
+                f_world = f_world + payload.force_n(data.site_xpos[tip])
             data.qfrc_applied[:] = 0.0
             mujoco.mj_applyFT(
                 model,

@@ -11,8 +11,10 @@ Packed inputs (built by :func:`rtrkit.statics._pack`):
   where ``var_index[j]`` is the unknown angle joint j follows (-1 = rigidly fixed) and
   ``disp[k]`` is 1 for a displacement-controlled tendon.
 * ``fp`` (float64): ``[d1, d3, r, L, tip, mu, tol, len_scale, K(n), theta0(n), sgn(4),
-  force(3), gravity(3), mass(n), var_limit(nvar), avail(4)]``; ``avail[k]`` is the
-  length tendon k may have (N·L − Δ_k).
+  force(3), gravity(3), mass(n), var_limit(nvar), avail(4), pulley(3), weight]``;
+  ``avail[k]`` is the length tendon k may have (N·L − Δ_k); ``pulley`` (base frame, m)
+  and ``weight`` (m·g, N; 0 = none) describe a payload hung over a fixed pulley (its
+  world force and Jacobian terms: :mod:`rtrkit.model.loads`).
 
 Status codes: 0 converged, 1 Newton stalled / iteration limit, 2 singular Jacobian,
 3 the stop / slack active set did not settle (4, internal: an iterate reached a stop).
@@ -26,6 +28,8 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+
+from rtrkit.model import _loads_kernel as _ld
 
 STATUS_TEXT = {
     0: "converged",
@@ -189,6 +193,12 @@ def evaluate(
     else:
         for a in range(3):
             fw[a] = force[a]
+    # payload over a pulley: W u, u the unit vector from the tip to the pulley
+    pay = _payload(ip, fp)
+    ux, uy, uz, w_dist = _ld.cable_direction(ptip, pay)
+    fw[0] += pay[3] * ux
+    fw[1] += pay[3] * uy
+    fw[2] += pay[3] * uz
     # X[b] = P - o_b (lever of the tip force about joint b); D[b] = Σ_{j>=b} m_j (c_j - o_b)
     msum = 0.0
     for a in range(3):
@@ -265,9 +275,16 @@ def evaluate(
             d = fo[b] * ox - fx[b] * oo + go[b] * od - gd[b] * oo
             if tipframe == 1:
                 # follower force F = R_N f: ∂F/∂θ_m = ω_m × F, moment lever ω_i × X_i
-                wx = om[m, 1] * fw[2] - om[m, 2] * fw[1]
-                wy = om[m, 2] * fw[0] - om[m, 0] * fw[2]
-                wz = om[m, 0] * fw[1] - om[m, 1] * fw[0]
+                f0 = fw[0] - pay[3] * ux
+                f1 = fw[1] - pay[3] * uy
+                f2 = fw[2] - pay[3] * uz
+                wx = om[m, 1] * f2 - om[m, 2] * f1
+                wy = om[m, 2] * f0 - om[m, 0] * f2
+                wz = om[m, 0] * f1 - om[m, 1] * f0
+                d += _cross_dot(wx, wy, wz, om, i, lever, i)
+            if w_dist != 0.0:
+                # payload: ∂F/∂θ_m = −(W/|P−p|)(I − u uᵀ) ∂p/∂θ_m, ∂p/∂θ_m = ω_m × X_m
+                wx, wy, wz = _ld.cable_force_derivative(om, lever, m, ux, uy, uz, w_dist)
                 d += _cross_dot(wx, wy, wz, om, i, lever, i)
             jac[i, m] -= d
 
@@ -283,6 +300,13 @@ def _var_lim(ip: np.ndarray, fp: np.ndarray) -> np.ndarray:
 def _avail(ip: np.ndarray, fp: np.ndarray) -> np.ndarray:
     """Available length of each tendon (4,): a view into ``fp``."""
     o = HDR_F + 3 * ip[0] + 10 + ip[1]
+    return fp[o : o + 4]
+
+
+@jit
+def _payload(ip: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """Pulley point (3,) and payload weight m·g (N) as (4,): a view into ``fp``."""
+    o = HDR_F + 3 * ip[0] + 10 + ip[1] + 4
     return fp[o : o + 4]
 
 
@@ -827,6 +851,7 @@ def solve_one(
         s = stage / 8.0
         for a in range(6):
             fr[o_load + a] = s * fp[o_load + a]
+        _payload(ip, fr)[3] = s * _payload(ip, fp)[3]
         for k in range(4):
             fr_avail[k] = straight + s * (avail[k] - straight)
             if disp_state[k] == 0:

@@ -9,7 +9,8 @@ where ``l_{k,n}`` is tendon k's length across joint n (it depends on θ_n only),
 on link n and pointing to its hole on link n−1 (virtual work; the paper's contact forces
 inside the sub-chain cancel). ``T_{k,n} = T_k exp(−s_k μ Σ_{j=2..n} |θ_j|)`` is MODEL.md's
 friction law (1-based j), ``τ_load,n`` the moment of the tip force (fixed in the world or
-in the tip frame) and of gravity on the links about joint n's axis.
+in the tip frame), of a payload over a pulley (its direction follows the tip, solved
+exactly: :mod:`rtrkit.model.loads`) and of gravity on the links about joint n's axis.
 
 Unknowns: the angles of joints that are not rigidly locked (a TDR's joints of one
 segment and axis group share one unknown), and the tension of every taut
@@ -36,6 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 from rtrkit.model import _statics_kernel as _k
 from rtrkit.model.errors import CommandError, ConvergenceError
 from rtrkit.model.kinematics import link_frames, tip_pose_batch
+from rtrkit.model.loads import Payload, payload_force
 from rtrkit.model.robot import TENDON_NAMES, Robot
 from rtrkit.model.tendons import FORM, joint_tendon_length_derivatives, straight_lengths
 
@@ -107,6 +109,14 @@ class StaticsResult:
     )
     stop_moment_nm: FloatArray = field(default_factory=lambda: _ro(np.zeros(0)), repr=False)
     status: str = "converged"
+    payload: Payload | None = field(default=None, repr=False)
+
+    @property
+    def payload_force_n(self) -> FloatArray:
+        """The payload cable's pull on the tip at this equilibrium (3,), base frame."""
+        if self.payload is None:
+            return np.zeros(3)
+        return self.payload.force_n(self.tip_position_m)
 
     @property
     def theta_deg(self) -> FloatArray:
@@ -144,6 +154,12 @@ class StaticsResult:
             "gravity_m_s2": [float(v) for v in self.gravity_m_s2],
             "motion_sign": {k: int(v) for k, v in zip(names, self.motion_sign, strict=True)},
             "status": self.status,
+            "payload": None
+            if self.payload is None
+            else {
+                **self.payload.to_dict(),
+                "force_n": [float(v) for v in self.payload_force_n],
+            },
         }
 
 
@@ -171,6 +187,7 @@ class _Problem:
     gravity: FloatArray
     mass: FloatArray
     tol: float
+    payload: Payload | None = None
 
 
 def _vec(
@@ -207,6 +224,7 @@ def _build(
     theta_init_rad: ArrayLike | None,
     tol: float,
     max_iter: int,
+    payload: Payload | None = None,
 ) -> _Problem:
     n = robot.n_joints
     lk = np.asarray(locked)
@@ -245,6 +263,8 @@ def _build(
         raise CommandError(f"tol: {tol}; it must be > 0 (N·m)")
     if not 1 <= int(max_iter) <= 10000:
         raise CommandError(f"max_iter: {max_iter}; valid range is 1..10000")
+    if payload is not None and not isinstance(payload, Payload):
+        raise CommandError(f"payload: {payload!r}; expected rtrkit.model.loads.Payload or None")
 
     rigid = lk if robot.k_lock_per_joint is None else np.zeros(n, dtype=bool)
     kk = robot.k_free_per_joint.copy()
@@ -330,6 +350,7 @@ def _build(
             mass,
             var_limit,
             avail,
+            np.zeros(4) if payload is None else payload.packed(),
         ]
     )
     return _Problem(
@@ -352,6 +373,7 @@ def _build(
         gravity=grav,
         mass=mass,
         tol=float(tol),
+        payload=payload,
     )
 
 
@@ -488,6 +510,7 @@ def _result(
         motion_sign=_ro(prob.sgn, np.int8),
         stop_moment_nm=_ro(stop_moment),
         status=_k.STATUS_TEXT[status],
+        payload=prob.payload,
     )
 
 
@@ -517,6 +540,7 @@ def solve(
     theta_init_rad: ArrayLike | None = None,
     tol: float = 1e-10,
     max_iter: int = 100,
+    payload: Payload | None = None,
 ) -> StaticsResult:
     """Static equilibrium of ``robot`` under tendon tensions/displacements and loads.
 
@@ -526,7 +550,9 @@ def solve(
     displacement-controlled tendons (tensions then solved); motion_sign (4,) ±1 (+1 pulling
     in, -1 paying out); mu (default robot.mu); tip_force_n (3,) in ``force_frame``
     ("world" = base frame, or "tip"); gravity_m_s2 (3,) acting on link masses
-    ``link_mass_kg`` (scalar or (n,)) at z = L/2 of each link frame; tol on the residual
+    ``link_mass_kg`` (scalar or (n,)) at z = L/2 of each link frame; payload
+    (:class:`~rtrkit.model.loads.Payload`): a mass hung from the tip over a fixed pulley,
+    its direction solved with the angles (added to ``tip_force_n``); tol on the residual
     (N·m). Raises :class:`ConvergenceError` (``best`` = the unconverged result) when the
     solve fails.
     """
@@ -545,6 +571,7 @@ def solve(
         theta_init_rad=theta_init_rad,
         tol=tol,
         max_iter=max_iter,
+        payload=payload,
     )
     th, tn, vs, ds, info, status = _run(prob, prob.theta0, prob.tension0)
     result = _result(prob, th, tn, vs, ds, info, status)
@@ -584,6 +611,7 @@ class PreparedSolve:
         kwargs.setdefault("theta_init_rad", None)
         kwargs.setdefault("tol", 1e-10)
         kwargs.setdefault("max_iter", 100)
+        kwargs.setdefault("payload", None)
         self.problem = _build(robot, locked, theta_lock_rad, **kwargs)
         n = robot.n_joints
         self._o_force = _k.HDR_F + 2 * n + 4
@@ -709,6 +737,7 @@ def solve_batch(
         link_mass_kg=kwargs.pop("link_mass_kg", 0.0),
         tol=kwargs.pop("tol", 1e-10),
         max_iter=kwargs.pop("max_iter", 100),
+        payload=kwargs.pop("payload", None),
     )
     if kwargs:
         raise CommandError(f"solve_batch: unknown keyword(s) {sorted(kwargs)}")
@@ -831,6 +860,7 @@ def tip_compliance(robot: Robot, result: StaticsResult) -> Compliance:
         theta_init_rad=result.theta_rad,
         tol=result.tol,
         max_iter=100,
+        payload=result.payload,
     )
     n = robot.n_joints
     var_state = np.zeros(prob.nvar, dtype=np.int64)
@@ -899,9 +929,11 @@ def equilibrium_residual(
     force_frame: str = "world",
     gravity_m_s2: ArrayLike | None = None,
     link_mass_kg: float | ArrayLike = 0.0,
+    payload: Payload | None = None,
 ) -> FloatArray:
     """MODEL.md's joint residuals (n,) in N·m, from the frames and the closed-form length
-    derivatives (vectorised numpy; independent of the compiled kernel). Locked joints use
+    derivatives (vectorised numpy; independent of the compiled kernel). ``payload`` adds
+    the pulley cable's pull at the tip (:func:`rtrkit.model.loads.payload_force`). Locked joints use
     ``k_lock`` about their lock angle when the robot has compliant locks, else ``k_free``
     about 0 (their residual is then the moment the lock carries)."""
     n = robot.n_joints
@@ -926,6 +958,8 @@ def equilibrium_residual(
     f = np.zeros(3) if tip_force_n is None else np.asarray(tip_force_n, dtype=float)
     if force_frame == "tip":
         f = frames[-1, :3, :3] @ f
+    if payload is not None:
+        f = f + payload_force(tip, payload.pulley_m, payload.weight_n)
     res -= np.einsum("ij,ij->i", axes, np.cross(tip[None, :] - org, f[None, :]))
     if gravity_m_s2 is not None:
         g = np.asarray(gravity_m_s2, dtype=float)
