@@ -1,0 +1,598 @@
+"""Fitting the statics to measured postures: friction, free stiffness, tension offsets.
+
+Data: per experiment e the measured mean joint angles ``θ̂_e`` (n,) (tracked markers
+registered and fitted frame by frame, :mod:`~rtrkit.analysis.calibration.angles`, or
+encoders). Model: the statics equilibrium ``θ_e(p)`` (:func:`rtrkit.model.statics.solve`,
+its locks, tensions and payload) at parameters p ⊂ {μ, k_free, δ_k}. The fit is
+
+    min_p ½ Σ_{e ∈ train} Σ_{j not rigidly locked} (θ_e,j(p) − θ̂_e,j)²        (rad²)
+
+by ``scipy.optimize.least_squares`` (trust-region reflective, bounds μ ∈ [0, 2],
+k_free > 0, δ_k > −(the smallest tension it is added to)). Its Jacobian ``∂θ_e/∂p`` is
+exact, by implicit differentiation of the equilibrium
+(:func:`rtrkit.model.sensitivity.theta_sensitivity`: one linear solve per experiment);
+``jacobian="2-point"`` swaps in least_squares' finite differences of the statics (the
+benchmark's baseline). Tension offsets δ_k are added to the commanded tension of tendon k
+in the experiments that load it (T_k > 0); only tendons loaded in some training experiment
+are fitted (the others are not identifiable from the data).
+
+Uncertainty, two ways:
+
+* standard errors from the Jacobian at the optimum: ``cov = s² (JᵀJ)⁻¹``,
+  ``s² = Σ r² / (m − p)`` (the residual variance; angles are treated as independent with
+  one common variance), and the 95 % interval ``p̂ ± t_{0.975, m−p} · stderr``;
+* a bootstrap percentile interval (2.5 %, 97.5 %) from refits on resampled data: over the
+  training experiments (resampled with replacement) when there are at least
+  ``MIN_EXPERIMENTS_BOOTSTRAP`` of them, else over each training experiment's tracked
+  frames (too few experiments give a degenerate experiment bootstrap; the paper's default
+  training set has two). ``bootstrap_over`` chooses explicitly.
+
+By default the training set is the experiments with no lock and no payload (as the paper
+calibrates μ = 0.085 from the unloaded robot); the rest validate. Every experiment gets the
+paper-style error line: the measured minus the predicted angle over all joints, mean ± std
+(and the largest magnitude), in degrees.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import optimize, stats
+
+from rtrkit.analysis.calibration.angles import FrameAngles, fit_frame_angles, summarise_frames
+from rtrkit.analysis.calibration.errors import CalibrationError
+from rtrkit.analysis.calibration.measurements import Experiment, Measurements
+from rtrkit.analysis.calibration.registration import Registration, kabsch, to_base
+from rtrkit.model import statics
+from rtrkit.model.errors import ConvergenceError, RtrError
+from rtrkit.model.robot import TENDON_NAMES, Robot
+from rtrkit.model.sensitivity import theta_sensitivity
+
+FloatArray = NDArray[np.float64]
+
+#: What ``--fit`` accepts; ``tendon_offsets`` expands to ``offset_t1`` .. ``offset_t4``.
+FIT_CHOICES = ("mu", "k_free", "tendon_offsets")
+UNITS = {"mu": "", "k_free": "N·m/rad", **{f"offset_{t}": "N" for t in TENDON_NAMES}}
+MIN_EXPERIMENTS_BOOTSTRAP = 4
+STATICS_TOL_NM = 1e-13
+
+__all__ = [
+    "FIT_CHOICES",
+    "CalibrationResult",
+    "Estimation",
+    "ExperimentReport",
+    "ParameterEstimate",
+    "calibrate",
+    "estimate",
+    "parse_fit",
+]
+
+
+# ---- estimation: registration and per-frame angles --------------------------------------------
+
+
+@dataclass(frozen=True)
+class Estimation:
+    """A measurement folder reduced to postures: the registration (None when no experiment
+    has markers) and each experiment's :class:`FrameAngles`, by id."""
+
+    measurements: Measurements
+    registration: Registration | None
+    angles: dict[str, FrameAngles]
+
+
+def estimate(meas: Measurements) -> Estimation:
+    """Register the tracker to the base and fit every frame's joint angles."""
+    mk = meas.markers
+    with_markers = [e for e in meas.experiments if e.markers_tracker_m is not None]
+    reg: Registration | None = None
+    if with_markers:
+        if meas.tracker_to_base is None:
+            base = mk.base
+            x = np.concatenate([e.markers_tracker_m[:, base].reshape(-1, 3) for e in with_markers])  # type: ignore[index]
+            b = np.concatenate(
+                [np.broadcast_to(mk.offset_m[base], (e.frames.size, int(base.sum()), 3)).reshape(-1, 3) for e in with_markers]
+            )
+            reg = kabsch(x, b)
+        else:
+            t = meas.tracker_to_base
+            base = mk.base
+            if base.any():
+                x = np.concatenate([e.markers_tracker_m[:, base].reshape(-1, 3) for e in with_markers])  # type: ignore[index]
+                b = np.concatenate(
+                    [np.broadcast_to(mk.offset_m[base], (e.frames.size, int(base.sum()), 3)).reshape(-1, 3) for e in with_markers]
+                )
+                d = np.linalg.norm(to_base(t, x) - b, axis=1)
+                reg = Registration(t, float(np.sqrt(np.mean(d**2))), float(d.max()), int(d.size), False)
+            else:
+                reg = Registration(t, math.nan, math.nan, 0, False)
+    angles: dict[str, FrameAngles] = {}
+    for e in meas.experiments:
+        if e.markers_tracker_m is not None:
+            assert reg is not None  # set above whenever an experiment has markers
+            y = to_base(reg.T_base_tracker, e.markers_tracker_m)
+            angles[e.id] = fit_frame_angles(meas.robot, mk.link, mk.offset_m, y)
+        else:
+            angles[e.id] = summarise_frames(e.angles_rad)
+    return Estimation(meas, reg, angles)
+
+
+# ---- results -----------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ParameterEstimate:
+    """One fitted parameter: value, standard error (Jacobian), the 95 % t-interval from it
+    and the bootstrap percentile interval (None without a bootstrap), its unit, and the
+    start value."""
+
+    name: str
+    value: float
+    stderr: float
+    ci95_jacobian: tuple[float, float]
+    ci95_bootstrap: tuple[float, float] | None
+    unit: str
+    start: float
+
+    @property
+    def ci95(self) -> tuple[float, float]:
+        """The reported interval: the bootstrap one when there is one, else the Jacobian's."""
+        return self.ci95_bootstrap if self.ci95_bootstrap is not None else self.ci95_jacobian
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "value": self.value,
+            "stderr": self.stderr,
+            "ci95": list(self.ci95),
+            "ci95_jacobian": list(self.ci95_jacobian),
+            "ci95_bootstrap": None if self.ci95_bootstrap is None else list(self.ci95_bootstrap),
+            "unit": self.unit,
+            "start": self.start,
+        }
+
+
+@dataclass(frozen=True)
+class ExperimentReport:
+    """Measured against predicted posture of one experiment at the fitted parameters.
+
+    measured_deg, predicted_deg, error_deg (= measured − predicted), spread_deg (std over
+    frames): (n,). ``mean/std/max`` over all joints (max = largest magnitude).
+    """
+
+    id: str
+    role: Literal["train", "validate"]
+    locks: str
+    tension_n: FloatArray
+    payload_n: float
+    measured_deg: FloatArray
+    predicted_deg: FloatArray
+    spread_deg: FloatArray
+    n_frames: int
+    at_stop: tuple[int, ...]
+
+    @property
+    def error_deg(self) -> FloatArray:
+        return self.measured_deg - self.predicted_deg
+
+    @property
+    def mean_deg(self) -> float:
+        return float(np.mean(self.error_deg))
+
+    @property
+    def std_deg(self) -> float:
+        return float(np.std(self.error_deg, ddof=1)) if self.error_deg.size > 1 else 0.0
+
+    @property
+    def max_deg(self) -> float:
+        return float(np.abs(self.error_deg).max())
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "id": self.id,
+            "role": self.role,
+            "locked_joints": self.locks,
+            "tension_n": dict(zip(TENDON_NAMES, map(float, self.tension_n), strict=True)),
+            "payload_n": self.payload_n,
+            "angle_error_deg": {"mean": self.mean_deg, "std": self.std_deg, "max": self.max_deg},
+            "measured_deg": self.measured_deg.tolist(),
+            "predicted_deg": self.predicted_deg.tolist(),
+            "measured_spread_deg": self.spread_deg.tolist(),
+            "n_frames": self.n_frames,
+            "at_stop": list(self.at_stop),
+        }
+
+
+@dataclass(frozen=True)
+class CalibrationResult:
+    """A fit and what produced it: parameters, per-experiment reports, the calibrated
+    robot, the registration, the residual (rms_rad over m angles, dof = m − p), the
+    Jacobian mode, solver counts, the bootstrap set-up (resamples, mode, seed, refits that
+    failed)."""
+
+    parameters: tuple[ParameterEstimate, ...]
+    experiments: tuple[ExperimentReport, ...]
+    robot: Robot
+    registration: Registration | None
+    train: tuple[str, ...]
+    rms_rad: float
+    n_angles: int
+    dof: int
+    jacobian: str
+    nfev: int
+    njev: int
+    status: str
+    bootstrap: dict[str, Any] = field(default_factory=dict)
+    tendon_offsets_n: FloatArray = field(default_factory=lambda: np.zeros(4))
+
+    def parameter(self, name: str) -> ParameterEstimate:
+        for p in self.parameters:
+            if p.name == name:
+                return p
+        raise KeyError(name)
+
+    def to_dict(self) -> dict[str, Any]:
+        reg = self.registration
+        return {
+            "fit": {p.name: p.to_dict() for p in self.parameters},
+            "experiments": [e.to_dict() for e in self.experiments],
+            "registration_residual_m": None if reg is None else reg.residual_rms_m,
+            "registration": None if reg is None else reg.to_dict(),
+            "train": list(self.train),
+            "rms_residual_deg": math.degrees(self.rms_rad),
+            "n_angles": self.n_angles,
+            "dof": self.dof,
+            "jacobian": self.jacobian,
+            "nfev": self.nfev,
+            "njev": self.njev,
+            "status": self.status,
+            "bootstrap": self.bootstrap,
+            "robot": self.robot.name,
+        }
+
+
+# ---- the model at trial parameters --------------------------------------------------------------
+
+
+def parse_fit(spec: str | Sequence[str]) -> tuple[str, ...]:
+    """``"mu,k_free"`` -> ("mu", "k_free"); ``tendon_offsets`` kept as one item."""
+    items = [s.strip() for s in (spec.split(",") if isinstance(spec, str) else spec) if s.strip()]
+    if not items:
+        raise CalibrationError(f"--fit: nothing to fit; choose from {', '.join(FIT_CHOICES)}")
+    for it in items:
+        if it not in FIT_CHOICES:
+            raise CalibrationError(f"--fit: {it!r} is unknown; choose from {', '.join(FIT_CHOICES)}")
+    if len(set(items)) != len(items):
+        raise CalibrationError(f"--fit: {','.join(items)} names a parameter twice")
+    return tuple(items)
+
+
+class _Model:
+    """θ_e(p) and ∂θ_e/∂p for the experiments, warm-started from the last solution."""
+
+    def __init__(self, robot: Robot, experiments: Sequence[Experiment], names: Sequence[str]):
+        self.robot = robot
+        self.experiments = list(experiments)
+        self.names = list(names)
+        self._warm: dict[str, FloatArray] = {}
+        self._cache: tuple[bytes, list[statics.StaticsResult], Robot] | None = None
+
+    def params_robot(self, x: FloatArray) -> tuple[Robot, float, FloatArray]:
+        mu = self.robot.mu
+        k = None
+        offsets = np.zeros(4)
+        for name, v in zip(self.names, x, strict=True):
+            if name == "mu":
+                mu = float(v)
+            elif name == "k_free":
+                k = float(v)
+            else:
+                offsets[TENDON_NAMES.index(name[7:])] = float(v)
+        rb = self.robot
+        if k is not None or mu != rb.mu:
+            joints = rb.joints.model_dump()
+            if k is not None:
+                joints["k_free"] = k
+            rb = rb.with_changes(joints=joints, friction={"mu": mu})
+        return rb, mu, offsets
+
+    def solve(self, x: FloatArray) -> tuple[list[statics.StaticsResult], Robot]:
+        key = np.asarray(x, dtype=float).tobytes()
+        if self._cache is not None and self._cache[0] == key:
+            return self._cache[1], self._cache[2]
+        rb, mu, offsets = self.params_robot(x)
+        out = []
+        for e in self.experiments:
+            tension = np.where(e.tension_n > 0, e.tension_n + offsets, e.tension_n)
+            start = self._warm.get(e.id)
+            try:
+                res = statics.solve(
+                    rb,
+                    e.locked,
+                    e.theta_lock_rad,
+                    tension_n=np.maximum(tension, 0.0),
+                    payload=e.payload,
+                    mu=mu,
+                    theta_init_rad=start,
+                    tol=STATICS_TOL_NM,
+                )
+            except ConvergenceError:
+                try:  # a warm start on the wrong side of a stop: retry from the lock angles
+                    res = statics.solve(
+                        rb,
+                        e.locked,
+                        e.theta_lock_rad,
+                        tension_n=np.maximum(tension, 0.0),
+                        payload=e.payload,
+                        mu=mu,
+                        tol=STATICS_TOL_NM,
+                    )
+                except RtrError as exc:
+                    raise CalibrationError(
+                        f"statics of experiment {e.id} at "
+                        + ", ".join(f"{n} = {v:.6g}" for n, v in zip(self.names, x, strict=True))
+                        + f": {exc}"
+                    ) from None
+            self._warm[e.id] = res.theta_rad
+            out.append(res)
+        self._cache = (key, out, rb)
+        return out, rb
+
+    def sensitivity(self, x: FloatArray) -> list[FloatArray]:
+        results, rb = self.solve(x)
+        out = []
+        for e, res in zip(self.experiments, results, strict=True):
+            s = theta_sensitivity(rb, res, self.names)
+            for c, name in enumerate(self.names):
+                if name.startswith("offset_") and e.tension_n[TENDON_NAMES.index(name[7:])] <= 0:
+                    s[:, c] = 0.0  # the offset is added only where the tendon is loaded
+            out.append(s)
+        return out
+
+
+def _expand(fit: Sequence[str], train: Sequence[Experiment]) -> list[str]:
+    names: list[str] = []
+    for f in fit:
+        if f == "tendon_offsets":
+            loaded = [t for k, t in enumerate(TENDON_NAMES) if any(e.tension_n[k] > 0 for e in train)]
+            if not loaded:
+                raise CalibrationError(
+                    "--fit tendon_offsets: no training experiment loads a tendon (all tensions 0)"
+                )
+            names += [f"offset_{t}" for t in loaded]
+        else:
+            names.append(f)
+    return names
+
+
+def _start_and_bounds(
+    robot: Robot, names: Sequence[str], train: Sequence[Experiment]
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    x0, lo, hi = [], [], []
+    for name in names:
+        if name == "mu":
+            x0.append(robot.mu)
+            lo.append(0.0)
+            hi.append(2.0)
+        elif name == "k_free":
+            if np.ptp(robot.k_free_per_joint) != 0:
+                raise CalibrationError(
+                    f"--fit k_free: {robot.name} has per-joint k_free values; the fit has one "
+                    "k_free for every joint (give the robot file one value)"
+                )
+            x0.append(float(robot.k_free_per_joint[0]))
+            lo.append(1e-9)
+            hi.append(np.inf)
+        else:
+            k = TENDON_NAMES.index(name[7:])
+            loads = [e.tension_n[k] for e in train if e.tension_n[k] > 0]
+            x0.append(0.0)
+            lo.append(-0.999 * min(loads))
+            hi.append(np.inf)
+    x = np.array(x0)
+    lo_a, hi_a = np.array(lo), np.array(hi)
+    x = np.clip(x, lo_a + 1e-12 * np.maximum(1.0, np.abs(lo_a)), hi_a)
+    return x, lo_a, hi_a
+
+
+def _mask(e: Experiment, robot: Robot) -> NDArray[np.bool_]:
+    """The angles that enter the fit: joints not rigidly locked."""
+    if robot.k_lock_per_joint is not None:
+        return np.ones(robot.n_joints, dtype=bool)
+    return np.asarray(~e.locked)
+
+
+def _least_squares(
+    model: _Model,
+    targets: Sequence[FloatArray],
+    x0: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    jacobian: str,
+    tol: float,
+) -> optimize.OptimizeResult:
+    masks = [_mask(e, model.robot) for e in model.experiments]
+
+    def fun(x: FloatArray) -> FloatArray:
+        results, _ = model.solve(x)
+        return np.concatenate(
+            [(r.theta_rad - t)[m] for r, t, m in zip(results, targets, masks, strict=True)]
+        )
+
+    def jac(x: FloatArray) -> FloatArray:
+        return np.concatenate([s[m] for s, m in zip(model.sensitivity(x), masks, strict=True)])
+
+    jac_arg: Callable[..., Any] | str = jac if jacobian == "analytic" else jacobian
+    return optimize.least_squares(
+        fun,
+        x0,
+        jac=jac_arg,  # type: ignore[arg-type]
+        bounds=(lo, hi),
+        method="trf",
+        x_scale="jac",
+        xtol=tol,
+        ftol=tol,
+        gtol=tol,
+        max_nfev=200,
+    )
+
+
+def _resample_targets(
+    est: Estimation, train: Sequence[Experiment], rng: np.random.Generator, over: str
+) -> tuple[list[Experiment], list[FloatArray]]:
+    if over == "experiments":
+        idx = rng.integers(0, len(train), len(train))
+        exps = [train[i] for i in idx]
+        return exps, [est.angles[e.id].mean_rad for e in exps]
+    targets = []
+    for e in train:
+        th = est.angles[e.id].theta_rad
+        targets.append(th[rng.integers(0, th.shape[0], th.shape[0])].mean(axis=0))
+    return list(train), targets
+
+
+def calibrate(
+    est: Estimation,
+    fit: Sequence[str] = ("mu",),
+    *,
+    train: Sequence[str] | None = None,
+    bootstrap: int = 200,
+    bootstrap_over: Literal["auto", "experiments", "frames"] = "auto",
+    seed: int = 0,
+    jacobian: Literal["analytic", "2-point", "3-point"] = "analytic",
+    tol: float = 1e-12,
+) -> CalibrationResult:
+    """Fit ``fit`` (items of :data:`FIT_CHOICES`) to the training experiments (default:
+    no locks, no payload) and report every experiment (see the module docstring)."""
+    meas = est.measurements
+    robot = meas.robot
+    fit = parse_fit(fit)
+    ids = [e.id for e in meas.experiments]
+    if train is None:
+        train_set = [e for e in meas.experiments if not e.has_locks and not e.has_payload]
+        if not train_set:
+            raise CalibrationError(
+                "no experiment without locks and payload to train on; name them with --train"
+            )
+    else:
+        unknown = [t for t in train if t not in ids]
+        if unknown:
+            raise CalibrationError(f"--train: no experiment {unknown[0]!r}; ids: {', '.join(ids)}")
+        if len(set(train)) != len(train):
+            raise CalibrationError("--train names an experiment twice")
+        train_set = [meas.experiment(t) for t in train]
+    if jacobian not in ("analytic", "2-point", "3-point"):
+        raise CalibrationError(f"jacobian: {jacobian!r}; valid: analytic, 2-point, 3-point")
+    if bootstrap < 0:
+        raise CalibrationError(f"--bootstrap: {bootstrap}; give 0 (none) or a number of resamples")
+    names = _expand(fit, train_set)
+    x0, lo, hi = _start_and_bounds(robot, names, train_set)
+    model = _Model(robot, train_set, names)
+    targets = [est.angles[e.id].mean_rad for e in train_set]
+    sol = _least_squares(model, targets, x0, lo, hi, jacobian, tol)
+    x = sol.x
+    m = int(sol.fun.size)
+    p = len(names)
+    dof = m - p
+    if dof <= 0:
+        raise CalibrationError(
+            f"{m} measured angles for {p} parameters: add training experiments or fit fewer"
+        )
+    jmat = np.concatenate(
+        [s[_mask(e, robot)] for s, e in zip(model.sensitivity(x), train_set, strict=True)]
+    )
+    s2 = float(sol.fun @ sol.fun) / dof
+    jtj = jmat.T @ jmat
+    try:
+        cov = s2 * np.linalg.inv(jtj)
+        stderr = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        if not np.all(np.isfinite(stderr)) or np.linalg.cond(jtj) > 1e14:
+            raise np.linalg.LinAlgError
+    except np.linalg.LinAlgError:
+        stderr = np.full(p, np.inf)  # the data do not determine the parameters
+    tq = float(stats.t.ppf(0.975, dof))
+
+    # bootstrap
+    over = bootstrap_over
+    if over == "auto":
+        over = "experiments" if len(train_set) >= MIN_EXPERIMENTS_BOOTSTRAP else "frames"
+    if over not in ("experiments", "frames"):
+        raise CalibrationError(f"bootstrap_over: {over!r}; valid: auto, experiments, frames")
+    rng = np.random.default_rng(seed)
+    samples, failed = [], 0
+    for _ in range(bootstrap):
+        exps, tg = _resample_targets(est, train_set, rng, over)
+        try:
+            b = _least_squares(_Model(robot, exps, names), tg, x, lo, hi, "analytic", 1e-10)
+            samples.append(b.x)
+        except (CalibrationError, RtrError, np.linalg.LinAlgError):
+            failed += 1
+    boot = np.array(samples) if samples else np.zeros((0, p))
+    params = []
+    for i, name in enumerate(names):
+        ci_b = None
+        if boot.shape[0] >= 10:
+            lo_b, hi_b = np.percentile(boot[:, i], [2.5, 97.5])
+            ci_b = (float(lo_b), float(hi_b))
+        params.append(
+            ParameterEstimate(
+                name=name,
+                value=float(x[i]),
+                stderr=float(stderr[i]),
+                ci95_jacobian=(float(x[i] - tq * stderr[i]), float(x[i] + tq * stderr[i])),
+                ci95_bootstrap=ci_b,
+                unit=UNITS[name],
+                start=float(x0[i]),
+            )
+        )
+
+    # predictions for every experiment at the fit
+    full = _Model(robot, meas.experiments, names)
+    results, rb_fit = full.solve(x)
+    train_ids = {e.id for e in train_set}
+    reports = []
+    for e, res in zip(meas.experiments, results, strict=True):
+        fa = est.angles[e.id]
+        reports.append(
+            ExperimentReport(
+                id=e.id,
+                role="train" if e.id in train_ids else "validate",
+                locks=e.lock_label,
+                tension_n=e.tension_n.copy(),
+                payload_n=0.0 if e.payload is None else e.payload.weight_n,
+                measured_deg=np.degrees(fa.mean_rad),
+                predicted_deg=np.degrees(res.theta_rad),
+                spread_deg=np.degrees(fa.std_rad),
+                n_frames=fa.n_frames,
+                at_stop=res.at_stop,
+            )
+        )
+    _, _, offsets = full.params_robot(x)
+    calibrated = rb_fit.with_changes(
+        name=f"{robot.name}-calibrated",
+        description=(
+            f"{robot.name} calibrated from {meas.folder} ("
+            + ", ".join(f"{p_.name} = {p_.value:.6g} ± {p_.stderr:.2g}" for p_ in params)
+            + f"; trained on {', '.join(sorted(train_ids))})"
+        ),
+    )
+    return CalibrationResult(
+        parameters=tuple(params),
+        experiments=tuple(reports),
+        robot=calibrated,
+        registration=est.registration,
+        train=tuple(e.id for e in train_set),
+        rms_rad=float(np.sqrt(np.mean(sol.fun**2))),
+        n_angles=m,
+        dof=dof,
+        jacobian=jacobian,
+        nfev=int(sol.nfev),
+        njev=int(sol.njev or 0),
+        status=str(sol.message),
+        bootstrap={"resamples": bootstrap, "over": over, "seed": seed, "failed": failed},
+        tendon_offsets_n=offsets,
+    )

@@ -1,0 +1,569 @@
+"""Measurement folders: ``experiments.yaml`` and its per-experiment CSV files.
+
+A folder holds one ``experiments.yaml``::
+
+    robot: paper-prototype            # preset or robot file, relative to this file
+    tracker_to_base: estimate         # or a 4x4 matrix (m); estimate = fit from link-0 markers
+    markers:                          # marker offsets in each link's frame (MODEL.md), m
+      0: [[0.02, 0.0, 0.0], [0.0, 0.02, 0.0], [-0.02, -0.02, 0.0]]   # base, >= 3 markers
+      1: [[0.006, 0.0, 0.005]]        # one or more per link, 1..N
+    experiments:
+      - id: free-t2-0.98
+        locked: {}                    # joint number: lock angle in degrees
+        tension_n: {t2: 0.98}
+        payload: null                 # or {mass_kg: 0.002, pulley_m: [0.0, 0.12, 0.05]}
+        markers_csv: free-t2-0.98.csv # columns: frame, link, marker, x_m, y_m, z_m (tracker)
+
+``angles_csv`` (columns ``frame, joint, theta_deg``) replaces ``markers_csv`` for rigs
+with joint encoders. The YAML is read into strict pydantic models (no unknown keys, no
+quoted numbers; as :mod:`rtrkit.model.robot`); what needs the robot (joint numbers, lock
+angles within the limits, links that exist) is checked after it is loaded. Every error is
+a :class:`MeasurementFileError` naming the file, the row (YAML line or CSV line) and the
+field. In a markers CSV every frame must list every declared marker exactly once (a
+tracker that lost a marker in a frame: drop that frame); frames need not be consecutive.
+MODEL.md: ``x_base = R · x_tracker + t`` for ``tracker_to_base = [[R, t], [0, 1]]``.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import yaml
+from numpy.typing import NDArray
+from pydantic import Field, ValidationError, model_validator
+
+from rtrkit.analysis.calibration.errors import MeasurementFileError
+from rtrkit.model.errors import RobotFileError
+from rtrkit.model.loads import Payload
+from rtrkit.model.robot import TENDON_NAMES, Robot
+from rtrkit.model.spec import FrozenSpec
+
+FloatArray = NDArray[np.float64]
+EXPERIMENTS_FILE = "experiments.yaml"
+MARKER_COLUMNS = ("frame", "link", "marker", "x_m", "y_m", "z_m")
+ANGLE_COLUMNS = ("frame", "joint", "theta_deg")
+
+__all__ = [
+    "EXPERIMENTS_FILE",
+    "Experiment",
+    "ExperimentSpec",
+    "MarkerSet",
+    "MeasurementSpec",
+    "Measurements",
+    "PayloadSpec",
+]
+
+
+# ---- the YAML schema -------------------------------------------------------------------------
+
+
+def _finite3(v: list[float], what: str) -> None:
+    if len(v) != 3 or not all(math.isfinite(x) for x in v):
+        raise ValueError(f"{what} {v}: give three finite numbers x, y, z (m)")
+
+
+class PayloadSpec(FrozenSpec):
+    """A mass hung from the tip over a fixed pulley (base frame)."""
+
+    mass_kg: float
+    pulley_m: list[float]
+
+    @model_validator(mode="after")
+    def _check(self) -> PayloadSpec:
+        if not math.isfinite(self.mass_kg) or self.mass_kg < 0:
+            raise ValueError(f"mass_kg {self.mass_kg}: it must be a finite mass >= 0 kg")
+        _finite3(self.pulley_m, "pulley_m")
+        return self
+
+
+class ExperimentSpec(FrozenSpec):
+    """One loading condition and the file of its measurements."""
+
+    id: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.+-]+$")
+    locked: dict[int, float] = Field(default_factory=dict)
+    tension_n: dict[str, float] = Field(default_factory=dict)
+    payload: PayloadSpec | None = None
+    markers_csv: str | None = None
+    angles_csv: str | None = None
+
+    @model_validator(mode="after")
+    def _check(self) -> ExperimentSpec:
+        if (self.markers_csv is None) == (self.angles_csv is None):
+            raise ValueError("give exactly one of markers_csv and angles_csv")
+        for name, value in self.tension_n.items():
+            if name not in TENDON_NAMES:
+                raise ValueError(f"tendon {name!r} is unknown; valid: {', '.join(TENDON_NAMES)}")
+            if not math.isfinite(value) or value < 0:
+                raise ValueError(f"tension {name} = {value} N; it must be finite and >= 0")
+        for j, a in self.locked.items():
+            if not math.isfinite(a):
+                raise ValueError(f"lock angle of joint {j} is {a}; it must be finite (degrees)")
+        return self
+
+    @property
+    def csv_name(self) -> str:
+        return str(self.markers_csv if self.markers_csv is not None else self.angles_csv)
+
+
+class MeasurementSpec(FrozenSpec):
+    """The whole ``experiments.yaml``."""
+
+    robot: str = Field(min_length=1)
+    tracker_to_base: Literal["estimate"] | list[list[float]] = "estimate"
+    markers: dict[int, list[list[float]]] = Field(default_factory=dict)
+    experiments: list[ExperimentSpec] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _check(self) -> MeasurementSpec:
+        for link, offsets in self.markers.items():
+            if not offsets:
+                raise ValueError(f"markers of link {link}: empty; give one or more [x, y, z]")
+            for i, v in enumerate(offsets):
+                _finite3(v, f"markers of link {link}, marker {i}:")
+        seen: set[str] = set()
+        for e in self.experiments:
+            if e.id in seen:
+                raise ValueError(f"experiment id {e.id!r} appears twice; ids must be unique")
+            seen.add(e.id)
+        return self
+
+
+# ---- loaded data -----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class MarkerSet:
+    """The declared markers, flattened in (link, marker) order.
+
+    link (M,) int; index (M,) int (the marker's number within its link); offset_m (M, 3) in
+    the link's frame.
+    """
+
+    link: NDArray[np.int64]
+    index: NDArray[np.int64]
+    offset_m: FloatArray
+
+    @property
+    def base(self) -> NDArray[np.bool_]:
+        return np.asarray(self.link == 0)
+
+    def __len__(self) -> int:
+        return int(self.link.size)
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One experiment as loaded: its condition and its frames.
+
+    locked (n,) bool; theta_lock_rad (n,); tension_n (4,) motor side; frames (F,) frame
+    numbers; markers_tracker_m (F, M, 3) tracker-frame marker positions (markers in
+    :class:`MarkerSet` order), or angles_rad (F, n) from encoders.
+    """
+
+    id: str
+    locked: NDArray[np.bool_]
+    theta_lock_rad: FloatArray
+    tension_n: FloatArray
+    payload: Payload | None
+    source: str
+    frames: NDArray[np.int64]
+    markers_tracker_m: FloatArray | None = None
+    angles_rad: FloatArray | None = None
+
+    @property
+    def has_locks(self) -> bool:
+        return bool(np.any(self.locked))
+
+    @property
+    def has_payload(self) -> bool:
+        return self.payload is not None and self.payload.mass_kg > 0
+
+    @property
+    def lock_label(self) -> str:
+        return ",".join(str(j + 1) for j in np.flatnonzero(self.locked)) or "none"
+
+
+@dataclass(frozen=True)
+class Measurements:
+    """A measurement folder, validated: the robot, the markers, the experiments."""
+
+    folder: Path
+    robot: Robot
+    markers: MarkerSet
+    tracker_to_base: FloatArray | None  # (4, 4), None = estimate from the base markers
+    experiments: tuple[Experiment, ...]
+
+    @classmethod
+    def load(cls, folder: str | Path) -> Measurements:
+        return load_measurements(folder)
+
+    def experiment(self, exp_id: str) -> Experiment:
+        for e in self.experiments:
+            if e.id == exp_id:
+                return e
+        raise MeasurementFileError(
+            f"no experiment {exp_id!r}; ids: {', '.join(e.id for e in self.experiments)}",
+            source=str(self.folder / EXPERIMENTS_FILE),
+        )
+
+
+def _yaml_line(root: yaml.Node | None, loc: tuple[Any, ...]) -> int | None:
+    """The 1-based line of the deepest YAML node on the pydantic error path ``loc``."""
+    node = root
+    line = None if node is None else node.start_mark.line + 1
+    for p in loc:
+        if isinstance(node, yaml.MappingNode):
+            nxt = next((v for k, v in node.value if str(k.value) == str(p)), None)
+        elif isinstance(node, yaml.SequenceNode) and isinstance(p, int) and p < len(node.value):
+            nxt = node.value[p]
+        else:
+            nxt = None
+        if nxt is None:
+            break
+        node = nxt
+        line = node.start_mark.line + 1
+    return line
+
+
+def _loc_text(loc: tuple[Any, ...]) -> str:
+    out = ""
+    for p in loc:
+        if isinstance(p, int):
+            out += f"[{p}]"
+        elif isinstance(p, str) and (p.startswith(("list[", "literal[", "function-")) or p in (
+            "float",
+            "int",
+            "str",
+        )):
+            continue  # pydantic's union-member tags
+        else:
+            out += f".{p}" if out else str(p)
+    return out
+
+
+def _spec_error(exc: ValidationError, source: str, root: yaml.Node | None) -> MeasurementFileError:
+    errors = sorted(
+        exc.errors(), key=lambda e: {"extra_forbidden": 0, "missing": 2}.get(e["type"], 1)
+    )
+    err = errors[0]
+    kind = err["type"]
+    if kind == "extra_forbidden":
+        msg = "unknown field (check the spelling; see docs/calibration.md for the format)"
+    elif kind == "missing":
+        msg = "required field is missing"
+    elif kind == "value_error":
+        msg = str(err["msg"]).removeprefix("Value error, ")
+    else:
+        msg = f"{err['msg']} (got {err.get('input')!r})"
+    loc = tuple(err["loc"])
+    return MeasurementFileError(
+        msg, source=source, row=_yaml_line(root, loc), field=_loc_text(loc) or None
+    )
+
+
+def _read_spec(path: Path) -> tuple[MeasurementSpec, yaml.Node | None]:
+    src = str(path)
+    if not path.is_file():
+        raise MeasurementFileError(
+            f"not found; a measurement folder needs {EXPERIMENTS_FILE}", source=src
+        )
+    text = path.read_text(encoding="utf-8")
+    try:
+        root = yaml.compose(text)
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise MeasurementFileError(
+            f"malformed YAML: {problem}",
+            source=src,
+            row=None if mark is None else mark.line + 1,
+        ) from None
+    if not isinstance(data, dict):
+        raise MeasurementFileError(
+            f"expected a mapping with robot, markers, experiments; got {type(data).__name__}",
+            source=src,
+            row=1,
+        )
+    try:
+        return MeasurementSpec.model_validate(data), root
+    except ValidationError as exc:
+        raise _spec_error(exc, src, root) from None
+
+
+def _tracker_matrix(value: list[list[float]], src: str, row: int | None) -> FloatArray:
+    m = np.array(value, dtype=float) if all(len(r) == 4 for r in value) else None
+    if m is None or m.shape != (4, 4) or not np.all(np.isfinite(m)):
+        raise MeasurementFileError(
+            "give 'estimate' or a 4x4 matrix [[R, t], [0, 0, 0, 1]] of finite numbers (m)",
+            source=src,
+            row=row,
+            field="tracker_to_base",
+        )
+    rot = m[:3, :3]
+    err = float(np.abs(rot.T @ rot - np.eye(3)).max())
+    if err > 1e-6 or np.linalg.det(rot) < 0 or np.abs(m[3] - [0, 0, 0, 1]).max() > 0:
+        raise MeasurementFileError(
+            f"not a rigid transform (|RᵀR − I| = {err:.2g}, det R = {np.linalg.det(rot):.4g}, "
+            f"last row {m[3].tolist()}); R must be a rotation to 1e-6 and the last row [0, 0, 0, 1]",
+            source=src,
+            row=row,
+            field="tracker_to_base",
+        )
+    return m
+
+
+def _parse_int(text: str, src: str, row: int, col: str) -> int:
+    try:
+        return int(text.strip())
+    except ValueError:
+        raise MeasurementFileError(
+            f"{text!r} is not an integer", source=src, row=row, field=col
+        ) from None
+
+
+def _parse_float(text: str, src: str, row: int, col: str) -> float:
+    try:
+        v = float(text.strip())
+    except ValueError:
+        raise MeasurementFileError(f"{text!r} is not a number", source=src, row=row, field=col) from None
+    if not math.isfinite(v):
+        raise MeasurementFileError(
+            f"{text.strip()!r} is not a finite number", source=src, row=row, field=col
+        )
+    return v
+
+
+def _rows(path: Path, columns: tuple[str, ...]) -> list[tuple[int, dict[str, str]]]:
+    src = str(path)
+    if not path.is_file():
+        raise MeasurementFileError("not found (named in experiments.yaml)", source=src)
+    with path.open(newline="", encoding="utf-8") as fh:
+        reader = csv.reader(fh)
+        header = next(reader, None)
+        if header is None:
+            raise MeasurementFileError(
+                f"empty; expected the header {','.join(columns)}", source=src, row=1
+            )
+        header = [h.strip() for h in header]
+        for col in columns:
+            if col not in header:
+                raise MeasurementFileError(
+                    f"column missing from the header {header}; expected {','.join(columns)}",
+                    source=src,
+                    row=1,
+                    field=col,
+                )
+        extra = [h for h in header if h not in columns]
+        if extra:
+            raise MeasurementFileError(
+                f"unknown column; expected {','.join(columns)}", source=src, row=1, field=extra[0]
+            )
+        out = []
+        for line in reader:
+            if not line or all(not c.strip() for c in line):
+                continue
+            if len(line) != len(header):
+                raise MeasurementFileError(
+                    f"{len(line)} values; the header has {len(header)}",
+                    source=src,
+                    row=reader.line_num,
+                )
+            out.append((reader.line_num, dict(zip(header, line, strict=True))))
+    if not out:
+        raise MeasurementFileError("no data rows", source=src, row=2)
+    return out
+
+
+def _read_markers(path: Path, markers: MarkerSet) -> tuple[NDArray[np.int64], FloatArray]:
+    src = str(path)
+    slot = {(int(lk), int(i)): m for m, (lk, i) in enumerate(zip(markers.link, markers.index, strict=True))}
+    count = {int(lk): int(np.sum(markers.link == lk)) for lk in np.unique(markers.link)}
+    data: dict[int, dict[int, FloatArray]] = {}
+    first_row: dict[int, int] = {}
+    for row, rec in _rows(path, MARKER_COLUMNS):
+        frame = _parse_int(rec["frame"], src, row, "frame")
+        link = _parse_int(rec["link"], src, row, "link")
+        if link not in count:
+            raise MeasurementFileError(
+                f"link {link} has no markers declared under 'markers' in {EXPERIMENTS_FILE} "
+                f"(declared links: {', '.join(str(k) for k in sorted(count))})",
+                source=src,
+                row=row,
+                field="link",
+            )
+        marker = _parse_int(rec["marker"], src, row, "marker")
+        if (link, marker) not in slot:
+            raise MeasurementFileError(
+                f"marker {marker} of link {link} is not declared in {EXPERIMENTS_FILE} "
+                f"(link {link} has markers 0..{count[link] - 1})",
+                source=src,
+                row=row,
+                field="marker",
+            )
+        xyz = np.array([_parse_float(rec[c], src, row, c) for c in ("x_m", "y_m", "z_m")])
+        frame_data = data.setdefault(frame, {})
+        first_row.setdefault(frame, row)
+        m = slot[(link, marker)]
+        if m in frame_data:
+            raise MeasurementFileError(
+                f"frame {frame}, link {link}, marker {marker} appears twice",
+                source=src,
+                row=row,
+                field="marker",
+            )
+        frame_data[m] = xyz
+    frames = np.array(sorted(data), dtype=np.int64)
+    out = np.empty((frames.size, len(markers), 3))
+    for f_i, frame in enumerate(frames):
+        got = data[int(frame)]
+        for m in range(len(markers)):
+            if m not in got:
+                raise MeasurementFileError(
+                    f"frame {frame} lacks link {markers.link[m]} marker {markers.index[m]} "
+                    "(every frame lists every declared marker; drop frames with lost markers)",
+                    source=src,
+                    row=first_row[int(frame)],
+                    field="link",
+                )
+            out[f_i, m] = got[m]
+    return frames, out
+
+
+def _read_angles(path: Path, n: int) -> tuple[NDArray[np.int64], FloatArray]:
+    src = str(path)
+    data: dict[int, dict[int, float]] = {}
+    first_row: dict[int, int] = {}
+    for row, rec in _rows(path, ANGLE_COLUMNS):
+        frame = _parse_int(rec["frame"], src, row, "frame")
+        joint = _parse_int(rec["joint"], src, row, "joint")
+        if not 1 <= joint <= n:
+            raise MeasurementFileError(
+                f"joint {joint} does not exist; the robot has joints 1..{n}",
+                source=src,
+                row=row,
+                field="joint",
+            )
+        theta = _parse_float(rec["theta_deg"], src, row, "theta_deg")
+        got = data.setdefault(frame, {})
+        first_row.setdefault(frame, row)
+        if joint in got:
+            raise MeasurementFileError(
+                f"frame {frame}, joint {joint} appears twice", source=src, row=row, field="joint"
+            )
+        got[joint] = math.radians(theta)
+    frames = np.array(sorted(data), dtype=np.int64)
+    out = np.empty((frames.size, n))
+    for f_i, frame in enumerate(frames):
+        got = data[int(frame)]
+        for j in range(1, n + 1):
+            if j not in got:
+                raise MeasurementFileError(
+                    f"frame {frame} lacks joint {j} (every frame lists joints 1..{n})",
+                    source=src,
+                    row=first_row[int(frame)],
+                    field="joint",
+                )
+            out[f_i, j - 1] = got[j]
+    return frames, out
+
+
+def load_measurements(folder: str | Path) -> Measurements:
+    """Read and validate a measurement folder (see the module docstring)."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise MeasurementFileError(
+            f"not a folder; give the folder that holds {EXPERIMENTS_FILE}", source=str(folder)
+        )
+    ypath = folder / EXPERIMENTS_FILE
+    src = str(ypath)
+    spec, root = _read_spec(ypath)
+
+    def line(*loc: Any) -> int | None:
+        return _yaml_line(root, loc)
+
+    robot_ref = spec.robot
+    candidate = ypath.parent / robot_ref
+    try:
+        robot = Robot.load(candidate if candidate.is_file() else robot_ref)
+    except RobotFileError as exc:
+        raise MeasurementFileError(
+            f"robot {robot_ref!r}: {exc}", source=src, row=line("robot"), field="robot"
+        ) from None
+    n = robot.n_joints
+    for link in spec.markers:
+        if not 0 <= link <= n:
+            raise MeasurementFileError(
+                f"link {link} does not exist; {robot.name} has links 0 (base)..{n}",
+                source=src,
+                row=line("markers", link),
+                field=f"markers.{link}",
+            )
+    links = sorted(spec.markers)
+    markers = MarkerSet(
+        link=np.array([lk for lk in links for _ in spec.markers[lk]], dtype=np.int64),
+        index=np.array([i for lk in links for i in range(len(spec.markers[lk]))], dtype=np.int64),
+        offset_m=np.array([v for lk in links for v in spec.markers[lk]], dtype=float).reshape(-1, 3),
+    )
+    tracker = None
+    if spec.tracker_to_base != "estimate":
+        tracker = _tracker_matrix(spec.tracker_to_base, src, line("tracker_to_base"))
+    uses_markers = any(e.markers_csv is not None for e in spec.experiments)
+    if uses_markers:
+        missing = [lk for lk in range(1, n + 1) if lk not in spec.markers]
+        if missing:
+            raise MeasurementFileError(
+                f"link {missing[0]} has no markers; every link 1..{n} needs at least one for "
+                "the joint angles to be determined",
+                source=src,
+                row=line("markers"),
+                field="markers",
+            )
+        if tracker is None:
+            base = markers.offset_m[markers.base]
+            if base.shape[0] < 3 or np.linalg.matrix_rank(base - base.mean(axis=0), tol=1e-6) < 2:
+                raise MeasurementFileError(
+                    f"{base.shape[0]} base (link 0) markers; tracker_to_base: estimate needs "
+                    ">= 3 markers on link 0 that are not on one line",
+                    source=src,
+                    row=line("markers", 0) or line("markers"),
+                    field="markers.0",
+                )
+    experiments = []
+    for i, e in enumerate(spec.experiments):
+        locked = np.zeros(n, dtype=bool)
+        theta_lock = np.zeros(n)
+        for j, a in e.locked.items():
+            where = dict(source=src, row=line("experiments", i, "locked", j), field=f"experiments[{i}].locked.{j}")
+            if not 1 <= j <= n:
+                raise MeasurementFileError(
+                    f"joint {j} does not exist; {robot.name} has joints 1..{n}", **where  # type: ignore[arg-type]
+                )
+            lim = math.degrees(float(robot.limit_rad[j - 1]))
+            if abs(a) > lim + 1e-9:
+                raise MeasurementFileError(
+                    f"lock angle {a}° is beyond joint {j}'s limit ±{lim:.4g}°", **where  # type: ignore[arg-type]
+                )
+            locked[j - 1] = True
+            theta_lock[j - 1] = math.radians(a)
+        tension = np.array([e.tension_n.get(t, 0.0) for t in TENDON_NAMES])
+        payload = None
+        if e.payload is not None:
+            payload = Payload(e.payload.mass_kg, tuple(e.payload.pulley_m))  # type: ignore[arg-type]
+        path = folder / e.csv_name
+        if e.markers_csv is not None:
+            frames, xyz = _read_markers(path, markers)
+            experiments.append(
+                Experiment(e.id, locked, theta_lock, tension, payload, str(path), frames, xyz)
+            )
+        else:
+            frames, ang = _read_angles(path, n)
+            experiments.append(
+                Experiment(e.id, locked, theta_lock, tension, payload, str(path), frames, None, ang)
+            )
+    return Measurements(folder, robot, markers, tracker, tuple(experiments))
