@@ -67,9 +67,10 @@ def test_payload_matches_the_outer_fixed_point_iteration(case):
     np.testing.assert_allclose(direct.theta_rad, outer.theta_rad, atol=1e-10)
     assert direct.iterations < 15  # Newton with the exact Jacobian: no outer loop
     # the load moves the robot (not a vacuous check) and points at the pulley
-    assert np.abs(direct.theta_rad - statics.solve(
-        robot, locked, theta_lock, tension_n=tension, mu=mu
-    ).theta_rad).max() > np.radians(1)
+    assert np.abs(
+        direct.theta_rad
+        - statics.solve(robot, locked, theta_lock, tension_n=tension, mu=mu).theta_rad
+    ).max() > np.radians(1)
     f = direct.payload_force_n
     assert np.linalg.norm(f) == pytest.approx(mass * G_STANDARD, rel=1e-12)
     d = np.asarray(pulley) - direct.tip_position_m

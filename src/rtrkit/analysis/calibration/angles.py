@@ -57,12 +57,16 @@ class FrameAngles:
         return int(self.theta_rad.shape[0])
 
 
-def summarise_frames(theta_rad: ArrayLike, residual_rms_m: float = 0.0, iterations: int = 0) -> FrameAngles:
+def summarise_frames(
+    theta_rad: ArrayLike, residual_rms_m: float = 0.0, iterations: int = 0
+) -> FrameAngles:
     """Mean and spread over the frames of per-frame angles (F, n)."""
     th = np.asarray(theta_rad, dtype=float)
     f = th.shape[0]
     std = th.std(axis=0, ddof=1) if f > 1 else np.zeros(th.shape[1])
-    return FrameAngles(th, th.mean(axis=0), std, std / np.sqrt(f), float(residual_rms_m), iterations)
+    return FrameAngles(
+        th, th.mean(axis=0), std, std / np.sqrt(f), float(residual_rms_m), iterations
+    )
 
 
 def marker_positions(
@@ -95,9 +99,7 @@ def _residual_and_jacobian(
     return (x - y).reshape(f, -1), jac.transpose(0, 1, 3, 2).reshape(f, -1, n)
 
 
-def _chain_start(
-    robot: Robot, lk: NDArray[np.int64], off: FloatArray, y: FloatArray
-) -> FloatArray:
+def _chain_start(robot: Robot, lk: NDArray[np.int64], off: FloatArray, y: FloatArray) -> FloatArray:
     """A start for Gauss-Newton: joint by joint from the base, the angle on a 5° grid
     over ±90° that best places the markers of its own link (earlier joints fixed)."""
     f, n = y.shape[0], robot.n_joints
@@ -138,8 +140,9 @@ def fit_frame_angles(
     )
     r, jac = _residual_and_jacobian(robot, theta, lk, off, y)
     cost = np.einsum("fi,fi->f", r, r)
-    it = 0
+    iterations = 0
     for it in range(1, max_iter + 1):
+        iterations = it
         jtj = np.einsum("fik,fil->fkl", jac, jac)
         jtr = np.einsum("fik,fi->fk", jac, r)
         scale = np.sqrt(np.einsum("fkk->fk", jtj))
@@ -179,4 +182,4 @@ def fit_frame_angles(
     theta = np.mod(theta + np.pi, 2 * np.pi) - np.pi  # the same posture, angles in [−π, π)
     m = max(lk.size, 1)
     rms = float(np.sqrt(np.mean(cost) / m))
-    return summarise_frames(theta, rms, it)
+    return summarise_frames(theta, rms, iterations)

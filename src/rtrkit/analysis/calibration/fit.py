@@ -25,7 +25,11 @@ Uncertainty, two ways:
   training experiments (resampled with replacement) when there are at least
   ``MIN_EXPERIMENTS_BOOTSTRAP`` of them, else over each training experiment's tracked
   frames (too few experiments give a degenerate experiment bootstrap; the paper's default
-  training set has two). ``bootstrap_over`` chooses explicitly.
+  training set has two). ``bootstrap_over`` chooses explicitly. The frame bootstrap sees
+  only the frame-to-frame noise: errors shared by all frames (the registration, marker
+  offsets, the model itself) are invisible to it, so it is narrower than the Jacobian
+  interval and under-covers (benchmarks/bench_calibration.py measures both coverages).
+  ``ci95`` (what the command line and JSON report as the interval) is the Jacobian's.
 
 By default the training set is the experiments with no lock and no payload (as the paper
 calibrates μ = 0.085 from the unloaded robot); the rest validate. Every experiment gets the
@@ -86,38 +90,40 @@ class Estimation:
     angles: dict[str, FrameAngles]
 
 
+def _base_pairs(meas: Measurements) -> tuple[FloatArray, FloatArray]:
+    """Tracker positions (K, 3) of every base-marker observation and their base offsets."""
+    mk = meas.markers
+    base = mk.base
+    xs, bs = [], []
+    for e in meas.experiments:
+        if e.markers_tracker_m is not None and base.any():
+            xs.append(e.markers_tracker_m[:, base].reshape(-1, 3))
+            bs.append(np.broadcast_to(mk.offset_m[base], (e.frames.size, int(base.sum()), 3)))
+    if not xs:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    return np.concatenate(xs), np.concatenate(bs).reshape(-1, 3)
+
+
 def estimate(meas: Measurements) -> Estimation:
     """Register the tracker to the base and fit every frame's joint angles."""
     mk = meas.markers
-    with_markers = [e for e in meas.experiments if e.markers_tracker_m is not None]
     reg: Registration | None = None
-    if with_markers:
+    if any(e.markers_tracker_m is not None for e in meas.experiments):
+        x, b = _base_pairs(meas)
         if meas.tracker_to_base is None:
-            base = mk.base
-            x = np.concatenate([e.markers_tracker_m[:, base].reshape(-1, 3) for e in with_markers])  # type: ignore[index]
-            b = np.concatenate(
-                [np.broadcast_to(mk.offset_m[base], (e.frames.size, int(base.sum()), 3)).reshape(-1, 3) for e in with_markers]
-            )
             reg = kabsch(x, b)
+        elif x.shape[0]:
+            d = np.linalg.norm(to_base(meas.tracker_to_base, x) - b, axis=1)
+            rms = float(np.sqrt(np.mean(d**2)))
+            reg = Registration(meas.tracker_to_base, rms, float(d.max()), int(d.size), False)
         else:
-            t = meas.tracker_to_base
-            base = mk.base
-            if base.any():
-                x = np.concatenate([e.markers_tracker_m[:, base].reshape(-1, 3) for e in with_markers])  # type: ignore[index]
-                b = np.concatenate(
-                    [np.broadcast_to(mk.offset_m[base], (e.frames.size, int(base.sum()), 3)).reshape(-1, 3) for e in with_markers]
-                )
-                d = np.linalg.norm(to_base(t, x) - b, axis=1)
-                reg = Registration(t, float(np.sqrt(np.mean(d**2))), float(d.max()), int(d.size), False)
-            else:
-                reg = Registration(t, math.nan, math.nan, 0, False)
+            reg = Registration(meas.tracker_to_base, math.nan, math.nan, 0, False)
     angles: dict[str, FrameAngles] = {}
     for e in meas.experiments:
-        if e.markers_tracker_m is not None:
-            assert reg is not None  # set above whenever an experiment has markers
+        if e.markers_tracker_m is not None and reg is not None:
             y = to_base(reg.T_base_tracker, e.markers_tracker_m)
             angles[e.id] = fit_frame_angles(meas.robot, mk.link, mk.offset_m, y)
-        else:
+        elif e.angles_rad is not None:
             angles[e.id] = summarise_frames(e.angles_rad)
     return Estimation(meas, reg, angles)
 
@@ -141,8 +147,9 @@ class ParameterEstimate:
 
     @property
     def ci95(self) -> tuple[float, float]:
-        """The reported interval: the bootstrap one when there is one, else the Jacobian's."""
-        return self.ci95_bootstrap if self.ci95_bootstrap is not None else self.ci95_jacobian
+        """The reported interval: the Jacobian's t-interval (the one whose coverage is
+        tested; the frame bootstrap misses errors common to all frames, see the module)."""
+        return self.ci95_jacobian
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -265,7 +272,9 @@ def parse_fit(spec: str | Sequence[str]) -> tuple[str, ...]:
         raise CalibrationError(f"--fit: nothing to fit; choose from {', '.join(FIT_CHOICES)}")
     for it in items:
         if it not in FIT_CHOICES:
-            raise CalibrationError(f"--fit: {it!r} is unknown; choose from {', '.join(FIT_CHOICES)}")
+            raise CalibrationError(
+                f"--fit: {it!r} is unknown; choose from {', '.join(FIT_CHOICES)}"
+            )
     if len(set(items)) != len(items):
         raise CalibrationError(f"--fit: {','.join(items)} names a parameter twice")
     return tuple(items)
@@ -358,7 +367,9 @@ def _expand(fit: Sequence[str], train: Sequence[Experiment]) -> list[str]:
     names: list[str] = []
     for f in fit:
         if f == "tendon_offsets":
-            loaded = [t for k, t in enumerate(TENDON_NAMES) if any(e.tension_n[k] > 0 for e in train)]
+            loaded = [
+                t for k, t in enumerate(TENDON_NAMES) if any(e.tension_n[k] > 0 for e in train)
+            ]
             if not loaded:
                 raise CalibrationError(
                     "--fit tendon_offsets: no training experiment loads a tendon (all tensions 0)"

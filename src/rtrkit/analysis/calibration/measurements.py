@@ -35,7 +35,7 @@ from typing import Any, Literal
 import numpy as np
 import yaml
 from numpy.typing import NDArray
-from pydantic import Field, ValidationError, model_validator
+from pydantic import Field, ValidationError, field_validator, model_validator
 
 from rtrkit.analysis.calibration.errors import MeasurementFileError
 from rtrkit.model.errors import RobotFileError
@@ -50,6 +50,7 @@ ANGLE_COLUMNS = ("frame", "joint", "theta_deg")
 
 __all__ = [
     "EXPERIMENTS_FILE",
+    "ConditionSpec",
     "Experiment",
     "ExperimentSpec",
     "MarkerSet",
@@ -81,29 +82,38 @@ class PayloadSpec(FrozenSpec):
         return self
 
 
-class ExperimentSpec(FrozenSpec):
-    """One loading condition and the file of its measurements."""
+class ConditionSpec(FrozenSpec):
+    """One loading condition: locks (joint: degrees), motor-side tensions, payload."""
 
     id: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.+-]+$")
     locked: dict[int, float] = Field(default_factory=dict)
     tension_n: dict[str, float] = Field(default_factory=dict)
     payload: PayloadSpec | None = None
-    markers_csv: str | None = None
-    angles_csv: str | None = None
 
-    @model_validator(mode="after")
-    def _check(self) -> ExperimentSpec:
-        if (self.markers_csv is None) == (self.angles_csv is None):
-            raise ValueError("give exactly one of markers_csv and angles_csv")
-        for name, value in self.tension_n.items():
+    @field_validator("tension_n")
+    @classmethod
+    def _tensions(cls, value: dict[str, float]) -> dict[str, float]:
+        for name, t in value.items():
             if name not in TENDON_NAMES:
                 raise ValueError(f"tendon {name!r} is unknown; valid: {', '.join(TENDON_NAMES)}")
-            if not math.isfinite(value) or value < 0:
-                raise ValueError(f"tension {name} = {value} N; it must be finite and >= 0")
-        for j, a in self.locked.items():
+            if not math.isfinite(t) or t < 0:
+                raise ValueError(f"tension {name} = {t} N; it must be finite and >= 0")
+        return value
+
+    @field_validator("locked")
+    @classmethod
+    def _locks(cls, value: dict[int, float]) -> dict[int, float]:
+        for j, a in value.items():
             if not math.isfinite(a):
                 raise ValueError(f"lock angle of joint {j} is {a}; it must be finite (degrees)")
-        return self
+        return value
+
+
+class ExperimentSpec(ConditionSpec):
+    """One loading condition and the file of its measurements (exactly one of the two)."""
+
+    markers_csv: str | None = None
+    angles_csv: str | None = None
 
     @property
     def csv_name(self) -> str:
@@ -118,19 +128,15 @@ class MeasurementSpec(FrozenSpec):
     markers: dict[int, list[list[float]]] = Field(default_factory=dict)
     experiments: list[ExperimentSpec] = Field(min_length=1)
 
-    @model_validator(mode="after")
-    def _check(self) -> MeasurementSpec:
-        for link, offsets in self.markers.items():
+    @field_validator("markers")
+    @classmethod
+    def _markers(cls, value: dict[int, list[list[float]]]) -> dict[int, list[list[float]]]:
+        for link, offsets in value.items():
             if not offsets:
-                raise ValueError(f"markers of link {link}: empty; give one or more [x, y, z]")
+                raise ValueError(f"link {link}: no markers; give one or more [x, y, z] (m)")
             for i, v in enumerate(offsets):
-                _finite3(v, f"markers of link {link}, marker {i}:")
-        seen: set[str] = set()
-        for e in self.experiments:
-            if e.id in seen:
-                raise ValueError(f"experiment id {e.id!r} appears twice; ids must be unique")
-            seen.add(e.id)
-        return self
+                _finite3(v, f"link {link}, marker {i}:")
+        return value
 
 
 # ---- loaded data -----------------------------------------------------------------------------
@@ -235,11 +241,15 @@ def _loc_text(loc: tuple[Any, ...]) -> str:
     for p in loc:
         if isinstance(p, int):
             out += f"[{p}]"
-        elif isinstance(p, str) and (p.startswith(("list[", "literal[", "function-")) or p in (
-            "float",
-            "int",
-            "str",
-        )):
+        elif isinstance(p, str) and (
+            p.startswith(("list[", "literal[", "function-"))
+            or p
+            in (
+                "float",
+                "int",
+                "str",
+            )
+        ):
             continue  # pydantic's union-member tags
         else:
             out += f".{p}" if out else str(p)
@@ -331,7 +341,9 @@ def _parse_float(text: str, src: str, row: int, col: str) -> float:
     try:
         v = float(text.strip())
     except ValueError:
-        raise MeasurementFileError(f"{text!r} is not a number", source=src, row=row, field=col) from None
+        raise MeasurementFileError(
+            f"{text!r} is not a number", source=src, row=row, field=col
+        ) from None
     if not math.isfinite(v):
         raise MeasurementFileError(
             f"{text.strip()!r} is not a finite number", source=src, row=row, field=col
@@ -382,7 +394,10 @@ def _rows(path: Path, columns: tuple[str, ...]) -> list[tuple[int, dict[str, str
 
 def _read_markers(path: Path, markers: MarkerSet) -> tuple[NDArray[np.int64], FloatArray]:
     src = str(path)
-    slot = {(int(lk), int(i)): m for m, (lk, i) in enumerate(zip(markers.link, markers.index, strict=True))}
+    slot = {
+        (int(lk), int(i)): m
+        for m, (lk, i) in enumerate(zip(markers.link, markers.index, strict=True))
+    }
     count = {int(lk): int(np.sum(markers.link == lk)) for lk in np.unique(markers.link)}
     data: dict[int, dict[int, FloatArray]] = {}
     first_row: dict[int, int] = {}
@@ -508,7 +523,9 @@ def load_measurements(folder: str | Path) -> Measurements:
     markers = MarkerSet(
         link=np.array([lk for lk in links for _ in spec.markers[lk]], dtype=np.int64),
         index=np.array([i for lk in links for i in range(len(spec.markers[lk]))], dtype=np.int64),
-        offset_m=np.array([v for lk in links for v in spec.markers[lk]], dtype=float).reshape(-1, 3),
+        offset_m=np.array([v for lk in links for v in spec.markers[lk]], dtype=float).reshape(
+            -1, 3
+        ),
     )
     tracker = None
     if spec.tracker_to_base != "estimate":
@@ -534,20 +551,42 @@ def load_measurements(folder: str | Path) -> Measurements:
                     row=line("markers", 0) or line("markers"),
                     field="markers.0",
                 )
+    seen: set[str] = set()
+    for i, e in enumerate(spec.experiments):
+        where_i = {"source": src, "row": line("experiments", i), "field": f"experiments[{i}]"}
+        if e.id in seen:
+            raise MeasurementFileError(
+                f"experiment id {e.id!r} appears twice; ids must be unique",
+                source=src,
+                row=line("experiments", i, "id"),
+                field=f"experiments[{i}].id",
+            )
+        seen.add(e.id)
+        if (e.markers_csv is None) == (e.angles_csv is None):
+            raise MeasurementFileError(
+                f"experiment {e.id!r}: give exactly one of markers_csv and angles_csv",
+                **where_i,  # type: ignore[arg-type]
+            )
     experiments = []
     for i, e in enumerate(spec.experiments):
         locked = np.zeros(n, dtype=bool)
         theta_lock = np.zeros(n)
         for j, a in e.locked.items():
-            where = dict(source=src, row=line("experiments", i, "locked", j), field=f"experiments[{i}].locked.{j}")
+            where = dict(
+                source=src,
+                row=line("experiments", i, "locked", j),
+                field=f"experiments[{i}].locked.{j}",
+            )
             if not 1 <= j <= n:
                 raise MeasurementFileError(
-                    f"joint {j} does not exist; {robot.name} has joints 1..{n}", **where  # type: ignore[arg-type]
+                    f"joint {j} does not exist; {robot.name} has joints 1..{n}",
+                    **where,  # type: ignore[arg-type]
                 )
             lim = math.degrees(float(robot.limit_rad[j - 1]))
             if abs(a) > lim + 1e-9:
                 raise MeasurementFileError(
-                    f"lock angle {a}° is beyond joint {j}'s limit ±{lim:.4g}°", **where  # type: ignore[arg-type]
+                    f"lock angle {a}° is beyond joint {j}'s limit ±{lim:.4g}°",
+                    **where,  # type: ignore[arg-type]
                 )
             locked[j - 1] = True
             theta_lock[j - 1] = math.radians(a)

@@ -70,11 +70,11 @@ def kabsch(x_tracker_m: ArrayLike, b_base_m: ArrayLike) -> Registration:
     x = np.asarray(x_tracker_m, dtype=float).reshape(-1, 3)
     b = np.asarray(b_base_m, dtype=float).reshape(-1, 3)
     if x.shape != b.shape:
-        raise CalibrationError(f"registration: {x.shape[0]} tracker points, {b.shape[0]} base points")
-    if x.shape[0] < 3 or np.linalg.matrix_rank(b - b.mean(axis=0), tol=1e-9) < 2:
         raise CalibrationError(
-            "registration needs >= 3 base markers that are not on one line"
+            f"registration: {x.shape[0]} tracker points, {b.shape[0]} base points"
         )
+    if x.shape[0] < 3 or np.linalg.matrix_rank(b - b.mean(axis=0), tol=1e-9) < 2:
+        raise CalibrationError("registration needs >= 3 base markers that are not on one line")
     xc, bc = x.mean(axis=0), b.mean(axis=0)
     h = (x - xc).T @ (b - bc)
     u, _, vt = np.linalg.svd(h)

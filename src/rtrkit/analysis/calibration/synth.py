@@ -41,6 +41,7 @@ from rtrkit.analysis.calibration.angles import marker_positions
 from rtrkit.analysis.calibration.errors import CalibrationError, MeasurementFileError
 from rtrkit.analysis.calibration.measurements import (
     EXPERIMENTS_FILE,
+    ConditionSpec,
     PayloadSpec,
     _spec_error,
 )
@@ -50,6 +51,7 @@ from rtrkit.model.robot import PRESETS, TENDON_NAMES, Robot
 from rtrkit.model.spec import FrozenSpec
 
 FloatArray = NDArray[np.float64]
+Condition = ConditionSpec  # one loading condition (an experiment without its file)
 
 PAPER_PULLEY_M = (0.0, 0.12, 0.05)
 PAPER_PAYLOAD_KG = 0.0196 / G_STANDARD  # f_ex = 0.0196 N
@@ -69,15 +71,6 @@ __all__ = [
 ]
 
 
-class Condition(FrozenSpec):
-    """One loading condition (an experiment without its measurement file)."""
-
-    id: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.+-]+$")
-    locked: dict[int, float] = Field(default_factory=dict)
-    tension_n: dict[str, float] = Field(default_factory=dict)
-    payload: PayloadSpec | None = None
-
-
 class ConditionsFile(FrozenSpec):
     """``--experiments FILE``: conditions and, optionally, the marker layout."""
 
@@ -85,9 +78,7 @@ class ConditionsFile(FrozenSpec):
     experiments: list[Condition] = Field(min_length=1)
 
 
-def _paper(
-    exp_id: str, locked: Sequence[int], f1: float, f2: float, payload: bool
-) -> Condition:
+def _paper(exp_id: str, locked: Sequence[int], f1: float, f2: float, payload: bool) -> Condition:
     return Condition(
         id=exp_id,
         locked={j: 0.0 for j in locked},
@@ -102,20 +93,20 @@ def _paper(
 PAPER_CONDITIONS: tuple[Condition, ...] = (
     _paper("free-t2-0.98", (), 0.0, 0.98, False),
     _paper("free-t2-1.96", (), 0.0, 1.96, False),
-    _paper("free-payload", (), 0.0, 0.0, True),
-    _paper("free-t1-0.98-payload", (), 0.98, 0.0, True),
-    _paper("locked1234-t1-0.98-payload", (1, 2, 3, 4), 0.98, 0.0, True),
-    _paper("locked1234-t2-0.98-payload", (1, 2, 3, 4), 0.0, 0.98, True),
+    _paper("free-pay", (), 0.0, 0.0, True),
+    _paper("free-t1-pay", (), 0.98, 0.0, True),
+    _paper("lock-t1-pay", (1, 2, 3, 4), 0.98, 0.0, True),
+    _paper("lock-t2-pay", (1, 2, 3, 4), 0.0, 0.98, True),
 )
 
 #: The paper's Table III: id -> (mean, std) of the joint-angle error in degrees.
 PAPER_TABLE3_ERROR_DEG = {
     "free-t2-0.98": (0.5105, 7.057),
     "free-t2-1.96": (1.170, 6.790),
-    "free-payload": (0.1781, 5.973),
-    "free-t1-0.98-payload": (0.4135, 13.15),
-    "locked1234-t1-0.98-payload": (1.038, 7.151),
-    "locked1234-t2-0.98-payload": (0.4214, 6.971),
+    "free-pay": (0.1781, 5.973),
+    "free-t1-pay": (0.4135, 13.15),
+    "lock-t1-pay": (1.038, 7.151),
+    "lock-t2-pay": (0.4214, 6.971),
 }
 
 
@@ -130,7 +121,9 @@ def default_markers(robot: Robot) -> dict[int, list[list[float]]]:
     return out
 
 
-def load_conditions(path: str | Path) -> tuple[list[Condition], dict[int, list[list[float]]] | None]:
+def load_conditions(
+    path: str | Path,
+) -> tuple[list[Condition], dict[int, list[list[float]]] | None]:
     """A conditions file (``experiments:`` as in experiments.yaml, without CSV names;
     optional ``markers:``)."""
     p = Path(path)
@@ -242,9 +235,7 @@ def synthesize(
             theta_lock[j - 1] = np.radians(a)
         tension = np.array([c.tension_n.get(t, 0.0) for t in TENDON_NAMES])
         payload = (
-            None
-            if c.payload is None
-            else Payload(c.payload.mass_kg, tuple(c.payload.pulley_m))  # type: ignore[arg-type]
+            None if c.payload is None else Payload(c.payload.mass_kg, tuple(c.payload.pulley_m))  # type: ignore[arg-type]
         )
         res = statics.solve(
             truth_robot, locked, theta_lock, tension_n=tension, payload=payload, tol=1e-14
@@ -252,7 +243,11 @@ def synthesize(
         theta_deg[c.id] = [float(v) for v in res.theta_deg]
         x_base = marker_positions(robot, res.theta_rad, lk, off)  # (M, 3)
         x_tr = (x_base - t_bt[:3, 3]) @ t_bt[:3, :3]  # R^T (x − t)
-        noisy = x_tr[None] + rng.normal(0.0, sigma, (frames, lk.size, 3)) if sigma > 0 else np.broadcast_to(x_tr, (frames, lk.size, 3))
+        noisy = (
+            x_tr[None] + rng.normal(0.0, sigma, (frames, lk.size, 3))
+            if sigma > 0
+            else np.broadcast_to(x_tr, (frames, lk.size, 3))
+        )
         name = f"{c.id}.csv"
         lines = ["frame,link,marker,x_m,y_m,z_m"]
         for f in range(frames):

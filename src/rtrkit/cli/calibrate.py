@@ -1,0 +1,246 @@
+"""Calibration commands: ``rtr measure-synth`` (synthetic measurements) and ``rtr calibrate``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from rtrkit.cli._app import app
+from rtrkit.cli._common import JsonOpt, RobotArg, console, get_robot, print_json, table
+from rtrkit.model.errors import CommandError
+
+
+@app.command("measure-synth")
+def measure_synth_command(
+    robot: RobotArg,
+    out: Annotated[Path, typer.Option("--out", help="folder to write (created)")],
+    experiments: Annotated[
+        str,
+        typer.Option(
+            "--experiments",
+            help="'paper' (the six conditions of the paper's Table III) or a YAML file of "
+            "conditions (experiments: [...], optional markers:)",
+        ),
+    ] = "paper",
+    mu: Annotated[
+        float | None, typer.Option("--mu", help="true friction (default: the robot's)")
+    ] = None,
+    k_free: Annotated[
+        float | None,
+        typer.Option("--k-free", help="true free-joint stiffness, N·m/rad (default: the robot's)"),
+    ] = None,
+    noise_mm: Annotated[
+        float, typer.Option("--noise-mm", help="tracker noise, 3-D RMS per marker and frame, mm")
+    ] = 0.25,
+    frames: Annotated[int, typer.Option("--frames", help="tracked frames per experiment")] = 50,
+    seed: Annotated[int, typer.Option("--seed", help="random seed (tracker pose, noise)")] = 1,
+    as_json: JsonOpt = False,
+) -> None:
+    """Simulate tracked measurements through the statics (a measurement folder + truth.json)."""
+    from rtrkit.analysis.calibration.synth import load_conditions, synthesize
+
+    rb = get_robot(robot)
+    if experiments == "paper":
+        conds, markers = None, None
+    else:
+        conds, markers = load_conditions(experiments)
+    if out.exists() and not out.is_dir():
+        raise CommandError(f"--out {out}: exists and is not a folder")
+    ref = robot if not Path(robot).is_file() else None
+    truth = synthesize(
+        rb,
+        out,
+        conditions=conds,
+        markers=markers,
+        mu=mu,
+        k_free=k_free,
+        noise_mm=noise_mm,
+        frames=frames,
+        seed=seed,
+        robot_ref=ref,
+    )
+    summary: dict[str, Any] = {"folder": str(out), **truth.to_dict()}
+    if as_json:
+        print_json(summary)
+        return
+    rows = [
+        (exp_id, " ".join(f"{v:.2f}" for v in theta)) for exp_id, theta in truth.theta_deg.items()
+    ]
+    console.print(
+        table(
+            f"{rb.name}: synthetic measurements in {out} (μ = {truth.mu:g}, k_free = "
+            f"{truth.k_free:g} N·m/rad, noise {truth.noise_mm:g} mm RMS, {truth.frames} frames, "
+            f"seed {truth.seed})",
+            ["experiment", "true theta_deg (joints 1..N)"],
+            rows,
+        )
+    )
+    console.print(f"wrote {out / 'experiments.yaml'}, {len(rows)} CSV files and truth.json")
+
+
+def _fmt_ci(ci: tuple[float, float] | None) -> str:
+    return "-" if ci is None else f"[{ci[0]:.4g}, {ci[1]:.4g}]"
+
+
+def _ranges(locks: str) -> str:
+    """``1,2,3,4,6`` -> ``1-4,6`` (short enough for the table)."""
+    if locks == "none":
+        return locks
+    nums = [int(v) for v in locks.split(",")]
+    out, start = [], nums[0]
+    for a, b in zip(nums, [*nums[1:], None], strict=True):
+        if b != a + 1:
+            out.append(str(start) if start == a else f"{start}-{a}")
+            start = b if b is not None else a
+    return ",".join(out)
+
+
+def _compact(title: str, columns: list[str], rows: list[tuple[Any, ...]]) -> Any:
+    """A borderless table (the calibration tables fit 80 columns this way)."""
+    from rich import box
+    from rich.table import Table
+
+    t = Table(
+        title=title,
+        title_justify="left",
+        box=box.SIMPLE_HEAD,
+        padding=(0, 1),
+        collapse_padding=True,
+        pad_edge=False,
+    )
+    for i, c in enumerate(columns):
+        t.add_column(c, justify="left" if i == 0 else "right", no_wrap=True)
+    for row in rows:
+        t.add_row(*[str(v) for v in row])
+    return t
+
+
+@app.command("calibrate")
+def calibrate_command(
+    folder: Annotated[Path, typer.Argument(help="measurement folder (holds experiments.yaml)")],
+    fit: Annotated[
+        str, typer.Option("--fit", help="parameters: mu[,k_free][,tendon_offsets]")
+    ] = "mu",
+    train: Annotated[
+        str | None,
+        typer.Option(
+            "--train",
+            help="experiment ids to fit on, e.g. free-t2-0.98,free-t2-1.96 (default: those "
+            "without locks and payload); the rest validate",
+        ),
+    ] = None,
+    bootstrap: Annotated[
+        int, typer.Option("--bootstrap", help="bootstrap resamples (0: none)")
+    ] = 200,
+    bootstrap_over: Annotated[
+        str,
+        typer.Option(
+            "--bootstrap-over",
+            help="auto (experiments when >= 4 train, else frames), experiments or frames",
+        ),
+    ] = "auto",
+    seed: Annotated[int, typer.Option("--seed", help="bootstrap seed")] = 0,
+    plot: Annotated[
+        Path | None,
+        typer.Option(
+            "--plot",
+            help="figure of measured vs predicted postures (default: FOLDER/calibration.png)",
+        ),
+    ] = None,
+    no_plot: Annotated[bool, typer.Option("--no-plot", help="write no figure")] = False,
+    write_robot: Annotated[
+        Path | None, typer.Option("--write-robot", help="write the calibrated robot file (YAML)")
+    ] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Fit the statics (μ, k_free, tension offsets) to measured postures; the paper's Table III."""
+    from rtrkit.analysis.calibration import calibrate, estimate, load_measurements, parse_fit
+    from rtrkit.viz.plotting import figure_path
+
+    names = parse_fit(fit)
+    if bootstrap_over not in ("auto", "experiments", "frames"):
+        raise CommandError(
+            f"--bootstrap-over: {bootstrap_over!r}; valid: auto, experiments, frames"
+        )
+    fig_path = None if no_plot else figure_path(plot or folder / "calibration.png")
+    if write_robot is not None and write_robot.is_dir():
+        raise CommandError(f"--write-robot {write_robot}: is a folder; give a file name")
+    train_ids = None if train is None else [t.strip() for t in train.split(",") if t.strip()]
+    meas = load_measurements(folder)
+    est = estimate(meas)
+    res = calibrate(
+        est,
+        names,
+        train=train_ids,
+        bootstrap=bootstrap,
+        bootstrap_over=bootstrap_over,  # type: ignore[arg-type]
+        seed=seed,
+    )
+    out = res.to_dict()
+    if fig_path is not None:
+        from rtrkit.viz.calibration_plots import plot_calibration
+
+        out["plot"] = str(plot_calibration(est, res, fig_path))
+    if write_robot is not None:
+        write_robot.parent.mkdir(parents=True, exist_ok=True)
+        res.robot.save(write_robot)
+        out["robot_file"] = str(write_robot)
+    if as_json:
+        print_json(out)
+        return
+    prow = [
+        (
+            p.name,
+            f"{p.value:.5g}",
+            f"{p.stderr:.2g}",
+            _fmt_ci(p.ci95_jacobian),
+            _fmt_ci(p.ci95_bootstrap),
+            p.unit or "-",
+        )
+        for p in res.parameters
+    ]
+    console.print(
+        _compact(
+            f"{meas.robot.name}: fit on {', '.join(res.train)} ({res.n_angles} angles, "
+            f"rms {out['rms_residual_deg']:.3g}°)",
+            ["param", "value", "stderr", "ci95", f"bootstrap ({res.bootstrap['over']})", "unit"],
+            prow,
+        )
+    )
+    erows = [
+        (
+            e.id,
+            _ranges(e.locks),
+            f"{e.tension_n[0]:g}",
+            f"{e.tension_n[1]:g}",
+            f"{e.payload_n:.4g}",
+            f"{e.mean_deg:+.3f}±{e.std_deg:.3f}",
+            f"{e.max_deg:.3f}",
+            e.role,
+        )
+        for e in res.experiments
+    ]
+    console.print(
+        _compact(
+            "joint-angle error, measured − predicted (degrees, over all joints)",
+            ["experiment", "locked", "f1 N", "f2 N", "f_ex N", "mean ± std", "max", "role"],
+            erows,
+        )
+    )
+    reg = res.registration
+    if reg is not None:
+        console.print(
+            f"registration: {'estimated from' if reg.estimated else 'given; checked on'} "
+            f"{reg.n_points} base-marker observations, residual {reg.residual_rms_m * 1e3:.4f} mm "
+            f"RMS (max {reg.residual_max_m * 1e3:.4f} mm)"
+        )
+    if any(e.tension_n[2] or e.tension_n[3] for e in res.experiments):
+        console.print("(tensions of t3, t4: --json)")
+    if fig_path is not None:
+        console.print(f"figure: {out['plot']}")
+    if write_robot is not None:
+        console.print(f"calibrated robot: {write_robot}")
+        if any(p.name.startswith("offset_") for p in res.parameters):
+            console.print("(tension offsets are not part of a robot file; they are in --json)")
