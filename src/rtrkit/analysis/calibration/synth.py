@@ -46,7 +46,7 @@ from rtrkit.analysis.calibration.measurements import (
     _spec_error,
 )
 from rtrkit.model import statics
-from rtrkit.model.loads import G_STANDARD, Payload
+from rtrkit.model.loads import Payload
 from rtrkit.model.robot import PRESETS, TENDON_NAMES, Robot
 from rtrkit.model.spec import FrozenSpec
 
@@ -54,7 +54,7 @@ FloatArray = NDArray[np.float64]
 Condition = ConditionSpec  # one loading condition (an experiment without its file)
 
 PAPER_PULLEY_M = (0.0, 0.12, 0.05)
-PAPER_PAYLOAD_KG = 0.0196 / G_STANDARD  # f_ex = 0.0196 N
+PAPER_PAYLOAD_KG = 0.002  # 2 g: f_ex = 0.002 kg · 9.80665 m/s² = 0.0196 N
 #: The issue's example layout: 3 base markers, one per link off both joint axes.
 DEFAULT_BASE_MARKERS = ((0.02, 0.0, 0.0), (0.0, 0.02, 0.0), (-0.02, -0.02, 0.0))
 DEFAULT_LINK_MARKER = (0.006, 0.0, 0.005)
