@@ -17,7 +17,10 @@ markers take no part (they are fixed; the registration uses them).
 
 The experiment's posture is the frames' mean angle per joint; the spread (sample
 standard deviation over the frames, and the standard error of the mean) is kept, as is
-the RMS marker residual of the fit.
+the RMS marker residual of the fit, and the covariance of the mean angles
+``σ² ⟨(JᵀJ)⁻¹⟩ / F`` (σ² the marker noise per coordinate, pooled from the residuals over
+3M − N degrees of freedom per frame): with few markers per link the estimates of
+neighbouring joints are strongly anti-correlated, which the calibration's weighting needs.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rtrkit.analysis.calibration.errors import CalibrationError
+from rtrkit.analysis.calibration.registration import twist_jacobian
 from rtrkit.model.kinematics import link_frames
 from rtrkit.model.robot import Robot
 
@@ -42,7 +46,10 @@ class FrameAngles:
 
     theta_rad (F, n) per frame; mean_rad (n,), std_rad (n,) (sample std over frames; 0 for
     one frame), sem_rad (n,) = std/√F; residual_rms_m the RMS marker residual over all
-    frames (0 for encoder data); iterations of the Gauss-Newton solve.
+    frames (0 for encoder data); iterations of the Gauss-Newton solve; cov_mean_rad2
+    (n, n) the covariance of ``mean_rad`` (None where unknown), see :func:`fit_frame_angles`;
+    d_mean_d_twist (n, 6) how ``mean_rad`` moves with a small twist of the markers' base
+    frame (the registration's error), None for encoder data.
     """
 
     theta_rad: FloatArray
@@ -51,6 +58,8 @@ class FrameAngles:
     sem_rad: FloatArray
     residual_rms_m: float
     iterations: int
+    cov_mean_rad2: FloatArray | None = None
+    d_mean_d_twist: FloatArray | None = None
 
     @property
     def n_frames(self) -> int:
@@ -58,14 +67,21 @@ class FrameAngles:
 
 
 def summarise_frames(
-    theta_rad: ArrayLike, residual_rms_m: float = 0.0, iterations: int = 0
+    theta_rad: ArrayLike,
+    residual_rms_m: float = 0.0,
+    iterations: int = 0,
+    cov_mean_rad2: FloatArray | None = None,
 ) -> FrameAngles:
-    """Mean and spread over the frames of per-frame angles (F, n)."""
+    """Mean and spread over the frames of per-frame angles (F, n). Without a model
+    covariance (encoder data), the mean's covariance is the frames' variance / F on the
+    diagonal when there are >= 2 frames with a spread (None otherwise)."""
     th = np.asarray(theta_rad, dtype=float)
     f = th.shape[0]
     std = th.std(axis=0, ddof=1) if f > 1 else np.zeros(th.shape[1])
+    if cov_mean_rad2 is None and f > 1 and np.all(std > 0):
+        cov_mean_rad2 = np.diag(std**2 / f)
     return FrameAngles(
-        th, th.mean(axis=0), std, std / np.sqrt(f), float(residual_rms_m), iterations
+        th, th.mean(axis=0), std, std / np.sqrt(f), float(residual_rms_m), iterations, cov_mean_rad2
     )
 
 
@@ -182,4 +198,27 @@ def fit_frame_angles(
     theta = np.mod(theta + np.pi, 2 * np.pi) - np.pi  # the same posture, angles in [−π, π)
     m = max(lk.size, 1)
     rms = float(np.sqrt(np.mean(cost) / m))
-    return summarise_frames(theta, rms, iterations)
+    # covariance of the mean angles: per frame σ² (JᵀJ)⁻¹ (the Gauss-Newton normal matrix),
+    # σ² the marker noise per coordinate pooled from the residuals; averaged over the
+    # frames and divided by F. (Neighbouring joints' estimates are anti-correlated when a
+    # link has few markers; the fit weights by this covariance, not by the spread alone.)
+    dof = f * (3 * lk.size - n)
+    sigma2 = float(np.sum(cost) / dof) if dof > 0 else 0.0
+    jtj = np.einsum("fik,fil->fkl", jac, jac)
+    inv = np.linalg.inv(jtj)
+    cov = sigma2 * inv.mean(axis=0) / f if sigma2 > 0 else None
+    # a registration error (ω, v) moves every registered marker by ω × y + v: the angles by
+    # (JᵀJ)⁻¹Jᵀ [−[y]×, I] (the least-squares estimate's response), averaged over frames
+    dy = twist_jacobian(y).reshape(f, -1, 6)  # (F, 3M, 6)
+    g = np.einsum("fkl,fil,fij->kj", inv, jac, dy) / f
+    fa = summarise_frames(theta, rms, iterations, cov)
+    return FrameAngles(
+        fa.theta_rad,
+        fa.mean_rad,
+        fa.std_rad,
+        fa.sem_rad,
+        fa.residual_rms_m,
+        fa.iterations,
+        fa.cov_mean_rad2,
+        g,
+    )

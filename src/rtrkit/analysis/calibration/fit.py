@@ -5,7 +5,8 @@ registered and fitted frame by frame, :mod:`~rtrkit.analysis.calibration.angles`
 encoders). Model: the statics equilibrium ``θ_e(p)`` (:func:`rtrkit.model.statics.solve`,
 its locks, tensions and payload) at parameters p ⊂ {μ, k_free, δ_k}. The fit is
 
-    min_p ½ Σ_{e ∈ train} Σ_{j not rigidly locked} (θ_e,j(p) − θ̂_e,j)²        (rad²)
+    min_p ½ Σ_{e ∈ train} r_eᵀ Σ_e⁻¹ r_e,   r_e = (θ_e(p) − θ̂_e) over the joints not
+                                             rigidly locked (rad)
 
 by ``scipy.optimize.least_squares`` (trust-region reflective, bounds μ ∈ [0, 2],
 k_free > 0, δ_k > −(the smallest tension it is added to)). Its Jacobian ``∂θ_e/∂p`` is
@@ -16,11 +17,23 @@ benchmark's baseline). Tension offsets δ_k are added to the commanded tension o
 in the experiments that load it (T_k > 0); only tendons loaded in some training experiment
 are fitted (the others are not identifiable from the data).
 
+``Σ_e`` is the covariance of experiment e's mean angles (from the marker fit,
+:mod:`~rtrkit.analysis.calibration.angles`; the frames' variance for encoder data): with
+one marker per link neighbouring joints' estimates are strongly anti-correlated, and an
+unweighted fit whose errors are taken as independent under-states the uncertainty of μ
+about threefold (measured: 53 % coverage of a nominal 95 % interval). The registration's
+error is shared by all experiments; its covariance, carried into the angles
+(``G Σ_reg Gᵀ``, :mod:`~rtrkit.analysis.calibration.registration`), couples them (without
+it k_free's interval covered 78 %). Without a covariance for every training experiment
+the fit is unweighted (Σ = I).
+
 Uncertainty, two ways:
 
-* standard errors from the Jacobian at the optimum: ``cov = s² (JᵀJ)⁻¹``,
-  ``s² = Σ r² / (m − p)`` (the residual variance; angles are treated as independent with
-  one common variance), and the 95 % interval ``p̂ ± t_{0.975, m−p} · stderr``;
+* standard errors from the Jacobian at the optimum: ``cov = s² (J_wᵀJ_w)⁻¹`` with the
+  whitened Jacobian ``J_w = L⁻¹ J`` (``Σ = L Lᵀ``) and ``s² = max(1, χ²/(m − p))`` (the
+  reduced χ² inflates the errors where the model does not fit the data to within its
+  noise; unweighted: ``s² = Σ r² / (m − p)``), and the 95 % interval
+  ``p̂ ± t_{0.975, m−p} · stderr``;
 * a bootstrap percentile interval (2.5 %, 97.5 %) from refits on resampled data: over the
   training experiments (resampled with replacement) when there are at least
   ``MIN_EXPERIMENTS_BOOTSTRAP`` of them, else over each training experiment's tracked
@@ -234,6 +247,8 @@ class CalibrationResult:
     njev: int
     status: str
     bootstrap: dict[str, Any] = field(default_factory=dict)
+    weighted: bool = False
+    chi2_per_dof: float = math.nan
     tendon_offsets_n: FloatArray = field(default_factory=lambda: np.zeros(4))
 
     def parameter(self, name: str) -> ParameterEstimate:
@@ -253,6 +268,8 @@ class CalibrationResult:
             "rms_residual_deg": math.degrees(self.rms_rad),
             "n_angles": self.n_angles,
             "dof": self.dof,
+            "weighted": self.weighted,
+            "chi2_per_dof": self.chi2_per_dof,
             "jacobian": self.jacobian,
             "nfev": self.nfev,
             "njev": self.njev,
@@ -417,6 +434,39 @@ def _mask(e: Experiment, robot: Robot) -> NDArray[np.bool_]:
     return np.asarray(~e.locked)
 
 
+def _whitener(est: Estimation, experiments: Sequence[Experiment]) -> FloatArray | None:
+    """``L⁻¹`` over the stacked residual of ``experiments`` (their fitted joints), with
+    ``L Lᵀ = C`` the covariance of their mean angles: each experiment's own (the marker
+    noise) plus the registration's, which all of them share (``G Σ_reg Gᵀ``). None unless
+    every experiment has a covariance."""
+    blocks, gs = [], []
+    robot = est.measurements.robot
+    reg = est.registration
+    for e in experiments:
+        fa = est.angles[e.id]
+        if fa.cov_mean_rad2 is None:
+            return None
+        m = _mask(e, robot)
+        blocks.append(fa.cov_mean_rad2[np.ix_(m, m)])
+        gs.append(None if fa.d_mean_d_twist is None else fa.d_mean_d_twist[m])
+    size = sum(b.shape[0] for b in blocks)
+    cov = np.zeros((size, size))
+    g = np.zeros((size, 6))
+    at = 0
+    for b, gi in zip(blocks, gs, strict=True):
+        k = b.shape[0]
+        cov[at : at + k, at : at + k] = b
+        if gi is not None:
+            g[at : at + k] = gi
+        at += k
+    if reg is not None and reg.cov_twist is not None:
+        cov += g @ reg.cov_twist @ g.T
+    try:
+        return np.asarray(np.linalg.inv(np.linalg.cholesky(cov)))
+    except np.linalg.LinAlgError:
+        return None
+
+
 def _least_squares(
     model: _Model,
     targets: Sequence[FloatArray],
@@ -425,17 +475,23 @@ def _least_squares(
     hi: FloatArray,
     jacobian: str,
     tol: float,
+    whiten: FloatArray | None = None,
 ) -> optimize.OptimizeResult:
     masks = [_mask(e, model.robot) for e in model.experiments]
 
+    def _w(a: FloatArray) -> FloatArray:
+        return a if whiten is None else whiten @ a
+
     def fun(x: FloatArray) -> FloatArray:
         results, _ = model.solve(x)
-        return np.concatenate(
-            [(r.theta_rad - t)[m] for r, t, m in zip(results, targets, masks, strict=True)]
+        return _w(
+            np.concatenate(
+                [(r.theta_rad - t)[m] for r, t, m in zip(results, targets, masks, strict=True)]
+            )
         )
 
     def jac(x: FloatArray) -> FloatArray:
-        return np.concatenate([s[m] for s, m in zip(model.sensitivity(x), masks, strict=True)])
+        return _w(np.concatenate([s[m] for s, m in zip(model.sensitivity(x), masks, strict=True)]))
 
     jac_arg: Callable[..., Any] | str = jac if jacobian == "analytic" else jacobian
     return optimize.least_squares(
@@ -504,7 +560,8 @@ def calibrate(
     x0, lo, hi = _start_and_bounds(robot, names, train_set)
     model = _Model(robot, train_set, names)
     targets = [est.angles[e.id].mean_rad for e in train_set]
-    sol = _least_squares(model, targets, x0, lo, hi, jacobian, tol)
+    whiten = _whitener(est, train_set)
+    sol = _least_squares(model, targets, x0, lo, hi, jacobian, tol, whiten)
     x = sol.x
     m = int(sol.fun.size)
     p = len(names)
@@ -513,10 +570,15 @@ def calibrate(
         raise CalibrationError(
             f"{m} measured angles for {p} parameters: add training experiments or fit fewer"
         )
-    jmat = np.concatenate(
-        [s[_mask(e, robot)] for s, e in zip(model.sensitivity(x), train_set, strict=True)]
-    )
-    s2 = float(sol.fun @ sol.fun) / dof
+    sens = model.sensitivity(x)
+    jmat = np.concatenate([s[_mask(e, robot)] for s, e in zip(sens, train_set, strict=True)])
+    if whiten is not None:
+        jmat = whiten @ jmat
+    chi2_dof = float(sol.fun @ sol.fun) / dof
+    # weighted by the angles' covariance: the residuals are in units of their standard
+    # deviation; scaled by the reduced χ² where that exceeds 1 (model error, or noise the
+    # covariance misses). Unweighted: s² = Σr²/dof.
+    s2 = max(1.0, chi2_dof) if whiten is not None else chi2_dof
     jtj = jmat.T @ jmat
     try:
         cov = s2 * np.linalg.inv(jtj)
@@ -538,7 +600,8 @@ def calibrate(
     for _ in range(bootstrap):
         exps, tg = _resample_targets(est, train_set, rng, over)
         try:
-            b = _least_squares(_Model(robot, exps, names), tg, x, lo, hi, "analytic", 1e-10)
+            wb = None if whiten is None else _whitener(est, exps)
+            b = _least_squares(_Model(robot, exps, names), tg, x, lo, hi, "analytic", 1e-10, wb)
             samples.append(b.x)
         except (CalibrationError, RtrError, np.linalg.LinAlgError):
             failed += 1
@@ -597,7 +660,21 @@ def calibrate(
         robot=calibrated,
         registration=est.registration,
         train=tuple(e.id for e in train_set),
-        rms_rad=float(np.sqrt(np.mean(sol.fun**2))),
+        rms_rad=float(
+            np.sqrt(
+                np.mean(
+                    np.concatenate(
+                        [
+                            (r.theta_rad - t)[_mask(e, robot)]
+                            for r, t, e in zip(model.solve(x)[0], targets, train_set, strict=True)
+                        ]
+                    )
+                    ** 2
+                )
+            )
+        ),
+        weighted=whiten is not None,
+        chi2_per_dof=chi2_dof,
         n_angles=m,
         dof=dof,
         jacobian=jacobian,

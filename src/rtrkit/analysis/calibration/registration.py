@@ -9,7 +9,10 @@ is Kabsch's (Umeyama's without scale): with the centroids x̄, b̄ and the cross
 ``H = Σ (x_i − x̄)(b_i − b̄)ᵀ = U S Vᵀ``, ``R = V diag(1, 1, det(V Uᵀ)) Uᵀ`` (the sign
 term keeps R a rotation, not a reflection) and ``t = b̄ − R x̄``. The residual (RMS and
 largest marker distance after the transform) is reported with the transform: it is the
-tracker's noise plus any error in the declared base offsets. All frames of all marker
+tracker's noise plus any error in the declared base offsets. So is the covariance of the
+estimate (as a small base-side twist, σ² (AᵀA)⁻¹ with A the twist Jacobian of the base
+points, σ² pooled from the residual): the registration error is shared by every frame of
+every experiment, and the calibration carries it into the angles' covariance. All frames of all marker
 experiments are pooled (the tracker and the base stay put during a session; one
 registration per folder). Needs three or more base markers not on one line.
 """
@@ -25,19 +28,23 @@ from rtrkit.analysis.calibration.errors import CalibrationError
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["Registration", "kabsch", "to_base"]
+__all__ = ["Registration", "kabsch", "to_base", "twist_jacobian"]
 
 
 @dataclass(frozen=True)
 class Registration:
     """``T_base_tracker`` (4, 4) and its residual over ``n_points`` marker observations:
-    residual_rms_m, residual_max_m (m). ``estimated``: False when the file gave the matrix."""
+    residual_rms_m, residual_max_m (m). ``estimated``: False when the file gave the matrix.
+    cov_twist (6, 6): covariance of the estimate's error as a small base-side twist (ω, v),
+    ``x_base ↦ x_base + ω × x_base + v``, from the linearised fit and the noise pooled from
+    its residual; None for a given (not estimated) transform."""
 
     T_base_tracker: FloatArray
     residual_rms_m: float
     residual_max_m: float
     n_points: int
     estimated: bool = True
+    cov_twist: FloatArray | None = None
 
     @property
     def rotation(self) -> FloatArray:
@@ -84,9 +91,27 @@ def kabsch(x_tracker_m: ArrayLike, b_base_m: ArrayLike) -> Registration:
     t[:3, :3] = rot
     t[:3, 3] = bc - rot @ xc
     dist = np.linalg.norm(to_base(t, x) - b, axis=1)
+    # linearised: a twist (ω, v) moves each predicted point by ω × b + v = [−[b]×, I] ξ
+    a = twist_jacobian(b).reshape(-1, 6)
+    dof = a.shape[0] - 6
+    sigma2 = float(np.sum(dist**2) / dof) if dof > 0 else 0.0
     return Registration(
         T_base_tracker=t,
         residual_rms_m=float(np.sqrt(np.mean(dist**2))),
         residual_max_m=float(dist.max()),
         n_points=int(x.shape[0]),
+        cov_twist=np.asarray(sigma2 * np.linalg.inv(a.T @ a), dtype=float),
     )
+
+
+def twist_jacobian(p_m: ArrayLike) -> FloatArray:
+    """∂(ω × p + v)/∂(ω, v) = [−[p]×, I] for points (..., 3): (..., 3, 6)."""
+    p = np.asarray(p_m, dtype=float)
+    out = np.zeros((*p.shape[:-1], 3, 6))
+    x, y, z = p[..., 0], p[..., 1], p[..., 2]
+    # −[p]× = [[0, z, −y], [−z, 0, x], [y, −x, 0]]
+    out[..., 0, 1], out[..., 0, 2] = z, -y
+    out[..., 1, 0], out[..., 1, 2] = -z, x
+    out[..., 2, 0], out[..., 2, 1] = y, -x
+    out[..., 0, 3] = out[..., 1, 4] = out[..., 2, 5] = 1.0
+    return out
