@@ -40,8 +40,8 @@ Uncertainty, two ways:
   frames (too few experiments give a degenerate experiment bootstrap; the paper's default
   training set has two). ``bootstrap_over`` chooses explicitly. The frame bootstrap sees
   only the frame-to-frame noise: errors shared by all frames (the registration, marker
-  offsets, the model itself) are invisible to it, so it is narrower than the Jacobian
-  interval and under-covers (benchmarks/bench_calibration.py measures both coverages).
+  offsets, the model itself) are invisible to it, so it can be narrower than the Jacobian
+  interval (benchmarks/bench_calibration.py measures both coverages: 94 % against 98-100 %).
   ``ci95`` (what the command line and JSON report as the interval) is the Jacobian's.
 
 By default the training set is the experiments with no lock and no payload (as the paper
@@ -76,7 +76,7 @@ FloatArray = NDArray[np.float64]
 FIT_CHOICES = ("mu", "k_free", "tendon_offsets")
 UNITS = {"mu": "", "k_free": "N·m/rad", **{f"offset_{t}": "N" for t in TENDON_NAMES}}
 MIN_EXPERIMENTS_BOOTSTRAP = 4
-STATICS_TOL_NM = 1e-13
+STATICS_TOL_NM = 1e-14
 
 __all__ = [
     "FIT_CHOICES",
@@ -531,7 +531,7 @@ def calibrate(
     bootstrap_over: Literal["auto", "experiments", "frames"] = "auto",
     seed: int = 0,
     jacobian: Literal["analytic", "2-point", "3-point"] = "analytic",
-    tol: float = 1e-12,
+    tol: float = 1e-10,
 ) -> CalibrationResult:
     """Fit ``fit`` (items of :data:`FIT_CHOICES`) to the training experiments (default:
     no locks, no payload) and report every experiment (see the module docstring)."""
