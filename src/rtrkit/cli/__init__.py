@@ -14,14 +14,20 @@ import sys
 
 import typer
 
-from rtrkit.cli import (  # noqa: F401  (register commands)
-    calibrate,
+# register the commands; the import order is the order of `rtr --help`
+# isort: off
+from rtrkit.cli import (  # noqa: F401
     core,
     export,
     plan,
     statics,
+    calibrate,
     workspace,
+    dexterity,
+    sweep,
 )
+
+# isort: on
 from rtrkit.cli._app import app, reproduce_app
 from rtrkit.model.errors import RtrError
 
