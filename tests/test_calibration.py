@@ -226,3 +226,28 @@ def test_encoder_angles_and_a_given_tracker_matrix(tmp_path):
     assert est.registration.residual_max_m < 1e-9
     res = calibrate(est, ("mu",), bootstrap=0)
     assert res.parameter("mu").value == pytest.approx(0.1, rel=1e-6)
+
+
+def test_measure_synth_from_a_conditions_file(tmp_path, capsys):
+    """--experiments FILE with its own marker layout (two markers on some links)."""
+    conds = tmp_path / "conds.yaml"
+    conds.write_text(
+        "markers:\n"
+        "  0: [[0.02, 0, 0], [0, 0.02, 0], [-0.02, -0.02, 0], [0.0, 0.0, -0.01]]\n"
+        + "".join(f"  {j}: [[0.006, 0, 0.005], [0, -0.006, 0.004]]\n" for j in range(1, 8))
+        + "experiments:\n"
+        "  - {id: a, tension_n: {t1: 0.5, t3: 0.3}}\n"
+        "  - {id: b, tension_n: {t2: 0.6}}\n"
+        "  - {id: c, locked: {2: 10}, tension_n: {t4: 0.4},"
+        " payload: {mass_kg: 0.003, pulley_m: [0.05, 0.0, 0.03]}}\n"
+    )
+    out = tmp_path / "m"
+    args = ["measure-synth", "spatial-7", "--experiments", str(conds), "--out", str(out)]
+    assert run([*args, "--mu", "0.05", "--noise-mm", "0", "--frames", "2", "--json"]) == 0
+    truth = json.loads(capsys.readouterr().out)
+    est = estimate(load_measurements(out))
+    assert len(est.measurements.markers) == 4 + 14
+    res = calibrate(est, ("mu",), train=["a", "b", "c"], bootstrap=0)
+    assert res.parameter("mu").value == pytest.approx(0.05, rel=1e-6)
+    for e in res.experiments:
+        np.testing.assert_allclose(e.predicted_deg, truth["theta_deg"][e.id], atol=1e-7)
