@@ -11,8 +11,8 @@ Its change with a joint angle θ_m moves the tip by ∂p/∂θ_m = ω_m × (p �
     ∂F/∂θ_m = (W / |P − p|) (u uᵀ − I) ∂p/∂θ_m,
 
 the derivative of a unit vector, scaled. The statics kernel
-(:mod:`rtrkit.model._statics_kernel`) adds W u to the world-fixed tip force and this
-derivative to its load Jacobian; :mod:`rtrkit.model.loads` is the checked, vectorised
+(:mod:`rtrkit.model._statics_kernel`) adds W u to the world-fixed tip force and
+:func:`payload_jacobian` this derivative's moments to its Jacobian; :mod:`rtrkit.model.loads` is the checked, vectorised
 numpy interface. Compiled with numba like the kernel (same switch, ``RTRKIT_NO_NUMBA``).
 """
 
@@ -76,3 +76,39 @@ def cable_force_derivative(
     vz = om[m, 0] * lever[m, 1] - om[m, 1] * lever[m, 0]
     uv = ux * vx + uy * vy + uz * vz
     return w_dist * (ux * uv - vx), w_dist * (uy * uv - vy), w_dist * (uz * uv - vz)
+
+
+@jit
+def payload_jacobian(
+    tipframe: int,
+    weight: float,
+    ux: float,
+    uy: float,
+    uz: float,
+    w_dist: float,
+    om: np.ndarray,
+    lever: np.ndarray,
+    jac: np.ndarray,
+) -> None:
+    """Subtract the payload's terms ``ω_i · (X_i × ∂F/∂θ_m)`` from ``jac`` (n, n) (the
+    residual is the joint moment minus the load moment). The load Jacobian before it
+    treats the whole world force as fixed; with a tip-frame force (``tipframe`` 1) it
+    also took ``ω_m × F`` of the payload's share as a follower term: that part is undone
+    here. Nothing without a payload (``w_dist`` 0)."""
+    if w_dist == 0.0:
+        return
+    n = om.shape[0]
+    px = weight * ux
+    py = weight * uy
+    pz = weight * uz
+    for m in range(n):
+        dfx, dfy, dfz = cable_force_derivative(om, lever, m, ux, uy, uz, w_dist)
+        if tipframe == 1:
+            dfx -= om[m, 1] * pz - om[m, 2] * py
+            dfy -= om[m, 2] * px - om[m, 0] * pz
+            dfz -= om[m, 0] * py - om[m, 1] * px
+        for i in range(n):
+            cx = lever[i, 1] * dfz - lever[i, 2] * dfy
+            cy = lever[i, 2] * dfx - lever[i, 0] * dfz
+            cz = lever[i, 0] * dfy - lever[i, 1] * dfx
+            jac[i, m] -= om[i, 0] * cx + om[i, 1] * cy + om[i, 2] * cz

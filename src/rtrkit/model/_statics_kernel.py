@@ -193,12 +193,6 @@ def evaluate(
     else:
         for a in range(3):
             fw[a] = force[a]
-    # payload over a pulley: W u, u the unit vector from the tip to the pulley
-    pay = _payload(ip, fp)
-    ux, uy, uz, w_dist = _ld.cable_direction(ptip, pay)
-    fw[0] += pay[3] * ux
-    fw[1] += pay[3] * uy
-    fw[2] += pay[3] * uz
     # X[b] = P - o_b (lever of the tip force about joint b); D[b] = Σ_{j>=b} m_j (c_j - o_b)
     msum = 0.0
     for a in range(3):
@@ -210,6 +204,13 @@ def evaluate(
         for a in range(3):
             lever[b, a] = ptip[a] - org[b + 1, a]
             dmass[b, a] = wsum[a] - msum * org[b + 1, a]
+
+    # payload over a pulley: W u, u the unit vector from the tip to the pulley
+    pay = _payload(ip, fp)
+    ux, uy, uz, w_dist = _ld.cable_direction(ptip, pay)
+    fw[0] += pay[3] * ux
+    fw[1] += pay[3] * uy
+    fw[2] += pay[3] * uz
 
     # ---- tendons with the exponential friction law ------------------------------------
     for k in range(4):
@@ -275,18 +276,13 @@ def evaluate(
             d = fo[b] * ox - fx[b] * oo + go[b] * od - gd[b] * oo
             if tipframe == 1:
                 # follower force F = R_N f: ∂F/∂θ_m = ω_m × F, moment lever ω_i × X_i
-                f0 = fw[0] - pay[3] * ux
-                f1 = fw[1] - pay[3] * uy
-                f2 = fw[2] - pay[3] * uz
-                wx = om[m, 1] * f2 - om[m, 2] * f1
-                wy = om[m, 2] * f0 - om[m, 0] * f2
-                wz = om[m, 0] * f1 - om[m, 1] * f0
-                d += _cross_dot(wx, wy, wz, om, i, lever, i)
-            if w_dist != 0.0:
-                # payload: ∂F/∂θ_m = −(W/|P−p|)(I − u uᵀ) ∂p/∂θ_m, ∂p/∂θ_m = ω_m × X_m
-                wx, wy, wz = _ld.cable_force_derivative(om, lever, m, ux, uy, uz, w_dist)
+                wx = om[m, 1] * fw[2] - om[m, 2] * fw[1]
+                wy = om[m, 2] * fw[0] - om[m, 0] * fw[2]
+                wz = om[m, 0] * fw[1] - om[m, 1] * fw[0]
                 d += _cross_dot(wx, wy, wz, om, i, lever, i)
             jac[i, m] -= d
+    # payload over a pulley: its direction follows the tip (rtrkit.model._loads_kernel)
+    _ld.payload_jacobian(tipframe, pay[3], ux, uy, uz, w_dist, om, lever, jac)
 
 
 @jit
