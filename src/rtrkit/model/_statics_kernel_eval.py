@@ -20,6 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from rtrkit.model import _loads_kernel as _ld
+
 __all__ = ["COMPILED", "HDR_F", "HDR_I", "Scratch", "evaluate", "jit", "workspace_size"]
 
 HDR_I = 4
@@ -274,6 +276,12 @@ def evaluate(
         fw,
         wsum,
     )
+    # payload over a pulley: W u, u the unit vector from the tip to the pulley
+    pay = _payload(ip, fp)
+    ux, uy, uz, w_dist = _ld.cable_direction(ptip, pay)
+    fw[0] += pay[3] * ux
+    fw[1] += pay[3] * uy
+    fw[2] += pay[3] * uz
 
     # ---- tendons with the exponential friction law ------------------------------------
     for k in range(4):
@@ -322,6 +330,8 @@ def evaluate(
     if not want_jac:
         return
     _load_jacobian(tipframe, fw, grav, om, lever, dmass, fo, fx, go, gd, jac)
+    # payload over a pulley: its direction follows the tip (rtrkit.model._loads_kernel)
+    _ld.payload_jacobian(tipframe, pay[3], ux, uy, uz, w_dist, om, lever, jac)
 
 
 @jit
@@ -335,6 +345,13 @@ def _var_lim(ip: np.ndarray, fp: np.ndarray) -> np.ndarray:
 def _avail(ip: np.ndarray, fp: np.ndarray) -> np.ndarray:
     """Available length of each tendon (4,): a view into ``fp``."""
     o = HDR_F + 3 * ip[0] + 10 + ip[1]
+    return fp[o : o + 4]
+
+
+@jit
+def _payload(ip: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """Pulley point (3,) and payload weight m·g (N) as (4,): a view into ``fp``."""
+    o = HDR_F + 3 * ip[0] + 10 + ip[1] + 4
     return fp[o : o + 4]
 
 

@@ -9,7 +9,8 @@ where ``l_{k,n}`` is tendon k's length across joint n (it depends on θ_n only),
 on link n and pointing to its hole on link n−1 (virtual work; the paper's contact forces
 inside the sub-chain cancel). ``T_{k,n} = T_k exp(−s_k μ Σ_{j=2..n} |θ_j|)`` is MODEL.md's
 friction law (1-based j), ``τ_load,n`` the moment of the tip force (fixed in the world or
-in the tip frame) and of gravity on the links about joint n's axis.
+in the tip frame), of a payload over a pulley (its direction follows the tip, solved
+exactly: :mod:`rtrkit.model.loads`) and of gravity on the links about joint n's axis.
 
 Unknowns: the angles of joints that are not rigidly locked (a TDR's joints of one
 segment and axis group share one unknown), and the tension of every taut
@@ -42,6 +43,7 @@ from rtrkit.model import _statics_kernel as _k
 from rtrkit.model.compliance import Compliance, tip_compliance
 from rtrkit.model.errors import ConvergenceError
 from rtrkit.model.kinematics import link_frames, tip_pose_batch
+from rtrkit.model.loads import Payload, payload_force
 from rtrkit.model.robot import TENDON_NAMES, Robot
 from rtrkit.model.statics_batch import BatchStaticsResult, solve_batch
 from rtrkit.model.statics_batch import _batch_arg as _batch_arg
@@ -153,6 +155,7 @@ def _result(
         motion_sign=_ro(prob.sgn, np.int8),
         stop_moment_nm=_ro(stop_moment),
         status=_k.STATUS_TEXT[status],
+        payload=prob.payload,
     )
 
 
@@ -182,6 +185,7 @@ def solve(
     theta_init_rad: ArrayLike | None = None,
     tol: float = 1e-10,
     max_iter: int = 100,
+    payload: Payload | None = None,
 ) -> StaticsResult:
     """Static equilibrium of ``robot`` under tendon tensions/displacements and loads.
 
@@ -191,7 +195,9 @@ def solve(
     displacement-controlled tendons (tensions then solved); motion_sign (4,) ±1 (+1 pulling
     in, -1 paying out); mu (default robot.mu); tip_force_n (3,) in ``force_frame``
     ("world" = base frame, or "tip"); gravity_m_s2 (3,) acting on link masses
-    ``link_mass_kg`` (scalar or (n,)) at z = L/2 of each link frame; tol on the residual
+    ``link_mass_kg`` (scalar or (n,)) at z = L/2 of each link frame; payload
+    (:class:`~rtrkit.model.loads.Payload`): a mass hung from the tip over a fixed pulley,
+    its direction solved with the angles (added to ``tip_force_n``); tol on the residual
     (N·m). Raises :class:`ConvergenceError` (``best`` = the unconverged result) when the
     solve fails.
     """
@@ -210,6 +216,7 @@ def solve(
         theta_init_rad=theta_init_rad,
         tol=tol,
         max_iter=max_iter,
+        payload=payload,
     )
     th, tn, vs, ds, info, status = _run(prob, prob.theta0, prob.tension0)
     result = _result(prob, th, tn, vs, ds, info, status)
@@ -249,6 +256,7 @@ class PreparedSolve:
         kwargs.setdefault("theta_init_rad", None)
         kwargs.setdefault("tol", 1e-10)
         kwargs.setdefault("max_iter", 100)
+        kwargs.setdefault("payload", None)
         self.problem = _build(robot, locked, theta_lock_rad, **kwargs)
         n = robot.n_joints
         self._o_force = _k.HDR_F + 2 * n + 4
@@ -291,9 +299,12 @@ def equilibrium_residual(
     force_frame: str = "world",
     gravity_m_s2: ArrayLike | None = None,
     link_mass_kg: float | ArrayLike = 0.0,
+    payload: Payload | None = None,
 ) -> FloatArray:
     """MODEL.md's joint residuals (n,) in N·m, from the frames and the closed-form length
-    derivatives (vectorised numpy; independent of the compiled kernel). Locked joints use
+    derivatives (vectorised numpy; independent of the compiled kernel). ``payload`` adds
+    the pulley cable's pull at the tip (:func:`rtrkit.model.loads.payload_force`). Locked
+    joints use
     ``k_lock`` about their lock angle when the robot has compliant locks, else ``k_free``
     about 0 (their residual is then the moment the lock carries)."""
     n = robot.n_joints
@@ -318,6 +329,8 @@ def equilibrium_residual(
     f = np.zeros(3) if tip_force_n is None else np.asarray(tip_force_n, dtype=float)
     if force_frame == "tip":
         f = frames[-1, :3, :3] @ f
+    if payload is not None:
+        f = f + payload_force(tip, payload.pulley_m, payload.weight_n)
     res -= np.einsum("ij,ij->i", axes, np.cross(tip[None, :] - org, f[None, :]))
     if gravity_m_s2 is not None:
         g = np.asarray(gravity_m_s2, dtype=float)

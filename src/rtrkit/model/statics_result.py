@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rtrkit.model.loads import Payload
 from rtrkit.model.robot import TENDON_NAMES
 
 FloatArray = NDArray[np.float64]
@@ -64,6 +65,14 @@ class StaticsResult:
     )
     stop_moment_nm: FloatArray = field(default_factory=lambda: _ro(np.zeros(0)), repr=False)
     status: str = "converged"
+    payload: Payload | None = field(default=None, repr=False)
+
+    @property
+    def payload_force_n(self) -> FloatArray:
+        """The payload cable's pull on the tip at this equilibrium (3,), base frame."""
+        if self.payload is None:
+            return np.zeros(3)
+        return self.payload.force_n(self.tip_position_m)
 
     @property
     def theta_deg(self) -> FloatArray:
@@ -101,4 +110,10 @@ class StaticsResult:
             "gravity_m_s2": [float(v) for v in self.gravity_m_s2],
             "motion_sign": {k: int(v) for k, v in zip(names, self.motion_sign, strict=True)},
             "status": self.status,
+            "payload": None
+            if self.payload is None
+            else {
+                **self.payload.to_dict(),
+                "force_n": [float(v) for v in self.payload_force_n],
+            },
         }
