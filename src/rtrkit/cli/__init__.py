@@ -16,8 +16,17 @@ import typer
 
 # register the commands; the import order is the order of `rtr --help`
 # isort: off
-from rtrkit.cli import core, export, plan, statics, workspace, dexterity, sweep  # noqa: F401
-from rtrkit.cli import pack  # noqa: F401
+from rtrkit.cli import (  # noqa: F401
+    core,
+    export,
+    plan,
+    statics,
+    calibrate,
+    workspace,
+    dexterity,
+    sweep,
+    pack,
+)
 
 # isort: on
 from rtrkit.cli._app import app, reproduce_app

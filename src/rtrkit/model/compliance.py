@@ -77,6 +77,7 @@ def tip_compliance(robot: Robot, result: StaticsResult) -> Compliance:
         theta_init_rad=result.theta_rad,
         tol=result.tol,
         max_iter=100,
+        payload=result.payload,
     )
     n = robot.n_joints
     var_state = np.zeros(prob.nvar, dtype=np.int64)
