@@ -27,8 +27,9 @@ ALLOWED_LAYERS: dict[str, set[str]] = {
     "pack": {"pack", "model"},
     "planning": {"planning", "model", "pack"},
     "export": {"export", "model"},
-    "viz": {"viz", "model", "analysis", "pack", "planning", "export"},
-    "cli": {"cli", "model", "analysis", "pack", "planning", "export", "viz"},
+    "sim": {"sim", "model", "pack", "planning", "export"},
+    "viz": {"viz", "model", "analysis", "pack", "planning", "export", "sim"},
+    "cli": {"cli", "model", "analysis", "pack", "planning", "export", "sim", "viz"},
 }
 _BASE = {"numpy", "scipy", "pydantic", "yaml", "numba"}
 #: layer -> the third-party top-level packages it may import.
@@ -38,6 +39,7 @@ ALLOWED_THIRD_PARTY: dict[str, set[str]] = {
     "pack": _BASE | {"serial"},
     "planning": _BASE,
     "export": _BASE | {"mujoco"},
+    "sim": _BASE | {"mujoco", "imageio", "imageio_ffmpeg", "PIL"},
     "viz": _BASE | {"matplotlib", "imageio", "PIL", "viser", "mujoco"},
     "cli": None,  # type: ignore[dict-item]  (anything)
 }

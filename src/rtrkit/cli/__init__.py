@@ -14,7 +14,14 @@ import sys
 
 import typer
 
-from rtrkit.cli import core, export, plan, statics, workspace  # noqa: F401  (register commands)
+from rtrkit.cli import (  # noqa: F401  (register commands)
+    core,
+    export,
+    plan,
+    simulate,
+    statics,
+    workspace,
+)
 from rtrkit.cli._app import app, reproduce_app
 from rtrkit.model.errors import RtrError
 

@@ -26,7 +26,9 @@ ScenarioArg = Annotated[
 def write_outputs(
     result: Plan, out: Path, *, animation: bool = True, progress: bool = True
 ) -> dict[str, str]:
-    """plan.json, program.json, trajectory.png and animation.gif into ``out``."""
+    """plan.json, program.json, trajectory.png and animation.gif into ``out`` (with the
+    scenario.yaml and robot.yaml that ``rtr simulate`` reads the plan back with)."""
+    from rtrkit.planning.plan_file import save_inputs
     from rtrkit.viz.animation import motion_frames, write_animation, write_trajectory_figure
 
     out.mkdir(parents=True, exist_ok=True)
@@ -38,6 +40,7 @@ def write_outputs(
     if not result.feasible:
         return files
     assert result.program is not None
+    files.update(save_inputs(result, out))
     (out / "program.json").write_text(
         json.dumps(to_jsonable(result.program.to_dict()), indent=2), encoding="utf-8"
     )

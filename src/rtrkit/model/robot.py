@@ -13,6 +13,7 @@ A robot file is YAML with this shape (see ``docs/conventions.md`` and
     friction: {mu: 0.0}
     segments: null                  # null = RTR; [3, 3] = a 2-segment TDR
     actuation: {rail: {pulley_pitch: 0.012}}   # optional: pack parameters (rtrkit.actuation)
+    dynamics: {link_mass: 0.001, joint_damping: 1.0e-4}   # optional: for the MuJoCo replay
 
 :class:`Robot` is a frozen pydantic model. What the file says is kept as it was
 written (so a round trip through YAML is exact); normalised per-joint arrays are
@@ -143,6 +144,43 @@ class FrictionSpec(_Spec):
         return self
 
 
+class DynamicsSpec(_Spec):
+    """Mass properties and joint damping, for dynamic simulation (``rtr simulate``).
+
+    The statics do not read them (their gravity takes the link masses as an argument).
+    Each link's centre of mass is at z = L/2 of its frame
+    (MODEL.md's gravity point); ``link_inertia`` is about that point in the link frame,
+    default a slender link: ``m L² / 12`` about x and y, ``m r² / 2`` about z.
+    """
+
+    link_mass: float | list[float] = Field(
+        default=1e-3, description="kg, scalar or one per link (links 1..N)"
+    )
+    link_inertia: list[float] | None = Field(
+        default=None, description="kg·m², (ixx, iyy, izz) about the link's centre of mass"
+    )
+    joint_damping: float = Field(
+        default=1e-4, ge=0.0, le=10.0, description="viscous joint damping, N·m·s/rad"
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> DynamicsSpec:
+        masses = self.link_mass if isinstance(self.link_mass, list) else [self.link_mass]
+        for i, m in enumerate(masses):
+            if not (0.0 < m <= 100.0) or not math.isfinite(m):
+                raise ValueError(f"link_mass {m} (entry {i + 1}); valid range is (0, 100] kg")
+        if self.link_inertia is not None:
+            if len(self.link_inertia) != 3:
+                raise ValueError(
+                    f"link_inertia has {len(self.link_inertia)} values; give (ixx, iyy, izz)"
+                )
+            if any(not (0.0 < v <= 100.0) or not math.isfinite(v) for v in self.link_inertia):
+                raise ValueError(
+                    f"link_inertia {self.link_inertia}: every entry must be in (0, 100] kg·m²"
+                )
+        return self
+
+
 class Robot(_Spec):
     """A validated robot description (an RTR, or a TDR when ``segments`` is set)."""
 
@@ -160,6 +198,10 @@ class Robot(_Spec):
         default_factory=ActuationSpec,
         description="six-motor actuation pack parameters (rtrkit.actuation); defaults apply",
     )
+    dynamics: DynamicsSpec = Field(
+        default_factory=DynamicsSpec,
+        description="link masses, inertias and joint damping for the MuJoCo replay",
+    )
 
     @model_validator(mode="after")
     def _check(self) -> Robot:
@@ -171,6 +213,12 @@ class Robot(_Spec):
                     f"segments {self.segments} add up to {sum(self.segments)} joints; "
                     f"the robot has {self.joints.n_joints}"
                 )
+        m = self.dynamics.link_mass
+        if isinstance(m, list) and len(m) != self.joints.n_joints:
+            raise ValueError(
+                f"dynamics.link_mass lists {len(m)} values but the robot has "
+                f"{self.joints.n_joints} links"
+            )
         return self
 
     # ---- constructors -------------------------------------------------------------------
@@ -277,6 +325,23 @@ class Robot(_Spec):
         if self.joints.k_lock is None:
             return None
         return _ro(np.array(_as_list(self.joints.k_lock, self.n_joints), dtype=float))
+
+    @functools.cached_property
+    def link_mass_kg(self) -> np.ndarray:
+        """(n_joints,) mass of links 1..N, kg (``dynamics.link_mass``)."""
+        return _ro(np.array(_as_list(self.dynamics.link_mass, self.n_joints), dtype=float))
+
+    @functools.cached_property
+    def link_inertia_kgm2(self) -> np.ndarray:
+        """(n_joints, 3) principal inertias (ixx, iyy, izz) of each link about its centre of
+        mass (z = L/2 of its frame), kg·m²; default a slender link (m L²/12, m L²/12, m r²/2)."""
+        m = self.link_mass_kg
+        if self.dynamics.link_inertia is not None:
+            out = np.tile(np.asarray(self.dynamics.link_inertia, dtype=float), (self.n_joints, 1))
+        else:
+            t = m * self.pitch_m**2 / 12.0
+            out = np.stack([t, t, m * self.r**2 / 2.0], axis=1)
+        return _ro(out)
 
     @property
     def d1(self) -> float:

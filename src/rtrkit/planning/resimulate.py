@@ -44,8 +44,17 @@ def _solve(statics: Any, robot: Any, **kw: Any) -> tuple[Any, bool, str]:
         return exc.best, False, str(exc)
 
 
-def resimulate(plan: Plan) -> Plan:
-    """The plan with ``statics`` filled in (a dict; ``error`` when it cannot be done)."""
+def resimulate(
+    plan: Plan,
+    *,
+    mu: float | None = None,
+    gravity_m_s2: Any = None,
+    link_mass_kg: Any = 0.0,
+) -> Plan:
+    """The plan with ``statics`` filled in (a dict; ``error`` when it cannot be done).
+
+    ``mu`` overrides the robot file's friction coefficient (the MuJoCo replay compares with
+    ``mu = 0``); ``gravity_m_s2`` / ``link_mass_kg`` are passed to the statics."""
     try:
         from rtrkit.model import statics
     except ImportError:
@@ -57,7 +66,8 @@ def resimulate(plan: Plan) -> Plan:
         return plan
     sc = plan.scenario
     rb = sc.robot
-    mu = rb.mu
+    mu = rb.mu if mu is None else float(mu)
+    loads = {"gravity_m_s2": gravity_m_s2, "link_mass_kg": link_mass_kg}
     n = rb.n_joints
     theta = sc.start.theta_rad.copy()
     out_steps: list[dict[str, Any]] = []
@@ -79,6 +89,7 @@ def resimulate(plan: Plan) -> Plan:
             motion_sign=step.before.motion_sign,
             mu=mu,
             theta_init_rad=np.where(moving, step.snapped.theta_rad, theta),
+            **loads,
         )
         if not ok_snap:
             notes.append(f"unlock: {msg}")
@@ -110,6 +121,7 @@ def resimulate(plan: Plan) -> Plan:
                 motion_sign=sign,
                 mu=mu,
                 theta_init_rad=np.where(moving, cur, theta),
+                **loads,
             )
             if not ok:
                 ok_drive = False
