@@ -68,24 +68,40 @@ def print_plan(result: Plan) -> None:
         console.print(f"[bold red]no plan[/] for {sc.name} on {sc.robot.name}: {result.reason}")
         return
     rows: list[list[Any]] = []
+    safety = result.safety["steps"] if result.safety is not None else None
     for i, s in enumerate(result.steps, start=1):
-        rows.append(
-            [
-                i,
-                ",".join(str(j + 1) for j in s.unlock) or "-",
-                " ".join(f"{v * 1e3:+.2f}" for v in s.displacement_m),
-                " ".join(_angle(v) for v in s.after.theta_deg),
-                f"{s.duration_s:.2f}",
-                f"{s.check.min_clearance_m * 1e3:.2f}",
-            ]
-        )
+        row = [
+            i,
+            ",".join(str(j + 1) for j in s.unlock) or "-",
+            " ".join(f"{v * 1e3:+.2f}" for v in s.displacement_m),
+            " ".join(_angle(v) for v in s.after.theta_deg),
+            f"{s.duration_s:.2f}",
+            f"{s.check.min_clearance_m * 1e3:.2f}",
+        ]
+        if safety is not None:
+            row.append(_lock_failure_cell(safety[i - 1]))
+        rows.append(row)
+    cols = ["step", "unlock", "Δ t1 t2 t3 t4 (mm)", "θ after (°)", "s", "clear mm"]
+    if safety is not None:
+        cols.append("lock fails: worst")
     console.print(
         table(
             f"{sc.name} on {sc.robot.name}: {len(result.steps)} steps, {result.total_time_s:.2f} s on the pack",
-            ["step", "unlock", "Δ t1 t2 t3 t4 (mm)", "θ after (°)", "s", "clear mm"],
+            cols,
             rows,
         )
     )
+    if safety is not None:
+        unsafe = result.safety["unsafe_steps"]
+        console.print(
+            "lock fails: the worst single-lock slip of the step (joint, its clearance mm, tip "
+            "moves mm); "
+            + (
+                f"[bold red]steps {unsafe} are not lock-failure safe[/]"
+                if unsafe
+                else "every single-lock failure stays collision-free"
+            )
+        )
     console.print(
         f"planned in {result.planning_time_s:.2f} s ({result.expansions} states expanded, "
         f"weight {sc.planner.weight:g}); every step certified collision-free "
@@ -108,6 +124,17 @@ def print_plan(result: Plan) -> None:
             )
 
 
+def _lock_failure_cell(step: dict[str, Any]) -> str:
+    w = step["worst"]
+    if w is None:
+        return "-"
+    mark = "" if w["certified_clear"] else " [bold red]HIT[/]"
+    return (
+        f"J{w['joint']} {w['min_clearance_m'] * 1e3:.1f} / {w['tip_displacement_m'] * 1e3:.0f}"
+        + mark
+    )
+
+
 def _angle(v: float) -> str:
     return f"{v:.0f}" if abs(v - round(v)) < 0.05 else f"{v:.1f}"
 
@@ -125,6 +152,12 @@ def plan_command(
     statics: Annotated[
         bool, typer.Option("--statics/--no-statics", help="re-simulate every step with friction")
     ] = True,
+    lock_failure: Annotated[
+        bool,
+        typer.Option(
+            "--lock-failure", help="analyse every single-lock failure of every step (statics)"
+        ),
+    ] = False,
 ) -> None:
     """Plan unlock–drive–lock steps from the start to the goal around the obstacles.
 
@@ -142,6 +175,10 @@ def plan_command(
     else:
         with console.status(f"planning {sc.name} on {sc.robot.name} ..."):
             result = run_plan(sc, statics=statics)
+    if lock_failure and result.safety is None:
+        from rtrkit.planning.safety import with_lock_failure
+
+        result = with_lock_failure(result)
     folder = out if out is not None else Path("rtr-plan") / sc.name
     files = write_outputs(result, folder, animation=animation, progress=not as_json)
     if as_json:

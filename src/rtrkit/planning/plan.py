@@ -81,6 +81,7 @@ class Plan:
     goal_configurations: tuple[FloatArray, ...] = ()
     statics: Any = None
     notes: tuple[str, ...] = field(default_factory=tuple)
+    safety: Any = None  # lock-failure analysis (rtrkit.planning.safety), a dict
 
     @property
     def total_time_s(self) -> float:
@@ -113,6 +114,8 @@ class Plan:
             out["final_tip_z_axis"] = [float(v) for v in rot[:, 2]]
         if self.statics is not None:
             out["statics"] = self.statics
+        if self.safety is not None:
+            out["lock_failure"] = self.safety
         if self.notes:
             out["notes"] = list(self.notes)
         return out

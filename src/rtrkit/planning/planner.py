@@ -670,6 +670,10 @@ class _Search:
             self.spec.sample_spacing,
             want_contact=False,
         )
+        if chk.clear and self.spec.lock_failure == "avoid":
+            from rtrkit.planning.safety import edge_failsafe
+
+            return edge_failsafe(self.model, parent, node, self.spec.sample_spacing)
         return chk.clear
 
     def _successors(self, ni: int, nodes: list[_Node]) -> tuple[Any, ...] | None:
@@ -927,6 +931,10 @@ def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
             notes=("the start already meets the goal",),
         )
     path, expansions, reason = search.run()
+    if path is None and sc.planner.lock_failure == "avoid":
+        from rtrkit.planning.safety import plan_ignoring_lock_failure
+
+        return plan_ignoring_lock_failure(sc, reason, statics=statics)
     if path is None:
         return _infeasible(sc, reason, t0, expansions, goals)
     # Anytime refinement (ARA*-style): lower weights, pruned by the incumbent's cost, while
@@ -977,6 +985,10 @@ def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
         from rtrkit.planning.resimulate import resimulate
 
         result = resimulate(result)
+    if sc.planner.lock_failure == "avoid":
+        from rtrkit.planning.safety import with_lock_failure
+
+        result = with_lock_failure(result)
     return result
 
 

@@ -247,6 +247,11 @@ class PlannerSpec(_Spec):
     goal_candidates: int = Field(
         default=8, ge=1, le=100, description="tip goals: final configurations tried"
     )
+    lock_failure: Literal["ignore", "avoid"] = Field(
+        default="ignore",
+        description="avoid: keep only steps whose single-lock failures stay collision-free "
+        "(rtrkit.planning.safety); falls back to ignore when no such plan exists",
+    )
     seed: int = 0
 
 
