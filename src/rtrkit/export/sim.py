@@ -256,7 +256,9 @@ class Trajectory:
     """What a replay recorded: ``time_s`` (M,), ``theta_rad`` (M, n), ``omega_rad_s``
     (M, n), ``tension_n`` (M, 4) (actuator plus cable-limit force), ``locked`` (M, n)
     bool, ``phase`` (M,) index into ``phases``; ``phase_start`` (P + 1,) sample index at
-    which each phase starts (and the end); the settings that produced it."""
+    which each phase starts (and the end); the settings that produced it
+    (``phase_timestep_s``: the step each phase ran at, below ``timestep_s`` where the free
+    joints' light modes need it)."""
 
     time_s: FloatArray
     theta_rad: FloatArray
@@ -270,6 +272,7 @@ class Trajectory:
     solref: tuple[float, float]
     solimp: tuple[float, ...]
     wall_time_s: float
+    phase_timestep_s: tuple[float, ...] = ()
 
     def phase_slice(self, i: int) -> slice:
         return slice(int(self.phase_start[i]), int(self.phase_start[i + 1]))
@@ -336,6 +339,27 @@ class ReplayModel:
         self._mj.mj_forward(self.model, self.data)
         self._renderer: Any = None
 
+    def stable_timestep_s(self) -> float:
+        """Largest time step at which the explicit joint damping and springs of the joints
+        free *now* are stable, halved for margin: ``min(2 λ / c, 2 / sqrt(k / λ)) / 2`` with
+        λ the least eigenvalue of the free joints' block of the joint-space inertia at the
+        present posture (adjacent free joints make light modes: λ ≪ a link's inertia)."""
+        mj = self._mj
+        free = ~self.locked
+        if not free.any():
+            return math.inf
+        mj.mj_forward(self.model, self.data)
+        n = self.robot.n_joints
+        full = np.zeros((self.model.nv, self.model.nv))
+        mj.mj_fullM(self.model, self.data, full)
+        lam = float(np.linalg.eigvalsh(full[:n, :n][np.ix_(free, free)]).min())
+        c = float(self.robot.dynamics.joint_damping)
+        k = float(self.robot.k_free_per_joint.max())
+        limit = 2.0 / math.sqrt(k / lam)
+        if c > 0:
+            limit = min(limit, 2.0 * lam / c)
+        return 0.5 * limit
+
     # ---- state --------------------------------------------------------------------------
 
     @property
@@ -397,76 +421,98 @@ class ReplayModel:
         import time
 
         mj, m, d = self._mj, self.model, self.data
-        dt = self.timestep_s
+        base_dt = self.timestep_s
         n = self.robot.n_joints
-        counts = [round(p.duration_s / dt) for p in phases]
-        cap = sum(c // record_every + 2 for c in counts) + 1
-        times = np.empty(cap)
-        qs = np.empty((cap, n))
-        ws = np.empty((cap, n))
-        ts = np.empty((cap, 4))
-        lks = np.empty((cap, n), dtype=bool)
-        ph = np.empty(cap, dtype=np.int64)
+        interval = record_every * base_dt
+        cap = sum(math.ceil(p.duration_s / interval) + 3 for p in phases) + 1
+        buf = {
+            "t": np.empty(cap),
+            "q": np.empty((cap, n)),
+            "w": np.empty((cap, n)),
+            "T": np.empty((cap, 4)),
+            "lk": np.empty((cap, n), dtype=bool),
+            "ph": np.empty(cap, dtype=np.int64),
+        }
         starts: list[int] = []
+        steps_dt: list[float] = []
         t_wall = time.perf_counter()
         used = 0
+        bad_qacc = int(mj.mjtWarning.mjWARN_BADQACC)
 
         def record(pi: int) -> None:
             nonlocal used
-            times[used] = d.time
-            qs[used] = d.qpos[:n]
-            ws[used] = d.qvel[:n]
-            ts[used] = self.tension_n()
-            lks[used] = d.eq_active[self._eq]
-            ph[used] = pi
+            if used == buf["t"].shape[0]:  # substepped phases record more often: grow
+                for key, arr in buf.items():
+                    buf[key] = np.concatenate([arr, np.empty_like(arr)])
+            buf["t"][used] = d.time
+            buf["q"][used] = d.qpos[:n]
+            buf["w"][used] = d.qvel[:n]
+            buf["T"][used] = self.tension_n()
+            buf["lk"][used] = d.eq_active[self._eq]
+            buf["ph"][used] = pi
             used += 1
 
-        for pi, p in enumerate(phases):
-            if not (p.duration_s >= 0 and math.isfinite(p.duration_s)):
-                raise CommandError(f"phase {pi + 1}: duration_s {p.duration_s} must be >= 0")
-            for j in p.unlock:
-                self.unlock(j)
-            for j in p.lock:
-                self.lock(j)
-            tension = np.asarray(p.tension_n, dtype=float)
-            pos = ~np.isfinite(tension)
-            self.set_tensions(tension)
-            d_from = np.asarray(p.displacement_from_m, dtype=float).copy()
-            d_to = np.asarray(p.displacement_to_m, dtype=float)
-            if pos.any():
-                # NaN start: from where the tendon is (a motor starts where it stands)
-                here = self._straight - np.asarray(d.ten_length[self._ten], dtype=float)
-                d_from = np.where(np.isfinite(d_from), d_from, here)
-                self.set_displacements(d_from, pos)
-            mj.mj_forward(m, d)
-            starts.append(used)
-            record(pi)
-            n_steps = counts[pi]
-            t0 = float(d.time)
-            moving = bool(pos.any()) and p.profile_s > 0
-            for i in range(n_steps):
-                if moving:
-                    s = _progress(d.time + dt - t0, p.profile_s, p.ramp_s)
-                    self.set_displacements(d_from + s * (d_to - d_from), pos)
-                    if s >= 1.0:
-                        moving = False
-                mj.mj_step(m, d)
-                if (i + 1) % record_every == 0 or i == n_steps - 1:
-                    record(pi)
+        try:
+            for pi, p in enumerate(phases):
+                if not (p.duration_s >= 0 and math.isfinite(p.duration_s)):
+                    raise CommandError(f"phase {pi + 1}: duration_s {p.duration_s} must be >= 0")
+                for j in p.unlock:
+                    self.unlock(j)
+                for j in p.lock:
+                    self.lock(j)
+                tension = np.asarray(p.tension_n, dtype=float)
+                pos = ~np.isfinite(tension)
+                self.set_tensions(tension)
+                d_from = np.asarray(p.displacement_from_m, dtype=float).copy()
+                d_to = np.asarray(p.displacement_to_m, dtype=float)
+                if pos.any():
+                    # NaN start: from where the tendon is (a motor starts where it stands)
+                    here = self._straight - np.asarray(d.ten_length[self._ten], dtype=float)
+                    d_from = np.where(np.isfinite(d_from), d_from, here)
+                    self.set_displacements(d_from, pos)
+                # the free set decides the stable step (explicit damping): substep if needed
+                dt = min(base_dt, self.stable_timestep_s())
+                m.opt.timestep = dt
+                steps_dt.append(dt)
+                mj.mj_forward(m, d)
+                starts.append(used)
+                record(pi)
+                n_steps = round(p.duration_s / dt)
+                every = max(1, math.ceil(interval / dt - 1e-9))
+                t0 = float(d.time)
+                moving = bool(pos.any()) and p.profile_s > 0
+                for i in range(n_steps):
+                    if moving:
+                        s = _progress(d.time + dt - t0, p.profile_s, p.ramp_s)
+                        self.set_displacements(d_from + s * (d_to - d_from), pos)
+                        if s >= 1.0:
+                            moving = False
+                    mj.mj_step(m, d)
+                    if (i + 1) % every == 0 or i == n_steps - 1:
+                        record(pi)
+                if d.warning[bad_qacc].number > 0:
+                    raise CommandError(
+                        f"the simulation went unstable in phase {pi + 1} ({p.kind} of step "
+                        f"{p.step}) at t = {d.time:.4g} s; give a smaller time step "
+                        f"(now {base_dt:g} s)"
+                    )
+        finally:
+            m.opt.timestep = base_dt
         starts.append(used)
         return Trajectory(
-            times[:used],
-            qs[:used],
-            ws[:used],
-            ts[:used],
-            lks[:used],
-            ph[:used],
+            buf["t"][:used],
+            buf["q"][:used],
+            buf["w"][:used],
+            buf["T"][:used],
+            buf["lk"][:used],
+            buf["ph"][:used],
             np.asarray(starts, dtype=np.int64),
             tuple(phases),
             dt,
             (float(self.solref[0]), float(self.solref[1])),
             self.solimp,
             time.perf_counter() - t_wall,
+            tuple(steps_dt),
         )
 
     # ---- rendering ----------------------------------------------------------------------
