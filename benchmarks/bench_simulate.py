@@ -45,7 +45,7 @@ def main() -> dict[str, Any]:
             best = r
     assert best is not None
     tr = best.trajectory
-    n_steps = int(round(best.simulated_time_s / tr.timestep_s))
+    n_steps = round(best.simulated_time_s / tr.timestep_s)
     bare = min(_bare_steps(demo.scenario.robot, n_steps) for _ in range(3))
     print(
         f"demo replay: {best.simulated_time_s:.2f} s simulated in {tr.wall_time_s:.3f} s wall "
