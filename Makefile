@@ -15,7 +15,7 @@ $(BIN)/python:
 	$(BIN)/python -m pip install -q --upgrade pip
 
 $(STAMP_CORE): pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install -q -e ".[fast,anim]"
+	$(BIN)/python -m pip install -q -e ".[fast,anim,sim]"
 	touch $@
 
 $(STAMP_TEST): pyproject.toml | $(BIN)/python

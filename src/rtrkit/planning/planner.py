@@ -934,7 +934,7 @@ def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
     if path is None and sc.planner.lock_failure == "avoid":
         from rtrkit.planning.safety import plan_ignoring_lock_failure
 
-        return plan_ignoring_lock_failure(sc, reason, statics=statics)
+        return plan_ignoring_lock_failure(sc, reason, plan, statics=statics)
     if path is None:
         return _infeasible(sc, reason, t0, expansions, goals)
     # Anytime refinement (ARA*-style): lower weights, pruned by the incumbent's cost, while

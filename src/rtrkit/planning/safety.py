@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -234,11 +235,12 @@ def edge_failsafe(model: CollisionModel, parent: Any, node: Any, spacing_m: floa
     )
 
 
-def plan_ignoring_lock_failure(scenario: Any, reason: str, *, statics: bool = True) -> Plan:
-    """The fallback of ``lock_failure: avoid``: plan without the constraint, analyse the
-    plan's lock failures, and say in its notes that no fail-safe plan was found."""
-    from rtrkit.planning.planner import plan
-
+def plan_ignoring_lock_failure(
+    scenario: Any, reason: str, plan: Callable[..., Plan], *, statics: bool = True
+) -> Plan:
+    """The fallback of ``lock_failure: avoid``: plan (with the planner's ``plan``) without
+    the constraint, analyse the plan's lock failures, and say in its notes that no
+    fail-safe plan was found."""
     relaxed = dataclasses.replace(
         scenario, planner=scenario.planner.model_copy(update={"lock_failure": "ignore"})
     )
