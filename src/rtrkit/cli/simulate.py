@@ -43,7 +43,7 @@ def _load(target: str) -> Plan:
 
 
 def _fmt_opt(v: float | None, spec: str) -> str:
-    return "still moving" if v is None else format(v, spec)
+    return "moving" if v is None else format(v, spec)
 
 
 def print_replay(res: ReplayResult) -> None:
@@ -68,7 +68,7 @@ def print_replay(res: ReplayResult) -> None:
         table(
             f"{sc.name} on {sc.robot.name} in MuJoCo: {res.simulated_time_s:.2f} s simulated "
             f"in {res.trajectory.wall_time_s:.2f} s ({res.realtime_ratio:.1f}x real time)",
-            ["step", "unl", "Δ°", "peak°/s", "over°", "settle s", "drift°", "qs mm", "dyn mm", ""],
+            ["step", "unl", "Δ°", "°/s", "over°", "settle s", "drift°", "qs mm", "dyn mm", ""],
             rows,
         )
     )
