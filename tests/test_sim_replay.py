@@ -58,6 +58,26 @@ def test_settled_postures_equal_mu0_statics(name, demo_plan):
     assert res.realtime_ratio > 0 and res.simulated_time_s > p.total_time_s
 
 
+def test_settled_postures_with_gravity():
+    """Gravity across a planar robot (its own link masses at L/2, as the statics): the
+    snapped postures (at the start of each bend) and the step ends against the statics."""
+    p = plan("narrow-gap", statics=False)
+    g = (0.0, -9.81, 0.0)
+    res = replay(p, ReplayOptions(bend_slowdown=5.0, gravity_m_s2=g))
+    rb = p.scenario.robot
+    ref = resimulate(p, mu=0.0, gravity_m_s2=g, link_mass_kg=rb.link_mass_kg).statics
+    tr = res.trajectory
+    sag = 0.0
+    for i, (s, q) in enumerate(zip(res.steps, ref["steps"], strict=True)):
+        assert np.abs(np.asarray(s["theta_deg"]) - np.asarray(q["theta_deg"])).max() < 0.05
+        k = next(k for k, ph in enumerate(tr.phases) if ph.step == i + 1 and ph.kind == "bend")
+        at_bend = np.degrees(tr.theta_rad[int(tr.phase_start[k])])
+        snapped = np.asarray(q["theta_after_unlock_deg"])
+        assert np.abs(at_bend - snapped).max() < 0.05
+        sag = max(sag, float(np.abs(snapped - p.steps[i].snapped.theta_deg).max()))
+    assert sag > 0.1  # gravity does move the snaps off the ideal model's
+
+
 def test_schedule_follows_the_program(demo_plan):
     """The phases add up to the program's time; locks toggle at the microswitch times."""
     res = replay(demo_plan, ReplayOptions(hold_s=0.0))

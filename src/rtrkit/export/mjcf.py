@@ -64,7 +64,7 @@ def to_mjcf(
     *,
     locked: ArrayLike | None = None,
     theta_lock_rad: ArrayLike | None = None,
-    link_mass_kg: float = 1e-3,
+    link_mass_kg: float | None = None,
     gravity_m_s2: ArrayLike = (0.0, 0.0, 0.0),
     damping_nms_per_rad: float = 2e-4,
     armature_kgm2: float = 1e-7,
@@ -72,7 +72,8 @@ def to_mjcf(
 ) -> str:
     """The MJCF text of ``robot`` with the given lock state (default: all free).
 
-    ``link_mass_kg`` sits at z = L/2 of each link frame (as the statics' gravity does);
+    ``link_mass_kg`` sits at z = L/2 of each link frame (as the statics' gravity does),
+    with a slender link's inertia; None: the robot file's ``dynamics`` masses and inertias.
     ``gravity_m_s2`` defaults to zero (the statics default). Damping and armature only
     shape the dynamics on the way to rest.
     """
@@ -81,10 +82,16 @@ def to_mjcf(
     d1, d3, r, pitch = robot.d1, robot.d3, robot.r, robot.pitch_m
     k_lock = robot.k_lock_per_joint
     g = np.asarray(gravity_m_s2, dtype=float)
-    m = float(link_mass_kg)
-    if not m > 0:
-        raise CommandError(f"link_mass_kg: {m}; MuJoCo needs a positive link mass")
-    inertia = m * pitch * pitch / 12.0
+    if link_mass_kg is None:
+        masses = np.asarray(robot.link_mass_kg, dtype=float)
+        inertias = np.asarray(robot.link_inertia_kgm2, dtype=float)
+    else:
+        m = float(link_mass_kg)
+        if not m > 0:
+            raise CommandError(f"link_mass_kg: {m}; MuJoCo needs a positive link mass")
+        t = m * pitch * pitch / 12.0
+        masses = np.full(n, m)
+        inertias = np.tile([t, t, t / 10.0], (n, 1))
     lines = [
         f"<mujoco model={quoteattr(robot.name)}>",
         "  <!-- written by rtrkit.export.to_mjcf; frames, holes and tendons as MODEL.md -->",
@@ -124,9 +131,10 @@ def to_mjcf(
                 f'{inner}<joint name="joint{j + 1}" axis="{AXIS_VEC[ax]}" stiffness="{_f(stiff)}" '
                 f'springref="{_f(ref)}" range="{_f(-lim)} {_f(lim)}"/>'
             )
+        ixx, iyy, izz = (float(v) for v in inertias[j])
         lines.append(
-            f'{inner}<inertial pos="0 0 {_f(pitch / 2)}" mass="{_f(m)}" '
-            f'diaginertia="{_f(inertia)} {_f(inertia)} {_f(inertia / 10)}"/>'
+            f'{inner}<inertial pos="0 0 {_f(pitch / 2)}" mass="{_f(float(masses[j]))}" '
+            f'diaginertia="{_f(ixx)} {_f(iyy)} {_f(izz)}"/>'
         )
         lines.append(
             f'{inner}<geom type="capsule" fromto="0 0 0 0 0 {_f(pitch if j < n - 1 else robot.tip_offset_m)}" size="{_f(r / 4)}" mass="0"/>'

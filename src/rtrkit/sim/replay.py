@@ -18,7 +18,8 @@ its antagonist is slack and the other group's tendons keep their held tensions.
 
 **Figures per step** (:func:`replay`): the posture at the end of the step against the
 μ = 0 statics re-simulation (MuJoCo's tendons have no friction); for each unlocked
-joint the snap's peak speed, its overshoot past the rest angle (the ideal snap angle) and
+joint the snap's peak speed, its overshoot past the rest angle (the μ = 0 statics' angle
+after the unlocks: the ideal snap angle without gravity) and
 its settling time (until it stays within ``settle_tol_deg`` of rest); the settling time
 after the drive; the least clearance to the scenario's obstacles along the recorded
 trajectory, sampled so that no point of the robot moves more than ``sample_spacing``
@@ -327,7 +328,13 @@ def _step_figures(
             a = int(tr.phase_start[k])
             b = int(tr.phase_start[bend[0]]) if bend else s1
             b = max(b, a + 1)
-            rest = float(step.snapped.theta_rad[j])
+            # rest: the statics' posture after the unlocks (with gravity when given); the
+            # ideal snap angle when the statics are not available
+            rest = (
+                math.radians(rec["theta_after_unlock_deg"][j])
+                if rec
+                else float(step.snapped.theta_rad[j])
+            )
             th0 = float(th[a, j])
             amp = rest - th0
             seg = th[a:b, j]
