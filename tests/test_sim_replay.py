@@ -89,6 +89,8 @@ def test_schedule_follows_the_program(demo_plan):
         toggled_l = [j for ph in tr.phases if ph.step == st_i for j in ph.lock]
         assert sorted(toggled_u) == sorted(st.unlock) and sorted(toggled_l) == sorted(st.lock)
     assert tr.locked[-1].all()
+    # and the locks hold through the whole plan, snaps of neighbours included
+    assert max(s["lock_drift_deg"] for s in res.steps) < 0.01
 
 
 def test_trapezoid_profile_matches_move_time():
@@ -159,11 +161,6 @@ def test_lock_holds_under_the_plans_largest_tension(demo_plan, locked_joint, ten
     ) as m:
         soft = m.run([phase])
     assert np.degrees(lock_drift_rad(soft)[:, locked_joint].max()) > 1.0
-
-
-def test_replay_lock_drift_stays_small(demo_plan):
-    res = replay(demo_plan)
-    assert max(s["lock_drift_deg"] for s in res.steps) < 0.01
 
 
 # ---- a snap against the closed form -----------------------------------------------------------
