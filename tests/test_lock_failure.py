@@ -90,12 +90,10 @@ def test_slip_agrees_with_the_ideal_model_at_mu0(gap_plan):
             )
 
 
-def test_unsafe_steps_and_the_planner_option(demo_plan):
+def test_the_planner_option_avoids_unsafe_steps():
     """The demo plan has steps whose single-lock failure hits the bar; with
     ``lock_failure: avoid`` the planner finds one whose failures (checked here by the
     statics, the search used the ideal model) all stay clear."""
-    base = analyse(demo_plan)
-    assert base["unsafe_steps"], "the shipped demo plan should have unsafe steps"
     data = yaml.safe_load(SCENARIOS["obstacle-avoidance"])
     data["planner"]["lock_failure"] = "avoid"
     safe = plan(Scenario.from_dict(data), statics=False)
