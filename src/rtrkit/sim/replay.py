@@ -118,7 +118,7 @@ def schedule(plan: Plan, options: ReplayOptions | None = None) -> list[Phase]:
     nan4 = np.full(4, np.nan)
     for i, step in enumerate(plan.steps):
         held = np.array(step.before.tension_n, dtype=float)
-        drive, driven = drive_tensions(plan, i)
+        drive, _ = drive_tensions(plan, i)
         tension = held
         d_end = np.asarray(step.displacement_m, dtype=float)
         cmds = [c for c in plan.program.commands if c.step == i + 1]
@@ -162,7 +162,6 @@ def schedule(plan: Plan, options: ReplayOptions | None = None) -> list[Phase]:
                         kind="bend",
                     )
                 )
-        del driven
     if opt.hold_s > 0 and phases:
         last = phases[-1]
         phases.append(
