@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ctypes.util
 import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
@@ -130,7 +131,7 @@ def simulate_command(
     from rtrkit.cli.statics import parse_vector3
 
     # MuJoCo reads MUJOCO_GL when first imported: software rendering unless told otherwise
-    if video is not None:
+    if video is not None and ctypes.util.find_library("OSMesa"):
         os.environ.setdefault("MUJOCO_GL", "osmesa")
     from rtrkit.sim.replay import ReplayOptions, replay
 
