@@ -416,6 +416,8 @@ class Robot(_Spec):
             "max_bend_per_joint_deg": float(np.degrees(self.limit_rad).max()),
             "max_bend_x_deg": bend["x"],
             "max_bend_y_deg": bend["y"],
+            "link_mass_kg": [float(v) for v in self.link_mass_kg],
+            "joint_damping_nms_per_rad": self.dynamics.joint_damping,
         }
 
 

@@ -6,7 +6,8 @@ capsules and boxes as they are; a planar robot's discs, boxes and polygons (in t
 plane) as cylinders, boxes and edge capsules along x. The camera looks along −x at the
 robot's plane (planar robots) or obliquely (spatial ones). Frames are taken from the
 recorded trajectory by linear interpolation in time, ``speed`` seconds of replay per
-second of video; each is labelled with the time, the step and the phase.
+second of video; each is labelled with the time, the step and the phase, in red where the
+robot overlaps an obstacle (the collision model's clearance ≤ 0).
 
 Headless machines: MuJoCo picks its OpenGL back end from ``MUJOCO_GL`` when it is first
 imported; ``rtr simulate`` sets ``MUJOCO_GL=osmesa`` (software, Debian's ``libosmesa6``)
@@ -103,13 +104,13 @@ def camera_xml(scenario: Scenario) -> str:
     return f'    <camera name="view" pos="{" ".join(_f(v) for v in pos)}" xyaxes="{xy}" fovy="45"/>'
 
 
-def _label(frame: NDArray[np.uint8], text: str) -> NDArray[np.uint8]:
+def _label(frame: NDArray[np.uint8], text: str, alarm: bool = False) -> NDArray[np.uint8]:
     from PIL import Image, ImageDraw
 
     img = Image.fromarray(frame)
     draw = ImageDraw.Draw(img)
-    draw.rectangle([0, 0, img.width, 18], fill=(255, 255, 255))
-    draw.text((6, 3), text, fill=(0, 0, 0))
+    draw.rectangle([0, 0, img.width, 18], fill=(220, 40, 40) if alarm else (255, 255, 255))
+    draw.text((6, 3), text, fill=(255, 255, 255) if alarm else (0, 0, 0))
     return np.asarray(img)
 
 
@@ -153,6 +154,9 @@ def write_video(
     times = times[times <= t1 + 1e-12]
     thetas = simulate_theta_at(tr, times)
     phase_at = np.searchsorted(tr.time_s, times, side="right") - 1
+    touching = (
+        sc.model.min_clearance(thetas) <= 0.0 if sc.obstacles else np.zeros(len(thetas), bool)
+    )
     extra = obstacle_geoms(sc) + "\n" + camera_xml(sc)
     out.parent.mkdir(parents=True, exist_ok=True)
     model = ReplayModel(sc.robot, theta_rad=sc.start.theta_rad, extra_worldbody=extra)
@@ -169,7 +173,9 @@ def write_video(
                 ) from None
             p = tr.phases[int(tr.phase[max(int(phase_at[k]), 0)])]
             label = f"t = {t - t0:6.2f} s   step {p.step}   {p.kind}"
-            frames.append(_label(img, label))
+            if touching[k]:
+                label += "   IN CONTACT WITH AN OBSTACLE"
+            frames.append(_label(img, label, bool(touching[k])))
             if on_frame is not None:
                 on_frame()
     finally:
