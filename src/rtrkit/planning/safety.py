@@ -119,14 +119,14 @@ def analyse(plan: Plan, *, mu: float | None = None) -> dict[str, Any]:
         held_locked = [j for j in range(rb.n_joints) if j not in st.lock]
         fails: list[dict[str, Any]] = []
         for name, theta, locked, tension, sign in _instants(plan, i):
-            tip0 = tip_pose_batch(rb, theta)[0]
+            tip0 = tip_pose_batch(rb, theta, backend="numpy")[0]
             for j in held_locked:
                 if not locked[j]:
                     continue  # free already at this instant (a free start joint)
                 res = slip_statics(rb, theta, locked, j, tension, motion_sign=sign, mu=mu)
                 th = np.asarray(res.theta_rad, dtype=float)
                 chk = certify_segment(model, theta, th, spacing, want_contact=True)
-                tip = tip_pose_batch(rb, th)[0]
+                tip = tip_pose_batch(rb, th, backend="numpy")[0]
                 rec: dict[str, Any] = {
                     "joint": j + 1,
                     "instant": name,
