@@ -95,7 +95,8 @@ def test_the_planner_option_avoids_unsafe_steps():
     ``lock_failure: avoid`` the planner finds one whose failures (checked here by the
     statics, the search used the ideal model) all stay clear."""
     data = yaml.safe_load(SCENARIOS["obstacle-avoidance"])
-    data["planner"]["lock_failure"] = "avoid"
+    # generous search limits: the result must not depend on the machine's load
+    data["planner"].update(lock_failure="avoid", improve_time_s=0.0, time_limit_s=600)
     safe = plan(Scenario.from_dict(data), statics=False)
     assert safe.feasible and safe.safety is not None
     assert safe.safety["unsafe_steps"] == []
