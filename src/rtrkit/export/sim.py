@@ -20,8 +20,15 @@ reference stiffness ``k = d / (d_max² τ_c² ζ²)``. Default settings (``solre
 ``solimp = 0.9 0.95 0.001``) leave degrees to tens of degrees under newtons of tendon
 tension; :data:`LOCK_SOLREF` / :data:`LOCK_SOLIMP` take the impedance to MuJoCo's ceiling
 (``d = 0.9999``) and the time constant to twice the time step (the smallest MuJoCo accepts),
-which cuts ``r`` by about 10⁶ (measured in ``tests/test_sim_replay.py`` and
-``docs/simulation.md``).
+which cuts the quasi-static drift from 22° to 1e-4° (``docs/simulation.md``).
+
+**Integrator**: semi-implicit Euler with ``eulerdamp`` disabled, i.e. *explicit* joint
+damping. With implicit damping (``implicitfast``, ``implicit``, or Euler's default) the
+constraint forces are solved with the mass matrix ``M`` but the velocities updated with
+``M + dt·D``; for gram-sized links ``dt·D`` is comparable to ``M``, and a lock next to a
+snapping joint slips 0.7° instead of 0.0008°. Explicit damping is stable only below
+``2 λ / c`` (λ the least eigenvalue of the free joints' inertia block), so every phase
+runs at ``min(timestep, stable_timestep_s())`` for the joints free in it.
 
 **Tendons** (the bending motors): each tendon is, per phase, either *force controlled*
 (a ``motor`` actuator pulling with the given tension, ``ctrl = −T``) or *position
