@@ -13,7 +13,7 @@ from rtrkit.cli._app import app
 from rtrkit.cli._common import console, err_console, print_json, table
 
 if TYPE_CHECKING:
-    from rtrkit.planning.plan import Plan
+    from rtrkit.planning.results import Plan
     from rtrkit.sim.replay import ReplayResult
 
 

@@ -21,7 +21,7 @@ import numpy as np
 import yaml
 
 from rtrkit.model.errors import ScenarioError
-from rtrkit.planning.plan import GROUP_NAMES, Plan
+from rtrkit.planning.results import GROUP_NAMES, Plan
 from rtrkit.planning.scenario import Scenario
 
 SCENARIO_FILE = "scenario.yaml"

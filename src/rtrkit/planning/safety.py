@@ -49,7 +49,7 @@ from rtrkit.model.robot import Robot
 from rtrkit.planning.collision import CollisionModel, certify_boxes, certify_segment
 
 if TYPE_CHECKING:
-    from rtrkit.planning.plan import Plan
+    from rtrkit.planning.results import Plan
 
 FloatArray = NDArray[np.float64]
 INSTANTS = ("before", "after_unlock", "after")

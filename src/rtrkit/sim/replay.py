@@ -47,8 +47,8 @@ from rtrkit.model.errors import CommandError
 from rtrkit.model.robot import TENDON_NAMES
 from rtrkit.pack.program import move_time
 from rtrkit.planning.collision import CollisionModel
-from rtrkit.planning.plan import Plan
 from rtrkit.planning.resimulate import PULL, resimulate
+from rtrkit.planning.results import Plan
 
 FloatArray = NDArray[np.float64]
 
