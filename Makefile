@@ -15,7 +15,7 @@ $(BIN)/python:
 	$(BIN)/python -m pip install -q --upgrade pip
 
 $(STAMP_CORE): pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install -q -e ".[fast,anim,hw]"
+	$(BIN)/python -m pip install -q -e ".[fast,anim,hw,sim]"
 	touch $@
 
 $(STAMP_TEST): pyproject.toml | $(BIN)/python

@@ -26,6 +26,7 @@ from rtrkit.cli import (  # noqa: F401
     dexterity,
     sweep,
     pack,
+    simulate,
 )
 
 # isort: on

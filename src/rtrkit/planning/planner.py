@@ -187,6 +187,10 @@ def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
             notes=("the start already meets the goal",),
         )
     path, expansions, reason = search.run()
+    if path is None and sc.planner.lock_failure == "avoid":
+        from rtrkit.planning.safety import plan_ignoring_lock_failure
+
+        return plan_ignoring_lock_failure(sc, reason, plan, statics=statics)
     if path is None:
         return _infeasible(sc, reason, t0, expansions, goals)
     # Anytime refinement (ARA*-style): lower weights, pruned by the incumbent's cost, while
@@ -237,6 +241,10 @@ def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
         from rtrkit.planning.resimulate import resimulate
 
         result = resimulate(result)
+    if sc.planner.lock_failure == "avoid":
+        from rtrkit.planning.safety import with_lock_failure
+
+        result = with_lock_failure(result)
     return result
 
 

@@ -47,12 +47,18 @@ def _solve(statics: Any, robot: Any, **kw: Any) -> tuple[Any, bool, str]:
 
 
 def _resimulate_step(
-    statics: Any, sc: Scenario, step: PlanStep, i: int, theta: NDArray[np.float64]
+    statics: Any,
+    sc: Scenario,
+    step: PlanStep,
+    i: int,
+    theta: NDArray[np.float64],
+    mu: float,
+    loads: dict[str, Any],
 ) -> tuple[dict[str, Any], NDArray[np.float64], bool]:
     """Step ``i`` (1-based) from the locked posture ``theta`` (n,): its record, the
-    predicted posture after it and whether every solve converged."""
+    predicted posture after it and whether every solve converged. ``mu``: the friction
+    coefficient; ``loads``: gravity keywords for the statics."""
     rb = sc.robot
-    mu = rb.mu
     n = rb.n_joints
     moving = np.zeros(n, dtype=bool)
     moving[list(step.lock)] = True
@@ -70,6 +76,7 @@ def _resimulate_step(
         motion_sign=step.before.motion_sign,
         mu=mu,
         theta_init_rad=np.where(moving, step.snapped.theta_rad, theta),
+        **loads,
     )
     if not ok_snap:
         notes.append(f"unlock: {msg}")
@@ -101,6 +108,7 @@ def _resimulate_step(
             motion_sign=sign,
             mu=mu,
             theta_init_rad=np.where(moving, cur, theta),
+            **loads,
         )
         if not ok:
             ok_drive = False
@@ -146,8 +154,17 @@ def _resimulate_step(
     return rec, pred, converged
 
 
-def resimulate(plan: Plan) -> Plan:
-    """The plan with ``statics`` filled in (a dict; ``error`` when it cannot be done)."""
+def resimulate(
+    plan: Plan,
+    *,
+    mu: float | None = None,
+    gravity_m_s2: Any = None,
+    link_mass_kg: Any = 0.0,
+) -> Plan:
+    """The plan with ``statics`` filled in (a dict; ``error`` when it cannot be done).
+
+    ``mu`` overrides the robot file's friction coefficient (the MuJoCo replay compares with
+    ``mu = 0``); ``gravity_m_s2`` / ``link_mass_kg`` are passed to the statics."""
     try:
         from rtrkit.model import statics
     except ImportError:
@@ -158,12 +175,13 @@ def resimulate(plan: Plan) -> Plan:
     if not plan.feasible:
         return plan
     sc = plan.scenario
-    mu = sc.robot.mu
+    mu = sc.robot.mu if mu is None else float(mu)
+    loads = {"gravity_m_s2": gravity_m_s2, "link_mass_kg": link_mass_kg}
     theta = sc.start.theta_rad.copy()
     out_steps: list[dict[str, Any]] = []
     all_converged = True
     for i, step in enumerate(plan.steps, start=1):
-        rec, pred, converged = _resimulate_step(statics, sc, step, i, theta)
+        rec, pred, converged = _resimulate_step(statics, sc, step, i, theta, mu, loads)
         all_converged &= converged
         out_steps.append(rec)
         theta = pred  # open loop: the joints lock where the statics puts them
