@@ -1,0 +1,217 @@
+"""A plan as a function of the pack's time: posture, lock states and phase at any instant.
+
+The motion model is the planner's (``Plan.to_dict()["motion_model"]``) timed by the motor
+program (:mod:`rtrkit.pack.program`): the program's commands run one after another, so
+command c occupies ``[Σ_{i<c} d_i, Σ_{i≤c} d_i)`` of the pack's clock. Per step:
+
+* **unlock** (rail moves and a winding operation per joint, in the program's order): joint
+  j comes free when its microswitch closes, i.e. at the end of its winding command, and
+  snaps at once from its angle to ``theta_after_unlock`` (MODEL.md: a joint unlocked under
+  tension moves to the free equilibrium at once);
+* **drive** (the one bending command, the four motors synchronised): the joint angles move
+  linearly from the snapped posture to the step's final posture over the command, as the
+  planner certified them (group angles linear and synchronous);
+* **lock**: joint j is locked at the end of its winding command; nothing moves.
+
+So the posture is piecewise linear in time with jumps at the snaps: :class:`Timeline`
+keeps the keyframes ``(t_i, θ_i, locked_i)`` and answers :meth:`Timeline.at` by linear
+interpolation between the two keyframes around t (exact between keyframes, which are
+placed at every snap and at both ends of every drive) and the left keyframe's lock states.
+The phase shown for ``t`` in ``(t_i, t_{i+1}]`` is the action that completes at
+``t_{i+1}`` ("step 2/3: unlock J4").
+
+Built from a :class:`rtrkit.planning.plan.Plan` or from the JSON a plan folder holds
+(``plan.json`` and ``program.json``), through the same function, so a plan on disk and
+the plan in memory give the same timeline (tested).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rtrkit.model.errors import CommandError
+
+if TYPE_CHECKING:
+    from rtrkit.planning.plan import Plan
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class StepMotionData:
+    """One step in plain data: ``unlock`` / ``lock`` 0-based joints, postures (n,) rad,
+    lock states before the step (n,)."""
+
+    unlock: tuple[int, ...]
+    lock: tuple[int, ...]
+    before_rad: FloatArray
+    snapped_rad: FloatArray
+    after_rad: FloatArray
+    locked_before: NDArray[np.bool_]
+
+
+@dataclass(frozen=True)
+class Timeline:
+    """Keyframes of a plan's motion on the pack's clock.
+
+    time_s (m,) non-decreasing; theta_rad (m, n); locked (m, n); phase (m,) the action that
+    completes at each keyframe; step (m,) 1-based step of each keyframe (0 = the start);
+    total_time_s the program's total time.
+    """
+
+    time_s: FloatArray
+    theta_rad: FloatArray
+    locked: NDArray[np.bool_]
+    phase: tuple[str, ...]
+    step: NDArray[np.int64]
+    total_time_s: float
+
+    def _index(self, t_s: float) -> int:
+        """The last keyframe with time <= t (clamped to the first)."""
+        return max(int(np.searchsorted(self.time_s, t_s, side="right")) - 1, 0)
+
+    def at(self, t_s: float) -> tuple[FloatArray, NDArray[np.bool_], str, int]:
+        """(theta_rad (n,), locked (n,), phase, step) at pack time ``t_s`` (0..total)."""
+        if not math.isfinite(t_s) or t_s < -1e-9 or t_s > self.total_time_s + 1e-9:
+            raise CommandError(
+                f"time {t_s} s is outside the plan; valid range is 0..{self.total_time_s:.6g} s"
+            )
+        i = self._index(t_s)
+        if i + 1 < len(self.time_s) and self.time_s[i + 1] > self.time_s[i]:
+            t0, t1 = self.time_s[i], self.time_s[i + 1]
+            s = (t_s - t0) / (t1 - t0)
+            theta = self.theta_rad[i] + s * (self.theta_rad[i + 1] - self.theta_rad[i])
+            j = i + 1 if t_s > t0 else i
+            return theta, self.locked[i].copy(), self.phase[j], int(self.step[j])
+        return self.theta_rad[i].copy(), self.locked[i].copy(), self.phase[i], int(self.step[i])
+
+    def sample(self, count: int = 400) -> FloatArray:
+        """Postures (count + keyframes, n) along the whole motion (every keyframe included),
+        e.g. for the swept tip path."""
+        ts = np.union1d(np.linspace(0.0, self.total_time_s, count), self.time_s)
+        return np.stack([self.at(float(t))[0] for t in ts])
+
+    # ---- constructors -----------------------------------------------------------------------
+
+    @classmethod
+    def from_plan(cls, plan: Plan) -> Timeline:
+        if not plan.feasible or plan.program is None:
+            raise CommandError(f"plan of {plan.scenario.name} is not feasible: nothing to play")
+        steps = [
+            StepMotionData(
+                tuple(s.unlock),
+                tuple(s.lock),
+                s.before.theta_rad,
+                s.snapped.theta_rad,
+                s.after.theta_rad,
+                s.before.locked,
+            )
+            for s in plan.steps
+        ]
+        commands = [c.to_dict() for c in plan.program.commands]
+        st = plan.scenario.start
+        return cls.from_data(st.theta_rad, st.locked, steps, commands)
+
+    @classmethod
+    def from_json(cls, plan: Mapping[str, Any], program: Mapping[str, Any]) -> Timeline:
+        """From ``plan.json`` and ``program.json`` (their parsed dicts)."""
+        try:
+            start = plan["scenario"]["start"]
+            theta = np.radians(np.asarray(start["theta_deg"], dtype=float))
+            locked = np.asarray(start["locked"], dtype=bool)
+            steps = []
+            prev_theta, prev_locked = theta, locked
+            for s in plan["steps"]:
+                after = np.radians(np.asarray(s["theta_deg"], dtype=float))
+                steps.append(
+                    StepMotionData(
+                        tuple(int(j) - 1 for j in s["unlock"]),
+                        tuple(int(j) - 1 for j in s["lock"]),
+                        prev_theta,
+                        np.radians(np.asarray(s["theta_after_unlock_deg"], dtype=float)),
+                        after,
+                        prev_locked,
+                    )
+                )
+                prev_theta = after
+                prev_locked = np.asarray(s["state"]["locked"], dtype=bool)
+            commands = list(program["commands"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise CommandError(f"plan.json / program.json: malformed ({exc!r})") from None
+        return cls.from_data(theta, locked, steps, commands)
+
+    @classmethod
+    def from_data(
+        cls,
+        start_theta_rad: ArrayLike,
+        start_locked: ArrayLike,
+        steps: Sequence[StepMotionData],
+        commands: Sequence[Mapping[str, Any]],
+    ) -> Timeline:
+        """Keyframes from plain data; ``commands`` are motor commands in their JSON form."""
+        theta = np.array(start_theta_rad, dtype=float)
+        locked = np.array(start_locked, dtype=bool)
+        times, thetas, locks, phases, step_of = [0.0], [theta.copy()], [locked.copy()], ["start"], [0]
+        by_step: dict[int, list[tuple[Mapping[str, Any], float, float]]] = {}
+        t = 0.0
+        for c in commands:
+            t0, t = t, t + float(c["duration_s"])
+            by_step.setdefault(int(c["step"]), []).append((c, t0, t))
+        n_steps = len(steps)
+        for i, st in enumerate(steps, start=1):
+            head = f"step {i}/{n_steps}"
+            theta = np.array(st.before_rad, dtype=float)
+            locked = np.array(st.locked_before, dtype=bool)
+            bend_seen = False
+            for c, t0, t1 in by_step.get(i, []):
+                if c["motor"] == "winding" and c["action"] == "unlock":
+                    j = int(c["joint"]) - 1
+                    locked[j] = False
+                    theta[j] = st.snapped_rad[j]
+                    snap = abs(st.snapped_rad[j] - st.before_rad[j]) > 1e-12
+                    times.append(t1)
+                    thetas.append(theta.copy())
+                    locks.append(locked.copy())
+                    phases.append(f"{head}: unlock J{j + 1}" + (" (snap)" if snap else ""))
+                    step_of.append(i)
+                elif c["motor"] == "bending":
+                    bend_seen = True
+                    locked[list(st.lock)] = False  # free at the start (no unlock operation)
+                    theta = np.array(st.snapped_rad, dtype=float)
+                    for tt, th, what in ((t0, theta, "drive starts"), (t1, st.after_rad, "drive")):
+                        times.append(tt)
+                        thetas.append(np.array(th, dtype=float))
+                        locks.append(locked.copy())
+                        phases.append(f"{head}: {what}")
+                        step_of.append(i)
+                    theta = np.array(st.after_rad, dtype=float)
+                elif c["motor"] == "winding" and c["action"] == "lock":
+                    j = int(c["joint"]) - 1
+                    locked[j] = True
+                    times.append(t1)
+                    thetas.append(theta.copy())
+                    locks.append(locked.copy())
+                    phases.append(f"{head}: lock J{j + 1}")
+                    step_of.append(i)
+            if not bend_seen:
+                raise CommandError(f"motor program: step {i} has no bending command")
+        total = t
+        times.append(total)
+        thetas.append(thetas[-1].copy())
+        locks.append(locks[-1].copy())
+        phases.append(f"done: {total:.1f} s on the pack")
+        step_of.append(n_steps)
+        return cls(
+            np.asarray(times),
+            np.stack(thetas),
+            np.stack(locks),
+            tuple(phases),
+            np.asarray(step_of, dtype=np.int64),
+            float(total),
+        )
