@@ -14,7 +14,7 @@ import sys
 
 import typer
 
-from rtrkit.cli import core, export, plan, statics, workspace  # noqa: F401  (register commands)
+from rtrkit.cli import core, export, plan, statics, view, workspace  # noqa: F401  (register commands)
 from rtrkit.cli._app import app, reproduce_app
 from rtrkit.model.errors import RtrError
 

@@ -203,6 +203,7 @@ def triangulate_polygon(vertices: ArrayLike) -> IntArray:
     area2 = float(np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]))
     if m < 3 or abs(area2) < 1e-18:
         raise CommandError(f"polygon with {m} vertices and area {area2 / 2:g} m²: not drawable")
+    _check_simple(v)
     idx = list(range(m)) if area2 > 0 else list(range(m))[::-1]
     tris: list[list[int]] = []
 
@@ -232,6 +233,27 @@ def triangulate_polygon(vertices: ArrayLike) -> IntArray:
             raise CommandError("polygon is not simple (self-intersecting): cannot triangulate")
     tris.append(idx[:3])
     return np.asarray(tris, dtype=np.int64)
+
+
+def _check_simple(v: FloatArray) -> None:
+    """Raise when two non-adjacent edges of the closed polygon ``v`` (m, 2) meet."""
+    m = len(v)
+    a, b = v, np.roll(v, -1, axis=0)
+
+    def orient(p: FloatArray, q: FloatArray, r: FloatArray) -> FloatArray:
+        return np.sign((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
+
+    i, j = np.triu_indices(m, k=2)
+    keep = ~((i == 0) & (j == m - 1))  # the first and last edges share a vertex
+    i, j = i[keep], j[keep]
+    o1, o2 = orient(a[i], b[i], a[j]), orient(a[i], b[i], b[j])
+    o3, o4 = orient(a[j], b[j], a[i]), orient(a[j], b[j], b[i])
+    cross = (o1 * o2 < 0) & (o3 * o4 < 0)
+    if np.any(cross):
+        k = int(np.flatnonzero(cross)[0])
+        raise CommandError(
+            f"polygon is not simple (self-intersecting): edge {i[k] + 1} crosses edge {j[k] + 1}"
+        )
 
 
 def prism_mesh(yz: ArrayLike, depth_m: float) -> Mesh:
@@ -557,3 +579,36 @@ def planar_region_mesh(centres_m: ArrayLike, step_m: float, *, x_m: float = 0.0)
     base = 4 * np.arange(len(c))[:, None]
     faces = np.concatenate([base + [0, 1, 2], base + [0, 2, 3]], axis=0)
     return Mesh(verts, faces.astype(np.int64))
+
+
+# ---- camera ------------------------------------------------------------------------------------
+
+#: Default viewing direction (from the look-at point toward the camera): mostly from +x, so
+#: that a planar robot's y-z plane faces the viewer, a little from −y and above.
+VIEW_DIRECTION = (1.0, -0.25, 0.3)
+
+
+def scene_bounds(scene: Scene, extra_points: ArrayLike | None = None) -> tuple[FloatArray, FloatArray]:
+    """(min (3,), max (3,)) corners of the robot's straight reach (a box of half-width
+    total length about the base, from z = 0 up to the total length) and the obstacles."""
+    rb = scene.model.robot
+    ell = rb.total_length_m
+    pts = [np.array([[-0.6 * ell, -0.6 * ell, 0.0], [0.6 * ell, 0.6 * ell, ell]])]
+    pts += [o.mesh.vertices for o in scene.obstacles]
+    if extra_points is not None:
+        pts.append(np.asarray(extra_points, dtype=float).reshape(-1, 3))
+    allp = np.concatenate(pts)
+    return allp.min(axis=0), allp.max(axis=0)
+
+
+def camera_pose(
+    lo: ArrayLike, hi: ArrayLike, *, fov_rad: float = np.radians(50.0)
+) -> tuple[FloatArray, FloatArray]:
+    """(camera position (3,), look-at point (3,)) that frames the box lo–hi: its bounding
+    sphere fits the vertical field of view, seen along :data:`VIEW_DIRECTION`."""
+    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    centre = 0.5 * (lo + hi)
+    radius = 0.5 * float(np.linalg.norm(hi - lo))
+    d = np.asarray(VIEW_DIRECTION) / np.linalg.norm(VIEW_DIRECTION)
+    dist = 1.05 * radius / np.sin(0.5 * fov_rad)
+    return centre + dist * d, centre

@@ -224,7 +224,15 @@ def resolve_target(target: Any) -> ViewTarget:
         return from_scenario(load_scenario(text), source=text)
     if path.is_file() and path.suffix in (".yaml", ".yml") and _looks_like_scenario(path):
         return from_scenario(load_scenario(path), source=text)
-    return from_robot(load_robot(text), source=text)
+    from rtrkit.model.errors import UnknownPresetError
+
+    try:
+        return from_robot(load_robot(text), source=text)
+    except UnknownPresetError as exc:
+        raise CommandError(
+            f"{text}: not a robot, scenario or plan ({exc}; built-in scenarios: "
+            f"{', '.join(SCENARIOS)}; a plan is a folder with plan.json)"
+        ) from None
 
 
 def _looks_like_scenario(path: Path) -> bool:

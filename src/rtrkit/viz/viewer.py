@@ -58,7 +58,9 @@ from rtrkit.viz.scene import (
     RobotModel,
     Scene,
     build_scene,
+    camera_pose,
     planar_region_mesh,
+    scene_bounds,
     workspace_points,
     wxyz_from_matrix,
 )
@@ -115,6 +117,11 @@ class Viewer:
         self.target: ViewTarget = resolve_target(target)
         if not 1 <= int(port) <= 65535:
             raise CommandError(f"port {port}: valid range is 1..65535")
+        if compare:
+            from rtrkit.analysis.workspace import parse_compare
+
+            for spec in compare:  # a bad spec fails before the server starts
+                parse_compare(self.target.robot, spec)
         viser = _import_viser()
         self.robot: Robot = self.target.robot
         self._lock = threading.RLock()
@@ -143,10 +150,21 @@ class Viewer:
             )
         self.host = host
         self.port = int(self.server.get_port())
+        try:
+            self._populate(workspace, compare, workspace_step_m)
+        except BaseException:
+            with _quiet_stdout():
+                self.server.stop()
+            raise
+
+    def _populate(
+        self, workspace: bool, compare: Sequence[str], workspace_step_m: float | None
+    ) -> None:
         self.server.scene.set_up_direction("+z")
         self._handles: dict[str, Any] = {}
         self._ghost: dict[str, Any] = {}
         self.gui: dict[str, Any] = {}
+        self._extent_points: np.ndarray | None = None
         self._draw_static()
         self._draw_posture(self.scene.posture, create=True)
         if self.target.kind == "plan":
@@ -313,10 +331,13 @@ class Viewer:
             h.wxyz = tip.pose.wxyz
 
     def _set_camera_default(self) -> None:
-        length = self.robot.total_length_m
-        self.server.initial_camera.position = (1.6 * length, -1.9 * length, 1.2 * length)
-        self.server.initial_camera.look_at = (0.0, 0.0, 0.45 * length)
-        self.server.initial_camera.up = (0.0, 0.0, 1.0)
+        cam = self.server.initial_camera
+        pos, look = camera_pose(*scene_bounds(self.scene, self._extent_points), fov_rad=cam.fov)
+        cam.up = (0.0, 0.0, 1.0)
+        cam.look_at = tuple(look)
+        cam.position = tuple(pos)
+        cam.near = 1e-3 * float(np.linalg.norm(pos - look))
+        cam.far = 100.0 * float(np.linalg.norm(pos - look))
 
     def draw(
         self,
@@ -554,6 +575,7 @@ class Viewer:
         gui = self.server.gui
         rb = self.robot
         tips, _ = tip_pose_batch(rb, tl.sample(600))
+        self._extent_points = tips
         seg = np.stack([tips[:-1], tips[1:]], axis=1).astype(np.float32)
         self._handles["/plan/tip_path"] = self.server.scene.add_line_segments(
             "/plan/tip_path",
@@ -619,6 +641,9 @@ class Viewer:
         with self._lock:
             t0 = time.perf_counter()
             self._time = t
+            if abs(float(self.gui["time"].value) - t) > 0.005:
+                with self._quietly():
+                    self.gui["time"].value = round(t, 2)
             theta, locked, phase, step = tl.at(t)
             p = self.model.posture(theta, locked)
             self._draw_posture(p)
@@ -661,8 +686,6 @@ class Viewer:
                 now = time.perf_counter()
                 t = min(self._time + (now - last) * float(self.gui["speed"].value), tl.total_time_s)
                 last = now
-                with self._quietly():
-                    self.gui["time"].value = round(t, 2)
                 self.show_time(t)
                 if t >= tl.total_time_s:
                     self._playing.clear()
