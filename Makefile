@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP_CORE := $(VENV)/.installed-core
 STAMP_TEST := $(VENV)/.installed-test
 STAMP_BENCH := $(VENV)/.installed-bench
-EXTRAS_TEST := test,fast,sim,dask,anim
+EXTRAS_TEST := test,fast,sim,dask,anim,viewer
 LINT_DIRS := $(wildcard src tests benchmarks examples)
 
 .PHONY: demo test bench lint typecheck clean examples
@@ -15,7 +15,7 @@ $(BIN)/python:
 	$(BIN)/python -m pip install -q --upgrade pip
 
 $(STAMP_CORE): pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install -q -e ".[fast,anim]"
+	$(BIN)/python -m pip install -q -e ".[fast,anim,viewer]"
 	touch $@
 
 $(STAMP_TEST): pyproject.toml | $(BIN)/python

@@ -64,7 +64,9 @@ def test_tendon_polylines_pass_through_the_holes(name: str) -> None:
     rb = load_robot(name)
     for seed in range(5):
         theta = _random_theta(rb, seed)
-        p = S.RobotModel.build(rb).posture(theta, np.ones(rb.n_joints, bool), tension_n=[1, 0, 2, 0])
+        p = S.RobotModel.build(rb).posture(
+            theta, np.ones(rb.n_joints, bool), tension_n=[1, 0, 2, 0]
+        )
         ref = _holes_by_hand(rb, theta)
         for k, tn in enumerate(p.tendons):
             assert tn.points.shape == (rb.n_joints + 1, 3)
@@ -79,8 +81,14 @@ def test_tendon_pieces_have_the_closed_form_lengths() -> None:
     p = S.RobotModel.build(rb).posture(theta, np.zeros(rb.n_joints, bool))
     for n, t in enumerate(theta):
         ell = [np.linalg.norm(np.diff(tn.segments[n], axis=0)) for tn in p.tendons]
-        t1 = math.sqrt((d3 + d1 * math.cos(t) + r * math.sin(t)) ** 2 + (d1 * math.sin(t) - r * math.cos(t) + r) ** 2)
-        t2 = math.sqrt((d3 + d1 * math.cos(t) - r * math.sin(t)) ** 2 + (d1 * math.sin(t) + r * math.cos(t) - r) ** 2)
+        t1 = math.sqrt(
+            (d3 + d1 * math.cos(t) + r * math.sin(t)) ** 2
+            + (d1 * math.sin(t) - r * math.cos(t) + r) ** 2
+        )
+        t2 = math.sqrt(
+            (d3 + d1 * math.cos(t) - r * math.sin(t)) ** 2
+            + (d1 * math.sin(t) + r * math.cos(t) - r) ** 2
+        )
         on = math.sqrt(d1**2 + d3**2 + 2 * d1 * d3 * math.cos(t))
         np.testing.assert_allclose(ell, [t1, t2, on, on], rtol=0, atol=1e-12)
 
@@ -140,8 +148,12 @@ def test_tendon_width_grows_with_tension_and_slack_is_grey() -> None:
 
 def test_scene_node_names() -> None:
     rb = load_robot("spatial-7")
-    obs = [Sphere((0.0, 0.02, 0.05), 0.01, "ball"), Box3D((0, 0, 0.1), (0.01, 0.02, 0.03), "box"),
-           Capsule((-0.05, 0, 0.07), (0.05, 0, 0.07), 0.004, "bar"), Sphere((0, 0, 0.2), 0.01, "ball")]
+    obs = [
+        Sphere((0.0, 0.02, 0.05), 0.01, "ball"),
+        Box3D((0, 0, 0.1), (0.01, 0.02, 0.03), "box"),
+        Capsule((-0.05, 0, 0.07), (0.05, 0, 0.07), 0.004, "bar"),
+        Sphere((0, 0, 0.2), 0.01, "ball"),
+    ]
     sc = S.build_scene(rb, np.zeros(7), np.ones(7, bool), obstacles=obs)
     expected = (
         ["/base", "/robot/tip"]
@@ -173,7 +185,11 @@ def test_obstacle_meshes_of_every_type() -> None:
     cases = [
         (Sphere((0.01, 0.02, 0.03), 0.01), 4 / 3 * math.pi * 0.01**3, 0.03),
         (Box3D((0, 0, 0.05), (0.01, 0.02, 0.03)), 0.01 * 0.02 * 0.03, 1e-12),
-        (Capsule((0, 0, 0), (0.03, 0.04, 0), 0.005), math.pi * 0.005**2 * (0.05 + 4 / 3 * 0.005), 0.03),
+        (
+            Capsule((0, 0, 0), (0.03, 0.04, 0), 0.005),
+            math.pi * 0.005**2 * (0.05 + 4 / 3 * 0.005),
+            0.03,
+        ),
         (Circle((0.01, 0.05), 0.008), math.pi * 0.008**2 * depth, 0.01),
         (Box2D((0.0, 0.05), (0.02, 0.01), math.radians(30)), 0.02 * 0.01 * depth, 1e-12),
         (Polygon(notch), (0.04 * 0.03 - 0.5 * 0.04 * 0.02) * depth, 1e-12),
@@ -185,9 +201,13 @@ def test_obstacle_meshes_of_every_type() -> None:
         assert vol > 0, f"{type(ob).__name__}: normals point inward"
         assert vol == pytest.approx(volume, rel=rel), type(ob).__name__
     sph = S.obstacle_mesh(cases[0][0], planar_depth_m=depth)
-    np.testing.assert_allclose(np.linalg.norm(sph.vertices - [0.01, 0.02, 0.03], axis=1), 0.01, atol=1e-15)
+    np.testing.assert_allclose(
+        np.linalg.norm(sph.vertices - [0.01, 0.02, 0.03], axis=1), 0.01, atol=1e-15
+    )
     cap = S.obstacle_mesh(cases[2][0], planar_depth_m=depth)
-    np.testing.assert_allclose(point_segment_distance(cap.vertices, np.zeros(3), [0.03, 0.04, 0]), 0.005, atol=1e-15)
+    np.testing.assert_allclose(
+        point_segment_distance(cap.vertices, np.zeros(3), [0.03, 0.04, 0]), 0.005, atol=1e-15
+    )
     prism = S.obstacle_mesh(Polygon(notch), planar_depth_m=depth)
     np.testing.assert_allclose(prism.vertices[:5, 1:], notch, atol=0)
     np.testing.assert_allclose(np.abs(prism.vertices[:, 0]), depth / 2)
@@ -205,7 +225,9 @@ def test_triangulation_covers_star_polygons(radii: list[float], reverse: int) ->
     tri = S.triangulate_polygon(v)
     assert tri.shape == (len(v) - 2, 3)
     a, b, c = v[tri[:, 0]], v[tri[:, 1]], v[tri[:, 2]]
-    areas = 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+    areas = 0.5 * (
+        (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    )
     assert np.all(areas > -1e-15)
     shoelace = 0.5 * abs(np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]))
     assert areas.sum() == pytest.approx(shoelace, rel=1e-12)
@@ -240,7 +262,9 @@ def test_planar_region_mesh_area_and_points() -> None:
     centres = np.array([[0.0, 0.01], [0.001, 0.01], [0.001, 0.011]])
     mesh = S.planar_region_mesh(centres, 0.001)
     tri = mesh.vertices[mesh.faces]
-    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
+    area = (
+        0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum()
+    )
     assert area == pytest.approx(3 * 0.001**2, rel=1e-12)
     np.testing.assert_array_equal(S.workspace_points(centres, 2)[:, 0], 0.0)
     np.testing.assert_array_equal(S.workspace_points(centres, 2)[:, 1:], centres)

@@ -62,7 +62,7 @@ def test_timeline_steps_end_in_the_plan_states(plans) -> None:  # type: ignore[n
         assert pending.size == 1 and int(pending[0]) in step.lock
         assert np.array_equal(lk | step.after.locked, step.after.locked)
         assert st == i and phase.startswith(f"step {i}/") and ": lock J" in phase
-    th0, lk0, phase0, _ = tl.at(0.0)
+    th0, _, phase0, _ = tl.at(0.0)
     np.testing.assert_allclose(th0, p.scenario.start.theta_rad)
     assert phase0 == "start"
 
@@ -123,8 +123,10 @@ def test_every_obstacle_type_round_trips(plans) -> None:  # type: ignore[no-unty
         assert type(back) is type(ob)
         for f in ("centre_m", "radius_m", "size_m", "vertices_m", "a_m", "b_m", "name"):
             if hasattr(ob, f):
-                np.testing.assert_allclose(np.asarray(getattr(back, f)) if f != "name" else 0,
-                                           np.asarray(getattr(ob, f)) if f != "name" else 0)
+                np.testing.assert_allclose(
+                    np.asarray(getattr(back, f)) if f != "name" else 0,
+                    np.asarray(getattr(ob, f)) if f != "name" else 0,
+                )
         if isinstance(ob, Box2D):
             assert back.angle_rad == pytest.approx(ob.angle_rad, abs=1e-15)
     with pytest.raises(CommandError, match="unknown; valid: circle"):
@@ -137,12 +139,12 @@ def test_targets_by_name() -> None:
     assert resolve_target("planar-7").kind == "robot"
     sc = resolve_target("obstacle-avoidance")
     assert sc.kind == "scenario" and sc.obstacles and sc.link_radius_m > 0
-    with pytest.raises(CommandError, match="built-in scenarios: .*obstacle-avoidance"):
+    with pytest.raises(CommandError, match=r"built-in scenarios: .*obstacle-avoidance"):
         resolve_target("no-such-thing")
 
 
 def test_broken_plan_folders_are_named(plan_folder: Path, tmp_path: Path) -> None:
-    with pytest.raises(CommandError, match="no plan.json here"):
+    with pytest.raises(CommandError, match=r"no plan\.json here"):
         load_plan_files(tmp_path)
     bad = tmp_path / "bad"
     bad.mkdir()
@@ -152,7 +154,7 @@ def test_broken_plan_folders_are_named(plan_folder: Path, tmp_path: Path) -> Non
     lone = tmp_path / "lone"
     lone.mkdir()
     (lone / "plan.json").write_text((plan_folder / "plan.json").read_text(), encoding="utf-8")
-    with pytest.raises(CommandError, match="program.json is missing"):
+    with pytest.raises(CommandError, match=r"program\.json is missing"):
         load_plan_files(lone)
     data = json.loads((plan_folder / "plan.json").read_text())
     data["feasible"], data["reason"] = False, "no path"

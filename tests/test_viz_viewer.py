@@ -98,9 +98,13 @@ def test_update_redraws_a_state_from_python(viewer: Viewer) -> None:
     viewer.update(RobotState(theta, np.zeros(rb.n_joints, bool), np.array([0, 1.0, 0, 0])))
     frames = link_frames(rb, theta)
     np.testing.assert_allclose(_link_positions(viewer), frames[:, :3, 3], atol=1e-6)
-    assert all(tuple(viewer._handles[n].color) == (240, 240, 240) for n in viewer.model.joint_names())
+    assert all(
+        tuple(viewer._handles[n].color) == (240, 240, 240) for n in viewer.model.joint_names()
+    )
     viewer.update(np.zeros(rb.n_joints))
-    np.testing.assert_allclose(_link_positions(viewer)[-1], [0, 0, rb.d3 + (rb.n_joints - 1) * rb.pitch_m], atol=1e-6)
+    np.testing.assert_allclose(
+        _link_positions(viewer)[-1], [0, 0, rb.d3 + (rb.n_joints - 1) * rb.pitch_m], atol=1e-6
+    )
     with pytest.raises(Exception, match="joint angles"):
         viewer.update(np.zeros(3))
 
@@ -130,7 +134,9 @@ def test_plan_viewer_timeline(tmp_path) -> None:  # type: ignore[no-untyped-def]
         tl = v.target.timeline
         v.gui["time"].value = round(tl.total_time_s, 2) + 0.01  # the slider end: clamped
         np.testing.assert_allclose(
-            _link_positions(v), link_frames(p.scenario.robot, p.final_state.theta_rad)[:, :3, 3], atol=1e-6
+            _link_positions(v),
+            link_frames(p.scenario.robot, p.final_state.theta_rad)[:, :3, 3],
+            atol=1e-6,
         )
         assert "done" in v.gui["phase"].content
         assert any(n.startswith("/plan/predicted/") for n in v.node_names())

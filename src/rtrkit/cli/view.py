@@ -42,8 +42,10 @@ def view_command(
     ] = None,
     step: Annotated[
         str | None,
-        typer.Option("--step", help="workspace grid step, e.g. 0.5mm (default: length/120 "
-                     "planar, length/30 spatial)"),
+        typer.Option(
+            "--step",
+            help="workspace grid step, e.g. 0.5mm (default: length/120 planar, length/30 spatial)",
+        ),
     ] = None,
     status_file: Annotated[
         Path | None,

@@ -85,8 +85,16 @@ def wxyz_from_matrix(rot: ArrayLike) -> FloatArray:
     )
     piv = np.argmax(cand, axis=-1)
     s = 0.5 / np.sqrt(np.maximum(np.take_along_axis(cand, piv[..., None], -1)[..., 0], 1e-300))
-    d21, d02, d10 = r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0], r[..., 1, 0] - r[..., 0, 1]
-    s21, s02, s10 = r[..., 2, 1] + r[..., 1, 2], r[..., 0, 2] + r[..., 2, 0], r[..., 1, 0] + r[..., 0, 1]
+    d21, d02, d10 = (
+        r[..., 2, 1] - r[..., 1, 2],
+        r[..., 0, 2] - r[..., 2, 0],
+        r[..., 1, 0] - r[..., 0, 1],
+    )
+    s21, s02, s10 = (
+        r[..., 2, 1] + r[..., 1, 2],
+        r[..., 0, 2] + r[..., 2, 0],
+        r[..., 1, 0] + r[..., 0, 1],
+    )
     q = np.stack(
         [
             np.stack([0.25 / s, d21 * s, d02 * s, d10 * s], -1),
@@ -241,7 +249,10 @@ def _check_simple(v: FloatArray) -> None:
     a, b = v, np.roll(v, -1, axis=0)
 
     def orient(p: FloatArray, q: FloatArray, r: FloatArray) -> FloatArray:
-        return np.sign((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
+        return np.sign(
+            (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1])
+            - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
+        )
 
     i, j = np.triu_indices(m, k=2)
     keep = ~((i == 0) & (j == m - 1))  # the first and last edges share a vertex
@@ -577,7 +588,7 @@ def planar_region_mesh(centres_m: ArrayLike, step_m: float, *, x_m: float = 0.0)
     yz = (c[:, None, :] + offs[None, :, :]).reshape(-1, 2)
     verts = np.column_stack([np.full(len(yz), x_m), yz])
     base = 4 * np.arange(len(c))[:, None]
-    faces = np.concatenate([base + [0, 1, 2], base + [0, 2, 3]], axis=0)
+    faces = np.concatenate([base + np.array([0, 1, 2]), base + np.array([0, 2, 3])], axis=0)
     return Mesh(verts, faces.astype(np.int64))
 
 
@@ -588,7 +599,9 @@ def planar_region_mesh(centres_m: ArrayLike, step_m: float, *, x_m: float = 0.0)
 VIEW_DIRECTION = (1.0, -0.25, 0.3)
 
 
-def scene_bounds(scene: Scene, extra_points: ArrayLike | None = None) -> tuple[FloatArray, FloatArray]:
+def scene_bounds(
+    scene: Scene, extra_points: ArrayLike | None = None
+) -> tuple[FloatArray, FloatArray]:
     """(min (3,), max (3,)) corners of the robot's straight reach (a box of half-width
     total length about the base, from z = 0 up to the total length) and the obstacles."""
     rb = scene.model.robot

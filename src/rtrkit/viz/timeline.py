@@ -157,7 +157,13 @@ class Timeline:
         """Keyframes from plain data; ``commands`` are motor commands in their JSON form."""
         theta = np.array(start_theta_rad, dtype=float)
         locked = np.array(start_locked, dtype=bool)
-        times, thetas, locks, phases, step_of = [0.0], [theta.copy()], [locked.copy()], ["start"], [0]
+        times, thetas, locks, phases, step_of = (
+            [0.0],
+            [theta.copy()],
+            [locked.copy()],
+            ["start"],
+            [0],
+        )
         by_step: dict[int, list[tuple[Mapping[str, Any], float, float]]] = {}
         t = 0.0
         for c in commands:

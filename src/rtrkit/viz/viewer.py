@@ -129,6 +129,7 @@ class Viewer:
         self._closed = False
         self._status_file = Path(status_file) if status_file is not None else None
         self._play_thread: threading.Thread | None = None
+        self._time = 0.0
         self._playing = threading.Event()
         rb = self.robot
         st = self.target.start
@@ -349,9 +350,7 @@ class Viewer:
         slack: Sequence[str] = (),
     ) -> Posture:
         """Redraw the robot at a posture (no statics); returns the scene values drawn."""
-        p = self.model.posture(
-            theta_rad, locked, tension_n=tension_n, at_stop=at_stop, slack=slack
-        )
+        p = self.model.posture(theta_rad, locked, tension_n=tension_n, at_stop=at_stop, slack=slack)
         with self._lock:
             self._draw_posture(p)
         return p
@@ -525,7 +524,7 @@ class Viewer:
         with self._lock:
             t0 = time.perf_counter()
             tension = np.where(self._controlled, 0.0, self._tension)
-            disp = {k: float(self._disp[k]) for k in np.flatnonzero(self._controlled)}
+            disp = {int(k): float(self._disp[k]) for k in np.flatnonzero(self._controlled)}
             try:
                 res = statics.solve(
                     self.robot,
@@ -538,9 +537,9 @@ class Viewer:
                     theta_init_rad=self._theta,
                 )
             except ConvergenceError as exc:  # keep the last posture: say so, draw nothing new
-                self.gui["status"].content = (
-                    f"**not converged** (the posture shown is the last solved one): {exc}"
-                )
+                self.gui[
+                    "status"
+                ].content = f"**not converged** (the posture shown is the last solved one): {exc}"
                 return None
             except RtrError as exc:
                 self.gui["status"].content = f"**cannot solve**: {exc}"
@@ -764,8 +763,10 @@ def _status_markdown(res: Any, t_solve: float, t_total: float) -> str:
 def _plan_markdown(target: ViewTarget) -> str:
     tl = target.timeline
     assert tl is not None
-    out = [f"**{target.name}** on {target.robot.name}: {int(tl.step.max())} steps, "
-           f"{tl.total_time_s:.2f} s on the pack"]
+    out = [
+        f"**{target.name}** on {target.robot.name}: {int(tl.step.max())} steps, "
+        f"{tl.total_time_s:.2f} s on the pack"
+    ]
     st = target.statics
     if st is not None:
         out.append(
