@@ -277,8 +277,8 @@ def test_camera_frames_the_scene() -> None:
     pos, look = S.camera_pose(lo, hi, fov_rad=math.radians(75))
     np.testing.assert_allclose(look, 0.5 * (lo + hi))
     radius = 0.5 * np.linalg.norm(hi - lo)
-    # the bounding sphere is inside the cone of the vertical field of view
-    assert radius / np.linalg.norm(pos - look) < math.sin(math.radians(75) / 2)
+    # the sphere's central cross-section fills the vertical field of view
+    assert radius / np.linalg.norm(pos - look) == pytest.approx(math.tan(math.radians(75) / 2))
     assert hi[1] >= 0.04 and hi[2] >= 0.07  # the obstacle's slab is inside the bounds
 
 

@@ -58,6 +58,7 @@ def test_timeline_steps_end_in_the_plan_states(plans) -> None:  # type: ignore[n
         t += dt
         th, lk, phase, st = tl.at(t - 1e-9)  # just before the step's last lock completes
         np.testing.assert_allclose(th, step.after.theta_rad, atol=1e-12)
+        np.testing.assert_allclose(tl.tension_at(t - 1e-9), step.after.tension_n, atol=1e-12)
         pending = np.flatnonzero(step.after.locked & ~lk)  # the last lock is not done yet
         assert pending.size == 1 and int(pending[0]) in step.lock
         assert np.array_equal(lk | step.after.locked, step.after.locked)
@@ -103,6 +104,7 @@ def test_plan_files_give_the_same_view(plans, plan_folder: Path) -> None:  # typ
     np.testing.assert_allclose(disk.timeline.theta_rad, mem.timeline.theta_rad, atol=1e-12)
     assert np.array_equal(disk.timeline.locked, mem.timeline.locked)
     assert disk.timeline.phase == mem.timeline.phase
+    np.testing.assert_allclose(disk.timeline.tension_n, mem.timeline.tension_n, atol=1e-12)
     assert disk.statics is not None and disk.statics["mu"] == p.statics["mu"]
     np.testing.assert_allclose(also.timeline.theta_rad, disk.timeline.theta_rad)
 

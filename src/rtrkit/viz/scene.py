@@ -617,11 +617,12 @@ def scene_bounds(
 def camera_pose(
     lo: ArrayLike, hi: ArrayLike, *, fov_rad: float = np.radians(50.0)
 ) -> tuple[FloatArray, FloatArray]:
-    """(camera position (3,), look-at point (3,)) that frames the box lo–hi: its bounding
-    sphere fits the vertical field of view, seen along :data:`VIEW_DIRECTION`."""
+    """(camera position (3,), look-at point (3,)) that frames the box lo–hi, seen along
+    :data:`VIEW_DIRECTION`: the bounding sphere's cross-section through its centre fills
+    the vertical field of view (the box's corners, rarely all occupied, may be cut)."""
     lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
     centre = 0.5 * (lo + hi)
     radius = 0.5 * float(np.linalg.norm(hi - lo))
     d = np.asarray(VIEW_DIRECTION) / np.linalg.norm(VIEW_DIRECTION)
-    dist = 1.05 * radius / np.sin(0.5 * fov_rad)
+    dist = radius / np.tan(0.5 * fov_rad)
     return centre + dist * d, centre

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -46,7 +46,8 @@ FloatArray = NDArray[np.float64]
 @dataclass(frozen=True)
 class StepMotionData:
     """One step in plain data: ``unlock`` / ``lock`` 0-based joints, postures (n,) rad,
-    lock states before the step (n,)."""
+    lock states before the step (n,), holding tensions (4,) N before and after the step
+    (the ideal model's, which hold the free joints at their angles)."""
 
     unlock: tuple[int, ...]
     lock: tuple[int, ...]
@@ -54,6 +55,8 @@ class StepMotionData:
     snapped_rad: FloatArray
     after_rad: FloatArray
     locked_before: NDArray[np.bool_]
+    tension_before_n: FloatArray = field(default_factory=lambda: np.zeros(4))
+    tension_after_n: FloatArray = field(default_factory=lambda: np.zeros(4))
 
 
 @dataclass(frozen=True)
@@ -62,7 +65,8 @@ class Timeline:
 
     time_s (m,) non-decreasing; theta_rad (m, n); locked (m, n); phase (m,) the action that
     completes at each keyframe; step (m,) 1-based step of each keyframe (0 = the start);
-    total_time_s the program's total time.
+    total_time_s the program's total time; tension_n (m, 4) the holding tensions (N) at each
+    keyframe (:meth:`tension_at`: the left keyframe's; they change with the drive only).
     """
 
     time_s: FloatArray
@@ -71,6 +75,14 @@ class Timeline:
     phase: tuple[str, ...]
     step: NDArray[np.int64]
     total_time_s: float
+    tension_n: FloatArray | None = None
+
+    def tension_at(self, t_s: float) -> FloatArray:
+        """Holding tensions (4,) N at ``t_s``: those of the last keyframe at or before it
+        (the ideal model gives them at rest, not along the drive)."""
+        if self.tension_n is None:
+            return np.zeros(4)
+        return np.array(self.tension_n[self._index(t_s)], dtype=float)
 
     def _index(self, t_s: float) -> int:
         """The last keyframe with time <= t (clamped to the first)."""
@@ -111,12 +123,14 @@ class Timeline:
                 s.snapped.theta_rad,
                 s.after.theta_rad,
                 s.before.locked,
+                s.before.tension_n,
+                s.after.tension_n,
             )
             for s in plan.steps
         ]
         commands = [c.to_dict() for c in plan.program.commands]
         st = plan.scenario.start
-        return cls.from_data(st.theta_rad, st.locked, steps, commands)
+        return cls.from_data(st.theta_rad, st.locked, steps, commands, st.tension_n)
 
     @classmethod
     def from_json(cls, plan: Mapping[str, Any], program: Mapping[str, Any]) -> Timeline:
@@ -125,10 +139,12 @@ class Timeline:
             start = plan["scenario"]["start"]
             theta = np.radians(np.asarray(start["theta_deg"], dtype=float))
             locked = np.asarray(start["locked"], dtype=bool)
+            tension = _tensions(start.get("tension_n"))
             steps = []
-            prev_theta, prev_locked = theta, locked
+            prev_theta, prev_locked, prev_tension = theta, locked, tension
             for s in plan["steps"]:
                 after = np.radians(np.asarray(s["theta_deg"], dtype=float))
+                after_tension = _tensions(s["state"].get("tension_n"))
                 steps.append(
                     StepMotionData(
                         tuple(int(j) - 1 for j in s["unlock"]),
@@ -137,14 +153,16 @@ class Timeline:
                         np.radians(np.asarray(s["theta_after_unlock_deg"], dtype=float)),
                         after,
                         prev_locked,
+                        prev_tension,
+                        after_tension,
                     )
                 )
-                prev_theta = after
+                prev_theta, prev_tension = after, after_tension
                 prev_locked = np.asarray(s["state"]["locked"], dtype=bool)
             commands = list(program["commands"])
         except (KeyError, TypeError, ValueError) as exc:
             raise CommandError(f"plan.json / program.json: malformed ({exc!r})") from None
-        return cls.from_data(theta, locked, steps, commands)
+        return cls.from_data(theta, locked, steps, commands, tension)
 
     @classmethod
     def from_data(
@@ -153,17 +171,18 @@ class Timeline:
         start_locked: ArrayLike,
         steps: Sequence[StepMotionData],
         commands: Sequence[Mapping[str, Any]],
+        start_tension_n: ArrayLike | None = None,
     ) -> Timeline:
         """Keyframes from plain data; ``commands`` are motor commands in their JSON form."""
         theta = np.array(start_theta_rad, dtype=float)
         locked = np.array(start_locked, dtype=bool)
-        times, thetas, locks, phases, step_of = (
-            [0.0],
-            [theta.copy()],
-            [locked.copy()],
-            ["start"],
-            [0],
-        )
+        tension = np.zeros(4) if start_tension_n is None else np.array(start_tension_n, float)
+        times: list[float] = [0.0]
+        thetas = [theta.copy()]
+        locks = [locked.copy()]
+        phases = ["start"]
+        step_of = [0]
+        tensions = [tension.copy()]
         by_step: dict[int, list[tuple[Mapping[str, Any], float, float]]] = {}
         t = 0.0
         for c in commands:
@@ -186,16 +205,21 @@ class Timeline:
                     locks.append(locked.copy())
                     phases.append(f"{head}: unlock J{j + 1}" + (" (snap)" if snap else ""))
                     step_of.append(i)
+                    tensions.append(np.array(st.tension_before_n, dtype=float))
                 elif c["motor"] == "bending":
                     bend_seen = True
                     locked[list(st.lock)] = False  # free at the start (no unlock operation)
                     theta = np.array(st.snapped_rad, dtype=float)
-                    for tt, th, what in ((t0, theta, "drive starts"), (t1, st.after_rad, "drive")):
+                    for tt, th, tn, what in (
+                        (t0, theta, st.tension_before_n, "drive starts"),
+                        (t1, st.after_rad, st.tension_after_n, "drive"),
+                    ):
                         times.append(tt)
                         thetas.append(np.array(th, dtype=float))
                         locks.append(locked.copy())
                         phases.append(f"{head}: {what}")
                         step_of.append(i)
+                        tensions.append(np.array(tn, dtype=float))
                     theta = np.array(st.after_rad, dtype=float)
                 elif c["motor"] == "winding" and c["action"] == "lock":
                     j = int(c["joint"]) - 1
@@ -205,6 +229,7 @@ class Timeline:
                     locks.append(locked.copy())
                     phases.append(f"{head}: lock J{j + 1}")
                     step_of.append(i)
+                    tensions.append(np.array(st.tension_after_n, dtype=float))
             if not bend_seen:
                 raise CommandError(f"motor program: step {i} has no bending command")
         total = t
@@ -213,6 +238,7 @@ class Timeline:
         locks.append(locks[-1].copy())
         phases.append(f"done: {total:.1f} s on the pack")
         step_of.append(n_steps)
+        tensions.append(tensions[-1].copy())
         return cls(
             np.asarray(times),
             np.stack(thetas),
@@ -220,4 +246,17 @@ class Timeline:
             tuple(phases),
             np.asarray(step_of, dtype=np.int64),
             float(total),
+            np.stack(tensions),
         )
+
+
+def _tensions(value: Any) -> FloatArray:
+    """``{"t1": .., "t4": ..}`` or a list of 4 (N) -> (4,); None -> zeros."""
+    if value is None:
+        return np.zeros(4)
+    if isinstance(value, Mapping):
+        return np.array([float(value[k]) for k in ("t1", "t2", "t3", "t4")])
+    out = np.asarray(value, dtype=float)
+    if out.shape != (4,):
+        raise ValueError(f"tension_n {value!r}: give t1..t4")
+    return out

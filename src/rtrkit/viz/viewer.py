@@ -644,7 +644,7 @@ class Viewer:
                 with self._quietly():
                     self.gui["time"].value = round(t, 2)
             theta, locked, phase, step = tl.at(t)
-            p = self.model.posture(theta, locked)
+            p = self.model.posture(theta, locked, tension_n=tl.tension_at(t))
             self._draw_posture(p)
             ghost_on = "statics ghost" in self.gui and bool(self.gui["statics ghost"].value)
             pred = self.predicted_theta(step, phase) if ghost_on else None
