@@ -622,15 +622,20 @@ class Viewer:
                 opacity=0.35,
             )
 
-    def predicted_theta(self, step: int, phase: str) -> np.ndarray | None:
-        """The statics-predicted posture (rad) shown during ``step`` (1-based): after the
-        unlock while unlocking, after the step once the drive has begun; None at the start."""
+    def predicted(self, step: int, phase: str) -> tuple[int, np.ndarray, float] | None:
+        """The statics-predicted posture shown during ``step`` (1-based) and ``phase``:
+        the prediction after the last completed step (the previous one while unlocking,
+        this one once its drive has begun), as (that step, theta_rad (n,), its largest
+        deviation from the ideal posture after that step in degrees); None before step 1
+        has driven. Predictions exist only at the ends of steps (the re-simulation's
+        records), so a step in progress is compared with where it will end."""
         st = self.target.statics
-        if st is None or step < 1 or step > len(st["steps"]):
+        done = step - 1 if (": unlock" in phase or "drive starts" in phase) else step
+        if st is None or done < 1 or done > len(st["steps"]):
             return None
-        rec = st["steps"][step - 1]
-        key = "theta_after_unlock_deg" if ": unlock" in phase else "theta_deg"
-        return np.radians(np.asarray(rec[key], dtype=float))
+        rec = st["steps"][done - 1]
+        theta = np.radians(np.asarray(rec["theta_deg"], dtype=float))
+        return done, theta, float(rec["max_deviation_deg"])
 
     def show_time(self, t_s: float) -> None:
         """Draw the plan at pack time ``t_s`` (clamped to the plan's duration)."""
@@ -647,7 +652,8 @@ class Viewer:
             p = self.model.posture(theta, locked, tension_n=tl.tension_at(t))
             self._draw_posture(p)
             ghost_on = "statics ghost" in self.gui and bool(self.gui["statics ghost"].value)
-            pred = self.predicted_theta(step, phase) if ghost_on else None
+            shown = self.predicted(step, phase) if ghost_on else None
+            pred = None if shown is None else shown[1]
             if self._ghost:
                 if pred is None:
                     for h in self._ghost.values():
@@ -662,9 +668,11 @@ class Viewer:
                             h.visible = True
             self.last_update_s = time.perf_counter() - t0
             text = f"**{phase}**  \nt = {t:.2f} s of {tl.total_time_s:.2f} s"
-            if pred is not None:
-                dev = np.degrees(np.abs(pred - theta)).max()
-                text += f"  \nstatics-predicted (red ghost): max |Δθ| {dev:.2f}° from the ideal"
+            if shown is not None:
+                text += (
+                    f"  \nred ghost: statics-predicted posture after step {shown[0]}, "
+                    f"{shown[2]:.2f}° from the ideal at most"
+                )
             self.gui["phase"].content = text
 
     def toggle_play(self) -> None:
