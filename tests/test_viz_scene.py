@@ -286,3 +286,13 @@ def test_posture_rejects_wrong_shapes() -> None:
     model = S.RobotModel.build(load_robot("planar-7"))
     with pytest.raises(CommandError, match=r"expected \(7,\)"):
         model.posture(np.zeros(6), np.zeros(6, bool))
+
+
+def test_boundary_cells_are_the_shell() -> None:
+    occ = np.zeros((7, 7, 7), bool)
+    occ[1:6, 1:6, 1:6] = True  # a 5^3 block
+    shell = S.boundary_cells(occ)
+    assert shell.sum() == 5**3 - 3**3
+    assert not shell[3, 3, 3] and shell[1, 3, 3] and not shell[0, 0, 0]
+    full = np.ones((4, 4), bool)  # cells on the raster's edge count as boundary
+    assert S.boundary_cells(full).sum() == 16 - 4

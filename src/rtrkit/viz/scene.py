@@ -579,6 +579,18 @@ def workspace_points(centres_m: ArrayLike, dim: int) -> FloatArray:
     return np.column_stack([np.zeros(len(c)), c])
 
 
+def boundary_cells(occupied: ArrayLike) -> NDArray[np.bool_]:
+    """Occupied cells with at least one empty face neighbour (or on the raster's edge): the
+    shell that a spatial workspace cloud shows, so that the robot inside stays visible."""
+    occ = np.asarray(occupied, dtype=bool)
+    pad = np.pad(occ, 1, constant_values=False)
+    inner = np.ones_like(occ)
+    for ax in range(occ.ndim):
+        for shift in (-1, 1):
+            inner &= np.roll(pad, shift, axis=ax)[tuple(slice(1, -1) for _ in range(occ.ndim))]
+    return occ & ~inner
+
+
 def planar_region_mesh(centres_m: ArrayLike, step_m: float, *, x_m: float = 0.0) -> Mesh:
     """The filled region of a planar raster: one square (two triangles) per occupied cell,
     in the plane x = ``x_m``, cells of side ``step_m`` about their centres (c, 2) (y, z)."""

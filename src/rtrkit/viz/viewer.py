@@ -57,6 +57,7 @@ from rtrkit.viz.scene import (
     Posture,
     RobotModel,
     Scene,
+    boundary_cells,
     build_scene,
     camera_pose,
     planar_region_mesh,
@@ -711,30 +712,44 @@ class Viewer:
         robots += [(spec, ws.parse_compare(rb, spec)) for spec in compare]
         lines = []
         gui = self.server.gui
+        results = [(label, r, ws.workspace(r, step)) for label, r in robots]
+        # larger regions drawn first and further back (planar: the smaller ones nearer the
+        # default camera on +x, so that every region shows)
+        order = sorted(range(len(results)), key=lambda i: -results[i][2].measure)
         with gui.add_folder("Workspace"):
-            for i, (label, r) in enumerate(robots):
-                res = ws.workspace(r, step)
+            for depth, i in enumerate(order):
+                label, r, res = results[i]
                 name = "/workspace/" + label.replace(":", "_").replace(",", "_")
-                colour = WORKSPACE_RGB[i % len(WORKSPACE_RGB)]
-                centres = res.cells.centres_m()
+                colour = _workspace_rgb(r, i)
+                cells = res.cells
                 if rb.is_planar:
-                    mesh = planar_region_mesh(centres, step, x_m=-1e-4 * (i + 1))
+                    mesh = planar_region_mesh(
+                        cells.centres_m(), step, x_m=(depth - 0.5) * 0.004 * rb.total_length_m
+                    )
                     h = self.server.scene.add_mesh_simple(
                         name,
                         mesh.vertices.astype(np.float32),
                         mesh.faces.astype(np.uint32),
                         color=colour,
-                        opacity=0.45,
+                        opacity=0.55,
                         side="double",
                     )
+                    pts = mesh.vertices
                 else:
+                    shell = boundary_cells(cells.occupied)
+                    idx = np.argwhere(shell) + np.asarray(cells.origin)
+                    pts = workspace_points((idx + 0.5) * step, 3)
                     h = self.server.scene.add_point_cloud(
                         name,
-                        workspace_points(centres, 3).astype(np.float32),
+                        pts.astype(np.float32),
                         colour,
-                        point_size=0.6 * step,
+                        point_size=0.3 * step,
                         point_shape="circle",
                     )
+                ext = [pts.min(axis=0), pts.max(axis=0)]
+                if self._extent_points is not None:
+                    ext.append(np.asarray(self._extent_points).reshape(-1, 3))
+                self._extent_points = np.vstack(ext)
                 self._handles[name] = h
                 cb = gui.add_checkbox(f"{res.kind} ({label})", True)
                 cb.on_update(lambda e, h=h: setattr(h, "visible", bool(e.target.value)))
@@ -745,6 +760,17 @@ class Viewer:
                     f"({res.cells.cells} cells of {step * 1e3:.3g} mm)"
                 )
             gui.add_markdown("\n".join(lines))
+
+
+def _workspace_rgb(robot: Robot, index: int) -> tuple[int, int, int]:
+    """The paper's workspace colours: mint green RTR, red 2-segment, blue 3-segment TDR."""
+    from rtrkit.analysis.workspace import PAPER_COLOURS
+
+    key: Any = "RTR" if robot.segments is None else len(robot.segments)
+    hexa = PAPER_COLOURS.get(key)
+    if hexa is None:
+        return WORKSPACE_RGB[index % len(WORKSPACE_RGB)]
+    return (int(hexa[1:3], 16), int(hexa[3:5], 16), int(hexa[5:7], 16))
 
 
 def _status_markdown(res: Any, t_solve: float, t_total: float) -> str:
