@@ -163,7 +163,7 @@ def test_rtr_view_serves_a_page_that_a_browser_connects_to(tmp_path: Path) -> No
             for name in ("/base", "/robot/tip", "/obstacles/bar"):
                 assert name in nodes
             assert {f"/robot/links/{i}" for i in range(8)} <= nodes
-            assert {f"/robot/joints/{j}" for j in range(1, 8)} <= nodes
+            assert {f"/robot/links/{j}/joint" for j in range(1, 8)} <= nodes
             assert {f"/robot/tendons/t{k}" for k in range(1, 5)} <= nodes
             # and the page shows the controls
             text = browser.evaluate("document.body.innerText")

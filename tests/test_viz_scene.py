@@ -111,7 +111,13 @@ def test_joint_markers_lie_on_the_joint_axes() -> None:
     p = S.RobotModel.build(rb).posture(theta, np.ones(7, bool))
     segs = link_segments(rb, theta)
     for jn in p.joints:
-        frame = S.matrix_from_wxyz(jn.pose.wxyz)
+        assert jn.name == f"/robot/links/{jn.joint}/joint"  # moves with its link
+        frame = S.matrix_from_wxyz(jn.link.wxyz)
+        np.testing.assert_allclose(jn.link.position, p.links[jn.joint].position)
+        local = S.matrix_from_wxyz(jn.local.wxyz)
+        np.testing.assert_allclose(
+            frame @ local, S.matrix_from_wxyz(jn.marker_pose.wxyz), atol=1e-12
+        )
         axis = frame[:, rb.axis_index[jn.joint - 1]]
         z = S.matrix_from_wxyz(jn.marker_pose.wxyz)[:, 2]
         np.testing.assert_allclose(z, axis, atol=1e-12)
@@ -158,7 +164,7 @@ def test_scene_node_names() -> None:
     expected = (
         ["/base", "/robot/tip"]
         + [f"/robot/links/{i}" for i in range(8)]
-        + [f"/robot/joints/{j}" for j in range(1, 8)]
+        + [f"/robot/links/{j}/joint" for j in range(1, 8)]
         + [f"/robot/tendons/t{k}" for k in range(1, 5)]
         + ["/obstacles/ball", "/obstacles/box", "/obstacles/bar", "/obstacles/ball-4"]
     )

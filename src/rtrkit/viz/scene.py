@@ -331,13 +331,18 @@ class MeshNode:
 
 @dataclass(frozen=True)
 class JointNode:
-    """Joint n's marker: a cylinder on its axis (in frame n: x or y) at ``pose`` (frame n)."""
+    """Joint n's marker: a cylinder on its axis (x or y of frame n) at frame n's origin.
+
+    It is a child of link n's node (``/robot/links/n/joint``), so it moves with the link:
+    ``local`` is its fixed pose in frame n (viser's cylinders run along their local z);
+    ``link`` is frame n's pose in the base frame.
+    """
 
     name: str
     joint: int  # 1-based
     axis: str  # "x" | "y"
     state: str  # one of JOINT_STATES
-    pose: Pose
+    link: Pose
     radius_m: float
     length_m: float
 
@@ -346,17 +351,21 @@ class JointNode:
         return JOINT_RGB[self.state]
 
     @property
+    def local(self) -> Pose:
+        return Pose(np.zeros(3), _AXIS_WXYZ[self.axis])
+
+    @property
     def marker_pose(self) -> Pose:
-        """The cylinder's pose (viser's cylinders run along their local z)."""
-        to_axis = _AXIS_TO_Z[self.axis]
-        rot = matrix_from_wxyz(self.pose.wxyz) @ to_axis
-        return Pose(self.pose.position, wxyz_from_matrix(rot))
+        """The cylinder's pose in the base frame."""
+        rot = matrix_from_wxyz(self.link.wxyz) @ _AXIS_TO_Z[self.axis]
+        return Pose(self.link.position, wxyz_from_matrix(rot))
 
 
 _AXIS_TO_Z = {
     "x": np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]),  # local z -> x
     "y": np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]]),  # local z -> y
 }
+_AXIS_WXYZ = {k: wxyz_from_matrix(v) for k, v in _AXIS_TO_Z.items()}
 
 
 @dataclass(frozen=True)
@@ -427,7 +436,7 @@ class RobotModel:
         return [f"{self.prefix}/links/{i}" for i in range(self.robot.n_joints + 1)]
 
     def joint_names(self) -> list[str]:
-        return [f"{self.prefix}/joints/{j}" for j in range(1, self.robot.n_joints + 1)]
+        return [f"{self.prefix}/links/{j}/joint" for j in range(1, self.robot.n_joints + 1)]
 
     def tendon_names(self) -> list[str]:
         return [f"{self.prefix}/tendons/{k}" for k in TENDON_NAMES]
@@ -462,7 +471,7 @@ class RobotModel:
         stops = set(at_stop)
         joints = tuple(
             JointNode(
-                f"{self.prefix}/joints/{j}",
+                f"{self.prefix}/links/{j}/joint",
                 j,
                 rb.axis_names[j - 1],
                 "stop" if j in stops else ("locked" if lock[j - 1] else "free"),

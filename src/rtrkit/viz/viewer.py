@@ -165,6 +165,7 @@ class Viewer:
         self.server.scene.set_up_direction("+z")
         self._handles: dict[str, Any] = {}
         self._ghost: dict[str, Any] = {}
+        self._tendon_style: dict[str, tuple[Any, float]] = {}
         self.gui: dict[str, Any] = {}
         self._extent_points: np.ndarray | None = None
         self._draw_static()
@@ -297,15 +298,17 @@ class Viewer:
                 h = self._handles[name]
                 h.position = pose.position
                 h.wxyz = pose.wxyz
-            for jn in p.joints:
-                mp = jn.marker_pose
+            for jn in p.joints:  # children of their links: only the colour changes
                 if create:
                     self._handles[jn.name] = sc.add_cylinder(
-                        jn.name, radius=jn.radius_m, height=jn.length_m, color=jn.color
+                        jn.name,
+                        radius=jn.radius_m,
+                        height=jn.length_m,
+                        color=jn.color,
+                        wxyz=jn.local.wxyz,
+                        position=jn.local.position,
                     )
                 h = self._handles[jn.name]
-                h.position = mp.position
-                h.wxyz = mp.wxyz
                 if tuple(h.color) != jn.color:
                     h.color = jn.color
             for tn in p.tendons:
@@ -315,11 +318,13 @@ class Viewer:
                     self._handles[tn.name] = sc.add_line_segments(
                         tn.name, seg, cols, thickness=tn.width_m
                     )
-                else:
+                else:  # one message per changed property: colour and width rarely change
                     h = self._handles[tn.name]
                     h.points = seg
-                    h.colors = cols
-                    h.thickness = tn.width_m
+                    if self._tendon_style.get(tn.name) != (tn.color, tn.width_m):
+                        h.colors = cols
+                        h.thickness = tn.width_m
+                self._tendon_style[tn.name] = (tn.color, tn.width_m)
             tip = p.tip
             if create:
                 self._handles[tip.name] = sc.add_frame(
@@ -558,8 +563,9 @@ class Viewer:
             self._draw_posture(p)
             with self._quietly():
                 for j in range(self.robot.n_joints):
-                    if not self._locked[j]:
-                        self.gui[f"J{j + 1} angle"].value = round(math.degrees(self._theta[j]), 1)
+                    shown = round(math.degrees(self._theta[j]), 1)
+                    if not self._locked[j] and self.gui[f"J{j + 1} angle"].value != shown:
+                        self.gui[f"J{j + 1} angle"].value = shown
             self.last_update_s = time.perf_counter() - t0
             self.gui["status"].content = _status_markdown(res, t_solve, self.last_update_s)
             self.state = RobotState(
