@@ -94,16 +94,21 @@ def scene_shot(browser: Chromium) -> bytes:
     return base64.b64decode(data)
 
 
+def hide_toasts(browser: Chromium) -> None:
+    """viser announces software WebGL in a toast over the scene: hide it."""
+    browser.evaluate(
+        "document.head.insertAdjacentHTML('beforeend',"
+        "'<style>.mantine-Notifications-root{display:none !important}</style>')"
+    )
+
+
 def settle(browser: Chromium) -> np.ndarray:
     """Wait until WebGL has drawn the scene (not blank, two shots alike); hide the toasts
     (viser announces software rendering) after checking that WebGL is not unavailable."""
     wait_for(lambda: browser.evaluate("document.querySelectorAll('canvas').length"), 20, "canvas")
     text = browser.evaluate("document.body.innerText") or ""
     assert "WebGL unavailable" not in text
-    browser.evaluate(
-        "document.head.insertAdjacentHTML('beforeend',"
-        "'<style>.mantine-Notifications-root{display:none !important}</style>')"
-    )
+    hide_toasts(browser)
     prev = np.zeros((1, 1, 3))
 
     def steady() -> np.ndarray | None:
@@ -155,9 +160,16 @@ def test_rtr_view_serves_a_page_that_a_browser_connects_to(tmp_path: Path) -> No
             wait_for(
                 lambda: json.loads(status.read_text())["clients"] >= 1, 30, "a connected client"
             )
-            img = settle(browser)
-            (tmp_path / "rtr-view.png").write_bytes(scene_shot(browser))
-            assert drawn_fraction(img) > 0.005
+            assert "WebGL unavailable" not in (browser.evaluate("document.body.innerText") or "")
+            hide_toasts(browser)  # only the 3D canvas (and the small axes icon) remain
+            png = wait_for(
+                lambda: (lambda b: b if drawn_fraction(pixels(b)) > 0.01 else None)(
+                    scene_shot(browser)
+                ),
+                30,
+                "a non-blank rendering",
+            )
+            (tmp_path / "rtr-view.png").write_bytes(png)  # type: ignore[arg-type]
             # the scene holds links, joints, tendons, the obstacle and both frames
             nodes = set(json.loads(status.read_text())["nodes"])
             for name in ("/base", "/robot/tip", "/obstacles/bar"):
