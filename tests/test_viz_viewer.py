@@ -4,6 +4,7 @@ GUI events run the statics and move the scene nodes to the solved posture."""
 from __future__ import annotations
 
 import socket
+import time
 
 import numpy as np
 import pytest
@@ -141,6 +142,39 @@ def test_plan_viewer_timeline(tmp_path) -> None:  # type: ignore[no-untyped-def]
         assert "done" in v.gui["phase"].content
         assert any(n.startswith("/plan/predicted/") for n in v.node_names())
         assert "/plan/tip_path" in v.node_names()
+
+
+def test_joints_on_their_stops_turn_amber() -> None:
+    from rtrkit.viz.scene import FREE_RGB, STOP_RGB
+
+    with Viewer("planar-7", port=free_port()) as v:
+        v.gui["t2 tension"].value = v.tension_max_n  # far beyond what the limits allow
+        res = v.last_result
+        assert res.at_stop, "expected joints resting on their stops"
+        for j, name in enumerate(v.model.joint_names(), start=1):
+            want = STOP_RGB if j in res.at_stop else FREE_RGB
+            assert tuple(v._handles[name].color) == want
+        assert "at stop: J" in v.gui["status"].content
+        np.testing.assert_allclose(
+            np.abs(res.theta_rad[np.asarray(res.at_stop) - 1]),
+            v.robot.limit_rad[np.asarray(res.at_stop) - 1],
+        )
+
+
+def test_play_advances_the_pack_clock() -> None:
+    from rtrkit.planning.planner import plan
+
+    with show(plan("confined-channel", statics=False), port=free_port()) as v:
+        assert "statics ghost" not in v.gui  # no re-simulation: no ghost
+        v.gui["speed"].value = 2.0  # 0.6 s of play: about 1.2 s of the 4.35 s plan
+        v.toggle_play()
+        time.sleep(0.6)
+        v.toggle_play()  # pause
+        t_paused = v._time
+        assert 0.5 < t_paused <= v.target.timeline.total_time_s
+        time.sleep(0.3)
+        assert v._time == t_paused
+        assert v.gui["time"].value == pytest.approx(t_paused, abs=0.01)
 
 
 def test_loopback_detection() -> None:

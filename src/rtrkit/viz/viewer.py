@@ -126,6 +126,7 @@ class Viewer:
         viser = _import_viser()
         self.robot: Robot = self.target.robot
         self._lock = threading.RLock()
+        self._status_lock = threading.Lock()
         self._quiet = False  # set while the viewer itself writes GUI values
         self._closed = False
         self._status_file = Path(status_file) if status_file is not None else None
@@ -234,9 +235,10 @@ class Viewer:
     def _write_status(self) -> None:
         if self._status_file is None or self._closed:
             return
-        tmp = self._status_file.with_suffix(self._status_file.suffix + ".tmp")
-        tmp.write_text(json.dumps(self.status(), indent=1), encoding="utf-8")
-        os.replace(tmp, self._status_file)
+        with self._status_lock:  # connect and disconnect callbacks run in viser's threads
+            tmp = self._status_file.with_suffix(self._status_file.suffix + ".tmp")
+            tmp.write_text(json.dumps(self.status(), indent=1), encoding="utf-8")
+            os.replace(tmp, self._status_file)
 
     # ---- drawing ----------------------------------------------------------------------------
 
@@ -686,6 +688,11 @@ class Viewer:
         """Start or pause playback (real time × the speed slider) from the slider's time."""
         if self._playing.is_set():
             self._playing.clear()
+            if (
+                self._play_thread is not None
+                and self._play_thread is not threading.current_thread()
+            ):
+                self._play_thread.join(timeout=2.0)  # its last frame is drawn when this returns
             return
         tl = self.target.timeline
         assert tl is not None
