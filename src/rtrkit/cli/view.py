@@ -91,7 +91,9 @@ def view_command(
     def on_term(_sig: int, _frame: Any) -> None:
         stop["now"] = True
 
-    old = signal.signal(signal.SIGTERM, on_term)
+    # Ctrl-C (SIGINT) and SIGTERM both stop the server cleanly (also where the shell started
+    # the command in the background with SIGINT ignored)
+    old = {sig: signal.signal(sig, on_term) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         moved = f" (port {port} was taken)" if viewer.port != port else ""
         print(f"rtr view: {viewer.target.kind} {viewer.target.name!r} at {viewer.url}{moved}")
@@ -101,6 +103,7 @@ def view_command(
     except KeyboardInterrupt:
         pass
     finally:
-        signal.signal(signal.SIGTERM, old)
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
         viewer.close()
         print("rtr view: stopped", flush=True)
