@@ -17,6 +17,7 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from rtrkit.model.errors import CommandError
+from rtrkit.model.kinematics import hole_positions
 from rtrkit.model.robot import load_robot
 from rtrkit.planning.collision import (
     Box2D,
@@ -68,9 +69,11 @@ def test_tendon_polylines_pass_through_the_holes(name: str) -> None:
             theta, np.ones(rb.n_joints, bool), tension_n=[1, 0, 2, 0]
         )
         ref = _holes_by_hand(rb, theta)
+        lib = hole_positions(rb, theta)
         for k, tn in enumerate(p.tendons):
             assert tn.points.shape == (rb.n_joints + 1, 3)
             np.testing.assert_allclose(tn.points, ref[:, k], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(tn.points, lib[:, k], rtol=0, atol=1e-12)
 
 
 def test_tendon_pieces_have_the_closed_form_lengths() -> None:
