@@ -177,6 +177,19 @@ def test_play_advances_the_pack_clock() -> None:
         assert v.gui["time"].value == pytest.approx(t_paused, abs=0.01)
 
 
+def test_tdr_segments_lock_together() -> None:
+    from rtrkit.model.robot import load_robot
+
+    with show(load_robot("planar-7").as_tdr([3, 4]), port=free_port()) as v:
+        v.gui["t2 tension"].value = 1.0
+        v.gui["J2 locked"].value = True  # locks joints 1-3, the first segment
+        assert [v.gui[f"J{j} locked"].value for j in range(1, 8)] == [True] * 3 + [False] * 4
+        v.gui["J1 angle"].value = 10.0
+        res = v.last_result
+        np.testing.assert_allclose(np.degrees(res.theta_rad[:3]), 10.0, atol=1e-9)
+        np.testing.assert_allclose(res.theta_rad[3:], res.theta_rad[3], atol=1e-9)
+
+
 def test_loopback_detection() -> None:
     assert is_loopback("127.0.0.1") and is_loopback("::1") and is_loopback("localhost")
     assert not is_loopback("0.0.0.0") and not is_loopback("192.168.1.2")

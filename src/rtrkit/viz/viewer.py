@@ -463,17 +463,37 @@ class Viewer:
 
         return cb
 
+    def _coupled(self, j: int) -> np.ndarray:
+        """Joints that move with joint j (0-based): itself on an RTR; on a TDR the joints
+        of its segment and axis group, which share one angle (MODEL.md) and so lock and
+        unlock together."""
+        rb = self.robot
+        if rb.segments is None:
+            return np.array([j])
+        seg, axis = np.asarray(rb.segment_index), np.asarray(rb.axis_index)
+        return np.flatnonzero((seg == seg[j]) & (axis == axis[j]))
+
     def _on_lock(self, j: int, value: bool) -> None:
         with self._lock:
-            self._locked[j] = bool(value)
+            joints = self._coupled(j)
+            self._locked[joints] = bool(value)
+            if value:  # a TDR segment locks at one angle: the clicked joint's
+                self._theta[joints] = self._theta[j]
             with self._quietly():
-                self.gui[f"J{j + 1} angle"].disabled = not value
+                for i in joints:
+                    self.gui[f"J{i + 1} locked"].value = bool(value)
+                    self.gui[f"J{i + 1} angle"].disabled = not value
+                    self.gui[f"J{i + 1} angle"].value = round(math.degrees(self._theta[i]), 1)
             self.solve_and_draw()
 
     def _on_angle(self, j: int, value: float) -> None:
         with self._lock:
             if self._locked[j]:
-                self._theta[j] = math.radians(float(value))
+                joints = self._coupled(j)
+                self._theta[joints] = math.radians(float(value))
+                with self._quietly():
+                    for i in joints:
+                        self.gui[f"J{i + 1} angle"].value = round(float(value), 1)
                 self.solve_and_draw()
 
     def _on_mode(self, k: int, value: str) -> None:
