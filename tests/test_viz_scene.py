@@ -169,6 +169,7 @@ def test_scene_node_names() -> None:
         + [f"/robot/links/{i}" for i in range(8)]
         + [f"/robot/links/{j}/joint" for j in range(1, 8)]
         + [f"/robot/tendons/t{k}" for k in range(1, 5)]
+        + [f"/robot/links/{i}/plate" for i in range(8)]
         + ["/obstacles/ball", "/obstacles/box", "/obstacles/bar", "/obstacles/ball-4"]
     )
     assert sc.node_names() == sorted(expected)
@@ -305,3 +306,21 @@ def test_boundary_cells_are_the_shell() -> None:
     assert not shell[3, 3, 3] and shell[1, 3, 3] and not shell[0, 0, 0]
     full = np.ones((4, 4), bool)  # cells on the raster's edge count as boundary
     assert S.boundary_cells(full).sum() == 16 - 4
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_hole_plates_hold_the_holes(name: str) -> None:
+    """Each link's plate (a disc in its link frame) contains that link's four holes: they
+    lie in its mid-plane, inside its radius."""
+    rb = load_robot(name)
+    theta = _random_theta(rb, 8)
+    model = S.RobotModel.build(rb)
+    p = model.posture(theta, np.ones(rb.n_joints, bool))
+    holes = _holes_by_hand(rb, theta)
+    for i, (pose, z) in enumerate(zip(p.links, model.plate_offsets_m(), strict=True)):
+        rot = S.matrix_from_wxyz(pose.wxyz)
+        centre = pose.position + rot @ np.array([0.0, 0.0, z])
+        rel = holes[i] - centre
+        np.testing.assert_allclose(rel @ rot[:, 2], 0.0, atol=1e-12)
+        np.testing.assert_allclose(np.linalg.norm(rel, axis=1), rb.r, atol=1e-12)
+        assert rb.r < model.plate_radius_m

@@ -12,6 +12,8 @@ Geometry (MODEL.md's frames; base frame = world frame of the viewer, metres):
   (joint N to the tip): the same capsules the collision model checks
   (:func:`rtrkit.planning.collision.link_segments`). The mesh is built once in the link
   frame; a new posture only moves the frames ``T_base_link`` (:func:`link_frames`).
+* **hole plates**: a thin disc of radius 1.35 r on each link's hole plane (z = 0 of
+  frame 0, z = d1 of frame n), so that the tendons visibly run through their holes;
 * **joints**: a short cylinder on joint n's axis (x or y of frame n, which is the same
   axis in frame n−1) at frame n's origin, coloured by its state: locked, free, or
   resting on a stop (MODEL.md "Statics": a joint whose equilibrium lies beyond its limit).
@@ -55,6 +57,7 @@ LOCKED_RGB: Rgb = (31, 59, 115)  # the figures' locked-joint navy (rtrkit.viz.pl
 FREE_RGB: Rgb = (240, 240, 240)  # open: the figures draw free joints as hollow circles
 STOP_RGB: Rgb = (230, 126, 34)  # amber: resting on a mechanical stop
 LINK_RGB: Rgb = (150, 158, 170)
+PLATE_RGB: Rgb = (190, 196, 206)
 GHOST_RGB: Rgb = (214, 39, 40)  # the statics-predicted posture
 OBSTACLE_RGB: Rgb = (201, 206, 214)
 SLACK_RGB: Rgb = (170, 170, 170)
@@ -435,6 +438,25 @@ class RobotModel:
     def link_names(self) -> list[str]:
         return [f"{self.prefix}/links/{i}" for i in range(self.robot.n_joints + 1)]
 
+    def plate_names(self) -> list[str]:
+        return [f"{self.prefix}/links/{i}/plate" for i in range(self.robot.n_joints + 1)]
+
+    @property
+    def plate_radius_m(self) -> float:
+        """The hole plates (discs through which the tendons run): radius 1.35 r."""
+        return 1.35 * self.robot.r
+
+    @property
+    def plate_thickness_m(self) -> float:
+        return 0.08 * self.robot.pitch_m
+
+    def plate_offsets_m(self) -> FloatArray:
+        """z of each link's hole plane in its own frame: 0 for the base, d1 for link n ≥ 1
+        (MODEL.md); the plates are children of the link nodes, so they move with them."""
+        z = np.full(self.robot.n_joints + 1, self.robot.d1)
+        z[0] = 0.0
+        return z
+
     def joint_names(self) -> list[str]:
         return [f"{self.prefix}/links/{j}/joint" for j in range(1, self.robot.n_joints + 1)]
 
@@ -519,6 +541,7 @@ class Scene:
         """Every node the viewer creates for this scene, sorted."""
         names = [self.base.name, self.posture.tip.name]
         names += self.model.link_names() + self.model.joint_names() + self.model.tendon_names()
+        names += self.model.plate_names()
         names += [o.name for o in self.obstacles] + [e.name for e in self.extras]
         return sorted(names)
 

@@ -53,6 +53,7 @@ from rtrkit.model.state import RobotState
 from rtrkit.viz.scene import (
     GHOST_RGB,
     LINK_RGB,
+    PLATE_RGB,
     TIP_PATH_RGB,
     Posture,
     RobotModel,
@@ -300,6 +301,16 @@ class Viewer:
                 h = self._handles[name]
                 h.position = pose.position
                 h.wxyz = pose.wxyz
+            if create:  # hole plates: children of their links, never updated
+                for name, z in zip(m.plate_names(), m.plate_offsets_m(), strict=True):
+                    self._handles[name] = sc.add_cylinder(
+                        name,
+                        radius=m.plate_radius_m,
+                        height=m.plate_thickness_m,
+                        color=PLATE_RGB,
+                        opacity=0.45,
+                        position=(0.0, 0.0, float(z)),
+                    )
             for jn in p.joints:  # children of their links: only the colour changes
                 if create:
                     self._handles[jn.name] = sc.add_cylinder(
