@@ -23,7 +23,11 @@ from rtrkit.viz.view_target import load_plan_files, obstacle_from_dict, resolve_
 
 @pytest.fixture(scope="module")
 def plans():  # type: ignore[no-untyped-def]
-    return {name: run_plan(name, statics=True) for name in ("narrow-gap", "confined-channel")}
+    # narrow-gap with the statics re-simulation (read back from disk below), the other without
+    return {
+        "narrow-gap": run_plan("narrow-gap", statics=True),
+        "confined-channel": run_plan("confined-channel", statics=False),
+    }
 
 
 @pytest.fixture(scope="module")
