@@ -200,7 +200,9 @@ def test_loopback_detection() -> None:
     [
         (["no-such-robot"], "not a robot, scenario or plan"),
         (["planar-7", "--compare", "tdr:3"], "add up to 7 joints"),
-        (["planar-7", "--port", "0"], "valid range is 1..65535"),
+        (["planar-7", "--port", "70000"], "valid range is 0..65535"),
+        (["planar-7", "--host", "256.1.1.1"], "--host '256.1.1.1' is not a known address"),
+        (["planar-7", "--host", "192.0.2.1"], "--host 192.0.2.1: cannot listen there"),
         (["planar-7", "--step", "-1mm"], "must be > 0"),
     ],
 )

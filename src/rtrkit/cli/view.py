@@ -27,7 +27,10 @@ def view_command(
         typer.Option("--host", help="address to listen on; anything but loopback exposes it"),
     ] = "127.0.0.1",
     port: Annotated[
-        int, typer.Option("--port", help="port (viser's default 8080; the next free one if taken)")
+        int,
+        typer.Option(
+            "--port", help="port (viser's default 8080; the next free one if taken; 0: any)"
+        ),
     ] = 8080,
     workspace: Annotated[
         bool, typer.Option("--workspace", help="draw the reachable workspace")
@@ -64,13 +67,14 @@ def view_command(
     posture. Prints the URL and serves until Ctrl-C.
     """
     from rtrkit.cli._common import parse_length_m
-    from rtrkit.viz.viewer import Viewer, is_loopback
+    from rtrkit.viz.viewer import Viewer, check_host, is_loopback
 
     step_m = parse_length_m(step, what="--step") if step is not None else None
     if step_m is not None and step_m <= 0:
         from rtrkit.model.errors import CommandError
 
         raise CommandError(f"--step {step}: the grid step must be > 0")
+    check_host(host)
     if not is_loopback(host):
         err_console.print(
             f"[bold yellow]warning:[/] listening on {host}: anyone who can reach this machine "
@@ -95,7 +99,7 @@ def view_command(
     # the command in the background with SIGINT ignored)
     old = {sig: signal.signal(sig, on_term) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        moved = f" (port {port} was taken)" if viewer.port != port else ""
+        moved = f" (port {port} was taken)" if port and viewer.port != port else ""
         print(f"rtr view: {viewer.target.kind} {viewer.target.name!r} at {viewer.url}{moved}")
         print("press Ctrl-C to stop", flush=True)
         while not stop["now"]:

@@ -37,6 +37,7 @@ import ipaddress
 import json
 import math
 import os
+import socket
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -83,6 +84,27 @@ def is_loopback(host: str) -> bool:
         return False
 
 
+def check_host(host: str) -> None:
+    """Raise a :class:`CommandError` unless this machine can listen on ``host`` (viser
+    itself would retry port after port and never start)."""
+    try:
+        infos = socket.getaddrinfo(host, None, type=socket.SOCK_STREAM)
+    except (socket.gaierror, UnicodeError) as exc:
+        raise CommandError(
+            f"--host {host!r} is not a known address ({exc}); give an address of this "
+            "machine, e.g. 127.0.0.1 (default) or 0.0.0.0 (every interface)"
+        ) from None
+    family, _, _, _, addr = infos[0]
+    with socket.socket(family, socket.SOCK_STREAM) as s:
+        try:
+            s.bind((addr[0], 0))
+        except OSError as exc:
+            raise CommandError(
+                f"--host {host}: cannot listen there ({exc.strerror}); give an address of "
+                "this machine, e.g. 127.0.0.1 (default) or 0.0.0.0 (every interface)"
+            ) from None
+
+
 def _import_viser() -> Any:
     try:
         import viser
@@ -117,8 +139,9 @@ class Viewer:
         label: str | None = None,
     ) -> None:
         self.target: ViewTarget = resolve_target(target)
-        if not 1 <= int(port) <= 65535:
-            raise CommandError(f"port {port}: valid range is 1..65535")
+        if not 0 <= int(port) <= 65535:
+            raise CommandError(f"port {port}: valid range is 0..65535 (0: any free port)")
+        check_host(host)
         if compare:
             from rtrkit.analysis.workspace import parse_compare
 
