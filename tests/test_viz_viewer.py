@@ -210,3 +210,29 @@ def test_cli_bad_input_exits_2(args: list[str], message: str, capsys) -> None:  
     assert run(["view", *args]) == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    ("robot", "step_m", "compare"),
+    [("planar-6", 0.002, ["tdr:3,3"]), ("spatial-7", 0.008, [])],  # a spatial TDR samples: slow
+)
+def test_workspace_nodes_hold_the_workspace_cells(
+    robot: str, step_m: float, compare: list[str]
+) -> None:
+    from rtrkit.analysis.workspace import parse_compare, workspace
+    from rtrkit.model.robot import load_robot
+    from rtrkit.viz.scene import boundary_cells
+
+    rb = load_robot(robot)
+    with show(rb, port=free_port(), workspace=True, compare=compare, workspace_step_m=step_m) as v:
+        cases = [("rtr", rb)] + [
+            (c.replace(":", "_").replace(",", "_"), parse_compare(rb, c)) for c in compare
+        ]
+        for name, r in cases:
+            res = workspace(r, step_m)
+            h = v._handles[f"/workspace/{name}"]
+            if rb.is_planar:  # two triangles per occupied cell
+                assert len(h.faces) == 2 * res.cells.cells
+            else:  # one point per cell of the shell
+                assert len(h.points) == int(boundary_cells(res.cells.occupied).sum())
+            assert f"{res.cells.cells} cells" in v.gui_text()

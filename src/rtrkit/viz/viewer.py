@@ -239,6 +239,12 @@ class Viewer:
         """Names of the scene nodes this viewer created (sorted)."""
         return sorted(self._handles) + sorted(self._ghost)
 
+    def gui_text(self) -> str:
+        """The text of every markdown panel (status, phase, workspace summary)."""
+        return "\n".join(
+            h.content for h in self.gui.values() if isinstance(getattr(h, "content", None), str)
+        )
+
     def status(self) -> dict[str, Any]:
         return {
             "url": self.url,
@@ -826,7 +832,7 @@ class Viewer:
                     f"- {res.kind}: {res.measure * 1e3**res.dim:.4g} {unit} "
                     f"({res.cells.cells} cells of {step * 1e3:.3g} mm)"
                 )
-            gui.add_markdown("\n".join(lines))
+            self.gui["workspace summary"] = gui.add_markdown("\n".join(lines))
 
 
 def _workspace_rgb(robot: Robot, index: int) -> tuple[int, int, int]:
