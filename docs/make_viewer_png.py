@@ -1,7 +1,7 @@
 """Regenerate docs/viewer.png: the demo plan in `rtr view`, rendered by headless Chromium.
 
-    make demo   # writes rtr-demo/
-    PYTHONPATH=src:tests python docs/make_viewer_png.py rtr-demo docs/viewer.png
+make demo   # writes rtr-demo/
+PYTHONPATH=src:tests python docs/make_viewer_png.py rtr-demo docs/viewer.png
 """
 
 from __future__ import annotations
@@ -24,8 +24,13 @@ def main(target: str, out: str, t_s: float = 7.9) -> None:
         with tempfile.TemporaryDirectory() as tmp:
             browser = Chromium(Path(tmp) / "profile")
             try:
-                browser.send("Emulation.setDeviceMetricsOverride", width=1000, height=620,
-                             deviceScaleFactor=1, mobile=False)
+                browser.send(
+                    "Emulation.setDeviceMetricsOverride",
+                    width=1000,
+                    height=620,
+                    deviceScaleFactor=1,
+                    mobile=False,
+                )
                 browser.navigate(viewer.url)
                 while not viewer.server.get_clients():
                     time.sleep(0.1)
