@@ -12,9 +12,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from chromium import Chromium  # tests/chromium.py
 from PIL import Image
 
+from chromium import Chromium  # tests/chromium.py
 from rtrkit.viz.viewer import show
 
 
