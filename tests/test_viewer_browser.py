@@ -122,7 +122,13 @@ def settle(browser: Chromium) -> np.ndarray:
     return wait_for(steady, 30, "a steady, non-blank rendering")  # type: ignore[return-value]
 
 
-def test_rtr_view_serves_a_page_that_a_browser_connects_to(tmp_path: Path) -> None:
+def test_rtr_view_serves_a_plan_folder_that_a_browser_connects_to(tmp_path: Path) -> None:
+    """``rtr view PLAN-FOLDER`` as a user runs it (the folder ``rtr plan`` writes)."""
+    from rtrkit.cli.plan import write_outputs
+    from rtrkit.planning.planner import plan
+
+    folder = tmp_path / "narrow-gap"
+    write_outputs(plan("narrow-gap", statics=True), folder, animation=False, progress=False)
     port = free_port()
     status = tmp_path / "status.json"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
@@ -132,7 +138,7 @@ def test_rtr_view_serves_a_page_that_a_browser_connects_to(tmp_path: Path) -> No
             "-c",
             "from rtrkit.cli import main; main()",
             "view",
-            "obstacle-avoidance",
+            str(folder),
             "--port",
             str(port),
             "--status-file",
@@ -170,16 +176,21 @@ def test_rtr_view_serves_a_page_that_a_browser_connects_to(tmp_path: Path) -> No
                 "a non-blank rendering",
             )
             (tmp_path / "rtr-view.png").write_bytes(png)  # type: ignore[arg-type]
-            # the scene holds links, joints, tendons, the obstacle and both frames
-            nodes = set(json.loads(status.read_text())["nodes"])
-            for name in ("/base", "/robot/tip", "/obstacles/bar"):
+            # the scene holds links, joints, tendons, the obstacles, both frames, the plan's
+            # tip path and the statics-predicted ghost
+            st = json.loads(status.read_text())
+            assert st["kind"] == "plan" and st["target"] == "narrow-gap"
+            nodes = set(st["nodes"])
+            for name in ("/base", "/robot/tip", "/plan/tip_path"):
                 assert name in nodes
+            assert {f"/obstacles/{n}" for n in ("pin-left", "pin-right", "cap")} <= nodes
             assert {f"/robot/links/{i}" for i in range(8)} <= nodes
+            assert {f"/plan/predicted/links/{i}" for i in range(8)} <= nodes
             assert {f"/robot/links/{j}/joint" for j in range(1, 8)} <= nodes
             assert {f"/robot/tendons/t{k}" for k in range(1, 5)} <= nodes
-            # and the page shows the controls
+            # and the page shows the timeline
             text = browser.evaluate("document.body.innerText")
-            assert "J7 locked" in text and "t2 tension (N)" in text
+            assert "time (s)" in text and "play / pause" in text and "3 steps" in text
         finally:
             browser.close()
         wait_for(lambda: json.loads(status.read_text())["clients"] == 0, 20, "the client to leave")
