@@ -11,8 +11,10 @@ Packed inputs (built by :func:`rtrkit.model.statics_problem._pack`):
   where ``var_index[j]`` is the unknown angle joint j follows (-1 = rigidly fixed) and
   ``disp[k]`` is 1 for a displacement-controlled tendon.
 * ``fp`` (float64): ``[d1, d3, r, L, tip, mu, tol, len_scale, K(n), theta0(n), sgn(4),
-  force(3), gravity(3), mass(n), var_limit(nvar), avail(4)]``; ``avail[k]`` is the
-  length tendon k may have (N·L − Δ_k).
+  force(3), gravity(3), mass(n), var_limit(nvar), avail(4), pulley(3), weight]``;
+  ``avail[k]`` is the length tendon k may have (N·L − Δ_k); ``pulley`` (base frame, m)
+  and ``weight`` (m·g, N; 0 = none) describe a payload hung over a fixed pulley (its
+  world force and Jacobian terms: :mod:`rtrkit.model._loads_kernel`).
 
 Status codes: 0 converged, 1 Newton stalled / iteration limit, 2 singular Jacobian,
 3 the stop / slack active set did not settle (4, internal: an iterate reached a stop).
@@ -34,6 +36,7 @@ from rtrkit.model._statics_kernel_eval import (
     HDR_I,
     Scratch,
     _avail,
+    _payload,
     _scratch,
     _var_lim,
     evaluate,
@@ -598,6 +601,7 @@ def solve_one(
         s = stage / 8.0
         for a in range(6):
             fr[o_load + a] = s * fp[o_load + a]
+        _payload(ip, fr)[3] = s * _payload(ip, fp)[3]
         for k in range(4):
             fr_avail[k] = straight + s * (avail[k] - straight)
             if disp_state[k] == 0:

@@ -122,6 +122,7 @@ def solve_batch(
         link_mass_kg=kwargs.pop("link_mass_kg", 0.0),
         tol=kwargs.pop("tol", 1e-10),
         max_iter=kwargs.pop("max_iter", 100),
+        payload=kwargs.pop("payload", None),
     )
     if kwargs:
         raise CommandError(f"solve_batch: unknown keyword(s) {sorted(kwargs)}")

@@ -38,7 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 from rtrkit.model.errors import CommandError
 
 if TYPE_CHECKING:
-    from rtrkit.planning.plan import Plan
+    from rtrkit.planning.results import Plan
 
 FloatArray = NDArray[np.float64]
 

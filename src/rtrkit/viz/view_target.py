@@ -30,7 +30,7 @@ from rtrkit.planning.collision import Box2D, Box3D, Capsule, Circle, Obstacle, P
 from rtrkit.viz.timeline import Timeline
 
 if TYPE_CHECKING:
-    from rtrkit.planning.plan import Plan
+    from rtrkit.planning.results import Plan
     from rtrkit.planning.scenario import Scenario
 
 
@@ -200,7 +200,7 @@ def load_plan_files(plan_path: Path) -> ViewTarget:
 
 def resolve_target(target: Any) -> ViewTarget:
     """A :class:`ViewTarget` for a Robot, Scenario, Plan, ViewTarget, or a CLI string."""
-    from rtrkit.planning.plan import Plan
+    from rtrkit.planning.results import Plan
     from rtrkit.planning.scenario import SCENARIOS, Scenario, load_scenario
 
     if isinstance(target, ViewTarget):
