@@ -44,10 +44,13 @@ def test_timeline_agrees_with_the_animation_frames(plans, name: str) -> None:  #
     assert tl.total_time_s == pytest.approx(p.program.total_time_s, abs=1e-12)
     frames = motion_frames(p, per_step=5)
     # at every frame time, the animation's last frame at that time (a snap shows as
-    # several frames at one time) is the timeline's posture
+    # several frames at one time) is the timeline's posture; inside a drive the animation
+    # spaces its frames linearly in time while the timeline follows the motors' trapezoid
+    # (tested below), so only the drives' ends are compared
     last: dict[float, tuple[np.ndarray, np.ndarray]] = {}
-    for theta, locked, _caption, t in frames:
-        last[t] = (theta, locked)
+    for theta, locked, caption, t in frames:
+        if ": drive" not in caption or t in last:
+            last[t] = (theta, locked)
     for t, (theta, locked) in last.items():
         th, lk, _phase, _step = tl.at(t)
         np.testing.assert_allclose(th, theta, atol=1e-12, err_msg=f"t = {t}")
@@ -72,19 +75,51 @@ def test_timeline_steps_end_in_the_plan_states(plans) -> None:  # type: ignore[n
     assert phase0 == "start"
 
 
-def test_drive_is_linear_in_time(plans) -> None:  # type: ignore[no-untyped-def]
-    p = plans["narrow-gap"]
+@pytest.mark.parametrize("name", ["narrow-gap", "confined-channel"])
+def test_drive_follows_the_bending_motors_time_law(plans, name: str) -> None:  # type: ignore[no-untyped-def]
+    """Along a drive the posture moves on the certified straight line with the progress of
+    the slowest bending motor's trapezoid: checked against the integral of its speed
+    profile v(t) = min(a t, v_max, a (T - t)), taken numerically."""
+    p = plans[name]
     tl = Timeline.from_plan(p)
-    bends = [c for c in p.program.commands if c.motor == "bending"]
+    bend = p.scenario.robot.actuation.bending
     starts = np.cumsum([0.0] + [c.duration_s for c in p.program.commands])
-    for c in bends:
+    for c in (c for c in p.program.commands if c.motor == "bending"):
         t0, t1 = starts[c.index], starts[c.index + 1]
         step = p.steps[c.step - 1]
-        mid, _, phase, _ = tl.at(0.5 * (t0 + t1))
-        np.testing.assert_allclose(
-            mid, 0.5 * (step.snapped.theta_rad + step.after.theta_rad), atol=1e-12
+        delta = max(
+            abs(c.detail["to_displacement_m"][k] - c.detail["from_displacement_m"][k])
+            for k in ("t1", "t2", "t3", "t4")
         )
-        assert phase.endswith("drive")
+        angle = delta / bend.drum_radius
+        T = t1 - t0
+        if angle == 0.0:  # nothing to drive (the snap already put the joints there)
+            assert T == 0.0
+            np.testing.assert_allclose(step.snapped.theta_rad, step.after.theta_rad, atol=1e-9)
+            continue
+        grid = np.linspace(0.0, T, 200_001)
+        speed = np.minimum(
+            np.minimum(bend.accel_rad_s2 * grid, bend.max_speed_rad_s),
+            bend.accel_rad_s2 * (T - grid),
+        )
+        moved = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * np.diff(grid))])
+        assert moved[-1] == pytest.approx(angle, rel=1e-6)  # the command's duration fits
+        for frac in (0.25, 0.5, 0.75):  # keyframes (24 per drive): exact there
+            progress = np.interp(frac * T, grid, moved) / angle
+            th, _, phase, _ = tl.at(t0 + frac * T)
+            np.testing.assert_allclose(
+                th,
+                step.snapped.theta_rad + progress * (step.after.theta_rad - step.snapped.theta_rad),
+                atol=1e-7,
+            )
+            assert phase.endswith("drive")
+        assert progress_is_slow_at_the_start(tl, t0, T)
+
+
+def progress_is_slow_at_the_start(tl: Timeline, t0: float, T: float) -> bool:
+    """The motors accelerate from rest: the first 10 % of the time covers less than 10 %."""
+    a, b, c = (tl.at(t0 + f * T)[0] for f in (0.0, 0.1, 1.0))
+    return bool(np.linalg.norm(b - a) < 0.1 * np.linalg.norm(c - a))
 
 
 def test_time_outside_the_plan_is_refused(plans) -> None:  # type: ignore[no-untyped-def]

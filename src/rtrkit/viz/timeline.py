@@ -9,14 +9,17 @@ command c occupies ``[Σ_{i<c} d_i, Σ_{i≤c} d_i)`` of the pack's clock. Per s
   snaps at once from its angle to ``theta_after_unlock`` (MODEL.md: a joint unlocked under
   tension moves to the free equilibrium at once);
 * **drive** (the one bending command, the four motors synchronised): the joint angles move
-  linearly from the snapped posture to the step's final posture over the command, as the
-  planner certified them (group angles linear and synchronous);
+  from the snapped posture to the step's final posture along the straight line the planner
+  certified (group angles linear and synchronous), with the bending motors' time law: the
+  progress along that line is the slowest motor's trapezoidal profile
+  (:func:`trapezoid_progress`; accelerate, cruise, decelerate, as
+  :func:`rtrkit.pack.program.move_time` times it), sampled at ``DRIVE_SAMPLES`` keyframes;
 * **lock**: joint j is locked at the end of its winding command; nothing moves.
 
-So the posture is piecewise linear in time with jumps at the snaps: :class:`Timeline`
+So the posture is piecewise smooth in time with jumps at the snaps: :class:`Timeline`
 keeps the keyframes ``(t_i, θ_i, locked_i)`` and answers :meth:`Timeline.at` by linear
-interpolation between the two keyframes around t (exact between keyframes, which are
-placed at every snap and at both ends of every drive) and the left keyframe's lock states.
+interpolation between the two keyframes around t (keyframes at every snap, at both ends
+of every drive and along it) and the left keyframe's lock states.
 The phase shown for ``t`` in ``(t_i, t_{i+1}]`` is the action that completes at
 ``t_{i+1}`` ("step 2/3: unlock J4").
 
@@ -41,6 +44,11 @@ if TYPE_CHECKING:
     from rtrkit.planning.results import Plan
 
 FloatArray = NDArray[np.float64]
+
+#: Keyframes per drive (equal steps of the bending command's duration): the posture
+#: between them is interpolated linearly, which follows the trapezoid's progress to
+#: within a(Δt)²/8 of the move (under 0.3 % of it with 24 steps).
+DRIVE_SAMPLES = 24
 
 
 @dataclass(frozen=True)
@@ -130,7 +138,8 @@ class Timeline:
         ]
         commands = [c.to_dict() for c in plan.program.commands]
         st = plan.scenario.start
-        return cls.from_data(st.theta_rad, st.locked, steps, commands, st.tension_n)
+        bending = plan.program.parameters.get("bending")
+        return cls.from_data(st.theta_rad, st.locked, steps, commands, st.tension_n, bending)
 
     @classmethod
     def from_json(cls, plan: Mapping[str, Any], program: Mapping[str, Any]) -> Timeline:
@@ -160,9 +169,10 @@ class Timeline:
                 prev_theta, prev_tension = after, after_tension
                 prev_locked = np.asarray(s["state"]["locked"], dtype=bool)
             commands = list(program["commands"])
+            bending = (program.get("parameters") or {}).get("bending")
         except (KeyError, TypeError, ValueError) as exc:
             raise CommandError(f"plan.json / program.json: malformed ({exc!r})") from None
-        return cls.from_data(theta, locked, steps, commands, tension)
+        return cls.from_data(theta, locked, steps, commands, tension, bending)
 
     @classmethod
     def from_data(
@@ -172,8 +182,11 @@ class Timeline:
         steps: Sequence[StepMotionData],
         commands: Sequence[Mapping[str, Any]],
         start_tension_n: ArrayLike | None = None,
+        bending: Mapping[str, Any] | None = None,
     ) -> Timeline:
-        """Keyframes from plain data; ``commands`` are motor commands in their JSON form."""
+        """Keyframes from plain data; ``commands`` are motor commands in their JSON form;
+        ``bending`` the bending motors' parameters (``drum_radius``, ``max_speed_rad_s``,
+        ``accel_rad_s2``) for the drive's time law (None: linear in time)."""
         theta = np.array(start_theta_rad, dtype=float)
         locked = np.array(start_locked, dtype=bool)
         tension = np.zeros(4) if start_tension_n is None else np.array(start_tension_n, float)
@@ -209,17 +222,27 @@ class Timeline:
                 elif c["motor"] == "bending":
                     bend_seen = True
                     locked[list(st.lock)] = False  # free at the start (no unlock operation)
-                    theta = np.array(st.snapped_rad, dtype=float)
-                    for tt, th, tn, what in (
-                        (t0, theta, st.tension_before_n, "drive starts"),
-                        (t1, st.after_rad, st.tension_after_n, "drive"),
-                    ):
-                        times.append(tt)
-                        thetas.append(np.array(th, dtype=float))
+                    theta0 = np.array(st.snapped_rad, dtype=float)
+                    dtheta = np.asarray(st.after_rad, dtype=float) - theta0
+                    times.append(t0)
+                    thetas.append(theta0.copy())
+                    locks.append(locked.copy())
+                    phases.append(f"{head}: drive starts")
+                    step_of.append(i)
+                    tensions.append(np.array(st.tension_before_n, dtype=float))
+                    progress = _bend_progress(c, bending, DRIVE_SAMPLES)
+                    for k in range(1, DRIVE_SAMPLES + 1):
+                        times.append(t0 + (t1 - t0) * k / DRIVE_SAMPLES)
+                        thetas.append(theta0 + progress[k] * dtheta)
                         locks.append(locked.copy())
-                        phases.append(f"{head}: {what}")
+                        phases.append(f"{head}: drive")
                         step_of.append(i)
-                        tensions.append(np.array(tn, dtype=float))
+                        tensions.append(
+                            np.array(
+                                st.tension_after_n if k == DRIVE_SAMPLES else st.tension_before_n,
+                                dtype=float,
+                            )
+                        )
                     theta = np.array(st.after_rad, dtype=float)
                 elif c["motor"] == "winding" and c["action"] == "lock":
                     j = int(c["joint"]) - 1
@@ -248,6 +271,59 @@ class Timeline:
             float(total),
             np.stack(tensions),
         )
+
+
+def trapezoid_progress(
+    t_s: ArrayLike, distance: float, max_speed: float, accel: float
+) -> FloatArray:
+    """Fraction (0..1) of a rest-to-rest move of ``distance`` done after ``t_s``, for the
+    pack's trapezoidal (or, for short moves, triangular) profile
+    (:func:`rtrkit.pack.program.move_time`): accelerate at ``accel`` up to ``max_speed``,
+    cruise, decelerate. Times beyond the move give 1."""
+    t = np.asarray(t_s, dtype=float)
+    if distance <= 0:
+        return np.ones_like(t)
+    if distance <= max_speed * max_speed / accel:  # triangular: peak speed sqrt(a d)
+        total = 2.0 * math.sqrt(distance / accel)
+        half = 0.5 * total
+        done = np.where(
+            t <= half, 0.5 * accel * t**2, distance - 0.5 * accel * np.maximum(total - t, 0) ** 2
+        )
+    else:
+        t_acc = max_speed / accel
+        total = distance / max_speed + t_acc
+        d_acc = 0.5 * accel * t_acc**2
+        done = np.where(
+            t <= t_acc,
+            0.5 * accel * t**2,
+            np.where(
+                t <= total - t_acc,
+                d_acc + max_speed * (t - t_acc),
+                distance - 0.5 * accel * np.maximum(total - t, 0) ** 2,
+            ),
+        )
+    return np.asarray(np.clip(done / distance, 0.0, 1.0), dtype=np.float64)
+
+
+def _bend_progress(
+    command: Mapping[str, Any], bending: Mapping[str, Any] | None, samples: int
+) -> FloatArray:
+    """Progress (samples + 1,) of a synchronised bend at ``samples`` equal steps of its
+    duration: the slowest motor's trapezoid (it sets the duration; the others move in
+    proportion), or linear when the parameters or the displacements are not known."""
+    s_lin = np.linspace(0.0, 1.0, samples + 1)
+    try:
+        d0, d1 = command["from_displacement_m"], command["to_displacement_m"]
+        delta = max(abs(float(d1[k]) - float(d0[k])) for k in ("t1", "t2", "t3", "t4"))
+        drum = float(bending["drum_radius"])  # type: ignore[index]
+        v, a = float(bending["max_speed_rad_s"]), float(bending["accel_rad_s2"])  # type: ignore[index]
+    except (KeyError, TypeError, ValueError):
+        return s_lin
+    angle = delta / drum
+    duration = float(command["duration_s"])
+    if angle <= 0 or duration <= 0:
+        return s_lin
+    return trapezoid_progress(s_lin * duration, angle, v, a)
 
 
 def _tensions(value: Any) -> FloatArray:
