@@ -46,8 +46,8 @@ if TYPE_CHECKING:
 FloatArray = NDArray[np.float64]
 
 #: Keyframes per drive (equal steps of the bending command's duration): the posture
-#: between them is interpolated linearly, which follows the trapezoid's progress to
-#: within a(Δt)²/8 of the move (under 0.3 % of it with 24 steps).
+#: between them is interpolated linearly, which follows the trapezoid's progress to within
+#: 0.7 % of the move for any distance, speed and acceleration (scanned numerically).
 DRIVE_SAMPLES = 24
 
 
