@@ -27,6 +27,7 @@ from rtrkit.cli import (  # noqa: F401
     sweep,
     pack,
     simulate,
+    view,
 )
 
 # isort: on
