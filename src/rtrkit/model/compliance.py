@@ -4,7 +4,7 @@ the tip's displacement and rotation.
 With the tensions of force-controlled tendons and the lengths of displacement-controlled
 ones held, the free unknowns ``θ`` and the taut tendons' tensions ``T`` respond to a
 wrench ``w`` through the KKT system ``[A B; G 0] [δθ; δT] = [Jᵀ w; 0]`` (``A = ∂r/∂θ``,
-``B = ∂r/∂T``, ``G`` the length constraint, :func:`rtrkit.model.statics_problem._reduce`;
+``B = ∂r/∂T``, ``G`` the length constraint, :func:`rtrkit.model.linearisation.linearise`;
 ``J`` the tip Jacobian over the free unknowns); the compliance is ``J S Jᵀ`` with ``S`` the
 θ block of the KKT inverse.
 """
@@ -18,8 +18,8 @@ from numpy.typing import NDArray
 
 from rtrkit.model.errors import CommandError
 from rtrkit.model.kinematics import link_frames
-from rtrkit.model.robot import TENDON_NAMES, Robot
-from rtrkit.model.statics_problem import _build, _reduced
+from rtrkit.model.linearisation import linearise
+from rtrkit.model.robot import Robot
 from rtrkit.model.statics_result import StaticsResult, _ro
 
 FloatArray = NDArray[np.float64]
@@ -58,38 +58,11 @@ class Compliance:
 
 def tip_compliance(robot: Robot, result: StaticsResult) -> Compliance:
     """Tip compliance (6×6 spatial, 3×3 planar) at the equilibrium ``result``."""
-    disp = {
-        TENDON_NAMES.index(t): float(result.displacement_m[TENDON_NAMES.index(t)])
-        for t in result.controlled
-    }
-    prob = _build(
-        robot,
-        result.locked,
-        result.theta_lock_rad,
-        tension_n=np.where([t in result.controlled for t in TENDON_NAMES], 0.0, result.tension_n),
-        displacement_m=disp,
-        motion_sign=result.motion_sign,
-        mu=result.mu,
-        tip_force_n=result.tip_force_n,
-        force_frame=result.force_frame,
-        gravity_m_s2=result.gravity_m_s2,
-        link_mass_kg=result.link_mass_kg if result.link_mass_kg.size else 0.0,
-        theta_init_rad=result.theta_rad,
-        tol=result.tol,
-        max_iter=100,
-        payload=result.payload,
-    )
+    lin = linearise(robot, result)
+    prob, free_vars = lin.problem, lin.free_vars
     n = robot.n_joints
-    var_state = np.zeros(prob.nvar, dtype=np.int64)
     stop = set(result.at_stop)
-    for j in range(n):
-        if prob.var_index[j] >= 0 and (j + 1) in stop:
-            var_state[prob.var_index[j]] = 1
-    disp_state = prob.disp_state0.copy()
-    for t in result.slack:
-        disp_state[TENDON_NAMES.index(t)] = 2
-    a, b, g, free_vars = _reduced(prob, result.theta_rad, result.tension_n, var_state, disp_state)
-    p, c = a.shape[0], b.shape[1]
+    p, c = lin.n_free, lin.n_constraints
     frames = link_frames(robot, result.theta_rad)
     tip = frames[-1, :3, 3] + robot.tip_offset_m * frames[-1, :3, 2]
     jt = np.zeros((6, p))
@@ -98,12 +71,9 @@ def tip_compliance(robot: Robot, result: StaticsResult) -> Compliance:
             w = frames[jj + 1, :3, robot.axis_index[jj]]
             jt[:3, col] += np.cross(w, tip - frames[jj + 1, :3, 3])
             jt[3:, col] += w
-    kkt = np.zeros((p + c, p + c))
-    kkt[:p, :p] = a
-    kkt[:p, p:] = b
-    kkt[p:, :p] = g
+    kkt = lin.kkt
     if p == 0:
-        s = np.zeros((0, 0))
+        s: NDArray[np.floating] = np.zeros((0, 0))
     else:
         try:
             s = np.linalg.solve(kkt, np.vstack([np.eye(p), np.zeros((c, p))]))[:p]

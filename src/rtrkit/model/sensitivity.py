@@ -10,7 +10,7 @@ slack tendons stay slack):
     [ G  0 ] [ dT/dp ] = − [   0   ]
 
 with ``A = ∂r/∂θ`` (the reduced stiffness over the free unknowns), ``B = ∂r/∂T`` and
-``G = ∂g/∂θ``: the same matrices the Newton solve uses (``statics._reduced``). The
+``G = ∂g/∂θ``: the same matrices the Newton solve uses (:func:`rtrkit.model.linearisation.linearise`). The
 right-hand sides are closed forms, per joint j (0-based; ``w_j = Σ_{i=1..j} |θ_i|`` the
 friction wrap, ``f_kj = ∂l_kj/∂θ_j``, ``T_kj = T_k exp(−s_k μ w_j)``):
 
@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 
 from rtrkit.model import statics
 from rtrkit.model.errors import CommandError
+from rtrkit.model.linearisation import linearise
 from rtrkit.model.robot import TENDON_NAMES, Robot
 from rtrkit.model.tendons import joint_tendon_length_derivatives
 
@@ -91,40 +92,10 @@ def theta_sensitivity(
                 f"{name}: tendon {name[7:]} is displacement-controlled here (its tension is "
                 "solved); an offset applies to force-controlled tendons"
             )
-    disp = {
-        TENDON_NAMES.index(t): float(result.displacement_m[TENDON_NAMES.index(t)])
-        for t in result.controlled
-    }
-    prob = statics._build(
-        robot,
-        result.locked,
-        result.theta_lock_rad,
-        tension_n=np.where([t in result.controlled for t in TENDON_NAMES], 0.0, result.tension_n),
-        displacement_m=disp,
-        motion_sign=result.motion_sign,
-        mu=result.mu,
-        tip_force_n=result.tip_force_n,
-        force_frame=result.force_frame,
-        gravity_m_s2=result.gravity_m_s2,
-        link_mass_kg=result.link_mass_kg if result.link_mass_kg.size else 0.0,
-        theta_init_rad=result.theta_rad,
-        tol=result.tol,
-        max_iter=100,
-        payload=result.payload,
-    )
+    lin = linearise(robot, result)
+    prob, free_vars = lin.problem, lin.free_vars
     n = robot.n_joints
-    var_state = np.zeros(prob.nvar, dtype=np.int64)
-    stop = set(result.at_stop)
-    for j in range(n):
-        if prob.var_index[j] >= 0 and (j + 1) in stop:
-            var_state[prob.var_index[j]] = 1
-    disp_state = prob.disp_state0.copy()
-    for t in result.slack:
-        disp_state[TENDON_NAMES.index(t)] = 2
-    a, b, g, free_vars = statics._reduced(
-        prob, result.theta_rad, result.tension_n, var_state, disp_state
-    )
-    p, c = a.shape[0], b.shape[1]
+    p, c = lin.n_free, lin.n_constraints
     out = np.zeros((n, len(names)))
     if p == 0:
         return out
@@ -137,12 +108,8 @@ def theta_sensitivity(
     e[rows, joint_col[rows]] = 1.0
     rhs = np.zeros((p + c, len(names)))
     rhs[:p] = e.T @ residual_parameter_derivatives(robot, result, names)
-    kkt = np.zeros((p + c, p + c))
-    kkt[:p, :p] = a
-    kkt[:p, p:] = b
-    kkt[p:, :p] = g
     try:
-        sol = np.linalg.solve(kkt, -rhs)
+        sol = np.linalg.solve(lin.kkt, -rhs)
     except np.linalg.LinAlgError:
         raise CommandError(
             "theta_sensitivity: the stiffness is singular at this equilibrium (buckling point)"
