@@ -27,12 +27,16 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rtrkit.export._mjcf_text import (
+    AXIS_VEC,
+    _f,
+    base_hole_sites,
+    link_hole_sites,
+    tendon_path_sites,
+)
 from rtrkit.model.errors import CommandError
 from rtrkit.model.loads import Payload
 from rtrkit.model.robot import TENDON_NAMES, Robot
-from rtrkit.model.tendons import HOLE_XY_UNIT
-
-AXIS_VEC = ("1 0 0", "0 1 0")
 
 
 def _lock_args(
@@ -49,10 +53,6 @@ def _lock_args(
             "has no exact MJCF form"
         )
     return lk, th
-
-
-def _f(x: float) -> str:
-    return f"{x:.12g}"
 
 
 def _quat(axis: int, theta: float) -> str:
@@ -106,9 +106,7 @@ def to_mjcf(
         "  <worldbody>",
         f'    <geom name="base" type="cylinder" size="{_f(1.5 * r)} {_f(r / 4)}" pos="0 0 {_f(-r / 4)}"/>',
     ]
-    for k, name in enumerate(TENDON_NAMES):
-        x, y = r * HOLE_XY_UNIT[k]
-        lines.append(f'    <site name="base_{name}" pos="{_f(x)} {_f(y)} 0"/>')
+    lines += base_hole_sites(r)
     indent = "    "
     for j in range(n):
         step = d3 if j == 0 else pitch
@@ -143,9 +141,7 @@ def to_mjcf(
         lines.append(
             f'{inner}<geom type="box" size="{_f(1.2 * r)} {_f(1.2 * r)} {_f(r / 10)}" pos="0 0 {_f(d1)}" mass="0"/>'
         )
-        for k, name in enumerate(TENDON_NAMES):
-            x, y = r * HOLE_XY_UNIT[k]
-            lines.append(f'{inner}<site name="link{j + 1}_{name}" pos="{_f(x)} {_f(y)} {_f(d1)}"/>')
+        lines += link_hole_sites(j + 1, r, d1, inner)
         if j == n - 1:
             lines.append(f'{inner}<site name="tip" pos="0 0 {_f(robot.tip_offset_m)}"/>')
         indent = inner
@@ -155,9 +151,7 @@ def to_mjcf(
     lines += ["  </worldbody>", "  <tendon>"]
     for name in TENDON_NAMES:
         lines.append(f'    <spatial name="{name}" width="{_f(r / 10)}">')
-        lines.append(f'      <site site="base_{name}"/>')
-        for j in range(n):
-            lines.append(f'      <site site="link{j + 1}_{name}"/>')
+        lines += tendon_path_sites(name, n)
         lines.append("    </spatial>")
     lines += ["  </tendon>", "  <actuator>"]
     for name in TENDON_NAMES:

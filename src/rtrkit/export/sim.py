@@ -56,12 +56,18 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rtrkit.export._mjcf_text import (
+    AXIS_VEC,
+    _f,
+    base_hole_sites,
+    link_hole_sites,
+    tendon_path_sites,
+)
 from rtrkit.model.errors import CommandError
 from rtrkit.model.robot import TENDON_NAMES, Robot
-from rtrkit.model.tendons import HOLE_XY_UNIT, tendon_lengths
+from rtrkit.model.tendons import tendon_lengths
 
 FloatArray = NDArray[np.float64]
-AXIS_VEC = ("1 0 0", "0 1 0")
 
 #: Solver reference of lock and cable constraints: (time constant s, damping ratio). The
 #: time constant is replaced by ``2 * timestep`` (MuJoCo's smallest stable value).
@@ -69,10 +75,6 @@ LOCK_SOLREF = (0.0, 1.0)
 #: Impedance of lock and cable constraints: MuJoCo's ceiling 0.9999 over the whole width.
 LOCK_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
 DEFAULT_TIMESTEP_S = 2e-4
-
-
-def _f(x: float) -> str:
-    return f"{x:.12g}"
 
 
 def mujoco_module() -> Any:
@@ -139,9 +141,7 @@ def replay_mjcf(
     ]
     if extra_worldbody:
         lines.append(extra_worldbody)
-    for k, name in enumerate(TENDON_NAMES):
-        x, y = r * HOLE_XY_UNIT[k]
-        lines.append(f'    <site name="base_{name}" pos="{_f(x)} {_f(y)} 0"/>')
+    lines += base_hole_sites(r)
     indent = "    "
     for j in range(n):
         step = d3 if j == 0 else pitch
@@ -161,9 +161,7 @@ def replay_mjcf(
             f'{inner}<geom name="disc{j + 1}" type="cylinder" size="{_f(1.2 * r)} {_f(r / 10)}" '
             f'pos="0 0 {_f(d1)}" mass="0" rgba="0.35 0.55 0.85 1"/>',
         ]
-        for k, name in enumerate(TENDON_NAMES):
-            x, y = r * HOLE_XY_UNIT[k]
-            lines.append(f'{inner}<site name="link{j + 1}_{name}" pos="{_f(x)} {_f(y)} {_f(d1)}"/>')
+        lines += link_hole_sites(j + 1, r, d1, inner)
         if j == n - 1:
             lines.append(f'{inner}<site name="tip" pos="0 0 {_f(robot.tip_offset_m)}"/>')
         indent = inner
@@ -176,9 +174,7 @@ def replay_mjcf(
             f'    <spatial name="{name}" width="{_f(r / 12)}" rgba="{rgba}" limited="true" '
             f'range="0 {_f(big)}" solreflimit="{sref}" solimplimit="{simp}">'
         )
-        lines.append(f'      <site site="base_{name}"/>')
-        for j in range(n):
-            lines.append(f'      <site site="link{j + 1}_{name}"/>')
+        lines += tendon_path_sites(name, n)
         lines.append("    </spatial>")
     lines += ["  </tendon>", "  <equality>"]
     for j in range(n):
