@@ -252,6 +252,22 @@ def _state_after(pack: Pack, op: int, done: dict[str, str]) -> dict[str, Any]:
     return {"source": "STATUS", **pack.status().to_dict()}
 
 
+def _confirm_by_status(journal: Journal, o: PackOp, state: dict[str, Any] | None) -> None:
+    """Journal operation ``o`` as done on the pack's STATUS record (its DONE event was not
+    seen: no pack or wall time), with the pack ``state`` when given."""
+    journal.confirm(
+        o.op,
+        o.verb,
+        command=o.command,
+        step=o.step,
+        label=o.label,
+        by="status",
+        pack_time_s=None,
+        wall_time_s=None,
+        state=state,
+    )
+
+
 def _start_displacements(inp: RunInput) -> Any:
     from rtrkit.model.tendons import displacements
 
@@ -279,17 +295,7 @@ def _reconcile(
     for k in range(1, st.op_done + 1):
         if k not in confirmed:
             o = ops[k - 1]
-            journal.confirm(
-                k,
-                o.verb,
-                command=o.command,
-                step=o.step,
-                label=o.label,
-                by="status",
-                pack_time_s=None,
-                wall_time_s=None,
-                state=st.to_dict() if k == st.op_done else None,
-            )
+            _confirm_by_status(journal, o, st.to_dict() if k == st.op_done else None)
             notes.append(
                 f"operation {k} ({o.label}) completed before the restart; the pack says so"
             )
@@ -434,17 +440,7 @@ def _safe_stop(
         "advice": advice,
     }
     if st is not None and done >= (current.op if current else 0) and current is not None:
-        journal.confirm(
-            current.op,
-            current.verb,
-            command=current.command,
-            step=current.step,
-            label=current.label,
-            by="status",
-            pack_time_s=None,
-            wall_time_s=None,
-            state=st.to_dict(),
-        )
+        _confirm_by_status(journal, current, st.to_dict())
     journal.end_session("safe-stop", {**fault, "pack": st.to_dict() if st else None}, counters())
     return _result(False, st, ops, done, fault, journal, pack_time, t_wall0, pack, notes, overhead)
 
