@@ -336,27 +336,10 @@ class _Model:
             tension = np.where(e.tension_n > 0, e.tension_n + offsets, e.tension_n)
             start = self._warm.get(e.id)
             try:
-                res = statics.solve(
-                    rb,
-                    e.locked,
-                    e.theta_lock_rad,
-                    tension_n=np.maximum(tension, 0.0),
-                    payload=e.payload,
-                    mu=mu,
-                    theta_init_rad=start,
-                    tol=STATICS_TOL_NM,
-                )
+                res = self._solve_one(rb, e, tension, mu, start)
             except ConvergenceError:
                 try:  # a warm start on the wrong side of a stop: retry from the lock angles
-                    res = statics.solve(
-                        rb,
-                        e.locked,
-                        e.theta_lock_rad,
-                        tension_n=np.maximum(tension, 0.0),
-                        payload=e.payload,
-                        mu=mu,
-                        tol=STATICS_TOL_NM,
-                    )
+                    res = self._solve_one(rb, e, tension, mu, None)
                 except RtrError as exc:
                     raise CalibrationError(
                         f"statics of experiment {e.id} at "
@@ -367,6 +350,26 @@ class _Model:
             out.append(res)
         self._cache = (key, out, rb)
         return out, rb
+
+    @staticmethod
+    def _solve_one(
+        rb: Robot,
+        e: Experiment,
+        tension: FloatArray,
+        mu: float,
+        theta_init_rad: FloatArray | None,
+    ) -> statics.StaticsResult:
+        """Experiment ``e``'s equilibrium at tensions ``tension`` (N, offsets added)."""
+        return statics.solve(
+            rb,
+            e.locked,
+            e.theta_lock_rad,
+            tension_n=np.maximum(tension, 0.0),
+            payload=e.payload,
+            mu=mu,
+            theta_init_rad=theta_init_rad,
+            tol=STATICS_TOL_NM,
+        )
 
     def sensitivity(self, x: FloatArray) -> list[FloatArray]:
         results, rb = self.solve(x)
