@@ -276,24 +276,33 @@ def _spec_error(exc: ValidationError, source: str, root: yaml.Node | None) -> Me
     )
 
 
+def _parse_yaml(
+    text: str, source: str, *, whole_message: bool = False
+) -> tuple[yaml.Node | None, Any]:
+    """``text``'s node tree (for line numbers) and its data; a ``MeasurementFileError``
+    naming the line where the YAML is malformed. The message is the parser's ``problem``,
+    or else the error's first line (``whole_message``: all of it)."""
+    try:
+        return yaml.compose(text), yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        problem = getattr(exc, "problem", None) or (
+            str(exc) if whole_message else str(exc).splitlines()[0]
+        )
+        raise MeasurementFileError(
+            f"malformed YAML: {problem}",
+            source=source,
+            row=None if mark is None else mark.line + 1,
+        ) from None
+
+
 def _read_spec(path: Path) -> tuple[MeasurementSpec, yaml.Node | None]:
     src = str(path)
     if not path.is_file():
         raise MeasurementFileError(
             f"not found; a measurement folder needs {EXPERIMENTS_FILE}", source=src
         )
-    text = path.read_text(encoding="utf-8")
-    try:
-        root = yaml.compose(text)
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise MeasurementFileError(
-            f"malformed YAML: {problem}",
-            source=src,
-            row=None if mark is None else mark.line + 1,
-        ) from None
+    root, data = _parse_yaml(path.read_text(encoding="utf-8"), src)
     if not isinstance(data, dict):
         raise MeasurementFileError(
             f"expected a mapping with robot, markers, experiments; got {type(data).__name__}",

@@ -43,6 +43,7 @@ from rtrkit.analysis.calibration.measurements import (
     EXPERIMENTS_FILE,
     ConditionSpec,
     PayloadSpec,
+    _parse_yaml,
     _spec_error,
 )
 from rtrkit.model import statics
@@ -130,17 +131,7 @@ def load_conditions(
     src = str(p)
     if not p.is_file():
         raise MeasurementFileError("not found (--experiments: 'paper' or a YAML file)", source=src)
-    text = p.read_text(encoding="utf-8")
-    try:
-        root = yaml.compose(text)
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        raise MeasurementFileError(
-            f"malformed YAML: {getattr(exc, 'problem', None) or exc}",
-            source=src,
-            row=None if mark is None else mark.line + 1,
-        ) from None
+    root, data = _parse_yaml(p.read_text(encoding="utf-8"), src, whole_message=True)
     if not isinstance(data, dict):
         raise MeasurementFileError("expected a mapping with 'experiments'", source=src, row=1)
     try:
