@@ -120,8 +120,72 @@ def _tip_residual(robot: Robot, goal: TipGoal, theta: FloatArray) -> FloatArray:
     return res
 
 
+def solve_tip_blocks(
+    robot: Robot,
+    goal: TipGoal,
+    base: FloatArray,
+    sel: FloatArray,
+    p0: FloatArray,
+    iterations: int = 40,
+) -> FloatArray:
+    """Postures (B, n) meeting a tip goal with blocks of joints at common angles.
+
+    ``base`` (B, n) or (1, n): the posture of the joints in no block; ``sel`` (B, n, m):
+    selection matrices (column i: the joints set to unknown ``p_i``); ``p0`` (B, m): start
+    values (unused columns are ignored). Damped Gauss–Newton (Levenberg–Marquardt) with
+    numeric Jacobians, batched; each iterate is projected onto the joint limits (the
+    caller checks the limits and the tolerances of the result)."""
+    m_max = sel.shape[2]
+    p = np.array(p0, dtype=float)
+    active: NDArray[np.bool_] = np.asarray(sel.any(axis=1))  # (B, m)
+    keep_mask = ~sel.any(axis=2)  # joints not in any block keep the base angle
+    lim = robot.limit_rad
+
+    def theta_of(pp: FloatArray) -> FloatArray:
+        return np.where(keep_mask, base, np.einsum("bnm,bm->bn", sel, pp))
+
+    lam = np.full(p.shape[0], 1e-3)
+    eps = 1e-6
+    r = _tip_residual(robot, goal, theta_of(p))
+    cost = (r * r).sum(axis=1)
+    cnt = sel.sum(axis=1)
+    eye = np.eye(m_max)[None]
+    for _ in range(iterations):
+        jac = np.zeros((*r.shape, m_max))
+        for i in range(m_max):
+            dp = np.zeros(m_max)
+            dp[i] = eps
+            jac[..., i] = (_tip_residual(robot, goal, theta_of(p + dp)) - r) / eps
+        jac *= active[:, None, :]
+        jtj = np.einsum("bei,bej->bij", jac, jac)
+        jtr = np.einsum("bei,be->bi", jac, r)
+        a = (
+            jtj
+            + lam[:, None, None] * (eye * (np.einsum("bii->bi", jtj)[:, :, None] + 1e-9))
+            + (~active)[:, :, None] * eye
+            + 1e-9 * eye
+        )
+        dp_all = -np.linalg.solve(a, jtr[..., None])[..., 0] * active
+        th = np.clip(theta_of(p + dp_all), -lim, lim)  # projection for the iteration only
+        # recover block parameters from the clipped posture (mean over each block column)
+        pn = np.where(active, np.einsum("bnm,bn->bm", sel, th) / np.where(cnt > 0, cnt, 1), 0.0)
+        rn = _tip_residual(robot, goal, theta_of(pn))
+        cn = (rn * rn).sum(axis=1)
+        better = cn < cost
+        p = np.where(better[:, None], pn, p)
+        r = np.where(better[:, None], rn, r)
+        cost = np.where(better, cn, cost)
+        lam = np.where(better, lam * 0.3, lam * 10.0)
+    return np.asarray(theta_of(p))
+
+
 def goal_configurations(
-    scenario: Scenario, *, max_blocks: int | None = None, iterations: int = 40
+    scenario: Scenario,
+    *,
+    max_blocks: int | None = None,
+    iterations: int = 40,
+    count: int | None = None,
+    random_starts: int = 0,
 ) -> list[FloatArray]:
     """Collision-free configurations meeting a tip goal, ranked by how few joints change.
 
@@ -157,59 +221,23 @@ def goal_configurations(
         return []
     m_max = max(c.shape[1] for c in cols)
     starts = [0.0, math.radians(20.0), math.radians(-20.0)]
+    rng = np.random.default_rng(scenario.planner.seed)
+    lim_min = float(np.min(robot.limit_rad))
     sel_all = []
     p0 = []
     for c in cols:
         pad = np.zeros((n, m_max))
         pad[:, : c.shape[1]] = c
+        used = np.arange(m_max) < c.shape[1]
         for s in starts:
             sel_all.append(pad)
-            # start from the blocks' current mean angle plus an offset
-            p0.append(np.full(m_max, s) * (np.arange(m_max) < c.shape[1]))
+            p0.append(np.full(m_max, s) * used)
+        for _ in range(random_starts):  # goal-set sampling: random starts, other branches
+            sel_all.append(pad)
+            p0.append(rng.uniform(-0.8 * lim_min, 0.8 * lim_min, m_max) * used)
     sel_arr = np.stack(sel_all)  # (B, n, m)
-    p = np.stack(p0)  # (B, m)
-    active: NDArray[np.bool_] = np.asarray(sel_arr.any(axis=1))  # (B, m)
-    keep_mask = ~sel_arr.any(axis=2)  # joints not in any block keep the start angle
+    theta = solve_tip_blocks(robot, goal, base[None, :], sel_arr, np.stack(p0), iterations)
     lim = robot.limit_rad
-
-    def theta_of(pp: FloatArray) -> FloatArray:
-        return np.where(keep_mask, base, np.einsum("bnm,bm->bn", sel_arr, pp))
-
-    lam = np.full(p.shape[0], 1e-3)
-    eps = 1e-6
-    r = _tip_residual(robot, goal, theta_of(p))
-    cost = (r * r).sum(axis=1)
-    for _ in range(iterations):
-        jac = np.zeros((*r.shape, m_max))
-        for i in range(m_max):
-            dp = np.zeros(m_max)
-            dp[i] = eps
-            jac[..., i] = (_tip_residual(robot, goal, theta_of(p + dp)) - r) / eps
-        jac *= np.asarray(active)[:, None, :]
-        jtj = np.einsum("bei,bej->bij", jac, jac)
-        jtr = np.einsum("bei,be->bi", jac, r)
-        eye = np.eye(m_max)[None]
-        a = (
-            jtj
-            + lam[:, None, None] * (eye * (np.einsum("bii->bi", jtj)[:, :, None] + 1e-9))
-            + (~active)[:, :, None] * eye
-            + 1e-9 * eye
-        )
-        dp_all = -np.linalg.solve(a, jtr[..., None])[..., 0] * active
-        pn = p + dp_all
-        th = theta_of(pn)
-        th = np.clip(th, -lim, lim)  # projection for the iteration only; final check below
-        # recover block parameters from the clipped posture (mean over each block column)
-        cnt = sel_arr.sum(axis=1)
-        pn = np.where(active, np.einsum("bnm,bn->bm", sel_arr, th) / np.where(cnt > 0, cnt, 1), 0.0)
-        rn = _tip_residual(robot, goal, theta_of(pn))
-        cn = (rn * rn).sum(axis=1)
-        better = cn < cost
-        p = np.where(better[:, None], pn, p)
-        r = np.where(better[:, None], rn, r)
-        cost = np.where(better, cn, cost)
-        lam = np.where(better, lam * 0.3, lam * 10.0)
-    theta = theta_of(p)
     pos, rot = tip_pose_batch(robot, theta)
     pe, de = goal.errors(pos, rot[..., :, 2])
     ok = (pe <= 0.5 * goal.position_tolerance_m) & (de <= 0.5 * goal.heading_tolerance_rad)
@@ -224,14 +252,25 @@ def goal_configurations(
     changed = np.abs(cand - base) > 1e-9
     score = changed.sum(axis=1) * 1000.0 + np.abs(cand - base).sum(axis=1)
     order = np.argsort(score)
+    want = scenario.planner.goal_candidates if count is None else count
+    n_ranked = min(want, scenario.planner.goal_candidates)
     out: list[FloatArray] = []
     for i in order:
         c = cand[i]
         if any(np.max(np.abs(c - o)) < math.radians(1.0) for o in out):
             continue
         out.append(c)
-        if len(out) >= scenario.planner.goal_candidates:
+        if len(out) >= n_ranked:
             break
+    if len(out) < want:
+        # The rest by farthest-point sampling (max-norm in joint space): a diverse set.
+        dist = np.min(np.stack([np.max(np.abs(cand - o), axis=1) for o in out]), axis=0)
+        while len(out) < want:
+            i = int(np.argmax(dist))
+            if dist[i] < math.radians(1.0):
+                break
+            out.append(cand[i])
+            dist = np.minimum(dist, np.max(np.abs(cand - cand[i]), axis=1))
     return out
 
 
@@ -277,7 +316,7 @@ class MoveGenerator:
     their postures and their execution time; caches per tension vector, per set list and
     per carriage position."""
 
-    def __init__(self, scenario: Scenario, goals: list[FloatArray]):
+    def __init__(self, scenario: Scenario, goals: list[FloatArray], *, shots: bool = False):
         self.robot = rb = scenario.robot
         self.model = scenario.model
         spec = scenario.planner
@@ -292,7 +331,12 @@ class MoveGenerator:
             raise PlanningError(
                 f"planner.groups {spec.groups} leaves no joint of {rb.name} to unlock"
             )
-        self.extra_confs = [scenario.start.theta_rad, *goals]
+        # The lattice carries the start's and the first goal_candidates goals' angles; with
+        # ``shots`` and a tip goal, every node also gets goal shots (continuous commanded
+        # angles solved onto the tip goal, :meth:`goal_shots`).
+        self.extra_confs = [scenario.start.theta_rad, *goals[: spec.goal_candidates]]
+        self.goal = scenario.goal
+        self.shots = shots and isinstance(scenario.goal, TipGoal)
         self.values = angle_values(rb, math.radians(spec.angle_step_deg), [])
         self.start_free = tuple(int(j) for j in np.flatnonzero(scenario.start.free))
         self._snap_cache: dict[bytes, dict[int, float] | None] = {}
@@ -331,6 +375,16 @@ class MoveGenerator:
             sets = self.sets
         new_unlock = [tuple(j for j in s if j not in free0) for s in sets]
         masks, assigns, set_idx, angs, lengths_a, set_masks = self.template(sets)
+        if self.shots:
+            shot = self.goal_shots(theta, sets)
+            if shot is not None:
+                masks = np.concatenate([masks, shot[0]])
+                assigns = np.concatenate([assigns, shot[1]])
+                set_idx = np.concatenate([set_idx, shot[2]])
+                angs = [*angs, *shot[3]]
+                lengths_a = np.concatenate(
+                    [lengths_a, joint_tendon_lengths(shot[1], rb.axis_index, rb.d1, rb.d3, rb.r)]
+                )
         snap_vec = np.array([snaps.get(int(g), 0.0) for g in rb.axis_index])
         snapped_sets = np.where(set_masks, snap_vec[None, :], theta[None, :])
         q = np.where(masks, assigns, theta[None, :])
@@ -366,6 +420,73 @@ class MoveGenerator:
             snap_ok,
             rail_end,
         )
+
+    def goal_shots(
+        self, theta: FloatArray, sets: list[tuple[int, ...]], iterations: int = 20
+    ) -> tuple[NDArray[np.bool_], FloatArray, NDArray[np.int64], list[dict[int, float]]] | None:
+        """Continuous goal connections from the posture ``theta`` (n,): for every unlock
+        set, the commanded group angles (any value, not the lattice's) that put the tip
+        inside half the goal's tolerances, solved by batched Levenberg–Marquardt from five
+        starts per set (the current mean angle, 0, ±half the limit, and crossed signs
+        with two groups); commanded angles stay ``STOP_INSET`` inside the stops. Returns
+        (masks (K, n), assigns (K, n), set index (K,), angle dicts) or None."""
+        rb = self.robot
+        goal = self.goal
+        assert isinstance(goal, TipGoal)
+        n = rb.n_joints
+        sel_l, p0_l, si_l, groups_l = [], [], [], []
+        for si, s in enumerate(sets):
+            groups = sorted({int(rb.axis_index[j]) for j in s})
+            sel = np.zeros((n, 2))
+            for c, g in enumerate(groups):
+                js = [j for j in s if rb.axis_index[j] == g]
+                sel[js, c] = 1.0
+            lim = float(np.min(rb.limit_rad[list(s)])) - STOP_INSET_RAD
+            mean = [float(np.mean(theta[sel[:, c] > 0])) for c in range(len(groups))]
+            guesses = [mean, [0.0] * len(groups), [0.5 * lim] * len(groups)]
+            guesses.append([-0.5 * lim] * len(groups))
+            if len(groups) == 2:
+                guesses += [[0.5 * lim, -0.5 * lim], [-0.5 * lim, 0.5 * lim]]
+            for gs in guesses:
+                p = np.zeros(2)
+                p[: len(groups)] = gs
+                sel_l.append(sel)
+                p0_l.append(p)
+                si_l.append(si)
+                groups_l.append((groups, lim))
+        sel_arr = np.stack(sel_l)
+        q = solve_tip_blocks(rb, goal, theta[None, :], sel_arr, np.stack(p0_l), iterations)
+        # Commanded values: the block means, kept inside the stops.
+        cnt = np.maximum(sel_arr.sum(axis=1), 1.0)
+        pv = np.einsum("bnm,bn->bm", sel_arr, q) / cnt
+        lims = np.array([lim for _, lim in groups_l])
+        pv = np.clip(pv, -lims[:, None], lims[:, None])
+        q = np.where(sel_arr.any(axis=2), np.einsum("bnm,bm->bn", sel_arr, pv), theta[None, :])
+        pos, rot = tip_pose_batch(rb, q)
+        pe, de = goal.errors(pos, rot[..., :, 2])
+        ok = (pe <= 0.5 * goal.position_tolerance_m) & (de <= 0.5 * goal.heading_tolerance_rad)
+        if not ok.any():
+            return None
+        masks, assigns, set_idx, angs = [], [], [], []
+        seen: set[tuple[int, ...]] = set()
+        for b in np.flatnonzero(ok):
+            groups, _ = groups_l[b]
+            key = (si_l[b], *np.round(pv[b, : len(groups)] / 1e-6).astype(int).tolist())
+            if key in seen:
+                continue
+            seen.add(key)
+            a = np.zeros(n)
+            ad = {}
+            for c, g in enumerate(groups):
+                a[rb.axis_index == g] = pv[b, c]
+                ad[g] = float(pv[b, c])
+            m = np.zeros(n, dtype=bool)
+            m[list(sets[si_l[b]])] = True
+            masks.append(m)
+            assigns.append(a)
+            set_idx.append(si_l[b])
+            angs.append(ad)
+        return np.array(masks), np.array(assigns), np.array(set_idx, dtype=np.int64), angs
 
     def template(self, sets: list[tuple[int, ...]]) -> tuple[Any, ...]:
         """Every (set, commanded angles) action: the lattice values of each group present,

@@ -76,6 +76,7 @@ __all__ = [
     "Plan",
     "PlanStep",
     "angle_values",
+    "certification_margin_m",
     "certify_step",
     "goal_configurations",
     "plan",
@@ -111,8 +112,52 @@ def _infeasible(
 def _settings(scenario: Scenario) -> dict[str, Any]:
     return {
         **scenario.planner.model_dump(mode="json"),
-        "algorithm": "A* over ideal time-phased steps; cost = pack execution time, tie-break step count",
+        "algorithm": "A* over ideal time-phased steps; cost = pack execution time, tie-break step count"
+        + (
+            "; continuous goal shots from every state, sampled goal set"
+            if scenario.planner.method == "refine"
+            else ""
+        ),
     }
+
+
+LATTICE_SHARE = 0.5
+"""method 'refine': the share of ``time_limit_s`` given to the lattice search (stage 1)."""
+
+
+def _goal_set(sc: Scenario, first: Sequence[FloatArray] = ()) -> list[FloatArray]:
+    """The sampled goal set of stage 2: ``goal_samples`` diverse goal configurations (the
+    lattice's ranked ones first, the rest farthest-point from random LM starts)."""
+    more = goal_configurations(
+        sc, count=max(sc.planner.goal_samples, sc.planner.goal_candidates), random_starts=4
+    )
+    out = list(first)
+    for g in more:
+        if not any(np.max(np.abs(g - o)) < math.radians(1.0) for o in out):
+            out.append(g)
+    return out
+
+
+def certification_margin_m(scenario: Scenario) -> float:
+    """The clearance (m) below which the planner refuses a start or goal posture:
+    ``sample_spacing / 2``, the resolution at which the branch-and-bound certificate
+    (:func:`rtrkit.planning.collision.certify_boxes`) stops subdividing a cell and gives up."""
+    return 0.5 * float(scenario.planner.sample_spacing)
+
+
+def _below_margin(what: str, model: CollisionModel, theta: FloatArray, margin: float) -> str:
+    c = model.contact(theta)
+    clearance = float(model.min_clearance(theta))
+    where = ""
+    if c is not None:
+        link = "base link" if c.link == 0 else f"link {c.link}"
+        where = f" ({link} near obstacle {c.obstacle_name!r})"
+    return (
+        f"the {what} is clear of the obstacles by only {clearance * 1e3:.4g} mm{where}, below "
+        f"the certification margin of {margin * 1e3:.4g} mm (planner.sample_spacing / 2 = "
+        f"{margin * 2e3:.4g} mm / 2): no motion from or to it can be certified at that "
+        "resolution; move it clear or lower planner.sample_spacing"
+    )
 
 
 def _describe_contact(model: CollisionModel, theta: FloatArray) -> str:
@@ -130,21 +175,31 @@ def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
     sc = load_scenario(scenario)
     rb = sc.robot
     model = sc.model
-    spacing = sc.planner.sample_spacing
     k = rb.k_free_per_joint
     if not np.allclose(k, k[0]):
         return _infeasible(sc, "the ideal step model needs equal k_free on every joint", t0)
-    if float(model.min_clearance(sc.start.theta_rad)) <= 0.0:
+    margin = certification_margin_m(sc)
+    c_start = float(model.min_clearance(sc.start.theta_rad))
+    if c_start <= 0.0:
         return _infeasible(
             sc, "the start posture collides: " + _describe_contact(model, sc.start.theta_rad), t0
         )
+    if c_start <= margin:
+        return _infeasible(
+            sc, _below_margin("start posture", model, sc.start.theta_rad, margin), t0
+        )
     goals: list[FloatArray] = []
     if isinstance(sc.goal, ConfigGoal):
-        if float(model.min_clearance(sc.goal.theta_rad)) <= 0.5 * spacing:
+        c_goal = float(model.min_clearance(sc.goal.theta_rad))
+        if c_goal <= 0.0:
             return _infeasible(
                 sc,
                 "the goal configuration collides: " + _describe_contact(model, sc.goal.theta_rad),
                 t0,
+            )
+        if c_goal <= margin:
+            return _infeasible(
+                sc, _below_margin("goal configuration", model, sc.goal.theta_rad, margin), t0
             )
         goals = [sc.goal.theta_rad]
     else:
@@ -159,6 +214,8 @@ def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
                 t0,
             )
         goals = goal_configurations(sc)
+        if not goals and sc.planner.method == "refine":
+            goals = _goal_set(sc)
         if not goals:
             return _infeasible(
                 sc,
@@ -186,7 +243,27 @@ def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
             tuple(goals),
             notes=("the start already meets the goal",),
         )
+    refine = sc.planner.method == "refine" and not isinstance(sc.goal, ConfigGoal)
+    stages: list[dict[str, Any]] = []
+    if refine:
+        # Stage 1: today's lattice search on a share of the budget (it finds the built-in
+        # scenarios' plans in about a second); stage 2 only when it fails.
+        search.time_limit_s = min(sc.planner.time_limit_s, LATTICE_SHARE * sc.planner.time_limit_s)
     path, expansions, reason = search.run()
+    stages.append(
+        {"stage": "lattice", "found": path is not None, "expansions": expansions, "reason": reason}
+    )
+    if path is None and refine and "collides" not in reason:
+        # Stage 2: the sampled goal set and continuous goal shots from every state.
+        goals = _goal_set(sc, goals)
+        search = _Search(sc, goals, shots=True)
+        search.time_limit_s = sc.planner.time_limit_s - (time.perf_counter() - t0)
+        search.max_expansions = max(1, sc.planner.max_expansions - expansions)
+        path, exp2, reason = search.run()
+        expansions += exp2
+        stages.append(
+            {"stage": "goal shots", "found": path is not None, "expansions": exp2, "reason": reason}
+        )
     if path is None:
         return _infeasible(sc, reason, t0, expansions, goals)
     # Anytime refinement (ARA*-style): lower weights, pruned by the incumbent's cost, while
@@ -220,6 +297,7 @@ def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
     steps, program = replay(sc, [(n.unlock, n.moving, n.angles) for n in path[1:]])
     settings = _settings(sc)
     settings["passes"] = passes
+    settings["stages"] = stages
     settings["suboptimality_bound"] = bound
     settings["optimal_on_lattice"] = bound == 1.0
     result = Plan(

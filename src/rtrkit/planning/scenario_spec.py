@@ -219,7 +219,22 @@ class PlannerSpec(_Spec):
         "plan's cost) for at most this long",
     )
     goal_candidates: int = Field(
-        default=8, ge=1, le=100, description="tip goals: final configurations tried"
+        default=8,
+        ge=1,
+        le=100,
+        description="tip goals: final configurations whose angles join the lattice",
+    )
+    method: Literal["lattice", "refine"] = Field(
+        default="refine",
+        description="lattice: A* on the angle lattice only (the planner before issue 14); "
+        "refine: the lattice plus continuous goal shots from every state and a sampled goal set",
+    )
+    goal_samples: int = Field(
+        default=300,
+        ge=1,
+        le=5000,
+        description="method refine, tip goals: goal configurations sampled over the goal set "
+        "(the first goal_candidates ranked by fewest joints changed, the rest farthest-point)",
     )
     seed: int = 0
 

@@ -59,15 +59,19 @@ class _Node:
 class _Search:
     """Weighted A* over the states reached by ideal steps (see the module docstring)."""
 
-    def __init__(self, scenario: Scenario, goals: list[FloatArray]):
+    def __init__(self, scenario: Scenario, goals: list[FloatArray], *, shots: bool = False):
         self.sc = scenario
         self.robot = rb = scenario.robot
         self.model = scenario.model
         self.spec = scenario.planner
         self.goals = goals
-        self.moves = MoveGenerator(scenario, goals)
+        self.moves = MoveGenerator(scenario, goals, shots=shots)
         self.op_t = self.moves.op_t
         self.goal_arr = np.stack(goals) if goals else np.zeros((0, rb.n_joints))
+        # The heuristic is taken over the first goal_candidates goals (the ranked ones; a
+        # sampled goal set of hundreds would make it cost C x G x n per expansion);
+        # is_goal accepts every goal and, for tip goals, any posture meeting the goal.
+        self.h_goals = self.goal_arr[: self.spec.goal_candidates]
         self.tol = (
             scenario.goal.tolerance_rad
             if isinstance(scenario.goal, ConfigGoal)
@@ -81,6 +85,7 @@ class _Search:
         self.weight = float(self.spec.weight)
         self.upper_bound = math.inf  # prune successors with g + h >= this (refinement passes)
         self.time_limit_s = float(self.spec.time_limit_s)
+        self.max_expansions = int(self.spec.max_expansions)
         rng = np.random.default_rng(12345)
         self._hash = rng.integers(1, 2**62, size=rb.n_joints, dtype=np.int64) | 1
 
@@ -97,9 +102,9 @@ class _Search:
         from its position over the span of those joints' pulleys (a move of the summed
         distance is never slower than the pieces: the trapezoid time is subadditive)."""
         c_n = theta.shape[0]
-        if self.goal_arr.shape[0] == 0:
+        if self.h_goals.shape[0] == 0:
             return np.zeros(c_n)
-        mism = np.abs(theta[:, None, :] - self.goal_arr[None, :, :]) > self.tol  # (C, G, n)
+        mism = np.abs(theta[:, None, :] - self.h_goals[None, :, :]) > self.tol  # (C, G, n)
         ops = 2.0 * self.op_t * mism.sum(axis=2)
         lo = np.where(mism, self.pulley_lo[None, None, :], np.inf).min(axis=2)
         hi = np.where(mism, self.pulley_hi[None, None, :], -np.inf).max(axis=2)
@@ -155,7 +160,7 @@ class _Search:
         rejected_motion = 0
         delta = self.op_t
         while heap:
-            if expansions >= self.spec.max_expansions:
+            if expansions >= self.max_expansions:
                 return (
                     None,
                     expansions,

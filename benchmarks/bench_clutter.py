@@ -1,0 +1,155 @@
+"""Planning in clutter: generated scenes with a known witness, today's planner vs the new one.
+
+Scenes: :func:`rtrkit.planning.clutter.generate_scenes` (seeds 0.., alternating planar-7
+and spatial-7; a random 2-4-step witness plan with continuous commanded angles, obstacles
+across the one-step alternatives, near the witness's swept volume and across what a quick
+lattice search finds instead; the witness re-certified on the finished scene).
+
+In the same run, per scene: ``method: lattice`` (the planner before issue 14) and
+``method: refine`` (lattice first, then the sampled goal set with continuous goal shots),
+``time_limit_s: 10``; a scene counts as solved when a plan comes back within 10 s of wall
+time. Reported: success rate, median / max planning time, median / max cost (pack
+execution time) relative to the witness's. Then the six built-in scenarios under both
+methods: pack time and planning time (best of 2).
+
+Targets (issue 14): >= 95 % solved within 10 s, median cost <= 1.1 x witness, built-ins
+the same or lower pack time and planned no slower. ``CLUTTER_SCENES`` (environment)
+overrides the scene count (default 50).
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+import time
+from typing import Any
+
+import numpy as np
+
+METHODS = ("lattice", "refine")
+LIMIT_S = 10.0
+
+
+def _plan(data: dict[str, Any], method: str) -> tuple[bool, float, float | None]:
+    from rtrkit.planning.planner import plan
+    from rtrkit.planning.scenario import Scenario
+
+    d = copy.deepcopy(data)
+    d.setdefault("planner", {})["method"] = method
+    d["planner"]["time_limit_s"] = LIMIT_S
+    sc = Scenario.from_dict(d)
+    t0 = time.perf_counter()
+    p = plan(sc, statics=False)
+    dt = time.perf_counter() - t0
+    ok = p.feasible and dt <= LIMIT_S
+    return ok, dt, (p.total_time_s if p.feasible else None)
+
+
+def main() -> dict[str, Any]:
+    import yaml
+
+    from rtrkit.model.kinematics import tip_pose_batch
+    from rtrkit.planning.clutter import generate_scenes
+    from rtrkit.planning.scenario import SCENARIOS, Scenario
+
+    tip_pose_batch(Scenario.load("narrow-gap").robot, np.zeros((2, 7)))  # JIT warm-up
+    count = int(os.environ.get("CLUTTER_SCENES", "50"))
+    t0 = time.perf_counter()
+    scenes = generate_scenes(count)
+    t_gen = time.perf_counter() - t0
+    rows = []
+    print(f"{count} scenes generated in {t_gen:.1f} s")
+    print(
+        f"{'scene':<24} {'steps':>5} {'obst':>4} {'witness s':>9} "
+        + " ".join(f"{m + ' s':>10} {m + ' cost':>12}" for m in METHODS)
+    )
+    for s in scenes:
+        row: dict[str, Any] = {
+            "scene": s.scenario["name"],
+            "planar": s.planar,
+            "witness_steps": len(s.witness),
+            "obstacles": len(s.scenario["obstacles"]),
+            "witness_time_s": s.witness_time_s,
+            "witness_clearance_m": s.witness_clearance_m,
+        }
+        for m in METHODS:
+            ok, dt, cost = _plan(s.scenario, m)
+            row[m] = {
+                "solved": ok,
+                "planning_s": dt,
+                "cost_s": cost,
+                "cost_ratio": cost / s.witness_time_s if cost is not None else None,
+            }
+        rows.append(row)
+        print(
+            f"{row['scene']:<24} {row['witness_steps']:>5} {row['obstacles']:>4} "
+            f"{s.witness_time_s:>9.2f} "
+            + " ".join(
+                f"{row[m]['planning_s']:>10.2f} "
+                + (
+                    f"{row[m]['cost_ratio']:>12.3f}"
+                    if row[m]["cost_ratio"] is not None
+                    else f"{'no plan':>12}"
+                )
+                for m in METHODS
+            ),
+            flush=True,
+        )
+    summary = [f"{count} generated scenes (generation {t_gen:.0f} s), limit {LIMIT_S:g} s each"]
+    stats: dict[str, Any] = {}
+    for m in METHODS:
+        solved = [r for r in rows if r[m]["solved"]]
+        times = np.array([r[m]["planning_s"] for r in rows])
+        ratios = np.array([r[m]["cost_ratio"] for r in solved]) if solved else np.array([np.nan])
+        stats[m] = {
+            "solved": len(solved),
+            "success_rate": len(solved) / len(rows),
+            "median_planning_s": float(np.median(times)),
+            "max_planning_s": float(np.max(times)),
+            "median_cost_ratio": float(np.median(ratios)),
+            "max_cost_ratio": float(np.max(ratios)),
+        }
+        st = stats[m]
+        summary.append(
+            f"{m:<8} solved {st['solved']}/{len(rows)} ({100 * st['success_rate']:.0f} %), "
+            f"planning median {st['median_planning_s']:.2f} s (max {st['max_planning_s']:.2f}), "
+            f"cost/witness median {st['median_cost_ratio']:.3f} (max {st['max_cost_ratio']:.3f})"
+        )
+    builtin = []
+    print(f"\n{'scenario':<22} " + " ".join(f"{m + ' s':>10} {m + ' pack s':>14}" for m in METHODS))
+    for name in SCENARIOS:
+        data = yaml.safe_load(SCENARIOS[name])
+        b: dict[str, Any] = {"scenario": name}
+        for m in METHODS:
+            best = np.inf
+            cost = None
+            for _ in range(2):
+                d = copy.deepcopy(data)
+                d.setdefault("planner", {})["method"] = m
+                from rtrkit.planning.planner import plan
+
+                tt = time.perf_counter()
+                p = plan(Scenario.from_dict(d), statics=False)
+                best = min(best, time.perf_counter() - tt)
+                cost = p.total_time_s if p.feasible else None
+            b[m] = {"planning_s": float(best), "pack_s": cost}
+        builtin.append(b)
+        print(
+            f"{name:<22} "
+            + " ".join(
+                f"{b[m]['planning_s']:>10.2f} {b[m]['pack_s'] or float('nan'):>14.3f}"
+                for m in METHODS
+            )
+        )
+    same = all(
+        b["refine"]["pack_s"] is not None
+        and b["lattice"]["pack_s"] is not None
+        and b["refine"]["pack_s"] <= b["lattice"]["pack_s"] + 1e-9
+        for b in builtin
+    )
+    summary.append(f"built-in scenarios: refine pack time <= lattice on all six: {same}")
+    return {"rows": rows, "stats": stats, "builtin": builtin, "summary": summary}
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,148 @@
+"""Planning in clutter (issue 14): early refusal below the certification margin, goal shots
+(continuous commanded angles) into a goal window narrower than the lattice step, and
+generated scenes with a known witness, every plan and witness re-checked independently
+(tests/plan_check.py)."""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+import pytest
+
+from plan_check import check_plan
+from rtrkit.model.kinematics import tip_pose_batch
+from rtrkit.planning.clutter import generate_scenes
+from rtrkit.planning.collision import backbone_points
+from rtrkit.planning.moves import MoveGenerator
+from rtrkit.planning.planner import certification_margin_m, plan, replay
+from rtrkit.planning.results import Plan
+from rtrkit.planning.scenario import Scenario
+
+
+def _planar(obstacles, goal, **planner):
+    return Scenario.from_dict(
+        {
+            "name": "t",
+            "robot": "planar-7",
+            "link_radius": 0.002,
+            "obstacles": obstacles,
+            "goal": goal,
+            "planner": planner,
+        }
+    )
+
+
+@pytest.mark.parametrize("method", ["lattice", "refine"])
+def test_start_below_margin_refused_at_once_with_both_figures(method):
+    # planar-7 straight: the links lie on the z axis, 2 mm thick. A post whose surface is
+    # 2.1 mm from the axis leaves 0.1 mm of clearance: positive, below the margin 0.25 mm.
+    sc = _planar(
+        [{"type": "circle", "name": "post", "centre": [0.0071, 0.03], "radius": 0.005}],
+        {"tip_position": [-0.03, 0.06]},
+        method=method,
+    )
+    clearance = float(sc.model.min_clearance(np.zeros(7)))
+    assert clearance == pytest.approx(0.0001, abs=1e-9)
+    p = plan(sc, statics=False)
+    assert not p.feasible and p.expansions == 0
+    assert "start posture" in p.reason and "'post'" in p.reason
+    assert "0.1 mm" in p.reason and "0.25 mm" in p.reason  # both figures
+    assert certification_margin_m(sc) == pytest.approx(0.00025)
+
+
+def test_goal_configuration_below_margin_refused_with_both_figures():
+    goal = np.radians([0, 0, 0, 0, 0, 0, 30.0])
+    pts = backbone_points(Scenario.load("narrow-gap").robot, goal)
+    along = (pts[-1] - pts[-2]) / np.linalg.norm(pts[-1] - pts[-2])
+    # a disc of 3 mm radius 0.15 mm beyond the tip's capsule end cap (link radius 2 mm)
+    centre = pts[-1] + along * (0.002 + 0.00015 + 0.003)
+    sc = _planar(
+        [{"type": "circle", "name": "cap", "centre": [centre[1], centre[2]], "radius": 0.003}],
+        {"theta_deg": np.degrees(goal).tolist()},
+    )
+    c_goal = float(sc.model.min_clearance(goal))
+    assert 0.0 < c_goal < certification_margin_m(sc)
+    p = plan(sc, statics=False)
+    assert not p.feasible and p.expansions == 0
+    assert "goal configuration" in p.reason and "certification margin of 0.25 mm" in p.reason
+    assert f"{c_goal * 1e3:.4g} mm" in p.reason
+
+
+def test_goal_shots_land_in_a_window_narrower_than_the_lattice_step():
+    # One step commands one common angle per group: from a posture, the tips a step can
+    # reach form one curve per unlock set. The target lies on one of them (joints 4-7 at
+    # 13.7°, off the 9° lattice); the window is 0.1 mm, while a 9° lattice step of those
+    # four joints moves the tip by about 5 mm. Every shot must land within half the window.
+    robot = Scenario.load("narrow-gap").robot
+    theta = np.radians([3.0, -4.0, 7.0, 0.0, 0.0, 5.0, 0.0])
+    target = theta.copy()
+    target[3:] = math.radians(13.7)
+    tip = tip_pose_batch(robot, target[None])[0][0]
+    sc = _planar([], {"tip_position": [tip[1], tip[2]], "position_tolerance": 0.0001})
+    gen = MoveGenerator(sc, [], shots=True)
+    shots = gen.goal_shots(theta, gen.sets)
+    assert shots is not None
+    masks, assigns, set_idx, angles = shots
+    q = np.where(masks, assigns, theta[None, :])
+    pos = tip_pose_batch(robot, q)[0]
+    err = np.linalg.norm(pos[:, 1:] - tip[1:], axis=1)
+    assert np.all(err <= 0.5 * 0.0001 + 1e-12)
+    sets = [gen.sets[i] for i in set_idx]
+    k = sets.index((3, 4, 5, 6))
+    assert math.degrees(angles[k][0]) == pytest.approx(13.7, abs=0.01)
+    # the lattice's nearest values miss the window by far
+    for v in (9.0, 18.0):
+        off = target.copy()
+        off[3:] = math.radians(v)
+        assert np.linalg.norm(tip_pose_batch(robot, off[None])[0][0] - tip) > 0.002
+
+
+def test_refine_plans_to_a_window_the_lattice_misses():
+    # A tight window (0.1 mm) behind a post that forbids the one-step reach: the lattice
+    # plan (goal configurations = start + blocks) cannot get there within its budget; the
+    # goal shots land the last step from an intermediate posture. The plan is re-checked.
+    obstacles = [{"type": "circle", "name": "post", "centre": [0.016, 0.045], "radius": 0.004}]
+    goal = {"tip_position": [0.03, 0.05], "position_tolerance": 0.0001}
+    results = {}
+    for method in ("lattice", "refine"):
+        sc = _planar(obstacles, goal, method=method, time_limit_s=6, improve_time_s=0.2)
+        results[method] = plan(sc, statics=False)
+    p = results["refine"]
+    assert p.feasible, p.reason
+    check_plan(p.to_dict())
+    tip = tip_pose_batch(p.scenario.robot, p.steps[-1].after.theta_rad[None])[0][0]
+    assert np.linalg.norm(tip[1:] - [0.03, 0.05]) <= 0.0001
+    if results["lattice"].feasible:  # then refine may not be worse
+        assert p.total_time_s <= results["lattice"].total_time_s + 1e-9
+
+
+@pytest.fixture(scope="module")
+def scenes():
+    return generate_scenes(12, first_seed=100, adversarial_rounds=0)
+
+
+def test_generated_witnesses_recheck(scenes):
+    # The witness itself passes the independent re-check (certified by construction).
+    for s in scenes:
+        sc = Scenario.from_dict(s.scenario)
+        steps, program = replay(sc, list(s.witness))
+        w = Plan(sc, True, None, tuple(steps), program, 0.0, 0, {})
+        check_plan(w.to_dict())
+        assert program.total_time_s == pytest.approx(s.witness_time_s)
+        assert s.witness_clearance_m >= 0.0015 - 1e-6 or s.witness_clearance_m > 0.0
+
+
+def test_generated_scenes_plan_and_recheck(scenes):
+    solved = 0
+    for s in scenes:
+        data = copy.deepcopy(s.scenario)
+        data["planner"].update({"time_limit_s": 4, "improve_time_s": 0.1})
+        p = plan(Scenario.from_dict(data), statics=False)
+        if p.feasible:
+            solved += 1
+            check_plan(p.to_dict())
+        else:
+            assert p.reason
+    assert solved >= 9, f"only {solved} of 12 generated scenes planned"
