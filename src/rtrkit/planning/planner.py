@@ -121,7 +121,7 @@ def _settings(scenario: Scenario) -> dict[str, Any]:
     }
 
 
-LATTICE_SHARE = 0.5
+LATTICE_SHARE = 0.7
 """method 'refine': the share of ``time_limit_s`` given to the lattice search (stage 1)."""
 
 
