@@ -19,6 +19,9 @@ A scene is drawn as follows (``generate_scene``, deterministic in its seed):
    swept capsules.
 4. **Near obstacles** ("close to its swept volume"): further discs/balls at 1.5–4 mm from a
    random point of the swept volume, kept under the same rule.
+5. **Detours blocked** (up to ``adversarial_rounds`` = 4): a quick lattice search (400
+   expansions, 1.5 s) plans the scene; a ball is put on the point of its swept backbone
+   farthest from the witness's (radius up to 6 mm, same 1.5 mm rule), and again.
 
 The witness is then re-certified on the finished scene with the planner's own certificate
 (:func:`rtrkit.planning.planner.replay`): a scene whose witness does not certify is drawn

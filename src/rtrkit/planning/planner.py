@@ -35,6 +35,13 @@ angles, solved for the tip pose by batched Levenberg–Marquardt, kept when insi
 limits and collision-free; the search then plans to any of them (or to any lattice
 state that meets the tip goal).
 
+**Method** ``refine`` (the default; ``lattice`` is the search above alone): the lattice
+search runs on ``LATTICE_SHARE`` of the time limit; if it fails, a second search adds a
+sampled goal set (``goal_samples`` diverse goal configurations) and *goal shots* from
+every state: the last step's commanded angles solved continuously onto the tip goal
+(:meth:`~rtrkit.planning.moves.MoveGenerator.goal_shots`). A start or goal clear by less
+than the certification margin (``sample_spacing / 2``) is refused before any search.
+
 After the search the plan is replayed through :func:`rtrkit.ideal.step` (the official
 states), compiled into a motor program with rail-optimal ordering
 (:func:`rtrkit.actuation.compile_program`) and every step re-certified.
@@ -155,8 +162,8 @@ def _below_margin(what: str, model: CollisionModel, theta: FloatArray, margin: f
     return (
         f"the {what} is clear of the obstacles by only {clearance * 1e3:.4g} mm{where}, below "
         f"the certification margin of {margin * 1e3:.4g} mm (planner.sample_spacing / 2 = "
-        f"{margin * 2e3:.4g} mm / 2): no motion from or to it can be certified at that "
-        "resolution; move it clear or lower planner.sample_spacing"
+        f"{margin * 2e3:.4g} mm / 2, the resolution of the motion certificate); refused "
+        "before searching: move it clear or lower planner.sample_spacing"
     )
 
 
