@@ -28,6 +28,8 @@ import numpy as np
 
 METHODS = ("lattice", "refine")
 LIMIT_S = 10.0
+TOLERANCES_M = (0.0015, 0.0002)
+"""the generated 1.5 mm window, and the same scenes with a 0.2 mm window (a narrow one)."""
 
 
 def _plan(data: dict[str, Any], method: str) -> tuple[bool, float, float | None]:
@@ -57,64 +59,73 @@ def main() -> dict[str, Any]:
     t0 = time.perf_counter()
     scenes = generate_scenes(count)
     t_gen = time.perf_counter() - t0
-    rows = []
     print(f"{count} scenes generated in {t_gen:.1f} s")
-    print(
-        f"{'scene':<24} {'steps':>5} {'obst':>4} {'witness s':>9} "
-        + " ".join(f"{m + ' s':>10} {m + ' cost':>12}" for m in METHODS)
-    )
-    for s in scenes:
-        row: dict[str, Any] = {
-            "scene": s.scenario["name"],
-            "planar": s.planar,
-            "witness_steps": len(s.witness),
-            "obstacles": len(s.scenario["obstacles"]),
-            "witness_time_s": s.witness_time_s,
-            "witness_clearance_m": s.witness_clearance_m,
-        }
-        for m in METHODS:
-            ok, dt, cost = _plan(s.scenario, m)
-            row[m] = {
-                "solved": ok,
-                "planning_s": dt,
-                "cost_s": cost,
-                "cost_ratio": cost / s.witness_time_s if cost is not None else None,
-            }
-        rows.append(row)
-        print(
-            f"{row['scene']:<24} {row['witness_steps']:>5} {row['obstacles']:>4} "
-            f"{s.witness_time_s:>9.2f} "
-            + " ".join(
-                f"{row[m]['planning_s']:>10.2f} "
-                + (
-                    f"{row[m]['cost_ratio']:>12.3f}"
-                    if row[m]["cost_ratio"] is not None
-                    else f"{'no plan':>12}"
-                )
-                for m in METHODS
-            ),
-            flush=True,
-        )
     summary = [f"{count} generated scenes (generation {t_gen:.0f} s), limit {LIMIT_S:g} s each"]
     stats: dict[str, Any] = {}
-    for m in METHODS:
-        solved = [r for r in rows if r[m]["solved"]]
-        times = np.array([r[m]["planning_s"] for r in rows])
-        ratios = np.array([r[m]["cost_ratio"] for r in solved]) if solved else np.array([np.nan])
-        stats[m] = {
-            "solved": len(solved),
-            "success_rate": len(solved) / len(rows),
-            "median_planning_s": float(np.median(times)),
-            "max_planning_s": float(np.max(times)),
-            "median_cost_ratio": float(np.median(ratios)),
-            "max_cost_ratio": float(np.max(ratios)),
-        }
-        st = stats[m]
-        summary.append(
-            f"{m:<8} solved {st['solved']}/{len(rows)} ({100 * st['success_rate']:.0f} %), "
-            f"planning median {st['median_planning_s']:.2f} s (max {st['max_planning_s']:.2f}), "
-            f"cost/witness median {st['median_cost_ratio']:.3f} (max {st['max_cost_ratio']:.3f})"
+    all_rows: dict[str, Any] = {}
+    for tol in TOLERANCES_M:
+        rows = []
+        print(
+            f"\ntip window {tol * 1e3:g} mm\n{'scene':<24} {'steps':>5} {'obst':>4} "
+            f"{'witness s':>9} " + " ".join(f"{m + ' s':>10} {m + ' cost':>12}" for m in METHODS)
         )
+        for s in scenes:
+            data = copy.deepcopy(s.scenario)
+            data["goal"]["position_tolerance"] = tol
+            row: dict[str, Any] = {
+                "scene": s.scenario["name"],
+                "planar": s.planar,
+                "witness_steps": len(s.witness),
+                "obstacles": len(s.scenario["obstacles"]),
+                "witness_time_s": s.witness_time_s,
+                "witness_clearance_m": s.witness_clearance_m,
+            }
+            for m in METHODS:
+                ok, dt, cost = _plan(data, m)
+                row[m] = {
+                    "solved": ok,
+                    "planning_s": dt,
+                    "cost_s": cost,
+                    "cost_ratio": cost / s.witness_time_s if cost is not None else None,
+                }
+            rows.append(row)
+            print(
+                f"{row['scene']:<24} {row['witness_steps']:>5} {row['obstacles']:>4} "
+                f"{s.witness_time_s:>9.2f} "
+                + " ".join(
+                    f"{row[m]['planning_s']:>10.2f} "
+                    + (
+                        f"{row[m]['cost_ratio']:>12.3f}"
+                        if row[m]["cost_ratio"] is not None
+                        else f"{'no plan':>12}"
+                    )
+                    for m in METHODS
+                ),
+                flush=True,
+            )
+        key = f"{tol * 1e3:g} mm"
+        all_rows[key] = rows
+        for m in METHODS:
+            solved = [r for r in rows if r[m]["solved"]]
+            times = np.array([r[m]["planning_s"] for r in rows])
+            ratios = (
+                np.array([r[m]["cost_ratio"] for r in solved]) if solved else np.array([np.nan])
+            )
+            st = {
+                "solved": len(solved),
+                "success_rate": len(solved) / len(rows),
+                "median_planning_s": float(np.median(times)),
+                "max_planning_s": float(np.max(times)),
+                "median_cost_ratio": float(np.median(ratios)),
+                "max_cost_ratio": float(np.max(ratios)),
+            }
+            stats[f"{key} {m}"] = st
+            summary.append(
+                f"{key} {m:<8} solved {st['solved']}/{len(rows)} "
+                f"({100 * st['success_rate']:.0f} %), planning median "
+                f"{st['median_planning_s']:.2f} s (max {st['max_planning_s']:.2f}), cost/witness "
+                f"median {st['median_cost_ratio']:.3f} (max {st['max_cost_ratio']:.3f})"
+            )
     builtin = []
     print(f"\n{'scenario':<22} " + " ".join(f"{m + ' s':>10} {m + ' pack s':>14}" for m in METHODS))
     for name in SCENARIOS:
@@ -148,7 +159,7 @@ def main() -> dict[str, Any]:
         for b in builtin
     )
     summary.append(f"built-in scenarios: refine pack time <= lattice on all six: {same}")
-    return {"rows": rows, "stats": stats, "builtin": builtin, "summary": summary}
+    return {"rows": all_rows, "stats": stats, "builtin": builtin, "summary": summary}
 
 
 if __name__ == "__main__":
