@@ -22,6 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from rtrkit.model import _statics_kernel as _k
 from rtrkit.model.errors import CommandError
+from rtrkit.model.loads import Payload
 from rtrkit.model.robot import TENDON_NAMES, Robot
 from rtrkit.model.tendons import FORM, straight_lengths
 
@@ -49,6 +50,7 @@ class _Problem:
     gravity: FloatArray
     mass: FloatArray
     tol: float
+    payload: Payload | None = None
 
 
 def _vec(
@@ -85,6 +87,7 @@ def _build(
     theta_init_rad: ArrayLike | None,
     tol: float,
     max_iter: int,
+    payload: Payload | None = None,
 ) -> _Problem:
     """Check the inputs of a solve and pack them for the kernel (see the module docstring)."""
     lk, th_lock = _locks(robot, locked, theta_lock_rad)
@@ -94,6 +97,8 @@ def _build(
         raise CommandError(f"tol: {tol}; it must be > 0 (N·m)")
     if not 1 <= int(max_iter) <= 10000:
         raise CommandError(f"max_iter: {max_iter}; valid range is 1..10000")
+    if payload is not None and not isinstance(payload, Payload):
+        raise CommandError(f"payload: {payload!r}; expected rtrkit.model.loads.Payload or None")
     kk, th0, var_index, nvar, var_limit, start = _unknowns(robot, lk, th_lock, theta_init_rad)
     disp_state, disp_target, avail = _displacement_targets(robot, var_index, displacement_m)
     kscale = float(np.mean(kk[var_index >= 0])) if nvar else float(np.mean(kk))
@@ -102,7 +107,17 @@ def _build(
         var_index,
         nvar,
         disp_state,
-        [kk, th0, sgn, force, grav, mass, var_limit, avail],
+        [
+            kk,
+            th0,
+            sgn,
+            force,
+            grav,
+            mass,
+            var_limit,
+            avail,
+            np.zeros(4) if payload is None else payload.packed(),
+        ],
         mu_v=mu_v,
         tol=tol,
         max_iter=max_iter,
@@ -129,6 +144,7 @@ def _build(
         gravity=grav,
         mass=mass,
         tol=float(tol),
+        payload=payload,
     )
 
 
@@ -279,7 +295,7 @@ def _pack(
 ) -> tuple[NDArray[np.int64], FloatArray]:
     """The kernel's ``ip`` and ``fp`` (layout in :mod:`rtrkit.model._statics_kernel`);
     ``fp_tail`` is fp after its header: K, theta0, sgn, force, gravity, mass, var_limit,
-    avail."""
+    avail, payload (pulley, weight)."""
     n = robot.n_joints
     ip = np.concatenate(
         [

@@ -271,6 +271,10 @@ def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
         stages.append(
             {"stage": "goal shots", "found": path is not None, "expansions": exp2, "reason": reason}
         )
+    if path is None and sc.planner.lock_failure == "avoid":
+        from rtrkit.planning.safety import plan_ignoring_lock_failure
+
+        return plan_ignoring_lock_failure(sc, reason, plan, statics=statics)
     if path is None:
         return _infeasible(sc, reason, t0, expansions, goals)
     # Anytime refinement (ARA*-style): lower weights, pruned by the incumbent's cost, while
@@ -322,6 +326,10 @@ def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
         from rtrkit.planning.resimulate import resimulate
 
         result = resimulate(result)
+    if sc.planner.lock_failure == "avoid":
+        from rtrkit.planning.safety import with_lock_failure
+
+        result = with_lock_failure(result)
     return result
 
 

@@ -236,6 +236,11 @@ class PlannerSpec(_Spec):
         description="method refine, tip goals: goal configurations sampled over the goal set "
         "(the first goal_candidates ranked by fewest joints changed, the rest farthest-point)",
     )
+    lock_failure: Literal["ignore", "avoid"] = Field(
+        default="ignore",
+        description="avoid: keep only steps whose single-lock failures stay collision-free "
+        "(rtrkit.planning.safety); falls back to ignore when no such plan exists",
+    )
     seed: int = 0
 
 

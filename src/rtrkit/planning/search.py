@@ -256,6 +256,10 @@ class _Search:
             self.spec.sample_spacing,
             want_contact=False,
         )
+        if chk.clear and self.spec.lock_failure == "avoid":
+            from rtrkit.planning.safety import edge_failsafe
+
+            return edge_failsafe(self.model, parent, node, self.spec.sample_spacing)
         return chk.clear
 
     def _successors(self, ni: int, nodes: list[_Node]) -> tuple[Any, ...] | None:
