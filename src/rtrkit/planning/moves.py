@@ -18,6 +18,12 @@ contiguous blocks of joints set to common group angles, solved for the tip pose 
 batched Levenberg–Marquardt, kept when inside the limits and clear of obstacles, ranked by
 how few joints change.
 
+**Goal shots** (:meth:`MoveGenerator.goal_shots`, ``method: refine``'s second stage): from a
+posture, for every unlock set, the commanded group angles (continuous, not the lattice's)
+that put the tip inside half the goal's tolerances, solved by batched Levenberg–Marquardt
+(:func:`solve_tip_blocks`); one step commands one angle per group, so these exist where
+the set's curve of reachable tips passes through the window.
+
 The search that orders these moves is :mod:`rtrkit.planning.search`.
 """
 
