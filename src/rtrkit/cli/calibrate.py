@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
 from rtrkit.cli._app import app
 from rtrkit.cli._common import JsonOpt, RobotArg, console, get_robot, print_json, table
 from rtrkit.model.errors import CommandError
+
+if TYPE_CHECKING:
+    from rtrkit.analysis.calibration import CalibrationResult, Measurements
 
 
 @app.command("measure-synth")
@@ -190,6 +193,17 @@ def calibrate_command(
     if as_json:
         print_json(out)
         return
+    _print_calibration(meas, res, out, fig_path, write_robot)
+
+
+def _print_calibration(
+    meas: Measurements,
+    res: CalibrationResult,
+    out: dict[str, Any],
+    fig_path: Path | None,
+    write_robot: Path | None,
+) -> None:
+    """The console report of ``rtr calibrate``: parameters, per-experiment errors, registration."""
     prow = [
         (
             p.name,

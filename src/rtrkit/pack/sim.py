@@ -14,7 +14,8 @@ closed), the bending motors' positions (absolute encoders, self-locking drives) 
 fault record. Volatile: the session (HELLO), the sequence window of the last
 ``WINDOW`` replies, the rail position (incremental encoder: unknown until HOME).
 
-Fault injection: :mod:`rtrkit.pack.faults` (``--fault KIND[:key=value]...``).
+Fault injection: :mod:`rtrkit.pack.faults` (``--fault KIND[:key=value]...``). How each
+operation is validated and scheduled (its phases in pack time): :mod:`rtrkit.pack.sim_ops`.
 
 Every operation the pack starts is written to the operation log (``op_log``: JSON lines,
 flushed per line), the record tests use to check that nothing ran twice or was skipped.
@@ -32,38 +33,20 @@ import tty
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from rtrkit.model.errors import PackError, ProtocolError
 from rtrkit.model.robot import Robot
 from rtrkit.model.state import RobotState
 from rtrkit.pack import protocol as P
 from rtrkit.pack.faults import FAULT_KINDS, FaultSpec  # noqa: F401  (re-exported)
-from rtrkit.pack.program import bend_time, move_time, n_pulleys, pulley_index, rail_time
+from rtrkit.pack.program import n_pulleys, pulley_index
+from rtrkit.pack.sim_ops import _Op, plan_operation, strike_midway
 from rtrkit.pack.world import World
 
 WINDOW = 32
 BOOT_S = 0.2  # wall seconds the pack is deaf after a reset
-
-
-@dataclass
-class _Op:
-    op: int
-    verb: str
-    fields: dict[str, str]
-    start_wall: float
-    end_wall: float
-    phases: list[tuple[float, Callable[[], None]]]
-    joint: int | None = None
-    motor: str = ""
-    from_m: Any = None
-    to_m: Any = None
-    done_fields: dict[str, Any] = field(default_factory=dict)
-    pack_time_s: float = 0.0
 
 
 class PackSimulator:
@@ -423,143 +406,15 @@ class PackSimulator:
             self._used.add(self.faults.index(f))
 
     def _start_op(self, f: P.Frame, op: int) -> float | P.Frame:
-        """Validate and schedule; returns the operation's pack time (s) or a NAK."""
-        rb, act = self.robot, self.robot.actuation
-        v = f.verb
+        """Validate and schedule (:mod:`rtrkit.pack.sim_ops`); returns the operation's pack
+        time (s) or a NAK."""
         now = time.monotonic()
-        pack_dt = 0.0
-        o = _Op(op, v, f.as_dict, now, now, [])
-        if v == "HOME":
-            target = act.rail.home_pulley - 1
-            cur = self._true_rail
-            pack_dt = float(rail_time(rb, cur, target))
-            o.motor = "rail"
-
-            def finish_home() -> None:
-                self.rail = target
-                self._true_rail = target
-
-            o.phases.append((pack_dt, finish_home))
-        elif v == "RAIL":
-            p = f.int("p") - 1
-            if not 0 <= p < self.n_pulleys:
-                return P.nak(f.seq, "ARGS", field="p", valid=f"1..{self.n_pulleys}")
-            if self.rail is None:
-                return P.nak(f.seq, "NOTHOMED")
-            pack_dt = float(rail_time(rb, self.rail, p))
-            o.motor = "rail"
-
-            def finish_rail() -> None:
-                self.rail = p
-                self._true_rail = p
-
-            o.phases.append((pack_dt, finish_rail))
-        elif v in ("WIND", "SLACK"):
-            p = f.int("p") - 1
-            if not 0 <= p < self.n_pulleys:
-                return P.nak(f.seq, "ARGS", field="p", valid=f"1..{self.n_pulleys}")
-            if self.rail is None:
-                return P.nak(f.seq, "NOTHOMED")
-            if self.rail != p:
-                return P.nak(f.seq, "POSITION", rail=self.rail + 1)
-            j, action = self._pulley_joint(p)
-            o.joint, o.motor = j, "winding"
-            w, s = act.winding, act.switching
-            if v == "WIND":
-                limit_m = P.nm_to_m(f.int("limit_nm"))
-                timeout_s = f.int("timeout_ms") * 1e-3
-                if limit_m <= 0 or timeout_s <= 0:
-                    return P.nak(f.seq, "ARGS", field="limit_nm")
-                need = w.trigger_travel
-                dead = p in self._dead_switch
-                nf = self._fault_for("no-switch", j)
-                if nf is not None and not dead:
-                    self._dead_switch.add(p)
-                    dead = True
-                t_switch = s.engage_s + float(
-                    move_time(need / w.pulley_radius, w.max_speed_rad_s, w.accel_rad_s2)
-                )
-                if dead or need > limit_m:
-                    t_lim = s.engage_s + float(
-                        move_time(limit_m / w.pulley_radius, w.max_speed_rad_s, w.accel_rad_s2)
-                    )
-                    if t_lim > timeout_s:
-                        o.phases.append((timeout_s, lambda: self._op_fault("TIMEOUT")))
-                        pack_dt = timeout_s
-                    else:
-                        o.phases.append(
-                            (
-                                t_lim,
-                                lambda: self._op_fault(
-                                    "NOSWITCH", p=p + 1, travel_nm=P.m_to_nm(limit_m)
-                                ),
-                            )
-                        )
-                        pack_dt = t_lim
-                elif t_switch > timeout_s:
-                    o.phases.append((timeout_s, lambda: self._op_fault("TIMEOUT")))
-                    pack_dt = timeout_s
-                else:
-                    ahead = self._ahead(lambda w: w.unlock(j) if action == "unlock" else w.lock(j))
-
-                    def switch() -> None:
-                        self.world = ahead.result()
-                        self.locks[j] = "F" if action == "unlock" else "L"
-                        self._switch_closed = p
-                        self._event("SWITCH", p=p + 1, joint=j + 1, travel_nm=P.m_to_nm(need))
-
-                    pack_dt = t_switch + s.microswitch_s
-                    o.phases.append((t_switch, switch))
-                    o.done_fields = {"travel_nm": P.m_to_nm(need)}
-                    o.phases.append((pack_dt, lambda: None))
-            else:
-                dist = P.nm_to_m(f.int("dist_nm"))
-                if dist < 0:
-                    return P.nak(f.seq, "ARGS", field="dist_nm")
-                pack_dt = (
-                    float(move_time(dist / w.pulley_radius, w.max_speed_rad_s, w.accel_rad_s2))
-                    + s.settle_s
-                )
-
-                def unswitch() -> None:
-                    self._switch_closed = None
-
-                o.phases.append((min(pack_dt, 0.01), unswitch))
-                o.phases.append((pack_dt, lambda: None))
-        elif v == "BEND":
-            goal_m = np.array([P.nm_to_m(f.int(f"t{k}_nm")) for k in (1, 2, 3, 4)])
-            dur = P.us_to_s(f.int("dur_us"))
-            if np.any(np.abs(goal_m) > 0.2) or dur < 0:
-                return P.nak(f.seq, "ARGS", field="t_nm", valid="|t| <= 200000000 nm, dur_us >= 0")
-
-            pack_dt = max(dur, float(bend_time(rb, goal_m - self.world.motor_m)))
-            o.motor, o.from_m, o.to_m = "bending", self.world.motor_m.copy(), goal_m
-
-            ahead = self._ahead(lambda w: w.bend(goal_m))
-
-            def finish_bend() -> None:
-                self.world = ahead.result()
-
-            o.phases.append((pack_dt, finish_bend))
-        # stall / reset / silent faults strike half-way through the operation
-        joint = o.joint
-        for kind in ("stall", "reset", "silent"):
-            ff = self._fault_for(kind, joint)
-            if ff is None:
-                continue
-            if kind == "stall" and ff.motor is not None and ff.motor != o.motor:
-                continue
-            self._fire(ff)
-            half = 0.5 * pack_dt
-            o.phases = [ph for ph in o.phases if ph[0] < half]
-            if kind == "stall":
-                o.phases.append((half, lambda: self._op_fault("STALL", motor=o.motor)))
-            elif kind == "reset":
-                o.phases.append((half, self._power_loss))
-            else:
-                o.phases.insert(0, (half, self._go_silent))
-                o.phases.sort(key=lambda ph: ph[0])
-            break
+        o = _Op(op, f.verb, f.as_dict, now, now, [])
+        planned = plan_operation(self, f, o)
+        if isinstance(planned, P.Frame):
+            return planned
+        pack_dt = planned
+        strike_midway(self, o, pack_dt)
         o.phases = [(now + self._wall(t), fn) for t, fn in o.phases]
         o.end_wall = now + self._wall(pack_dt)
         o.pack_time_s = pack_dt
