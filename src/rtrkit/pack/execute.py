@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from rtrkit.model.errors import LinkLostError, PackError, PackFault, RtrError
-from rtrkit.pack.driver import Pack, PackStatus
+from rtrkit.pack.driver import Pack, PackInfo, PackStatus
 from rtrkit.pack.journal import Journal
 from rtrkit.pack.operations import (  # noqa: F401  (re-exported: the run's vocabulary)
     LIMIT_FACTOR,
@@ -136,57 +136,9 @@ def execute(
     info = pack.hello(rb)
     meta = journal.meta()
     if resume:
-        if not meta:
-            raise PackError(f"--resume: journal {journal.path} is empty; run without --resume")
-        if meta.get("program_hash") != inp.program_hash:
-            raise PackError(
-                f"--resume: journal {journal.path} belongs to another program "
-                f"({meta.get('program')}, hash {meta.get('program_hash')}; this one "
-                f"{inp.program_hash})"
-            )
-        job = meta["job"]
-        if info.job != job:
-            raise PackError(
-                f"--resume: the pack's last job is {info.job or 'none'}, not this journal's "
-                f"{job}: it has run something else since (or lost its memory); its record of "
-                "this job is gone. Check the robot by hand and start a new run"
-            )
-        journal.start_session("resume", port_label or pack.port)
+        job = _resume_job(pack, inp, journal, info, meta, port_label)
     else:
-        job = f"{inp.program_hash[:8]}{secrets.token_hex(2)}"
-        st0 = pack.status()
-        want = _start_displacements(inp)
-        got = np.asarray(st0.motor_m)
-        if np.max(np.abs(got - want)) > POSITION_TOL_M:
-            raise PackError(
-                "the pack's bending motors are at "
-                + ", ".join(f"{k}={v * 1e3:+.4f}mm" for k, v in zip(TENDONS, got, strict=True))
-                + " but the plan starts from "
-                + ", ".join(f"{k}={v * 1e3:+.4f}mm" for k, v in zip(TENDONS, want, strict=True))
-                + ": the robot is not in the plan's start posture"
-            )
-        start_locks = "".join("L" if v else "F" for v in inp.start.locked)
-        if st0.locks != start_locks:
-            raise PackError(
-                f"the pack reports lock states {st0.locks}; the plan starts from {start_locks}"
-            )
-        if st0.state in ("fault", "estop"):
-            raise PackError(
-                f"the pack is in {st0.state} ({st0.fault}); clear it (rtr pack status) first"
-            )
-        journal.reset()
-        journal.set_meta(
-            {
-                "job": job,
-                "program": str(inp.program_path),
-                "program_hash": inp.program_hash,
-                "robot": rb.name,
-                "ops_total": len(ops),
-                "steps_total": steps_total,
-                "created": time.time(),
-            }
-        )
-        journal.start_session("new", port_label or pack.port)
+        job = _new_job(pack, inp, journal, ops, steps_total, port_label)
 
     try:
         done, _ = pack.open_job(job)
@@ -235,6 +187,83 @@ def execute(
         return _safe_stop(
             exc, pack, inp, ops, journal, current, pack_time, t_wall0, notes, overhead, counters
         )
+
+
+def _resume_job(
+    pack: Pack,
+    inp: RunInput,
+    journal: Journal,
+    info: PackInfo,
+    meta: dict[str, str],
+    port_label: str,
+) -> str:
+    """Check that ``journal`` (its ``meta``) and the pack (its HELLO ``info``) both belong
+    to ``inp``'s job, open a resume session; returns the job id."""
+    if not meta:
+        raise PackError(f"--resume: journal {journal.path} is empty; run without --resume")
+    if meta.get("program_hash") != inp.program_hash:
+        raise PackError(
+            f"--resume: journal {journal.path} belongs to another program "
+            f"({meta.get('program')}, hash {meta.get('program_hash')}; this one "
+            f"{inp.program_hash})"
+        )
+    job = meta["job"]
+    if info.job != job:
+        raise PackError(
+            f"--resume: the pack's last job is {info.job or 'none'}, not this journal's "
+            f"{job}: it has run something else since (or lost its memory); its record of "
+            "this job is gone. Check the robot by hand and start a new run"
+        )
+    journal.start_session("resume", port_label or pack.port)
+    return job
+
+
+def _new_job(
+    pack: Pack,
+    inp: RunInput,
+    journal: Journal,
+    ops: list[PackOp],
+    steps_total: int,
+    port_label: str,
+) -> str:
+    """Check that the pack is at the plan's start (bending motors, locks, no fault), reset
+    ``journal`` to a new job and open its first session; returns the job id."""
+    rb = inp.robot
+    job = f"{inp.program_hash[:8]}{secrets.token_hex(2)}"
+    st0 = pack.status()
+    want = _start_displacements(inp)
+    got = np.asarray(st0.motor_m)
+    if np.max(np.abs(got - want)) > POSITION_TOL_M:
+        raise PackError(
+            "the pack's bending motors are at "
+            + ", ".join(f"{k}={v * 1e3:+.4f}mm" for k, v in zip(TENDONS, got, strict=True))
+            + " but the plan starts from "
+            + ", ".join(f"{k}={v * 1e3:+.4f}mm" for k, v in zip(TENDONS, want, strict=True))
+            + ": the robot is not in the plan's start posture"
+        )
+    start_locks = "".join("L" if v else "F" for v in inp.start.locked)
+    if st0.locks != start_locks:
+        raise PackError(
+            f"the pack reports lock states {st0.locks}; the plan starts from {start_locks}"
+        )
+    if st0.state in ("fault", "estop"):
+        raise PackError(
+            f"the pack is in {st0.state} ({st0.fault}); clear it (rtr pack status) first"
+        )
+    journal.reset()
+    journal.set_meta(
+        {
+            "job": job,
+            "program": str(inp.program_path),
+            "program_hash": inp.program_hash,
+            "robot": rb.name,
+            "ops_total": len(ops),
+            "steps_total": steps_total,
+            "created": time.time(),
+        }
+    )
+    journal.start_session("new", port_label or pack.port)
+    return job
 
 
 def _state_after(pack: Pack, op: int, done: dict[str, str]) -> dict[str, Any]:

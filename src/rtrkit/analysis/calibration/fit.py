@@ -525,22 +525,9 @@ def _resample_targets(
     return list(train), targets
 
 
-def calibrate(
-    est: Estimation,
-    fit: Sequence[str] = ("mu",),
-    *,
-    train: Sequence[str] | None = None,
-    bootstrap: int = 200,
-    bootstrap_over: Literal["auto", "experiments", "frames"] = "auto",
-    seed: int = 0,
-    jacobian: Literal["analytic", "2-point", "3-point"] = "analytic",
-    tol: float = 1e-10,
-) -> CalibrationResult:
-    """Fit ``fit`` (items of :data:`FIT_CHOICES`) to the training experiments (default:
-    no locks, no payload) and report every experiment (see the module docstring)."""
-    meas = est.measurements
-    robot = meas.robot
-    fit = parse_fit(fit)
+def _training_set(meas: Measurements, train: Sequence[str] | None) -> list[Experiment]:
+    """The training experiments: ``train``'s ids, checked, or by default those with no
+    locks and no payload."""
     ids = [e.id for e in meas.experiments]
     if train is None:
         train_set = [e for e in meas.experiments if not e.has_locks and not e.has_payload]
@@ -555,24 +542,21 @@ def calibrate(
         if len(set(train)) != len(train):
             raise CalibrationError("--train names an experiment twice")
         train_set = [meas.experiment(t) for t in train]
-    if jacobian not in ("analytic", "2-point", "3-point"):
-        raise CalibrationError(f"jacobian: {jacobian!r}; valid: analytic, 2-point, 3-point")
-    if bootstrap < 0:
-        raise CalibrationError(f"--bootstrap: {bootstrap}; give 0 (none) or a number of resamples")
-    names = _expand(fit, train_set)
-    x0, lo, hi = _start_and_bounds(robot, names, train_set)
-    model = _Model(robot, train_set, names)
-    targets = [est.angles[e.id].mean_rad for e in train_set]
-    whiten = _whitener(est, train_set)
-    sol = _least_squares(model, targets, x0, lo, hi, jacobian, tol, whiten)
-    x = sol.x
-    m = int(sol.fun.size)
-    p = len(names)
-    dof = m - p
-    if dof <= 0:
-        raise CalibrationError(
-            f"{m} measured angles for {p} parameters: add training experiments or fit fewer"
-        )
+    return train_set
+
+
+def _jacobian_stderr(
+    model: _Model,
+    x: FloatArray,
+    train_set: Sequence[Experiment],
+    whiten: FloatArray | None,
+    sol: optimize.OptimizeResult,
+    dof: int,
+) -> tuple[FloatArray, float, float]:
+    """Standard errors (p,) from the (whitened) Jacobian at the optimum ``x``, the reduced
+    χ² and the t quantile ``t_{0.975, dof}`` (see the module docstring)."""
+    robot = model.robot
+    p = len(model.names)
     sens = model.sensitivity(x)
     jmat = np.concatenate([s[_mask(e, robot)] for s, e in zip(sens, train_set, strict=True)])
     if whiten is not None:
@@ -591,8 +575,26 @@ def calibrate(
     except np.linalg.LinAlgError:
         stderr = np.full(p, np.inf)  # the data do not determine the parameters
     tq = float(stats.t.ppf(0.975, dof))
+    return stderr, chi2_dof, tq
 
-    # bootstrap
+
+def _bootstrap_fits(
+    est: Estimation,
+    train_set: Sequence[Experiment],
+    names: Sequence[str],
+    x: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    whiten: FloatArray | None,
+    bootstrap: int,
+    bootstrap_over: str,
+    seed: int,
+) -> tuple[FloatArray, str, int]:
+    """``bootstrap`` refits on resampled data, started from ``x``: their parameters
+    (resamples, p), what was resampled (``experiments`` or ``frames``) and how many refits
+    failed."""
+    robot = est.measurements.robot
+    p = len(names)
     over = bootstrap_over
     if over == "auto":
         over = "experiments" if len(train_set) >= MIN_EXPERIMENTS_BOOTSTRAP else "frames"
@@ -609,6 +611,19 @@ def calibrate(
         except (CalibrationError, RtrError, np.linalg.LinAlgError):
             failed += 1
     boot = np.array(samples) if samples else np.zeros((0, p))
+    return boot, over, failed
+
+
+def _parameter_estimates(
+    names: Sequence[str],
+    x: FloatArray,
+    x0: FloatArray,
+    stderr: FloatArray,
+    tq: float,
+    boot: FloatArray,
+) -> list[ParameterEstimate]:
+    """One :class:`ParameterEstimate` per fitted parameter; the bootstrap interval only
+    from 10 or more successful refits."""
     params = []
     for i, name in enumerate(names):
         ci_b = None
@@ -626,11 +641,15 @@ def calibrate(
                 start=float(x0[i]),
             )
         )
+    return params
 
-    # predictions for every experiment at the fit
-    full = _Model(robot, meas.experiments, names)
-    results, rb_fit = full.solve(x)
-    train_ids = {e.id for e in train_set}
+
+def _experiment_reports(
+    est: Estimation, results: Sequence[statics.StaticsResult], train_ids: set[str]
+) -> list[ExperimentReport]:
+    """Every experiment's measured against its predicted posture (``results``, one per
+    experiment of ``est``, at the fit)."""
+    meas = est.measurements
     reports = []
     for e, res in zip(meas.experiments, results, strict=True):
         fa = est.angles[e.id]
@@ -648,6 +667,55 @@ def calibrate(
                 at_stop=res.at_stop,
             )
         )
+    return reports
+
+
+def calibrate(
+    est: Estimation,
+    fit: Sequence[str] = ("mu",),
+    *,
+    train: Sequence[str] | None = None,
+    bootstrap: int = 200,
+    bootstrap_over: Literal["auto", "experiments", "frames"] = "auto",
+    seed: int = 0,
+    jacobian: Literal["analytic", "2-point", "3-point"] = "analytic",
+    tol: float = 1e-10,
+) -> CalibrationResult:
+    """Fit ``fit`` (items of :data:`FIT_CHOICES`) to the training experiments (default:
+    no locks, no payload) and report every experiment (see the module docstring)."""
+    meas = est.measurements
+    robot = meas.robot
+    fit = parse_fit(fit)
+    train_set = _training_set(meas, train)
+    if jacobian not in ("analytic", "2-point", "3-point"):
+        raise CalibrationError(f"jacobian: {jacobian!r}; valid: analytic, 2-point, 3-point")
+    if bootstrap < 0:
+        raise CalibrationError(f"--bootstrap: {bootstrap}; give 0 (none) or a number of resamples")
+    names = _expand(fit, train_set)
+    x0, lo, hi = _start_and_bounds(robot, names, train_set)
+    model = _Model(robot, train_set, names)
+    targets = [est.angles[e.id].mean_rad for e in train_set]
+    whiten = _whitener(est, train_set)
+    sol = _least_squares(model, targets, x0, lo, hi, jacobian, tol, whiten)
+    x = sol.x
+    m = int(sol.fun.size)
+    p = len(names)
+    dof = m - p
+    if dof <= 0:
+        raise CalibrationError(
+            f"{m} measured angles for {p} parameters: add training experiments or fit fewer"
+        )
+    stderr, chi2_dof, tq = _jacobian_stderr(model, x, train_set, whiten, sol, dof)
+    boot, over, failed = _bootstrap_fits(
+        est, train_set, names, x, lo, hi, whiten, bootstrap, bootstrap_over, seed
+    )
+    params = _parameter_estimates(names, x, x0, stderr, tq, boot)
+
+    # predictions for every experiment at the fit
+    full = _Model(robot, meas.experiments, names)
+    results, rb_fit = full.solve(x)
+    train_ids = {e.id for e in train_set}
+    reports = _experiment_reports(est, results, train_ids)
     _, _, offsets = full.params_robot(x)
     calibrated = rb_fit.with_changes(
         name=f"{robot.name}-calibrated",
