@@ -27,11 +27,16 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rtrkit.export._mjcf_text import (
+    AXIS_VEC,
+    _f,
+    base_hole_sites,
+    link_hole_sites,
+    tendon_path_sites,
+)
 from rtrkit.model.errors import CommandError
+from rtrkit.model.loads import Payload
 from rtrkit.model.robot import TENDON_NAMES, Robot
-from rtrkit.model.tendons import HOLE_XY_UNIT
-
-AXIS_VEC = ("1 0 0", "0 1 0")
 
 
 def _lock_args(
@@ -50,10 +55,6 @@ def _lock_args(
     return lk, th
 
 
-def _f(x: float) -> str:
-    return f"{x:.12g}"
-
-
 def _quat(axis: int, theta: float) -> str:
     c, s = math.cos(theta / 2), math.sin(theta / 2)
     return f"{_f(c)} {_f(s) if axis == 0 else '0'} {_f(s) if axis == 1 else '0'} 0"
@@ -64,7 +65,7 @@ def to_mjcf(
     *,
     locked: ArrayLike | None = None,
     theta_lock_rad: ArrayLike | None = None,
-    link_mass_kg: float = 1e-3,
+    link_mass_kg: float | None = None,
     gravity_m_s2: ArrayLike = (0.0, 0.0, 0.0),
     damping_nms_per_rad: float = 2e-4,
     armature_kgm2: float = 1e-7,
@@ -72,7 +73,8 @@ def to_mjcf(
 ) -> str:
     """The MJCF text of ``robot`` with the given lock state (default: all free).
 
-    ``link_mass_kg`` sits at z = L/2 of each link frame (as the statics' gravity does);
+    ``link_mass_kg`` sits at z = L/2 of each link frame (as the statics' gravity does),
+    with a slender link's inertia; None: the robot file's ``dynamics`` masses and inertias.
     ``gravity_m_s2`` defaults to zero (the statics default). Damping and armature only
     shape the dynamics on the way to rest.
     """
@@ -81,10 +83,16 @@ def to_mjcf(
     d1, d3, r, pitch = robot.d1, robot.d3, robot.r, robot.pitch_m
     k_lock = robot.k_lock_per_joint
     g = np.asarray(gravity_m_s2, dtype=float)
-    m = float(link_mass_kg)
-    if not m > 0:
-        raise CommandError(f"link_mass_kg: {m}; MuJoCo needs a positive link mass")
-    inertia = m * pitch * pitch / 12.0
+    if link_mass_kg is None:
+        masses = np.asarray(robot.link_mass_kg, dtype=float)
+        inertias = np.asarray(robot.link_inertia_kgm2, dtype=float)
+    else:
+        m = float(link_mass_kg)
+        if not m > 0:
+            raise CommandError(f"link_mass_kg: {m}; MuJoCo needs a positive link mass")
+        t = m * pitch * pitch / 12.0
+        masses = np.full(n, m)
+        inertias = np.tile([t, t, t / 10.0], (n, 1))
     lines = [
         f"<mujoco model={quoteattr(robot.name)}>",
         "  <!-- written by rtrkit.export.to_mjcf; frames, holes and tendons as MODEL.md -->",
@@ -98,9 +106,7 @@ def to_mjcf(
         "  <worldbody>",
         f'    <geom name="base" type="cylinder" size="{_f(1.5 * r)} {_f(r / 4)}" pos="0 0 {_f(-r / 4)}"/>',
     ]
-    for k, name in enumerate(TENDON_NAMES):
-        x, y = r * HOLE_XY_UNIT[k]
-        lines.append(f'    <site name="base_{name}" pos="{_f(x)} {_f(y)} 0"/>')
+    lines += base_hole_sites(r)
     indent = "    "
     for j in range(n):
         step = d3 if j == 0 else pitch
@@ -124,9 +130,10 @@ def to_mjcf(
                 f'{inner}<joint name="joint{j + 1}" axis="{AXIS_VEC[ax]}" stiffness="{_f(stiff)}" '
                 f'springref="{_f(ref)}" range="{_f(-lim)} {_f(lim)}"/>'
             )
+        ixx, iyy, izz = (float(v) for v in inertias[j])
         lines.append(
-            f'{inner}<inertial pos="0 0 {_f(pitch / 2)}" mass="{_f(m)}" '
-            f'diaginertia="{_f(inertia)} {_f(inertia)} {_f(inertia / 10)}"/>'
+            f'{inner}<inertial pos="0 0 {_f(pitch / 2)}" mass="{_f(float(masses[j]))}" '
+            f'diaginertia="{_f(ixx)} {_f(iyy)} {_f(izz)}"/>'
         )
         lines.append(
             f'{inner}<geom type="capsule" fromto="0 0 0 0 0 {_f(pitch if j < n - 1 else robot.tip_offset_m)}" size="{_f(r / 4)}" mass="0"/>'
@@ -134,9 +141,7 @@ def to_mjcf(
         lines.append(
             f'{inner}<geom type="box" size="{_f(1.2 * r)} {_f(1.2 * r)} {_f(r / 10)}" pos="0 0 {_f(d1)}" mass="0"/>'
         )
-        for k, name in enumerate(TENDON_NAMES):
-            x, y = r * HOLE_XY_UNIT[k]
-            lines.append(f'{inner}<site name="link{j + 1}_{name}" pos="{_f(x)} {_f(y)} {_f(d1)}"/>')
+        lines += link_hole_sites(j + 1, r, d1, inner)
         if j == n - 1:
             lines.append(f'{inner}<site name="tip" pos="0 0 {_f(robot.tip_offset_m)}"/>')
         indent = inner
@@ -146,9 +151,7 @@ def to_mjcf(
     lines += ["  </worldbody>", "  <tendon>"]
     for name in TENDON_NAMES:
         lines.append(f'    <spatial name="{name}" width="{_f(r / 10)}">')
-        lines.append(f'      <site site="base_{name}"/>')
-        for j in range(n):
-            lines.append(f'      <site site="link{j + 1}_{name}"/>')
+        lines += tendon_path_sites(name, n)
         lines.append("    </spatial>")
     lines += ["  </tendon>", "  <actuator>"]
     for name in TENDON_NAMES:
@@ -236,9 +239,11 @@ def mujoco_equilibrium(
     link_mass_kg: float = 1e-3,
     settle_tol_rad: float = 1e-10,
     max_time_s: float = 20.0,
+    payload: Payload | None = None,
 ) -> tuple[NDArray[np.float64], float]:
     """Step the exported MJCF to rest under constant tendon tensions and a tip force
-    (world- or tip-fixed, applied at the tip site). Returns the joint angles (n,) —
+    (world- or tip-fixed, applied at the tip site); ``payload``: a mass over a fixed
+    pulley, its cable force recomputed from the tip site at every step. Returns the joint angles (n,) —
     rigidly locked joints at their lock angles — and the simulated time to rest.
 
     Needs the ``sim`` extra (mujoco)."""
@@ -270,8 +275,10 @@ def mujoco_equilibrium(
     window = 200
     prev = data.qpos.copy()
     for i in range(steps):
-        if np.any(force != 0):
+        if np.any(force != 0) or payload is not None:
             f_world = force if force_frame == "world" else data.site_xmat[tip].reshape(3, 3) @ force
+            if payload is not None:
+                f_world = f_world + payload.force_n(data.site_xpos[tip])
             data.qfrc_applied[:] = 0.0
             mujoco.mj_applyFT(
                 model,
