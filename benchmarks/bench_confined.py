@@ -10,6 +10,7 @@ coverage. Run: ``python benchmarks/run.py confined``. Not run by the tests.
 
 from __future__ import annotations
 
+import json
 import time
 from typing import Any
 
@@ -44,7 +45,7 @@ def main(
         if cov >= coverage or n >= max_samples:
             break
         n *= 2
-    return {
+    out = {
         "step_mm": step_m * 1e3,
         "box_search_cells": box.cells.cells,
         "box_search_s": tb,
@@ -56,9 +57,9 @@ def main(
         "brute_s": ts,
         "brute_over_box_time_ratio": ts / tb,
     }
+    print(json.dumps(out, indent=2), flush=True)
+    return out
 
 
 if __name__ == "__main__":
-    import json
-
-    print(json.dumps(main(), indent=2))
+    main()
