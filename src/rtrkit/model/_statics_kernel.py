@@ -1,8 +1,9 @@
 """The statics Newton loop, written once in scalar-loop form.
 
 Compiled with numba when the optional ``fast`` extra is installed (and the environment
-variable ``RTRKIT_NO_NUMBA`` is not set); otherwise the very same functions run as
-plain Python (correct, about a hundred times slower). :mod:`rtrkit.statics` is the
+variable ``RTRKIT_NO_NUMBA`` is not set), lazily: one solve runs the very same functions
+as plain Python (a few ms, no numba import), batches and :class:`PreparedSolve` run them
+compiled (see :mod:`rtrkit.model._jit` for the rule). :mod:`rtrkit.statics` is the
 public interface; this module has no validation and trusts its packed inputs.
 
 Packed inputs (built by :func:`rtrkit.statics._pack`):
@@ -21,11 +22,10 @@ Status codes: 0 converged, 1 Newton stalled / iteration limit, 2 singular Jacobi
 from __future__ import annotations
 
 import math
-import os
-from collections.abc import Callable
-from typing import Any
 
 import numpy as np
+
+from rtrkit.model._jit import KernelGroup, numba_available
 
 STATUS_TEXT = {
     0: "converged",
@@ -41,21 +41,11 @@ HDR_F = 8
 Scratch = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 
-def _identity(f: Callable[..., Any]) -> Callable[..., Any]:
-    return f
-
-
-def _jit() -> tuple[Callable[..., Any], bool]:
-    if os.environ.get("RTRKIT_NO_NUMBA"):
-        return _identity, False
-    try:
-        import numba  # type: ignore[import-not-found]
-    except ImportError:  # pragma: no cover - depends on the environment
-        return _identity, False
-    return numba.njit(cache=True, nogil=True), True
-
-
-jit, COMPILED = _jit()
+#: numba compiles these kernels lazily (rtrkit.model._jit): one solve runs them as plain
+#: Python, batches and PreparedSolve load the compiled versions
+KERNELS = KernelGroup("statics")
+jit = KERNELS.jit
+COMPILED = numba_available()
 
 
 @jit
@@ -735,7 +725,7 @@ def _active_set(
     return 3
 
 
-@jit
+@jit(batch=True)
 def solve_many(
     thetas: np.ndarray,
     tensions: np.ndarray,

@@ -27,7 +27,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import brentq
 
 from rtrkit.model.errors import CommandError, ConvergenceError, JointLimitError
 from rtrkit.model.robot import TENDON_NAMES, Robot
@@ -109,6 +108,8 @@ def free_angle_under_tension(
         return float(equilibrium_residual(robot, g, theta, tension, k))
 
     # Brent's method on the bracketing grid cell: converges to machine precision (xtol 1e-15 rad).
+    from scipy.optimize import brentq  # lazily: `import rtrkit.cli` stays light
+
     return float(brentq(f, lo, hi, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200))
 
 

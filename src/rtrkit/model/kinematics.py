@@ -25,12 +25,14 @@ equals the sum of the joint angles (``heading = atan2(−z_y, z_z)``).
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rtrkit.model._jit import PYTHON_BUDGET_S, call_with_notice, numba_available
 from rtrkit.model.errors import CommandError
 from rtrkit.model.robot import Robot
 from rtrkit.model.tendons import HOLE_XY_UNIT
@@ -186,14 +188,16 @@ _FASTMATH = {"contract", "arcp", "nsz", "afn"}
 
 
 def _get_numba_kernel() -> Callable[..., Any] | None:
-    global _numba_kernel, _numba_tried
+    # ``sincos`` is a module global, not a closure cell of ``kernel``: numba keys its cache
+    # on the pickled closure cells, and a dispatcher pickles differently in every process,
+    # so a captured ``sincos`` made every process compile the kernel again (a cache miss)
+    global _numba_kernel, _numba_tried, sincos
     if _numba_tried:
         return _numba_kernel
     _numba_tried = True
-    try:
-        import numba  # type: ignore[import-not-found]
-    except ImportError:
+    if not numba_available():
         return None
+    import numba  # type: ignore[import-not-found]
 
     inv_pio2, pio2_hi, pio2_lo = _INV_PIO2, _PIO2_HI, _PIO2_LO
     s1, s2, s3, s4, s5, s6 = _S
@@ -331,6 +335,23 @@ def _get_numba_kernel() -> Callable[..., Any] | None:
     return kernel
 
 
+#: backend "auto" takes the compiled kernel for batches of at least this many rows, or once
+#: it is loaded, or once this process spent PYTHON_BUDGET_S in the numpy path (as the
+#: statics kernels: rtrkit.model._jit); a single pose never waits for numba
+AUTO_NUMBA_MIN_ROWS = 20_000
+_numpy_s = 0.0
+
+
+def _fk_kernel_for(backend: str, rows: int) -> Callable[..., Any] | None:
+    if backend == "numpy":
+        return None
+    if backend == "numba" or _numba_kernel is not None:
+        return _get_numba_kernel()
+    if rows >= AUTO_NUMBA_MIN_ROWS or _numpy_s > PYTHON_BUDGET_S:
+        return _get_numba_kernel()
+    return None
+
+
 def has_compiled_kernels() -> bool:
     """True when the optional ``numba`` extra is installed and the kernels compile."""
     return _get_numba_kernel() is not None
@@ -345,7 +366,9 @@ def tip_pose_batch(
 ) -> tuple[FloatArray, FloatArray]:
     """Tip position (..., 3) and orientation ``R_base_tip`` (..., 3, 3) for a batch.
 
-    ``backend``: ``"auto"`` (numba when installed), ``"numba"`` or ``"numpy"``.
+    ``backend``: ``"auto"`` (numba when installed, for batches of at least
+    :data:`AUTO_NUMBA_MIN_ROWS` rows or once loaded; numpy otherwise, so that one pose
+    does not wait for numba), ``"numba"`` or ``"numpy"``.
     ``out``: optional ``(pos, rot)`` arrays, C-contiguous float64 of shapes (..., 3) and
     (..., 3, 3), written in place and returned: reusing them across calls over chunks of a
     large sweep saves the first-touch cost of fresh output memory.
@@ -356,7 +379,7 @@ def tip_pose_batch(
     axis = np.ascontiguousarray(robot.axis_index, dtype=np.int64)
     if backend not in ("auto", "numba", "numpy"):
         raise CommandError(f"backend {backend!r} is unknown; valid: auto, numba, numpy")
-    kernel = _get_numba_kernel() if backend in ("auto", "numba") else None
+    kernel = _fk_kernel_for(backend, flat.shape[0])
     if backend == "numba" and kernel is None:
         raise CommandError(
             "backend 'numba' asked for, but numba is not installed (pip install rtrkit[fast])"
@@ -384,11 +407,18 @@ def tip_pose_batch(
     else:
         pos, rot = np.empty((b, 3)), np.empty((b, 3, 3))
     if kernel is not None:
-        kernel(flat, axis, robot.d3, robot.pitch_m, robot.tip_offset_m, pos, rot)
+        call_with_notice(
+            "the kinematics kernel",
+            kernel,
+            (flat, axis, robot.d3, robot.pitch_m, robot.tip_offset_m, pos, rot),
+        )
     else:
+        global _numpy_s
+        t0 = time.perf_counter()
         pos[...], rot[...] = _tip_pose_numpy(
             flat, axis, robot.d3, robot.pitch_m, robot.tip_offset_m
         )
+        _numpy_s += time.perf_counter() - t0
     if out is not None:
         return out
     return pos.reshape((*batch, 3)), rot.reshape((*batch, 3, 3))

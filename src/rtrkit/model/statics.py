@@ -585,6 +585,7 @@ class PreparedSolve:
         kwargs.setdefault("tol", 1e-10)
         kwargs.setdefault("max_iter", 100)
         self.problem = _build(robot, locked, theta_lock_rad, **kwargs)
+        _k.KERNELS.load()  # a prepared solve runs many times: the compiled kernel
         n = robot.n_joints
         self._o_force = _k.HDR_F + 2 * n + 4
         self._fp = self.problem.fp.copy()
