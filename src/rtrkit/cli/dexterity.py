@@ -22,7 +22,13 @@ from rtrkit.cli._common import (
     progress_bar,
     table,
 )
+from rtrkit.model.errors import CommandError
 from rtrkit.model.robot import Robot
+from rtrkit.viz.plotting import figure_path
+
+# defaults of the spatial options (a changed value on a planar robot is refused)
+SPATIAL_SAMPLES = 200_000
+SPATIAL_BIN_DEG = 3.0
 
 
 def _interval_rows(res: Any) -> list[tuple[Any, ...]]:
@@ -54,8 +60,12 @@ def dexterity_cmd(
         typer.Option("--ratios", help="continuous divisions: length fractions, e.g. 0.33,0.47,0.2"),
     ] = None,
     method: Annotated[
-        str, typer.Option("--method", help="auto | analytic (3 one-joint divisions) | contour")
-    ] = "auto",
+        str | None,
+        typer.Option(
+            "--method",
+            help="auto (default) | analytic (3 one-joint divisions) | contour; planar robots",
+        ),
+    ] = None,
     resolution: Annotated[
         float | None,
         typer.Option(
@@ -71,14 +81,22 @@ def dexterity_cmd(
     ] = None,
     plot: Annotated[
         Path | None,
-        typer.Option("--plot", help="write the service-arc figure with example postures"),
+        typer.Option(
+            "--plot",
+            help="write the service-arc figure (planar) or the service-ball figure (spatial) "
+            "with example postures",
+        ),
     ] = None,
     samples: Annotated[
-        int, typer.Option("--samples", help="spatial robots: inverse-kinematics samples")
-    ] = 200_000,
+        int | None,
+        typer.Option(
+            "--samples", help="spatial robots: inverse-kinematics samples (default 200000)"
+        ),
+    ] = None,
     bin_deg: Annotated[
-        float, typer.Option("--bin", help="spatial robots: sphere bin size, degrees")
-    ] = 3.0,
+        float | None,
+        typer.Option("--bin", help="spatial robots: sphere bin size, degrees (default 3)"),
+    ] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """D_p at a target: the service arc (intervals of tip heading) of a planar robot; for a spatial
@@ -92,8 +110,32 @@ def dexterity_cmd(
 
     rb = get_robot(robot)
     tgt = parse_target_m(target)
+    if plot is not None:
+        figure_path(plot)  # a bad figure name fails before the computation, not after
+    # the options of the other kind of robot would change nothing: refuse them
+    planar_only = {
+        "--divisions": divisions,
+        "--ratios": ratios,
+        "--method": method,
+        "--resolution": resolution,
+        "--outer-resolution": outer_resolution,
+    }
+    spatial_only = {"--samples": samples, "--bin": bin_deg}
+    wrong, kind = (spatial_only, "spatial") if rb.is_planar else (planar_only, "planar")
+    for name, value in wrong.items():
+        if value is not None:
+            raise CommandError(
+                f"{name} applies to {kind} robots; {rb.name} is {'planar' if rb.is_planar else 'spatial'}"
+            )
     if not rb.is_planar:
-        _spatial_dexterity(rb, tgt, samples, bin_deg, as_json)
+        _spatial_dexterity(
+            rb,
+            tgt,
+            SPATIAL_SAMPLES if samples is None else samples,
+            SPATIAL_BIN_DEG if bin_deg is None else bin_deg,
+            as_json,
+            plot,
+        )
         return
     divs = parse_ints(divisions, "--divisions") if divisions else None
     rats = parse_floats(ratios, "--ratios") if ratios else None
@@ -104,7 +146,7 @@ def dexterity_cmd(
             tgt,
             divisions=divs,
             ratios=rats,
-            method=method,
+            method=method or "auto",
             resolution_deg=resolution or None,
             outer_resolution_deg=outer_resolution or None,
             progress=upd,
@@ -147,13 +189,22 @@ def _print_service_arc(
 
 
 def _spatial_dexterity(
-    rb: Robot, tgt: tuple[float, float, float], samples: int, bin_deg: float, as_json: bool
+    rb: Robot,
+    tgt: tuple[float, float, float],
+    samples: int,
+    bin_deg: float,
+    as_json: bool,
+    plot: Path | None,
 ) -> None:
     from rtrkit.analysis.service_ball import spatial_dexterity
 
     with progress_bar(f"service ball {rb.name}", enabled=not as_json) as upd:
         res = spatial_dexterity(rb, tgt, samples=samples, bin_deg=bin_deg, progress=upd)
     out = res.summary()
+    if plot is not None:
+        from rtrkit.viz.service_ball_plot import plot_service_ball
+
+        out["plot"] = plot_service_ball(res, rb, plot)
     if as_json:
         print_json(out)
         return
@@ -167,6 +218,8 @@ def _spatial_dexterity(
     ]
     q = f"({tgt[0] * 1e3:g}, {tgt[1] * 1e3:g}, {tgt[2] * 1e3:g}) mm"
     console.print(table(f"{rb.name}: service ball at Q = {q}", ["field", "value"], rows))
+    if plot is not None:
+        console.print(f"figure: {out['plot']}")
 
 
 @app.command("dexterity-map")
