@@ -59,7 +59,7 @@ def hemisphere_directions(xy: FloatArray, upper: bool) -> tuple[FloatArray, NDAr
 
 
 def _hit_mask(res: SpatialDexterityResult, upper: bool, pixels: int) -> NDArray[np.bool_]:
-    hit_bins = np.unique(sphere_bins(res.directions, res.bin_deg)[0]) if len(res.directions) else []
+    hit_bins = np.unique(sphere_bins(res.directions, res.bin_deg)[0])
     g = np.linspace(-math.sqrt(2.0), math.sqrt(2.0), pixels)
     xx, yy = np.meshgrid(g, g)
     dirs, inside = hemisphere_directions(np.stack([xx, yy], axis=-1), upper)
