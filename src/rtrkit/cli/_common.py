@@ -153,6 +153,15 @@ def get_robot(name_or_path: str) -> Robot:
     return load_robot(name_or_path)
 
 
+def planar_only(robot: Robot, command: str) -> None:
+    """Refuse a spatial robot in a command that computes planar quantities (D_p)."""
+    if not robot.is_planar:
+        raise CommandError(
+            f"rtr {command} computes the planar dexterity D_p; {robot.name} is spatial "
+            "(`rtr dexterity` gives its D_s)"
+        )
+
+
 def to_jsonable(obj: Any) -> Any:
     if isinstance(obj, dict):
         return {str(k): to_jsonable(v) for k, v in obj.items()}

@@ -40,6 +40,8 @@ def info(
 ) -> None:
     """The robot's parameters and derived quantities."""
     rb = get_robot(robot)
+    if as_json and as_yaml:
+        raise CommandError("--yaml and --json are two output formats; give one of them")
     if as_json:
         print_json(rb.to_dict())
         return

@@ -19,6 +19,7 @@ from rtrkit.cli._common import (
     parse_ints,
     parse_target_m,
     print_json,
+    planar_only,
     progress_bar,
     table,
 )
@@ -139,6 +140,15 @@ def dexterity_cmd(
         return
     divs = parse_ints(divisions, "--divisions") if divisions else None
     rats = parse_floats(ratios, "--ratios") if ratios else None
+    if outer_resolution is not None:
+        from rtrkit.analysis.divisions import divisions_of
+
+        m = len(rats) if rats is not None else len(divisions_of(rb, divs))
+        if m <= 3:
+            raise CommandError(
+                f"--outer-resolution applies to more than 3 divisions; this case has {m} "
+                "(all of its angles are inner: see --resolution)"
+            )
     with progress_bar(f"dexterity {rb.name}", enabled=not as_json) as upd:
         # a resolution of 0 (or none) takes the default by the number of divisions
         res = dexterity(
@@ -248,6 +258,11 @@ def dexterity_map_cmd(
     from rtrkit.viz import analysis_plots as figs
 
     rb = get_robot(robot)
+    planar_only(rb, "dexterity-map")
+    if plot is not None and divisions != 3:
+        raise CommandError(
+            f"--plot draws the simplex map of 3 divisions; --divisions is {divisions}"
+        )
     tgt = parse_target_m(target)
     with progress_bar("dexterity map", enabled=not as_json) as upd:
         dm = dexterity_map(

@@ -127,8 +127,9 @@ def statics_command(
         str | None, typer.Option("--tip-force", help="tip force x,y,z in N, e.g. 0,-0.0196,0")
     ] = None,
     force_frame: Annotated[
-        str, typer.Option("--force-frame", help="frame of --tip-force: world (base) or tip")
-    ] = "world",
+        str | None,
+        typer.Option("--force-frame", help="frame of --tip-force: world (base, default) or tip"),
+    ] = None,
     gravity: Annotated[
         str | None, typer.Option("--gravity", help="gravity x,y,z in m/s², e.g. 0,0,-9.81")
     ] = None,
@@ -165,6 +166,15 @@ def statics_command(
         raise CommandError(f"--link-mass: {link_mass} kg; it must be >= 0")
     if link_mass > 0 and grav is None:
         raise CommandError("--link-mass needs --gravity (e.g. --gravity 0,0,-9.81)")
+    if grav is not None and link_mass == 0:
+        raise CommandError("--gravity acts on the link masses; give --link-mass (kg) too")
+    if force_frame is not None and force is None:
+        raise CommandError("--force-frame is the frame of --tip-force; give --tip-force too")
+    if paying_out and (rb.mu if mu is None else mu) == 0:
+        raise CommandError(
+            f"--paying-out: with μ = 0 ({rb.name}'s friction; see --mu) paying out and "
+            "pulling in give the same equilibrium"
+        )
     res = statics.solve(
         rb,
         start.locked,
@@ -174,7 +184,7 @@ def statics_command(
         motion_sign=_motion_sign(_paying_out(paying_out or []), pulls),
         mu=mu,
         tip_force_n=force,
-        force_frame=force_frame,
+        force_frame=force_frame or "world",
         gravity_m_s2=grav,
         link_mass_kg=link_mass,
         tol=tol,

@@ -17,6 +17,7 @@ from rtrkit.cli._common import (
     parse_ints,
     parse_length_m,
     print_json,
+    planar_only,
     progress_bar,
     table,
 )
@@ -53,9 +54,12 @@ SerialOpt = Annotated[bool, typer.Option("--serial", help="run in this process, 
 WorkersOpt = Annotated[int | None, typer.Option("--workers", help="local cluster workers")]
 
 
-def _scheduler(scheduler: str | None, serial: bool) -> str:
+def _scheduler(scheduler: str | None, serial: bool, workers: int | None = None) -> str:
     if serial and scheduler:
         raise CommandError("give either --serial or --scheduler ADDRESS, not both")
+    if workers is not None and (serial or scheduler):
+        where = "--serial runs in this process" if serial else "--scheduler names a cluster"
+        raise CommandError(f"--workers sizes the local Dask cluster; {where}")
     return "serial" if serial else (scheduler or "local")
 
 
@@ -86,6 +90,7 @@ def atlas_cmd(
     from rtrkit.analysis.sweep import dexterity_atlas
 
     rb = get_robot(robot)
+    planar_only(rb, "atlas")
     ys, zs = _parse_range(y, "--y"), _parse_range(z, "--z")
     ks = parse_ints(divisions, "--divisions")
     with progress_bar("atlas", enabled=not as_json) as upd:
@@ -95,7 +100,7 @@ def atlas_cmd(
             zs,
             ks,
             mode=mode,
-            scheduler=_scheduler(scheduler, serial),
+            scheduler=_scheduler(scheduler, serial, workers),
             workers=workers,
             progress=upd,
         )
@@ -146,7 +151,7 @@ def design_sweep_cmd(
             lims,
             ps,
             step_m=parse_length_m(step, what="--step"),
-            scheduler=_scheduler(scheduler, serial),
+            scheduler=_scheduler(scheduler, serial, workers),
             workers=workers,
             progress=upd,
         )

@@ -60,9 +60,12 @@ def workspace_cmd(
         ),
     ] = "auto",
     samples: Annotated[
-        int, typer.Option("--samples", help="configurations for --method sampling")
-    ] = 2_000_000,
-    seed: Annotated[int, typer.Option("--seed", help="random seed for sampling")] = 0,
+        int | None,
+        typer.Option("--samples", help="configurations for --method sampling (default 2000000)"),
+    ] = None,
+    seed: Annotated[
+        int | None, typer.Option("--seed", help="random seed for --method sampling (default 0)")
+    ] = None,
     plot: Annotated[
         Path | None, typer.Option("--plot", help="write the overlaid workspace figure")
     ] = None,
@@ -77,6 +80,9 @@ def workspace_cmd(
     from rtrkit.viz import analysis_plots as figs
 
     rb = get_robot(robot)
+    for name, value in (("--samples", samples), ("--seed", seed)):
+        if value is not None and method != "sampling":
+            raise CommandError(f"{name} applies to --method sampling (the method is {method})")
     h = _step(step, rb)
     others = [(spec, ws.parse_compare(rb, spec)) for spec in (compare or [])]
     with progress_bar(f"workspace {rb.name}", enabled=not as_json) as upd:
@@ -85,8 +91,8 @@ def workspace_cmd(
             h,
             others,
             method=method,
-            samples=samples,
-            seed=seed,
+            samples=2_000_000 if samples is None else samples,
+            seed=0 if seed is None else seed,
             converge=converge,
             progress=upd,
         )
@@ -162,7 +168,9 @@ def reproduce_workspace(
         "rtr-reproduce"
     ),
     step: Annotated[str, typer.Option("--step", help="planar grid step")] = "0.1mm",
-    spatial_step: Annotated[str, typer.Option("--spatial-step", help="spatial voxel step")] = "1mm",
+    spatial_step: Annotated[
+        str | None, typer.Option("--spatial-step", help="spatial voxel step (default 1mm)")
+    ] = None,
     spatial: Annotated[
         bool,
         typer.Option("--spatial/--no-spatial", help="also the spatial volume table and figure"),
@@ -172,8 +180,10 @@ def reproduce_workspace(
     """The paper's workspace figure: planar-6, 2-segment and 3-segment TDRs inside the RTR."""
     from rtrkit.viz.analysis_plots import reproduce_workspace as run
 
+    if spatial_step is not None and not spatial:
+        raise CommandError("--spatial-step is the step of the spatial part; --no-spatial skips it")
     h = parse_length_m(step, what="--step")
-    hs = parse_length_m(spatial_step, what="--spatial-step")
+    hs = parse_length_m(spatial_step or "1mm", what="--spatial-step")
     with progress_bar("reproduce workspace", enabled=not as_json) as upd:
         data = run(out, step_m=h, spatial_step_m=hs if spatial else None, progress=upd)
     if as_json:
