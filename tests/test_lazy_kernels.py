@@ -1,0 +1,183 @@
+"""Lazy kernels (issue 11): one query runs without numba; the python and the compiled
+statics kernels agree; `import rtrkit.cli` stays light; compiling says so on stderr."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rtrkit.model import _statics_kernel as _k
+from rtrkit.model import statics
+from rtrkit.model.robot import load_robot
+from rtrkit.model.state import RobotState
+
+SRC = str(Path(__file__).resolve().parents[1] / "src")
+HEAVY = ("numba", "matplotlib", "mujoco", "dask", "distributed", "scipy", "viser", "serial")
+
+
+def _python(code: str, **env: str) -> subprocess.CompletedProcess[str]:
+    e = {**os.environ, "PYTHONPATH": SRC, "MPLBACKEND": "Agg", **env}
+    return subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(code)],
+        capture_output=True,
+        text=True,
+        env=e,
+        timeout=240,
+        check=False,
+    )
+
+
+def test_import_cli_loads_no_heavy_package() -> None:
+    # every command module is imported by rtrkit.cli: a new command that imports a heavy
+    # package at module level fails here
+    p = _python(
+        f"""
+        import sys, rtrkit.cli
+        print(",".join(m for m in {HEAVY!r} if m in sys.modules))
+        """
+    )
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip() == "", f"`import rtrkit.cli` imported {p.stdout.strip()}"
+
+
+def test_single_pose_and_statics_do_not_load_numba() -> None:
+    p = _python(
+        """
+        import sys, io, contextlib
+        from rtrkit.cli import run
+        with contextlib.redirect_stdout(io.StringIO()):
+            a = run(["pose", "planar-7", "--angle", "x=10deg", "--json"])
+            b = run(["statics", "planar-7", "--tension", "t2=0.98", "--json"])
+            c = run(["info", "spatial-7"])
+        print(a, b, c, "numba" in sys.modules, "matplotlib" in sys.modules)
+        """
+    )
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.split() == ["0", "0", "0", "False", "False"]
+    assert p.stderr == ""
+
+
+CASES = [
+    # robot, locks {joint: deg}, solve() keywords
+    ("planar-7", {}, {"tension_n": [0.0, 0.98, 0.0, 0.0]}),
+    ("planar-7", {3: 10.0}, {"tension_n": [0.3, 0.0, 0.0, 0.0], "mu": 0.1}),
+    ("planar-6", {}, {"tension_n": [3.0, 0.0, 0.0, 0.0]}),  # hard against the stops
+    ("spatial-7", {2: -5.0}, {"tension_n": [0.4, 0.0, 0.25, 0.0], "tip_force_n": [0, -0.01, 0]}),
+    (
+        "paper-prototype",
+        {},
+        {"displacement_m": {1: 0.002}, "gravity_m_s2": [0, 0, -9.81], "link_mass_kg": 0.002},
+    ),
+    (
+        "spatial-7",
+        {},
+        {"tension_n": [0.2, 0.0, 0.0, 0.1], "tip_force_n": [0.0, 0.0, 0.01], "force_frame": "tip"},
+    ),
+]
+
+
+@pytest.mark.parametrize(("name", "locks", "kw"), CASES)
+def test_python_and_compiled_statics_agree(name: str, locks: dict[int, float], kw: dict) -> None:
+    """The same kernel source run by the interpreter and compiled by numba: the same
+    Newton iterates up to rounding, so the same active set and iteration count, and angles
+    within 2 tol / λ_min (each solution's residual is below tol; λ_min the smallest
+    stiffness eigenvalue bounds how far a residual that small can move the angles)."""
+    pytest.importorskip("numba")
+    rb = load_robot(name)
+    st = RobotState.from_locks(rb, locks)
+    defaults = dict(
+        tension_n=None,
+        displacement_m=None,
+        motion_sign=None,
+        mu=None,
+        tip_force_n=None,
+        force_frame="world",
+        gravity_m_s2=None,
+        link_mass_kg=0.0,
+        theta_init_rad=None,
+        tol=1e-10,
+        max_iter=100,
+    )
+    prob = statics._build(rb, st.locked, st.theta_rad, **{**defaults, **kw})
+    _k.KERNELS.load()
+    outs = []
+    for impl in (_k.KERNELS.plain(_k.solve_one), _k.solve_one.compiled):
+        th, tn = prob.theta0.copy(), prob.tension0.copy()
+        vs = np.zeros(max(prob.nvar, 1), dtype=np.int64)[: prob.nvar]
+        ds, info = prob.disp_state0.copy(), np.zeros(3)
+        status = int(impl(th, tn, prob.ip, prob.fp, vs, ds, info))
+        outs.append((th, tn, vs, ds, info, status))
+    (th_p, tn_p, vs_p, ds_p, info_p, st_p), (th_c, tn_c, vs_c, ds_c, info_c, st_c) = outs
+    assert st_p == st_c == 0
+    assert np.array_equal(vs_p, vs_c) and np.array_equal(ds_p, ds_c)
+    assert info_p[1] == info_c[1]  # iterations
+    res = statics._result(prob, th_c, tn_c, vs_c, ds_c, info_c, st_c)
+    lam = min(res.stiffness_eigenvalues) if res.stiffness_eigenvalues else 1.0
+    bound = 2 * prob.tol / max(lam, 1e-6) + 1e-12
+    assert np.max(np.abs(th_p - th_c)) <= bound
+    assert np.max(np.abs(tn_p - tn_c)) <= 1e-9 * max(1.0, float(np.max(np.abs(tn_c))))
+
+
+def test_solve_runs_python_until_the_budget_then_compiled() -> None:
+    p = _python(
+        """
+        import sys, numpy as np
+        from rtrkit.model import _jit, statics, _statics_kernel as k
+        from rtrkit.model.robot import load_robot
+        rb = load_robot("planar-7")
+        z = np.zeros(7)
+        statics.solve(rb, z.astype(bool), z, tension_n=[0, 0.98, 0, 0])
+        before = ("numba" in sys.modules, k.KERNELS.loaded)
+        k.KERNELS.python_s = _jit.PYTHON_BUDGET_S + 1  # as if many python solves ran
+        statics.solve(rb, z.astype(bool), z, tension_n=[0, 0.98, 0, 0])
+        statics.solve(rb, z.astype(bool), z, tension_n=[0, 0.5, 0, 0])
+        print(before, ("numba" in sys.modules, k.KERNELS.loaded), k.solve_one.compiled.signatures != [])
+        """
+    )
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.split("\n")[0] == "(False, False) (True, True) True"
+
+
+def test_first_compile_prints_one_line(tmp_path: Path) -> None:
+    pytest.importorskip("numba")
+    mod = tmp_path / "tinykern.py"
+    mod.write_text(
+        textwrap.dedent(
+            """
+            from rtrkit.model._jit import KernelGroup
+            G = KernelGroup("tiny")
+
+            @G.jit
+            def twice(x):
+                return 2.0 * x
+
+            @G.jit(batch=True)
+            def total(xs):
+                s = 0.0
+                for i in range(xs.size):
+                    s += twice(xs[i])
+                return s
+            """
+        )
+    )
+    code = f"""
+        import sys, numpy as np
+        sys.path.insert(0, {str(tmp_path)!r})
+        import tinykern
+        print(tinykern.twice(3.0), "numba" in sys.modules)
+        print(tinykern.total(np.arange(4.0)), "numba" in sys.modules)
+        """
+    env = {"NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    first, second = _python(code, **env), _python(code, **env)
+    assert first.returncode == 0 and second.returncode == 0, first.stderr + second.stderr
+    assert first.stdout.split() == ["6.0", "False", "12.0", "True"]
+    lines = first.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("rtrkit: compiling the tiny kernels")
+    assert " done in " in lines[0]
+    assert second.stderr == ""  # cached: nothing to say
