@@ -18,8 +18,8 @@ from rtrkit.cli._common import (
     parse_floats,
     parse_ints,
     parse_target_m,
-    print_json,
     planar_only,
+    print_json,
     progress_bar,
     table,
 )

@@ -16,8 +16,8 @@ from rtrkit.cli._common import (
     parse_floats,
     parse_ints,
     parse_length_m,
-    print_json,
     planar_only,
+    print_json,
     progress_bar,
     table,
 )
