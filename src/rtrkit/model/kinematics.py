@@ -340,6 +340,7 @@ def _get_numba_kernel() -> Callable[..., Any] | None:
 #: statics kernels: rtrkit.model._jit); a single pose never waits for numba
 AUTO_NUMBA_MIN_ROWS = 20_000
 _numpy_s = 0.0
+_fk_called = False
 
 
 def _fk_kernel_for(backend: str, rows: int) -> Callable[..., Any] | None:
@@ -407,11 +408,13 @@ def tip_pose_batch(
     else:
         pos, rot = np.empty((b, 3)), np.empty((b, 3, 3))
     if kernel is not None:
-        call_with_notice(
-            "the kinematics kernel",
-            kernel,
-            (flat, axis, robot.d3, robot.pitch_m, robot.tip_offset_m, pos, rot),
-        )
+        args = (flat, axis, robot.d3, robot.pitch_m, robot.tip_offset_m, pos, rot)
+        global _fk_called
+        if _fk_called:
+            kernel(*args)
+        else:  # the first call compiles or loads the cache: say so when numba compiles
+            call_with_notice("the kinematics kernel", kernel, args)
+            _fk_called = True
     else:
         global _numpy_s
         t0 = time.perf_counter()
