@@ -176,17 +176,9 @@ TABLE: dict[str, Command] = {
                 [Case(("0.3,0.4,0.3",), drop=("--divisions",), base_value=("0.33,0.47,0.2",))],
                 [Case(("0.3,0.4,0.3",), "refused")],
             ),
-            "--method": per(
-                # three continuous divisions: auto takes the closed form, contour the grid
-                [
-                    Case(
-                        ("contour",),
-                        context=("--ratios", "0.33,0.47,0.2"),
-                        drop=("--divisions",),
-                    )
-                ],
-                [Case(("contour",), "refused")],
-            ),
+            # auto picks the method the divisions allow (contour for divisions of several
+            # joints); analytic, the closed form, needs three one-joint divisions
+            "--method": per([Case(("analytic",), "refused")], [Case(("contour",), "refused")]),
             "--resolution": per([Case(("4",), base_value=("2",))], [Case(("4",), "refused")]),
             # the outer grid exists for more than three divisions only
             "--outer-resolution": per(
@@ -234,12 +226,12 @@ TABLE: dict[str, Command] = {
     "workspace": Command(
         base={
             "planar": ["workspace", PLANAR, "--step", "1mm", "--json"],
-            "spatial": ["workspace", SPATIAL, "--step", "5mm", "--json"],
+            "spatial": ["workspace", SPATIAL, "--step", "8mm", "--json"],
         },
         options={
             "--compare": both(Case(("tdr:3,4",))),
             "--step": per(
-                [Case(("1.5mm",), base_value=("1mm",))], [Case(("6mm",), base_value=("5mm",))]
+                [Case(("1.5mm",), base_value=("1mm",))], [Case(("10mm",), base_value=("8mm",))]
             ),
             "--converge": per([Case(("0.2",))], [Case(("0.5",))]),
             # (the value carries a small --samples along: --samples alone is refused)
@@ -369,9 +361,9 @@ TABLE: dict[str, Command] = {
             "--step": per([Case(("2.5mm",), base_value=("2mm",))], []),
             # the voxel step of the spatial part: nothing with --no-spatial
             "--spatial-step": per([Case(("8mm",), "refused")], []),
-            "--spatial": per(
-                [Case((), drop=("--no-spatial",), context=("--spatial-step", "10mm"))], []
-            ),
+            # (the value carries a coarse --spatial-step along; --no-spatial stays in the
+            # base call and the later --spatial wins)
+            "--spatial": per([Case(("--spatial-step", "20mm"))], []),
         },
     ),
     "reproduce dexterity": Command(

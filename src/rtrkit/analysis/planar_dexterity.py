@@ -255,7 +255,7 @@ def dexterity_of_divisions(
     if method == "analytic":
         if not rigid3:
             raise CommandError(
-                "method 'analytic' needs exactly three one-joint divisions (a 3-joint RTR)"
+                "--method analytic needs exactly three one-joint divisions (a 3-joint RTR)"
             )
         # the heading sweep is cheap: 0.01° (or finer) so that arcs narrower than the inner
         # resolution are not missed; interval ends are then bisected to ~1e-12 rad
