@@ -170,6 +170,7 @@ def statics_command(
         raise CommandError("--gravity acts on the link masses; give --link-mass (kg) too")
     if force_frame is not None and force is None:
         raise CommandError("--force-frame is the frame of --tip-force; give --tip-force too")
+    sign = _motion_sign(_paying_out(paying_out or []), pulls)  # contradictions first
     if paying_out and (rb.mu if mu is None else mu) == 0:
         raise CommandError(
             f"--paying-out: with μ = 0 ({rb.name}'s friction; see --mu) paying out and "
@@ -181,7 +182,7 @@ def statics_command(
         start.theta_rad,
         tension_n=t,
         displacement_m=disp,
-        motion_sign=_motion_sign(_paying_out(paying_out or []), pulls),
+        motion_sign=sign,
         mu=mu,
         tip_force_n=force,
         force_frame=force_frame or "world",
