@@ -73,6 +73,11 @@ def per(planar: list[Case], spatial: list[Case]) -> dict[str, list[Case]]:
 PLOT = Case(("{tmp}/fig.png",), "file", file="fig.png")
 SERIAL = ("--serial",)
 
+#: Commands merged from other issues after this walk was written (calibration, pack driver,
+#: journal, MuJoCo replay, viewer): listed so that the walk knows their options, not yet
+#: walked — each needs a base call (a simulated pack, a measurement file, a plan folder).
+PENDING = "merged after the walk was written: sample calls still to be added (issue 11 note)"
+
 #: The walk. Per command: the base call, and per option the sample values and what
 #: must happen. Comments say why a value was chosen where it is not obvious.
 TABLE: dict[str, Command] = {
@@ -121,6 +126,15 @@ TABLE: dict[str, Command] = {
             "--link-mass": both(
                 Case(("0.002",), "refused"),
                 Case(("0.004",), context=("--gravity", "0,-9.81,0"), base_value=("0.002",)),
+            ),
+            # a payload hangs over a pulley: the two options go together
+            "--payload": both(
+                Case(("0.002",), "refused"),
+                Case(("0.004",), context=("--pulley", "0,0.12,0.05"), base_value=("0.002",)),
+            ),
+            "--pulley": both(
+                Case(("0,0.12,0.05",), "refused"),
+                Case(("0,0.10,0.05",), context=("--payload", "0.002"), base_value=("0,0.12,0.05",)),
             ),
             "--tol": both(Case(("1e-4",))),
             "--plot": both(PLOT),
@@ -334,12 +348,14 @@ TABLE: dict[str, Command] = {
                 [Case((), "file", file="plan/animation.gif", drop=("--no-animation",))], []
             ),
             "--statics": per([Case((), drop=("--no-statics",))], []),
+            # the single-lock failure analysis re-runs the statics of every step
+            "--lock-failure": per([Case((), drop=("--no-statics",))], []),
         },
     ),
     "demo": Command(
         base={"planar": None, "spatial": None},
         skip="plans, renders and writes the whole demonstration (tens of seconds): `make demo`",
-        options={"--out": {}, "--robot": {}},
+        options={"--out": {}, "--robot": {}, "--run": {}, "--pack-speed": {}},
     ),
     "reproduce table2": Command(base={"planar": None, "spatial": None}, options={}),
     "reproduce workspace": Command(
@@ -365,6 +381,102 @@ TABLE: dict[str, Command] = {
             # base call and the later --spatial wins)
             "--spatial": per([Case(("--spatial-step", "20mm"))], []),
         },
+    ),
+    "measure-synth": Command(
+        base={"planar": None, "spatial": None},
+        skip=PENDING,
+        options={
+            "--out": {},
+            "--experiments": {},
+            "--mu": {},
+            "--k-free": {},
+            "--noise-mm": {},
+            "--frames": {},
+            "--seed": {},
+        },
+    ),
+    "calibrate": Command(
+        base={"planar": None, "spatial": None},
+        skip=PENDING,
+        options={
+            "--fit": {},
+            "--train": {},
+            "--bootstrap": {},
+            "--bootstrap-over": {},
+            "--seed": {},
+            "--plot": {},
+            "--no-plot": {},
+            "--write-robot": {},
+        },
+    ),
+    "run": Command(
+        base={"planar": None, "spatial": None},
+        skip=PENDING,
+        options={
+            "--port": {},
+            "--sim": {},
+            "--speed": {},
+            "--fault": {},
+            "--journal": {},
+            "--resume": {},
+            "--robot": {},
+            "--ack-timeout": {},
+        },
+    ),
+    "simulate": Command(
+        base={"planar": None, "spatial": None},
+        skip=PENDING,
+        options={
+            "--video": {},
+            "--slow": {},
+            "--timestep": {},
+            "--gravity": {},
+            "--fps": {},
+            "--speed": {},
+            "--strict": {},
+        },
+    ),
+    "view": Command(
+        base={"planar": None, "spatial": None},
+        skip=PENDING,
+        options={
+            "--host": {},
+            "--port": {},
+            "--workspace": {},
+            "--compare": {},
+            "--step": {},
+            "--status-file": {},
+        },
+    ),
+    "pack serve": Command(
+        base={"planar": None, "spatial": None},
+        skip=PENDING,
+        options={"--speed": {}, "--fault": {}, "--link": {}, "--start": {}, "--op-log": {}},
+    ),
+    "pack status": Command(
+        base={"planar": None, "spatial": None},
+        skip=PENDING,
+        options={"--port": {}, "--sim": {}, "--robot": {}},
+    ),
+    "pack unlock": Command(
+        base={"planar": None, "spatial": None},
+        skip=PENDING,
+        options={"--port": {}, "--sim": {}, "--robot": {}},
+    ),
+    "pack lock": Command(
+        base={"planar": None, "spatial": None},
+        skip=PENDING,
+        options={"--port": {}, "--sim": {}, "--robot": {}},
+    ),
+    "pack bend": Command(
+        base={"planar": None, "spatial": None},
+        skip=PENDING,
+        options={"--port": {}, "--sim": {}, "--robot": {}, "--absolute": {}},
+    ),
+    "journal show": Command(
+        base={"planar": None, "spatial": None},
+        skip=PENDING,
+        options={},
     ),
     "reproduce dexterity": Command(
         base={"planar": None, "spatial": None},

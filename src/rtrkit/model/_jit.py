@@ -37,7 +37,14 @@ import types
 from collections.abc import Callable
 from typing import Any
 
-__all__ = ["PYTHON_BUDGET_S", "Kernel", "KernelGroup", "call_with_notice", "numba_available"]
+__all__ = [
+    "PYTHON_BUDGET_S",
+    "Kernel",
+    "KernelGroup",
+    "call_with_notice",
+    "kernel_group",
+    "numba_available",
+]
 
 #: Python-path seconds per process after which a group loads its compiled kernels (about
 #: the time that loading them from numba's cache takes on a 2-core machine).
@@ -75,6 +82,16 @@ class Kernel:
 
     def __repr__(self) -> str:
         return f"<kernel {self.group.name}.{self.py_func.__name__}>"
+
+
+_GROUPS: dict[str, KernelGroup] = {}
+
+
+def kernel_group(name: str) -> KernelGroup:
+    """The group called ``name`` (kernels in several modules share one group)."""
+    if name not in _GROUPS:
+        _GROUPS[name] = KernelGroup(name)
+    return _GROUPS[name]
 
 
 class KernelGroup:
@@ -117,10 +134,22 @@ class KernelGroup:
                 f.__doc__,
             )
             setattr(k, attr, make(twin))
+        twins: dict[str, types.ModuleType] = {}
         for ov in overlays.values():
             for name, value in list(ov.items()):
                 if isinstance(value, Kernel) and value.group is self:
                     ov[name] = getattr(value, attr)
+                elif isinstance(value, types.ModuleType) and any(
+                    isinstance(v, Kernel) and v.group is self for v in vars(value).values()
+                ):
+                    # ``module.kernel`` in a kernel: a twin module whose kernels are this kind
+                    if value.__name__ not in twins:
+                        twin_mod = types.ModuleType(value.__name__)
+                        for key, v in vars(value).items():
+                            is_kernel = isinstance(v, Kernel) and v.group is self
+                            setattr(twin_mod, key, getattr(v, attr) if is_kernel else v)
+                        twins[value.__name__] = twin_mod
+                    ov[name] = twins[value.__name__]
 
     def plain(self, kernel: Kernel) -> Callable[..., Any]:
         if not self._plain_ready:
