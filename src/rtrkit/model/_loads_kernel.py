@@ -19,28 +19,12 @@ numpy interface. Compiled with numba like the kernel (same switch, ``RTRKIT_NO_N
 from __future__ import annotations
 
 import math
-import os
-from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 
+from rtrkit.model._jit import kernel_group
 
-def _identity(f: Callable[..., Any]) -> Callable[..., Any]:
-    return f
-
-
-def _jit() -> Callable[..., Any]:
-    if os.environ.get("RTRKIT_NO_NUMBA"):
-        return _identity
-    try:
-        import numba  # type: ignore[import-not-found]
-    except ImportError:  # pragma: no cover - depends on the environment
-        return _identity
-    return numba.njit(cache=True, nogil=True)  # type: ignore[no-any-return]
-
-
-jit = _jit()
+jit = kernel_group("statics").jit  # the statics kernels call these (rtrkit.model._jit)
 
 
 @jit

@@ -34,6 +34,7 @@ from rtrkit.model._statics_kernel_eval import (
     COMPILED,
     HDR_F,
     HDR_I,
+    KERNELS,
     Scratch,
     _avail,
     _payload,
@@ -49,6 +50,7 @@ __all__ = [
     "COMPILED",
     "HDR_F",
     "HDR_I",
+    "KERNELS",
     "STATUS_TEXT",
     "Scratch",
     "evaluate",
@@ -509,7 +511,7 @@ def _active_set(
     return 3
 
 
-@jit
+@jit(batch=True)
 def solve_many(
     thetas: np.ndarray,
     tensions: np.ndarray,
