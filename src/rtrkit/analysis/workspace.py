@@ -27,7 +27,7 @@ step until the measure changes by less than the given fraction and reports the
 Richardson extrapolation ``2 A(h/2) − A(h)`` beside the finest measure.
 
 :func:`sample_workspace` is the independent brute-force cross-check: tip positions of
-random (seeded) configurations through :func:`rtrkit.kinematics.tip_pose_batch`,
+random (seeded) configurations through :func:`rtrkit.model.kinematics.tip_pose_batch`,
 binned on the same global lattice (cell ``floor(p / h)`` in the base frame).
 
 Coordinates: planar robots (all x-joints) work in the base y-z plane; their rasters are

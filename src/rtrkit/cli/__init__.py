@@ -1,6 +1,6 @@
 """Command line: ``rtr``. Every command takes a preset name or a robot YAML path.
 
-Errors a user can cause (:class:`rtrkit.errors.RtrError`, and an :class:`OSError` on a
+Errors a user can cause (:class:`rtrkit.model.errors.RtrError`, and an :class:`OSError` on a
 file the user named) print one line on stderr and exit with status 2, without a traceback.
 Usage errors (unknown option, missing argument) also exit with status 2.
 

@@ -12,7 +12,7 @@ A robot file is YAML with this shape (see ``docs/conventions.md`` and
     geometry: {d1: 0.005, d3: 0.005, r: 0.004, tip_offset: 0.01}   # metres
     friction: {mu: 0.0}
     segments: null                  # null = RTR; [3, 3] = a 2-segment TDR
-    actuation: {rail: {pulley_pitch: 0.012}}   # optional: pack parameters (rtrkit.actuation)
+    actuation: {rail: {pulley_pitch: 0.012}}   # optional: pack parameters (rtrkit.pack.program)
     dynamics: {link_mass: 0.001, joint_damping: 1.0e-4}   # optional: for the MuJoCo replay
 
 :class:`Robot` is a frozen pydantic model. What the file says is kept as it was
@@ -196,7 +196,7 @@ class Robot(_Spec):
     )
     actuation: ActuationSpec = Field(
         default_factory=ActuationSpec,
-        description="six-motor actuation pack parameters (rtrkit.actuation); defaults apply",
+        description="six-motor actuation pack parameters (rtrkit.pack.program); defaults apply",
     )
     dynamics: DynamicsSpec = Field(
         default_factory=DynamicsSpec,

@@ -356,7 +356,7 @@ def backbone_points(robot: Robot, theta_rad: ArrayLike) -> FloatArray:
     """Centre-line points (..., n_joints + 2, 3): base, joints 1..N, tip (base frame).
 
     Column-update forward kinematics (``R · Rot_x(θ)`` changes columns y and z only,
-    ``R · Rot_y(θ)`` columns x and z); equal to :func:`rtrkit.kinematics.link_frames`
+    ``R · Rot_y(θ)`` columns x and z); equal to :func:`rtrkit.model.kinematics.link_frames`
     (tested), several times faster on large batches.
     """
     t = np.asarray(theta_rad, dtype=float)

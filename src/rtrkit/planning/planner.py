@@ -14,7 +14,7 @@
    paper: the locking force is small against the tendon tension); the final posture is
    part of the checked motion.
 
-**Collision checking** (:mod:`rtrkit.collision`): every straight joint-space move is
+**Collision checking** (:mod:`rtrkit.planning.collision`): every straight joint-space move is
 sampled so that no point of the robot moves more than ``sample_spacing`` between
 samples (bound ``Σ |Δθ_j| R_j``), and every sample must keep a clearance above half that
 spacing; then every intermediate configuration is collision-free as well (clearance is
@@ -23,7 +23,7 @@ spacing; then every intermediate configuration is collision-free as well (cleara
 **Search**: A* over the states reached by ideal steps. Actions: an unlock set (see
 ``PlannerSpec.unlock_sets``) and one commanded common angle per group it contains, taken
 from a lattice (``angle_step_deg``) plus the start and goal angles. Cost: execution time
-on the actuation pack model (:func:`rtrkit.actuation.step_time_estimate`: operations,
+on the actuation pack model (:func:`rtrkit.pack.program.step_time_estimate`: operations,
 rail sweeps, synchronised bend), ties broken by step count. Heuristic: each joint that
 is not yet at its goal angle needs at least one unlock and one lock operation
 (admissible). Edges are checked lazily when their end state is taken from the queue.
@@ -44,7 +44,7 @@ than the certification margin (``sample_spacing / 2``) is refused before any sea
 
 After the search the plan is replayed through :func:`rtrkit.ideal.step` (the official
 states), compiled into a motor program with rail-optimal ordering
-(:func:`rtrkit.actuation.compile_program`) and every step re-certified.
+(:func:`rtrkit.pack.program.compile_program`) and every step re-certified.
 
 **Modules**: this one holds :func:`plan` (goal configurations, the search and its
 refinement passes, the replay) and :func:`replay`; the search is

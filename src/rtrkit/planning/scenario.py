@@ -27,7 +27,7 @@ A scenario file::
     planner: {angle_step_deg: 9, max_steps: 6}   # optional, see PlannerSpec
 
 Lengths are metres, angles degrees (fields ending in ``_deg``). Errors name the file,
-the field and the value (:class:`rtrkit.errors.ScenarioError`).
+the field and the value (:class:`rtrkit.model.errors.ScenarioError`).
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 Planar robots are drawn in the base y-z plane; spatial robots in two projections (y-z and
 x-z), obstacles projected (spheres as discs, boxes as rectangles, capsules as stadiums).
 Links are drawn as capsules of the scenario's link radius (to scale). Locked joints are
-filled squares, free joints open circles (as in :mod:`rtrkit.plotting`).
+filled squares, free joints open circles (as in :mod:`rtrkit.viz.plotting`).
 """
 
 from __future__ import annotations
