@@ -14,13 +14,11 @@ capstan friction along the chain, and the moments of the tip force and of gravit
 from __future__ import annotations
 
 import math
-import os
-from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 
 from rtrkit.model import _loads_kernel as _ld
+from rtrkit.model._jit import kernel_group, numba_available
 
 __all__ = ["COMPILED", "HDR_F", "HDR_I", "Scratch", "evaluate", "jit", "workspace_size"]
 
@@ -31,21 +29,11 @@ HDR_F = 8
 Scratch = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 
-def _identity(f: Callable[..., Any]) -> Callable[..., Any]:
-    return f
-
-
-def _jit() -> tuple[Callable[..., Any], bool]:
-    if os.environ.get("RTRKIT_NO_NUMBA"):
-        return _identity, False
-    try:
-        import numba  # type: ignore[import-not-found]
-    except ImportError:  # pragma: no cover - depends on the environment
-        return _identity, False
-    return numba.njit(cache=True, nogil=True), True
-
-
-jit, COMPILED = _jit()
+#: numba compiles the statics kernels lazily (rtrkit.model._jit): one solve runs them as
+#: plain Python, batches and PreparedSolve load the compiled versions
+KERNELS = kernel_group("statics")
+jit = KERNELS.jit
+COMPILED = numba_available()
 
 
 @jit
