@@ -46,11 +46,14 @@ from typing import Any
 
 import numpy as np
 
-from rtrkit.analysis.cells import (
+from rtrkit.analysis.cells import (  # noqa: F401  (BoolArray, _face_boundary, _ravel: old path)
+    BoolArray,
     CellSet,
     FloatArray,
     IntArray,
     _cellset_from_keys,
+    _face_boundary,
+    _ravel,
     overlap_cells,
 )
 from rtrkit.analysis.propagation import (  # noqa: F401  (re-exported: the old public path)
