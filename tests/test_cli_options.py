@@ -209,6 +209,44 @@ TABLE: dict[str, Command] = {
             "--plot": both(PLOT),
             "--samples": per([Case(("3000",), "refused")], [Case(("4000",))]),
             "--bin": per([Case(("5",), "refused")], [Case(("5",))]),
+            # the local service arc of the joints after the locked ones (planar): it replaces
+            # the divisions, which are refused with it; compared at two lock angles
+            "--lock": per(
+                [
+                    Case(("1..4=20",), "refused"),
+                    Case(("1..4=20",), drop=("--divisions",), base_value=("1..4=10",)),
+                ],
+                [Case(("1..4=20",), "refused")],
+            ),
+            # (the value carries a small --samples along: the channel's D_p is sampled)
+            "--channel": per(
+                [
+                    Case(
+                        ("confined-channel", "--samples", "3000"),
+                        context=("--lock", "1..4=20"),
+                        drop=("--divisions",),
+                    )
+                ],
+                [Case(("confined-channel",), "refused")],
+            ),
+            "--radius": per(
+                [
+                    Case(("2mm",), "refused"),
+                    Case(
+                        ("2mm",),
+                        context=(
+                            "--lock",
+                            "1..4=20",
+                            "--channel",
+                            "confined-channel",
+                            "--samples",
+                            "3000",
+                        ),
+                        drop=("--divisions",),
+                    ),
+                ],
+                [Case(("2mm",), "refused")],
+            ),
         },
     ),
     "dexterity-map": Command(
@@ -260,6 +298,13 @@ TABLE: dict[str, Command] = {
                 Case(("1",), context=("--method", "sampling", "--samples", "20000")),
             ),
             "--plot": both(PLOT),
+            "--lock": both(Case(("1..4=20",))),
+            # the channel scenario is planar; with joints 1..4 held the box search takes ~10 s
+            # at 1 mm (the whole 7-joint robot takes minutes)
+            "--channel": per(
+                [Case(("confined-channel",), context=("--lock", "1..4=20"))],
+                [Case(("confined-channel",), "refused")],
+            ),
         },
     ),
     "atlas": Command(

@@ -116,8 +116,11 @@ def dexterity_cmd(
         ),
     ] = None,
     radius: Annotated[
-        str, typer.Option("--radius", help="with --channel: tip distance counted as at Q")
-    ] = "0.5mm",
+        str | None,
+        typer.Option(
+            "--radius", help="with --channel: tip distance counted as at Q (default 0.5mm)"
+        ),
+    ] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """D_p at a target: the service arc (intervals of tip heading) of a planar robot; for a spatial
@@ -142,6 +145,15 @@ def dexterity_cmd(
         "--outer-resolution": outer_resolution,
     }
     spatial_only = {} if channel is not None else {"--samples": samples, "--bin": bin_deg}
+    # --lock / --channel: the local (and collision-aware) dexterity of the planar service arc
+    planar_only |= {"--lock": ",".join(lock) if lock else None, "--channel": channel}
+    if radius is not None and channel is None:
+        raise CommandError("--radius applies with --channel (tips within it count as at Q)")
+    if lock and (divisions or ratios):
+        raise CommandError(
+            "--divisions / --ratios do not apply with --lock: the free joints after the "
+            "locked ones are the independent angles"
+        )
     wrong, kind = (spatial_only, "spatial") if rb.is_planar else (planar_only, "planar")
     for name, value in wrong.items():
         if value is not None:
@@ -167,7 +179,7 @@ def dexterity_cmd(
             lock or [],
             channel,
             SPATIAL_SAMPLES if samples is None else samples,
-            radius,
+            "0.5mm" if radius is None else radius,
             SPATIAL_BIN_DEG if bin_deg is None else bin_deg,
             as_json,
         )

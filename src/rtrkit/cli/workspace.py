@@ -18,7 +18,7 @@ from rtrkit.cli._common import (
     progress_bar,
     table,
 )
-from rtrkit.model.errors import CommandError
+from rtrkit.model.errors import CommandError, RtrError
 from rtrkit.model.robot import Robot
 
 
@@ -163,7 +163,10 @@ def _clearance_factory(channel: str) -> Any:
     sc = Scenario.load(channel)
 
     def clearance_for(r: Robot) -> Any:
-        return CollisionModel(r, sc.obstacles, sc.link_radius_m).link_clearances
+        try:
+            return CollisionModel(r, sc.obstacles, sc.link_radius_m).link_clearances
+        except RtrError as exc:
+            raise CommandError(f"--channel {channel}: {exc}") from exc
 
     return clearance_for
 
