@@ -25,6 +25,7 @@ from __future__ import annotations
 import contextlib
 import ipaddress
 import json
+import logging
 import os
 import socket
 import threading
@@ -84,7 +85,26 @@ def _import_viser() -> Any:
         raise CommandError(
             "the viewer needs viser: pip install 'rtrkit[viewer]' (or pip install viser)"
         ) from None
+    _quiet_bad_handshakes()
     return viser
+
+
+class _OneLineHandshake(logging.Filter):
+    """A client that opens the port without a WebSocket handshake (a port probe, a browser's
+    preconnect) makes the websockets server log "opening handshake failed" with a traceback;
+    keep the one line, drop the traceback: it is not an error of the viewer."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if "handshake failed" in record.getMessage():
+            record.exc_info = None
+            record.exc_text = None
+        return True
+
+
+def _quiet_bad_handshakes() -> None:
+    log = logging.getLogger("websockets.server")
+    if not any(isinstance(f, _OneLineHandshake) for f in log.filters):
+        log.addFilter(_OneLineHandshake())
 
 
 class Viewer(StaticsControls, PlanControls, WorkspaceLayer):
