@@ -233,8 +233,10 @@ def test_the_rendering_changes_when_a_gui_value_is_set(tmp_path: Path) -> None:
         )
         for name in robot:
             viewer.server.scene.get_handle_by_name(name).visible = True
+        # back as before: at most half the change that counted as "disappeared" (a few
+        # anti-aliased edge pixels of software WebGL may differ between two renderings)
         wait_for(
-            lambda: changed_fraction(before, pixels(scene_shot(browser))) < 1e-4,
+            lambda: changed_fraction(before, pixels(scene_shot(browser))) < 1e-3,
             20,
             "the robot to reappear as before",
         )
