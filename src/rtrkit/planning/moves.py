@@ -47,15 +47,24 @@ from rtrkit.pack.program import bend_time, operation_time, pulley_index, rail_ti
 from rtrkit.planning.certify import snap_angles
 from rtrkit.planning.results import GROUP_NAMES
 from rtrkit.planning.scenario import Scenario, TipGoal
+from rtrkit.planning.shots import (
+    STOP_INSET_RAD,
+    PairShots,
+    Shots,
+    goal_shots,
+    pair_problems,
+    pair_shots,
+    solve_tip_blocks,
+)
 
 FloatArray = NDArray[np.float64]
-STOP_INSET_RAD = math.radians(0.1)
 __all__ = [
     "STOP_INSET_RAD",
     "Actions",
     "MoveGenerator",
     "angle_values",
     "goal_configurations",
+    "solve_tip_blocks",
     "unlock_sets",
 ]
 
@@ -111,78 +120,6 @@ def angle_values(
 
 
 # ---- tip goals: choosing the final configuration ------------------------------------------
-
-
-def _tip_residual(robot: Robot, goal: TipGoal, theta: FloatArray) -> FloatArray:
-    pos, rot = tip_pose_batch(robot, theta)
-    scale = robot.total_length_m
-    r = [(pos - goal.position_m) / scale]
-    if goal.direction is not None:
-        r.append(rot[..., :, 2] - goal.direction)
-    res = np.concatenate(r, axis=-1)
-    if robot.is_planar:
-        keep = [1, 2] + ([4, 5] if goal.direction is not None else [])
-        res = res[..., keep]
-    return res
-
-
-def solve_tip_blocks(
-    robot: Robot,
-    goal: TipGoal,
-    base: FloatArray,
-    sel: FloatArray,
-    p0: FloatArray,
-    iterations: int = 40,
-) -> FloatArray:
-    """Postures (B, n) meeting a tip goal with blocks of joints at common angles.
-
-    ``base`` (B, n) or (1, n): the posture of the joints in no block; ``sel`` (B, n, m):
-    selection matrices (column i: the joints set to unknown ``p_i``); ``p0`` (B, m): start
-    values (unused columns are ignored). Damped Gauss–Newton (Levenberg–Marquardt) with
-    numeric Jacobians, batched; each iterate is projected onto the joint limits (the
-    caller checks the limits and the tolerances of the result)."""
-    m_max = sel.shape[2]
-    p = np.array(p0, dtype=float)
-    active: NDArray[np.bool_] = np.asarray(sel.any(axis=1))  # (B, m)
-    keep_mask = ~sel.any(axis=2)  # joints not in any block keep the base angle
-    lim = robot.limit_rad
-
-    def theta_of(pp: FloatArray) -> FloatArray:
-        return np.where(keep_mask, base, np.einsum("bnm,bm->bn", sel, pp))
-
-    lam = np.full(p.shape[0], 1e-3)
-    eps = 1e-6
-    r = _tip_residual(robot, goal, theta_of(p))
-    cost = (r * r).sum(axis=1)
-    cnt = sel.sum(axis=1)
-    eye = np.eye(m_max)[None]
-    for _ in range(iterations):
-        jac = np.zeros((*r.shape, m_max))
-        for i in range(m_max):
-            dp = np.zeros(m_max)
-            dp[i] = eps
-            jac[..., i] = (_tip_residual(robot, goal, theta_of(p + dp)) - r) / eps
-        jac *= active[:, None, :]
-        jtj = np.einsum("bei,bej->bij", jac, jac)
-        jtr = np.einsum("bei,be->bi", jac, r)
-        a = (
-            jtj
-            + lam[:, None, None] * (eye * (np.einsum("bii->bi", jtj)[:, :, None] + 1e-9))
-            + (~active)[:, :, None] * eye
-            + 1e-9 * eye
-        )
-        dp_all = -np.linalg.solve(a, jtr[..., None])[..., 0] * active
-        th = np.clip(theta_of(p + dp_all), -lim, lim)  # projection for the iteration only
-        # recover block parameters from the clipped posture (mean over each block column)
-        pn = np.where(active, np.einsum("bnm,bn->bm", sel, th) / np.where(cnt > 0, cnt, 1), 0.0)
-        rn = _tip_residual(robot, goal, theta_of(pn))
-        cn = (rn * rn).sum(axis=1)
-        better = cn < cost
-        p = np.where(better[:, None], pn, p)
-        r = np.where(better[:, None], rn, r)
-        cost = np.where(better, cn, cost)
-        lam = np.where(better, lam * 0.3, lam * 10.0)
-    return np.asarray(theta_of(p))
 
 
 def goal_configurations(
@@ -280,9 +217,6 @@ def goal_configurations(
     return out
 
 
-# ---- the search ---------------------------------------------------------------------------
-
-
 # ---- the actions of one node ----------------------------------------------------------------
 
 
@@ -315,6 +249,14 @@ class Actions:
     """(S,) whether the snapped posture is clear of obstacles."""
     rail_end: NDArray[np.int64]
     """(S,) the carriage's pulley at the end of each set's step."""
+    via_goal: FloatArray | None = None
+    """(C, n) for the first step of a two-step shot, the goal posture after its second
+    step (NaN on other actions; None: no such action). The search's heuristic may take it."""
+
+
+def _pkey(theta: FloatArray) -> bytes:
+    """Posture key of the two-step shots' waiting second steps (1e-7 rad grid)."""
+    return bytes(np.round(np.asarray(theta) / 1e-7).astype(np.int64).tobytes())
 
 
 class MoveGenerator:
@@ -345,6 +287,10 @@ class MoveGenerator:
         self.shots = shots and isinstance(scenario.goal, TipGoal)
         self.values = angle_values(rb, math.radians(spec.angle_step_deg), [])
         self.start_free = tuple(int(j) for j in np.flatnonzero(scenario.start.free))
+        # two-step shots: the second step waiting at each first step's end posture
+        self.pending: dict[bytes, list[tuple[tuple[int, ...], dict[int, float]]]] = {}
+        self.pair_calls = 0
+        self._pair_problems: dict[tuple[tuple[int, ...], ...], PairProblems | None] = {}
         self._snap_cache: dict[bytes, dict[int, float] | None] = {}
         self._templates: dict[tuple[tuple[int, ...], ...], tuple[Any, ...]] = {}
         self._rail_cache: dict[
@@ -364,11 +310,20 @@ class MoveGenerator:
         return self._snap_cache[tkey]
 
     def expand(
-        self, theta: FloatArray, tension: FloatArray, g_s: float, carriage: int, *, root: bool
+        self,
+        theta: FloatArray,
+        tension: FloatArray,
+        g_s: float,
+        carriage: int,
+        *,
+        root: bool,
+        pairs: bool = False,
     ) -> Actions | None:
         """Every action from the posture ``theta`` (n,) holding ``tension`` (4,), reached
         at time ``g_s`` with the carriage at ``carriage``; None when a snap passes a stop.
-        At the ``root`` the start's free joints are part of every set."""
+        At the ``root`` the start's free joints are part of every set. With goal shots on,
+        the actions include the goal shots, the second steps of two-step shots ending
+        here and (``pairs``) the first steps of new two-step shots."""
         rb = self.robot
         snaps = self.snaps(theta, tension)
         if snaps is None:
@@ -381,16 +336,33 @@ class MoveGenerator:
             sets = self.sets
         new_unlock = [tuple(j for j in s if j not in free0) for s in sets]
         masks, assigns, set_idx, angs, lengths_a, set_masks = self.template(sets)
+        via = None
+        extra: list[Shots] = []
         if self.shots:
-            shot = self.goal_shots(theta, sets)
+            shot = goal_shots(rb, self.goal, theta, sets)  # type: ignore[arg-type]
             if shot is not None:
-                masks = np.concatenate([masks, shot[0]])
-                assigns = np.concatenate([assigns, shot[1]])
-                set_idx = np.concatenate([set_idx, shot[2]])
-                angs = [*angs, *shot[3]]
-                lengths_a = np.concatenate(
-                    [lengths_a, joint_tendon_lengths(shot[1], rb.axis_index, rb.d1, rb.d3, rb.r)]
-                )
+                extra.append(shot)
+            waiting = self.pending.get(_pkey(theta))
+            if waiting and not root:
+                extra.append(self._second_steps(waiting, sets))
+            if pairs:
+                self.pair_calls += 1
+                two = self.pair_shots(theta, sets)
+                if two is not None:
+                    via = np.full((masks.shape[0] + sum(e.masks.shape[0] for e in extra), rb.n_joints), np.nan)
+                    via = np.concatenate([via, two.final])
+                    extra.append(two.first)
+                    for k, (s2, a2) in enumerate(two.second):
+                        q1 = np.where(two.first.masks[k], two.first.assigns[k], theta)
+                        self.pending.setdefault(_pkey(q1), []).append((s2, a2))
+        for e in extra:
+            masks = np.concatenate([masks, e.masks])
+            assigns = np.concatenate([assigns, e.assigns])
+            set_idx = np.concatenate([set_idx, e.set_idx])
+            angs = [*angs, *e.angles]
+            lengths_a = np.concatenate(
+                [lengths_a, joint_tendon_lengths(e.assigns, rb.axis_index, rb.d1, rb.d3, rb.r)]
+            )
         snap_vec = np.array([snaps.get(int(g), 0.0) for g in rb.axis_index])
         snapped_sets = np.where(set_masks, snap_vec[None, :], theta[None, :])
         q = np.where(masks, assigns, theta[None, :])
@@ -425,74 +397,50 @@ class MoveGenerator:
             snapped_sets,
             snap_ok,
             rail_end,
+            via,
         )
+
+    def _second_steps(
+        self,
+        waiting: list[tuple[tuple[int, ...], dict[int, float]]],
+        sets: list[tuple[int, ...]],
+    ) -> Shots:
+        """The second steps of two-step shots whose first step ends at this posture."""
+        rb = self.robot
+        masks, assigns, set_idx, angs = [], [], [], []
+        for s2, a2 in waiting:
+            m = np.zeros(rb.n_joints, dtype=bool)
+            m[list(s2)] = True
+            a = np.zeros(rb.n_joints)
+            for g, v in a2.items():
+                a[rb.axis_index == g] = v
+            masks.append(m)
+            assigns.append(a)
+            set_idx.append(sets.index(s2))
+            angs.append(dict(a2))
+        return Shots(np.array(masks), np.array(assigns), np.array(set_idx, dtype=np.int64), angs)
 
     def goal_shots(
         self, theta: FloatArray, sets: list[tuple[int, ...]], iterations: int = 20
     ) -> tuple[NDArray[np.bool_], FloatArray, NDArray[np.int64], list[dict[int, float]]] | None:
-        """Continuous goal connections from the posture ``theta`` (n,): for every unlock
-        set, the commanded group angles (any value, not the lattice's) that put the tip
-        inside half the goal's tolerances, solved by batched Levenberg–Marquardt from five
-        starts per set (the current mean angle, 0, ±half the limit, and crossed signs
-        with two groups); commanded angles stay ``STOP_INSET`` inside the stops. Returns
-        (masks (K, n), assigns (K, n), set index (K,), angle dicts) or None."""
-        rb = self.robot
-        goal = self.goal
-        assert isinstance(goal, TipGoal)
-        n = rb.n_joints
-        sel_l, p0_l, si_l, groups_l = [], [], [], []
-        for si, s in enumerate(sets):
-            groups = sorted({int(rb.axis_index[j]) for j in s})
-            sel = np.zeros((n, 2))
-            for c, g in enumerate(groups):
-                js = [j for j in s if rb.axis_index[j] == g]
-                sel[js, c] = 1.0
-            lim = float(np.min(rb.limit_rad[list(s)])) - STOP_INSET_RAD
-            mean = [float(np.mean(theta[sel[:, c] > 0])) for c in range(len(groups))]
-            guesses = [mean, [0.0] * len(groups), [0.5 * lim] * len(groups)]
-            guesses.append([-0.5 * lim] * len(groups))
-            if len(groups) == 2:
-                guesses += [[0.5 * lim, -0.5 * lim], [-0.5 * lim, 0.5 * lim]]
-            for gs in guesses:
-                p = np.zeros(2)
-                p[: len(groups)] = gs
-                sel_l.append(sel)
-                p0_l.append(p)
-                si_l.append(si)
-                groups_l.append((groups, lim))
-        sel_arr = np.stack(sel_l)
-        q = solve_tip_blocks(rb, goal, theta[None, :], sel_arr, np.stack(p0_l), iterations)
-        # Commanded values: the block means, kept inside the stops.
-        cnt = np.maximum(sel_arr.sum(axis=1), 1.0)
-        pv = np.einsum("bnm,bn->bm", sel_arr, q) / cnt
-        lims = np.array([lim for _, lim in groups_l])
-        pv = np.clip(pv, -lims[:, None], lims[:, None])
-        q = np.where(sel_arr.any(axis=2), np.einsum("bnm,bm->bn", sel_arr, pv), theta[None, :])
-        pos, rot = tip_pose_batch(rb, q)
-        pe, de = goal.errors(pos, rot[..., :, 2])
-        ok = (pe <= 0.5 * goal.position_tolerance_m) & (de <= 0.5 * goal.heading_tolerance_rad)
-        if not ok.any():
+        """Goal shots from ``theta`` (:func:`rtrkit.planning.shots.goal_shots`) as
+        (masks (K, n), assigns (K, n), set index (K,), angle dicts), or None."""
+        assert isinstance(self.goal, TipGoal)
+        shot = goal_shots(self.robot, self.goal, theta, sets, iterations)
+        if shot is None:
             return None
-        masks, assigns, set_idx, angs = [], [], [], []
-        seen: set[tuple[int, ...]] = set()
-        for b in np.flatnonzero(ok):
-            groups, _ = groups_l[b]
-            key = (si_l[b], *np.round(pv[b, : len(groups)] / 1e-6).astype(int).tolist())
-            if key in seen:
-                continue
-            seen.add(key)
-            a = np.zeros(n)
-            ad = {}
-            for c, g in enumerate(groups):
-                a[rb.axis_index == g] = pv[b, c]
-                ad[g] = float(pv[b, c])
-            m = np.zeros(n, dtype=bool)
-            m[list(sets[si_l[b]])] = True
-            masks.append(m)
-            assigns.append(a)
-            set_idx.append(si_l[b])
-            angs.append(ad)
-        return np.array(masks), np.array(assigns), np.array(set_idx, dtype=np.int64), angs
+        return shot.masks, shot.assigns, shot.set_idx, shot.angles
+
+    def pair_shots(self, theta: FloatArray, sets: list[tuple[int, ...]]) -> PairShots | None:
+        """Two-step shots from ``theta`` (:func:`rtrkit.planning.shots.pair_shots`)."""
+        assert isinstance(self.goal, TipGoal)
+        key = tuple(sets)
+        if key not in self._pair_problems:
+            self._pair_problems[key] = pair_problems(self.robot, sets, self.sets)
+        problems = self._pair_problems[key]
+        if problems is None:
+            return None
+        return pair_shots(self.robot, self.goal, theta, problems, sets)
 
     def template(self, sets: list[tuple[int, ...]]) -> tuple[Any, ...]:
         """Every (set, commanded angles) action: the lattice values of each group present,

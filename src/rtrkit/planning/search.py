@@ -66,6 +66,7 @@ class _Search:
         self.spec = scenario.planner
         self.goals = goals
         self.moves = MoveGenerator(scenario, goals, shots=shots)
+        self.pairs = shots and isinstance(scenario.goal, TipGoal)  # two-step shots
         self.op_t = self.moves.op_t
         self.goal_arr = np.stack(goals) if goals else np.zeros((0, rb.n_joints))
         # The heuristic is taken over the first goal_candidates goals (the ranked ones; a
@@ -96,15 +97,24 @@ class _Search:
         with np.errstate(over="ignore"):
             return np.asarray((ints * self._hash).sum(axis=-1))
 
-    def heuristic(self, theta: FloatArray, carriage: NDArray[np.int64] | None = None) -> FloatArray:
+    def heuristic(
+        self,
+        theta: FloatArray,
+        carriage: NDArray[np.int64] | None = None,
+        goals: FloatArray | None = None,
+    ) -> FloatArray:
         """(C,) admissible lower bound on the remaining time: every joint not yet at a goal
         angle needs one unlock and one lock operation, and the carriage must at least sweep
         from its position over the span of those joints' pulleys (a move of the summed
-        distance is never slower than the pieces: the trapezoid time is subadditive)."""
+        distance is never slower than the pieces: the trapezoid time is subadditive).
+        ``goals``: (G, n) shared or (C, G, n) per row; default the ranked goals."""
         c_n = theta.shape[0]
-        if self.h_goals.shape[0] == 0:
+        h_goals = self.h_goals[None, :, :] if goals is None else goals
+        if h_goals.ndim == 2:
+            h_goals = h_goals[None, :, :]
+        if h_goals.shape[1] == 0 or c_n == 0:
             return np.zeros(c_n)
-        mism = np.abs(theta[:, None, :] - self.h_goals[None, :, :]) > self.tol  # (C, G, n)
+        mism = np.abs(theta[:, None, :] - h_goals) > self.tol  # (C, G, n)
         ops = 2.0 * self.op_t * mism.sum(axis=2)
         lo = np.where(mism, self.pulley_lo[None, None, :], np.inf).min(axis=2)
         hi = np.where(mism, self.pulley_hi[None, None, :], -np.inf).max(axis=2)
@@ -270,11 +280,26 @@ class _Search:
             return self.cache[ni]
         node = nodes[ni]
         assert node.tension is not None
-        acts = self.moves.expand(node.theta, node.tension, node.g, node.carriage, root=ni == 0)
+        acts = self.moves.expand(
+            node.theta,
+            node.tension,
+            node.g,
+            node.carriage,
+            root=ni == 0,
+            pairs=self.pairs and node.steps + 2 <= self.spec.max_steps,
+        )
         if acts is None:
             return None
         g_new, set_idx = acts.g_s, acts.set_idx
         h = self.heuristic(acts.theta_after, acts.rail_end[set_idx])
+        if acts.via_goal is not None:
+            # first steps of two-step shots: their own goal posture is a goal too (the
+            # bound stays admissible: a minimum over goals, one more goal)
+            rows = np.flatnonzero(np.isfinite(acts.via_goal[:, 0]))
+            h_via = self.heuristic(
+                acts.theta_after[rows], acts.rail_end[set_idx[rows]], acts.via_goal[rows, None, :]
+            )
+            h[rows] = np.minimum(h[rows], h_via)
         f = g_new + self.weight * h
         within = g_new + h < self.upper_bound - 1e-9
         hashes = self.hash_keys(acts.theta_after)
