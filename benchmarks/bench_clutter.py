@@ -14,13 +14,16 @@ methods: pack time and planning time (best of 2).
 
 Targets (issue 14): >= 95 % solved within 10 s, median cost <= 1.1 x witness, built-ins
 the same or lower pack time and planned no slower. ``CLUTTER_SCENES`` (environment)
-overrides the scene count (default 50).
+overrides the scene count (default 50; ``--quick`` or ``BENCH_QUICK=1``: 8). Both methods
+run with ``time_limit_s: 10`` and the default expansion budget (the generator blocked the
+baseline on ``clutter.BASELINE_BUDGET``'s 200 expansions, a deterministic budget).
 """
 
 from __future__ import annotations
 
 import copy
 import os
+import sys
 import time
 from typing import Any
 
@@ -28,8 +31,8 @@ import numpy as np
 
 METHODS = ("lattice", "refine")
 LIMIT_S = 10.0
-TOLERANCES_M = (0.0015, 0.0002)
-"""the generated 1.5 mm window, and the same scenes with a 0.2 mm window (a narrow one)."""
+TOLERANCES_M = (0.0015,)
+"""the generated 1.5 mm window (the issue's figure)."""
 
 
 def _plan(data: dict[str, Any], method: str) -> tuple[bool, float, float | None]:
@@ -51,16 +54,21 @@ def main() -> dict[str, Any]:
     import yaml
 
     from rtrkit.model.kinematics import tip_pose_batch
-    from rtrkit.planning.clutter import generate_scenes
+    from rtrkit.planning.clutter import BASELINE_BUDGET, generate_scenes
     from rtrkit.planning.scenario import SCENARIOS, Scenario
 
     tip_pose_batch(Scenario.load("narrow-gap").robot, np.zeros((2, 7)))  # JIT warm-up
-    count = int(os.environ.get("CLUTTER_SCENES", "50"))
+    quick = os.environ.get("BENCH_QUICK") == "1" or "--quick" in sys.argv[1:]
+    count = int(os.environ.get("CLUTTER_SCENES", "8" if quick else "50"))
     t0 = time.perf_counter()
     scenes = generate_scenes(count)
     t_gen = time.perf_counter() - t0
-    print(f"{count} scenes generated in {t_gen:.1f} s")
-    summary = [f"{count} generated scenes (generation {t_gen:.0f} s), limit {LIMIT_S:g} s each"]
+    n_fail = sum(s.baseline_fails for s in scenes)
+    print(f"{count} scenes generated in {t_gen:.1f} s; the baseline failed on {n_fail} at the end")
+    summary = [
+        f"{count} generated scenes (generation {t_gen:.0f} s; baseline blocked on {n_fail} "
+        f"within {BASELINE_BUDGET['max_expansions']} expansions), limit {LIMIT_S:g} s each"
+    ]
     stats: dict[str, Any] = {}
     all_rows: dict[str, Any] = {}
     for tol in TOLERANCES_M:

@@ -63,7 +63,14 @@ def main(argv: list[str] | None = None) -> int:
         "names", nargs="*", help=f"benchmarks to run (default all): {', '.join(available)}"
     )
     parser.add_argument("--json", type=Path, help="also write every main()'s result to this file")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="a short run where a benchmark offers one (sets BENCH_QUICK=1; e.g. clutter: 8 scenes)",
+    )
     args = parser.parse_args(argv)
+    if args.quick:
+        os.environ["BENCH_QUICK"] = "1"
     names = [n.removeprefix("bench_").removesuffix(".py") for n in args.names] or list(available)
     unknown = [n for n in names if n not in available]
     if unknown:

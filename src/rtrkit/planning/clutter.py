@@ -19,15 +19,22 @@ A scene is drawn as follows (``generate_scene``, deterministic in its seed):
    swept capsules.
 4. **Near obstacles** ("close to its swept volume"): further discs/balls at 1.5–4 mm from a
    random point of the swept volume, kept under the same rule.
-5. **Detours blocked** (up to ``adversarial_rounds`` = 4): a quick lattice search (400
-   expansions, 1.5 s) plans the scene; a ball is put on the point of its swept backbone
-   farthest from the witness's (radius up to 6 mm, same 1.5 mm rule), and again.
+5. **Detours blocked** (up to ``adversarial_rounds`` = 8): the baseline planner
+   (``method: lattice`` on :data:`BASELINE_BUDGET`: 200 expansions, no refinement pass, a
+   deterministic budget) plans the scene; while it finds a plan, a ball is put on the
+   point of that plan's swept backbone farthest from the witness's (radius up to 6 mm,
+   same 1.5 mm rule) and it plans again. The rounds stop when the baseline fails
+   (``baseline_fails``), after the last round, or when the baseline's plan lies everywhere
+   within 3 mm + 1.5 mm of the witness's swept volume (nothing can be placed across it
+   without touching the witness: the limit of this construction, see docs/planning.md).
 
 The witness is then re-certified on the finished scene with the planner's own certificate
 (:func:`rtrkit.planning.planner.replay`): a scene whose witness does not certify is drawn
 again. ``witness_time_s`` is the witness's execution time on the pack model (the cost the
-planners are compared against). Blocking is heuristic: a scene may still admit a one-step
-plan that no sampled alternative covered; ``alternatives_blocked`` counts the blocked ones.
+planners are compared against). Blocking is heuristic: a scene may still admit a plan that
+no round covered; ``alternatives_blocked`` counts the blocked ones. Generation uses
+expansion counts, never wall-clock limits, and one seeded RNG: a seed gives the same scene
+on any machine and under any load.
 """
 
 from __future__ import annotations
@@ -53,7 +60,42 @@ __all__ = ["ClutterScene", "generate_scene", "generate_scenes"]
 GOAL_TOLERANCE_M = 0.0015
 LINK_RADIUS_M = 0.002
 KEEP_CLEAR_M = 0.0015
-ADVERSARIAL_ROUNDS = 4
+ADVERSARIAL_ROUNDS = 8
+BASELINE_BUDGET: dict[str, Any] = {
+    "method": "lattice",
+    "max_expansions": 200,
+    "time_limit_s": 120.0,
+    "improve_time_s": 0.0,
+}
+"""the baseline's budget in the blocking rounds: a count of expansions (deterministic: a
+seed always gives the same scene); the time limit is only a safety net."""
+
+
+def _baseline(data: dict[str, Any]) -> dict[str, Any]:
+    return {**data, "planner": {**data["planner"], **BASELINE_BUDGET}}
+
+
+def _block(
+    robot: Robot,
+    planar: bool,
+    alt: Any,
+    swept_pts: FloatArray,
+    min_gap: float,
+    rng: np.random.Generator,
+    index: int,
+) -> dict[str, Any] | None:
+    """An obstacle across a plan's swept volume (on the point of its backbone farthest from
+    the witness's swept capsules, radius up to 6 mm, at least ``min_gap`` from the witness);
+    None when every point of the plan lies within 1.5 mm + ``min_gap`` of the witness."""
+    alt_swept = backbone_points(robot, _swept(robot, list(_results(alt)), 2.0))
+    cand = alt_swept[:, 2:, :].reshape(-1, 3)
+    cand = cand[rng.permutation(cand.shape[0])[:300]]
+    dist = _segment_distances(swept_pts, cand)
+    i = int(np.argmax(dist))
+    r = min(0.006, float(dist[i]) - min_gap)
+    if r < 0.0015:
+        return None
+    return _obstacle(planar, cand[i], r, f"detour{index}")
 
 
 @dataclass(frozen=True)
@@ -71,6 +113,9 @@ class ClutterScene:
     witness_clearance_m: float
     """the least clearance of the witness's certified motion."""
     alternatives_blocked: int
+    baseline_fails: bool = False
+    """whether the baseline (``method: lattice`` on :data:`BASELINE_BUDGET`) failed on the
+    finished scene in the last blocking round (False: it still found a plan)."""
 
 
 def _results(p: Any) -> list[Any]:
@@ -218,27 +263,19 @@ def generate_scene(
             if _segment_distance(swept_pts, p) >= r + min_gap:
                 obstacles.append(_obstacle(planar, p, r, f"near{len(obstacles)}"))
                 n_near -= 1
-        # 5. block what a quick lattice search finds instead of the witness (up to 4 rounds)
+        # 5. block what the baseline finds instead of the witness, round after round
+        baseline_fails = False
         for _round in range(adversarial_rounds):
-            trial = {**data, "obstacles": list(obstacles)}
-            trial["planner"] = {
-                "method": "lattice",
-                "max_expansions": 400,
-                "time_limit_s": 1.5,
-                "improve_time_s": 0.0,
-            }
-            alt = plan(Scenario.from_dict(trial), statics=False)
+            alt = plan(
+                Scenario.from_dict(_baseline({**data, "obstacles": obstacles})), statics=False
+            )
             if not alt.feasible:
+                baseline_fails = True
                 break
-            alt_swept = backbone_points(robot, _swept(robot, list(_results(alt)), 2.0))
-            cand = alt_swept[:, 2:, :].reshape(-1, 3)
-            cand = cand[rng.permutation(cand.shape[0])[:300]]
-            dist = _segment_distances(swept_pts, cand)
-            i = int(np.argmax(dist))
-            r = min(0.006, float(dist[i]) - min_gap)
-            if r < 0.002:
+            placed = _block(robot, planar, alt, swept_pts, min_gap, rng, len(obstacles))
+            if placed is None:
                 break
-            obstacles.append(_obstacle(planar, cand[i], r, f"detour{len(obstacles)}"))
+            obstacles.append(placed)
             blocked += 1
         if not obstacles:
             continue
@@ -257,6 +294,7 @@ def generate_scene(
             float(program.total_time_s),
             float(clearance),
             blocked,
+            baseline_fails,
         )
     raise RtrError(f"no clutter scene drawn for seed {seed} (planar={planar}) in 50 attempts")
 

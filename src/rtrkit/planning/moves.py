@@ -49,6 +49,7 @@ from rtrkit.planning.results import GROUP_NAMES
 from rtrkit.planning.scenario import Scenario, TipGoal
 from rtrkit.planning.shots import (
     STOP_INSET_RAD,
+    PairProblems,
     PairShots,
     Shots,
     goal_shots,
@@ -349,7 +350,9 @@ class MoveGenerator:
                 self.pair_calls += 1
                 two = self.pair_shots(theta, sets)
                 if two is not None:
-                    via = np.full((masks.shape[0] + sum(e.masks.shape[0] for e in extra), rb.n_joints), np.nan)
+                    via = np.full(
+                        (masks.shape[0] + sum(e.masks.shape[0] for e in extra), rb.n_joints), np.nan
+                    )
                     via = np.concatenate([via, two.final])
                     extra.append(two.first)
                     for k, (s2, a2) in enumerate(two.second):

@@ -128,7 +128,7 @@ def _settings(scenario: Scenario) -> dict[str, Any]:
     }
 
 
-LATTICE_SHARE = 0.7
+LATTICE_SHARE = 0.5
 """method 'refine': the share of ``time_limit_s`` given to the lattice search (stage 1)."""
 
 
@@ -175,114 +175,110 @@ def _describe_contact(model: CollisionModel, theta: FloatArray) -> str:
     return f"{link} meets obstacle {c.obstacle_name!r} (clearance {c.clearance_m * 1e3:.3g} mm)"
 
 
-def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
-    """Plan a scenario (name, path or :class:`Scenario`). Never raises for an impossible
-    goal: the result has ``feasible = False`` and a ``reason``."""
-    t0 = time.perf_counter()
-    sc = load_scenario(scenario)
-    rb = sc.robot
+def _refusal(sc: Scenario, t0: float) -> Plan | None:
+    """Refuse at once what no search can change: unequal joint stiffness, a start or
+    configuration goal that collides or is clear by less than the certification margin."""
     model = sc.model
-    k = rb.k_free_per_joint
+    k = sc.robot.k_free_per_joint
     if not np.allclose(k, k[0]):
         return _infeasible(sc, "the ideal step model needs equal k_free on every joint", t0)
     margin = certification_margin_m(sc)
-    c_start = float(model.min_clearance(sc.start.theta_rad))
-    if c_start <= 0.0:
-        return _infeasible(
-            sc, "the start posture collides: " + _describe_contact(model, sc.start.theta_rad), t0
-        )
-    if c_start <= margin:
-        return _infeasible(
-            sc, _below_margin("start posture", model, sc.start.theta_rad, margin), t0
-        )
-    goals: list[FloatArray] = []
+    checks = [("start posture", sc.start.theta_rad)]
     if isinstance(sc.goal, ConfigGoal):
-        c_goal = float(model.min_clearance(sc.goal.theta_rad))
-        if c_goal <= 0.0:
-            return _infeasible(
-                sc,
-                "the goal configuration collides: " + _describe_contact(model, sc.goal.theta_rad),
-                t0,
-            )
-        if c_goal <= margin:
-            return _infeasible(
-                sc, _below_margin("goal configuration", model, sc.goal.theta_rad, margin), t0
-            )
-        goals = [sc.goal.theta_rad]
-    else:
-        goal = sc.goal
-        reach = rb.total_length_m
-        dist = float(np.linalg.norm(goal.position_m))
-        if dist > reach + goal.position_tolerance_m:
-            return _infeasible(
-                sc,
-                f"the tip goal is {dist * 1e3:.4g} mm from the base, beyond the robot's reach "
-                f"of {reach * 1e3:.4g} mm (total length)",
-                t0,
-            )
-        goals = goal_configurations(sc)
-        if not goals and sc.planner.method == "refine":
-            goals = _goal_set(sc)
-        if not goals:
-            return _infeasible(
-                sc,
-                "no collision-free configuration within the joint limits meets the tip goal "
-                f"(position ±{goal.position_tolerance_m * 1e3:g} mm"
-                + (
-                    f", direction ±{math.degrees(goal.heading_tolerance_rad):g}°"
-                    if goal.direction is not None
-                    else ""
-                )
-                + "; tried the start posture with 1-3 blocks of joints bent)",
-                t0,
-            )
-    search = _Search(sc, goals)
-    if search.is_goal(sc.start.theta_rad) and not sc.start.free.any():
-        return Plan(
+        checks.append(("goal configuration", sc.goal.theta_rad))
+    for what, theta in checks:
+        clearance = float(model.min_clearance(theta))
+        if clearance <= 0.0:
+            return _infeasible(sc, f"the {what} collides: " + _describe_contact(model, theta), t0)
+        if clearance <= margin:
+            return _infeasible(sc, _below_margin(what, model, theta, margin), t0)
+    return None
+
+
+def _goal_postures(sc: Scenario, t0: float) -> list[FloatArray] | Plan:
+    """The goal configurations the search plans to, or the refusal of an unreachable tip
+    goal (beyond the reach, or no collision-free configuration meets it)."""
+    if isinstance(sc.goal, ConfigGoal):
+        return [sc.goal.theta_rad]
+    goal = sc.goal
+    reach = sc.robot.total_length_m
+    dist = float(np.linalg.norm(goal.position_m))
+    if dist > reach + goal.position_tolerance_m:
+        return _infeasible(
             sc,
-            True,
-            None,
-            (),
-            compile_program(rb, []),
-            time.perf_counter() - t0,
-            0,
-            _settings(sc),
-            tuple(goals),
-            notes=("the start already meets the goal",),
+            f"the tip goal is {dist * 1e3:.4g} mm from the base, beyond the robot's reach "
+            f"of {reach * 1e3:.4g} mm (total length)",
+            t0,
         )
-    refine = sc.planner.method == "refine" and not isinstance(sc.goal, ConfigGoal)
-    stages: list[dict[str, Any]] = []
-    if refine:
-        # Stage 1: today's lattice search on a share of the budget (it finds the built-in
-        # scenarios' plans in about a second); stage 2 only when it fails.
-        search.time_limit_s = min(sc.planner.time_limit_s, LATTICE_SHARE * sc.planner.time_limit_s)
-    path, expansions, reason = search.run()
-    stages.append(
-        {"stage": "lattice", "found": path is not None, "expansions": expansions, "reason": reason}
+    goals = goal_configurations(sc)
+    if not goals and sc.planner.method == "refine":
+        goals = _goal_set(sc)
+    if goals:
+        return goals
+    return _infeasible(
+        sc,
+        "no collision-free configuration within the joint limits meets the tip goal "
+        f"(position ±{goal.position_tolerance_m * 1e3:g} mm"
+        + (
+            f", direction ±{math.degrees(goal.heading_tolerance_rad):g}°"
+            if goal.direction is not None
+            else ""
+        )
+        + "; tried the start posture with 1-3 blocks of joints bent)",
+        t0,
     )
+
+
+def _staged_search(
+    sc: Scenario, goals: list[FloatArray], t0: float
+) -> tuple[Any, _Search, list[FloatArray], int, str, list[dict[str, Any]]]:
+    """Stage 1, the lattice search (with ``method: refine`` on ``LATTICE_SHARE`` of the time
+    and expansion budgets); stage 2 (``refine``, tip goals, only when stage 1 fails): the
+    sampled goal set, goal shots and two-step shots. Returns (path or None, the last
+    search, its goals, expansions, reason, the stages' records)."""
+    spec = sc.planner
+    search = _Search(sc, goals)
+    refine = spec.method == "refine" and not isinstance(sc.goal, ConfigGoal)
+    if refine:
+        search.time_limit_s = LATTICE_SHARE * spec.time_limit_s
+        search.max_expansions = max(1, math.ceil(LATTICE_SHARE * spec.max_expansions))
+    path, expansions, reason = search.run()
+    stages = [
+        {"stage": "lattice", "found": path is not None, "expansions": expansions, "reason": reason}
+    ]
     if path is None and refine and "collides" not in reason:
-        # Stage 2: the sampled goal set and continuous goal shots from every state.
         goals = _goal_set(sc, goals)
-        search = _Search(sc, goals, shots=True)
-        search.time_limit_s = sc.planner.time_limit_s - (time.perf_counter() - t0)
-        search.max_expansions = max(1, sc.planner.max_expansions - expansions)
-        path, exp2, reason = search.run()
+        resume = reason.startswith("search limit")
+        if resume:  # go on with stage 1's queue, shots on every node expanded from now
+            search.enable_shots(goals)
+        else:  # stage 1 searched its whole lattice: start again with the shots
+            search = _Search(sc, goals, shots=True)
+        search.time_limit_s = spec.time_limit_s - (time.perf_counter() - t0)
+        search.max_expansions = max(1, spec.max_expansions - expansions)
+        path, exp2, reason = search.run(resume=resume)
         expansions += exp2
         stages.append(
-            {"stage": "goal shots", "found": path is not None, "expansions": exp2, "reason": reason}
+            {
+                "stage": "goal shots",
+                "resumed": resume,
+                "found": path is not None,
+                "expansions": exp2,
+                "two_step_shot_nodes": search.moves.pair_calls,
+                "reason": reason,
+            }
         )
-    if path is None and sc.planner.lock_failure == "avoid":
-        from rtrkit.planning.safety import plan_ignoring_lock_failure
+    return path, search, goals, expansions, reason, stages
 
-        return plan_ignoring_lock_failure(sc, reason, plan, statics=statics)
-    if path is None:
-        return _infeasible(sc, reason, t0, expansions, goals)
-    # Anytime refinement (ARA*-style): lower weights, pruned by the incumbent's cost, while
-    # the refinement budget lasts. The bound holds for the last pass that ran to its end.
+
+def _improve(sc: Scenario, search: _Search, path: Any) -> tuple[Any, int, list[Any], float]:
+    """Anytime refinement (ARA*-style): lower weights, pruned by the incumbent's cost, while
+    ``improve_time_s`` lasts. The bound holds for the last pass that ran to its end.
+    Returns (path, expansions, the passes' records, the suboptimality bound)."""
     bound = search.weight
     passes: list[dict[str, Any]] = [
         {"weight": search.weight, "cost_estimate_s": path[-1].g, "completed": True}
     ]
+    expansions = 0
     t_ref = time.perf_counter()
     for w in (1.5, 1.2, 1.0):
         if w >= bound:
@@ -293,6 +289,7 @@ def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
         search.weight = w
         search.upper_bound = path[-1].g
         search.time_limit_s = left
+        search.max_expansions = int(sc.planner.max_expansions)
         better, exp_w, why = search.run()
         expansions += exp_w
         done = better is not None or not why.startswith("search limit")
@@ -305,6 +302,41 @@ def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
             bound = w
         else:
             break
+    return path, expansions, passes, bound
+
+
+def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
+    """Plan a scenario (name, path or :class:`Scenario`). Never raises for an impossible
+    goal: the result has ``feasible = False`` and a ``reason``."""
+    t0 = time.perf_counter()
+    sc = load_scenario(scenario)
+    refused = _refusal(sc, t0)
+    if refused is not None:
+        return refused
+    goals = _goal_postures(sc, t0)
+    if isinstance(goals, Plan):
+        return goals
+    if _Search(sc, goals).is_goal(sc.start.theta_rad) and not sc.start.free.any():
+        return Plan(
+            sc,
+            True,
+            None,
+            (),
+            compile_program(sc.robot, []),
+            time.perf_counter() - t0,
+            0,
+            _settings(sc),
+            tuple(goals),
+            notes=("the start already meets the goal",),
+        )
+    path, search, goals, expansions, reason, stages = _staged_search(sc, goals, t0)
+    if path is None and sc.planner.lock_failure == "avoid":
+        from rtrkit.planning.safety import plan_ignoring_lock_failure
+
+        return plan_ignoring_lock_failure(sc, reason, plan, statics=statics)
+    if path is None:
+        return _infeasible(sc, reason, t0, expansions, goals)
+    path, exp_i, passes, bound = _improve(sc, search, path)
     steps, program = replay(sc, [(n.unlock, n.moving, n.angles) for n in path[1:]])
     settings = _settings(sc)
     settings["passes"] = passes
@@ -318,7 +350,7 @@ def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
         tuple(steps),
         program,
         time.perf_counter() - t0,
-        expansions,
+        expansions + exp_i,
         settings,
         tuple(goals),
     )

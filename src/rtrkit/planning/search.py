@@ -38,7 +38,10 @@ from rtrkit.planning.scenario import ConfigGoal, Scenario, TipGoal
 
 FloatArray = NDArray[np.float64]
 KEY_RESOLUTION_RAD = 1e-7
-__all__ = ["KEY_RESOLUTION_RAD"]
+PAIR_NODES = 24
+"""two-step shots are taken from the first this many nodes expanded (each costs a batched
+solve of every pair of unlock sets: about 20 ms on planar-7, 100 ms on spatial-7)."""
+__all__ = ["KEY_RESOLUTION_RAD", "PAIR_NODES"]
 
 
 @dataclass
@@ -87,6 +90,12 @@ class _Search:
         self.upper_bound = math.inf  # prune successors with g + h >= this (refinement passes)
         self.time_limit_s = float(self.spec.time_limit_s)
         self.max_expansions = int(self.spec.max_expansions)
+        self._open: tuple[list[_Node], list[tuple[float, int, int, int, int]]] | None = None
+        self.best_g: dict[int, float] = {}
+        self.alternates: dict[int, list[int]] = {}
+        self.closed: set[int] = set()
+        self.tie = itertools.count()
+        self.cache: dict[int, tuple[Any, ...]] = {}
         rng = np.random.default_rng(12345)
         self._hash = rng.integers(1, 2**62, size=rb.n_joints, dtype=np.int64) | 1
 
@@ -139,17 +148,22 @@ class _Search:
             return bool(goal.satisfied(pos, rot[:, 2]))
         return False
 
-    def run(self) -> tuple[list[_Node] | None, int, str]:
-        """Weighted A* with partial expansion: a node's successors are computed at once
-        (vectorised) but queued in slices of f (``delta``); the node re-enters the queue
-        with the f of its next slice. Returns (path of nodes or None, expansions, reason)."""
+    def enable_shots(self, goals: list[FloatArray]) -> None:
+        """Stage 2 of ``method: refine``: accept the (larger) goal set ``goals`` (its first
+        ``goal_candidates`` must be this search's) and add goal shots and two-step shots to
+        every node expanded from now on; :meth:`run` with ``resume`` then goes on."""
+        self.goals = goals
+        self.goal_arr = np.stack(goals) if goals else np.zeros((0, self.robot.n_joints))
+        self.moves.shots = self.pairs = isinstance(self.sc.goal, TipGoal)
+        self.cache.clear()  # successors computed before lacked the shots
+
+    def _start(self) -> tuple[list[_Node], list[tuple[float, int, int, int, int]]]:
+        """A fresh search: the start node alone in the queue; empty closed set."""
         sc = self.sc
-        rb = self.robot
-        t0 = time.perf_counter()
         start = _Node(
             sc.start.theta_rad.copy(),
             sc.start.tension_n.copy(),
-            home_position(rb),
+            home_position(self.robot),
             0.0,
             0,
             -1,
@@ -160,12 +174,26 @@ class _Search:
         )
         nodes = [start]
         heap: list[tuple[float, int, int, int, int]] = []  # (f, steps, tie, node, kind)
-        self.best_g: dict[int, float] = {int(self.hash_keys(start.theta)): 0.0}
-        self.alternates: dict[int, list[int]] = {}
-        self.closed: set[int] = set()
+        self.best_g = {int(self.hash_keys(start.theta)): 0.0}
+        self.alternates = {}
+        self.closed = set()
         self.tie = itertools.count()
-        self.cache: dict[int, tuple[Any, ...]] = {}
+        self.cache = {}
         heapq.heappush(heap, (0.0, 0, next(self.tie), 0, 0))
+        self._open = (nodes, heap)
+        return nodes, heap
+
+    def run(self, *, resume: bool = False) -> tuple[list[_Node] | None, int, str]:
+        """Weighted A* with partial expansion: a node's successors are computed at once
+        (vectorised) but queued in slices of f (``delta``); the node re-enters the queue
+        with the f of its next slice. ``resume``: go on from where the last run stopped at
+        a limit (its queue and closed set), with this run's limits. Returns (path of nodes
+        or None, expansions in this run, reason)."""
+        t0 = time.perf_counter()
+        if resume and self._open is not None:
+            nodes, heap = self._open
+        else:
+            nodes, heap = self._start()
         expansions = 0
         rejected_motion = 0
         delta = self.op_t
@@ -286,7 +314,9 @@ class _Search:
             node.g,
             node.carriage,
             root=ni == 0,
-            pairs=self.pairs and node.steps + 2 <= self.spec.max_steps,
+            pairs=self.pairs
+            and node.steps + 2 <= self.spec.max_steps
+            and self.moves.pair_calls < PAIR_NODES,
         )
         if acts is None:
             return None

@@ -180,7 +180,7 @@ def _groups_of(robot: Robot, joints: Sequence[int]) -> list[int]:
 
 
 def _action(
-    robot: Robot, s: Sequence[int], groups: list[int], values: Sequence[float]
+    robot: Robot, s: Sequence[int], groups: list[int], values: Sequence[float] | FloatArray
 ) -> tuple[NDArray[np.bool_], FloatArray, dict[int, float]]:
     a = np.zeros(robot.n_joints)
     ad = {}
@@ -359,8 +359,8 @@ def pair_shots(
             continue
         seen.add(key)
         si = pp.first[i]
-        m, a, ad = _action(robot, sets[si], g1, pv[b, : len(g1)])
-        masks.append(m)
+        mk, a, ad = _action(robot, sets[si], g1, pv[b, : len(g1)])
+        masks.append(mk)
         assigns.append(a)
         set_idx.append(si)
         angs.append(ad)
