@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from plan_check import check_plan
+from plan_check import chain_points, check_plan
 from rtrkit.model.kinematics import tip_pose_batch
 from rtrkit.planning.clutter import generate_scenes
 from rtrkit.planning.collision import backbone_points
@@ -20,6 +20,7 @@ from rtrkit.planning.planner import certification_margin_m, plan, replay
 from rtrkit.planning.results import Plan
 from rtrkit.planning.scenario import Scenario
 from rtrkit.planning.search import _Search
+from rtrkit.planning.shots import PAIR_KEEP, pair_problems, pair_shots
 
 
 def _planar(obstacles, goal, **planner):
@@ -161,3 +162,74 @@ def test_generated_scenes_plan_and_recheck(scenes):
         else:
             assert p.reason
     assert solved >= 9, f"only {solved} of 12 generated scenes planned"
+
+
+def test_two_step_shots_reach_a_window_no_single_step_reaches():
+    # The target: joints 1-3 at 11.3°, joints 4-7 at -17.9° (two blocks, both off the 9°
+    # lattice), window 0.1 mm. From the straight start one step sets one block: one unknown
+    # against two tip coordinates, and no set's curve passes through the window. Two steps
+    # solved jointly (two unknowns, the intermediate step's angle continuous) land in it.
+    robot = Scenario.load("narrow-gap").robot
+    target = np.radians([11.3, 11.3, 11.3, -17.9, -17.9, -17.9, -17.9])
+    tip = tip_pose_batch(robot, target[None])[0][0]
+    sc = _planar([], {"tip_position": [tip[1], tip[2]], "position_tolerance": 0.0001})
+    gen = MoveGenerator(sc, [], shots=True)
+    start = np.zeros(7)
+    assert gen.goal_shots(start, gen.sets) is None
+    two = gen.pair_shots(start, gen.sets)
+    assert two is not None
+    # every two-step shot ends inside half the window, by an independent forward kinematics
+    params = sc.to_dict()["robot_parameters"]
+    for k, (s2, a2) in enumerate(two.second):
+        q = np.where(two.first.masks[k], two.first.assigns[k], start)
+        q[list(s2)] = a2[0]
+        assert np.allclose(q, two.final[k])
+        end = chain_points(params, q)[-1]
+        assert np.linalg.norm(end[1:] - tip[1:]) <= 0.5 * 0.0001 + 1e-9
+    # unrestricted (the planner keeps the PAIR_KEEP least-moving ones): the target itself
+    two = pair_shots(
+        robot, sc.goal, start, pair_problems(robot, gen.sets, gen.sets), gen.sets, keep=10_000
+    )
+    assert two is not None and len(two.second) > PAIR_KEEP
+    firsts = [gen.sets[i] for i in two.first.set_idx]
+    hits = [
+        k
+        for k, (s1, (s2, a2)) in enumerate(zip(firsts, two.second, strict=True))
+        if s1 == (0, 1, 2) and s2 == (3, 4, 5, 6)
+    ]
+    assert hits, "the target's own block structure is among the two-step shots"
+    found = [
+        (math.degrees(two.first.angles[k][0]), math.degrees(two.second[k][1][0])) for k in hits
+    ]
+    assert any(abs(a - 11.3) < 0.01 and abs(b + 17.9) < 0.01 for a, b in found), found
+
+
+def test_search_with_two_step_shots_plans_two_off_lattice_steps():
+    # Same target, a post beside the straight robot's middle. With no goal configuration
+    # and no lattice posture in the 0.1 mm window, the lattice search fails within 150
+    # expansions; with the shots, the first step of a two-step shot is queued with its own
+    # goal posture in the heuristic, and the plan (two steps, both angles continuous) is
+    # replayed, certified and re-checked independently.
+    robot = Scenario.load("narrow-gap").robot
+    target = np.radians([11.3, 11.3, 11.3, -17.9, -17.9, -17.9, -17.9])
+    tip = tip_pose_batch(robot, target[None])[0][0]
+    obstacles = [{"type": "circle", "name": "post", "centre": [0.012, 0.04], "radius": 0.004}]
+    goal = {"tip_position": [tip[1], tip[2]], "position_tolerance": 0.0001}
+    sc = _planar(obstacles, goal, max_expansions=150, time_limit_s=60)
+    # both get the same guidance (the heuristic towards the target posture), as in the
+    # one-step test above; they differ only in the shots
+    lattice = _Search(sc, [])
+    lattice.h_goals = target[None, :]
+    path, _, reason = lattice.run()
+    assert path is None and "search limit" in reason
+    shots = _Search(sc, [], shots=True)
+    shots.h_goals = target[None, :]
+    path, expansions, reason = shots.run()
+    assert path is not None, reason
+    steps, program = replay(sc, [(n.unlock, n.moving, n.angles) for n in path[1:]])
+    p = Plan(sc, True, None, tuple(steps), program, 0.0, 0, {})
+    check_plan(p.to_dict())
+    angles = [math.degrees(v) for s in steps for v in s.angle_rad.values()]
+    assert any(abs(a / 9.0 - round(a / 9.0)) > 0.05 for a in angles[:-1]), angles
+    end = chain_points(sc.to_dict()["robot_parameters"], steps[-1].after.theta_rad)[-1]
+    assert np.linalg.norm(end[1:] - tip[1:]) <= 0.5 * 0.0001 + 1e-9
