@@ -13,7 +13,7 @@ import pytest
 
 from plan_check import chain_points, check_plan
 from rtrkit.model.kinematics import tip_pose_batch
-from rtrkit.planning.clutter import generate_scenes
+from rtrkit.planning.clutter import generate_scene, generate_scenes
 from rtrkit.planning.collision import backbone_points
 from rtrkit.planning.moves import MoveGenerator
 from rtrkit.planning.planner import certification_margin_m, plan, replay
@@ -233,3 +233,14 @@ def test_search_with_two_step_shots_plans_two_off_lattice_steps():
     assert any(abs(a / 9.0 - round(a / 9.0)) > 0.05 for a in angles[:-1]), angles
     end = chain_points(sc.to_dict()["robot_parameters"], steps[-1].after.theta_rad)[-1]
     assert np.linalg.norm(end[1:] - tip[1:]) <= 0.5 * 0.0001 + 1e-9
+
+
+def test_generated_scene_is_deterministic_with_baseline_rounds():
+    # The blocking rounds run the baseline on an expansion budget (no wall-clock limit),
+    # so a seed gives the same scene twice, obstacles and witness alike; a round placed
+    # at least one obstacle across a baseline plan, every obstacle clear of the witness.
+    a = generate_scene(2, planar=True)
+    b = generate_scene(2, planar=True)
+    assert a.scenario == b.scenario and a.witness == b.witness
+    assert any(o["name"].startswith("detour") for o in a.scenario["obstacles"])
+    assert a.witness_clearance_m >= 0.0012
