@@ -224,7 +224,7 @@ def test_search_with_two_step_shots_plans_two_off_lattice_steps():
     assert path is None and "search limit" in reason
     shots = _Search(sc, [], shots=True)
     shots.h_goals = target[None, :]
-    path, expansions, reason = shots.run()
+    path, _, reason = shots.run()
     assert path is not None, reason
     steps, program = replay(sc, [(n.unlock, n.moving, n.angles) for n in path[1:]])
     p = Plan(sc, True, None, tuple(steps), program, 0.0, 0, {})
