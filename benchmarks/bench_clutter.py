@@ -35,7 +35,7 @@ TOLERANCES_M = (0.0015,)
 """the generated 1.5 mm window (the issue's figure)."""
 
 
-def _plan(data: dict[str, Any], method: str) -> tuple[bool, float, float | None]:
+def _plan(data: dict[str, Any], method: str) -> tuple[bool, float, float | None, str | None]:
     from rtrkit.planning.planner import plan
     from rtrkit.planning.scenario import Scenario
 
@@ -47,7 +47,8 @@ def _plan(data: dict[str, Any], method: str) -> tuple[bool, float, float | None]
     p = plan(sc, statics=False)
     dt = time.perf_counter() - t0
     ok = p.feasible and dt <= LIMIT_S
-    return ok, dt, (p.total_time_s if p.feasible else None)
+    stages = p.settings.get("stages") or [{}]
+    return ok, dt, (p.total_time_s if p.feasible else None), stages[-1].get("stage")
 
 
 def main() -> dict[str, Any]:
@@ -89,9 +90,10 @@ def main() -> dict[str, Any]:
                 "witness_clearance_m": s.witness_clearance_m,
             }
             for m in METHODS:
-                ok, dt, cost = _plan(data, m)
+                ok, dt, cost, stage = _plan(data, m)
                 row[m] = {
                     "solved": ok,
+                    "found_by": stage if ok else None,
                     "planning_s": dt,
                     "cost_s": cost,
                     "cost_ratio": cost / s.witness_time_s if cost is not None else None,
@@ -126,6 +128,7 @@ def main() -> dict[str, Any]:
                 "max_planning_s": float(np.max(times)),
                 "median_cost_ratio": float(np.median(ratios)),
                 "max_cost_ratio": float(np.max(ratios)),
+                "solved_by_stage_2": sum(r[m]["found_by"] == "goal shots" for r in solved),
             }
             stats[f"{key} {m}"] = st
             summary.append(
@@ -133,6 +136,7 @@ def main() -> dict[str, Any]:
                 f"({100 * st['success_rate']:.0f} %), planning median "
                 f"{st['median_planning_s']:.2f} s (max {st['max_planning_s']:.2f}), cost/witness "
                 f"median {st['median_cost_ratio']:.3f} (max {st['max_cost_ratio']:.3f})"
+                + (f", {st['solved_by_stage_2']} by stage 2 (shots)" if m == "refine" else "")
             )
     builtin = []
     print(f"\n{'scenario':<22} " + " ".join(f"{m + ' s':>10} {m + ' pack s':>14}" for m in METHODS))
