@@ -36,10 +36,12 @@ limits and collision-free; the search then plans to any of them (or to any latti
 state that meets the tip goal).
 
 **Method** ``refine`` (the default; ``lattice`` is the search above alone): the lattice
-search runs on ``LATTICE_SHARE`` of the time limit; if it fails, a second search adds a
-sampled goal set (``goal_samples`` diverse goal configurations) and *goal shots* from
-every state: the last step's commanded angles solved continuously onto the tip goal
-(:meth:`~rtrkit.planning.moves.MoveGenerator.goal_shots`). A start or goal clear by less
+search runs on ``LATTICE_SHARE`` of the time and expansion limits; if it fails at a limit,
+the same search goes on (its queue and closed set kept) with a sampled goal set
+(``goal_samples`` diverse goal configurations), *goal shots* from every state expanded from
+then on (the last step's commanded angles solved continuously onto the tip goal) and
+*two-step shots* from the first of them (the last two steps' angles solved jointly, the
+intermediate step's angle continuous; :mod:`rtrkit.planning.shots`). A start or goal clear by less
 than the certification margin (``sample_spacing / 2``) is refused before any search.
 
 After the search the plan is replayed through :func:`rtrkit.ideal.step` (the official
@@ -128,7 +130,7 @@ def _settings(scenario: Scenario) -> dict[str, Any]:
     }
 
 
-LATTICE_SHARE = 0.5
+LATTICE_SHARE = 0.75
 """method 'refine': the share of ``time_limit_s`` given to the lattice search (stage 1)."""
 
 

@@ -38,7 +38,7 @@ from rtrkit.planning.scenario import ConfigGoal, Scenario, TipGoal
 
 FloatArray = NDArray[np.float64]
 KEY_RESOLUTION_RAD = 1e-7
-PAIR_NODES = 24
+PAIR_NODES = 12
 """two-step shots are taken from the first this many nodes expanded (each costs a batched
 solve of every pair of unlock sets: about 20 ms on planar-7, 100 ms on spatial-7)."""
 __all__ = ["KEY_RESOLUTION_RAD", "PAIR_NODES"]
