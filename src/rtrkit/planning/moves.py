@@ -221,6 +221,12 @@ def goal_configurations(
 # ---- the actions of one node ----------------------------------------------------------------
 
 
+SHOT_NODES = 100
+"""goal shots are solved from the first this many nodes expanded with shots on (a count:
+deterministic); the search then goes on with the lattice's actions (and the two-step
+shots' waiting second steps) at the lattice's speed."""
+
+
 @dataclass(frozen=True)
 class Actions:
     """Every action of one node as arrays: ``C`` actions (a set and its commanded angles)
@@ -291,6 +297,7 @@ class MoveGenerator:
         # two-step shots: the second step waiting at each first step's end posture
         self.pending: dict[bytes, list[tuple[tuple[int, ...], dict[int, float]]]] = {}
         self.pair_calls = 0
+        self.shot_calls = 0
         self._pair_problems: dict[tuple[tuple[int, ...], ...], PairProblems | None] = {}
         self._snap_cache: dict[bytes, dict[int, float] | None] = {}
         self._templates: dict[tuple[tuple[int, ...], ...], tuple[Any, ...]] = {}
@@ -340,9 +347,11 @@ class MoveGenerator:
         via = None
         extra: list[Shots] = []
         if self.shots:
-            shot = goal_shots(rb, self.goal, theta, sets)  # type: ignore[arg-type]
-            if shot is not None:
-                extra.append(shot)
+            if self.shot_calls < SHOT_NODES:
+                self.shot_calls += 1
+                shot = goal_shots(rb, self.goal, theta, sets)  # type: ignore[arg-type]
+                if shot is not None:
+                    extra.append(shot)
             waiting = self.pending.get(_pkey(theta))
             if waiting and not root:
                 extra.append(self._second_steps(waiting, sets))
