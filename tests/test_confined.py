@@ -151,3 +151,64 @@ def test_cli_workspace_lock_and_channel(capsys) -> None:  # type: ignore[no-unty
     assert 0 < tdr["fraction_of_rtr"] < 0.5  # the TDR's curve against the RTR's region
     assert run(["workspace", "planar-7", "--lock", "1..4=99"]) == 2
     assert "outside its limit" in capsys.readouterr().err
+
+
+def _channel_model(robot: Robot) -> CollisionModel:
+    from rtrkit.planning.scenario import Scenario
+
+    sc = Scenario.load("confined-channel")
+    return CollisionModel(robot, sc.obstacles, sc.link_radius_m)
+
+
+def test_box_search_cost_bounds_the_search_and_its_safe_step_fits() -> None:
+    """The frontier of level d holds at most 2**d boxes, so a limit of 2**depth is never hit
+    and the evaluations stay within the worst case; a smaller limit stops the search with an
+    error naming the level, the limit and a step, and at that step the same limit is not hit."""
+    from rtrkit.analysis.confined import box_search_cost
+
+    clear = _channel_model(RB).link_clearances
+    rng = lock_ranges(RB, parse_locks(RB, ["1..3=20"]))  # 4 free joints
+    h = 5e-3
+    cost = box_search_cost(RB, h, ranges_rad=rng, clearance=clear)
+    assert cost.free_parameters == 4 and cost.seconds_per_evaluation is not None
+    done: list[int] = []
+    res = constrained_workspace(
+        RB, h, clear, ranges_rad=rng, max_boxes=2**cost.depth, progress=lambda d, t: done.append(d)
+    )
+    # progress: the decided share of the box, per mille, never back, all of it at the end
+    assert done == sorted(done) and done[-1] == 1000
+    search = res.extra["search"]
+    assert search["clearance_evaluations"] <= cost.worst_evaluations
+    # sampled boxes have 1 + 2**4 samples (corners along the free axes only)
+    sampled = search["clear_boxes_sampled"] + search["boundary_boxes_sampled"]
+    assert search["samples_kept"] <= sampled * (1 + 2**4)
+    small = box_search_cost(RB, h, ranges_rad=rng, max_boxes=16)
+    assert small.may_exceed_limit and small.safe_step_m > h
+    with pytest.raises(CommandError, match=r"stopped at level \d+ of \d+ .*limit 16.*--step"):
+        constrained_workspace(RB, h, clear, ranges_rad=rng, max_boxes=16)
+    ok = constrained_workspace(RB, small.safe_step_m, clear, ranges_rad=rng, max_boxes=16)
+    assert ok.cells.cells > 0
+
+
+def test_cli_workspace_channel_warns_up_front_and_names_the_box_limit(capsys, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """A costly search warns before it starts; hitting the box limit exits 2 with one line
+    that names the limit and a step that fits; that step runs without a warning."""
+    import re
+
+    from rtrkit.analysis import confined
+    from rtrkit.cli import run
+
+    monkeypatch.setattr(confined, "MAX_BOXES", 16)
+    argv = ["workspace", "planar-7", "--lock", "1..3=20", "--channel", "confined-channel"]
+    assert run([*argv, "--step", "5mm"]) == 2
+    err = capsys.readouterr().err
+    assert "warning:" in err and "4 free joint angles" in err and "--lock" in err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("error: planar-7: the collision-aware box search stopped")
+    assert "Traceback" not in err and "(limit 16)" in last
+    step = re.search(r"give --step (\S+) or coarser", last)
+    assert step is not None
+    assert run([*argv, "--step", step.group(1), "--json"]) == 0
+    captured = capsys.readouterr()
+    assert "warning" not in captured.err
+    assert json.loads(captured.out)["method"] == "box-search"

@@ -46,7 +46,7 @@ from typing import Any
 
 import numpy as np
 
-from rtrkit.analysis.cells import CellSet, FloatArray, IntArray, _cellset_from_keys
+from rtrkit.analysis.cells import BoolArray, CellSet, FloatArray, IntArray, _cellset_from_keys
 from rtrkit.analysis.divisions import divisions_of
 from rtrkit.analysis.heading_intervals import TWO_PI, _wrap, arc_measure
 from rtrkit.analysis.planar_dexterity import (
@@ -75,6 +75,9 @@ from rtrkit.model.robot import Robot
 #: joint i + 1, link N from joint N to the tip (the links of
 #: :func:`rtrkit.planning.collision.link_segments`).
 ClearanceFn = Callable[[FloatArray], FloatArray]
+
+#: the most boxes :func:`constrained_workspace` keeps undecided at once (its memory bound)
+MAX_BOXES = 2_000_000
 
 _LOCK_RE = re.compile(r"^\s*(\d+)\s*(?:\.\.\s*(\d+))?\s*=\s*(.+)$")
 
@@ -229,6 +232,205 @@ def _union(step_m: float, dim: int, sets: list[CellSet], keys: list[IntArray]) -
     return _cellset_from_keys(np.unique(np.concatenate(allk), axis=0), step_m, dim)
 
 
+@dataclass(frozen=True)
+class BoxSearchCost:
+    """What the box search of :func:`constrained_workspace` may cost, known before it runs.
+
+    Every box of one level of the search has the same half-widths (each level halves the
+    same axis of all of them), so the depth at which every box is small enough to be sampled
+    (tip bound <= ``sample_below · h``) is fixed by the ranges and the step: at most
+    ``2**depth`` boxes are ever undecided at once, and at most ``2**depth`` are sampled, at
+    ``1 + 2**free_parameters`` clearance evaluations each. Pruning (clear and colliding
+    boxes) usually decides most boxes earlier; in a tight channel, with many free joints,
+    it does not (the frontier doubles per level).
+    """
+
+    robot: str
+    free_parameters: int
+    step_m: float
+    depth: int
+    #: an upper bound on the clearance evaluations (every box split to the full depth)
+    worst_evaluations: float
+    #: the finest step at which the frontier cannot outgrow ``max_boxes`` (>= ``step_m``)
+    safe_step_m: float
+    max_boxes: int
+    #: measured on a few configurations when the clearance function was given, else None
+    seconds_per_evaluation: float | None = None
+
+    @property
+    def may_exceed_limit(self) -> bool:
+        """True when the frontier can outgrow ``max_boxes`` (the search may stop with an error)."""
+        return self.depth > math.log2(self.max_boxes)
+
+    @property
+    def worst_seconds(self) -> float | None:
+        """``worst_evaluations`` times the measured cost of one evaluation (None unmeasured)."""
+        if self.seconds_per_evaluation is None:
+            return None
+        return self.worst_evaluations * self.seconds_per_evaluation
+
+    def is_large(self, budget_s: float = 120.0) -> bool:
+        """May overflow the box limit, or may take longer than ``budget_s`` in the worst case."""
+        ws = self.worst_seconds
+        return self.may_exceed_limit or (ws is not None and ws > budget_s)
+
+    def describe(self) -> str:
+        """One sentence: the depth, the worst case, and what makes it cheaper."""
+        per = self.seconds_per_evaluation
+        each = "" if per is None else f", ~{per * 1e3:.2g} ms each"
+        limit = (
+            f", and it stops with an error when more than {self.max_boxes} boxes are undecided"
+            if self.may_exceed_limit
+            else ""
+        )
+        lock = "lock proximal joints (--lock 1..m=DEG) or " if self.free_parameters > 1 else ""
+        return (
+            f"{self.robot}: the collision-aware box search has {self.free_parameters} free joint "
+            f"angles; at step {self.step_m * 1e3:g} mm it may split {self.depth} levels deep "
+            f"(up to {self.worst_evaluations:.2g} clearance evaluations{each}){limit}. To make it "
+            f"cheaper, {lock}give a coarser --step (from {_ceil_mm(self.safe_step_m)} on, "
+            "the box limit cannot be reached)"
+        )
+
+    def summary(self) -> dict[str, Any]:
+        return dict(self.__dict__)
+
+
+def _ceil_mm(length_m: float) -> str:
+    """A length in mm rounded *up* to 2 significant digits (a step that is safe as printed)."""
+    mm = length_m * 1e3
+    e = math.floor(math.log10(mm)) - 1 if mm > 0 else 0
+    return f"{math.ceil(mm / 10.0**e - 1e-9) * 10.0**e:.6g}mm"
+
+
+def box_search_cost(
+    robot: Robot,
+    step_m: float,
+    *,
+    ranges_rad: FloatArray | None = None,
+    sample_below: float = 4.0,
+    max_boxes: int | None = None,
+    clearance: ClearanceFn | None = None,
+) -> BoxSearchCost:
+    """The depth and worst-case size of :func:`constrained_workspace` (see :class:`BoxSearchCost`);
+    with ``clearance``, also its measured cost per configuration (256 of the box, timed)."""
+    max_boxes = MAX_BOXES if max_boxes is None else max_boxes
+    pmap, plo, phi = parameter_map(robot, ranges_rad)
+    reach = reach_beyond_m(robot)
+    w = np.array([reach[pmap == p].sum() for p in range(plo.size)])
+    half = (phi - plo) / 2
+    free = int(np.count_nonzero(half > 0))
+    target = sample_below * float(step_m)
+    halvings = math.floor(math.log2(max_boxes))
+    depth, safe = 0, math.inf
+    while True:
+        if depth == halvings:
+            safe = float(half @ w) / sample_below
+        if float(half @ w) <= target:
+            break
+        ax = int(np.argmax(half * w))
+        half[ax] *= 0.5
+        depth += 1
+    if depth < halvings:
+        safe = float(step_m)
+    per = None
+    if clearance is not None:
+        q = plo + np.random.default_rng(0).uniform(0.0, 1.0, (256, plo.size)) * (phi - plo)
+        t0 = time.perf_counter()
+        clearance(q[:, pmap])
+        per = (time.perf_counter() - t0) / 256
+    return BoxSearchCost(
+        robot=robot.name,
+        free_parameters=free,
+        step_m=float(step_m),
+        depth=depth,
+        worst_evaluations=float(2.0 ** (depth + 1) + 2.0**depth * (1 + 2.0**free)),
+        safe_step_m=max(safe, float(step_m)),
+        max_boxes=max_boxes,
+        seconds_per_evaluation=per,
+    )
+
+
+def _in_chunks(clearance: ClearanceFn, theta: FloatArray, rows: int = 32_768) -> FloatArray:
+    """``clearance`` on blocks of ``rows`` configurations (bounds its temporary memory)."""
+    if theta.shape[0] <= rows:
+        return clearance(theta)
+    return np.concatenate([clearance(theta[i : i + rows]) for i in range(0, theta.shape[0], rows)])
+
+
+class _BoxSearch:
+    """The state of one :func:`constrained_workspace` search: results and counters."""
+
+    def __init__(
+        self,
+        robot: Robot,
+        step_m: float,
+        clearance: ClearanceFn,
+        pmap: IntArray,
+        sample_below: float,
+    ) -> None:
+        self.robot, self.h, self.clearance, self.pmap = robot, step_m, clearance, pmap
+        self.target = sample_below * step_m
+        m = int(pmap.max()) + 1
+        reach = reach_beyond_m(robot)
+        self.w = np.array([reach[pmap == p].sum() for p in range(m)])  # (m,) tip: m per rad
+        lr = link_reach_m(robot)
+        self.wl = np.stack([lr[pmap == p].sum(axis=0) for p in range(m)])  # (m, N + 1)
+        self.cols = _plane_cols(robot)
+        self.sets: list[CellSet] = []
+        self.keys: list[IntArray] = []
+        self.n_prop = self.n_clear_s = self.n_coll = self.n_bnd = self.evals = self.kept = 0
+
+    def sample(self, c: FloatArray, hw: FloatArray, check: bool) -> None:
+        """Keep the tips of the centre and corners of boxes (c, hw) (B, m) (the clear ones
+        when ``check``); corners only along the free axes (a locked angle has width 0)."""
+        mm = c.shape[1]
+        free = np.flatnonzero(hw.max(axis=0) > 0)
+        u = np.zeros((1 + 2**free.size, mm))
+        u[1:, free] = np.array(list(itertools.product((-1.0, 1.0), repeat=free.size)))
+        th = (c[:, None, :] + u[None, :, :] * hw[:, None, :]).reshape(-1, mm)[:, self.pmap]
+        if check:
+            ok = np.all(_in_chunks(self.clearance, th) > 0, axis=1)
+            self.evals += th.shape[0]
+            th = th[ok]
+        if th.shape[0]:
+            pos, _ = tip_pose_batch(self.robot, th)
+            self.keys.append(
+                np.unique(np.floor(pos[:, self.cols] / self.h).astype(np.int64), axis=0)
+            )
+            self.kept += th.shape[0]
+
+    def decide(self, centre: FloatArray, half: FloatArray) -> BoolArray:
+        """Decide the boxes (B, m) that can be; returns the (B,) mask of those to split."""
+        c = _in_chunks(self.clearance, centre[:, self.pmap])  # (B, N + 1)
+        self.evals += centre.shape[0]
+        bound = half @ self.w
+        lb = half @ self.wl  # (B, N + 1): how far each link's points can move in the box
+        clear = np.all(c > lb, axis=1)
+        coll = np.any(c + lb <= 0, axis=1)
+        self.n_coll += int(coll.sum())
+        big = clear & (bound > self.target)
+        for i in np.flatnonzero(big):
+            rng = np.stack([centre[i] - half[i], centre[i] + half[i]], axis=1)[self.pmap]
+            cs, _ = propagate(self.robot, self.h, ranges_rad=rng)
+            self.sets.append(cs)
+            self.n_prop += 1
+        small = clear & ~big
+        if small.any():
+            self.sample(centre[small], half[small], check=False)
+            self.n_clear_s += int(small.sum())
+        tiny = ~coll & ~clear & (bound <= self.target)
+        if tiny.any():
+            self.sample(centre[tiny], half[tiny], check=True)
+            self.n_bnd += int(tiny.sum())
+        return ~coll & ~clear & ~tiny
+
+    def stats(self) -> ConstrainedStats:
+        return ConstrainedStats(
+            self.n_prop, self.n_clear_s, self.n_coll, self.n_bnd, self.evals, self.kept
+        )
+
+
 def constrained_workspace(
     robot: Robot,
     step_m: float,
@@ -237,80 +439,51 @@ def constrained_workspace(
     ranges_rad: FloatArray | None = None,
     label: str = "channel",
     sample_below: float = 4.0,
-    max_boxes: int = 2_000_000,
+    max_boxes: int | None = None,
     progress: Progress = None,
 ) -> WorkspaceResult:
     """Tip cells of the configurations within ``ranges_rad`` whose ``clearance`` is > 0
-    (branch and bound on boxes of the free parameters; see the module doc)."""
+    (branch and bound on boxes of the free parameters; see the module doc).
+
+    ``progress(done, 1000)``: the per mille of the parameter box decided so far (a box of
+    level d is 2**-d of it), reported every few thousand clearance evaluations. Raises
+    :class:`CommandError` naming the level, the frontier and a step that fits when more than
+    ``max_boxes`` (default :data:`MAX_BOXES`) boxes are undecided at once.
+    """
+    max_boxes = MAX_BOXES if max_boxes is None else max_boxes
     t0 = time.perf_counter()
     h = float(step_m)
     pmap, plo, phi = parameter_map(robot, ranges_rad)
-    reach = reach_beyond_m(robot)
-    w = np.array([reach[pmap == p].sum() for p in range(plo.size)])  # (m,) tip: m per rad
-    lr = link_reach_m(robot)
-    wl = np.stack([lr[pmap == p].sum(axis=0) for p in range(plo.size)])  # (m, N + 1)
-    cols = _plane_cols(robot)
-    dim = len(cols)
-    sets: list[CellSet] = []
-    keys: list[IntArray] = []
+    search = _BoxSearch(robot, h, clearance, pmap, sample_below)
     centre = ((plo + phi) / 2)[None, :]
     half = ((phi - plo) / 2)[None, :]
-    n_prop = n_clear_s = n_coll = n_bnd = evals = kept = 0
-
-    def to_theta(q: FloatArray) -> FloatArray:
-        return q[:, pmap]
-
-    def sample_boxes(c: FloatArray, hw: FloatArray, check: bool) -> None:
-        # the corners and the centre of each box (its tips lie within h / 2 of each other)
-        nonlocal evals, kept
-        mm = c.shape[1]
-        u = np.vstack(
-            [np.zeros((1, mm)), np.array(list(itertools.product((-1.0, 1.0), repeat=mm)))]
-        )
-        q = (c[:, None, :] + u[None, :, :] * hw[:, None, :]).reshape(-1, mm)
-        th = to_theta(q)
-        if check:
-            ok = np.all(clearance(th) > 0, axis=1)
-            evals += th.shape[0]
-            th = th[ok]
-        if th.shape[0]:
-            pos, _ = tip_pose_batch(robot, th)
-            keys.append(np.unique(np.floor(pos[:, cols] / h).astype(np.int64), axis=0))
-            kept += th.shape[0]
-
+    # boxes per batch: about 2**15 clearance evaluations when each box is sampled
+    batch = max(64, 2**15 // (1 + 2 ** int(np.count_nonzero(half > 0))))
+    level, decided = 0, 0.0  # the frontier's level; the fraction of the box decided
     while centre.shape[0]:
         if centre.shape[0] > max_boxes:
-            raise CommandError(
-                f"the collision-aware workspace needs more than {max_boxes} boxes at step "
-                f"{h * 1e3:g} mm; give a coarser --step"
+            cost = box_search_cost(
+                robot, h, ranges_rad=ranges_rad, sample_below=sample_below, max_boxes=max_boxes
             )
-        c = clearance(to_theta(centre))  # (B, N + 1)
-        evals += centre.shape[0]
-        bound = half @ w
-        lb = half @ wl  # (B, N + 1): how far each link's points can move in the box
-        clear = np.all(c > lb, axis=1)
-        coll = np.any(c + lb <= 0, axis=1)
-        n_coll += int(coll.sum())
-        big = clear & (bound > sample_below * h)
-        for i in np.flatnonzero(big):
-            rng = np.stack([centre[i] - half[i], centre[i] + half[i]], axis=1)[pmap]
-            cs, _ = propagate(robot, h, ranges_rad=rng)
-            sets.append(cs)
-            n_prop += 1
-        small = clear & ~big & (bound <= sample_below * h)
-        if small.any():
-            sample_boxes(centre[small], half[small], check=False)
-            n_clear_s += int(small.sum())
-        und = ~coll & ~big & ~small
-        tiny = und & ~clear & (bound <= sample_below * h)
-        if tiny.any():
-            sample_boxes(centre[tiny], half[tiny], check=True)
-            n_bnd += int(tiny.sum())
-        split = und & ~tiny
-        centre, half = centre[split], half[split]
+            raise CommandError(
+                f"{robot.name}: the collision-aware box search stopped at level {level} of "
+                f"{cost.depth} with {centre.shape[0]} undecided boxes (limit {max_boxes}), "
+                f"{decided:.1%} of the {cost.free_parameters} free joint angles' box decided, "
+                f"after {search.evals} clearance evaluations ({time.perf_counter() - t0:.0f} s). "
+                f"Lock proximal joints (--lock 1..m=DEG) or give --step "
+                f"{_ceil_mm(cost.safe_step_m)} or coarser (from there on it cannot overflow)"
+            )
+        keep = np.zeros(centre.shape[0], dtype=bool)
+        for i0 in range(0, centre.shape[0], batch):
+            sl = slice(i0, i0 + batch)
+            keep[sl] = split = search.decide(centre[sl], half[sl])
+            decided += float(split.size - int(split.sum())) * 2.0**-level
+            if progress is not None:
+                progress(min(int(decided * 1000), 1000), 1000)
+        centre, half = centre[keep], half[keep]
         if not centre.shape[0]:
             break
-        ax = np.argmax(half * w, axis=1)
+        ax = np.argmax(half * search.w, axis=1)
         rows = np.arange(centre.shape[0])
         half = half.copy()
         half[rows, ax] *= 0.5
@@ -319,23 +492,17 @@ def constrained_workspace(
         hi_c[rows, ax] += half[rows, ax]
         centre = np.concatenate([lo_c, hi_c])
         half = np.concatenate([half, half])
-        if progress is not None:
-            progress(
-                n_prop + n_clear_s + n_coll + n_bnd,
-                n_prop + n_clear_s + n_coll + n_bnd + centre.shape[0],
-            )
-    cells = _union(h, dim, sets, keys)
-    stats = ConstrainedStats(n_prop, n_clear_s, n_coll, n_bnd, evals, kept)
+        level += 1
     return WorkspaceResult(
         robot=robot.name,
         kind=_kind(robot) + f", {label}",
-        dim=dim,
+        dim=len(search.cols),
         plane=_chain(robot).plane,
         method="box-search",
         step_m=h,
-        cells=cells,
+        cells=_union(h, len(search.cols), search.sets, search.keys),
         seconds=time.perf_counter() - t0,
-        extra={"search": stats.summary()},
+        extra={"search": search.stats().summary()},
     )
 
 
@@ -360,7 +527,7 @@ def sample_constrained(
         nb = min(250_000, samples - done)
         q = plo + rng.uniform(0.0, 1.0, size=(nb, plo.size)) * (phi - plo)
         th = q[:, pmap]
-        th = th[np.all(clearance(th) > 0, axis=1)]
+        th = th[np.all(_in_chunks(clearance, th) > 0, axis=1)]
         if th.shape[0]:
             pos, _ = tip_pose_batch(robot, th)
             keys.append(np.unique(np.floor(pos[:, cols] / step_m).astype(np.int64), axis=0))
@@ -530,3 +697,19 @@ def confined_workspaces(
 
     main = one(robot)
     return main, [compare(main, one(r), lbl) for lbl, r in compared]
+
+
+def confined_search_costs(
+    robot: Robot,
+    step_m: float,
+    compared: Sequence[tuple[str, Robot]],
+    *,
+    locks: Locks,
+    clearance_for: Callable[[Robot], ClearanceFn],
+) -> list[BoxSearchCost]:
+    """:func:`box_search_cost` of each box search that :func:`confined_workspaces` would run
+    (``robot`` first, then the compared robots), with the clearance cost measured."""
+    return [
+        box_search_cost(r, step_m, ranges_rad=lock_ranges(r, locks), clearance=clearance_for(r))
+        for r in [robot, *(r for _, r in compared)]
+    ]

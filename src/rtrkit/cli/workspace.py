@@ -12,6 +12,7 @@ from rtrkit.cli._common import (
     JsonOpt,
     RobotArg,
     console,
+    err_console,
     get_robot,
     parse_length_m,
     print_json,
@@ -112,6 +113,12 @@ def workspace_cmd(
             )
         locks = confined.parse_locks(rb, lock or [])
         clearance_for = None if channel is None else _clearance_factory(channel)
+        if clearance_for is not None:
+            for cost in confined.confined_search_costs(
+                rb, h, others, locks=locks, clearance_for=clearance_for
+            ):
+                if cost.is_large():
+                    err_console.print(f"[bold yellow]warning:[/] {cost.describe()}")
 
         with progress_bar(f"workspace {rb.name}", enabled=not as_json) as upd:
             main, comps = confined.confined_workspaces(
