@@ -8,8 +8,18 @@ robot: once as the *base* call and once with the option. An option passes when
   output, without the timing keys and the keys that only echo an input; for commands
   without --json, the text output and the files they write);
 * ``file``: the run succeeds and writes the named file (figures, exported models);
-* ``refused``: the run exits with status 2 and one line on stderr that names the option;
-* ``runs``: options that change how, not what (e.g. ``--serial``): the run succeeds.
+* ``refused``: the run exits with status 2 and one line on stderr that names the option
+  (or ``names``, where the error names the value: an unknown robot);
+* ``runs``: options that change how, not what (e.g. ``--serial``): the run succeeds;
+* ``stops``: the run makes a safe stop (exit 1) and says so in its --json output;
+* ``nofile``: the run succeeds and does not write the named file, which the base run writes.
+
+Placeholders in the words: ``{tmp}`` the call's own folder; ``{plan}`` a copy of the
+narrow-gap plan there, ``{meas}`` of a synthetic measurement folder, ``{conds}`` a file of two
+measurement conditions; ``{pty}`` a simulated planar-7 pack (speed 50) on its own pty, started
+for the case and stopped after it. Commands that serve until stopped (``view``, ``pack
+serve``) walk their refusals here and their valid values in tests below that start a process
+and stop it by its pid.
 
 Every option of every command must appear in the table (a new command or option fails the
 walk until its sample value and expectation are written here). Sample values are small:
@@ -21,6 +31,13 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -48,6 +65,7 @@ class Case:
     drop: tuple[str, ...] = ()
     file: str = ""
     base_value: tuple[str, ...] | None = None  # the option in the base call too, so valued
+    names: str = ""  # for "refused": what the error must name instead of the option
 
 
 @dataclass(frozen=True)
@@ -73,10 +91,11 @@ def per(planar: list[Case], spatial: list[Case]) -> dict[str, list[Case]]:
 PLOT = Case(("{tmp}/fig.png",), "file", file="fig.png")
 SERIAL = ("--serial",)
 
-#: Commands merged from other issues after this walk was written (calibration, pack driver,
-#: journal, MuJoCo replay, viewer): listed so that the walk knows their options, not yet
-#: walked — each needs a base call (a simulated pack, a measurement file, a plan folder).
-PENDING = "merged after the walk was written: sample calls still to be added (issue 11 note)"
+#: two measurement conditions (``{conds}``) for ``rtr measure-synth --experiments``
+CONDITIONS = (
+    "experiments:\n- id: free-t2-0.5\n  tension_n: {t2: 0.5}\n"
+    "- id: free-t1-0.5\n  tension_n: {t1: 0.5}\n"
+)
 
 #: The walk. Per command: the base call, and per option the sample values and what
 #: must happen. Comments say why a value was chosen where it is not obvious.
@@ -392,15 +411,24 @@ TABLE: dict[str, Command] = {
             "--animation": per(
                 [Case((), "file", file="plan/animation.gif", drop=("--no-animation",))], []
             ),
-            "--statics": per([Case((), drop=("--no-statics",))], []),
+            # (the base call says --no-statics; the later flag wins)
+            "--statics": per([Case(())], []),
             # the single-lock failure analysis re-runs the statics of every step
             "--lock-failure": per([Case((), drop=("--no-statics",))], []),
         },
     ),
     "demo": Command(
-        base={"planar": None, "spatial": None},
-        skip="plans, renders and writes the whole demonstration (tens of seconds): `make demo`",
-        options={"--out": {}, "--robot": {}, "--run": {}, "--pack-speed": {}},
+        # the demo plans, renders and runs the whole demonstration (tens of seconds: `make
+        # demo`); its refusals come before the planning
+        base={"planar": ["demo", "--out", "{tmp}/demo"], "spatial": None},
+        options={
+            "--out": {},
+            "--robot": per([Case(("nope",), "refused", names="nope")], []),
+            "--run": per([Case(("--pack-speed", "0"), "refused", names="--pack-speed")], []),
+            "--pack-speed": per(
+                [Case(("0",), "refused"), Case(("5",), "refused", context=("--no-run",))], []
+            ),
+        },
     ),
     "reproduce table2": Command(base={"planar": None, "spatial": None}, options={}),
     "reproduce workspace": Command(
@@ -428,101 +456,279 @@ TABLE: dict[str, Command] = {
         },
     ),
     "measure-synth": Command(
-        base={"planar": None, "spatial": None},
-        skip=PENDING,
+        base={
+            "planar": [
+                "measure-synth",
+                "paper-prototype",
+                "--out",
+                "{tmp}/m",
+                "--frames",
+                "3",
+                "--json",
+            ],
+            "spatial": None,  # the paper's conditions are those of its spatial prototype
+        },
+        # inputs echoed in the output and in truth.json: the angles and the CSVs must change
+        ignore=frozenset({"folder", "mu", "k_free", "noise_mm", "seed", "frames"}),
         options={
-            "--out": {},
-            "--experiments": {},
-            "--mu": {},
-            "--k-free": {},
-            "--noise-mm": {},
-            "--frames": {},
-            "--seed": {},
+            "--out": per(
+                [
+                    Case(("{tmp}/other",), "file", file="other/truth.json"),
+                    Case(("{conds}",), "refused"),  # a file, not a folder
+                ],
+                [],
+            ),
+            "--experiments": per([Case(("{conds}",)), Case(("{tmp}/none.yaml",), "refused")], []),
+            "--mu": per([Case(("0.2",)), Case(("-0.1",), "refused")], []),
+            "--k-free": per([Case(("0.02",)), Case(("0",), "refused")], []),
+            "--noise-mm": per([Case(("0.5",)), Case(("-1",), "refused")], []),
+            "--frames": per([Case(("4",), base_value=("3",)), Case(("0",), "refused")], []),
+            "--seed": per([Case(("2",))], []),
         },
     ),
     "calibrate": Command(
-        base={"planar": None, "spatial": None},
-        skip=PENDING,
+        base={
+            "planar": ["calibrate", "{meas}", "--bootstrap", "0", "--no-plot", "--json"],
+            "spatial": None,
+        },
         options={
-            "--fit": {},
-            "--train": {},
-            "--bootstrap": {},
-            "--bootstrap-over": {},
-            "--seed": {},
-            "--plot": {},
-            "--no-plot": {},
-            "--write-robot": {},
+            "--fit": per([Case(("mu,k_free",)), Case(("nope",), "refused")], []),
+            # the default trains on the experiments without locks and payload
+            "--train": per(
+                [Case(("free-t2-0.98,free-t2-1.96,free-pay",)), Case(("nope",), "refused")], []
+            ),
+            "--bootstrap": per([Case(("5",)), Case(("-1",), "refused")], []),
+            # bootstrap options: nothing with --bootstrap 0
+            "--bootstrap-over": per(
+                [
+                    Case(("frames",), "refused"),
+                    Case(("nope",), "refused"),
+                    # auto resamples frames with two training experiments
+                    Case(("experiments",), context=("--bootstrap", "5"), drop=("--bootstrap",)),
+                ],
+                [],
+            ),
+            "--seed": per(
+                [
+                    Case(("3",), "refused"),
+                    Case(("3",), context=("--bootstrap", "5"), drop=("--bootstrap",)),
+                ],
+                [],
+            ),
+            "--plot": per(
+                [
+                    Case(("{tmp}/fig.png",), "file", file="fig.png", drop=("--no-plot",)),
+                    Case(("{tmp}/fig.png",), "refused"),  # with --no-plot
+                ],
+                [],
+            ),
+            # the base call without --no-plot writes FOLDER/calibration.png
+            "--no-plot": per([Case((), "nofile", file="meas/calibration.png")], []),
+            "--write-robot": per(
+                [
+                    Case(("{tmp}/robot.yaml",), "file", file="robot.yaml"),
+                    Case(("{tmp}",), "refused"),  # a folder
+                ],
+                [],
+            ),
         },
     ),
     "run": Command(
-        base={"planar": None, "spatial": None},
-        skip=PENDING,
+        base={
+            "planar": [
+                "run",
+                "{plan}",
+                "--sim",
+                "--speed",
+                "50",
+                "--journal",
+                "{tmp}/j.sqlite",
+                "--json",
+            ],
+            "spatial": None,  # the plans are planar; the driver does not know the difference
+        },
+        # retransmissions: the pty's timing; journal: the path
+        ignore=frozenset({"wall_time_s", "retransmissions", "bad_frames", "journal"}),
         options={
-            "--port": {},
-            "--sim": {},
-            "--speed": {},
-            "--fault": {},
-            "--journal": {},
-            "--resume": {},
-            "--robot": {},
-            "--ack-timeout": {},
+            # a pack that stays up, on its own pty ({pty}: a simulated planar-7 pack)
+            "--port": per(
+                [
+                    Case(("{pty}",), "runs", drop=("--sim", "--speed")),
+                    Case(("{tmp}/nope",), "refused", drop=("--sim", "--speed")),
+                ],
+                [],
+            ),
+            "--sim": per([Case((), "runs"), Case((), "refused", context=("--port", "{pty}"))], []),
+            # how fast, not what: the simulated clock
+            "--speed": per(
+                [
+                    Case(("40",), "runs"),
+                    Case(("0",), "refused"),
+                    Case(("40",), "refused", drop=("--sim",), context=("--port", "{pty}")),
+                ],
+                [],
+            ),
+            # the rail motor stalls on the 4th operation: a safe stop, exit 1
+            "--fault": per(
+                [
+                    Case(("stall:motor=rail:after=3",), "stops"),
+                    Case(("fire",), "refused"),
+                    Case(
+                        ("drop",), "refused", drop=("--sim", "--speed"), context=("--port", "{pty}")
+                    ),
+                ],
+                [],
+            ),
+            "--journal": per([Case(("{tmp}/other.sqlite",), "file", file="other.sqlite")], []),
+            # a resume that continues: test_run_resume_continues_a_stopped_run below
+            "--resume": per([Case((), "refused")], []),  # (no journal yet)
+            "--robot": per(
+                [
+                    Case(("planar-7",), "runs"),
+                    # the refusal names the robot and the plan's
+                    Case(("paper-prototype",), "refused", names="not paper-prototype"),
+                ],
+                [],
+            ),
+            "--ack-timeout": per([Case(("0.5",), "runs"), Case(("0",), "refused")], []),
         },
     ),
     "simulate": Command(
-        base={"planar": None, "spatial": None},
-        skip=PENDING,
+        base={"planar": ["simulate", "{plan}", "--json"], "spatial": None},
+        ignore=frozenset({"realtime_ratio", "wall_time_s", "timestep_s", "gravity_m_s2"}),
         options={
-            "--video": {},
-            "--slow": {},
-            "--timestep": {},
-            "--gravity": {},
-            "--fps": {},
-            "--speed": {},
-            "--strict": {},
+            "--video": per(
+                [
+                    Case(
+                        ("{tmp}/v.gif", "--fps", "2", "--speed", "4"),
+                        "file",
+                        file="v.gif",
+                    ),
+                    Case(("{tmp}/v.txt",), "refused"),
+                ],
+                [],
+            ),
+            "--slow": per([Case(("2",)), Case(("0.5",), "refused")], []),
+            "--timestep": per([Case(("4e-4",)), Case(("0",), "refused")], []),
+            # gravity on the link masses: the settled postures sag
+            "--gravity": per([Case(("0,-9.81,0",)), Case(("0,0,x",), "refused")], []),
+            # video options: nothing without --video
+            "--fps": per(
+                [
+                    Case(("2",), "refused"),
+                    Case(("0",), "refused", context=("--video", "{tmp}/v.gif")),
+                    Case(
+                        ("1",),
+                        "file",
+                        file="v.gif",
+                        context=("--video", "{tmp}/v.gif", "--speed", "4"),
+                    ),
+                ],
+                [],
+            ),
+            "--speed": per(
+                [
+                    Case(("2",), "refused"),
+                    Case(("0",), "refused", context=("--video", "{tmp}/v.gif")),
+                ],
+                [],
+            ),
+            # the narrow-gap plan is clear dynamically: --strict changes nothing but the rule
+            "--strict": per([Case((), "runs")], []),
         },
     ),
     "view": Command(
-        base={"planar": None, "spatial": None},
-        skip=PENDING,
+        # serves until SIGTERM: the refusals here (they come before the server starts), the
+        # valid values in test_view_options_serve_what_they_say below (a process by pid)
+        base={"planar": ["view", "planar-7", "--port", "0"], "spatial": None},
         options={
-            "--host": {},
-            "--port": {},
-            "--workspace": {},
-            "--compare": {},
-            "--step": {},
-            "--status-file": {},
+            "--host": per([Case(("nope.invalid",), "refused")], []),
+            "--port": per([Case(("-1",), "refused"), Case(("70000",), "refused")], []),
+            "--workspace": per([Case((), "refused", context=("--step", "0"), names="--step")], []),
+            "--compare": per([Case(("tdr:x",), "refused")], []),
+            "--step": per([Case(("2mm",), "refused"), Case(("0",), "refused")], []),
+            "--status-file": per([Case(("{tmp}",), "refused")], []),
         },
     ),
     "pack serve": Command(
-        base={"planar": None, "spatial": None},
-        skip=PENDING,
-        options={"--speed": {}, "--fault": {}, "--link": {}, "--start": {}, "--op-log": {}},
+        # serves until SIGTERM: the refusals here, the valid values in
+        # test_pack_serve_options below (a process, stopped by pid)
+        base={"planar": ["pack", "serve", "planar-7"], "spatial": None},
+        options={
+            "--speed": per([Case(("0",), "refused")], []),
+            "--fault": per([Case(("fire",), "refused")], []),
+            "--link": per([Case(("{tmp}",), "refused")], []),
+            "--start": per([Case(("{tmp}/none",), "refused", names="no program.json")], []),
+            "--op-log": per([Case(("{tmp}",), "refused")], []),
+        },
     ),
     "pack status": Command(
-        base={"planar": None, "spatial": None},
-        skip=PENDING,
-        options={"--port": {}, "--sim": {}, "--robot": {}},
+        base={
+            "planar": ["pack", "status", "--sim", "--robot", "planar-7", "--json"],
+            "spatial": None,
+        },
+        options={
+            "--port": per(
+                [
+                    Case(("{pty}",), "runs", drop=("--sim",)),
+                    Case(("{tmp}/nope",), "refused", drop=("--sim",)),
+                ],
+                [],
+            ),
+            "--sim": per([Case((), "runs"), Case((), "refused", context=("--port", "{pty}"))], []),
+            # the pack's state is that of any 7-joint pack: the robot decides the geometry
+            "--robot": per(
+                [Case(("paper-prototype",), "runs"), Case(("nope",), "refused", names="nope")], []
+            ),
+        },
     ),
     "pack unlock": Command(
-        base={"planar": None, "spatial": None},
-        skip=PENDING,
-        options={"--port": {}, "--sim": {}, "--robot": {}},
+        base={"planar": ["pack", "unlock", "7", "--sim", "--robot", "planar-7"], "spatial": None},
+        options={
+            "--port": per([Case(("{pty}",), "runs", drop=("--sim",))], []),
+            "--sim": per([Case((), "runs"), Case((), "refused", context=("--port", "{pty}"))], []),
+            "--robot": per(
+                [
+                    Case(("paper-prototype",), "runs"),
+                    Case(
+                        ("planar-6",),
+                        "refused",
+                        context=("--port", "{pty}"),
+                        drop=("--sim",),
+                        names="planar-6",
+                    ),
+                ],
+                [],
+            ),
+        },
     ),
     "pack lock": Command(
-        base={"planar": None, "spatial": None},
-        skip=PENDING,
-        options={"--port": {}, "--sim": {}, "--robot": {}},
+        base={"planar": ["pack", "lock", "7", "--sim", "--robot", "planar-7"], "spatial": None},
+        options={
+            "--port": per([Case(("{pty}",), "runs", drop=("--sim",))], []),
+            "--sim": per([Case((), "runs"), Case((), "refused", context=("--port", "{pty}"))], []),
+            "--robot": per(
+                [Case(("paper-prototype",), "runs"), Case(("nope",), "refused", names="nope")], []
+            ),
+        },
     ),
     "pack bend": Command(
-        base={"planar": None, "spatial": None},
-        skip=PENDING,
-        options={"--port": {}, "--sim": {}, "--robot": {}, "--absolute": {}},
+        base={
+            "planar": ["pack", "bend", "t2=+1mm", "--sim", "--robot", "planar-7"],
+            "spatial": None,
+        },
+        options={
+            "--port": per([Case(("{pty}",), "runs", drop=("--sim",))], []),
+            "--sim": per([Case((), "runs"), Case((), "refused", context=("--port", "{pty}"))], []),
+            "--robot": per(
+                [Case(("paper-prototype",), "runs"), Case(("nope",), "refused", names="nope")], []
+            ),
+            # from a straight pack a change and a position are the same: the difference is
+            # checked on a bent pack in test_pack_bend_absolute_on_a_bent_pack below
+            "--absolute": per([Case((), "runs")], []),
+        },
     ),
-    "journal show": Command(
-        base={"planar": None, "spatial": None},
-        skip=PENDING,
-        options={},
-    ),
+    "journal show": Command(base={"planar": None, "spatial": None}, options={}),
     "reproduce dexterity": Command(
         base={"planar": None, "spatial": None},
         skip="the paper's dexterity analyses take minutes even at their smallest",
@@ -600,11 +806,14 @@ def _output(stdout: str, folder: Path, ignore: frozenset[str]) -> Any:
         data: Any = _clean(json.loads(text), ignore)
     except json.JSONDecodeError:
         data = text
-    files = {
-        str(p.relative_to(folder)): p.read_text(encoding="utf-8").replace(str(folder), "{tmp}")
-        for p in sorted(folder.rglob("*"))
-        if p.is_file() and p.suffix in (".xml", ".urdf", ".json", ".yaml")
-    }
+    files: dict[str, Any] = {}
+    for p in sorted(folder.rglob("*")):
+        if p.is_file() and p.suffix in (".xml", ".urdf", ".json", ".yaml", ".csv"):
+            body: Any = p.read_text(encoding="utf-8").replace(str(folder), "{tmp}")
+            if p.suffix == ".json":  # inputs echoed in a written file are no change either
+                with contextlib.suppress(json.JSONDecodeError):
+                    body = _clean(json.loads(body), ignore)
+            files[str(p.relative_to(folder))] = body
     return data, files
 
 
@@ -639,45 +848,136 @@ def _cases() -> list[Any]:
     return params
 
 
+@pytest.fixture(scope="module")
+def walk_inputs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Made once, copied per call: the narrow-gap plan and a synthetic measurement folder
+    (each only when a case asks for it)."""
+    root = tmp_path_factory.mktemp("walk-inputs")
+    return {"root": root}
+
+
+def _source(inputs: dict[str, Path], key: str) -> Path:
+    if key not in inputs:
+        if key == "plan":  # the folder `rtr plan --out` writes (without its animation)
+            from rtrkit.cli.plan import write_outputs
+            from rtrkit.planning.planner import plan
+
+            folder = inputs["root"] / "plan"
+            write_outputs(plan("narrow-gap", statics=True), folder, animation=False, progress=False)
+            inputs[key] = folder
+        else:  # "meas": the paper's conditions on its prototype, 3 frames each
+            folder = inputs["root"] / "meas"
+            code, _, err = _call(
+                ["measure-synth", "paper-prototype", "--out", str(folder), "--frames", "3"]
+            )
+            assert code == 0, err
+            inputs[key] = folder
+    return inputs[key]
+
+
+class _Inputs:
+    """The placeholders of one case's calls (see the module docstring)."""
+
+    def __init__(self, tmp_path: Path, inputs: dict[str, Path], stack: contextlib.ExitStack):
+        self.tmp_path, self.inputs, self.stack = tmp_path, inputs, stack
+        self.pty: str | None = None
+
+    def fill(self, sub: str, words: list[str]) -> dict[str, str]:
+        folder = self.tmp_path / sub
+        folder.mkdir(parents=True, exist_ok=True)
+        text = " ".join(words)
+        out = {"tmp": str(folder)}
+        if "{plan}" in text:
+            shutil.copytree(_source(self.inputs, "plan"), folder / "plan", dirs_exist_ok=True)
+            out["plan"] = str(folder / "plan")
+        if "{meas}" in text:
+            shutil.copytree(_source(self.inputs, "meas"), folder / "meas", dirs_exist_ok=True)
+            out["meas"] = str(folder / "meas")
+        if "{conds}" in text:
+            (folder / "conds.yaml").write_text(CONDITIONS, encoding="utf-8")
+            out["conds"] = str(folder / "conds.yaml")
+        if "{pty}" in text:
+            if self.pty is None:
+                from rtrkit.model.robot import load_robot
+                from rtrkit.pack.sim import PackSimulator
+
+                sim = self.stack.enter_context(PackSimulator(load_robot("planar-7"), speed=50))
+                self.pty = sim.device
+            out["pty"] = self.pty
+        return out
+
+
 @pytest.mark.parametrize(("path", "opt", "kind", "case"), _cases())
 def test_option_does_what_it_says(
-    path: str, opt: str, kind: str, case: Case, tmp_path: Path
+    path: str,
+    opt: str,
+    kind: str,
+    case: Case,
+    tmp_path: Path,
+    walk_inputs: dict[str, Path],
 ) -> None:
     spec = TABLE[path]
     base_words = spec.base[kind]
     assert base_words is not None, f"{path}: no base call for {kind} robots"
     cmd = _commands()[path]
-    fill = {"tmp": str(tmp_path / "x")}
+    with contextlib.ExitStack() as stack:  # a simulated pack ({pty}) stops with the case
+        inputs = _Inputs(tmp_path, walk_inputs, stack)
+        _walk_case(path, spec, cmd, opt, case, base_words, inputs, tmp_path)
 
-    def words(ws: list[str] | tuple[str, ...]) -> list[str]:
+
+def _walk_case(
+    path: str,
+    spec: Command,
+    cmd: Any,
+    opt: str,
+    case: Case,
+    base_words: list[str],
+    inputs: _Inputs,
+    tmp_path: Path,
+) -> None:
+    every = [*base_words, *case.value, *case.context, *(case.base_value or ())]
+
+    def words(ws: list[str] | tuple[str, ...], fill: dict[str, str]) -> list[str]:
         return [w.format(**fill) for w in ws]
 
-    base = _without(words(base_words), (opt, *case.drop), cmd) + words(case.context)
-    with_opt = [*base, opt, *words(case.value)]
+    def call(sub: str, *, with_opt: bool, value: tuple[str, ...] | None = None) -> list[str]:
+        fill = inputs.fill(sub, every)
+        argv = [*_without(words(base_words, fill), (opt, *case.drop), cmd)]
+        argv += words(case.context, fill)
+        if with_opt:
+            argv += [opt, *words(case.value, fill)]
+        elif value is not None:
+            argv += [opt, *words(value, fill)]
+        return argv
+
     if case.expect == "refused":
-        code, _, err = _call(with_opt)
+        argv = call("x", with_opt=True)
+        code, _, err = _call(argv)
         lines = err.strip().splitlines()
-        assert code == 2, f"rtr {' '.join(with_opt)}: exit {code}, expected 2 (refused)"
+        assert code == 2, f"rtr {' '.join(argv)}: exit {code}, expected 2 (refused): {err}"
         assert len(lines) == 1 and lines[0].startswith("error:"), err
-        assert opt in lines[0], f"the refusal does not name {opt}: {lines[0]}"
+        assert (case.names or opt) in lines[0], f"the refusal does not name {opt}: {lines[0]}"
         return
-    fill["tmp"] = str(tmp_path / "with")
-    with_opt = [*_without(words(base_words), (opt, *case.drop), cmd), *words(case.context)]
-    with_opt += [opt, *words(case.value)]
-    code, out, err = _call(with_opt)
-    assert code == 0, f"rtr {' '.join(with_opt)}: exit {code}: {err}"
+    argv = call("with", with_opt=True)
+    code, out, err = _call(argv)
+    if case.expect == "stops":
+        assert code == 1, f"rtr {' '.join(argv)}: exit {code}, expected 1 (a safe stop): {err}"
+        assert json.loads(out)["completed"] is False
+        return
+    assert code == 0, f"rtr {' '.join(argv)}: exit {code}: {err}"
     if case.expect == "file":
         made = tmp_path / "with" / case.file
         assert made.is_file() and made.stat().st_size > 0, f"{opt} did not write {made}"
         return
     if case.expect == "runs":
         return
-    fill["tmp"] = str(tmp_path / "base")
-    base = [*_without(words(base_words), (opt, *case.drop), cmd), *words(case.context)]
-    if case.base_value is not None:
-        base += [opt, *words(case.base_value)]
+    base = call("base", with_opt=False, value=case.base_value)
     code_b, out_b, err_b = _call(base)
     assert code_b == 0, f"rtr {' '.join(base)}: exit {code_b}: {err_b}"
+    if case.expect == "nofile":
+        assert (tmp_path / "base" / case.file).is_file(), f"the base call wrote no {case.file}"
+        assert not (tmp_path / "with" / case.file).exists(), f"{opt} still wrote {case.file}"
+        return
     got = _output(out, tmp_path / "with", spec.ignore)
     ref = _output(out_b, tmp_path / "base", spec.ignore)
     assert got != ref, f"rtr {path} {opt} {' '.join(case.value)}: accepted and changed nothing"
@@ -691,3 +991,110 @@ def test_planar_commands_refuse_a_spatial_robot(command: str) -> None:
         f"error: rtr {command} computes the planar dexterity D_p; {SPATIAL} is spatial "
         "(`rtr dexterity` gives its D_s)"
     )
+
+
+# ---- commands that serve until stopped, and what one call cannot show ---------------------
+
+
+def _rtr_process(args: list[str], folder: Path) -> subprocess.Popen[str]:
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    return subprocess.Popen(
+        [sys.executable, "-c", "from rtrkit.cli import main; main()", *args],
+        stdout=subprocess.PIPE,
+        stderr=(folder / "stderr.txt").open("w"),
+        text=True,
+        env=env,
+        start_new_session=True,
+    )
+
+
+def _stop(proc: subprocess.Popen[str]) -> None:
+    if proc.poll() is None:
+        os.kill(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            os.kill(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=15)
+
+
+def _wait(cond: Any, proc: subprocess.Popen[str], folder: Path, what: str) -> None:
+    deadline = time.monotonic() + 90
+    while not cond():
+        assert proc.poll() is None, (
+            f"{what}: exited {proc.returncode}: " + (folder / "stderr.txt").read_text()
+        )
+        assert time.monotonic() < deadline, f"{what}: not within 90 s"
+        time.sleep(0.1)
+
+
+def test_pack_serve_options_and_run_resume(tmp_path: Path) -> None:
+    """``rtr pack serve`` with every option: --start puts the pack in the plan's (bent) start
+    posture, so that ``rtr run --port LINK`` is not refused; --fault stalls the rail on the
+    4th operation (a safe stop, exit 1); ``rtr run --resume`` then finishes the plan on the
+    pack that stayed up; --op-log holds every operation started; --speed runs the pack's
+    clock faster than the wall."""
+    from pack_plans import write_plan
+
+    plan = write_plan("confined-channel", tmp_path / "cc")  # starts bent: joints 1-4 at 20°
+    link, oplog, journal = tmp_path / "pack", tmp_path / "ops.jsonl", tmp_path / "j.sqlite"
+    args = ["pack", "serve", "planar-7", "--speed", "50", "--fault", "stall:motor=rail:after=3"]
+    args += ["--link", str(link), "--start", str(plan), "--op-log", str(oplog)]
+    proc = _rtr_process(args, tmp_path)
+    try:
+        _wait(link.exists, proc, tmp_path, "the simulated pack's link")
+        assert link.is_symlink() and os.readlink(link).startswith("/dev/")
+        run_args = ["run", str(plan), "--port", str(link), "--journal", str(journal), "--json"]
+        code, out, err = _call(run_args)
+        assert code == 1, err
+        stopped = json.loads(out)
+        assert stopped["completed"] is False and 0 < stopped["ops_done"] < stopped["ops_total"]
+        code, out, err = _call([*run_args, "--resume"])
+        assert code == 0, err
+        done = json.loads(out)
+        assert done["completed"] is True and done["ops_done"] == done["ops_total"]
+        # the pack's clock at 50x: its seconds of pack time took a fraction of that
+        assert done["wall_time_s"] < done["pack_time_s"] / 5
+        starts = [json.loads(ln) for ln in oplog.read_text().splitlines()]
+        assert sum(1 for r in starts if r.get("event") == "start") >= done["ops_total"]
+    finally:
+        _stop(proc)
+    assert proc.returncode is not None and not link.exists()  # the link goes with the pack
+
+
+def test_view_options_serve_what_they_say(tmp_path: Path) -> None:
+    """``rtr view`` with every option: the status file says where it listens (--host,
+    --port) and holds the workspace nodes of the robot and of --compare at --step."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = int(s.getsockname()[1])
+    status = tmp_path / "status.json"
+    args = ["view", "planar-7", "--host", "127.0.0.1", "--port", str(port), "--workspace"]
+    args += ["--compare", "tdr:3,4", "--step", "3mm", "--status-file", str(status)]
+    proc = _rtr_process(args, tmp_path)
+    try:
+        _wait(status.exists, proc, tmp_path, "the viewer's status file")
+        st = json.loads(status.read_text())
+        assert st["url"] == f"http://127.0.0.1:{port}" and st["pid"] == proc.pid
+        ws = st["workspace"]
+        assert set(ws) == {"/workspace/rtr", "/workspace/tdr_3_4"} <= set(st["nodes"])
+        assert all(v["step_m"] == pytest.approx(3e-3) and v["cells"] > 0 for v in ws.values())
+        # the TDR's workspace is a part of the RTR's (the paper's lemma)
+        assert ws["/workspace/tdr_3_4"]["cells"] < ws["/workspace/rtr"]["cells"]
+    finally:
+        _stop(proc)
+    assert proc.returncode == 0
+
+
+def test_pack_bend_absolute_on_a_bent_pack(capsys: pytest.CaptureFixture[str]) -> None:
+    """From a bent pack, a change adds and --absolute sets (the walk sees a straight one)."""
+    from rtrkit.model.robot import load_robot
+    from rtrkit.pack.sim import PackSimulator
+
+    with PackSimulator(load_robot("planar-7"), speed=50) as sim:
+        port = ["--port", sim.device, "--robot", "planar-7"]
+        assert run(["pack", "bend", "t2=+1mm", *port]) == 0
+        assert run(["pack", "bend", "t2=+1mm", *port]) == 0
+        assert "t2=+2.0000mm" in capsys.readouterr().out
+        assert run(["pack", "bend", "t2=+1mm", "--absolute", *port]) == 0
+        assert "t2=+1.0000mm" in capsys.readouterr().out

@@ -144,7 +144,7 @@ def calibrate_command(
             help="auto (experiments when >= 4 train, else frames), experiments or frames",
         ),
     ] = "auto",
-    seed: Annotated[int, typer.Option("--seed", help="bootstrap seed")] = 0,
+    seed: Annotated[int | None, typer.Option("--seed", help="bootstrap seed (default 0)")] = None,
     plot: Annotated[
         Path | None,
         typer.Option(
@@ -167,6 +167,16 @@ def calibrate_command(
         raise CommandError(
             f"--bootstrap-over: {bootstrap_over!r}; valid: auto, experiments, frames"
         )
+    if bootstrap == 0:
+        for name, given in (
+            ("--seed", seed is not None),
+            ("--bootstrap-over", bootstrap_over != "auto"),
+        ):
+            if given:
+                raise CommandError(f"{name} sets the bootstrap; --bootstrap 0 draws none")
+    seed = 0 if seed is None else seed
+    if plot is not None and no_plot:
+        raise CommandError("--plot FILE and --no-plot: give one (a figure, or none)")
     fig_path = None if no_plot else figure_path(plot or folder / "calibration.png")
     if write_robot is not None and write_robot.is_dir():
         raise CommandError(f"--write-robot {write_robot}: is a folder; give a file name")

@@ -243,8 +243,9 @@ def demo(
         bool, typer.Option("--run/--no-run", help="run the plan on a simulated pack")
     ] = True,
     pack_speed: Annotated[
-        float, typer.Option("--pack-speed", help="simulated pack's speed factor")
-    ] = 10.0,
+        float | None,
+        typer.Option("--pack-speed", help="simulated pack's speed factor (default 10)"),
+    ] = None,
 ) -> None:
     """The main job: plan the paper's obstacle-avoidance demonstration end to end.
 
@@ -257,6 +258,12 @@ def demo(
     from rtrkit.cli.plan import print_plan, write_outputs
     from rtrkit.planning.planner import plan
     from rtrkit.planning.scenario import demo_scenario
+
+    if pack_speed is not None and not run_pack:
+        raise CommandError("--pack-speed is the simulated pack's speed; --no-run runs none")
+    pack_speed = 10.0 if pack_speed is None else pack_speed
+    if not pack_speed > 0:
+        raise CommandError(f"--pack-speed {pack_speed:g}: must be > 0 (default 10)")
     from rtrkit.viz.plotting import plot_posture, plot_sequence
 
     sc = demo_scenario(robot)

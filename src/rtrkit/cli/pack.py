@@ -39,6 +39,12 @@ SimOpt = Annotated[
 SpeedOpt = Annotated[
     float, typer.Option("--speed", help="simulated pack: clock speed factor (20 = 20x faster)")
 ]
+RunSpeedOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--speed", help="simulated pack (--sim): clock speed factor (20 = 20x faster; default 1)"
+    ),
+]
 FaultOpt = Annotated[
     list[str] | None,
     typer.Option(
@@ -152,7 +158,7 @@ def run_command(
     plan: Annotated[str, typer.Argument(help="plan folder, its plan.json, or a program.json")],
     port: PortOpt = None,
     sim: SimOpt = False,
-    speed: SpeedOpt = 1.0,
+    speed: RunSpeedOpt = None,
     fault: FaultOpt = None,
     journal: Annotated[
         Path | None,
@@ -174,8 +180,13 @@ def run_command(
     Exit status: 0 the plan is done; 1 a safe stop (fault, lost link, Ctrl-C), with the
     bending motors holding, no joint unlocked, and a message saying what to do; 2 bad input.
     """
+    if speed is not None and not sim:
+        raise CommandError("--speed is the simulated pack's clock: it needs --sim")
+    speed = 1.0 if speed is None else speed
     if not speed > 0:
         raise CommandError(f"--speed {speed}: must be > 0")
+    if not ack_timeout > 0:
+        raise CommandError(f"--ack-timeout {ack_timeout}: must be > 0 s (default 0.2)")
     res = run_plan(
         plan,
         port=port,
@@ -246,6 +257,10 @@ def serve_command(
     from rtrkit.pack.sim import FaultSpec, PackSimulator
 
     rb = get_robot(robot)
+    if link is not None and link.exists() and not link.is_symlink():
+        raise CommandError(f"--link {link}: exists and is not a symlink; give a new path")
+    if op_log is not None and op_log.is_dir():
+        raise CommandError(f"--op-log {op_log}: is a folder; give a file name")
     state = None
     if start is not None:
         from rtrkit.pack.execute import load_run_input

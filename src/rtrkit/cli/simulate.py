@@ -112,10 +112,13 @@ def simulate_command(
         str | None,
         typer.Option("--gravity", help="gravity x,y,z in m/s² with the robot's link masses"),
     ] = None,
-    fps: Annotated[float, typer.Option("--fps", help="video frames per second")] = 20.0,
+    fps: Annotated[
+        float | None, typer.Option("--fps", help="video frames per second (default 20)")
+    ] = None,
     speed: Annotated[
-        float, typer.Option("--speed", help="video: replay seconds per video second")
-    ] = 1.0,
+        float | None,
+        typer.Option("--speed", help="video: replay seconds per video second (default 1)"),
+    ] = None,
     strict: Annotated[
         bool,
         typer.Option("--strict", help="exit with status 1 when a step collides dynamically"),
@@ -129,21 +132,36 @@ def simulate_command(
     trajectory; flags steps that are clear quasi-statically but not dynamically.
     """
     from rtrkit.cli.statics import parse_vector3
+    from rtrkit.model.errors import CommandError
 
+    for name, value in (("--fps", fps), ("--speed", speed)):
+        if value is not None and video is None:
+            raise CommandError(f"{name} sets the video; give --video FILE (.gif or .mp4)")
+    fps = 20.0 if fps is None else fps
+    speed = 1.0 if speed is None else speed
     # MuJoCo reads MUJOCO_GL when first imported: software rendering unless told otherwise
     if video is not None and ctypes.util.find_library("OSMesa"):
         os.environ.setdefault("MUJOCO_GL", "osmesa")
     from rtrkit.sim.replay import ReplayOptions, replay
+    from rtrkit.sim.video import check_video_settings
 
     grav = (0.0, 0.0, 0.0)
     if gravity:
         g = parse_vector3(gravity, what="--gravity")
         grav = (float(g[0]), float(g[1]), float(g[2]))
-    opts = ReplayOptions(timestep_s=timestep, bend_slowdown=slow, gravity_m_s2=grav)
-    if video is not None and video.suffix.lower() not in (".gif", ".mp4"):
-        from rtrkit.model.errors import CommandError
-
-        raise CommandError(f"--video {str(video)!r}: give a .gif or .mp4 file name")
+    try:
+        opts = ReplayOptions(timestep_s=timestep, bend_slowdown=slow, gravity_m_s2=grav)
+    except CommandError as exc:  # name the option, not the field
+        raise CommandError(
+            f"{'--timestep' if 'timestep_s' in str(exc) else '--slow'}: {exc}"
+        ) from None
+    if video is not None:
+        if video.suffix.lower() not in (".gif", ".mp4"):
+            raise CommandError(f"--video {str(video)!r}: give a .gif or .mp4 file name")
+        try:
+            check_video_settings(fps=fps, speed=speed)
+        except CommandError as exc:
+            raise CommandError(f"{'--fps' if 'fps' in str(exc) else '--speed'}: {exc}") from None
     plan = _load(target)
     if as_json:
         res = replay(plan, opts)

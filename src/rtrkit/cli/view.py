@@ -67,13 +67,18 @@ def view_command(
     posture. Prints the URL and serves until Ctrl-C.
     """
     from rtrkit.cli._common import parse_length_m
+    from rtrkit.model.errors import CommandError
     from rtrkit.viz.viewer import Viewer, check_host, is_loopback
 
     step_m = parse_length_m(step, what="--step") if step is not None else None
     if step_m is not None and step_m <= 0:
-        from rtrkit.model.errors import CommandError
-
         raise CommandError(f"--step {step}: the grid step must be > 0")
+    if step_m is not None and not (workspace or compare):
+        raise CommandError("--step is the workspace's grid step; give --workspace (or --compare)")
+    if not 0 <= port <= 65535:
+        raise CommandError(f"--port {port}: valid range is 0..65535 (0: any free port)")
+    if status_file is not None and status_file.is_dir():
+        raise CommandError(f"--status-file {status_file}: is a folder; give a file name")
     check_host(host)
     if not is_loopback(host):
         err_console.print(

@@ -116,6 +116,10 @@ class PackSimulator:
     # ---- lifetime ---------------------------------------------------------------------------
 
     def start(self) -> PackSimulator:
+        if self.link is not None and self.link.exists() and not self.link.is_symlink():
+            raise PackError(f"link {self.link}: exists and is not a symlink; give a new path")
+        if self.op_log_path is not None and self.op_log_path.is_dir():
+            raise PackError(f"op_log {self.op_log_path}: is a folder; give a file name")
         self.world.warm_up()  # compile the statics kernel before the pack answers anything
         self._t0 = time.monotonic()
         master, slave = os.openpty()

@@ -114,6 +114,14 @@ def _label(frame: NDArray[np.uint8], text: str, alarm: bool = False) -> NDArray[
     return np.asarray(img)
 
 
+def check_video_settings(*, fps: float, speed: float) -> None:
+    """Raise :class:`CommandError` naming ``fps`` or ``speed`` when out of range."""
+    if not (0 < fps <= 120):
+        raise CommandError(f"fps is {fps}; valid range (0, 120]")
+    if not (0 < speed <= 100):
+        raise CommandError(f"speed is {speed}; valid range (0, 100]")
+
+
 def write_video(
     result: ReplayResult,
     path: str | Path,
@@ -131,10 +139,7 @@ def write_video(
     suffix = out.suffix.lower()
     if suffix not in (".gif", ".mp4"):
         raise CommandError(f"video file {str(out)!r}: give a .gif or .mp4 name")
-    if not (0 < fps <= 120):
-        raise CommandError(f"fps is {fps}; valid range (0, 120]")
-    if not (0 < speed <= 100):
-        raise CommandError(f"speed is {speed}; valid range (0, 100]")
+    check_video_settings(fps=fps, speed=speed)
     try:
         import imageio.v2 as imageio
     except ImportError:  # pragma: no cover - depends on the environment

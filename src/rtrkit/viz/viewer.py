@@ -185,6 +185,7 @@ class Viewer(StaticsControls, PlanControls, WorkspaceLayer):
         self._tendon_style: dict[str, tuple[Any, float]] = {}
         self.gui: dict[str, Any] = {}
         self._extent_points: np.ndarray | None = None
+        self.workspace_info: dict[str, dict[str, Any]] = {}  # node -> step_m, cells
         self._draw_static()
         self._draw_posture(self.scene.posture, create=True)
         if self.target.kind == "plan":
@@ -248,6 +249,7 @@ class Viewer(StaticsControls, PlanControls, WorkspaceLayer):
             "clients": self.clients(),
             "nodes": self.node_names(),
             "gui": sorted(self.gui),
+            "workspace": getattr(self, "workspace_info", {}),
             "pid": os.getpid(),
         }
 

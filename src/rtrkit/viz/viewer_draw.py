@@ -52,6 +52,7 @@ class SceneDrawing:
     _ghost: dict[str, Any]
     _tendon_style: dict[str, tuple[Any, float]]
     _extent_points: np.ndarray | None
+    workspace_info: dict[str, dict[str, Any]]  # workspace node -> {"step_m", "cells"}
     _lock: threading.RLock
     _quiet: bool
     _closed: bool

@@ -44,6 +44,7 @@ class WorkspaceLayer(SceneDrawing):
                 name = "/workspace/" + label.replace(":", "_").replace(",", "_")
                 colour = _workspace_rgb(r, i)
                 cells = res.cells
+                self.workspace_info[name] = {"step_m": step, "cells": cells.cells}
                 if rb.is_planar:
                     mesh = planar_region_mesh(
                         cells.centres_m(), step, x_m=(depth - 0.5) * 0.004 * rb.total_length_m
