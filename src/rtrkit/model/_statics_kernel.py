@@ -402,7 +402,13 @@ def ptc(
                 uphill += dx[i] * big_r[i]
         # singular, or still uphill (the stiffness is more negative than −λ: a tendon far
         # past its buckling tension): a stiffer fictitious spring, until the step follows
-        # the joint moments
+        # the joint moments. The spring acts on the angles only: a system still singular
+        # with it at 1e12 times the joint stiffness is singular in the tension columns
+        # (dependent length equations, e.g. both tendons of a pair displacement-controlled
+        # at the straight posture): report it instead of growing λ without bound
+        if not solved and lam >= 1e12 * kscale:
+            info[0] = norm
+            return 2
         if not solved or (uphill > 0.0 and lam < 1e12 * kscale):
             lam *= 10.0
             _assemble(theta, tension, ip, fp, True, col_of_var, col_of_t, big_r, big_a, scratch, ws)
@@ -589,9 +595,55 @@ def solve_one(
     t0 = tension.copy()
     vs0 = var_state.copy()
     ds0 = disp_state.copy()
+    evaluate(theta, tension, ip, fp, False, res, jac, dres_dt, length, dlen, ws)
+    start_norm = _max_abs(res)
     status = _active_set(theta, tension, ip, fp, var_state, disp_state, info)
     if status == 0:
         return 0
+    status = _ramped(theta, tension, ip, fp, var_state, disp_state, info, th0, t0, vs0, ds0)
+    if status != 0 and not _sane(theta, tension, info, start_norm, fp[6]):
+        # a failed solve that ran away (non-finite, or far worse than its start) reports
+        # its start as the best iterate, not the runaway one
+        theta[:] = th0
+        tension[:] = t0
+        var_state[:] = vs0
+        disp_state[:] = ds0
+        info[0] = start_norm
+    return status
+
+
+@jit
+def _sane(
+    theta: np.ndarray, tension: np.ndarray, info: np.ndarray, start_norm: float, tol: float
+) -> bool:
+    """A failed iterate is worth reporting: finite, residual within 1e3 of the start's."""
+    for v in theta:
+        if not math.isfinite(v):
+            return False
+    for v in tension:
+        if not math.isfinite(v):
+            return False
+    return math.isfinite(info[0]) and info[0] <= 1e3 * max(start_norm, tol)
+
+
+@jit
+def _ramped(
+    theta: np.ndarray,
+    tension: np.ndarray,
+    ip: np.ndarray,
+    fp: np.ndarray,
+    var_state: np.ndarray,
+    disp_state: np.ndarray,
+    info: np.ndarray,
+    th0: np.ndarray,
+    t0: np.ndarray,
+    vs0: np.ndarray,
+    ds0: np.ndarray,
+) -> int:
+    """The loads ramped up in 8 stages from the start (th0, t0, vs0, ds0)."""
+    n = ip[0]
+    avail = _avail(ip, fp)
+    status = 0
     o_load = HDR_F + 2 * n + 4
     straight = n * fp[3]
     fr = fp.copy()

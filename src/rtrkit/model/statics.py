@@ -47,7 +47,7 @@ from rtrkit.model.loads import Payload, payload_force
 from rtrkit.model.robot import TENDON_NAMES, Robot
 from rtrkit.model.statics_batch import BatchStaticsResult, solve_batch
 from rtrkit.model.statics_batch import _batch_arg as _batch_arg
-from rtrkit.model.statics_problem import _build, _evaluate, _Problem, _reduce
+from rtrkit.model.statics_problem import _build, _evaluate, _Problem, _reduce, antagonist_conflict
 from rtrkit.model.statics_problem import _reduced as _reduced
 from rtrkit.model.statics_problem import _vec as _vec
 from rtrkit.model.statics_result import StaticsResult, _ro
@@ -221,8 +221,9 @@ def solve(
     th, tn, vs, ds, info, status = _run(prob, prob.theta0, prob.tension0)
     result = _result(prob, th, tn, vs, ds, info, status)
     if status != 0:
+        cause = antagonist_conflict(prob.disp_target) or _k.STATUS_TEXT[status]
         raise ConvergenceError(
-            f"statics of {robot.name}: {_k.STATUS_TEXT[status]}",
+            f"statics of {robot.name}: {cause}",
             residual=float(info[0]),
             best=result,
             iterations=int(info[1]),

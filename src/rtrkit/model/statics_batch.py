@@ -19,7 +19,7 @@ from rtrkit.model import _statics_kernel as _k
 from rtrkit.model.errors import CommandError, ConvergenceError
 from rtrkit.model.kinematics import tip_pose_batch
 from rtrkit.model.robot import Robot
-from rtrkit.model.statics_problem import _build
+from rtrkit.model.statics_problem import _build, antagonist_conflict
 from rtrkit.model.tendons import straight_lengths
 
 FloatArray = NDArray[np.float64]
@@ -163,8 +163,12 @@ def solve_batch(
     )
     if raise_on_failure and np.any(status != 0):
         i = int(np.flatnonzero(status != 0)[0])
+        target = prob.disp_target.copy()
+        for k, v in d_arr.items():
+            target[k] = float(np.broadcast_to(v, (b,))[i])
+        cause = antagonist_conflict(target) or _k.STATUS_TEXT[int(status[i])]
         raise ConvergenceError(
-            f"batch statics of {robot.name}, case {i}: {_k.STATUS_TEXT[int(status[i])]}",
+            f"batch statics of {robot.name}, case {i}: {cause}",
             residual=float(infos[i, 0]),
             best=thetas[i].copy(),
             iterations=int(infos[i, 1]),

@@ -375,3 +375,42 @@ def _reduce(
     b = e.T @ dres[:, taut]
     g = (e.T @ dlen[:, taut]).T
     return a, b, g, free_vars
+
+
+#: the antagonistic pairs: (t1, t2) bend the x-axis joints, (t3, t4) the y-axis joints
+ANTAGONISTS = ((0, 1), (2, 3))
+
+
+def antagonist_conflict(disp_target: FloatArray) -> str | None:
+    """Why a solve with both tendons of a pair displacement-controlled can fail, or None.
+
+    ``disp_target`` (4,): the commanded Δ (m; NaN where force-controlled).
+
+    Every posture has ``Δ_a(θ) + Δ_b(θ) >= 0`` for a pair (each joint's two hole-to-hole
+    lengths sum to at most their straight sum; equality only straight), and a tendon is slack
+    where ``Δ_k(θ) >= Δ_k``. With ``Δ_a + Δ_b <= 0`` the posture that meets the pulled
+    tendon leaves the other slack (``Δ_b(θ) >= −Δ_a >= Δ_b``): a well-posed solve. With
+    ``Δ_a + Δ_b > 0`` both can be taut: the pair then holds the sum of its lengths below the
+    straight sum. A bend of one sign shortens one and lengthens the other to first order, so
+    that takes a buckled (alternating) posture, at the tension where the pretension's
+    negative stiffness ``T ∂²(l_a + l_b)/∂θ²`` cancels the joints' (in the quadratic model
+    of equal joints every such posture of the right amplitude is one: no unique
+    equilibrium). Started straight, where the two length equations are dependent, the
+    solver stops with a singular Jacobian. That is what this names, when a solve fails.
+    """
+    target = np.asarray(disp_target, dtype=float)
+    for a, b in ANTAGONISTS:
+        da, db = float(target[a]), float(target[b])
+        if math.isnan(da) or math.isnan(db) or da + db <= 1e-12:
+            continue
+        na, nb = TENDON_NAMES[a], TENDON_NAMES[b]
+        pulled, other = (na, nb) if da >= db else (nb, na)
+        return (
+            f"tendons {na} and {nb} pull the same joints in opposite directions and are both "
+            f"displacement-controlled (Δ {da * 1e3:+.4g} mm, {db * 1e3:+.4g} mm): together "
+            f"{(da + db) * 1e3:.4g} mm shorter than straight, both taut only in a buckled "
+            "posture (the pair compresses the joints to its buckling tension), which this "
+            f"solver does not follow; give {other} a tension instead, or pay it out by at "
+            f"least {pulled}'s pull (Δ_{na} + Δ_{nb} <= 0 leaves one slack)"
+        )
+    return None
