@@ -596,7 +596,16 @@ def solve_one(
     vs0 = var_state.copy()
     ds0 = disp_state.copy()
     evaluate(theta, tension, ip, fp, False, res, jac, dres_dt, length, dlen, ws)
-    start_norm = _max_abs(res)
+    # the start's residual as the solver measures it: free joints' moments, taut
+    # displacement-controlled tendons' length errors scaled by len_scale
+    var_index = ip[HDR_I + n : HDR_I + 2 * n]
+    start_norm = 0.0
+    for i in range(n):
+        if var_index[i] >= 0:
+            start_norm = max(start_norm, abs(res[i]))
+    for k in range(4):
+        if disp_state[k] == 1:
+            start_norm = max(start_norm, fp[7] * abs(length[k] - avail[k]))
     status = _active_set(theta, tension, ip, fp, var_state, disp_state, info)
     if status == 0:
         return 0
