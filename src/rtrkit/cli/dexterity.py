@@ -43,84 +43,93 @@ def _interval_rows(res: Any) -> list[tuple[Any, ...]]:
     return rows
 
 
+TargetOpt = Annotated[
+    str,
+    typer.Option(
+        "--target", help="target X,Y,Z in the base frame (metres, or with mm); planar robots: x = 0"
+    ),
+]
+DivisionsOpt = Annotated[
+    str | None,
+    typer.Option("--divisions", help="k-division RTR: joints per division, e.g. 2,2,2"),
+]
+RatiosOpt = Annotated[
+    str | None,
+    typer.Option("--ratios", help="continuous divisions: length fractions, e.g. 0.33,0.47,0.2"),
+]
+MethodOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--method",
+        help="auto (default) | analytic (3 one-joint divisions) | contour; planar robots",
+    ),
+]
+ResolutionOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--resolution",
+        help="grid of the inner angles, degrees (default 0.5 for 3 angles, 4 for more)",
+    ),
+]
+OuterResolutionOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--outer-resolution", help="grid of the outer angles (more than 3), degrees (default 8)"
+    ),
+]
+DexterityPlotOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--plot",
+        help="write the service-arc figure (planar) or the service-ball figure (spatial) "
+        "with example postures",
+    ),
+]
+SamplesOpt = Annotated[
+    int | None,
+    typer.Option("--samples", help="spatial robots: inverse-kinematics samples (default 200000)"),
+]
+BinOpt = Annotated[
+    float | None,
+    typer.Option("--bin", help="spatial robots (and --channel): bin size, degrees (default 3)"),
+]
+LockOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--lock",
+        help="planar: lock joints 1..m at angles (deg), e.g. 1..4=20: the local D_p of the "
+        "free distal joints",
+    ),
+]
+ChannelOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--channel",
+        help="planar: scenario whose obstacles the whole body must stay clear of; D_p is "
+        "then sampled (--samples configurations, tips within --radius of Q, --bin degrees)",
+    ),
+]
+RadiusOpt = Annotated[
+    str | None,
+    typer.Option("--radius", help="with --channel: tip distance counted as at Q (default 0.5mm)"),
+]
+
+
 @app.command("dexterity")
 def dexterity_cmd(
     robot: RobotArg,
-    target: Annotated[
-        str,
-        typer.Option(
-            "--target",
-            help="target X,Y,Z in the base frame (metres, or with mm); planar robots: x = 0",
-        ),
-    ],
-    divisions: Annotated[
-        str | None,
-        typer.Option("--divisions", help="k-division RTR: joints per division, e.g. 2,2,2"),
-    ] = None,
-    ratios: Annotated[
-        str | None,
-        typer.Option("--ratios", help="continuous divisions: length fractions, e.g. 0.33,0.47,0.2"),
-    ] = None,
-    method: Annotated[
-        str | None,
-        typer.Option(
-            "--method",
-            help="auto (default) | analytic (3 one-joint divisions) | contour; planar robots",
-        ),
-    ] = None,
-    resolution: Annotated[
-        float | None,
-        typer.Option(
-            "--resolution",
-            help="grid of the inner angles, degrees (default 0.5 for 3 angles, 4 for more)",
-        ),
-    ] = None,
-    outer_resolution: Annotated[
-        float | None,
-        typer.Option(
-            "--outer-resolution", help="grid of the outer angles (more than 3), degrees (default 8)"
-        ),
-    ] = None,
-    plot: Annotated[
-        Path | None,
-        typer.Option(
-            "--plot",
-            help="write the service-arc figure (planar) or the service-ball figure (spatial) "
-            "with example postures",
-        ),
-    ] = None,
-    samples: Annotated[
-        int | None,
-        typer.Option(
-            "--samples", help="spatial robots: inverse-kinematics samples (default 200000)"
-        ),
-    ] = None,
-    bin_deg: Annotated[
-        float | None,
-        typer.Option("--bin", help="spatial robots (and --channel): bin size, degrees (default 3)"),
-    ] = None,
-    lock: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--lock",
-            help="planar: lock joints 1..m at angles (deg), e.g. 1..4=20: the local D_p of the "
-            "free distal joints",
-        ),
-    ] = None,
-    channel: Annotated[
-        str | None,
-        typer.Option(
-            "--channel",
-            help="planar: scenario whose obstacles the whole body must stay clear of; D_p is "
-            "then sampled (--samples configurations, tips within --radius of Q, --bin degrees)",
-        ),
-    ] = None,
-    radius: Annotated[
-        str | None,
-        typer.Option(
-            "--radius", help="with --channel: tip distance counted as at Q (default 0.5mm)"
-        ),
-    ] = None,
+    target: TargetOpt,
+    divisions: DivisionsOpt = None,
+    ratios: RatiosOpt = None,
+    method: MethodOpt = None,
+    resolution: ResolutionOpt = None,
+    outer_resolution: OuterResolutionOpt = None,
+    plot: DexterityPlotOpt = None,
+    samples: SamplesOpt = None,
+    bin_deg: BinOpt = None,
+    lock: LockOpt = None,
+    channel: ChannelOpt = None,
+    radius: RadiusOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """D_p at a target: the service arc (intervals of tip heading) of a planar robot; for a spatial
@@ -129,46 +138,30 @@ def dexterity_cmd(
     Heading: angle of the tip z axis from the base +z axis, positive toward -y (the sum of the
     joint angles). Fewer than three independent angles: D_p = 0 and the directions are listed.
     """
-    from rtrkit.analysis.planar_dexterity import dexterity
-    from rtrkit.viz import analysis_plots as figs
-
     rb = get_robot(robot)
     tgt = parse_target_m(target)
     if plot is not None:
         figure_path(plot)  # a bad figure name fails before the computation, not after
-    # the options of the other kind of robot would change nothing: refuse them
-    planar_only = {
-        "--divisions": divisions,
-        "--ratios": ratios,
-        "--method": method,
-        "--resolution": resolution,
-        "--outer-resolution": outer_resolution,
-    }
-    spatial_only = {} if channel is not None else {"--samples": samples, "--bin": bin_deg}
-    # --lock / --channel: the local (and collision-aware) dexterity of the planar service arc
-    planar_only |= {"--lock": ",".join(lock) if lock else None, "--channel": channel}
-    if radius is not None and channel is None:
-        raise CommandError("--radius applies with --channel (tips within it count as at Q)")
-    if lock and (divisions or ratios):
-        raise CommandError(
-            "--divisions / --ratios do not apply with --lock: the free joints after the "
-            "locked ones are the independent angles"
-        )
-    wrong, kind = (spatial_only, "spatial") if rb.is_planar else (planar_only, "planar")
-    for name, value in wrong.items():
-        if value is not None:
-            raise CommandError(
-                f"{name} applies to {kind} robots; {rb.name} is {'planar' if rb.is_planar else 'spatial'}"
-            )
+    _refuse_inapplicable(
+        rb,
+        planar={
+            "--divisions": divisions,
+            "--ratios": ratios,
+            "--method": method,
+            "--resolution": resolution,
+            "--outer-resolution": outer_resolution,
+            # --lock / --channel: the local (and collision-aware) dexterity of the service arc
+            "--lock": ",".join(lock) if lock else None,
+            "--channel": channel,
+        },
+        spatial={} if channel is not None else {"--samples": samples, "--bin": bin_deg},
+        radius=radius,
+        lock=lock,
+    )
+    n_samples = SPATIAL_SAMPLES if samples is None else samples
+    bin_size = SPATIAL_BIN_DEG if bin_deg is None else bin_deg
     if not rb.is_planar:
-        _spatial_dexterity(
-            rb,
-            tgt,
-            SPATIAL_SAMPLES if samples is None else samples,
-            SPATIAL_BIN_DEG if bin_deg is None else bin_deg,
-            as_json,
-            plot,
-        )
+        _spatial_dexterity(rb, tgt, n_samples, bin_size, as_json, plot)
         return
     divs = parse_ints(divisions, "--divisions") if divisions else None
     rats = parse_floats(ratios, "--ratios") if ratios else None
@@ -178,12 +171,56 @@ def dexterity_cmd(
             tgt,
             lock or [],
             channel,
-            SPATIAL_SAMPLES if samples is None else samples,
+            n_samples,
             "0.5mm" if radius is None else radius,
-            SPATIAL_BIN_DEG if bin_deg is None else bin_deg,
+            bin_size,
             as_json,
         )
         return
+    _planar_service_arc(rb, tgt, divs, rats, method, resolution, outer_resolution, plot, as_json)
+
+
+def _refuse_inapplicable(
+    rb: Robot,
+    *,
+    planar: dict[str, Any],
+    spatial: dict[str, Any],
+    radius: str | None,
+    lock: list[str] | None,
+) -> None:
+    """Options that would change nothing are refused: those of the other kind of robot
+    (``planar``/``spatial``: option -> given value or None), --radius without --channel,
+    divisions with --lock."""
+    if radius is not None and planar["--channel"] is None:
+        raise CommandError("--radius applies with --channel (tips within it count as at Q)")
+    if lock and (planar["--divisions"] or planar["--ratios"]):
+        raise CommandError(
+            "--divisions / --ratios do not apply with --lock: the free joints after the "
+            "locked ones are the independent angles"
+        )
+    wrong, kind = (spatial, "spatial") if rb.is_planar else (planar, "planar")
+    for name, value in wrong.items():
+        if value is not None:
+            raise CommandError(
+                f"{name} applies to {kind} robots; {rb.name} is {'planar' if rb.is_planar else 'spatial'}"
+            )
+
+
+def _planar_service_arc(
+    rb: Robot,
+    tgt: tuple[float, float, float],
+    divs: list[int] | None,
+    rats: list[float] | None,
+    method: str | None,
+    resolution: float | None,
+    outer_resolution: float | None,
+    plot: Path | None,
+    as_json: bool,
+) -> None:
+    """The planar service arc of the divisions (or ratios): compute, plot, print."""
+    from rtrkit.analysis.planar_dexterity import dexterity
+    from rtrkit.viz import analysis_plots as figs
+
     if outer_resolution is not None:
         from rtrkit.analysis.divisions import divisions_of
 

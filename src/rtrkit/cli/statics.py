@@ -96,61 +96,76 @@ def _ideal_posture(
         return None
 
 
+StaticsLockOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--lock", help="locked joints, e.g. 3=16deg,2,4 (default angle 0°); others are free"
+    ),
+]
+TensionOpt = Annotated[
+    list[str] | None,
+    typer.Option("--tension", help="motor-side tension, e.g. t1=0.7085 (N); repeatable"),
+]
+PullOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--pull",
+        help="displacement control, e.g. t2=5mm, counted from the start posture (locked joints "
+        "at their angles, free at 0°) as in `rtr pose`; the tension is then solved",
+    ),
+]
+PayingOutOpt = Annotated[
+    list[str] | None,
+    typer.Option("--paying-out", help="tendons being paid out (friction hysteresis), e.g. t2"),
+]
+MuOpt = Annotated[
+    float | None, typer.Option("--mu", help="friction coefficient (default: the robot's)")
+]
+TipForceOpt = Annotated[
+    str | None, typer.Option("--tip-force", help="tip force x,y,z in N, e.g. 0,-0.0196,0")
+]
+ForceFrameOpt = Annotated[
+    str | None,
+    typer.Option("--force-frame", help="frame of --tip-force: world (base, default) or tip"),
+]
+GravityOpt = Annotated[
+    str | None, typer.Option("--gravity", help="gravity x,y,z in m/s², e.g. 0,0,-9.81")
+]
+LinkMassOpt = Annotated[float, typer.Option("--link-mass", help="mass of each link, kg")]
+PayloadOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--payload",
+        help="mass (kg) hung from the tip by a cable over a fixed pulley (needs --pulley)",
+    ),
+]
+PulleyOpt = Annotated[
+    str | None,
+    typer.Option("--pulley", help="pulley point x,y,z in m, base frame, e.g. 0,0.12,0.05"),
+]
+TolOpt = Annotated[float, typer.Option("--tol", help="residual tolerance, N·m")]
+StaticsPlotOpt = Annotated[
+    Path | None,
+    typer.Option("--plot", help="figure: loaded posture over the ideal one, load drawn"),
+]
+
+
 @app.command("statics")
 def statics_command(
     robot: RobotArg,
-    lock: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--lock", help="locked joints, e.g. 3=16deg,2,4 (default angle 0°); others are free"
-        ),
-    ] = None,
-    tension: Annotated[
-        list[str] | None,
-        typer.Option("--tension", help="motor-side tension, e.g. t1=0.7085 (N); repeatable"),
-    ] = None,
-    pull: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--pull",
-            help="displacement control, e.g. t2=5mm, counted from the start posture (locked joints "
-            "at their angles, free at 0°) as in `rtr pose`; the tension is then solved",
-        ),
-    ] = None,
-    paying_out: Annotated[
-        list[str] | None,
-        typer.Option("--paying-out", help="tendons being paid out (friction hysteresis), e.g. t2"),
-    ] = None,
-    mu: Annotated[
-        float | None, typer.Option("--mu", help="friction coefficient (default: the robot's)")
-    ] = None,
-    tip_force: Annotated[
-        str | None, typer.Option("--tip-force", help="tip force x,y,z in N, e.g. 0,-0.0196,0")
-    ] = None,
-    force_frame: Annotated[
-        str | None,
-        typer.Option("--force-frame", help="frame of --tip-force: world (base, default) or tip"),
-    ] = None,
-    gravity: Annotated[
-        str | None, typer.Option("--gravity", help="gravity x,y,z in m/s², e.g. 0,0,-9.81")
-    ] = None,
-    link_mass: Annotated[float, typer.Option("--link-mass", help="mass of each link, kg")] = 0.0,
-    payload: Annotated[
-        float | None,
-        typer.Option(
-            "--payload",
-            help="mass (kg) hung from the tip by a cable over a fixed pulley (needs --pulley)",
-        ),
-    ] = None,
-    pulley: Annotated[
-        str | None,
-        typer.Option("--pulley", help="pulley point x,y,z in m, base frame, e.g. 0,0.12,0.05"),
-    ] = None,
-    tol: Annotated[float, typer.Option("--tol", help="residual tolerance, N·m")] = 1e-10,
-    plot: Annotated[
-        Path | None,
-        typer.Option("--plot", help="figure: loaded posture over the ideal one, load drawn"),
-    ] = None,
+    lock: StaticsLockOpt = None,
+    tension: TensionOpt = None,
+    pull: PullOpt = None,
+    paying_out: PayingOutOpt = None,
+    mu: MuOpt = None,
+    tip_force: TipForceOpt = None,
+    force_frame: ForceFrameOpt = None,
+    gravity: GravityOpt = None,
+    link_mass: LinkMassOpt = 0.0,
+    payload: PayloadOpt = None,
+    pulley: PulleyOpt = None,
+    tol: TolOpt = 1e-10,
+    plot: StaticsPlotOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Static equilibrium under tendon tensions/displacements, friction and loads (MODEL.md)."""
@@ -172,31 +187,9 @@ def statics_command(
         t[k] = v
     d_start = displacements(rb, start.theta_rad)
     disp = {k: float(d_start[k] + v) for k, v in pulls.items()}
-    force = parse_vector3(tip_force, what="--tip-force") if tip_force else None
-    grav = parse_vector3(gravity, what="--gravity") if gravity else None
-    if link_mass < 0:
-        raise CommandError(f"--link-mass: {link_mass} kg; it must be >= 0")
-    if link_mass > 0 and grav is None:
-        raise CommandError("--link-mass needs --gravity (e.g. --gravity 0,0,-9.81)")
-    if grav is not None and link_mass == 0:
-        raise CommandError("--gravity acts on the link masses; give --link-mass (kg) too")
-    if force_frame is not None and force is None:
-        raise CommandError("--force-frame is the frame of --tip-force; give --tip-force too")
-    sign = _motion_sign(_paying_out(paying_out or []), pulls)  # contradictions first
-    if paying_out and (rb.mu if mu is None else mu) == 0:
-        raise CommandError(
-            f"--paying-out: with μ = 0 ({rb.name}'s friction; see --mu) paying out and "
-            "pulling in give the same equilibrium"
-        )
-    if (payload is None) != (pulley is None):
-        raise CommandError(
-            "--payload and --pulley go together (e.g. --payload 0.002 --pulley 0,0.12,0.05)"
-        )
-    load = None
-    if payload is not None and pulley is not None:
-        if not math.isfinite(payload) or payload <= 0:
-            raise CommandError(f"--payload: {payload} kg; it must be > 0")
-        load = Payload(payload, tuple(parse_vector3(pulley, what="--pulley")))  # type: ignore[arg-type]
+    force, grav, sign, load = _loads(
+        rb, pulls, tip_force, force_frame, gravity, link_mass, paying_out, mu, payload, pulley
+    )
     res = statics.solve(
         rb,
         start.locked,
@@ -223,6 +216,48 @@ def statics_command(
         print_json(out)
         return
     _print_statics(rb, start, res, ideal_theta, out)
+
+
+def _loads(
+    rb: Robot,
+    pulls: dict[int, float],
+    tip_force: str | None,
+    force_frame: str | None,
+    gravity: str | None,
+    link_mass: float,
+    paying_out: list[str] | None,
+    mu: float | None,
+    payload: float | None,
+    pulley: str | None,
+) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray, Payload | None]:
+    """The checked loads and friction sense: (tip force, gravity, motion sign, payload);
+    options that go together are refused alone."""
+    force = parse_vector3(tip_force, what="--tip-force") if tip_force else None
+    grav = parse_vector3(gravity, what="--gravity") if gravity else None
+    if link_mass < 0:
+        raise CommandError(f"--link-mass: {link_mass} kg; it must be >= 0")
+    if link_mass > 0 and grav is None:
+        raise CommandError("--link-mass needs --gravity (e.g. --gravity 0,0,-9.81)")
+    if grav is not None and link_mass == 0:
+        raise CommandError("--gravity acts on the link masses; give --link-mass (kg) too")
+    if force_frame is not None and force is None:
+        raise CommandError("--force-frame is the frame of --tip-force; give --tip-force too")
+    sign = _motion_sign(_paying_out(paying_out or []), pulls)  # contradictions first
+    if paying_out and (rb.mu if mu is None else mu) == 0:
+        raise CommandError(
+            f"--paying-out: with μ = 0 ({rb.name}'s friction; see --mu) paying out and "
+            "pulling in give the same equilibrium"
+        )
+    if (payload is None) != (pulley is None):
+        raise CommandError(
+            "--payload and --pulley go together (e.g. --payload 0.002 --pulley 0,0.12,0.05)"
+        )
+    load = None
+    if payload is not None and pulley is not None:
+        if not math.isfinite(payload) or payload <= 0:
+            raise CommandError(f"--payload: {payload} kg; it must be > 0")
+        load = Payload(payload, tuple(parse_vector3(pulley, what="--pulley")))  # type: ignore[arg-type]
+    return force, grav, sign, load
 
 
 def _print_statics(
