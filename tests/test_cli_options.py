@@ -89,6 +89,9 @@ def per(planar: list[Case], spatial: list[Case]) -> dict[str, list[Case]]:
 
 
 PLOT = Case(("{tmp}/fig.png",), "file", file="fig.png")
+#: the planar dexterity base call's division options, dropped for --lock / --channel cases
+LOCAL = ("--divisions", "--resolution")
+LOCKED_CHANNEL = ("--lock", "1..4=20", "--channel", "confined-channel", "--samples", "3000")
 SERIAL = ("--serial",)
 
 #: two measurement conditions (``{conds}``) for ``rtr measure-synth --experiments``
@@ -203,7 +206,14 @@ TABLE: dict[str, Command] = {
             ),
             # (the base call keeps three divisions: seven one-joint divisions take minutes)
             "--divisions": per(
-                [Case(("3,2,2",), base_value=("2,2,3",))], [Case(("2,2,3",), "refused")]
+                [
+                    Case(("3,2,2",), base_value=("2,2,3",)),
+                    Case(("3,2,2",), "refused", context=LOCKED_CHANNEL, drop=LOCAL),
+                    Case(
+                        ("3,2,2",), "refused", context=("--channel", "confined-channel"), drop=LOCAL
+                    ),
+                ],
+                [Case(("2,2,3",), "refused")],
             ),
             "--ratios": per(
                 [Case(("0.3,0.4,0.3",), drop=("--divisions",), base_value=("0.33,0.47,0.2",))],
@@ -211,8 +221,22 @@ TABLE: dict[str, Command] = {
             ),
             # auto picks the method the divisions allow (contour for divisions of several
             # joints); analytic, the closed form, needs three one-joint divisions
-            "--method": per([Case(("analytic",), "refused")], [Case(("contour",), "refused")]),
-            "--resolution": per([Case(("4",), base_value=("2",))], [Case(("4",), "refused")]),
+            # with --lock the local D_p has its own method (and --channel samples)
+            "--method": per(
+                [
+                    Case(("analytic",), "refused"),
+                    Case(("contour",), "refused", context=("--lock", "1..4=20"), drop=LOCAL),
+                ],
+                [Case(("contour",), "refused")],
+            ),
+            "--resolution": per(
+                [
+                    Case(("4",), base_value=("2",)),
+                    Case(("4",), context=("--lock", "1..4=20"), drop=LOCAL),
+                    Case(("4",), "refused", context=LOCKED_CHANNEL, drop=LOCAL),
+                ],
+                [Case(("4",), "refused")],
+            ),
             # the outer grid exists for more than three divisions only
             "--outer-resolution": per(
                 [
@@ -222,10 +246,19 @@ TABLE: dict[str, Command] = {
                         context=("--divisions", "2,2,2,1", "--resolution", "6"),
                         drop=("--divisions", "--resolution"),
                     ),
+                    # five free joints after the locked ones: an outer grid
+                    Case(("12",), context=("--lock", "1..2=20", "--resolution", "6"), drop=LOCAL),
+                    Case(("12",), "refused", context=("--lock", "1..4=20"), drop=LOCAL),
                 ],
                 [Case(("12",), "refused")],
             ),
-            "--plot": both(PLOT),
+            "--plot": per(
+                [
+                    PLOT,
+                    Case(("{tmp}/fig.png",), "refused", context=("--lock", "1..4=20"), drop=LOCAL),
+                ],
+                [PLOT],
+            ),
             "--samples": per([Case(("3000",), "refused")], [Case(("4000",))]),
             "--bin": per([Case(("5",), "refused")], [Case(("5",))]),
             # the local service arc of the joints after the locked ones (planar): it replaces
@@ -243,7 +276,7 @@ TABLE: dict[str, Command] = {
                     Case(
                         ("confined-channel", "--samples", "3000"),
                         context=("--lock", "1..4=20"),
-                        drop=("--divisions",),
+                        drop=LOCAL,
                     )
                 ],
                 [Case(("confined-channel",), "refused")],
@@ -261,7 +294,7 @@ TABLE: dict[str, Command] = {
                             "--samples",
                             "3000",
                         ),
-                        drop=("--divisions",),
+                        drop=LOCAL,
                     ),
                 ],
                 [Case(("2mm",), "refused")],

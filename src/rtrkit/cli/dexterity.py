@@ -157,6 +157,7 @@ def dexterity_cmd(
         spatial={} if channel is not None else {"--samples": samples, "--bin": bin_deg},
         radius=radius,
         lock=lock,
+        plot=plot,
     )
     n_samples = SPATIAL_SAMPLES if samples is None else samples
     bin_size = SPATIAL_BIN_DEG if bin_deg is None else bin_deg
@@ -175,6 +176,8 @@ def dexterity_cmd(
             "0.5mm" if radius is None else radius,
             bin_size,
             as_json,
+            resolution=resolution or None,
+            outer_resolution=outer_resolution or None,
         )
         return
     _planar_service_arc(rb, tgt, divs, rats, method, resolution, outer_resolution, plot, as_json)
@@ -187,17 +190,36 @@ def _refuse_inapplicable(
     spatial: dict[str, Any],
     radius: str | None,
     lock: list[str] | None,
+    plot: Path | None,
 ) -> None:
     """Options that would change nothing are refused: those of the other kind of robot
     (``planar``/``spatial``: option -> given value or None), --radius without --channel,
-    divisions with --lock."""
-    if radius is not None and planar["--channel"] is None:
+    divisions with --lock or --channel; with --lock the method is the local one (and
+    --plot draws nothing yet), with --channel D_p is sampled (no grid resolutions)."""
+    channel = planar["--channel"]
+    if radius is not None and channel is None:
         raise CommandError("--radius applies with --channel (tips within it count as at Q)")
-    if lock and (planar["--divisions"] or planar["--ratios"]):
+    if (lock or channel is not None) and (planar["--divisions"] or planar["--ratios"]):
         raise CommandError(
             "--divisions / --ratios do not apply with --lock: the free joints after the "
             "locked ones are the independent angles"
+            if lock
+            else "--divisions / --ratios do not apply with --channel: D_p is sampled over "
+            "the free joints"
         )
+    if rb.is_planar and (lock or channel is not None):
+        local = ["--method"] + (["--resolution", "--outer-resolution"] if channel else [])
+        for name in local:
+            if planar[name] is not None:
+                why = "D_p is sampled" if channel else "the local D_p has its own method"
+                raise CommandError(
+                    f"{name} does not apply with {'--channel' if channel else '--lock'}: {why}"
+                )
+        if plot is not None:
+            raise CommandError(
+                "--plot draws the service arc of the whole robot; with --lock / --channel "
+                "there is no figure yet (use --json)"
+            )
     wrong, kind = (spatial, "spatial") if rb.is_planar else (planar, "planar")
     for name, value in wrong.items():
         if value is not None:
@@ -260,12 +282,22 @@ def _confined_dexterity(
     radius: str,
     bin_deg: float,
     as_json: bool,
+    *,
+    resolution: float | None = None,
+    outer_resolution: float | None = None,
 ) -> None:
     from rtrkit.analysis import confined
 
     locks = confined.parse_locks(rb, lock)
     if channel is None:
-        res = confined.local_dexterity(rb, tgt, locks)
+        res = confined.local_dexterity(
+            rb, tgt, locks, resolution_deg=resolution, outer_resolution_deg=outer_resolution
+        )
+        if outer_resolution is not None and len(res.divisions) <= 3:
+            raise CommandError(
+                f"--outer-resolution applies to more than 3 divisions; the free joints make "
+                f"{len(res.divisions)} (all of their angles are inner: see --resolution)"
+            )
         out = {**res.summary(), **locks.summary()}
         if as_json:
             print_json(out)
