@@ -624,6 +624,8 @@ TABLE: dict[str, Command] = {
                 [],
             ),
             "--ack-timeout": per([Case(("0.5",), "runs"), Case(("0",), "refused")], []),
+            # what the viewer drew: tests/test_cli_pack.py::test_run_view_follows_the_run
+            "--view": per([Case((), "runs")], []),
         },
     ),
     "simulate": Command(

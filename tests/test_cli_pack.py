@@ -152,3 +152,34 @@ def test_resume_refuses_motors_moved_outside_the_job(
             pk.bend([st.motor_m[0], st.motor_m[1] + 1e-3, *st.motor_m[2:]], 0.5)
         err = _error(capsys, [*args, "--resume"])
         assert "bending motors moved since operation" in err and "t2" in err
+
+
+def test_run_view_follows_the_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``rtr run --view``: a real viewer draws the plan at the pack time of each operation,
+    ends on the program's last instant, and stops with the run (its port is closed after)."""
+    import socket
+    from urllib.parse import urlparse
+
+    from rtrkit.cli.plan import write_outputs
+    from rtrkit.planning.planner import plan
+
+    folder = tmp_path / "narrow-gap"
+    write_outputs(plan("narrow-gap", statics=True), folder, animation=False, progress=False)
+    args = ["run", str(folder), "--sim", "--speed", "20", "--journal", str(tmp_path / "j.sqlite")]
+    assert cli([*args, "--view", "--json"]) == 0
+    captured = capsys.readouterr()
+    res = json.loads(captured.out)
+    view = res["view"]
+    assert res["completed"] and f"viewer: {view['url']}" in captured.err
+    assert view["updates"] >= res["ops_total"]  # one per operation, and the end
+    total = json.loads((folder / "program.json").read_text())["total_time_s"]
+    assert view["time_s"] == pytest.approx(total, abs=1e-9)
+    with socket.socket() as s, pytest.raises(OSError):
+        s.settimeout(2)
+        s.connect(("127.0.0.1", int(urlparse(view["url"]).port or 0)))
+    # a program alone has no postures to draw: refused before the pack starts
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    (alone / "program.json").write_text((folder / "program.json").read_text())
+    err = _error(capsys, ["run", str(alone), "--robot", "planar-7", "--sim", "--view"])
+    assert "--view" in err and "no plan.json" in err

@@ -88,6 +88,45 @@ def open_pack(
             yield pk, f"simulated pack on {simulator.device} (speed {speed:g})"
 
 
+class RunView:
+    """The browser viewer following a run (``rtr run --view``): the plan's posture and lock
+    states at the pack time of the operation the pack is on (``on_progress``'s time left,
+    subtracted from the program's total). The pack reports motors and switches, not the
+    posture; what is drawn is the plan's, on the pack's clock. ``close()`` stops it."""
+
+    def __init__(self, plan_dir: Path, total_s: float, port: int = 8080) -> None:
+        from rtrkit.viz.viewer import Viewer
+
+        if not (plan_dir / "plan.json").is_file():
+            raise CommandError(
+                f"--view: {plan_dir} holds no plan.json; the viewer draws a plan's postures "
+                "(give the plan folder, not a program alone)"
+            )
+        self.viewer = Viewer(str(plan_dir), port=port)
+        if self.viewer.target.kind != "plan":
+            self.viewer.close()
+            raise CommandError(f"--view: {plan_dir} is not a plan folder")
+        self.total_s = total_s
+        self.updates = 0
+        self.time_s = 0.0
+
+    @property
+    def url(self) -> str:
+        return str(self.viewer.url)
+
+    def at(self, left_s: float) -> None:
+        """Draw the plan at ``total − left_s`` of pack time."""
+        self.time_s = max(self.total_s - float(left_s), 0.0)
+        self.viewer.show_time(self.time_s)
+        self.updates += 1
+
+    def summary(self) -> dict[str, Any]:
+        return {"url": self.url, "updates": self.updates, "time_s": self.time_s}
+
+    def close(self) -> None:
+        self.viewer.close()
+
+
 def run_plan(
     plan: str,
     *,
@@ -100,17 +139,50 @@ def run_plan(
     robot: str | None,
     progress: bool,
     ack_timeout_s: float = 0.2,
+    view: dict[str, Any] | None = None,
 ) -> RunResult:
-    """Load, connect, execute with a progress bar; the library does the work."""
-    from rich.progress import BarColumn, Progress, TextColumn
-
-    from rtrkit.pack.execute import execute, load_run_input
-    from rtrkit.pack.journal import Journal
+    """Load, connect, execute with a progress bar; the library does the work. With ``view``
+    (a dict), the browser viewer follows the run (:class:`RunView`) and its summary (URL,
+    updates, last pack time drawn) is put in ``view``; the viewer stops with the run."""
+    from rtrkit.pack.execute import load_run_input
 
     inp = load_run_input(plan, robot)
     jpath = journal_path if journal_path is not None else inp.plan_dir / "journal.sqlite"
     if resume and not jpath.is_file():
         raise CommandError(f"--resume: journal {jpath} does not exist (give --journal FILE)")
+    if view is None:
+        return _execute(inp, jpath, port, sim, speed, faults, resume, progress, ack_timeout_s)
+    watcher = RunView(inp.plan_dir, float(inp.program.get("total_time_s", 0.0)) or 1.0)
+    err_console.print(f"viewer: {watcher.url} (follows the run; stops with it)")
+    try:
+        res = _execute(
+            inp, jpath, port, sim, speed, faults, resume, progress, ack_timeout_s, watcher
+        )
+        if res.completed:
+            watcher.at(0.0)
+        view.update(watcher.summary())
+        return res
+    finally:
+        watcher.close()
+
+
+def _execute(
+    inp: Any,
+    jpath: Path,
+    port: str | None,
+    sim: bool,
+    speed: float,
+    faults: list[str] | None,
+    resume: bool,
+    progress: bool,
+    ack_timeout_s: float,
+    watcher: RunView | None = None,
+) -> RunResult:
+    from rich.progress import BarColumn, Progress, TextColumn
+
+    from rtrkit.pack.execute import execute
+    from rtrkit.pack.journal import Journal
+
     total = float(inp.program.get("total_time_s", 0.0)) or 1.0
     with (
         Journal(jpath) as journal,
@@ -125,7 +197,8 @@ def run_plan(
         ) as (pk, label),
     ):
         if not progress:
-            return execute(pk, inp, journal, resume=resume, port_label=label)
+            follow = None if watcher is None else (lambda op, left_s: watcher.at(left_s))
+            return execute(pk, inp, journal, resume=resume, on_progress=follow, port_label=label)
         with Progress(
             TextColumn("[bold]{task.description}"),
             BarColumn(),
@@ -137,6 +210,8 @@ def run_plan(
             steps = max((int(c["step"]) for c in inp.program["commands"]), default=0)
 
             def on_progress(op: Any, left_s: float) -> None:
+                if watcher is not None:
+                    watcher.at(left_s)
                 wall_left = left_s / max(pk.speed, 1e-9)
                 bar.update(
                     task,
@@ -173,6 +248,14 @@ def run_command(
     ack_timeout: Annotated[
         float, typer.Option("--ack-timeout", help="seconds to wait for an acknowledgement")
     ] = 0.2,
+    view: Annotated[
+        bool,
+        typer.Option(
+            "--view",
+            help="follow the run in the browser viewer (the plan's posture at the pack's time; "
+            "port 8080 or the next free one); it stops with the run",
+        ),
+    ] = False,
     as_json: Annotated[bool, typer.Option("--json", help="print the result as JSON")] = False,
 ) -> None:
     """Execute a plan on the actuation pack (or a simulated one), journaling every frame.
@@ -187,6 +270,7 @@ def run_command(
         raise CommandError(f"--speed {speed}: must be > 0")
     if not ack_timeout > 0:
         raise CommandError(f"--ack-timeout {ack_timeout}: must be > 0 s (default 0.2)")
+    shown: dict[str, Any] = {}  # the viewer's summary, with --view
     res = run_plan(
         plan,
         port=port,
@@ -198,8 +282,9 @@ def run_command(
         robot=robot,
         progress=not as_json,
         ack_timeout_s=ack_timeout,
+        view=shown if view else None,
     )
-    report_run(res, plan, as_json=as_json)
+    report_run(res, plan, as_json=as_json, view=shown)
     if not res.completed:
         if sim and not as_json:
             typer.echo(
@@ -210,11 +295,13 @@ def run_command(
         raise typer.Exit(code=1)
 
 
-def report_run(res: RunResult, plan: str, *, as_json: bool) -> None:
+def report_run(
+    res: RunResult, plan: str, *, as_json: bool, view: dict[str, Any] | None = None
+) -> None:
     from rtrkit.pack.execute import safe_stop_message
 
     if as_json:
-        print_json(res.to_dict())
+        print_json({**res.to_dict(), **({"view": view} if view else {})})
         return
     for n in res.notes:
         console.print(f"note: {n}")
