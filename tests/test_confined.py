@@ -195,10 +195,10 @@ def test_cli_workspace_channel_warns_up_front_and_names_the_box_limit(capsys, mo
     that names the limit and a step that fits; that step runs without a warning."""
     import re
 
-    from rtrkit.analysis import confined
+    from rtrkit.analysis import box_search_cost
     from rtrkit.cli import run
 
-    monkeypatch.setattr(confined, "MAX_BOXES", 16)
+    monkeypatch.setattr(box_search_cost, "MAX_BOXES", 16)
     argv = ["workspace", "planar-7", "--lock", "1..3=20", "--channel", "confined-channel"]
     assert run([*argv, "--step", "5mm"]) == 2
     err = capsys.readouterr().err
