@@ -12,12 +12,25 @@ A robot file is YAML with this shape (see ``docs/conventions.md`` and
     geometry: {d1: 0.005, d3: 0.005, r: 0.004, tip_offset: 0.01}   # metres
     friction: {mu: 0.0}
     segments: null                  # null = RTR; [3, 3] = a 2-segment TDR
+    tendon_sets: null               # optional with segments: each segment's own tendons
+                                    # [{pairs: planar|spatial, radius: 0.004, offset_deg: 0}]
     actuation: {rail: {pulley_pitch: 0.012}}   # optional: pack parameters (rtrkit.pack.program)
     dynamics: {link_mass: 0.001, joint_damping: 1.0e-4}   # optional: for the MuJoCo replay
 
 :class:`Robot` is a frozen pydantic model. What the file says is kept as it was
 written (so a round trip through YAML is exact); normalised per-joint arrays are
 derived properties (``axis_index``, ``limit_rad``, ``k_free_per_joint`` ...).
+
+``tendon_sets`` (issue 15, docs/coupling.md) turns a ``segments`` TDR into a TDR whose
+segment s is driven by its own tendons: ``pairs: planar`` (tendons t1, t2 of MODEL.md's
+table, antagonistic about x) or ``pairs: spatial`` (t1..t4), at hole ``radius`` (m), the
+set rotated by ``offset_deg`` about z (0 = MODEL.md's hole positions). Segment s's
+tendons are named ``s<s>.t<k>`` (e.g. ``s2.t1``: segment 2's tendon from the t1 position,
+rotated by its offset); they terminate at the hole plane of the last link of segment s and
+pass through the holes of every proximal link. With ``tendon_sets`` the joints are
+independent springs (no shared-angle constraint in the statics:
+:mod:`rtrkit.model.routed_statics`); the workspace keeps one angle per segment (the ideal,
+frictionless and unloaded, case, where the joints of a segment come out equal).
 """
 
 from __future__ import annotations
@@ -181,6 +194,44 @@ class DynamicsSpec(_Spec):
         return self
 
 
+#: Largest tendon-hole radius of a tendon set, as a multiple of the pitch L.
+MAX_HOLE_RADIUS_PITCHES = 2.0
+#: Two holes closer than this fraction of the smaller radius are one hole (refused).
+_MIN_HOLE_GAP = 0.05
+
+
+class TendonSetSpec(_Spec):
+    """One segment's own tendons (``tendon_sets`` entry; docs/coupling.md)."""
+
+    pairs: Literal["planar", "spatial"] = Field(
+        description="planar: t1, t2 (antagonistic about x); spatial: t1..t4 (two pairs)"
+    )
+    radius: float = Field(description="hole radius of this set (m)")
+    offset_deg: float = Field(
+        default=0.0, description="rotation of the set about z (deg); 0 = MODEL.md's holes"
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> TendonSetSpec:
+        if not (self.radius > 0.0) or not math.isfinite(self.radius):
+            raise ValueError(f"radius is {self.radius}; it must be a positive length in metres")
+        if not (-180.0 <= self.offset_deg <= 180.0) or not math.isfinite(self.offset_deg):
+            raise ValueError(f"offset_deg is {self.offset_deg}; valid range is [-180, 180] deg")
+        return self
+
+    @property
+    def n_tendons(self) -> int:
+        return 2 if self.pairs == "planar" else 4
+
+    def hole_xy_m(self) -> np.ndarray:
+        """(n_tendons, 2) hole (x, y) in every link frame: MODEL.md's t1..t4 (or t1, t2)
+        positions at ``radius``, rotated by ``offset_deg`` about z."""
+        unit = np.array([[0.0, 1.0], [0.0, -1.0], [1.0, 0.0], [-1.0, 0.0]])[: self.n_tendons]
+        c, s = math.cos(math.radians(self.offset_deg)), math.sin(math.radians(self.offset_deg))
+        rot = np.array([[c, -s], [s, c]])
+        return np.asarray(self.radius * unit @ rot.T)
+
+
 class Robot(_Spec):
     """A validated robot description (an RTR, or a TDR when ``segments`` is set)."""
 
@@ -193,6 +244,11 @@ class Robot(_Spec):
         default=None,
         description="TDR: consecutive joint counts per segment (joints of a segment share "
         "one angle per axis group); null for an RTR",
+    )
+    tendon_sets: list[TendonSetSpec] | None = Field(
+        default=None,
+        description="with segments: each segment's own tendon set, proximal first "
+        "(docs/coupling.md); null = the shared-angle TDR (or an RTR)",
     )
     actuation: ActuationSpec = Field(
         default_factory=ActuationSpec,
@@ -213,6 +269,8 @@ class Robot(_Spec):
                     f"segments {self.segments} add up to {sum(self.segments)} joints; "
                     f"the robot has {self.joints.n_joints}"
                 )
+        if self.tendon_sets is not None:
+            self._check_tendon_sets(self.tendon_sets)
         m = self.dynamics.link_mass
         if isinstance(m, list) and len(m) != self.joints.n_joints:
             raise ValueError(
@@ -220,6 +278,53 @@ class Robot(_Spec):
                 f"{self.joints.n_joints} links"
             )
         return self
+
+    def _check_tendon_sets(self, sets: list[TendonSetSpec]) -> None:
+        if self.segments is None:
+            raise ValueError(
+                "tendon_sets needs segments (joint counts per segment, proximal first)"
+            )
+        if len(sets) != len(self.segments):
+            raise ValueError(
+                f"tendon_sets lists {len(sets)} sets but segments {self.segments} has "
+                f"{len(self.segments)} segments; give one set per segment, proximal first"
+            )
+        pitch = self.geometry.d1 + self.geometry.d3
+        axes = set(self.joints.axis_names())
+        holes: list[tuple[str, np.ndarray, float]] = []
+        for i, ts in enumerate(sets):
+            where = f"tendon_sets[{i}] (segment {i + 1})"
+            if ts.radius > MAX_HOLE_RADIUS_PITCHES * pitch:
+                raise ValueError(
+                    f"{where}: radius {ts.radius} m; valid range is (0, "
+                    f"{MAX_HOLE_RADIUS_PITCHES * pitch:.4g}] m ({MAX_HOLE_RADIUS_PITCHES:g} "
+                    f"pitches L = {pitch:.4g} m)"
+                )
+            xy = ts.hole_xy_m()
+            if ts.pairs == "planar":
+                if axes != {"x"}:
+                    raise ValueError(
+                        f"{where}: pairs 'planar' (one pair, antagonistic about x) on a robot "
+                        f"with {''.join(self.joints.axis_names())} axes; a planar pair bends "
+                        "only x-joints: use pairs 'spatial' or an all-x robot"
+                    )
+                if abs(xy[0, 1]) < 0.1 * ts.radius:
+                    raise ValueError(
+                        f"{where}: offset_deg {ts.offset_deg} puts the planar pair within "
+                        f"{abs(xy[0, 1]):.3g} m of the x axis (lever < 10 % of radius); "
+                        "valid: |offset_deg| up to about 84 or from 96 to 180"
+                    )
+            for k in range(ts.n_tendons):
+                name = f"s{i + 1}.t{k + 1}"
+                for other, q, rad in holes:
+                    gap = float(np.hypot(*(xy[k] - q)))
+                    if gap < _MIN_HOLE_GAP * min(rad, ts.radius):
+                        raise ValueError(
+                            f"{where}: tendon {name}'s hole ({xy[k][0]:.4g}, {xy[k][1]:.4g}) m "
+                            f"coincides with {other}'s ({gap:.3g} m apart); give the sets "
+                            "different radii or offset_deg"
+                        )
+                holes.append((name, xy[k], ts.radius))
 
     # ---- constructors -------------------------------------------------------------------
 
@@ -263,7 +368,10 @@ class Robot(_Spec):
     # ---- serialisation ------------------------------------------------------------------
 
     def to_dict(self) -> dict[str, Any]:
-        return self.model_dump(mode="json")
+        out = self.model_dump(mode="json")
+        if out.get("tendon_sets") is None:
+            out.pop("tendon_sets", None)  # files without the section stay as they were
+        return out
 
     def to_yaml(self) -> str:
         return yaml.safe_dump(self.to_dict(), sort_keys=False, default_flow_style=None)
@@ -281,10 +389,15 @@ class Robot(_Spec):
     def as_tdr(self, segments: Sequence[int], name: str | None = None) -> Robot:
         """The traditional TDR with the same structure, divided into ``segments``."""
         label = name or f"{self.name}-tdr-" + "-".join(str(s) for s in segments)
-        return self.with_changes(segments=list(segments), name=label)
+        return self.with_changes(segments=list(segments), name=label, tendon_sets=None)
 
     def as_rtr(self) -> Robot:
-        return self.with_changes(segments=None)
+        return self.with_changes(segments=None, tendon_sets=None)
+
+    @property
+    def has_tendon_sets(self) -> bool:
+        """True for a TDR whose segments have their own tendons (``tendon_sets``)."""
+        return self.tendon_sets is not None
 
     # ---- derived quantities (SI, per joint) ------------------------------------------------
 
@@ -398,6 +511,9 @@ class Robot(_Spec):
             "name": self.name,
             "kind": "TDR" if self.is_tdr else "RTR",
             "segments": self.segments,
+            "tendon_sets": None
+            if self.tendon_sets is None
+            else [ts.model_dump(mode="json") for ts in self.tendon_sets],
             "n_joints": self.n_joints,
             "axes": "".join(self.axis_names),
             "planar": self.is_planar,
@@ -475,8 +591,11 @@ def _preset(
     count: int,
     mu: float = 0.0,
     pitch_cm: float | None = None,
+    segments: list[int] | None = None,
+    tendon_sets: list[dict[str, Any]] | None = None,
 ) -> str:
     d = 0.005 if pitch_cm is None else pitch_cm / 200.0
+    extra: dict[str, Any] = {} if tendon_sets is None else {"tendon_sets": tendon_sets}
     return yaml.safe_dump(
         {
             "name": name,
@@ -490,7 +609,8 @@ def _preset(
             },
             "geometry": {"d1": d, "d3": d, "r": 0.004, "tip_offset": 2 * d},
             "friction": {"mu": mu},
-            "segments": None,
+            "segments": segments,
+            **extra,
         },
         sort_keys=False,
     )
@@ -521,6 +641,33 @@ PRESETS: dict[str, str] = {
         "7 joints with alternating x/y axes and MODEL.md's reference parameters, frictionless.",
         axes="alternate",
         count=7,
+    ),
+    "tdr2-planar": _preset(
+        "tdr2-planar",
+        "A planar 2-segment TDR with its own tendons (issue 15): planar-7's geometry, "
+        "segments [3, 4]; segment 1's pair at r = 4 mm, segment 2's at r = 4 mm rotated 20° "
+        "about z (its own holes; lever arm 3.76 mm). Its distal tendons also bend segment 1.",
+        axes="planar",
+        count=7,
+        segments=[3, 4],
+        tendon_sets=[
+            {"pairs": "planar", "radius": 0.004, "offset_deg": 0.0},
+            {"pairs": "planar", "radius": 0.004, "offset_deg": 20.0},
+        ],
+    ),
+    "tdr3-spatial": _preset(
+        "tdr3-spatial",
+        "A spatial 3-segment TDR with its own tendons (issue 15): spatial-7's geometry "
+        "(alternating x/y), segments [2, 2, 3], two antagonistic pairs per segment at "
+        "r = 4 mm, each set rotated 30° further about z (0°, 30°, 60°).",
+        axes="alternate",
+        count=7,
+        segments=[2, 2, 3],
+        tendon_sets=[
+            {"pairs": "spatial", "radius": 0.004, "offset_deg": 0.0},
+            {"pairs": "spatial", "radius": 0.004, "offset_deg": 30.0},
+            {"pairs": "spatial", "radius": 0.004, "offset_deg": 60.0},
+        ],
     ),
 }
 

@@ -90,6 +90,11 @@ def _build(
     payload: Payload | None = None,
 ) -> _Problem:
     """Check the inputs of a solve and pack them for the kernel (see the module docstring)."""
+    if robot.has_tendon_sets:
+        raise CommandError(
+            f"{robot.name} has tendon_sets (a tendon set per segment); this solver knows "
+            "MODEL.md's one set t1..t4: use rtrkit.model.routed_statics.solve_routed"
+        )
     lk, th_lock = _locks(robot, locked, theta_lock_rad)
     tension, sgn, mu_v = _tendons(robot, tension_n, motion_sign, mu)
     force, grav, mass = _loads(robot, tip_force_n, force_frame, gravity_m_s2, link_mass_kg)

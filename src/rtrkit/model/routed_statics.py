@@ -1,0 +1,526 @@
+"""Statics of routed tendons: MODEL.md's moment balance for any :class:`~rtrkit.model.routing.Routing`.
+
+MODEL.md's statics knows four tendons that all end at link N. Here tendon m ends at link
+``e_m`` and sits at its own hole (x_m, y_m) in every link frame (a TDR with a tendon set
+per segment, docs/coupling.md); the RTR routing (t1..t4, e_m = N) is a special case, so
+this solver is also a second formulation of :func:`rtrkit.model.statics.solve`.
+
+**Equilibrium of joint n** (1-based): the moment about joint n's axis of every force on
+links n..N from outside them equals ``K_n (θ_n − θ0_n)``. The residual is
+
+    r_n(θ, T) = K_n (θ_n − θ0_n) − Σ_m c_mn T_mn g_mn(θ_n) − τ_ext,n(θ)      (N·m)
+
+with c_mn = 1 iff tendon m crosses joint n (e_m ≥ n). **Tendon term.** In the frame of
+link n−1 with its origin on joint n's pivot, tendon m's hole on link n−1 is
+``q = (x_m, y_m, −d3)`` (also on the base, since T(0→1) = Trans(0,0,d3)); on link n it is
+``p(θ) = Rot(a_n, θ)(x_m, y_m, d1)``. The tendon pulls link n at p towards q:
+``F = T (q − p)/|q − p|``, with moment ``a·(p × F) = T a·(p × q)/l =: T g(θ)``,
+``l = |q − p|``. With ``p' = a × p``: ``g' = a·(p' × q)/l − a·(p × q) l'/l²`` and
+``l' = −(q − p)·p'/l``. g depends on θ_n only: a rigid rotation of the proximal chain
+moves p and q together. (Virtual work gives the same moment as ``−T dl/dθ`` with
+``l² = A + B cos θ + C sin θ``; for an x-joint ``A = d1² + d3² + 2y²``, ``B = 2 d1 d3 −
+2y²``, ``C = 2y (d1 + d3)``, for a y-joint the same with y → −x: the closed form the
+tests use.) **Friction** (MODEL.md): ``T_m,1 = T_m`` (motor side),
+``T_m,n+1 = T_m,n exp(−s_m μ |θ_n+1|)``, so ``∂T_mn/∂θ_j = −s_m μ sign(θ_j) T_mn`` for
+2 ≤ j ≤ n: the tendon part of ∂r/∂θ is diagonal plus a lower triangle.
+**External forces** (a tip force fixed in the world or in the tip frame, gravity on each
+link's mass at z = L/2 of its frame): for a force F at point P on link k and joint n ≤ k,
+``τ = a_n·((P − o_n) × F)`` in world coordinates (:func:`rtrkit.model.kinematics.
+link_frames`). Its derivative in θ_j: for j ≤ n a rigid rotation of a_n, o_n and P, so
+``−a_n·((P − o_n) × (a_j × F))`` for a world-fixed force and 0 for a tip-frame one; for
+n < j ≤ k, P moves by ``a_j × (P − o_j)``, giving ``a_n·((a_j × (P − o_j)) × F)`` (plus
+``a_n·((P − o_n) × (a_j × F))`` for a tip-frame force, which turns with link N).
+
+**Solve.** Unknowns: the angles of every joint not rigidly locked (a compliant lock is a
+spring ``k_lock`` about its lock angle; with ``tendon_sets`` the joints are independent,
+there is no shared-angle constraint). Damped Newton with this analytic Jacobian and a
+backtracking line search on max |r|; **stops** as an active set (a joint pushed past its
+limit rests there, the stop supplying ``r_n``: an upper stop may only push back,
+r_n ≤ 0, a lower stop r_n ≥ 0; a stop that would have to pull is released). **Stability**
+is reported, not assumed: the eigenvalues of the symmetric part of the stiffness
+``∂r/∂θ`` over the free joints not at a stop (friction makes ∂r/∂θ non-symmetric; its
+symmetric part positive definite is the sufficient condition used). Tension control
+only: displacement control is refused (:class:`~rtrkit.model.errors.CommandError`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rtrkit.model.errors import CommandError, ConvergenceError
+from rtrkit.model.kinematics import elementary_rotation, link_frames
+from rtrkit.model.robot import Robot
+from rtrkit.model.routing import Routing
+
+FloatArray = NDArray[np.float64]
+__all__ = ["RoutedProblem", "RoutedStaticsResult", "solve_routed"]
+
+_UNIT_AXES = np.eye(3)[:2]  # x, y
+
+
+def _vec(value: ArrayLike | None, shape: tuple[int, ...], name: str, default: float) -> FloatArray:
+    if value is None:
+        return np.full(shape, default, dtype=float)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise CommandError(f"{name}: {value!r} is not numeric; expected shape {shape}") from None
+    if arr.shape == () and shape != ():
+        arr = np.full(shape, float(arr))
+    if arr.shape != shape:
+        raise CommandError(f"{name}: shape {arr.shape}; expected {shape}")
+    if not np.all(np.isfinite(arr)):
+        raise CommandError(f"{name}: {arr.tolist()} contains non-finite values")
+    return np.array(arr, dtype=float)
+
+
+@dataclass(frozen=True)
+class RoutedProblem:
+    """Validated inputs of one routed solve (N joints, M tendons); see the module docstring.
+
+    locked (N,) bool; theta_lock_rad (N,); k_nm_per_rad (N,) and theta_rest_rad (N,) the
+    spring of each joint (k_lock about the lock angle for compliant locks); rigid (N,) the
+    rigidly locked joints; tension_n (M,) motor-side; motion_sign (M,) ±1; tip_force_n (3,)
+    in ``force_frame``; gravity_m_s2 (3,) on link_mass_kg (N,).
+    """
+
+    robot: Robot
+    routing: Routing
+    locked: NDArray[np.bool_]
+    theta_lock_rad: FloatArray
+    rigid: NDArray[np.bool_]
+    k_nm_per_rad: FloatArray
+    theta_rest_rad: FloatArray
+    tension_n: FloatArray
+    motion_sign: FloatArray
+    mu: float
+    tip_force_n: FloatArray
+    force_frame: str
+    gravity_m_s2: FloatArray
+    link_mass_kg: FloatArray
+    tol: float
+    max_iter: int
+
+    @classmethod
+    def build(
+        cls,
+        robot: Robot,
+        routing: Routing | None = None,
+        *,
+        locked: ArrayLike | None = None,
+        theta_lock_rad: ArrayLike | None = None,
+        tension_n: ArrayLike | None = None,
+        displacement_m: Any = None,
+        motion_sign: ArrayLike | None = None,
+        mu: float | None = None,
+        tip_force_n: ArrayLike | None = None,
+        force_frame: str = "world",
+        gravity_m_s2: ArrayLike | None = None,
+        link_mass_kg: float | ArrayLike = 0.0,
+        tol: float = 1e-12,
+        max_iter: int = 100,
+    ) -> RoutedProblem:
+        """Check every input (field, value, valid range) and fix the joints' springs."""
+        if robot.is_tdr and not robot.has_tendon_sets:
+            raise CommandError(
+                f"{robot.name} is a shared-angle TDR (segments without tendon_sets); routed "
+                "statics treats every joint as its own spring: add tendon_sets to the robot "
+                "file, or use robot.as_rtr()"
+            )
+        if displacement_m:
+            raise CommandError(
+                "displacement_m: displacement control of routed tendons is not implemented; "
+                "give tension_n (use rtrkit.model.statics.solve for the RTR's displacements)"
+            )
+        rt = Routing.from_robot(robot) if routing is None else routing
+        n, m = robot.n_joints, rt.n_tendons
+        if rt.n_joints != n:
+            raise CommandError(f"routing: made for {rt.n_joints} joints; {robot.name} has {n}")
+        lk = np.zeros(n, dtype=bool) if locked is None else np.asarray(locked)
+        if lk.shape != (n,):
+            raise CommandError(f"locked: shape {lk.shape}; {robot.name} needs ({n},) booleans")
+        lk = lk.astype(bool)
+        th_lock = _vec(theta_lock_rad, (n,), "theta_lock_rad", 0.0)
+        over = np.flatnonzero(lk & (np.abs(th_lock) > robot.limit_rad + 1e-9))
+        if over.size:
+            j = int(over[0])
+            raise CommandError(
+                f"theta_lock_rad: joint {j + 1} locked at {math.degrees(th_lock[j]):.4g}°, "
+                f"beyond its limit ±{math.degrees(robot.limit_rad[j]):.4g}°"
+            )
+        tension = _vec(tension_n, (m,), "tension_n", 0.0)
+        if np.any(tension < 0):
+            raise CommandError(
+                f"tension_n: {tension.tolist()} N; tensions must be >= 0 (a tendon cannot push)"
+            )
+        sgn = _vec(motion_sign, (m,), "motion_sign", 1.0)
+        if not np.all((sgn == 1.0) | (sgn == -1.0)):
+            raise CommandError(f"motion_sign: {sgn.tolist()}; each entry must be +1 or -1")
+        mu_v = robot.mu if mu is None else float(mu)
+        if not (0.0 <= mu_v <= 2.0) or not math.isfinite(mu_v):
+            raise CommandError(f"mu: {mu_v}; valid range is [0, 2]")
+        if force_frame not in ("world", "tip"):
+            raise CommandError(f"force_frame: {force_frame!r}; valid: 'world', 'tip'")
+        mass = _vec(link_mass_kg, (n,), "link_mass_kg", 0.0)
+        if np.any(mass < 0):
+            raise CommandError(f"link_mass_kg: {mass.tolist()}; masses must be >= 0 kg")
+        if not (tol > 0) or not math.isfinite(tol):
+            raise CommandError(f"tol: {tol}; it must be > 0 (N·m)")
+        if not 1 <= int(max_iter) <= 10000:
+            raise CommandError(f"max_iter: {max_iter}; valid range is 1..10000")
+        k = robot.k_free_per_joint.copy()
+        rest = np.zeros(n)
+        if robot.k_lock_per_joint is None:
+            rigid = lk.copy()
+        else:
+            rigid = np.zeros(n, dtype=bool)
+            k[lk] = robot.k_lock_per_joint[lk]
+            rest[lk] = th_lock[lk]
+        return cls(
+            robot=robot,
+            routing=rt,
+            locked=lk,
+            theta_lock_rad=th_lock,
+            rigid=rigid,
+            k_nm_per_rad=k,
+            theta_rest_rad=rest,
+            tension_n=tension,
+            motion_sign=sgn,
+            mu=mu_v,
+            tip_force_n=_vec(tip_force_n, (3,), "tip_force_n", 0.0),
+            force_frame=force_frame,
+            gravity_m_s2=_vec(gravity_m_s2, (3,), "gravity_m_s2", 0.0),
+            link_mass_kg=mass,
+            tol=float(tol),
+            max_iter=int(max_iter),
+        )
+
+    def with_tension(self, tension_n: ArrayLike) -> RoutedProblem:
+        """The same problem with other motor-side tensions (M,) N (checked >= 0)."""
+        t = _vec(tension_n, (self.routing.n_tendons,), "tension_n", 0.0)
+        if np.any(t < 0):
+            raise CommandError(f"tension_n: {t.tolist()} N; tensions must be >= 0")
+        return dataclasses.replace(self, tension_n=t)
+
+    # ---- residual and Jacobians -----------------------------------------------------------
+
+    def segment_tensions(self, theta_rad: FloatArray, tension_n: FloatArray) -> FloatArray:
+        """(M, N) tension of tendon m in its segment crossing joint n (0 where it ends)."""
+        wrap = np.concatenate([[0.0], np.cumsum(np.abs(theta_rad[1:]))])
+        e = np.exp(-self.motion_sign[:, None] * self.mu * wrap[None, :])
+        return np.asarray(tension_n[:, None] * e * self.routing.crosses)
+
+    def tendon_levers(self, theta_rad: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """g (M, N): moment about joint n's axis per newton of tendon m crossing it (m), and
+        its derivative dg/dθ_n (M, N); zero where tendon m does not cross joint n."""
+        rb = self.robot
+        xy = self.routing.hole_xy_m
+        mm = xy.shape[0]
+        q = np.column_stack([xy, np.full(mm, -rb.d3)])  # (M, 3) on link n-1
+        v = np.column_stack([xy, np.full(mm, rb.d1)])  # (M, 3) on link n, unrotated
+        rot = elementary_rotation(rb.axis_index, theta_rad)  # (N, 3, 3)
+        p = np.einsum("nij,mj->mni", rot, v)  # (M, N, 3)
+        a = _UNIT_AXES[rb.axis_index]  # (N, 3)
+        dp = np.cross(a[None, :, :], p)
+        u = q[:, None, :] - p
+        length = np.linalg.norm(u, axis=2)
+        trip = np.einsum("nk,mnk->mn", a, np.cross(p, q[:, None, :]))
+        dtrip = np.einsum("nk,mnk->mn", a, np.cross(dp, q[:, None, :]))
+        dlength = -np.einsum("mnk,mnk->mn", u, dp) / length
+        g = trip / length
+        dg = dtrip / length - trip * dlength / length**2
+        c = self.routing.crosses
+        return np.where(c, g, 0.0), np.where(c, dg, 0.0)
+
+    def evaluate(
+        self, theta_rad: ArrayLike, tension_n: ArrayLike | None = None
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Residual r (N,) N·m, ∂r/∂θ (N, N) and ∂r/∂T (N, M) at ``theta_rad`` (N,)."""
+        theta = np.asarray(theta_rad, dtype=float)
+        tn = self.tension_n if tension_n is None else np.asarray(tension_n, dtype=float)
+        n = self.robot.n_joints
+        g, dg = self.tendon_levers(theta)
+        tseg = self.segment_tensions(theta, tn)
+        moment = np.sum(tseg * g, axis=0)
+        jac = -np.diag(np.sum(tseg * dg, axis=0))
+        # friction: dT_mn/dθ_j = -s_m μ sign(θ_j) T_mn for 1 <= j <= n (0-based)
+        h = np.sum(self.motion_sign[:, None] * tseg * g, axis=0)  # (N,)
+        tri = np.tril(np.ones((n, n)), 0)
+        tri[:, 0] = 0.0
+        jac += self.mu * h[:, None] * tri * np.sign(theta)[None, :]
+        wrap = np.concatenate([[0.0], np.cumsum(np.abs(theta[1:]))])
+        dres_dt = -(
+            np.exp(-self.motion_sign[:, None] * self.mu * wrap[None, :]) * self.routing.crosses * g
+        ).T
+        ext, dext = self._external(theta)
+        res = self.k_nm_per_rad * (theta - self.theta_rest_rad) - moment - ext
+        jac += np.diag(self.k_nm_per_rad) - dext
+        return res, jac, np.asarray(dres_dt)
+
+    def _external(self, theta: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Moments (N,) of the tip force and gravity about each joint axis, and ∂/∂θ (N, N)."""
+        rb = self.robot
+        n = rb.n_joints
+        frames = link_frames(rb, theta)
+        axes = frames[np.arange(1, n + 1), :3, rb.axis_index]  # (N, 3) world
+        org = frames[1:, :3, 3]
+        tau, dtau = np.zeros(n), np.zeros((n, n))
+        forces: list[tuple[int, FloatArray, FloatArray, bool]] = []
+        if np.any(self.tip_force_n != 0.0):
+            tip = frames[-1, :3, 3] + rb.tip_offset_m * frames[-1, :3, 2]
+            tipf = self.force_frame == "tip"
+            f = frames[-1, :3, :3] @ self.tip_force_n if tipf else self.tip_force_n
+            forces.append((n, tip, f, tipf))
+        if np.any(self.gravity_m_s2 != 0.0) and np.any(self.link_mass_kg > 0.0):
+            com = org + 0.5 * rb.pitch_m * frames[1:, :3, 2]
+            for k in range(n):
+                if self.link_mass_kg[k] > 0.0:
+                    forces.append((k + 1, com[k], self.link_mass_kg[k] * self.gravity_m_s2, False))
+        for link, point, f, tip_frame in forces:
+            t, dt = _point_force(axes, org, link, point, f, tip_frame)
+            tau += t
+            dtau += dt
+        return tau, dtau
+
+
+def _point_force(
+    axes: FloatArray, org: FloatArray, link: int, point: FloatArray, f: FloatArray, tip: bool
+) -> tuple[FloatArray, FloatArray]:
+    """Moment (N,) about each joint axis of force f (world) at ``point`` on 1-based ``link``,
+    and its derivative (N, N) (see the module docstring)."""
+    n = axes.shape[0]
+    d = point[None, :] - org  # (N, 3)
+    inside = np.arange(n) < link  # joints proximal to (or at) the link
+    tau = np.where(inside, np.einsum("nk,nk->n", axes, np.cross(d, f[None, :])), 0.0)
+    w = np.cross(axes, f[None, :])  # a_j x F
+    rigid = -np.cross(axes, d) @ w.T  # [n, j] = -a_n.(d_n x (a_j x F))
+    moved = np.cross(f[None, :], axes) @ np.cross(axes, d).T  # a_n.((a_j x d_j) x F)
+    jj, nn = np.meshgrid(np.arange(n), np.arange(n))
+    distal = (jj > nn) & (jj < link) & (nn < link)
+    prox = (jj <= nn) & (nn < link)
+    if tip:
+        dt = np.where(distal, moved - rigid, 0.0)
+    else:
+        dt = np.where(distal, moved, 0.0) + np.where(prox, rigid, 0.0)
+    return tau, dt
+
+
+# ---- result ------------------------------------------------------------------------------------
+
+
+def _ro(a: ArrayLike, dtype: Any = float) -> NDArray[Any]:
+    arr = np.array(a, dtype=dtype, copy=True)
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True)
+class RoutedStaticsResult:
+    """One equilibrium of routed tendons and what produced it.
+
+    theta_rad (N,); tension_n (M,) motor side, named ``tendon_names``; segment_tension_n
+    (M, N) (0 beyond a tendon's end); tip_position_m (3,) base frame; residual_nm max |r|
+    over the free joints not at a stop; at_stop 1-based joints on a stop, stop_moment_nm
+    (N,) the moment each stop supplies (0 elsewhere); lock_moment_nm (N,) what each rigid
+    lock carries; stiffness_eigenvalues (N·m/rad) of the symmetric part of ∂r/∂θ over the
+    free joints not at a stop, ``stable`` iff all > 0.
+    """
+
+    theta_rad: FloatArray
+    tension_n: FloatArray
+    tendon_names: tuple[str, ...]
+    segment_tension_n: FloatArray
+    tip_position_m: FloatArray
+    residual_nm: float
+    converged: bool
+    iterations: int
+    tol: float
+    mu: float
+    motion_sign: FloatArray
+    at_stop: tuple[int, ...]
+    stop_moment_nm: FloatArray
+    lock_moment_nm: FloatArray
+    stiffness_eigenvalues: tuple[float, ...]
+    stable: bool
+    locked: NDArray[np.bool_] = field(repr=False)
+    rigid: NDArray[np.bool_] = field(repr=False)
+    tip_force_n: FloatArray = field(repr=False)
+    force_frame: str = "world"
+
+    @property
+    def theta_deg(self) -> FloatArray:
+        return np.degrees(self.theta_rad)
+
+    @property
+    def free_mask(self) -> NDArray[np.bool_]:
+        """(N,) joints that are neither rigidly locked nor resting on a stop."""
+        mask = ~self.rigid.copy()
+        for j in self.at_stop:
+            mask[j - 1] = False
+        return mask
+
+    def to_dict(self) -> dict[str, Any]:
+        names = self.tendon_names
+        return {
+            "theta_deg": [float(v) for v in self.theta_deg],
+            "tension_n": {k: float(v) for k, v in zip(names, self.tension_n, strict=True)},
+            "tip_position_m": [float(v) for v in self.tip_position_m],
+            "residual_nm": float(self.residual_nm),
+            "converged": bool(self.converged),
+            "iterations": int(self.iterations),
+            "tol": float(self.tol),
+            "mu": float(self.mu),
+            "motion_sign": {k: int(v) for k, v in zip(names, self.motion_sign, strict=True)},
+            "at_stop": list(self.at_stop),
+            "stop_moment_nm": [float(v) for v in self.stop_moment_nm],
+            "lock_moment_nm": [float(v) for v in self.lock_moment_nm],
+            "stiffness_eigenvalues_nm_per_rad": [float(v) for v in self.stiffness_eigenvalues],
+            "stable": bool(self.stable),
+            "locked": [bool(v) for v in self.locked],
+            "force_frame": self.force_frame,
+            "tip_force_n": [float(v) for v in self.tip_force_n],
+        }
+
+
+# ---- solver ------------------------------------------------------------------------------------
+
+
+def solve_routed(
+    robot: Robot | RoutedProblem,
+    routing: Routing | None = None,
+    *,
+    theta_init_rad: ArrayLike | None = None,
+    **inputs: Any,
+) -> RoutedStaticsResult:
+    """Equilibrium of ``robot`` with routed tendons (its own ``tendon_sets``, or ``routing``).
+
+    ``inputs`` are :meth:`RoutedProblem.build`'s (locked, theta_lock_rad, tension_n (M,),
+    motion_sign (M,), mu, tip_force_n, force_frame, gravity_m_s2, link_mass_kg, tol (N·m),
+    max_iter); or pass a built :class:`RoutedProblem`. Start: ``theta_init_rad`` (N,) (free
+    joints), else the lock angles. Raises :class:`ConvergenceError` (``best`` = the last
+    iterate's result) when Newton does not reach ``tol``.
+    """
+    prob = robot if isinstance(robot, RoutedProblem) else RoutedProblem.build(
+        robot, routing, **inputs
+    )
+    rb = prob.robot
+    n = rb.n_joints
+    lim = rb.limit_rad
+    theta = prob.theta_lock_rad.copy()
+    if theta_init_rad is not None:
+        start = _vec(theta_init_rad, (n,), "theta_init_rad", 0.0)
+        theta[~prob.rigid] = start[~prob.rigid]
+    theta[~prob.rigid] = np.clip(theta[~prob.rigid], -lim[~prob.rigid], lim[~prob.rigid])
+    stop = np.zeros(n, dtype=np.int64)  # +1 upper, -1 lower stop
+    stop[~prob.rigid & (theta >= lim)] = 1
+    stop[~prob.rigid & (theta <= -lim)] = -1
+    it, releases, status = 0, 0, ""
+    res, jac, _ = prob.evaluate(theta)
+    while True:
+        act = ~prob.rigid & (stop == 0)
+        err = float(np.max(np.abs(res[act]), initial=0.0))
+        if err <= prob.tol:
+            wrong = (stop * res) > prob.tol  # a stop that would have to pull
+            if not np.any(wrong) or releases > 4 * n:
+                status = "" if not np.any(wrong) else "stop active set cycles"
+                break
+            j = int(np.argmax(np.where(wrong, np.abs(res), -1.0)))
+            stop[j] = 0
+            releases += 1
+            continue
+        if it >= prob.max_iter:
+            status = f"no convergence in {prob.max_iter} Newton iterations"
+            break
+        it += 1
+        theta, stop, res, jac = _newton_step(prob, theta, stop, act, res, jac, err)
+    return _result(prob, theta, stop, res, jac, it, status)
+
+
+def _newton_step(
+    prob: RoutedProblem,
+    theta: FloatArray,
+    stop: NDArray[np.int64],
+    act: NDArray[np.bool_],
+    res: FloatArray,
+    jac: FloatArray,
+    err: float,
+) -> tuple[FloatArray, NDArray[np.int64], FloatArray, FloatArray]:
+    """One damped Newton step on the active joints, clamping at the stops."""
+    lim = prob.robot.limit_rad
+    idx = np.flatnonzero(act)
+    a = jac[np.ix_(idx, idx)]
+    try:
+        dx = -np.linalg.solve(a, res[idx])
+    except np.linalg.LinAlgError:
+        dx = -np.linalg.lstsq(a, res[idx], rcond=None)[0]
+    if not np.all(np.isfinite(dx)):
+        dx = -res[idx] / np.maximum(np.abs(np.diag(a)), 1e-12)
+    alpha = 1.0
+    while True:
+        trial = theta.copy()
+        trial[idx] = np.clip(theta[idx] + alpha * dx, -lim[idx], lim[idx])
+        r2, j2, _ = prob.evaluate(trial)
+        hit = np.zeros_like(act)
+        hit[idx] = np.abs(trial[idx]) >= lim[idx]
+        keep = act & ~hit
+        e2 = float(np.max(np.abs(r2[keep]), initial=0.0))
+        if e2 < err or alpha < 1.0 / 256:
+            new_stop = stop.copy()
+            new_stop[hit] = np.sign(trial[hit]).astype(np.int64)
+            return trial, new_stop, r2, j2
+        alpha *= 0.5
+
+
+def _result(
+    prob: RoutedProblem,
+    theta: FloatArray,
+    stop: NDArray[np.int64],
+    res: FloatArray,
+    jac: FloatArray,
+    iterations: int,
+    status: str,
+) -> RoutedStaticsResult:
+    rb = prob.robot
+    act = ~prob.rigid & (stop == 0)
+    idx = np.flatnonzero(act)
+    a = jac[np.ix_(idx, idx)]
+    eig = np.linalg.eigvalsh(0.5 * (a + a.T)) if idx.size else np.zeros(0)
+    frames = link_frames(rb, theta)
+    tip = frames[-1, :3, 3] + rb.tip_offset_m * frames[-1, :3, 2]
+    err = float(np.max(np.abs(res[act]), initial=0.0))
+    out = RoutedStaticsResult(
+        theta_rad=_ro(theta),
+        tension_n=_ro(prob.tension_n),
+        tendon_names=prob.routing.names,
+        segment_tension_n=_ro(prob.segment_tensions(theta, prob.tension_n)),
+        tip_position_m=_ro(tip),
+        residual_nm=err,
+        converged=status == "",
+        iterations=iterations,
+        tol=prob.tol,
+        mu=prob.mu,
+        motion_sign=_ro(prob.motion_sign),
+        at_stop=tuple(int(j) + 1 for j in np.flatnonzero(stop != 0)),
+        stop_moment_nm=_ro(np.where(stop != 0, res, 0.0)),
+        lock_moment_nm=_ro(np.where(prob.rigid, res, 0.0)),
+        stiffness_eigenvalues=tuple(float(v) for v in eig),
+        stable=bool(eig.size == 0 or eig[0] > 0.0),
+        locked=_ro(prob.locked, bool),
+        rigid=_ro(prob.rigid, bool),
+        tip_force_n=_ro(prob.tip_force_n),
+        force_frame=prob.force_frame,
+    )
+    if status:
+        raise ConvergenceError(
+            f"routed statics of {rb.name}: {status}",
+            residual=err,
+            best=out,
+            iterations=iterations,
+        )
+    return out
