@@ -406,8 +406,8 @@ def solve_routed(
     joints), else the lock angles. Raises :class:`ConvergenceError` (``best`` = the last
     iterate's result) when Newton does not reach ``tol``.
     """
-    prob = robot if isinstance(robot, RoutedProblem) else RoutedProblem.build(
-        robot, routing, **inputs
+    prob = (
+        robot if isinstance(robot, RoutedProblem) else RoutedProblem.build(robot, routing, **inputs)
     )
     rb = prob.robot
     n = rb.n_joints

@@ -24,6 +24,7 @@ Pure geometry: the statics that uses it is :mod:`rtrkit.model.routed_statics`.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,10 +39,11 @@ IntArray = NDArray[np.int64]
 __all__ = ["Routing"]
 
 
-def _ro(a: NDArray[np.generic]) -> NDArray[np.generic]:
-    a = np.array(a, copy=True)
-    a.setflags(write=False)
-    return a
+def _ro(a: Any) -> Any:
+    """A read-only copy of array ``a``."""
+    out = np.array(a, copy=True)
+    out.setflags(write=False)
+    return out
 
 
 @dataclass(frozen=True)
@@ -63,11 +65,28 @@ class Routing:
         n = robot.n_joints
         return cls(
             names=TENDON_NAMES,
-            hole_xy_m=_ro(robot.r * HOLE_XY_UNIT),  # type: ignore[arg-type]
-            end_link=_ro(np.full(4, n, dtype=np.int64)),  # type: ignore[arg-type]
-            antagonist=_ro(np.array([1, 0, 3, 2], dtype=np.int64)),  # type: ignore[arg-type]
-            segment=_ro(np.zeros(4, dtype=np.int64)),  # type: ignore[arg-type]
+            hole_xy_m=_ro(robot.r * HOLE_XY_UNIT),
+            end_link=_ro(np.full(4, n, dtype=np.int64)),
+            antagonist=_ro(np.array([1, 0, 3, 2], dtype=np.int64)),
+            segment=_ro(np.zeros(4, dtype=np.int64)),
             n_joints=n,
+        )
+
+    @classmethod
+    def one_set(cls, n_joints: int, hole_xy_m: FloatArray) -> Routing:
+        """One set of 2 or 4 tendons at ``hole_xy_m`` (k, 2), all ending at link N, named
+        t1..tk: an RTR driven by the hole pattern of one TDR segment's set."""
+        xy = np.asarray(hole_xy_m, dtype=float)
+        k = xy.shape[0]
+        if xy.shape not in ((2, 2), (4, 2)):
+            raise CommandError(f"hole_xy_m: shape {xy.shape}; expected (2, 2) or (4, 2)")
+        return cls(
+            names=TENDON_NAMES[:k],
+            hole_xy_m=_ro(xy),
+            end_link=_ro(np.full(k, n_joints, dtype=np.int64)),
+            antagonist=_ro(np.array([1, 0, 3, 2][:k], dtype=np.int64)),
+            segment=_ro(np.zeros(k, dtype=np.int64)),
+            n_joints=n_joints,
         )
 
     @classmethod
@@ -93,10 +112,10 @@ class Routing:
                 seg.append(s)
         return cls(
             names=tuple(names),
-            hole_xy_m=_ro(np.array(holes)),  # type: ignore[arg-type]
-            end_link=_ro(np.array(end, dtype=np.int64)),  # type: ignore[arg-type]
-            antagonist=_ro(np.array(anta, dtype=np.int64)),  # type: ignore[arg-type]
-            segment=_ro(np.array(seg, dtype=np.int64)),  # type: ignore[arg-type]
+            hole_xy_m=_ro(np.array(holes)),
+            end_link=_ro(np.array(end, dtype=np.int64)),
+            antagonist=_ro(np.array(anta, dtype=np.int64)),
+            segment=_ro(np.array(seg, dtype=np.int64)),
             n_joints=robot.n_joints,
         )
 
