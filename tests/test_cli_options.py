@@ -493,6 +493,21 @@ TABLE: dict[str, Command] = {
             "--status-file": {},
         },
     ),
+    "coupling": Command(
+        base={
+            "planar": ["coupling", "tdr2-planar", "--steps", "3", "--json"],
+            "spatial": ["coupling", "tdr3-spatial", "--steps", "3", "--json"],
+        },
+        options={
+            "--tendon": per([Case(("s2.t2",)), Case(("s1.t1",), "refused")], [Case(("s2.t1",))]),
+            "--max-tension": both(Case(("0.5",)), Case(("-1",), "refused")),
+            "--steps": both(Case(("4",)), Case(("1",), "refused")),
+            "--mu": both(Case(("0.1",))),
+            "--base-tension": both(Case(("s1.t1=0.2",)), Case(("s1.t1=x",), "refused")),
+            "--k-lock": both(Case(("5",)), Case(("0",), "refused")),
+            "--figure": both(Case(("{tmp}/fig.png",), "file", file="fig.png")),
+        },
+    ),
     "pack serve": Command(
         base={"planar": None, "spatial": None},
         skip=PENDING,

@@ -54,6 +54,7 @@ __all__ = [
     "coupling_matrix",
     "coupling_report",
     "decoupling_tensions",
+    "distal_tendon",
     "rtr_counterpart",
     "tension_sweep",
 ]
@@ -259,6 +260,26 @@ class CouplingReport:
         }
 
 
+def distal_tendon(robot: Robot, tendon: str | None) -> int:
+    """Index of ``tendon`` in ``robot``'s routing (default: the last segment's t1), checked
+    to be a tendon of segment 2 or later (a segment-1 tendon has nothing proximal)."""
+    if not robot.has_tendon_sets:
+        raise CommandError(
+            f"{robot.name} has no tendon_sets (an RTR, or a TDR whose segments share one "
+            "tendon set): coupling needs a TDR with a tendon set per segment, e.g. the "
+            "presets tdr2-planar, tdr3-spatial (docs/coupling.md)"
+        )
+    rt = Routing.from_robot(robot)
+    m = rt.index(tendon) if tendon is not None else int(rt.of_segment(int(rt.segment.max()))[0])
+    if rt.segment[m] == 0:
+        last = int(rt.segment.max()) + 1
+        raise CommandError(
+            f"tendon {rt.names[m]}: a tendon of segment 1 has nothing proximal to couple "
+            f"into; pick one of segment {'2' if last == 2 else f'2..{last}'}, e.g. s{last}.t1"
+        )
+    return m
+
+
 def coupling_report(
     robot: Robot,
     tendon: str | None = None,
@@ -275,23 +296,13 @@ def coupling_report(
     with the same joints, its proximal joints locked rigid (and with ``k_lock`` springs,
     default the robot file's or :data:`DEFAULT_K_LOCK`). ``base_tension_n`` {tendon: N}
     sets the posture before the distal actuation (default straight, all tensions 0)."""
-    if not robot.has_tendon_sets:
-        raise CommandError(
-            f"{robot.name} has no tendon_sets (its segments share angles, no tendons of "
-            "their own): coupling needs a TDR with a tendon set per segment, e.g. the "
-            "presets tdr2-planar, tdr3-spatial (docs/coupling.md)"
-        )
+    distal_tendon(robot, tendon)  # a robot without tendon_sets is refused first
     if not (0.0 < max_tension_n <= 100.0):
-        raise CommandError(f"max_tension: {max_tension_n} N; valid range is (0, 100] N")
+        raise CommandError(f"max tension: {max_tension_n} N; valid range is (0, 100] N")
     if not 2 <= steps <= 1000:
         raise CommandError(f"steps: {steps}; valid range is 2..1000")
     rt = Routing.from_robot(robot)
-    m = rt.index(tendon) if tendon is not None else int(rt.of_segment(int(rt.segment.max()))[0])
-    if rt.segment[m] == 0:
-        raise CommandError(
-            f"--tendon {rt.names[m]}: a tendon of segment 1 has nothing proximal to couple "
-            f"into; pick one of segment 2..{int(rt.segment.max()) + 1}"
-        )
+    m = distal_tendon(robot, tendon)
     assert robot.segments is not None
     n_held = int(np.sum(robot.segments[: int(rt.segment[m])]))
     held = np.arange(robot.n_joints) < n_held

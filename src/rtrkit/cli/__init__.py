@@ -28,6 +28,7 @@ from rtrkit.cli import (  # noqa: F401
     pack,
     simulate,
     view,
+    coupling,
 )
 
 # isort: on
