@@ -79,7 +79,8 @@ class Sweep:
     """Equilibria over a sweep of one tendon's tension.
 
     tension_n (K,) the swept tendon's motor-side tension; theta_rad (K, N); residual_nm
-    (K,); stable (K,) bool; at_stop per step (1-based joints); tendon its name.
+    (K,); stable (K,) bool; at_stop per step (1-based joints); iterations (K,) Newton
+    iterations per step; tendon its name.
     """
 
     tendon: str
@@ -88,6 +89,7 @@ class Sweep:
     residual_nm: FloatArray
     stable: NDArray[np.bool_]
     at_stop: tuple[tuple[int, ...], ...]
+    iterations: NDArray[np.int64]
 
 
 def tension_sweep(
@@ -101,6 +103,7 @@ def tension_sweep(
     res = np.zeros(values.size)
     stable = np.zeros(values.size, dtype=bool)
     stops: list[tuple[int, ...]] = []
+    iters = np.zeros(values.size, dtype=np.int64)
     start: FloatArray | None = None
     for i, t in enumerate(values):
         tn = prob.tension_n.copy()
@@ -108,8 +111,9 @@ def tension_sweep(
         eq = solve_routed(prob.with_tension(tn), theta_init_rad=start)
         theta[i], res[i], stable[i] = eq.theta_rad, eq.residual_nm, eq.stable
         stops.append(eq.at_stop)
+        iters[i] = eq.iterations
         start = eq.theta_rad if warm else None
-    return Sweep(prob.routing.names[tendon], values, theta, res, stable, tuple(stops))
+    return Sweep(prob.routing.names[tendon], values, theta, res, stable, tuple(stops), iters)
 
 
 @dataclass(frozen=True)

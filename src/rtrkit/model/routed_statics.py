@@ -267,17 +267,21 @@ class RoutedProblem:
         """Moments (N,) of the tip force and gravity about each joint axis, and ∂/∂θ (N, N)."""
         rb = self.robot
         n = rb.n_joints
+        tau, dtau = np.zeros(n), np.zeros((n, n))
+        has_tip = bool(np.any(self.tip_force_n != 0.0))
+        has_gravity = bool(np.any(self.gravity_m_s2 != 0.0) and np.any(self.link_mass_kg > 0.0))
+        if not (has_tip or has_gravity):
+            return tau, dtau
         frames = link_frames(rb, theta)
         axes = frames[np.arange(1, n + 1), :3, rb.axis_index]  # (N, 3) world
         org = frames[1:, :3, 3]
-        tau, dtau = np.zeros(n), np.zeros((n, n))
         forces: list[tuple[int, FloatArray, FloatArray, bool]] = []
-        if np.any(self.tip_force_n != 0.0):
+        if has_tip:
             tip = frames[-1, :3, 3] + rb.tip_offset_m * frames[-1, :3, 2]
             tipf = self.force_frame == "tip"
             f = frames[-1, :3, :3] @ self.tip_force_n if tipf else self.tip_force_n
             forces.append((n, tip, f, tipf))
-        if np.any(self.gravity_m_s2 != 0.0) and np.any(self.link_mass_kg > 0.0):
+        if has_gravity:
             com = org + 0.5 * rb.pitch_m * frames[1:, :3, 2]
             for k in range(n):
                 if self.link_mass_kg[k] > 0.0:
