@@ -21,7 +21,8 @@ from rtrkit.model.tendons import tendon_index
 RobotArg = Annotated[
     str,
     typer.Argument(
-        help="preset name (paper-prototype, planar-6, planar-7, spatial-7) or robot YAML path"
+        help="preset name (paper-prototype, planar-6, planar-7, spatial-7, tdr2-planar, "
+        "tdr3-spatial) or robot YAML path"
     ),
 ]
 JsonOpt = Annotated[bool, typer.Option("--json", help="print JSON for machines")]

@@ -52,6 +52,19 @@ def info(
     rows = [
         ("name", s["name"]),
         ("kind", s["kind"] + (f" {s['segments']}" if s["segments"] else "")),
+        *(
+            [
+                (
+                    "tendon sets",
+                    "; ".join(
+                        f"s{i + 1}: {t['pairs']}, r {t['radius'] * 1e3:g} mm, {t['offset_deg']:g}°"
+                        for i, t in enumerate(s["tendon_sets"])
+                    ),
+                )
+            ]
+            if s["tendon_sets"]
+            else []
+        ),
         ("joints", f"{s['n_joints']} ({s['axes']})" + (", planar" if s["planar"] else ", spatial")),
         ("pitch L = d1 + d3", f"{s['pitch_m'] * 1e3:.4g} mm"),
         ("d1, d3, r", f"{s['d1_m'] * 1e3:.4g}, {s['d3_m'] * 1e3:.4g}, {s['r_m'] * 1e3:.4g} mm"),
