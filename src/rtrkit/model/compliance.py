@@ -16,7 +16,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from rtrkit.model.errors import CommandError
 from rtrkit.model.kinematics import link_frames
 from rtrkit.model.linearisation import linearise
 from rtrkit.model.robot import Robot
@@ -71,16 +70,10 @@ def tip_compliance(robot: Robot, result: StaticsResult) -> Compliance:
             w = frames[jj + 1, :3, robot.axis_index[jj]]
             jt[:3, col] += np.cross(w, tip - frames[jj + 1, :3, 3])
             jt[3:, col] += w
-    kkt = lin.kkt
     if p == 0:
         s: NDArray[np.floating] = np.zeros((0, 0))
     else:
-        try:
-            s = np.linalg.solve(kkt, np.vstack([np.eye(p), np.zeros((c, p))]))[:p]
-        except np.linalg.LinAlgError:
-            raise CommandError(
-                "tip_compliance: the stiffness is singular at this equilibrium (buckling point)"
-            ) from None
+        s = lin.solve(np.vstack([np.eye(p), np.zeros((c, p))]), "tip_compliance")[:p]
     full = jt @ s @ jt.T
     if robot.is_planar and robot.groups[0].size == 0:  # all y-joints: the x-z plane
         idx = [0, 2, 4]

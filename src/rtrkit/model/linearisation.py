@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from rtrkit.model.errors import CommandError
 from rtrkit.model.robot import TENDON_NAMES, Robot
 from rtrkit.model.statics_problem import _build, _Problem, _reduced
 from rtrkit.model.statics_result import StaticsResult
@@ -64,6 +65,16 @@ class EquilibriumLinearisation:
         kkt[:p, p:] = self.b
         kkt[p:, :p] = self.g
         return kkt
+
+    def solve(self, rhs: FloatArray, caller: str) -> FloatArray:
+        """``kkt⁻¹ · rhs`` for rhs (p + c, k); raises :class:`CommandError` naming
+        ``caller`` when the stiffness is singular (a buckling point)."""
+        try:
+            return np.asarray(np.linalg.solve(self.kkt, rhs), dtype=float)
+        except np.linalg.LinAlgError:
+            raise CommandError(
+                f"{caller}: the stiffness is singular at this equilibrium (buckling point)"
+            ) from None
 
 
 def linearise(robot: Robot, result: StaticsResult) -> EquilibriumLinearisation:

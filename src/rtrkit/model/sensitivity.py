@@ -108,10 +108,5 @@ def theta_sensitivity(
     e[rows, joint_col[rows]] = 1.0
     rhs = np.zeros((p + c, len(names)))
     rhs[:p] = e.T @ residual_parameter_derivatives(robot, result, names)
-    try:
-        sol = np.linalg.solve(lin.kkt, -rhs)
-    except np.linalg.LinAlgError:
-        raise CommandError(
-            "theta_sensitivity: the stiffness is singular at this equilibrium (buckling point)"
-        ) from None
+    sol = lin.solve(-rhs, "theta_sensitivity")
     return e @ sol[:p]
