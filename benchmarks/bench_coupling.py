@@ -5,7 +5,8 @@ the analytic Jacobian, each point warm-started from the previous one) against, i
 process: (a) the same solver started cold (from the lock angles) at every point, and (b)
 scipy's MINPACK ``hybr`` (``scipy.optimize.root``, finite-difference Jacobian) on the same
 residual, warm-started. The three sweeps' angles are compared (they must agree to 1e-9
-rad), then each is timed (best of ``repeat``). Also the whole ``coupling_report`` (TDR, two
+rad), then timed in ``repeat`` interleaved rounds (ratios: medians of the per-round
+ratios). Also the whole ``coupling_report`` (TDR, two
 RTRs, decoupling) of the default CLI call. Robots: tdr2-planar (s2.t1, 0..1 N) and
 tdr3-spatial (s3.t1, 0..0.8 N). Run: ``python benchmarks/run.py coupling``. Not run by
 the tests.
@@ -42,16 +43,18 @@ def _scipy_sweep(prob: RoutedProblem, tendon: int, values: np.ndarray) -> np.nda
     return out
 
 
-def _best(fn: Callable[[], Any], repeat: int) -> float:
-    best = np.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return float(best)
+def _interleaved(fns: dict[str, Callable[[], Any]], rounds: int) -> dict[str, list[float]]:
+    """Each function once per round, in turn, ``rounds`` times: times (s) per function."""
+    out: dict[str, list[float]] = {k: [] for k in fns}
+    for _ in range(rounds):
+        for k, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            out[k].append(time.perf_counter() - t0)
+    return out
 
 
-def main(points: int = 50, repeat: int = 7) -> dict[str, Any]:
+def main(points: int = 50, repeat: int = 9) -> dict[str, Any]:
     out: dict[str, Any] = {"points": points, "repeat": repeat, "summary": []}
     for name, tendon, t_max in (("tdr2-planar", "s2.t1", 1.0), ("tdr3-spatial", "s3.t1", 0.8)):
         rb = Robot.load(name)
@@ -66,17 +69,28 @@ def main(points: int = 50, repeat: int = 7) -> dict[str, Any]:
         agree = float(max(np.abs(warm - cold).max(), np.abs(warm - ref).max()))
         if agree > 1e-9:
             raise RuntimeError(f"{name}: the sweeps disagree by {agree:.3g} rad")
-        t_warm = _best(lambda p=prob, m=m, v=values: tension_sweep(p, m, v), repeat)
-        t_cold = _best(lambda p=prob, m=m, v=values: tension_sweep(p, m, v, warm=False), repeat)
-        t_scipy = _best(lambda p=prob, m=m, v=values: _scipy_sweep(p, m, v), repeat)
-        t_report = _best(lambda rb=rb, tendon=tendon: coupling_report(rb, tendon), 1)
+        times = _interleaved(
+            {
+                "warm": lambda p=prob, m=m, v=values: tension_sweep(p, m, v),
+                "cold": lambda p=prob, m=m, v=values: tension_sweep(p, m, v, warm=False),
+                "scipy": lambda p=prob, m=m, v=values: _scipy_sweep(p, m, v),
+            },
+            repeat,
+        )
+        w = np.array(times["warm"])
+        t_warm = float(np.median(w))
+        cold_ratio = float(np.median(np.array(times["cold"]) / w))
+        scipy_ratio = float(np.median(np.array(times["scipy"]) / w))
+        t0 = time.perf_counter()
+        coupling_report(rb, tendon)
+        t_report = time.perf_counter() - t0
         row = {
             "tendon": tendon,
             "sweep_warm_s": t_warm,
-            "sweep_cold_s": t_cold,
-            "sweep_scipy_hybr_fd_s": t_scipy,
-            "cold_over_warm": t_cold / t_warm,
-            "scipy_over_warm": t_scipy / t_warm,
+            "sweep_cold_s": float(np.median(times["cold"])),
+            "sweep_scipy_hybr_fd_s": float(np.median(times["scipy"])),
+            "cold_over_warm": cold_ratio,
+            "scipy_over_warm": scipy_ratio,
             "per_point_warm_ms": 1e3 * t_warm / points,
             "sweeps_agree_rad": agree,
             "newton_iterations_warm": int(warm_sweep.iterations.sum()),
@@ -85,8 +99,9 @@ def main(points: int = 50, repeat: int = 7) -> dict[str, Any]:
         }
         out[name] = row
         out["summary"].append(
-            f"{name}: {points}-point sweep {t_warm * 1e3:.1f} ms warm; cold x{t_cold / t_warm:.2f}, "
-            f"scipy hybr (FD Jacobian) x{t_scipy / t_warm:.2f}; Newton iterations "
+            f"{name}: {points}-point sweep {t_warm * 1e3:.1f} ms warm (median); cold "
+            f"x{cold_ratio:.2f}, scipy hybr (FD Jacobian) x{scipy_ratio:.2f} (medians of "
+            f"{repeat} interleaved rounds); Newton iterations "
             f"{row['newton_iterations_warm']} warm / {row['newton_iterations_cold']} cold; "
             f"report {t_report:.2f} s"
         )

@@ -192,6 +192,53 @@ def test_compliant_locks_and_stops_match_compiled_statics():
         assert got.stop_moment_nm[j - 1] * np.sign(got.theta_rad[j - 1]) < 0
 
 
+DISPLACEMENTS = [
+    ({1: 0.003}, ()),
+    ({1: 0.003, 0: -0.001}, ()),  # both taut: t1 forces an S-shape at ~2 N each
+    ({1: 0.003, 0: -0.005}, ("t1",)),  # t1 paid out more than the bend needs: slack
+]
+
+
+@pytest.mark.parametrize("name", ["planar-7", "spatial-7"])
+@pytest.mark.parametrize("mu", [0.0, 0.085])
+@pytest.mark.parametrize(("disp", "slack"), DISPLACEMENTS)
+def test_displacement_control_matches_compiled_statics(name, mu, disp, slack):
+    """Tensions unknown, path lengths given (MODEL.md), slack tendons: the same
+    equilibrium as the compiled solver (1e-9 rad, 1e-9 N)."""
+    rb = Robot.load(name)
+    kw = {
+        "tension_n": [0.05, 0, 0, 0.02],
+        "mu": mu,
+        "tip_force_n": [0, -0.01, 0],
+        "displacement_m": disp,
+    }
+    ref = solve(rb, np.zeros(7, bool), np.zeros(7), tol=1e-13, **kw)
+    got = solve_routed(rb, Routing.rtr(rb), tol=1e-13, **kw)
+    assert ref.slack == got.slack == slack
+    np.testing.assert_allclose(got.theta_rad, ref.theta_rad, atol=1e-9)
+    np.testing.assert_allclose(got.tension_n, ref.tension_n, atol=1e-9)
+    np.testing.assert_allclose(got.displacement_m, ref.displacement_m, atol=1e-12)
+    assert got.controlled == tuple(("t1", "t2")[k] for k in sorted(disp))
+    if mu == 0.0:  # symmetric stiffness: both report its eigenvalues on the constraint set
+        np.testing.assert_allclose(got.stiffness_eigenvalues, ref.stiffness_eigenvalues, atol=1e-12)
+
+
+def test_displacement_control_of_a_distal_tendon():
+    """tdr2-planar, s2.t1 pulled in 4 mm: its path, summed from the closed form
+    l² = A + B cos θ + C sin θ over the 7 joints it crosses, is 7 L − 4 mm, and the tension
+    found, applied as a tension, gives the same angles."""
+    rb = Robot.load("tdr2-planar")
+    eq = solve_routed(rb, displacement_m={"s2.t1": 0.004}, tol=1e-13)
+    assert eq.controlled == ("s2.t1",) and eq.slack == ()
+    y = 0.004 * np.cos(np.radians(20.0))
+    a, b, c = 0.005**2 * 2 + 2 * y**2, 2 * 0.005**2 - 2 * y**2, 2 * y * 0.01
+    path = np.sqrt(a + b * np.cos(eq.theta_rad) + c * np.sin(eq.theta_rad)).sum()
+    assert path == pytest.approx(7 * 0.01 - 0.004, abs=1e-13)
+    again = solve_routed(rb, tension_n=eq.tension_n, tol=1e-13)
+    np.testing.assert_allclose(again.theta_rad, eq.theta_rad, atol=1e-9)
+    assert eq.tension_n[2] > 0.1 and np.all(eq.theta_rad < 0)
+
+
 # ---- closed forms and finite differences --------------------------------------------------------
 
 
@@ -294,8 +341,14 @@ def test_errors():
         solve(Robot.load("tdr2-planar"), np.zeros(7, bool), np.zeros(7))
     with pytest.raises(CommandError, match="shared-angle TDR"):
         solve_routed(Robot.load("planar-7").as_tdr([3, 4]))
-    with pytest.raises(CommandError, match="displacement control of routed tendons is not"):
-        solve_routed(Robot.load("tdr2-planar"), displacement_m={0: 0.001})
+    with pytest.raises(CommandError, match=r"displacement_m s2.t1: 0.5 m; valid range is ±0.07 m"):
+        solve_routed(Robot.load("tdr2-planar"), displacement_m={"s2.t1": 0.5})
+    with pytest.raises(CommandError, match=r"displacement_m: tendon 9; valid are 0..3"):
+        solve_routed(Robot.load("tdr2-planar"), displacement_m={9: 0.001})
+    with pytest.raises(CommandError, match="t3: the tendon bends none of the joints"):
+        solve_routed(
+            Robot.load("planar-7"), Routing.rtr(Robot.load("planar-7")), displacement_m={2: 0.001}
+        )
     with pytest.raises(CommandError, match=r"tension_n: shape \(3,\); expected \(4,\)"):
         solve_routed(Robot.load("tdr2-planar"), tension_n=[0.1, 0, 0])
     with pytest.raises(CommandError, match="tensions must be >= 0"):

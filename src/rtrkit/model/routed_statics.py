@@ -39,14 +39,23 @@ limit rests there, the stop supplying ``r_n``: an upper stop may only push back,
 r_n ≤ 0, a lower stop r_n ≥ 0; a stop that would have to pull is released). **Stability**
 is reported, not assumed: the eigenvalues of the symmetric part of the stiffness
 ``∂r/∂θ`` over the free joints not at a stop (friction makes ∂r/∂θ non-symmetric; its
-symmetric part positive definite is the sufficient condition used). Tension control
-only: displacement control is refused (:class:`~rtrkit.model.errors.CommandError`).
+symmetric part positive definite is the sufficient condition used), restricted to the
+motions that keep taut displacement-controlled tendons at their length.
+
+**Displacement control** (MODEL.md): a tendon given a motor displacement Δ has an unknown
+tension and one more equation, its path length over the joints it crosses
+``Σ_n l_mn(θ_n) = e_m L − Δ`` (e_m L: the straight path), with ``∂l_mn/∂θ_n = −g_mn``;
+the equations are solved together (the length residual scaled by K/r to N·m). A tendon
+that would need a negative tension goes slack (tension 0, its length no longer bound,
+listed in ``slack``); a slack tendon whose path would be longer than its available length
+is taut again. Result: :class:`~rtrkit.model.routed_statics_result.RoutedStaticsResult`.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -56,12 +65,15 @@ from numpy.typing import ArrayLike, NDArray
 from rtrkit.model.errors import CommandError, ConvergenceError
 from rtrkit.model.kinematics import elementary_rotation, link_frames
 from rtrkit.model.robot import Robot
+from rtrkit.model.routed_statics_result import RoutedStaticsResult, _ro
 from rtrkit.model.routing import Routing
 
 FloatArray = NDArray[np.float64]
 __all__ = ["RoutedProblem", "RoutedStaticsResult", "solve_routed"]
 
 _UNIT_AXES = np.eye(3)[:2]  # x, y
+#: Newton steps in a row a taut tension may sit clamped at 0 before the tendon goes slack.
+_ZERO_STEPS = 3
 
 
 def _vec(value: ArrayLike | None, shape: tuple[int, ...], name: str, default: float) -> FloatArray:
@@ -87,7 +99,9 @@ class RoutedProblem:
     locked (N,) bool; theta_lock_rad (N,); k_nm_per_rad (N,) and theta_rest_rad (N,) the
     spring of each joint (k_lock about the lock angle for compliant locks); rigid (N,) the
     rigidly locked joints; tension_n (M,) motor-side; motion_sign (M,) ±1; tip_force_n (3,)
-    in ``force_frame``; gravity_m_s2 (3,) on link_mass_kg (N,).
+    in ``force_frame``; gravity_m_s2 (3,) on link_mass_kg (N,); displacement_m (M,) the
+    commanded motor displacement Δ of displacement-controlled tendons (NaN for
+    tension-controlled ones; their ``tension_n`` entry is then only the start value).
     """
 
     robot: Robot
@@ -106,6 +120,7 @@ class RoutedProblem:
     link_mass_kg: FloatArray
     tol: float
     max_iter: int
+    displacement_m: FloatArray = field(repr=False)
 
     @classmethod
     def build(
@@ -116,7 +131,7 @@ class RoutedProblem:
         locked: ArrayLike | None = None,
         theta_lock_rad: ArrayLike | None = None,
         tension_n: ArrayLike | None = None,
-        displacement_m: Any = None,
+        displacement_m: Mapping[int | str, float] | None = None,
         motion_sign: ArrayLike | None = None,
         mu: float | None = None,
         tip_force_n: ArrayLike | None = None,
@@ -132,11 +147,6 @@ class RoutedProblem:
                 f"{robot.name} is a shared-angle TDR (segments without tendon_sets); routed "
                 "statics treats every joint as its own spring: add tendon_sets to the robot "
                 "file, or use robot.as_rtr()"
-            )
-        if displacement_m:
-            raise CommandError(
-                "displacement_m: displacement control of routed tendons is not implemented; "
-                "give tension_n (use rtrkit.model.statics.solve for the RTR's displacements)"
             )
         rt = Routing.from_robot(robot) if routing is None else routing
         n, m = robot.n_joints, rt.n_tendons
@@ -182,7 +192,9 @@ class RoutedProblem:
             rigid = np.zeros(n, dtype=bool)
             k[lk] = robot.k_lock_per_joint[lk]
             rest[lk] = th_lock[lk]
+        disp = _displacements(robot, rt, displacement_m, rigid)
         return cls(
+            displacement_m=disp,
             robot=robot,
             routing=rt,
             locked=lk,
@@ -219,6 +231,17 @@ class RoutedProblem:
     def tendon_levers(self, theta_rad: FloatArray) -> tuple[FloatArray, FloatArray]:
         """g (M, N): moment about joint n's axis per newton of tendon m crossing it (m), and
         its derivative dg/dθ_n (M, N); zero where tendon m does not cross joint n."""
+        g, dg, _ = self._geometry(theta_rad)
+        return g, dg
+
+    def path_lengths(self, theta_rad: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Each tendon's path length (M,) m over the joints it crosses, and ∂/∂θ (M, N)
+        (= −g: the moment per newton is minus the length's derivative, virtual work)."""
+        g, _, seg = self._geometry(theta_rad)
+        return np.sum(seg, axis=1), -g
+
+    def _geometry(self, theta_rad: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """g, dg/dθ and the hole-to-hole length l (each (M, N), 0 where m does not cross n)."""
         rb = self.robot
         xy = self.routing.hole_xy_m
         mm = xy.shape[0]
@@ -236,7 +259,18 @@ class RoutedProblem:
         g = trip / length
         dg = dtrip / length - trip * dlength / length**2
         c = self.routing.crosses
-        return np.where(c, g, 0.0), np.where(c, dg, 0.0)
+        return np.where(c, g, 0.0), np.where(c, dg, 0.0), np.where(c, length, 0.0)
+
+    @property
+    def controlled(self) -> NDArray[np.bool_]:
+        """(M,) displacement-controlled tendons."""
+        return np.asarray(~np.isnan(self.displacement_m))
+
+    def available_lengths(self) -> FloatArray:
+        """(M,) path length a displacement-controlled tendon leaves: e_m L − Δ_m (its path
+        over e_m straight joints is e_m L); NaN for tension-controlled tendons."""
+        straight = self.routing.end_link * self.robot.pitch_m
+        return np.asarray(straight - self.displacement_m)
 
     def evaluate(
         self, theta_rad: ArrayLike, tension_n: ArrayLike | None = None
@@ -293,6 +327,43 @@ class RoutedProblem:
         return tau, dtau
 
 
+def _displacements(
+    robot: Robot,
+    rt: Routing,
+    displacement_m: Mapping[int | str, float] | None,
+    rigid: NDArray[np.bool_],
+) -> FloatArray:
+    """(M,) commanded Δ (m) per displacement-controlled tendon, NaN elsewhere; keys are
+    tendon indices or names. Refuses a tendon that bends none of the joints that move."""
+    out = np.full(rt.n_tendons, np.nan)
+    for key, delta in (displacement_m or {}).items():
+        if isinstance(key, str):
+            m = rt.index(key)
+        elif isinstance(key, (int, np.integer)) and 0 <= int(key) < rt.n_tendons:
+            m = int(key)
+        else:
+            raise CommandError(
+                f"displacement_m: tendon {key!r}; valid are 0..{rt.n_tendons - 1} or the names "
+                + ", ".join(rt.names)
+            )
+        d = float(delta)
+        bound = float(rt.end_link[m] * robot.pitch_m)
+        if not math.isfinite(d) or abs(d) > bound:
+            raise CommandError(
+                f"displacement_m {rt.names[m]}: {d} m; valid range is ±{bound:.4g} m "
+                "(its straight path length)"
+            )
+        x, y = rt.hole_xy_m[m]
+        lever = np.where(robot.axis_index == 0, abs(y), abs(x))
+        if not np.any(rt.crosses[m] & ~rigid & (lever > 1e-9)):
+            raise CommandError(
+                f"displacement_m {rt.names[m]}: the tendon bends none of the joints that can "
+                f"move (on {robot.name} with this lock pattern); give it a tension instead"
+            )
+        out[m] = d
+    return out
+
+
 def _point_force(
     axes: FloatArray, org: FloatArray, link: int, point: FloatArray, f: FloatArray, tip: bool
 ) -> tuple[FloatArray, FloatArray]:
@@ -315,84 +386,44 @@ def _point_force(
     return tau, dt
 
 
-# ---- result ------------------------------------------------------------------------------------
-
-
-def _ro(a: ArrayLike, dtype: Any = float) -> NDArray[Any]:
-    arr = np.array(a, dtype=dtype, copy=True)
-    arr.setflags(write=False)
-    return arr
-
-
-@dataclass(frozen=True)
-class RoutedStaticsResult:
-    """One equilibrium of routed tendons and what produced it.
-
-    theta_rad (N,); tension_n (M,) motor side, named ``tendon_names``; segment_tension_n
-    (M, N) (0 beyond a tendon's end); tip_position_m (3,) base frame; residual_nm max |r|
-    over the free joints not at a stop; at_stop 1-based joints on a stop, stop_moment_nm
-    (N,) the moment each stop supplies (0 elsewhere); lock_moment_nm (N,) what each rigid
-    lock carries; stiffness_eigenvalues (N·m/rad) of the symmetric part of ∂r/∂θ over the
-    free joints not at a stop, ``stable`` iff all > 0.
-    """
-
-    theta_rad: FloatArray
-    tension_n: FloatArray
-    tendon_names: tuple[str, ...]
-    segment_tension_n: FloatArray
-    tip_position_m: FloatArray
-    residual_nm: float
-    converged: bool
-    iterations: int
-    tol: float
-    mu: float
-    motion_sign: FloatArray
-    at_stop: tuple[int, ...]
-    stop_moment_nm: FloatArray
-    lock_moment_nm: FloatArray
-    stiffness_eigenvalues: tuple[float, ...]
-    stable: bool
-    locked: NDArray[np.bool_] = field(repr=False)
-    rigid: NDArray[np.bool_] = field(repr=False)
-    tip_force_n: FloatArray = field(repr=False)
-    force_frame: str = "world"
-
-    @property
-    def theta_deg(self) -> FloatArray:
-        return np.degrees(self.theta_rad)
-
-    @property
-    def free_mask(self) -> NDArray[np.bool_]:
-        """(N,) joints that are neither rigidly locked nor resting on a stop."""
-        mask = ~self.rigid.copy()
-        for j in self.at_stop:
-            mask[j - 1] = False
-        return mask
-
-    def to_dict(self) -> dict[str, Any]:
-        names = self.tendon_names
-        return {
-            "theta_deg": [float(v) for v in self.theta_deg],
-            "tension_n": {k: float(v) for k, v in zip(names, self.tension_n, strict=True)},
-            "tip_position_m": [float(v) for v in self.tip_position_m],
-            "residual_nm": float(self.residual_nm),
-            "converged": bool(self.converged),
-            "iterations": int(self.iterations),
-            "tol": float(self.tol),
-            "mu": float(self.mu),
-            "motion_sign": {k: int(v) for k, v in zip(names, self.motion_sign, strict=True)},
-            "at_stop": list(self.at_stop),
-            "stop_moment_nm": [float(v) for v in self.stop_moment_nm],
-            "lock_moment_nm": [float(v) for v in self.lock_moment_nm],
-            "stiffness_eigenvalues_nm_per_rad": [float(v) for v in self.stiffness_eigenvalues],
-            "stable": bool(self.stable),
-            "locked": [bool(v) for v in self.locked],
-            "force_frame": self.force_frame,
-            "tip_force_n": [float(v) for v in self.tip_force_n],
-        }
-
-
 # ---- solver ------------------------------------------------------------------------------------
+
+
+@dataclass
+class _State:
+    """The active sets and unknowns of one solve."""
+
+    theta: FloatArray  # (N,)
+    tension: FloatArray  # (M,)
+    stop: NDArray[np.int64]  # (N,) +1 upper, -1 lower stop, 0 free
+    slack: NDArray[np.bool_]  # (M,) displacement-controlled tendons gone slack
+    zero_steps: NDArray[np.int64]  # (M,) Newton steps in a row a taut tension sat at 0
+
+
+_System = tuple[FloatArray, FloatArray, NDArray[np.intp], NDArray[np.intp], FloatArray, FloatArray]
+
+
+def _system(prob: RoutedProblem, st: _State) -> _System:
+    """The equations F (joint balances of the active joints, then the length equations of
+    the taut controlled tendons, scaled by K/r to N·m), their Jacobian in (θ_active,
+    T_taut), the active joint and taut tendon indices, the residual r (N,) and the length
+    residual h (M,) m (path − available; NaN-free, 0 for tension-controlled tendons)."""
+    res, jac, dres_dt = prob.evaluate(st.theta, st.tension)
+    act = np.flatnonzero(~prob.rigid & (st.stop == 0))
+    taut = np.flatnonzero(prob.controlled & ~st.slack)
+    h = np.zeros(prob.routing.n_tendons)
+    if not np.any(prob.controlled):
+        return res[act], jac[np.ix_(act, act)], act, taut, res, h
+    length, dlen = prob.path_lengths(st.theta)
+    ctrl = prob.controlled
+    h[ctrl] = length[ctrl] - prob.available_lengths()[ctrl]
+    scale = float(np.mean(prob.k_nm_per_rad)) / float(np.max(np.abs(prob.routing.hole_xy_m)))
+    f = np.concatenate([res[act], scale * h[taut]])
+    big = np.zeros((f.size, act.size + taut.size))
+    big[: act.size, : act.size] = jac[np.ix_(act, act)]
+    big[: act.size, act.size :] = dres_dt[np.ix_(act, taut)]
+    big[act.size :, : act.size] = scale * dlen[np.ix_(taut, act)]
+    return f, big, act, taut, res, h
 
 
 def solve_routed(
@@ -405,104 +436,148 @@ def solve_routed(
     """Equilibrium of ``robot`` with routed tendons (its own ``tendon_sets``, or ``routing``).
 
     ``inputs`` are :meth:`RoutedProblem.build`'s (locked, theta_lock_rad, tension_n (M,),
-    motion_sign (M,), mu, tip_force_n, force_frame, gravity_m_s2, link_mass_kg, tol (N·m),
-    max_iter); or pass a built :class:`RoutedProblem`. Start: ``theta_init_rad`` (N,) (free
-    joints), else the lock angles. Raises :class:`ConvergenceError` (``best`` = the last
-    iterate's result) when Newton does not reach ``tol``.
+    displacement_m {tendon index or name: Δ m}, motion_sign (M,), mu, tip_force_n,
+    force_frame, gravity_m_s2, link_mass_kg, tol (N·m), max_iter); or pass a built
+    :class:`RoutedProblem`. Start: ``theta_init_rad`` (N,) (free joints), else the lock
+    angles. Raises :class:`ConvergenceError` (``best`` = the last iterate's result) when
+    Newton does not reach ``tol``.
     """
     prob = (
         robot if isinstance(robot, RoutedProblem) else RoutedProblem.build(robot, routing, **inputs)
     )
-    rb = prob.robot
-    n = rb.n_joints
-    lim = rb.limit_rad
+    n = prob.robot.n_joints
+    lim = prob.robot.limit_rad
     theta = prob.theta_lock_rad.copy()
     if theta_init_rad is not None:
         start = _vec(theta_init_rad, (n,), "theta_init_rad", 0.0)
         theta[~prob.rigid] = start[~prob.rigid]
     theta[~prob.rigid] = np.clip(theta[~prob.rigid], -lim[~prob.rigid], lim[~prob.rigid])
-    stop = np.zeros(n, dtype=np.int64)  # +1 upper, -1 lower stop
+    stop = np.zeros(n, dtype=np.int64)
     stop[~prob.rigid & (theta >= lim)] = 1
     stop[~prob.rigid & (theta <= -lim)] = -1
-    it, releases, status = 0, 0, ""
-    res, jac, _ = prob.evaluate(theta)
+    m = prob.routing.n_tendons
+    st = _State(theta, prob.tension_n.copy(), stop, np.zeros(m, bool), np.zeros(m, np.int64))
+    it, changes, status = 0, 0, ""
+    system = _system(prob, st)
     while True:
-        act = ~prob.rigid & (stop == 0)
-        err = float(np.max(np.abs(res[act]), initial=0.0))
+        f, big, act, taut, res, h = system
+        err = float(np.max(np.abs(f), initial=0.0))
         if err <= prob.tol:
-            wrong = (stop * res) > prob.tol  # a stop that would have to pull
-            if not np.any(wrong) or releases > 4 * n:
-                status = "" if not np.any(wrong) else "stop active set cycles"
+            if changes > 4 * (n + m):
+                status = "the active set of stops and slack tendons cycles"
                 break
-            j = int(np.argmax(np.where(wrong, np.abs(res), -1.0)))
-            stop[j] = 0
-            releases += 1
+            if not _update_active_set(prob, st, res, h):
+                break
+            changes += 1
+            system = _system(prob, st)
             continue
         if it >= prob.max_iter:
             status = f"no convergence in {prob.max_iter} Newton iterations"
             break
         it += 1
-        theta, stop, res, jac = _newton_step(prob, theta, stop, act, res, jac, err)
-    return _result(prob, theta, stop, res, jac, it, status)
+        system = _newton_step(prob, st, f, big, act, taut, err)
+    return _result(prob, st, system, it, status)
+
+
+def _update_active_set(prob: RoutedProblem, st: _State, res: FloatArray, h: FloatArray) -> bool:
+    """At a solution of the current active set: release one stop that would have to pull,
+    or re-tighten one slack tendon whose path is longer than its available length (taut
+    tendons that would push went slack during the Newton steps). True when one changed."""
+    wrong_stop = (st.stop * res) > prob.tol
+    if np.any(wrong_stop):
+        st.stop[int(np.argmax(np.where(wrong_stop, np.abs(res), -1.0)))] = 0
+        return True
+    stretched = st.slack & (h > 1e-12)
+    if np.any(stretched):
+        k = int(np.argmax(np.where(stretched, h, -np.inf)))
+        st.slack[k] = False
+        st.zero_steps[k] = 0
+        return True
+    return False
 
 
 def _newton_step(
     prob: RoutedProblem,
-    theta: FloatArray,
-    stop: NDArray[np.int64],
-    act: NDArray[np.bool_],
-    res: FloatArray,
-    jac: FloatArray,
+    st: _State,
+    f: FloatArray,
+    big: FloatArray,
+    act: NDArray[np.intp],
+    taut: NDArray[np.intp],
     err: float,
-) -> tuple[FloatArray, NDArray[np.int64], FloatArray, FloatArray]:
-    """One damped Newton step on the active joints, clamping at the stops."""
+) -> _System:
+    """One damped Newton step on (θ_active, T_taut), clamping joints at their stops;
+    returns the equations at the new point (:func:`_system`)."""
     lim = prob.robot.limit_rad
-    idx = np.flatnonzero(act)
-    a = jac[np.ix_(idx, idx)]
     try:
-        dx = -np.linalg.solve(a, res[idx])
+        dx = -np.linalg.solve(big, f)
     except np.linalg.LinAlgError:
-        dx = -np.linalg.lstsq(a, res[idx], rcond=None)[0]
+        dx = -np.linalg.lstsq(big, f, rcond=None)[0]
     if not np.all(np.isfinite(dx)):
-        dx = -res[idx] / np.maximum(np.abs(np.diag(a)), 1e-12)
+        dx = -f / np.maximum(np.abs(np.diag(big)), 1e-12)
+    # a taut tension is kept >= 0; one that stays clamped at 0 for _ZERO_STEPS steps in a
+    # row would have to push: it goes slack
+    dt = dx[act.size :]
     alpha = 1.0
+    theta0, tension0 = st.theta.copy(), st.tension.copy()
     while True:
-        trial = theta.copy()
-        trial[idx] = np.clip(theta[idx] + alpha * dx, -lim[idx], lim[idx])
-        r2, j2, _ = prob.evaluate(trial)
-        hit = np.zeros_like(act)
-        hit[idx] = np.abs(trial[idx]) >= lim[idx]
-        keep = act & ~hit
-        e2 = float(np.max(np.abs(r2[keep]), initial=0.0))
+        st.theta = theta0.copy()
+        st.theta[act] = np.clip(theta0[act] + alpha * dx[: act.size], -lim[act], lim[act])
+        st.tension = tension0.copy()
+        st.tension[taut] = np.maximum(tension0[taut] + alpha * dt, 0.0)
+        hit = act[np.abs(st.theta[act]) >= lim[act]]
+        stop = st.stop.copy()
+        st.stop[hit] = np.sign(st.theta[hit]).astype(np.int64)
+        trial = _system(prob, st)
+        e2 = float(np.max(np.abs(trial[0]), initial=0.0))
         if e2 < err or alpha < 1.0 / 256:
-            new_stop = stop.copy()
-            new_stop[hit] = np.sign(trial[hit]).astype(np.int64)
-            return trial, new_stop, r2, j2
+            break
+        st.stop = stop
         alpha *= 0.5
+    at_zero = np.zeros(prob.routing.n_tendons, dtype=bool)
+    at_zero[taut] = st.tension[taut] == 0.0
+    st.zero_steps = np.where(at_zero, st.zero_steps + 1, 0)
+    gone = st.zero_steps >= _ZERO_STEPS
+    if not np.any(gone):
+        return trial  # the accepted point's equations, for the next iteration
+    st.slack[gone] = True
+    st.zero_steps[gone] = 0
+    return _system(prob, st)
+
+
+def _stability(big: FloatArray, n_act: int) -> FloatArray:
+    """Eigenvalues of the symmetric part of ∂r/∂θ over the active joints (the top-left
+    block of the system's Jacobian ``big``), restricted to the motions that keep the taut
+    controlled tendons at their length (null space of its bottom-left block, ∂length/∂θ)."""
+    if n_act == 0:
+        return np.zeros(0)
+    a = big[:n_act, :n_act]
+    z = np.eye(n_act)
+    if big.shape[0] > n_act:
+        _, sv, vt = np.linalg.svd(big[n_act:, :n_act])
+        rank = int(np.sum(sv > 1e-12 * max(float(sv.max(initial=0.0)), 1e-300)))
+        z = vt[rank:].T
+    m = z.T @ a @ z
+    return np.asarray(np.linalg.eigvalsh(0.5 * (m + m.T)))
 
 
 def _result(
-    prob: RoutedProblem,
-    theta: FloatArray,
-    stop: NDArray[np.int64],
-    res: FloatArray,
-    jac: FloatArray,
-    iterations: int,
-    status: str,
+    prob: RoutedProblem, st: _State, system: _System, iterations: int, status: str
 ) -> RoutedStaticsResult:
     rb = prob.robot
-    act = ~prob.rigid & (stop == 0)
-    idx = np.flatnonzero(act)
-    a = jac[np.ix_(idx, idx)]
-    eig = np.linalg.eigvalsh(0.5 * (a + a.T)) if idx.size else np.zeros(0)
-    frames = link_frames(rb, theta)
+    f, big, act, _, res, _ = system
+    eig = _stability(big, act.size)
+    frames = link_frames(rb, st.theta)
     tip = frames[-1, :3, 3] + rb.tip_offset_m * frames[-1, :3, 2]
-    err = float(np.max(np.abs(res[act]), initial=0.0))
+    err = float(np.max(np.abs(f), initial=0.0))
+    length, _ = prob.path_lengths(st.theta)
+    ctrl = prob.controlled
+    disp = np.where(ctrl, prob.displacement_m, prob.routing.end_link * rb.pitch_m - length)
+    names = prob.routing.names
     out = RoutedStaticsResult(
-        theta_rad=_ro(theta),
-        tension_n=_ro(prob.tension_n),
-        tendon_names=prob.routing.names,
-        segment_tension_n=_ro(prob.segment_tensions(theta, prob.tension_n)),
+        theta_rad=_ro(st.theta),
+        tension_n=_ro(st.tension),
+        tendon_names=names,
+        segment_tension_n=_ro(prob.segment_tensions(st.theta, st.tension)),
         tip_position_m=_ro(tip),
         residual_nm=err,
         converged=status == "",
@@ -510,8 +585,8 @@ def _result(
         tol=prob.tol,
         mu=prob.mu,
         motion_sign=_ro(prob.motion_sign),
-        at_stop=tuple(int(j) + 1 for j in np.flatnonzero(stop != 0)),
-        stop_moment_nm=_ro(np.where(stop != 0, res, 0.0)),
+        at_stop=tuple(int(j) + 1 for j in np.flatnonzero(st.stop != 0)),
+        stop_moment_nm=_ro(np.where(st.stop != 0, res, 0.0)),
         lock_moment_nm=_ro(np.where(prob.rigid, res, 0.0)),
         stiffness_eigenvalues=tuple(float(v) for v in eig),
         stable=bool(eig.size == 0 or eig[0] > 0.0),
@@ -519,6 +594,9 @@ def _result(
         rigid=_ro(prob.rigid, bool),
         tip_force_n=_ro(prob.tip_force_n),
         force_frame=prob.force_frame,
+        displacement_m=_ro(disp),
+        controlled=tuple(names[m] for m in np.flatnonzero(ctrl)),
+        slack=tuple(names[m] for m in np.flatnonzero(st.slack)),
     )
     if status:
         raise ConvergenceError(
