@@ -65,8 +65,13 @@ DEFAULT_K_LOCK = 1.0
 
 def coupling_matrix(prob: RoutedProblem, eq: RoutedStaticsResult) -> FloatArray:
     """∂θ/∂T (N, M) rad/N at equilibrium ``eq`` of ``prob``; zero rows at rigid locks and
-    stops (see the module docstring)."""
-    _, jac, dres_dt = prob.evaluate(eq.theta_rad)
+    stops (see the module docstring). Tension control only."""
+    if np.any(prob.controlled):
+        raise CommandError(
+            "coupling_matrix: the problem has displacement-controlled tendons; ∂θ/∂T is "
+            "defined here for tension control (give every tendon a tension)"
+        )
+    _, jac, dres_dt = prob.evaluate(eq.theta_rad, eq.tension_n)
     free = np.flatnonzero(eq.free_mask)
     out = np.zeros((prob.robot.n_joints, prob.routing.n_tendons))
     if free.size:
