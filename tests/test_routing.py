@@ -12,10 +12,12 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from rtrkit.model import ideal
 from rtrkit.model.errors import CommandError, ConvergenceError, RobotFileError
 from rtrkit.model.robot import Robot
 from rtrkit.model.routed_statics import RoutedProblem, solve_routed
 from rtrkit.model.routing import Routing
+from rtrkit.model.state import RobotState
 from rtrkit.model.statics import solve
 
 TDR2 = {
@@ -339,6 +341,11 @@ def test_stop_is_reported():
 def test_errors():
     with pytest.raises(CommandError, match=r"has tendon_sets .*solve_routed"):
         solve(Robot.load("tdr2-planar"), np.zeros(7, bool), np.zeros(7))
+    tdr = Robot.load("tdr2-planar")
+    with pytest.raises(CommandError, match="tdr2-planar has a tendon set per segment"):
+        ideal.step(tdr, RobotState.straight(tdr), [0, 1], displacement_m={1: 0.002})
+    with pytest.raises(CommandError, match="tensions of t1..t4"):
+        ideal.force_control_angles(tdr, RobotState.straight(tdr), [0.1, 0, 0, 0])
     with pytest.raises(CommandError, match="shared-angle TDR"):
         solve_routed(Robot.load("planar-7").as_tdr([3, 4]))
     with pytest.raises(CommandError, match=r"displacement_m s2.t1: 0.5 m; valid range is ±0.07 m"):

@@ -347,6 +347,8 @@ def step(
     """
     displacement_m = dict(displacement_m or {})
     angle_rad = dict(angle_rad or {})
+    if displacement_m:
+        _one_tendon_set(robot, "tendon displacements")
     unlocked = snap(robot, state, unlock)
     free = unlocked.free
     theta = unlocked.theta_rad.copy()
@@ -438,9 +440,21 @@ def _needs_push(robot: Robot, free: NDArray[np.bool_], g: int, k: int, theta: Fl
     return bool(idx.size) and float(theta[idx[0]]) * side < -1e-12
 
 
+def _one_tendon_set(robot: Robot, what: str) -> None:
+    """The ideal model drives MODEL.md's one set t1..t4; a robot with ``tendon_sets`` has
+    other tendons (docs/coupling.md)."""
+    if robot.has_tendon_sets:
+        raise CommandError(
+            f"{what} of t1..t4: {robot.name} has a tendon set per segment (tendon_sets; "
+            "tendons s1.t1, s2.t1, ...), not MODEL.md's one set: use "
+            "rtrkit.model.routed_statics.solve_routed or `rtr coupling`"
+        )
+
+
 def force_control_angles(robot: Robot, state: RobotState, tension_n: ArrayLike) -> FloatArray:
     """Ideal force control: free joints take the group equilibrium for tensions (4,);
     locked joints keep their angles. Returns (n,) angles (Table II)."""
+    _one_tendon_set(robot, "tensions")
     theta = state.theta_rad.copy()
     for g in (0, 1):
         idx = robot.groups[g][state.free[robot.groups[g]]]
