@@ -344,7 +344,7 @@ def test_errors():
     tdr = Robot.load("tdr2-planar")
     with pytest.raises(CommandError, match="tdr2-planar has a tendon set per segment"):
         ideal.step(tdr, RobotState.straight(tdr), [0, 1], displacement_m={1: 0.002})
-    with pytest.raises(CommandError, match="tensions of t1..t4"):
+    with pytest.raises(CommandError, match=r"tensions of t1\.\.t4"):
         ideal.force_control_angles(tdr, RobotState.straight(tdr), [0.1, 0, 0, 0])
     with pytest.raises(CommandError, match="shared-angle TDR"):
         solve_routed(Robot.load("planar-7").as_tdr([3, 4]))
