@@ -111,15 +111,22 @@ def check_tdr_locks(robot: Robot, locks: dict[int, float], *, option: str = "--l
                 )
 
 
-def parse_tendon_values(specs: Iterable[str], *, option: str, kind: str) -> dict[int, float]:
-    """``t2=3mm`` (repeatable) -> {tendon index: value (m or N)}."""
+def parse_tendon_values(
+    specs: Iterable[str],
+    *,
+    option: str,
+    kind: str,
+    index: Callable[[str], int] = tendon_index,
+) -> dict[int, float]:
+    """``t2=3mm`` (repeatable) -> {tendon index: value (m or N)}; ``index`` maps a tendon
+    name to its index (default MODEL.md's t1..t4; a routed robot's ``Routing.index``)."""
     out: dict[int, float] = {}
     for item in _items(specs):
         name, eq, value_text = item.partition("=")
         if not eq:
             raise CommandError(f"{option}: {item!r} needs the form t2=3mm")
         try:
-            k = tendon_index(name)
+            k = index(name)
         except Exception as exc:
             raise CommandError(f"{option}: {exc}") from None
         if k in out:

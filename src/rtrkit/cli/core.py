@@ -139,6 +139,12 @@ def pose(
     Start posture: locked joints at their lock angles, free joints at 0°. --pull displacements count from that posture; the JSON displacement_m counts from the straight robot (MODEL.md). With both groups driven on a spatial robot, the two total-length equations are solved together.
     """
     rb = get_robot(robot)
+    if rb.tendon_sets is not None:
+        raise CommandError(
+            f"{rb.name} has its own tendons per segment (tendon_sets); the ideal model knows "
+            f"MODEL.md's one set t1..t4: use rtr statics {rb.name} --tension s2.t1=0.5 "
+            "(or rtr coupling)"
+        )
     locks = parse_locks(rb, lock or [])
     check_tdr_locks(rb, locks)
     pulls = parse_tendon_values(pull or [], option="--pull", kind="length")

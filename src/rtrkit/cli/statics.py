@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -21,10 +22,12 @@ from rtrkit.cli._common import (
     print_json,
     table,
 )
+from rtrkit.cli.statics_routed import routed_statics
 from rtrkit.model import ideal, statics
 from rtrkit.model.errors import CommandError, RtrError
 from rtrkit.model.loads import Payload
 from rtrkit.model.robot import TENDON_NAMES, Robot
+from rtrkit.model.routing import Routing
 from rtrkit.model.state import RobotState
 from rtrkit.model.tendons import displacements, tendon_index
 from rtrkit.viz.plotting import figure_path
@@ -46,13 +49,15 @@ def parse_vector3(text: str, *, what: str) -> np.ndarray:
     return np.array(values)
 
 
-def _paying_out(specs: list[str]) -> np.ndarray:
-    sign = np.ones(4)
+def _paying_out(
+    specs: list[str], index: Callable[[str], int] = tendon_index, n_tendons: int = 4
+) -> np.ndarray:
+    sign = np.ones(n_tendons)
     for spec in specs:
         for name in spec.split(","):
             if name.strip():
                 try:
-                    sign[tendon_index(name)] = -1.0
+                    sign[index(name)] = -1.0
                 except RtrError as exc:
                     raise CommandError(f"--paying-out: {exc}") from None
     return sign
@@ -66,7 +71,9 @@ def _tdr_ok(rb: Robot, locks: dict[int, float]) -> bool:
     return True
 
 
-def _motion_sign(paying_out: np.ndarray, pulls: dict[int, float]) -> np.ndarray:
+def _motion_sign(
+    paying_out: np.ndarray, pulls: dict[int, float], names: Sequence[str] = TENDON_NAMES
+) -> np.ndarray:
     """Friction sign per tendon (MODEL.md's s_k): a tendon given a negative ``--pull`` is
     being paid out (-1) whether or not ``--paying-out`` names it; naming a tendon that
     ``--pull`` pulls in is a contradiction. Other tendons: +1 unless ``--paying-out``."""
@@ -76,7 +83,7 @@ def _motion_sign(paying_out: np.ndarray, pulls: dict[int, float]) -> np.ndarray:
             sign[k] = -1.0
         elif delta > 0 and paying_out[k] < 0:
             raise CommandError(
-                f"--paying-out {TENDON_NAMES[k]}: --pull {TENDON_NAMES[k]}={delta * 1e3:g}mm "
+                f"--paying-out {names[k]}: --pull {names[k]}={delta * 1e3:g}mm "
                 "pulls it in; a negative --pull pays out"
             )
     return sign
@@ -172,15 +179,59 @@ def statics_command(
     rb = get_robot(robot)
     if plot is not None:
         figure_path(plot)  # a bad figure name fails before the solve, not after
+    routing = Routing.from_robot(rb) if rb.tendon_sets is not None else None
+    if routing is not None and lock:
+        raise CommandError(
+            f"--lock: {rb.name} is a TDR with its own tendons per segment; it has no "
+            "lockable joints (its RTR counterpart: rtr coupling)"
+        )
+    index = tendon_index if routing is None else routing.index
+    names = TENDON_NAMES if routing is None else routing.names
     locks = parse_locks(rb, lock or [])
     check_tdr_locks(rb, locks)
-    tensions = parse_tendon_values(tension or [], option="--tension", kind="tension")
-    pulls = parse_tendon_values(pull or [], option="--pull", kind="length")
+    tensions = parse_tendon_values(tension or [], option="--tension", kind="tension", index=index)
+    pulls = parse_tendon_values(pull or [], option="--pull", kind="length", index=index)
     both = set(tensions) & set(pulls)
     if both:
         raise CommandError(
-            f"{', '.join(TENDON_NAMES[k] for k in sorted(both))}: give a tendon either --tension or --pull, not both"
+            f"{', '.join(names[k] for k in sorted(both))}: give a tendon either --tension or --pull, not both"
         )
+    if routing is not None:
+        if payload is not None or pulley is not None:
+            raise CommandError(
+                f"--payload: the statics of {rb.name}'s own tendons per segment have no "
+                "payload over a pulley; give the load as --tip-force"
+            )
+        force, grav, sign, _ = _loads(
+            rb,
+            pulls,
+            tip_force,
+            force_frame,
+            gravity,
+            link_mass,
+            paying_out,
+            mu,
+            None,
+            None,
+            index=index,
+            names=names,
+        )
+        routed_statics(
+            rb,
+            routing,
+            tensions=tensions,
+            pulls=pulls,
+            motion_sign=sign,
+            mu=mu,
+            tip_force_n=force,
+            force_frame=force_frame,
+            gravity_m_s2=grav,
+            link_mass_kg=link_mass,
+            tol=tol,
+            plot=plot,
+            as_json=as_json,
+        )
+        return
     start = RobotState.from_locks(rb, locks)
     t = np.zeros(4)
     for k, v in tensions.items():
@@ -229,6 +280,9 @@ def _loads(
     mu: float | None,
     payload: float | None,
     pulley: str | None,
+    *,
+    index: Callable[[str], int] = tendon_index,
+    names: Sequence[str] = TENDON_NAMES,
 ) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray, Payload | None]:
     """The checked loads and friction sense: (tip force, gravity, motion sign, payload);
     options that go together are refused alone."""
@@ -242,7 +296,9 @@ def _loads(
         raise CommandError("--gravity acts on the link masses; give --link-mass (kg) too")
     if force_frame is not None and force is None:
         raise CommandError("--force-frame is the frame of --tip-force; give --tip-force too")
-    sign = _motion_sign(_paying_out(paying_out or []), pulls)  # contradictions first
+    sign = _motion_sign(  # contradictions first
+        _paying_out(paying_out or [], index, len(names)), pulls, names
+    )
     if paying_out and (rb.mu if mu is None else mu) == 0:
         raise CommandError(
             f"--paying-out: with μ = 0 ({rb.name}'s friction; see --mu) paying out and "
