@@ -250,3 +250,12 @@ def test_cli_reproduce_workspace_planar(tmp_path, capsys) -> None:  # type: igno
     fr = {c["label"]: c["fraction_of_rtr"] for c in part["compared"]}
     assert 0 < fr["tdr:3,3"] < fr["tdr:2,2,2"] < 1  # the 2-segment TDR inside the 3-segment one
     assert (tmp_path / "workspace-planar-6.png").exists()
+
+
+def test_cli_step_beyond_a_quarter_of_the_reach_is_refused(capsys):
+    """A bare number is metres: ``--step 2`` on a 75 mm robot is a 2 m grid, refused."""
+    from rtrkit.cli import run
+
+    assert run(["workspace", "planar-7", "--step", "2"]) == 2
+    err = capsys.readouterr().err
+    assert "2000 mm" in err and "75 mm" in err and err.count("\n") == 1

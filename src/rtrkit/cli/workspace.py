@@ -31,6 +31,13 @@ def _step(text: str | None, robot: Robot) -> float:
     h = parse_length_m(text, what="--step")
     if not (h > 0):
         raise CommandError(f"--step {text!r}: the grid step must be > 0 (e.g. 0.1mm)")
+    reach = robot.total_length_m
+    if h > reach / 4:
+        raise CommandError(
+            f"--step {text!r} is {h * 1e3:g} mm, over a quarter of {robot.name}'s reach "
+            f"({reach * 1e3:g} mm): the grid would hold a handful of cells; a bare number is "
+            "metres (e.g. 0.5mm)"
+        )
     return h
 
 
