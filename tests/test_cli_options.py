@@ -1103,8 +1103,10 @@ def test_pack_serve_options_and_run_resume(tmp_path: Path) -> None:
         assert code == 0, err
         done = json.loads(out)
         assert done["completed"] is True and done["ops_done"] == done["ops_total"]
-        # the pack's clock at 50x: its seconds of pack time took a fraction of that
-        assert done["wall_time_s"] < done["pack_time_s"] / 5
+        # the pack's clock at 50x: its seconds of pack time took a fraction of that (ideal
+        # 1/50; half leaves room for a loaded 2-core machine's link overhead, measured
+        # 0.73 s of 3.38 s there, while a --speed that did nothing would take all of it)
+        assert done["wall_time_s"] < done["pack_time_s"] / 2
         starts = [json.loads(ln) for ln in oplog.read_text().splitlines()]
         assert sum(1 for r in starts if r.get("event") == "start") >= done["ops_total"]
     finally:
