@@ -28,10 +28,15 @@ def export_command(
     ] = None,
     link_mass: Annotated[float, typer.Option("--link-mass", help="mass of each link, kg")] = 1e-3,
 ) -> None:
-    """Write the robot as MJCF (hinges with k_free, spatial tendons through the holes, tendon motors with ctrl = −tension, rigid locks welded) and/or URDF."""
+    """Write the robot as MJCF (hinges with k_free, spatial tendons through the holes, tendon motors with ctrl = −tension, rigid locks welded; a TDR with tendon_sets: one tendon per routed tendon, s2.t1 as s2_t1) and/or URDF."""
     if mjcf is None and urdf is None:
         raise CommandError("export: give --mjcf PATH and/or --urdf PATH")
     rb = get_robot(robot)
+    if rb.has_tendon_sets and lock:
+        raise CommandError(
+            f"--lock: {rb.name} is a TDR with its own tendons per segment; it has no "
+            "lockable joints (its tendons s1.t1 … are exported as MJCF tendons s1_t1 …)"
+        )
     state = RobotState.from_locks(rb, parse_locks(rb, lock or []))
     locked, theta = np.asarray(state.locked), np.asarray(state.theta_rad)
     for path, text in (

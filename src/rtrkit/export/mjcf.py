@@ -8,6 +8,14 @@ four spatial tendons ``t1..t4`` through those sites (their length is exactly the
 of MODEL.md's per-joint hole-to-hole lengths); one ``motor`` actuator per tendon with
 gear 1 — a tendon motor's force acts along +length, so a tension T is ``ctrl = −T``.
 
+A TDR with its own tendons per segment (``tendon_sets``; :class:`~rtrkit.model.routing.
+Routing`, docs/coupling.md) exports one hinge per joint (its joints are independent, as
+in :func:`~rtrkit.model.routed_statics.solve_routed`) and one spatial tendon per routed
+tendon, named ``s2_t1`` for ``s2.t1``: through its own hole (x, y) on the base plane and
+on links 1..e_m (e_m its termination link), in routing order, with a motor each. A
+shared-angle TDR (segments without ``tendon_sets``) is refused: its joint coupling has
+no exact MJCF form.
+
 Locks: a rigidly locked joint is **removed** (its body is welded to its parent,
 rotated by the lock angle). MuJoCo's joint equality constraints are soft (they
 comply with solref/solimp) and at these small inertias a locked joint under tendon
@@ -30,13 +38,15 @@ from numpy.typing import ArrayLike, NDArray
 from rtrkit.export._mjcf_text import (
     AXIS_VEC,
     _f,
-    base_hole_sites,
-    link_hole_sites,
+    mjcf_name,
+    routed_base_sites,
+    routed_link_sites,
     tendon_path_sites,
 )
 from rtrkit.model.errors import CommandError
 from rtrkit.model.loads import Payload
-from rtrkit.model.robot import TENDON_NAMES, Robot
+from rtrkit.model.robot import Robot
+from rtrkit.model.routing import Routing
 
 
 def _lock_args(
@@ -47,10 +57,10 @@ def _lock_args(
     th = np.zeros(n) if theta_lock_rad is None else np.asarray(theta_lock_rad, dtype=float)
     if lk.shape != (n,) or th.shape != (n,):
         raise CommandError(f"locked / theta_lock_rad need shape ({n},) for {robot.name}")
-    if robot.is_tdr:
+    if robot.is_tdr and not robot.has_tendon_sets:
         raise CommandError(
-            f"{robot.name} is a TDR: export its RTR (robot.as_rtr()); joint coupling of segments "
-            "has no exact MJCF form"
+            f"{robot.name} is a shared-angle TDR (segments without tendon_sets): export its "
+            "RTR (robot.as_rtr()); joint coupling of segments has no exact MJCF form"
         )
     return lk, th
 
@@ -79,6 +89,7 @@ def to_mjcf(
     shape the dynamics on the way to rest.
     """
     lk, th = _lock_args(robot, locked, theta_lock_rad)
+    routing = Routing.from_robot(robot)
     n = robot.n_joints
     d1, d3, r, pitch = robot.d1, robot.d3, robot.r, robot.pitch_m
     k_lock = robot.k_lock_per_joint
@@ -106,7 +117,7 @@ def to_mjcf(
         "  <worldbody>",
         f'    <geom name="base" type="cylinder" size="{_f(1.5 * r)} {_f(r / 4)}" pos="0 0 {_f(-r / 4)}"/>',
     ]
-    lines += base_hole_sites(r)
+    lines += routed_base_sites(routing)
     indent = "    "
     for j in range(n):
         step = d3 if j == 0 else pitch
@@ -141,7 +152,7 @@ def to_mjcf(
         lines.append(
             f'{inner}<geom type="box" size="{_f(1.2 * r)} {_f(1.2 * r)} {_f(r / 10)}" pos="0 0 {_f(d1)}" mass="0"/>'
         )
-        lines += link_hole_sites(j + 1, r, d1, inner)
+        lines += routed_link_sites(j + 1, routing, d1, inner)
         if j == n - 1:
             lines.append(f'{inner}<site name="tip" pos="0 0 {_f(robot.tip_offset_m)}"/>')
         indent = inner
@@ -149,12 +160,13 @@ def to_mjcf(
         indent = "    " + "  " * j
         lines.append(f"{indent}</body>")
     lines += ["  </worldbody>", "  <tendon>"]
-    for name in TENDON_NAMES:
+    names = [mjcf_name(t) for t in routing.names]
+    for name, end in zip(names, routing.end_link, strict=True):
         lines.append(f'    <spatial name="{name}" width="{_f(r / 10)}">')
-        lines += tendon_path_sites(name, n)
+        lines += tendon_path_sites(name, int(end))
         lines.append("    </spatial>")
     lines += ["  </tendon>", "  <actuator>"]
-    for name in TENDON_NAMES:
+    for name in names:
         lines.append(
             f'    <motor name="{name}" tendon="{name}" gear="1"/>  <!-- ctrl = -tension (N) -->'
         )
@@ -232,7 +244,7 @@ def mujoco_equilibrium(
     *,
     locked: ArrayLike | None = None,
     theta_lock_rad: ArrayLike | None = None,
-    tension_n: ArrayLike = (0.0, 0.0, 0.0, 0.0),
+    tension_n: ArrayLike | None = None,
     tip_force_n: ArrayLike = (0.0, 0.0, 0.0),
     force_frame: str = "world",
     gravity_m_s2: ArrayLike = (0.0, 0.0, 0.0),
@@ -241,7 +253,9 @@ def mujoco_equilibrium(
     max_time_s: float = 20.0,
     payload: Payload | None = None,
 ) -> tuple[NDArray[np.float64], float]:
-    """Step the exported MJCF to rest under constant tendon tensions and a tip force
+    """Step the exported MJCF to rest under constant tendon tensions (M,) N (the robot's
+    :class:`~rtrkit.model.routing.Routing` order: t1..t4, or s1.t1 … for ``tendon_sets``;
+    default all 0) and a tip force
     (world- or tip-fixed, applied at the tip site); ``payload``: a mass over a fixed
     pulley, its cable force recomputed from the tip site at every step. Returns the joint angles (n,) —
     rigidly locked joints at their lock angles — and the simulated time to rest.
@@ -257,7 +271,13 @@ def mujoco_equilibrium(
     )
     model = mujoco.MjModel.from_xml_string(xml)
     data = mujoco.MjData(model)
-    tension = np.asarray(tension_n, dtype=float)
+    names = Routing.from_robot(robot).names
+    tension = np.zeros(len(names)) if tension_n is None else np.asarray(tension_n, dtype=float)
+    if tension.shape != (len(names),) or not np.all(np.isfinite(tension)):
+        raise CommandError(
+            f"tension_n: {np.asarray(tension_n).tolist()}; {robot.name} needs ({len(names)},) "
+            f"finite tensions in N for {', '.join(names)}"
+        )
     data.ctrl[:] = -tension
     force = np.asarray(tip_force_n, dtype=float)
     tip = model.site("tip").id
