@@ -52,6 +52,19 @@ def info(
     rows = [
         ("name", s["name"]),
         ("kind", s["kind"] + (f" {s['segments']}" if s["segments"] else "")),
+        *(
+            [
+                (
+                    "tendon sets",
+                    "; ".join(
+                        f"s{i + 1}: {t['pairs']}, r {t['radius'] * 1e3:g} mm, {t['offset_deg']:g}°"
+                        for i, t in enumerate(s["tendon_sets"])
+                    ),
+                )
+            ]
+            if s["tendon_sets"]
+            else []
+        ),
         ("joints", f"{s['n_joints']} ({s['axes']})" + (", planar" if s["planar"] else ", spatial")),
         ("pitch L = d1 + d3", f"{s['pitch_m'] * 1e3:.4g} mm"),
         ("d1, d3, r", f"{s['d1_m'] * 1e3:.4g}, {s['d3_m'] * 1e3:.4g}, {s['r_m'] * 1e3:.4g} mm"),
@@ -126,6 +139,12 @@ def pose(
     Start posture: locked joints at their lock angles, free joints at 0°. --pull displacements count from that posture; the JSON displacement_m counts from the straight robot (MODEL.md). With both groups driven on a spatial robot, the two total-length equations are solved together.
     """
     rb = get_robot(robot)
+    if rb.tendon_sets is not None:
+        raise CommandError(
+            f"{rb.name} has its own tendons per segment (tendon_sets); the ideal model knows "
+            f"MODEL.md's one set t1..t4: use rtr statics {rb.name} --tension s2.t1=0.5 "
+            "(or rtr coupling)"
+        )
     locks = parse_locks(rb, lock or [])
     check_tdr_locks(rb, locks)
     pulls = parse_tendon_values(pull or [], option="--pull", kind="length")
@@ -243,8 +262,9 @@ def demo(
         bool, typer.Option("--run/--no-run", help="run the plan on a simulated pack")
     ] = True,
     pack_speed: Annotated[
-        float, typer.Option("--pack-speed", help="simulated pack's speed factor")
-    ] = 10.0,
+        float | None,
+        typer.Option("--pack-speed", help="simulated pack's speed factor (default 10)"),
+    ] = None,
 ) -> None:
     """The main job: plan the paper's obstacle-avoidance demonstration end to end.
 
@@ -257,6 +277,12 @@ def demo(
     from rtrkit.cli.plan import print_plan, write_outputs
     from rtrkit.planning.planner import plan
     from rtrkit.planning.scenario import demo_scenario
+
+    if pack_speed is not None and not run_pack:
+        raise CommandError("--pack-speed is the simulated pack's speed; --no-run runs none")
+    pack_speed = 10.0 if pack_speed is None else pack_speed
+    if not pack_speed > 0:
+        raise CommandError(f"--pack-speed {pack_speed:g}: must be > 0 (default 10)")
     from rtrkit.viz.plotting import plot_posture, plot_sequence
 
     sc = demo_scenario(robot)

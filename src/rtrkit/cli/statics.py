@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -21,10 +22,12 @@ from rtrkit.cli._common import (
     print_json,
     table,
 )
+from rtrkit.cli.statics_routed import routed_statics
 from rtrkit.model import ideal, statics
 from rtrkit.model.errors import CommandError, RtrError
 from rtrkit.model.loads import Payload
 from rtrkit.model.robot import TENDON_NAMES, Robot
+from rtrkit.model.routing import Routing
 from rtrkit.model.state import RobotState
 from rtrkit.model.tendons import displacements, tendon_index
 from rtrkit.viz.plotting import figure_path
@@ -46,13 +49,15 @@ def parse_vector3(text: str, *, what: str) -> np.ndarray:
     return np.array(values)
 
 
-def _paying_out(specs: list[str]) -> np.ndarray:
-    sign = np.ones(4)
+def _paying_out(
+    specs: list[str], index: Callable[[str], int] = tendon_index, n_tendons: int = 4
+) -> np.ndarray:
+    sign = np.ones(n_tendons)
     for spec in specs:
         for name in spec.split(","):
             if name.strip():
                 try:
-                    sign[tendon_index(name)] = -1.0
+                    sign[index(name)] = -1.0
                 except RtrError as exc:
                     raise CommandError(f"--paying-out: {exc}") from None
     return sign
@@ -66,7 +71,9 @@ def _tdr_ok(rb: Robot, locks: dict[int, float]) -> bool:
     return True
 
 
-def _motion_sign(paying_out: np.ndarray, pulls: dict[int, float]) -> np.ndarray:
+def _motion_sign(
+    paying_out: np.ndarray, pulls: dict[int, float], names: Sequence[str] = TENDON_NAMES
+) -> np.ndarray:
     """Friction sign per tendon (MODEL.md's s_k): a tendon given a negative ``--pull`` is
     being paid out (-1) whether or not ``--paying-out`` names it; naming a tendon that
     ``--pull`` pulls in is a contradiction. Other tendons: +1 unless ``--paying-out``."""
@@ -76,7 +83,7 @@ def _motion_sign(paying_out: np.ndarray, pulls: dict[int, float]) -> np.ndarray:
             sign[k] = -1.0
         elif delta > 0 and paying_out[k] < 0:
             raise CommandError(
-                f"--paying-out {TENDON_NAMES[k]}: --pull {TENDON_NAMES[k]}={delta * 1e3:g}mm "
+                f"--paying-out {names[k]}: --pull {names[k]}={delta * 1e3:g}mm "
                 "pulls it in; a negative --pull pays out"
             )
     return sign
@@ -96,107 +103,144 @@ def _ideal_posture(
         return None
 
 
+StaticsLockOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--lock", help="locked joints, e.g. 3=16deg,2,4 (default angle 0°); others are free"
+    ),
+]
+TensionOpt = Annotated[
+    list[str] | None,
+    typer.Option("--tension", help="motor-side tension, e.g. t1=0.7085 (N); repeatable"),
+]
+PullOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--pull",
+        help="displacement control, e.g. t2=5mm, counted from the start posture (locked joints "
+        "at their angles, free at 0°) as in `rtr pose`; the tension is then solved",
+    ),
+]
+PayingOutOpt = Annotated[
+    list[str] | None,
+    typer.Option("--paying-out", help="tendons being paid out (friction hysteresis), e.g. t2"),
+]
+MuOpt = Annotated[
+    float | None, typer.Option("--mu", help="friction coefficient (default: the robot's)")
+]
+TipForceOpt = Annotated[
+    str | None, typer.Option("--tip-force", help="tip force x,y,z in N, e.g. 0,-0.0196,0")
+]
+ForceFrameOpt = Annotated[
+    str | None,
+    typer.Option("--force-frame", help="frame of --tip-force: world (base, default) or tip"),
+]
+GravityOpt = Annotated[
+    str | None, typer.Option("--gravity", help="gravity x,y,z in m/s², e.g. 0,0,-9.81")
+]
+LinkMassOpt = Annotated[float, typer.Option("--link-mass", help="mass of each link, kg")]
+PayloadOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--payload",
+        help="mass (kg) hung from the tip by a cable over a fixed pulley (needs --pulley)",
+    ),
+]
+PulleyOpt = Annotated[
+    str | None,
+    typer.Option("--pulley", help="pulley point x,y,z in m, base frame, e.g. 0,0.12,0.05"),
+]
+TolOpt = Annotated[float, typer.Option("--tol", help="residual tolerance, N·m")]
+StaticsPlotOpt = Annotated[
+    Path | None,
+    typer.Option("--plot", help="figure: loaded posture over the ideal one, load drawn"),
+]
+
+
 @app.command("statics")
 def statics_command(
     robot: RobotArg,
-    lock: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--lock", help="locked joints, e.g. 3=16deg,2,4 (default angle 0°); others are free"
-        ),
-    ] = None,
-    tension: Annotated[
-        list[str] | None,
-        typer.Option("--tension", help="motor-side tension, e.g. t1=0.7085 (N); repeatable"),
-    ] = None,
-    pull: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--pull",
-            help="displacement control, e.g. t2=5mm, counted from the start posture (locked joints "
-            "at their angles, free at 0°) as in `rtr pose`; the tension is then solved",
-        ),
-    ] = None,
-    paying_out: Annotated[
-        list[str] | None,
-        typer.Option("--paying-out", help="tendons being paid out (friction hysteresis), e.g. t2"),
-    ] = None,
-    mu: Annotated[
-        float | None, typer.Option("--mu", help="friction coefficient (default: the robot's)")
-    ] = None,
-    tip_force: Annotated[
-        str | None, typer.Option("--tip-force", help="tip force x,y,z in N, e.g. 0,-0.0196,0")
-    ] = None,
-    force_frame: Annotated[
-        str | None,
-        typer.Option("--force-frame", help="frame of --tip-force: world (base, default) or tip"),
-    ] = None,
-    gravity: Annotated[
-        str | None, typer.Option("--gravity", help="gravity x,y,z in m/s², e.g. 0,0,-9.81")
-    ] = None,
-    link_mass: Annotated[float, typer.Option("--link-mass", help="mass of each link, kg")] = 0.0,
-    payload: Annotated[
-        float | None,
-        typer.Option(
-            "--payload",
-            help="mass (kg) hung from the tip by a cable over a fixed pulley (needs --pulley)",
-        ),
-    ] = None,
-    pulley: Annotated[
-        str | None,
-        typer.Option("--pulley", help="pulley point x,y,z in m, base frame, e.g. 0,0.12,0.05"),
-    ] = None,
-    tol: Annotated[float, typer.Option("--tol", help="residual tolerance, N·m")] = 1e-10,
-    plot: Annotated[
-        Path | None,
-        typer.Option("--plot", help="figure: loaded posture over the ideal one, load drawn"),
-    ] = None,
+    lock: StaticsLockOpt = None,
+    tension: TensionOpt = None,
+    pull: PullOpt = None,
+    paying_out: PayingOutOpt = None,
+    mu: MuOpt = None,
+    tip_force: TipForceOpt = None,
+    force_frame: ForceFrameOpt = None,
+    gravity: GravityOpt = None,
+    link_mass: LinkMassOpt = 0.0,
+    payload: PayloadOpt = None,
+    pulley: PulleyOpt = None,
+    tol: TolOpt = 1e-10,
+    plot: StaticsPlotOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Static equilibrium under tendon tensions/displacements, friction and loads (MODEL.md)."""
     rb = get_robot(robot)
     if plot is not None:
         figure_path(plot)  # a bad figure name fails before the solve, not after
+    routing = Routing.from_robot(rb) if rb.tendon_sets is not None else None
+    if routing is not None and lock:
+        raise CommandError(
+            f"--lock: {rb.name} is a TDR with its own tendons per segment; it has no "
+            "lockable joints (its RTR counterpart: rtr coupling)"
+        )
+    index = tendon_index if routing is None else routing.index
+    names = TENDON_NAMES if routing is None else routing.names
     locks = parse_locks(rb, lock or [])
     check_tdr_locks(rb, locks)
-    tensions = parse_tendon_values(tension or [], option="--tension", kind="tension")
-    pulls = parse_tendon_values(pull or [], option="--pull", kind="length")
+    tensions = parse_tendon_values(tension or [], option="--tension", kind="tension", index=index)
+    pulls = parse_tendon_values(pull or [], option="--pull", kind="length", index=index)
     both = set(tensions) & set(pulls)
     if both:
         raise CommandError(
-            f"{', '.join(TENDON_NAMES[k] for k in sorted(both))}: give a tendon either --tension or --pull, not both"
+            f"{', '.join(names[k] for k in sorted(both))}: give a tendon either --tension or --pull, not both"
         )
+    if routing is not None:
+        if payload is not None or pulley is not None:
+            raise CommandError(
+                f"--payload: the statics of {rb.name}'s own tendons per segment have no "
+                "payload over a pulley; give the load as --tip-force"
+            )
+        force, grav, sign, _ = _loads(
+            rb,
+            pulls,
+            tip_force,
+            force_frame,
+            gravity,
+            link_mass,
+            paying_out,
+            mu,
+            None,
+            None,
+            index=index,
+            names=names,
+        )
+        routed_statics(
+            rb,
+            routing,
+            tensions=tensions,
+            pulls=pulls,
+            motion_sign=sign,
+            mu=mu,
+            tip_force_n=force,
+            force_frame=force_frame,
+            gravity_m_s2=grav,
+            link_mass_kg=link_mass,
+            tol=tol,
+            plot=plot,
+            as_json=as_json,
+        )
+        return
     start = RobotState.from_locks(rb, locks)
     t = np.zeros(4)
     for k, v in tensions.items():
         t[k] = v
     d_start = displacements(rb, start.theta_rad)
     disp = {k: float(d_start[k] + v) for k, v in pulls.items()}
-    force = parse_vector3(tip_force, what="--tip-force") if tip_force else None
-    grav = parse_vector3(gravity, what="--gravity") if gravity else None
-    if link_mass < 0:
-        raise CommandError(f"--link-mass: {link_mass} kg; it must be >= 0")
-    if link_mass > 0 and grav is None:
-        raise CommandError("--link-mass needs --gravity (e.g. --gravity 0,0,-9.81)")
-    if grav is not None and link_mass == 0:
-        raise CommandError("--gravity acts on the link masses; give --link-mass (kg) too")
-    if force_frame is not None and force is None:
-        raise CommandError("--force-frame is the frame of --tip-force; give --tip-force too")
-    sign = _motion_sign(_paying_out(paying_out or []), pulls)  # contradictions first
-    if paying_out and (rb.mu if mu is None else mu) == 0:
-        raise CommandError(
-            f"--paying-out: with μ = 0 ({rb.name}'s friction; see --mu) paying out and "
-            "pulling in give the same equilibrium"
-        )
-    if (payload is None) != (pulley is None):
-        raise CommandError(
-            "--payload and --pulley go together (e.g. --payload 0.002 --pulley 0,0.12,0.05)"
-        )
-    load = None
-    if payload is not None and pulley is not None:
-        if not math.isfinite(payload) or payload <= 0:
-            raise CommandError(f"--payload: {payload} kg; it must be > 0")
-        load = Payload(payload, tuple(parse_vector3(pulley, what="--pulley")))  # type: ignore[arg-type]
+    force, grav, sign, load = _loads(
+        rb, pulls, tip_force, force_frame, gravity, link_mass, paying_out, mu, payload, pulley
+    )
     res = statics.solve(
         rb,
         start.locked,
@@ -223,6 +267,53 @@ def statics_command(
         print_json(out)
         return
     _print_statics(rb, start, res, ideal_theta, out)
+
+
+def _loads(
+    rb: Robot,
+    pulls: dict[int, float],
+    tip_force: str | None,
+    force_frame: str | None,
+    gravity: str | None,
+    link_mass: float,
+    paying_out: list[str] | None,
+    mu: float | None,
+    payload: float | None,
+    pulley: str | None,
+    *,
+    index: Callable[[str], int] = tendon_index,
+    names: Sequence[str] = TENDON_NAMES,
+) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray, Payload | None]:
+    """The checked loads and friction sense: (tip force, gravity, motion sign, payload);
+    options that go together are refused alone."""
+    force = parse_vector3(tip_force, what="--tip-force") if tip_force else None
+    grav = parse_vector3(gravity, what="--gravity") if gravity else None
+    if link_mass < 0:
+        raise CommandError(f"--link-mass: {link_mass} kg; it must be >= 0")
+    if link_mass > 0 and grav is None:
+        raise CommandError("--link-mass needs --gravity (e.g. --gravity 0,0,-9.81)")
+    if grav is not None and link_mass == 0:
+        raise CommandError("--gravity acts on the link masses; give --link-mass (kg) too")
+    if force_frame is not None and force is None:
+        raise CommandError("--force-frame is the frame of --tip-force; give --tip-force too")
+    sign = _motion_sign(  # contradictions first
+        _paying_out(paying_out or [], index, len(names)), pulls, names
+    )
+    if paying_out and (rb.mu if mu is None else mu) == 0:
+        raise CommandError(
+            f"--paying-out: with μ = 0 ({rb.name}'s friction; see --mu) paying out and "
+            "pulling in give the same equilibrium"
+        )
+    if (payload is None) != (pulley is None):
+        raise CommandError(
+            "--payload and --pulley go together (e.g. --payload 0.002 --pulley 0,0.12,0.05)"
+        )
+    load = None
+    if payload is not None and pulley is not None:
+        if not math.isfinite(payload) or payload <= 0:
+            raise CommandError(f"--payload: {payload} kg; it must be > 0")
+        load = Payload(payload, tuple(parse_vector3(pulley, what="--pulley")))  # type: ignore[arg-type]
+    return force, grav, sign, load
 
 
 def _print_statics(

@@ -12,6 +12,7 @@ from rtrkit.cli._common import (
     JsonOpt,
     RobotArg,
     console,
+    err_console,
     get_robot,
     parse_length_m,
     print_json,
@@ -30,6 +31,13 @@ def _step(text: str | None, robot: Robot) -> float:
     h = parse_length_m(text, what="--step")
     if not (h > 0):
         raise CommandError(f"--step {text!r}: the grid step must be > 0 (e.g. 0.1mm)")
+    reach = robot.total_length_m
+    if h > reach / 4:
+        raise CommandError(
+            f"--step {text!r} is {h * 1e3:g} mm, over a quarter of {robot.name}'s reach "
+            f"({reach * 1e3:g} mm): the grid would hold a handful of cells; a bare number is "
+            "metres (e.g. 0.5mm)"
+        )
     return h
 
 
@@ -112,6 +120,12 @@ def workspace_cmd(
             )
         locks = confined.parse_locks(rb, lock or [])
         clearance_for = None if channel is None else _clearance_factory(channel)
+        if clearance_for is not None:
+            for cost in confined.confined_search_costs(
+                rb, h, others, locks=locks, clearance_for=clearance_for
+            ):
+                if cost.is_large():
+                    err_console.print(f"[bold yellow]warning:[/] {cost.describe()}")
 
         with progress_bar(f"workspace {rb.name}", enabled=not as_json) as upd:
             main, comps = confined.confined_workspaces(
