@@ -244,3 +244,44 @@ def test_generated_scene_is_deterministic_with_baseline_rounds():
     assert a.scenario == b.scenario and a.witness == b.witness
     assert any(o["name"].startswith("detour") for o in a.scenario["obstacles"])
     assert a.witness_clearance_m >= 0.0012
+
+
+@pytest.mark.parametrize("method", ["lattice", "refine"])
+def test_empty_goal_set_refine_searches_with_shots_lattice_refuses(method, monkeypatch):
+    # The goal sampler is replaced by one that finds nothing (as when every sampled goal
+    # configuration collides in a thin goal set). The lattice method refuses before any
+    # search; refine searches with goal shots from the start on, says so in its stages,
+    # and its plan is replayed, certified and re-checked independently. Without goal
+    # configurations the heuristic is zero (uniform cost): the target is joint 1 at 9°
+    # (among the first states expanded) and then joints 4-7 at 13.7° (off the 9° lattice,
+    # 0.1 mm window: a goal shot from that state).
+    import rtrkit.planning.planner as planner_mod
+
+    robot = Scenario.load("narrow-gap").robot
+    target = np.radians([9.0, 0.0, 0.0, 13.7, 13.7, 13.7, 13.7])
+    tip = tip_pose_batch(robot, target[None])[0][0]
+    obstacles = [{"type": "circle", "name": "post", "centre": [-0.02, 0.03], "radius": 0.004}]
+    goal = {"tip_position": [tip[1], tip[2]], "position_tolerance": 0.0001}
+    sc = _planar(
+        obstacles, goal, method=method, max_expansions=400, time_limit_s=60, improve_time_s=0
+    )
+    calls = []
+
+    def none_found(*args, **kwargs):
+        calls.append(kwargs)
+        return []
+
+    monkeypatch.setattr(planner_mod, "goal_configurations", none_found)
+    p = plan(sc, statics=False)
+    assert calls, "the goal sampler was consulted"
+    if method == "lattice":
+        assert not p.feasible and p.expansions == 0
+        assert "no collision-free configuration" in p.reason
+        return
+    assert p.feasible, p.reason
+    stages = p.settings["stages"]
+    assert stages[0] == {"stage": "goal set", "goal_configurations": 0, "goal_samples": 300}
+    assert stages[1]["stage"] == "goal shots" and stages[1]["found"]
+    check_plan(p.to_dict())
+    end = chain_points(sc.to_dict()["robot_parameters"], p.steps[-1].after.theta_rad)[-1]
+    assert np.linalg.norm(end[1:] - tip[1:]) <= 0.0001 + 1e-9

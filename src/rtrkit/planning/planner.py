@@ -41,8 +41,11 @@ the same search goes on (its queue and closed set kept) with a sampled goal set
 (``goal_samples`` diverse goal configurations), *goal shots* from every state expanded from
 then on (the last step's commanded angles solved continuously onto the tip goal) and
 *two-step shots* from the first of them (the last two steps' angles solved jointly, the
-intermediate step's angle continuous; :mod:`rtrkit.planning.shots`). A start or goal clear by less
-than the certification margin (``sample_spacing / 2``) is refused before any search.
+intermediate step's angle continuous; :mod:`rtrkit.planning.shots`). When not one sampled goal
+configuration is clear (a goal set thinner than the samples), ``refine`` does not refuse: it
+searches with the shots from the start on (``planner.stages`` says so); ``lattice`` refuses.
+A start or configuration goal clear by less than the certification margin
+(``sample_spacing / 2``) is refused before any search, by both methods.
 
 After the search the plan is replayed through :func:`rtrkit.ideal.step` (the official
 states), compiled into a motor program with rail-optimal ordering
@@ -214,7 +217,10 @@ def _goal_postures(sc: Scenario, t0: float) -> list[FloatArray] | Plan:
         )
     goals = goal_configurations(sc)
     if not goals and sc.planner.method == "refine":
+        # no sampled goal configuration is clear: the shots may still reach the window
+        # (they solve the last steps onto the tip from expanded states), so search on
         goals = _goal_set(sc)
+        return goals
     if goals:
         return goals
     return _infeasible(
@@ -239,8 +245,31 @@ def _staged_search(
     sampled goal set, goal shots and two-step shots. Returns (path or None, the last
     search, its goals, expansions, reason, the stages' records)."""
     spec = sc.planner
-    search = _Search(sc, goals)
     refine = spec.method == "refine" and not isinstance(sc.goal, ConfigGoal)
+    if refine and not goals:
+        # an empty goal set: a lattice search would be blind (no goal configuration for its
+        # heuristic, none of its angles); search with the shots from the start on
+        search = _Search(sc, goals, shots=True)
+        path, expansions, reason = search.run()
+        if path is None:
+            reason += (
+                "; no collision-free goal configuration was found among "
+                f"{spec.goal_samples} sampled (planner.goal_samples), so the search relied on "
+                "goal shots and two-step shots alone"
+            )
+        stages = [
+            {"stage": "goal set", "goal_configurations": 0, "goal_samples": spec.goal_samples},
+            {
+                "stage": "goal shots",
+                "resumed": False,
+                "found": path is not None,
+                "expansions": expansions,
+                "two_step_shot_nodes": search.moves.pair_calls,
+                "reason": reason,
+            },
+        ]
+        return path, search, goals, expansions, reason, stages
+    search = _Search(sc, goals)
     if refine:
         search.time_limit_s = LATTICE_SHARE * spec.time_limit_s
         search.max_expansions = max(1, math.ceil(LATTICE_SHARE * spec.max_expansions))

@@ -121,6 +121,12 @@ class _Search:
         h_goals = self.h_goals[None, :, :] if goals is None else goals
         if h_goals.ndim == 2:
             h_goals = h_goals[None, :, :]
+        if c_n and h_goals.shape[1] == 0 and isinstance(self.sc.goal, TipGoal):
+            # no goal configuration (an empty goal set): a posture whose tip misses the goal
+            # needs at least one more step, one unlock and one lock operation
+            pos, rot = tip_pose_batch(self.robot, theta)
+            met = np.asarray(self.sc.goal.satisfied(pos, rot[..., :, 2]), dtype=bool)
+            return np.where(met, 0.0, 2.0 * self.op_t)
         if h_goals.shape[1] == 0 or c_n == 0:
             return np.zeros(c_n)
         mism = np.abs(theta[:, None, :] - h_goals) > self.tol  # (C, G, n)
