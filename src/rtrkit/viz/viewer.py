@@ -38,8 +38,10 @@ import numpy as np
 from rtrkit.model.errors import CommandError
 from rtrkit.model.robot import Robot
 from rtrkit.viz.scene import RobotModel, Scene, build_scene
+from rtrkit.viz.scene_routed import routed_scene
 from rtrkit.viz.view_target import ViewTarget, resolve_target
 from rtrkit.viz.viewer_plan import PlanControls
+from rtrkit.viz.viewer_routed import RoutedControls
 from rtrkit.viz.viewer_statics import StaticsControls
 from rtrkit.viz.viewer_workspace import WorkspaceLayer
 
@@ -107,7 +109,7 @@ def _quiet_bad_handshakes() -> None:
         log.addFilter(_OneLineHandshake())
 
 
-class Viewer(StaticsControls, PlanControls, WorkspaceLayer):
+class Viewer(StaticsControls, RoutedControls, PlanControls, WorkspaceLayer):
     """A running viewer of one target. Use as a context manager or call :meth:`close`.
 
     target: a Robot, Scenario, Plan, ViewTarget, or a name/path as ``rtr view`` takes;
@@ -159,6 +161,8 @@ class Viewer(StaticsControls, PlanControls, WorkspaceLayer):
             link_radius_m=self.target.link_radius_m,
             obstacles=self.target.obstacles,
         )
+        if rb.has_tendon_sets:  # its own tendons per segment, not t1..t4
+            self.scene = routed_scene(self.scene, st.theta_rad, st.locked)
         self.model: RobotModel = self.scene.model
         self.state = st
         self.last_result: Any = None
@@ -190,6 +194,8 @@ class Viewer(StaticsControls, PlanControls, WorkspaceLayer):
         self._draw_posture(self.scene.posture, create=True)
         if self.target.kind == "plan":
             self._build_plan_gui()
+        elif self.robot.has_tendon_sets:
+            self._build_routed_gui()
         else:
             self._build_statics_gui()
         if workspace or compare:
@@ -224,6 +230,13 @@ class Viewer(StaticsControls, PlanControls, WorkspaceLayer):
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+    def solve_and_draw(self) -> Any:
+        """Re-solve the statics for the panel's inputs and redraw (the routed statics on a
+        robot with ``tendon_sets``); returns the result, or None when it could not be solved."""
+        if self.robot.has_tendon_sets:
+            return self.solve_routed_and_draw()
+        return StaticsControls.solve_and_draw(self)
 
     def clients(self) -> int:
         return len(self.server.get_clients())

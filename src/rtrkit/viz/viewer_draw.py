@@ -206,11 +206,11 @@ class SceneDrawing:
         return p
 
     def update(self, state: Any) -> Posture:
-        """Redraw ``state``: a RobotState, a StaticsResult (stops and slack shown), or joint
-        angles (n,) (lock states kept). Usable from any thread (a driver loop, a notebook)."""
+        """Redraw ``state``: a RobotState, a StaticsResult or RoutedStaticsResult (stops and
+        slack shown), or joint angles (n,) (lock states kept). Usable from any thread (a driver loop, a notebook)."""
         if isinstance(state, RobotState):
             self.state = state
-            return self.draw(state.theta_rad, state.locked, tension_n=state.tension_n)
+            return self.draw(state.theta_rad, state.locked, tension_n=self._state_tension(state))
         if hasattr(state, "theta_rad") and hasattr(state, "stiffness_eigenvalues"):
             self.last_result = state
             return self.draw(
@@ -227,4 +227,16 @@ class SceneDrawing:
                 f"angles (rad); got shape {theta.shape}"
             )
         self.state = self.state.replace(theta_rad=theta)
-        return self.draw(theta, self.state.locked, tension_n=self.state.tension_n)
+        return self.draw(theta, self.state.locked, tension_n=self._state_tension(self.state))
+
+    def _state_tension(self, state: RobotState) -> np.ndarray | None:
+        """A RobotState's t1..t4 tensions; on a robot with ``tendon_sets`` (tendons s1.t1 …)
+        it may carry none: its joints are drawn with slack tendons."""
+        if not self.robot.has_tendon_sets:
+            return state.tension_n
+        if np.any(state.tension_n != 0):
+            raise CommandError(
+                f"update: {self.robot.name} has routed tendons (s1.t1 …), a RobotState's "
+                "tension_n is t1..t4; give a RoutedStaticsResult or joint angles (rad)"
+            )
+        return None
