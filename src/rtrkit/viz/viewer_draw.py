@@ -209,8 +209,9 @@ class SceneDrawing:
         """Redraw ``state``: a RobotState, a StaticsResult or RoutedStaticsResult (stops and
         slack shown), or joint angles (n,) (lock states kept). Usable from any thread (a driver loop, a notebook)."""
         if isinstance(state, RobotState):
+            tension = self._state_tension(state)  # checked before it is kept
             self.state = state
-            return self.draw(state.theta_rad, state.locked, tension_n=self._state_tension(state))
+            return self.draw(state.theta_rad, state.locked, tension_n=tension)
         if hasattr(state, "theta_rad") and hasattr(state, "stiffness_eigenvalues"):
             self.last_result = state
             return self.draw(
