@@ -120,3 +120,34 @@ def test_update_on_a_routed_viewer() -> None:
             v.update(RobotState(np.zeros(7), np.zeros(7, bool), np.array([0, 1.0, 0, 0])))
         v.update(np.zeros(7))  # joint angles: drawn with slack tendons
         assert v._tendon_style["/robot/tendons/s1.t1"][0] == (170, 170, 170)
+
+
+def test_a_solve_that_fails_from_the_last_posture_is_reached_along_a_quasi_static_path() -> None:
+    """s2.t1 at 2 N, then s1.t2 at 2.5 N: solve_routed from the first equilibrium does not
+    converge (the active set of stops cycles); the viewer moves the tensions there in steps,
+    and what it draws is an equilibrium at the panel's tensions (checked with the residual)."""
+    from rtrkit.model.errors import ConvergenceError
+
+    rb = load_robot("tdr2-planar")
+    with show(rb, port=free_port()) as v:
+        v.gui["s2.t1 tension"].value = 2.0
+        first = v.last_result
+        v.gui["s1.t2 tension"].value = 2.5
+        target = np.array([0.0, 2.5, 2.0, 0.0])
+        with pytest.raises(ConvergenceError):  # what one solve from the last posture does
+            solve_routed(rb, tension_n=target, theta_init_rad=first.theta_rad)
+        res = v.last_result
+        assert res is not first and res.converged
+        assert "quasi-static steps" in v.gui["status"].content
+        np.testing.assert_array_equal(res.tension_n, target)
+        prob = RoutedProblem.build(rb, tension_n=target)
+        r, _, _ = prob.evaluate(np.asarray(res.theta_rad), target)
+        free = res.free_mask
+        assert np.abs(r[free]).max(initial=0.0) <= 1e-12  # the joint balances (N·m)
+        for j in res.at_stop:  # each stop pushes back into the joint's range
+            side = np.sign(res.theta_rad[j - 1])
+            assert abs(res.theta_rad[j - 1]) == pytest.approx(rb.limit_rad[j - 1], abs=1e-15)
+            assert side * r[j - 1] <= 1e-12
+        np.testing.assert_allclose(
+            _link_positions(v), link_frames(rb, res.theta_rad)[:, :3, 3], atol=1e-6
+        )

@@ -9,6 +9,11 @@ change runs :func:`rtrkit.model.routed_statics.solve_routed` with the robot's μ
 slider tensions, each tendon's motion sign from the direction its slider last moved
 (MODEL.md's hysteresis: pulled in +1, paid out −1) and the current posture as the start
 guess, then redraws the links and the routed tendons (:mod:`rtrkit.viz.scene_routed`).
+When that one solve does not converge (the routed solver's active set of stops can cycle
+when a big slider jump sends many joints to their stops, or near a buckling tension), the
+tensions are moved there from the last solved ones along a quasi-static path of 4, then 16,
+then 64 equal steps, each solve warm-started from the previous equilibrium; the status
+panel says so. Every posture drawn is a converged ``solve_routed`` at the panel's tensions.
 There is no displacement control for these robots (tension control only).
 
 The status panel shows the residual, the iterations, stability (the smallest eigenvalue of
@@ -35,6 +40,8 @@ from rtrkit.viz.viewer_draw import SceneDrawing
 
 __all__ = ["RoutedControls", "coupling_lines", "routed_status_markdown", "segment_bends_deg"]
 
+#: Sub-steps of the quasi-static path tried when one solve from the last posture fails.
+CONTINUATION_STEPS = (4, 16, 64)
 #: A segment "bent" when the sum of its joint angles about one axis exceeds this (deg).
 BEND_THRESHOLD_DEG = 0.05
 
@@ -47,6 +54,7 @@ class RoutedControls(SceneDrawing):
     _theta: np.ndarray
     _tension: np.ndarray
     _sign: np.ndarray
+    _solved_tension: np.ndarray
 
     def _build_routed_gui(self) -> None:
         rb = self.robot
@@ -54,6 +62,7 @@ class RoutedControls(SceneDrawing):
         rt = self.routing = Routing.from_robot(rb)
         self._theta = np.array(self.target.start.theta_rad, dtype=float)
         self._tension = np.zeros(rt.n_tendons)
+        self._solved_tension = np.zeros(rt.n_tendons)
         self._sign = np.ones(rt.n_tendons, dtype=np.int8)
         lever = float(np.linalg.norm(rt.hole_xy_m, axis=1).min())
         self.tension_max_n = float(
@@ -99,23 +108,49 @@ class RoutedControls(SceneDrawing):
             self._tension[m] = v
             self.solve_routed_and_draw()
 
+    def _solve_routed_path(self) -> tuple[Any, int]:
+        """solve_routed at the panel's tensions from the last solved posture; when that does
+        not converge, the same along a quasi-static path: the tensions moved from the last
+        solved ones to the panel's in ``n`` equal steps (each solve warm-started from the
+        previous equilibrium), n from :data:`CONTINUATION_STEPS`. Returns (result, steps)."""
+        from rtrkit.model.routed_statics import solve_routed
+
+        rb = self.robot
+
+        def at(tension: np.ndarray, theta: np.ndarray) -> Any:
+            return solve_routed(
+                rb,
+                self.routing,
+                tension_n=tension,
+                motion_sign=self._sign,
+                mu=rb.mu,
+                theta_init_rad=theta,
+            )
+
+        try:
+            return at(self._tension, self._theta), 1
+        except ConvergenceError as exc:
+            first = exc
+        start = self._solved_tension.copy()
+        for n in CONTINUATION_STEPS:
+            theta = self._theta
+            try:
+                for s in np.linspace(0.0, 1.0, n + 1)[1:]:
+                    res = at(start + s * (self._tension - start), theta)
+                    theta = res.theta_rad
+            except ConvergenceError:
+                continue
+            return res, n
+        raise first
+
     def solve_routed_and_draw(self) -> Any:
         """Run the routed statics for the GUI's tensions and redraw; returns the
         RoutedStaticsResult (or None when it could not be solved, the reason in the status)."""
-        from rtrkit.model.routed_statics import solve_routed
-
         rb = self.robot
         with self._lock:
             t0 = time.perf_counter()
             try:
-                res = solve_routed(
-                    rb,
-                    self.routing,
-                    tension_n=self._tension,
-                    motion_sign=self._sign,
-                    mu=rb.mu,
-                    theta_init_rad=self._theta,
-                )
+                res, steps = self._solve_routed_path()
             except ConvergenceError as exc:
                 self.gui[
                     "status"
@@ -126,6 +161,7 @@ class RoutedControls(SceneDrawing):
                 return None
             t_solve = time.perf_counter() - t0
             self._theta = np.array(res.theta_rad, dtype=float)
+            self._solved_tension = np.array(res.tension_n, dtype=float)
             self.last_result = res
             locked = np.zeros(rb.n_joints, dtype=bool)
             p = self.model.posture(
@@ -139,7 +175,7 @@ class RoutedControls(SceneDrawing):
                         self.gui[f"J{j + 1} angle"].value = shown
             self.last_update_s = time.perf_counter() - t0
             self.gui["status"].content = routed_status_markdown(
-                rb, self.routing, res, t_solve, self.last_update_s
+                rb, self.routing, res, t_solve, self.last_update_s, steps
             )
             self.state = self.state.replace(theta_rad=res.theta_rad, locked=locked)
             return res
@@ -189,7 +225,7 @@ def coupling_lines(robot: Any, routing: Routing, res: Any) -> list[str]:
 
 
 def routed_status_markdown(
-    robot: Any, routing: Routing, res: Any, t_solve: float, t_total: float
+    robot: Any, routing: Routing, res: Any, t_solve: float, t_total: float, steps: int = 1
 ) -> str:
     if res.stiffness_eigenvalues:
         stab = (
@@ -199,8 +235,9 @@ def routed_status_markdown(
     else:
         stab = "no free motion left (every joint on a stop): stable"
     pull = [f"{k} {v:.3g} N" for k, v in zip(routing.names, res.tension_n, strict=True) if v > 0]
+    path = f" (the last of {steps} quasi-static steps from the last posture)" if steps > 1 else ""
     lines = [
-        f"residual {res.residual_nm:.2g} N·m · {res.iterations} iterations",
+        f"residual {res.residual_nm:.2g} N·m · {res.iterations} iterations{path}",
         stab,
         "at stop: " + (", ".join(f"J{j}" for j in res.at_stop) or "none"),
         "slack: " + (", ".join(res.slack) or "none"),
