@@ -234,13 +234,15 @@ def routed_status_markdown(
         )
     else:
         stab = "no free motion left (every joint on a stop): stable"
-    pull = [f"{k} {v:.3g} N" for k, v in zip(routing.names, res.tension_n, strict=True) if v > 0]
+    pairs = list(zip(routing.names, res.tension_n, strict=True))
+    pull = [f"{k} {v:.3g} N" for k, v in pairs if v > 0 and k not in res.slack]
+    slack = [k for k, v in pairs if v <= 0 or k in res.slack]
     path = f" (the last of {steps} quasi-static steps from the last posture)" if steps > 1 else ""
     lines = [
         f"residual {res.residual_nm:.2g} N·m · {res.iterations} iterations{path}",
         stab,
         "at stop: " + (", ".join(f"J{j}" for j in res.at_stop) or "none"),
-        "slack: " + (", ".join(res.slack) or "none"),
+        "slack (no tension, drawn grey): " + (", ".join(slack) or "none"),
         "tensions: " + (", ".join(pull) or "none (every tendon slack)"),
         *coupling_lines(robot, routing, res),
         "tip (mm): " + ", ".join(f"{1e3 * v:.2f}" for v in res.tip_position_m),
