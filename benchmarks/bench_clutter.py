@@ -14,13 +14,16 @@ methods: pack time and planning time (best of 2).
 
 Targets (issue 14): >= 95 % solved within 10 s, median cost <= 1.1 x witness, built-ins
 the same or lower pack time and planned no slower. ``CLUTTER_SCENES`` (environment)
-overrides the scene count (default 50).
+overrides the scene count (default 50; ``--quick`` or ``BENCH_QUICK=1``: 8). Both methods
+run with ``time_limit_s: 10`` and the default expansion budget (the generator blocked the
+baseline on ``clutter.BASELINE_BUDGET``'s 200 expansions, a deterministic budget).
 """
 
 from __future__ import annotations
 
 import copy
 import os
+import sys
 import time
 from typing import Any
 
@@ -28,11 +31,11 @@ import numpy as np
 
 METHODS = ("lattice", "refine")
 LIMIT_S = 10.0
-TOLERANCES_M = (0.0015, 0.0002)
-"""the generated 1.5 mm window, and the same scenes with a 0.2 mm window (a narrow one)."""
+TOLERANCES_M = (0.0015,)
+"""the generated 1.5 mm window (the issue's figure)."""
 
 
-def _plan(data: dict[str, Any], method: str) -> tuple[bool, float, float | None]:
+def _plan(data: dict[str, Any], method: str) -> tuple[bool, float, float | None, str | None]:
     from rtrkit.planning.planner import plan
     from rtrkit.planning.scenario import Scenario
 
@@ -44,23 +47,29 @@ def _plan(data: dict[str, Any], method: str) -> tuple[bool, float, float | None]
     p = plan(sc, statics=False)
     dt = time.perf_counter() - t0
     ok = p.feasible and dt <= LIMIT_S
-    return ok, dt, (p.total_time_s if p.feasible else None)
+    stages = p.settings.get("stages") or [{}]
+    return ok, dt, (p.total_time_s if p.feasible else None), stages[-1].get("stage")
 
 
 def main() -> dict[str, Any]:
     import yaml
 
     from rtrkit.model.kinematics import tip_pose_batch
-    from rtrkit.planning.clutter import generate_scenes
+    from rtrkit.planning.clutter import BASELINE_BUDGET, generate_scenes
     from rtrkit.planning.scenario import SCENARIOS, Scenario
 
     tip_pose_batch(Scenario.load("narrow-gap").robot, np.zeros((2, 7)))  # JIT warm-up
-    count = int(os.environ.get("CLUTTER_SCENES", "50"))
+    quick = os.environ.get("BENCH_QUICK") == "1" or "--quick" in sys.argv[1:]
+    count = int(os.environ.get("CLUTTER_SCENES", "8" if quick else "50"))
     t0 = time.perf_counter()
     scenes = generate_scenes(count)
     t_gen = time.perf_counter() - t0
-    print(f"{count} scenes generated in {t_gen:.1f} s")
-    summary = [f"{count} generated scenes (generation {t_gen:.0f} s), limit {LIMIT_S:g} s each"]
+    n_fail = sum(s.baseline_fails for s in scenes)
+    print(f"{count} scenes generated in {t_gen:.1f} s; the baseline failed on {n_fail} at the end")
+    summary = [
+        f"{count} generated scenes (generation {t_gen:.0f} s; baseline blocked on {n_fail} "
+        f"within {BASELINE_BUDGET['max_expansions']} expansions), limit {LIMIT_S:g} s each"
+    ]
     stats: dict[str, Any] = {}
     all_rows: dict[str, Any] = {}
     for tol in TOLERANCES_M:
@@ -81,9 +90,10 @@ def main() -> dict[str, Any]:
                 "witness_clearance_m": s.witness_clearance_m,
             }
             for m in METHODS:
-                ok, dt, cost = _plan(data, m)
+                ok, dt, cost, stage = _plan(data, m)
                 row[m] = {
                     "solved": ok,
+                    "found_by": stage if ok else None,
                     "planning_s": dt,
                     "cost_s": cost,
                     "cost_ratio": cost / s.witness_time_s if cost is not None else None,
@@ -118,6 +128,7 @@ def main() -> dict[str, Any]:
                 "max_planning_s": float(np.max(times)),
                 "median_cost_ratio": float(np.median(ratios)),
                 "max_cost_ratio": float(np.max(ratios)),
+                "solved_by_stage_2": sum(r[m]["found_by"] == "goal shots" for r in solved),
             }
             stats[f"{key} {m}"] = st
             summary.append(
@@ -125,6 +136,7 @@ def main() -> dict[str, Any]:
                 f"({100 * st['success_rate']:.0f} %), planning median "
                 f"{st['median_planning_s']:.2f} s (max {st['max_planning_s']:.2f}), cost/witness "
                 f"median {st['median_cost_ratio']:.3f} (max {st['max_cost_ratio']:.3f})"
+                + (f", {st['solved_by_stage_2']} by stage 2 (shots)" if m == "refine" else "")
             )
     builtin = []
     print(f"\n{'scenario':<22} " + " ".join(f"{m + ' s':>10} {m + ' pack s':>14}" for m in METHODS))

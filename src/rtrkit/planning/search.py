@@ -38,7 +38,10 @@ from rtrkit.planning.scenario import ConfigGoal, Scenario, TipGoal
 
 FloatArray = NDArray[np.float64]
 KEY_RESOLUTION_RAD = 1e-7
-__all__ = ["KEY_RESOLUTION_RAD"]
+PAIR_NODES = 12
+"""two-step shots are taken from the first this many nodes expanded (each costs a batched
+solve of every pair of unlock sets: about 20 ms on planar-7, 100 ms on spatial-7)."""
+__all__ = ["KEY_RESOLUTION_RAD", "PAIR_NODES"]
 
 
 @dataclass
@@ -66,6 +69,7 @@ class _Search:
         self.spec = scenario.planner
         self.goals = goals
         self.moves = MoveGenerator(scenario, goals, shots=shots)
+        self.pairs = shots and isinstance(scenario.goal, TipGoal)  # two-step shots
         self.op_t = self.moves.op_t
         self.goal_arr = np.stack(goals) if goals else np.zeros((0, rb.n_joints))
         # The heuristic is taken over the first goal_candidates goals (the ranked ones; a
@@ -86,6 +90,12 @@ class _Search:
         self.upper_bound = math.inf  # prune successors with g + h >= this (refinement passes)
         self.time_limit_s = float(self.spec.time_limit_s)
         self.max_expansions = int(self.spec.max_expansions)
+        self._open: tuple[list[_Node], list[tuple[float, int, int, int, int]]] | None = None
+        self.best_g: dict[int, float] = {}
+        self.alternates: dict[int, list[int]] = {}
+        self.closed: set[int] = set()
+        self.tie = itertools.count()
+        self.cache: dict[int, tuple[Any, ...]] = {}
         rng = np.random.default_rng(12345)
         self._hash = rng.integers(1, 2**62, size=rb.n_joints, dtype=np.int64) | 1
 
@@ -96,15 +106,24 @@ class _Search:
         with np.errstate(over="ignore"):
             return np.asarray((ints * self._hash).sum(axis=-1))
 
-    def heuristic(self, theta: FloatArray, carriage: NDArray[np.int64] | None = None) -> FloatArray:
+    def heuristic(
+        self,
+        theta: FloatArray,
+        carriage: NDArray[np.int64] | None = None,
+        goals: FloatArray | None = None,
+    ) -> FloatArray:
         """(C,) admissible lower bound on the remaining time: every joint not yet at a goal
         angle needs one unlock and one lock operation, and the carriage must at least sweep
         from its position over the span of those joints' pulleys (a move of the summed
-        distance is never slower than the pieces: the trapezoid time is subadditive)."""
+        distance is never slower than the pieces: the trapezoid time is subadditive).
+        ``goals``: (G, n) shared or (C, G, n) per row; default the ranked goals."""
         c_n = theta.shape[0]
-        if self.h_goals.shape[0] == 0:
+        h_goals = self.h_goals[None, :, :] if goals is None else goals
+        if h_goals.ndim == 2:
+            h_goals = h_goals[None, :, :]
+        if h_goals.shape[1] == 0 or c_n == 0:
             return np.zeros(c_n)
-        mism = np.abs(theta[:, None, :] - self.h_goals[None, :, :]) > self.tol  # (C, G, n)
+        mism = np.abs(theta[:, None, :] - h_goals) > self.tol  # (C, G, n)
         ops = 2.0 * self.op_t * mism.sum(axis=2)
         lo = np.where(mism, self.pulley_lo[None, None, :], np.inf).min(axis=2)
         hi = np.where(mism, self.pulley_hi[None, None, :], -np.inf).max(axis=2)
@@ -129,17 +148,22 @@ class _Search:
             return bool(goal.satisfied(pos, rot[:, 2]))
         return False
 
-    def run(self) -> tuple[list[_Node] | None, int, str]:
-        """Weighted A* with partial expansion: a node's successors are computed at once
-        (vectorised) but queued in slices of f (``delta``); the node re-enters the queue
-        with the f of its next slice. Returns (path of nodes or None, expansions, reason)."""
+    def enable_shots(self, goals: list[FloatArray]) -> None:
+        """Stage 2 of ``method: refine``: accept the (larger) goal set ``goals`` (its first
+        ``goal_candidates`` must be this search's) and add goal shots and two-step shots to
+        every node expanded from now on; :meth:`run` with ``resume`` then goes on."""
+        self.goals = goals
+        self.goal_arr = np.stack(goals) if goals else np.zeros((0, self.robot.n_joints))
+        self.moves.shots = self.pairs = isinstance(self.sc.goal, TipGoal)
+        self.cache.clear()  # successors computed before lacked the shots
+
+    def _start(self) -> tuple[list[_Node], list[tuple[float, int, int, int, int]]]:
+        """A fresh search: the start node alone in the queue; empty closed set."""
         sc = self.sc
-        rb = self.robot
-        t0 = time.perf_counter()
         start = _Node(
             sc.start.theta_rad.copy(),
             sc.start.tension_n.copy(),
-            home_position(rb),
+            home_position(self.robot),
             0.0,
             0,
             -1,
@@ -150,12 +174,26 @@ class _Search:
         )
         nodes = [start]
         heap: list[tuple[float, int, int, int, int]] = []  # (f, steps, tie, node, kind)
-        self.best_g: dict[int, float] = {int(self.hash_keys(start.theta)): 0.0}
-        self.alternates: dict[int, list[int]] = {}
-        self.closed: set[int] = set()
+        self.best_g = {int(self.hash_keys(start.theta)): 0.0}
+        self.alternates = {}
+        self.closed = set()
         self.tie = itertools.count()
-        self.cache: dict[int, tuple[Any, ...]] = {}
+        self.cache = {}
         heapq.heappush(heap, (0.0, 0, next(self.tie), 0, 0))
+        self._open = (nodes, heap)
+        return nodes, heap
+
+    def run(self, *, resume: bool = False) -> tuple[list[_Node] | None, int, str]:
+        """Weighted A* with partial expansion: a node's successors are computed at once
+        (vectorised) but queued in slices of f (``delta``); the node re-enters the queue
+        with the f of its next slice. ``resume``: go on from where the last run stopped at
+        a limit (its queue and closed set), with this run's limits. Returns (path of nodes
+        or None, expansions in this run, reason)."""
+        t0 = time.perf_counter()
+        if resume and self._open is not None:
+            nodes, heap = self._open
+        else:
+            nodes, heap = self._start()
         expansions = 0
         rejected_motion = 0
         delta = self.op_t
@@ -270,11 +308,28 @@ class _Search:
             return self.cache[ni]
         node = nodes[ni]
         assert node.tension is not None
-        acts = self.moves.expand(node.theta, node.tension, node.g, node.carriage, root=ni == 0)
+        acts = self.moves.expand(
+            node.theta,
+            node.tension,
+            node.g,
+            node.carriage,
+            root=ni == 0,
+            pairs=self.pairs
+            and node.steps + 2 <= self.spec.max_steps
+            and self.moves.pair_calls < PAIR_NODES,
+        )
         if acts is None:
             return None
         g_new, set_idx = acts.g_s, acts.set_idx
         h = self.heuristic(acts.theta_after, acts.rail_end[set_idx])
+        if acts.via_goal is not None:
+            # first steps of two-step shots: their own goal posture is a goal too (the
+            # bound stays admissible: a minimum over goals, one more goal)
+            rows = np.flatnonzero(np.isfinite(acts.via_goal[:, 0]))
+            h_via = self.heuristic(
+                acts.theta_after[rows], acts.rail_end[set_idx[rows]], acts.via_goal[rows, None, :]
+            )
+            h[rows] = np.minimum(h[rows], h_via)
         f = g_new + self.weight * h
         within = g_new + h < self.upper_bound - 1e-9
         hashes = self.hash_keys(acts.theta_after)
