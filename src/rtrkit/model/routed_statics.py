@@ -65,6 +65,7 @@ from numpy.typing import ArrayLike, NDArray
 from rtrkit.model.errors import CommandError, ConvergenceError
 from rtrkit.model.kinematics import elementary_rotation, link_frames
 from rtrkit.model.robot import Robot
+from rtrkit.model.routed_minimise import minimise_potential
 from rtrkit.model.routed_statics_result import RoutedStaticsResult, _ro
 from rtrkit.model.routing import Routing
 
@@ -74,6 +75,10 @@ __all__ = ["RoutedProblem", "RoutedStaticsResult", "solve_routed"]
 _UNIT_AXES = np.eye(3)[:2]  # x, y
 #: Newton steps in a row a taut tension may sit clamped at 0 before the tendon goes slack.
 _ZERO_STEPS = 3
+#: Newton steps without a decrease of the best residual after which an attempt is abandoned.
+_STALL_STEPS = 20
+#: Steps of the continuation in μ after the frictionless minimisation.
+_MU_STEPS = 4
 
 
 def _vec(value: ArrayLike | None, shape: tuple[int, ...], name: str, default: float) -> FloatArray:
@@ -139,7 +144,7 @@ class RoutedProblem:
         gravity_m_s2: ArrayLike | None = None,
         link_mass_kg: float | ArrayLike = 0.0,
         tol: float = 1e-12,
-        max_iter: int = 100,
+        max_iter: int = 200,
     ) -> RoutedProblem:
         """Check every input (field, value, valid range) and fix the joints' springs."""
         if robot.is_tdr and not robot.has_tendon_sets:
@@ -431,26 +436,59 @@ def solve_routed(
     routing: Routing | None = None,
     *,
     theta_init_rad: ArrayLike | None = None,
+    globalise: bool | None = None,
     **inputs: Any,
 ) -> RoutedStaticsResult:
     """Equilibrium of ``robot`` with routed tendons (its own ``tendon_sets``, or ``routing``).
 
     ``inputs`` are :meth:`RoutedProblem.build`'s (locked, theta_lock_rad, tension_n (M,),
     displacement_m {tendon index or name: Δ m}, motion_sign (M,), mu, tip_force_n,
-    force_frame, gravity_m_s2, link_mass_kg, tol (N·m), max_iter); or pass a built
-    :class:`RoutedProblem`. Start: ``theta_init_rad`` (N,) (free joints), else the lock
-    angles. Raises :class:`ConvergenceError` (``best`` = the last iterate's result) when
-    Newton does not reach ``tol``.
+    force_frame, gravity_m_s2, link_mass_kg, tol (N·m), max_iter: Newton iterations of all
+    attempts together); or pass a built :class:`RoutedProblem`. Start: ``theta_init_rad``
+    (N,) (free joints), else the lock angles. Newton first; when it fails (the active set
+    cycles, or it stalls) and ``globalise`` (default: only for a cold start, without
+    ``theta_init_rad``: a warm start asks for the branch through that posture, and a
+    caller that follows one continues in smaller steps itself), the start of Newton is
+    the minimiser of the frictionless potential under the joint limits
+    (:mod:`rtrkit.model.routed_minimise`), then, for μ > 0, a continuation in μ; the
+    result's ``method`` says which. Raises :class:`ConvergenceError` (``best`` = the first
+    Newton attempt's last iterate) when no attempt reaches ``tol``.
     """
     prob = (
         robot if isinstance(robot, RoutedProblem) else RoutedProblem.build(robot, routing, **inputs)
     )
     n = prob.robot.n_joints
-    lim = prob.robot.limit_rad
     theta = prob.theta_lock_rad.copy()
     if theta_init_rad is not None:
         start = _vec(theta_init_rad, (n,), "theta_init_rad", 0.0)
         theta[~prob.rigid] = start[~prob.rigid]
+    st, system, it, status = _newton(prob, theta, (prob.max_iter + 1) // 2)
+    use = theta_init_rad is None if globalise is None else bool(globalise)
+    if not status or not use or it >= prob.max_iter:
+        return _result(prob, st, system, it, status)
+    # the frictionless minimiser, polished by Newton at μ = 0, then along μ/4, ..., μ
+    theta_k, total, status_k = minimise_potential(prob, theta), it, ""
+    steps = [prob.mu * k / _MU_STEPS for k in range(_MU_STEPS)] if prob.mu > 0 else []
+    for prob_k in [dataclasses.replace(prob, mu=mu_k) for mu_k in steps] + [prob]:
+        st_k, system_k, it_k, status_k = _newton(prob_k, theta_k, prob.max_iter - total)
+        total += it_k
+        if status_k:
+            return _result(prob, st, system, it, f"{status}; after minimisation, {status_k}")
+        theta_k = st_k.theta
+    method = "newton after minimisation" + (", continuation in μ" if prob.mu > 0 else "")
+    return _result(prob, st_k, system_k, total, "", method)
+
+
+def _newton(
+    prob: RoutedProblem, theta_start: FloatArray, max_iter: int
+) -> tuple[_State, _System, int, str]:
+    """Damped Newton with the active sets from ``theta_start`` (N,) (clipped to the limits;
+    a joint on a limit starts on its stop): the final state, its equations, the iterations
+    and a status ("" when converged). Stops early when the active set cycles, or when the
+    error has not decreased in ``_STALL_STEPS`` steps in a row (status "stalled ...")."""
+    n = prob.robot.n_joints
+    lim = prob.robot.limit_rad
+    theta = np.array(theta_start, dtype=float)
     theta[~prob.rigid] = np.clip(theta[~prob.rigid], -lim[~prob.rigid], lim[~prob.rigid])
     stop = np.zeros(n, dtype=np.int64)
     stop[~prob.rigid & (theta >= lim)] = 1
@@ -458,6 +496,7 @@ def solve_routed(
     m = prob.routing.n_tendons
     st = _State(theta, prob.tension_n.copy(), stop, np.zeros(m, bool), np.zeros(m, np.int64))
     it, changes, status = 0, 0, ""
+    best, since_best = math.inf, 0
     system = _system(prob, st)
     while True:
         f, big, act, taut, res, h = system
@@ -469,14 +508,21 @@ def solve_routed(
             if not _update_active_set(prob, st, res, h):
                 break
             changes += 1
+            best, since_best = math.inf, 0
             system = _system(prob, st)
             continue
-        if it >= prob.max_iter:
-            status = f"no convergence in {prob.max_iter} Newton iterations"
+        if err < best:
+            best, since_best = err, 0
+        elif since_best >= _STALL_STEPS:
+            status = f"stalled: no decrease of the residual in {_STALL_STEPS} Newton steps"
+            break
+        since_best += 1
+        if it >= max_iter:
+            status = f"no convergence in {max_iter} Newton iterations"
             break
         it += 1
         system = _newton_step(prob, st, f, big, act, taut, err)
-    return _result(prob, st, system, it, status)
+    return st, system, it, status
 
 
 def _update_active_set(prob: RoutedProblem, st: _State, res: FloatArray, h: FloatArray) -> bool:
@@ -561,7 +607,12 @@ def _stability(big: FloatArray, n_act: int) -> FloatArray:
 
 
 def _result(
-    prob: RoutedProblem, st: _State, system: _System, iterations: int, status: str
+    prob: RoutedProblem,
+    st: _State,
+    system: _System,
+    iterations: int,
+    status: str,
+    method: str = "newton",
 ) -> RoutedStaticsResult:
     rb = prob.robot
     f, big, act, _, res, _ = system
@@ -597,6 +648,7 @@ def _result(
         displacement_m=_ro(disp),
         controlled=tuple(names[m] for m in np.flatnonzero(ctrl)),
         slack=tuple(names[m] for m in np.flatnonzero(st.slack)),
+        method=method,
     )
     if status:
         raise ConvergenceError(

@@ -32,7 +32,9 @@ class RoutedStaticsResult:
     free joints not at a stop (restricted to the motions that keep taut
     displacement-controlled tendons at their length), ``stable`` iff all > 0;
     displacement_m (M,) each tendon's motor displacement (commanded for the controlled
-    ones, the path's otherwise); controlled, slack: tendon names.
+    ones, the path's otherwise); controlled, slack: tendon names; method: how it was
+    found ("newton"; "newton after minimisation" when Newton from the start failed and
+    started again from the frictionless potential's minimiser; "... and μ continuation").
     """
 
     theta_rad: FloatArray
@@ -58,6 +60,7 @@ class RoutedStaticsResult:
     displacement_m: FloatArray = field(default_factory=lambda: _ro(np.zeros(0)), repr=False)
     controlled: tuple[str, ...] = ()
     slack: tuple[str, ...] = ()
+    method: str = "newton"
 
     @property
     def theta_deg(self) -> FloatArray:
@@ -96,4 +99,5 @@ class RoutedStaticsResult:
             },
             "displacement_controlled": list(self.controlled),
             "slack": list(self.slack),
+            "method": self.method,
         }
