@@ -79,6 +79,10 @@ _ZERO_STEPS = 3
 _STALL_STEPS = 20
 #: Steps of the continuation in μ after the frictionless minimisation.
 _MU_STEPS = 4
+#: The smallest step of that continuation, as a fraction of μ: μ / _MU_MIN_STEP.
+_MU_MIN_STEP = 64
+#: Newton iterations allowed to one intermediate step of the continuation.
+_STEP_ITER = 30
 
 
 def _vec(value: ArrayLike | None, shape: tuple[int, ...], name: str, default: float) -> FloatArray:
@@ -466,15 +470,24 @@ def solve_routed(
     use = theta_init_rad is None if globalise is None else bool(globalise)
     if not status or not use or it >= prob.max_iter:
         return _result(prob, st, system, it, status)
-    # the frictionless minimiser, polished by Newton at μ = 0, then along μ/4, ..., μ
-    theta_k, total, status_k = minimise_potential(prob, theta), it, ""
-    steps = [prob.mu * k / _MU_STEPS for k in range(_MU_STEPS)] if prob.mu > 0 else []
-    for prob_k in [dataclasses.replace(prob, mu=mu_k) for mu_k in steps] + [prob]:
-        st_k, system_k, it_k, status_k = _newton(prob_k, theta_k, prob.max_iter - total)
+    # the frictionless minimiser, polished by Newton at μ = 0, then along μ in steps of
+    # μ/4, halved (down to μ/64) where a step does not converge
+    theta_k, total = minimise_potential(prob, theta), it
+    mu_k, mu_done, dmu = 0.0, 0.0, prob.mu / _MU_STEPS
+    while True:
+        prob_k = prob if mu_k >= prob.mu else dataclasses.replace(prob, mu=mu_k)
+        budget = prob.max_iter - total if prob.mu == 0 else min(prob.max_iter - total, _STEP_ITER)
+        st_k, system_k, it_k, status_k = _newton(prob_k, theta_k, budget)
         total += it_k
-        if status_k:
+        if not status_k and prob_k is prob:
+            break
+        if not status_k:
+            theta_k, mu_done = st_k.theta, mu_k
+        elif dmu > prob.mu / _MU_MIN_STEP and total < prob.max_iter and mu_k > 0.0:
+            dmu /= 2
+        else:
             return _result(prob, st, system, it, f"{status}; after minimisation, {status_k}")
-        theta_k = st_k.theta
+        mu_k = min(mu_done + dmu, prob.mu)
     method = "newton after minimisation" + (", continuation in μ" if prob.mu > 0 else "")
     return _result(prob, st_k, system_k, total, "", method)
 
