@@ -26,7 +26,7 @@ docs/coupling.md, "Robust solve".
 from __future__ import annotations
 
 import dataclasses
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,9 +34,9 @@ from scipy.optimize import minimize
 
 from rtrkit.model.kinematics import link_frames
 
-if TYPE_CHECKING:
-    from rtrkit.model.routed_statics import RoutedProblem
-
+#: a :class:`rtrkit.model.routed_statics.RoutedProblem` (not imported: that module imports
+#: this one, and the layer test forbids import cycles, type-checking ones included)
+RoutedProblem = Any
 FloatArray = NDArray[np.float64]
 __all__ = ["frictionless_surrogate", "minimise_potential", "potential"]
 

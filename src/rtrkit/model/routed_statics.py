@@ -36,7 +36,12 @@ spring ``k_lock`` about its lock angle; with ``tendon_sets`` the joints are inde
 there is no shared-angle constraint). Damped Newton with this analytic Jacobian and a
 backtracking line search on max |r|; **stops** as an active set (a joint pushed past its
 limit rests there, the stop supplying ``r_n``: an upper stop may only push back,
-r_n ≤ 0, a lower stop r_n ≥ 0; a stop that would have to pull is released). **Stability**
+r_n ≤ 0, a lower stop r_n ≥ 0; a stop that would have to pull is released). Where that
+Newton fails from a cold start (the active set cycles at a joint of negative stiffness,
+or the system is singular near the buckling tension and it stalls), it is restarted from
+the minimiser of the frictionless potential under the joint limits (whose KKT points are
+the equilibria with stops; :mod:`rtrkit.model.routed_minimise`), then continued in μ;
+``method`` in the result says which (docs/coupling.md, "Robust solve"). **Stability**
 is reported, not assumed: the eigenvalues of the symmetric part of the stiffness
 ``∂r/∂θ`` over the free joints not at a stop (friction makes ∂r/∂θ non-symmetric; its
 symmetric part positive definite is the sufficient condition used), restricted to the
