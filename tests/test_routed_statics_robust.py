@@ -124,7 +124,8 @@ def test_newton_answers_are_unchanged_where_newton_converges():
 @pytest.mark.parametrize("name", ["tdr2-planar", "tdr3-spatial"])
 def test_random_tensions_converge(name):
     """Seeded sweep, tensions uniform in 0–4 N, μ = 0 and 0.085: ≥ 99 % converge, and each
-    converged answer passes the independent checks (stability by FD on a subset)."""
+    converged answer passes the independent checks (stability by FD on a subset); at μ = 0
+    an answer found from the potential's minimiser is stable."""
     rb = Robot.load(name)
     m = Routing.from_robot(rb).n_tendons
     rng = np.random.default_rng(15)
@@ -139,6 +140,8 @@ def test_random_tensions_converge(name):
                 continue
             ok += 1
             _check(rb, res, t, mu, stability=i % 8 == 0)
+            if mu == 0.0 and res.method != "newton":  # polished from a minimiser of V
+                assert res.stable
     assert ok >= 0.99 * total
 
 
@@ -189,3 +192,23 @@ def test_a_warm_start_does_not_globalise_unless_asked():
     res = solve_routed(rb, tension_n=target, theta_init_rad=first.theta_rad, globalise=True)
     assert res.method != "newton"
     _check(rb, res, target, rb.mu)
+
+
+def test_minimiser_leaves_a_saddle():
+    """Straight planar RTR, t1 = t2 = 2.5 N: straight is an equilibrium with zero gradient
+    and stiffness K − 2T d1 d3 / L = −0.0025 N·m/rad < 0 (a saddle of V, where L-BFGS-B
+    alone stays); the minimiser leaves it along the negative curvature and ends at a
+    minimum: a lower V, the KKT signs, and Newton from there a stable equilibrium."""
+    rb = Robot.load("planar-7")
+    rt = Routing.rtr(rb)
+    prob = RoutedProblem.build(rb, rt, tension_n=[2.5, 2.5, 0, 0], mu=0.0)
+    theta = minimise_potential(prob, np.zeros(7))
+    assert np.abs(theta).max() > 0.1
+    assert potential(prob, theta) < potential(prob, np.zeros(7))
+    r = prob.evaluate(theta)[0]
+    at = np.abs(theta) == rb.limit_rad
+    assert np.abs(r[~at]).max(initial=0.0) <= 1e-8
+    assert np.all(np.sign(theta[at]) * r[at] <= 1e-12)
+    res = solve_routed(prob, theta_init_rad=theta)
+    assert res.stable and res.method == "newton"
+    assert solve_routed(prob).stable is False  # Newton from straight: the saddle, reported

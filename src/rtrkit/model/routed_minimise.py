@@ -40,6 +40,11 @@ RoutedProblem = Any
 FloatArray = NDArray[np.float64]
 __all__ = ["frictionless_surrogate", "minimise_potential", "potential"]
 
+#: The step (rad, largest joint) that restarts L-BFGS-B from a saddle of V.
+_ESCAPE_RAD = 0.05
+#: A joint this close (rad) to its limit, pushed towards it, starts Newton on its stop.
+_SNAP_RAD = 1e-6
+
 
 def frictionless_surrogate(prob: RoutedProblem, theta_rad: FloatArray) -> RoutedProblem:
     """``prob`` with μ = 0, every tendon tension-controlled at its ``tension_n`` entry and a
@@ -90,14 +95,40 @@ def minimise_potential(prob: RoutedProblem, theta_start_rad: FloatArray) -> Floa
         res = sur.evaluate(theta)[0]
         return scale * potential(sur, theta), scale * res[free]
 
-    out = minimize(
-        fun,
-        start[free],
-        jac=True,
-        method="L-BFGS-B",
-        bounds=list(zip(-lim[free], lim[free], strict=True)),
-        options={"maxiter": 2000, "ftol": 1e-15, "gtol": 1e-12, "maxcor": 20},
-    )
+    bounds = list(zip(-lim[free], lim[free], strict=True))
+    opts = {"maxiter": 2000, "ftol": 1e-15, "gtol": 1e-12, "maxcor": 20}
+    x = minimize(fun, start[free], jac=True, method="L-BFGS-B", bounds=bounds, options=opts).x
+    # L-BFGS-B may stop at a saddle (zero gradient, e.g. straight under balanced antagonists):
+    # leave it along the negative curvature of the joints off their bounds, both ways
+    for _ in range(int(free.sum())):
+        theta = start.copy()
+        theta[free] = x
+        off = free & (np.abs(theta) < lim * (1 - 1e-12))
+        if not np.any(off):
+            break
+        hess = sur.evaluate(theta)[1][np.ix_(off, off)]
+        w, v = np.linalg.eigh(0.5 * (hess + hess.T))
+        if w[0] >= 0.0:
+            break
+        step = v[:, w < 0.0].sum(axis=1)  # every direction of negative curvature at once
+        d = np.zeros(free.sum())
+        d[off[free]] = _ESCAPE_RAD * step / np.abs(step).max()
+        tries = [
+            minimize(
+                fun,
+                np.clip(x + sd, -lim[free], lim[free]),
+                jac=True,
+                method="L-BFGS-B",
+                bounds=bounds,
+                options=opts,
+            )
+            for sd in (d, -d)
+        ]
+        x = min(tries, key=lambda o: float(o.fun)).x
     theta = start.copy()
-    theta[free] = np.clip(out.x, -lim[free], lim[free])
+    theta[free] = np.clip(x, -lim[free], lim[free])
+    # L-BFGS-B may stop a hair inside a bound: put a joint pressed there onto its stop
+    pressed = free & (np.abs(theta) >= lim - _SNAP_RAD)
+    pressed &= np.sign(theta) * sur.evaluate(theta)[0] <= 0.0
+    theta[pressed] = np.sign(theta[pressed]) * lim[pressed]
     return theta
