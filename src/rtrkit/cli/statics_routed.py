@@ -123,7 +123,8 @@ def routed_statics(
         stability = "stable (no joint free to move: all at their stops)"
     console.print(
         f"tip position: ({tp[0]:.4f}, {tp[1]:.4f}, {tp[2]:.4f}) mm   residual "
-        f"{res.residual_nm:.2e} N·m after {res.iterations} iterations   {stability}"
+        f"{res.residual_nm:.2e} N·m after {res.iterations} iterations ({res.method})   "
+        f"{stability}"
     )
     if "plot" in out:
         console.print(f"figure: {out['plot']}")
