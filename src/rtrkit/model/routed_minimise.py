@@ -30,7 +30,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import minimize
 
 from rtrkit.model.kinematics import link_frames
 
@@ -80,6 +79,10 @@ def minimise_potential(prob: RoutedProblem, theta_start_rad: FloatArray) -> Floa
     """A local minimiser (N,) rad of the frictionless surrogate's V under the joint limits
     (rigid joints held at their lock angles), by L-BFGS-B from ``theta_start_rad`` (N,)
     with the analytic gradient; V is scaled by 1/mean(K) (rad²) for the tolerances."""
+    from scipy.optimize import (
+        minimize,
+    )  # lazy: the fallback is rare; `import rtrkit.cli` stays light
+
     lim = prob.robot.limit_rad
     start = np.array(theta_start_rad, dtype=float)
     free = ~prob.rigid
