@@ -6,7 +6,7 @@ import contextlib
 import json
 import math
 import re
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Annotated, Any
 
 import numpy as np
@@ -267,3 +267,14 @@ def parse_floats(text: str, what: str) -> list[float]:
 def fmt_pct(v: float) -> str:
     """A fraction as a percentage with two decimals; "-" when not finite."""
     return f"{100 * v:.2f}%" if math.isfinite(v) else "-"
+
+
+def stability_text(eigenvalues: Sequence[float], stable: bool, nothing_free: str) -> str:
+    """``stable (smallest stiffness eigenvalue … N·m/rad)`` / ``UNSTABLE (…)``, or
+    ``nothing_free`` (e.g. every joint locked or on a stop) where there are no eigenvalues."""
+    if not eigenvalues:
+        return nothing_free
+    return (
+        f"{'stable' if stable else 'UNSTABLE'} "
+        f"(smallest stiffness eigenvalue {min(eigenvalues):.4g} N·m/rad)"
+    )

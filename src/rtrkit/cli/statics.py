@@ -20,6 +20,7 @@ from rtrkit.cli._common import (
     parse_locks,
     parse_tendon_values,
     print_json,
+    stability_text,
     table,
 )
 from rtrkit.cli.statics_routed import routed_statics
@@ -363,14 +364,11 @@ def _print_statics(
         )
     )
     tp = res.tip_position_m * 1e3
-    if res.stiffness_eigenvalues:
-        eig = min(res.stiffness_eigenvalues)
-        stability = (
-            f"{'stable' if res.stable else 'UNSTABLE'} "
-            f"(smallest stiffness eigenvalue {eig:.4g} N·m/rad)"
-        )
-    else:  # every joint is locked or on a stop: nothing left that could buckle
-        stability = "stable (no joint free to move: all locked or at their stops)"
+    stability = stability_text(
+        res.stiffness_eigenvalues,
+        res.stable,
+        "stable (no joint free to move: all locked or at their stops)",
+    )
     console.print(
         f"tip position: ({tp[0]:.4f}, {tp[1]:.4f}, {tp[2]:.4f}) mm   residual {res.residual_nm:.2e} N·m "
         f"after {res.iterations} iterations   {stability}"

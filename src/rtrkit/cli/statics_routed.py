@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from rtrkit.cli._common import console, print_json, table
+from rtrkit.cli._common import console, print_json, stability_text, table
 from rtrkit.model.robot import Robot
 from rtrkit.model.routed_statics import solve_routed
 from rtrkit.model.routing import Routing
@@ -113,14 +113,9 @@ def routed_statics(
         )
     )
     tp = res.tip_position_m * 1e3
-    if res.stiffness_eigenvalues:
-        eig = min(res.stiffness_eigenvalues)
-        stability = (
-            f"{'stable' if res.stable else 'UNSTABLE'} "
-            f"(smallest stiffness eigenvalue {eig:.4g} N·m/rad)"
-        )
-    else:
-        stability = "stable (no joint free to move: all at their stops)"
+    stability = stability_text(
+        res.stiffness_eigenvalues, res.stable, "stable (no joint free to move: all at their stops)"
+    )
     console.print(
         f"tip position: ({tp[0]:.4f}, {tp[1]:.4f}, {tp[2]:.4f}) mm   residual "
         f"{res.residual_nm:.2e} N·m after {res.iterations} iterations ({res.method})   "
