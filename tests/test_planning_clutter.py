@@ -263,7 +263,13 @@ def test_empty_goal_set_refine_searches_with_shots_lattice_refuses(method, monke
     obstacles = [{"type": "circle", "name": "post", "centre": [-0.02, 0.03], "radius": 0.004}]
     goal = {"tip_position": [tip[1], tip[2]], "position_tolerance": 0.0001}
     sc = _planar(
-        obstacles, goal, method=method, max_expansions=400, time_limit_s=60, improve_time_s=0
+        obstacles,
+        goal,
+        method=method,
+        max_expansions=400,
+        time_limit_s=60,
+        improve_time_s=0,
+        empty_goal_set="search",
     )
     calls = []
 

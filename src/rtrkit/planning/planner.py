@@ -42,8 +42,10 @@ the same search goes on (its queue and closed set kept) with a sampled goal set
 then on (the last step's commanded angles solved continuously onto the tip goal) and
 *two-step shots* from the first of them (the last two steps' angles solved jointly, the
 intermediate step's angle continuous; :mod:`rtrkit.planning.shots`). When not one sampled goal
-configuration is clear (a goal set thinner than the samples), ``refine`` does not refuse: it
-searches with the shots from the start on (``planner.stages`` says so); ``lattice`` refuses.
+configuration is clear, both methods refuse at once by default; with
+``planner.empty_goal_set: search`` ``refine`` searches with the shots from the start on
+instead (a goal set thinner than the samples; ``planner.stages`` says so) — at the cost of
+the whole time limit when the goal is really unreachable, so it is opt-in.
 A start or configuration goal clear by less than the certification margin
 (``sample_spacing / 2``) is refused before any search, by both methods.
 
@@ -216,7 +218,7 @@ def _goal_postures(sc: Scenario, t0: float) -> list[FloatArray] | Plan:
             t0,
         )
     goals = goal_configurations(sc)
-    if not goals and sc.planner.method == "refine":
+    if not goals and sc.planner.method == "refine" and sc.planner.empty_goal_set == "search":
         # no sampled goal configuration is clear: the shots may still reach the window
         # (they solve the last steps onto the tip from expanded states), so search on
         goals = _goal_set(sc)

@@ -236,6 +236,13 @@ class PlannerSpec(_Spec):
         description="method refine, tip goals: goal configurations sampled over the goal set "
         "(the first goal_candidates ranked by fewest joints changed, the rest farthest-point)",
     )
+    empty_goal_set: Literal["refuse", "search"] = Field(
+        default="refuse",
+        description="method refine, tip goals, when no sampled goal configuration is clear: "
+        "refuse at once (default), or search with goal and two-step shots alone (for a goal "
+        "set thinner than the samples; a goal that is really unreachable then costs the "
+        "whole time_limit_s)",
+    )
     lock_failure: Literal["ignore", "avoid"] = Field(
         default="ignore",
         description="avoid: keep only steps whose single-lock failures stay collision-free "
