@@ -67,6 +67,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rtrkit.model._checks import checked_vector
 from rtrkit.model.errors import CommandError, ConvergenceError
 from rtrkit.model.kinematics import elementary_rotation, link_frames
 from rtrkit.model.robot import Robot
@@ -90,20 +91,7 @@ _MU_MIN_STEP = 64
 _STEP_ITER = 30
 
 
-def _vec(value: ArrayLike | None, shape: tuple[int, ...], name: str, default: float) -> FloatArray:
-    if value is None:
-        return np.full(shape, default, dtype=float)
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise CommandError(f"{name}: {value!r} is not numeric; expected shape {shape}") from None
-    if arr.shape == () and shape != ():
-        arr = np.full(shape, float(arr))
-    if arr.shape != shape:
-        raise CommandError(f"{name}: shape {arr.shape}; expected {shape}")
-    if not np.all(np.isfinite(arr)):
-        raise CommandError(f"{name}: {arr.tolist()} contains non-finite values")
-    return np.array(arr, dtype=float)
+_vec = checked_vector
 
 
 @dataclass(frozen=True)

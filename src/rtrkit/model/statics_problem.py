@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rtrkit.model import _statics_kernel as _k
+from rtrkit.model._checks import checked_vector
 from rtrkit.model.errors import CommandError
 from rtrkit.model.loads import Payload
 from rtrkit.model.robot import TENDON_NAMES, Robot
@@ -53,22 +54,7 @@ class _Problem:
     payload: Payload | None = None
 
 
-def _vec(
-    value: ArrayLike | None, shape: tuple[int, ...], name: str, default: float = 0.0
-) -> FloatArray:
-    if value is None:
-        return np.full(shape, default, dtype=float)
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise CommandError(f"{name}: {value!r} is not numeric; expected shape {shape}") from None
-    if arr.shape == () and shape != ():
-        arr = np.full(shape, float(arr))
-    if arr.shape != shape:
-        raise CommandError(f"{name}: shape {arr.shape}; expected {shape}")
-    if not np.all(np.isfinite(arr)):
-        raise CommandError(f"{name}: {arr.tolist()} contains non-finite values")
-    return arr.astype(float)
+_vec = checked_vector
 
 
 def _build(
