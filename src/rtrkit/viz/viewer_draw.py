@@ -56,6 +56,16 @@ class SceneDrawing:
     _lock: threading.RLock
     _quiet: bool
     _closed: bool
+    _tension: np.ndarray  # (tendons,) N, the panel's tensions
+    _sign: np.ndarray  # (tendons,) int8, each tendon's motion sign (MODEL.md's hysteresis)
+
+    def _record_tension(self, k: int, value: float) -> None:
+        """Keep tendon ``k``'s new slider tension; its motion sign follows the slider's
+        direction (+1 pulled in, -1 paid out; unchanged when the value is)."""
+        v = float(value)
+        if v != self._tension[k]:
+            self._sign[k] = 1 if v > self._tension[k] else -1
+        self._tension[k] = v
 
     @contextlib.contextmanager
     def _quietly(self) -> Any:

@@ -52,8 +52,6 @@ class RoutedControls(SceneDrawing):
     routing: Routing
     tension_max_n: float
     _theta: np.ndarray
-    _tension: np.ndarray
-    _sign: np.ndarray
     _solved_tension: np.ndarray
 
     def _build_routed_gui(self) -> None:
@@ -102,10 +100,7 @@ class RoutedControls(SceneDrawing):
 
     def _on_routed_tension(self, m: int, value: float) -> None:
         with self._lock:
-            v = float(value)
-            if v != self._tension[m]:
-                self._sign[m] = 1 if v > self._tension[m] else -1
-            self._tension[m] = v
+            self._record_tension(m, value)
             self.solve_routed_and_draw()
 
     def _solve_routed_path(self) -> tuple[Any, int]:

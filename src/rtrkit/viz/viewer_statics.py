@@ -150,10 +150,7 @@ class StaticsControls(SceneDrawing):
 
     def _on_tension(self, k: int, value: float) -> None:
         with self._lock:
-            v = float(value)
-            if v != self._tension[k]:
-                self._sign[k] = 1 if v > self._tension[k] else -1
-            self._tension[k] = v
+            self._record_tension(k, value)
             self.solve_and_draw()
 
     def _on_pull(self, k: int, value: float) -> None:
