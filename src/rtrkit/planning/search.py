@@ -41,7 +41,9 @@ KEY_RESOLUTION_RAD = 1e-7
 PAIR_NODES = 12
 """two-step shots are taken from the first this many nodes expanded (each costs a batched
 solve of every pair of unlock sets: about 20 ms on planar-7, 100 ms on spatial-7)."""
-__all__ = ["KEY_RESOLUTION_RAD", "PAIR_NODES"]
+TABLE_JOINTS = 12
+"""robots of at most this many joints get the heuristic as a look-up table (2**n masks)."""
+__all__ = ["KEY_RESOLUTION_RAD", "PAIR_NODES", "TABLE_JOINTS"]
 
 
 @dataclass
@@ -98,6 +100,7 @@ class _Search:
         self.cache: dict[int, tuple[Any, ...]] = {}
         rng = np.random.default_rng(12345)
         self._hash = rng.integers(1, 2**62, size=rb.n_joints, dtype=np.int64) | 1
+        self._h_table = self._heuristic_table()
 
     def hash_keys(self, theta: FloatArray) -> NDArray[np.int64]:
         """64-bit keys of postures (..., n) on a 1e-7 rad grid (a random linear hash; a
@@ -105,6 +108,33 @@ class _Search:
         ints = np.round(np.asarray(theta) / KEY_RESOLUTION_RAD).astype(np.int64)
         with np.errstate(over="ignore"):
             return np.asarray((ints * self._hash).sum(axis=-1))
+
+    def _bound(self, mism: NDArray[np.bool_], carriage: FloatArray) -> FloatArray:
+        """The bound of :meth:`heuristic` for mismatch masks ``mism`` (..., n) with the
+        carriage at ``carriage`` (broadcast against ``mism[..., 0]``): two operations per
+        mismatched joint plus the rail time to sweep over their pulleys."""
+        ops = 2.0 * self.op_t * mism.sum(axis=-1)
+        lo = np.where(mism, self.pulley_lo, np.inf).min(axis=-1)
+        hi = np.where(mism, self.pulley_hi, -np.inf).max(axis=-1)
+        any_m = mism.any(axis=-1)
+        lo = np.where(any_m, lo, 0.0)
+        hi = np.where(any_m, hi, 0.0)
+        travel = np.where(
+            any_m, (hi - lo) + np.minimum(np.abs(carriage - lo), np.abs(carriage - hi)), 0.0
+        )
+        return np.asarray(ops + rail_time(self.robot, 0.0, travel))
+
+    def _heuristic_table(self) -> FloatArray | None:
+        """(pulleys, 2**n) the bound of every mismatch mask (bit j: joint j) from every
+        carriage position, for robots of at most ``TABLE_JOINTS`` joints (None beyond): the
+        heuristic then costs a table look-up per (action, goal) instead of n-wide
+        reductions (it was half of an expansion on spatial-7: ~10,000 actions x 8 goals)."""
+        n = self.robot.n_joints
+        if n > TABLE_JOINTS:
+            return None
+        masks = (np.arange(2**n)[:, None] >> np.arange(n)[None, :]) & 1 > 0  # (2**n, n)
+        cpos = np.arange(2 * n, dtype=float)[:, None]  # (pulleys, 1)
+        return self._bound(masks[None, :, :], cpos)
 
     def heuristic(
         self,
@@ -129,19 +159,20 @@ class _Search:
             return np.where(met, 0.0, 2.0 * self.op_t)
         if h_goals.shape[1] == 0 or c_n == 0:
             return np.zeros(c_n)
-        mism = np.abs(theta[:, None, :] - h_goals) > self.tol  # (C, G, n)
-        ops = 2.0 * self.op_t * mism.sum(axis=2)
-        lo = np.where(mism, self.pulley_lo[None, None, :], np.inf).min(axis=2)
-        hi = np.where(mism, self.pulley_hi[None, None, :], -np.inf).max(axis=2)
-        any_m = mism.any(axis=2)
-        lo = np.where(any_m, lo, 0.0)
-        hi = np.where(any_m, hi, 0.0)
         if carriage is None:
             carriage = np.full(c_n, self.home)
-        cpos = np.asarray(carriage, dtype=float)[:, None]
-        travel = np.where(any_m, (hi - lo) + np.minimum(np.abs(cpos - lo), np.abs(cpos - hi)), 0.0)
-        rail = rail_time(self.robot, 0.0, np.where(any_m, travel, 0.0))
-        return np.asarray((ops + rail).min(axis=1))
+        if self._h_table is None:
+            mism = np.abs(theta[:, None, :] - h_goals) > self.tol  # (C, G, n)
+            cpos = np.asarray(carriage, dtype=float)[:, None]
+            return np.asarray(self._bound(mism, cpos).min(axis=1))
+        # the mismatch mask of every (action, goal) as an integer, one joint at a time
+        # (no (C, G, n) temporaries), then one look-up per (action, goal)
+        code = np.zeros((c_n, h_goals.shape[1]), dtype=np.uint16)
+        for j in range(theta.shape[1]):
+            off = np.abs(theta[:, j, None] - h_goals[:, :, j]) > self.tol
+            code |= off.view(np.uint8).astype(np.uint16) << j
+        rows = np.asarray(carriage, dtype=np.int64)[:, None]
+        return np.asarray(self._h_table[rows, code].min(axis=1))
 
     def is_goal(self, theta: FloatArray) -> bool:
         if self.goal_arr.shape[0] and np.any(
