@@ -81,6 +81,7 @@ from rtrkit.planning.moves import STOP_INSET_RAD, angle_values, goal_configurati
 from rtrkit.planning.results import GROUP_NAMES, Plan, PlanStep
 from rtrkit.planning.scenario import ConfigGoal, Scenario, load_scenario
 from rtrkit.planning.search import KEY_RESOLUTION_RAD, _Search
+from rtrkit.planning.suffix_plans import suffix_plan, suffix_stage_record
 
 FloatArray = NDArray[np.float64]
 __all__ = [
@@ -281,6 +282,10 @@ def _staged_search(
     ]
     if path is None and refine and "collides" not in reason:
         goals = _goal_set(sc, goals)
+        suffix = suffix_plan(sc, goals, allowed_sets=search.moves.sets)
+        stages.append(suffix_stage_record(suffix))
+        if suffix is not None:  # a certified plan: the anytime passes may still beat it
+            return suffix.path(sc), search, goals, expansions, "", stages
         resume = reason.startswith("search limit")
         if resume:  # go on with stage 1's queue, shots on every node expanded from now
             search.enable_shots(goals)
@@ -370,11 +375,13 @@ def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
     if path is None:
         return _infeasible(sc, reason, t0, expansions, goals)
     path, exp_i, passes, bound = _improve(sc, search, path)
+    # a suffix plan that no refinement pass beat is not a search result: no bound on its cost
+    suffix_only = stages[-1]["stage"] == "suffix plans" and not hasattr(path[-1], "parent")
     steps, program = replay(sc, [(n.unlock, n.moving, n.angles) for n in path[1:]])
     settings = _settings(sc)
     settings["passes"] = passes
     settings["stages"] = stages
-    settings["suboptimality_bound"] = bound
+    settings["suboptimality_bound"] = None if suffix_only else bound
     settings["optimal_on_lattice"] = bound == 1.0
     result = Plan(
         sc,
