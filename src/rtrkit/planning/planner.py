@@ -41,7 +41,11 @@ the same search goes on (its queue and closed set kept) with a sampled goal set
 (``goal_samples`` diverse goal configurations), *goal shots* from every state expanded from
 then on (the last step's commanded angles solved continuously onto the tip goal) and
 *two-step shots* from the first of them (the last two steps' angles solved jointly, the
-intermediate step's angle continuous; :mod:`rtrkit.planning.shots`). When not one sampled goal
+intermediate step's angle continuous; :mod:`rtrkit.planning.shots`). Before that, after
+``SUFFIX_AFTER_EXPANSIONS`` lattice expansions, the *suffix plans* into the sampled goal
+set are tried (:mod:`rtrkit.planning.suffix_plans`: snap-free nested steps, from each cut
+of a goal configuration to the tip); the cheapest that certifies is the first plan, else
+the lattice stage resumes for the rest of its share. When not one sampled goal
 configuration is clear, both methods refuse at once by default; with
 ``planner.empty_goal_set: search`` ``refine`` searches with the shots from the start on
 instead (a goal set thinner than the samples; ``planner.stages`` says so) — at the cost of
@@ -81,7 +85,11 @@ from rtrkit.planning.moves import STOP_INSET_RAD, angle_values, goal_configurati
 from rtrkit.planning.results import GROUP_NAMES, Plan, PlanStep
 from rtrkit.planning.scenario import ConfigGoal, Scenario, load_scenario
 from rtrkit.planning.search import KEY_RESOLUTION_RAD, _Search
-from rtrkit.planning.suffix_plans import suffix_plan, suffix_stage_record
+from rtrkit.planning.suffix_plans import (
+    SUFFIX_AFTER_EXPANSIONS,
+    suffix_plan,
+    suffix_stage_record,
+)
 
 FloatArray = NDArray[np.float64]
 __all__ = [
@@ -273,19 +281,30 @@ def _staged_search(
         ]
         return path, search, goals, expansions, reason, stages
     search = _Search(sc, goals)
-    if refine:
-        search.time_limit_s = LATTICE_SHARE * spec.time_limit_s
-        search.max_expansions = max(1, math.ceil(LATTICE_SHARE * spec.max_expansions))
+    share_s = LATTICE_SHARE * spec.time_limit_s
+    share_n = max(1, math.ceil(LATTICE_SHARE * spec.max_expansions))
+    if refine:  # the lattice's first SUFFIX_AFTER expansions, the suffix plans, the rest
+        search.time_limit_s = share_s
+        search.max_expansions = min(share_n, SUFFIX_AFTER_EXPANSIONS)
     path, expansions, reason = search.run()
+    suffix, suffix_ran = None, False
+    if path is None and refine and "collides" not in reason:
+        goals, suffix_ran = _goal_set(sc, goals), True
+        left = spec.time_limit_s - (time.perf_counter() - t0)
+        suffix = suffix_plan(sc, goals, allowed_sets=search.moves.sets, time_limit_s=left)
+        if suffix is None and expansions == SUFFIX_AFTER_EXPANSIONS < share_n:
+            search.time_limit_s = share_s - (time.perf_counter() - t0)
+            search.max_expansions = share_n - expansions
+            path, more, reason = search.run(resume=True)  # the rest of stage 1's share
+            expansions += more
     stages = [
         {"stage": "lattice", "found": path is not None, "expansions": expansions, "reason": reason}
     ]
-    if path is None and refine and "collides" not in reason:
-        goals = _goal_set(sc, goals)
-        suffix = suffix_plan(sc, goals, allowed_sets=search.moves.sets)
+    if suffix_ran:
         stages.append(suffix_stage_record(suffix))
-        if suffix is not None:  # a certified plan: the anytime passes may still beat it
-            return suffix.path(sc), search, goals, expansions, "", stages
+    if suffix is not None:  # a certified plan: the anytime passes may still beat it
+        return suffix.path(sc), search, goals, expansions, "", stages
+    if path is None and refine and "collides" not in reason:
         resume = reason.startswith("search limit")
         if resume:  # go on with stage 1's queue, shots on every node expanded from now
             search.enable_shots(goals)

@@ -49,8 +49,19 @@ from rtrkit.planning.scenario import Scenario
 FloatArray = NDArray[np.float64]
 Action = tuple[tuple[int, ...], tuple[int, ...], dict[int, float]]
 """(unlock, lock, commanded angle per group), 0-based joints, rad: the planner's actions."""
-__all__ = ["PathStep", "SuffixPlan", "suffix_actions", "suffix_plan", "suffix_stage_record"]
+__all__ = [
+    "SUFFIX_AFTER_EXPANSIONS",
+    "PathStep",
+    "SuffixPlan",
+    "suffix_actions",
+    "suffix_plan",
+    "suffix_stage_record",
+]
 
+SUFFIX_AFTER_EXPANSIONS = 1000
+"""method refine: the lattice stage is paused after this many expansions (a count:
+deterministic) for the suffix plans, and resumed for the rest of its share when none
+certifies. The six built-in scenarios plan within 203 expansions, so they never reach it."""
 ANGLE_EQUAL_RAD = 1e-9
 """two joint angles closer than this are one segment of a goal configuration."""
 
@@ -172,8 +183,7 @@ def suffix_plan(
 
     ``allowed_sets``: the unlock sets the planner may use (a suffix step outside them is
     dropped with its plan); steps beyond ``planner.max_steps`` drop the plan too.
-    ``time_limit_s``: stop certifying when this is spent (the cheapest found so far is
-    returned)."""
+    ``time_limit_s``: give up (None) when this is spent before one certifies."""
     t0 = time.perf_counter()
     rb = scenario.robot
     spec = scenario.planner
@@ -200,12 +210,12 @@ def suffix_plan(
         program = compile_program(rb, [e[3] for e in ends])
         built.append((program.total_time_s, gi, acts, [e[:3] for e in ends]))
     built.sort(key=lambda b: (b[0], b[1]))
-    for k, (cost, gi, acts, ends) in enumerate(built):
+    for k, (cost, gi, acts, motion) in enumerate(built):
         if time.perf_counter() - t0 > time_limit_s:
             break
         if all(
             certify_step(scenario.model, b, s, a, spec.sample_spacing, want_contact=False).clear
-            for b, s, a in ends
+            for b, s, a in motion
         ):
             return SuffixPlan(
                 acts,

@@ -453,3 +453,79 @@ def write_trajectory_figure(plan: Plan, path: str | Path) -> Path:
     fig.savefig(p, dpi=110)
     plt.close(fig)
     return p
+
+
+def write_plan_comparison(plans: list[tuple[str, Plan]], path: str | Path) -> Path:
+    """Plans of one scenario side by side (one panel per plan, first projection): the
+    area its links sweep (every frame of :func:`motion_frames`, snaps included, faint),
+    the postures after each step (colour = step), the tip's path and the goal."""
+    plt = pyplot()
+    fig, axes = plt.subplots(1, len(plans), figsize=(5.0 * len(plans), 5.2), squeeze=False)
+    cmap = plt.get_cmap("viridis")
+    framed = [np.stack([f[0] for f in motion_frames(p, per_step=40)]) for _, p in plans]
+    every = np.concatenate(framed)
+    for ax, (label, p) in zip(axes[0], plans, strict=True):
+        rb = p.scenario.robot
+        h, v, _ = projections(rb)[0]
+        _setup_panel(
+            ax,
+            plans[0][1],
+            every,
+            (h, v),
+            f"{label}: {len(p.steps)} steps, {p.total_time_s:.2f} s on the pack",
+        )
+        draw_obstacles(ax, p.scenario.obstacles, (h, v), rb.is_planar)
+    fig.tight_layout()
+    for ax, (_, p), thetas in zip(axes[0], plans, framed, strict=True):
+        rb = p.scenario.robot
+        h, v, _ = projections(rb)[0]
+        w = link_width_pt(ax, p)
+        for th in thetas[::2]:
+            pts = backbone_points(rb, th)
+            ax.plot(
+                pts[:, h] * MM,
+                pts[:, v] * MM,
+                color="#f4a259",
+                lw=w,
+                alpha=0.03,
+                solid_capstyle="round",
+                zorder=1,
+            )
+        _draw_goal(ax, p, (h, v), lw=w)
+        states = [p.scenario.start] + [s.after for s in p.steps]
+        for k, st in enumerate(states):
+            draw_robot(
+                ax,
+                p,
+                st.theta_rad,
+                st.locked,
+                (h, v),
+                color=cmap(k / max(len(states) - 1, 1)),
+                alpha=0.9,
+                joints=k == len(states) - 1,
+                lw=w,
+            )
+        tips = backbone_points(rb, thetas)[:, -1, :]
+        ax.plot(tips[:, h] * MM, tips[:, v] * MM, "--", color="#e4572e", lw=1.0, zorder=7)
+        from matplotlib.lines import Line2D
+
+        handles = [
+            Line2D(
+                [],
+                [],
+                color=cmap(k / max(len(states) - 1, 1)),
+                lw=3,
+                label="start" if k == 0 else f"after step {k}",
+            )
+            for k in range(len(states))
+        ]
+        handles += [
+            Line2D([], [], color="#e4572e", ls="--", label="tip path"),
+            Line2D([], [], color="#f4a259", lw=6, alpha=0.4, label="swept by the links"),
+        ]
+        ax.legend(handles=handles, fontsize=7, loc="lower left", framealpha=0.85)
+    p0 = Path(path)
+    p0.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(p0, dpi=110)
+    plt.close(fig)
+    return p0
