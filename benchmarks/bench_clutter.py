@@ -48,7 +48,8 @@ def _plan(data: dict[str, Any], method: str) -> tuple[bool, float, float | None,
     dt = time.perf_counter() - t0
     ok = p.feasible and dt <= LIMIT_S
     stages = p.settings.get("stages") or [{}]
-    return ok, dt, (p.total_time_s if p.feasible else None), stages[-1].get("stage")
+    found_by = next((s.get("stage") for s in reversed(stages) if s.get("found")), None)
+    return ok, dt, (p.total_time_s if p.feasible else None), found_by
 
 
 def main() -> dict[str, Any]:
@@ -129,6 +130,7 @@ def main() -> dict[str, Any]:
                 "median_cost_ratio": float(np.median(ratios)),
                 "max_cost_ratio": float(np.max(ratios)),
                 "solved_by_stage_2": sum(r[m]["found_by"] == "goal shots" for r in solved),
+                "solved_by_suffix": sum(r[m]["found_by"] == "suffix plans" for r in solved),
             }
             stats[f"{key} {m}"] = st
             summary.append(
@@ -136,7 +138,12 @@ def main() -> dict[str, Any]:
                 f"({100 * st['success_rate']:.0f} %), planning median "
                 f"{st['median_planning_s']:.2f} s (max {st['max_planning_s']:.2f}), cost/witness "
                 f"median {st['median_cost_ratio']:.3f} (max {st['max_cost_ratio']:.3f})"
-                + (f", {st['solved_by_stage_2']} by stage 2 (shots)" if m == "refine" else "")
+                + (
+                    f", {st['solved_by_stage_2']} by stage 2 (shots), "
+                    f"{st['solved_by_suffix']} by suffix plans"
+                    if m == "refine"
+                    else ""
+                )
             )
     builtin = []
     print(f"\n{'scenario':<22} " + " ".join(f"{m + ' s':>10} {m + ' pack s':>14}" for m in METHODS))

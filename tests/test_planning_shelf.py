@@ -57,9 +57,11 @@ def test_witness_certifies_and_passes_the_independent_check():
 
 
 def test_lattice_finds_no_plan_within_its_expansion_budget():
-    p = plan(_scene(method="lattice", max_expansions=800, time_limit_s=600), statics=False)
+    # 1500 expansions (~6 s here); the default 20 s (~2900 expansions) and a 6° lattice on
+    # 6000 expansions fail as well (docs/planning.md), too slow for a test
+    p = plan(_scene(method="lattice", max_expansions=1500, time_limit_s=600), statics=False)
     assert not p.feasible
-    assert p.expansions == 800 and "search limit reached: 800 states" in p.reason
+    assert p.expansions == 1500 and "search limit reached: 1500 states" in p.reason
 
 
 def test_refine_plans_it_with_a_suffix_plan_that_passes_the_check():
@@ -108,3 +110,14 @@ def test_suffix_actions_land_on_the_goal_without_snaps(robot_name):
     assert np.allclose(state.theta_rad, goal, atol=1e-12)
     if robot_name == "planar-7":
         assert [a[0][0] for a in acts] == [0, 3, 5]
+
+
+def test_suffix_actions_keep_to_the_planner_groups():
+    robot = load_robot("spatial-7")  # x-joints 1, 3, 5, 7; y-joints 2, 4, 6
+    goal = np.zeros(7)
+    goal[[4, 6]] = 0.3  # x-joints 5 and 7
+    acts = suffix_actions(robot, np.zeros(7), goal, groups=[0])
+    assert acts == [((4, 6), (4, 6), {0: 0.3})]  # one step, x-joints only, no y-joint unlocked
+    goal[5] = 0.2  # a y-joint changes too: no plan within the x-group
+    assert suffix_actions(robot, np.zeros(7), goal, groups=[0]) is None
+    assert suffix_actions(robot, np.zeros(7), np.zeros(7)) == []

@@ -87,6 +87,7 @@ from rtrkit.planning.scenario import ConfigGoal, Scenario, load_scenario
 from rtrkit.planning.search import KEY_RESOLUTION_RAD, _Search
 from rtrkit.planning.suffix_plans import (
     SUFFIX_AFTER_EXPANSIONS,
+    PathStep,
     suffix_plan,
     suffix_stage_record,
 )
@@ -395,7 +396,7 @@ def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
         return _infeasible(sc, reason, t0, expansions, goals)
     path, exp_i, passes, bound = _improve(sc, search, path)
     # a suffix plan that no refinement pass beat is not a search result: no bound on its cost
-    suffix_only = stages[-1]["stage"] == "suffix plans" and not hasattr(path[-1], "parent")
+    suffix_only = isinstance(path[-1], PathStep)
     steps, program = replay(sc, [(n.unlock, n.moving, n.angles) for n in path[1:]])
     settings = _settings(sc)
     settings["passes"] = passes
