@@ -290,9 +290,11 @@ def _staged_search(
     path, expansions, reason = search.run()
     suffix, suffix_ran = None, False
     if path is None and refine and "collides" not in reason:
-        goals, suffix_ran = _goal_set(sc, goals), True
-        left = spec.time_limit_s - (time.perf_counter() - t0)
-        suffix = suffix_plan(sc, goals, allowed_sets=search.moves.sets, time_limit_s=left)
+        goals = _goal_set(sc, goals)
+        if spec.lock_failure != "avoid":  # (suffix plans are not checked for lock failures)
+            left = spec.time_limit_s - (time.perf_counter() - t0)
+            suffix = suffix_plan(sc, goals, allowed_sets=search.moves.sets, time_limit_s=left)
+            suffix_ran = True
         if suffix is None and expansions == SUFFIX_AFTER_EXPANSIONS < share_n:
             search.time_limit_s = share_s - (time.perf_counter() - t0)
             search.max_expansions = share_n - expansions
@@ -402,7 +404,7 @@ def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
     settings["passes"] = passes
     settings["stages"] = stages
     settings["suboptimality_bound"] = None if suffix_only else bound
-    settings["optimal_on_lattice"] = bound == 1.0
+    settings["optimal_on_lattice"] = bound == 1.0 and not suffix_only
     result = Plan(
         sc,
         True,
