@@ -121,3 +121,17 @@ def test_suffix_actions_keep_to_the_planner_groups():
     goal[5] = 0.2  # a y-joint changes too: no plan within the x-group
     assert suffix_actions(robot, np.zeros(7), goal, groups=[0]) is None
     assert suffix_actions(robot, np.zeros(7), np.zeros(7)) == []
+
+
+@pytest.mark.parametrize("name", ["narrow-gap", "tip-behind-obstacle", "target-alignment"])
+def test_builtin_tip_goals_never_reach_the_suffix_stage(name):
+    # the built-ins plan within 203 lattice expansions: refine's plan is the lattice's
+    plans = {}
+    for method in ("lattice", "refine"):
+        data = Scenario.load(name).spec.model_dump(mode="json")
+        data["planner"] = {**data["planner"], "method": method, "improve_time_s": 0}
+        plans[method] = plan(Scenario.from_dict(data), statics=False)
+    lat, ref = plans["lattice"], plans["refine"]
+    assert [s["stage"] for s in ref.settings["stages"]] == ["lattice"]
+    assert ref.expansions == lat.expansions < SUFFIX_AFTER_EXPANSIONS
+    assert [(s.lock, s.angle_rad) for s in ref.steps] == [(s.lock, s.angle_rad) for s in lat.steps]
