@@ -261,6 +261,14 @@ class Actions:
     step (NaN on other actions; None: no such action). The search's heuristic may take it."""
 
 
+def _moved_lengths(robot: Robot, masks: NDArray[np.bool_], assigns: FloatArray) -> FloatArray:
+    """(C, 4) the summed per-joint tendon lengths over each action's moved joints at their
+    commanded angles (``masks``, ``assigns``: (C, n)); with the node's lengths of the other
+    joints this gives the tendon displacements after the action."""
+    lengths = joint_tendon_lengths(assigns, robot.axis_index, robot.d1, robot.d3, robot.r)
+    return np.asarray(np.einsum("cn,cnk->ck", masks.astype(float), lengths))
+
+
 def _pkey(theta: FloatArray) -> bytes:
     """Posture key of the two-step shots' waiting second steps (1e-7 rad grid)."""
     return bytes(np.round(np.asarray(theta) / 1e-7).astype(np.int64).tobytes())
@@ -343,7 +351,7 @@ class MoveGenerator:
         else:
             sets = self.sets
         new_unlock = [tuple(j for j in s if j not in free0) for s in sets]
-        masks, assigns, set_idx, angs, lengths_a, set_masks = self.template(sets)
+        masks, assigns, set_idx, angs, moved_len, set_masks = self.template(sets)
         via = None
         extra: list[Shots] = []
         if self.shots:
@@ -372,9 +380,7 @@ class MoveGenerator:
             assigns = np.concatenate([assigns, e.assigns])
             set_idx = np.concatenate([set_idx, e.set_idx])
             angs = [*angs, *e.angles]
-            lengths_a = np.concatenate(
-                [lengths_a, joint_tendon_lengths(e.assigns, rb.axis_index, rb.d1, rb.d3, rb.r)]
-            )
+            moved_len = np.concatenate([moved_len, _moved_lengths(rb, e.masks, e.assigns)])
         snap_vec = np.array([snaps.get(int(g), 0.0) for g in rb.axis_index])
         snapped_sets = np.where(set_masks, snap_vec[None, :], theta[None, :])
         q = np.where(masks, assigns, theta[None, :])
@@ -382,11 +388,7 @@ class MoveGenerator:
         # displacements by per-joint length differences (exact; lengths are per joint)
         lt = joint_tendon_lengths(theta, rb.axis_index, rb.d1, rb.d3, rb.r)  # (n, 4)
         d_theta = displacements(rb, theta)
-        d_q = (
-            d_theta
-            - np.einsum("cn,cnk->ck", masks.astype(float), lengths_a)
-            + masks.astype(float) @ lt
-        )
+        d_q = d_theta - moved_len + masks.astype(float) @ lt
         d_snap = displacements(rb, snapped_sets)
         bend = bend_time(rb, d_q - d_snap[set_idx])
         rail_t, rail_end = self.rail(carriage, sets, new_unlock)
@@ -493,13 +495,12 @@ class MoveGenerator:
                 set_idx.append(si)
                 angs.append(ad)
         assigns_arr = np.array(assigns)
-        lengths_a = joint_tendon_lengths(
-            assigns_arr, rb.axis_index, rb.d1, rb.d3, rb.r
-        )  # (C, n, 4)
+        masks_arr = np.array(masks)
         set_masks = np.zeros((len(sets), n), dtype=bool)
         for i, s in enumerate(sets):
             set_masks[i, list(s)] = True
-        t = (np.array(masks), assigns_arr, np.array(set_idx), angs, lengths_a, set_masks)
+        moved_len = _moved_lengths(rb, masks_arr, assigns_arr)
+        t = (masks_arr, assigns_arr, np.array(set_idx), angs, moved_len, set_masks)
         self._templates[key] = t
         return t
 

@@ -358,25 +358,31 @@ class _Search:
         if acts is None:
             return None
         g_new, set_idx = acts.g_s, acts.set_idx
-        h = self.heuristic(acts.theta_after, acts.rail_end[set_idx])
-        if acts.via_goal is not None:
-            # first steps of two-step shots: their own goal posture is a goal too (the
-            # bound stays admissible: a minimum over goals, one more goal)
-            rows = np.flatnonzero(np.isfinite(acts.via_goal[:, 0]))
-            h_via = self.heuristic(
-                acts.theta_after[rows], acts.rail_end[set_idx[rows]], acts.via_goal[rows, None, :]
-            )
-            h[rows] = np.minimum(h[rows], h_via)
-        f = g_new + self.weight * h
-        within = g_new + h < self.upper_bound - 1e-9
         hashes = self.hash_keys(acts.theta_after)
-        # Several (set, angle) actions can reach the same posture: keep the cheapest.
+        # Several (set, angle) actions can reach the same posture: keep the cheapest; drop
+        # those that change nothing or whose snap collides (before the heuristic, which is
+        # then taken on the kept ones only).
         order = np.lexsort((g_new, hashes))
         first = np.ones(order.size, dtype=bool)
         first[1:] = hashes[order[1:]] != hashes[order[:-1]]
         idx = order[first]
-        idx = idx[acts.changed[idx] & within[idx]]
-        idx = idx[acts.snap_clear[set_idx[idx]]]
+        idx = idx[acts.changed[idx] & acts.snap_clear[set_idx[idx]]]
+        h = self.heuristic(acts.theta_after[idx], acts.rail_end[set_idx[idx]])
+        if acts.via_goal is not None:
+            # first steps of two-step shots: their own goal posture is a goal too (the
+            # bound stays admissible: a minimum over goals, one more goal)
+            rows = np.flatnonzero(np.isfinite(acts.via_goal[idx, 0]))
+            r_idx = idx[rows]
+            h_via = self.heuristic(
+                acts.theta_after[r_idx],
+                acts.rail_end[set_idx[r_idx]],
+                acts.via_goal[r_idx, None, :],
+            )
+            h[rows] = np.minimum(h[rows], h_via)
+        within = g_new[idx] + h < self.upper_bound - 1e-9
+        idx, h = idx[within], h[within]
+        f = np.full(g_new.shape, np.nan)
+        f[idx] = g_new[idx] + self.weight * h
         idx = idx[np.argsort(f[idx], kind="stable")]
         out = (idx, f[idx], hashes, acts)
         if len(self.cache) > 64:
