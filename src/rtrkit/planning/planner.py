@@ -303,10 +303,14 @@ def _staged_search(
     return path, search, goals, expansions, reason, stages
 
 
-def _improve(sc: Scenario, search: _Search, path: Any) -> tuple[Any, int, list[Any], float]:
+def _improve(
+    sc: Scenario, search: _Search, path: Any, t0: float
+) -> tuple[Any, int, list[Any], float]:
     """Anytime refinement (ARA*-style): lower weights, pruned by the incumbent's cost, while
-    ``improve_time_s`` lasts. The bound holds for the last pass that ran to its end.
-    Returns (path, expansions, the passes' records, the suboptimality bound)."""
+    ``improve_time_s`` lasts, and never past ``time_limit_s`` counted from ``t0`` (the
+    start of planning: a plan found near the limit comes back at the limit). The bound
+    holds for the last pass that ran to its end. Returns (path, expansions, the passes'
+    records, the suboptimality bound)."""
     bound = search.weight
     passes: list[dict[str, Any]] = [
         {"weight": search.weight, "cost_estimate_s": path[-1].g, "completed": True}
@@ -316,7 +320,8 @@ def _improve(sc: Scenario, search: _Search, path: Any) -> tuple[Any, int, list[A
     for w in (1.5, 1.2, 1.0):
         if w >= bound:
             continue
-        left = sc.planner.improve_time_s - (time.perf_counter() - t_ref)
+        now = time.perf_counter()
+        left = min(sc.planner.improve_time_s - (now - t_ref), sc.planner.time_limit_s - (now - t0))
         if left <= 0.02:
             break
         search.weight = w
@@ -369,7 +374,7 @@ def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
         return plan_ignoring_lock_failure(sc, reason, plan, statics=statics)
     if path is None:
         return _infeasible(sc, reason, t0, expansions, goals)
-    path, exp_i, passes, bound = _improve(sc, search, path)
+    path, exp_i, passes, bound = _improve(sc, search, path, t0)
     steps, program = replay(sc, [(n.unlock, n.moving, n.angles) for n in path[1:]])
     settings = _settings(sc)
     settings["passes"] = passes

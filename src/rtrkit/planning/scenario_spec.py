@@ -203,7 +203,12 @@ class PlannerSpec(_Spec):
     )
     max_steps: int = Field(default=6, ge=1, le=30)
     max_expansions: int = Field(default=6000, ge=1, le=10_000_000)
-    time_limit_s: float = Field(default=20.0, gt=0, le=3600)
+    time_limit_s: float = Field(
+        default=20.0,
+        gt=0,
+        le=3600,
+        description="s, the whole planning time: the search and the improvement passes after it",
+    )
     sample_spacing: float = Field(default=0.0005, gt=0, le=0.01, description="m, dense check")
     weight: float = Field(
         default=2.0,
@@ -216,7 +221,7 @@ class PlannerSpec(_Spec):
         ge=0,
         le=3600,
         description="after the first plan, search again with weights 1.5, 1.2, 1 (pruned by the "
-        "plan's cost) for at most this long",
+        "plan's cost) for at most this long, and never past time_limit_s",
     )
     goal_candidates: int = Field(
         default=8,
