@@ -7,7 +7,11 @@ in slices of ``f = g + w·h`` (partial expansion: the node re-enters the queue w
 its next slice). Cost ``g``: execution time on the actuation pack model; ties broken by step
 count. Heuristic ``h`` (:meth:`_Search.heuristic`, admissible): every joint not at a goal
 angle needs one unlock and one lock operation, and the carriage must sweep over the span of
-those joints' pulleys. Postures are merged by a 64-bit hash on a 1e-7 rad grid (states that
+those joints' pulleys. It depends only on which joints mismatch and where the carriage is,
+so for robots of up to ``TABLE_JOINTS`` joints it is a look-up in a table of every mask
+from every pulley, built once (the n-wide reductions over ~10,000 actions x 8 goals were
+half of an expansion on spatial-7); it is taken after duplicate and snap-colliding
+successors are dropped. Postures are merged by a 64-bit hash on a 1e-7 rad grid (states that
 differ only in held tensions: the cheaper arrival wins; up to three alternates are kept in
 case the cheapest edge fails its check). Edges are checked lazily, when their end state is
 popped (:meth:`_Search._validate`: holding tensions, then

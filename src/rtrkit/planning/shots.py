@@ -88,10 +88,11 @@ def solve_tip_blocks(
     p = np.array(p0, dtype=float)
     active: NDArray[np.bool_] = np.asarray(sel.any(axis=1))  # (B, m)
     keep_mask = ~sel.any(axis=2)  # joints not in any block keep the base angle
+    base_b = np.broadcast_to(base, keep_mask.shape)
     lim = robot.limit_rad
 
-    def theta_of(pp: FloatArray) -> FloatArray:
-        return np.where(keep_mask, base, np.einsum("bnm,bm->bn", sel, pp))
+    def theta_of(pp: FloatArray, rows: NDArray[np.intp] | slice = slice(None)) -> FloatArray:
+        return np.where(keep_mask[rows], base_b[rows], np.einsum("bnm,bm->bn", sel[rows], pp))
 
     lam = np.full(p.shape[0], 1e-3)
     eps = 1e-6
@@ -100,31 +101,42 @@ def solve_tip_blocks(
     cnt = sel.sum(axis=1)
     eye = np.eye(m_max)[None]
     for _ in range(iterations):
-        jac = np.zeros((*r.shape, m_max))
+        # rows that have converged (tip error ~1e-9 of the length) or stalled (damping
+        # 1e7: 13 rejected steps since the last success) can no longer change in any
+        # digit that matters: iterate the others only
+        live = np.flatnonzero((cost > 1e-18) & (lam < 1e7))
+        if live.size == 0:
+            break
+        p_l, r_l, act_l = p[live], r[live], active[live]
+        jac = np.zeros((*r_l.shape, m_max))
         for i in range(m_max):
             dp = np.zeros(m_max)
             dp[i] = eps
-            jac[..., i] = (_tip_residual(robot, goal, theta_of(p + dp)) - r) / eps
-        jac *= active[:, None, :]
+            jac[..., i] = (_tip_residual(robot, goal, theta_of(p_l + dp, live)) - r_l) / eps
+        jac *= act_l[:, None, :]
         jtj = np.einsum("bei,bej->bij", jac, jac)
-        jtr = np.einsum("bei,be->bi", jac, r)
+        jtr = np.einsum("bei,be->bi", jac, r_l)
+        lam_l = lam[live]
         a = (
             jtj
-            + lam[:, None, None] * (eye * (np.einsum("bii->bi", jtj)[:, :, None] + 1e-9))
-            + (~active)[:, :, None] * eye
+            + lam_l[:, None, None] * (eye * (np.einsum("bii->bi", jtj)[:, :, None] + 1e-9))
+            + (~act_l)[:, :, None] * eye
             + 1e-9 * eye
         )
-        dp_all = -np.linalg.solve(a, jtr[..., None])[..., 0] * active
-        th = np.clip(theta_of(p + dp_all), -lim, lim)  # projection for the iteration only
+        dp_all = -np.linalg.solve(a, jtr[..., None])[..., 0] * act_l
+        th = np.clip(theta_of(p_l + dp_all, live), -lim, lim)  # projection for the iteration
         # recover block parameters from the clipped posture (mean over each block column)
-        pn = np.where(active, np.einsum("bnm,bn->bm", sel, th) / np.where(cnt > 0, cnt, 1), 0.0)
-        rn = _tip_residual(robot, goal, theta_of(pn))
+        cnt_l = cnt[live]
+        pn = np.where(
+            act_l, np.einsum("bnm,bn->bm", sel[live], th) / np.where(cnt_l > 0, cnt_l, 1), 0.0
+        )
+        rn = _tip_residual(robot, goal, theta_of(pn, live))
         cn = (rn * rn).sum(axis=1)
-        better = cn < cost
-        p = np.where(better[:, None], pn, p)
-        r = np.where(better[:, None], rn, r)
-        cost = np.where(better, cn, cost)
-        lam = np.where(better, lam * 0.3, lam * 10.0)
+        better = cn < cost[live]
+        p[live] = np.where(better[:, None], pn, p_l)
+        r[live] = np.where(better[:, None], rn, r_l)
+        cost[live] = np.where(better, cn, cost[live])
+        lam[live] = np.where(better, lam_l * 0.3, lam_l * 10.0)
     return np.asarray(theta_of(p))
 
 
