@@ -87,7 +87,7 @@ def solve_tip_blocks(
     m_max = sel.shape[2]
     p = np.array(p0, dtype=float)
     active: NDArray[np.bool_] = np.asarray(sel.any(axis=1))  # (B, m)
-    keep_mask = ~sel.any(axis=2)  # joints not in any block keep the base angle
+    keep_mask: NDArray[np.bool_] = np.asarray(~sel.any(axis=2))  # joints in no block keep base
     base_b = np.broadcast_to(base, keep_mask.shape)
     lim = robot.limit_rad
 
