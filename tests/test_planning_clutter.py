@@ -151,17 +151,27 @@ def test_generated_witnesses_recheck(scenes):
 
 
 def test_generated_scenes_plan_and_recheck(scenes):
-    solved = 0
+    # An expansion budget, not a time limit: the outcome does not depend on the machine's
+    # load (every one of the twelve needs at most 34 expansions today; 400 leaves room).
     for s in scenes:
         data = copy.deepcopy(s.scenario)
-        data["planner"].update({"time_limit_s": 4, "improve_time_s": 0.1})
+        data["planner"].update({"time_limit_s": 120, "max_expansions": 400, "improve_time_s": 0})
         p = plan(Scenario.from_dict(data), statics=False)
-        if p.feasible:
-            solved += 1
-            check_plan(p.to_dict())
-        else:
-            assert p.reason
-    assert solved >= 9, f"only {solved} of 12 generated scenes planned"
+        assert p.feasible, f"{s.scenario['name']}: {p.reason}"
+        check_plan(p.to_dict())
+
+
+def test_scene_the_baseline_could_not_plan_is_planned_and_rechecks():
+    # Benchmark scene 19 (spatial-7): the generator's blocking rounds ended with the
+    # baseline (lattice, 200 expansions) failing; the planner on its default method with
+    # 400 expansions plans it (230 today), and the plan passes the independent re-check.
+    s = generate_scene(19, planar=False)
+    assert s.baseline_fails
+    data = copy.deepcopy(s.scenario)
+    data["planner"].update({"time_limit_s": 120, "max_expansions": 400, "improve_time_s": 0})
+    p = plan(Scenario.from_dict(data), statics=False)
+    assert p.feasible, p.reason
+    check_plan(p.to_dict())
 
 
 def test_two_step_shots_reach_a_window_no_single_step_reaches():
