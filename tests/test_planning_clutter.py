@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+import yaml
 
 from plan_check import chain_points, check_plan
 from rtrkit.model.kinematics import tip_pose_batch
@@ -18,7 +19,7 @@ from rtrkit.planning.collision import backbone_points
 from rtrkit.planning.moves import MoveGenerator
 from rtrkit.planning.planner import certification_margin_m, plan, replay
 from rtrkit.planning.results import Plan
-from rtrkit.planning.scenario import Scenario
+from rtrkit.planning.scenario import SCENARIOS, Scenario
 from rtrkit.planning.search import _Search
 from rtrkit.planning.shots import PAIR_KEEP, pair_problems, pair_shots
 
@@ -301,3 +302,15 @@ def test_empty_goal_set_refine_searches_with_shots_lattice_refuses(method, monke
     check_plan(p.to_dict())
     end = chain_points(sc.to_dict()["robot_parameters"], p.steps[-1].after.theta_rad)[-1]
     assert np.linalg.norm(end[1:] - tip[1:]) <= 0.0001 + 1e-9
+
+
+def test_refine_failure_names_the_users_limit_and_both_stages():
+    # tip-behind-obstacle needs 3 expansions; with max_expansions 2 the lattice stage gets
+    # ceil(0.75 * 2) = 2 and the shots stage the 1 left: the reason must name the user's
+    # limit (not the stage's share) and what each stage spent.
+    data = yaml.safe_load(SCENARIOS["tip-behind-obstacle"])
+    data.setdefault("planner", {}).update({"max_expansions": 2, "improve_time_s": 0})
+    p = plan(Scenario.from_dict(data), statics=False)
+    assert not p.feasible
+    assert "planner.max_expansions = 2 used up" in p.reason
+    assert "2 states on the lattice, then 1 with goal shots" in p.reason

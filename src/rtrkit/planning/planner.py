@@ -289,6 +289,17 @@ def _staged_search(
         search.time_limit_s = spec.time_limit_s - (time.perf_counter() - t0)
         search.max_expansions = max(1, spec.max_expansions - expansions)
         path, exp2, reason = search.run(resume=resume)
+        if path is None and reason.startswith("search limit"):
+            # name the user's limit, not the stage's share of it
+            limit = (
+                f"planner.time_limit_s = {spec.time_limit_s:g} s"
+                if "time_limit_s" in reason
+                else f"planner.max_expansions = {spec.max_expansions}"
+            )
+            reason = (
+                f"search limit reached: {limit} used up ({expansions} states on the lattice, "
+                f"then {exp2} with goal shots and two-step shots) without reaching the goal"
+            )
         expansions += exp2
         stages.append(
             {
