@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+import yaml
 
 from plan_check import chain_points, check_plan
 from rtrkit.model.kinematics import tip_pose_batch
@@ -18,7 +19,7 @@ from rtrkit.planning.collision import backbone_points
 from rtrkit.planning.moves import MoveGenerator
 from rtrkit.planning.planner import certification_margin_m, plan, replay
 from rtrkit.planning.results import Plan
-from rtrkit.planning.scenario import Scenario
+from rtrkit.planning.scenario import SCENARIOS, Scenario
 from rtrkit.planning.search import _Search
 from rtrkit.planning.shots import PAIR_KEEP, pair_problems, pair_shots
 
@@ -151,17 +152,27 @@ def test_generated_witnesses_recheck(scenes):
 
 
 def test_generated_scenes_plan_and_recheck(scenes):
-    solved = 0
+    # An expansion budget, not a time limit: the outcome does not depend on the machine's
+    # load (every one of the twelve needs at most 34 expansions today; 400 leaves room).
     for s in scenes:
         data = copy.deepcopy(s.scenario)
-        data["planner"].update({"time_limit_s": 4, "improve_time_s": 0.1})
+        data["planner"].update({"time_limit_s": 120, "max_expansions": 400, "improve_time_s": 0})
         p = plan(Scenario.from_dict(data), statics=False)
-        if p.feasible:
-            solved += 1
-            check_plan(p.to_dict())
-        else:
-            assert p.reason
-    assert solved >= 9, f"only {solved} of 12 generated scenes planned"
+        assert p.feasible, f"{s.scenario['name']}: {p.reason}"
+        check_plan(p.to_dict())
+
+
+def test_scene_the_baseline_could_not_plan_is_planned_and_rechecks():
+    # Benchmark scene 19 (spatial-7): the generator's blocking rounds ended with the
+    # baseline (lattice, 200 expansions) failing; the planner on its default method with
+    # 400 expansions plans it (230 today), and the plan passes the independent re-check.
+    s = generate_scene(19, planar=False)
+    assert s.baseline_fails
+    data = copy.deepcopy(s.scenario)
+    data["planner"].update({"time_limit_s": 120, "max_expansions": 400, "improve_time_s": 0})
+    p = plan(Scenario.from_dict(data), statics=False)
+    assert p.feasible, p.reason
+    check_plan(p.to_dict())
 
 
 def test_two_step_shots_reach_a_window_no_single_step_reaches():
@@ -291,3 +302,15 @@ def test_empty_goal_set_refine_searches_with_shots_lattice_refuses(method, monke
     check_plan(p.to_dict())
     end = chain_points(sc.to_dict()["robot_parameters"], p.steps[-1].after.theta_rad)[-1]
     assert np.linalg.norm(end[1:] - tip[1:]) <= 0.0001 + 1e-9
+
+
+def test_refine_failure_names_the_users_limit_and_both_stages():
+    # tip-behind-obstacle needs 3 expansions; with max_expansions 2 the lattice stage gets
+    # ceil(0.75 * 2) = 2 and the shots stage the 1 left: the reason must name the user's
+    # limit (not the stage's share) and what each stage spent.
+    data = yaml.safe_load(SCENARIOS["tip-behind-obstacle"])
+    data.setdefault("planner", {}).update({"max_expansions": 2, "improve_time_s": 0})
+    p = plan(Scenario.from_dict(data), statics=False)
+    assert not p.feasible
+    assert "planner.max_expansions = 2 used up" in p.reason
+    assert "2 states on the lattice, then 1 with goal shots" in p.reason

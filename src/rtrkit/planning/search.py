@@ -7,7 +7,11 @@ in slices of ``f = g + w·h`` (partial expansion: the node re-enters the queue w
 its next slice). Cost ``g``: execution time on the actuation pack model; ties broken by step
 count. Heuristic ``h`` (:meth:`_Search.heuristic`, admissible): every joint not at a goal
 angle needs one unlock and one lock operation, and the carriage must sweep over the span of
-those joints' pulleys. Postures are merged by a 64-bit hash on a 1e-7 rad grid (states that
+those joints' pulleys. It depends only on which joints mismatch and where the carriage is,
+so for robots of up to ``TABLE_JOINTS`` joints it is a look-up in a table of every mask
+from every pulley, built once (the n-wide reductions over ~10,000 actions x 8 goals were
+half of an expansion on spatial-7); it is taken after duplicate and snap-colliding
+successors are dropped. Postures are merged by a 64-bit hash on a 1e-7 rad grid (states that
 differ only in held tensions: the cheaper arrival wins; up to three alternates are kept in
 case the cheapest edge fails its check). Edges are checked lazily, when their end state is
 popped (:meth:`_Search._validate`: holding tensions, then
@@ -358,25 +362,31 @@ class _Search:
         if acts is None:
             return None
         g_new, set_idx = acts.g_s, acts.set_idx
-        h = self.heuristic(acts.theta_after, acts.rail_end[set_idx])
-        if acts.via_goal is not None:
-            # first steps of two-step shots: their own goal posture is a goal too (the
-            # bound stays admissible: a minimum over goals, one more goal)
-            rows = np.flatnonzero(np.isfinite(acts.via_goal[:, 0]))
-            h_via = self.heuristic(
-                acts.theta_after[rows], acts.rail_end[set_idx[rows]], acts.via_goal[rows, None, :]
-            )
-            h[rows] = np.minimum(h[rows], h_via)
-        f = g_new + self.weight * h
-        within = g_new + h < self.upper_bound - 1e-9
         hashes = self.hash_keys(acts.theta_after)
-        # Several (set, angle) actions can reach the same posture: keep the cheapest.
+        # Several (set, angle) actions can reach the same posture: keep the cheapest; drop
+        # those that change nothing or whose snap collides (before the heuristic, which is
+        # then taken on the kept ones only).
         order = np.lexsort((g_new, hashes))
         first = np.ones(order.size, dtype=bool)
         first[1:] = hashes[order[1:]] != hashes[order[:-1]]
         idx = order[first]
-        idx = idx[acts.changed[idx] & within[idx]]
-        idx = idx[acts.snap_clear[set_idx[idx]]]
+        idx = idx[acts.changed[idx] & acts.snap_clear[set_idx[idx]]]
+        h = self.heuristic(acts.theta_after[idx], acts.rail_end[set_idx[idx]])
+        if acts.via_goal is not None:
+            # first steps of two-step shots: their own goal posture is a goal too (the
+            # bound stays admissible: a minimum over goals, one more goal)
+            rows = np.flatnonzero(np.isfinite(acts.via_goal[idx, 0]))
+            r_idx = idx[rows]
+            h_via = self.heuristic(
+                acts.theta_after[r_idx],
+                acts.rail_end[set_idx[r_idx]],
+                acts.via_goal[r_idx, None, :],
+            )
+            h[rows] = np.minimum(h[rows], h_via)
+        within = g_new[idx] + h < self.upper_bound - 1e-9
+        idx, h = idx[within], h[within]
+        f = np.full(g_new.shape, np.nan)
+        f[idx] = g_new[idx] + self.weight * h
         idx = idx[np.argsort(f[idx], kind="stable")]
         out = (idx, f[idx], hashes, acts)
         if len(self.cache) > 64:
