@@ -6,6 +6,7 @@ expansion counts (deterministic on any machine), not wall-clock."""
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -13,6 +14,7 @@ import numpy as np
 import pytest
 
 from plan_check import chain_points, check_plan
+from rtrkit.cli import run
 from rtrkit.model import ideal
 from rtrkit.model.robot import load_robot
 from rtrkit.model.state import RobotState
@@ -135,3 +137,14 @@ def test_builtin_tip_goals_never_reach_the_suffix_stage(name):
     assert [s["stage"] for s in ref.settings["stages"]] == ["lattice"]
     assert ref.expansions == lat.expansions < SUFFIX_AFTER_EXPANSIONS
     assert [(s.lock, s.angle_rad) for s in ref.steps] == [(s.lock, s.angle_rad) for s in lat.steps]
+
+
+def test_rtr_plan_on_the_example_file_says_it_is_a_suffix_plan(capsys, tmp_path):
+    # the file as a user runs it (defaults: refine, 20 s); the statics re-simulation is off
+    # to keep the test short (the plan is the same)
+    rc = run(["plan", str(SCENE), "--out", str(tmp_path / "o"), "--no-animation", "--no-statics"])
+    out = " ".join(capsys.readouterr().out.split())
+    assert rc == 0, out
+    assert "3 steps" in out
+    assert f"a suffix plan into the sampled goal set after {SUFFIX_AFTER_EXPANSIONS}" in out
+    check_plan(json.loads((tmp_path / "o" / "plan.json").read_text()))

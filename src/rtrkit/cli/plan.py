@@ -102,10 +102,17 @@ def print_plan(result: Plan) -> None:
                 else "every single-lock failure stays collision-free"
             )
         )
+    stages = result.settings.get("stages") or []
+    suffix = [s for s in stages if s.get("stage") == "suffix plans" and s.get("found")]
+    how = (
+        f"a suffix plan into the sampled goal set after {stages[0]['expansions']} lattice "
+        "states (no bound on its cost)"
+        if suffix and result.settings.get("suboptimality_bound") is None
+        else f"{result.expansions} states expanded, weight {sc.planner.weight:g}"
+    )
     console.print(
-        f"planned in {result.planning_time_s:.2f} s ({result.expansions} states expanded, "
-        f"weight {sc.planner.weight:g}); every step certified collision-free "
-        f"(snap in any unlock order, drive, lock)"
+        f"planned in {result.planning_time_s:.2f} s ({how}); every step certified "
+        "collision-free (snap in any unlock order, drive, lock)"
     )
     if result.statics is not None:
         st = result.statics

@@ -2,29 +2,32 @@
 
 A goal configuration ``G`` of the sampled goal set (:func:`rtrkit.planning.moves.goal_configurations`)
 is the start posture with up to three contiguous blocks of joints at common group angles.
-Cut ``G`` at every joint whose angle differs from the previous joint of its group (the
-first joint of a group: from the start posture); between two cuts every group has one
-angle. The **suffix plan** of ``G`` has one step per cut ``c``, proximal cut first: unlock
-every joint from ``c`` to the tip (of the planner's groups) and command, per group, the
-angle of the segment that begins at ``c``. Step ``k`` leaves the joints beyond the next
-cut at its own angle, and step ``k + 1`` unlocks exactly those joints: they sit at the
-angle the held tensions were set for (the last commanded one), so **no joint snaps** after
-the first step (the first one snaps the start's held equilibrium, as any step would). The
-last step lands on ``G`` exactly: its commanded angles are ``G``'s, continuous, not the
-lattice's. Such plans are what a nested hook or S-shape needs (bend the whole chain one
-way, the distal part back, the tip part again: ``examples/shelf-and-post.yaml``), and
+Cut ``G`` where it bends: the first cut is the first joint where ``G`` differs from the
+start; after it, a cut at every joint whose goal angle differs from the angle its group was
+last set to (the goal angle of that group's first joint after the previous cut). The
+**suffix plan** of ``G`` has one step per cut ``c``, proximal cut first: unlock every joint
+from ``c`` to the tip (of the planner's groups) and command, per group, the goal angle of
+its first joint from ``c`` on. Step ``k`` leaves the joints beyond the next cut at its own
+angle, and step ``k + 1`` unlocks exactly those joints: they sit at the angle the held
+tensions were set for (the last commanded one), so **no joint snaps** after the first step
+(whose joints snap to the start's held equilibrium, 0° without tension, as in any step).
+The last step lands on ``G`` exactly: its commanded angles are ``G``'s, continuous, not
+the lattice's. Such plans are what a nested hook or S-shape needs (bend the whole chain
+one way, the distal part back, the tip part again: ``examples/shelf-and-post.yaml``), and
 the lattice search reaches them only when the intermediate angles happen to be on its
 lattice: a suffix step commands ``G``'s angle of one block on a longer range, where ``G``
-is not common (the lattice carries goal angles only on the sets where they are).
+is not common (the lattice carries the angles of the first ``goal_candidates`` goal
+configurations, and only on the sets where they are common).
 
 :func:`suffix_plan` builds the suffix plan of every goal configuration, orders them by
 their execution time on the pack model (:func:`rtrkit.pack.program.compile_program`) and
 certifies them in that order (:func:`rtrkit.planning.certify.certify_step`, every snap
 order, the drive), returning the first that certifies: the cheapest certified suffix plan
-of the goal set. It costs a replay per goal configuration and a certificate per step
-tried (about 1-3 s for 300 goals on planar-7); ``method: refine`` runs it when the lattice
-stage has failed (:func:`rtrkit.planning.planner.plan`). See docs/planning.md, "Planning in
-clutter".
+of the goal set. It costs a replay and a compiled program per goal configuration and a
+certificate per step tried (0.7-1.2 s for 108-133 clear goal configurations on planar-7);
+``method: refine`` runs it after ``SUFFIX_AFTER_EXPANSIONS`` lattice expansions, or when
+the lattice stage ends sooner without a plan (:func:`rtrkit.planning.planner.plan`). See
+docs/planning.md, "Planning in clutter".
 """
 
 from __future__ import annotations
