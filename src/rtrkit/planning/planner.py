@@ -253,8 +253,10 @@ def _staged_search(
     sc: Scenario, goals: list[FloatArray], t0: float
 ) -> tuple[Any, _Search, list[FloatArray], int, str, list[dict[str, Any]]]:
     """Stage 1, the lattice search (with ``method: refine`` on ``LATTICE_SHARE`` of the time
-    and expansion budgets); stage 2 (``refine``, tip goals, only when stage 1 fails): the
-    sampled goal set, goal shots and two-step shots. Returns (path or None, the last
+    and expansion budgets, paused after ``SUFFIX_AFTER_EXPANSIONS`` for the suffix plans into
+    the sampled goal set: a certified one is returned as a path of
+    :class:`~rtrkit.planning.suffix_plans.PathStep`); stage 2 (``refine``, tip goals, only
+    when stage 1 and the suffix plans fail): goal shots and two-step shots. Returns (path or None, the last
     search, its goals, expansions, reason, the stages' records)."""
     spec = sc.planner
     refine = spec.method == "refine" and not isinstance(sc.goal, ConfigGoal)
