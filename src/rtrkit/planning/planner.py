@@ -291,13 +291,17 @@ def _staged_search(
         search.max_expansions = min(share_n, SUFFIX_AFTER_EXPANSIONS)
     path, expansions, reason = search.run()
     suffix, suffix_ran = None, False
+    # suffix plans at the pause, or when the lattice is exhausted; not when stage 1 ran out
+    # of its time share (stage 2 gets the rest of the time, as before)
+    paused = path is None and expansions == SUFFIX_AFTER_EXPANSIONS < share_n
+    exhausted = path is None and not reason.startswith("search limit")
     if path is None and refine and "collides" not in reason:
         goals = _goal_set(sc, goals)
-        if spec.lock_failure != "avoid":  # (suffix plans are not checked for lock failures)
+        if (paused or exhausted) and spec.lock_failure != "avoid":  # (no lock-failure check)
             left = spec.time_limit_s - (time.perf_counter() - t0)
             suffix = suffix_plan(sc, goals, allowed_sets=search.moves.sets, time_limit_s=left)
             suffix_ran = True
-        if suffix is None and expansions == SUFFIX_AFTER_EXPANSIONS < share_n:
+        if suffix is None and paused:
             search.time_limit_s = share_s - (time.perf_counter() - t0)
             search.max_expansions = share_n - expansions
             path, more, reason = search.run(resume=True)  # the rest of stage 1's share
@@ -307,7 +311,8 @@ def _staged_search(
     ]
     if suffix_ran:
         stages.append(suffix_stage_record(suffix))
-    if suffix is not None:  # a certified plan: the anytime passes may still beat it
+    if suffix is not None and paused:
+        # found at the pause: a certified plan now, the anytime passes may still beat it
         return suffix.path(sc), search, goals, expansions, "", stages
     if path is None and refine and "collides" not in reason:
         resume = reason.startswith("search limit")
@@ -315,6 +320,8 @@ def _staged_search(
             search.enable_shots(goals)
         else:  # stage 1 searched its whole lattice: start again with the shots
             search = _Search(sc, goals, shots=True)
+        if suffix is not None:  # the lattice was exhausted: stage 2 must beat the plan
+            search.upper_bound = suffix.total_time_s
         search.time_limit_s = spec.time_limit_s - (time.perf_counter() - t0)
         search.max_expansions = max(1, spec.max_expansions - expansions)
         path, exp2, reason = search.run(resume=resume)
@@ -340,6 +347,8 @@ def _staged_search(
                 "reason": reason,
             }
         )
+        if path is None and suffix is not None:
+            return suffix.path(sc), search, goals, expansions, "", stages
     return path, search, goals, expansions, reason, stages
 
 
