@@ -42,10 +42,11 @@ the same search goes on (its queue and closed set kept) with a sampled goal set
 then on (the last step's commanded angles solved continuously onto the tip goal) and
 *two-step shots* from the first of them (the last two steps' angles solved jointly, the
 intermediate step's angle continuous; :mod:`rtrkit.planning.shots`). Before that, after
-``SUFFIX_AFTER_EXPANSIONS`` lattice expansions, the *suffix plans* into the sampled goal
-set are tried (:mod:`rtrkit.planning.suffix_plans`: snap-free nested steps, from each cut
-of a goal configuration to the tip); the cheapest that certifies is the first plan, else
-the lattice stage resumes for the rest of its share. When not one sampled goal
+``SUFFIX_AFTER_EXPANSIONS`` lattice expansions (or when the lattice is exhausted sooner),
+the *suffix plans* into the sampled goal set are tried (:mod:`rtrkit.planning.suffix_plans`:
+snap-free nested steps, from each cut of a goal configuration to the tip); at the pause
+the cheapest that certifies is the first plan, else the lattice stage resumes for the rest
+of its share. When not one sampled goal
 configuration is clear, both methods refuse at once by default; with
 ``planner.empty_goal_set: search`` ``refine`` searches with the shots from the start on
 instead (a goal set thinner than the samples; ``planner.stages`` says so) — at the cost of
