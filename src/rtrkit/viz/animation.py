@@ -480,14 +480,14 @@ def write_plan_comparison(plans: list[tuple[str, Plan]], path: str | Path) -> Pa
         rb = p.scenario.robot
         h, v, _ = projections(rb)[0]
         w = link_width_pt(ax, p)
-        for th in thetas[::2]:
+        for th in thetas:
             pts = backbone_points(rb, th)
             ax.plot(
                 pts[:, h] * MM,
                 pts[:, v] * MM,
                 color="#f4a259",
                 lw=w,
-                alpha=0.03,
+                alpha=0.06,
                 solid_capstyle="round",
                 zorder=1,
             )
