@@ -148,3 +148,11 @@ def test_rtr_plan_on_the_example_file_says_it_is_a_suffix_plan(capsys, tmp_path)
     assert "3 steps" in out
     assert f"a suffix plan into the sampled goal set after {SUFFIX_AFTER_EXPANSIONS}" in out
     check_plan(json.loads((tmp_path / "o" / "plan.json").read_text()))
+
+
+def test_plan_comparison_figure_draws_the_witness(tmp_path):
+    from rtrkit.viz.animation import write_plan_comparison
+
+    wp = _witness_plan(_scene())
+    out = write_plan_comparison([("witness", wp), ("again", wp)], tmp_path / "f.png")
+    assert out.stat().st_size > 20_000  # two panels with obstacles, postures, sweep
