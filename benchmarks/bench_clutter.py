@@ -178,7 +178,56 @@ def main() -> dict[str, Any]:
         for b in builtin
     )
     summary.append(f"built-in scenarios: refine pack time <= lattice on all six: {same}")
-    return {"rows": all_rows, "stats": stats, "builtin": builtin, "summary": summary}
+    shelf = _shelf_and_post()
+    summary.append(
+        "shelf-and-post (examples/, the issue's scene, its own 20 s limit): "
+        + "; ".join(
+            f"{m} "
+            + (
+                f"plan in {shelf[m]['planning_s']:.2f} s, {shelf[m]['pack_s']:.2f} s on the pack "
+                f"({shelf[m]['found_by']})"
+                if shelf[m]["pack_s"] is not None
+                else f"no plan after {shelf[m]['planning_s']:.2f} s"
+            )
+            for m in METHODS
+        )
+    )
+    return {
+        "rows": all_rows,
+        "stats": stats,
+        "builtin": builtin,
+        "shelf_and_post": shelf,
+        "summary": summary,
+    }
+
+
+def _shelf_and_post() -> dict[str, Any]:
+    """Issue 14's scene, built by hand (examples/shelf-and-post.yaml), under both methods
+    with the scene's own settings (the default 20 s limit)."""
+    from pathlib import Path
+
+    from rtrkit.planning.planner import plan
+    from rtrkit.planning.scenario import Scenario
+
+    path = Path(__file__).resolve().parent.parent / "examples" / "shelf-and-post.yaml"
+    out: dict[str, Any] = {}
+    import yaml
+
+    for m in METHODS:
+        data = yaml.safe_load(path.read_text())
+        data.setdefault("planner", {})["method"] = m
+        t0 = time.perf_counter()
+        p = plan(Scenario.from_dict(data), statics=False)
+        stages = p.settings.get("stages") or [{}]
+        found = [st["stage"] for st in stages if st.get("found")]
+        out[m] = {
+            "planning_s": time.perf_counter() - t0,
+            "pack_s": p.total_time_s if p.feasible else None,
+            "found_by": found[-1] if found else None,
+            "reason": p.reason,
+        }
+        print(f"shelf-and-post {m}: {out[m]}", flush=True)
+    return out
 
 
 if __name__ == "__main__":
