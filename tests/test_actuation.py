@@ -8,6 +8,8 @@ import math
 import numpy as np
 import pytest
 import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rtrkit.model.errors import RobotFileError
 from rtrkit.model.robot import Robot
@@ -141,3 +143,24 @@ def test_program_durations_follow_the_pack_parameters():
         for p3 in [phases[2]]
         for p4 in [phases[3]]
     ) == pytest.approx(rail_total, rel=1e-12)
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    st.lists(
+        st.lists(st.floats(-0.05, 0.05, allow_nan=False), min_size=4, max_size=4),
+        min_size=1,
+        max_size=20,
+    )
+)
+def test_bend_time_is_the_slowest_tendons_trapezoid(deltas):
+    # the synchronised bend lasts as long as the slowest of the four motors' own moves
+    # (bend_time takes the trapezoid of the largest distance only: the same, exactly)
+    rb = Robot.load("planar-7")
+    b = rb.actuation.bending
+    d = np.array(deltas)
+    each = [
+        [float(move_time(abs(x) / b.drum_radius, b.max_speed_rad_s, b.accel_rad_s2)) for x in row]
+        for row in d
+    ]
+    assert bend_time(rb, d).tolist() == [max(row) for row in each]

@@ -117,10 +117,11 @@ def operation_time(robot: Robot) -> float:
 def bend_time(robot: Robot, delta_m: ArrayLike) -> NDArray[np.float64]:
     """Synchronised move of the four bending motors: the slowest tendon sets the time.
 
-    delta_m: (..., 4) change of each tendon's displacement. Returns (...)."""
+    delta_m: (..., 4) change of each tendon's displacement. Returns (...). The trapezoid
+    time is non-decreasing in the distance, so it is taken of the largest one only."""
     b = robot.actuation.bending
-    angle = np.abs(np.asarray(delta_m, dtype=float)) / b.drum_radius
-    return np.asarray(move_time(angle, b.max_speed_rad_s, b.accel_rad_s2).max(axis=-1))
+    angle = np.abs(np.asarray(delta_m, dtype=float)).max(axis=-1) / b.drum_radius
+    return np.asarray(move_time(angle, b.max_speed_rad_s, b.accel_rad_s2))
 
 
 # ---- rail ordering -------------------------------------------------------------------------
