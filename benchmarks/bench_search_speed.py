@@ -1,0 +1,117 @@
+"""The planner's search, this tree against an earlier revision, side by side.
+
+Issue 14's clutter suite runs each scene under a 10 s limit, and its spatial-7 scenes need
+230-640 lattice expansions: the time per expansion decides them. This benchmark measures
+milliseconds per expansion of the lattice search (:class:`rtrkit.planning.search._Search`,
+the first 250 expansions, the ranked goal configurations) on two generated spatial-7 scenes
+(``clutter-spatial-11`` and ``-35``, on which the generator's baseline was blocked) for this
+tree and for ``SEARCH_BASE_REV`` (default ``59712af``: main before issue 14's speed-ups),
+each in its own process (``PYTHONPATH`` = that tree's ``src``), rounds interleaved
+(``SEARCH_ROUNDS``, default 3), medians reported with their ratio. Both trees must expand
+the same states (the same expansion count and end state): the speed-ups do not change the
+search. The earlier revision is checked out into a temporary git worktree (this must be a
+git checkout with that commit; otherwise the benchmark says so and measures this tree only).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parent.parent
+SEEDS = (11, 35)
+EXPANSIONS = 250
+
+_CHILD = r"""
+import json, sys, time
+from rtrkit.planning.moves import goal_configurations
+from rtrkit.planning.scenario import Scenario
+from rtrkit.planning.search import _Search
+out = []
+for data in json.load(open(sys.argv[1])):
+    sc = Scenario.from_dict(data)
+    search = _Search(sc, goal_configurations(sc))
+    search.max_expansions, search.time_limit_s = int(sys.argv[2]), 600.0
+    t0 = time.perf_counter()
+    path, expansions, _ = search.run()
+    dt = time.perf_counter() - t0
+    end = None if path is None else [round(float(v), 9) for v in path[-1].theta]
+    out.append({"ms_per_expansion": 1e3 * dt / max(expansions, 1), "expansions": expansions, "end": end})
+print(json.dumps(out))
+"""
+
+
+def _run(src: Path, scenes_file: str) -> list[dict[str, Any]]:
+    env = {**os.environ, "PYTHONPATH": str(src)}
+    proc = subprocess.run(
+        [sys.executable, "-c", _CHILD, scenes_file, str(EXPANSIONS)],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return list(json.loads(proc.stdout.strip().splitlines()[-1]))
+
+
+def main() -> dict[str, Any]:
+    from rtrkit.planning.clutter import generate_scene
+
+    rev = os.environ.get("SEARCH_BASE_REV", "59712af")
+    rounds = int(os.environ.get("SEARCH_ROUNDS", "3"))
+    scenes = [generate_scene(s, planar=False).scenario for s in SEEDS]
+    with tempfile.TemporaryDirectory() as tmp:
+        scenes_file = str(Path(tmp) / "scenes.json")
+        Path(scenes_file).write_text(json.dumps(scenes))
+        base = Path(tmp) / "base"
+        made = subprocess.run(
+            ["git", "-C", str(ROOT), "worktree", "add", "-q", "--detach", str(base), rev],
+            capture_output=True,
+            text=True,
+        )
+        trees = {"this tree": ROOT / "src"}
+        if made.returncode == 0:
+            trees = {f"base {rev}": base / "src", **trees}
+        else:
+            print(f"no worktree of {rev} ({made.stderr.strip()}): this tree only")
+        try:
+            res: dict[str, list[list[dict[str, Any]]]] = {k: [] for k in trees}
+            for r in range(rounds):
+                for name, src in trees.items():
+                    res[name].append(_run(src, scenes_file))
+                    ms = [f"{x['ms_per_expansion']:.2f}" for x in res[name][-1]]
+                    print(f"round {r + 1} {name:<16} ms/expansion {' '.join(ms)}", flush=True)
+        finally:
+            if made.returncode == 0:
+                subprocess.run(
+                    ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(base)],
+                    capture_output=True,
+                )
+    summary = []
+    medians: dict[str, list[float]] = {}
+    for name, runs in res.items():
+        medians[name] = [
+            statistics.median(run[i]["ms_per_expansion"] for run in runs) for i in range(len(SEEDS))
+        ]
+    names = list(res)
+    for i, seed in enumerate(SEEDS):
+        line = f"clutter-spatial-{seed}: " + ", ".join(
+            f"{n} {medians[n][i]:.2f} ms/expansion" for n in names
+        )
+        if len(names) == 2:
+            a, b = (res[n][0][i] for n in names)
+            same = a["expansions"] == b["expansions"] and a["end"] == b["end"]
+            line += f", ratio {medians[names[0]][i] / medians[names[1]][i]:.2f}x"
+            line += ", same states expanded" if same else ", DIFFERENT search"
+        summary.append(line)
+        print(line)
+    return {"medians_ms_per_expansion": medians, "rounds": rounds, "summary": summary}
+
+
+if __name__ == "__main__":
+    main()
