@@ -9,7 +9,8 @@ tree and for ``SEARCH_BASE_REV`` (default ``59712af``: main before issue 14's sp
 each in its own process (``PYTHONPATH`` = that tree's ``src``), rounds interleaved
 (``SEARCH_ROUNDS``, default 3), medians reported with their ratio. Both trees must expand
 the same states (the same expansion count and end state): the speed-ups do not change the
-search. The earlier revision is checked out into a temporary git worktree (this must be a
+search. Then the six built-in scenarios, planned by both trees with ``improve_time_s: 0``:
+best planning time of the rounds, pack time and expansions (the same in both). The earlier revision is checked out into a temporary git worktree (this must be a
 git checkout with that commit; otherwise the benchmark says so and measures this tree only).
 """
 
@@ -43,6 +44,15 @@ for data in json.load(open(sys.argv[1])):
     dt = time.perf_counter() - t0
     end = None if path is None else [round(float(v), 9) for v in path[-1].theta]
     out.append({"ms_per_expansion": 1e3 * dt / max(expansions, 1), "expansions": expansions, "end": end})
+import yaml
+from rtrkit.planning.planner import plan
+from rtrkit.planning.scenario import SCENARIOS
+for name in SCENARIOS:  # the six built-ins, improve_time_s 0: the search alone
+    data = yaml.safe_load(SCENARIOS[name])
+    data.setdefault("planner", {})["improve_time_s"] = 0
+    t0 = time.perf_counter()
+    p = plan(Scenario.from_dict(data), statics=False)
+    out.append({"scenario": name, "planning_s": time.perf_counter() - t0, "pack_s": p.total_time_s, "expansions": p.expansions})
 print(json.dumps(out))
 """
 
@@ -84,7 +94,7 @@ def main() -> dict[str, Any]:
             for r in range(rounds):
                 for name, src in trees.items():
                     res[name].append(_run(src, scenes_file))
-                    ms = [f"{x['ms_per_expansion']:.2f}" for x in res[name][-1]]
+                    ms = [f"{x['ms_per_expansion']:.2f}" for x in res[name][-1][: len(SEEDS)]]
                     print(f"round {r + 1} {name:<16} ms/expansion {' '.join(ms)}", flush=True)
         finally:
             if made.returncode == 0:
@@ -99,6 +109,22 @@ def main() -> dict[str, Any]:
             statistics.median(run[i]["ms_per_expansion"] for run in runs) for i in range(len(SEEDS))
         ]
     names = list(res)
+    n_builtin = len(res[names[0]][0]) - len(SEEDS)
+    for k in range(len(SEEDS), len(SEEDS) + n_builtin):
+        rows = {n: [run[k] for run in res[n]] for n in names}
+        best = {n: min(r["planning_s"] for r in rows[n]) for n in names}
+        first = rows[names[0]][0]
+        line = f"{first['scenario']}: " + ", ".join(
+            f"{n} {best[n]:.3f} s (pack {rows[n][0]['pack_s']:.3f} s, "
+            f"{rows[n][0]['expansions']} expansions)"
+            for n in names
+        )
+        if len(names) == 2:
+            line += (
+                f", planning-time ratio {best[names[0]] / best[names[1]]:.2f}x (best of {rounds})"
+            )
+        summary.append(line)
+        print(line)
     for i, seed in enumerate(SEEDS):
         line = f"clutter-spatial-{seed}: " + ", ".join(
             f"{n} {medians[n][i]:.2f} ms/expansion" for n in names
