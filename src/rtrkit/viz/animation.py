@@ -423,19 +423,7 @@ def write_trajectory_figure(plan: Plan, path: str | Path) -> Path:
             zorder=7,
             label="tip path",
         )
-    from matplotlib.lines import Line2D
-
-    handles = [
-        Line2D(
-            [],
-            [],
-            color=cmap(k / max(len(states) - 1, 1)),
-            lw=3,
-            label="start" if k == 0 else f"after step {k}",
-        )
-        for k in range(len(states))
-    ]
-    handles.append(Line2D([], [], color="#e4572e", ls="--", label="tip path"))
+    handles = _state_handles(cmap, len(states))
     axs[0].legend(handles=handles, fontsize=7, loc="best", framealpha=0.85)
     for j in range(rb.n_joints):
         at.plot(times, np.degrees(thetas[:, j]), lw=1.4, label=f"J{j + 1} ({rb.axis_names[j]})")
@@ -453,6 +441,24 @@ def write_trajectory_figure(plan: Plan, path: str | Path) -> Path:
     fig.savefig(p, dpi=110)
     plt.close(fig)
     return p
+
+
+def _state_handles(cmap: Any, n_states: int) -> list[Any]:
+    """Legend entries: one colour per posture (start, after step k), then the tip path."""
+    from matplotlib.lines import Line2D
+
+    handles = [
+        Line2D(
+            [],
+            [],
+            color=cmap(k / max(n_states - 1, 1)),
+            lw=3,
+            label="start" if k == 0 else f"after step {k}",
+        )
+        for k in range(n_states)
+    ]
+    handles.append(Line2D([], [], color="#e4572e", ls="--", label="tip path"))
+    return handles
 
 
 def write_plan_comparison(plans: list[tuple[str, Plan]], path: str | Path) -> Path:
@@ -509,20 +515,8 @@ def write_plan_comparison(plans: list[tuple[str, Plan]], path: str | Path) -> Pa
         ax.plot(tips[:, h] * MM, tips[:, v] * MM, "--", color="#e4572e", lw=1.0, zorder=7)
         from matplotlib.lines import Line2D
 
-        handles = [
-            Line2D(
-                [],
-                [],
-                color=cmap(k / max(len(states) - 1, 1)),
-                lw=3,
-                label="start" if k == 0 else f"after step {k}",
-            )
-            for k in range(len(states))
-        ]
-        handles += [
-            Line2D([], [], color="#e4572e", ls="--", label="tip path"),
-            Line2D([], [], color="#f4a259", lw=6, alpha=0.4, label="swept by the links"),
-        ]
+        handles = _state_handles(cmap, len(states))
+        handles.append(Line2D([], [], color="#f4a259", lw=6, alpha=0.4, label="swept by the links"))
         ax.legend(handles=handles, fontsize=7, loc="lower left", framealpha=0.85)
     p0 = Path(path)
     p0.parent.mkdir(parents=True, exist_ok=True)
