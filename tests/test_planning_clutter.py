@@ -37,6 +37,25 @@ def _planar(obstacles, goal, **planner):
     )
 
 
+def _lattice_fails_shots_plan(sc, target, lattice_expansions=None):
+    """The lattice search (no goal configuration, the heuristic towards ``target``) stops
+    at its limit; the same search with the shots plans: its steps, after the independent
+    re-check of the replayed plan."""
+    lattice = _Search(sc, [])
+    lattice.h_goals = target[None, :]
+    if lattice_expansions is not None:
+        lattice.max_expansions = lattice_expansions
+    path, _, reason = lattice.run()
+    assert path is None and "search limit" in reason
+    shots = _Search(sc, [], shots=True)
+    shots.h_goals = target[None, :]
+    path, _, reason = shots.run()
+    assert path is not None, reason
+    steps, program = replay(sc, [(n.unlock, n.moving, n.angles) for n in path[1:]])
+    check_plan(Plan(sc, True, None, tuple(steps), program, 0.0, 0, {}).to_dict())
+    return steps
+
+
 @pytest.mark.parametrize("method", ["lattice", "refine"])
 def test_start_below_margin_refused_at_once_with_both_figures(method):
     # planar-7 straight: the links lie on the z axis, 2 mm thick. A post whose surface is
@@ -115,18 +134,7 @@ def test_search_with_goal_shots_reaches_a_window_the_lattice_misses():
     sc = _planar(obstacles, goal, max_expansions=300, time_limit_s=30)
     # Both searches get the same guidance (heuristic towards the target posture) and no
     # goal configuration on their lattice; they differ only in the goal shots.
-    lattice = _Search(sc, [])
-    lattice.h_goals = target[None, :]
-    lattice.max_expansions = 150
-    path, _, reason = lattice.run()
-    assert path is None and "search limit" in reason
-    shots = _Search(sc, [], shots=True)
-    shots.h_goals = target[None, :]
-    path, _, reason = shots.run()
-    assert path is not None, reason
-    steps, program = replay(sc, [(n.unlock, n.moving, n.angles) for n in path[1:]])
-    p = Plan(sc, True, None, tuple(steps), program, 0.0, 0, {})
-    check_plan(p.to_dict())
+    steps = _lattice_fails_shots_plan(sc, target, lattice_expansions=150)
     end = tip_pose_batch(robot, steps[-1].after.theta_rad[None])[0][0]
     assert np.linalg.norm(end[1:] - tip[1:]) <= 0.5 * 0.0001 + 1e-12
 
@@ -229,17 +237,7 @@ def test_search_with_two_step_shots_plans_two_off_lattice_steps():
     sc = _planar(obstacles, goal, max_expansions=150, time_limit_s=60)
     # both get the same guidance (the heuristic towards the target posture), as in the
     # one-step test above; they differ only in the shots
-    lattice = _Search(sc, [])
-    lattice.h_goals = target[None, :]
-    path, _, reason = lattice.run()
-    assert path is None and "search limit" in reason
-    shots = _Search(sc, [], shots=True)
-    shots.h_goals = target[None, :]
-    path, _, reason = shots.run()
-    assert path is not None, reason
-    steps, program = replay(sc, [(n.unlock, n.moving, n.angles) for n in path[1:]])
-    p = Plan(sc, True, None, tuple(steps), program, 0.0, 0, {})
-    check_plan(p.to_dict())
+    steps = _lattice_fails_shots_plan(sc, target)
     angles = [math.degrees(v) for s in steps for v in s.angle_rad.values()]
     assert any(abs(a / 9.0 - round(a / 9.0)) > 0.05 for a in angles[:-1]), angles
     end = chain_points(sc.to_dict()["robot_parameters"], steps[-1].after.theta_rad)[-1]
