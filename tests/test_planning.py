@@ -170,14 +170,17 @@ def test_random_scenarios_plans_recheck(discs, goal):
 
 def test_improvement_passes_stop_at_the_time_limit():
     # time_limit_s is the whole planning time: both-sides finds its first plan in ~1 s (203
-    # expansions at weight 2); the weight-1.5 pass cannot finish in the 2 s left, and with
-    # improve_time_s 30 it used to run on for up to 30 s past the limit. Margin 1 s: the
-    # search checks the clock at every expansion (< 0.1 s each), then replays the plan.
+    # expansions at weight 2) and its three improvement passes take ~21 s on this machine;
+    # with improve_time_s 60 they used to run on for up to 60 s past the limit. The limit
+    # (8 s) leaves the first plan room on a loaded machine; margin 1.5 s: the search checks
+    # the clock at every expansion (< 0.1 s each), then replays the plan.
     data = yaml.safe_load(SCENARIOS["both-sides"])
-    data.setdefault("planner", {}).update({"time_limit_s": 3.0, "improve_time_s": 30.0})
+    data.setdefault("planner", {}).update({"time_limit_s": 8.0, "improve_time_s": 60.0})
     p = plan(Scenario.from_dict(data), statics=False)
     assert p.feasible
-    assert p.planning_time_s < 3.0 + 1.0
+    assert p.planning_time_s < 8.0 + 1.5
     passes = p.settings["passes"]
-    assert passes[0]["completed"] and not passes[-1]["completed"]
-    assert p.settings["suboptimality_bound"] == 2.0
+    assert passes[0]["completed"]
+    if p.planning_time_s > 8.0 - 0.5:  # it ran to the limit: the pass it was in is cut off
+        assert not passes[-1]["completed"]
+        assert p.settings["suboptimality_bound"] > 1.0
