@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from rtrkit.analysis.divisions import (
     Division,
@@ -117,7 +118,7 @@ def _analytic_3r(
     l1, l2, l3 = divs[0].links_m[0], divs[1].links_m[0], divs[2].links_m[0]
     lims = np.array([d.qmax_rad for d in divs])
 
-    def ik(phi: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def ik(phi: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
         """Joint angles (H, 2, 3) of both elbows and feasibility (H, 2)."""
         wy = target[0] + l3 * np.sin(phi) - base[0]  # wrist = Q − l3 dir(φ), relative to joint 1
         wz = target[1] - l3 * np.cos(phi) - base[1]
