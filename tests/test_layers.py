@@ -44,7 +44,7 @@ ALLOWED_THIRD_PARTY: dict[str, set[str]] = {
     "cli": None,  # type: ignore[dict-item]  (anything)
 }
 #: Leaf helpers every layer may use.
-SHARED = {"rtrkit._deprecated"}
+SHARED: set[str] = set()
 
 
 def _module_name(path: Path) -> str:

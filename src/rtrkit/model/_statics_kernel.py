@@ -2,7 +2,7 @@
 
 Compiled with numba when the optional ``fast`` extra is installed (and the environment
 variable ``RTRKIT_NO_NUMBA`` is not set); otherwise the very same functions run as
-plain Python (correct, about a hundred times slower). :mod:`rtrkit.statics` is the
+plain Python (correct, about a hundred times slower). :mod:`rtrkit.model.statics` is the
 public interface; this module has no validation and trusts its packed inputs.
 
 Packed inputs (built by :func:`rtrkit.model.statics_problem._pack`):

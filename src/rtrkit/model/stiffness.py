@@ -2,7 +2,7 @@
 strategy set the stiffness?", answered for a given robot, tension and load.
 
 For each lock pattern the statics equilibrium is solved and the tip compliance
-(:func:`rtrkit.statics.tip_compliance`) taken there; the directional stiffness along
+(:func:`rtrkit.model.statics.tip_compliance`) taken there; the directional stiffness along
 axis i is ``1 / C_ii`` (the force along i per unit tip displacement along i, the other
 wrench components zero). A pattern whose tip cannot move along i (every joint that could
 move it rigidly locked) has infinite stiffness there.

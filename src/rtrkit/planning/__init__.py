@@ -6,20 +6,13 @@ statics re-simulation of a plan (:mod:`~rtrkit.planning.resimulate`).
 
 May import: :mod:`rtrkit.model`, :mod:`rtrkit.pack` (the pack's timing is the planner's cost).
 
-``from rtrkit.planning import plan, Plan`` keeps working as before the layout by layer;
-other names of the former module ``rtrkit.planning`` are reached through it with a
-``DeprecationWarning`` naming their new module.
+``from rtrkit.planning import plan, Plan`` gives the planner's entry points; everything else
+lives in its own module.
 """
 
 from __future__ import annotations
 
-from typing import Any
-
-from rtrkit._deprecated import moved_attribute
 from rtrkit.planning.planner import Plan, PlanStep, plan, replay
 
 __all__ = ["Plan", "PlanStep", "plan", "replay"]
 
-
-def __getattr__(name: str) -> Any:
-    return moved_attribute(__name__, name, "rtrkit.planning.planner")

@@ -1,10 +1,10 @@
 """Time-phased motion planning: unlock a set of joints, drive the tendons, lock them again.
 
-**Motion model of one step** (the ideal model of :mod:`rtrkit.ideal`, MODEL.md):
+**Motion model of one step** (the ideal model of :mod:`rtrkit.model.ideal`, MODEL.md):
 
 1. *Unlock* the joints ``U`` one at a time. Each joint unlocked under tension snaps to
    the free equilibrium of its group under the tensions the tendons hold
-   (:func:`rtrkit.ideal.snap`); the snap swings that one joint from its locked angle to
+   (:func:`rtrkit.model.ideal.snap`); the snap swings that one joint from its locked angle to
    the equilibrium. The pack may unlock in any order, so the planner checks the snap for
    *every* order: all edges of the joint-space box spanned by the snapping joints.
 2. *Drive*: the free joints of each group move together from the snap angle to the
@@ -54,7 +54,7 @@ the whole time limit when the goal is really unreachable, so it is opt-in.
 A start or configuration goal clear by less than the certification margin
 (``sample_spacing / 2``) is refused before any search, by both methods.
 
-After the search the plan is replayed through :func:`rtrkit.ideal.step` (the official
+After the search the plan is replayed through :func:`rtrkit.model.ideal.step` (the official
 states), compiled into a motor program with rail-optimal ordering
 (:func:`rtrkit.pack.program.compile_program`) and every step re-certified.
 
@@ -458,7 +458,7 @@ def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
 def replay(
     scenario: Scenario, actions: Sequence[tuple[Sequence[int], Sequence[int], dict[int, float]]]
 ) -> tuple[list[PlanStep], MotorProgram]:
-    """Execute actions (unlock, lock, commanded angles) with :func:`rtrkit.ideal.step`,
+    """Execute actions (unlock, lock, commanded angles) with :func:`rtrkit.model.ideal.step`,
     certify every step's motion and compile the motor program."""
     rb = scenario.robot
     state = scenario.start

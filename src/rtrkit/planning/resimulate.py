@@ -1,6 +1,6 @@
 """Re-simulation of a plan with the statics (capstan friction): predicted deviation per step.
 
-Each step of the ideal plan is run through :func:`rtrkit.statics.solve` with the friction
+Each step of the ideal plan is run through :func:`rtrkit.model.statics.solve` with the friction
 coefficient of the robot file, open loop (each step starts from the *predicted* posture of
 the previous one, as the pack would run the same motor program):
 
@@ -169,7 +169,7 @@ def resimulate(
         from rtrkit.model import statics
     except ImportError:
         info: dict[str, Any] = {
-            "error": "rtrkit.statics is not available in this build; no friction re-simulation"
+            "error": "rtrkit.model.statics is not available in this build; no friction re-simulation"
         }
         return dataclasses.replace(plan, statics=info)
     if not plan.feasible:
@@ -186,7 +186,7 @@ def resimulate(
         out_steps.append(rec)
         theta = pred  # open loop: the joints lock where the statics puts them
     info = {
-        "model": "rtrkit.statics with capstan friction; open loop (each step starts from the "
+        "model": "rtrkit.model.statics with capstan friction; open loop (each step starts from the "
         "predicted posture of the previous one); unlock under the held tensions, drive by "
         "displacement control of the pulling tendon in "
         f"{DRIVE_SAMPLES} increments, antagonist slack, other tendons at their held tensions",

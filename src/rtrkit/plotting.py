@@ -1,5 +1,0 @@
-"""Deprecated path: moved to :mod:`rtrkit.viz.plotting` (warns; removed in 0.2)."""
-
-from rtrkit._deprecated import moved
-
-moved(__name__, "rtrkit.viz.plotting")
