@@ -46,7 +46,7 @@ finite = st.floats(min_value=1e-4, max_value=0.05)
     d1=finite,
     d3=finite,
     r=finite,
-    lim=st.floats(1.0, 90.0),
+    lim=st.floats(2.0, 90.0),  # below 2° is a limit in radians (rtrkit.model.plausible)
     k=st.floats(1e-4, 10.0),
     k_lock=st.one_of(st.none(), st.floats(1.0, 1e3)),
     mu=st.floats(0.0, 1.0),
@@ -119,7 +119,7 @@ def test_types_are_strict_but_integers_are_numbers():
     # Integers are numbers (limit_deg: 54); quoted numbers and booleans are refused, not coerced.
     ok = yaml.safe_load(yaml.safe_dump(BASE))
     ok["joints"]["limit_deg"] = 54
-    ok["geometry"]["d1"] = 1
+    ok["geometry"]["tip_offset"] = 0  # an integer length (d1: 1 would be an implausible 1 m)
     assert Robot.from_dict(ok).limit_rad[0] == pytest.approx(np.radians(54))
     msg = _err(lambda d: d["geometry"].update(d1="0.005"))
     assert "geometry.d1" in msg and "'0.005'" in msg

@@ -47,6 +47,7 @@ from pydantic import BaseModel, Field, ValidationError, model_validator
 
 from rtrkit.model.actuation import ActuationSpec
 from rtrkit.model.errors import RobotFileError, UnknownPresetError
+from rtrkit.model.plausible import RANGES, Range, merged, problem
 from rtrkit.model.spec import FrozenSpec as _Spec
 from rtrkit.model.spec import safe_load_yaml
 
@@ -61,12 +62,31 @@ class JointsSpec(_Spec):
 
     axes: list[AxisName] | Literal["alternate", "planar"] = Field(
         description="one axis per joint (x or y, in the frame of the link below), "
-        "or the shorthand 'alternate' (x, y, x, ...) / 'planar' (all x) with count"
+        "or the shorthand 'alternate' (x, y, x, ...) / 'planar' (all x) with count. "
+        "Range: a list of 1..200 axes, or a shorthand."
     )
-    count: int | None = Field(default=None, ge=1, le=MAX_JOINTS)
-    limit_deg: float | list[float] = 54.0
-    k_free: float | list[float] = 0.01
-    k_lock: float | list[float] | None = None
+    count: int | None = Field(
+        default=None,
+        ge=1,
+        le=MAX_JOINTS,
+        description="number of joints N; needed with a shorthand axes, and with a list it "
+        "must equal the list's length",
+    )
+    limit_deg: float | list[float] = Field(
+        default=54.0,
+        description="joint limit: joint i moves in [-limit, +limit]; one number for every "
+        "joint, or a list of N numbers (one per joint). Unit: deg. Range: each in (0, 90].",
+    )
+    k_free: float | list[float] = Field(
+        default=0.01,
+        description="stiffness of an unlocked joint; one number for every joint, or a list "
+        "of N numbers. Unit: N·m/rad. Range: each > 0.",
+    )
+    k_lock: float | list[float] | None = Field(
+        default=None,
+        description="stiffness of a locked joint; null = a rigid lock; one number for every "
+        "joint, or a list of N numbers. Unit: N·m/rad. Range: each > 0, or null.",
+    )
 
     @model_validator(mode="after")
     def _check(self) -> JointsSpec:
@@ -123,11 +143,17 @@ class JointsSpec(_Spec):
 class GeometrySpec(_Spec):
     """Link geometry in metres (MODEL.md): pitch L = d1 + d3."""
 
-    d1: float = Field(description="joint axis to the hole plane of the link above (m)")
-    d3: float = Field(description="hole plane of a link to the next joint axis (m)")
-    r: float = Field(description="radius of the tendon holes (m)")
+    d1: float = Field(
+        description="joint axis to the hole plane of the link above. Unit: m. Range: (0, 10]."
+    )
+    d3: float = Field(
+        description="hole plane of a link to the next joint axis. Unit: m. Range: (0, 10]."
+    )
+    r: float = Field(description="radius of the tendon holes. Unit: m. Range: (0, 10].")
     tip_offset: float | None = Field(
-        default=None, description="tip point on link N at (0, 0, tip_offset); default L"
+        default=None,
+        description="tip point on link N at (0, 0, tip_offset); null = the pitch L = d1 + d3. "
+        "Unit: m. Range: >= 0, or null.",
     )
 
     @model_validator(mode="after")
@@ -148,7 +174,11 @@ class GeometrySpec(_Spec):
 class FrictionSpec(_Spec):
     """Capstan friction between tendons and links (MODEL.md's exponential law)."""
 
-    mu: float = Field(default=0.0, description="friction coefficient, >= 0")
+    mu: float = Field(
+        default=0.0,
+        description="capstan friction coefficient of the tendons on the links (0 = "
+        "frictionless). Unit: 1. Range: [0, 2].",
+    )
 
     @model_validator(mode="after")
     def _check(self) -> FrictionSpec:
@@ -167,13 +197,18 @@ class DynamicsSpec(_Spec):
     """
 
     link_mass: float | list[float] = Field(
-        default=1e-3, description="kg, scalar or one per link (links 1..N)"
+        default=1e-3,
+        description="mass of each link; one number for every link, or a list of N (links "
+        "1..N). Unit: kg. Range: each in (0, 100].",
     )
     link_inertia: list[float] | None = Field(
-        default=None, description="kg·m², (ixx, iyy, izz) about the link's centre of mass"
+        default=None,
+        description="(ixx, iyy, izz) about the link's centre of mass, the same for every "
+        "link; null = a slender link (m L²/12, m L²/12, m r²/2). Unit: kg·m². "
+        "Range: 3 numbers, each in (0, 100], or null.",
     )
     joint_damping: float = Field(
-        default=1e-4, ge=0.0, le=10.0, description="viscous joint damping, N·m·s/rad"
+        default=1e-4, ge=0.0, le=10.0, description="viscous joint damping. Unit: N·m·s/rad."
     )
 
     @model_validator(mode="after")
@@ -204,11 +239,18 @@ class TendonSetSpec(_Spec):
     """One segment's own tendons (``tendon_sets`` entry; docs/coupling.md)."""
 
     pairs: Literal["planar", "spatial"] = Field(
-        description="planar: t1, t2 (antagonistic about x); spatial: t1..t4 (two pairs)"
+        description="planar: t1, t2 (antagonistic about x; all-x robots only); spatial: "
+        "t1..t4 (two pairs)"
     )
-    radius: float = Field(description="hole radius of this set (m)")
+    radius: float = Field(
+        description="hole radius of this set; no two holes of the robot may coincide. "
+        "Unit: m. Range: (0, 2 L] (L = d1 + d3, the pitch)."
+    )
     offset_deg: float = Field(
-        default=0.0, description="rotation of the set about z (deg); 0 = MODEL.md's holes"
+        default=0.0,
+        description="rotation of the set about z; 0 = the shared tendons' hole positions; a "
+        "planar pair must keep a lever of 10 % of radius (|offset| up to about 84 or from 96 "
+        "to 180). Unit: deg. Range: [-180, 180].",
     )
 
     @model_validator(mode="after")
@@ -235,20 +277,25 @@ class TendonSetSpec(_Spec):
 class Robot(_Spec):
     """A validated robot description (an RTR, or a TDR when ``segments`` is set)."""
 
-    name: str = Field(min_length=1)
-    description: str = ""
-    joints: JointsSpec
-    geometry: GeometrySpec
-    friction: FrictionSpec = FrictionSpec()
+    name: str = Field(
+        min_length=1, description="the robot's name, shown in tables, plots and plans"
+    )
+    description: str = Field(default="", description="free text for people")
+    joints: JointsSpec = Field(description="joint axes, limits and stiffness")
+    geometry: GeometrySpec = Field(description="link geometry (pitch L = d1 + d3)")
+    friction: FrictionSpec = Field(
+        default=FrictionSpec(), description="friction between the tendons and the links"
+    )
     segments: list[int] | None = Field(
         default=None,
         description="TDR: consecutive joint counts per segment (joints of a segment share "
-        "one angle per axis group); null for an RTR",
+        "one angle per axis group); null for an RTR. Range: each >= 1, adding up to N.",
     )
     tendon_sets: list[TendonSetSpec] | None = Field(
         default=None,
         description="with segments: each segment's own tendon set, proximal first "
-        "(docs/coupling.md); null = the shared-angle TDR (or an RTR)",
+        "(docs/coupling.md); null = the shared-angle TDR (or an RTR). Range: one set per "
+        "segment.",
     )
     actuation: ActuationSpec = Field(
         default_factory=ActuationSpec,
@@ -258,9 +305,15 @@ class Robot(_Spec):
         default_factory=DynamicsSpec,
         description="link masses, inertias and joint damping for the MuJoCo replay",
     )
+    plausible: dict[str, list[float]] | None = Field(
+        default=None,
+        description="explicit [lo, hi] overrides of rtrkit.model.plausible's ranges for a "
+        "robot that really is larger than usual (docs/ranges.md); null = the defaults",
+    )
 
     @model_validator(mode="after")
     def _check(self) -> Robot:
+        _check_plausible(self)
         if self.segments is not None:
             if any(s < 1 for s in self.segments):
                 raise ValueError(f"segments {self.segments}: every segment needs >= 1 joint")
@@ -371,6 +424,8 @@ class Robot(_Spec):
         out = self.model_dump(mode="json")
         if out.get("tendon_sets") is None:
             out.pop("tendon_sets", None)  # files without the section stay as they were
+        if out.get("plausible") is None:
+            out.pop("plausible", None)
         return out
 
     def to_yaml(self) -> str:
@@ -393,6 +448,13 @@ class Robot(_Spec):
 
     def as_rtr(self) -> Robot:
         return self.with_changes(segments=None, tendon_sets=None)
+
+    @functools.cached_property
+    def ranges(self) -> dict[str, Range]:
+        """The plausible ranges for this robot: the defaults with the file's overrides."""
+        return merged(
+            None if self.plausible is None else {k: (v[0], v[1]) for k, v in self.plausible.items()}
+        )
 
     @property
     def has_tendon_sets(self) -> bool:
@@ -537,6 +599,70 @@ class Robot(_Spec):
         }
 
 
+def _check_plausible(robot: Robot) -> None:
+    """Every length, angle, stiffness and mass of the file within its plausible range
+    (:mod:`rtrkit.model.plausible`, with the file's ``plausible`` overrides); every problem
+    at once, one line each (``field: message``)."""
+    over = robot.plausible or {}
+    bad = []
+    for key, pair in over.items():
+        if key not in RANGES:
+            bad.append(f"plausible.{key}: unknown range; valid keys: {', '.join(sorted(RANGES))}")
+        elif len(pair) != 2 or not all(math.isfinite(v) for v in pair) or pair[0] > pair[1]:
+            bad.append(f"plausible.{key}: {pair}; give [lo, hi] with finite lo <= hi")
+    if bad:
+        raise ValueError("\n".join(bad))
+    ranges = merged({k: (v[0], v[1]) for k, v in over.items()})
+    n = robot.joints.n_joints
+    g = robot.geometry
+    checks: list[tuple[str, str, float, str]] = [
+        ("geometry.d1", "d1", g.d1, "link_length_m"),
+        ("geometry.d3", "d3", g.d3, "link_length_m"),
+        ("geometry.r", "r", g.r, "hole_radius_m"),
+    ]
+    if g.tip_offset is not None:
+        checks.append(("geometry.tip_offset", "tip_offset", g.tip_offset, "tip_offset_m"))
+    for name, key in (("limit_deg", "limit_deg"), ("k_free", "k_free_nm_per_rad")):
+        value = getattr(robot.joints, name)
+        for i, v in enumerate(_as_list(value, n if isinstance(value, list) else 1)):
+            checks.append(_per_joint(f"joints.{name}", name, v, key, i, value))
+    k_lock = robot.joints.k_lock
+    if k_lock is not None:
+        for i, v in enumerate(_as_list(k_lock, n if isinstance(k_lock, list) else 1)):
+            checks.append(_per_joint("joints.k_lock", "k_lock", v, "k_lock_nm_per_rad", i, k_lock))
+    mass = robot.dynamics.link_mass
+    for i, v in enumerate(mass if isinstance(mass, list) else [mass]):
+        where = "" if not isinstance(mass, list) else f"[{i}]"
+        checks.append((f"dynamics.link_mass{where}", "link_mass", v, "link_mass_kg"))
+    for i, ts in enumerate(robot.tendon_sets or []):
+        checks.append((f"tendon_sets.{i}.radius", "radius", ts.radius, "hole_radius_m"))
+    lines = []
+    for field, name, v, key in checks:
+        msg = problem(name, v, key, ranges)
+        if msg is not None:
+            lines.append(f"{field}: {msg}")
+    if not lines:
+        total = (
+            g.d3 + (n - 1) * (g.d1 + g.d3) + (g.d1 + g.d3 if g.tip_offset is None else g.tip_offset)
+        )
+        msg = problem("total length d3 + (N - 1) L + tip_offset", total, "robot_length_m", ranges)
+        if msg is not None:
+            lines.append(
+                f"geometry: {msg} ({n} joints of pitch L = {g.d1 + g.d3:g} m); "
+                "a larger robot: widen robot_length_m in a plausible section (docs/ranges.md)"
+            )
+    if lines:
+        raise ValueError("\n".join(lines))
+
+
+def _per_joint(
+    field: str, name: str, v: float, key: str, i: int, value: object
+) -> tuple[str, str, float, str]:
+    if isinstance(value, list):
+        return (f"{field}[{i}]", f"{name} of joint {i + 1}", v, key)
+    return (field, name, v, key)
+
+
 def _as_list(value: float | list[float] | None, n: int) -> list[float]:
     if value is None:
         return []
@@ -550,29 +676,87 @@ def _ro(a: np.ndarray) -> np.ndarray:
     return a
 
 
-def _file_error(exc: ValidationError, source: str) -> RobotFileError:
-    """The first validation error as one line: field path, problem, offending value."""
+def _file_error(
+    exc: ValidationError,
+    source: str,
+    *,
+    unknown_hint: str = "see `rtr info planar-7 --yaml` for a valid robot file",
+    error: type[RobotFileError] = RobotFileError,
+) -> RobotFileError:
+    """Every validation problem of a file: one line when there is one
+    (``source: field: problem``), else a summary line ``source: N problems:`` followed by
+    one indented line per problem (field path, problem, offending value)."""
+    lines = file_problems(exc, unknown_hint=unknown_hint)
+    if len(lines) == 1:
+        field, msg = lines[0]
+        return error(msg, source=source, field=field)
+    body = "\n".join(f"  {f}: {m}" if f else f"  {m}" for f, m in lines)
+    return error(f"{len(lines)} problems:\n{body}", source=source)
+
+
+def file_problems(
+    exc: ValidationError,
+    *,
+    unknown_hint: str = "see `rtr info planar-7 --yaml` for a valid robot file",
+) -> list[tuple[str | None, str]]:
+    """(field path, message) for every problem of ``exc``: a misspelt key (unknown, named
+    first) before the rest, the members of a union merged into one line, a multi-line
+    validator message split into its lines."""
     # A misspelt key shows up twice (unknown + missing): name the unknown one first.
     errors = sorted(
         exc.errors(), key=lambda e: {"extra_forbidden": 0, "missing": 2}.get(e["type"], 1)
     )
-    err = errors[0]
+    groups: dict[str, list[Any]] = {}
+    order: list[str] = []
+    for err in errors:
+        loc = tuple(err["loc"])
+        cut = next((i for i, p in enumerate(loc) if _is_union_tag(p)), None)
+        key = ".".join(str(p) for p in (loc if cut is None else loc[:cut]))
+        if cut is None:
+            key += "#" + str(len(order))  # not a union: its own line
+        if key not in groups:
+            groups[key] = []
+            order.append(key)
+        groups[key].append((err, cut))
+    out: list[tuple[str | None, str]] = []
+    for key in order:
+        members = groups[key]
+        deeper = [(e, c) for e, c in members if c is not None and len(e["loc"]) > c + 1]
+        if deeper:
+            members = deeper
+        if len(members) > 1 and all(c is not None and len(e["loc"]) == c + 1 for e, c in members):
+            err = members[0][0]
+            loc = ".".join(str(p) for p in err["loc"] if not _is_union_tag(p))
+            msgs = []
+            for e, _ in members:
+                m = str(e["msg"])
+                msgs.append(m if not msgs else m.removeprefix("Input should be "))
+            out.append((loc or None, f"{' or '.join(msgs)} (got {err.get('input')!r})"))
+            continue
+        for err, _ in members:
+            out.extend(_problem_lines(err, unknown_hint))
+    return out
+
+
+def _problem_lines(err: Any, unknown_hint: str) -> list[tuple[str | None, str]]:
     loc = ".".join(str(p) for p in err["loc"] if not _is_union_tag(p))
     kind = err["type"]
     value = err.get("input")
     if kind == "extra_forbidden":
-        msg = "unknown field (check the spelling; see `rtr info planar-7 --yaml` for a valid file)"
-    elif kind == "missing":
-        msg = "required field is missing"
-    elif kind == "value_error":
-        msg = str(err["msg"]).removeprefix("Value error, ")
-    else:
-        msg = f"{err['msg']} (got {value!r})"
-    if kind == "literal_error" or "literal" in kind:
-        msg = f"{err['msg']} (got {value!r})"
-    if len(errors) > 1:
-        msg += f" (and {len(errors) - 1} more problem{'s' if len(errors) > 2 else ''})"
-    return RobotFileError(msg, source=source, field=loc or None)
+        return [(loc or None, f"unknown field (check the spelling; {unknown_hint})")]
+    if kind == "missing":
+        return [(loc or None, "required field is missing")]
+    if kind == "value_error":
+        text = str(err["msg"]).removeprefix("Value error, ")
+        lines: list[tuple[str | None, str]] = []
+        for line in text.splitlines():
+            head, sep, rest = line.partition(": ")
+            if sep and not loc and " " not in head and head[:1].isalpha():
+                lines.append((head, rest))
+            else:
+                lines.append((loc or None, line))
+        return lines
+    return [(loc or None, f"{err['msg']} (got {value!r})")]
 
 
 def _is_union_tag(p: object) -> bool:
