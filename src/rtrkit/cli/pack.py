@@ -494,7 +494,8 @@ def journal_show(
     file: Annotated[Path, typer.Argument(help="journal file (journal.sqlite)")],
     as_json: Annotated[bool, typer.Option("--json", help="print JSON")] = False,
 ) -> None:
-    """The run journal: sessions, confirmed operations, frame counts."""
+    """The run journal: every job and every session in it, the latest job's confirmed
+    operations, frame counts."""
     from rtrkit.pack.journal import open_existing
 
     with open_existing(file) as j:
@@ -506,16 +507,35 @@ def journal_show(
         return
     meta = data["meta"]
     console.print(
-        f"journal {file}: job {meta.get('job')}, program {meta.get('program')} "
+        f"journal {file}: {len(data['jobs'])} job(s), {len(data['sessions'])} session(s); "
+        f"latest job {meta.get('job')}, program {meta.get('program')} "
         f"({meta.get('robot')}); {data['ops_confirmed']} of {data['ops_total']} operations confirmed"
     )
     console.print(
         table(
+            "jobs",
+            ["job", "program", "robot", "sessions", "confirmed", "operations"],
+            [
+                (
+                    jb["job"],
+                    jb["program"],
+                    jb["robot"],
+                    jb["sessions"],
+                    jb["ops_confirmed"],
+                    jb["ops_total"],
+                )
+                for jb in data["jobs"]
+            ],
+        )
+    )
+    console.print(
+        table(
             "sessions",
-            ["id", "kind", "outcome", "retransmissions", "bad frames", "fault"],
+            ["id", "job", "kind", "outcome", "retransmissions", "bad frames", "fault"],
             [
                 (
                     s["id"],
+                    s["job"] or "-",
                     s["kind"],
                     s["outcome"] or "(killed)",
                     s["retransmissions"],
@@ -528,7 +548,7 @@ def journal_show(
     )
     console.print(
         table(
-            "operations",
+            f"operations of job {meta.get('job')}",
             ["op", "step", "label", "by", "pack s"],
             [
                 (o["op"], o["step"], o["label"], o["confirmed_by"], o["pack_time_s"] or 0.0)

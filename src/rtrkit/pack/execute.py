@@ -201,13 +201,15 @@ def _resume_job(
     to ``inp``'s job, open a resume session; returns the job id."""
     if not meta:
         raise PackError(f"--resume: journal {journal.path} is empty; run without --resume")
-    if meta.get("program_hash") != inp.program_hash:
+    mine = journal.latest_job(inp.program_hash)
+    if mine is None:
         raise PackError(
-            f"--resume: journal {journal.path} belongs to another program "
-            f"({meta.get('program')}, hash {meta.get('program_hash')}; this one "
-            f"{inp.program_hash})"
+            f"--resume: journal {journal.path} holds no job of this program (hash "
+            f"{inp.program_hash}); its latest job is {meta.get('job')} of "
+            f"{meta.get('program')} (hash {meta.get('program_hash')})"
         )
-    job = meta["job"]
+    journal.use_job(mine)
+    job = mine
     if info.job != job:
         raise PackError(
             f"--resume: the pack's last job is {info.job or 'none'}, not this journal's "
@@ -226,10 +228,13 @@ def _new_job(
     steps_total: int,
     port_label: str,
 ) -> str:
-    """Check that the pack is at the plan's start (bending motors, locks, no fault), reset
-    ``journal`` to a new job and open its first session; returns the job id."""
+    """Check that the pack is at the plan's start (bending motors, locks, no fault), add a
+    new job to ``journal`` (its earlier jobs stay) and open its first session; returns the
+    job id."""
     rb = inp.robot
     job = f"{inp.program_hash[:8]}{secrets.token_hex(2)}"
+    while journal.meta(job):  # a job id is unique within its journal
+        job = f"{inp.program_hash[:8]}{secrets.token_hex(2)}"
     st0 = pack.status()
     want = _start_displacements(inp)
     got = np.asarray(st0.motor_m)
@@ -250,8 +255,7 @@ def _new_job(
         raise PackError(
             f"the pack is in {st0.state} ({st0.fault}); clear it (rtr pack status) first"
         )
-    journal.reset()
-    journal.set_meta(
+    journal.new_job(  # beside the journal's earlier jobs: a journal never forgets
         {
             "job": job,
             "program": str(inp.program_path),

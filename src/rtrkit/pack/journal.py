@@ -1,15 +1,24 @@
-"""The run journal: a SQLite file (WAL mode) that records a plan's execution on a pack.
+"""The run journal: a SQLite file (WAL mode) that records a plan's executions on a pack.
 
-Tables (docs/protocol.md, "Journal"):
+A journal **never forgets**: every run into it (a new job or a resume) appends a session;
+a new run into an existing file adds a job beside the earlier ones (``rtr demo``'s run
+and a later ``rtr run`` of the same plan both stay in ``journal.sqlite``). Tables
+(schema version 2; docs/cli.md, "Driving the actuation pack"):
 
-* ``meta`` key/value: job id, program hash, plan and robot, operation count;
-* ``sessions``: one row per driver run (new or resume), its port, outcome, fault,
-  retransmission and bad-frame counters;
-* ``frames``: every frame sent (``tx``) and received (``rx``), with a note
+* ``meta`` key/value: ``schema_version``;
+* ``jobs``: one row per job (a new run): its id, program, program hash, robot, operation
+  and step counts, creation time;
+* ``sessions``: one row per driver run (``new`` or ``resume``) of a job, its port,
+  outcome, fault, retransmission and bad-frame counters;
+* ``frames``: every frame sent (``tx``) and received (``rx``) in a session, with a note
   (``retransmit``, ``bad: <why>``);
-* ``ops``: every confirmed operation (id, verb, program command, how it was confirmed:
-  ``event`` = its DONE, ``poll``, ``status`` = the pack's record on resume, ``already``),
-  the pack's time for it and the pack state after it (JSON).
+* ``ops``: every confirmed operation of a job (job, id, verb, program command, how it was
+  confirmed: ``event`` = its DONE, ``poll``, ``status`` = the pack's record on resume,
+  ``already``), the pack's time for it and the pack state after it (JSON).
+
+A file of schema version 1 (one job, wiped by every new run: ``meta`` held the job's
+keys, ``ops`` had no job column) is migrated when opened, in one transaction: its job
+becomes a ``jobs`` row and its sessions and operations are kept under it.
 
 Frames are buffered in memory and written together with the confirmation of the
 operation they belong to, in **one transaction per operation**; a safe stop or the end of
@@ -33,24 +42,40 @@ from typing import Any
 
 from rtrkit.model.errors import PackError
 
+SCHEMA_VERSION = 2
+
+#: the job's keys (``jobs`` columns besides ``id``), as :meth:`Journal.meta` returns them
+JOB_KEYS = ("job", "program", "program_hash", "robot", "ops_total", "steps_total", "created")
+
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS jobs (
+    id INTEGER PRIMARY KEY, job TEXT NOT NULL UNIQUE, program TEXT, program_hash TEXT,
+    robot TEXT, ops_total INTEGER, steps_total INTEGER, created REAL);
 CREATE TABLE IF NOT EXISTS sessions (
     id INTEGER PRIMARY KEY, started REAL NOT NULL, kind TEXT NOT NULL, port TEXT,
     ended REAL, outcome TEXT, fault TEXT, retransmissions INTEGER DEFAULT 0,
-    bad_frames INTEGER DEFAULT 0, frames INTEGER DEFAULT 0);
+    bad_frames INTEGER DEFAULT 0, frames INTEGER DEFAULT 0, job TEXT);
 CREATE TABLE IF NOT EXISTS frames (
     id INTEGER PRIMARY KEY, session INTEGER NOT NULL, t REAL NOT NULL, dir TEXT NOT NULL,
     text TEXT NOT NULL, note TEXT NOT NULL DEFAULT '');
 CREATE TABLE IF NOT EXISTS ops (
-    op INTEGER PRIMARY KEY, verb TEXT NOT NULL, command INTEGER, step INTEGER, label TEXT,
-    session INTEGER NOT NULL, confirmed REAL NOT NULL, confirmed_by TEXT NOT NULL,
-    pack_time_s REAL, wall_time_s REAL, state TEXT);
+    job TEXT NOT NULL, op INTEGER NOT NULL, verb TEXT NOT NULL, command INTEGER,
+    step INTEGER, label TEXT, session INTEGER NOT NULL, confirmed REAL NOT NULL,
+    confirmed_by TEXT NOT NULL, pack_time_s REAL, wall_time_s REAL, state TEXT,
+    PRIMARY KEY (job, op));
 """
+
+_OPS_COLUMNS = (
+    "op, verb, command, step, label, session, confirmed, confirmed_by, pack_time_s,"
+    " wall_time_s, state"
+)
 
 
 class Journal:
-    """One journal file. ``Journal(path)`` creates or opens it; ``close()`` when done."""
+    """One journal file. ``Journal(path)`` creates or opens it (never truncates it; a
+    schema-1 file is migrated); ``close()`` when done. The *current job* is the latest
+    one (:meth:`new_job` adds one, :meth:`use_job` picks an earlier one for a resume)."""
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
@@ -59,13 +84,77 @@ class Journal:
             self._db = sqlite3.connect(str(self.path), isolation_level=None, timeout=5.0)
             mode = self._db.execute("PRAGMA journal_mode=WAL").fetchone()[0]
             self._db.execute("PRAGMA synchronous=NORMAL")
-            self._db.executescript(SCHEMA)
+            self._open_schema()
         except sqlite3.DatabaseError as exc:
             raise PackError(f"journal {self.path}: not a usable SQLite file ({exc})") from None
         if str(mode).lower() != "wal":
             raise PackError(f"journal {self.path}: SQLite refused WAL mode (got {mode})")
         self.session: int | None = None
         self._pending: list[tuple[int, float, str, str, str]] = []
+        row = self._db.execute("SELECT job FROM jobs ORDER BY id DESC LIMIT 1").fetchone()
+        self.job: str | None = row[0] if row else None
+
+    def _open_schema(self) -> None:
+        """Create the tables, or migrate a schema-1 file; one transaction."""
+        with self._tx():
+            tables = {
+                r[0]
+                for r in self._db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")
+            }
+            if "ops" in tables:
+                cols = {r[1] for r in self._db.execute("PRAGMA table_info(ops)")}
+                if "job" not in cols:
+                    self._migrate_v1()
+            for stmt in SCHEMA.split(";"):
+                if stmt.strip():
+                    self._db.execute(stmt)
+            version = self._db.execute(
+                "SELECT value FROM meta WHERE key = 'schema_version'"
+            ).fetchone()
+            if version is not None and int(version[0]) > SCHEMA_VERSION:
+                raise PackError(
+                    f"journal {self.path}: schema version {version[0]} is newer than this "
+                    f"rtrkit's ({SCHEMA_VERSION}); open it with a newer rtrkit"
+                )
+            self._db.execute(
+                "INSERT OR REPLACE INTO meta (key, value) VALUES ('schema_version', ?)",
+                (str(SCHEMA_VERSION),),
+            )
+
+    def _migrate_v1(self) -> None:
+        """Schema 1 -> 2 (inside the caller's transaction): the one job of ``meta`` becomes
+        a ``jobs`` row; sessions and operations keep their rows under its id."""
+        old = dict(self._db.execute("SELECT key, value FROM meta").fetchall())
+        job = old.get("job") or "v1-job"
+        self._db.execute(
+            "CREATE TABLE jobs (id INTEGER PRIMARY KEY, job TEXT NOT NULL UNIQUE, program TEXT,"
+            " program_hash TEXT, robot TEXT, ops_total INTEGER, steps_total INTEGER,"
+            " created REAL)"
+        )
+        if old or self._db.execute("SELECT COUNT(*) FROM ops").fetchone()[0]:
+            self._db.execute(
+                "INSERT INTO jobs (job, program, program_hash, robot, ops_total, steps_total,"
+                " created) VALUES (?, ?, ?, ?, ?, ?, ?)",
+                (
+                    job,
+                    old.get("program"),
+                    old.get("program_hash"),
+                    old.get("robot"),
+                    int(old.get("ops_total", 0) or 0),
+                    int(old.get("steps_total", 0) or 0),
+                    float(old.get("created", 0.0) or 0.0),
+                ),
+            )
+        self._db.execute("ALTER TABLE sessions ADD COLUMN job TEXT")
+        self._db.execute("UPDATE sessions SET job = ?", (job,))
+        self._db.execute("ALTER TABLE ops RENAME TO ops_v1")
+        self._db.execute(SCHEMA.split(";")[4])  # CREATE TABLE ops (job, op, ...)
+        self._db.execute(
+            f"INSERT INTO ops (job, {_OPS_COLUMNS}) SELECT ?, {_OPS_COLUMNS} FROM ops_v1",
+            (job,),
+        )
+        self._db.execute("DROP TABLE ops_v1")
+        self._db.execute("DELETE FROM meta")
 
     def close(self) -> None:
         self.flush()
@@ -79,29 +168,59 @@ class Journal:
 
     # ---- meta -------------------------------------------------------------------------------
 
-    def meta(self) -> dict[str, str]:
-        return dict(self._db.execute("SELECT key, value FROM meta").fetchall())
+    def meta(self, job: str | None = None) -> dict[str, str]:
+        """The keys of ``job`` (default the current job) as strings (:data:`JOB_KEYS`);
+        empty when the journal holds no job."""
+        job = self.job if job is None else job
+        if job is None:
+            return {}
+        row = self._db.execute(
+            f"SELECT {', '.join(JOB_KEYS)} FROM jobs WHERE job = ?", (job,)
+        ).fetchone()
+        if row is None:
+            return {}
+        return {k: str(v) for k, v in zip(JOB_KEYS, row, strict=True) if v is not None}
 
-    def set_meta(self, values: dict[str, Any]) -> None:
+    def jobs(self) -> list[dict[str, Any]]:
+        """Every job, oldest first, with its session and confirmed-operation counts."""
+        rows = self._db.execute(
+            f"SELECT {', '.join(JOB_KEYS)}, (SELECT COUNT(*) FROM sessions s WHERE s.job ="
+            " jobs.job), (SELECT COUNT(*) FROM ops o WHERE o.job = jobs.job) FROM jobs"
+            " ORDER BY id"
+        ).fetchall()
+        return [dict(zip((*JOB_KEYS, "sessions", "ops_confirmed"), r, strict=True)) for r in rows]
+
+    def new_job(self, values: dict[str, Any]) -> None:
+        """Add job ``values["job"]`` (keys :data:`JOB_KEYS`) and make it current; earlier
+        jobs, their sessions and operations stay."""
         with self._tx():
-            self._db.executemany(
-                "INSERT OR REPLACE INTO meta (key, value) VALUES (?, ?)",
-                [(k, str(v)) for k, v in values.items()],
+            self._db.execute(
+                f"INSERT INTO jobs ({', '.join(JOB_KEYS)}) VALUES ({', '.join('?' * len(JOB_KEYS))})",
+                tuple(values.get(k) for k in JOB_KEYS),
             )
+        self.job = str(values["job"])
 
-    def reset(self) -> None:
-        """Empty the journal (a new run into an existing file)."""
-        with self._tx():
-            for t in ("meta", "sessions", "frames", "ops"):
-                self._db.execute(f"DELETE FROM {t}")
+    def latest_job(self, program_hash: str) -> str | None:
+        """The latest job of the program with ``program_hash``, None if there is none."""
+        row = self._db.execute(
+            "SELECT job FROM jobs WHERE program_hash = ? ORDER BY id DESC LIMIT 1",
+            (program_hash,),
+        ).fetchone()
+        return row[0] if row else None
+
+    def use_job(self, job: str) -> None:
+        """Make ``job`` (one of :meth:`jobs`) the current job (a resume of it)."""
+        if not self.meta(job):
+            raise PackError(f"journal {self.path}: holds no job {job}")
+        self.job = job
 
     # ---- sessions and frames ----------------------------------------------------------------
 
     def start_session(self, kind: str, port: str) -> int:
         with self._tx():
             cur = self._db.execute(
-                "INSERT INTO sessions (started, kind, port) VALUES (?, ?, ?)",
-                (time.time(), kind, port),
+                "INSERT INTO sessions (started, kind, port, job) VALUES (?, ?, ?, ?)",
+                (time.time(), kind, port, self.job),
             )
         self.session = int(cur.lastrowid or 0)
         return self.session
@@ -142,9 +261,10 @@ class Journal:
         with self._tx():
             self._write_frames()
             self._db.execute(
-                "INSERT OR REPLACE INTO ops (op, verb, command, step, label, session, confirmed,"
-                " confirmed_by, pack_time_s, wall_time_s, state) VALUES (?,?,?,?,?,?,?,?,?,?,?)",
+                f"INSERT OR REPLACE INTO ops (job, {_OPS_COLUMNS})"
+                " VALUES (?,?,?,?,?,?,?,?,?,?,?,?)",
                 (
+                    self._require_job(),
                     op,
                     verb,
                     command,
@@ -185,10 +305,17 @@ class Journal:
 
     # ---- reading ----------------------------------------------------------------------------
 
-    def confirmed(self) -> dict[int, dict[str, Any]]:
+    def _require_job(self) -> str:
+        if self.job is None:
+            raise PackError(f"journal {self.path}: no job opened (internal: new_job first)")
+        return self.job
+
+    def confirmed(self, job: str | None = None) -> dict[int, dict[str, Any]]:
+        """The confirmed operations of ``job`` (default the current job), by id."""
         rows = self._db.execute(
             "SELECT op, verb, command, step, label, session, confirmed_by, pack_time_s,"
-            " wall_time_s, state FROM ops ORDER BY op"
+            " wall_time_s, state FROM ops WHERE job = ? ORDER BY op",
+            (self.job if job is None else job,),
         ).fetchall()
         keys = (
             "op",
@@ -211,11 +338,12 @@ class Journal:
 
     def sessions(self) -> list[dict[str, Any]]:
         rows = self._db.execute(
-            "SELECT id, started, kind, port, ended, outcome, fault, retransmissions, bad_frames,"
-            " frames FROM sessions ORDER BY id"
+            "SELECT id, job, started, kind, port, ended, outcome, fault, retransmissions,"
+            " bad_frames, frames FROM sessions ORDER BY id"
         ).fetchall()
         keys = (
             "id",
+            "job",
             "started",
             "kind",
             "port",
@@ -248,15 +376,19 @@ class Journal:
         return out
 
     def summary(self) -> dict[str, Any]:
+        """The current job (``meta``, its operation counts, its last operation), every job
+        and every session of the file, frame counts over the file."""
         ops = self.confirmed()
         meta = self.meta()
         last = ops[max(ops)] if ops else None
         return {
             "journal": str(self.path),
+            "schema_version": SCHEMA_VERSION,
             "meta": meta,
             "ops_confirmed": len(ops),
             "ops_total": int(meta.get("ops_total", 0) or 0),
             "last_op": last,
+            "jobs": self.jobs(),
             "sessions": self.sessions(),
             "frames": self.frame_count(),
         }
