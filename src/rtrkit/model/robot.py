@@ -57,6 +57,12 @@ TENDON_NAMES = ("t1", "t2", "t3", "t4")
 MAX_JOINTS = 200
 
 
+def _plausible(key: str) -> str:
+    """A field description's range, read from the plausible table (so they cannot drift)."""
+    r = RANGES[key]
+    return f"{r.text().removesuffix(' ' + r.unit)} (plausible range {key})"
+
+
 class JointsSpec(_Spec):
     """Joint axes, limits and stiffness. Scalars apply to every joint."""
 
@@ -75,17 +81,19 @@ class JointsSpec(_Spec):
     limit_deg: float | list[float] = Field(
         default=54.0,
         description="joint limit: joint i moves in [-limit, +limit]; one number for every "
-        "joint, or a list of N numbers (one per joint). Unit: deg. Range: each in (0, 90].",
+        "joint, or a list of N numbers (one per joint). Unit: deg. "
+        f"Range: each in {_plausible('limit_deg')}.",
     )
     k_free: float | list[float] = Field(
         default=0.01,
         description="stiffness of an unlocked joint; one number for every joint, or a list "
-        "of N numbers. Unit: N·m/rad. Range: each > 0.",
+        f"of N numbers. Unit: N·m/rad. Range: each in {_plausible('k_free_nm_per_rad')}.",
     )
     k_lock: float | list[float] | None = Field(
         default=None,
         description="stiffness of a locked joint; null = a rigid lock; one number for every "
-        "joint, or a list of N numbers. Unit: N·m/rad. Range: each > 0, or null.",
+        "joint, or a list of N numbers. Unit: N·m/rad. "
+        f"Range: each in {_plausible('k_lock_nm_per_rad')}, or null.",
     )
 
     @model_validator(mode="after")
@@ -144,16 +152,20 @@ class GeometrySpec(_Spec):
     """Link geometry in metres (MODEL.md): pitch L = d1 + d3."""
 
     d1: float = Field(
-        description="joint axis to the hole plane of the link above. Unit: m. Range: (0, 10]."
+        description="joint axis to the hole plane of the link above. Unit: m. "
+        f"Range: {_plausible('link_length_m')}."
     )
     d3: float = Field(
-        description="hole plane of a link to the next joint axis. Unit: m. Range: (0, 10]."
+        description="hole plane of a link to the next joint axis. Unit: m. "
+        f"Range: {_plausible('link_length_m')}."
     )
-    r: float = Field(description="radius of the tendon holes. Unit: m. Range: (0, 10].")
+    r: float = Field(
+        description=f"radius of the tendon holes. Unit: m. Range: {_plausible('hole_radius_m')}."
+    )
     tip_offset: float | None = Field(
         default=None,
         description="tip point on link N at (0, 0, tip_offset); null = the pitch L = d1 + d3. "
-        "Unit: m. Range: >= 0, or null.",
+        f"Unit: m. Range: {_plausible('tip_offset_m')}, or null.",
     )
 
     @model_validator(mode="after")
@@ -199,7 +211,7 @@ class DynamicsSpec(_Spec):
     link_mass: float | list[float] = Field(
         default=1e-3,
         description="mass of each link; one number for every link, or a list of N (links "
-        "1..N). Unit: kg. Range: each in (0, 100].",
+        f"1..N). Unit: kg. Range: each in {_plausible('link_mass_kg')}.",
     )
     link_inertia: list[float] | None = Field(
         default=None,
@@ -244,7 +256,7 @@ class TendonSetSpec(_Spec):
     )
     radius: float = Field(
         description="hole radius of this set; no two holes of the robot may coincide. "
-        "Unit: m. Range: (0, 2 L] (L = d1 + d3, the pitch)."
+        f"Unit: m. Range: {_plausible('hole_radius_m')}, and at most 2 L (the pitch)."
     )
     offset_deg: float = Field(
         default=0.0,
@@ -282,7 +294,10 @@ class Robot(_Spec):
     )
     description: str = Field(default="", description="free text for people")
     joints: JointsSpec = Field(description="joint axes, limits and stiffness")
-    geometry: GeometrySpec = Field(description="link geometry (pitch L = d1 + d3)")
+    geometry: GeometrySpec = Field(
+        description="link geometry (pitch L = d1 + d3); the total length d3 + (N - 1) L + "
+        f"tip_offset lies in {_plausible('robot_length_m')} m"
+    )
     friction: FrictionSpec = Field(
         default=FrictionSpec(), description="friction between the tendons and the links"
     )
