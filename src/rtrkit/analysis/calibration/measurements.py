@@ -71,8 +71,11 @@ def _finite3(v: list[float], what: str) -> None:
 class PayloadSpec(FrozenSpec):
     """A mass hung from the tip over a fixed pulley (base frame)."""
 
-    mass_kg: float
-    pulley_m: list[float]
+    mass_kg: float = Field(description="mass hung from the tip. Unit: kg. Range: finite, >= 0.")
+    pulley_m: list[float] = Field(
+        description="(x, y, z) of the fixed pulley the payload's string runs over, base frame. "
+        "Unit: m. Range: 3 finite numbers."
+    )
 
     @model_validator(mode="after")
     def _check(self) -> PayloadSpec:
@@ -85,10 +88,24 @@ class PayloadSpec(FrozenSpec):
 class ConditionSpec(FrozenSpec):
     """One loading condition: locks (joint: degrees), motor-side tensions, payload."""
 
-    id: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.+-]+$")
-    locked: dict[int, float] = Field(default_factory=dict)
-    tension_n: dict[str, float] = Field(default_factory=dict)
-    payload: PayloadSpec | None = None
+    id: str = Field(
+        min_length=1,
+        pattern=r"^[A-Za-z0-9_.+-]+$",
+        description="the experiment's id, unique in the file. Range: letters, digits, _ . + -.",
+    )
+    locked: dict[int, float] = Field(
+        default_factory=dict,
+        description="joint number (1..N): its lock angle; joints not listed are free. "
+        "Unit: deg. Range: joints 1..N, each angle within the joint's limit.",
+    )
+    tension_n: dict[str, float] = Field(
+        default_factory=dict,
+        description="motor-side tension of each pulled tendon (t1..t4); not listed = 0. "
+        "Unit: N. Range: keys t1..t4, each finite and >= 0.",
+    )
+    payload: PayloadSpec | None = Field(
+        default=None, description="a mass hung from the tip over a pulley; null = none"
+    )
 
     @field_validator("tension_n")
     @classmethod
@@ -112,8 +129,16 @@ class ConditionSpec(FrozenSpec):
 class ExperimentSpec(ConditionSpec):
     """One loading condition and the file of its measurements (exactly one of the two)."""
 
-    markers_csv: str | None = None
-    angles_csv: str | None = None
+    markers_csv: str | None = Field(
+        default=None,
+        description="CSV of tracked marker positions (columns frame, link, marker, x_m, y_m, "
+        "z_m), relative to the folder; exactly one of markers_csv and angles_csv",
+    )
+    angles_csv: str | None = Field(
+        default=None,
+        description="CSV of encoder angles (columns frame, joint, theta_deg), relative to the "
+        "folder; exactly one of markers_csv and angles_csv",
+    )
 
     @property
     def csv_name(self) -> str:
@@ -123,10 +148,26 @@ class ExperimentSpec(ConditionSpec):
 class MeasurementSpec(FrozenSpec):
     """The whole ``experiments.yaml``."""
 
-    robot: str = Field(min_length=1)
-    tracker_to_base: Literal["estimate"] | list[list[float]] = "estimate"
-    markers: dict[int, list[list[float]]] = Field(default_factory=dict)
-    experiments: list[ExperimentSpec] = Field(min_length=1)
+    robot: str = Field(
+        min_length=1, description="robot preset name, or robot file relative to this file"
+    )
+    tracker_to_base: Literal["estimate"] | list[list[float]] = Field(
+        default="estimate",
+        description="'estimate' (fitted from the link-0 markers) or the rigid transform "
+        "[[R, t], [0, 0, 0, 1]] from the tracker to the base frame (x_base = R x_tracker + t). "
+        "Unit: m (t). Range: 4x4, R a rotation to 1e-6.",
+    )
+    markers: dict[int, list[list[float]]] = Field(
+        default_factory=dict,
+        description="link number (0 = base, 1..N): its markers' [x, y, z] offsets in the "
+        "link's frame; with markers_csv every link 1..N needs one, and estimate needs >= 3 "
+        "base markers not on one line. Unit: m. Range: links 0..N, >= 1 marker each.",
+    )
+    experiments: list[ExperimentSpec] = Field(
+        min_length=1,
+        description="the loading conditions and their measurement files. Range: >= 1 "
+        "experiment, unique ids.",
+    )
 
     @field_validator("markers")
     @classmethod
