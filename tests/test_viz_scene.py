@@ -1,4 +1,4 @@
-"""The viewer's scene builder (rtrkit.viz.scene), without a browser and without viser.
+"""The viewer's scene builder (rtrkit.viz.viewer.scene), without a browser and without viser.
 
 Independent references: the hole positions are recomposed here from MODEL.md's transforms
 with explicit rotation matrices; the tendon pieces are checked against MODEL.md's
@@ -29,7 +29,7 @@ from rtrkit.planning.collision import (
     link_segments,
     point_segment_distance,
 )
-from rtrkit.viz import scene as S
+from rtrkit.viz.viewer import scene as S
 
 ROBOTS = ["planar-7", "spatial-7"]
 

@@ -1,4 +1,4 @@
-"""The plan timeline (rtrkit.viz.timeline) and the view targets (rtrkit.viz.view_target).
+"""The plan timeline (rtrkit.viz.viewer.timeline) and the view targets (rtrkit.viz.viewer.target).
 
 References: the animation's own frame list (rtrkit.viz.animation.motion_frames, a separate
 implementation of the same motion model), the plan's step states, and the plan in memory
@@ -17,8 +17,8 @@ from rtrkit.cli.plan import write_outputs
 from rtrkit.model.errors import CommandError
 from rtrkit.planning.planner import plan as run_plan
 from rtrkit.viz.animation import motion_frames
-from rtrkit.viz.timeline import Timeline
-from rtrkit.viz.view_target import load_plan_files, obstacle_from_dict, resolve_target
+from rtrkit.viz.viewer.target import load_plan_files, obstacle_from_dict, resolve_target
+from rtrkit.viz.viewer.timeline import Timeline
 
 
 @pytest.fixture(scope="module")

@@ -17,8 +17,8 @@ from rtrkit.cli import run  # noqa: E402
 from rtrkit.model import statics  # noqa: E402
 from rtrkit.model.kinematics import link_frames  # noqa: E402
 from rtrkit.model.state import RobotState  # noqa: E402
-from rtrkit.viz.scene import matrix_from_wxyz  # noqa: E402
 from rtrkit.viz.viewer import Viewer, is_loopback, show  # noqa: E402
+from rtrkit.viz.viewer.scene import matrix_from_wxyz  # noqa: E402
 
 
 def free_port() -> int:
@@ -145,7 +145,7 @@ def test_plan_viewer_timeline(tmp_path) -> None:  # type: ignore[no-untyped-def]
 
 
 def test_joints_on_their_stops_turn_amber() -> None:
-    from rtrkit.viz.scene import FREE_RGB, STOP_RGB
+    from rtrkit.viz.viewer.scene import FREE_RGB, STOP_RGB
 
     with Viewer("planar-7", port=free_port()) as v:
         v.gui["t2 tension"].value = v.tension_max_n  # far beyond what the limits allow
@@ -221,7 +221,7 @@ def test_workspace_nodes_hold_the_workspace_cells(
 ) -> None:
     from rtrkit.analysis.workspace import parse_compare, workspace
     from rtrkit.model.robot import load_robot
-    from rtrkit.viz.scene import boundary_cells
+    from rtrkit.viz.viewer.scene import boundary_cells
 
     rb = load_robot(robot)
     with show(rb, port=free_port(), workspace=True, compare=compare, workspace_step_m=step_m) as v:

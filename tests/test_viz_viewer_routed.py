@@ -19,9 +19,9 @@ from rtrkit.model.robot import load_robot  # noqa: E402
 from rtrkit.model.routed_statics import RoutedProblem, solve_routed  # noqa: E402
 from rtrkit.model.routing import Routing  # noqa: E402
 from rtrkit.model.state import RobotState  # noqa: E402
-from rtrkit.viz.scene import matrix_from_wxyz  # noqa: E402
-from rtrkit.viz.scene_routed import RoutedRobotModel, routed_hole_points  # noqa: E402
 from rtrkit.viz.viewer import Viewer, show  # noqa: E402
+from rtrkit.viz.viewer.scene import matrix_from_wxyz  # noqa: E402
+from rtrkit.viz.viewer.scene_routed import RoutedRobotModel, routed_hole_points  # noqa: E402
 
 
 def free_port() -> int:

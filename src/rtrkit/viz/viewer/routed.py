@@ -8,7 +8,7 @@ held), and per segment a folder with one tension slider per tendon of its set. E
 change runs :func:`rtrkit.model.routed_statics.solve_routed` with the robot's μ, the
 slider tensions, each tendon's motion sign from the direction its slider last moved
 (MODEL.md's hysteresis: pulled in +1, paid out −1) and the current posture as the start
-guess, then redraws the links and the routed tendons (:mod:`rtrkit.viz.scene_routed`).
+guess, then redraws the links and the routed tendons (:mod:`rtrkit.viz.viewer.scene_routed`).
 When that one solve does not converge (the routed solver's active set of stops can cycle
 when a big slider jump sends many joints to their stops, or near a buckling tension), the
 tensions are moved there from the last solved ones along a quasi-static path of 4, then 16,
@@ -36,7 +36,7 @@ import numpy as np
 
 from rtrkit.model.errors import ConvergenceError, RtrError
 from rtrkit.model.routing import Routing
-from rtrkit.viz.viewer_draw import SceneDrawing
+from rtrkit.viz.viewer.draw import SceneDrawing
 
 __all__ = ["RoutedControls", "coupling_lines", "routed_status_markdown", "segment_bends_deg"]
 

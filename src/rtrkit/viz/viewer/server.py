@@ -2,17 +2,17 @@
 
 :class:`Viewer` owns one ``viser.ViserServer`` (the browser connects to it over a
 websocket; every connected page sees the same scene) and draws a
-:class:`rtrkit.viz.view_target.ViewTarget` with the scene values of
-:mod:`rtrkit.viz.scene`: links as capsules, joints coloured by lock state, the four
+:class:`rtrkit.viz.viewer.target.ViewTarget` with the scene values of
+:mod:`rtrkit.viz.viewer.scene`: links as capsules, joints coloured by lock state, the four
 tendons through their holes, base and tip frames, obstacles, and for plans the swept tip
 path. The scene is built once; a new state only moves the link frames, recolours the
 joints and replaces the four tendon polylines (a few dozen small messages).
 
-The parts, one module each: the scene nodes (:mod:`~rtrkit.viz.viewer_draw`), the
+The parts, one module each: the scene nodes (:mod:`~rtrkit.viz.viewer.draw`), the
 controls of a robot or scenario that re-solve the statics on every change
-(:mod:`~rtrkit.viz.viewer_statics`), the timeline of a plan
-(:mod:`~rtrkit.viz.viewer_plan`), the workspace layer
-(:mod:`~rtrkit.viz.viewer_workspace`); :class:`Viewer` puts them together and owns the
+(:mod:`~rtrkit.viz.viewer.statics`), the timeline of a plan
+(:mod:`~rtrkit.viz.viewer.plan`), the workspace layer
+(:mod:`~rtrkit.viz.viewer.workspace`); :class:`Viewer` puts them together and owns the
 server's lifecycle and the status file.
 
 ``show(target)`` starts a viewer and returns it without blocking; ``Viewer.update(state)``
@@ -37,13 +37,13 @@ import numpy as np
 
 from rtrkit.model.errors import CommandError
 from rtrkit.model.robot import Robot
-from rtrkit.viz.scene import RobotModel, Scene, build_scene
-from rtrkit.viz.scene_routed import routed_scene
-from rtrkit.viz.view_target import ViewTarget, resolve_target
-from rtrkit.viz.viewer_plan import PlanControls
-from rtrkit.viz.viewer_routed import RoutedControls
-from rtrkit.viz.viewer_statics import StaticsControls
-from rtrkit.viz.viewer_workspace import WorkspaceLayer
+from rtrkit.viz.viewer.plan import PlanControls
+from rtrkit.viz.viewer.routed import RoutedControls
+from rtrkit.viz.viewer.scene import RobotModel, Scene, build_scene
+from rtrkit.viz.viewer.scene_routed import routed_scene
+from rtrkit.viz.viewer.statics import StaticsControls
+from rtrkit.viz.viewer.target import ViewTarget, resolve_target
+from rtrkit.viz.viewer.workspace import WorkspaceLayer
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8080  # viser's default

@@ -4,7 +4,7 @@
 length planar, 1/30 spatial) for the robot and each compared one (``tdr:3,3``): planar
 workspaces as filled cells in the y-z plane (the smaller regions a little nearer the
 default camera on +x, so that every region shows), spatial ones as the shell of occupied
-cells (:func:`rtrkit.viz.scene.boundary_cells`) in a point cloud, so that the robot inside
+cells (:func:`rtrkit.viz.viewer.scene.boundary_cells`) in a point cloud, so that the robot inside
 stays visible. The paper's colours: mint green RTR, red 2-segment, blue 3-segment TDR.
 """
 
@@ -16,8 +16,8 @@ from typing import Any
 import numpy as np
 
 from rtrkit.model.robot import Robot
-from rtrkit.viz.scene import boundary_cells, planar_region_mesh, workspace_points
-from rtrkit.viz.viewer_draw import SceneDrawing
+from rtrkit.viz.viewer.draw import SceneDrawing
+from rtrkit.viz.viewer.scene import boundary_cells, planar_region_mesh, workspace_points
 
 WORKSPACE_RGB = ((62, 180, 137), (31, 79, 209), (214, 39, 40), (123, 44, 191))
 

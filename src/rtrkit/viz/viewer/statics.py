@@ -22,7 +22,7 @@ import numpy as np
 from rtrkit.model.errors import RtrError
 from rtrkit.model.robot import TENDON_NAMES
 from rtrkit.model.state import RobotState
-from rtrkit.viz.viewer_draw import SceneDrawing
+from rtrkit.viz.viewer.draw import SceneDrawing
 
 
 class StaticsControls(SceneDrawing):

@@ -27,7 +27,7 @@ from rtrkit.model.errors import CommandError
 from rtrkit.model.robot import Robot, load_robot
 from rtrkit.model.state import RobotState
 from rtrkit.planning.collision import Box2D, Box3D, Capsule, Circle, Obstacle, Polygon, Sphere
-from rtrkit.viz.timeline import Timeline
+from rtrkit.viz.viewer.timeline import Timeline
 
 if TYPE_CHECKING:
     from rtrkit.planning.results import Plan

@@ -1,6 +1,6 @@
 """The viewer's controls for a plan: the timeline on the pack's clock, play, the phase.
 
-A time slider over :class:`rtrkit.viz.timeline.Timeline` (the motor program's clock), a
+A time slider over :class:`rtrkit.viz.viewer.timeline.Timeline` (the motor program's clock), a
 play / pause button (real time × a speed slider, in a thread of its own), the phase
 ("step 2/4: lock J7"), the swept tip path, and when the plan has a statics re-simulation a
 translucent red ghost of the predicted posture after the last completed step (the
@@ -16,9 +16,9 @@ import time
 import numpy as np
 
 from rtrkit.model.kinematics import link_frames, tip_pose_batch
-from rtrkit.viz.scene import GHOST_RGB, TIP_PATH_RGB, wxyz_from_matrix
-from rtrkit.viz.view_target import ViewTarget
-from rtrkit.viz.viewer_draw import SceneDrawing
+from rtrkit.viz.viewer.draw import SceneDrawing
+from rtrkit.viz.viewer.scene import GHOST_RGB, TIP_PATH_RGB, wxyz_from_matrix
+from rtrkit.viz.viewer.target import ViewTarget
 
 
 class PlanControls(SceneDrawing):

@@ -1,6 +1,6 @@
 """Scene values of a TDR with its own tendons per segment (robot-file ``tendon_sets``).
 
-:class:`RoutedRobotModel` is :class:`rtrkit.viz.scene.RobotModel` with the robot's
+:class:`RoutedRobotModel` is :class:`rtrkit.viz.viewer.scene.RobotModel` with the robot's
 :class:`~rtrkit.model.routing.Routing` instead of MODEL.md's four tendons: routed tendon m
 (``s2.t1`` …) is the polyline through its own hole ``(x_m, y_m)`` on the base hole plane
 (z = 0 of frame 0) and on the hole plane of every link it passes (z = d1 of frame n) up to
@@ -28,7 +28,7 @@ from rtrkit.model.errors import CommandError
 from rtrkit.model.kinematics import link_frames
 from rtrkit.model.robot import Robot
 from rtrkit.model.routing import Routing
-from rtrkit.viz.scene import (
+from rtrkit.viz.viewer.scene import (
     SLACK_RGB,
     TENDON_RGB,
     TENDON_WIDTH_M,
@@ -92,7 +92,7 @@ class RoutedRobotModel(RobotModel):
         if not robot.has_tendon_sets:
             raise CommandError(
                 f"{robot.name} has no tendon_sets: its tendons are MODEL.md's t1..t4 "
-                "(use rtrkit.viz.scene.RobotModel)"
+                "(use rtrkit.viz.viewer.scene.RobotModel)"
             )
         base = RobotModel.build(robot, link_radius_m, tension_ref_n=tension_ref_n, prefix=prefix)
         fields = {f.name: getattr(base, f.name) for f in dataclasses.fields(RobotModel)}

@@ -1,12 +1,12 @@
-"""The viewer's drawing: scene values (:mod:`rtrkit.viz.scene`) into viser scene nodes.
+"""The viewer's drawing: scene values (:mod:`rtrkit.viz.viewer.scene`) into viser scene nodes.
 
 :class:`SceneDrawing` is the part of :class:`rtrkit.viz.viewer.Viewer` that owns the scene
 nodes: it creates them once (the base frame, obstacles, grid and goal; per link a capsule
 mesh with its hole plate and joint marker as children) and, for every new posture, only
 moves the link nodes and the tip frame, recolours joints whose state changed and replaces
 the four tendon polylines (colour and width only when they change): a few dozen small
-messages, sent atomically. The controls (:mod:`~rtrkit.viz.viewer_statics`,
-:mod:`~rtrkit.viz.viewer_plan`, :mod:`~rtrkit.viz.viewer_workspace`) build on it.
+messages, sent atomically. The controls (:mod:`~rtrkit.viz.viewer.statics`,
+:mod:`~rtrkit.viz.viewer.plan`, :mod:`~rtrkit.viz.viewer.workspace`) build on it.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from numpy.typing import ArrayLike
 from rtrkit.model.errors import CommandError
 from rtrkit.model.robot import Robot
 from rtrkit.model.state import RobotState
-from rtrkit.viz.scene import (
+from rtrkit.viz.viewer.scene import (
     LINK_RGB,
     PLATE_RGB,
     Posture,
@@ -31,7 +31,7 @@ from rtrkit.viz.scene import (
     camera_pose,
     scene_bounds,
 )
-from rtrkit.viz.view_target import ViewTarget
+from rtrkit.viz.viewer.target import ViewTarget
 
 
 class SceneDrawing:
