@@ -68,9 +68,11 @@ step's motion :mod:`rtrkit.planning.certify`, the result types
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -120,6 +122,7 @@ def _infeasible(
     t0: float,
     expansions: int = 0,
     goals: Sequence[FloatArray] = (),
+    stopped_by: str | None = None,
 ) -> Plan:
     return Plan(
         scenario,
@@ -131,6 +134,7 @@ def _infeasible(
         expansions,
         _settings(scenario),
         tuple(goals),
+        stopped_by=stopped_by,
     )
 
 
@@ -147,7 +151,8 @@ def _settings(scenario: Scenario) -> dict[str, Any]:
 
 
 LATTICE_SHARE = 0.75
-"""method 'refine': the share of ``time_limit_s`` given to the lattice search (stage 1)."""
+"""method 'refine': the share of ``max_expansions`` given to the lattice search (stage 1; a
+count, so the switch to stage 2 is the same on any machine)."""
 
 
 def _goal_set(sc: Scenario, first: Sequence[FloatArray] = ()) -> list[FloatArray]:
@@ -250,21 +255,21 @@ def _goal_postures(sc: Scenario, t0: float) -> list[FloatArray] | Plan:
     )
 
 
-def _staged_search(
-    sc: Scenario, goals: list[FloatArray], t0: float
-) -> tuple[Any, _Search, list[FloatArray], int, str, list[dict[str, Any]]]:
-    """Stage 1, the lattice search (with ``method: refine`` on ``LATTICE_SHARE`` of the time
-    and expansion budgets, paused after ``SUFFIX_AFTER_EXPANSIONS`` for the suffix plans into
-    the sampled goal set: a certified one is returned as a path of
+def _staged_search(sc: Scenario, goals: list[FloatArray], deadline: float) -> _Staged:
+    """Stage 1, the lattice search (with ``method: refine`` on ``LATTICE_SHARE`` of the
+    expansion budget, paused after ``SUFFIX_AFTER_EXPANSIONS`` for the suffix plans into the
+    sampled goal set: a certified one is returned as a path of
     :class:`~rtrkit.planning.suffix_plans.PathStep`); stage 2 (``refine``, tip goals, only
-    when stage 1 and the suffix plans fail): goal shots and two-step shots. Returns (path or None, the last
-    search, its goals, expansions, reason, the stages' records)."""
+    when stage 1 and the suffix plans fail): goal shots and two-step shots. Every switch is
+    decided by counts; ``deadline`` (``time.perf_counter()``, the start + ``time_limit_s``)
+    only stops the planning early, and ``stopped_by`` then says so."""
     spec = sc.planner
     refine = spec.method == "refine" and not isinstance(sc.goal, ConfigGoal)
     if refine and not goals:
         # an empty goal set: a lattice search would be blind (no goal configuration for its
         # heuristic, none of its angles); search with the shots from the start on
         search = _Search(sc, goals, shots=True)
+        search.deadline = deadline
         path, expansions, reason = search.run()
         if path is None:
             reason += (
@@ -283,30 +288,34 @@ def _staged_search(
                 "reason": reason,
             },
         ]
-        return path, search, goals, expansions, reason, stages
+        stopped = search.stopped_by if path is None else None
+        return _Staged(path, search, goals, expansions, reason, stages, stopped)
     search = _Search(sc, goals)
-    share_s = LATTICE_SHARE * spec.time_limit_s
+    search.deadline = deadline
     share_n = max(1, math.ceil(LATTICE_SHARE * spec.max_expansions))
     if refine:  # the lattice's first SUFFIX_AFTER expansions, the suffix plans, the rest
-        search.time_limit_s = share_s
         search.max_expansions = min(share_n, SUFFIX_AFTER_EXPANSIONS)
     path, expansions, reason = search.run()
+    timed_out = search.stopped_by == "time_limit"
     suffix, suffix_ran = None, False
-    # suffix plans at the pause, or when the lattice is exhausted; not when stage 1 ran out
-    # of its time share (stage 2 gets the rest of the time, as before)
-    paused = path is None and expansions == SUFFIX_AFTER_EXPANSIONS < share_n
-    exhausted = path is None and not reason.startswith("search limit")
-    if path is None and refine and "collides" not in reason:
+    # suffix plans at the pause (a count), or when the lattice is exhausted
+    paused = (
+        path is None
+        and search.stopped_by == "max_expansions"
+        and expansions == SUFFIX_AFTER_EXPANSIONS < share_n
+    )
+    exhausted = path is None and search.stopped_by is None
+    if path is None and refine and "collides" not in reason and not timed_out:
         goals = _goal_set(sc, goals)
         if (paused or exhausted) and spec.lock_failure != "avoid":  # (no lock-failure check)
-            left = spec.time_limit_s - (time.perf_counter() - t0)
-            suffix = suffix_plan(sc, goals, allowed_sets=search.moves.sets, time_limit_s=left)
+            suffix = suffix_plan(sc, goals, allowed_sets=search.moves.sets, deadline=deadline)
             suffix_ran = True
-        if suffix is None and paused:
-            search.time_limit_s = share_s - (time.perf_counter() - t0)
+            timed_out = suffix is None and time.perf_counter() > deadline
+        if suffix is None and paused and not timed_out:
             search.max_expansions = share_n - expansions
             path, more, reason = search.run(resume=True)  # the rest of stage 1's share
             expansions += more
+            timed_out = search.stopped_by == "time_limit"
     stages = [
         {"stage": "lattice", "found": path is not None, "expansions": expansions, "reason": reason}
     ]
@@ -314,23 +323,34 @@ def _staged_search(
         stages.append(suffix_stage_record(suffix))
     if suffix is not None and paused:
         # found at the pause: a certified plan now, the anytime passes may still beat it
-        return suffix.path(sc), search, goals, expansions, "", stages
+        return _Staged(suffix.path(sc), search, goals, expansions, "", stages, None)
+    if timed_out:
+        if "time_limit_s" not in reason:  # the suffix plans ran out of time
+            reason = (
+                f"search limit reached: planner.time_limit_s = {spec.time_limit_s:g} s (wall "
+                f"clock) used up after {expansions} lattice states and the suffix plans "
+                "without reaching the goal"
+            )
+        stages[0]["reason"] = reason
+        return _Staged(path, search, goals, expansions, reason, stages, "time_limit")
+    stopped = search.stopped_by if path is None else None
     if path is None and refine and "collides" not in reason:
-        resume = reason.startswith("search limit")
+        resume = search.stopped_by == "max_expansions"
         if resume:  # go on with stage 1's queue, shots on every node expanded from now
             search.enable_shots(goals)
         else:  # stage 1 searched its whole lattice: start again with the shots
             search = _Search(sc, goals, shots=True)
         if suffix is not None:  # the lattice was exhausted: stage 2 must beat the plan
             search.upper_bound = suffix.total_time_s
-        search.time_limit_s = spec.time_limit_s - (time.perf_counter() - t0)
+        search.deadline = deadline
         search.max_expansions = max(1, spec.max_expansions - expansions)
         path, exp2, reason = search.run(resume=resume)
-        if path is None and reason.startswith("search limit"):
+        stopped = search.stopped_by if path is None else None
+        if path is None and stopped is not None:
             # name the user's limit, not the stage's share of it
             limit = (
-                f"planner.time_limit_s = {spec.time_limit_s:g} s"
-                if "time_limit_s" in reason
+                f"planner.time_limit_s = {spec.time_limit_s:g} s (wall clock)"
+                if stopped == "time_limit"
                 else f"planner.max_expansions = {spec.max_expansions}"
             )
             reason = (
@@ -349,55 +369,110 @@ def _staged_search(
             }
         )
         if path is None and suffix is not None:
-            return suffix.path(sc), search, goals, expansions, "", stages
-    return path, search, goals, expansions, reason, stages
+            # the suffix plan stands; the goal shots were cut short only if stopped by a limit
+            return _Staged(suffix.path(sc), search, goals, expansions, "", stages, stopped)
+    return _Staged(path, search, goals, expansions, reason, stages, stopped)
+
+
+@dataclass
+class _Staged:
+    """What :func:`_staged_search` found: the path (or None), the last search, its goals,
+    the expansions, the reason (no path), the stages' records, the limit that stopped it."""
+
+    path: Any
+    search: _Search
+    goals: list[FloatArray]
+    expansions: int
+    reason: str
+    stages: list[dict[str, Any]]
+    stopped_by: str | None
 
 
 def _improve(
-    sc: Scenario, search: _Search, path: Any, t0: float
-) -> tuple[Any, int, list[Any], float]:
-    """Anytime refinement (ARA*-style): lower weights, pruned by the incumbent's cost, while
-    ``improve_time_s`` lasts, and never past ``time_limit_s`` counted from ``t0`` (the
-    start of planning: a plan found near the limit comes back at the limit). The bound
-    holds for the last pass that ran to its end. Returns (path, expansions, the passes'
-    records, the suboptimality bound)."""
+    sc: Scenario, search: _Search, path: Any, deadline: float
+) -> tuple[Any, int, list[Any], float, str | None]:
+    """Anytime refinement (ARA*-style): lower weights 1.5, 1.2, 1, pruned by the
+    incumbent's cost, on ``improve_expansions`` expansions in all (a count: the same passes
+    on any machine), each pass also within ``max_expansions``; ``deadline`` (the start of
+    planning + ``time_limit_s``) is only a safety net. The bound holds for the last pass
+    that ran to its end. Returns (path, expansions, the passes' records, the suboptimality
+    bound, the limit that cut a pass short or None)."""
+    spec = sc.planner
     bound = search.weight
     passes: list[dict[str, Any]] = [
         {"weight": search.weight, "cost_estimate_s": path[-1].g, "completed": True}
     ]
     expansions = 0
-    t_ref = time.perf_counter()
+    budget = int(spec.improve_expansions)
+    stopped: str | None = None
     for w in (1.5, 1.2, 1.0):
         if w >= bound:
             continue
-        now = time.perf_counter()
-        left = min(sc.planner.improve_time_s - (now - t_ref), sc.planner.time_limit_s - (now - t0))
-        if left <= 0.02:
+        left = budget - expansions
+        if left <= 0:
+            stopped = "improve_expansions" if budget > 0 else None
+            break
+        if time.perf_counter() > deadline:
+            stopped = "time_limit"
             break
         search.weight = w
         search.upper_bound = path[-1].g
-        search.time_limit_s = left
-        search.max_expansions = int(sc.planner.max_expansions)
-        better, exp_w, why = search.run()
+        search.deadline = deadline
+        search.max_expansions = min(int(spec.max_expansions), left)
+        better, exp_w, _ = search.run()
         expansions += exp_w
-        done = better is not None or not why.startswith("search limit")
+        done = better is not None or search.stopped_by is None
         passes.append(
-            {"weight": w, "cost_estimate_s": better[-1].g if better else None, "completed": done}
+            {
+                "weight": w,
+                "cost_estimate_s": better[-1].g if better else None,
+                "completed": done,
+                "expansions": exp_w,
+            }
         )
         if better is not None and better[-1].g < path[-1].g - 1e-9:
             path = better
         if done:
             bound = w
         else:
+            if search.stopped_by == "time_limit":
+                stopped = "time_limit"
+            elif exp_w >= left:
+                stopped = "improve_expansions"
+            else:
+                stopped = "max_expansions"
             break
-    return path, expansions, passes, bound
+    return path, expansions, passes, bound, stopped
+
+
+def _retired_note(sc: Scenario) -> tuple[str, ...]:
+    """The note on a plan whose scenario sets the retired ``improve_time_s`` (not 0)."""
+    value = sc.planner.improve_time_s
+    if value is None or value == 0:
+        return ()
+    return (
+        f"planner.improve_time_s = {value:g} s is retired and was ignored: the improvement "
+        f"passes are bounded by planner.improve_expansions = {sc.planner.improve_expansions} "
+        "expansions (a count, the same plan on any machine)",
+    )
 
 
 def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
     """Plan a scenario (name, path or :class:`Scenario`). Never raises for an impossible
-    goal: the result has ``feasible = False`` and a ``reason``."""
+    goal: the result has ``feasible = False`` and a ``reason``. The result depends on the
+    scenario and its count budgets only, unless ``planner.time_limit_s`` (wall clock) cut
+    the planning short: then ``stopped_by`` is ``"time_limit"``."""
     t0 = time.perf_counter()
     sc = load_scenario(scenario)
+    result = _plan(sc, t0, statics=statics)
+    note = _retired_note(sc)
+    if note and not set(note) <= set(result.notes):
+        result = dataclasses.replace(result, notes=(*result.notes, *note))
+    return result
+
+
+def _plan(sc: Scenario, t0: float, *, statics: bool) -> Plan:
+    deadline = t0 + float(sc.planner.time_limit_s)
     refused = _refusal(sc, t0)
     if refused is not None:
         return refused
@@ -417,20 +492,21 @@ def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
             tuple(goals),
             notes=("the start already meets the goal",),
         )
-    path, search, goals, expansions, reason, stages = _staged_search(sc, goals, t0)
+    found = _staged_search(sc, goals, deadline)
+    path, search, goals, expansions = found.path, found.search, found.goals, found.expansions
     if path is None and sc.planner.lock_failure == "avoid":
         from rtrkit.planning.safety import plan_ignoring_lock_failure
 
-        return plan_ignoring_lock_failure(sc, reason, plan, statics=statics)
+        return plan_ignoring_lock_failure(sc, found.reason, plan, statics=statics)
     if path is None:
-        return _infeasible(sc, reason, t0, expansions, goals)
-    path, exp_i, passes, bound = _improve(sc, search, path, t0)
+        return _infeasible(sc, found.reason, t0, expansions, goals, found.stopped_by)
+    path, exp_i, passes, bound, stopped = _improve(sc, search, path, deadline)
     # a suffix plan that no refinement pass beat is not a search result: no bound on its cost
     suffix_only = isinstance(path[-1], PathStep)
     steps, program = replay(sc, [(n.unlock, n.moving, n.angles) for n in path[1:]])
     settings = _settings(sc)
     settings["passes"] = passes
-    settings["stages"] = stages
+    settings["stages"] = found.stages
     settings["suboptimality_bound"] = None if suffix_only else bound
     settings["optimal_on_lattice"] = bound == 1.0 and not suffix_only
     result = Plan(
@@ -443,6 +519,7 @@ def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
         expansions + exp_i,
         settings,
         tuple(goals),
+        stopped_by="time_limit" if "time_limit" in (found.stopped_by, stopped) else stopped,
     )
     if statics:
         from rtrkit.planning.resimulate import resimulate

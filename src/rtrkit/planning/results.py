@@ -82,6 +82,11 @@ class Plan:
     statics: Any = None
     notes: tuple[str, ...] = field(default_factory=tuple)
     safety: Any = None  # lock-failure analysis (rtrkit.planning.safety), a dict
+    stopped_by: str | None = None
+    """the limit that cut the planning short: ``"time_limit"`` (the wall clock,
+    ``planner.time_limit_s``: the result may differ on a faster machine),
+    ``"max_expansions"`` or ``"improve_expansions"`` (counts: the same on any machine), or
+    None when every stage ran to its end."""
 
     @property
     def total_time_s(self) -> float:
@@ -100,6 +105,7 @@ class Plan:
             "total_time_s": self.total_time_s,
             "planning_time_s": self.planning_time_s,
             "expansions": self.expansions,
+            "stopped_by": self.stopped_by,
             "planner": self.settings,
             "motion_model": (
                 "per step: unlock (each unlocked joint snaps from its angle to theta_after_unlock; "

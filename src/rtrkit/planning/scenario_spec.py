@@ -32,6 +32,10 @@ __all__ = [
 ]
 
 MAX_LENGTH_M = 10.0
+IMPROVE_EXPANSIONS = 200
+"""default ``planner.improve_expansions``: the improvement passes' expansion budget (all
+passes together). It replaced the wall-clock ``improve_time_s: 0.6``: on the built-ins it
+completes every pass where 0.6 s did on an idle machine (docs/planning.md, "The search")."""
 
 
 def _finite(values: list[float], what: str) -> None:
@@ -207,7 +211,9 @@ class PlannerSpec(_Spec):
         default=20.0,
         gt=0,
         le=3600,
-        description="s, the whole planning time: the search and the improvement passes after it",
+        description="s, a wall-clock safety net over the whole planning (search, suffix plans, "
+        "improvement passes): the work is bounded by counts (max_expansions, "
+        "improve_expansions), and a plan the clock cut short says so (stopped_by: time_limit)",
     )
     sample_spacing: float = Field(default=0.0005, gt=0, le=0.01, description="m, dense check")
     weight: float = Field(
@@ -216,12 +222,13 @@ class PlannerSpec(_Spec):
         le=10.0,
         description="A* heuristic weight; > 1 trades optimality (plan within weight x the lattice optimum) for speed",
     )
-    improve_time_s: float = Field(
-        default=0.6,
+    improve_expansions: int = Field(
+        default=IMPROVE_EXPANSIONS,
         ge=0,
-        le=3600,
+        le=10_000_000,
         description="after the first plan, search again with weights 1.5, 1.2, 1 (pruned by the "
-        "plan's cost) for at most this long, and never past time_limit_s",
+        "plan's cost) for at most this many expansions in all (a count: the same plan on any "
+        "machine); 0: no improvement passes",
     )
     goal_candidates: int = Field(
         default=8,
@@ -254,6 +261,30 @@ class PlannerSpec(_Spec):
         "(rtrkit.planning.safety); falls back to ignore when no such plan exists",
     )
     seed: int = 0
+
+    improve_time_s: float | None = Field(
+        default=None,
+        ge=0,
+        le=3600,
+        exclude=True,
+        description="retired (a wall-clock budget made plans depend on the machine's speed): 0 "
+        "still means improve_expansions: 0; another value is ignored (improve_expansions "
+        "bounds the passes) and the plan's notes say so",
+    )
+
+    @model_validator(mode="after")
+    def _retired_time_budget(self) -> PlannerSpec:
+        """``improve_time_s: 0`` means no improvement passes; with a non-zero
+        ``improve_expansions`` it is a contradiction."""
+        if self.improve_time_s == 0 and "improve_expansions" not in self.model_fields_set:
+            object.__setattr__(self, "improve_expansions", 0)
+        elif self.improve_time_s == 0 and self.improve_expansions != 0:
+            raise ValueError(
+                "improve_time_s = 0 (retired: no improvement passes) contradicts "
+                f"improve_expansions = {self.improve_expansions}; give improve_expansions alone "
+                "(0 to 10000000 expansions)"
+            )
+        return self
 
 
 class ScenarioSpec(_Spec):

@@ -94,8 +94,11 @@ class _Search:
         self.pulley_hi = np.maximum(lp, up).astype(float)
         self.weight = float(self.spec.weight)
         self.upper_bound = math.inf  # prune successors with g + h >= this (refinement passes)
-        self.time_limit_s = float(self.spec.time_limit_s)
+        # the wall-clock safety net: an absolute time.perf_counter() value (the planner sets
+        # it to its start + planner.time_limit_s); the work itself is bounded by the count
+        self.deadline = time.perf_counter() + float(self.spec.time_limit_s)
         self.max_expansions = int(self.spec.max_expansions)
+        self.stopped_by: str | None = None  # the last run's limit: max_expansions, time_limit
         self._open: tuple[list[_Node], list[tuple[float, int, int, int, int]]] | None = None
         self.best_g: dict[int, float] = {}
         self.alternates: dict[int, list[int]] = {}
@@ -105,6 +108,15 @@ class _Search:
         rng = np.random.default_rng(12345)
         self._hash = rng.integers(1, 2**62, size=rb.n_joints, dtype=np.int64) | 1
         self._h_table = self._heuristic_table()
+
+    @property
+    def time_limit_s(self) -> float:
+        """Seconds left until :attr:`deadline` (setting it moves the deadline to now + it)."""
+        return self.deadline - time.perf_counter()
+
+    @time_limit_s.setter
+    def time_limit_s(self, value: float) -> None:
+        self.deadline = time.perf_counter() + float(value)
 
     def hash_keys(self, theta: FloatArray) -> NDArray[np.int64]:
         """64-bit keys of postures (..., n) on a 1e-7 rad grid (a random linear hash; a
@@ -229,8 +241,10 @@ class _Search:
         (vectorised) but queued in slices of f (``delta``); the node re-enters the queue
         with the f of its next slice. ``resume``: go on from where the last run stopped at
         a limit (its queue and closed set), with this run's limits. Returns (path of nodes
-        or None, expansions in this run, reason)."""
-        t0 = time.perf_counter()
+        or None, expansions in this run, reason). The run stops after ``max_expansions``
+        expansions (a count: the same result on any machine) or, as a safety net, at
+        ``deadline`` (wall clock); ``stopped_by`` then says which (None otherwise)."""
+        self.stopped_by = None
         if resume and self._open is not None:
             nodes, heap = self._open
         else:
@@ -240,6 +254,7 @@ class _Search:
         delta = self.op_t
         while heap:
             if expansions >= self.max_expansions:
+                self.stopped_by = "max_expansions"
                 return (
                     None,
                     expansions,
@@ -248,13 +263,14 @@ class _Search:
                         f"{self.spec.max_expansions}) without reaching the goal"
                     ),
                 )
-            if time.perf_counter() - t0 > self.time_limit_s:
+            if time.perf_counter() > self.deadline:
+                self.stopped_by = "time_limit"
                 return (
                     None,
                     expansions,
                     (
-                        f"search limit reached: {self.time_limit_s:g} s (planner.time_limit_s) after "
-                        f"{expansions} states without reaching the goal"
+                        f"search limit reached: planner.time_limit_s = {self.spec.time_limit_s:g} s "
+                        f"(wall clock) after {expansions} states without reaching the goal"
                     ),
                 )
             fval, _, _, ni, kind = heapq.heappop(heap)

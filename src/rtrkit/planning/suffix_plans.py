@@ -85,7 +85,7 @@ class SuffixPlan:
     built: int
     """suffix plans built (goal configurations with a valid suffix plan)."""
     seconds: float
-    """wall-clock time spent, s."""
+    """wall-clock time spent, s (for information: nothing depends on it)."""
 
     def path(self, scenario: Scenario) -> list[PathStep]:
         """The plan as the planner's path: a start entry, then one entry per step with its
@@ -181,13 +181,15 @@ def suffix_plan(
     goals: Sequence[FloatArray],
     *,
     allowed_sets: Sequence[tuple[int, ...]] | None = None,
-    time_limit_s: float = math.inf,
+    deadline: float = math.inf,
 ) -> SuffixPlan | None:
     """The cheapest certified suffix plan into any of ``goals`` (module docstring), or None.
 
     ``allowed_sets``: the unlock sets the planner may use (a suffix step outside them is
     dropped with its plan); steps beyond ``planner.max_steps`` drop the plan too.
-    ``time_limit_s``: give up (None) when this is spent before one certifies."""
+    The work is bounded by the goal set (one suffix plan built per goal configuration, certified
+    in cost order), not by the clock; ``deadline`` (a ``time.perf_counter()`` value, the
+    planner's ``time_limit_s`` safety net) gives up (None) when it passes before one certifies."""
     t0 = time.perf_counter()
     rb = scenario.robot
     spec = scenario.planner
@@ -215,7 +217,7 @@ def suffix_plan(
         built.append((program.total_time_s, gi, acts, [e[:3] for e in ends]))
     built.sort(key=lambda b: (b[0], b[1]))
     for k, (cost, gi, acts, motion) in enumerate(built):
-        if time.perf_counter() - t0 > time_limit_s:
+        if time.perf_counter() > deadline:
             break
         if all(
             certify_step(scenario.model, b, s, a, spec.sample_spacing, want_contact=False).clear
