@@ -46,6 +46,7 @@ import pytest
 import typer
 
 from rtrkit.cli import app, run
+from rtrkit.export.sim import offscreen_gl_problem
 
 PLANAR, SPATIAL = "planar-7", "spatial-7"
 
@@ -1009,6 +1010,8 @@ def _walk_case(
         assert (case.names or opt) in lines[0], f"the refusal does not name {opt}: {lines[0]}"
         return
     argv = call("with", with_opt=True)
+    if "--video" in argv and (problem := offscreen_gl_problem()) is not None:
+        pytest.skip(f"VIDEO TESTS SKIPPED: {problem}")
     code, out, err = _call(argv)
     if case.expect == "stops":
         assert code == 1, f"rtr {' '.join(argv)}: exit {code}, expected 1 (a safe stop): {err}"

@@ -13,6 +13,13 @@ import numpy as np
 import pytest
 
 from rtrkit.cli import run
+from rtrkit.export.sim import offscreen_gl_problem
+
+#: MuJoCo aborts the process when it cannot render; the video tests skip, saying why.
+needs_render = pytest.mark.skipif(
+    offscreen_gl_problem() is not None,
+    reason=f"VIDEO TESTS SKIPPED: {offscreen_gl_problem()}",
+)
 
 pytest.importorskip("mujoco")
 
@@ -45,6 +52,7 @@ def _rtr(*args: str, timeout: float = 240) -> subprocess.CompletedProcess[str]:
     return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
 
 
+@needs_render
 def test_simulate_gif_and_json(plan_folder, tmp_path):
     """The command as a user runs it (its own process, MUJOCO_GL unset)."""
     import imageio.v2 as imageio
@@ -76,6 +84,7 @@ def _check_frames(frames) -> None:
     assert frames[0].std() > 5 and abs(frames[-1].astype(float) - frames[0]).mean() > 0.1
 
 
+@needs_render
 def test_write_mp4(plan_folder, tmp_path):
     from rtrkit.planning.plan_file import load_plan
     from rtrkit.sim.replay import replay
@@ -97,6 +106,17 @@ def test_simulate_table_in_process(plan_folder, capsys):
     assert run(["simulate", str(plan_folder)]) == 0
     out = capsys.readouterr().out
     assert "narrow-gap on planar-7 in MuJoCo" in out and "real time" in out
+
+
+def test_video_without_a_renderer_is_one_line(plan_folder, tmp_path, capsys, monkeypatch):
+    """Where MuJoCo cannot render, --video is refused with the missing package named (exit 2),
+    not a process abort."""
+    monkeypatch.setenv("MUJOCO_GL", "osmesa")
+    monkeypatch.setattr("ctypes.util.find_library", lambda name: None)
+    assert run(["simulate", str(plan_folder), "--video", str(tmp_path / "v.gif")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "libosmesa6" in err[0], err
+    assert not (tmp_path / "v.gif").exists()
 
 
 def test_simulate_bad_input(plan_folder, tmp_path, capsys):

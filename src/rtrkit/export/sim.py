@@ -48,7 +48,10 @@ frictionless and is compared with the μ = 0 statics.
 
 from __future__ import annotations
 
+import ctypes.util
 import math
+import os
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -526,6 +529,9 @@ class ReplayModel:
         """An RGB frame (height, width, 3) of the robot at ``theta_rad`` (offscreen)."""
         mj = self._mj
         if self._renderer is None:
+            problem = offscreen_gl_problem()
+            if problem is not None:
+                raise CommandError(f"MuJoCo cannot render offscreen: {problem}")
             self._renderer = mj.Renderer(self.model, height=height, width=width)
         scratch = mj.MjData(self.model)
         scratch.qpos[self._qadr] = np.asarray(theta_rad, dtype=float)
@@ -544,3 +550,26 @@ class ReplayModel:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def offscreen_gl_problem() -> str | None:
+    """Why MuJoCo cannot render offscreen on this machine, or None when it can.
+
+    Checked before a renderer is made, because MuJoCo (4.x) *aborts the process*, with no
+    Python exception, when the OpenGL back end named by ``MUJOCO_GL`` (or GLFW, its default,
+    without a display) cannot start. The check is by library and display presence only.
+    """
+    backend = os.environ.get("MUJOCO_GL", "").strip().lower()
+    if backend == "osmesa":
+        if not ctypes.util.find_library("OSMesa"):
+            return "MUJOCO_GL=osmesa but libOSMesa is not installed (Debian: apt-get install libosmesa6)"
+    elif backend == "egl":
+        if not ctypes.util.find_library("EGL"):
+            return "MUJOCO_GL=egl but libEGL is not installed (Debian: apt-get install libegl1)"
+    elif backend in ("", "glfw") and sys.platform.startswith("linux"):
+        if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            return (
+                "there is no display and no offscreen back end; install libosmesa6 "
+                "(Debian: apt-get install libosmesa6), which rtr simulate then uses"
+            )
+    return None

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rtrkit.export.sim import ReplayModel
+from rtrkit.export.sim import ReplayModel, offscreen_gl_problem
 from rtrkit.model.errors import CommandError
 from rtrkit.planning.collision import Box2D, Box3D, Capsule, Circle, Polygon, Sphere
 from rtrkit.planning.scenario import Scenario
@@ -163,6 +163,9 @@ def write_video(
         sc.model.min_clearance(thetas) <= 0.0 if sc.obstacles else np.zeros(len(thetas), bool)
     )
     extra = obstacle_geoms(sc) + "\n" + camera_xml(sc)
+    problem = offscreen_gl_problem()
+    if problem is not None:
+        raise CommandError(f"MuJoCo cannot render offscreen: {problem}")
     out.parent.mkdir(parents=True, exist_ok=True)
     model = ReplayModel(sc.robot, theta_rad=sc.start.theta_rad, extra_worldbody=extra)
     try:
