@@ -277,9 +277,13 @@ class Pack:
         """Send a command and return its ACK. Retransmits on a missing or bad reply; raises
         :class:`PackError` (with ``code``) on a NAK, :class:`LinkLostError` when the pack is
         silent."""
-        self._seq = self._seq % P.MAX_SEQ + 1
-        frame = P.Frame.make(self._seq, verb, *args, **fields)
+        frame = P.Frame.make(self._seq % P.MAX_SEQ + 1, verb, *args, **fields)
+        # the field grammar the pack applies (docs/protocol.md), checked before sending: a
+        # frame the pack would refuse with NAK ARGS is a ProtocolError naming the field here
+        geometry = P.Geometry(self.info.joints, self.info.pulleys) if self.info else None
+        P.check_command(frame, geometry)
         raw = P.encode(frame)
+        self._seq = frame.seq
         tries = 0
         t_start = time.monotonic()
         self._last_rx = max(self._last_rx, t_start)
@@ -355,6 +359,8 @@ class Pack:
                     f"joints, {pulleys} pulleys): {exc}"
                 ) from None
             raise
+        # events that came before this handshake (the boot's RESET) belong to no operation
+        self._events = deque((e for e in self._events if e.verb != "RESET"), maxlen=256)
         job = f.get("job")
         self.speed = float(f.get("speed") or 1.0)
         self.info = PackInfo(

@@ -3,10 +3,12 @@
 A frame is one line a person can read in a serial monitor (specification for firmware
 authors: docs/protocol.md)::
 
-    frame  = head SP verb *(SP token) "*" crc LF        (at most MAX_FRAME bytes, LF included)
+    frame  = head SP verb *(SP word) *(SP key "=" value) "*" crc [CR] LF
+                                                         (at most MAX_FRAME bytes, line end included)
     head   = seq | "!" seq                               ("!" = an event the pack originates)
     seq    = 1*5DIGIT                                    (0..65535, no leading zeros)
-    token  = word | key "=" value                        (printable ASCII, no space, no "*")
+    verb, word = 1..16 of A-Z 0-9 _ (a letter first); key = 1..16 of a-z 0-9 _ (a letter first)
+    value  = printable ASCII, no space, "*" or "="
     crc    = 4HEXDIG (upper case)                        CRC-16/CCITT-FALSE of every byte
                                                          before the "*"
 
@@ -24,6 +26,15 @@ sequence number, ``ACK <verb> ...`` or ``NAK <code> ...``; events (``SWITCH``, `
 integers with their unit in the key: lengths in nanometres (``_nm``), times in
 microseconds (``_us``) or milliseconds (``_ms``), angles in micro-degrees (``_udeg``).
 Everything here is pure (no I/O): :func:`encode` and :func:`decode` are inverse.
+
+Above the frame grammar, the *field grammar* (shared by host and pack, so both refuse the
+same frames): every command has a fixed set of fields, all required, each once, with a
+range (:func:`command_fields`, checked by :func:`check_command`, which raises
+:class:`ArgsError` naming the field); integers are canonical only (``0``, ``-3``; never
+``+3``, ``03``, ``-0``); commands carry no bare words. Every reply and event has a schema
+too (:func:`reply_fields`, :func:`check_reply`), from which :func:`worst_case_length`
+bounds each reply's length, so that a test can prove that every reply the pack may send
+fits in :data:`MAX_FRAME` bytes for any geometry up to :data:`MAX_JOINTS` joints.
 """
 
 from __future__ import annotations
@@ -38,6 +49,13 @@ from rtrkit.model.errors import ProtocolError
 VERSION = 1
 MAX_FRAME = 240  # bytes, LF included
 MAX_SEQ = 65535
+MAX_TOKEN = 16  # characters of a verb, a bare word or a key
+MAX_OP = 65535  # operation ids 0..MAX_OP
+MAX_JOINTS = 7  # the largest geometry whose STATUS reply fits in MAX_FRAME (tested)
+MAX_PULLEYS = 2 * MAX_JOINTS
+MAX_JOB_ID = 16  # characters of a job id
+MAX_OP_US = 2**32 - 1  # the longest operation time a reply can announce (about 71.6 min)
+CLOCK_WRAP_US = 2**32  # STATUS clock_us counts modulo this (a 32-bit microsecond timer)
 
 #: Host -> pack commands.
 COMMANDS = (
@@ -77,6 +95,7 @@ NAK_CODES: dict[str, str] = {
     "NOTHOMED": "the rail is not homed; HOME first",
     "POSITION": "the carriage is not at the pulley the command names",
     "NOJOB": "no job opened (JOB) since the pack was set up",
+    "INTERNAL": "the pack could not form its reply (a firmware bug, logged); ask STATUS",
 }
 FAULT_CODES: dict[str, str] = {
     "NOSWITCH": "the microswitch did not close within the travel limit",
@@ -88,8 +107,9 @@ FAULT_CODES: dict[str, str] = {
 }
 
 _SEQ_RE = re.compile(r"(0|[1-9][0-9]{0,4})")
-_VERB_RE = re.compile(r"[A-Z][A-Z0-9_]*")
-_KEY_RE = re.compile(r"[a-z][a-z0-9_]*")
+_VERB_RE = re.compile(r"[A-Z][A-Z0-9_]{0,15}")
+_KEY_RE = re.compile(r"[a-z][a-z0-9_]{0,15}")
+_INT_RE = re.compile(r"0|-?[1-9][0-9]{0,18}")  # canonical: no sign +, no leading zero, no -0
 _VALUE_RE = re.compile(r"[!-)+-<>-~]+")  # printable, no space, no "*", no "="
 _CRC_RE = re.compile(r"[0-9A-F]{4}")
 
@@ -134,16 +154,17 @@ class Frame:
         return default
 
     def int(self, key: str) -> int:
-        """Field ``key`` as an integer; :class:`ProtocolError` naming the field otherwise."""
+        """Field ``key`` as a canonical integer (:func:`parse_int`); :class:`ProtocolError`
+        naming the field otherwise."""
         v = self.get(key)
         if v is None:
             raise ProtocolError(f"{self.verb} frame {self.seq}: field {key!r} missing")
-        try:
-            return int(v)
-        except ValueError:
+        n = parse_int(v)
+        if n is None:
             raise ProtocolError(
-                f"{self.verb} frame {self.seq}: field {key}={v!r} is not an integer"
-            ) from None
+                f"{self.verb} frame {self.seq}: field {key}={v!r} is not a canonical integer"
+            )
+        return n
 
     @property
     def as_dict(self) -> dict[str, str]:
@@ -185,14 +206,15 @@ def encode(frame: Frame) -> bytes:
 
 
 def decode(line: bytes) -> Frame:
-    """Parse one line (with or without its LF / CRLF). Raises :class:`ProtocolError` saying
-    what is wrong: bad CRC, grammar, length, characters."""
+    """Parse one line (with or without its LF; one CR before the LF allowed). Raises
+    :class:`ProtocolError` saying what is wrong: bad CRC, grammar, length, characters."""
+    end = 0
     if line.endswith(b"\n"):
-        line = line[:-1]
-        if line.endswith(b"\r"):
-            line = line[:-1]
-    if len(line) + 1 > MAX_FRAME:
-        raise ProtocolError(f"frame of {len(line) + 1} bytes; the limit is {MAX_FRAME}")
+        line, end = line[:-1], 1
+    if line.endswith(b"\r"):
+        line, end = line[:-1], end + 1
+    if len(line) + max(end, 1) > MAX_FRAME:
+        raise ProtocolError(f"frame of {len(line) + max(end, 1)} bytes; the limit is {MAX_FRAME}")
     if any(b < 0x20 or b > 0x7E for b in line):
         raise ProtocolError("frame has a byte outside printable ASCII")
     text = line.decode("ascii")
@@ -212,7 +234,7 @@ def decode(line: bytes) -> Frame:
     if not _SEQ_RE.fullmatch(head) or int(head) > MAX_SEQ:
         raise ProtocolError(f"sequence number {head!r} is not 0..{MAX_SEQ}")
     if not _VERB_RE.fullmatch(verb):
-        raise ProtocolError(f"verb {verb!r} is not upper-case")
+        raise ProtocolError(f"verb {verb!r} is not 1..{MAX_TOKEN} upper-case characters")
     args: list[str] = []
     fields: list[tuple[str, str]] = []
     for tok in rest:
@@ -252,11 +274,20 @@ def int_list(values: Iterable[float]) -> str:
     return ",".join(str(round(v)) for v in values)
 
 
+def parse_int(text: str) -> int | None:
+    """``text`` as a canonical integer (``0``, ``17``, ``-3``), None for anything else
+    (``+3``, ``03``, ``-0``, ``1.5``, ``1_0``, empty)."""
+    return int(text) if _INT_RE.fullmatch(text) else None
+
+
 def parse_int_list(text: str) -> list[int]:
-    try:
-        return [int(v) for v in text.split(",")] if text else []
-    except ValueError:
-        raise ProtocolError(f"{text!r} is not a comma-separated integer list") from None
+    out = []
+    for v in text.split(",") if text else []:
+        n = parse_int(v)
+        if n is None:
+            raise ProtocolError(f"{text!r} is not a comma-separated canonical integer list")
+        out.append(n)
+    return out
 
 
 def ack(seq: int, verb: str, **fields: Any) -> Frame:
@@ -278,3 +309,402 @@ def fields_of(frame: Frame, keys: Iterable[str]) -> Mapping[str, str]:
             raise ProtocolError(f"{frame.verb} frame {frame.seq}: field {k!r} missing")
         out[k] = d[k]
     return out
+
+
+# ---- the field grammar: a schema for every command, reply and event --------------------------
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """A pack's geometry: joints and pulleys (ranges of ``p``, ``rail``, ``sw``, ``locks``)."""
+
+    joints: int
+    pulleys: int
+
+
+#: the largest geometry the protocol carries (the host's bound before HELLO told it more)
+MAX_GEOMETRY = Geometry(MAX_JOINTS, MAX_PULLEYS)
+
+
+@dataclass(frozen=True)
+class IntSpec:
+    """A canonical integer in ``lo..hi``."""
+
+    lo: int
+    hi: int
+
+    @property
+    def valid(self) -> str:
+        return f"{self.lo}..{self.hi}"
+
+    @property
+    def max_len(self) -> int:
+        return max(len(str(self.lo)), len(str(self.hi)))
+
+    def problem(self, text: str) -> str | None:
+        n = parse_int(text)
+        if n is None:
+            return "format"
+        return None if self.lo <= n <= self.hi else "range"
+
+    def value(self, text: str) -> object:
+        return int(text)
+
+
+@dataclass(frozen=True)
+class TextSpec:
+    """Text matching ``pattern`` (a regular expression whose own text is a valid value),
+    at most ``max_chars`` characters."""
+
+    pattern: str
+    max_chars: int
+
+    @property
+    def valid(self) -> str:
+        return self.pattern
+
+    @property
+    def max_len(self) -> int:
+        return self.max_chars
+
+    def problem(self, text: str) -> str | None:
+        ok = len(text) <= self.max_chars and re.fullmatch(self.pattern, text) is not None
+        return None if ok else "format"
+
+    def value(self, text: str) -> object:
+        return text
+
+
+@dataclass(frozen=True)
+class ChoiceSpec:
+    """One of ``choices``."""
+
+    choices: tuple[str, ...]
+
+    @property
+    def valid(self) -> str:
+        return "|".join(self.choices)
+
+    @property
+    def max_len(self) -> int:
+        return max(len(c) for c in self.choices)
+
+    def problem(self, text: str) -> str | None:
+        return None if text in self.choices else "format"
+
+    def value(self, text: str) -> object:
+        return text
+
+
+@dataclass(frozen=True)
+class CharsSpec:
+    """Exactly ``length`` characters, each one of ``chars`` (``sw``, ``locks``)."""
+
+    chars: str
+    length: int
+
+    @property
+    def valid(self) -> str:
+        return f"{self.length}x[{self.chars}]"
+
+    @property
+    def max_len(self) -> int:
+        return self.length
+
+    def problem(self, text: str) -> str | None:
+        ok = len(text) == self.length and all(c in self.chars for c in text)
+        return None if ok else "format"
+
+    def value(self, text: str) -> object:
+        return text
+
+
+@dataclass(frozen=True)
+class IntListSpec:
+    """``length`` comma-separated canonical integers in ``lo..hi`` (``theta_udeg``)."""
+
+    lo: int
+    hi: int
+    length: int
+
+    @property
+    def valid(self) -> str:
+        return f"{self.length}x{self.lo}..{self.hi}"
+
+    @property
+    def max_len(self) -> int:
+        one = max(len(str(self.lo)), len(str(self.hi)))
+        return max(1, self.length * (one + 1) - 1)
+
+    def problem(self, text: str) -> str | None:
+        parts = text.split(",")
+        if len(parts) != self.length or any(parse_int(v) is None for v in parts):
+            return "format"
+        return None if all(self.lo <= int(v) <= self.hi for v in parts) else "range"
+
+    def value(self, text: str) -> object:
+        return [int(v) for v in text.split(",")]
+
+
+Spec = IntSpec | TextSpec | ChoiceSpec | CharsSpec | IntListSpec
+
+JOB_ID = TextSpec(r"[A-Za-z0-9][A-Za-z0-9_-]{0,15}", MAX_JOB_ID)
+JOB_OR_NONE = TextSpec(r"-|[A-Za-z0-9][A-Za-z0-9_-]{0,15}", MAX_JOB_ID)  # "-": no job
+OP_ID = IntSpec(0, MAX_OP)
+SEQ_NO = IntSpec(1, MAX_SEQ)
+TENDON_NM = IntSpec(-200_000_000, 200_000_000)  # bending motor positions, |Δ| <= 0.2 m
+TRAVEL_NM = IntSpec(0, 1_000_000_000)  # a winding's travel, <= 1 m
+OP_US = IntSpec(0, MAX_OP_US)
+FLAG = IntSpec(1, 1)
+STATE = ChoiceSpec(("idle", "busy", "fault", "estop"))
+FAULT_OR_NONE = ChoiceSpec(("NONE", *FAULT_CODES))
+#: why a field was refused (``NAK ARGS why=``)
+ARGS_WHY = ("word", "unknown", "duplicate", "format", "range", "missing")
+VALID_TEXT = TextSpec(r"[!-)+-<>-~]{1,48}", 48)  # NAK ARGS valid=: a spec's own text
+MAX_BEND_US = 600_000_000  # a BEND's requested duration, <= 10 min
+MAX_WIND_MS = 600_000  # a WIND's timeout, <= 10 min
+
+
+def command_fields(verb: str, geometry: Geometry | None = None) -> dict[str, Spec]:
+    """The fields of command ``verb`` (every one required, each once, in any order), with
+    their ranges for a pack of ``geometry`` (None: the largest the protocol carries).
+    :class:`ProtocolError` for a verb that is no command."""
+    g = geometry or MAX_GEOMETRY
+    pulley = IntSpec(1, max(1, g.pulleys))
+    if verb == "HELLO":
+        return {"ver": IntSpec(1, 65535), "joints": IntSpec(0, 255), "pulleys": IntSpec(0, 255)}
+    if verb == "JOB":
+        return {"id": JOB_ID}
+    if verb == "HOME":
+        return {"op": OP_ID}
+    if verb == "RAIL":
+        return {"op": OP_ID, "p": pulley}
+    if verb == "WIND":
+        return {
+            "op": OP_ID,
+            "p": pulley,
+            "limit_nm": IntSpec(1, TRAVEL_NM.hi),
+            "timeout_ms": IntSpec(1, MAX_WIND_MS),
+        }
+    if verb == "SLACK":
+        return {"op": OP_ID, "p": pulley, "dist_nm": TRAVEL_NM}
+    if verb == "BEND":
+        return {
+            "op": OP_ID,
+            **{f"t{k}_nm": TENDON_NM for k in (1, 2, 3, 4)},
+            "dur_us": IntSpec(0, MAX_BEND_US),
+        }
+    if verb in ("STATUS", "POLL", "ESTOP", "CLEAR", "SIMSTATE"):
+        return {}
+    raise ProtocolError(f"command {verb!r}; valid: {', '.join(COMMANDS)}")
+
+
+class ArgsError(ProtocolError):
+    """A command's field breaks the field grammar: ``field`` (the key, or the bare word),
+    ``why`` (one of :data:`ARGS_WHY`), ``valid`` (the field's valid range or pattern)."""
+
+    def __init__(self, frame: Frame, field_name: str, why: str, valid: str, value: str = ""):
+        self.field = field_name
+        self.why = why
+        self.valid = valid
+        what = {
+            "word": "is a bare word (a command carries key=value fields only)",
+            "unknown": "is not a field of this command",
+            "duplicate": "is given twice",
+            "format": f"= {value!r} is not in the field's format",
+            "range": f"= {value!r} is out of range",
+            "missing": "is missing",
+        }[why]
+        super().__init__(f"{frame.verb} frame {frame.seq}: {field_name} {what}; valid: {valid}")
+
+    def nak(self, seq: int) -> Frame:
+        """The pack's answer: ``NAK ARGS field= why= valid=``."""
+        return nak(seq, "ARGS", field=self.field, why=self.why, valid=self.valid)
+
+
+def check_fields(frame: Frame, schema: Mapping[str, Spec]) -> dict[str, object]:
+    """``frame``'s fields checked against ``schema`` (no bare words, no unknown or duplicate
+    key, every value in its format and range, none missing; the first problem in frame
+    order, then a missing field in schema order raises :class:`ArgsError`); the values."""
+    if frame.args:
+        raise ArgsError(frame, frame.args[0], "word", "none")
+    seen: dict[str, object] = {}
+    for k, v in frame.fields:
+        spec = schema.get(k)
+        if spec is None:
+            raise ArgsError(frame, k, "unknown", ",".join(schema) or "none")
+        if k in seen:
+            raise ArgsError(frame, k, "duplicate", "once")
+        why = spec.problem(v)
+        if why is not None:
+            raise ArgsError(frame, k, why, spec.valid, v)
+        seen[k] = spec.value(v)
+    for k, spec in schema.items():
+        if k not in seen:
+            raise ArgsError(frame, k, "missing", spec.valid)
+    return seen
+
+
+def check_command(frame: Frame, geometry: Geometry | None = None) -> dict[str, object]:
+    """A command frame checked against its verb's schema (:func:`command_fields`); its
+    values. :class:`ArgsError` (a :class:`ProtocolError`) names the first bad field."""
+    return check_fields(frame, command_fields(frame.verb, geometry))
+
+
+#: which fields of a reply or event are optional (the rest are required)
+_OPTIONAL = {
+    ("ACK", "HELLO"): ("sim", "speed"),
+    ("ACK", "OP"): ("dur_us", "already", "running"),
+    ("EVENT", "DONE"): ("travel_nm",),
+    ("EVENT", "FAULT"): ("p", "travel_nm", "motor"),
+}
+
+
+def reply_fields(kind: str, name: str, geometry: Geometry) -> dict[str, Spec]:
+    """The schema of a pack frame: ``kind`` ``ACK`` (``name`` the command), ``NAK`` (the
+    code) or ``EVENT`` (the event). :class:`ProtocolError` for one that does not exist."""
+    g = geometry
+    rail = IntSpec(0, g.pulleys)
+    locks = CharsSpec("LF?", g.joints)
+    motors = {f"t{k}_nm": TENDON_NM for k in (1, 2, 3, 4)}
+    if kind == "ACK":
+        if name in OPERATIONS:
+            return {"op": OP_ID, "dur_us": OP_US, "already": FLAG, "running": FLAG}
+        table: dict[str, dict[str, Spec]] = {
+            "HELLO": {
+                "ver": IntSpec(1, 65535),
+                "joints": IntSpec(0, 255),
+                "pulleys": IntSpec(0, 255),
+                "layout": ChoiceSpec(("paired", "grouped")),
+                "job": JOB_OR_NONE,
+                "op_done": OP_ID,
+                "op_run": OP_ID,
+                "state": STATE,
+                "sim": FLAG,
+                "speed": TextSpec(r"[0-9][0-9.e+-]{0,11}", 12),
+            },
+            "JOB": {"id": JOB_ID, "op_done": OP_ID, "op_run": OP_ID},
+            "STATUS": {
+                "state": STATE,
+                "job": JOB_OR_NONE,
+                "op_done": OP_ID,
+                "op_run": OP_ID,
+                "rail": rail,
+                **motors,
+                "sw": CharsSpec("01", g.pulleys),
+                "locks": locks,
+                "fault": FAULT_OR_NONE,
+                "fault_op": OP_ID,
+                "clock_us": IntSpec(0, CLOCK_WRAP_US - 1),
+            },
+            "POLL": {"state": STATE, "op_done": OP_ID, "op_run": OP_ID, "fault": FAULT_OR_NONE},
+            "ESTOP": {"op_run": OP_ID},
+            "CLEAR": {},
+            "SIMSTATE": {"theta_udeg": IntListSpec(-180_000_000, 180_000_000, g.joints)},
+        }
+    elif kind == "NAK":
+        word = TextSpec(r"[A-Za-z][A-Za-z0-9_]{0,15}", MAX_TOKEN)
+        table = {
+            "ARGS": {"field": word, "why": ChoiceSpec(ARGS_WHY), "valid": VALID_TEXT},
+            "SEQ": {"expected": SEQ_NO},
+            "VERSION": {"have": IntSpec(1, 65535)},
+            "GEOMETRY": {"joints": IntSpec(0, 255), "pulleys": IntSpec(0, 255)},
+            "BUSY": {"op_run": OP_ID},
+            "OPSEQ": {"expected": OP_ID},
+            "FAULTED": {"fault": FAULT_OR_NONE, "fault_op": OP_ID},
+            "POSITION": {"rail": rail},
+        }
+        if name in NAK_CODES and name not in table:
+            return {}
+    elif kind == "EVENT":
+        table = {
+            "SWITCH": {
+                "p": IntSpec(1, g.pulleys),
+                "joint": IntSpec(1, g.joints),
+                "travel_nm": TRAVEL_NM,
+            },
+            "DONE": {
+                "op": OP_ID,
+                "of": ChoiceSpec(OPERATIONS),
+                "dur_us": OP_US,
+                "travel_nm": TRAVEL_NM,
+                "rail": rail,
+                "locks": locks,
+                **motors,
+            },
+            "FAULT": {
+                "op": OP_ID,
+                "code": ChoiceSpec(tuple(FAULT_CODES)),
+                "p": IntSpec(1, g.pulleys),
+                "travel_nm": TRAVEL_NM,
+                "motor": ChoiceSpec(("rail", "winding", "bending")),
+            },
+            "RESET": {"cause": ChoiceSpec(("BOOT", "POWER")), "fault_op": OP_ID},
+        }
+    else:
+        raise ProtocolError(f"frame kind {kind!r}; valid: ACK, NAK, EVENT")
+    if name not in table:
+        raise ProtocolError(f"no {kind} {name!r} in protocol version {VERSION}")
+    return table[name]
+
+
+def _kind_of(frame: Frame) -> tuple[str, str, str]:
+    """(kind, name, schema key for :data:`_OPTIONAL`) of a pack frame."""
+    if frame.event:
+        if frame.args:
+            raise ProtocolError(f"event {frame.verb} carries bare words {frame.args}")
+        return "EVENT", frame.verb, frame.verb
+    if frame.verb not in REPLIES or len(frame.args) != 1:
+        raise ProtocolError(f"{frame.verb} {frame.args}: a reply is ACK <command> or NAK <code>")
+    name = frame.args[0]
+    if frame.verb == "ACK" and name not in COMMANDS:
+        raise ProtocolError(f"ACK of {name!r}, which is no command")
+    if frame.verb == "NAK" and name not in NAK_CODES:
+        raise ProtocolError(f"NAK code {name!r}; valid: {', '.join(NAK_CODES)}")
+    opt = "OP" if frame.verb == "ACK" and name in OPERATIONS else name
+    return frame.verb, name, opt
+
+
+def check_reply(frame: Frame, geometry: Geometry) -> dict[str, object]:
+    """A pack frame (reply or event) checked against its schema: known kind, no unknown or
+    duplicate field, every value in its range, the required fields present. Raises
+    :class:`ProtocolError` (an :class:`ArgsError` for a field) naming the problem."""
+    kind, name, opt = _kind_of(frame)
+    schema = reply_fields(kind, name, geometry)
+    optional = _OPTIONAL.get((kind, opt), ())
+    seen: dict[str, object] = {}
+    for k, v in frame.fields:
+        spec = schema.get(k)
+        if spec is None:
+            raise ArgsError(frame, k, "unknown", ",".join(schema) or "none")
+        if k in seen:
+            raise ArgsError(frame, k, "duplicate", "once")
+        why = spec.problem(v)
+        if why is not None:
+            raise ArgsError(frame, k, why, spec.valid, v)
+        seen[k] = spec.value(v)
+    for k, spec in schema.items():
+        if k not in seen and k not in optional:
+            raise ArgsError(frame, k, "missing", spec.valid)
+    return seen
+
+
+def pack_frame_kinds() -> list[tuple[str, str]]:
+    """Every (kind, name) of frame the pack may send: ACK of each command, NAK of each
+    code, each event."""
+    return (
+        [("ACK", v) for v in COMMANDS]
+        + [("NAK", c) for c in NAK_CODES]
+        + [("EVENT", e) for e in EVENTS]
+    )
+
+
+def worst_case_length(kind: str, name: str, geometry: Geometry) -> int:
+    """The most bytes a pack frame of this kind can take (line end LF included): the
+    longest head, its words, and every field of its schema (optional ones too) at its
+    longest value."""
+    n = len("!" if kind == "EVENT" else "") + len(str(MAX_SEQ))
+    n += 1 + (len(name) if kind == "EVENT" else len(kind) + 1 + len(name))
+    for k, spec in reply_fields(kind, name, geometry).items():
+        n += 1 + len(k) + 1 + spec.max_len
+    return n + len("*XXXX\n")

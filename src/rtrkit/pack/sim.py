@@ -14,6 +14,18 @@ closed), the bending motors' positions (absolute encoders, self-locking drives) 
 fault record. Volatile: the session (HELLO), the sequence window of the last
 ``WINDOW`` replies, the rail position (incremental encoder: unknown until HOME).
 
+With ``state=FILE`` the non-volatile memory lives in that file (JSON), beside the
+simulated robot's physical state (its true angles, locks, the ideal twin's tensions, the
+carriage's true position, the closed switch: what a power loss of the pack would not
+change). It is written whenever it changes, before the reply or event that reports the
+change (write a temporary file, fsync, rename, fsync the folder), so a ``kill -9`` of the
+simulator at any instant leaves the last complete state; a simulator started on an
+existing file powers up from it (:meth:`PackSimulator._load_state`): an operation that was
+running is lost as in a power loss (``fault POWER``, its id in ``fault_op``, a winding cut
+before its switch closed leaves its joint ``?``), the rail is unknown. The robot is saved
+at operation boundaries and switch closures: a pack killed during a bend powers up with
+the motors and the robot where that bend began. Injected faults are not saved.
+
 Fault injection: :mod:`rtrkit.pack.faults` (``--fault KIND[:key=value]...``). How each
 operation is validated and scheduled (its phases in pack time): :mod:`rtrkit.pack.sim_ops`.
 
@@ -27,6 +39,7 @@ import json
 import os
 import random
 import select
+import sys
 import threading
 import time
 import tty
@@ -65,6 +78,8 @@ class PackSimulator:
         faults: Sequence[FaultSpec] = (),
         op_log: str | Path | None = None,
         link: str | Path | None = None,
+        state: str | Path | None = None,
+        fresh: bool = False,
     ):
         if not speed > 0:
             raise PackError(f"--speed {speed}: must be > 0")
@@ -73,6 +88,12 @@ class PackSimulator:
         self.faults = list(faults)
         self.world = World(robot, start_state)
         self.n_pulleys = n_pulleys(robot)
+        if robot.n_joints > P.MAX_JOINTS:
+            raise PackError(
+                f"robot {robot.name}: {robot.n_joints} joints; a pack of protocol version "
+                f"{P.VERSION} carries 1..{P.MAX_JOINTS} (its STATUS reply must fit in a frame)"
+            )
+        self.geometry = P.Geometry(robot.n_joints, self.n_pulleys)
         self.link = Path(link) if link is not None else None
         self.op_log_path = Path(op_log) if op_log is not None else None
         self.op_log: list[dict[str, Any]] = []
@@ -93,6 +114,7 @@ class PackSimulator:
         self.event_seq = 0
         self.completed = 0
         self._rx = bytearray()
+        self._overlong = False  # the line being received passed MAX_FRAME: answer NAK CRC
         self._t0 = time.monotonic()
         self._deaf_until = 0.0
         self._byte_count = 0
@@ -112,6 +134,14 @@ class PackSimulator:
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._lock = threading.Lock()
+        # the non-volatile memory's file (None: it lives as long as this object)
+        self.state_path = Path(state) if state is not None else None
+        self._nv_written = ""
+        self.restored = False  # powered up from an existing state file
+        if self.state_path is not None and self.state_path.is_dir():
+            raise PackError(f"--state {self.state_path}: is a folder; give a file name")
+        if self.state_path is not None and self.state_path.exists() and not fresh:
+            self._load_state()
 
     # ---- lifetime ---------------------------------------------------------------------------
 
@@ -132,6 +162,10 @@ class PackSimulator:
             self.link.symlink_to(self.device)
         if self.op_log_path is not None:
             self.op_log_path.parent.mkdir(parents=True, exist_ok=True)
+        self._persist()  # the state file exists from power-up on
+        # the boot's RESET, written before anyone can listen: it waits in the line for the
+        # first reader (a host that flushes its input on opening, as the driver does, drops it)
+        self._event("RESET", cause="BOOT", fault_op=self.fault_op)
         self._thread = threading.Thread(target=self._loop, name="rtr-pack-sim", daemon=True)
         self._thread.start()
         return self
@@ -225,6 +259,9 @@ class PackSimulator:
         return bytes(out)
 
     def _receive(self, data: bytes) -> None:
+        """Bytes from the line: every LF ends a line; an empty line (or a lone CR) is
+        ignored, any other line gets exactly one reply. A line that grows past MAX_FRAME
+        is not kept: its bytes are dropped up to its LF, which is answered NAK CRC."""
         if self._silent or time.monotonic() < self._deaf_until:
             return
         data = self._byte_fault(data)
@@ -232,18 +269,14 @@ class PackSimulator:
         while b"\n" in self._rx:
             line, _, rest = self._rx.partition(b"\n")
             self._rx = bytearray(rest)
-            if len(line.strip()) == 0:
+            overlong, self._overlong = self._overlong, False
+            if not overlong and line in (b"", b"\r"):
                 continue
             with self._lock:
-                try:
-                    self._handle_line(bytes(line))
-                except Exception:
-                    import traceback
-
-                    traceback.print_exc()
-                    self.errors += 1
-        if len(self._rx) > 4 * P.MAX_FRAME:
+                self._handle_line(b"" if overlong else bytes(line), overlong=overlong)
+        if len(self._rx) > P.MAX_FRAME:
             self._rx.clear()
+            self._overlong = True
 
     def _send(self, frame: P.Frame) -> bytes:
         raw = P.encode(frame)
@@ -260,24 +293,44 @@ class PackSimulator:
             pass
 
     def _event(self, verb: str, **fields: object) -> None:
-        self.event_seq = (self.event_seq + 1) % (P.MAX_SEQ + 1)
+        self.event_seq = self.event_seq % P.MAX_SEQ + 1  # 1..65535, like the host's numbers
         self._send(P.Frame.make(self.event_seq, verb, event=True, **fields))
 
     # ---- frames -----------------------------------------------------------------------------
+    #
+    # The order of checks (docs/protocol.md, "Order of checks"); the first that fails answers:
+    #   1. the frame: length, bytes, tokens, sequence number, CRC ........ 0 NAK CRC
+    #   2. sequence number 0 (reserved for NAK CRC) ....................... 0 NAK SEQ
+    #   3. an event head or an ACK / NAK from the host .................... NAK UNKNOWN
+    #   4. HELLO (a refused HELLO changes nothing) ... NAK VERSION / ARGS / GEOMETRY, or ACK
+    #   5. no session ....................................................... NAK NOSESSION
+    #   6. a number in the window: its stored reply again, nothing executed
+    #   7. a number other than last + 1 ..................................... NAK SEQ
+    #   -- from here the number is consumed: the reply is stored in the window --
+    #   8. a verb that is no command ........................................ NAK UNKNOWN
+    #   9. the field grammar (words, unknown, duplicate, format, range, missing) NAK ARGS
+    #  10. the command's own checks (:meth:`_dispatch`)
+    # Nothing is executed before its reply is known to fit (:meth:`_fits`); a reply that
+    # cannot be sent is a bug: answered NAK INTERNAL, counted in ``errors``, one stderr line.
 
-    def _handle_line(self, line: bytes) -> None:
+    def _handle_line(self, line: bytes, *, overlong: bool = False) -> None:
         try:
+            if overlong:
+                raise ProtocolError(f"a line longer than {P.MAX_FRAME} bytes")
             frame = P.decode(line)
         except ProtocolError:
-            self._send(P.nak(0, "CRC"))
-            return
-        if frame.event or frame.verb in P.REPLIES:
-            self._send(P.nak(frame.seq, "UNKNOWN"))
+            self._reply(P.nak(0, "CRC"))
             return
         seq = frame.seq
+        if seq == 0:
+            self._reply(P.nak(0, "SEQ", expected=self._expected()))
+            return
+        if frame.event or frame.verb in P.REPLIES:
+            self._reply(P.nak(seq, "UNKNOWN"))
+            return
         if frame.verb == "HELLO":
-            reply = self._hello(frame)
-            raw = self._send(reply)
+            reply = self._guarded(self._hello, frame)
+            raw = self._reply(reply)
             if reply.verb == "ACK":
                 self.session = True
                 self.last_seq = seq
@@ -285,34 +338,69 @@ class PackSimulator:
                 self.window[seq] = raw
             return
         if not self.session:
-            self._send(P.nak(seq, "NOSESSION"))
+            self._reply(P.nak(seq, "NOSESSION"))
             return
         if seq in self.window:  # a retransmission: the same reply, nothing executed again
             self._write(self.window[seq])
             return
-        expected = self.last_seq % P.MAX_SEQ + 1  # 1..65535; 65535 is followed by 1
-        if seq != expected:
-            self._send(P.nak(seq, "SEQ", expected=expected))
+        if seq != self._expected():
+            self._reply(P.nak(seq, "SEQ", expected=self._expected()))
             return
-        try:
-            reply = self._dispatch(frame)
-        except ProtocolError as exc:
-            field_name = str(exc).split("'")[1] if "'" in str(exc) else "?"
-            reply = P.nak(seq, "ARGS", field=field_name)
+        reply = self._guarded(self._dispatch, frame)
         self.last_seq = seq
-        raw = self._send(reply)
+        raw = self._reply(reply)
         self.window[seq] = raw
         while len(self.window) > WINDOW:
             self.window.popitem(last=False)
 
-    def _hello(self, f: P.Frame) -> P.Frame:
+    def _expected(self) -> int:
+        """The next sequence number of the session (65535 is followed by 1); 1 without one."""
+        return self.last_seq % P.MAX_SEQ + 1 if self.session else 1
+
+    def _guarded(self, handler: Callable[[P.Frame], P.Frame], frame: P.Frame) -> P.Frame:
         try:
-            ver, joints, pulleys = f.int("ver"), f.int("joints"), f.int("pulleys")
+            return handler(frame)
+        except Exception as exc:  # a bug: still answered, counted, one line on stderr
+            return self._internal(frame.seq, f"{frame.verb} frame {frame.seq}: {exc!r}")
+
+    def _internal(self, seq: int, why: str) -> P.Frame:
+        self.errors += 1
+        print(f"rtr pack simulator: internal error, answered NAK INTERNAL: {why}", file=sys.stderr)
+        return P.nak(seq, "INTERNAL")
+
+    def _wire(self, reply: P.Frame) -> bytes:
+        """The reply's bytes, checked against its schema; :class:`ProtocolError` if not."""
+        P.check_reply(reply, self.geometry)
+        return P.encode(reply)
+
+    def _fits(self, reply: P.Frame) -> bool:
+        try:
+            self._wire(reply)
         except ProtocolError:
-            return P.nak(f.seq, "ARGS", field="ver")
-        if ver != P.VERSION:
+            return False
+        return True
+
+    def _reply(self, reply: P.Frame) -> bytes:
+        try:
+            raw = self._wire(reply)
+        except ProtocolError as exc:
+            why = f"reply {reply.text()[:60]!r}... cannot be sent: {exc}"
+            raw = self._wire(self._internal(reply.seq, why))
+        self._write(raw)
+        return raw
+
+    def _hello(self, f: P.Frame) -> P.Frame:
+        # another version first, whatever else the frame carries (a later host may send
+        # fields this version does not know): exactly one canonical ver= other than ours
+        vers = [v for k, v in f.fields if k == "ver"]
+        ver_spec = P.command_fields("HELLO")["ver"]
+        if len(vers) == 1 and ver_spec.problem(vers[0]) is None and int(vers[0]) != P.VERSION:
             return P.nak(f.seq, "VERSION", have=P.VERSION)
-        if joints != self.robot.n_joints or pulleys != self.n_pulleys:
+        try:
+            vals = P.check_command(f, self.geometry)
+        except P.ArgsError as exc:
+            return exc.nak(f.seq)
+        if vals["joints"] != self.robot.n_joints or vals["pulleys"] != self.n_pulleys:
             return P.nak(f.seq, "GEOMETRY", joints=self.robot.n_joints, pulleys=self.n_pulleys)
         return P.ack(
             f.seq,
@@ -330,7 +418,20 @@ class PackSimulator:
         )
 
     def _dispatch(self, f: P.Frame) -> P.Frame:
+        """Execute a command frame; what it changed of the non-volatile memory is saved
+        before its reply goes out."""
+        reply = self._dispatch_command(f)
+        self._persist()
+        return reply
+
+    def _dispatch_command(self, f: P.Frame) -> P.Frame:
         v = f.verb
+        if v not in P.COMMANDS:
+            return P.nak(f.seq, "UNKNOWN")
+        try:
+            vals = P.check_command(f, self.geometry)
+        except P.ArgsError as exc:
+            return exc.nak(f.seq)
         if v == "STATUS":
             return P.ack(f.seq, "STATUS", **self.status_fields())
         if v == "POLL":
@@ -355,19 +456,21 @@ class PackSimulator:
             self.fault = "NONE"
             return P.ack(f.seq, "CLEAR")
         if v == "JOB":
-            jid = f.get("id")
-            if jid is None:
-                raise ProtocolError("JOB: field 'id' missing")
-            if jid != self.job:
-                if self.state == "busy":
-                    return P.nak(f.seq, "BUSY", op_run=self.op_run)
+            jid = str(vals["id"])
+            new = jid != self.job
+            if new and self.state == "busy":
+                return P.nak(f.seq, "BUSY", op_run=self.op_run)
+            done, run = (0, 0) if new else (self.op_done, self.op_run)
+            reply = P.ack(f.seq, "JOB", id=jid, op_done=done, op_run=run)
+            if not self._fits(reply):
+                return self._internal(f.seq, f"JOB reply {reply.text()!r} does not fit")
+            if new:
                 self.job, self.op_done, self.op_run = jid, 0, 0
-            return P.ack(f.seq, "JOB", id=jid, op_done=self.op_done, op_run=self.op_run)
-        if v not in P.OPERATIONS:
-            return P.nak(f.seq, "UNKNOWN")
-        op = f.int("op")
-        if op < 0:
-            raise ProtocolError("field 'op' must be >= 0")
+            return reply
+        # an operation (HOME RAIL WIND SLACK BEND); the order of its checks:
+        # NOJOB, already / running (ACK), FAULTED, BUSY, OPSEQ, then the verb's own
+        # (NOTHOMED, POSITION, the time it would take), then it starts
+        op = f.int("op")  # canonical and in range: checked above
         if op > 0:
             if self.job is None:
                 return P.nak(f.seq, "NOJOB")
@@ -381,10 +484,7 @@ class PackSimulator:
             return P.nak(f.seq, "BUSY", op_run=self.current.op)
         if op > 0 and op != self.op_done + 1:
             return P.nak(f.seq, "OPSEQ", expected=self.op_done + 1)
-        started = self._start_op(f, op)
-        if isinstance(started, P.Frame):
-            return started
-        return P.ack(f.seq, v, op=op, dur_us=P.s_to_us(started))
+        return self._start_op(f, op)
 
     # ---- operations -------------------------------------------------------------------------
 
@@ -409,15 +509,21 @@ class PackSimulator:
         if f.kind in ("stall", "reset", "silent"):
             self._used.add(self.faults.index(f))
 
-    def _start_op(self, f: P.Frame, op: int) -> float | P.Frame:
-        """Validate and schedule (:mod:`rtrkit.pack.sim_ops`); returns the operation's pack
-        time (s) or a NAK."""
+    def _start_op(self, f: P.Frame, op: int) -> P.Frame:
+        """Validate and schedule (:mod:`rtrkit.pack.sim_ops`); returns the ACK (the
+        operation started) or a NAK (nothing started)."""
         now = time.monotonic()
         o = _Op(op, f.verb, f.as_dict, now, now, [])
         planned = plan_operation(self, f, o)
         if isinstance(planned, P.Frame):
             return planned
         pack_dt = planned
+        dur_us = P.s_to_us(pack_dt)
+        if not 0 <= dur_us <= P.MAX_OP_US:  # longer than a reply can announce
+            return P.nak(f.seq, "ARGS", field="dur_us", why="range", valid=P.OP_US.valid)
+        reply = P.ack(f.seq, f.verb, op=op, dur_us=dur_us)
+        if not self._fits(reply):
+            return self._internal(f.seq, f"{f.verb} reply {reply.text()!r} does not fit")
         strike_midway(self, o, pack_dt)
         o.phases = [(now + self._wall(t), fn) for t, fn in o.phases]
         o.end_wall = now + self._wall(pack_dt)
@@ -425,8 +531,9 @@ class PackSimulator:
         self.current = o
         self.op_run = op if op > 0 else self.op_run
         self.state = "busy"
+        self._persist()
         self._log(o, "start")
-        return pack_dt
+        return reply
 
     def _ahead(self, change: Callable[[World], object]) -> Future[World]:
         """Work out an operation's effect on a copy of the world while the operation's time
@@ -456,6 +563,7 @@ class PackSimulator:
                 self.world.notes.append(f"internal error in {o.verb} {o.op}: {exc!r}")
                 self._op_fault("INTERNAL")
                 return
+            self._persist()
             if self.current is not o:
                 return
         if o is not None and not o.phases and self.current is o:
@@ -468,6 +576,7 @@ class PackSimulator:
             self.op_done = o.op
             self.op_run = 0
         self.completed += 1
+        self._persist()  # op_done reaches the file before DONE reaches the host
         self._log(o, "done")
         m = self.world.motor_m
         self._event(
@@ -492,6 +601,7 @@ class PackSimulator:
         self.current = None
         self.state = "fault"
         self.fault, self.fault_op = code, o.op
+        self._persist()
         self._log(o, "fault", code=code)
         self._event("FAULT", op=o.op, code=code, **fields)
 
@@ -563,7 +673,6 @@ class PackSimulator:
             "op_done": self.op_done,
             "op_run": self.op_run,
             "rail": 0 if self.rail is None else self.rail + 1,
-            "homed": int(self.rail is not None),
             "t1_nm": P.m_to_nm(m[0]),
             "t2_nm": P.m_to_nm(m[1]),
             "t3_nm": P.m_to_nm(m[2]),
@@ -572,7 +681,7 @@ class PackSimulator:
             "locks": "".join(self.locks),
             "fault": self.fault,
             "fault_op": self.fault_op,
-            "clock_us": P.s_to_us(self.pack_time_s()),
+            "clock_us": P.s_to_us(self.pack_time_s()) % P.CLOCK_WRAP_US,
         }
 
     def _log(self, o: _Op, what: str, **extra: object) -> None:
@@ -588,6 +697,128 @@ class PackSimulator:
         if self.op_log_path is not None:
             with self.op_log_path.open("a", encoding="utf-8") as fh:
                 fh.write(json.dumps(rec) + "\n")
+
+    # ---- non-volatile memory ----------------------------------------------------------------
+
+    def nv_state(self) -> dict[str, Any]:
+        """What the state file holds: the non-volatile memory, the running operation (if
+        any) and the simulated robot (JSON-able)."""
+        o = self.current
+        w = self.world
+        step_before = getattr(w, "_step_before", None)
+        return {
+            "format": 1,
+            "robot": self.robot.name,
+            "joints": self.robot.n_joints,
+            "pulleys": self.n_pulleys,
+            "job": self.job,
+            "op_done": self.op_done,
+            "op_run": self.op_run,
+            "locks": "".join(self.locks),
+            "fault": self.fault,
+            "fault_op": self.fault_op,
+            "running": None
+            if o is None
+            else {"op": o.op, "verb": o.verb, "joint": o.joint, "motor": o.motor},
+            "world": {
+                "theta_rad": [float(v) for v in w.theta_rad],
+                "locked": [bool(v) for v in w.locked],
+                "motor_m": [float(v) for v in w.motor_m],
+                "twin": w.twin.to_dict(),
+                "step_before": None if step_before is None else step_before.to_dict(),
+                "true_rail": int(self._true_rail),
+                "switch_closed": self._switch_closed,
+            },
+        }
+
+    def _persist(self) -> None:
+        """Write the state file if it changed: temporary file, fsync, rename, fsync of the
+        folder (a kill at any instant leaves the old or the new file, never a torn one)."""
+        if self.state_path is None:
+            return
+        text = json.dumps(self.nv_state(), sort_keys=True)
+        if text == self._nv_written:
+            return
+        path = self.state_path
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        try:
+            os.write(fd, text.encode("utf-8"))
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, path)
+        try:
+            dfd = os.open(path.parent, os.O_RDONLY)
+        except OSError:
+            dfd = -1
+        if dfd >= 0:
+            try:
+                os.fsync(dfd)
+            except OSError:
+                pass
+            finally:
+                os.close(dfd)
+        self._nv_written = text
+
+    def _load_state(self) -> None:
+        """Power up from the state file: the non-volatile memory and the robot as they were;
+        an operation that was running is lost (``fault POWER``)."""
+        import numpy as np
+
+        path = self.state_path
+        assert path is not None
+        try:
+            d = json.loads(path.read_text(encoding="utf-8"))
+            if d.get("format") != 1:
+                raise ValueError(f"format {d.get('format')!r}, this rtrkit reads format 1")
+            if (d["joints"], d["pulleys"]) != (self.robot.n_joints, self.n_pulleys):
+                raise PackError(
+                    f"--state {path}: the state of a pack for {d.get('robot')} ({d['joints']} "
+                    f"joints, {d['pulleys']} pulleys), not {self.robot.name} "
+                    f"({self.robot.n_joints} joints, {self.n_pulleys} pulleys); give another "
+                    "file (or --fresh to power up a new pack on it)"
+                )
+            locks = list(str(d["locks"]))
+            if len(locks) != self.robot.n_joints or not set(locks) <= set("LF?"):
+                raise ValueError(f"locks {d['locks']!r}")
+            wd = d["world"]
+            w = self.world
+            w.theta_rad = np.asarray(wd["theta_rad"], dtype=float)
+            w.locked = np.asarray(wd["locked"], dtype=bool)
+            w.motor_m = np.asarray(wd["motor_m"], dtype=float)
+            if w.theta_rad.shape != (self.robot.n_joints,) or w.motor_m.shape != (4,):
+                raise ValueError("world arrays of the wrong size")
+            w.twin = RobotState.from_dict(self.robot, wd["twin"])
+            w._step_before = (
+                None
+                if wd.get("step_before") is None
+                else RobotState.from_dict(self.robot, wd["step_before"])
+            )
+            self._true_rail = int(wd["true_rail"])
+            sc = wd.get("switch_closed")
+            self._switch_closed = None if sc is None else int(sc)
+            self.job = d["job"]
+            self.op_done, self.op_run = int(d["op_done"]), int(d["op_run"])
+            self.fault, self.fault_op = str(d["fault"]), int(d["fault_op"])
+            running = d.get("running")
+        except PackError:
+            raise
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise PackError(
+                f"--state {path}: not a simulated pack's state file ({exc}); give another "
+                "file (or --fresh to power up a new pack on it)"
+            ) from None
+        if running is not None:  # the power went while it ran: as _power_loss leaves it
+            if running.get("verb") == "WIND" and running.get("joint") is not None:
+                if self._switch_closed is None:
+                    locks[int(running["joint"])] = "?"
+            self.fault, self.fault_op = "POWER", int(running.get("op", 0))
+        self.locks = locks
+        self.state = "fault" if self.fault != "NONE" else "idle"
+        self.rail = None
+        self.restored = True
 
     # ---- boot ------------------------------------------------------------------------------
 

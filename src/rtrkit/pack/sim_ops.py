@@ -21,7 +21,9 @@ The stall / reset / silent faults (:mod:`rtrkit.pack.faults`) strike half-way th
 operation they target (:func:`strike_midway`).
 
 Each planner returns the operation's pack time (s) or, for a request the pack refuses, the
-NAK frame to send.
+NAK frame to send. The frame reaching a planner has passed the field grammar
+(:func:`rtrkit.pack.protocol.check_command`: every field once, canonical, in range, ``p``
+within the pack's pulleys), so the planners check only the state (NOTHOMED, POSITION).
 """
 
 from __future__ import annotations
@@ -110,9 +112,7 @@ def plan_home(sim: SimulatorLike, o: _Op) -> float:
 
 def plan_rail(sim: SimulatorLike, f: P.Frame, o: _Op) -> float | P.Frame:
     rb = sim.robot
-    p = f.int("p") - 1
-    if not 0 <= p < sim.n_pulleys:
-        return P.nak(f.seq, "ARGS", field="p", valid=f"1..{sim.n_pulleys}")
+    p = f.int("p") - 1  # 1..pulleys: the field grammar checked it (protocol.check_command)
     if sim.rail is None:
         return P.nak(f.seq, "NOTHOMED")
     pack_dt = float(rail_time(rb, sim.rail, p))
@@ -128,9 +128,7 @@ def plan_rail(sim: SimulatorLike, f: P.Frame, o: _Op) -> float | P.Frame:
 
 def plan_winding(sim: SimulatorLike, f: P.Frame, o: _Op) -> float | P.Frame:
     """WIND or SLACK at pulley ``p``: checks the pulley and the rail, then plans the verb."""
-    p = f.int("p") - 1
-    if not 0 <= p < sim.n_pulleys:
-        return P.nak(f.seq, "ARGS", field="p", valid=f"1..{sim.n_pulleys}")
+    p = f.int("p") - 1  # 1..pulleys: the field grammar checked it (protocol.check_command)
     if sim.rail is None:
         return P.nak(f.seq, "NOTHOMED")
     if sim.rail != p:
@@ -149,8 +147,6 @@ def plan_wind(
     w, s = act.winding, act.switching
     limit_m = P.nm_to_m(f.int("limit_nm"))
     timeout_s = f.int("timeout_ms") * 1e-3
-    if limit_m <= 0 or timeout_s <= 0:
-        return P.nak(f.seq, "ARGS", field="limit_nm")
     need = w.trigger_travel
     dead = p in sim._dead_switch
     nf = sim._fault_for("no-switch", j)
@@ -198,8 +194,6 @@ def plan_slack(sim: SimulatorLike, f: P.Frame, o: _Op) -> float | P.Frame:
     act = sim.robot.actuation
     w, s = act.winding, act.switching
     dist = P.nm_to_m(f.int("dist_nm"))
-    if dist < 0:
-        return P.nak(f.seq, "ARGS", field="dist_nm")
     pack_dt = (
         float(move_time(dist / w.pulley_radius, w.max_speed_rad_s, w.accel_rad_s2)) + s.settle_s
     )
@@ -216,9 +210,6 @@ def plan_bend(sim: SimulatorLike, f: P.Frame, o: _Op) -> float | P.Frame:
     rb = sim.robot
     goal_m = np.array([P.nm_to_m(f.int(f"t{k}_nm")) for k in (1, 2, 3, 4)])
     dur = P.us_to_s(f.int("dur_us"))
-    if np.any(np.abs(goal_m) > 0.2) or dur < 0:
-        return P.nak(f.seq, "ARGS", field="t_nm", valid="|t| <= 200000000 nm, dur_us >= 0")
-
     pack_dt = max(dur, float(bend_time(rb, goal_m - sim.world.motor_m)))
     o.motor, o.from_m, o.to_m = "bending", sim.world.motor_m.copy(), goal_m
 
