@@ -150,7 +150,7 @@ def test_cli_workspace_lock_and_channel(capsys) -> None:  # type: ignore[no-unty
     tdr = out["compared"][0]
     assert 0 < tdr["fraction_of_rtr"] < 0.5  # the TDR's curve against the RTR's region
     assert run(["workspace", "planar-7", "--lock", "1..4=99"]) == 2
-    assert "outside its limit" in capsys.readouterr().err
+    assert "joint 1 at 99° is beyond its limit; valid range is ±54°" in capsys.readouterr().err
 
 
 def _channel_model(robot: Robot) -> CollisionModel:

@@ -6,7 +6,7 @@ import contextlib
 import json
 import math
 import re
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from typing import Annotated, Any
 
 import numpy as np
@@ -15,7 +15,8 @@ from rich.console import Console
 from rich.table import Table
 
 from rtrkit.model.errors import CommandError
-from rtrkit.model.robot import Robot, load_robot
+from rtrkit.model.plausible import Range, problem
+from rtrkit.model.robot import TENDON_NAMES, Robot, load_robot
 from rtrkit.model.tendons import tendon_index
 
 RobotArg = Annotated[
@@ -64,29 +65,93 @@ def _items(specs: Iterable[str]) -> Iterator[str]:
                 yield item
 
 
-def parse_locks(robot: Robot, specs: Iterable[str]) -> dict[int, float]:
-    """``3=16deg,2,4,6`` (repeatable) -> {joint number (1-based): lock angle (deg)}."""
+_LOCK_ITEM = re.compile(r"\s*(\d+)\s*(?:\.\.\s*(\d+)\s*)?(?:=(.*))?")
+
+
+def parse_locks(robot: Robot, specs: Iterable[str], *, option: str = "--lock") -> dict[int, float]:
+    """The one ``--lock`` syntax of every command -> {joint number (1-based): angle (deg)}.
+
+    Comma-separated items, the option repeatable: ``3`` (joint 3 at 0°), ``3=16deg``,
+    ``1..4`` (joints 1 to 4 at 0°), ``1..4=20`` (all at 20°), ``1..4=20,10,0,-5`` (one angle
+    per joint of the range: after a range's ``=`` the bare numbers that follow are its
+    angles). Angles as :func:`parse_angle_rad` (bare numbers: degrees). Every angle within
+    its joint's own limit; a joint given twice at different angles is refused."""
     locks: dict[int, float] = {}
-    for item in _items(specs):
-        joint_text, _, angle_text = item.partition("=")
-        try:
-            joint = int(joint_text)
-        except ValueError:
+    tokens = list(_items(specs))
+    i = 0
+    while i < len(tokens):
+        item = tokens[i]
+        i += 1
+        m = _LOCK_ITEM.fullmatch(item)
+        if m is None:
             raise CommandError(
-                f"--lock: {item!r} is not a joint number (give e.g. 3=16deg,2,4)"
-            ) from None
-        if not 1 <= joint <= robot.n_joints:
-            raise CommandError(
-                f"--lock: joint {joint} does not exist; {robot.name} has joints 1..{robot.n_joints}"
+                f"{option}: {item!r} is not a joint number or range (give e.g. 3=16deg,2,4 "
+                "or 1..4=20)"
             )
-        angle = parse_angle_rad(angle_text, what=f"--lock {joint}") if angle_text else 0.0
-        if joint in locks and not math.isclose(locks[joint], math.degrees(angle)):
-            raise CommandError(
-                f"--lock: joint {joint} given twice, at {locks[joint]:g}° and "
-                f"{math.degrees(angle):g}°"
-            )
-        locks[joint] = math.degrees(angle)
+        a = int(m.group(1))
+        b = int(m.group(2)) if m.group(2) is not None else a
+        n = robot.n_joints
+        for j in (a, b):
+            if not 1 <= j <= n:
+                raise CommandError(
+                    f"{option}: joint {j} does not exist; {robot.name} has joints 1..{n}"
+                )
+        if b < a:
+            raise CommandError(f"{option}: range {item!r} runs backwards; give {b}..{a}")
+        joints = list(range(a, b + 1))
+        texts = [] if m.group(3) is None else [m.group(3)]
+        if m.group(2) is not None and texts:
+            while len(texts) < len(joints) and i < len(tokens) and "=" not in tokens[i]:
+                if ".." in tokens[i]:
+                    break
+                texts.append(tokens[i])
+                i += 1
+            if len(texts) not in (1, len(joints)):
+                raise CommandError(
+                    f"{option}: {len(texts)} angles for the {len(joints)} joints {a}..{b}; give "
+                    f"one or {len(joints)} (lock other joints before the range or in another "
+                    f"{option})"
+                )
+        if not texts:
+            texts = ["0"]
+        if len(texts) == 1:
+            texts = texts * len(joints)
+        for j, text in zip(joints, texts, strict=True):
+            angle_deg = math.degrees(parse_angle_rad(text, what=f"{option} {j}"))
+            lim = math.degrees(float(robot.limit_rad[j - 1]))
+            if abs(angle_deg) > lim + 1e-9:
+                raise CommandError(
+                    f"{option}: joint {j} at {angle_deg:g}° is beyond its limit; valid range "
+                    f"is ±{lim:g}°"
+                )
+            if j in locks and not math.isclose(locks[j], angle_deg):
+                raise CommandError(
+                    f"{option}: joint {j} given twice, at {locks[j]:g}° and {angle_deg:g}°"
+                )
+            locks[j] = angle_deg
     return locks
+
+
+def confined_locks(robot: Robot, specs: Iterable[str]) -> Any:
+    """:func:`parse_locks` as the :class:`rtrkit.analysis.confined.Locks` of the local
+    (collision-aware) workspace and dexterity."""
+    from rtrkit.analysis.confined import Locks
+
+    locks = parse_locks(robot, specs)
+    js = tuple(sorted(locks))
+    return Locks(js, tuple(math.radians(locks[j]) for j in js))
+
+
+def check_displacements(robot: Robot, displacement_m: dict[int, float], option: str) -> None:
+    """A tendon displacement within ±N·L (the robot's straight tendon length), the bound
+    of the statics (same message as ``rtr statics``)."""
+    bound = robot.n_joints * robot.pitch_m
+    for k, d in displacement_m.items():
+        if abs(d) > bound:
+            raise CommandError(
+                f"{option}: displacement_m {TENDON_NAMES[k]}: {d:g} m; valid range is "
+                f"±{bound:.4g} m (N·L)" + ("; did you mean mm?" if abs(d * 1e-3) <= bound else "")
+            )
 
 
 def check_tdr_locks(robot: Robot, locks: dict[int, float], *, option: str = "--lock") -> None:
@@ -117,6 +182,7 @@ def parse_tendon_values(
     option: str,
     kind: str,
     index: Callable[[str], int] = tendon_index,
+    ranges: Mapping[str, Range] | None = None,
 ) -> dict[int, float]:
     """``t2=3mm`` (repeatable) -> {tendon index: value (m or N)}; ``index`` maps a tendon
     name to its index (default MODEL.md's t1..t4; a routed robot's ``Routing.index``)."""
@@ -133,6 +199,9 @@ def parse_tendon_values(
             raise CommandError(f"{option}: tendon {name} given twice")
         if kind == "length":
             out[k] = parse_length_m(value_text, what=f"{option} {name}")
+            msg = problem(f"{option} {name}", out[k], "displacement_m", ranges)
+            if msg is not None:
+                raise CommandError(msg)
         else:
             try:
                 out[k] = float(value_text.strip().removesuffix("N"))
@@ -142,6 +211,9 @@ def parse_tendon_values(
                 raise CommandError(f"{option} {name}: {value_text!r} is not a finite tension")
             if out[k] < 0:
                 raise CommandError(f"{option} {name}: tension {out[k]} N < 0; a tendon cannot push")
+            msg = problem(f"{option} {name}", out[k], "tension_n", ranges)
+            if msg is not None:
+                raise CommandError(msg)
     return out
 
 

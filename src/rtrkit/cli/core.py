@@ -14,6 +14,7 @@ from rtrkit.cli._app import app, reproduce_app
 from rtrkit.cli._common import (
     JsonOpt,
     RobotArg,
+    check_displacements,
     check_tdr_locks,
     console,
     get_robot,
@@ -79,7 +80,7 @@ def info(
             else _compact(s["k_lock_nm_per_rad"], " N·m/rad"),
         ),
         ("friction mu", f"{s['mu']:g}"),
-        ("max bend per joint", f"{s['max_bend_per_joint_deg']:.4g}°"),
+        ("max bend per joint", _compact(s["limit_deg"], "°")),
         ("max bend, x-group / y-group", f"{s['max_bend_x_deg']:.4g}° / {s['max_bend_y_deg']:.4g}°"),
     ]
     console.print(table(rb.name, ["field", "value"], rows))
@@ -147,7 +148,8 @@ def pose(
         )
     locks = parse_locks(rb, lock or [])
     check_tdr_locks(rb, locks)
-    pulls = parse_tendon_values(pull or [], option="--pull", kind="length")
+    pulls = parse_tendon_values(pull or [], option="--pull", kind="length", ranges=rb.ranges)
+    check_displacements(rb, pulls, "--pull")
     angles = parse_group_angles(angle or [])
     for g in angles:
         if rb.groups[g].size == 0:

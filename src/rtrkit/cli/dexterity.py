@@ -12,6 +12,7 @@ from rtrkit.cli._app import app, reproduce_app
 from rtrkit.cli._common import (
     JsonOpt,
     RobotArg,
+    confined_locks,
     console,
     fmt_pct,
     get_robot,
@@ -288,7 +289,7 @@ def _confined_dexterity(
 ) -> None:
     from rtrkit.analysis import confined
 
-    locks = confined.parse_locks(rb, lock)
+    locks = confined_locks(rb, lock)
     if channel is None:
         res = confined.local_dexterity(
             rb, tgt, locks, resolution_deg=resolution, outer_resolution_deg=outer_resolution

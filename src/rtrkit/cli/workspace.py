@@ -11,6 +11,7 @@ from rtrkit.cli._app import app, reproduce_app
 from rtrkit.cli._common import (
     JsonOpt,
     RobotArg,
+    confined_locks,
     console,
     err_console,
     get_robot,
@@ -81,7 +82,8 @@ def workspace_cmd(
         list[str] | None,
         typer.Option(
             "--lock",
-            help="lock joints at angles (deg): 1..4=20 or 1..4=20,10,0,5 or 3=15; repeatable. "
+            help="lock joints (the --lock syntax of every command): 1..4=20, 1..4=20,10,0,5, "
+            "3=15deg,2,4 (bare joints at 0°); repeatable. "
             "The local workspace of the free joints",
         ),
     ] = None,
@@ -118,7 +120,7 @@ def workspace_cmd(
             raise CommandError(
                 "--lock / --channel use their own method; drop --converge and --method"
             )
-        locks = confined.parse_locks(rb, lock or [])
+        locks = confined_locks(rb, lock or [])
         clearance_for = None if channel is None else _clearance_factory(channel)
         if clearance_for is not None:
             for cost in confined.confined_search_costs(
@@ -151,7 +153,7 @@ def workspace_cmd(
             )
     out = main.summary()
     if lock:
-        out.update(confined.parse_locks(rb, lock).summary())
+        out.update(confined_locks(rb, lock).summary())
     if main.extra:
         out.update(main.extra)
     out["compared"] = [c.summary() for c in comps]

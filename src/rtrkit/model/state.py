@@ -161,11 +161,19 @@ def check_limits(
     over = np.abs(t) > robot.limit_rad + tol_rad
     if np.any(over):
         idx = np.flatnonzero(over)
-        parts = ", ".join(f"joint {i + 1} at {np.degrees(t[i]):.3f}°" for i in idx[:6])
+        lim_deg = np.degrees(robot.limit_rad)
         more = f" (+{idx.size - 6} more)" if idx.size > 6 else ""
+        if np.allclose(lim_deg[idx], lim_deg[idx[0]]):
+            parts = ", ".join(f"joint {i + 1} at {np.degrees(t[i]):.3f}°" for i in idx[:6])
+            tail = f"; valid range is ±{lim_deg[idx[0]]:.3g}°"
+        else:  # per-joint limits: each joint's own
+            parts = ", ".join(
+                f"joint {i + 1} at {np.degrees(t[i]):.3f}° (valid range ±{lim_deg[i]:.3g}°)"
+                for i in idx[:6]
+            )
+            tail = ""
         raise JointLimitError(
-            f"{what} beyond the joint limit: {parts}{more}; valid range is "
-            f"±{np.degrees(robot.limit_rad[idx[0]]):.3g}°",
+            f"{what} beyond the joint limit: {parts}{more}{tail}",
             joints=[int(i + 1) for i in idx],
             theta_deg=[float(np.degrees(t[i])) for i in idx],
             limit_deg=[float(np.degrees(robot.limit_rad[i])) for i in idx],

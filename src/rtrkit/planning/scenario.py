@@ -41,6 +41,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from rtrkit.model.errors import RobotFileError, ScenarioError
+from rtrkit.model.plausible import problem
 from rtrkit.model.robot import Robot, _file_error
 from rtrkit.model.spec import safe_load_yaml
 from rtrkit.model.state import RobotState, check_limits
@@ -204,8 +205,9 @@ class Scenario:
         try:
             spec = ScenarioSpec.model_validate(data)
         except ValidationError as exc:
-            err = _file_error(exc, source)
-            raise ScenarioError(err.detail, source=source, field=err.field) from None
+            raise _file_error(
+                exc, source, unknown_hint=SCENARIO_HINT, error=ScenarioError
+            ) from None
         return _resolve(spec, source=source, base_dir=base_dir)
 
     @classmethod
@@ -246,6 +248,7 @@ def _resolve(spec: ScenarioSpec, *, source: str, base_dir: Path | None) -> Scena
             robot = Robot.load(base_dir / ref)
     except RobotFileError as exc:
         raise ScenarioError(str(exc), source=source, field="robot") from None
+    _check_plausible(spec, robot, source)
     start = _resolve_start(robot, spec.start, source)
     obstacles = [_resolve_obstacle(robot, ob, i, source) for i, ob in enumerate(spec.obstacles)]
     model = CollisionModel(robot, tuple(obstacles), spec.link_radius)
@@ -262,6 +265,53 @@ def _resolve(spec: ScenarioSpec, *, source: str, base_dir: Path | None) -> Scena
         source=source,
         spec=spec,
     )
+
+
+#: Where the unknown-field message of a scenario file points.
+SCENARIO_HINT = (
+    "the scenario format is in docs/planning.md (Scenario files); "
+    "examples/shelf-and-post.yaml is a valid file"
+)
+
+
+def _check_plausible(spec: ScenarioSpec, robot: Robot, source: str) -> None:
+    """Every length, angle, tension and time of the scenario within its plausible range
+    (:mod:`rtrkit.model.plausible`, widened where the robot file's ``plausible`` section
+    says so); every problem at once."""
+    rg = robot.ranges
+    checks: list[tuple[str, float, str]] = [("link_radius", spec.link_radius, "link_radius_m")]
+    for i, ob in enumerate(spec.obstacles):
+        f = f"obstacles.{i}"
+        points: list[tuple[str, list[float]]] = []
+        if isinstance(ob, PolygonSpec):
+            points = [(f"{f}.vertices.{k}", v) for k, v in enumerate(ob.vertices)]
+        elif isinstance(ob, CapsuleSpec):
+            points = [(f"{f}.a", ob.a), (f"{f}.b", ob.b)]
+        else:
+            points = [(f"{f}.centre", ob.centre)]
+        for name, pt in points:
+            checks.extend((f"{name}.{k}", v, "position_m") for k, v in enumerate(pt))
+        if isinstance(ob, BoxSpec):
+            checks.extend((f"{f}.size.{k}", v, "obstacle_size_m") for k, v in enumerate(ob.size))
+        elif not isinstance(ob, PolygonSpec):
+            checks.append((f"{f}.radius", ob.radius, "obstacle_size_m"))
+    g = spec.goal
+    for k, v in enumerate(g.tip_position or []):
+        checks.append((f"goal.tip_position.{k}", v, "position_m"))
+    checks.append(("goal.position_tolerance", g.position_tolerance, "tolerance_m"))
+    for k, v in enumerate(spec.start.tension_n or []):
+        checks.append((f"start.tension_n.{k}", v, "tension_n"))
+    checks.append(("planner.time_limit_s", spec.planner.time_limit_s, "time_s"))
+    lines = []
+    for field, v, key in checks:
+        msg = problem(field.rsplit(".", 1)[-1] if field[-1].isalpha() else field, v, key, rg)
+        if msg is not None:
+            lines.append((field, msg))
+    if len(lines) == 1:
+        raise ScenarioError(lines[0][1], source=source, field=lines[0][0])
+    if lines:
+        body = "\n".join(f"  {f}: {m}" for f, m in lines)
+        raise ScenarioError(f"{len(lines)} problems:\n{body}", source=source)
 
 
 def _resolve_start(robot: Robot, st: StartSpec, source: str) -> RobotState:

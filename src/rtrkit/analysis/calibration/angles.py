@@ -193,7 +193,9 @@ def fit_frame_angles(
     else:
         raise CalibrationError(
             f"the per-frame joint-angle fit did not converge in {max_iter} iterations "
-            f"(largest last step {np.abs(step).max():.3g} rad)"
+            f"(largest last step {np.abs(step).max():.3g} rad); the markers do not fit the "
+            f"robot's geometry ({robot.name}, pitch {robot.pitch_m:g} m): are the marker "
+            "coordinates or offsets in another unit (metres expected; did you mean mm?)"
         )
     theta = np.mod(theta + np.pi, 2 * np.pi) - np.pi  # the same posture, angles in [−π, π)
     m = max(lk.size, 1)

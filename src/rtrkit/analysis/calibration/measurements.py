@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -40,6 +41,7 @@ from pydantic import Field, ValidationError, field_validator, model_validator
 from rtrkit.analysis.calibration.errors import MeasurementFileError
 from rtrkit.model.errors import RobotFileError
 from rtrkit.model.loads import Payload
+from rtrkit.model.plausible import Range, problem
 from rtrkit.model.robot import TENDON_NAMES, Robot
 from rtrkit.model.spec import FrozenSpec
 
@@ -298,10 +300,22 @@ def _loc_text(loc: tuple[Any, ...]) -> str:
 
 
 def _spec_error(exc: ValidationError, source: str, root: yaml.Node | None) -> MeasurementFileError:
+    """Every problem of ``experiments.yaml``: one line when there is one, else a summary
+    line and one indented line per problem (row, field, problem)."""
     errors = sorted(
         exc.errors(), key=lambda e: {"extra_forbidden": 0, "missing": 2}.get(e["type"], 1)
     )
-    err = errors[0]
+    if len(errors) == 1:
+        return _one_spec_error(errors[0], source, root)
+    lines = []
+    for err in errors:
+        one = _one_spec_error(err, source, root)
+        where = f"row {one.row}, " if one.row is not None else ""
+        lines.append(f"  {where}field {one.field}: {one.detail}")
+    return MeasurementFileError(f"{len(errors)} problems:\n" + "\n".join(lines), source=source)
+
+
+def _one_spec_error(err: Any, source: str, root: yaml.Node | None) -> MeasurementFileError:
     kind = err["type"]
     if kind == "extra_forbidden":
         msg = "unknown field (check the spelling; see docs/calibration.md for the format)"
@@ -442,7 +456,9 @@ def _rows(path: Path, columns: tuple[str, ...]) -> list[tuple[int, dict[str, str
     return out
 
 
-def _read_markers(path: Path, markers: MarkerSet) -> tuple[NDArray[np.int64], FloatArray]:
+def _read_markers(
+    path: Path, markers: MarkerSet, exp_id: str = "", ranges: Mapping[str, Range] | None = None
+) -> tuple[NDArray[np.int64], FloatArray]:
     src = str(path)
     slot = {
         (int(lk), int(i)): m
@@ -472,6 +488,16 @@ def _read_markers(path: Path, markers: MarkerSet) -> tuple[NDArray[np.int64], Fl
                 field="marker",
             )
         xyz = np.array([_parse_float(rec[c], src, row, c) for c in ("x_m", "y_m", "z_m")])
+        for c, v in zip(("x_m", "y_m", "z_m"), xyz, strict=True):
+            msg = problem(c, float(v), "position_m", ranges)
+            if msg is not None:
+                raise MeasurementFileError(
+                    f"experiment {exp_id!r}, link {link} marker {marker}: {msg} (a robot of "
+                    "this kind is well under 2 m; a tracker exporting mm?)",
+                    source=src,
+                    row=row,
+                    field=c,
+                )
         frame_data = data.setdefault(frame, {})
         first_row.setdefault(frame, row)
         m = slot[(link, marker)]
@@ -515,6 +541,9 @@ def _read_angles(path: Path, n: int) -> tuple[NDArray[np.int64], FloatArray]:
                 field="joint",
             )
         theta = _parse_float(rec["theta_deg"], src, row, "theta_deg")
+        msg = problem("theta_deg", theta, "joint_angle_deg")
+        if msg is not None:
+            raise MeasurementFileError(msg, source=src, row=row, field="theta_deg")
         got = data.setdefault(frame, {})
         first_row.setdefault(frame, row)
         if joint in got:
@@ -536,6 +565,45 @@ def _read_angles(path: Path, n: int) -> tuple[NDArray[np.int64], FloatArray]:
                 )
             out[f_i, j - 1] = got[j]
     return frames, out
+
+
+def _check_plausible(
+    spec: MeasurementSpec, robot: Robot, src: str, line: Callable[..., int | None]
+) -> None:
+    """Marker offsets, tensions, payloads and lock angles of ``experiments.yaml`` within
+    their plausible ranges (:mod:`rtrkit.model.plausible`, the robot's overrides applied);
+    every problem at once."""
+    rg = robot.ranges
+    found: list[tuple[int | None, str, str]] = []
+
+    def chk(loc: tuple[Any, ...], name: str, v: float, key: str) -> None:
+        msg = problem(name, v, key, rg)
+        if msg is not None:
+            found.append((line(*loc), _loc_text(loc), msg))
+
+    for link, offsets in spec.markers.items():
+        for i, off in enumerate(offsets):
+            for c, v in zip("xyz", off, strict=False):
+                chk(("markers", link, i), f"marker offset {c}", v, "position_m")
+    for i, e in enumerate(spec.experiments):
+        for name, t in e.tension_n.items():
+            chk(("experiments", i, "tension_n", name), f"tension {name}", t, "tension_n")
+        for j, a in e.locked.items():
+            chk(("experiments", i, "locked", j), f"lock angle of joint {j}", a, "joint_angle_deg")
+        if e.payload is not None:
+            chk(
+                ("experiments", i, "payload", "mass_kg"), "mass_kg", e.payload.mass_kg, "payload_kg"
+            )
+            for c, v in zip("xyz", e.payload.pulley_m, strict=False):
+                chk(("experiments", i, "payload", "pulley_m"), f"pulley {c}", v, "position_m")
+    if len(found) == 1:
+        row, field, msg = found[0]
+        raise MeasurementFileError(msg, source=src, row=row, field=field)
+    if found:
+        body = "\n".join(
+            f"  {'' if r is None else f'row {r}, '}field {f}: {m}" for r, f, m in found
+        )
+        raise MeasurementFileError(f"{len(found)} problems:\n{body}", source=src)
 
 
 def load_measurements(folder: str | Path) -> Measurements:
@@ -577,6 +645,7 @@ def load_measurements(folder: str | Path) -> Measurements:
             -1, 3
         ),
     )
+    _check_plausible(spec, robot, src, line)
     tracker = None
     if spec.tracker_to_base != "estimate":
         tracker = _tracker_matrix(spec.tracker_to_base, src, line("tracker_to_base"))
@@ -646,7 +715,7 @@ def load_measurements(folder: str | Path) -> Measurements:
             payload = Payload(e.payload.mass_kg, tuple(e.payload.pulley_m))  # type: ignore[arg-type]
         path = folder / e.csv_name
         if e.markers_csv is not None:
-            frames, xyz = _read_markers(path, markers)
+            frames, xyz = _read_markers(path, markers, e.id, robot.ranges)
             experiments.append(
                 Experiment(e.id, locked, theta_lock, tension, payload, str(path), frames, xyz)
             )
