@@ -1,33 +1,51 @@
 # Two commands for a fresh machine: `make demo` and `make test`.
+#
+# Python packages come from uv.lock only (every package pinned, with hashes): uv, itself
+# installed from PyPI with pip --require-hashes (tools/uv-requirements.txt) into .venv-uv/,
+# syncs .venv/ to exactly the locked versions. `make upgrade` re-resolves to the newest
+# releases and keeps the new lock only when the whole suite passes with it.
 PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
+UVENV := .venv-uv
+UV := $(UVENV)/bin/uv
+export UV_PROJECT_ENVIRONMENT := $(VENV)
+export UV_PYTHON_DOWNLOADS := never
 STAMP_CORE := $(VENV)/.installed-core
 STAMP_TEST := $(VENV)/.installed-test
 STAMP_BENCH := $(VENV)/.installed-bench
-EXTRAS_TEST := test,fast,sim,dask,anim,hw,viewer
-LINT_DIRS := $(wildcard src tests benchmarks examples)
+EXTRAS_CORE := --extra fast --extra anim --extra hw --extra sim --extra viewer
+EXTRAS_TEST := $(EXTRAS_CORE) --extra test --extra dask --extra docs
+SYNC := $(UV) sync --locked --no-dev --python $(PY) --quiet
+LINT_DIRS := $(wildcard src tests benchmarks examples docs tools)
 
-.PHONY: demo test bench lint typecheck clean examples
+.PHONY: demo test bench lint typecheck clean examples system-deps upgrade setup-time
 
-$(BIN)/python:
-	$(PY) -m venv $(VENV)
-	$(BIN)/python -m pip install -q --upgrade pip
-
-$(STAMP_CORE): pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install -q -e ".[fast,anim,hw,sim,viewer]"
+$(UV): tools/uv-requirements.txt
+	$(PY) -m venv $(UVENV)
+	$(UVENV)/bin/python -m pip install -q --disable-pip-version-check --require-hashes \
+		-r tools/uv-requirements.txt
 	touch $@
 
-$(STAMP_TEST): pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install -q -e ".[$(EXTRAS_TEST)]"
+$(STAMP_CORE): pyproject.toml uv.lock | $(UV)
+	$(SYNC) $(EXTRAS_CORE)
+	touch $@
+
+$(STAMP_TEST): pyproject.toml uv.lock | $(UV)
+	$(SYNC) $(EXTRAS_TEST)
 	touch $@ $(STAMP_CORE)
 
-$(STAMP_BENCH): $(STAMP_TEST)
-	$(BIN)/python -m pip install -q -e ".[$(EXTRAS_TEST),bench]"
-	touch $@
+$(STAMP_BENCH): pyproject.toml uv.lock | $(UV)
+	$(SYNC) $(EXTRAS_TEST) --extra bench
+	touch $@ $(STAMP_TEST) $(STAMP_CORE)
 
 demo: $(STAMP_CORE)
 	$(BIN)/rtr demo
+
+# The Debian packages some tests need (installed when missing where root can apt-get;
+# otherwise one line names what is missing and which tests will skip).
+system-deps:
+	@bash tools/system-deps.sh
 
 lint: $(STAMP_TEST)
 	$(BIN)/ruff check $(LINT_DIRS)
@@ -36,12 +54,24 @@ lint: $(STAMP_TEST)
 typecheck: $(STAMP_TEST)
 	$(BIN)/mypy
 
-test: lint typecheck
+test: system-deps lint typecheck
 	MPLBACKEND=Agg $(BIN)/python examples/run_all.py
 	MPLBACKEND=Agg $(BIN)/python -m pytest -n 2 tests
 
 bench: $(STAMP_BENCH)
 	MPLBACKEND=Agg $(BIN)/python benchmarks/run.py
 
+# Re-resolve every dependency to its newest release; keep the new lock only if `make test`
+# passes with it (otherwise the old lock is put back and the environment re-synced).
+upgrade: | $(UV)
+	cp uv.lock .uv.lock.before
+	$(UV) lock --upgrade --python $(PY)
+	@if $(MAKE) test; then \
+		rm -f .uv.lock.before; echo "make upgrade: the suite passes; uv.lock rewritten (git diff uv.lock)"; \
+	else \
+		mv .uv.lock.before uv.lock; touch uv.lock; $(SYNC) $(EXTRAS_TEST); touch $(STAMP_TEST) $(STAMP_CORE); \
+		echo "make upgrade: the suite fails with the newest releases; uv.lock left as it was" >&2; exit 1; \
+	fi
+
 clean:
-	rm -rf $(VENV) rtr-demo .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) $(UVENV) rtr-demo .pytest_cache .mypy_cache .ruff_cache site

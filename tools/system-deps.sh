@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# The Debian packages the tests need, installed when missing where that is possible (root and
+# apt-get); otherwise one line names what is missing and which tests will skip (pytest prints
+# each skip's reason at the end of the run). Never fails: a missing package only skips tests.
+set -uo pipefail
+
+declare -A why=(
+  [libosmesa6]="the MuJoCo video tests (rtr simulate --video): MuJoCo renders offscreen with OSMesa"
+  [chromium]="the viewer's browser tests (headless Chromium loads the page)"
+)
+need=()
+ldconfig -p 2>/dev/null | grep -q 'libOSMesa\.so' || need+=(libosmesa6)
+command -v chromium >/dev/null 2>&1 || need+=(chromium)
+[ ${#need[@]} -eq 0 ] && exit 0
+
+if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
+  echo "system-deps: installing ${need[*]} from Debian (apt-get)"
+  if apt-get update -qq >/dev/null 2>&1 &&
+     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${need[@]}" >/dev/null 2>&1; then
+    exit 0
+  fi
+  echo "system-deps: apt-get could not install ${need[*]}" >&2
+fi
+for pkg in "${need[@]}"; do
+  echo "system-deps: $pkg is missing (Debian: apt-get install $pkg); skipping ${why[$pkg]}" >&2
+done
+exit 0
