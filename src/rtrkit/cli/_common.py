@@ -229,6 +229,14 @@ def parse_group_angles(specs: Iterable[str]) -> dict[int, float]:
     return out
 
 
+def check_plausible(option: str, value: float, key: str, robot: Robot | None = None) -> None:
+    """A command-line value within its plausible range (:mod:`rtrkit.model.plausible`,
+    the robot file's overrides applied); a :class:`CommandError` with the unit hint else."""
+    msg = problem(option, value, key, None if robot is None else robot.ranges)
+    if msg is not None:
+        raise CommandError(msg)
+
+
 def get_robot(name_or_path: str) -> Robot:
     return load_robot(name_or_path)
 
@@ -315,6 +323,8 @@ def parse_target_m(text: str) -> tuple[float, float, float]:
             f"--target {text!r}: give X,Y,Z in the base frame, e.g. 0,-20mm,20mm (bare numbers: metres)"
         )
     x, y, z = (parse_length_m(p, what="--target") for p in parts)
+    for c, v in zip("xyz", (x, y, z), strict=True):
+        check_plausible(f"--target {c}", v, "position_m")
     return x, y, z
 
 

@@ -9,7 +9,16 @@ from typing import Annotated, Any
 import typer
 
 from rtrkit.cli._app import app
-from rtrkit.cli._common import JsonOpt, RobotArg, _items, console, get_robot, print_json, table
+from rtrkit.cli._common import (
+    JsonOpt,
+    RobotArg,
+    _items,
+    check_plausible,
+    console,
+    get_robot,
+    print_json,
+    table,
+)
 from rtrkit.model.errors import CommandError
 
 _KINDS = {"tdr": "TDR", "rtr": "RTR rigid locks", "rtr_k_lock": "RTR k_lock"}
@@ -96,6 +105,8 @@ def coupling_command(
         figure_path(figure)  # a bad figure name fails before the sweep
     if k_lock is not None and not (0.0 < k_lock < math.inf):
         raise CommandError(f"--k-lock: {k_lock} N·m/rad; it must be > 0")
+    if k_lock is not None:
+        check_plausible("--k-lock", k_lock, "k_lock_nm_per_rad", rb)
     rep = coupling_report(
         rb,
         tendon,

@@ -14,6 +14,7 @@ from rtrkit.cli._app import app
 from rtrkit.cli._common import (
     JsonOpt,
     RobotArg,
+    check_plausible,
     check_tdr_locks,
     console,
     get_robot,
@@ -288,9 +289,13 @@ def _loads(
     """The checked loads and friction sense: (tip force, gravity, motion sign, payload);
     options that go together are refused alone."""
     force = parse_vector3(tip_force, what="--tip-force") if tip_force else None
+    for c, v in zip("xyz", [] if force is None else force, strict=False):
+        check_plausible(f"--tip-force {c}", float(v), "force_n", rb)
     grav = parse_vector3(gravity, what="--gravity") if gravity else None
     if link_mass < 0:
         raise CommandError(f"--link-mass: {link_mass} kg; it must be >= 0")
+    if link_mass > 0:
+        check_plausible("--link-mass", link_mass, "link_mass_kg", rb)
     if link_mass > 0 and grav is None:
         raise CommandError("--link-mass needs --gravity (e.g. --gravity 0,0,-9.81)")
     if grav is not None and link_mass == 0:
@@ -313,7 +318,11 @@ def _loads(
     if payload is not None and pulley is not None:
         if not math.isfinite(payload) or payload <= 0:
             raise CommandError(f"--payload: {payload} kg; it must be > 0")
-        load = Payload(payload, tuple(parse_vector3(pulley, what="--pulley")))  # type: ignore[arg-type]
+        check_plausible("--payload", payload, "payload_kg", rb)
+        pulley_m = parse_vector3(pulley, what="--pulley")
+        for c, v in zip("xyz", pulley_m, strict=True):
+            check_plausible(f"--pulley {c}", float(v), "position_m", rb)
+        load = Payload(payload, tuple(pulley_m))  # type: ignore[arg-type]
     return force, grav, sign, load
 
 
