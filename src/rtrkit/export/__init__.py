@@ -10,4 +10,3 @@ from __future__ import annotations
 from rtrkit.export.mjcf import AXIS_VEC, mujoco_equilibrium, to_mjcf, to_urdf
 
 __all__ = ["AXIS_VEC", "mujoco_equilibrium", "to_mjcf", "to_urdf"]
-

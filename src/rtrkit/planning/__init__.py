@@ -15,4 +15,3 @@ from __future__ import annotations
 from rtrkit.planning.planner import Plan, PlanStep, plan, replay
 
 __all__ = ["Plan", "PlanStep", "plan", "replay"]
-
