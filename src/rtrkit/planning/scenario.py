@@ -304,7 +304,9 @@ def _check_plausible(spec: ScenarioSpec, robot: Robot, source: str) -> None:
     checks.append(("planner.time_limit_s", spec.planner.time_limit_s, "time_s"))
     lines = []
     for field, v, key in checks:
-        msg = problem(field.rsplit(".", 1)[-1] if field[-1].isalpha() else field, v, key, rg)
+        parts = field.split(".")
+        name = f"{parts[-2]}[{parts[-1]}]" if parts[-1].isdigit() else parts[-1]
+        msg = problem(name, v, key, rg)
         if msg is not None:
             lines.append((field, msg))
     if len(lines) == 1:
