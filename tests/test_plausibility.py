@@ -123,7 +123,7 @@ def test_every_problem_of_a_robot_file_is_listed(tmp_path, capsys):
 def test_plausible_section_widens_ranges(tmp_path, capsys):
     big = copy.deepcopy(GOOD)
     big["geometry"] = {"d1": 0.5, "d3": 0.5, "r": 0.04, "tip_offset": 0.3}
-    with pytest.raises(RobotFileError, match="did you mean 0.5 mm = 0.0005"):
+    with pytest.raises(RobotFileError, match=r"did you mean 0\.5 mm = 0\.0005"):
         Robot.from_dict(big)
     big["plausible"] = {"link_length_m": [0.0001, 1.0], "robot_length_m": [0.0, 10.0]}
     rb = Robot.from_dict(big)
@@ -131,7 +131,7 @@ def test_plausible_section_widens_ranges(tmp_path, capsys):
     assert Robot.from_yaml(rb.to_yaml()) == rb  # the section survives the round trip
     assert "plausible" not in Robot.load("planar-7").to_dict()  # and only where given
     big["plausible"] = {"link_lenght_m": [0, 1]}
-    with pytest.raises(RobotFileError, match="plausible.link_lenght_m: unknown range"):
+    with pytest.raises(RobotFileError, match=r"plausible\.link_lenght_m: unknown range"):
         Robot.from_dict(big)
 
 
