@@ -7,6 +7,7 @@ import json
 import yaml
 
 from plan_check import check_plan
+from planning_budgets import scenario_file
 from rtrkit.cli import run
 from rtrkit.planning.scenario import SCENARIOS
 
@@ -15,7 +16,7 @@ def test_plan_json_and_files(capsys, tmp_path):
     rc = run(
         [
             "plan",
-            "narrow-gap",
+            str(scenario_file("narrow-gap", tmp_path)),
             "--json",
             "--out",
             str(tmp_path / "o"),
@@ -26,6 +27,7 @@ def test_plan_json_and_files(capsys, tmp_path):
     assert rc == 0
     data = json.loads(capsys.readouterr().out)
     assert {"feasible", "reason", "scenario", "steps", "total_time_s"} <= set(data)
+    assert data["stopped_by"] is None  # the count budgets ran out, not the clock
     sc = data["scenario"]
     assert {"robot", "start", "obstacles", "link_radius_m", "goal"} <= set(sc)
     assert all({"type", "centre_m", "size_m"} <= set(o) for o in sc["obstacles"])
@@ -42,7 +44,8 @@ def test_plan_json_and_files(capsys, tmp_path):
 def test_plan_table_and_animation(capsys, tmp_path):
     import imageio.v2 as imageio
 
-    assert run(["plan", "confined-channel", "--out", str(tmp_path / "c"), "--no-statics"]) == 0
+    name = str(scenario_file("confined-channel", tmp_path))
+    assert run(["plan", name, "--out", str(tmp_path / "c"), "--no-statics"]) == 0
     out = capsys.readouterr().out
     assert "confined-channel" in out and "animation" in out
     frames = imageio.mimread(tmp_path / "c" / "animation.gif")
@@ -62,3 +65,16 @@ def test_no_plan_exit_status_and_bad_file(capsys, tmp_path):
     assert run(["plan", str(p)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error:") and "colour" in err
+
+
+def test_retired_improve_time_s_contradicting_improve_expansions_is_refused(capsys, tmp_path):
+    # improve_time_s (a wall-clock budget) is retired: 0 still means "no improvement
+    # passes"; with improve_expansions 5 beside it the file contradicts itself
+    data = yaml.safe_load(SCENARIOS["narrow-gap"])
+    data["planner"] = {"improve_time_s": 0, "improve_expansions": 5}
+    p = tmp_path / "both.yaml"
+    p.write_text(yaml.safe_dump(data))
+    assert run(["plan", str(p), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error:") and len(err.strip().splitlines()) == 1
+    assert "improve_time_s" in err and "improve_expansions = 5" in err

@@ -10,22 +10,23 @@ import numpy as np
 import pytest
 import yaml
 
+from planning_budgets import scenario, scenario_file
 from rtrkit.cli import run
 from rtrkit.model import ideal, statics
 from rtrkit.model.errors import JointLimitError
 from rtrkit.planning.planner import plan
 from rtrkit.planning.safety import analyse, ideal_slip_angle
-from rtrkit.planning.scenario import SCENARIOS, Scenario
+from rtrkit.planning.scenario import SCENARIOS
 
 
 @pytest.fixture(scope="module")
 def gap_plan():
-    return plan("narrow-gap", statics=False)
+    return plan(scenario("narrow-gap"), statics=False)
 
 
 @pytest.fixture(scope="module")
 def demo_plan():
-    return plan("obstacle-avoidance", statics=False)
+    return plan(scenario("obstacle-avoidance"), statics=False)
 
 
 def _instant(p, i, name):
@@ -94,10 +95,11 @@ def test_the_planner_option_avoids_unsafe_steps():
     """The demo plan has steps whose single-lock failure hits the bar; with
     ``lock_failure: avoid`` the planner finds one whose failures (checked here by the
     statics, the search used the ideal model) all stay clear."""
-    data = yaml.safe_load(SCENARIOS["obstacle-avoidance"])
-    # generous search limits: the result must not depend on the machine's load
-    data["planner"].update(lock_failure="avoid", improve_time_s=0.0, time_limit_s=600)
-    safe = plan(Scenario.from_dict(data), statics=False)
+    # count budgets and a time limit that never binds: the result does not depend on the
+    # machine's load
+    safe = plan(
+        scenario("obstacle-avoidance", lock_failure="avoid", improve_expansions=0), statics=False
+    )
     assert safe.feasible and safe.safety is not None
     assert safe.safety["unsafe_steps"] == []
     assert all(s["collision_free"] for s in safe.safety["steps"])
@@ -106,15 +108,14 @@ def test_the_planner_option_avoids_unsafe_steps():
 
 
 def test_avoid_falls_back_with_a_note():
-    data = yaml.safe_load(SCENARIOS["confined-channel"])
-    data["planner"] = {"lock_failure": "avoid"}
-    p = plan(Scenario.from_dict(data), statics=False)
+    p = plan(scenario("confined-channel", lock_failure="avoid"), statics=False)
     assert p.feasible and p.safety["unsafe_steps"]
     assert any("lock_failure: avoid found no plan" in n for n in p.notes)
 
 
 def test_cli_lock_failure_table_and_json(capsys, tmp_path):
-    args = ["plan", "narrow-gap", "--no-animation", "--no-statics", "--lock-failure"]
+    name = str(scenario_file("narrow-gap", tmp_path))
+    args = ["plan", name, "--no-animation", "--no-statics", "--lock-failure"]
     assert run([*args, "--out", str(tmp_path / "a")]) == 0
     out = capsys.readouterr().out
     assert "lock fails" in out and "not lock-failure safe" in out

@@ -12,6 +12,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from plan_check import check_plan
+from planning_budgets import GENEROUS_TIME_LIMIT_S, scenario
 from rtrkit.model import ideal
 from rtrkit.planning.planner import certify_step, plan, replay, step_waypoints
 from rtrkit.planning.scenario import SCENARIOS, Scenario
@@ -19,7 +20,7 @@ from rtrkit.planning.scenario import SCENARIOS, Scenario
 
 @pytest.fixture(scope="module")
 def plans():
-    return {name: plan(name) for name in SCENARIOS}
+    return {name: plan(scenario(name)) for name in SCENARIOS}
 
 
 @pytest.mark.parametrize("name", list(SCENARIOS))
@@ -87,6 +88,7 @@ def _variant(name, **changes):
     data = yaml.safe_load(SCENARIOS[name])
     for k, v in changes.items():
         data[k] = v
+    data["planner"] = {**(data.get("planner") or {}), "time_limit_s": GENEROUS_TIME_LIMIT_S}
     return Scenario.from_dict(data, source=f"{name} variant")
 
 
@@ -111,6 +113,7 @@ def test_colliding_start_rejected():
 
 def test_too_few_steps_reports_the_limit():
     sc = _variant("obstacle-avoidance", planner={"groups": ["x"], "max_steps": 1})
+    assert sc.planner.time_limit_s == GENEROUS_TIME_LIMIT_S
     p = plan(sc)
     assert not p.feasible
     assert "at most 1 steps" in p.reason and "no collision-free plan" in p.reason
@@ -138,7 +141,12 @@ def test_start_with_free_joints():
     assert unlocks == []
 
 
-@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@settings(
+    max_examples=6,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.filter_too_much],
+)
 @given(
     st.lists(
         st.tuples(st.floats(-0.05, 0.05), st.floats(0.02, 0.085), st.floats(0.002, 0.008)),
@@ -156,7 +164,11 @@ def test_random_scenarios_plans_recheck(discs, goal):
         "link_radius": 0.002,
         "obstacles": [{"type": "circle", "centre": [y, z], "radius": r} for y, z, r in discs],
         "goal": {"theta_deg": goal},
-        "planner": {"max_expansions": 300, "time_limit_s": 3, "improve_time_s": 0},
+        "planner": {
+            "max_expansions": 300,
+            "time_limit_s": GENEROUS_TIME_LIMIT_S,
+            "improve_expansions": 0,
+        },
     }
     sc = Scenario.from_dict(data)
     assume(float(sc.model.min_clearance(np.zeros(7))) > 0.001)
@@ -166,21 +178,3 @@ def test_random_scenarios_plans_recheck(discs, goal):
         check_plan(p.to_dict())
     else:
         assert p.reason
-
-
-def test_improvement_passes_stop_at_the_time_limit():
-    # time_limit_s is the whole planning time: both-sides finds its first plan in ~1 s (203
-    # expansions at weight 2) and its three improvement passes take ~21 s on this machine;
-    # with improve_time_s 60 they used to run on for up to 60 s past the limit. The limit
-    # (8 s) leaves the first plan room on a loaded machine; margin 1.5 s: the search checks
-    # the clock at every expansion (< 0.1 s each), then replays the plan.
-    data = yaml.safe_load(SCENARIOS["both-sides"])
-    data.setdefault("planner", {}).update({"time_limit_s": 8.0, "improve_time_s": 60.0})
-    p = plan(Scenario.from_dict(data), statics=False)
-    assert p.feasible
-    assert p.planning_time_s < 8.0 + 1.5
-    passes = p.settings["passes"]
-    assert passes[0]["completed"]
-    if p.planning_time_s > 8.0 - 0.5:  # it ran to the limit: the pass it was in is cut off
-        assert not passes[-1]["completed"]
-        assert p.settings["suboptimality_bound"] > 1.0

@@ -10,16 +10,16 @@ import math
 
 import numpy as np
 import pytest
-import yaml
 
 from plan_check import chain_points, check_plan
+from planning_budgets import GENEROUS_TIME_LIMIT_S, scenario
 from rtrkit.model.kinematics import tip_pose_batch
 from rtrkit.planning.clutter import generate_scene, generate_scenes
 from rtrkit.planning.collision import backbone_points
 from rtrkit.planning.moves import MoveGenerator
 from rtrkit.planning.planner import certification_margin_m, plan, replay
 from rtrkit.planning.results import Plan
-from rtrkit.planning.scenario import SCENARIOS, Scenario
+from rtrkit.planning.scenario import Scenario
 from rtrkit.planning.search import _Search
 from rtrkit.planning.shots import PAIR_KEEP, pair_problems, pair_shots
 
@@ -32,7 +32,7 @@ def _planar(obstacles, goal, **planner):
             "link_radius": 0.002,
             "obstacles": obstacles,
             "goal": goal,
-            "planner": planner,
+            "planner": {"time_limit_s": GENEROUS_TIME_LIMIT_S, **planner},
         }
     )
 
@@ -131,7 +131,7 @@ def test_search_with_goal_shots_reaches_a_window_the_lattice_misses():
     tip = tip_pose_batch(robot, target[None])[0][0]
     obstacles = [{"type": "circle", "name": "post", "centre": [-0.02, 0.03], "radius": 0.004}]
     goal = {"tip_position": [tip[1], tip[2]], "position_tolerance": 0.0001}
-    sc = _planar(obstacles, goal, max_expansions=300, time_limit_s=30)
+    sc = _planar(obstacles, goal, max_expansions=300)
     # Both searches get the same guidance (heuristic towards the target posture) and no
     # goal configuration on their lattice; they differ only in the goal shots.
     steps = _lattice_fails_shots_plan(sc, target, lattice_expansions=150)
@@ -164,8 +164,7 @@ def test_generated_scenes_plan_and_recheck(scenes):
     # load (every one of the twelve needs at most 34 expansions today; 400 leaves room).
     for s in scenes:
         data = copy.deepcopy(s.scenario)
-        data["planner"].update({"time_limit_s": 120, "max_expansions": 400, "improve_time_s": 0})
-        p = plan(Scenario.from_dict(data), statics=False)
+        p = plan(scenario(data, max_expansions=400, improve_expansions=0), statics=False)
         assert p.feasible, f"{s.scenario['name']}: {p.reason}"
         check_plan(p.to_dict())
 
@@ -177,8 +176,7 @@ def test_scene_the_baseline_could_not_plan_is_planned_and_rechecks():
     s = generate_scene(19, planar=False)
     assert s.baseline_fails
     data = copy.deepcopy(s.scenario)
-    data["planner"].update({"time_limit_s": 120, "max_expansions": 400, "improve_time_s": 0})
-    p = plan(Scenario.from_dict(data), statics=False)
+    p = plan(scenario(data, max_expansions=400, improve_expansions=0), statics=False)
     assert p.feasible, p.reason
     check_plan(p.to_dict())
 
@@ -234,7 +232,7 @@ def test_search_with_two_step_shots_plans_two_off_lattice_steps():
     tip = tip_pose_batch(robot, target[None])[0][0]
     obstacles = [{"type": "circle", "name": "post", "centre": [0.012, 0.04], "radius": 0.004}]
     goal = {"tip_position": [tip[1], tip[2]], "position_tolerance": 0.0001}
-    sc = _planar(obstacles, goal, max_expansions=150, time_limit_s=60)
+    sc = _planar(obstacles, goal, max_expansions=150)
     # both get the same guidance (the heuristic towards the target posture), as in the
     # one-step test above; they differ only in the shots
     steps = _lattice_fails_shots_plan(sc, target)
@@ -276,8 +274,7 @@ def test_empty_goal_set_refine_searches_with_shots_lattice_refuses(method, monke
         goal,
         method=method,
         max_expansions=400,
-        time_limit_s=60,
-        improve_time_s=0,
+        improve_expansions=0,
         empty_goal_set="search",
     )
     calls = []
@@ -306,9 +303,7 @@ def test_refine_failure_names_the_users_limit_and_both_stages():
     # tip-behind-obstacle needs 3 expansions; with max_expansions 2 the lattice stage gets
     # ceil(0.75 * 2) = 2 and the shots stage the 1 left: the reason must name the user's
     # limit (not the stage's share) and what each stage spent.
-    data = yaml.safe_load(SCENARIOS["tip-behind-obstacle"])
-    data.setdefault("planner", {}).update({"max_expansions": 2, "improve_time_s": 0})
-    p = plan(Scenario.from_dict(data), statics=False)
-    assert not p.feasible
+    p = plan(scenario("tip-behind-obstacle", max_expansions=2, improve_expansions=0), statics=False)
+    assert not p.feasible and p.stopped_by == "max_expansions"
     assert "planner.max_expansions = 2 used up" in p.reason
     assert "2 states on the lattice, then 1 with goal shots" in p.reason

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from plan_check import chain_points, check_plan
+from planning_budgets import GENEROUS_TIME_LIMIT_S, scenario, scenario_file
 from rtrkit.cli import run
 from rtrkit.model import ideal
 from rtrkit.model.robot import load_robot
@@ -31,11 +32,10 @@ CLEARANCE_M = 0.0022
 
 
 def _scene(**planner) -> Scenario:
-    sc = Scenario.load(SCENE)
-    if not planner:
-        return sc
-    data = sc.spec.model_dump(mode="json")
-    data["planner"] = {**data["planner"], **planner}
+    """The example file with the planner settings given and the tests' generous time limit
+    (planning_budgets): only the count budgets bound the planner."""
+    data = Scenario.load(SCENE).spec.model_dump(mode="json")
+    data["planner"] = {**data["planner"], "time_limit_s": GENEROUS_TIME_LIMIT_S, **planner}
     return Scenario.from_dict(data, source=str(SCENE), base_dir=SCENE.parent)
 
 
@@ -61,14 +61,14 @@ def test_witness_certifies_and_passes_the_independent_check():
 def test_lattice_finds_no_plan_within_its_expansion_budget():
     # 1500 expansions (~6 s here); the default 20 s (~2900 expansions) and a 6° lattice on
     # 6000 expansions fail as well (docs/planning.md), too slow for a test
-    p = plan(_scene(method="lattice", max_expansions=1500, time_limit_s=600), statics=False)
-    assert not p.feasible
+    p = plan(_scene(method="lattice", max_expansions=1500), statics=False)
+    assert not p.feasible and p.stopped_by == "max_expansions"
     assert p.expansions == 1500 and "search limit reached: 1500 states" in p.reason
 
 
 def test_refine_plans_it_with_a_suffix_plan_that_passes_the_check():
     # default max_expansions: the lattice stage pauses at SUFFIX_AFTER_EXPANSIONS (a count)
-    sc = _scene(method="refine", time_limit_s=600, improve_time_s=0)
+    sc = _scene(method="refine", improve_expansions=0)
     p = plan(sc, statics=False)
     assert p.feasible, p.reason
     stages = p.settings["stages"]
@@ -128,11 +128,10 @@ def test_suffix_actions_keep_to_the_planner_groups():
 @pytest.mark.parametrize("name", ["narrow-gap", "tip-behind-obstacle", "target-alignment"])
 def test_builtin_tip_goals_never_reach_the_suffix_stage(name):
     # the built-ins plan within 203 lattice expansions: refine's plan is the lattice's
-    plans = {}
-    for method in ("lattice", "refine"):
-        data = Scenario.load(name).spec.model_dump(mode="json")
-        data["planner"] = {**data["planner"], "method": method, "improve_time_s": 0}
-        plans[method] = plan(Scenario.from_dict(data), statics=False)
+    plans = {
+        method: plan(scenario(name, method=method, improve_expansions=0), statics=False)
+        for method in ("lattice", "refine")
+    }
     lat, ref = plans["lattice"], plans["refine"]
     assert [s["stage"] for s in ref.settings["stages"]] == ["lattice"]
     assert ref.expansions == lat.expansions < SUFFIX_AFTER_EXPANSIONS
@@ -140,9 +139,12 @@ def test_builtin_tip_goals_never_reach_the_suffix_stage(name):
 
 
 def test_rtr_plan_on_the_example_file_says_it_is_a_suffix_plan(capsys, tmp_path):
-    # the file as a user runs it (defaults: refine, 20 s); the statics re-simulation is off
-    # to keep the test short (the plan is the same)
-    rc = run(["plan", str(SCENE), "--out", str(tmp_path / "o"), "--no-animation", "--no-statics"])
+    # the file as a user runs it (defaults: refine, the default count budgets) but with the
+    # tests' generous time limit: the 20 s default ran out on a loaded machine (684 lattice
+    # states), and no test may depend on the machine's speed. The statics re-simulation is
+    # off to keep the test short (the plan is the same).
+    scene = scenario_file(SCENE, tmp_path)
+    rc = run(["plan", str(scene), "--out", str(tmp_path / "o"), "--no-animation", "--no-statics"])
     out = " ".join(capsys.readouterr().out.split())
     assert rc == 0, out
     assert "3 steps" in out
