@@ -24,7 +24,7 @@ here at the equilibria of :mod:`rtrkit.model.routed_statics` (docs/coupling.md):
   the hold (``hold_error_deg``).
 * **The RTR with the same joints** (``robot.as_rtr()``) and one tendon set, all ending at
   link N, at the holes of the actuated TDR segment's set (same radius and offset: the
-  same tendon pulls the same distal joints; for an unrotated set that is MODEL.md's
+  same tendon pulls the same distal joints; for an unrotated set that is docs/model.md#holes'
   t1..t4 at that radius): the proximal joints locked at their held angles, the distal
   joints free, driven by its tendon of the same name (``s2.t1`` → ``t1``) with the same
   tension; the other tendons of the set at the base tensions of the actuated segment. Rigid locks give exactly zero coupling (the locked joints are not
@@ -197,7 +197,7 @@ def decoupling_tensions(
 
 
 def rtr_counterpart(robot: Robot, *, k_lock: float | None = None) -> Robot:
-    """The RTR with ``robot``'s joints and MODEL.md's one tendon set (t1..t4 at radius r,
+    """The RTR with ``robot``'s joints and the one tendon set of docs/model.md#holes (t1..t4 at radius r,
     all ending at link N): rigid locks, or springs of ``k_lock`` N·m/rad when given."""
     joints = robot.joints.model_dump(mode="json")
     joints["k_lock"] = None if k_lock is None else float(k_lock)

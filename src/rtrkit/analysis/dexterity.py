@@ -17,7 +17,7 @@ This module gathers the dexterity API in one place; the code lives by concept in
   kinematics.
 
 ``D_p(Q)`` is the length of the set of tip headings with which the tip reaches ``Q``, over
-2π; ``D_s(Q)`` the area of the set of tip z axes, over 4π (MODEL.md). See docs/workspace.md.
+2π; ``D_s(Q)`` the area of the set of tip z axes, over 4π (docs/model.md#dexterity). See docs/workspace.md.
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ A robot is described here as a chain of divisions, each with one independent ang
   after its joints the division's chord is ``Σ_k ℓ_k dir(ψ + k q)`` and it turns the
   heading by ``n q``.
 * ``arc``: a continuous division of length ``s`` bending at constant curvature
-  ``κ = β / s`` with ``|κ| ≤ θmax / L`` (MODEL.md's continuum limit): chord
+  ``κ = β / s`` with ``|κ| ≤ θmax / L`` (docs/model.md#dexterity, the continuum limit): chord
   ``(s / β)(cos(ψ+β) − cos ψ, sin(ψ+β) − sin ψ)``, heading change ``β``.
 
 The chain starts at joint 1, ``(0, d3)``, heading 0; the continuous robot has the length

@@ -6,7 +6,7 @@ set of intervals ``(k, 2)`` in radians. Each method produces many small, overlap
 (one per grid cell the solution contour passes through); :func:`merge_circle` joins them into
 disjoint intervals modulo 2π with ``lo`` in ``[−π, π)`` (an interval that crosses ±π keeps
 ``hi`` beyond π), and :func:`arc_measure` is their total length, so ``D_p = measure / 2π``
-(MODEL.md). See docs/workspace.md for the conventions.
+(docs/model.md#dexterity). See docs/workspace.md for the conventions.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Planar dexterity ``D_p(Q)``: the service arc of tip headings at a target.
 
 ``D_p(Q)`` is the length of the set of headings with which the tip reaches ``Q``, over 2π
-(MODEL.md); the heading is the angle of the tip z axis from the base +z axis, positive
+(docs/model.md#dexterity); the heading is the angle of the tip z axis from the base +z axis, positive
 toward −y. :func:`dexterity` describes the robot as a chain of divisions
 (:mod:`~rtrkit.analysis.divisions`: its joints, joint groups or continuous ratios) and picks
 a method by the number ``m`` of divisions:

@@ -31,7 +31,7 @@ PAPER_TABLE2 = {
         1: ("Free", -19.43),
     },
 }
-#: Motor tension of t1 that gives −19.43° with MODEL.md's reference parameters (force control).
+#: Motor tension of t1 that gives −19.43° with the reference parameters (force control; docs/model.md#reference-robots).
 TABLE2_TENSION_N = 0.7085
 
 

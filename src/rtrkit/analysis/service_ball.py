@@ -1,7 +1,7 @@
 """Spatial dexterity ``D_s(Q)``: the service ball of tip directions at a target.
 
 ``D_s(Q)`` is the area of the set of unit tip z axes with which a spatial RTR reaches ``Q``,
-over 4π (MODEL.md). It is estimated by sampled inverse kinematics: random configurations
+over 4π (docs/model.md#dexterity). It is estimated by sampled inverse kinematics: random configurations
 within the limits, joints 1..3 (the longest levers) solved by Newton's method for the tip at
 ``Q``; walkers then move on the solution manifold (every joint perturbed, projected back by
 Newton, accepted within the tolerance and the limits). The tip z axes of the accepted

@@ -155,7 +155,7 @@ def check_displacements(robot: Robot, displacement_m: dict[int, float], option: 
 
 
 def check_tdr_locks(robot: Robot, locks: dict[int, float], *, option: str = "--lock") -> None:
-    """On a TDR the joints of a segment share one angle per axis group (MODEL.md), so a lock
+    """On a TDR the joints of a segment share one angle per axis group (docs/model.md#ideal-kinematics), so a lock
     must hold all of a segment's joints of one group at one angle, or none of them."""
     if robot.segments is None or not locks:
         return
@@ -185,7 +185,7 @@ def parse_tendon_values(
     ranges: Mapping[str, Range] | None = None,
 ) -> dict[int, float]:
     """``t2=3mm`` (repeatable) -> {tendon index: value (m or N)}; ``index`` maps a tendon
-    name to its index (default MODEL.md's t1..t4; a routed robot's ``Routing.index``)."""
+    name to its index (default t1..t4, docs/model.md#numbering; a routed robot's ``Routing.index``)."""
     out: dict[int, float] = {}
     for item in _items(specs):
         name, eq, value_text = item.partition("=")

@@ -137,13 +137,13 @@ def pose(
 ) -> None:
     """Lock joints, pull or pay out tendons, and show the resulting ideal state.
 
-    Start posture: locked joints at their lock angles, free joints at 0°. --pull displacements count from that posture; the JSON displacement_m counts from the straight robot (MODEL.md). With both groups driven on a spatial robot, the two total-length equations are solved together.
+    Start posture: locked joints at their lock angles, free joints at 0°. --pull displacements count from that posture; the JSON displacement_m counts from the straight robot (docs/model.md#motor-displacement). With both groups driven on a spatial robot, the two total-length equations are solved together.
     """
     rb = get_robot(robot)
     if rb.tendon_sets is not None:
         raise CommandError(
             f"{rb.name} has its own tendons per segment (tendon_sets); the ideal model knows "
-            f"MODEL.md's one set t1..t4: use rtr statics {rb.name} --tension s2.t1=0.5 "
+            f"one tendon set t1..t4: use rtr statics {rb.name} --tension s2.t1=0.5 "
             "(or rtr coupling)"
         )
     locks = parse_locks(rb, lock or [])

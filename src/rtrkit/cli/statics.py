@@ -76,7 +76,7 @@ def _tdr_ok(rb: Robot, locks: dict[int, float]) -> bool:
 def _motion_sign(
     paying_out: np.ndarray, pulls: dict[int, float], names: Sequence[str] = TENDON_NAMES
 ) -> np.ndarray:
-    """Friction sign per tendon (MODEL.md's s_k): a tendon given a negative ``--pull`` is
+    """Friction sign per tendon (s_k of docs/model.md#friction): a tendon given a negative ``--pull`` is
     being paid out (-1) whether or not ``--paying-out`` names it; naming a tendon that
     ``--pull`` pulls in is a contradiction. Other tendons: +1 unless ``--paying-out``."""
     sign = paying_out.copy()
@@ -177,7 +177,7 @@ def statics_command(
     plot: StaticsPlotOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
-    """Static equilibrium under tendon tensions/displacements, friction and loads (MODEL.md)."""
+    """Static equilibrium under tendon tensions/displacements, friction and loads (docs/model.md#statics)."""
     rb = get_robot(robot)
     if plot is not None:
         figure_path(plot)  # a bad figure name fails before the solve, not after

@@ -1,7 +1,7 @@
 """MJCF text pieces shared by the static export (:func:`rtrkit.export.mjcf.to_mjcf`) and
 the replay model (:func:`rtrkit.export.sim.replay_mjcf`).
 
-Both route the four tendons through the same sites, as MODEL.md places the holes: one
+Both route the four tendons through the same sites, as docs/model.md#holes places the holes: one
 per tendon on the base plane (``base_t1`` …, at ``r · HOLE_XY_UNIT[k]``, z = 0), one per
 tendon on each link's disc (``link{j}_t1`` …, at z = d1 in link j's frame) and a ``tip``
 site at the tip offset of the last link; a tendon's spatial path visits the base site,

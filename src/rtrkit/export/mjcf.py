@@ -1,11 +1,11 @@
 """MJCF (MuJoCo) and URDF export of a robot, and a MuJoCo equilibrium for checks.
 
-MJCF: one body per link, nested like the chain (MODEL.md's frames: body n's frame is
+MJCF: one body per link, nested like the chain (docs/model.md#frames: body n's frame is
 frame n, at ``(0, 0, d3)`` / ``(0, 0, L)`` in its parent); a hinge joint per free joint
 with the free stiffness (``stiffness = k_free``, ``springref = 0``) and its limits;
 sites at every tendon hole (base holes at z = 0 of the world, link holes at z = d1);
 four spatial tendons ``t1..t4`` through those sites (their length is exactly the sum
-of MODEL.md's per-joint hole-to-hole lengths); one ``motor`` actuator per tendon with
+of the per-joint hole-to-hole lengths, docs/model.md#tendon-lengths); one ``motor`` actuator per tendon with
 gear 1 — a tendon motor's force acts along +length, so a tension T is ``ctrl = −T``.
 
 A TDR with its own tendons per segment (``tendon_sets``; :class:`~rtrkit.model.routing.
@@ -106,7 +106,7 @@ def to_mjcf(
         inertias = np.tile([t, t, t / 10.0], (n, 1))
     lines = [
         f"<mujoco model={quoteattr(robot.name)}>",
-        "  <!-- written by rtrkit.export.to_mjcf; frames, holes and tendons as MODEL.md -->",
+        "  <!-- written by rtrkit.export.to_mjcf; frames, holes and tendons as docs/model.md -->",
         '  <compiler angle="radian" autolimits="true"/>',
         f'  <option timestep="{_f(timestep_s)}" gravity="{_f(g[0])} {_f(g[1])} {_f(g[2])}" integrator="implicitfast"/>',
         "  <default>",

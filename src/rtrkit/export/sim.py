@@ -5,7 +5,7 @@ the schedule this module runs). It takes plain values (a robot, a list of
 :class:`Phase` s) so that it needs nothing above the model layer.
 
 **Model** (:func:`replay_mjcf`): the exported chain of :mod:`rtrkit.export.mjcf` (frames,
-hole sites and spatial tendons as MODEL.md) with *every* joint a hinge: stiffness
+hole sites and spatial tendons as docs/model.md#frames) with *every* joint a hinge: stiffness
 ``k_free`` around 0 (the backbone), the joint limits, viscous damping and the link masses
 and inertias of the robot file's ``dynamics:`` section; gravity as given (the statics'
 default is none). No contacts: obstacles are not physical here, the clearance of the
@@ -116,7 +116,7 @@ def replay_mjcf(
     big = 10.0 * (robot.total_length_m + 4 * n * r)
     lines = [
         f'<mujoco model="{robot.name} replay">',
-        "  <!-- written by rtrkit.export.sim.replay_mjcf; frames, holes, tendons as MODEL.md -->",
+        "  <!-- written by rtrkit.export.sim.replay_mjcf; frames, holes, tendons as docs/model.md -->",
         '  <compiler angle="radian" autolimits="true"/>',
         f'  <option timestep="{_f(timestep_s)}" gravity="{_f(g[0])} {_f(g[1])} {_f(g[2])}" '
         'integrator="Euler"><flag eulerdamp="disable"/></option>',

@@ -1,7 +1,7 @@
 """The statics residual and its analytic Jacobian, in scalar-loop form for numba.
 
 :func:`evaluate` computes, for packed inputs ``ip``/``fp`` (layout in
-:mod:`rtrkit.model._statics_kernel`), MODEL.md's joint residuals ``r`` (n,), their
+:mod:`rtrkit.model._statics_kernel`), the joint residuals (docs/model.md#moment-balance) ``r`` (n,), their
 Jacobian ``∂r/∂θ`` (n, n) and ``∂r/∂T`` (n, 4), the tendon path lengths (4,) and their
 derivatives (n, 4): the closed-form tendon length derivatives (:func:`form_derivs`), the
 capstan friction along the chain, and the moments of the tip force and of gravity

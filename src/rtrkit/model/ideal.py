@@ -1,6 +1,6 @@
 """Ideal (frictionless, unloaded) lock-aware kinematics and the time-phased step.
 
-MODEL.md's ideal case: the free joints of one axis group share one angle.
+The ideal case (docs/model.md#ideal-kinematics): the free joints of one axis group share one angle.
 
 * **Force control.** A free joint of group g with tensions ``T`` (4,) rests where
   ``K θ + Σ_k T_k ∂l_k/∂θ(θ) = 0`` (virtual work; each per-joint length depends on
@@ -314,7 +314,7 @@ def parse_unlock(robot: Robot, unlock: Sequence[int]) -> NDArray[np.int64]:
 
 def snap(robot: Robot, state: RobotState, unlock: Sequence[int]) -> RobotState:
     """Unlock ``unlock`` (0-based): each joint moves at once to its free equilibrium under the
-    tensions the tendons hold (MODEL.md's snap). Returns the state with those joints free."""
+    tensions the tendons hold (docs/model.md#snap). Returns the state with those joints free."""
     idx = parse_unlock(robot, unlock)
     theta = state.theta_rad.copy()
     locked = state.locked.copy()
@@ -441,12 +441,12 @@ def _needs_push(robot: Robot, free: NDArray[np.bool_], g: int, k: int, theta: Fl
 
 
 def _one_tendon_set(robot: Robot, what: str) -> None:
-    """The ideal model drives MODEL.md's one set t1..t4; a robot with ``tendon_sets`` has
+    """The ideal model drives the one set t1..t4 (docs/model.md#holes); a robot with ``tendon_sets`` has
     other tendons (docs/coupling.md)."""
     if robot.has_tendon_sets:
         raise CommandError(
             f"{what} of t1..t4: {robot.name} has a tendon set per segment (tendon_sets; "
-            "tendons s1.t1, s2.t1, ...), not MODEL.md's one set: use "
+            "tendons s1.t1, s2.t1, ...), not one set t1..t4: use "
             "rtrkit.model.routed_statics.solve_routed or `rtr coupling`"
         )
 

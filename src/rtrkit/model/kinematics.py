@@ -1,6 +1,6 @@
 """Forward kinematics of link frames, tendon holes and the tip.
 
-Frames (MODEL.md): ``T_0_1 = Trans(0,0,d3) · Rot(a1, θ1)`` and
+Frames (docs/model.md#frames): ``T_0_1 = Trans(0,0,d3) · Rot(a1, θ1)`` and
 ``T_n_n+1 = Trans(0,0,L) · Rot(a_{n+1}, θ_{n+1})``; the tip point P is
 ``(0, 0, tip_offset)`` in frame N.
 

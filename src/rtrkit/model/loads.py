@@ -1,7 +1,7 @@
 """External loads whose direction depends on the posture: a payload over a fixed pulley.
 
 The paper's static experiments (its Table III) hang a payload of mass m from the tip by a
-cable that runs over a fixed pulley. MODEL.md: the cable pulls the tip point p with
+cable that runs over a fixed pulley. docs/model.md#loads: the cable pulls the tip point p with
 magnitude W = m·g along the unit vector from the tip towards the pulley point P (base
 frame),
 

@@ -1,7 +1,7 @@
 """Robot description: validated robot files, presets and derived quantities.
 
-A robot file is YAML with this shape (see ``docs/conventions.md`` and
-``../shared/MODEL.md``)::
+A robot file is YAML with this shape (see ``docs/model.md`` for the
+frames, signs and units)::
 
     name: planar-7
     joints:
@@ -22,9 +22,9 @@ written (so a round trip through YAML is exact); normalised per-joint arrays are
 derived properties (``axis_index``, ``limit_rad``, ``k_free_per_joint`` ...).
 
 ``tendon_sets`` (issue 15, docs/coupling.md) turns a ``segments`` TDR into a TDR whose
-segment s is driven by its own tendons: ``pairs: planar`` (tendons t1, t2 of MODEL.md's
+segment s is driven by its own tendons: ``pairs: planar`` (tendons t1, t2 of docs/model.md#holes'
 table, antagonistic about x) or ``pairs: spatial`` (t1..t4), at hole ``radius`` (m), the
-set rotated by ``offset_deg`` about z (0 = MODEL.md's hole positions). Segment s's
+set rotated by ``offset_deg`` about z (0 = the hole positions of docs/model.md#holes). Segment s's
 tendons are named ``s<s>.t<k>`` (e.g. ``s2.t1``: segment 2's tendon from the t1 position,
 rotated by its offset); they terminate at the hole plane of the last link of segment s and
 pass through the holes of every proximal link. With ``tendon_sets`` the joints are
@@ -149,7 +149,7 @@ class JointsSpec(_Spec):
 
 
 class GeometrySpec(_Spec):
-    """Link geometry in metres (MODEL.md): pitch L = d1 + d3."""
+    """Link geometry in metres (docs/model.md#frames): pitch L = d1 + d3."""
 
     d1: float = Field(
         description="joint axis to the hole plane of the link above. Unit: m. "
@@ -184,7 +184,7 @@ class GeometrySpec(_Spec):
 
 
 class FrictionSpec(_Spec):
-    """Capstan friction between tendons and links (MODEL.md's exponential law)."""
+    """Capstan friction between tendons and links (docs/model.md#friction, the exponential law)."""
 
     mu: float = Field(
         default=0.0,
@@ -204,7 +204,7 @@ class DynamicsSpec(_Spec):
 
     The statics do not read them (their gravity takes the link masses as an argument).
     Each link's centre of mass is at z = L/2 of its frame
-    (MODEL.md's gravity point); ``link_inertia`` is about that point in the link frame,
+    (the statics' gravity point, docs/model.md#loads); ``link_inertia`` is about that point in the link frame,
     default a slender link: ``m L² / 12`` about x and y, ``m r² / 2`` about z.
     """
 
@@ -278,7 +278,7 @@ class TendonSetSpec(_Spec):
         return 2 if self.pairs == "planar" else 4
 
     def hole_xy_m(self) -> np.ndarray:
-        """(n_tendons, 2) hole (x, y) in every link frame: MODEL.md's t1..t4 (or t1, t2)
+        """(n_tendons, 2) hole (x, y) in every link frame: docs/model.md#holes' t1..t4 (or t1, t2)
         positions at ``radius``, rotated by ``offset_deg`` about z."""
         unit = np.array([[0.0, 1.0], [0.0, -1.0], [1.0, 0.0], [-1.0, 0.0]])[: self.n_tendons]
         c, s = math.cos(math.radians(self.offset_deg)), math.sin(math.radians(self.offset_deg))
@@ -820,7 +820,7 @@ PRESETS: dict[str, str] = {
     "paper-prototype": _preset(
         "paper-prototype",
         "The paper's 7-joint spatial prototype (alternating x/y axes). The paper gives no "
-        "dimensions; assumed: MODEL.md's reference parameters d1 = d3 = 5 mm (L = 10 mm), "
+        "dimensions; assumed: the reference parameters d1 = d3 = 5 mm (L = 10 mm), "
         "r = 4 mm, k_free = 0.01 N·m/rad, ±54° limits, and the calibrated friction mu = 0.085.",
         axes="alternate",
         count=7,
@@ -833,11 +833,11 @@ PRESETS: dict[str, str] = {
         count=6,
     ),
     "planar-7": _preset(
-        "planar-7", "7 planar joints with MODEL.md's reference parameters.", axes="planar", count=7
+        "planar-7", "7 planar joints with the reference parameters.", axes="planar", count=7
     ),
     "spatial-7": _preset(
         "spatial-7",
-        "7 joints with alternating x/y axes and MODEL.md's reference parameters, frictionless.",
+        "7 joints with alternating x/y axes and the reference parameters, frictionless.",
         axes="alternate",
         count=7,
     ),

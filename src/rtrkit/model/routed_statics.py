@@ -1,6 +1,6 @@
-"""Statics of routed tendons: MODEL.md's moment balance for any :class:`~rtrkit.model.routing.Routing`.
+"""Statics of routed tendons: the moment balance (docs/model.md#moment-balance) for any :class:`~rtrkit.model.routing.Routing`.
 
-MODEL.md's statics knows four tendons that all end at link N. Here tendon m ends at link
+The statics of docs/model.md#statics knows four tendons that all end at link N. Here tendon m ends at link
 ``e_m`` and sits at its own hole (x_m, y_m) in every link frame (a TDR with a tendon set
 per segment, docs/coupling.md); the RTR routing (t1..t4, e_m = N) is a special case, so
 this solver is also a second formulation of :func:`rtrkit.model.statics.solve`.
@@ -20,7 +20,7 @@ link n−1 with its origin on joint n's pivot, tendon m's hole on link n−1 is
 moves p and q together. (Virtual work gives the same moment as ``−T dl/dθ`` with
 ``l² = A + B cos θ + C sin θ``; for an x-joint ``A = d1² + d3² + 2y²``, ``B = 2 d1 d3 −
 2y²``, ``C = 2y (d1 + d3)``, for a y-joint the same with y → −x: the closed form the
-tests use.) **Friction** (MODEL.md): ``T_m,1 = T_m`` (motor side),
+tests use.) **Friction** (docs/model.md#friction): ``T_m,1 = T_m`` (motor side),
 ``T_m,n+1 = T_m,n exp(−s_m μ |θ_n+1|)``, so ``∂T_mn/∂θ_j = −s_m μ sign(θ_j) T_mn`` for
 2 ≤ j ≤ n: the tendon part of ∂r/∂θ is diagonal plus a lower triangle.
 **External forces** (a tip force fixed in the world or in the tip frame, gravity on each
@@ -47,7 +47,7 @@ is reported, not assumed: the eigenvalues of the symmetric part of the stiffness
 symmetric part positive definite is the sufficient condition used), restricted to the
 motions that keep taut displacement-controlled tendons at their length.
 
-**Displacement control** (MODEL.md): a tendon given a motor displacement Δ has an unknown
+**Displacement control** (docs/model.md#displacement-control): a tendon given a motor displacement Δ has an unknown
 tension and one more equation, its path length over the joints it crosses
 ``Σ_n l_mn(θ_n) = e_m L − Δ`` (e_m L: the straight path), with ``∂l_mn/∂θ_n = −g_mn``;
 the equations are solved together (the length residual scaled by K/r to N·m). A tendon

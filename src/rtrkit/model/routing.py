@@ -1,6 +1,6 @@
 """Tendon routing: which tendons a robot has, where their holes are, where they end.
 
-MODEL.md knows one routing: four tendons t1..t4 at radius ``r`` in every link, all ending
+docs/model.md#holes knows one routing: four tendons t1..t4 at radius ``r`` in every link, all ending
 at the hole plane of link N (the RTR, and the shared-angle TDR). A TDR with its own
 tendons per segment (robot-file ``tendon_sets``, :mod:`rtrkit.model.robot`) has more: the
 tendons of segment s sit at their own constant hole (x, y) in every link frame (base
@@ -14,7 +14,7 @@ the holes of every link proximal to it. A tendon therefore crosses joints 1..e_m
 * ``crosses`` (M, N) bool: ``crosses[m, n]`` iff tendon m crosses joint n + 1
   (``end_link[m] >= n + 1``);
 * ``names`` (M,): ``t1..t4`` for the RTR routing, ``s<s>.t<k>`` for segment s's tendon
-  from MODEL.md's position t<k> (rotated by the set's ``offset_deg``);
+  from position t<k> of docs/model.md#holes (rotated by the set's ``offset_deg``);
 * ``antagonist`` (M,): the index of the tendon of the same antagonistic pair (t1↔t2,
   t3↔t4 within a set), and ``segment`` (M,): 0-based segment (0 for the RTR routing).
 
@@ -61,7 +61,7 @@ class Routing:
 
     @classmethod
     def rtr(cls, robot: Robot) -> Routing:
-        """MODEL.md's routing: t1..t4 at radius r, all ending at link N."""
+        """The routing of docs/model.md#holes: t1..t4 at radius r, all ending at link N."""
         n = robot.n_joints
         return cls(
             names=TENDON_NAMES,
@@ -91,7 +91,7 @@ class Routing:
 
     @classmethod
     def from_robot(cls, robot: Robot) -> Routing:
-        """The robot's own routing: its ``tendon_sets`` when it has them, else MODEL.md's."""
+        """The robot's own routing: its ``tendon_sets`` when it has them, else that of docs/model.md#holes."""
         if robot.tendon_sets is None:
             return cls.rtr(robot)
         assert robot.segments is not None  # the robot file's validator guarantees it

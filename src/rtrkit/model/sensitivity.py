@@ -1,6 +1,6 @@
 """Sensitivity of a static equilibrium to the model's parameters (implicit differentiation).
 
-At an equilibrium the residual vanishes, ``r(θ, T; p) = 0`` (MODEL.md's joint moments,
+At an equilibrium the residual vanishes, ``r(θ, T; p) = 0`` (the joint moments of docs/model.md#moment-balance,
 :mod:`rtrkit.model.statics`), together with the length equations ``g(θ) = 0`` of the
 taut displacement-controlled tendons. Differentiating both with respect to a parameter p
 at fixed active set (joints on their stops and rigidly locked joints stay where they are,

@@ -26,7 +26,7 @@ class RobotState:
     theta_rad: (n_joints,) joint angles. locked: (n_joints,) bool.
     tension_n: (4,) tension each tendon holds at the motor side (t1..t4); 0 = slack.
     motion_sign: (4,) +1 if the tendon was last pulled in (or never moved), -1 if paid out;
-    the statics' friction hysteresis reads it (MODEL.md).
+    the statics' friction hysteresis reads it (docs/model.md#friction).
     """
 
     theta_rad: NDArray[np.float64]

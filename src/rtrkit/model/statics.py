@@ -1,14 +1,14 @@
 """Statics of RTRs and TDRs: tendon tensions with capstan friction, loads, locks, stops.
 
-The model is MODEL.md's "Statics" section. For joint n (0-based here) the residual is
+The model is docs/model.md#statics. For joint n (0-based here) the residual is
 
     r_n = K_n (θ_n − θ0_n) + Σ_k T_{k,n} ∂l_{k,n}/∂θ_n − τ_load,n            (N·m)
 
 where ``l_{k,n}`` is tendon k's length across joint n (it depends on θ_n only), so
 ``−T ∂l/∂θ`` is the moment of the tendon segment that crosses joint n, applied at its hole
 on link n and pointing to its hole on link n−1 (virtual work; the paper's contact forces
-inside the sub-chain cancel). ``T_{k,n} = T_k exp(−s_k μ Σ_{j=2..n} |θ_j|)`` is MODEL.md's
-friction law (1-based j), ``τ_load,n`` the moment of the tip force (fixed in the world or
+inside the sub-chain cancel). ``T_{k,n} = T_k exp(−s_k μ Σ_{j=2..n} |θ_j|)`` is the
+friction law (docs/model.md#friction; 1-based j), ``τ_load,n`` the moment of the tip force (fixed in the world or
 in the tip frame), of a payload over a pulley (its direction follows the tip, solved
 exactly: :mod:`rtrkit.model.loads`) and of gravity on the links about joint n's axis.
 
@@ -303,7 +303,7 @@ def equilibrium_residual(
     link_mass_kg: float | ArrayLike = 0.0,
     payload: Payload | None = None,
 ) -> FloatArray:
-    """MODEL.md's joint residuals (n,) in N·m, from the frames and the closed-form length
+    """The joint residuals (n,) of docs/model.md#moment-balance in N·m, from the frames and the closed-form length
     derivatives (vectorised numpy; independent of the compiled kernel). ``payload`` adds
     the pulley cable's pull at the tip (:func:`rtrkit.model.loads.payload_force`). Locked
     joints use

@@ -79,7 +79,7 @@ def _build(
     if robot.has_tendon_sets:
         raise CommandError(
             f"{robot.name} has tendon_sets (a tendon set per segment); this solver knows "
-            "MODEL.md's one set t1..t4: use rtrkit.model.routed_statics.solve_routed (or `rtr coupling`)"
+            "one tendon set t1..t4: use rtrkit.model.routed_statics.solve_routed (or `rtr coupling`)"
         )
     lk, th_lock = _locks(robot, locked, theta_lock_rad)
     tension, sgn, mu_v = _tendons(robot, tension_n, motion_sign, mu)

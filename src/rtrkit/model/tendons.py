@@ -1,6 +1,6 @@
 """Tendon geometry: per-joint lengths, their inverses, totals and motor displacements.
 
-Conventions (MODEL.md): tendon holes at radius ``r`` in every link frame,
+Conventions (docs/model.md#holes, #tendon-lengths): tendon holes at radius ``r`` in every link frame,
 t1 (0, +r), t2 (0, -r), t3 (+r, 0), t4 (-r, 0). Across one joint of angle θ, a
 tendon's length is the distance from its hole on link n-1 (at z = -d3 below the
 joint axis) to its hole on link n (at z = d1 above it, rotated by θ).

@@ -10,5 +10,5 @@ its statics world (:mod:`~rtrkit.pack.world`) and fault injection (:mod:`~rtrkit
 
 May import: :mod:`rtrkit.model`. The planner (:mod:`rtrkit.planning`) builds on this layer,
 because its cost is the pack's execution time; the pack reads plans as files and never
-imports the planner (see docs/conventions.md, "Layers").
+imports the planner (see docs/model.md#layers).
 """

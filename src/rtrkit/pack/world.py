@@ -4,7 +4,7 @@ The simulator (:mod:`rtrkit.pack.sim`) knows only what a pack knows (its motor p
 which pulley it wound, the switch closures); this module turns those operations into the
 robot's posture with the statics (:func:`rtrkit.model.statics.solve`, capstan friction,
 the robot file's μ). It follows the motion model the planner and the statics
-re-simulation state (MODEL.md, :mod:`rtrkit.planning.resimulate`), one operation at a time:
+re-simulation state (docs/model.md#step, :mod:`rtrkit.planning.resimulate`), one operation at a time:
 
 * **unlock** joint j (its microswitch closed): j comes free under the tensions the
   tendons hold, force control, friction signs of the tendons' last motion;
@@ -17,7 +17,7 @@ re-simulation state (MODEL.md, :mod:`rtrkit.planning.resimulate`), one operation
 
 What the tendons hold between bends is the one thing the pack cannot measure: it holds
 the tensions of the ideal model for the commanded posture (the planner's assumption,
-MODEL.md's "tendons stay tight"). The world therefore carries an ideal twin
+docs/model.md#snap's "tendons stay tight"). The world therefore carries an ideal twin
 (:class:`rtrkit.model.state.RobotState`, advanced with :func:`rtrkit.model.ideal.step`
 from the commanded displacements) whose tensions and motion signs feed the statics. With
 μ = 0 the true posture equals the twin's; with friction it drifts as the re-simulation

@@ -1,6 +1,6 @@
 """Time-phased motion planning: unlock a set of joints, drive the tendons, lock them again.
 
-**Motion model of one step** (the ideal model of :mod:`rtrkit.model.ideal`, MODEL.md):
+**Motion model of one step** (the ideal model of :mod:`rtrkit.model.ideal`, docs/model.md#step):
 
 1. *Unlock* the joints ``U`` one at a time. Each joint unlocked under tension snaps to
    the free equilibrium of its group under the tensions the tendons hold

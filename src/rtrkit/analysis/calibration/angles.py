@@ -1,7 +1,7 @@
 """Joint angles from tracked markers: per-frame least squares through the kinematics.
 
 In each frame the markers, registered into the base frame (``y_m``, m = 1..M), are fitted
-by the forward kinematics (MODEL.md's frames, :func:`rtrkit.model.kinematics.link_frames`)
+by the forward kinematics (docs/model.md#frames, :func:`rtrkit.model.kinematics.link_frames`)
 
     min_θ Σ_m |T_base_link(m)(θ) · o_m − y_m|²
 

@@ -4,7 +4,7 @@ A folder holds one ``experiments.yaml``::
 
     robot: paper-prototype            # preset or robot file, relative to this file
     tracker_to_base: estimate         # or a 4x4 matrix (m); estimate = fit from link-0 markers
-    markers:                          # marker offsets in each link's frame (MODEL.md), m
+    markers:                          # marker offsets in each link's frame (docs/model.md#frames), m
       0: [[0.02, 0.0, 0.0], [0.0, 0.02, 0.0], [-0.02, -0.02, 0.0]]   # base, >= 3 markers
       1: [[0.006, 0.0, 0.005]]        # one or more per link, 1..N
     experiments:
@@ -21,7 +21,7 @@ angles within the limits, links that exist) is checked after it is loaded. Every
 a :class:`MeasurementFileError` naming the file, the row (YAML line or CSV line) and the
 field. In a markers CSV every frame must list every declared marker exactly once (a
 tracker that lost a marker in a frame: drop that frame); frames need not be consecutive.
-MODEL.md: ``x_base = R · x_tracker + t`` for ``tracker_to_base = [[R, t], [0, 1]]``.
+docs/model.md#measurements: ``x_base = R · x_tracker + t`` for ``tracker_to_base = [[R, t], [0, 1]]``.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Tracker-to-base registration: the rigid transform from the base (link-0) markers.
 
 Given K pairs of a marker's tracker-frame position ``x_i`` and its known base-frame offset
-``b_i`` (MODEL.md: ``x_base = R · x_tracker + t``), the least-squares rigid transform
+``b_i`` (docs/model.md#measurements: ``x_base = R · x_tracker + t``), the least-squares rigid transform
 
     min_{R ∈ SO(3), t} Σ_i |R x_i + t − b_i|²
 

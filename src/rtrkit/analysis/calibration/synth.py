@@ -14,7 +14,7 @@ k_free are the fit's start), not the truth.
 
 The paper's six conditions (its Table III; ``PAPER_CONDITIONS``). The paper gives the
 locked joints, the tensions f1, f2 (hung weights: 0.98 N = 100 g, 1.96 N = 200 g; f1, f2
-pull tendons t1, t2, MODEL.md's mapping of the paper's l1, l2) and the payload's weight
+pull tendons t1, t2, the paper's l1, l2, docs/model.md#holes) and the payload's weight
 f_ex = 0.0196 N (2 g). It does not give the lock angles, the pulley's position nor the
 marker layout. Reconstructed: locked joints held straight (0°); the pulley at
 (0, 0.12, 0.05) m in the base frame (beside the robot in the y-z plane, 5 cm above the

@@ -57,7 +57,7 @@ class SceneDrawing:
     _quiet: bool
     _closed: bool
     _tension: np.ndarray  # (tendons,) N, the panel's tensions
-    _sign: np.ndarray  # (tendons,) int8, each tendon's motion sign (MODEL.md's hysteresis)
+    _sign: np.ndarray  # (tendons,) int8, each tendon's motion sign (docs/model.md#friction, hysteresis)
 
     def _record_tension(self, k: int, value: float) -> None:
         """Keep tendon ``k``'s new slider tension; its motion sign follows the slider's

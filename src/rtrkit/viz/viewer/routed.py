@@ -7,7 +7,7 @@ per joint, an angle slider that shows the solved angle (disabled: a TDR joint is
 held), and per segment a folder with one tension slider per tendon of its set. Every
 change runs :func:`rtrkit.model.routed_statics.solve_routed` with the robot's μ, the
 slider tensions, each tendon's motion sign from the direction its slider last moved
-(MODEL.md's hysteresis: pulled in +1, paid out −1) and the current posture as the start
+(docs/model.md#friction, hysteresis: pulled in +1, paid out −1) and the current posture as the start
 guess, then redraws the links and the routed tendons (:mod:`rtrkit.viz.viewer.scene_routed`).
 When that one solve does not converge (the routed solver's active set of stops can cycle
 when a big slider jump sends many joints to their stops, or near a buckling tension), the
@@ -19,7 +19,7 @@ There is no displacement control for these robots (tension control only).
 The status panel shows the residual, the iterations, stability (the smallest eigenvalue of
 the symmetric stiffness over the free joints), the joints at a stop, the slack tendons, the
 tensions that pull, the tip, and the **coupling in words**: each segment's bend (the sum of
-its joint angles per axis group: x, and y on a spatial robot; MODEL.md's θ signs) and, for
+its joint angles per axis group: x, and y on a spatial robot; θ signs of docs/model.md#frames) and, for
 every segment that bends while none of its own tendons pulls, a line such as "segment 1
 bent by −12.3° (x) while only segment 2's tendons pull" (threshold 0.05°, below the
 slider's 0.1° resolution). A solve that fails leaves the last solved posture on screen and

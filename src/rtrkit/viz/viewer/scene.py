@@ -4,7 +4,7 @@
 be computed without a browser is computed here, in pure numpy, so that it can be tested
 on its own (docs/viewer.md).
 
-Geometry (MODEL.md's frames; base frame = world frame of the viewer, metres):
+Geometry (docs/model.md#frames; base frame = world frame of the viewer, metres):
 
 * **links**: link n is a capsule of the scenario's link radius around its centre-line
   segment in its own frame n, from ``(0, 0, 0)`` to ``(0, 0, ℓ_n)`` with ``ℓ_0 = d3``
@@ -16,13 +16,13 @@ Geometry (MODEL.md's frames; base frame = world frame of the viewer, metres):
   frame 0, z = d1 of frame n), so that the tendons visibly run through their holes;
 * **joints**: a short cylinder on joint n's axis (x or y of frame n, which is the same
   axis in frame n−1) at frame n's origin, coloured by its state: locked, free, or
-  resting on a stop (MODEL.md "Statics": a joint whose equilibrium lies beyond its limit).
+  resting on a stop (docs/model.md#stops: a joint whose equilibrium lies beyond its limit).
 * **tendons**: tendon k is the polyline through its holes on links 0..N
   (:func:`rtrkit.model.kinematics.hole_positions`: the straight segments whose lengths
   the statics uses), drawn with a width growing with its motor-side tension
   (``TENDON_WIDTH_M`` from slack to ``tension_ref_n``; the value shown beside it is the
   tension itself), slack tendons thin and grey.
-* **frames**: the base frame (x red, y green, z blue, MODEL.md's axes) and the tip frame
+* **frames**: the base frame (x red, y green, z blue, docs/model.md#frames) and the tip frame
   ``T_base_tip`` (frame N moved to the tip point).
 * **obstacles**: every type of :mod:`rtrkit.planning.collision` as a triangle mesh:
   spheres, axis-aligned boxes and capsules as they are; planar obstacles (the robot moves
@@ -452,7 +452,7 @@ class RobotModel:
 
     def plate_offsets_m(self) -> FloatArray:
         """z of each link's hole plane in its own frame: 0 for the base, d1 for link n ≥ 1
-        (MODEL.md); the plates are children of the link nodes, so they move with them."""
+        (docs/model.md#holes); the plates are children of the link nodes, so they move with them."""
         z = np.full(self.robot.n_joints + 1, self.robot.d1)
         z[0] = 0.0
         return z

@@ -1,7 +1,7 @@
 """Scene values of a TDR with its own tendons per segment (robot-file ``tendon_sets``).
 
 :class:`RoutedRobotModel` is :class:`rtrkit.viz.viewer.scene.RobotModel` with the robot's
-:class:`~rtrkit.model.routing.Routing` instead of MODEL.md's four tendons: routed tendon m
+:class:`~rtrkit.model.routing.Routing` instead of the four tendons t1..t4: routed tendon m
 (``s2.t1`` …) is the polyline through its own hole ``(x_m, y_m)`` on the base hole plane
 (z = 0 of frame 0) and on the hole plane of every link it passes (z = d1 of frame n) up to
 its end link ``e_m`` (the last link of its segment):
@@ -11,7 +11,7 @@ its end link ``e_m`` (the last link of its segment):
 so its pieces are exactly the hole-to-hole straight segments whose lengths the routed
 statics sums (:mod:`rtrkit.model.routed_statics`). Width grows with the motor-side tension
 as for t1..t4; colour: the hue of the set position t<k> (t1 red, t2 blue, t3 green, t4
-purple, as MODEL.md's tendons), the distal segment's fully saturated and each more
+purple, as t1..t4), the distal segment's fully saturated and each more
 proximal one mixed further towards white, so that the segments' tendons can be told apart;
 slack tendons thin and grey. Pure numpy, no viser (tests/test_viz_viewer_routed.py).
 """
@@ -91,7 +91,7 @@ class RoutedRobotModel(RobotModel):
     ) -> RoutedRobotModel:
         if not robot.has_tendon_sets:
             raise CommandError(
-                f"{robot.name} has no tendon_sets: its tendons are MODEL.md's t1..t4 "
+                f"{robot.name} has no tendon_sets: its tendons are t1..t4 "
                 "(use rtrkit.viz.viewer.scene.RobotModel)"
             )
         base = RobotModel.build(robot, link_radius_m, tension_ref_n=tension_ref_n, prefix=prefix)

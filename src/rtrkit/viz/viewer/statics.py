@@ -2,10 +2,10 @@
 
 Per joint a lock checkbox and an angle slider (the lock angle; a free joint's slider shows
 its solved angle and is disabled; on a TDR the joints of one segment and axis group move
-together, MODEL.md); per tendon a control (tension or displacement) with a tension (N) or
+together, docs/model.md#ideal-kinematics); per tendon a control (tension or displacement) with a tension (N) or
 pull (mm, the motor displacement Δ from the straight robot) slider. Every change runs
 :func:`rtrkit.model.statics.solve` with the robot's μ, the held tensions, each tendon's
-motion sign from the direction its slider last moved (MODEL.md's hysteresis) and the
+motion sign from the direction its slider last moved (docs/model.md#friction, hysteresis) and the
 current posture as the start guess, then redraws; the status panel shows the residual,
 stability, slack tendons and joints at a stop. A solve that fails leaves the last solved
 posture on screen and says so.
@@ -70,7 +70,7 @@ class StaticsControls(SceneDrawing):
                     ("tension", "displacement"),
                     initial_value="tension",
                     hint="tension: force control; displacement: the motor holds a position "
-                    "and the tension is solved (MODEL.md)",
+                    "and the tension is solved (docs/model.md#displacement-control)",
                 )
                 ts = gui.add_slider(
                     f"{name} tension (N)",
@@ -99,7 +99,7 @@ class StaticsControls(SceneDrawing):
 
     def _coupled(self, j: int) -> np.ndarray:
         """Joints that move with joint j (0-based): itself on an RTR; on a TDR the joints
-        of its segment and axis group, which share one angle (MODEL.md) and so lock and
+        of its segment and axis group, which share one angle (docs/model.md#locks) and so lock and
         unlock together."""
         rb = self.robot
         if rb.segments is None:

@@ -6,7 +6,7 @@ command c occupies ``[Σ_{i<c} d_i, Σ_{i≤c} d_i)`` of the pack's clock. Per s
 
 * **unlock** (rail moves and a winding operation per joint, in the program's order): joint
   j comes free when its microswitch closes, i.e. at the end of its winding command, and
-  snaps at once from its angle to ``theta_after_unlock`` (MODEL.md: a joint unlocked under
+  snaps at once from its angle to ``theta_after_unlock`` (docs/model.md#snap: a joint unlocked under
   tension moves to the free equilibrium at once);
 * **drive** (the one bending command, the four motors synchronised): the joint angles move
   from the snapped posture to the step's final posture along the straight line the planner
