@@ -1,7 +1,7 @@
 """Batch forward kinematics: rtrkit vs roboticstoolbox-python and pinocchio, one core.
 
 Throughput in configurations per second of the tip pose (position AND orientation) for
-7 and 20 joints, planar (all x) and spatial (x, y, x, ...), with MODEL.md's reference
+7 and 20 joints, planar (all x) and spatial (x, y, x, ...), with the reference
 geometry. Contenders, on the SAME chain ``Trans(0,0,d3)·Rot(a1,θ1)``, then
 ``Trans(0,0,L)·Rot(a,θ)`` per joint, tip ``Trans(0,0,tip_offset)``:
 
@@ -55,7 +55,7 @@ TARGET_PIN = 8.0
 
 
 def chains() -> list[tuple[str, Robot]]:
-    """The four benchmark robots: planar/spatial × 7/20 joints, MODEL.md's reference geometry."""
+    """The four benchmark robots: planar/spatial × 7/20 joints, the reference geometry (docs/model.md#reference-robots)."""
     out = []
     for kind, preset, axes in (
         ("planar", "planar-7", "planar"),

@@ -1,6 +1,6 @@
 """An independent re-check of a plan from its JSON alone (no rtrkit imports).
 
-Re-derives the motion from MODEL.md's conventions: forward kinematics from 4×4 transforms,
+Re-derives the motion from docs/model.md's conventions: forward kinematics from 4×4 transforms,
 the snap of every unlocked joint (every unlocking order), the drive (group angles linear),
 and the clearance of links sampled as points (every 0.2 mm) against each obstacle's solid
 with point-distance formulas (a different formulation from rtrkit.planning.collision's segment

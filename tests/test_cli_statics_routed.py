@@ -1,7 +1,7 @@
 """``rtr statics`` and ``rtr pose`` on a TDR with its own tendons per segment.
 
 Independent check: with μ = 0 and one tendon pulled, every joint it crosses balances its
-own spring against that tendon alone, K θ = −T dl/dθ (virtual work), with MODEL.md's
+own spring against that tendon alone, K θ = −T dl/dθ (virtual work), with docs/model.md#tendon-lengths'
 per-joint length l(θ)² = A + B cos θ + C sin θ for a hole at in-plane coordinate u
 (A = d1² + d3² + 2u², B = 2 d1 d3 − 2u², C = 2u (d1 + d3)) — derived by hand, not by
 the solver's 3-D force vectors.

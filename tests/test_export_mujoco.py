@@ -110,7 +110,7 @@ def test_mjcf_structure_and_tendon_lengths():
     theta = np.where(locked, theta_lock, rng.uniform(-0.8, 0.8, 7))
     data.qpos[:] = theta[~locked]
     mujoco.mj_forward(model, data)
-    # MuJoCo's spatial tendon lengths (site to site) equal MODEL.md's closed forms
+    # MuJoCo's spatial tendon lengths (site to site) equal the closed forms (docs/model.md#tendon-lengths)
     np.testing.assert_allclose(data.ten_length, tendon_lengths(SPATIAL, theta), atol=1e-12)
     tip = data.site_xpos[model.site("tip").id]
     np.testing.assert_allclose(

@@ -177,7 +177,7 @@ def test_bad_commands():
 
 
 def test_per_joint_total_length_equation_holds():
-    # MODEL.md's equation Σ_locked l(θ_j) + Σ_free l(θ) + Σ_other l0 = L_k(straight) − Δk, typed out.
+    # docs/model.md#ideal-kinematics' equation Σ_locked l(θ_j) + Σ_free l(θ) + Σ_other l0 = L_k(straight) − Δk, typed out.
     robot = Robot.load("spatial-7")
     start = RobotState.from_locks(robot, {3: 16.0, 2: 0.0, 4: 0.0, 6: 0.0})
     res = ideal.step(robot, start, [], displacement_m={1: 0.003}, relative=False, relock=False)

@@ -89,7 +89,7 @@ def test_straight_robot(preset):
 
 
 def test_sign_conventions():
-    # MODEL.md: Rot(x, θ>0) tips +z toward −y; Rot(y, θ>0) tips +z toward +x.
+    # docs/model.md#frames: Rot(x, θ>0) tips +z toward −y; Rot(y, θ>0) tips +z toward +x.
     robot = Robot.load("spatial-7")
     theta = np.zeros(7)
     theta[0] = 0.3

@@ -1,4 +1,4 @@
-"""The layers of ``src/rtrkit`` import only what docs/conventions.md ("Layers") allows.
+"""The layers of ``src/rtrkit`` import only what docs/model.md#layers allows.
 
 Every ``import`` statement of every module is read with :mod:`ast` (module level, inside
 functions and under ``TYPE_CHECKING`` alike), and two rules are checked:

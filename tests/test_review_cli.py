@@ -126,7 +126,7 @@ def test_all_y_robot_can_be_driven_and_bends_toward_plus_x(capsys, all_y):
     data = json.loads(out.out)
     assert data["theta_deg"] == pytest.approx([10.0] * 3, abs=1e-12)
     lat, z = _planar_tip(np.radians([10.0] * 3), 0.005, 0.01, 0.01)
-    # MODEL.md: Rot(y, θ > 0) tips +z toward +x; closed form agrees to rounding (1e-12 m)
+    # docs/model.md#frames: Rot(y, θ > 0) tips +z toward +x; closed form agrees to rounding (1e-12 m)
     assert data["tip_position_m"] == pytest.approx([lat, 0.0, z], abs=1e-12)
     assert data["displacement_m"]["t3"] > 0  # t3 (+x hole) is the tendon that shortens
     msg = _one_line_error(capsys, ["pose", all_y, "--pull", "t1=1mm"])

@@ -28,7 +28,7 @@ def test_negative_pull_is_paid_out_for_friction(capsys):
     explicit = _statics_json(capsys, [*base, "--paying-out", "t1"])
     assert implicit["motion_sign"]["t1"] == -1
     assert implicit["theta_deg"] == pytest.approx(explicit["theta_deg"], abs=1e-12)
-    # MODEL.md's law for s = -1 (paid out): T_{k,n} = T_k exp(+mu sum_{j=2..n} |theta_j|),
+    # docs/model.md#friction's law for s = -1 (paid out): T_{k,n} = T_k exp(+mu sum_{j=2..n} |theta_j|),
     # evaluated here from the solved angles; exp() and a sum of 7 terms: 1e-12 relative
     th = np.radians(implicit["theta_deg"])
     wrap = np.concatenate([[0.0], np.cumsum(np.abs(th[1:]))])
@@ -45,7 +45,7 @@ def test_paying_out_a_tendon_that_is_pulled_in_is_an_error(capsys):
 
 
 def test_snap_under_coupled_tensions_matches_the_statics():
-    """docs/conventions.md's example: the snap is not the group's old angle when the other
+    """docs/model.md#snap's example: the snap is not the group's old angle when the other
     group's tension changed since; the ideal snap and the statics (a second formulation:
     all joints' moment balance, Newton) agree."""
     rb = Robot.load("spatial-7")
@@ -72,7 +72,7 @@ def test_tendon_far_past_buckling_rests_every_joint_on_its_stop(tension):
     assert res.converged and res.at_stop == (1, 2, 3, 4, 5, 6, 7)
     np.testing.assert_allclose(res.theta_deg, -54.0, atol=1e-12)
     # the stops push back (positive residual = the tendon's pull toward −θ exceeds the
-    # spring): from MODEL.md's virtual work, T·l1'(−54°) − K·54° with l1' the closed form
+    # spring): from the virtual work of docs/model.md#moment-balance, T·l1'(−54°) − K·54° with l1' the closed form
     from rtrkit.model.tendons import form_length_derivative
 
     lim = math.radians(54.0)

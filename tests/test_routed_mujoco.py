@@ -146,7 +146,7 @@ def test_mjcf_of_routed_tendons_geometry():
     names = [model.tendon(i).name for i in range(model.ntendon)]
     assert names == ["s1_t1", "s1_t2", "s2_t1", "s2_t2"] and model.nu == 4
     r, phi = 0.004, math.radians(20.0)
-    # MODEL.md's t1 hole (0, r) rotated 20° about z; joint 1 at d3 = 5 mm above the base
+    # docs/model.md#holes' t1 hole (0, r) rotated 20° about z; joint 1 at d3 = 5 mm above the base
     np.testing.assert_allclose(
         model.site("base_s2_t1").pos, [-r * math.sin(phi), r * math.cos(phi), 0], atol=1e-12
     )

@@ -19,7 +19,7 @@ from rtrkit.model.routing import Routing
 def _balance(rb: Robot, rt: Routing, tension, mu, sign, theta) -> np.ndarray:
     """K θ − Σ_m c_mn T_mn (−dl_mn/dθ_n) (N,) N·m, written out per joint and tendon:
     l² = A + B cos θ + C sin θ (x-joint; y-joint: y → −x), T_m,1 = T_m,
-    T_m,n+1 = T_m,n exp(−s_m μ |θ_n+1|) (MODEL.md)."""
+    T_m,n+1 = T_m,n exp(−s_m μ |θ_n+1|) (docs/model.md#friction)."""
     n = rb.n_joints
     r = rb.k_free_per_joint * theta
     for m in range(rt.n_tendons):

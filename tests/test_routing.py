@@ -1,5 +1,5 @@
 """Routed tendons (issue 15): robot-file tendon_sets, the Routing geometry and the routed
-statics, checked against the compiled MODEL.md solver on RTR routings (a second
+statics, checked against the compiled solver of docs/model.md#statics on RTR routings (a second
 formulation), closed forms and finite differences."""
 
 from __future__ import annotations
@@ -138,7 +138,7 @@ def test_files_without_tendon_sets_unchanged():
     assert Robot.load("tdr2-planar").as_rtr().tendon_sets is None
 
 
-# ---- routed statics: a second formulation of MODEL.md's statics ---------------------------------
+# ---- routed statics: a second formulation of docs/model.md#statics ---------------------------------
 
 LOCKS = [
     np.zeros(7, dtype=bool),
@@ -205,7 +205,7 @@ DISPLACEMENTS = [
 @pytest.mark.parametrize("mu", [0.0, 0.085])
 @pytest.mark.parametrize(("disp", "slack"), DISPLACEMENTS)
 def test_displacement_control_matches_compiled_statics(name, mu, disp, slack):
-    """Tensions unknown, path lengths given (MODEL.md), slack tendons: the same
+    """Tensions unknown, path lengths given (docs/model.md#displacement-control), slack tendons: the same
     equilibrium as the compiled solver (1e-9 rad, 1e-9 N)."""
     rb = Robot.load(name)
     kw = {
@@ -314,7 +314,7 @@ def test_frictionless_unloaded_joints_are_independent():
 
 
 def test_stability_changes_sign_at_the_buckling_tension():
-    """Straight planar RTR, t1 = t2 = T: the stiffness is K − 2T d1 d3 / L (MODEL.md's
+    """Straight planar RTR, t1 = t2 = T: the stiffness is K − 2T d1 d3 / L (docs/model.md#stability's
     softening, exactly, at θ = 0): stable below 2T = K L / (d1 d3) = 4 N, unstable above."""
     rb = Robot.load("planar-7")
     for t, stable in ((1.5, True), (2.5, False)):

@@ -255,7 +255,7 @@ def test_paper_recursion_gives_the_same_moments(frame):
         case["gravity"],
         case["mass"],
     )
-    # MODEL.md: the moment of the forces on the sub-chain equals K (θ − θ0); the residual
+    # docs/model.md#moment-balance: the moment of the forces on the sub-chain equals K (θ − θ0); the residual
     # is K θ − that moment. Rounding of sums of ~10 terms of ~1e-2 N·m: 1e-15.
     np.testing.assert_allclose(PROTO.k_free_per_joint * case["theta"] - moments, res, atol=1e-15)
 
@@ -470,7 +470,7 @@ def test_slack_tendon_is_reported():
 
 def test_buckling_is_reported_as_unstable():
     # x-joints on their stops under 5 N on t1; the straight y-joints carry t1 on their axis:
-    # stiffness K − T d1 d3 / L = 0.01 − 5 · 25e-6 / 0.01 = −0.0025 N·m/rad (MODEL.md).
+    # stiffness K − T d1 d3 / L = 0.01 − 5 · 25e-6 / 0.01 = −0.0025 N·m/rad (docs/model.md#stability).
     res = statics.solve(SPATIAL, np.zeros(7, bool), np.zeros(7), tension_n=[5.0, 0, 0, 0])
     assert not res.stable
     assert res.at_stop == (1, 3, 5, 7)
@@ -521,7 +521,7 @@ def test_compliant_locks_approach_rigid_locks():
     soft = SPATIAL.with_changes(joints={**SPATIAL.joints.model_dump(), "k_lock": 100.0})
     res = statics.solve(soft, locked, theta_lock, tension_n=[0.7085, 0, 0, 0])
     # locked joints deflect by (moment they carry) / k_lock: that moment is the rigid
-    # solve's residual at the locked joints (MODEL.md: locks carry the tendon moment)
+    # solve's residual at the locked joints (docs/model.md#locks: locks carry the tendon moment)
     carried = (
         statics.equilibrium_residual(SPATIAL, rigid.theta_rad, rigid.tension_n)
         - 0.01 * rigid.theta_rad
@@ -707,7 +707,7 @@ def test_pure_python_fallback_gives_the_same_answer(tmp_path):
     sign=st.lists(st.sampled_from([-1.0, 1.0]), min_size=4, max_size=4),
 )
 def test_any_answer_satisfies_the_equations(locks, tension, force, frame, sign):
-    # Property: whatever the solver returns solves MODEL.md's equations, checked with the
+    # Property: whatever the solver returns solves the equations of docs/model.md#statics, checked with the
     # independent numpy residual; joints on stops are on their limits with a stop moment
     # pushing back; or the solver raises ConvergenceError (never a silent wrong answer).
     locked = np.array(locks)

@@ -41,7 +41,7 @@ def test_closed_forms_equal_hole_to_hole_geometry(d1, d3, r, theta, axis):
 
 
 def test_paper_forms_match_model_md_text():
-    # MODEL.md's t1/t2/t3 formulas typed out independently of the implementation.
+    # docs/model.md#tendon-lengths' t1/t2/t3 formulas typed out independently of the implementation.
     d1, d3, r, t = 0.005, 0.005, 0.004, np.radians(23.0)
     l1 = np.sqrt(
         (d3 + d1 * np.cos(t) + r * np.sin(t)) ** 2 + (d1 * np.sin(t) - r * np.cos(t) + r) ** 2
@@ -53,7 +53,7 @@ def test_paper_forms_match_model_md_text():
     assert lengthening_length(t, d1, d3, r) == pytest.approx(l1, rel=1e-14)
     assert shortening_length(t, d1, d3, r) == pytest.approx(l2, rel=1e-14)
     assert on_axis_length(t, d1, d3) == pytest.approx(l3, rel=1e-14)
-    # Signs (MODEL.md): on an x-joint θ > 0 shortens t2 and lengthens t1; on a y-joint θ > 0
+    # Signs (docs/model.md#holes): on an x-joint θ > 0 shortens t2 and lengthens t1; on a y-joint θ > 0
     # shortens t3 and lengthens t4.
     x = joint_tendon_lengths(np.array([t]), np.array([0]), d1, d3, r)[0]
     y = joint_tendon_lengths(np.array([t]), np.array([1]), d1, d3, r)[0]

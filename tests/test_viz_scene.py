@@ -1,7 +1,7 @@
 """The viewer's scene builder (rtrkit.viz.viewer.scene), without a browser and without viser.
 
-Independent references: the hole positions are recomposed here from MODEL.md's transforms
-with explicit rotation matrices; the tendon pieces are checked against MODEL.md's
+Independent references: the hole positions are recomposed here from the transforms of docs/model.md#frames
+with explicit rotation matrices; the tendon pieces are checked against docs/model.md#tendon-lengths'
 closed-form lengths across one joint; link capsules against the collision model's
 segments; quaternions against scipy's Rotation; meshes by their enclosed volume.
 """
@@ -42,7 +42,7 @@ def _rot(axis: str, t: float) -> np.ndarray:
 
 
 def _holes_by_hand(rb, theta):  # type: ignore[no-untyped-def]
-    """MODEL.md: T(0→1) = Trans(0,0,d3) Rot(a1,θ1), T(n→n+1) = Trans(0,0,L) Rot; holes at
+    """docs/model.md#frames: T(0→1) = Trans(0,0,d3) Rot(a1,θ1), T(n→n+1) = Trans(0,0,L) Rot; holes at
     z = 0 (base) / z = d1 (link n); t1 (0,+r), t2 (0,−r), t3 (+r,0), t4 (−r,0)."""
     r = rb.r
     local = [(0, r), (0, -r), (r, 0), (-r, 0)]
@@ -77,7 +77,7 @@ def test_tendon_polylines_pass_through_the_holes(name: str) -> None:
 
 
 def test_tendon_pieces_have_the_closed_form_lengths() -> None:
-    """Across an x-joint, t1/t2 follow MODEL.md's closed forms, t3/t4 the on-axis form."""
+    """Across an x-joint, t1/t2 follow the closed forms (docs/model.md#tendon-lengths), t3/t4 the on-axis form."""
     rb = load_robot("planar-7")
     d1, d3, r = rb.d1, rb.d3, rb.r
     theta = _random_theta(rb, 11)

@@ -76,7 +76,7 @@ def test_distal_tension_draws_the_routed_equilibrium_and_bends_the_proximal_segm
         want = f"{bend:+.1f}°".replace("-", "−")
         only = f"only segment {rt.segment[rt.index(distal)] + 1}'s tendons pull"
         assert f"**coupling**: segment 1 bent by {want}" in text and only in text
-        # paying out flips the tendon's friction sign (MODEL.md's hysteresis)
+        # paying out flips the tendon's friction sign (docs/model.md#friction, hysteresis)
         v.gui[f"{distal} tension"].value = 0.3
         assert v.last_result.motion_sign[rt.index(distal)] == -1
 
