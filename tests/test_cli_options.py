@@ -701,6 +701,8 @@ TABLE: dict[str, Command] = {
             "--figure": both(Case(("{tmp}/fig.png",), "file", file="fig.png")),
         },
     ),
+    # takes a format name, not a robot; no options but --json (tests/test_schema.py)
+    "schema": Command(base={"planar": ["schema", "robot", "--json"], "spatial": None}),
     "pack serve": Command(
         # serves until SIGTERM: the refusals here, the valid values in
         # test_pack_serve_options below (a process, stopped by pid)

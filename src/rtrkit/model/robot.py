@@ -60,7 +60,7 @@ MAX_JOINTS = 200
 def _plausible(key: str) -> str:
     """A field description's range, read from the plausible table (so they cannot drift)."""
     r = RANGES[key]
-    return f"{r.text().removesuffix(' ' + r.unit)} (plausible range {key})"
+    return r.text().removesuffix(" " + r.unit)
 
 
 class JointsSpec(_Spec):
@@ -81,18 +81,19 @@ class JointsSpec(_Spec):
     limit_deg: float | list[float] = Field(
         default=54.0,
         description="joint limit: joint i moves in [-limit, +limit]; one number for every "
-        "joint, or a list of N numbers (one per joint). Unit: deg. "
-        f"Range: each in {_plausible('limit_deg')}.",
+        "joint, or a list of N numbers (one per joint); plausible range limit_deg. "
+        f"Unit: deg. Range: each in {_plausible('limit_deg')}.",
     )
     k_free: float | list[float] = Field(
         default=0.01,
         description="stiffness of an unlocked joint; one number for every joint, or a list "
-        f"of N numbers. Unit: N·m/rad. Range: each in {_plausible('k_free_nm_per_rad')}.",
+        "of N numbers; plausible range k_free_nm_per_rad. Unit: N·m/rad. "
+        f"Range: each in {_plausible('k_free_nm_per_rad')}.",
     )
     k_lock: float | list[float] | None = Field(
         default=None,
         description="stiffness of a locked joint; null = a rigid lock; one number for every "
-        "joint, or a list of N numbers. Unit: N·m/rad. "
+        "joint, or a list of N numbers; plausible range k_lock_nm_per_rad. Unit: N·m/rad. "
         f"Range: each in {_plausible('k_lock_nm_per_rad')}, or null.",
     )
 
@@ -152,20 +153,23 @@ class GeometrySpec(_Spec):
     """Link geometry in metres (docs/model.md#frames): pitch L = d1 + d3."""
 
     d1: float = Field(
-        description="joint axis to the hole plane of the link above. Unit: m. "
+        description="joint axis to the hole plane of the link above; plausible range "
+        "link_length_m. Unit: m. "
         f"Range: {_plausible('link_length_m')}."
     )
     d3: float = Field(
-        description="hole plane of a link to the next joint axis. Unit: m. "
+        description="hole plane of a link to the next joint axis; plausible range "
+        "link_length_m. Unit: m. "
         f"Range: {_plausible('link_length_m')}."
     )
     r: float = Field(
-        description=f"radius of the tendon holes. Unit: m. Range: {_plausible('hole_radius_m')}."
+        description="radius of the tendon holes; plausible range hole_radius_m. Unit: m. "
+        f"Range: {_plausible('hole_radius_m')}."
     )
     tip_offset: float | None = Field(
         default=None,
-        description="tip point on link N at (0, 0, tip_offset); null = the pitch L = d1 + d3. "
-        f"Unit: m. Range: {_plausible('tip_offset_m')}, or null.",
+        description="tip point on link N at (0, 0, tip_offset); null = the pitch L = d1 + d3; "
+        f"plausible range tip_offset_m. Unit: m. Range: {_plausible('tip_offset_m')}, or null.",
     )
 
     @model_validator(mode="after")
@@ -211,7 +215,8 @@ class DynamicsSpec(_Spec):
     link_mass: float | list[float] = Field(
         default=1e-3,
         description="mass of each link; one number for every link, or a list of N (links "
-        f"1..N). Unit: kg. Range: each in {_plausible('link_mass_kg')}.",
+        "1..N); plausible range link_mass_kg. Unit: kg. "
+        f"Range: each in {_plausible('link_mass_kg')}.",
     )
     link_inertia: list[float] | None = Field(
         default=None,
@@ -255,8 +260,8 @@ class TendonSetSpec(_Spec):
         "t1..t4 (two pairs)"
     )
     radius: float = Field(
-        description="hole radius of this set; no two holes of the robot may coincide. "
-        f"Unit: m. Range: {_plausible('hole_radius_m')}, and at most 2 L (the pitch)."
+        description="hole radius of this set; no two holes of the robot may coincide; "
+        f"plausible range hole_radius_m. Unit: m. Range: {_plausible('hole_radius_m')}, and at most 2 L (the pitch)."
     )
     offset_deg: float = Field(
         default=0.0,
@@ -296,7 +301,7 @@ class Robot(_Spec):
     joints: JointsSpec = Field(description="joint axes, limits and stiffness")
     geometry: GeometrySpec = Field(
         description="link geometry (pitch L = d1 + d3); the total length d3 + (N - 1) L + "
-        f"tip_offset lies in {_plausible('robot_length_m')} m"
+        f"tip_offset lies in {_plausible('robot_length_m')} m (plausible range robot_length_m)"
     )
     friction: FrictionSpec = Field(
         default=FrictionSpec(), description="friction between the tendons and the links"

@@ -24,7 +24,7 @@ import numpy as np
 from rtrkit.model.errors import PackError
 from rtrkit.model.robot import Robot, load_robot
 from rtrkit.model.state import RobotState
-from rtrkit.pack.program import move_time
+from rtrkit.pack.program import move_time, validate_program
 
 TENDONS = ("t1", "t2", "t3", "t4")
 LIMIT_FACTOR = 2.0
@@ -92,6 +92,7 @@ def load_run_input(path: str | Path, robot: str | None = None) -> RunInput:
         raise PackError(f"{program_path}: not a readable program ({exc})") from None
     if not isinstance(program, dict) or not isinstance(program.get("commands"), list):
         raise PackError(f"{program_path}: no 'commands' list; is it a program.json?")
+    validate_program(program, str(program_path))  # every known key of its documented type
     if plan is not None and not plan.get("feasible", True):
         raise PackError(
             f"{plan_path}: the plan is infeasible ({plan.get('reason')}); nothing to run"

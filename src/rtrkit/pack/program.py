@@ -35,10 +35,11 @@ import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from rtrkit.model.actuation import (  # noqa: F401  (the specs, re-exported)
     ActuationSpec,
@@ -437,3 +438,118 @@ def step_time_estimate(
         t += best[0]
         pos = best[1]
     return t, pos
+
+
+# ---- program.json: the file's schema -------------------------------------------------------
+
+
+class _FileModel(BaseModel):
+    """A JSON file rtrkit writes: exactly these keys, strict types (an integer passes
+    where a number belongs, nothing else is converted)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+
+
+class TendonValues(_FileModel):
+    """One value per driving tendon."""
+
+    t1: float = Field(description="tendon t1")
+    t2: float = Field(description="tendon t2")
+    t3: float = Field(description="tendon t3")
+    t4: float = Field(description="tendon t4")
+
+
+class _CommandBase(_FileModel):
+    index: int = Field(ge=0, description="0-based position of the command in the program")
+    step: int = Field(ge=1, description="the plan step (1-based) the command belongs to")
+    duration_s: float = Field(ge=0, description="expected duration on the pack. Unit: s.")
+
+
+class RailMoveCommand(_CommandBase):
+    """The rail carriage moves to a pulley."""
+
+    motor: Literal["rail"] = Field(description="the rail motor")
+    action: Literal["move"] = Field(description="move the carriage")
+    waits_for: None = Field(description="null: the move completes")
+    from_pulley: int = Field(ge=1, description="1-based pulley it leaves. Range: 1..2N.")
+    to_pulley: int = Field(ge=1, description="1-based pulley it goes to. Range: 1..2N.")
+    pulley: str = Field(description="name of the target pulley, J<joint>-lock or J<joint>-unlock")
+    distance_m: float = Field(ge=0, description="carriage travel. Unit: m.")
+
+
+class WindingCommand(_CommandBase):
+    """A lock or unlock operation: wind until the microswitch closes, then slacken."""
+
+    motor: Literal["winding"] = Field(description="the winding motor on the carriage")
+    action: Literal["lock", "unlock"] = Field(description="lock or unlock the joint")
+    waits_for: str = Field(description="the microswitch event the operation waits for")
+    joint: int = Field(ge=1, description="1-based joint operated. Range: 1..N.")
+    pulley: str = Field(description="name of the pulley, J<joint>-lock or J<joint>-unlock")
+    pulley_position: int = Field(ge=1, description="1-based rail position. Range: 1..2N.")
+    wind_m: float = Field(gt=0, description="trigger tendon wound (trigger_travel). Unit: m.")
+    slacken_m: float = Field(ge=0, description="tendon paid out after (slack_travel). Unit: m.")
+
+
+class BendCommand(_CommandBase):
+    """The four bending motors move together to new tendon displacements."""
+
+    motor: Literal["bending"] = Field(description="the four bending motors")
+    action: Literal["bend"] = Field(description="a synchronised bend")
+    waits_for: None = Field(description="null: the move completes")
+    from_displacement_m: TendonValues = Field(
+        description="tendon displacements before the bend (after the snap). Unit: m."
+    )
+    to_displacement_m: TendonValues = Field(
+        description="tendon displacements after the bend. Unit: m."
+    )
+    motor_angle_rad: TendonValues = Field(
+        description="each motor's rotation, (to - from) / drum_radius. Unit: rad."
+    )
+    synchronised: Literal[True] = Field(description="the four motors finish together")
+
+
+ProgramCommand = Annotated[
+    RailMoveCommand | WindingCommand | BendCommand, Field(discriminator="motor")
+]
+
+
+class ProgramFile(_FileModel):
+    """``program.json`` as :meth:`MotorProgram.to_dict` writes it (``rtr plan``, ``rtr demo``)."""
+
+    total_time_s: float = Field(ge=0, description="sum of the commands' durations. Unit: s.")
+    step_time_s: list[float] = Field(description="time of each plan step. Unit: s.")
+    rail_time_s: float = Field(ge=0, description="time of the rail moves. Unit: s.")
+    rail_travel_m: float = Field(ge=0, description="carriage travel. Unit: m.")
+    rail_order_optimal: bool = Field(
+        description="true: the pulley order is proven rail-time optimal (Held-Karp)"
+    )
+    parameters: ActuationSpec = Field(
+        description="the robot file's actuation section the program was compiled for"
+    )
+    timing_model: str = Field(description="the motion-time law, for people")
+    commands: list[ProgramCommand] = Field(description="the motor commands, in order")
+
+
+def validate_program(data: Any, source: str) -> ProgramFile:
+    """``data`` (a parsed program.json) checked against :class:`ProgramFile`; a
+    :class:`PackError` naming the field otherwise. Unknown keys are accepted (a file of a
+    later rtrkit), every known key must have its documented type."""
+    from rtrkit.model.errors import PackError
+
+    if not isinstance(data, dict):
+        raise PackError(f"{source}: expected a JSON object with 'commands'; is it a program.json?")
+    try:
+        return ProgramFile.model_validate(data)
+    except ValidationError as exc:
+        errors = [e for e in exc.errors() if e["type"] != "extra_forbidden"]
+        if not errors:
+            return ProgramFile.model_construct(**data)
+        e = errors[0]
+        loc = list(e["loc"])
+        # pydantic names the union member after the command's index: drop it
+        where = ".".join(
+            str(p) for i, p in enumerate(loc) if not (i > 0 and isinstance(loc[i - 1], int))
+        )
+        raise PackError(
+            f"{source}: {where}: {e['msg']} (got {e.get('input')!r}); see `rtr schema program`"
+        ) from None

@@ -15,12 +15,14 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from rtrkit.model.errors import ScenarioError
+from rtrkit.pack.program import TendonValues
 from rtrkit.planning.results import GROUP_NAMES, Plan
 from rtrkit.planning.scenario import Scenario
 
@@ -63,6 +65,7 @@ def load_plan(path: str | Path) -> Plan:
         raise ScenarioError(f"cannot read the plan: {exc}", source=str(plan_path)) from None
     if not isinstance(data, dict) or "steps" not in data or "feasible" not in data:
         raise ScenarioError("not a plan file (no 'steps' / 'feasible')", source=str(plan_path))
+    validate_plan(data, str(plan_path))  # every known key of its documented type
     if not data["feasible"]:
         raise ScenarioError(
             f"the plan is not feasible: {data.get('reason')}", source=str(plan_path)
@@ -105,3 +108,181 @@ def load_plan(path: str | Path) -> Plan:
         settings,
         notes=(f"loaded from {plan_path}",),
     )
+
+
+# ---- plan.json: the file's schema ----------------------------------------------------------
+
+
+class _FileModel(BaseModel):
+    """A JSON file rtrkit writes: exactly these keys, strict types (an integer passes
+    where a number belongs, nothing else is converted)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+
+
+class PlanState(_FileModel):
+    """A robot state (:meth:`rtrkit.model.state.RobotState.to_dict`)."""
+
+    theta_deg: list[float] = Field(description="every joint's angle. Unit: deg. Range: N numbers.")
+    locked: list[bool] = Field(description="every joint: true = locked. Range: N values.")
+    tension_n: TendonValues = Field(description="tendon tensions t1..t4. Unit: N.")
+    motion_sign: dict[str, int] = Field(
+        description="t1..t4: the direction each tendon last moved (+1 pulled, -1 released; "
+        "sets the friction's direction). Range: -1 or +1."
+    )
+
+
+class PlanStepEntry(_FileModel):
+    """One unlock-bend-lock step (:meth:`rtrkit.planning.results.PlanStep.to_dict`)."""
+
+    step: int = Field(ge=1, description="1-based step number")
+    unlock: list[int] = Field(description="1-based joints unlocked at the start of the step")
+    lock: list[int] = Field(description="1-based joints locked at its end")
+    commanded_angle_deg: dict[Literal["x", "y"], float] = Field(
+        description="axis group (x, y): the common angle its free joints are driven to. Unit: deg."
+    )
+    theta_after_unlock_deg: list[float] = Field(
+        description="every joint's angle after the unlocked joints snapped. Unit: deg."
+    )
+    snap_deg: list[float] = Field(description="every joint's snap on unlocking. Unit: deg.")
+    displacement_after_unlock_m: TendonValues = Field(
+        description="tendon displacements after the snap. Unit: m."
+    )
+    displacement_m: TendonValues = Field(
+        description="tendon displacements after the step. Unit: m."
+    )
+    theta_deg: list[float] = Field(description="every joint's angle after the step. Unit: deg.")
+    state: PlanState = Field(description="the state after the step")
+    duration_s: float = Field(ge=0, description="the step's time on the pack. Unit: s.")
+    min_clearance_m: float = Field(
+        description="least distance of the links to an obstacle during the step. Unit: m."
+    )
+    check_samples: int = Field(ge=0, description="postures the collision check sampled")
+    check_spacing_bound_m: float = Field(
+        description="largest distance any link point moves between two samples. Unit: m."
+    )
+
+
+class PlanObstacle(_FileModel):
+    """An obstacle as resolved (``describe()`` of :mod:`rtrkit.planning.collision`)."""
+
+    type: Literal["circle", "box", "polygon", "sphere", "capsule"] = Field(
+        description="the obstacle's kind"
+    )
+    name: str | None = Field(description="its label, or null")
+    centre_m: list[float] = Field(
+        description="centre of its bounding box, (y, z) planar or (x, y, z). Unit: m."
+    )
+    size_m: list[float] = Field(description="extents of its bounding box. Unit: m.")
+    radius_m: float | None = Field(default=None, description="circle, sphere, capsule. Unit: m.")
+    angle_deg: float | None = Field(default=None, description="planar box: rotation. Unit: deg.")
+    vertices_m: list[list[float]] | None = Field(
+        default=None, description="planar box, polygon: (y, z) vertices. Unit: m."
+    )
+    a_m: list[float] | None = Field(default=None, description="capsule: one end. Unit: m.")
+    b_m: list[float] | None = Field(default=None, description="capsule: the other end. Unit: m.")
+
+
+class PlanGoal(_FileModel):
+    """The goal as resolved (a configuration, or a tip position)."""
+
+    type: Literal["configuration", "tip"] = Field(description="configuration or tip")
+    theta_deg: list[float] | None = Field(
+        default=None, description="configuration: the target angles. Unit: deg."
+    )
+    tolerance_deg: float | None = Field(
+        default=None, description="configuration: per-joint tolerance. Unit: deg."
+    )
+    tip_position_m: list[float] | None = Field(
+        default=None, description="tip: the target point, base frame (x, y, z). Unit: m."
+    )
+    position_tolerance_m: float | None = Field(default=None, description="tip. Unit: m.")
+    direction: list[float] | None = Field(
+        default=None, description="tip: the tip's z axis (unit vector), when constrained"
+    )
+    heading_deg: float | None = Field(
+        default=None, description="tip, planar: the heading of direction. Unit: deg."
+    )
+    heading_tolerance_deg: float | None = Field(
+        default=None, description="tip: tolerance of direction. Unit: deg."
+    )
+
+
+class PlanScenario(_FileModel):
+    """The resolved scenario (:meth:`rtrkit.planning.scenario.Scenario.to_dict`)."""
+
+    name: str = Field(description="the scenario's name")
+    description: str = Field(description="its description")
+    robot: str = Field(description="the robot's name")
+    robot_source: str = Field(description="the preset name or robot file it was loaded from")
+    robot_parameters: dict[str, Any] = Field(
+        description="the robot's parameters and derived quantities, as `rtr info --json` "
+        "prints them (Robot.summary())"
+    )
+    start: PlanState = Field(description="the start state")
+    obstacles: list[PlanObstacle] = Field(description="the obstacles")
+    link_radius_m: float = Field(ge=0, description="the links' capsule radius. Unit: m.")
+    goal: PlanGoal = Field(description="the goal")
+    planner: dict[str, Any] = Field(
+        description="the scenario's planner settings, every field (`rtr schema scenario`)"
+    )
+    frames: str = Field(description="the coordinate conventions, for people")
+
+
+class PlanFile(_FileModel):
+    """``plan.json`` as :meth:`rtrkit.planning.results.Plan.to_dict` writes it."""
+
+    feasible: bool = Field(description="true: a plan was found (then program.json is written)")
+    reason: str | None = Field(description="why there is no plan; null when feasible")
+    scenario: PlanScenario = Field(description="the scenario, resolved")
+    steps: list[PlanStepEntry] = Field(description="the steps, in order (empty when infeasible)")
+    total_time_s: float = Field(ge=0, description="time on the pack (program.json). Unit: s.")
+    planning_time_s: float = Field(ge=0, description="wall-clock planning time. Unit: s.")
+    expansions: int = Field(ge=0, description="lattice states expanded")
+    stopped_by: str | None = Field(
+        default=None,
+        description="the limit that cut the planning short (time_limit, max_expansions, "
+        "improve_expansions), or null",
+    )
+    planner: dict[str, Any] = Field(
+        description="the planner settings and the search's record (algorithm, passes, "
+        "stages, suboptimality_bound, optimal_on_lattice)"
+    )
+    motion_model: str = Field(description="what a step does, for people")
+    final_tip_position_m: list[float] | None = Field(
+        default=None, description="feasible: the tip at the end, base frame. Unit: m."
+    )
+    final_tip_z_axis: list[float] | None = Field(
+        default=None, description="feasible: the tip's z axis at the end (unit vector)"
+    )
+    statics: dict[str, Any] | None = Field(
+        default=None,
+        description="the statics re-simulation with friction (rtrkit.planning.resimulate; "
+        "'error' when it failed); absent with --no-statics",
+    )
+    lock_failure: dict[str, Any] | None = Field(
+        default=None,
+        description="single-lock failure analysis (rtrkit.planning.safety); with "
+        "--lock-failure or planner.lock_failure: avoid",
+    )
+    notes: list[str] | None = Field(default=None, description="remarks, for people")
+
+
+def validate_plan(data: Any, source: str) -> PlanFile:
+    """``data`` (a parsed plan.json) checked against :class:`PlanFile`; a
+    :class:`ScenarioError` naming the field otherwise. Unknown keys are accepted (a file of
+    a later rtrkit), every known key must have its documented type."""
+    if not isinstance(data, dict):
+        raise ScenarioError("not a plan file (expected a JSON object)", source=source)
+    try:
+        return PlanFile.model_validate(data)
+    except ValidationError as exc:
+        errors = [e for e in exc.errors() if e["type"] != "extra_forbidden"]
+        if not errors:
+            return PlanFile.model_construct(**data)
+        e = errors[0]
+        where = ".".join(str(p) for p in e["loc"])
+        raise ScenarioError(
+            f"{where}: {e['msg']} (got {e.get('input')!r}); see `rtr schema plan`",
+            source=source,
+        ) from None
