@@ -29,6 +29,7 @@ from rtrkit.cli import (  # noqa: F401
     simulate,
     view,
     coupling,
+    schema,
 )
 
 # isort: on

@@ -57,10 +57,14 @@ def _coords(values: list[float], what: str, n: int, need: str) -> None:
 
 
 class CircleSpec(_Spec):
-    type: Literal["circle"]
-    name: str | None = None
-    centre: list[float] = Field(description="(y, z) in metres")
-    radius: float = Field(gt=0, le=MAX_LENGTH_M)
+    """A planar disc (planar robots)."""
+
+    type: Literal["circle"] = Field(description="planar disc")
+    name: str | None = Field(default=None, description="label in tables and plots")
+    centre: list[float] = Field(
+        description="(y, z) of the centre. Unit: m. Range: 2 numbers, each in [-10, 10]."
+    )
+    radius: float = Field(gt=0, le=MAX_LENGTH_M, description="Unit: m.")
 
     @model_validator(mode="after")
     def _check(self) -> CircleSpec:
@@ -69,11 +73,22 @@ class CircleSpec(_Spec):
 
 
 class BoxSpec(_Spec):
-    type: Literal["box"]
-    name: str | None = None
-    centre: list[float] = Field(description="(y, z) planar or (x, y, z) spatial, metres")
-    size: list[float] = Field(description="full extents along the same axes, metres")
-    angle_deg: float = Field(default=0.0, description="planar boxes only: rotation")
+    """A rectangle (planar robots, may be rotated) or an axis-aligned box (spatial)."""
+
+    type: Literal["box"] = Field(description="rectangle (planar) or axis-aligned box (spatial)")
+    name: str | None = Field(default=None, description="label in tables and plots")
+    centre: list[float] = Field(
+        description="(y, z) for a planar robot or (x, y, z) for a spatial one. Unit: m. "
+        "Range: 2 or 3 numbers, each in [-10, 10]."
+    )
+    size: list[float] = Field(
+        description="full extents along the same axes as centre. Unit: m. Range: as many "
+        "numbers as centre, each in (0, 10]."
+    )
+    angle_deg: float = Field(
+        default=0.0,
+        description="rotation in the y-z plane, planar boxes only (spatial: 0). Unit: deg.",
+    )
 
     @model_validator(mode="after")
     def _check(self) -> BoxSpec:
@@ -92,9 +107,14 @@ class BoxSpec(_Spec):
 
 
 class PolygonSpec(_Spec):
-    type: Literal["polygon"]
-    name: str | None = None
-    vertices: list[list[float]] = Field(description="(y, z) vertices in metres, in order")
+    """A planar polygon (planar robots)."""
+
+    type: Literal["polygon"] = Field(description="planar polygon")
+    name: str | None = Field(default=None, description="label in tables and plots")
+    vertices: list[list[float]] = Field(
+        description="(y, z) vertices in order, enclosing a non-zero area. Unit: m. "
+        "Range: >= 3 vertices, each coordinate in [-10, 10]."
+    )
 
     @model_validator(mode="after")
     def _check(self) -> PolygonSpec:
@@ -112,10 +132,14 @@ class PolygonSpec(_Spec):
 
 
 class SphereSpec(_Spec):
-    type: Literal["sphere"]
-    name: str | None = None
-    centre: list[float] = Field(description="(x, y, z) in metres")
-    radius: float = Field(gt=0, le=MAX_LENGTH_M)
+    """A ball (spatial robots)."""
+
+    type: Literal["sphere"] = Field(description="ball")
+    name: str | None = Field(default=None, description="label in tables and plots")
+    centre: list[float] = Field(
+        description="(x, y, z) of the centre. Unit: m. Range: 3 numbers, each in [-10, 10]."
+    )
+    radius: float = Field(gt=0, le=MAX_LENGTH_M, description="Unit: m.")
 
     @model_validator(mode="after")
     def _check(self) -> SphereSpec:
@@ -124,11 +148,18 @@ class SphereSpec(_Spec):
 
 
 class CapsuleSpec(_Spec):
-    type: Literal["capsule"]
-    name: str | None = None
-    a: list[float] = Field(description="(x, y, z) of one end of the axis, metres")
-    b: list[float] = Field(description="(x, y, z) of the other end, metres")
-    radius: float = Field(gt=0, le=MAX_LENGTH_M)
+    """A segment swept by a ball (spatial robots)."""
+
+    type: Literal["capsule"] = Field(description="segment a-b swept by a ball of radius")
+    name: str | None = Field(default=None, description="label in tables and plots")
+    a: list[float] = Field(
+        description="(x, y, z) of one end of the axis. Unit: m. Range: 3 numbers, each in "
+        "[-10, 10]."
+    )
+    b: list[float] = Field(
+        description="(x, y, z) of the other end. Unit: m. Range: 3 numbers, each in [-10, 10]."
+    )
+    radius: float = Field(gt=0, le=MAX_LENGTH_M, description="Unit: m.")
 
     @model_validator(mode="after")
     def _check(self) -> CapsuleSpec:
@@ -143,9 +174,21 @@ ObstacleSpec = Annotated[
 
 
 class StartSpec(_Spec):
-    theta_deg: list[float] | None = Field(default=None, description="default: all 0")
-    locked: Literal["all"] | list[bool] = "all"
-    tension_n: list[float] | None = Field(default=None, description="t1..t4, default 0")
+    """The start state (default: straight, every joint locked, no tension)."""
+
+    theta_deg: list[float] | None = Field(
+        default=None,
+        description="start angle of every joint; null = all 0. Unit: deg. Range: N numbers, "
+        "each within the joint's limit.",
+    )
+    locked: Literal["all"] | list[bool] = Field(
+        default="all", description="'all', or one true/false per joint (N)"
+    )
+    tension_n: list[float] | None = Field(
+        default=None,
+        description="tensions t1..t4 held at the start; null = 0. Unit: N. Range: 4 numbers, "
+        "each finite and >= 0.",
+    )
 
     @model_validator(mode="after")
     def _check(self) -> StartSpec:
@@ -158,13 +201,40 @@ class StartSpec(_Spec):
 
 
 class GoalSpec(_Spec):
-    theta_deg: list[float] | None = Field(default=None, description="target configuration")
-    tolerance_deg: float = Field(default=0.5, gt=0, le=10)
-    tip_position: list[float] | None = Field(default=None, description="(y, z) or (x, y, z), m")
-    position_tolerance: float = Field(default=0.001, gt=0, le=1.0, description="m")
-    heading_deg: float | None = Field(default=None, description="planar: tip heading (= Σθ)")
-    direction: list[float] | None = Field(default=None, description="spatial: tip z axis")
-    heading_tolerance_deg: float = Field(default=3.0, gt=0, le=180)
+    """A configuration (theta_deg) or a tip position (tip_position): exactly one."""
+
+    theta_deg: list[float] | None = Field(
+        default=None,
+        description="target configuration (exclusive with tip_position). Unit: deg. "
+        "Range: N numbers, each within the joint's limit.",
+    )
+    tolerance_deg: float = Field(
+        default=0.5, gt=0, le=10, description="per-joint tolerance of theta_deg. Unit: deg."
+    )
+    tip_position: list[float] | None = Field(
+        default=None,
+        description="target tip point, (y, z) planar or (x, y, z) spatial (exclusive with "
+        "theta_deg). Unit: m. Range: 2 or 3 numbers, each in [-10, 10].",
+    )
+    position_tolerance: float = Field(
+        default=0.001, gt=0, le=1.0, description="distance tolerance of tip_position. Unit: m."
+    )
+    heading_deg: float | None = Field(
+        default=None,
+        description="planar, with tip_position: tip heading (= the sum of the joint angles); "
+        "null = any. Unit: deg.",
+    )
+    direction: list[float] | None = Field(
+        default=None,
+        description="spatial, with tip_position: the tip's z axis; null = any. Unit: 1. "
+        "Range: 3 numbers, not all 0 (normalised).",
+    )
+    heading_tolerance_deg: float = Field(
+        default=3.0,
+        gt=0,
+        le=180,
+        description="tolerance of heading_deg / direction. Unit: deg.",
+    )
 
     @model_validator(mode="after")
     def _check(self) -> GoalSpec:
@@ -194,7 +264,10 @@ class PlannerSpec(_Spec):
     """Search settings (the planner's limits)."""
 
     angle_step_deg: float = Field(
-        default=9.0, gt=0.5, le=54.0, description="lattice of commanded group angles"
+        default=9.0,
+        gt=0.5,
+        le=54.0,
+        description="lattice spacing of the commanded group angles. Unit: deg.",
     )
     unlock_sets: Literal["group-ranges", "contiguous", "all"] = Field(
         default="group-ranges",
@@ -203,10 +276,12 @@ class PlannerSpec(_Spec):
     )
     groups: list[Literal["x", "y"]] = Field(
         default_factory=lambda: ["x", "y"],  # type: ignore[arg-type]
-        description="axis groups the planner may bend",
+        description="axis groups the planner may bend. Range: a list of x and/or y.",
     )
-    max_steps: int = Field(default=6, ge=1, le=30)
-    max_expansions: int = Field(default=6000, ge=1, le=10_000_000)
+    max_steps: int = Field(default=6, ge=1, le=30, description="most steps in a plan")
+    max_expansions: int = Field(
+        default=6000, ge=1, le=10_000_000, description="most lattice states expanded"
+    )
     time_limit_s: float = Field(
         default=20.0,
         gt=0,
@@ -215,7 +290,12 @@ class PlannerSpec(_Spec):
         "improvement passes): the work is bounded by counts (max_expansions, "
         "improve_expansions), and a plan the clock cut short says so (stopped_by: time_limit)",
     )
-    sample_spacing: float = Field(default=0.0005, gt=0, le=0.01, description="m, dense check")
+    sample_spacing: float = Field(
+        default=0.0005,
+        gt=0,
+        le=0.01,
+        description="spacing of the collision check's samples along every motion. Unit: m.",
+    )
     weight: float = Field(
         default=2.0,
         ge=1.0,
@@ -260,7 +340,7 @@ class PlannerSpec(_Spec):
         description="avoid: keep only steps whose single-lock failures stay collision-free "
         "(rtrkit.planning.safety); falls back to ignore when no such plan exists",
     )
-    seed: int = 0
+    seed: int = Field(default=0, description="seed of the goal sampling (method refine)")
 
     improve_time_s: float | None = Field(
         default=None,
@@ -288,11 +368,21 @@ class PlannerSpec(_Spec):
 
 
 class ScenarioSpec(_Spec):
-    name: str = Field(min_length=1)
-    description: str = ""
-    robot: str = Field(description="preset name or robot file path")
-    start: StartSpec = StartSpec()
-    link_radius: float = Field(default=0.002, ge=0, le=1.0, description="m")
-    obstacles: list[ObstacleSpec] = Field(default_factory=list)
-    goal: GoalSpec
-    planner: PlannerSpec = PlannerSpec()
+    """The whole scenario file."""
+
+    name: str = Field(min_length=1, description="the scenario's name")
+    description: str = Field(default="", description="free text for people")
+    robot: str = Field(
+        description="robot preset name, or robot file path (relative to the scenario file)"
+    )
+    start: StartSpec = Field(default=StartSpec(), description="the start state")
+    link_radius: float = Field(
+        default=0.002, ge=0, le=1.0, description="the links' capsule radius. Unit: m."
+    )
+    obstacles: list[ObstacleSpec] = Field(
+        default_factory=list,
+        description="circle, box, polygon (planar robots), sphere, box, capsule (spatial); "
+        "planar coordinates are (y, z), spatial (x, y, z), base frame",
+    )
+    goal: GoalSpec = Field(description="where to go: a configuration or a tip position")
+    planner: PlannerSpec = Field(default=PlannerSpec(), description="search settings")
