@@ -57,7 +57,7 @@ class SceneDrawing:
     _quiet: bool
     _closed: bool
     _tension: np.ndarray  # (tendons,) N, the panel's tensions
-    _sign: np.ndarray  # (tendons,) int8, each tendon's motion sign (docs/model.md#friction, hysteresis)
+    _sign: np.ndarray  # (tendons,) int8, motion sign (docs/model.md#friction)
 
     def _record_tension(self, k: int, value: float) -> None:
         """Keep tendon ``k``'s new slider tension; its motion sign follows the slider's
