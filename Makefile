@@ -75,3 +75,10 @@ upgrade: | $(UV)
 
 clean:
 	rm -rf $(VENV) $(UVENV) rtr-demo .pytest_cache .mypy_cache .ruff_cache site
+
+# The documentation site: the CLI reference regenerated from the --help texts, built into
+# site/ with warnings as errors, then every internal link, anchor, command and option checked.
+.PHONY: docs
+docs: $(STAMP_TEST)
+	$(BIN)/python docs/gen_cli.py && $(BIN)/mkdocs build --strict -d site
+	$(BIN)/python docs/check_site.py site
