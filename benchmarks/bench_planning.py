@@ -2,9 +2,9 @@
 
 Side by side in one process:
 
-* the planner as shipped (weight 2, then refinement passes at 1.5, 1.2, 1 for up to
-  0.6 s) against the first weight-2 pass alone (``improve_time_s: 0``): planning time and
-  plan duration;
+* the planner as shipped (weight 2, then refinement passes at 1.5, 1.2, 1 on up to
+  ``improve_expansions`` (200) expansions in all) against the first weight-2 pass alone
+  (``improve_expansions: 0``): planning time and plan duration;
 * the step certification used by the planner (branch and bound on the joint-space box)
   against uniform dense sampling at the same resolution (0.5 mm point motion between
   samples), on the steps of every plan: time ratio.
@@ -53,7 +53,7 @@ def main() -> dict[str, Any]:
         t_plan, p = _best_of(lambda n=name: plan(n, statics=False))
         t_stat, _ = _best_of(lambda n=name: plan(n, statics=True), repeat=1)
         data = yaml.safe_load(SCENARIOS[name])
-        data.setdefault("planner", {})["improve_time_s"] = 0.0
+        data.setdefault("planner", {})["improve_expansions"] = 0
         sc15 = Scenario.from_dict(data, source=f"{name} (first pass only)")
         t15, p15 = _best_of(lambda s=sc15: plan(s, statics=False))
         spacing = p.scenario.planner.sample_spacing

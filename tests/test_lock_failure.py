@@ -108,7 +108,9 @@ def test_the_planner_option_avoids_unsafe_steps():
 
 
 def test_avoid_falls_back_with_a_note():
-    p = plan(scenario("confined-channel", lock_failure="avoid"), statics=False)
+    # no fail-safe plan within 300 expansions (a count: the same fallback on any machine)
+    sc = scenario("confined-channel", lock_failure="avoid", max_expansions=300)
+    p = plan(sc, statics=False)
     assert p.feasible and p.safety["unsafe_steps"]
     assert any("lock_failure: avoid found no plan" in n for n in p.notes)
 

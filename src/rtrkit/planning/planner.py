@@ -36,7 +36,7 @@ limits and collision-free; the search then plans to any of them (or to any latti
 state that meets the tip goal).
 
 **Method** ``refine`` (the default; ``lattice`` is the search above alone): the lattice
-search runs on ``LATTICE_SHARE`` of the time and expansion limits; if it fails at a limit,
+search runs on ``LATTICE_SHARE`` of the expansion limit; if it fails at that limit,
 the same search goes on (its queue and closed set kept) with a sampled goal set
 (``goal_samples`` diverse goal configurations), *goal shots* from every state expanded from
 then on (the last step's commanded angles solved continuously onto the tip goal) and
@@ -46,7 +46,11 @@ intermediate step's angle continuous; :mod:`rtrkit.planning.shots`). Before that
 the *suffix plans* into the sampled goal set are tried (:mod:`rtrkit.planning.suffix_plans`:
 snap-free nested steps, from each cut of a goal configuration to the tip); at the pause
 the cheapest that certifies is the first plan, else the lattice stage resumes for the rest
-of its share. When not one sampled goal
+of its share. Then the anytime passes (weights 1.5, 1.2, 1) on ``improve_expansions``.
+**Every switch and every budget is a count** (expansions, goal samples with a fixed seed),
+so a scenario gives the same plan on any machine; ``time_limit_s`` (wall clock, from the
+start of :func:`plan`) only stops the planning early, and the result then says
+``stopped_by = "time_limit"``. When not one sampled goal
 configuration is clear, both methods refuse at once by default; with
 ``planner.empty_goal_set: search`` ``refine`` searches with the shots from the start on
 instead (a goal set thinner than the samples; ``planner.stages`` says so) — at the cost of

@@ -63,9 +63,9 @@ __all__ = [
 
 SUFFIX_AFTER_EXPANSIONS = 1000
 """method refine: the lattice stage is paused after this many expansions (a count:
-deterministic) for the suffix plans, and resumed for the rest of its share when none
-certifies (a lattice stage that runs out of its time share first goes to the goal shots as
-before). The six built-in scenarios plan within 203 expansions, so they never reach it."""
+deterministic) for the suffix plans, and resumed for the rest of its share (of
+``max_expansions``) when none certifies. The six built-in scenarios plan within 203
+expansions, so they never reach it."""
 ANGLE_EQUAL_RAD = 1e-9
 """two joint angles closer than this are one segment of a goal configuration."""
 
