@@ -3,6 +3,7 @@
 python docs/make_figures.py            # all of them
 python docs/make_figures.py viewer.png # some of them, by file name
 python docs/make_figures.py --list     # which script writes which figure
+python docs/make_figures.py --out DIR  # write them into DIR instead of docs/ (to compare)
 
 Each figure's script runs in its own process from the repository root (``PYTHONPATH=src:tests``,
 ``MPLBACKEND=Agg``). ``viewer.png`` shows the demo plan: a fresh one is planned first with
@@ -37,10 +38,10 @@ FIGURES: dict[str, tuple[str, ...]] = {
 DEMO = "import sys; from rtrkit.cli import run; sys.exit(run(['demo', '--out', sys.argv[1], '--no-run']))"
 
 
-def command(figure: str, demo: Path) -> list[str]:
-    """The command line that writes ``docs/FIGURE``."""
+def command(figure: str, demo: Path, out_dir: Path = DOCS) -> list[str]:
+    """The command line that writes ``FIGURE`` into ``out_dir`` (docs/)."""
     script, *args = FIGURES[figure]
-    values = {"{out}": str(DOCS / figure), "{demo}": str(demo)}
+    values = {"{out}": str(out_dir / figure), "{demo}": str(demo)}
     return [sys.executable, str(DOCS / script), *(values.get(a, a) for a in args)]
 
 
@@ -49,6 +50,12 @@ def main(argv: list[str]) -> int:
         for figure, (script, *_) in FIGURES.items():
             print(f"docs/{figure}: docs/{script}")
         return 0
+    out_dir = DOCS
+    if "--out" in argv:
+        at = argv.index("--out")
+        out_dir = Path(argv[at + 1]).resolve()
+        out_dir.mkdir(parents=True, exist_ok=True)
+        argv = argv[:at] + argv[at + 2 :]
     unknown = [a for a in argv if a not in FIGURES]
     if unknown:
         print(f"no such figure: {', '.join(unknown)} (figures: {', '.join(FIGURES)})")
@@ -62,8 +69,8 @@ def main(argv: list[str]) -> int:
         if any("{demo}" in FIGURES[f] for f in figures):
             subprocess.run([sys.executable, "-c", DEMO, str(demo)], cwd=ROOT, env=env, check=True)
         for figure in figures:
-            print(f"docs/{figure}:", " ".join(command(figure, demo)[1:]), flush=True)
-            if subprocess.run(command(figure, demo), cwd=ROOT, env=env).returncode != 0:
+            print(f"{out_dir / figure}:", " ".join(command(figure, demo, out_dir)[1:]), flush=True)
+            if subprocess.run(command(figure, demo, out_dir), cwd=ROOT, env=env).returncode != 0:
                 failed.append(figure)
     if failed:
         print(f"failed: {', '.join(failed)}")
