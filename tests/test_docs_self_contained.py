@@ -1,5 +1,5 @@
 """The repository documents its own model: no file cites the developers' working papers
-beside the checkout, and every ``docs/model.md#anchor`` cited anywhere exists.
+beside the checkout, and every anchor of docs/model.md cited anywhere exists.
 
 Anchors are computed as mkdocs' ``toc`` extension (Python-Markdown's default slugify) makes
 them: the heading's text (inline markup dropped), NFKD-normalised to ASCII, every character
@@ -20,7 +20,8 @@ ROOT = Path(__file__).resolve().parents[1]
 MODEL_PAGE = ROOT / "docs" / "model.md"
 # Spelled in pieces so that this file does not cite them itself.
 FORBIDDEN = ("MODEL" + ".md", "../" + "shared")
-#: ``docs/model.md#anchor`` anywhere; ``model.md#anchor`` in a link of a page beside it.
+#: An anchor of docs/model.md cited anywhere: after "docs/model.md#", or in a link to
+#: "model.md#" from a page beside it.
 CITED = re.compile(r"(?:docs/|\]\(|\(|\s)model\.md#([A-Za-z0-9_-]+)")
 SAME_PAGE = re.compile(r"\]\(#([A-Za-z0-9_-]+)\)")
 
@@ -71,8 +72,8 @@ def test_slugify_matches_mkdocs_toc() -> None:
     # Hand-worked: what mkdocs writes as the id of these headings.
     assert slugify("Frames") == "frames"
     assert slugify("Tendon lengths") == "tendon-lengths"
-    assert slugify("Choices where the paper / MODEL.md are silent") == (
-        "choices-where-the-paper-modelmd-are-silent"
+    assert slugify("Choices where the paper / NOTES.md are silent") == (
+        "choices-where-the-paper-notesmd-are-silent"
     )
     assert slugify("`rtr statics`") == "rtr-statics"
     assert slugify("Pack: motors, rail") == "pack-motors-rail"
