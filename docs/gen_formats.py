@@ -8,8 +8,8 @@ table ``rtr schema NAME`` prints) and a worked example made by rtrkit itself: th
 ``narrow-gap``, a synthetic measurement folder (``rtrkit.analysis.calibration.synth``,
 two of the paper's conditions, two frames, coordinates rounded to 1 µm), and the
 plan.json / program.json that ``rtr plan target-alignment --out DIR --no-statics`` writes
-(its wall-clock ``planning_time_s`` replaced by 0). The tests load every example with the
-project's loaders.
+(its wall-clock ``planning_time_s`` replaced by 0; program.json trimmed to the commands of
+step 1). The tests load every example with the project's loaders.
 """
 
 from __future__ import annotations

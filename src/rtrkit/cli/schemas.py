@@ -325,10 +325,11 @@ def _wrap(text: str, width: int, *, split_on: str | None = None) -> list[str]:
         return [""]
     if split_on is None:
         return textwrap.wrap(text, width, break_on_hyphens=False) or [""]
-    # a path: break after the separators, long pieces hard
+    # a path or a type: break after the separator characters, long pieces hard
+    seps = re.escape(split_on)
     lines: list[str] = []
     cur = ""
-    for piece in re.findall(rf"[^{re.escape(split_on)}]+{re.escape(split_on)}?", text):
+    for piece in re.findall(rf"[^{seps}]+[{seps}]?|[{seps}]", text):
         while len(piece) > width:
             if cur:
                 lines.append(cur)
@@ -353,7 +354,7 @@ def text_table(name: str, width: int = 80) -> str:
     for row in field_rows(json_schema(name)):
         cells = [
             _wrap(row.path, _COLUMNS[0][1], split_on="."),
-            _wrap(row.type, _COLUMNS[1][1], split_on=" "),
+            _wrap(row.type, _COLUMNS[1][1], split_on=" ["),
             _wrap(row.unit, _COLUMNS[2][1]),
             _wrap(row.range, _COLUMNS[3][1]),
             _wrap(row.default, _COLUMNS[4][1], split_on=","),

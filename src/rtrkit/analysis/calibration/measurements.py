@@ -156,8 +156,8 @@ class MeasurementSpec(FrozenSpec):
     tracker_to_base: Literal["estimate"] | list[list[float]] = Field(
         default="estimate",
         description="'estimate' (fitted from the link-0 markers) or the rigid transform "
-        "[[R, t], [0, 0, 0, 1]] from the tracker to the base frame (x_base = R x_tracker + t). "
-        "Unit: m (t). Range: 4x4, R a rotation to 1e-6.",
+        "[[R, t], [0, 0, 0, 1]] from the tracker to the base frame (x_base = R x_tracker + t, "
+        "t in metres). Unit: m. Range: 4x4, R a rotation to 1e-6.",
     )
     markers: dict[int, list[list[float]]] = Field(
         default_factory=dict,
