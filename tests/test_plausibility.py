@@ -17,7 +17,7 @@ from rtrkit.analysis.calibration import synthesize
 from rtrkit.analysis.calibration.errors import MeasurementFileError
 from rtrkit.analysis.calibration.measurements import load_measurements
 from rtrkit.cli import run
-from rtrkit.model.errors import RobotFileError, ScenarioError
+from rtrkit.model.errors import CommandError, RobotFileError, ScenarioError
 from rtrkit.model.plausible import RANGES, problem
 from rtrkit.planning.scenario import SCENARIOS, Scenario
 
@@ -226,6 +226,8 @@ def test_one_lock_syntax_for_every_command(capsys):
     assert parse_locks(rb, ["1..4=20,10,0,-5", "6"]) == {1: 20, 2: 10, 3: 0, 4: -5, 6: 0}
     got = parse_locks(rb, ["2..3=0.1rad"])
     assert got[2] == pytest.approx(math.degrees(0.1)) and got[3] == got[2]
+    with pytest.raises(CommandError, match=r"2 angles for the 3 joints 1\.\.3"):
+        parse_locks(rb, ["1..3=10,20", "2,4"])  # a range's angles end with its --lock
     lk = confined_locks(rb, ["1,2,3"])
     assert lk.joints == (1, 2, 3) and lk.angles_rad == (0.0, 0.0, 0.0)
     for argv in (

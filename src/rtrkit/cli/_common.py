@@ -77,7 +77,14 @@ def parse_locks(robot: Robot, specs: Iterable[str], *, option: str = "--lock") -
     angles). Angles as :func:`parse_angle_rad` (bare numbers: degrees). Every angle within
     its joint's own limit; a joint given twice at different angles is refused."""
     locks: dict[int, float] = {}
-    tokens = list(_items(specs))
+    for spec in specs:  # a range's angles never run on into the next --lock
+        _parse_lock_value(robot, list(_items([spec])), option, locks)
+    return locks
+
+
+def _parse_lock_value(
+    robot: Robot, tokens: list[str], option: str, locks: dict[int, float]
+) -> None:
     i = 0
     while i < len(tokens):
         item = tokens[i]
@@ -129,7 +136,6 @@ def parse_locks(robot: Robot, specs: Iterable[str], *, option: str = "--lock") -
                     f"{option}: joint {j} given twice, at {locks[j]:g}° and {angle_deg:g}°"
                 )
             locks[j] = angle_deg
-    return locks
 
 
 def confined_locks(robot: Robot, specs: Iterable[str]) -> Any:

@@ -288,7 +288,7 @@ def _loads(
 ) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray, Payload | None]:
     """The checked loads and friction sense: (tip force, gravity, motion sign, payload);
     options that go together are refused alone."""
-    force = parse_vector3(tip_force, what="--tip-force") if tip_force else None
+    force = parse_vector3(tip_force, what="--tip-force") if tip_force is not None else None
     for c, v in zip("xyz", [] if force is None else force, strict=False):
         check_plausible(f"--tip-force {c}", float(v), "force_n", rb)
     grav = parse_vector3(gravity, what="--gravity") if gravity else None
@@ -512,7 +512,7 @@ def stiffness_command(
     t = np.zeros(4)
     for k, v in parse_tendon_values(tension or [], option="--tension", kind="tension").items():
         t[k] = v
-    force = parse_vector3(tip_force, what="--tip-force") if tip_force else None
+    force = parse_vector3(tip_force, what="--tip-force") if tip_force is not None else None
     rows = []
     for name in track(
         list(patterns), description="solving lock patterns", disable=as_json, console=console

@@ -240,10 +240,10 @@ RANGES: dict[str, Range] = {
             "mass",
             "kg",
             1e-7,
-            1.0,
+            0.2,
             "dynamics link_mass, --link-mass",
-            "a link of a few mm to cm weighs grams (1 g default); 1 kg per link is a robot of "
-            "many kilograms",
+            "a link of a few mm to cm weighs grams (1 g default); 200 g per link is already a "
+            "robot of kilograms (and link_mass: 1 meant in grams is caught)",
         ),
         _r(
             "payload_kg",
