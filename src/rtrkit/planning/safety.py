@@ -13,8 +13,15 @@ holding tensions, everything else locked again):
   statics (:func:`rtrkit.model.statics.solve`, force control, the robot's friction
   coefficient and the tendons' motion signs of that instant);
 * the tip displacement from the instant's posture (base frame, m);
-* the clearance: the straight joint-space motion from the instant's posture to the
-  slipped one certified with the planner's sampling (:func:`~rtrkit.planning.collision.certify_segment`).
+* the clearance (:func:`slip_clearance`): the straight joint-space motion from the
+  instant's posture to the slipped one (the slip path, both ends included) is certified
+  like a step, with the planner's sampling
+  (:func:`~rtrkit.planning.collision.certify_segment`: ``certified_clear``), and its
+  ``min_clearance_m`` is the least clearance along the whole path, found by a Lipschitz
+  branch and bound to :data:`SLIP_CLEARANCE_TOL_M` (the figure of an actual posture of the
+  path, at most that much above the path's true minimum). The certifier's own figure is
+  not that: it is the least clearance of the cell centres it happened to evaluate (never
+  the path's ends), and where it finds a collision, that of the first colliding cell.
 
 The worst failure of a step is the one of least clearance (ties: largest tip
 displacement); a step is *lock-failure safe* when every single-lock failure stays
@@ -46,13 +53,149 @@ from rtrkit.model import ideal
 from rtrkit.model.errors import ConvergenceError, JointLimitError
 from rtrkit.model.kinematics import tip_pose_batch
 from rtrkit.model.robot import Robot
-from rtrkit.planning.collision import CollisionModel, certify_boxes, certify_segment
+from rtrkit.planning.collision import (
+    Capsule,
+    Circle,
+    CollisionModel,
+    Contact,
+    Sphere,
+    certify_boxes,
+    certify_segment,
+    motion_bound_m,
+)
 
 if TYPE_CHECKING:
     from rtrkit.planning.results import Plan
 
 FloatArray = NDArray[np.float64]
 INSTANTS = ("before", "after_unlock", "after")
+SLIP_CLEARANCE_TOL_M = 1e-6
+"""m: :func:`slip_clearance`'s least clearance is within this of the slip path's minimum."""
+SLIP_CLEARANCE_MAX_EVALUATIONS = 400_000
+"""Postures :func:`slip_clearance` may evaluate before it stops refining (then its
+``tolerance_m`` says how close the figure is)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class SlipClearance:
+    """The clearance of one slip path (:func:`slip_clearance`).
+
+    ``min_clearance_m``: the clearance of ``theta_rad``, a posture of the path at slip
+    fraction ``fraction`` (0 = the instant's posture, 1 = the slipped one); the path's true
+    minimum lies in ``[min_clearance_m - tolerance_m, min_clearance_m]``. ``certified_clear``:
+    the certifier's verdict (every posture of the path clear, with the planner's margin).
+    ``contact``: the closest link–obstacle pair at ``theta_rad``. ``evaluations``: postures
+    evaluated (the certification's and the search's).
+    """
+
+    min_clearance_m: float
+    fraction: float
+    theta_rad: FloatArray
+    tolerance_m: float
+    certified_clear: bool
+    contact: Contact | None
+    evaluations: int
+
+
+def link_motion_bounds_m(robot: Robot, dtheta_rad: FloatArray) -> FloatArray:
+    """(n + 1,) bound on how far any point of each link (0 = base link, k = link k, n = the
+    distal link) moves along a straight joint-space move of ``dtheta_rad`` (n,):
+    ``L_k = Σ_{j < k} |Δθ_j| r_jk`` over the joints proximal to it (0-based j; joint j turns
+    about its centre-line point, :func:`~rtrkit.planning.collision.backbone_points`), with
+    ``r_jk`` the chain length from joint j to the far end of link k (``(k - j)`` pitches, the
+    distal link's ``(n - 1 - j)`` pitches plus the tip offset)."""
+    n = robot.n_joints
+    dt = np.abs(np.asarray(dtheta_rad, dtype=float))
+    out = np.zeros(n + 1)
+    for k in range(1, n + 1):
+        j = np.arange(k)
+        reach = (
+            (k - j) * robot.pitch_m if k < n else (n - 1 - j) * robot.pitch_m + robot.tip_offset_m
+        )
+        out[k] = float(dt[:k] @ reach)
+    return out
+
+
+def clearance_floor_m(model: CollisionModel) -> float:
+    """The least clearance any posture can have among ``model``'s obstacles (m): a link's
+    distance to a box or polygon is 0 once inside it, so ``-link_radius_m``; to a disc, ball
+    or capsule it is the distance to its centre (line) less its radius, so down to
+    ``-(link_radius_m + radius_m)``."""
+    radii = [o.radius_m for o in model.obstacles if isinstance(o, Circle | Sphere | Capsule)]
+    return -model.link_radius_m - max(radii, default=0.0)
+
+
+def slip_clearance(
+    model: CollisionModel,
+    theta_from_rad: FloatArray,
+    theta_to_rad: FloatArray,
+    spacing_m: float,
+    *,
+    tol_m: float = SLIP_CLEARANCE_TOL_M,
+    max_evaluations: int = SLIP_CLEARANCE_MAX_EVALUATIONS,
+) -> SlipClearance:
+    """Certify the straight joint-space slip from ``theta_from_rad`` to ``theta_to_rad``
+    (n,) with resolution ``spacing_m`` (as a step's drive is certified) and find its least
+    clearance to ``tol_m``.
+
+    Along the path ``θ(u) = a + u (b - a)``, ``u ∈ [0, 1]``, no point of link k moves
+    faster than ``L_k`` (:func:`link_motion_bounds_m`) and a link's clearance is 1-Lipschitz
+    in its points, so on an interval of half-width ``h`` around ``c`` the clearance is at
+    least ``min_k (f_k(c) - L_k h)`` (``f_k``: link k's clearance), and never below
+    :func:`clearance_floor_m`. The search starts from
+    both ends and samples ``spacing_m`` apart in point motion (``Σ_j |b_j - a_j| R_j``,
+    :func:`~rtrkit.planning.collision.motion_bound_m`), keeps the least clearance seen
+    (``best``), and halves every interval whose bound could still be below
+    ``best - tol_m``; it ends when none is left (or after ``max_evaluations``, then with a
+    wider ``tolerance_m``).
+    """
+    a = np.asarray(theta_from_rad, dtype=float)
+    b = np.asarray(theta_to_rad, dtype=float)
+    d = b - a
+    chk = certify_segment(model, a, b, spacing_m, want_contact=False)
+    lip = float(motion_bound_m(model, d))
+    lip_link = link_motion_bounds_m(model.robot, d)
+    floor = clearance_floor_m(model)
+    ends = model.min_clearance(np.stack([a, b]))
+    evaluations = 2 + chk.samples
+    if ends[0] <= ends[1]:
+        best, best_u = float(ends[0]), 0.0
+    else:
+        best, best_u = float(ends[1]), 1.0
+    tolerance = 0.0
+    if lip > 0.0 and np.isfinite(best):
+        count = max(1, math.ceil(lip / spacing_m))
+        half = 0.5 / count
+        centre = (np.arange(count) + 0.5) / count
+        while centre.size:
+            fk = model.link_clearances(a + centre[:, None] * d)  # (c, links)
+            f = fk.min(axis=1)
+            # A path that reaches the clearance floor needs no more refining.
+            lower = np.maximum((fk - lip_link * half).min(axis=1), floor)
+            evaluations += centre.size
+            i = int(np.argmin(f))
+            if f[i] < best:
+                best, best_u = float(f[i]), float(centre[i])
+            open_ = lower < best - tol_m
+            centre = centre[open_]
+            if not centre.size:
+                tolerance = tol_m
+                break
+            if evaluations + 2 * centre.size > max_evaluations:
+                tolerance = best - float(np.min(lower[open_]))
+                break
+            half *= 0.5
+            centre = np.concatenate([centre - half, centre + half])
+    theta = a + best_u * d
+    return SlipClearance(
+        min_clearance_m=best,
+        fraction=best_u,
+        theta_rad=theta,
+        tolerance_m=max(tolerance, 0.0),
+        certified_clear=bool(chk.clear) and best > 0.0,
+        contact=model.contact(theta),
+        evaluations=evaluations,
+    )
 
 
 def slip_statics(
@@ -125,7 +268,7 @@ def analyse(plan: Plan, *, mu: float | None = None) -> dict[str, Any]:
                     continue  # free already at this instant (a free start joint)
                 res = slip_statics(rb, theta, locked, j, tension, motion_sign=sign, mu=mu)
                 th = np.asarray(res.theta_rad, dtype=float)
-                chk = certify_segment(model, theta, th, spacing, want_contact=True)
+                chk = slip_clearance(model, theta, th, spacing)
                 tip = tip_pose_batch(rb, th, backend="numpy")[0]
                 rec: dict[str, Any] = {
                     "joint": j + 1,
@@ -134,12 +277,13 @@ def analyse(plan: Plan, *, mu: float | None = None) -> dict[str, Any]:
                     "theta_deg": [float(v) for v in np.degrees(th)],
                     "slip_deg": float(math.degrees(th[j] - theta[j])),
                     "tip_displacement_m": float(np.linalg.norm(tip - tip0)),
-                    "min_clearance_m": float(chk.min_clearance_m),
-                    "certified_clear": bool(chk.clear),
+                    "min_clearance_m": chk.min_clearance_m,
+                    "min_clearance_at": chk.fraction,
+                    "certified_clear": chk.certified_clear,
                     "at_stop": [int(s) for s in res.at_stop],
                     "converged": bool(res.converged),
                 }
-                if chk.contact is not None and not chk.clear:
+                if chk.contact is not None and not chk.certified_clear:
                     rec["contact"] = {
                         "link": chk.contact.link,
                         "obstacle": chk.contact.obstacle_name,
@@ -166,7 +310,9 @@ def analyse(plan: Plan, *, mu: float | None = None) -> dict[str, Any]:
         "model": "one lock slips at a time (before the unlocks, after them, after the step); "
         "the joint comes free under the tensions held then (statics, force control, robot mu); "
         "clearance certified along the straight joint-space slip (certified_clear False: "
-        "a collision, or closer than half the sample spacing)",
+        "a collision, or closer than half the sample spacing); min_clearance_m is the least "
+        f"clearance along the whole slip, both ends included, to {SLIP_CLEARANCE_TOL_M:g} m "
+        "(min_clearance_at: where, as the fraction of the slip, 0 = the instant's posture)",
         "mu": rb.mu if mu is None else float(mu),
         "steps": out_steps,
         "unsafe_steps": [s["step"] for s in out_steps if not s["collision_free"]],
