@@ -75,13 +75,13 @@ class Chromium:
         self._ids = itertools.count(1)
         try:
             port_file = profile / "DevToolsActivePort"
-            deadline = time.monotonic() + 30
+            deadline = time.monotonic() + 240  # only a hung start; a loaded machine is slow
             while not port_file.exists() or not port_file.read_text().strip():
                 if self.proc.poll() is not None or time.monotonic() > deadline:
                     raise RuntimeError(f"chromium did not start: {self.log.read_text()[-2000:]}")
                 time.sleep(0.05)
             port = int(port_file.read_text().split()[0])
-            with urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list", timeout=10) as r:
+            with urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list", timeout=120) as r:
                 targets = json.load(r)
             page = next(t for t in targets if t["type"] == "page")
             self.ws = connect(page["webSocketDebuggerUrl"], max_size=64 * 2**20)
@@ -89,7 +89,7 @@ class Chromium:
             self.close()
             raise
 
-    def send(self, method: str, timeout: float = 30.0, **params: Any) -> dict[str, Any]:
+    def send(self, method: str, timeout: float = 240.0, **params: Any) -> dict[str, Any]:
         i = next(self._ids)
         self.ws.send(json.dumps({"id": i, "method": method, "params": params}))
         deadline = time.monotonic() + timeout
@@ -104,7 +104,7 @@ class Chromium:
         res = self.send("Runtime.evaluate", expression=expression, returnByValue=True)
         return res.get("result", {}).get("value")
 
-    def navigate(self, url: str, timeout: float = 30.0) -> None:
+    def navigate(self, url: str, timeout: float = 240.0) -> None:
         self.send("Page.navigate", url=url)
         deadline = time.monotonic() + timeout
         while self.evaluate("document.readyState") != "complete":

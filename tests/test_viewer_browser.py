@@ -47,7 +47,13 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
+#: Waits only stop a hung browser or server: each is stretched this much (and to at least
+#: 2 min) so that a loaded machine (other jobs on both cores) slows the test, never fails it.
+PATIENCE = 8.0
+
+
 def wait_for(cond: Callable[[], object], timeout: float, what: str) -> object:
+    timeout = max(timeout * PATIENCE, 120.0)
     deadline = time.monotonic() + timeout
     while True:
         value = cond()

@@ -16,7 +16,7 @@ command -v chromium >/dev/null 2>&1 || need+=(chromium)
 if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
   echo "system-deps: installing ${need[*]} from Debian (apt-get)"
   if apt-get update -qq >/dev/null 2>&1 &&
-     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${need[@]}" >/dev/null 2>&1; then
+     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need[@]}" >/dev/null 2>&1; then
     exit 0
   fi
   echo "system-deps: apt-get could not install ${need[*]}" >&2
