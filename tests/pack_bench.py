@@ -48,18 +48,21 @@ class Bench:
         self.wire = bytearray()
         self.sim._write = self.wire.extend  # type: ignore[method-assign]
         self.next_seq = 1
+        self.setup_replies: dict[int, bytes] = {}  # number -> the reply the pack stored
         if setup_seq is not None:
             s = setup_seq
-            assert self.say(s, "HELLO", ver=1, joints=6, pulleys=12)[0].startswith(
-                f"{s} ACK HELLO".encode()
-            )
-            s = s % P.MAX_SEQ + 1
-            assert self.say(s, "JOB", id=JOB)[0].startswith(f"{s} ACK JOB".encode())
-            s = s % P.MAX_SEQ + 1
-            assert self.say(s, "HOME", op=1)[0].startswith(f"{s} ACK HOME op=1 dur_us=0".encode())
+            for verb, fields, want in (
+                ("HELLO", {"ver": 1, "joints": 6, "pulleys": 12}, "ACK HELLO"),
+                ("JOB", {"id": JOB}, "ACK JOB"),
+                ("HOME", {"op": 1}, "ACK HOME op=1 dur_us=0"),
+            ):
+                (r,) = self.say(s, verb, **fields)
+                assert r.startswith(f"{s} {want}".encode()), r
+                self.setup_replies[s] = r
+                s = s % P.MAX_SEQ + 1
             self.run_phases()
             assert self.sim.op_done == 1 and self.sim.state == "idle"
-            self.next_seq = s % P.MAX_SEQ + 1
+            self.next_seq = s
             self.wire.clear()
 
     def close(self) -> None:
