@@ -30,7 +30,7 @@ FIGURES: dict[str, tuple[str, ...]] = {
     "region-vs-curve.png": ("make_region_png.py", "{out}"),
     "shelf-and-post.png": ("make_shelf_png.py", "{out}"),
     "model-frames.png": ("make_model_figures.py", "{out}"),
-    "viewer.png": ("make_viewer_png.py", "{demo}", "{out}"),
+    "viewer.png": ("make_viewer_png.py", "{demo}", "{out}", "5.2"),  # docs/viewer.md: at 5.2 s
     "viewer-coupling.png": ("make_viewer_png.py", "tdr2-planar", "{out}", "s2.t1 tension=0.5"),
 }
 
