@@ -65,8 +65,12 @@ def open_pack(
     speed: float = 1.0,
     faults: list[str] | None = None,
     ack_timeout_s: float = 0.2,
+    sim_state: Path | None = None,
+    sim_restore: bool = False,
 ) -> Iterator[tuple[Pack, str]]:
-    """A :class:`Pack` on ``port`` or on an in-process simulated pack; (pack, port label)."""
+    """A :class:`Pack` on ``port`` or on an in-process simulated pack; (pack, port label).
+    ``sim_state``: the simulated pack's state file (its non-volatile memory), read when
+    ``sim_restore`` (a resume), otherwise written afresh."""
     from rtrkit.pack.driver import Pack
     from rtrkit.pack.sim import FaultSpec, PackSimulator
 
@@ -83,9 +87,66 @@ def open_pack(
             yield pk, port
         return
     specs = [FaultSpec.parse(f) for f in faults or []]
-    with PackSimulator(robot, start_state=start, speed=speed, faults=specs) as simulator:
+    check_fault_joints(specs, robot)
+    if sim_restore and sim_state is not None and not sim_state.is_file():
+        raise CommandError(
+            f"--resume --sim: the simulated pack's state {sim_state} does not exist (the run "
+            "to resume did not use --sim with this journal)"
+        )
+    with PackSimulator(
+        robot,
+        start_state=start,
+        speed=speed,
+        faults=specs,
+        state=sim_state,
+        fresh=not sim_restore,
+    ) as simulator:
         with Pack(simulator.device, ack_timeout_s=ack_timeout_s) as pk:
             yield pk, f"simulated pack on {simulator.device} (speed {speed:g})"
+
+
+def check_fault_joints(specs: list[Any], robot: Robot) -> None:
+    """Refuse a ``--fault`` whose ``joint=N`` is not one of the robot's joints."""
+    for f in specs:
+        if f.joint is not None and not 1 <= f.joint <= robot.n_joints:
+            raise CommandError(
+                f"--fault {f.text}: joint={f.joint} does not exist; {robot.name} has joints "
+                f"1..{robot.n_joints}"
+            )
+
+
+def sim_state_path(journal: Path) -> Path:
+    """Where ``rtr run --sim`` keeps its simulated pack's state: beside the journal."""
+    return journal.with_name(f"{journal.stem}.pack-state.json")
+
+
+def resume_command(
+    plan: str,
+    *,
+    port: str | None,
+    sim: bool,
+    speed: float,
+    journal: Path | None,
+    robot: str | None,
+    ack_timeout_s: float,
+) -> str:
+    """The command that resumes this run, complete: run literally, it finds the same pack
+    (``--port``, or the simulated pack's saved state with ``--sim``) and journal."""
+    import shlex
+
+    argv = ["rtr", "run", plan]
+    if port is not None:
+        argv += ["--port", port]
+    if sim:
+        argv += ["--sim"] + (["--speed", f"{speed:g}"] if speed != 1.0 else [])
+    if journal is not None:
+        argv += ["--journal", str(journal)]
+    if robot is not None:
+        argv += ["--robot", robot]
+    if ack_timeout_s != 0.2:
+        argv += ["--ack-timeout", f"{ack_timeout_s:g}"]
+    argv.append("--resume")
+    return shlex.join(argv)
 
 
 class RunView:
@@ -150,20 +211,51 @@ def run_plan(
     jpath = journal_path if journal_path is not None else inp.plan_dir / "journal.sqlite"
     if resume and not jpath.is_file():
         raise CommandError(f"--resume: journal {jpath} does not exist (give --journal FILE)")
+    if faults and sim:
+        check_plan_faults(faults, inp, resume=resume)
+    again = resume_command(
+        plan,
+        port=port,
+        sim=sim,
+        speed=speed,
+        journal=journal_path,
+        robot=robot,
+        ack_timeout_s=ack_timeout_s,
+    )
     if view is None:
-        return _execute(inp, jpath, port, sim, speed, faults, resume, progress, ack_timeout_s)
+        res = _execute(inp, jpath, port, sim, speed, faults, resume, progress, ack_timeout_s)
+        res.resume_command = again
+        return res
     watcher = RunView(inp.plan_dir, float(inp.program.get("total_time_s", 0.0)) or 1.0)
     err_console.print(f"viewer: {watcher.url} (follows the run; stops with it)")
     try:
         res = _execute(
             inp, jpath, port, sim, speed, faults, resume, progress, ack_timeout_s, watcher
         )
+        res.resume_command = again
         if res.completed:
             watcher.at(0.0)
         view.update(watcher.summary())
         return res
     finally:
         watcher.close()
+
+
+def check_plan_faults(faults: list[str], inp: Any, *, resume: bool) -> None:
+    """Refuse a ``--fault`` that this plan can never fire (a joint it never operates, an
+    ``after=K`` past its last operation): a fault test that injects nothing would end as a
+    clean run, exit 0, and read as a fault handled."""
+    from rtrkit.pack.execute import expand_program
+    from rtrkit.pack.faults import FaultSpec, never_fires
+
+    ops = expand_program(inp.robot, inp.program)
+    for text in faults:
+        spec = FaultSpec.parse(text)
+        if spec.joint is not None and not 1 <= spec.joint <= inp.robot.n_joints:
+            continue  # refused by open_pack, naming the range
+        why = never_fires(spec, ops, count_after=not resume)
+        if why:
+            raise CommandError(f"--fault {text}: never fires on this plan: {why}")
 
 
 def _execute(
@@ -194,6 +286,8 @@ def _execute(
             speed=speed,
             faults=faults,
             ack_timeout_s=ack_timeout_s,
+            sim_state=sim_state_path(jpath) if sim else None,
+            sim_restore=resume,
         ) as (pk, label),
     ):
         if not progress:
@@ -286,12 +380,6 @@ def run_command(
     )
     report_run(res, plan, as_json=as_json, view=shown)
     if not res.completed:
-        if sim and not as_json:
-            typer.echo(
-                "  (the simulated pack ended with this command; to resume, run on a pack that "
-                "stays up: `rtr pack serve ROBOT --link PATH --start PLAN`, then --port PATH)",
-                err=True,
-            )
         raise typer.Exit(code=1)
 
 
@@ -314,7 +402,8 @@ def report_run(
         )
         console.print(f"journal: {res.journal}")
     else:
-        typer.echo(safe_stop_message(res, plan), err=True)  # plain: no wrapping, no markup
+        # plain: no wrapping, no markup (its next: line is a command to copy)
+        typer.echo(safe_stop_message(res, plan), err=True)
 
 
 # ---- rtr pack ... -------------------------------------------------------------------------------
@@ -335,8 +424,25 @@ def serve_command(
     op_log: Annotated[
         Path | None, typer.Option("--op-log", help="write the operation log (JSON lines) here")
     ] = None,
+    state_file: Annotated[
+        Path | None,
+        typer.Option(
+            "--state",
+            help="the pack's non-volatile memory (job, op_done, locks, motors; JSON, written "
+            "atomically); powers up from it if it exists (default LINK.state.json beside "
+            "--link; none without --link)",
+        ),
+    ] = None,
+    fresh: Annotated[
+        bool,
+        typer.Option("--fresh", help="power up a new pack, overwriting the --state file"),
+    ] = False,
 ) -> None:
-    """Serve a simulated pack on a pseudo-terminal until interrupted (SIGINT/SIGTERM)."""
+    """Serve a simulated pack on a pseudo-terminal until interrupted (SIGINT/SIGTERM).
+
+    Its non-volatile memory outlives the process (``--state``): a pack killed (a power
+    loss) and served again on the same file powers up where it was, and ``rtr run PLAN
+    --port LINK --resume`` continues the job."""
     import signal
     import threading
 
@@ -355,6 +461,11 @@ def serve_command(
         inp = load_run_input(start, robot)
         state = inp.start
     specs = [FaultSpec.parse(f) for f in fault or []]
+    check_fault_joints(specs, rb)
+    if state_file is None and link is not None:
+        state_file = link.with_name(f"{link.name}.state.json")
+    if fresh and state_file is None:
+        raise CommandError("--fresh overwrites the --state file: give --state or --link")
     stop = threading.Event()
 
     def handler(signum: int, frame: object) -> None:
@@ -363,11 +474,24 @@ def serve_command(
     signal.signal(signal.SIGTERM, handler)
     signal.signal(signal.SIGINT, handler)
     with PackSimulator(
-        rb, start_state=state, speed=speed, faults=specs, op_log=op_log, link=link
+        rb,
+        start_state=state,
+        speed=speed,
+        faults=specs,
+        op_log=op_log,
+        link=link,
+        state=state_file,
+        fresh=fresh,
     ) as simulator:
         print(simulator.device, flush=True)
         if link is not None:
             err_console.print(f"simulated {rb.name} pack on {simulator.device} (link {link})")
+        if simulator.restored:
+            err_console.print(
+                f"powered up from {state_file}: job {simulator.job or '-'}, op_done "
+                f"{simulator.op_done}, locks {''.join(simulator.locks)}"
+                + (f", fault {simulator.fault}" if simulator.fault != "NONE" else "")
+            )
         while not stop.wait(0.2):
             pass
 

@@ -286,6 +286,7 @@ class Pack:
         self._seq = frame.seq
         tries = 0
         t_start = time.monotonic()
+        bad_start = self.bad_frames
         self._last_rx = max(self._last_rx, t_start)
         while True:
             tries += 1
@@ -325,11 +326,19 @@ class Pack:
                 else:
                     return reply
             silent_for = time.monotonic() - self._last_rx
-            if silent_for > self.silence_s or tries >= self.max_tries:
+            if silent_for > self.silence_s:
                 raise LinkLostError(
-                    f"the pack on {self.port} does not answer: {tries} tries of {verb} "
-                    f"(sequence {frame.seq}) over {time.monotonic() - t_start:.1f} s, "
-                    f"nothing received for {silent_for:.1f} s"
+                    f"the pack on {self.port} does not answer: nothing received for "
+                    f"{silent_for:.1f} s ({tries} tries of {verb}, sequence {frame.seq}, over "
+                    f"{time.monotonic() - t_start:.1f} s)"
+                )
+            if tries >= self.max_tries:
+                # bytes keep coming (the line is not dead) but no intact reply among them
+                raise LinkLostError(
+                    f"the line to the pack on {self.port} is too noisy: {tries} tries of "
+                    f"{verb} (sequence {frame.seq}) over {time.monotonic() - t_start:.1f} s "
+                    f"got no intact reply ({self.bad_frames - bad_start} damaged frames "
+                    "received); check the cable and its connectors"
                 )
 
     # ---- session ----------------------------------------------------------------------------
@@ -475,6 +484,8 @@ class Pack:
                 parts.append(f"{k[:-3]} {int(v) * 1e-6:.3f} mm")
             elif k == "p":
                 parts.append(f"pulley {v}")
+            elif k == "motor":
+                parts.append(f"the {v} motor")
             else:
                 parts.append(f"{k} {v}")
         extra = ", ".join(parts)

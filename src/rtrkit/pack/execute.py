@@ -30,6 +30,7 @@ import numpy as np
 
 from rtrkit.model.errors import LinkLostError, PackError, PackFault, RtrError
 from rtrkit.pack.driver import Pack, PackInfo, PackStatus
+from rtrkit.pack.faults import VERB_MOTOR
 from rtrkit.pack.journal import Journal
 from rtrkit.pack.operations import (  # noqa: F401  (re-exported: the run's vocabulary)
     LIMIT_FACTOR,
@@ -67,6 +68,8 @@ class RunResult:
     bad_frames: int
     notes: list[str] = field(default_factory=list)
     overhead_s: list[float] = field(default_factory=list, repr=False)
+    #: the complete command that resumes this run (set by ``rtr run``; "" = not known)
+    resume_command: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -86,6 +89,7 @@ class RunResult:
             "retransmissions": self.retransmissions,
             "bad_frames": self.bad_frames,
             "notes": self.notes,
+            **({"resume_command": self.resume_command} if self.resume_command else {}),
         }
 
 
@@ -457,11 +461,16 @@ def _safe_stop(
     done = st.op_done if st is not None else max(journal.confirmed(), default=0)
     fields = exc.fields if isinstance(exc, PackFault) else {}
     joint = current.joint if current is not None else None
+    # the motor: the pack's FAULT names it; learnt by POLL (the event lost or overtaken),
+    # it is the operation's own (a stall strikes the motor the operation runs)
+    motor = fields.get("motor") or (VERB_MOTOR.get(current.verb) if current else None)
     advice = ADVICE.get(code, "see the message").format(
         joint=joint or "?",
         p=fields.get("p", current.fields.get("p", "?") if current else "?"),
-        motor=fields.get("motor", "?"),
+        motor=motor or "rail, winding and bending",
     )
+    if code == "STALL" and motor and f"{motor} motor" not in message:
+        message = f"{message} (the {motor} motor)"
     fault = {
         "code": code,
         "message": message,
@@ -479,7 +488,9 @@ def _safe_stop(
 
 
 def safe_stop_message(res: RunResult, plan_arg: str) -> str:
-    """What a person reads after a safe stop."""
+    """What a person reads after a safe stop. Its ``next:`` line ends with the complete
+    command that resumes the run (``res.resume_command``, as ``rtr run`` sets it; without
+    it, ``rtr run PLAN --resume``)."""
     f = res.fault or {}
     lines = [f"SAFE STOP: {f.get('message')}"]
     if f.get("operation"):
@@ -500,7 +511,8 @@ def safe_stop_message(res: RunResult, plan_arg: str) -> str:
         lines.append(f"  free joints (held by the tendons): {_joints(res.free)}")
         if res.uncertain:
             lines.append(f"  uncertain (winding interrupted): {_joints(res.uncertain)}")
-    lines.append(f"  next: {f.get('advice')}; then `rtr run {plan_arg} --resume`")
+    again = res.resume_command or f"rtr run {plan_arg} --resume"
+    lines.append(f"  next: {f.get('advice')}; then `{again}`")
     lines.append(f"  journal: {res.journal}")
     return "\n".join(lines)
 

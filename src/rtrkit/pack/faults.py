@@ -1,26 +1,38 @@
 """Fault injection for the simulated pack: ``--fault KIND[:key=value]...`` specifications.
 
-Kinds (what :class:`rtrkit.pack.sim.PackSimulator` does with them):
+Kinds (what :class:`rtrkit.pack.sim.PackSimulator` does with them), and how often each
+fires once armed:
 
-* ``no-switch`` — a pulley's microswitch never closes: the winding runs to its travel limit
-  and the pack reports ``FAULT NOSWITCH`` (permanent for that pulley);
+* ``no-switch`` — a pulley's microswitch never closes: the first winding that matches
+  (``joint=N``: a lock or unlock of joint N; otherwise any) runs to its travel limit and
+  the pack reports ``FAULT NOSWITCH``; that pulley's switch stays dead, so **every** later
+  winding on it fails the same way (for the life of the simulator);
 * ``stall`` — a motor (``motor=rail|winding|bending``, default the operation's own) stalls
-  half-way through an operation: ``FAULT STALL`` (once);
+  half-way through the first matching operation: ``FAULT STALL``, **once**;
 * ``corrupt`` / ``drop`` — bytes of the line, both ways, corrupted (one bit flipped) or
   lost at random, with probability ``rate=P`` or ``1/every`` per byte, seeded by
   ``seed=S`` (random rather than periodic, so that a fixed retransmission cycle cannot fall
-  in step with the fault);
-* ``silent`` — the link goes dead both ways half-way through an operation (permanent);
-* ``reset`` — power loss half-way through an operation; the pack reboots, is deaf for
-  ``BOOT_S`` and reports ``RESET`` (once).
+  in step with the fault): **every** byte from arming on is at risk;
+* ``silent`` — the link goes dead both ways half-way through the first matching operation,
+  **once** and for good (the simulator never speaks again);
+* ``reset`` — power loss half-way through the first matching operation; the pack reboots,
+  is deaf for ``BOOT_S`` and reports ``RESET``, **once**.
 
-``after=K`` arms a fault once K operations have completed; ``joint=N`` restricts it to
-operations on joint N.
+``after=K`` arms a fault once the simulated pack has completed K operations since it
+started — every operation it completed, the job's and the bench ones (``op=0``: the
+re-homing or carriage move of a resume) — so on a new run ``after=K`` strikes operation
+K + 1 of the job at the earliest. ``joint=N`` restricts a fault to the operations on joint
+N: its windings and slackenings (WIND, SLACK: the winding motor); a rail move or a bend
+belongs to no joint. The count and the one-shot memory belong to the simulator process:
+a new ``rtr pack serve`` or ``rtr run --sim`` starts them again (faults are not part of
+the simulated pack's saved state). ``corrupt`` and ``drop`` strike the line, not a
+joint: they take no ``joint=``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 from rtrkit.model.errors import PackError
@@ -42,6 +54,7 @@ class FaultSpec:
     rate: float | None = None
     seed: int = 0
     motor: str | None = None
+    text: str = field(default="", compare=False)  # as given on the command line
 
     @classmethod
     def parse(cls, text: str) -> FaultSpec:
@@ -77,6 +90,58 @@ class FaultSpec:
                     f"--fault {text!r}: {key}={value!r} out of range (joint, every >= 1; "
                     "after, seed >= 0; 0 < rate < 1; motor rail|winding|bending)"
                 ) from None
+        if kind in ("corrupt", "drop") and "joint" in kw:
+            raise PackError(
+                f"--fault {text!r}: {kind} strikes the line's bytes, not a joint; drop joint="
+            )
         if kind in ("corrupt", "drop") and "every" not in kw and "rate" not in kw:
             kw["every"] = 200
-        return cls(kind, **kw)
+        return cls(kind, **kw, text=text.strip())
+
+
+#: the motor each operation verb runs (a stall's ``motor=``)
+VERB_MOTOR = {
+    "HOME": "rail",
+    "RAIL": "rail",
+    "WIND": "winding",
+    "SLACK": "winding",
+    "BEND": "bending",
+}
+
+
+def never_fires(spec: FaultSpec, ops: Sequence[Any], *, count_after: bool = True) -> str:
+    """Why ``spec`` can never fire on a job of operations ``ops`` (objects with ``verb``
+    and ``joint``, 1-based; :class:`rtrkit.pack.operations.PackOp`), or "" when it can.
+    ``count_after``: a new run, where operation i (0-based) starts after i completed ones
+    (a resume's count starts again and includes its bench operations: not checked)."""
+
+    def matches(o: Any) -> bool:
+        if spec.joint is not None and not (o.verb in ("WIND", "SLACK") and o.joint == spec.joint):
+            return False
+        if spec.kind == "no-switch":
+            return bool(o.verb == "WIND")
+        if spec.kind == "stall" and spec.motor is not None:
+            return VERB_MOTOR.get(o.verb) == spec.motor
+        return True
+
+    candidates = [i for i, o in enumerate(ops) if matches(o)]
+    if not candidates:
+        if spec.joint is not None:
+            operated = sorted({o.joint for o in ops if o.verb == "WIND" and o.joint})
+            joints = ", ".join(map(str, operated)) or "none"
+            if any(o.verb == "WIND" and o.joint == spec.joint for o in ops):
+                return (
+                    f"joint {spec.joint}'s operations run the winding motor, not the "
+                    f"{spec.motor} motor"
+                )
+            return f"the plan never operates joint {spec.joint} (it locks/unlocks joints {joints})"
+        what = {"no-switch": "winds no joint", "stall": f"never runs the {spec.motor} motor"}
+        return f"the plan {what.get(spec.kind, 'has no operation')}"
+    if count_after and spec.after >= max(candidates) + 1 and spec.kind not in ("corrupt", "drop"):
+        return (
+            f"after={spec.after} arms it once {spec.after} operations have completed, but the "
+            f"last operation it could strike is operation {max(candidates) + 1} of {len(ops)}"
+        )
+    if count_after and spec.after >= len(ops):
+        return f"after={spec.after}: the plan has {len(ops)} operations"
+    return ""

@@ -150,7 +150,19 @@ class PackSimulator:
             raise PackError(f"link {self.link}: exists and is not a symlink; give a new path")
         if self.op_log_path is not None and self.op_log_path.is_dir():
             raise PackError(f"op_log {self.op_log_path}: is a folder; give a file name")
-        self.world.warm_up()  # compile the statics kernel before the pack answers anything
+        # load the compiled statics kernel (and call it once) before the pack answers
+        # anything: loaded lazily mid-run (once its python time passes the budget of
+        # rtrkit.model._jit), numba's import and cache load hold the GIL for ~1.5 s, the
+        # pack goes deaf and the host declares the link lost (seen on a pack powered up
+        # from --state, whose first unlock solve came mid-run)
+        # the same for the world's lazy imports: scipy.optimize (rtrkit.model.ideal's brentq,
+        # the first unlock under tension) takes 1-3 s to import on a loaded machine
+        import scipy.optimize  # noqa: F401
+
+        from rtrkit.model._statics_kernel import KERNELS
+
+        KERNELS.load()
+        self.world.warm_up()
         self._t0 = time.monotonic()
         master, slave = os.openpty()
         tty.setraw(slave)

@@ -234,12 +234,13 @@ def strike_midway(sim: SimulatorLike, o: _Op, pack_dt: float) -> None:
             continue
         sim._fire(ff)
         half = 0.5 * pack_dt
+        if kind == "silent":  # only the link dies: the operation runs to its end
+            o.phases.insert(0, (half, sim._go_silent))
+            o.phases.sort(key=lambda ph: ph[0])
+            break
         o.phases = [ph for ph in o.phases if ph[0] < half]
         if kind == "stall":
             o.phases.append((half, lambda: sim._op_fault("STALL", motor=o.motor)))
-        elif kind == "reset":
-            o.phases.append((half, sim._power_loss))
         else:
-            o.phases.insert(0, (half, sim._go_silent))
-            o.phases.sort(key=lambda ph: ph[0])
+            o.phases.append((half, sim._power_loss))
         break
