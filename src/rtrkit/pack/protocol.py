@@ -109,7 +109,7 @@ FAULT_CODES: dict[str, str] = {
 _SEQ_RE = re.compile(r"(0|[1-9][0-9]{0,4})")
 _VERB_RE = re.compile(r"[A-Z][A-Z0-9_]{0,15}")
 _KEY_RE = re.compile(r"[a-z][a-z0-9_]{0,15}")
-_INT_RE = re.compile(r"0|-?[1-9][0-9]{0,18}")  # canonical: no sign +, no leading zero, no -0
+_INT_RE = re.compile(r"0|-?[1-9][0-9]*")  # canonical: no sign +, no leading zero, no -0
 _VALUE_RE = re.compile(r"[!-)+-<>-~]+")  # printable, no space, no "*", no "="
 _CRC_RE = re.compile(r"[0-9A-F]{4}")
 

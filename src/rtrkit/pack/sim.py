@@ -285,7 +285,10 @@ class PackSimulator:
             if not overlong and line in (b"", b"\r"):
                 continue
             with self._lock:
-                self._handle_line(b"" if overlong else bytes(line), overlong=overlong)
+                try:
+                    self._handle_line(b"" if overlong else bytes(line), overlong=overlong)
+                except Exception as exc:  # a bug below the guarded handlers: still answered
+                    self._write(P.encode(self._internal(0, f"line {bytes(line)[:40]!r}: {exc!r}")))
         if len(self._rx) > P.MAX_FRAME:
             self._rx.clear()
             self._overlong = True
