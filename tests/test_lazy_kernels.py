@@ -134,7 +134,7 @@ def test_solve_runs_python_until_the_budget_then_compiled() -> None:
         z = np.zeros(7)
         statics.solve(rb, z.astype(bool), z, tension_n=[0, 0.98, 0, 0])
         before = ("numba" in sys.modules, k.KERNELS.loaded)
-        k.KERNELS.python_s = _jit.PYTHON_BUDGET_S + 1  # as if many python solves ran
+        k.KERNELS.python_calls = _jit.PYTHON_BUDGET_CALLS - 1  # as if many python solves ran
         statics.solve(rb, z.astype(bool), z, tension_n=[0, 0.98, 0, 0])
         statics.solve(rb, z.astype(bool), z, tension_n=[0, 0.5, 0, 0])
         print(before, ("numba" in sys.modules, k.KERNELS.loaded), k.solve_one.compiled.signatures != [])

@@ -17,10 +17,12 @@ runs one of two implementations of the same source:
 
 Which one runs (:meth:`Kernel.__call__`): the compiled one once the group is loaded; a
 kernel marked ``batch=True`` (a loop over many cases) and :meth:`KernelGroup.load` load
-the group. Otherwise the python one runs and its time is added up; when the python time
-spent in this process passes :data:`PYTHON_BUDGET_S` the group is loaded for the next
+the group. Otherwise the python one runs and its calls are counted; when this process has made
+:data:`PYTHON_BUDGET_CALLS` python calls of the group, the group is loaded for the next
 call (rent until the rent paid equals the price of buying: never more than about twice
-the better of the two choices, whatever the number of calls to come). ``RTRKIT_NO_NUMBA``
+the better of the two choices, whatever the number of calls to come). The rule counts
+calls, not seconds, so that which implementation runs (and so the last bits of a result)
+depends on the input only, never on how busy the machine is. ``RTRKIT_NO_NUMBA``
 set, or numba not installed: always python. Numba's compilation, when its cache has no
 entry yet, prints one line on stderr with the time it took (the first run only: the cache
 lives next to the source, or in ``NUMBA_CACHE_DIR``). See docs/performance-startup.md.
@@ -38,7 +40,7 @@ from collections.abc import Callable
 from typing import Any
 
 __all__ = [
-    "PYTHON_BUDGET_S",
+    "PYTHON_BUDGET_CALLS",
     "Kernel",
     "KernelGroup",
     "call_with_notice",
@@ -46,9 +48,11 @@ __all__ = [
     "numba_available",
 ]
 
-#: Python-path seconds per process after which a group loads its compiled kernels (about
-#: the time that loading them from numba's cache takes on a 2-core machine).
-PYTHON_BUDGET_S = 1.5
+#: Python-path calls per process after which a group loads its compiled kernels: about
+#: 1.5 s of single statics solves of a 7-joint robot (3 ms each), which is about what loading
+#: them from numba's cache takes on a 2-core machine. A count, so the switch is the same on
+#: every machine.
+PYTHON_BUDGET_CALLS = 500
 
 
 def numba_available() -> bool:
@@ -73,10 +77,9 @@ class Kernel:
         group = self.group
         if group.loaded or (self.batch and group.load()):
             return group.run_compiled(self, args)
-        t0 = time.perf_counter()
         out = group.plain(self)(*args)
-        group.python_s += time.perf_counter() - t0
-        if group.python_s > PYTHON_BUDGET_S:
+        group.python_calls += 1
+        if group.python_calls >= PYTHON_BUDGET_CALLS:
             group.load()
         return out
 
@@ -101,7 +104,7 @@ class KernelGroup:
         self.name = name
         self.kernels: list[Kernel] = []
         self.loaded = False
-        self.python_s = 0.0
+        self.python_calls = 0
         self._plain_ready = False
         self._reported = False
 

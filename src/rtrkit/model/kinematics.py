@@ -25,14 +25,13 @@ equals the sum of the joint angles (``heading = atan2(−z_y, z_z)``).
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rtrkit.model._jit import PYTHON_BUDGET_S, call_with_notice, numba_available
+from rtrkit.model._jit import call_with_notice, numba_available
 from rtrkit.model.errors import CommandError
 from rtrkit.model.robot import Robot
 from rtrkit.model.tendons import HOLE_XY_UNIT
@@ -350,10 +349,16 @@ def _numba_fk_kernel(numba: Any) -> Callable[..., Any]:
 
 
 #: backend "auto" takes the compiled kernel for batches of at least this many rows, or once
-#: it is loaded, or once this process spent PYTHON_BUDGET_S in the numpy path (as the
+#: it is loaded, or once this process made NUMPY_BUDGET_CALLS or NUMPY_BUDGET_ROWS in the numpy path (as the
 #: statics kernels: rtrkit.model._jit); a single pose never waits for numba
 AUTO_NUMBA_MIN_ROWS = 20_000
-_numpy_s = 0.0
+#: numpy-path calls and rows after which ``auto`` loads the numba kernel (about 1.5 s of small
+#: batches, ~30 µs a call, or of large ones, ~3 M rows/s): counts, so the switch is the same on
+#: every machine.
+NUMPY_BUDGET_CALLS = 50_000
+NUMPY_BUDGET_ROWS = 4_000_000
+_numpy_calls = 0
+_numpy_rows = 0
 _fk_called = False
 sincos: Any = None  # the compiled sin/cos, set by _get_numba_kernel
 
@@ -363,7 +368,11 @@ def _fk_kernel_for(backend: str, rows: int) -> Callable[..., Any] | None:
         return None
     if backend == "numba" or _numba_kernel is not None:
         return _get_numba_kernel()
-    if rows >= AUTO_NUMBA_MIN_ROWS or _numpy_s > PYTHON_BUDGET_S:
+    if (
+        rows >= AUTO_NUMBA_MIN_ROWS
+        or _numpy_calls >= NUMPY_BUDGET_CALLS
+        or _numpy_rows >= NUMPY_BUDGET_ROWS
+    ):
         return _get_numba_kernel()
     return None
 
@@ -431,12 +440,12 @@ def tip_pose_batch(
             call_with_notice("the kinematics kernel", kernel, args)
             _fk_called = True
     else:
-        global _numpy_s
-        t0 = time.perf_counter()
+        global _numpy_calls, _numpy_rows
         pos[...], rot[...] = _tip_pose_numpy(
             flat, axis, robot.d3, robot.pitch_m, robot.tip_offset_m
         )
-        _numpy_s += time.perf_counter() - t0
+        _numpy_calls += 1
+        _numpy_rows += flat.shape[0]
     if out is not None:
         return out
     return pos.reshape((*batch, 3)), rot.reshape((*batch, 3, 3))
