@@ -196,3 +196,43 @@ def test_stall_names_its_motor(
     err = capsys.readouterr().err
     assert f"check the {motor} motor" in err and "?" not in err.split("next:")[1].split(";")[0]
     assert f"the {motor} motor" in err.split("SAFE STOP:")[1].splitlines()[0]
+
+
+def test_no_numpy_warning_from_the_statics_on_absurd_tensions(tmp_path: Path) -> None:
+    """A plan's tensions of 1e160-1e200 N (a user's plan with odd numbers) made the plain
+    Python statics kernel (rtrkit.model._statics_kernel, what runs before numba is loaded)
+    square a residual past the float range: numpy's "overflow encountered in scalar
+    multiply" reached the user. Now the solve reports a non-convergence, warning-free (run
+    with RuntimeWarning as an error, numba off, in a fresh interpreter)."""
+    import os
+    import subprocess
+    import sys
+
+    code = """
+import numpy as np
+from rtrkit.model.errors import ConvergenceError
+from rtrkit.model.robot import load_robot
+from rtrkit.model import statics
+rb = load_robot("paper-prototype")
+n = rb.n_joints
+for t in (1e160, 1e200):
+    try:
+        statics.solve(rb, locked=np.zeros(n, bool), theta_lock_rad=np.zeros(n),
+                      tension_n=np.array([t, 0.0, 0.0, 0.0]), mu=rb.mu,
+                      theta_init_rad=np.full(n, 1.5))
+    except ConvergenceError as exc:
+        print("not converged:", exc)
+"""
+    env = {**os.environ, "RTRKIT_NO_NUMBA": "1"}
+    src = str(Path(__file__).resolve().parents[1] / "src")
+    env["PYTHONPATH"] = os.pathsep.join([src, env.get("PYTHONPATH", "")])
+    out = subprocess.run(
+        [sys.executable, "-W", "error::RuntimeWarning", "-c", code],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert out.returncode == 0, out.stderr
+    assert "RuntimeWarning" not in out.stderr and "overflow" not in out.stderr
+    assert out.stdout.count("not converged:") == 2

@@ -197,10 +197,19 @@ def _assemble(
                 col = _joint_col(var_index, col_of_var, m)
                 if col >= 0:
                     big_a[row, col] += len_scale * dlen[m, k]
+    # the sum of squares, or inf once a residual is beyond MERIT_MAX_ABS (or not finite):
+    # its square would overflow (a load of 1e150 N or N·m is no robot's; the callers
+    # report the solve as not converged instead of computing with inf)
     merit = 0.0
     for i in range(q):
+        if not abs(big_r[i]) <= MERIT_MAX_ABS:
+            return math.inf
         merit += big_r[i] * big_r[i]
     return merit
+
+
+#: the largest residual component whose square (summed over the unknowns) stays finite
+MERIT_MAX_ABS = 1e150
 
 
 @jit
@@ -286,6 +295,9 @@ def newton(
         return 0
     merit = _assemble(theta, tension, ip, fp, True, col_of_var, col_of_t, big_r, big_a, scratch, ws)
     norm = _max_abs(big_r)
+    if not math.isfinite(merit):  # loads beyond any robot's (MERIT_MAX_ABS): no Newton step
+        info[0] = norm
+        return 1
     poor = 0
     for it in range(max_iter + 1):
         info[0] = norm
@@ -349,6 +361,9 @@ def newton(
             theta, tension, ip, fp, True, col_of_var, col_of_t, big_r, big_a, scratch, ws
         )
         norm = _max_abs(big_r)
+        if not math.isfinite(merit):
+            info[0] = norm
+            return 1
     return 1
 
 
