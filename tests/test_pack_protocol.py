@@ -24,10 +24,26 @@ def test_worked_example_of_docs() -> None:
     assert (
         P.encode(P.ack(7, "RAIL", op=2, dur_us=250000)) == b"7 ACK RAIL op=2 dur_us=250000*A95A\n"
     )
-    assert (
-        P.encode(P.Frame.make(3, "DONE", event=True, op=2, of="RAIL", dur_us=250000))
-        == b"!3 DONE op=2 of=RAIL dur_us=250000*95F2\n"
+    done = P.Frame.make(
+        3,
+        "DONE",
+        event=True,
+        op=2,
+        of="RAIL",
+        dur_us=250000,
+        rail=2,
+        locks="LLLLLL",
+        t1_nm=0,
+        t2_nm=0,
+        t3_nm=0,
+        t4_nm=0,
     )
+    assert (
+        P.encode(done)
+        == b"!3 DONE op=2 of=RAIL dur_us=250000 rail=2 locks=LLLLLL t1_nm=0 t2_nm=0 t3_nm=0 "
+        b"t4_nm=0*07B9\n"
+    )
+    P.check_reply(done, P.Geometry(6, 12))  # every field the events table requires
 
 
 @settings(max_examples=200, deadline=None)
