@@ -26,6 +26,12 @@ before its switch closed leaves its joint ``?``), the rail is unknown. The robot
 at operation boundaries and switch closures: a pack killed during a bend powers up with
 the motors and the robot where that bend began. Injected faults are not saved.
 
+Frames: every non-empty line gets exactly one reply, in the order of checks of
+docs/protocol.md (:meth:`PackSimulator._handle_line`); commands pass the strict field
+grammar of :func:`rtrkit.pack.protocol.check_command` before anything else of theirs is
+looked at, and every reply is checked against its schema before it is sent (a reply that
+cannot be sent is answered ``NAK INTERNAL`` and counted in ``errors``).
+
 Fault injection: :mod:`rtrkit.pack.faults` (``--fault KIND[:key=value]...``). How each
 operation is validated and scheduled (its phases in pack time): :mod:`rtrkit.pack.sim_ops`.
 
