@@ -306,10 +306,13 @@ def demo(
             out / f"step{i}.png",
             title=f"step {i}: unlock {','.join(str(j + 1) for j in st.unlock)}",
             ghosts=[(st.before.theta_rad, st.before.locked)],
+            scenario=sc,
         )
         postures.append((st.after.theta_rad, st.after.locked))
         labels.append(f"after step {i}")
-    plot_sequence(rb, postures, labels, out / "summary.png", title=f"{rb.name}: planned steps")
+    plot_sequence(
+        rb, postures, labels, out / "summary.png", title=f"{rb.name}: planned steps", scenario=sc
+    )
     for k, v in files.items():
         console.print(f"{k}: {v}")
     console.print(f"figures written to {out.resolve()}/")

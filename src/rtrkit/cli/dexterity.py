@@ -110,6 +110,14 @@ ChannelOpt = Annotated[
         "then sampled (--samples configurations, tips within --radius of Q, --bin degrees)",
     ),
 ]
+CompareOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--compare",
+        help="planar: a TDR of the same joints beside the RTR, e.g. tdr:3,3 (repeatable): "
+        "one table and one figure",
+    ),
+]
 RadiusOpt = Annotated[
     str | None,
     typer.Option("--radius", help="with --channel: tip distance counted as at Q (default 0.5mm)"),
@@ -131,6 +139,7 @@ def dexterity_cmd(
     lock: LockOpt = None,
     channel: ChannelOpt = None,
     radius: RadiusOpt = None,
+    compare: CompareOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
     """D_p at a target: the service arc (intervals of tip heading) of a planar robot; for a spatial
@@ -160,6 +169,14 @@ def dexterity_cmd(
         lock=lock,
         plot=plot,
     )
+    if compare and not rb.is_planar:
+        raise CommandError(
+            f"--compare applies to planar robots (the service arc); {rb.name} is spatial"
+        )
+    if compare and (lock or channel is not None):
+        raise CommandError(
+            "--compare applies to the whole robot's service arc, not with --lock / --channel"
+        )
     n_samples = SPATIAL_SAMPLES if samples is None else samples
     bin_size = SPATIAL_BIN_DEG if bin_deg is None else bin_deg
     if not rb.is_planar:
@@ -181,7 +198,9 @@ def dexterity_cmd(
             outer_resolution=outer_resolution or None,
         )
         return
-    _planar_service_arc(rb, tgt, divs, rats, method, resolution, outer_resolution, plot, as_json)
+    _planar_service_arc(
+        rb, tgt, divs, rats, method, resolution, outer_resolution, plot, as_json, compare or []
+    )
 
 
 def _refuse_inapplicable(
@@ -239,8 +258,10 @@ def _planar_service_arc(
     outer_resolution: float | None,
     plot: Path | None,
     as_json: bool,
+    compare: list[str],
 ) -> None:
-    """The planar service arc of the divisions (or ratios): compute, plot, print."""
+    """The planar service arc of the divisions (or ratios): compute, plot, print; with
+    ``compare`` (``tdr:3,3``, ...) the TDRs' service arcs beside it, one table, one figure."""
     from rtrkit.analysis.planar_dexterity import dexterity
     from rtrkit.viz import analysis_plots as figs
 
@@ -265,13 +286,75 @@ def _planar_service_arc(
             outer_resolution_deg=outer_resolution or None,
             progress=upd,
         )
-    out = res.summary()
+        from rtrkit.analysis.workspace import parse_compare
+
+        tdrs = [(spec, dexterity(parse_compare(rb, spec), tgt, progress=upd)) for spec in compare]
+    out = with_reach(res.summary(), res)
+    if tdrs:
+        out["compared"] = [{"compare": spec, **with_reach(r.summary(), r)} for spec, r in tdrs]
     if plot is not None:
-        out["plot"] = figs.plot_service_arc([res], rb, str(plot))
+        out["plot"] = figs.plot_service_arc(
+            [res] + [r for _, r in tdrs],
+            rb,
+            str(plot),
+            labels=[f"{rb.name} ({res.description})"]
+            + [f"{spec}: {r.description}" for spec, r in tdrs]
+            if tdrs
+            else None,
+        )
     if as_json:
         print_json(out)
         return
+    if tdrs:
+        _print_comparison(res, tdrs, rb.name, tgt, out)
+        return
     _print_service_arc(res, rb.name, tgt, out)
+
+
+def reachable(res: Any) -> bool:
+    """Whether any posture puts the tip at the target (an arc, a direction or a solution)."""
+    return bool(len(res.intervals_rad) or len(res.directions_rad) or res.solutions.shape[0] > 0)
+
+
+def with_reach(out: dict[str, Any], res: Any) -> dict[str, Any]:
+    """The summary with ``reachable`` and ``status`` ("reachable" / "unreachable")."""
+    ok = reachable(res)
+    return {**out, "reachable": ok, "status": "reachable" if ok else "unreachable"}
+
+
+def _print_comparison(
+    res: Any, tdrs: list[tuple[str, Any]], name: str, tgt: tuple[float, float, float], out: Any
+) -> None:
+    """RTR and TDRs side by side: D_p, reachability, arcs (RTR) or directions (TDR)."""
+    import numpy as np
+
+    rows = []
+    for label, r in [(f"{name} (RTR)", res)] + [(f"{s} ({r.description})", r) for s, r in tdrs]:
+        arcs = ", ".join(
+            f"{np.degrees(lo):.1f}..{np.degrees(hi):.1f}" for lo, hi in r.intervals_rad
+        )
+        dirs = ", ".join(f"{v:.1f}" for v in np.degrees(r.directions_rad))
+        rows.append(
+            (
+                label,
+                f"{100 * r.dexterity:.3f} %",
+                "yes" if reachable(r) else "unreachable",
+                arcs or dirs or "-",
+            )
+        )
+    q = f"({tgt[0] * 1e3:g}, {tgt[1] * 1e3:g}, {tgt[2] * 1e3:g}) mm"
+    console.print(
+        table(
+            f"dexterity at Q = {q}: RTR vs TDR",
+            ["robot", "D_p", "reached", "arcs / directions (deg)"],
+            rows,
+        )
+    )
+    console.print(
+        "heading: tip z axis from base +z, positive toward -y (sum of joint angles)", style="dim"
+    )
+    if "plot" in out:
+        console.print(f"figure: {out['plot']}")
 
 
 def _confined_dexterity(
@@ -299,7 +382,7 @@ def _confined_dexterity(
                 f"--outer-resolution applies to more than 3 divisions; the free joints make "
                 f"{len(res.divisions)} (all of their angles are inner: see --resolution)"
             )
-        out = {**res.summary(), **locks.summary()}
+        out = {**with_reach(res.summary(), res), **locks.summary()}
         if as_json:
             print_json(out)
             return
@@ -344,13 +427,18 @@ def _confined_dexterity(
 def _print_service_arc(
     res: Any, name: str, tgt: tuple[float, float, float], out: dict[str, Any]
 ) -> None:
+    rows = _interval_rows(res)
+    if not reachable(res):
+        rows = [("-", "unreachable", "-", "-")]
     console.print(
         table(
             f"{name} ({res.description}): service arc at Q = ({tgt[0] * 1e3:g}, {tgt[1] * 1e3:g}, {tgt[2] * 1e3:g}) mm",
             ["arc", "from_deg", "to_deg", "width_deg"],
-            _interval_rows(res),
+            rows,
         )
     )
+    if not reachable(res):
+        console.print("Q is unreachable: no posture puts the tip there (D_p = 0)")
     if res.independent_angles < 3:
         import numpy as np
 
@@ -381,7 +469,8 @@ def _spatial_dexterity(
 
     with progress_bar(f"service ball {rb.name}", enabled=not as_json) as upd:
         res = spatial_dexterity(rb, tgt, samples=samples, bin_deg=bin_deg, progress=upd)
-    out = res.summary()
+    ok = res.converged > 0
+    out = {**res.summary(), "reachable": ok, "status": "reachable" if ok else "unreachable"}
     if plot is not None:
         from rtrkit.viz.service_ball_plot import plot_service_ball
 
@@ -390,6 +479,7 @@ def _spatial_dexterity(
         print_json(out)
         return
     rows = [
+        ("status", out["status"]),
         ("D_s", f"{100 * res.dexterity:.3f} %"),
         ("area", f"{res.area_sr:.4g} sr"),
         ("solutions", f"{res.converged} of {res.samples} samples"),

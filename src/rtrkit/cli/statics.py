@@ -344,7 +344,7 @@ def _print_statics(
     ]
     console.print(
         table(
-            f"{rb.name}: statics (μ = {res.mu:g}, tip force {res.force_frame}-fixed)",
+            f"{rb.name}: statics (μ = {res.mu:g}, {_load_text(res)})",
             ["joint", "axis", "state", "theta_deg", "ideal_deg", "stop"],
             rows,
         )
@@ -384,6 +384,15 @@ def _print_statics(
     )
     if "plot" in out:
         console.print(f"figure: {out['plot']}")
+
+
+def _load_text(res: statics.StaticsResult) -> str:
+    """The tip load in a title: its frame only when there is one."""
+    if res.payload is not None:
+        return "payload cable towards the pulley"
+    if not np.any(np.asarray(res.tip_force_n) != 0):
+        return "no tip force"
+    return f"tip force {res.force_frame}-fixed"
 
 
 def _plot(

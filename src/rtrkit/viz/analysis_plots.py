@@ -38,6 +38,13 @@ from rtrkit.model.stiffness import PatternStiffness
 FloatArray = NDArray[np.float64]
 
 
+def pattern_label(row: PatternStiffness) -> str:
+    """A lock pattern's name with its locked joints by number (``every other locked`` is
+    joints 3, 4, 7 on paper-prototype) and the count of free joints."""
+    locked = ",".join(str(j) for j in sorted(row.locks_deg)) or "none"
+    return f"{row.name}\nlocked: {locked}\n({row.n_free} free)"
+
+
 def plot_stiffness(robot: Robot, rows: Sequence[PatternStiffness], path: str) -> str:
     """Bar chart (log scale) of the translational directional stiffness per pattern."""
     from rtrkit.viz.plotting import pyplot, save
@@ -72,12 +79,17 @@ def plot_stiffness(robot: Robot, rows: Sequence[PatternStiffness], path: str) ->
                 )
     ax.set_yscale("log")
     ax.set_xticks(np.arange(len(rows)))
-    ax.set_xticklabels([f"{r.name}\n({r.n_free} free)" for r in rows], fontsize=8)
+    ax.set_xticklabels([pattern_label(r) for r in rows], fontsize=8)
+    ax.set_xlabel("lock pattern (joints locked, by number)")
     ax.set_ylabel("tip stiffness 1/C_ii (N/m)")
     ax.set_title(f"{robot.name}: tip stiffness by lock pattern")
     ax.grid(True, axis="y", which="both", alpha=0.3)
     ax.legend(fontsize=8)
     return str(save(fig, path))
+
+
+FILL_ALPHA = 0.3  # workspace fills: translucent, so that overlaps stay visible
+OUTLINE_STYLES = ["-", "--", ":", "-."]
 
 
 def colour_for(result: WorkspaceResult) -> str:
@@ -108,12 +120,10 @@ def plot_workspaces(
 
     Spatial: three maximum projections (y-z, x-z, x-y) of each voxel set, overlaid.
     """
-    from pathlib import Path
-
     from matplotlib.colors import to_rgba
     from matplotlib.patches import Patch
 
-    from rtrkit.viz.plotting import pyplot
+    from rtrkit.viz.plotting import pyplot, save
 
     plt = pyplot()
     colours = list(colours) if colours else [colour_for(r) for r in results]
@@ -134,8 +144,10 @@ def plot_workspaces(
             if dim == 3:
                 other = ({0, 1, 2} - {ih, iv}).pop()
                 occ = occ.any(axis=other)
+            # translucent fills and solid outlines (one line style per robot), so that the
+            # regions stay visible through each other: which contains which shows
             img = np.zeros((*occ.shape, 4))
-            img[occ] = to_rgba(colours[int(i)], alpha=0.85 if rank == 0 else 0.9)
+            img[occ] = to_rgba(colours[int(i)], alpha=FILL_ALPHA)
             o = np.array(r.cells.origin) * r.step_m
             ext = [
                 o[ih] * 1e3,
@@ -149,6 +161,19 @@ def plot_workspaces(
                 extent=tuple(ext),
                 interpolation="nearest",
                 zorder=1 + rank,
+            )
+            padded = np.pad(occ.astype(float), 1)
+            cx = (o[ih] + (np.arange(padded.shape[0]) - 0.5) * h) * 1e3
+            cy = (o[iv] + (np.arange(padded.shape[1]) - 0.5) * h) * 1e3
+            ax.contour(
+                cx,
+                cy,
+                padded.T,
+                levels=[0.5],
+                colors=[colours[int(i)]],
+                linewidths=1.6,
+                linestyles=[OUTLINE_STYLES[int(i) % len(OUTLINE_STYLES)]],
+                zorder=10 + rank,
             )
         ax.set_xlim(lo[ih] * 1e3 - 2, hi[ih] * 1e3 + 2)
         ax.set_ylim(lo[iv] * 1e3 - 2, hi[iv] * 1e3 + 2)
@@ -164,7 +189,11 @@ def plot_workspaces(
     scale = 1e6 if dim == 2 else 1e9
     handles: list[Any] = [
         Patch(
-            color=colours[i], label=f"{labels[i]}: {mname} {results[i].measure * scale:.5g} {unit}"
+            facecolor=to_rgba(colours[i], alpha=FILL_ALPHA),
+            edgecolor=colours[i],
+            linewidth=1.6,
+            linestyle=OUTLINE_STYLES[i % len(OUTLINE_STYLES)],
+            label=f"{labels[i]}: {mname} {results[i].measure * scale:.5g} {unit}",
         )
         for i in range(len(results))
     ]
@@ -172,15 +201,17 @@ def plot_workspaces(
 
     handles.append(Line2D([], [], marker="s", color="black", linestyle="none", label="base origin"))
     fig.suptitle(title or f"workspace, grid step {h * 1e3:g} mm")
-    fig.tight_layout(rect=(0, 0.03 + 0.045 * len(handles) if dim == 2 else 0.12, 1, 1))
+    fig.tight_layout(rect=(0, 0.06 + 0.045 * len(handles) if dim == 2 else 0.2, 1, 1))
     fig.legend(
-        handles=handles, loc="lower center", ncol=1 if dim == 2 else 4, fontsize=9, framealpha=0.9
+        handles=handles,
+        loc="lower center",
+        ncol=1 if dim == 2 else 2,
+        fontsize=9,
+        framealpha=0.9,
+        title="translucent fill, outline: each region (an outline inside a fill: contained)",
+        title_fontsize=8,
     )
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return str(save(fig, path, layout=False))
 
 
 def compare_report(

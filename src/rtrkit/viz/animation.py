@@ -23,7 +23,14 @@ from rtrkit.planning.collision import (
     Sphere,
     backbone_points,
 )
-from rtrkit.viz.plotting import FREE_STYLE, LOCKED_STYLE, projections, pyplot
+from rtrkit.viz.plotting import (
+    FREE_STYLE,
+    LOCKED_STYLE,
+    notify_figure,
+    projections,
+    pyplot,
+    save,
+)
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -367,6 +374,7 @@ def write_animation(
         images.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
         if on_frame is not None:
             on_frame()
+    notify_figure(fig, Path(path))  # the last frame, for the figure contract
     pyplot().close(fig)
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
@@ -393,6 +401,16 @@ def write_trajectory_figure(plan: Plan, path: str | Path) -> Path:
         _setup_panel(ax, plan, thetas, (h, v), ptitle)
         draw_obstacles(ax, plan.scenario.obstacles, (h, v), rb.is_planar)
     at = fig.add_subplot(gs[0, -1])
+    # the joint-angle panel's labels before the layout, so that it leaves room for them
+    at.set_xlabel("time on the actuation pack (s)")
+    at.set_ylabel("joint angle (°)")
+    at.set_title("joint angles (dotted: end of each step)", fontsize=9)
+    for j in range(rb.n_joints):
+        at.plot(times, np.degrees(thetas[:, j]), lw=1.4, label=f"J{j + 1} ({rb.axis_names[j]})")
+    t_acc = 0.0
+    for s in plan.steps:
+        t_acc += s.duration_s
+        at.axvline(t_acc, color="#999999", lw=0.8, ls=":")
     fig.suptitle(
         f"{plan.scenario.name} on {rb.name}: {len(plan.steps)} steps, {plan.total_time_s:.1f} s",
         fontsize=10,
@@ -425,22 +443,9 @@ def write_trajectory_figure(plan: Plan, path: str | Path) -> Path:
         )
     handles = _state_handles(cmap, len(states))
     axs[0].legend(handles=handles, fontsize=7, loc="best", framealpha=0.85)
-    for j in range(rb.n_joints):
-        at.plot(times, np.degrees(thetas[:, j]), lw=1.4, label=f"J{j + 1} ({rb.axis_names[j]})")
-    t_acc = 0.0
-    for s in plan.steps:
-        t_acc += s.duration_s
-        at.axvline(t_acc, color="#999999", lw=0.8, ls=":")
-    at.set_xlabel("time on the actuation pack (s)")
-    at.set_ylabel("joint angle (°)")
-    at.set_title("joint angles (dotted: end of each step)", fontsize=9)
     at.grid(True, alpha=0.3)
     at.legend(fontsize=7, ncol=2)
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return p
+    return save(fig, path, layout=False)
 
 
 def _state_handles(cmap: Any, n_states: int) -> list[Any]:
@@ -518,8 +523,4 @@ def write_plan_comparison(plans: list[tuple[str, Plan]], path: str | Path) -> Pa
         handles = _state_handles(cmap, len(states))
         handles.append(Line2D([], [], color="#f4a259", lw=6, alpha=0.4, label="swept by the links"))
         ax.legend(handles=handles, fontsize=7, loc="lower left", framealpha=0.85)
-    p0 = Path(path)
-    p0.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p0, dpi=110)
-    plt.close(fig)
-    return p0
+    return save(fig, path, layout=False)

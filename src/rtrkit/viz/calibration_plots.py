@@ -26,6 +26,7 @@ __all__ = ["plot_calibration"]
 
 MEASURED = "#2166ac"
 PREDICTED = "#b2182b"
+MARKERS = "#111111"
 
 
 def plot_calibration(est: Estimation, result: CalibrationResult, path: str | Path) -> Path:
@@ -68,13 +69,15 @@ def plot_calibration(est: Estimation, result: CalibrationResult, path: str | Pat
         if exp.markers_tracker_m is not None and est.registration is not None:
             pts = to_base(est.registration.T_base_tracker, exp.markers_tracker_m) * 1e3
             on_links = meas.markers.link > 0
+            # above the postures' joint symbols (which would hide them), small and dark
             ax.plot(
                 pts[:, on_links, h].ravel(),
                 pts[:, on_links, v].ravel(),
                 ".",
-                color="#555555",
-                markersize=1.5,
-                alpha=0.5,
+                color=MARKERS,
+                markersize=2.5,
+                alpha=0.7,
+                zorder=8,
             )
         if exp.payload is not None:
             from rtrkit.model.kinematics import tip_position
@@ -98,12 +101,19 @@ def plot_calibration(est: Estimation, result: CalibrationResult, path: str | Pat
         ins.axhline(0.0, color="black", lw=0.6)
         ins.set_xticks(joints)
         ins.tick_params(labelsize=7, length=2)
-        ins.set_xlabel("joint", fontsize=7, labelpad=1)
+        ins.set_xlabel("joint (number)", fontsize=7, labelpad=1)
         ins.set_ylabel("error (°)", fontsize=7)
         ins.grid(True, axis="y", alpha=0.3)
         ax.set_aspect("equal")
-        ax.set_xlim(-reach, reach * (1.6 if exp.payload is not None else 1.0))
-        ax.set_ylim(-0.3 * reach, reach)
+        # the limits hold the whole reach and, with a payload, the pulley the cable runs to
+        x0, x1, y0, y1 = -reach, reach, -0.3 * reach, reach
+        if exp.payload is not None:
+            pul = np.asarray(exp.payload.pulley_m) * 1e3
+            pad = 0.08 * reach
+            x0, x1 = min(x0, pul[h] - pad), max(x1, pul[h] + pad)
+            y0, y1 = min(y0, pul[v] - pad), max(y1, pul[v] + pad)
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
         ax.grid(True, alpha=0.3)
         ax.set_xlabel(f"{names[h]} (mm)")
         ax.set_ylabel(f"{names[v]} (mm)")
@@ -117,7 +127,7 @@ def plot_calibration(est: Estimation, result: CalibrationResult, path: str | Pat
     handles = [
         Line2D([], [], color=MEASURED, lw=2.5, linestyle="--", label="measured (mean over frames)"),
         Line2D([], [], color=PREDICTED, lw=2.5, label="statics at the fit"),
-        Line2D([], [], color="#555555", marker=".", linestyle="none", label="markers (all frames)"),
+        Line2D([], [], color=MARKERS, marker=".", linestyle="none", label="markers (all frames)"),
         Line2D([], [], color="#c51b7d", marker="o", linestyle=":", label="payload cable, pulley"),
     ]
     fit = ", ".join(f"{p.name} = {p.value:.4g} ± {p.stderr:.2g}" for p in result.parameters)

@@ -8,7 +8,8 @@ lazily with the Agg backend, so figures work on machines without a display.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -122,6 +123,54 @@ def draw_base(ax: Axes, robot: Robot) -> None:
     ax.fill_between([-w, w], [-0.6 * w, -0.6 * w], [0, 0], color="#cccccc", zorder=0)
 
 
+GOAL_COLOUR = "#d62728"
+
+
+def draw_scene(ax: Axes, scenario: Any, plane: tuple[int, int]) -> list[Any]:
+    """The scenario's obstacles (grey patches, as in the plan figures) and its goal (a red
+    star at a goal position, a faint red posture for a goal posture) in the projection
+    ``plane``; returns the legend handles of what was drawn."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    from rtrkit.viz.animation import OBSTACLE_STYLE, draw_obstacles
+
+    handles: list[Any] = []
+    if scenario.obstacles:
+        draw_obstacles(ax, scenario.obstacles, plane, scenario.robot.is_planar)
+        handles.append(
+            Patch(
+                facecolor=OBSTACLE_STYLE["facecolor"],
+                edgecolor=OBSTACLE_STYLE["edgecolor"],
+                label="obstacle",
+            )
+        )
+    goal = scenario.goal
+    h, v = plane
+    if goal is None:
+        return handles
+    if hasattr(goal, "position_m"):
+        p = np.asarray(goal.position_m) * 1e3
+        ax.plot(p[h], p[v], marker="*", color=GOAL_COLOUR, markersize=12, linestyle="none")
+        handles.append(
+            Line2D([], [], marker="*", color=GOAL_COLOUR, linestyle="none", label="goal")
+        )
+    elif hasattr(goal, "theta_rad"):
+        lk = np.ones(scenario.robot.n_joints, dtype=bool)
+        draw_posture(
+            ax,
+            scenario.robot,
+            goal.theta_rad,
+            lk,
+            plane=plane,
+            color=GOAL_COLOUR,
+            alpha=0.35,
+            show_joints=False,
+        )
+        handles.append(Line2D([], [], color=GOAL_COLOUR, alpha=0.35, lw=2.5, label="goal posture"))
+    return handles
+
+
 def _legend_handles() -> list[Any]:
     from matplotlib.lines import Line2D
 
@@ -177,10 +226,15 @@ def plot_posture(
     title: str | None = None,
     ghosts: Sequence[tuple[ArrayLike, ArrayLike]] = (),
     ghost_label: str = "previous posture",
+    scenario: Any = None,
 ) -> Path:
-    """Write a figure of one posture (with optional faded earlier postures) to ``path``."""
+    """Write a figure of one posture (with optional faded earlier postures) to ``path``;
+    with ``scenario`` (a :class:`rtrkit.planning.scenario.Scenario`) its obstacles and goal."""
     fig, axs = new_posture_figure(robot, title=title)
+    scene: list[Any] = []
     for ax, (h, v, _) in zip(axs, projections(robot), strict=True):
+        if scenario is not None:
+            scene = draw_scene(ax, scenario, (h, v))
         for i, (gt, gl) in enumerate(ghosts):
             draw_posture(
                 ax,
@@ -200,7 +254,7 @@ def plot_posture(
         from matplotlib.lines import Line2D
 
         handles.append(Line2D([], [], color="#999999", linestyle="--", label=ghost_label))
-    place_legend(axs[0], handles)
+    place_legend(axs[0], handles + scene)
     return save(fig, path)
 
 
@@ -211,13 +265,18 @@ def plot_sequence(
     path: str | Path,
     *,
     title: str | None = None,
+    scenario: Any = None,
 ) -> Path:
-    """Overlay several postures in distinct colours (a summary figure)."""
+    """Overlay several postures in distinct colours (a summary figure); with ``scenario``
+    its obstacles and goal."""
     plt = pyplot()
     fig, axs = new_posture_figure(robot, title=title)
     cmap = plt.get_cmap("viridis")
     n = len(postures)
+    scene: list[Any] = []
     for ax, (h, v, _) in zip(axs, projections(robot), strict=True):
+        if scenario is not None:
+            scene = draw_scene(ax, scenario, (h, v))
         for i, ((t, lk), lab) in enumerate(zip(postures, labels, strict=True)):
             draw_posture(
                 ax,
@@ -229,7 +288,8 @@ def plot_sequence(
                 label=lab,
                 show_joints=(i == n - 1),
             )
-    place_legend(axs[0])
+    handles, _ = axs[0].get_legend_handles_labels()
+    place_legend(axs[0], handles + _legend_handles()[:2] + scene)
     return save(fig, path)
 
 
@@ -258,17 +318,46 @@ def figure_path(path: str | Path, *, supported: Iterable[str] | None = None) -> 
     return p
 
 
-def save(fig: Figure, path: str | Path) -> Path:
-    """Write ``fig`` to ``path`` (see :func:`figure_path`) and close it; returns the file."""
+DEFAULT_DPI = 110.0
+FigureHook = Callable[["Figure", Path], None]
+_FIGURE_HOOKS: list[FigureHook] = []
+
+
+@contextmanager
+def capture_figures(hook: FigureHook) -> Iterator[None]:
+    """Call ``hook(figure, path)`` for every figure :func:`save` writes inside the block,
+    after the layout and before the file is written and the figure closed: the figure
+    contract (tests/test_figure_contract.py) inspects the very figures a command writes."""
+    _FIGURE_HOOKS.append(hook)
+    try:
+        yield
+    finally:
+        _FIGURE_HOOKS.remove(hook)
+
+
+def notify_figure(fig: Figure, path: Path) -> None:
+    """Hand ``fig`` to the hooks of :func:`capture_figures` (the animation calls it with
+    its last frame; :func:`save` with every figure)."""
+    for hook in list(_FIGURE_HOOKS):
+        hook(fig, path)
+
+
+def save(fig: Figure, path: str | Path, *, layout: bool = True, dpi: float | None = None) -> Path:
+    """Write ``fig`` to ``path`` (see :func:`figure_path`) and close it; returns the file.
+
+    ``layout``: run ``tight_layout`` first (False where the caller laid the figure out);
+    ``dpi``: default :data:`DEFAULT_DPI` (docs/make_gallery.py lowers it)."""
     try:
         p = figure_path(path, supported=fig.canvas.get_supported_filetypes())
     except CommandError:
         pyplot().close(fig)
         raise
     p.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
+    if layout:
+        fig.tight_layout()
     try:
-        fig.savefig(p, dpi=110)
+        notify_figure(fig, p)
+        fig.savefig(p, dpi=DEFAULT_DPI if dpi is None else dpi)
     finally:
         pyplot().close(fig)
     return p
