@@ -720,6 +720,10 @@ TABLE: dict[str, Command] = {
             "planar": ["pack", "status", "--sim", "--robot", "planar-7", "--json"],
             "spatial": None,
         },
+            # the pack's NV memory: a folder is no file (valid values: test_pack_power_loss)
+            "--state": per([Case(("{tmp}",), "refused")], []),
+            # nothing to overwrite without --state or --link
+            "--fresh": per([Case((), "refused")], []),
         options={
             "--port": per(
                 [

@@ -50,7 +50,10 @@ FaultOpt = Annotated[
     typer.Option(
         "--fault",
         help="simulated pack: inject a fault KIND[:joint=N][:after=K]... (no-switch, stall, "
-        "corrupt, drop, silent, reset; repeatable)",
+        "corrupt, drop, silent, reset; repeatable). after=K: armed once the simulated pack "
+        "completed K operations; stall, silent, reset fire once, no-switch fails every later "
+        "winding on its pulley, corrupt/drop strike every byte; a fault that cannot fire "
+        "(a joint out of range or never operated) is refused",
     ),
 ]
 
@@ -331,10 +334,19 @@ def run_command(
     fault: FaultOpt = None,
     journal: Annotated[
         Path | None,
-        typer.Option("--journal", help="journal file (default journal.sqlite beside the plan)"),
+        typer.Option(
+            "--journal",
+            help="journal file (default journal.sqlite beside the plan); a run adds its job "
+            "and session to it, never truncates it",
+        ),
     ] = None,
     resume: Annotated[
-        bool, typer.Option("--resume", help="continue a stopped or killed run from its journal")
+        bool,
+        typer.Option(
+            "--resume",
+            help="continue a stopped or killed run from its journal (with --sim: the "
+            "simulated pack powers up from its state beside the journal)",
+        ),
     ] = False,
     robot: Annotated[
         str | None, typer.Option("--robot", help="robot (default: the plan's)")
@@ -355,7 +367,8 @@ def run_command(
     """Execute a plan on the actuation pack (or a simulated one), journaling every frame.
 
     Exit status: 0 the plan is done; 1 a safe stop (fault, lost link, Ctrl-C), with the
-    bending motors holding, no joint unlocked, and a message saying what to do; 2 bad input.
+    bending motors holding, no joint unlocked, and a message saying what to do, ending with
+    the complete command that resumes the run; 2 bad input.
     """
     if speed is not None and not sim:
         raise CommandError("--speed is the simulated pack's clock: it needs --sim")
