@@ -17,7 +17,6 @@ from __future__ import annotations
 import functools
 import sys
 
-import click
 import typer
 
 # register the commands; the import order is the order of `rtr --help`
@@ -45,10 +44,12 @@ from rtrkit.model.errors import RtrError
 __all__ = ["app", "main", "reproduce_app", "run"]
 
 
-try:  # typer (0.29 here) raises the usage errors of its own copy of click
+try:  # typer (0.29 here) runs on, and raises the usage errors of, its own copy of click
+    from typer._click import Command as _ClickCommand
     from typer._click.exceptions import ClickException as _ClickException
 except ImportError:  # pragma: no cover - an older typer, on click itself
-    from click import ClickException as _ClickException
+    from click import ClickException as _ClickException  # type: ignore[assignment]
+    from click import Command as _ClickCommand  # type: ignore[assignment]
 
 
 def _json_error(message: str, kind: str) -> None:
@@ -59,7 +60,7 @@ def _json_error(message: str, kind: str) -> None:
 
 
 @functools.cache
-def _click_command() -> click.Command:
+def _click_command() -> _ClickCommand:
     """The click command of the typer app, built once (0.16 s per build; in-process runs,
     e.g. tests/test_input_fuzz.py, call :func:`run` thousands of times)."""
     return typer.main.get_command(app)
