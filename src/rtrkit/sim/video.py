@@ -9,6 +9,15 @@ recorded trajectory by linear interpolation in time, ``speed`` seconds of replay
 second of video; each is labelled with the time, the step and the phase, in red where the
 robot overlaps an obstacle (the collision model's clearance ≤ 0).
 
+Speed (software rendering costs ~0.3 s a frame at 480×360 with MuJoCo's defaults): by
+default the renderer draws no shadows, no floor reflection and no multisampling (5× less
+per frame, the robot and obstacles drawn the same; ``shadows=True`` restores the old
+look); a frame whose joint angles differ from the last rendered frame's by at most
+``reuse_tol_deg`` (1e-3°, far below a pixel) reuses that render with its own label (the
+demo's locks and waits: 67 of its 250 frames at 20 fps differ); and a GIF is encoded by
+Pillow with one palette for all frames (taken from a sample of them) instead of a
+palette per frame (20× less). ``benchmarks/run.py simulate`` measures each.
+
 Headless machines: MuJoCo picks its OpenGL back end from ``MUJOCO_GL`` when it is first
 imported; ``rtr simulate`` sets ``MUJOCO_GL=osmesa`` (software, Debian's ``libosmesa6``)
 unless the variable is set. The renderer is closed explicitly (its destructor at
@@ -131,10 +140,15 @@ def write_video(
     width: int = 480,
     height: int = 360,
     on_frame: Callable[[], None] | None = None,
+    shadows: bool = False,
+    reuse_tol_deg: float = 1e-3,
 ) -> Path:
     """Render ``result`` to ``path`` (``.gif`` or ``.mp4``); returns the path.
 
-    ``speed``: replay seconds per video second (0.25 = four times slower)."""
+    ``speed``: replay seconds per video second (0.25 = four times slower). ``shadows``:
+    MuJoCo's shadows, floor reflection and 4× multisampling (5× slower in software).
+    ``reuse_tol_deg``: a frame whose angles are within this of the last rendered frame's
+    reuses its render (0: render every frame)."""
     out = Path(path)
     suffix = out.suffix.lower()
     if suffix not in (".gif", ".mp4"):
@@ -168,17 +182,26 @@ def write_video(
         raise CommandError(f"MuJoCo cannot render offscreen: {problem}")
     out.parent.mkdir(parents=True, exist_ok=True)
     model = ReplayModel(sc.robot, theta_rad=sc.start.theta_rad, extra_worldbody=extra)
+    if not shadows:
+        fast_visuals(model.model)
+    reuse_tol_rad = math.radians(max(float(reuse_tol_deg), 0.0))
     try:
         cam = model.model.camera("view").id
         frames: list[Any] = []
+        img: NDArray[np.uint8] | None = None
+        img_theta = thetas[0]
         for k, (t, th) in enumerate(zip(times, thetas, strict=True)):
-            try:
-                img = model.render(th, width=width, height=height, camera=cam)
-            except Exception as exc:  # the GL back end is missing or unusable
-                raise CommandError(
-                    f"MuJoCo cannot render offscreen ({type(exc).__name__}: {exc}); on a headless "
-                    "Linux machine install libosmesa6 and set MUJOCO_GL=osmesa before Python starts"
-                ) from None
+            if img is None or float(np.max(np.abs(th - img_theta))) > reuse_tol_rad:
+                try:
+                    img = model.render(th, width=width, height=height, camera=cam)
+                except Exception as exc:  # the GL back end is missing or unusable
+                    raise CommandError(
+                        f"MuJoCo cannot render offscreen ({type(exc).__name__}: {exc}); on a "
+                        "headless Linux machine install libosmesa6 and set MUJOCO_GL=osmesa "
+                        "before Python starts"
+                    ) from None
+                img_theta = th
+            assert img is not None
             p = tr.phases[int(tr.phase[max(int(phase_at[k]), 0)])]
             label = f"t = {t - t0:6.2f} s   step {p.step}   {p.kind}"
             if touching[k]:
@@ -189,10 +212,39 @@ def write_video(
     finally:
         model.close()
     if suffix == ".gif":
-        imageio.mimsave(out, frames, duration=1.0 / fps, loop=0)
+        save_gif(out, frames, fps=fps)
     else:
         imageio.mimsave(out, frames, fps=fps, macro_block_size=8)
     return out
+
+
+def fast_visuals(mj_model: Any) -> None:
+    """No shadows, floor reflection or multisampling on ``mj_model`` (before its renderer is
+    made): what costs most in software rendering and shows least of the motion."""
+    mj_model.vis.quality.offsamples = 0
+    mj_model.light_castshadow[:] = 0
+    mj_model.mat_reflectance[:] = 0.0
+
+
+def save_gif(path: Path, frames: list[Any], *, fps: float, sample: int = 8) -> None:
+    """Write ``frames`` (RGB arrays) as a looping GIF with one 256-colour palette for all,
+    taken by median cut from ``sample`` frames spread over the video, each frame mapped to it
+    without dithering (a per-frame palette costs ~20× more and flickers)."""
+    from PIL import Image
+
+    pil = [Image.fromarray(np.ascontiguousarray(f)) for f in frames]
+    pick = np.unique(np.linspace(0, len(pil) - 1, min(sample, len(pil))).round().astype(int))
+    # the red label of a frame in contact must keep its colour even when no sample shows it
+    swatch = np.zeros((8, pil[0].width, 3), np.uint8)
+    swatch[:, : pil[0].width // 2] = (220, 40, 40)
+    swatch[:, pil[0].width // 2 :] = (255, 255, 255)
+    mosaic = Image.fromarray(np.concatenate([np.asarray(pil[i]) for i in pick] + [swatch]))
+    palette = mosaic.quantize(colors=256, method=Image.Quantize.MEDIANCUT)
+    quant = [p.quantize(palette=palette, dither=Image.Dither.NONE) for p in pil]
+    duration_ms = max(20, round(1000.0 / fps / 10) * 10)  # GIF delays are in 1/100 s
+    quant[0].save(
+        path, save_all=True, append_images=quant[1:], duration=duration_ms, loop=0, optimize=False
+    )
 
 
 def frame_count(result: ReplayResult, *, fps: float = 20.0, speed: float = 1.0) -> int:
