@@ -19,6 +19,7 @@ from pack_plans import plan_start, write_plan
 from rtrkit.cli import run as cli
 from rtrkit.pack.execute import expand_program
 from rtrkit.pack.journal import SCHEMA_VERSION, Journal
+from rtrkit.pack.sim import PackSimulator
 
 #: the schema that rtrkit wrote before issue 21 (schema 1), verbatim
 SCHEMA_V1 = """
@@ -168,5 +169,8 @@ def test_resume_finds_its_job_among_others(
     inp = load_run_input(str(plan_dir))
     with Journal(path) as j:
         assert j.latest_job(inp.program_hash) is None
-    assert cli(["run", str(plan_dir), "--sim", "--journal", str(path), "--resume"]) == 2
+    rb, start, _ = plan_start(plan_dir)
+    with PackSimulator(rb, start_state=start, speed=50) as sim:
+        args = ["run", str(plan_dir), "--port", sim.device, "--journal", str(path), "--resume"]
+        assert cli(args) == 2
     assert "holds no job of this program" in capsys.readouterr().err
