@@ -97,7 +97,7 @@ def test_non_finite_tension_names_the_option(capsys, value):
 
 
 def test_unreachable_displacement_message_lists_plain_joint_numbers(capsys):
-    msg = _one_line_error(capsys, ["pose", "planar-7", "--pull", "t1=-100mm"])
+    msg = _one_line_error(capsys, ["pose", "planar-7", "--pull", "t1=-60mm"])
     assert "np.int64" not in msg and "[1, 2, 3, 4, 5, 6, 7]" in msg
 
 

@@ -156,7 +156,7 @@ def check_displacements(robot: Robot, displacement_m: dict[int, float], option: 
         if abs(d) > bound:
             raise CommandError(
                 f"{option}: displacement_m {TENDON_NAMES[k]}: {d:g} m; valid range is "
-                f"±{bound:.4g} m (N·L)" + ("; did you mean mm?" if abs(d * 1e-3) <= bound else "")
+                f"±{bound:.4g} m (N·L)"
             )
 
 
