@@ -745,13 +745,13 @@ def file_problems(
         if deeper:
             members = deeper
         if len(members) > 1 and all(c is not None and len(e["loc"]) == c + 1 for e, c in members):
-            err = members[0][0]
-            loc = ".".join(str(p) for p in err["loc"] if not _is_union_tag(p))
-            msgs = []
+            first = members[0][0]
+            where = ".".join(str(p) for p in first["loc"] if not _is_union_tag(p))
+            msgs: list[str] = []
             for e, _ in members:
                 m = str(e["msg"])
                 msgs.append(m if not msgs else m.removeprefix("Input should be "))
-            out.append((loc or None, f"{' or '.join(msgs)} (got {err.get('input')!r})"))
+            out.append((where or None, f"{' or '.join(msgs)} (got {first.get('input')!r})"))
             continue
         for err, _ in members:
             out.extend(_problem_lines(err, unknown_hint))
