@@ -63,6 +63,27 @@ def bench_fit(folder: Path) -> dict[str, Any]:
     return {"estimate_s": t_est, "rows": rows}
 
 
+def bench_uncertainty(folder: Path, resamples: int = 200) -> dict[str, Any]:
+    """The default ``rtr calibrate`` (μ, default training set, 200 frame resamples): the fit
+    alone, with the Gauss-Newton bootstrap (the default) and with a refit per resample,
+    best of 3 each, side by side; and how far the two bootstrap intervals are apart."""
+    est = estimate(load_measurements(folder))
+    t_none, _ = _best(lambda: calibrate(est, ("mu",), bootstrap=0))
+    t_lin, lin = _best(lambda: calibrate(est, ("mu",), bootstrap=resamples))
+    t_ref, ref = _best(
+        lambda: calibrate(est, ("mu",), bootstrap=resamples, bootstrap_method="refit"), repeat=1
+    )
+    a, b = lin.parameter("mu").ci95_bootstrap, ref.parameter("mu").ci95_bootstrap
+    return {
+        "resamples": resamples,
+        "fit_only_s": t_none,
+        "linear_s": t_lin,
+        "refit_s": t_ref,
+        "bootstrap_cost_ratio": (t_ref - t_none) / max(t_lin - t_none, 1e-9),
+        "interval_gap_over_width": max(abs(a[0] - b[0]), abs(a[1] - b[1])) / (b[1] - b[0]),
+    }
+
+
 def coverage(seeds: int = 50, frames: int = 50, bootstrap: int = 50) -> dict[str, Any]:
     robot = Robot.load("paper-prototype")
     hits = {"mu": [0, 0], "k_free": [0, 0]}
@@ -98,6 +119,7 @@ def main() -> dict[str, Any]:
         folder = Path(tmp) / "m"
         synthesize(robot, folder, mu=MU, k_free=K, noise_mm=0.25, frames=50, seed=1)
         fit = bench_fit(folder)
+        unc = bench_uncertainty(folder)
     print("calibration: paper-prototype, six paper conditions, 0.25 mm noise, 50 frames (one core)")
     print(f"folder to postures (load, register, per-frame angles): {fit['estimate_s']:.3f} s")
     head = f"{'training set':<20} {'Jacobian':<10} {'seconds':>8} {'nfev':>5} {'njev':>5} {'mu':>9} {'k_free':>10}"
@@ -110,6 +132,13 @@ def main() -> dict[str, Any]:
         )
     six_a = fit["rows"][("six experiments", "analytic")]["seconds"]
     six_f = fit["rows"][("six experiments", "2-point")]["seconds"]
+    print(
+        f"uncertainty (mu, default training set, {unc['resamples']} frame resamples): fit alone "
+        f"{unc['fit_only_s']:.3f} s; + Gauss-Newton bootstrap (default) {unc['linear_s']:.3f} s; "
+        f"+ refit bootstrap {unc['refit_s']:.3f} s (bootstrap itself "
+        f"{unc['bootstrap_cost_ratio']:.0f}x cheaper); intervals apart by "
+        f"{unc['interval_gap_over_width']:.1e} of their width"
+    )
     cov = coverage()
     print(
         f"coverage over {cov['seeds']} seeds ({cov['frames']} frames, bootstrap {cov['bootstrap']}): "
@@ -125,7 +154,14 @@ def main() -> dict[str, Any]:
         f"{cov['jacobian_coverage']['k_free']:.0%}; bootstrap mu "
         f"{cov['bootstrap_coverage']['mu']:.0%} k_free {cov['bootstrap_coverage']['k_free']:.0%}",
     ]
+    summary.append(
+        f"rtr calibrate default uncertainty ({unc['resamples']} resamples): "
+        f"{unc['linear_s'] - unc['fit_only_s']:.3f} s Gauss-Newton bootstrap against "
+        f"{unc['refit_s'] - unc['fit_only_s']:.2f} s of refits "
+        f"({unc['bootstrap_cost_ratio']:.0f}x); fit alone {unc['fit_only_s']:.3f} s"
+    )
     return {
+        "uncertainty": unc,
         "fit": {f"{a} / {b}": r for (a, b), r in fit["rows"].items()},
         "estimate_s": fit["estimate_s"],
         "coverage": cov,

@@ -43,6 +43,13 @@ Uncertainty, two ways:
   offsets, the model itself) are invisible to it, so it can be narrower than the Jacobian
   interval (benchmarks/bench_calibration.py measures both coverages: 94 % against 98-100 %).
   ``ci95`` (what the command line and JSON report as the interval) is the Jacobian's.
+  By default (``bootstrap_method="linear"``) each resample's refit is the Gauss-Newton step
+  from the fit ``p̂`` on the resampled targets, with the exact Jacobian at ``p̂`` (computed
+  once): ``p_b = p̂ + argmin ‖W_b (J_b δ − (t_b − θ(p̂)))‖``, clipped to the bounds. No
+  statics solve per resample, so 200 resamples cost milliseconds instead of 200 fits
+  (5–10 s on 2 cores); the resamples move the targets by about the noise, where the model
+  is linear to far below the interval's width (tests/test_calibration_speed.py compares it
+  with ``"refit"``, the full nonlinear refit of every resample, and their coverage).
 
 By default the training set is the experiments with no lock and no payload (as the paper
 calibrates μ = 0.085 from the unloaded robot); the rest validate. Every experiment gets the
@@ -447,6 +454,17 @@ def _jacobian_stderr(
     return stderr, chi2_dof, tq
 
 
+def _bootstrap_over(bootstrap_over: str, train_set: Sequence[Experiment]) -> str:
+    """What the bootstrap resamples: ``experiments`` or ``frames`` (``auto``: experiments
+    when there are at least MIN_EXPERIMENTS_BOOTSTRAP training experiments)."""
+    over = bootstrap_over
+    if over == "auto":
+        over = "experiments" if len(train_set) >= MIN_EXPERIMENTS_BOOTSTRAP else "frames"
+    if over not in ("experiments", "frames"):
+        raise CalibrationError(f"bootstrap_over: {over!r}; valid: auto, experiments, frames")
+    return over
+
+
 def _bootstrap_fits(
     est: Estimation,
     train_set: Sequence[Experiment],
@@ -464,11 +482,7 @@ def _bootstrap_fits(
     failed."""
     robot = est.measurements.robot
     p = len(names)
-    over = bootstrap_over
-    if over == "auto":
-        over = "experiments" if len(train_set) >= MIN_EXPERIMENTS_BOOTSTRAP else "frames"
-    if over not in ("experiments", "frames"):
-        raise CalibrationError(f"bootstrap_over: {over!r}; valid: auto, experiments, frames")
+    over = _bootstrap_over(bootstrap_over, train_set)
     rng = np.random.default_rng(seed)
     samples, failed = [], 0
     for _ in range(bootstrap):
@@ -481,6 +495,50 @@ def _bootstrap_fits(
             failed += 1
     boot = np.array(samples) if samples else np.zeros((0, p))
     return boot, over, failed
+
+
+def _linear_bootstrap(
+    est: Estimation,
+    model: _Model,
+    x: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    whiten: FloatArray | None,
+    bootstrap: int,
+    over: str,
+    seed: int,
+) -> tuple[FloatArray, int]:
+    """The Gauss-Newton bootstrap (module docstring): ``bootstrap`` resamples drawn as
+    :func:`_bootstrap_fits` draws them (same generator, same order), each solved by one
+    linear least-squares step from the fit ``x`` of ``model`` (its training experiments)."""
+    robot = model.robot
+    train_set = model.experiments
+    results, _ = model.solve(x)
+    sens = model.sensitivity(x)
+    masks = {e.id: _mask(e, robot) for e in train_set}
+    pred = {e.id: r.theta_rad[masks[e.id]] for e, r in zip(train_set, results, strict=True)}
+    jac = {e.id: s[masks[e.id]] for e, s in zip(train_set, sens, strict=True)}
+    rng = np.random.default_rng(seed)
+    samples, failed = [], 0
+    for _ in range(bootstrap):
+        exps, tg = _resample_targets(est, train_set, rng, over)
+        wb = whiten
+        if whiten is not None and over == "experiments":
+            wb = _whitener(est, exps)
+        jm = np.concatenate([jac[e.id] for e in exps])
+        rhs = np.concatenate([t[masks[e.id]] - pred[e.id] for e, t in zip(exps, tg, strict=True)])
+        if wb is not None:
+            jm, rhs = wb @ jm, wb @ rhs
+        try:
+            step, *_ = np.linalg.lstsq(jm, rhs, rcond=None)
+        except np.linalg.LinAlgError:  # pragma: no cover - lstsq (SVD) hardly fails
+            failed += 1
+            continue
+        if not np.all(np.isfinite(step)):
+            failed += 1
+            continue
+        samples.append(np.clip(x + step, lo, hi))
+    return (np.array(samples) if samples else np.zeros((0, len(x)))), failed
 
 
 def _experiment_reports(
@@ -519,9 +577,13 @@ def calibrate(
     seed: int = 0,
     jacobian: Literal["analytic", "2-point", "3-point"] = "analytic",
     tol: float = 1e-10,
+    bootstrap_method: Literal["linear", "refit"] = "linear",
 ) -> CalibrationResult:
     """Fit ``fit`` (items of :data:`FIT_CHOICES`) to the training experiments (default:
-    no locks, no payload) and report every experiment (see the module docstring)."""
+    no locks, no payload) and report every experiment (see the module docstring).
+
+    ``bootstrap_method``: ``"linear"`` (one Gauss-Newton step per resample from the fit,
+    milliseconds) or ``"refit"`` (a full nonlinear refit per resample, ~30 ms each)."""
     meas = est.measurements
     robot = meas.robot
     fit = parse_fit(fit)
@@ -530,6 +592,8 @@ def calibrate(
         raise CalibrationError(f"jacobian: {jacobian!r}; valid: analytic, 2-point, 3-point")
     if bootstrap < 0:
         raise CalibrationError(f"--bootstrap: {bootstrap}; give 0 (none) or a number of resamples")
+    if bootstrap_method not in ("linear", "refit"):
+        raise CalibrationError(f"bootstrap_method: {bootstrap_method!r}; valid: linear, refit")
     names = _expand(fit, train_set)
     x0, lo, hi = _start_and_bounds(robot, names, train_set)
     model = _Model(robot, train_set, names)
@@ -545,9 +609,13 @@ def calibrate(
             f"{m} measured angles for {p} parameters: add training experiments or fit fewer"
         )
     stderr, chi2_dof, tq = _jacobian_stderr(model, x, train_set, whiten, sol, dof)
-    boot, over, failed = _bootstrap_fits(
-        est, train_set, names, x, lo, hi, whiten, bootstrap, bootstrap_over, seed
-    )
+    if bootstrap_method == "refit":
+        boot, over, failed = _bootstrap_fits(
+            est, train_set, names, x, lo, hi, whiten, bootstrap, bootstrap_over, seed
+        )
+    else:
+        over = _bootstrap_over(bootstrap_over, train_set)
+        boot, failed = _linear_bootstrap(est, model, x, lo, hi, whiten, bootstrap, over, seed)
     params = _parameter_estimates(names, x, x0, stderr, tq, boot)
 
     # predictions for every experiment at the fit
