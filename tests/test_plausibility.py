@@ -135,6 +135,19 @@ def test_plausible_section_widens_ranges(tmp_path, capsys):
         Robot.from_dict(big)
 
 
+def test_pack_parameters_in_mm_or_ms_are_refused():
+    data = copy.deepcopy(GOOD)
+    data["actuation"] = {"rail": {"pulley_pitch": 0.5}, "switching": {"engage_s": 10}}
+    with pytest.raises(RobotFileError) as exc:
+        Robot.from_dict(data)
+    lines = str(exc.value).splitlines()
+    assert lines[0].endswith("2 problems:")
+    assert "actuation.rail.pulley_pitch: pulley_pitch = 0.5 m" in lines[1]
+    assert "did you mean 0.5 mm = 0.0005?" in lines[1]
+    assert "actuation.switching.engage_s: engage_s = 10 s" in lines[2]
+    assert "did you mean 10 ms = 0.01 s?" in lines[2]
+
+
 def test_presets_scenarios_and_examples_still_load():
     for name in PRESETS:
         Robot.load(name)

@@ -255,6 +255,26 @@ RANGES: dict[str, Range] = {
             "the paper hangs grams; 5 kg would pull any such robot straight",
         ),
         _r(
+            "pack_length_m",
+            "length",
+            "m",
+            0.0,
+            0.1,
+            "actuation drum_radius, pulley_pitch, pulley_radius, trigger_travel, slack_travel",
+            "the pack's drums, pulleys and trigger travels are mm to cm (6 mm drums, 12 mm "
+            "pulley pitch); 10 cm would be a pack of a different machine",
+        ),
+        _r(
+            "pack_time_s",
+            "time",
+            "s",
+            0.0,
+            5.0,
+            "actuation switching engage_s, microswitch_s, settle_s",
+            "a gear meshes and a switch closes within tens of ms (0.1 s, 0.01 s, 0.05 s); "
+            "seconds per operation would make every plan minutes long",
+        ),
+        _r(
             "time_s",
             "time",
             "s",

@@ -656,6 +656,19 @@ def _check_plausible(robot: Robot) -> None:
         checks.append((f"dynamics.link_mass{where}", "link_mass", v, "link_mass_kg"))
     for i, ts in enumerate(robot.tendon_sets or []):
         checks.append((f"tendon_sets.{i}.radius", "radius", ts.radius, "hole_radius_m"))
+    act = robot.actuation
+    for part, name in (
+        ("bending", "drum_radius"),
+        ("rail", "pulley_pitch"),
+        ("winding", "pulley_radius"),
+        ("winding", "trigger_travel"),
+        ("winding", "slack_travel"),
+    ):
+        v = getattr(getattr(act, part), name)
+        checks.append((f"actuation.{part}.{name}", name, v, "pack_length_m"))
+    for name in ("engage_s", "microswitch_s", "settle_s"):
+        v = getattr(act.switching, name)
+        checks.append((f"actuation.switching.{name}", name, v, "pack_time_s"))
     lines = []
     for field, name, v, key in checks:
         msg = problem(name, v, key, ranges)
