@@ -353,6 +353,7 @@ def write_animation(
     widths = [link_width_pt(ax, plan) for ax in axs]  # one full draw per panel, not per frame
     for ax, (h, v, _), w in zip(axs, panels, widths, strict=True):
         _draw_goal(ax, plan, (h, v), lw=w)
+    axs[0].legend(handles=_scene_handles(plan), fontsize=7, loc="lower left", framealpha=0.85)
     for theta, locked, caption, t in frames:
         for art in dynamic:
             art.remove()
@@ -446,6 +447,32 @@ def write_trajectory_figure(plan: Plan, path: str | Path) -> Path:
     at.grid(True, alpha=0.3)
     at.legend(fontsize=7, ncol=2)
     return save(fig, path, layout=False)
+
+
+def _scene_handles(plan: Plan) -> list[Any]:
+    """Legend entries of the animation: the robot, its joints, the obstacles, the goal."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    goal = plan.scenario.goal
+    out = [
+        Line2D([], [], color="#2b6cb0", lw=3, label="robot (links to scale)"),
+        Line2D([], [], label="locked joint", **{**LOCKED_STYLE, "markersize": 5}),
+        Line2D([], [], label="free joint", **{**FREE_STYLE, "markersize": 6}),
+    ]
+    if plan.scenario.obstacles:
+        out.append(
+            Patch(
+                facecolor=OBSTACLE_STYLE["facecolor"],
+                edgecolor=OBSTACLE_STYLE["edgecolor"],
+                label="obstacle",
+            )
+        )
+    if hasattr(goal, "position_m"):
+        out.append(Line2D([], [], marker="*", color="#d62728", ls="none", label="goal"))
+    else:
+        out.append(Line2D([], [], color="#d62728", alpha=0.35, lw=3, label="goal posture"))
+    return out
 
 
 def _state_handles(cmap: Any, n_states: int) -> list[Any]:

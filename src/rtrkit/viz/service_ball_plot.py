@@ -142,8 +142,8 @@ def plot_service_ball(
         ax.set_aspect("equal")
         ax.set_xlim(-1.55, 1.55)
         ax.set_ylim(-1.55, 1.55)
-        ax.set_xlabel("x  (equal-area projection)")
-        ax.set_ylabel("y")
+        ax.set_xlabel("x (equal-area projection, rim √2: equator)")
+        ax.set_ylabel("y (equal-area projection)")
         ax.set_title(f"tip z axis near base {name} (seen from +z; rim: equator)")
     ax3: Any = fig.add_subplot(1, 3, 3, projection="3d")
     for c, k in enumerate(picks):
