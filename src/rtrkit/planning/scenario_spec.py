@@ -283,7 +283,7 @@ class PlannerSpec(_Spec):
         default=6000, ge=1, le=10_000_000, description="most lattice states expanded"
     )
     time_limit_s: float = Field(
-        default=20.0,
+        default=120.0,
         gt=0,
         le=3600,
         description="s, a wall-clock safety net over the whole planning (search, suffix plans, "
