@@ -282,6 +282,14 @@ TABLE: dict[str, Command] = {
                 ],
                 [Case(("confined-channel",), "refused")],
             ),
+            # the TDR's service arc beside the RTR's (planar: one table, one figure)
+            "--compare": per(
+                [
+                    Case(("tdr:3,4",)),
+                    Case(("tdr:3,4",), "refused", context=("--lock", "1..4=20"), drop=LOCAL),
+                ],
+                [Case(("tdr:4,3",), "refused")],
+            ),
             "--radius": per(
                 [
                     Case(("2mm",), "refused"),
