@@ -33,6 +33,7 @@ compliance :mod:`rtrkit.model.compliance`. Their names (public ones and the help
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from typing import Any, Literal
 
@@ -41,7 +42,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from rtrkit.model import _statics_kernel as _k
 from rtrkit.model.compliance import Compliance, tip_compliance
-from rtrkit.model.errors import ConvergenceError
+from rtrkit.model.errors import CommandError, ConvergenceError
 from rtrkit.model.kinematics import link_frames, tip_pose_batch
 from rtrkit.model.loads import Payload, payload_force
 from rtrkit.model.robot import TENDON_NAMES, Robot
@@ -93,7 +94,8 @@ def _stability(a: FloatArray, b: FloatArray, g: FloatArray) -> tuple[tuple[float
     if w.shape[1] != z.shape[1]:
         w = z
     m = w.T @ a @ z
-    if np.allclose(m, m.T, rtol=1e-12, atol=1e-15):
+    # np.allclose(m, m.T, rtol=1e-12, atol=1e-15), without its ~50 µs of generality
+    if bool(np.all(np.abs(m - m.T) <= 1e-15 + 1e-12 * np.abs(m.T))):
         re = np.linalg.eigvalsh(0.5 * (m + m.T))  # conservative: the energy Hessian
     else:
         re = np.sort(np.linalg.eigvals(m).real)
@@ -126,7 +128,8 @@ def _result(
         if v >= 0 and var_state[v] != 0:
             at_stop.append(j + 1)
             stop_moment[j] = res[j]
-    pos, rot = tip_pose_batch(robot, theta)
+    # compiled kernels loaded: this process solves many times, the compiled FK pays too
+    pos, rot = tip_pose_batch(robot, theta, backend="numba" if _k.KERNELS.loaded else "auto")
     controlled = ~np.isnan(prob.disp_target)
     disp = np.where(controlled, prob.disp_target, robot.n_joints * robot.pitch_m - length)
     return StaticsResult(
@@ -169,6 +172,88 @@ def _run(prob: _Problem, theta: FloatArray, tension: FloatArray) -> tuple[Any, .
     return th, tn, vs, ds, info, status
 
 
+#: problems already built by :func:`solve`, keyed by everything but the tensions and the tip
+#: force (a loop over loads on one robot and lock pattern validates and packs once)
+_BUILT: dict[tuple[Any, ...], _Problem] = {}
+_BUILT_MAX = 64
+
+
+def _bytes(x: Any) -> Any:
+    if x is None or isinstance(x, str):
+        return x
+    a = np.asarray(x, dtype=float)
+    return (a.shape, a.tobytes())
+
+
+def _build_key(robot: Robot, locked: ArrayLike, args: tuple[Any, ...]) -> tuple[Any, ...] | None:
+    """The cache key of a solve's set-up, or None where an input is not plain numbers (the
+    full check in :func:`_build` then reports it)."""
+    try:
+        lk = np.asarray(locked)
+        disp = (
+            None
+            if args[1] is None
+            else tuple(sorted((int(k), float(v)) for k, v in args[1].items()))
+        )
+        return (
+            id(robot),
+            lk.shape,
+            lk.dtype.str,
+            lk.tobytes(),
+            disp,
+            *(_bytes(a) for a in (args[0], *args[2:-1])),
+            id(args[-1]),
+        )
+    except (TypeError, ValueError, AttributeError):
+        return None
+
+
+def _cached_build(
+    robot: Robot, locked: ArrayLike, theta_lock_rad: ArrayLike, **kw: Any
+) -> _Problem:
+    """:func:`_build`, re-using the packed problem of an earlier solve that differed only in
+    its tensions and tip force (those two are checked and patched in here)."""
+    tension_n = kw.pop("tension_n")
+    tip_force_n = kw.pop("tip_force_n")
+    key = _build_key(
+        robot,
+        locked,
+        (
+            theta_lock_rad,
+            kw["displacement_m"],
+            kw["motion_sign"],
+            kw["mu"],
+            kw["force_frame"],
+            kw["gravity_m_s2"],
+            kw["link_mass_kg"],
+            kw["theta_init_rad"],
+            kw["tol"],
+            kw["max_iter"],
+            kw["payload"],
+        ),
+    )
+    prob = None if key is None else _BUILT.get(key)
+    if prob is None or prob.robot is not robot or prob.payload is not kw["payload"]:
+        prob = _build(
+            robot, locked, theta_lock_rad, tension_n=tension_n, tip_force_n=tip_force_n, **kw
+        )
+        if key is not None:
+            if len(_BUILT) >= _BUILT_MAX:
+                _BUILT.pop(next(iter(_BUILT)))
+            _BUILT[key] = prob
+        return prob
+    tension = _vec(tension_n, (4,), "tension_n")
+    if np.any(tension < 0):  # the same checks as _build's
+        raise CommandError(
+            f"tension_n: {tension.tolist()} N; tensions must be >= 0 (a tendon cannot push)"
+        )
+    force = _vec(tip_force_n, (3,), "tip_force_n")
+    fp = prob.fp.copy()
+    o_force = _k.HDR_F + 2 * robot.n_joints + 4
+    fp[o_force : o_force + 3] = force
+    return dataclasses.replace(prob, fp=fp, tension0=tension, force=force)
+
+
 def solve(
     robot: Robot,
     locked: ArrayLike,
@@ -201,7 +286,7 @@ def solve(
     (N·m). Raises :class:`ConvergenceError` (``best`` = the unconverged result) when the
     solve fails.
     """
-    prob = _build(
+    prob = _cached_build(
         robot,
         locked,
         theta_lock_rad,

@@ -355,13 +355,19 @@ def _reduce(
 ) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int64]]:
     _, jac, dres, _, dlen = ev
     free_vars = np.flatnonzero(var_state == 0)
+    taut = np.flatnonzero(disp_state == 1)
+    if not prob.robot.is_tdr:
+        # one joint per unknown, numbered in joint order: E is a column selection, so
+        # Eᵀ M E is M's rows and columns of the free joints (no (n, p) products)
+        rows = np.flatnonzero(prob.var_index >= 0)[free_vars]
+        jr = jac[rows]
+        return jr[:, rows], dres[rows][:, taut], dlen[rows][:, taut].T, free_vars
     col = np.full(max(prob.nvar, 1), -1)
     col[free_vars] = np.arange(free_vars.size)
     joint_col = np.where(prob.var_index >= 0, col[np.maximum(prob.var_index, 0)], -1)
     rows = np.flatnonzero(joint_col >= 0)
     e = np.zeros((prob.robot.n_joints, free_vars.size))
     e[rows, joint_col[rows]] = 1.0
-    taut = np.flatnonzero(disp_state == 1)
     a = e.T @ jac @ e
     b = e.T @ dres[:, taut]
     g = (e.T @ dlen[:, taut]).T
