@@ -192,7 +192,7 @@ def _apply(
     for label, change in picks:
         try:
             change(data, rng)
-        except (KeyError, TypeError, IndexError, AttributeError):
+        except (KeyError, TypeError, IndexError, AttributeError, ValueError):
             continue
         done.append(label)
     if not done:
@@ -235,6 +235,18 @@ def robot_cases(n: int, rng: random.Random, workdir: Path) -> list[Case]:
 
 
 # ---- scenarios ------------------------------------------------------------------------------
+
+
+# values of the wrong type for each key (a string is a valid name, [] valid obstacles)
+_SCENARIO_JUNK: dict[str, list[tuple[tuple[str], Any]]] = {
+    key: [((key,), v) for v in values]
+    for key, values in {
+        "link_radius": ["abc", "0.005", True, None, [], {}, [1, 2]],
+        "name": [None, 5, [], {}, True],
+        "goal": ["abc", None, [], [1, 2], True],
+        "obstacles": ["abc", {}, [1, 2], True, None],
+    }.items()
+}
 
 
 def _scenario_mutations() -> list[tuple[str, Callable[[dict[str, Any], random.Random], None]]]:
@@ -280,9 +292,7 @@ def _scenario_mutations() -> list[tuple[str, Callable[[dict[str, Any], random.Ra
         ("unknown planner", lambda d, r: _set(d, ("planner", "timelimit"), 1)),
         (
             "junk",
-            lambda d, r: _set(
-                d, (r.choice(["link_radius", "name", "goal", "obstacles"]),), r.choice(_JUNK[:7])
-            ),
+            lambda d, r: _set(d, *r.choice(list(_SCENARIO_JUNK.items())[r.randrange(4)][1])),
         ),
         ("nan", lambda d, r: _set(d, ("obstacles", 1, "centre", 0), float("nan"))),
         (
