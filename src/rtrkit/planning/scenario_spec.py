@@ -377,7 +377,7 @@ class ScenarioSpec(_Spec):
     )
     start: StartSpec = Field(default=StartSpec(), description="the start state")
     link_radius: float = Field(
-        default=0.002, ge=0, le=1.0, description="the links' capsule radius. Unit: m."
+        default=0.002, ge=0, le=MAX_LENGTH_M, description="the links' capsule radius. Unit: m."
     )
     obstacles: list[ObstacleSpec] = Field(
         default_factory=list,
