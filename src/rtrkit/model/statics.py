@@ -351,6 +351,15 @@ class PreparedSolve:
         self._vs = np.zeros(self.problem.nvar, dtype=np.int64)
         self._ds = self.problem.disp_state0.copy()
         self._info = np.zeros(3)
+        self._theta0 = np.array(self.problem.theta0, dtype=float)
+        self._tension0 = np.array(self.problem.tension0, dtype=float)
+        self._ds0 = self.problem.disp_state0.copy()
+        self._ip = self.problem.ip
+        # the numba dispatcher itself once loaded (skips two Python calls per solve)
+        self._solve = _k.solve_one.compiled if _k.KERNELS.loaded else _k.solve_one
+        if self._solve is _k.solve_one.compiled:
+            theta, tension = self._theta0.copy(), self._tension0.copy()
+            _k.solve_one(theta, tension, self._ip, self._fp, self._vs, self._ds, self._info)
 
     def __call__(
         self,
@@ -358,16 +367,18 @@ class PreparedSolve:
         tip_force_n: ArrayLike | None = None,
         theta_init_rad: ArrayLike | None = None,
     ) -> tuple[FloatArray, FloatArray, float, bool]:
-        prob = self.problem
-        theta = np.array(prob.theta0 if theta_init_rad is None else theta_init_rad, dtype=float)
-        tension = np.array(prob.tension0 if tension_n is None else tension_n, dtype=float)
+        theta = (
+            self._theta0.copy() if theta_init_rad is None else np.array(theta_init_rad, dtype=float)
+        )
+        tension = self._tension0.copy() if tension_n is None else np.array(tension_n, dtype=float)
         if tip_force_n is not None:
             self._fp[self._o_force : self._o_force + 3] = tip_force_n
-        self._vs[:] = 0
-        self._ds[:] = prob.disp_state0
-        self._info[:] = 0.0
-        status = _k.solve_one(theta, tension, prob.ip, self._fp, self._vs, self._ds, self._info)
-        return theta, tension, float(self._info[0]), status == 0
+        self._vs.fill(0)
+        np.copyto(self._ds, self._ds0)
+        info = self._info
+        info.fill(0.0)
+        status = self._solve(theta, tension, self._ip, self._fp, self._vs, self._ds, info)
+        return theta, tension, float(info[0]), status == 0
 
 
 # ---- reference residual (vectorised numpy) ----------------------------------------------------
