@@ -278,15 +278,57 @@ def print_json(obj: Any) -> None:
     print(json.dumps(to_jsonable(obj), indent=2))
 
 
-def table(title: str, columns: list[str], rows: Iterable[Iterable[Any]]) -> Table:
+def table(title: str, columns: list[str], rows: Iterable[Iterable[Any]]) -> Any:
+    """A rich table of ``rows``; when it is wider than the console (rich reads COLUMNS), its
+    columns go into several tables, each repeating the first column (the row's key) and
+    each fitting the width: no header or value is cut ("…") or wrapped (issue 24)."""
+    body = [[_fmt(v) for v in row] for row in rows]
+    whole = _table(title, columns, body)
+    width = console.width
+    if len(columns) <= 2 or _natural_width(whole) <= width:
+        return whole
+    from rich.console import Group
+
+    parts: list[list[int]] = []
+    current: list[int] = []
+    for k in range(1, len(columns)):
+        trial = [0, *current, k]
+        if current and _natural_width(_table(title, columns, body, trial)) > width:
+            parts.append(current)
+            current = [k]
+        else:
+            current.append(k)
+    parts.append(current)
+    return Group(
+        *[
+            _table(title if i == 0 else f"{title} (continued)", columns, body, [0, *cols])
+            for i, cols in enumerate(parts)
+        ]
+    )
+
+
+def _table(
+    title: str, columns: list[str], body: list[list[str]], keep: list[int] | None = None
+) -> Table:
+    keep = list(range(len(columns))) if keep is None else keep
     t = Table(title=title, title_justify="left")
-    for c in columns:
+    for k in keep:
+        c = columns[k]
         t.add_column(
-            c, justify="right" if c not in ("state", "axis", "field", "tendon") else "left"
+            c,
+            justify="right" if c not in ("state", "axis", "field", "tendon") else "left",
+            no_wrap=True,
         )
-    for row in rows:
-        t.add_row(*[_fmt(v) for v in row])
+    for row in body:
+        t.add_row(*[row[k] for k in keep])
     return t
+
+
+def _natural_width(t: Table) -> int:
+    """The width ``t`` takes when nothing limits it (borders and padding included)."""
+    from rich.measure import Measurement
+
+    return Measurement.get(console, console.options.update(max_width=10_000), t).maximum
 
 
 def _fmt(v: Any) -> str:
