@@ -267,16 +267,27 @@ def demo(
         float | None,
         typer.Option("--pack-speed", help="simulated pack's speed factor (default 10)"),
     ] = None,
+    replay: Annotated[
+        bool,
+        typer.Option(
+            "--replay/--no-replay",
+            help="replay the plan in MuJoCo (the sim extra; ~2 s) and report each step's "
+            "dynamic clearance beside the quasi-static one",
+        ),
+    ] = True,
 ) -> None:
     """The main job: plan the paper's obstacle-avoidance demonstration end to end.
 
     Plans the time-phased steps (unlock, drive, lock) around the obstacle with the least
-    execution time on the actuation-pack model, certifies every moment of every step
-    collision-free, compiles the motor program, re-simulates with friction, and writes
-    plan.json, program.json, trajectory.png, animation.gif and one figure per step; then
-    runs the plan on a simulated pack (pty, pyserial, journal) with a progress bar.
+    execution time on the actuation-pack model, certifies every step collision-free at its
+    equilibria and along its quasi-static path (snaps as jumps), compiles the motor
+    program, re-simulates with friction, and writes plan.json, program.json,
+    trajectory.png, animation.gif and one figure per step; with the sim extra (MuJoCo) it
+    replays the plan dynamically and warns about steps that are not clear in motion
+    (--no-replay skips it); then runs the plan on a simulated pack (pty, pyserial,
+    journal) with a progress bar.
     """
-    from rtrkit.cli.plan import print_plan, write_outputs
+    from rtrkit.cli.plan import print_plan, run_dynamic_check, write_outputs
     from rtrkit.planning.planner import plan
     from rtrkit.planning.scenario import demo_scenario
 
@@ -292,7 +303,7 @@ def demo(
     with console.status(f"planning {sc.name} on {rb.name} ..."):
         result = plan(sc, statics=True)
     files = write_outputs(result, out)
-    print_plan(result)
+    print_plan(result, run_dynamic_check(result, replay=replay, quiet=False))
     if not result.feasible:
         raise typer.Exit(code=1)
     state = sc.start

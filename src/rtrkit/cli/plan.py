@@ -1,4 +1,16 @@
-"""``rtr plan``: time-phased motion planning on the actuation pack model."""
+"""``rtr plan``: time-phased motion planning on the actuation pack model.
+
+The planner certifies a plan *quasi-statically*: every step at its equilibria and along
+its quasi-static path, an unlocked joint's snap taken as a jump to its free equilibrium.
+That is what the printed line says it certified. The dynamics can do worse (a snapping
+joint swings, its neighbours are thrown): when the ``sim`` extra (MuJoCo) is importable,
+``rtr plan`` and ``rtr demo`` also replay the plan's motor program in MuJoCo
+(:func:`rtrkit.sim.replay.replay`, as ``rtr simulate`` does; about 2 s) and report each
+step's least dynamic clearance beside the quasi-static one (:func:`dynamic_check`): a step
+whose dynamic clearance is below the certification margin (half the planner's sample
+spacing) is flagged with a warning line. That is a report, not a refusal: the exit status
+stays 0. ``--no-replay`` skips it, and the output says so.
+"""
 
 from __future__ import annotations
 
@@ -10,6 +22,7 @@ import typer
 
 from rtrkit.cli._app import app
 from rtrkit.cli._common import console, err_console, print_json, table, to_jsonable
+from rtrkit.model.errors import RtrError
 
 if TYPE_CHECKING:
     from rtrkit.planning.planner import Plan
@@ -62,13 +75,127 @@ def write_outputs(
     return files
 
 
-def print_plan(result: Plan) -> None:
+CERTIFIED = (
+    "every step certified collision-free at its equilibria and along its quasi-static path "
+    "(snaps as jumps)"
+)
+"""What the planner certified, in the words ``rtr plan`` and ``rtr demo`` print."""
+
+SIM_MISSING = "the sim extra (mujoco) is not importable (pip install 'rtrkit[sim]')"
+
+ReplayOption = Annotated[
+    bool,
+    typer.Option(
+        "--replay/--no-replay",
+        help="replay the plan in MuJoCo (the sim extra; ~2 s) and report each step's dynamic "
+        "clearance beside the quasi-static one",
+    ),
+]
+
+
+def _mujoco_problem() -> str | None:
+    """None when MuJoCo imports, else why not."""
+    try:
+        import mujoco  # noqa: F401
+    except (ImportError, OSError, RuntimeError) as exc:
+        return f"{SIM_MISSING}: {exc}"
+    return None
+
+
+def dynamic_check(result: Plan, *, replay: bool = True) -> dict[str, Any]:
+    """The plan replayed in MuJoCo (:func:`rtrkit.sim.replay.replay`, default options, as
+    ``rtr simulate PLAN_FOLDER``): per step the least clearance of the dynamic trajectory
+    beside the certified quasi-static one, and the steps whose dynamic clearance is below
+    the certification margin (half the scenario's sample spacing) as ``unsafe_steps``.
+
+    ``ran`` False with a ``reason`` when it did not run: ``replay`` False (``--no-replay``),
+    no plan, MuJoCo not importable, or the replay refused the plan (its error)."""
+    margin_m = 0.5 * result.scenario.planner.sample_spacing
+    out: dict[str, Any] = {"ran": False, "margin_m": margin_m}
+    if not result.feasible:
+        return {**out, "reason": "no plan to replay"}
+    if not replay:
+        return {**out, "reason": "--no-replay"}
+    problem = _mujoco_problem()
+    if problem is not None:
+        return {**out, "reason": problem}
+    from rtrkit.sim.replay import replay as run_replay
+
+    try:
+        res = run_replay(result)
+    except RtrError as exc:
+        return {**out, "reason": f"the replay failed: {exc}"}
+    steps = []
+    for s in res.steps:
+        rec = {
+            "step": s["step"],
+            "min_clearance_m": s["min_clearance_m"],
+            "quasi_static_min_clearance_m": s["quasi_static_min_clearance_m"],
+            "unsafe": bool(s["min_clearance_m"] < margin_m),
+        }
+        if "collision" in s:
+            rec["collision"] = s["collision"]
+        steps.append(rec)
+    return {
+        **out,
+        "ran": True,
+        "model": "the motor program replayed in MuJoCo (rtr simulate; snaps and drives as "
+        "dynamics, frictionless, the robot file's dynamics); min_clearance_m: least clearance "
+        "along each step's dynamic trajectory; unsafe_steps: below margin_m",
+        "min_clearance_m": [s["min_clearance_m"] for s in steps],
+        "steps": steps,
+        "unsafe_steps": [s["step"] for s in steps if s["unsafe"]],
+    }
+
+
+def run_dynamic_check(result: Plan, *, replay: bool, quiet: bool) -> dict[str, Any]:
+    """:func:`dynamic_check` with a status line unless ``quiet``."""
+    if quiet or not replay or not result.feasible:
+        return dynamic_check(result, replay=replay)
+    with console.status(f"replaying {result.scenario.name} in MuJoCo ..."):
+        return dynamic_check(result, replay=replay)
+
+
+def dynamic_lines(dynamic: dict[str, Any]) -> list[str]:
+    """What the output says about the dynamic check: whether it ran, and one warning line
+    per unsafe step."""
+    margin_mm = dynamic["margin_m"] * 1e3
+    if not dynamic["ran"]:
+        return [f"dynamic replay not run ({dynamic['reason']}): the plan is not checked in motion"]
+    lines = []
+    for s in dynamic["steps"]:
+        if not s["unsafe"]:
+            continue
+        c_mm = s["min_clearance_m"] * 1e3
+        what = (
+            f"passes {-c_mm:.2f} mm into an obstacle"
+            if c_mm <= 0.0
+            else f"comes within {c_mm:.2f} mm of an obstacle (the certification margin is "
+            f"{margin_mm:.2f} mm)"
+        )
+        lines.append(
+            f"[bold red]warning:[/] step {s['step']}: the dynamic replay {what}; "
+            "this plan is not safe in motion"
+        )
+    if not lines:
+        least = min(dynamic["min_clearance_m"], default=float("inf"))
+        lines.append(
+            "dynamic replay (MuJoCo): every step stays clear in motion (least clearance "
+            f"{least * 1e3:.2f} mm, margin {margin_mm:.2f} mm)"
+        )
+    return lines
+
+
+def print_plan(result: Plan, dynamic: dict[str, Any] | None = None) -> None:
+    """The step table and what was certified; ``dynamic`` (:func:`dynamic_check`) adds the
+    dynamic clearance column and its lines."""
     sc = result.scenario
     if not result.feasible:
         console.print(f"[bold red]no plan[/] for {sc.name} on {sc.robot.name}: {result.reason}")
         return
     rows: list[list[Any]] = []
     safety = result.safety["steps"] if result.safety is not None else None
+    dyn = dynamic["steps"] if dynamic is not None and dynamic["ran"] else None
     for i, s in enumerate(result.steps, start=1):
         row = [
             i,
@@ -78,10 +205,15 @@ def print_plan(result: Plan) -> None:
             f"{s.duration_s:.2f}",
             f"{s.check.min_clearance_m * 1e3:.2f}",
         ]
+        if dyn is not None:
+            c_mm = dyn[i - 1]["min_clearance_m"] * 1e3
+            row.append(f"{c_mm:.2f}" + (" [bold red]HIT[/]" if dyn[i - 1]["unsafe"] else ""))
         if safety is not None:
             row.append(_lock_failure_cell(safety[i - 1]))
         rows.append(row)
     cols = ["step", "unlock", "Δ t1 t2 t3 t4 (mm)", "θ after (°)", "s", "clear mm"]
+    if dyn is not None:
+        cols.append("dyn mm")
     if safety is not None:
         cols.append("lock fails: worst")
     console.print(
@@ -111,9 +243,16 @@ def print_plan(result: Plan) -> None:
         else f"{result.expansions} states expanded, weight {sc.planner.weight:g}"
     )
     console.print(
-        f"planned in {result.planning_time_s:.2f} s ({how}); every step certified "
-        "collision-free (snap in any unlock order, drive, lock)"
+        f"planned in {result.planning_time_s:.2f} s ({how}); {CERTIFIED}, in any unlock order"
     )
+    if dynamic is not None:
+        if dyn is not None:
+            console.print(
+                "clear mm / dyn mm: least clearance of the certified quasi-static motion / of "
+                "the dynamic trajectory (MuJoCo replay, as `rtr simulate`)"
+            )
+        for line in dynamic_lines(dynamic):
+            console.print(line)
     if result.statics is not None:
         st = result.statics
         if "error" in st:
@@ -165,13 +304,17 @@ def plan_command(
             "--lock-failure", help="analyse every single-lock failure of every step (statics)"
         ),
     ] = False,
+    replay: ReplayOption = True,
 ) -> None:
     """Plan unlock–drive–lock steps from the start to the goal around the obstacles.
 
     Minimises the execution time on the six-motor actuation pack model (step count breaks
-    ties), checks every moment of every step (snaps in any unlock order, the drive, the
-    lock) for collisions, compiles the motor program, and writes plan.json, program.json,
-    trajectory.png and animation.gif. Exit status 1 when there is no plan.
+    ties), certifies every step collision-free at its equilibria and along its quasi-static
+    path (snaps in any unlock order as jumps, the drive, the lock), compiles the motor
+    program, and writes plan.json, program.json, trajectory.png and animation.gif. With the
+    sim extra (MuJoCo) it then replays the plan dynamically and reports each step's dynamic
+    clearance, warning about steps below the certification margin (--no-replay skips it;
+    the exit status does not change). Exit status 1 when there is no plan.
     """
     from rtrkit.planning.planner import plan as run_plan
     from rtrkit.planning.scenario import load_scenario
@@ -188,12 +331,14 @@ def plan_command(
         result = with_lock_failure(result)
     folder = out if out is not None else Path("rtr-plan") / sc.name
     files = write_outputs(result, folder, animation=animation, progress=not as_json)
+    dynamic = run_dynamic_check(result, replay=replay, quiet=as_json)
     if as_json:
         data = result.to_dict()
+        data["dynamic_check"] = dynamic
         data["files"] = files
         print_json(data)
     else:
-        print_plan(result)
+        print_plan(result, dynamic)
         for k, v in files.items():
             console.print(f"{k}: {v}")
     if not result.feasible:
