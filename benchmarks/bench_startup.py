@@ -9,6 +9,14 @@ command is the median over rounds of its time / the baseline's time in the same 
 
 Targets (issue 11): --help <= 1.5x, pose <= 2x, statics <= 2.5x, statics without a numba
 cache <= 5x. Run: ``python benchmarks/run.py startup``; ``RTR_BENCH_QUICK=1``: 3 rounds.
+
+Then (issue 24) every ``rtr`` command of the README's ``sh`` blocks, read from the README
+itself, each as a process (``bash -c LINE`` with the environment's ``rtr`` first on PATH)
+in a scratch folder, in README order (``rtr demo`` writes the ``rtr-demo/`` the later lines
+use), warm (one round first, untimed), median of ``README_ROUNDS`` rounds (3; 1 with
+``RTR_BENCH_QUICK``), beside the baseline ``python -c "import numpy"`` run the same way in
+every round. Skipped, with the reason printed: lines that need the real pack, a running
+``rtr pack serve`` or a browser server. ``RTR_BENCH_README=0`` leaves this table out.
 """
 
 from __future__ import annotations
@@ -50,6 +58,85 @@ def _time(args: list[str], env: dict[str, str]) -> float:
         [sys.executable, *args], env=env, check=True, stdout=subprocess.DEVNULL, timeout=300
     )
     return time.perf_counter() - t0
+
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+README_ROUNDS = 3
+#: README lines that are not one finishing command on this machine: (substring, reason)
+README_SKIP = (
+    ("/dev/tty", "needs the real pack on a serial port"),
+    ("pack serve", "a server: runs until stopped"),
+    ("--port /tmp/pack", "talks to a running `rtr pack serve`"),
+    ("rtr view", "a browser server: runs until stopped"),
+)
+
+
+def readme_commands(readme: Path = README) -> list[str]:
+    """Every ``rtr ...`` command of the README's ``sh`` code blocks, in order, comments
+    removed; a line of several commands joined by ``;`` stays one entry."""
+    out, inside = [], False
+    for line in readme.read_text().splitlines():
+        if line.startswith("```"):
+            inside = line.strip() == "```sh"
+            continue
+        cmd = line.split("  #", 1)[0].split(" # ", 1)[0].strip()
+        if inside and cmd.startswith("rtr "):
+            out.append(cmd)
+    return out
+
+
+def _time_shell(line: str, env: dict[str, str], cwd: str) -> tuple[float, int]:
+    t0 = time.perf_counter()
+    proc = subprocess.run(
+        ["bash", "-c", line],
+        env=env,
+        cwd=cwd,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        timeout=600,
+    )
+    return time.perf_counter() - t0, proc.returncode
+
+
+def readme_table(env: dict[str, str]) -> dict[str, Any]:
+    """The README's commands as processes, median wall time over rounds (module docstring)."""
+    rounds = 1 if os.environ.get("RTR_BENCH_QUICK") else README_ROUNDS
+    bindir = str(Path(sys.executable).parent)
+    env = {**env, "PATH": bindir + os.pathsep + env.get("PATH", "")}
+    base_line = f'{sys.executable} -c "import numpy"'
+    lines = readme_commands()
+    skipped = {ln: why for ln in lines for key, why in README_SKIP if key in ln}
+    run = [ln for ln in lines if ln not in skipped]
+    times: dict[str, list[float]] = {ln: [] for ln in run}
+    codes: dict[str, int] = {}
+    base: list[float] = []
+    with tempfile.TemporaryDirectory() as work:
+        for r in range(rounds + 1):  # round 0 warms caches and writes the folders, untimed
+            b, _ = _time_shell(base_line, env, work)
+            for ln in run:
+                t, code = _time_shell(ln, env, work)
+                codes[ln] = code
+                if r:
+                    times[ln].append(t)
+            if r:
+                base.append(b)
+    b_med = statistics.median(base)
+    print(
+        f"\nREADME commands ({len(run)} run, {len(skipped)} skipped), each a process, warm, "
+        f'median of {rounds}; baseline `python -c "import numpy"` {b_med:.3f} s'
+    )
+    head = f"{'command':<72} {'median s':>9} {'× base':>8} {'exit':>4}"
+    print(head)
+    print("-" * len(head))
+    rows = []
+    for ln in run:
+        m = statistics.median(times[ln])
+        rows.append({"command": ln, "median_s": m, "ratio": m / b_med, "exit": codes[ln]})
+        short = ln if len(ln) <= 72 else ln[:69] + "..."
+        print(f"{short:<72} {m:>9.2f} {m / b_med:>8.1f} {codes[ln]:>4}")
+    for ln, why in skipped.items():
+        print(f"skipped: {ln}  ({why})")
+    return {"baseline_s": b_med, "rounds": rounds, "rows": rows, "skipped": skipped}
 
 
 def main() -> dict[str, Any]:
@@ -99,7 +186,19 @@ def main() -> dict[str, Any]:
         f"baseline {statistics.median(base):.3f} s; "
         + ", ".join(f"{r['command']}: {r['ratio']:.2f}× (≤ {r['target']:g})" for r in rows)
     ]
-    return {"baseline_s": statistics.median(base), "rows": rows, "summary": summary}
+    out: dict[str, Any] = {"baseline_s": statistics.median(base), "rows": rows}
+    if os.environ.get("RTR_BENCH_README", "1") != "0":
+        table = readme_table(env)
+        out["readme"] = table
+        slowest = max(table["rows"], key=lambda r: r["median_s"])
+        summary.append(
+            f"README commands: {len(table['rows'])} run, median "
+            f"{statistics.median(r['median_s'] for r in table['rows']):.2f} s, slowest "
+            f"{slowest['command'].split()[1]} {slowest['median_s']:.1f} s (numpy import "
+            f"{table['baseline_s']:.3f} s)"
+        )
+    out["summary"] = summary
+    return out
 
 
 if __name__ == "__main__":

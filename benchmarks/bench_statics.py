@@ -102,6 +102,19 @@ def bench_one(n: int, *, n_fast: int, n_api: int, n_scipy: int) -> dict[str, Any
 
     warm_rate, warm_us = _per_second(run_sweep, n_fast)
 
+    # the checked API's overhead over PreparedSolve: interleaved rounds, median of the ratio
+    # of their times per solve in the same round (the machine's load changes between rounds)
+    overhead = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        for i in range(n_api):
+            fast(tip_force_n=forces[i])
+        t_fast = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        for i in range(n_api):
+            statics.solve(robot, locked, theta_lock, tip_force_n=forces[i], **common)
+        overhead.append((time.perf_counter() - t0) / t_fast)
+
     free = ~locked
     out_scipy = np.empty((n_scipy, n))
 
@@ -138,6 +151,8 @@ def bench_one(n: int, *, n_fast: int, n_api: int, n_scipy: int) -> dict[str, Any
         "ratio_prepared_vs_scipy": fast_rate / scipy_rate,
         "ratio_batch_vs_scipy": batch_rate / scipy_rate,
         "ratio_api_vs_scipy": api_rate / scipy_rate,
+        "api_over_prepared_median": float(np.median(overhead)),
+        "api_over_prepared_rounds": overhead,
         "max_disagreement_vs_scipy_deg": agree_deg,
         "compiled": statics.has_compiled_kernel(),
     }
@@ -166,10 +181,16 @@ def main() -> dict[str, Any]:
                 f"{rate / r['scipy_hybr_per_s']:>9.1f}"
             )
         print(f"{'':>6} max |θ_fast − θ_scipy| = {r['max_disagreement_vs_scipy_deg']:.2e}°")
+        print(
+            f"{'':>6} solve() / PreparedSolve time per solve: median "
+            f"{r['api_over_prepared_median']:.1f}x over 5 interleaved rounds "
+            f"({', '.join(f'{v:.1f}' for v in r['api_over_prepared_rounds'])})"
+        )
     summary = [
         f"{r['n_joints']} joints: {r['prepared_per_s']:,.0f} solves/s prepared "
         f"({r['ratio_prepared_vs_scipy']:.0f}× scipy), batch {r['batch_cold_per_s']:,.0f}/s "
-        f"({r['ratio_batch_vs_scipy']:.0f}×), solve() {r['solve_api_per_s']:,.0f}/s"
+        f"({r['ratio_batch_vs_scipy']:.0f}×), solve() {r['solve_api_per_s']:,.0f}/s "
+        f"({r['api_over_prepared_median']:.1f}x PreparedSolve's time)"
         for r in rows
     ]
     return {"rows": rows, "summary": summary}
