@@ -20,11 +20,16 @@ carriage's true position, the closed switch: what a power loss of the pack would
 change). It is written whenever it changes, before the reply or event that reports the
 change (write a temporary file, fsync, rename, fsync the folder), so a ``kill -9`` of the
 simulator at any instant leaves the last complete state; a simulator started on an
-existing file powers up from it (:meth:`PackSimulator._load_state`): an operation that was
-running is lost as in a power loss (``fault POWER``, its id in ``fault_op``, a winding cut
-before its switch closed leaves its joint ``?``), the rail is unknown. The robot is saved
-at operation boundaries and switch closures: a pack killed during a bend powers up with
-the motors and the robot where that bend began. Injected faults are not saved.
+existing file powers up from it (:meth:`PackSimulator._load_state`), the rail unknown.
+The state is saved at operation boundaries: an operation's effects and its ``op_done``
+together when it completes (``NV_LEAD_S`` before its announced end, so that the fsync
+does not make its DONE late), the job, a fault, a CLEAR or an ESTOP before their reply or
+event. A pack killed during an operation therefore powers up as before it (the robot,
+the motors and the locks too), and the host sends the operation again; killed between
+the save and the DONE, it powers up with the operation done, which the host's resume
+learns from STATUS. (A file written by other means with an operation ``running`` powers
+up as after a power loss in it: ``fault POWER``, a winding cut before its switch closed
+leaves its joint ``?``.) Injected faults are not saved.
 
 Frames: every non-empty line gets exactly one reply, in the order of checks of
 docs/protocol.md (:meth:`PackSimulator._handle_line`); commands pass the strict field
@@ -65,6 +70,7 @@ from rtrkit.pack.sim_ops import _Op, plan_operation, strike_midway
 from rtrkit.pack.world import World
 
 WINDOW = 32
+NV_LEAD_S = 0.1  # wall s: an operation's effects and op_done are saved this much early
 BOOT_S = 0.2  # wall seconds the pack is deaf after a reset
 
 
@@ -233,6 +239,8 @@ class PackSimulator:
             timeout = 0.02
             if self.current is not None and self.current.phases:
                 timeout = max(0.0, min(timeout, self.current.phases[0][0] - now))
+            elif self.current is not None and self._committed is self.current:
+                timeout = max(0.0, min(timeout, self.current.end_wall - now))  # its DONE
             try:
                 readable, _, _ = select.select([fd], [], [], timeout)
             except (OSError, ValueError):
@@ -439,10 +447,13 @@ class PackSimulator:
         )
 
     def _dispatch(self, f: P.Frame) -> P.Frame:
-        """Execute a command frame; what it changed of the non-volatile memory is saved
-        before its reply goes out."""
+        """Execute a command frame; what it changed of the non-volatile memory (JOB, CLEAR,
+        ESTOP) is saved before its reply goes out. An operation's start is not saved: the
+        robot changes only when it completes (_op_commit), so a pack killed during it
+        powers up as before it, and the host sends it again."""
         reply = self._dispatch_command(f)
-        self._persist()
+        if f.verb not in P.OPERATIONS:
+            self._persist()
         return reply
 
     def _dispatch_command(self, f: P.Frame) -> P.Frame:
@@ -548,11 +559,17 @@ class PackSimulator:
         strike_midway(self, o, pack_dt)
         o.phases = [(now + self._wall(t), fn) for t, fn in o.phases]
         o.end_wall = now + self._wall(pack_dt)
+        if self.state_path is not None and o.phases and o.phases[-1][0] >= o.end_wall - 1e-9:
+            # the state file's fsync (~15 ms on a VM's disk; a pack's FRAM takes µs) must
+            # not make DONE late: the last phase runs NV_LEAD_S early, its op_done is saved
+            # then, and DONE goes out at the announced end (_run_phases)
+            lead = min(NV_LEAD_S, 0.5 * (o.end_wall - now))
+            prev = o.phases[-2][0] if len(o.phases) > 1 else now
+            o.phases[-1] = (max(prev, o.end_wall - lead), o.phases[-1][1])
         o.pack_time_s = pack_dt
         self.current = o
         self.op_run = op if op > 0 else self.op_run
         self.state = "busy"
-        self._persist()
         self._log(o, "start")
         return reply
 
@@ -584,21 +601,34 @@ class PackSimulator:
                 self.world.notes.append(f"internal error in {o.verb} {o.op}: {exc!r}")
                 self._op_fault("INTERNAL")
                 return
-            self._persist()
             if self.current is not o:
+                self._persist()  # a fault or a power loss ended it
                 return
         if o is not None and not o.phases and self.current is o:
-            self._op_done(o)
+            if self._committed is not o:
+                self._op_commit(o)
+            if now >= o.end_wall:
+                self._op_done(o)
 
-    def _op_done(self, o: _Op) -> None:
-        self.current = None
-        self.state = "idle"
+    _committed: _Op | None = None  # the running operation whose op_done is saved already
+
+    def _op_commit(self, o: _Op) -> None:
+        """The operation's effects are all in: op_done reaches the state file (before DONE
+        reaches the host; a pack killed now powers up with the operation done)."""
         if o.op > 0:
             self.op_done = o.op
             self.op_run = 0
         self.completed += 1
-        self._persist()  # op_done reaches the file before DONE reaches the host
+        self._committed = o
+        self._persist()
         self._log(o, "done")
+
+    def _op_done(self, o: _Op) -> None:
+        if self._committed is not o:
+            self._op_commit(o)
+        self._committed = None
+        self.current = None
+        self.state = "idle"
         m = self.world.motor_m
         self._event(
             "DONE",
@@ -649,6 +679,9 @@ class PackSimulator:
 
     def _abort(self, code: str) -> None:
         o = self.current
+        if o is not None and self._committed is o:  # done already, its DONE not yet sent
+            self._op_done(o)
+            return
         if o is None:
             return
         self._interrupt(o)
@@ -739,7 +772,7 @@ class PackSimulator:
             "fault": self.fault,
             "fault_op": self.fault_op,
             "running": None
-            if o is None
+            if o is None or o is self._committed
             else {"op": o.op, "verb": o.verb, "joint": o.joint, "motor": o.motor},
             "world": {
                 "theta_rad": [float(v) for v in w.theta_rad],
