@@ -442,6 +442,7 @@ TABLE: dict[str, Command] = {
                 "--json",
                 "--no-animation",
                 "--no-statics",
+                "--no-replay",
                 "--out",
                 "{tmp}/plan",
             ],
@@ -457,6 +458,9 @@ TABLE: dict[str, Command] = {
             "--statics": per([Case(())], []),
             # the single-lock failure analysis re-runs the statics of every step
             "--lock-failure": per([Case((), drop=("--no-statics",))], []),
+            # (the base call says --no-replay): the MuJoCo replay's dynamic_check, or, without
+            # the sim extra, its reason; more in tests/test_cli_plan_claims.py
+            "--replay": per([Case(())], []),
         },
     ),
     "demo": Command(
@@ -470,6 +474,9 @@ TABLE: dict[str, Command] = {
             "--pack-speed": per(
                 [Case(("0",), "refused"), Case(("5",), "refused", context=("--no-run",))], []
             ),
+            # the same replay as `rtr plan --replay` (tests/test_cli_plan_claims.py runs the
+            # demo with and without it)
+            "--replay": {},
         },
     ),
     "reproduce table2": Command(base={"planar": None, "spatial": None}, options={}),
@@ -721,6 +728,10 @@ TABLE: dict[str, Command] = {
             "--link": per([Case(("{tmp}",), "refused")], []),
             "--start": per([Case(("{tmp}/none",), "refused", names="no program.json")], []),
             "--op-log": per([Case(("{tmp}",), "refused")], []),
+            # the pack's NV memory: a folder is no file (valid values: test_pack_power_loss)
+            "--state": per([Case(("{tmp}",), "refused")], []),
+            # nothing to overwrite without --state or --link
+            "--fresh": per([Case((), "refused")], []),
         },
     ),
     "pack status": Command(
@@ -728,10 +739,6 @@ TABLE: dict[str, Command] = {
             "planar": ["pack", "status", "--sim", "--robot", "planar-7", "--json"],
             "spatial": None,
         },
-            # the pack's NV memory: a folder is no file (valid values: test_pack_power_loss)
-            "--state": per([Case(("{tmp}",), "refused")], []),
-            # nothing to overwrite without --state or --link
-            "--fresh": per([Case((), "refused")], []),
         options={
             "--port": per(
                 [
