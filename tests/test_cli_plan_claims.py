@@ -1,0 +1,136 @@
+"""``rtr plan`` and ``rtr demo`` claim only what was checked (issue 22).
+
+The certification is quasi-static (equilibria, snaps as jumps); the printed line says so.
+With the sim extra the commands replay the plan in MuJoCo and report each step's dynamic
+clearance: the figures are compared here with a replay run directly
+(:func:`rtrkit.sim.replay.replay`) on the plan the command wrote, and a step whose dynamic
+clearance is below the certification margin (half the sample spacing) gets its warning
+line. ``--no-replay`` says that it did not run. The exit status stays 0 either way.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from planning_budgets import scenario_file
+from rtrkit.cli import run
+from rtrkit.planning.plan_file import load_plan
+from rtrkit.planning.scenario import demo_scenario
+
+pytest.importorskip("mujoco", reason="the sim extra (mujoco) is not installed")
+
+from rtrkit.sim.replay import replay
+
+CERTIFIED = (
+    "every step certified collision-free at its equilibria and along its quasi-static path "
+    "(snaps as jumps)"
+)
+
+
+def _flat(text: str) -> str:
+    """The console wraps long lines at 80 columns: compare with whitespace collapsed."""
+    return " ".join(text.split())
+
+
+def _direct(folder) -> list[float]:
+    """Each step's least dynamic clearance (m) by a replay of the written plan."""
+    res = replay(load_plan(folder))
+    return [s["min_clearance_m"] for s in res.steps]
+
+
+def _plan(capsys, tmp_path, name: str, *extra: str) -> tuple[int, str]:
+    rc = run(
+        [
+            "plan",
+            str(scenario_file(name, tmp_path)),
+            "--no-animation",
+            "--no-statics",
+            "--out",
+            str(tmp_path / "out"),
+            *extra,
+        ]
+    )
+    return rc, capsys.readouterr().out
+
+
+def test_demo_scenario_flags_step_4(capsys, tmp_path):
+    """obstacle-avoidance on paper-prototype (the demo's plan): step 4 passes into the bar
+    in the replay; the warning gives the replay's own figure."""
+    rc, out = _plan(capsys, tmp_path, "obstacle-avoidance", "--json")
+    assert rc == 0
+    data = json.loads(out)
+    dyn = data["dynamic_check"]
+    direct = _direct(tmp_path / "out")
+    margin_m = 0.5 * demo_scenario().planner.sample_spacing
+    assert dyn["ran"] is True
+    assert dyn["margin_m"] == pytest.approx(margin_m, abs=1e-15)
+    assert dyn["min_clearance_m"] == pytest.approx(direct, abs=1e-9)
+    assert dyn["unsafe_steps"] == [i + 1 for i, c in enumerate(direct) if c < margin_m]
+    assert 4 in dyn["unsafe_steps"]
+    assert direct[3] < 0.0  # into the bar, not only close to it
+    # the quasi-static figure beside it is the plan's own certified clearance of the step
+    for s, st in zip(dyn["steps"], data["steps"], strict=True):
+        assert s["quasi_static_min_clearance_m"] == pytest.approx(st["min_clearance_m"], abs=1e-12)
+
+    rc, text = _plan(capsys, tmp_path, "obstacle-avoidance")
+    assert rc == 0  # a report, not a refusal
+    flat = _flat(text)
+    assert CERTIFIED in flat
+    assert "every step certified collision-free (" not in flat
+    line = (
+        f"step 4: the dynamic replay passes {-direct[3] * 1e3:.2f} mm into an obstacle; "
+        "this plan is not safe in motion"
+    )
+    assert line in flat
+    assert "dyn mm" in flat
+
+
+def test_dynamically_clear_plan_prints_no_warning(capsys, tmp_path):
+    """narrow-gap on planar-7: every step clear of the margin in the replay (checked here by
+    the direct replay); no warning line."""
+    rc, text = _plan(capsys, tmp_path, "narrow-gap")
+    assert rc == 0
+    direct = _direct(tmp_path / "out")
+    margin_m = 0.5 * load_plan(tmp_path / "out").scenario.planner.sample_spacing
+    assert min(direct) > margin_m
+    flat = _flat(text)
+    assert CERTIFIED in flat
+    assert "warning" not in flat and "not safe in motion" not in flat
+    assert "every step stays clear in motion" in flat
+    assert f"least clearance {min(direct) * 1e3:.2f} mm" in flat
+
+
+def test_no_replay_says_it_did_not_run(capsys, tmp_path):
+    rc, text = _plan(capsys, tmp_path, "narrow-gap", "--no-replay")
+    assert rc == 0
+    flat = _flat(text)
+    assert CERTIFIED in flat
+    assert "dynamic replay not run (--no-replay)" in flat
+    assert "dyn mm" not in flat
+    rc, out = _plan(capsys, tmp_path, "narrow-gap", "--no-replay", "--json")
+    assert rc == 0
+    dyn = json.loads(out)["dynamic_check"]
+    assert dyn["ran"] is False and dyn["reason"] == "--no-replay"
+    assert "unsafe_steps" not in dyn
+
+
+def test_demo_with_and_without_replay(capsys, tmp_path):
+    """`rtr demo` (no pack run): the same honest line, step 4 flagged by the replay's own
+    figure for the plan it wrote; --no-replay says it did not run."""
+    assert run(["demo", "--out", str(tmp_path / "d"), "--no-run"]) == 0
+    flat = _flat(capsys.readouterr().out)
+    direct = _direct(tmp_path / "d")
+    assert CERTIFIED in flat
+    margin_m = 0.5 * demo_scenario().planner.sample_spacing
+    for i, c in enumerate(direct, start=1):
+        flagged = f"step {i}: the dynamic replay" in flat
+        assert flagged == (c < margin_m), (i, c)
+    assert direct[3] < 0.0
+    assert f"step 4: the dynamic replay passes {-direct[3] * 1e3:.2f} mm into an obstacle" in flat
+
+    assert run(["demo", "--out", str(tmp_path / "e"), "--no-run", "--no-replay"]) == 0
+    flat = _flat(capsys.readouterr().out)
+    assert "dynamic replay not run (--no-replay)" in flat
+    assert "not safe in motion" not in flat
