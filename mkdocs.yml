@@ -47,6 +47,7 @@ validation:
 nav:
   - Home: index.md
   - Command line: cli.md
+  - Figure gallery: gallery.md
   - Model: model.md
   - Conventions: conventions.md
   - Plausible ranges: ranges.md

@@ -20,6 +20,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from make_gallery import NAMES as GALLERY
+
 DOCS = Path(__file__).resolve().parent
 ROOT = DOCS.parent
 
@@ -33,6 +35,8 @@ FIGURES: dict[str, tuple[str, ...]] = {
     "viewer.png": ("make_viewer_png.py", "{demo}", "{out}", "5.2"),  # docs/viewer.md: at 5.2 s
     "viewer-coupling.png": ("make_viewer_png.py", "tdr2-planar", "{out}", "s2.t1 tension=0.5"),
 }
+# the gallery (docs/gallery.md): docs/make_gallery.py writes each of its figures by name
+FIGURES.update({f"gallery/{name}": ("make_gallery.py", "{out}") for name in GALLERY})
 
 #: plans the demo into a folder (``rtr demo --out DIR --no-run``)
 DEMO = "import sys; from rtrkit.cli import run; sys.exit(run(['demo', '--out', sys.argv[1], '--no-run']))"

@@ -408,7 +408,7 @@ def _plot(
         save,
     )
 
-    title = f"{rb.name}: statics (μ = {res.mu:g})"
+    title = f"{rb.name}: statics (μ = {res.mu:g}, {_load_text(res)})"
     fig, axs = new_posture_figure(rb, title=title)
     frames = link_frames(rb, res.theta_rad)
     force = res.tip_force_n if res.force_frame == "world" else frames[-1, :3, :3] @ res.tip_force_n
