@@ -89,7 +89,7 @@ def plot_stiffness(robot: Robot, rows: Sequence[PatternStiffness], path: str) ->
 
 
 FILL_ALPHA = 0.3  # workspace fills: translucent, so that overlaps stay visible
-OUTLINE_STYLES = ["-", "--", ":", "-."]
+OUTLINE_STYLES: list[Any] = ["-", "--", ":", "-."]
 
 
 def colour_for(result: WorkspaceResult) -> str:

@@ -455,10 +455,12 @@ def _scene_handles(plan: Plan) -> list[Any]:
     from matplotlib.patches import Patch
 
     goal = plan.scenario.goal
-    out = [
+    locked: dict[str, Any] = {**LOCKED_STYLE, "markersize": 5}
+    free: dict[str, Any] = {**FREE_STYLE, "markersize": 6}
+    out: list[Any] = [
         Line2D([], [], color="#2b6cb0", lw=3, label="robot (links to scale)"),
-        Line2D([], [], label="locked joint", **{**LOCKED_STYLE, "markersize": 5}),
-        Line2D([], [], label="free joint", **{**FREE_STYLE, "markersize": 6}),
+        Line2D([], [], label="locked joint", **locked),
+        Line2D([], [], label="free joint", **free),
     ]
     if plan.scenario.obstacles:
         out.append(
