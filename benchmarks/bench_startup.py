@@ -15,7 +15,8 @@ itself, each as a process (``bash -c LINE`` with the environment's ``rtr`` first
 in a scratch folder, in README order (``rtr demo`` writes the ``rtr-demo/`` the later lines
 use), warm (one round first, untimed), median of ``README_ROUNDS`` rounds (3; 1 with
 ``RTR_BENCH_QUICK``), beside the baseline ``python -c "import numpy"`` run the same way in
-every round. Skipped, with the reason printed: lines that need the real pack, a running
+every round; a command over ``README_LONG_S`` (60 s) in the warm-up round is timed by that
+one run only (``rtr reproduce workspace``: minutes). Skipped, with the reason printed: lines that need the real pack, a running
 ``rtr pack serve`` or a browser server. ``RTR_BENCH_README=0`` leaves this table out.
 """
 
@@ -62,6 +63,9 @@ def _time(args: list[str], env: dict[str, str]) -> float:
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 README_ROUNDS = 3
+#: a command that takes longer than this in the warm-up round is not run again: that run
+#: (caches warm from the commands before it, or from earlier runs) is its figure
+README_LONG_S = 60.0
 #: README lines that are not one finishing command on this machine: (substring, reason)
 README_SKIP = (
     ("/dev/tty", "needs the real pack on a serial port"),
@@ -110,14 +114,19 @@ def readme_table(env: dict[str, str]) -> dict[str, Any]:
     times: dict[str, list[float]] = {ln: [] for ln in run}
     codes: dict[str, int] = {}
     base: list[float] = []
+    long: set[str] = set()
     with tempfile.TemporaryDirectory() as work:
         for r in range(rounds + 1):  # round 0 warms caches and writes the folders, untimed
             b, _ = _time_shell(base_line, env, work)
             for ln in run:
+                if r and ln in long:
+                    continue
                 t, code = _time_shell(ln, env, work)
                 codes[ln] = code
-                if r:
+                if r or t > README_LONG_S:  # a long command: its one run is its figure
                     times[ln].append(t)
+                if not r and t > README_LONG_S:
+                    long.add(ln)
             if r:
                 base.append(b)
     b_med = statistics.median(base)
@@ -131,9 +140,18 @@ def readme_table(env: dict[str, str]) -> dict[str, Any]:
     rows = []
     for ln in run:
         m = statistics.median(times[ln])
-        rows.append({"command": ln, "median_s": m, "ratio": m / b_med, "exit": codes[ln]})
+        rows.append(
+            {
+                "command": ln,
+                "median_s": m,
+                "ratio": m / b_med,
+                "exit": codes[ln],
+                "runs": len(times[ln]),
+            }
+        )
         short = ln if len(ln) <= 72 else ln[:69] + "..."
-        print(f"{short:<72} {m:>9.2f} {m / b_med:>8.1f} {codes[ln]:>4}")
+        note = "  (one run)" if ln in long else ""
+        print(f"{short:<72} {m:>9.2f} {m / b_med:>8.1f} {codes[ln]:>4}{note}")
     for ln, why in skipped.items():
         print(f"skipped: {ln}  ({why})")
     return {"baseline_s": b_med, "rounds": rounds, "rows": rows, "skipped": skipped}
