@@ -10,11 +10,12 @@ line. ``--no-replay`` says that it did not run. The exit status stays 0 either w
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
 
-from planning_budgets import scenario_file
+from planning_budgets import GENEROUS_TIME_LIMIT_S, scenario_file
 from rtrkit.cli import run
 from rtrkit.planning.plan_file import load_plan
 from rtrkit.planning.scenario import demo_scenario
@@ -116,9 +117,20 @@ def test_no_replay_says_it_did_not_run(capsys, tmp_path):
     assert "unsafe_steps" not in dyn
 
 
-def test_demo_with_and_without_replay(capsys, tmp_path):
+def test_demo_flags_step_4(capsys, tmp_path, monkeypatch):
     """`rtr demo` (no pack run): the same honest line, step 4 flagged by the replay's own
-    figure for the plan it wrote; --no-replay says it did not run."""
+    figure for the plan it wrote. (The demo's scenario gets the tests' generous time limit:
+    its plan must not depend on the machine's speed.) --no-replay is the same code path as
+    `rtr plan --no-replay` (above)."""
+    import rtrkit.planning.scenario as scenario_module
+
+    def generous(robot: str = "paper-prototype"):
+        sc = demo_scenario(robot)
+        return dataclasses.replace(
+            sc, planner=sc.planner.model_copy(update={"time_limit_s": GENEROUS_TIME_LIMIT_S})
+        )
+
+    monkeypatch.setattr(scenario_module, "demo_scenario", generous)
     assert run(["demo", "--out", str(tmp_path / "d"), "--no-run"]) == 0
     flat = _flat(capsys.readouterr().out)
     direct = _direct(tmp_path / "d")
@@ -129,8 +141,3 @@ def test_demo_with_and_without_replay(capsys, tmp_path):
         assert flagged == (c < margin_m), (i, c)
     assert direct[3] < 0.0
     assert f"step 4: the dynamic replay passes {-direct[3] * 1e3:.2f} mm into an obstacle" in flat
-
-    assert run(["demo", "--out", str(tmp_path / "e"), "--no-run", "--no-replay"]) == 0
-    flat = _flat(capsys.readouterr().out)
-    assert "dynamic replay not run (--no-replay)" in flat
-    assert "not safe in motion" not in flat
