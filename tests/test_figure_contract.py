@@ -199,6 +199,7 @@ CASES = {
     "stiffness planar": ["stiffness", "planar-7"],
     "stiffness spatial": ["stiffness", "spatial-7"],
     "workspace planar": ["workspace", "planar-6", "--compare", "tdr:3,3", "--step", "1mm"],
+    "workspace spatial": ["workspace", "spatial-7", "--compare", "tdr:4,3", "--step", "4mm"],
     "dexterity planar": [
         "dexterity",
         "planar-7",

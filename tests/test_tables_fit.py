@@ -100,10 +100,12 @@ COMMANDS: dict[str, list[str]] = {
     "schema": ["schema", "robot"],
     "measure-synth": ["measure-synth", "paper-prototype", "--out", "{tmp}/m", "--frames", "3"],
     "plan": ["plan", "narrow-gap", "--no-animation", "--no-statics", "--out", "{tmp}/plan"],
+    # on the folder measure-synth writes first (see the test)
+    "calibrate": ["calibrate", "{tmp}/m", "--bootstrap", "0", "--no-plot"],
 }
 
-#: commands whose output has no rich table (only the width and "…" are checked)
-PLAIN = ("measure-synth", "schema")
+#: commands whose output has no boxed rich table (only the width and "…" are checked)
+PLAIN = ("measure-synth", "schema", "calibrate")  # calibrate: borderless tables
 TIMING = ("second", "time", "s/")
 
 
@@ -162,6 +164,9 @@ def test_tables_fit_80_and_200_columns(
     name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     argv = [w.replace("{tmp}", str(tmp_path)) for w in COMMANDS[name]]
+    if name == "calibrate":
+        synth = ["measure-synth", "paper-prototype", "--out", str(tmp_path / "m"), "--frames", "3"]
+        assert run(synth) == 0
     wide = run_at(argv, 200, capsys)
     narrow = run_at(argv, 80, capsys)
     check_fits(wide, 200, name)
