@@ -88,6 +88,7 @@ from rtrkit.model.tendons import displacements
 from rtrkit.pack.program import MotorProgram, StepMotion, compile_program
 from rtrkit.planning.certify import certify_step, snap_angles, step_waypoints
 from rtrkit.planning.collision import CollisionModel
+from rtrkit.planning.forbidden import ForbiddenEdge
 from rtrkit.planning.moves import STOP_INSET_RAD, angle_values, goal_configurations, unlock_sets
 from rtrkit.planning.results import GROUP_NAMES, Plan, PlanStep
 from rtrkit.planning.scenario import ConfigGoal, Scenario, load_scenario
@@ -259,20 +260,26 @@ def _goal_postures(sc: Scenario, t0: float) -> list[FloatArray] | Plan:
     )
 
 
-def _staged_search(sc: Scenario, goals: list[FloatArray], deadline: float) -> _Staged:
+def _staged_search(
+    sc: Scenario,
+    goals: list[FloatArray],
+    deadline: float,
+    forbidden: tuple[ForbiddenEdge, ...] = (),
+) -> _Staged:
     """Stage 1, the lattice search (with ``method: refine`` on ``LATTICE_SHARE`` of the
     expansion budget, paused after ``SUFFIX_AFTER_EXPANSIONS`` for the suffix plans into the
     sampled goal set: a certified one is returned as a path of
     :class:`~rtrkit.planning.suffix_plans.PathStep`); stage 2 (``refine``, tip goals, only
     when stage 1 and the suffix plans fail): goal shots and two-step shots. Every switch is
     decided by counts; ``deadline`` (``time.perf_counter()``, the start + ``time_limit_s``)
-    only stops the planning early, and ``stopped_by`` then says so."""
+    only stops the planning early, and ``stopped_by`` then says so. No stage takes an edge
+    in ``forbidden`` (:mod:`rtrkit.planning.forbidden`)."""
     spec = sc.planner
     refine = spec.method == "refine" and not isinstance(sc.goal, ConfigGoal)
     if refine and not goals:
         # an empty goal set: a lattice search would be blind (no goal configuration for its
         # heuristic, none of its angles); search with the shots from the start on
-        search = _Search(sc, goals, shots=True)
+        search = _Search(sc, goals, shots=True, forbidden=forbidden)
         search.deadline = deadline
         path, expansions, reason = search.run()
         if path is None:
@@ -294,7 +301,7 @@ def _staged_search(sc: Scenario, goals: list[FloatArray], deadline: float) -> _S
         ]
         stopped = search.stopped_by if path is None else None
         return _Staged(path, search, goals, expansions, reason, stages, stopped)
-    search = _Search(sc, goals)
+    search = _Search(sc, goals, forbidden=forbidden)
     search.deadline = deadline
     share_n = max(1, math.ceil(LATTICE_SHARE * spec.max_expansions))
     if refine:  # the lattice's first SUFFIX_AFTER expansions, the suffix plans, the rest
@@ -312,7 +319,9 @@ def _staged_search(sc: Scenario, goals: list[FloatArray], deadline: float) -> _S
     if path is None and refine and "collides" not in reason and not timed_out:
         goals = _goal_set(sc, goals)
         if (paused or exhausted) and spec.lock_failure != "avoid":  # (no lock-failure check)
-            suffix = suffix_plan(sc, goals, allowed_sets=search.moves.sets, deadline=deadline)
+            suffix = suffix_plan(
+                sc, goals, allowed_sets=search.moves.sets, deadline=deadline, forbidden=forbidden
+            )
             suffix_ran = True
             timed_out = suffix is None and time.perf_counter() > deadline
         if suffix is None and paused and not timed_out:
@@ -343,7 +352,7 @@ def _staged_search(sc: Scenario, goals: list[FloatArray], deadline: float) -> _S
         if resume:  # go on with stage 1's queue, shots on every node expanded from now
             search.enable_shots(goals)
         else:  # stage 1 searched its whole lattice: start again with the shots
-            search = _Search(sc, goals, shots=True)
+            search = _Search(sc, goals, shots=True, forbidden=forbidden)
         if suffix is not None:  # the lattice was exhausted: stage 2 must beat the plan
             search.upper_bound = suffix.total_time_s
         search.deadline = deadline
@@ -461,21 +470,30 @@ def _retired_note(sc: Scenario) -> tuple[str, ...]:
     )
 
 
-def plan(scenario: str | Scenario, *, statics: bool = True) -> Plan:
+def plan(
+    scenario: str | Scenario,
+    *,
+    statics: bool = True,
+    forbidden: Sequence[ForbiddenEdge] = (),
+) -> Plan:
     """Plan a scenario (name, path or :class:`Scenario`). Never raises for an impossible
     goal: the result has ``feasible = False`` and a ``reason``. The result depends on the
     scenario and its count budgets only, unless ``planner.time_limit_s`` (wall clock) cut
-    the planning short: then ``stopped_by`` is ``"time_limit"``."""
+    the planning short: then ``stopped_by`` is ``"time_limit"``. ``forbidden``: steps no
+    stage may take (:mod:`rtrkit.planning.forbidden`; the replay in the loop,
+    :func:`rtrkit.sim.certified.plan_certified`); ``planner.forbidden_edges`` lists them."""
     t0 = time.perf_counter()
     sc = load_scenario(scenario)
-    result = _plan(sc, t0, statics=statics)
+    result = _plan(sc, t0, statics=statics, forbidden=tuple(forbidden))
     note = _retired_note(sc)
     if note and not set(note) <= set(result.notes):
         result = dataclasses.replace(result, notes=(*result.notes, *note))
     return result
 
 
-def _plan(sc: Scenario, t0: float, *, statics: bool) -> Plan:
+def _plan(
+    sc: Scenario, t0: float, *, statics: bool, forbidden: tuple[ForbiddenEdge, ...] = ()
+) -> Plan:
     deadline = t0 + float(sc.planner.time_limit_s)
     refused = _refusal(sc, t0)
     if refused is not None:
@@ -496,7 +514,7 @@ def _plan(sc: Scenario, t0: float, *, statics: bool) -> Plan:
             tuple(goals),
             notes=("the start already meets the goal",),
         )
-    found = _staged_search(sc, goals, deadline)
+    found = _staged_search(sc, goals, deadline, forbidden)
     path, search, goals, expansions = found.path, found.search, found.goals, found.expansions
     if path is None and sc.planner.lock_failure == "avoid":
         from rtrkit.planning.safety import plan_ignoring_lock_failure
@@ -513,6 +531,8 @@ def _plan(sc: Scenario, t0: float, *, statics: bool) -> Plan:
     settings["stages"] = found.stages
     settings["suboptimality_bound"] = None if suffix_only else bound
     settings["optimal_on_lattice"] = bound == 1.0 and not suffix_only
+    if forbidden:
+        settings["forbidden_edges"] = [e.to_dict() for e in forbidden]
     result = Plan(
         sc,
         True,

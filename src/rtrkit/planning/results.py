@@ -87,6 +87,10 @@ class Plan:
     ``planner.time_limit_s``: the result may differ on a faster machine),
     ``"max_expansions"`` or ``"improve_expansions"`` (counts: the same on any machine), or
     None when every stage ran to its end."""
+    dynamic: Any = None
+    """the replay in the loop's record (:func:`rtrkit.sim.certified.plan_certified`, a dict
+    with ``dynamically_certified``, its ``reason``, the rounds, the forbidden edges and each
+    step's dynamic clearance), or None when the plan was not checked in motion."""
 
     @property
     def total_time_s(self) -> float:
@@ -122,6 +126,9 @@ class Plan:
             out["statics"] = self.statics
         if self.safety is not None:
             out["lock_failure"] = self.safety
+        if self.dynamic is not None:
+            out["dynamically_certified"] = bool(self.dynamic["dynamically_certified"])
+            out["dynamic_certification"] = self.dynamic
         if self.notes:
             out["notes"] = list(self.notes)
         return out

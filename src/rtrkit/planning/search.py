@@ -18,6 +18,8 @@ popped (:meth:`_Search._validate`: holding tensions, then
 :func:`~rtrkit.planning.certify.certify_step`). The planner
 (:func:`rtrkit.planning.planner.plan`) runs it with weight ``PlannerSpec.weight`` and then
 in refinement passes of lower weight, pruned by the incumbent's cost (``upper_bound``).
+``forbidden`` (:mod:`rtrkit.planning.forbidden`): edges the search never takes (dropped when
+a node's successors are generated; the MuJoCo replay in the loop forbids the steps it rejects).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from rtrkit.model.errors import RtrError
 from rtrkit.model.kinematics import tip_pose_batch
 from rtrkit.pack.program import home_position, pulley_index, rail_time
 from rtrkit.planning.certify import certify_step
+from rtrkit.planning.forbidden import ForbiddenEdge, forbidden_actions
 from rtrkit.planning.moves import MoveGenerator
 from rtrkit.planning.scenario import ConfigGoal, Scenario, TipGoal
 
@@ -68,8 +71,17 @@ class _Node:
 class _Search:
     """Weighted A* over the states reached by ideal steps (see the module docstring)."""
 
-    def __init__(self, scenario: Scenario, goals: list[FloatArray], *, shots: bool = False):
+    def __init__(
+        self,
+        scenario: Scenario,
+        goals: list[FloatArray],
+        *,
+        shots: bool = False,
+        forbidden: tuple[ForbiddenEdge, ...] = (),
+    ):
         self.sc = scenario
+        # edges the search must not take (rtrkit.planning.forbidden: the replay rejected them)
+        self.forbidden = tuple(forbidden)
         self.robot = rb = scenario.robot
         self.model = scenario.model
         self.spec = scenario.planner
@@ -379,14 +391,15 @@ class _Search:
             return None
         g_new, set_idx = acts.g_s, acts.set_idx
         hashes = self.hash_keys(acts.theta_after)
-        # Several (set, angle) actions can reach the same posture: keep the cheapest; drop
-        # those that change nothing or whose snap collides (before the heuristic, which is
-        # then taken on the kept ones only).
-        order = np.lexsort((g_new, hashes))
+        allowed = ~forbidden_actions(self.forbidden, node.theta, acts.sets, set_idx, acts.angles)
+        # Several (set, angle) actions can reach the same posture: keep the cheapest allowed
+        # one; drop those that change nothing, whose snap collides or that are forbidden
+        # (before the heuristic, which is then taken on the kept ones only).
+        order = np.lexsort((np.where(allowed, g_new, np.inf), hashes))
         first = np.ones(order.size, dtype=bool)
         first[1:] = hashes[order[1:]] != hashes[order[:-1]]
         idx = order[first]
-        idx = idx[acts.changed[idx] & acts.snap_clear[set_idx[idx]]]
+        idx = idx[acts.changed[idx] & acts.snap_clear[set_idx[idx]] & allowed[idx]]
         h = self.heuristic(acts.theta_after[idx], acts.rail_end[set_idx[idx]])
         if acts.via_goal is not None:
             # first steps of two-step shots: their own goal posture is a goal too (the

@@ -46,6 +46,7 @@ from rtrkit.model.robot import Robot
 from rtrkit.model.tendons import displacements
 from rtrkit.pack.program import StepMotion, compile_program
 from rtrkit.planning.certify import certify_step
+from rtrkit.planning.forbidden import ForbiddenEdge, is_forbidden
 from rtrkit.planning.results import GROUP_NAMES
 from rtrkit.planning.scenario import Scenario
 
@@ -182,11 +183,13 @@ def suffix_plan(
     *,
     allowed_sets: Sequence[tuple[int, ...]] | None = None,
     deadline: float = math.inf,
+    forbidden: Sequence[ForbiddenEdge] = (),
 ) -> SuffixPlan | None:
     """The cheapest certified suffix plan into any of ``goals`` (module docstring), or None.
 
     ``allowed_sets``: the unlock sets the planner may use (a suffix step outside them is
-    dropped with its plan); steps beyond ``planner.max_steps`` drop the plan too.
+    dropped with its plan); steps beyond ``planner.max_steps`` drop the plan too, and so does
+    a step in ``forbidden`` (:mod:`rtrkit.planning.forbidden`).
     The work is bounded by the goal set (one suffix plan built per goal configuration, certified
     in cost order), not by the clock; ``deadline`` (a ``time.perf_counter()`` value, the
     planner's ``time_limit_s`` safety net) gives up (None) when it passes before one certifies."""
@@ -212,6 +215,10 @@ def suffix_plan(
         seen.add(key)
         ends = _replay_ends(rb, scenario, acts)
         if ends is None:
+            continue
+        if forbidden and any(
+            is_forbidden(forbidden, e[0], a[1], a[2]) for e, a in zip(ends, acts, strict=True)
+        ):
             continue
         program = compile_program(rb, [e[3] for e in ends])
         built.append((program.total_time_s, gi, acts, [e[:3] for e in ends]))
