@@ -461,6 +461,11 @@ TABLE: dict[str, Command] = {
             # (the base call says --no-replay): the MuJoCo replay's dynamic_check, or, without
             # the sim extra, its reason; more in tests/test_cli_plan_claims.py
             "--replay": per([Case(())], []),
+            # the replay's re-planning rounds: nothing to change under --no-replay (refused);
+            # 0 rounds against the default 8 (narrow-gap is clear: the record's max_rounds)
+            "--replay-rounds": per(
+                [Case(("3",), "refused"), Case(("0",), drop=("--no-replay",))], []
+            ),
         },
     ),
     "demo": Command(

@@ -271,7 +271,8 @@ def demo(
         bool,
         typer.Option(
             "--replay/--no-replay",
-            help="replay the plan in MuJoCo (the sim extra; ~2 s) and report each step's "
+            help="replay the plan in MuJoCo (the sim extra; ~2 s a round), forbid the steps "
+            "below the certification margin in motion and plan again; report each step's "
             "dynamic clearance beside the quasi-static one",
         ),
     ] = True,
@@ -283,12 +284,11 @@ def demo(
     equilibria and along its quasi-static path (snaps as jumps), compiles the motor
     program, re-simulates with friction, and writes plan.json, program.json,
     trajectory.png, animation.gif and one figure per step; with the sim extra (MuJoCo) it
-    replays the plan dynamically and warns about steps that are not clear in motion
-    (--no-replay skips it); then runs the plan on a simulated pack (pty, pyserial,
-    journal) with a progress bar.
+    replays the plan dynamically, plans again around the steps that are not clear in motion
+    and warns about any left (--no-replay skips it: certified quasi-statically only); then
+    runs the plan on a simulated pack (pty, pyserial, journal) with a progress bar.
     """
-    from rtrkit.cli.plan import print_plan, run_dynamic_check, write_outputs
-    from rtrkit.planning.planner import plan
+    from rtrkit.cli.plan import plan_for_cli, print_plan, run_dynamic_check, write_outputs
     from rtrkit.planning.scenario import demo_scenario
 
     if pack_speed is not None and not run_pack:
@@ -301,7 +301,7 @@ def demo(
     sc = demo_scenario(robot)
     rb = sc.robot
     with console.status(f"planning {sc.name} on {rb.name} ..."):
-        result = plan(sc, statics=True)
+        result = plan_for_cli(sc, statics=True, replay=replay)
     files = write_outputs(result, out)
     print_plan(result, run_dynamic_check(result, replay=replay, quiet=False))
     if not result.feasible:

@@ -5,11 +5,15 @@ its quasi-static path, an unlocked joint's snap taken as a jump to its free equi
 That is what the printed line says it certified. The dynamics can do worse (a snapping
 joint swings, its neighbours are thrown): when the ``sim`` extra (MuJoCo) is importable,
 ``rtr plan`` and ``rtr demo`` also replay the plan's motor program in MuJoCo
-(:func:`rtrkit.sim.replay.replay`, as ``rtr simulate`` does; about 2 s) and report each
-step's least dynamic clearance beside the quasi-static one (:func:`dynamic_check`): a step
-whose dynamic clearance is below the certification margin (half the planner's sample
-spacing) is flagged with a warning line. That is a report, not a refusal: the exit status
-stays 0. ``--no-replay`` skips it, and the output says so.
+(:func:`rtrkit.sim.replay.replay`, as ``rtr simulate`` does; about 2 s) *in the loop*
+(:func:`rtrkit.sim.certified.plan_certified`): a step whose dynamic clearance is below the
+certification margin (half the planner's sample spacing) is forbidden and the planner plans
+again, at most ``--replay-rounds`` times (default 8). The output gives each step's least
+dynamic clearance beside the quasi-static one (:func:`dynamic_check`) and says "every step
+dynamically clear in the MuJoCo replay" only when that holds; otherwise a warning line per
+step still below the margin (a report, not a refusal: the exit status stays 0).
+``--no-replay`` skips the replay: the output then says the plan is certified
+quasi-statically only.
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ import typer
 
 from rtrkit.cli._app import app
 from rtrkit.cli._common import console, err_console, print_json, table, to_jsonable
-from rtrkit.model.errors import RtrError
+from rtrkit.model.errors import CommandError, RtrError
 
 if TYPE_CHECKING:
     from rtrkit.planning.planner import Plan
@@ -87,8 +91,21 @@ ReplayOption = Annotated[
     bool,
     typer.Option(
         "--replay/--no-replay",
-        help="replay the plan in MuJoCo (the sim extra; ~2 s) and report each step's dynamic "
+        help="replay the plan in MuJoCo (the sim extra; ~2 s a round), forbid the steps below "
+        "the certification margin in motion and plan again; report each step's dynamic "
         "clearance beside the quasi-static one",
+    ),
+]
+DEFAULT_REPLAY_ROUNDS = 8
+"""re-plannings after the first plan (:data:`rtrkit.sim.certified.DEFAULT_ROUNDS`)."""
+ReplayRoundsOption = Annotated[
+    int | None,
+    typer.Option(
+        "--replay-rounds",
+        help="most re-plannings after steps the replay rejects (0: replay and report only; "
+        f"default {DEFAULT_REPLAY_ROUNDS})",
+        min=0,
+        max=100,
     ),
 ]
 
@@ -107,6 +124,9 @@ def dynamic_check(result: Plan, *, replay: bool = True) -> dict[str, Any]:
     ``rtr simulate PLAN_FOLDER``): per step the least clearance of the dynamic trajectory
     beside the certified quasi-static one, and the steps whose dynamic clearance is below
     the certification margin (half the scenario's sample spacing) as ``unsafe_steps``.
+    A plan of :func:`rtrkit.sim.certified.plan_certified` carries its last replay
+    (``result.dynamic``): that is used (no second replay), with ``dynamically_certified``,
+    ``rounds`` and ``reason`` from it.
 
     ``ran`` False with a ``reason`` when it did not run: ``replay`` False (``--no-replay``),
     no plan, MuJoCo not importable, or the replay refused the plan (its error)."""
@@ -116,6 +136,26 @@ def dynamic_check(result: Plan, *, replay: bool = True) -> dict[str, Any]:
         return {**out, "reason": "no plan to replay"}
     if not replay:
         return {**out, "reason": "--no-replay"}
+    rec = result.dynamic
+    if rec is not None:
+        if not rec["steps"]:
+            return {**out, "reason": rec["reason"] or "no replay"}
+        return {
+            **out,
+            "ran": True,
+            "model": "the motor program replayed in MuJoCo in the planning loop "
+            "(rtrkit.sim.certified: steps below margin_m forbidden, planned again); "
+            "min_clearance_m: least clearance along each step's dynamic trajectory of the "
+            "plan returned; unsafe_steps: below margin_m",
+            "min_clearance_m": list(rec["min_clearance_m"]),
+            "steps": list(rec["steps"]),
+            "unsafe_steps": list(rec["unsafe_steps"]),
+            "dynamically_certified": rec["dynamically_certified"],
+            "rounds": rec["rounds"],
+            "max_rounds": rec["max_rounds"],
+            "first_total_time_s": rec["first_total_time_s"],
+            "certification_reason": rec["reason"],
+        }
     problem = _mujoco_problem()
     if problem is not None:
         return {**out, "reason": problem}
@@ -148,9 +188,24 @@ def dynamic_check(result: Plan, *, replay: bool = True) -> dict[str, Any]:
     }
 
 
+def plan_for_cli(
+    scenario: Any, *, statics: bool, replay: bool, rounds: int = DEFAULT_REPLAY_ROUNDS
+) -> Plan:
+    """The plan ``rtr plan`` and ``rtr demo`` print: with ``replay`` and MuJoCo importable,
+    :func:`rtrkit.sim.certified.plan_certified` (the replay in the loop, ``rounds``
+    re-plannings at most); else :func:`rtrkit.planning.planner.plan` (quasi-static only)."""
+    if replay and _mujoco_problem() is None:
+        from rtrkit.sim.certified import plan_certified
+
+        return plan_certified(scenario, rounds=rounds, statics=statics)
+    from rtrkit.planning.planner import plan as run_plan
+
+    return run_plan(scenario, statics=statics)
+
+
 def run_dynamic_check(result: Plan, *, replay: bool, quiet: bool) -> dict[str, Any]:
     """:func:`dynamic_check` with a status line unless ``quiet``."""
-    if quiet or not replay or not result.feasible:
+    if quiet or not replay or not result.feasible or result.dynamic is not None:
         return dynamic_check(result, replay=replay)
     with console.status(f"replaying {result.scenario.name} in MuJoCo ..."):
         return dynamic_check(result, replay=replay)
@@ -161,7 +216,10 @@ def dynamic_lines(dynamic: dict[str, Any]) -> list[str]:
     per unsafe step."""
     margin_mm = dynamic["margin_m"] * 1e3
     if not dynamic["ran"]:
-        return [f"dynamic replay not run ({dynamic['reason']}): the plan is not checked in motion"]
+        return [
+            f"dynamic replay not run ({dynamic['reason']}): the plan is certified "
+            "quasi-statically only, not checked in motion"
+        ]
     lines = []
     for s in dynamic["steps"]:
         if not s["unsafe"]:
@@ -177,11 +235,23 @@ def dynamic_lines(dynamic: dict[str, Any]) -> list[str]:
             f"[bold red]warning:[/] step {s['step']}: the dynamic replay {what}; "
             "this plan is not safe in motion"
         )
+    rounds = dynamic.get("rounds")
     if not lines:
         least = min(dynamic["min_clearance_m"], default=float("inf"))
+        how = ""
+        if rounds:
+            how = (
+                f"; after {rounds} re-planning round{'s' if rounds > 1 else ''} that forbade "
+                f"the steps the replay rejected ({dynamic['first_total_time_s']:.2f} s on the "
+                "pack before)"
+            )
         lines.append(
-            "dynamic replay (MuJoCo): every step stays clear in motion (least clearance "
-            f"{least * 1e3:.2f} mm, margin {margin_mm:.2f} mm)"
+            f"every step dynamically clear in the MuJoCo replay (margin {margin_mm:.2f} mm; "
+            f"least clearance {least * 1e3:.2f} mm{how})"
+        )
+    elif dynamic.get("dynamically_certified") is False:
+        lines.append(
+            "[bold red]not dynamically certified:[/] " + str(dynamic["certification_reason"])
         )
     return lines
 
@@ -305,6 +375,7 @@ def plan_command(
         ),
     ] = False,
     replay: ReplayOption = True,
+    replay_rounds: ReplayRoundsOption = None,
 ) -> None:
     """Plan unlock–drive–lock steps from the start to the goal around the obstacles.
 
@@ -312,19 +383,26 @@ def plan_command(
     ties), certifies every step collision-free at its equilibria and along its quasi-static
     path (snaps in any unlock order as jumps, the drive, the lock), compiles the motor
     program, and writes plan.json, program.json, trajectory.png and animation.gif. With the
-    sim extra (MuJoCo) it then replays the plan dynamically and reports each step's dynamic
-    clearance, warning about steps below the certification margin (--no-replay skips it;
-    the exit status does not change). Exit status 1 when there is no plan.
+    sim extra (MuJoCo) it replays the plan dynamically, forbids the steps below the
+    certification margin in motion and plans again (at most --replay-rounds times), and
+    reports each step's dynamic clearance, warning about steps still below the margin
+    (--no-replay skips it: certified quasi-statically only; the exit status does not
+    change). Exit status 1 when there is no plan.
     """
-    from rtrkit.planning.planner import plan as run_plan
     from rtrkit.planning.scenario import load_scenario
 
+    if replay_rounds is not None and not replay:
+        raise CommandError(
+            f"--replay-rounds {replay_rounds}: the re-planning rounds of the MuJoCo replay; "
+            "--no-replay runs none"
+        )
+    rounds = DEFAULT_REPLAY_ROUNDS if replay_rounds is None else replay_rounds
     sc = load_scenario(scenario)
     if as_json:
-        result = run_plan(sc, statics=statics)
+        result = plan_for_cli(sc, statics=statics, replay=replay, rounds=rounds)
     else:
         with console.status(f"planning {sc.name} on {sc.robot.name} ..."):
-            result = run_plan(sc, statics=statics)
+            result = plan_for_cli(sc, statics=statics, replay=replay, rounds=rounds)
     if lock_failure and result.safety is None:
         from rtrkit.planning.safety import with_lock_failure
 
