@@ -1,0 +1,214 @@
+"""Plans the MuJoCo replay agrees are safe in motion: the replay in the loop (issue 22, part 1).
+
+:func:`rtrkit.sim.certified.plan_certified` plans, replays the plan in MuJoCo, forbids every
+step whose dynamic clearance is below the certification margin (``sample_spacing / 2``)
+and plans again, for a bounded number of rounds. Checked here:
+
+* the demo scenario (obstacle-avoidance on paper-prototype, whose quasi-static plan passes
+  into the bar in step 4) gets, through ``rtr plan --json``, a plan whose every step's
+  clearance in a replay run here on the written plan folder
+  (:func:`rtrkit.sim.replay.replay` on :func:`~rtrkit.planning.plan_file.load_plan`) is at
+  least the margin; the edges it forbade are exactly the steps of the quasi-static plan
+  (planned and replayed here) that are below the margin, and no step of the plan it
+  returned starts one of them;
+* a scenario that is already clear in motion (narrow-gap) gets the plan of the planner
+  alone, with no extra round;
+* the round bound: ``rounds=0`` on the demo returns the quasi-static plan marked
+  ``dynamically_certified: false``; with a replay that rejects every step, the loop stops
+  after exactly ``rounds`` re-plannings, each plan avoiding every edge forbidden before it;
+* the planning layer's forbidden set alone: a forbidden first step is not taken.
+
+Budgets are counts (the planners' defaults) with the generous time limit of
+``tests/planning_budgets.py``; nothing depends on the clock.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from planning_budgets import scenario, scenario_file
+from rtrkit.cli import run
+from rtrkit.model.errors import CommandError
+from rtrkit.planning.forbidden import ForbiddenEdge
+from rtrkit.planning.plan_file import load_plan
+from rtrkit.planning.planner import plan
+
+pytest.importorskip("mujoco", reason="the sim extra (mujoco) is not installed")
+
+import rtrkit.sim.certified as certified
+from rtrkit.sim.certified import plan_certified
+from rtrkit.sim.replay import replay
+
+
+def _margin_m(sc) -> float:
+    return 0.5 * float(sc.planner.sample_spacing)
+
+
+def _actions(p) -> list[tuple]:
+    """(unlock, lock, commanded angles rounded to 1e-9 rad) of every step."""
+    return [
+        (s.unlock, s.lock, tuple(sorted((g, round(a, 9)) for g, a in s.angle_rad.items())))
+        for s in p.steps
+    ]
+
+
+def _starts(edge: dict, step: dict) -> bool:
+    """Whether plan.json step ``step`` is the forbidden edge ``edge`` (both as JSON)."""
+    return (
+        np.allclose(edge["theta_before_deg"], _before_deg(step), atol=1e-4)
+        and edge["lock"] == step["lock"]
+        and edge["commanded_angle_deg"].keys() == step["commanded_angle_deg"].keys()
+        and all(
+            abs(edge["commanded_angle_deg"][g] - v) < 1e-4
+            for g, v in step["commanded_angle_deg"].items()
+        )
+    )
+
+
+def _before_deg(step: dict) -> list[float]:
+    """The posture a plan.json step starts from: after the unlocks less the snap."""
+    return [a - s for a, s in zip(step["theta_after_unlock_deg"], step["snap_deg"], strict=True)]
+
+
+def test_demo_scenario_gets_a_plan_clear_in_motion(tmp_path, capsys):
+    sc = scenario("obstacle-avoidance")
+    margin_m = _margin_m(sc)
+    # the quasi-static plan alone, replayed here: which of its steps are below the margin
+    first = plan(sc, statics=False)
+    first_clear = [s["min_clearance_m"] for s in replay(first).steps]
+    unsafe_first = [i for i, c in enumerate(first_clear) if c < margin_m]
+    assert unsafe_first, "the demo's quasi-static plan was expected to fail in motion"
+
+    out = tmp_path / "out"
+    rc = run(
+        [
+            "plan",
+            str(scenario_file("obstacle-avoidance", tmp_path)),
+            "--json",
+            "--no-animation",
+            "--no-statics",
+            "--out",
+            str(out),
+        ]
+    )
+    assert rc == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["dynamically_certified"] is True
+    rec = data["dynamic_certification"]
+    assert rec["reason"] is None
+    assert 1 <= rec["rounds"] <= rec["max_rounds"] == certified.DEFAULT_ROUNDS
+
+    # independent: replay the written plan folder
+    direct = [s["min_clearance_m"] for s in replay(load_plan(out)).steps]
+    assert len(direct) == len(data["steps"])
+    assert min(direct) >= margin_m
+    assert rec["min_clearance_m"] == pytest.approx(direct, abs=1e-9)
+    assert data["dynamic_check"]["unsafe_steps"] == []
+
+    # round 0 forbade exactly the steps of the quasi-static plan that fail in motion
+    round0 = rec["history"][0]["forbidden"]
+    assert len(round0) == len(unsafe_first)
+    first_json = first.to_dict()["steps"]
+    for e, i in zip(round0, unsafe_first, strict=True):
+        assert _starts(e, first_json[i])
+    # and the plan returned starts none of the forbidden edges
+    assert rec["forbidden_edges"] == data["planner"]["forbidden_edges"]
+    for e in rec["forbidden_edges"]:
+        assert not any(_starts(e, st) for st in data["steps"])
+
+
+def test_clear_scenario_keeps_its_plan():
+    """narrow-gap is clear in motion already: the same plan as the planner alone, no round."""
+    sc = scenario("narrow-gap")
+    alone = plan(sc, statics=False)
+    looped = plan_certified(sc, statics=False)
+    rec = looped.dynamic
+    assert rec["dynamically_certified"] is True
+    assert rec["rounds"] == 0 and len(rec["history"]) == 1
+    assert rec["forbidden_edges"] == []
+    assert _actions(looped) == _actions(alone)
+    assert looped.total_time_s == pytest.approx(alone.total_time_s, abs=1e-12)
+    assert "forbidden_edges" not in looped.settings
+    assert min(rec["min_clearance_m"]) >= _margin_m(sc)
+
+
+def test_zero_rounds_on_the_demo_is_not_certified():
+    sc = scenario("obstacle-avoidance")
+    alone = plan(sc, statics=False)
+    looped = plan_certified(sc, rounds=0, statics=False)
+    rec = looped.dynamic
+    assert rec["dynamically_certified"] is False
+    assert "0 re-planning rounds" in rec["reason"]
+    assert rec["rounds"] == 0 and rec["forbidden_edges"] == []
+    assert _actions(looped) == _actions(alone)
+    assert rec["unsafe_steps"] == [
+        i + 1 for i, s in enumerate(replay(alone).steps) if s["min_clearance_m"] < _margin_m(sc)
+    ]
+    assert looped.to_dict()["dynamically_certified"] is False
+
+
+def test_round_bound_with_a_replay_that_rejects_everything(monkeypatch):
+    """A stand-in replay that finds every step 1 m inside an obstacle: the loop forbids,
+    plans again, and stops after exactly ``rounds`` re-plannings, not certified; every plan
+    of a round avoids every edge forbidden before it."""
+    seen: list = []
+
+    class Fake:
+        def __init__(self, p):
+            self.steps = tuple(
+                {"step": i + 1, "min_clearance_m": -1.0, "quasi_static_min_clearance_m": 0.0}
+                for i in range(len(p.steps))
+            )
+
+    def fake_replay(p, options=None):
+        seen.append(p)
+        return Fake(p)
+
+    monkeypatch.setattr(certified, "replay", fake_replay)
+    sc = scenario("narrow-gap")
+    looped = plan_certified(sc, rounds=2, statics=False)
+    rec = looped.dynamic
+    assert len(seen) == 3  # the first plan and two re-plannings
+    assert rec["rounds"] == 2 and rec["dynamically_certified"] is False
+    assert "2 re-planning rounds" in rec["reason"]
+    forbidden: list[ForbiddenEdge] = []
+    for p in seen:
+        for s in p.steps:
+            assert not any(
+                e.at(s.before.theta_rad) and e.same_action(s.lock, s.angle_rad) for e in forbidden
+            )
+        forbidden += [ForbiddenEdge.from_step(s) for s in p.steps]
+    # every step of the first two plans forbidden (the last plan's are not: the rounds ran out)
+    assert len(rec["forbidden_edges"]) == len(seen[0].steps) + len(seen[1].steps)
+    assert _actions(looped) == _actions(seen[-1])
+
+
+def test_forbidden_first_step_is_not_taken():
+    """The planning layer alone: forbid the first step of narrow-gap's plan; the new plan
+    does not start with it, and is certified as every plan is."""
+    sc = scenario("narrow-gap")
+    alone = plan(sc, statics=False)
+    s0 = alone.steps[0]
+    edge = ForbiddenEdge.of(s0.before.theta_rad, s0.lock, s0.angle_rad)
+    other = plan(sc, statics=False, forbidden=[edge])
+    assert other.feasible
+    first = other.steps[0]
+    assert not (
+        np.allclose(first.before.theta_rad, s0.before.theta_rad)
+        and first.lock == s0.lock
+        and all(
+            math.isclose(first.angle_rad.get(g, math.nan), a, abs_tol=1e-9)
+            for g, a in s0.angle_rad.items()
+        )
+    )
+    assert other.settings["forbidden_edges"] == [edge.to_dict()]
+
+
+@pytest.mark.parametrize("rounds", [-1, 101, 2.5])
+def test_rounds_out_of_range_is_refused(rounds):
+    with pytest.raises(CommandError, match="rounds"):
+        plan_certified(scenario("narrow-gap"), rounds=rounds)  # type: ignore[arg-type]
