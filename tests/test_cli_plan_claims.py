@@ -1,11 +1,14 @@
 """``rtr plan`` and ``rtr demo`` claim only what was checked (issue 22).
 
 The certification is quasi-static (equilibria, snaps as jumps); the printed line says so.
-With the sim extra the commands replay the plan in MuJoCo and report each step's dynamic
-clearance: the figures are compared here with a replay run directly
-(:func:`rtrkit.sim.replay.replay`) on the plan the command wrote, and a step whose dynamic
-clearance is below the certification margin (half the sample spacing) gets its warning
-line. ``--no-replay`` says that it did not run. The exit status stays 0 either way.
+With the sim extra the commands replay the plan in MuJoCo in the planning loop (steps below
+the certification margin, half the sample spacing, are forbidden and the planner plans
+again: tests/test_dynamic_certification.py) and report each step's dynamic clearance: the
+figures are compared here with a replay run directly (:func:`rtrkit.sim.replay.replay`) on
+the plan the command wrote. With ``--replay-rounds 0`` (replay and report only) a step
+whose dynamic clearance is below the margin gets its warning line; "every step dynamically
+clear in the MuJoCo replay" is printed only when that holds. ``--no-replay`` says that it
+did not run (certified quasi-statically only). The exit status stays 0 either way.
 """
 
 from __future__ import annotations
@@ -57,9 +60,10 @@ def _plan(capsys, tmp_path, name: str, *extra: str) -> tuple[int, str]:
 
 
 def test_demo_scenario_flags_step_4(capsys, tmp_path):
-    """obstacle-avoidance on paper-prototype (the demo's plan): step 4 passes into the bar
-    in the replay; the warning gives the replay's own figure."""
-    rc, out = _plan(capsys, tmp_path, "obstacle-avoidance", "--json")
+    """obstacle-avoidance on paper-prototype, no re-planning (``--replay-rounds 0``): the
+    quasi-static plan's step 4 passes into the bar in the replay; the warning gives the
+    replay's own figure, and the plan is not dynamically certified."""
+    rc, out = _plan(capsys, tmp_path, "obstacle-avoidance", "--json", "--replay-rounds", "0")
     assert rc == 0
     data = json.loads(out)
     dyn = data["dynamic_check"]
@@ -71,11 +75,12 @@ def test_demo_scenario_flags_step_4(capsys, tmp_path):
     assert dyn["unsafe_steps"] == [i + 1 for i, c in enumerate(direct) if c < margin_m]
     assert 4 in dyn["unsafe_steps"]
     assert direct[3] < 0.0  # into the bar, not only close to it
+    assert data["dynamically_certified"] is False and dyn["dynamically_certified"] is False
     # the quasi-static figure beside it is the plan's own certified clearance of the step
     for s, st in zip(dyn["steps"], data["steps"], strict=True):
         assert s["quasi_static_min_clearance_m"] == pytest.approx(st["min_clearance_m"], abs=1e-12)
 
-    rc, text = _plan(capsys, tmp_path, "obstacle-avoidance")
+    rc, text = _plan(capsys, tmp_path, "obstacle-avoidance", "--replay-rounds", "0")
     assert rc == 0  # a report, not a refusal
     flat = _flat(text)
     assert CERTIFIED in flat
@@ -86,6 +91,8 @@ def test_demo_scenario_flags_step_4(capsys, tmp_path):
     )
     assert line in flat
     assert "dyn mm" in flat
+    assert "not dynamically certified" in flat
+    assert "every step dynamically clear" not in flat
 
 
 def test_dynamically_clear_plan_prints_no_warning(capsys, tmp_path):
@@ -99,8 +106,10 @@ def test_dynamically_clear_plan_prints_no_warning(capsys, tmp_path):
     flat = _flat(text)
     assert CERTIFIED in flat
     assert "warning" not in flat and "not safe in motion" not in flat
-    assert "every step stays clear in motion" in flat
-    assert f"least clearance {min(direct) * 1e3:.2f} mm" in flat
+    assert (
+        f"every step dynamically clear in the MuJoCo replay (margin {margin_m * 1e3:.2f} mm; "
+        f"least clearance {min(direct) * 1e3:.2f} mm)"
+    ) in flat
 
 
 def test_no_replay_says_it_did_not_run(capsys, tmp_path):
@@ -109,6 +118,8 @@ def test_no_replay_says_it_did_not_run(capsys, tmp_path):
     flat = _flat(text)
     assert CERTIFIED in flat
     assert "dynamic replay not run (--no-replay)" in flat
+    assert "certified quasi-statically only" in flat
+    assert "every step dynamically clear" not in flat
     assert "dyn mm" not in flat
     rc, out = _plan(capsys, tmp_path, "narrow-gap", "--no-replay", "--json")
     assert rc == 0
@@ -117,11 +128,11 @@ def test_no_replay_says_it_did_not_run(capsys, tmp_path):
     assert "unsafe_steps" not in dyn
 
 
-def test_demo_flags_step_4(capsys, tmp_path, monkeypatch):
-    """`rtr demo` (no pack run): the same honest line, step 4 flagged by the replay's own
-    figure for the plan it wrote. (The demo's scenario gets the tests' generous time limit:
-    its plan must not depend on the machine's speed.) --no-replay is the same code path as
-    `rtr plan --no-replay` (above)."""
+def test_demo_plans_clear_in_motion(capsys, tmp_path, monkeypatch):
+    """`rtr demo` (no pack run): the replay in the loop by default; the plan it wrote is
+    clear of the margin in a direct replay, no step is flagged, and the line says so. (The
+    demo's scenario gets the tests' generous time limit: its plan must not depend on the
+    machine's speed.) --no-replay is the same code path as `rtr plan --no-replay` (above)."""
     import rtrkit.planning.scenario as scenario_module
 
     def generous(robot: str = "paper-prototype"):
@@ -136,8 +147,9 @@ def test_demo_flags_step_4(capsys, tmp_path, monkeypatch):
     direct = _direct(tmp_path / "d")
     assert CERTIFIED in flat
     margin_m = 0.5 * demo_scenario().planner.sample_spacing
-    for i, c in enumerate(direct, start=1):
-        flagged = f"step {i}: the dynamic replay" in flat
-        assert flagged == (c < margin_m), (i, c)
-    assert direct[3] < 0.0
-    assert f"step 4: the dynamic replay passes {-direct[3] * 1e3:.2f} mm into an obstacle" in flat
+    assert min(direct) >= margin_m
+    assert "the dynamic replay" not in flat and "not safe in motion" not in flat
+    assert (
+        f"every step dynamically clear in the MuJoCo replay (margin {margin_m * 1e3:.2f} mm; "
+        f"least clearance {min(direct) * 1e3:.2f} mm; after"
+    ) in flat
