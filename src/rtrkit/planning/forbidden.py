@@ -50,7 +50,7 @@ class ForbiddenEdge:
 
     @classmethod
     def of(
-        cls, theta_before_rad: Sequence[float], lock: Iterable[int], angle_rad: Mapping[int, float]
+        cls, theta_before_rad: Iterable[float], lock: Iterable[int], angle_rad: Mapping[int, float]
     ) -> ForbiddenEdge:
         return cls(
             tuple(float(v) for v in theta_before_rad),
