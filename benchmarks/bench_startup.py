@@ -16,13 +16,15 @@ in a scratch folder, in README order (``rtr demo`` writes the ``rtr-demo/`` the 
 use), warm (one round first, untimed), median of ``README_ROUNDS`` rounds (3; 1 with
 ``RTR_BENCH_QUICK``), beside the baseline ``python -c "import numpy"`` run the same way in
 every round; a command over ``README_LONG_S`` (60 s) in the warm-up round is timed by that
-one run only (``rtr reproduce workspace``: minutes). Skipped, with the reason printed: lines that need the real pack, a running
+one run only (``rtr reproduce workspace``: minutes), and one still running after
+``RTR_BENCH_README_TIMEOUT`` (1200 s) is stopped and reported as such. Skipped, with the reason printed: lines that need the real pack, a running
 ``rtr pack serve`` or a browser server. ``RTR_BENCH_README=0`` leaves this table out.
 """
 
 from __future__ import annotations
 
 import os
+import signal
 import statistics
 import subprocess
 import sys
@@ -89,22 +91,31 @@ def readme_commands(readme: Path = README) -> list[str]:
     return out
 
 
-def _time_shell(line: str, env: dict[str, str], cwd: str) -> tuple[float, int]:
+def _time_shell(line: str, env: dict[str, str], cwd: str, timeout_s: float) -> tuple[float, int]:
+    """Wall time and exit status of ``bash -c line``; past ``timeout_s`` its whole process
+    group is stopped (by its id) and the status is None's stand-in -9."""
     t0 = time.perf_counter()
-    proc = subprocess.run(
+    proc = subprocess.Popen(
         ["bash", "-c", line],
         env=env,
         cwd=cwd,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
-        timeout=600,
+        start_new_session=True,
     )
-    return time.perf_counter() - t0, proc.returncode
+    try:
+        code = proc.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        code = -9
+    return time.perf_counter() - t0, code
 
 
 def readme_table(env: dict[str, str]) -> dict[str, Any]:
     """The README's commands as processes, median wall time over rounds (module docstring)."""
     rounds = 1 if os.environ.get("RTR_BENCH_QUICK") else README_ROUNDS
+    timeout_s = float(os.environ.get("RTR_BENCH_README_TIMEOUT", "1200"))
     bindir = str(Path(sys.executable).parent)
     env = {**env, "PATH": bindir + os.pathsep + env.get("PATH", "")}
     base_line = f'{sys.executable} -c "import numpy"'
@@ -117,11 +128,11 @@ def readme_table(env: dict[str, str]) -> dict[str, Any]:
     long: set[str] = set()
     with tempfile.TemporaryDirectory() as work:
         for r in range(rounds + 1):  # round 0 warms caches and writes the folders, untimed
-            b, _ = _time_shell(base_line, env, work)
+            b, _ = _time_shell(base_line, env, work, timeout_s)
             for ln in run:
                 if r and ln in long:
                     continue
-                t, code = _time_shell(ln, env, work)
+                t, code = _time_shell(ln, env, work, timeout_s)
                 codes[ln] = code
                 if r or t > README_LONG_S:  # a long command: its one run is its figure
                     times[ln].append(t)
@@ -151,6 +162,8 @@ def readme_table(env: dict[str, str]) -> dict[str, Any]:
         )
         short = ln if len(ln) <= 72 else ln[:69] + "..."
         note = "  (one run)" if ln in long else ""
+        if codes[ln] == -9:
+            note = f"  (stopped at the {timeout_s:g} s limit)"
         print(f"{short:<72} {m:>9.2f} {m / b_med:>8.1f} {codes[ln]:>4}{note}")
     for ln, why in skipped.items():
         print(f"skipped: {ln}  ({why})")
