@@ -121,7 +121,16 @@ def _plan_files() -> dict[str, str]:
     from rtrkit.cli import run
 
     with tempfile.TemporaryDirectory() as tmp:
-        argv = ["plan", PLAN_SCENARIO, "--out", tmp, "--no-animation", "--no-statics"]
+        # --no-replay: the page must not depend on whether MuJoCo is installed
+        argv = [
+            "plan",
+            PLAN_SCENARIO,
+            "--out",
+            tmp,
+            "--no-animation",
+            "--no-statics",
+            "--no-replay",
+        ]
         with contextlib.redirect_stdout(io.StringIO()):
             status = run(argv)
         if status != 0:
@@ -227,9 +236,11 @@ def pages() -> dict[str, str]:
         "plan.md": page(
             "plan",
             {"plan.json": plan_files["plan.json"]},
-            f"What `rtr plan {PLAN_SCENARIO} --out DIR --no-statics` writes (with statics, "
-            "the default, plan.json also holds `statics`); `planning_time_s`, a wall-clock "
-            "time, is set to 0 here:",
+            f"What `rtr plan {PLAN_SCENARIO} --out DIR --no-statics --no-replay` writes (with "
+            "statics, the default, plan.json also holds `statics`; with the MuJoCo replay in "
+            "the loop, the default when the sim extra is installed, `dynamically_certified` "
+            "and `dynamic_certification`); `planning_time_s`, a wall-clock time, is set to 0 "
+            "here:",
         ),
         "program.md": page(
             "program",

@@ -265,6 +265,16 @@ class PlanFile(_FileModel):
         description="single-lock failure analysis (rtrkit.planning.safety); with "
         "--lock-failure or planner.lock_failure: avoid",
     )
+    dynamically_certified: bool | None = Field(
+        default=None,
+        description="true: every step clear of the certification margin in the MuJoCo replay "
+        "(the replay in the loop, rtrkit.sim.certified); absent when not replayed",
+    )
+    dynamic_certification: dict[str, Any] | None = Field(
+        default=None,
+        description="the replay in the loop's record: produced_by, reason (when not certified), "
+        "margin_m, max_rounds, rounds, forbidden_edges, per-step min_clearance_m, history",
+    )
     notes: list[str] | None = Field(default=None, description="remarks, for people")
 
 
