@@ -137,7 +137,7 @@ def scene_problems(fig: Any, scenario: Any) -> list[str]:
     """Obstacles and goal of ``scenario`` missing from a posture panel of ``fig``."""
     from matplotlib.colors import to_rgba
 
-    from rtrkit.viz.animation import OBSTACLE_STYLE
+    from rtrkit.viz.obstacles import OBSTACLE_STYLE
 
     grey = to_rgba(OBSTACLE_STYLE["facecolor"])
     red = to_rgba(GOAL_COLOUR)[:3]

@@ -133,7 +133,7 @@ def draw_scene(ax: Axes, scenario: Any, plane: tuple[int, int]) -> list[Any]:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    from rtrkit.viz.animation import OBSTACLE_STYLE, draw_obstacles
+    from rtrkit.viz.obstacles import OBSTACLE_STYLE, draw_obstacles
 
     handles: list[Any] = []
     if scenario.obstacles:
