@@ -155,6 +155,8 @@ def dynamic_check(result: Plan, *, replay: bool = True) -> dict[str, Any]:
             "max_rounds": rec["max_rounds"],
             "first_total_time_s": rec["first_total_time_s"],
             "certification_reason": rec["reason"],
+            "loop_planning_time_s": rec["planning_time_s"],
+            "loop_replay_time_s": rec["replay_time_s"],
         }
     problem = _mujoco_problem()
     if problem is not None:
@@ -242,8 +244,9 @@ def dynamic_lines(dynamic: dict[str, Any]) -> list[str]:
         if rounds:
             how = (
                 f"; after {rounds} re-planning round{'s' if rounds > 1 else ''} that forbade "
-                f"the steps the replay rejected ({dynamic['first_total_time_s']:.2f} s on the "
-                "pack before)"
+                f"the steps the replay rejected: {dynamic['first_total_time_s']:.2f} s on the "
+                f"pack before, {dynamic['loop_planning_time_s']:.2f} s planning and "
+                f"{dynamic['loop_replay_time_s']:.2f} s replay in all"
             )
         lines.append(
             f"every step dynamically clear in the MuJoCo replay (margin {margin_mm:.2f} mm; "
