@@ -53,8 +53,13 @@ def test_a_duplicate_key_is_refused_and_nothing_moves(bench: Bench) -> None:
     (ok,) = bench.say(104, "RAIL", op=2, p=2)
     assert _f(ok).args == ("RAIL",)
     rail_us = int(_f(ok).get("dur_us") or -1)
-    bench.sim.current.phases = [(0.0, fn) for _, fn in bench.sim.current.phases]  # type: ignore[union-attr]
+    # finish the rail move now, whatever the clock says: every phase and its end are due
+    op = bench.sim.current
+    assert op is not None
+    op.phases = [(0.0, fn) for _, fn in op.phases]
+    op.end_wall = 0.0
     bench.run_phases()
+    assert bench.sim.current is None
     (home,) = replies(bench.say(105, "HOME", op=3))
     assert int(_f(home).get("dur_us") or -1) == rail_us  # one pulley back, not 998
 

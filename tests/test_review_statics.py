@@ -82,7 +82,7 @@ def test_tendon_far_past_buckling_rests_every_joint_on_its_stop(tension):
 
 
 def test_cli_statics_high_tension(capsys):
-    rc = run(["statics", "planar-7", "--tension", "t1=100"])
+    rc = run(["statics", "planar-7", "--tension", "t1=40"])  # within the plausible 0-50 N
     out = capsys.readouterr()
     assert rc == 0, out.err
     assert out.out.count("at stop") == 7

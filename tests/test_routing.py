@@ -60,14 +60,23 @@ def test_presets_routing():
     ("changes", "match"),
     [
         ({"tendon_sets": [{"pairs": "planar", "radius": -0.004}] * 2}, r"radius is -0.004"),
-        (
+        (  # beyond the geometric bound of 2 pitches, yet a plausible length
+            {
+                "tendon_sets": [
+                    {"pairs": "planar", "radius": 0.03},
+                    {"pairs": "planar", "radius": 0.003},
+                ]
+            },
+            r"tendon_sets\[0\] \(segment 1\): radius 0.03 m; valid range is \(0, 0.02\] m",
+        ),
+        (  # 0.5 m is not a hole radius: a unit slip, said so
             {
                 "tendon_sets": [
                     {"pairs": "planar", "radius": 0.5},
                     {"pairs": "planar", "radius": 0.003},
                 ]
             },
-            r"tendon_sets\[0\] \(segment 1\): radius 0.5 m; valid range is \(0, 0.02\] m",
+            r"radius = 0.5 m: lengths are metres.*did you mean 0.5 mm",
         ),
         ({"tendon_sets": [{"pairs": "planar", "radius": 0.004}]}, "lists 1 sets but segments"),
         ({"segments": None}, "tendon_sets needs segments"),
