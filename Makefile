@@ -56,7 +56,7 @@ typecheck: $(STAMP_TEST)
 
 test: system-deps lint typecheck
 	MPLBACKEND=Agg $(BIN)/python examples/run_all.py
-	MPLBACKEND=Agg $(BIN)/python -m pytest -n 2 tests
+	MPLBACKEND=Agg $(BIN)/python -m pytest -n 2 --durations=15 tests
 
 bench: $(STAMP_BENCH)
 	MPLBACKEND=Agg $(BIN)/python benchmarks/run.py
