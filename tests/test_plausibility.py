@@ -170,7 +170,7 @@ def _scenario(tmp_path: Path, change) -> str:  # type: ignore[no-untyped-def]
 def test_scenario_typo_points_to_the_scenario_format(tmp_path, capsys):
     path = _scenario(tmp_path, lambda d: d.update(link_radiu=0.002))
     err = _err(capsys, ["plan", path])
-    assert "link_radiu: unknown field" in err and "docs/planning.md" in err
+    assert "link_radiu: unknown field" in err and "rtr schema scenario" in err
     assert "rtr info" not in err
 
 

@@ -269,8 +269,8 @@ def _resolve(spec: ScenarioSpec, *, source: str, base_dir: Path | None) -> Scena
 
 #: Where the unknown-field message of a scenario file points.
 SCENARIO_HINT = (
-    "the scenario format is in docs/planning.md (Scenario files); "
-    "examples/shelf-and-post.yaml is a valid file"
+    "`rtr schema scenario` lists every field (docs/formats/scenario.md); "
+    "`rtr plan narrow-gap --out DIR` writes a valid scenario.yaml"
 )
 
 
