@@ -117,6 +117,17 @@ def _experiments_example() -> dict[str, str]:
     return files
 
 
+def _rounded(obj: Any) -> Any:
+    """``obj`` with every float rounded to 6 significant digits."""
+    if isinstance(obj, float):
+        return float(f"{obj:.6g}")
+    if isinstance(obj, dict):
+        return {k: _rounded(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_rounded(v) for v in obj]
+    return obj
+
+
 def _plan_files() -> dict[str, str]:
     from rtrkit.cli import run
 
@@ -138,6 +149,9 @@ def _plan_files() -> dict[str, str]:
         plan = json.loads((Path(tmp) / "plan.json").read_text(encoding="utf-8"))
         program = json.loads((Path(tmp) / "program.json").read_text(encoding="utf-8"))
     plan["planning_time_s"] = 0.0  # wall-clock: would differ on every run
+    # 6 significant digits: the numba and the Python kernels agree to ~1e-8, and which one
+    # runs depends on what the process did before (the page must not)
+    plan, program = _rounded(plan), _rounded(program)
     n_commands = len(program["commands"])
     program["commands"] = [c for c in program["commands"] if c["step"] == 1]
     return {
