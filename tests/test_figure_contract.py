@@ -28,6 +28,7 @@ import numpy as np
 import pytest
 import yaml
 
+from cli_cases import DEXTERITY_CASES
 from rtrkit.cli import run
 from rtrkit.viz.plotting import GOAL_COLOUR, capture_figures, pyplot
 
@@ -200,34 +201,7 @@ CASES = {
     "stiffness spatial": ["stiffness", "spatial-7"],
     "workspace planar": ["workspace", "planar-6", "--compare", "tdr:3,3", "--step", "1mm"],
     "workspace spatial": ["workspace", "spatial-7", "--compare", "tdr:4,3", "--step", "4mm"],
-    "dexterity planar": [
-        "dexterity",
-        "planar-7",
-        "--target",
-        "0,-20mm,40mm",
-        "--divisions",
-        "2,2,3",
-        "--resolution",
-        "2",
-    ],
-    "dexterity compare": [
-        "dexterity",
-        "planar-6",
-        "--target",
-        "0,-10mm,30mm",
-        "--divisions",
-        "2,2,2",
-        "--compare",
-        "tdr:3,3",
-    ],
-    "dexterity spatial": [
-        "dexterity",
-        "spatial-7",
-        "--target",
-        "20mm,20mm,50mm",
-        "--samples",
-        "3000",
-    ],
+    **DEXTERITY_CASES,
     "dexterity-map": [
         "dexterity-map",
         "planar-6",

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import pytest
 
+from cli_cases import DEXTERITY_CASES
 from rtrkit.cli import _common, run
 
 ELLIPSIS = "…"
@@ -44,34 +45,7 @@ COMMANDS: dict[str, list[str]] = {
         "--step",
         "1mm",
     ],
-    "dexterity": [
-        "dexterity",
-        "planar-7",
-        "--target",
-        "0,-20mm,40mm",
-        "--divisions",
-        "2,2,3",
-        "--resolution",
-        "2",
-    ],
-    "dexterity compare": [
-        "dexterity",
-        "planar-6",
-        "--target",
-        "0,-10mm,30mm",
-        "--divisions",
-        "2,2,2",
-        "--compare",
-        "tdr:3,3",
-    ],
-    "dexterity spatial": [
-        "dexterity",
-        "spatial-7",
-        "--target",
-        "20mm,20mm,50mm",
-        "--samples",
-        "3000",
-    ],
+    **DEXTERITY_CASES,
     "dexterity-map": ["dexterity-map", "planar-6", "--samples", "40", "--resolution", "4"],
     "atlas": [
         "atlas",
@@ -225,7 +199,7 @@ def test_dexterity_says_unreachable(divisions: str, capsys: pytest.CaptureFixtur
 
 
 def test_dexterity_reachable_says_so(capsys: pytest.CaptureFixture[str]) -> None:
-    argv = ["dexterity", *COMMANDS["dexterity"][1:], "--json"]
+    argv = ["dexterity", *COMMANDS["dexterity planar"][1:], "--json"]
     assert run(argv) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["reachable"] is True and out["status"] == "reachable" and out["dexterity"] > 0

@@ -167,17 +167,9 @@ def dynamic_check(result: Plan, *, replay: bool = True) -> dict[str, Any]:
         res = run_replay(result)
     except RtrError as exc:
         return {**out, "reason": f"the replay failed: {exc}"}
-    steps = []
-    for s in res.steps:
-        rec = {
-            "step": s["step"],
-            "min_clearance_m": s["min_clearance_m"],
-            "quasi_static_min_clearance_m": s["quasi_static_min_clearance_m"],
-            "unsafe": bool(s["min_clearance_m"] < margin_m),
-        }
-        if "collision" in s:
-            rec["collision"] = s["collision"]
-        steps.append(rec)
+    from rtrkit.sim.certified import step_records
+
+    steps = step_records(res, margin_m)
     return {
         **out,
         "ran": True,

@@ -50,10 +50,12 @@ PRODUCED_BY = (
     "margin_m (its start posture, lock set and commanded angles) and plan again, at most "
     "max_rounds times"
 )
-__all__ = ["DEFAULT_ROUNDS", "MAX_ROUNDS", "PRODUCED_BY", "plan_certified"]
+__all__ = ["DEFAULT_ROUNDS", "MAX_ROUNDS", "PRODUCED_BY", "plan_certified", "step_records"]
 
 
-def _step_records(plan: Plan, replayed: Any, margin_m: float) -> list[dict[str, Any]]:
+def step_records(replayed: Any, margin_m: float) -> list[dict[str, Any]]:
+    """Per step of a replay: its dynamic and quasi-static least clearance (m), whether it is
+    below ``margin_m``, and the contact where one was found."""
     out = []
     for s in replayed.steps:
         rec = {
@@ -128,7 +130,7 @@ def plan_certified(
             reason = f"the replay failed: {exc}"
             break
         replay_s += time.perf_counter() - t
-        steps = _step_records(result, replayed, margin_m)
+        steps = step_records(replayed, margin_m)
         last, last_steps = result, steps
         unsafe = [s["step"] for s in steps if s["unsafe"]]
         entry.update(
