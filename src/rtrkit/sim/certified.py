@@ -10,7 +10,7 @@ and plans again with every edge forbidden so far, for at most ``rounds`` re-plan
 count). The first plan whose every step is dynamically clear is returned with
 ``dynamic["dynamically_certified"]`` True; otherwise the last plan found is returned marked
 False, with the reason (the rounds ran out, the planner found no plan without the forbidden
-edges, the replay failed, or ``planner.time_limit_s`` was used up over the rounds). The
+edges, or the replay failed). The
 record (:attr:`rtrkit.planning.results.Plan.dynamic`, ``plan.json`` →
 ``dynamic_certification``) names what produced it and lists every round.
 
@@ -18,8 +18,9 @@ Limits of this first version: an edge is forbidden by its start *posture* (the s
 merges states that differ only in held tensions, and the dynamics of a snap depend on
 those tensions: a forbidden edge may have been safe from another arrival), and the replay
 is not a certificate (one simulated trajectory, frictionless, sampled at the planner's
-spacing). Each round's plan has its own ``planner.time_limit_s`` safety net; no new round
-starts once the rounds together have used it.
+spacing). Each round's plan has its own ``planner.time_limit_s`` safety net; the rounds
+themselves are bounded by their count only, so that whether a plan is certified depends on
+the input, never on how busy the machine is.
 
 Sim layer: it may import the planning layer, not the other way round (tests/test_layers.py).
 """
@@ -84,7 +85,6 @@ def plan_certified(
     it is (with the record). ``rounds`` outside 0..MAX_ROUNDS: :class:`CommandError`."""
     if not (isinstance(rounds, int) and 0 <= rounds <= MAX_ROUNDS):
         raise CommandError(f"rounds is {rounds!r}; valid range 0..{MAX_ROUNDS} (an integer)")
-    t0 = time.perf_counter()
     sc = load_scenario(scenario)
     margin_m = certification_margin_m(sc)
     forbidden: list[ForbiddenEdge] = []
@@ -95,12 +95,6 @@ def plan_certified(
     certified = False
     reason: str | None = None
     for r in range(rounds + 1):
-        if r and time.perf_counter() - t0 > sc.planner.time_limit_s:
-            reason = (
-                f"planner.time_limit_s = {sc.planner.time_limit_s:g} s (wall clock) used up "
-                f"over {r} rounds of planning and replay"
-            )
-            break
         t = time.perf_counter()
         result = plan_quasi_static(sc, statics=statics, forbidden=tuple(forbidden))
         plan_s += time.perf_counter() - t
