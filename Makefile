@@ -15,7 +15,7 @@ STAMP_CORE := $(VENV)/.installed-core
 STAMP_TEST := $(VENV)/.installed-test
 STAMP_BENCH := $(VENV)/.installed-bench
 EXTRAS_CORE := --extra fast --extra anim --extra hw --extra sim --extra viewer
-EXTRAS_TEST := $(EXTRAS_CORE) --extra test --extra dask --extra docs
+EXTRAS_TEST := $(EXTRAS_CORE) --extra test --extra dask --extra docs --extra tracker --extra ndi
 SYNC := $(UV) sync --locked --no-dev --python $(PY) --quiet
 LINT_DIRS := $(wildcard src tests benchmarks examples docs tools)
 
