@@ -188,10 +188,41 @@ reads). Every CSV starts with a header line naming exactly these columns (any or
 | angles_csv | `frame` | integer | | frame number |
 | angles_csv | `joint` | integer | | joint 1..N |
 | angles_csv | `theta_deg` | number | deg | the joint's encoder angle |
+| either | `time_s` | number | s | the frame's time stamp: required for `kind: snap`, optional (ignored) otherwise |
 
 Every frame of a markers CSV lists every declared marker exactly once (drop the frames
 in which the tracker lost a marker); every frame of an angles CSV lists every joint
 1..N once.
+
+### Snaps: time series of an unlock
+
+An experiment of `kind: snap` records one unlock in time, for
+`rtr calibrate DIR --fit damping,link_mass` (docs/calibration.md#dynamics-from-snaps).
+`locked` is the lock set before the unlock (the joints to be unlocked included, at their
+angle before the snap), `tension_n` the tensions the motors hold throughout, `snap.unlock`
+the joints unlocked at the time stamp `snap.at_s`, `rate_hz` the tracker's nominal frame
+rate. Its CSV carries `time_s` on every row: the frame's time stamp in seconds, on the
+clock of `snap.at_s` (the same on every row of a frame, increasing with the frame
+number; frames may be missing, but no two closer than half of 1 / `rate_hz`). A live
+capture at a fixed rate writes exactly this: one row per marker and frame, the frame's
+time stamp beside it.
+
+```yaml
+  - id: snap-j1-t1-0.6
+    kind: snap
+    locked: {1: 0.0, 2: 0.0, 3: 0.0, 4: 0.0, 5: 0.0, 6: 0.0, 7: 0.0}
+    tension_n: {t1: 0.6}
+    snap: {unlock: [1], at_s: 0.0}
+    rate_hz: 250
+    markers_csv: snap-j1-t1-0.6.csv
+```
+
+```csv
+frame,time_s,link,marker,x_m,y_m,z_m
+0,-0.05,0,0,0.512031,-0.288127,0.102553
+0,-0.05,0,1,0.519998,-0.270212,0.097125
+...
+```
 """
 
 

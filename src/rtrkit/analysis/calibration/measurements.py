@@ -15,7 +15,29 @@ A folder holds one ``experiments.yaml``::
         markers_csv: free-t2-0.98.csv # columns: frame, link, marker, x_m, y_m, z_m (tracker)
 
 ``angles_csv`` (columns ``frame, joint, theta_deg``) replaces ``markers_csv`` for rigs
-with joint encoders. The YAML is read into strict pydantic models (no unknown keys, no
+with joint encoders.
+
+**Snaps** (``kind: snap``, for the dynamics fit :mod:`~rtrkit.analysis.calibration.dynamics_fit`):
+a time series of one unlock. ``locked`` is the lock set *before* the unlock (every joint
+it names locked at that angle), ``tension_n`` the tensions the motors hold throughout,
+``snap.unlock`` the joints unlocked at the time stamp ``snap.at_s``, ``rate_hz`` the
+tracker's nominal frame rate; the CSV has one more column, ``time_s`` (the frame's time
+stamp, s, on the clock of ``snap.at_s``; the same for every row of a frame; increasing
+with the frame number). Frames may be dropped (lost markers), but the time stamps must
+keep to the rate: no interval shorter than 0.5 / rate_hz. ``snap.displacement_m`` names
+tendons held in position instead (their displacement, m pulled in)::
+
+      - id: snap-j1-t1-0.6
+        kind: snap
+        locked: {1: 0.0, 2: 0.0, 3: 0.0, 4: 0.0, 5: 0.0, 6: 0.0, 7: 0.0}
+        tension_n: {t1: 0.6}
+        snap: {unlock: [1], at_s: 0.0}
+        rate_hz: 250
+        markers_csv: snap-j1-t1-0.6.csv   # frame, time_s, link, marker, x_m, y_m, z_m
+
+A posture experiment's CSV may carry ``time_s`` too (a live capture writes it); the
+statics fit ignores it. Snaps are kept apart from the posture experiments
+(:attr:`Measurements.snaps`): the statics fit never sees them. The YAML is read into strict pydantic models (no unknown keys, no
 quoted numbers; as :mod:`rtrkit.model.robot`); what needs the robot (joint numbers, lock
 angles within the limits, links that exist) is checked after it is loaded. Every error is
 a :class:`MeasurementFileError` naming the file, the row (YAML line or CSV line) and the
@@ -49,6 +71,10 @@ FloatArray = NDArray[np.float64]
 EXPERIMENTS_FILE = "experiments.yaml"
 MARKER_COLUMNS = ("frame", "link", "marker", "x_m", "y_m", "z_m")
 ANGLE_COLUMNS = ("frame", "joint", "theta_deg")
+#: The time-stamp column: required in a snap's CSV, optional (ignored) in a posture's.
+TIME_COLUMN = "time_s"
+#: Shortest frame interval a snap's time stamps may show, as a fraction of 1 / rate_hz.
+MIN_INTERVAL_FRACTION = 0.5
 
 __all__ = [
     "EXPERIMENTS_FILE",
@@ -59,6 +85,7 @@ __all__ = [
     "MeasurementSpec",
     "Measurements",
     "PayloadSpec",
+    "SnapSpec",
 ]
 
 
@@ -128,8 +155,67 @@ class ConditionSpec(FrozenSpec):
         return value
 
 
+class SnapSpec(FrozenSpec):
+    """The protocol of a snap: which joints are unlocked when, what the motors hold."""
+
+    unlock: list[int] = Field(
+        min_length=1,
+        description="joints (1..N) unlocked at at_s; each must be in the experiment's "
+        "locked set (its angle before the snap). Range: >= 1 joint, no repeats.",
+    )
+    at_s: float = Field(
+        default=0.0,
+        description="time stamp of the unlock command, on the clock of the CSV's time_s "
+        "column. Unit: s. Range: finite.",
+    )
+    displacement_m: dict[str, float] = Field(
+        default_factory=dict,
+        description="tendons held in position (not in tension) through the snap: their "
+        "displacement, pulled in; not listed = force-held at tension_n. Unit: m. Range: keys "
+        "t1..t4 not in tension_n, each finite.",
+    )
+
+    @field_validator("unlock")
+    @classmethod
+    def _unlock(cls, value: list[int]) -> list[int]:
+        if len(set(value)) != len(value):
+            raise ValueError(f"unlock {value} names a joint twice")
+        return value
+
+    @field_validator("at_s")
+    @classmethod
+    def _at(cls, value: float) -> float:
+        if not math.isfinite(value):
+            raise ValueError(f"at_s is {value}; it must be a finite time stamp (s)")
+        return value
+
+    @field_validator("displacement_m")
+    @classmethod
+    def _disp(cls, value: dict[str, float]) -> dict[str, float]:
+        for name, d in value.items():
+            if name not in TENDON_NAMES:
+                raise ValueError(f"tendon {name!r} is unknown; valid: {', '.join(TENDON_NAMES)}")
+            if not math.isfinite(d):
+                raise ValueError(f"displacement {name} = {d} m; it must be finite")
+        return value
+
+
 class ExperimentSpec(ConditionSpec):
     """One loading condition and the file of its measurements (exactly one of the two)."""
+
+    kind: Literal["posture", "snap"] = Field(
+        default="posture",
+        description="posture: frames of one equilibrium (the statics fit); snap: a time "
+        "series of an unlock (the dynamics fit; needs snap and rate_hz, and time_s in the CSV)",
+    )
+    rate_hz: float | None = Field(
+        default=None,
+        description="the tracker's nominal frame rate (kind snap only). Unit: Hz. "
+        "Range: > 0 and <= 100000.",
+    )
+    snap: SnapSpec | None = Field(
+        default=None, description="the snap protocol (kind snap only; required there)"
+    )
 
     markers_csv: str | None = Field(
         default=None,
@@ -145,6 +231,33 @@ class ExperimentSpec(ConditionSpec):
     @property
     def csv_name(self) -> str:
         return str(self.markers_csv if self.markers_csv is not None else self.angles_csv)
+
+    @model_validator(mode="after")
+    def _kind(self) -> ExperimentSpec:
+        if self.kind == "snap":
+            if self.snap is None:
+                raise ValueError(
+                    f"experiment {self.id!r} is a snap: give its protocol, snap: {{unlock: "
+                    "[joint], at_s: 0.0}"
+                )
+            if self.rate_hz is None:
+                raise ValueError(
+                    f"experiment {self.id!r} is a snap: give rate_hz (the tracker's frame rate, Hz)"
+                )
+            if not (0 < self.rate_hz <= 100000) or not math.isfinite(self.rate_hz):
+                raise ValueError(f"rate_hz {self.rate_hz}: valid range (0, 100000] Hz")
+            both = sorted(set(self.snap.displacement_m) & set(self.tension_n))
+            if both:
+                raise ValueError(
+                    f"tendon {both[0]} is in tension_n and snap.displacement_m; a motor holds "
+                    "either a tension or a displacement"
+                )
+        elif self.snap is not None or self.rate_hz is not None:
+            raise ValueError(
+                f"experiment {self.id!r}: snap and rate_hz belong to kind: snap (this one is "
+                "a posture)"
+            )
+        return self
 
 
 class MeasurementSpec(FrozenSpec):
@@ -207,7 +320,8 @@ class MarkerSet:
 
 @dataclass(frozen=True)
 class Experiment:
-    """One experiment as loaded: its condition and its frames.
+    """One experiment as loaded: its condition and its frames (a posture, or a snap's
+    time series: ``kind``).
 
     locked (n,) bool; theta_lock_rad (n,); tension_n (4,) motor side; frames (F,) frame
     numbers; markers_tracker_m (F, M, 3) tracker-frame marker positions (markers in
@@ -223,6 +337,19 @@ class Experiment:
     frames: NDArray[np.int64]
     markers_tracker_m: FloatArray | None = None
     angles_rad: FloatArray | None = None
+    kind: Literal["posture", "snap"] = "posture"
+    #: the frames' time stamps (F,), s (a snap's; a posture's when its CSV has time_s)
+    time_s: FloatArray | None = None
+    #: kind snap: the tracker's nominal rate, the unlocked joints (0-based), the unlock's
+    #: time stamp, and the position-held tendons' displacements (4,), NaN = force-held
+    rate_hz: float | None = None
+    unlock: tuple[int, ...] = ()
+    unlock_at_s: float = 0.0
+    displacement_m: FloatArray | None = None
+
+    @property
+    def is_snap(self) -> bool:
+        return self.kind == "snap"
 
     @property
     def has_locks(self) -> bool:
@@ -245,18 +372,20 @@ class Measurements:
     robot: Robot
     markers: MarkerSet
     tracker_to_base: FloatArray | None  # (4, 4), None = estimate from the base markers
-    experiments: tuple[Experiment, ...]
+    experiments: tuple[Experiment, ...]  # the postures (the statics fit's)
+    snaps: tuple[Experiment, ...] = ()  # kind: snap (the dynamics fit's)
 
     @classmethod
     def load(cls, folder: str | Path) -> Measurements:
         return load_measurements(folder)
 
     def experiment(self, exp_id: str) -> Experiment:
-        for e in self.experiments:
+        for e in (*self.experiments, *self.snaps):
             if e.id == exp_id:
                 return e
         raise MeasurementFileError(
-            f"no experiment {exp_id!r}; ids: {', '.join(e.id for e in self.experiments)}",
+            f"no experiment {exp_id!r}; ids: "
+            + ", ".join(e.id for e in (*self.experiments, *self.snaps)),
             source=str(self.folder / EXPERIMENTS_FILE),
         )
 
@@ -415,7 +544,9 @@ def _parse_float(text: str, src: str, row: int, col: str) -> float:
     return v
 
 
-def _rows(path: Path, columns: tuple[str, ...]) -> list[tuple[int, dict[str, str]]]:
+def _rows(
+    path: Path, columns: tuple[str, ...], optional: tuple[str, ...] = ()
+) -> list[tuple[int, dict[str, str]]]:
     src = str(path)
     if not path.is_file():
         raise MeasurementFileError("not found (named in experiments.yaml)", source=src)
@@ -435,10 +566,14 @@ def _rows(path: Path, columns: tuple[str, ...]) -> list[tuple[int, dict[str, str
                     row=1,
                     field=col,
                 )
-        extra = [h for h in header if h not in columns]
+        extra = [h for h in header if h not in columns and h not in optional]
         if extra:
             raise MeasurementFileError(
-                f"unknown column; expected {','.join(columns)}", source=src, row=1, field=extra[0]
+                f"unknown column; expected {','.join(columns)}"
+                + (f" (and optionally {','.join(optional)})" if optional else ""),
+                source=src,
+                row=1,
+                field=extra[0],
             )
         out = []
         for line in reader:
@@ -456,10 +591,63 @@ def _rows(path: Path, columns: tuple[str, ...]) -> list[tuple[int, dict[str, str
     return out
 
 
+class _FrameTimes:
+    """The ``time_s`` of each frame, as the rows give it (the same in every row of a frame)."""
+
+    def __init__(self, src: str, required: bool):
+        self.src = src
+        self.required = required
+        self.at: dict[int, tuple[float, int]] = {}
+
+    def add(self, frame: int, rec: dict[str, str], row: int) -> None:
+        if TIME_COLUMN not in rec:
+            if self.required:
+                raise MeasurementFileError(
+                    f"column {TIME_COLUMN} missing: a snap's CSV time-stamps every frame (s)",
+                    source=self.src,
+                    row=1,
+                    field=TIME_COLUMN,
+                )
+            return
+        t = _parse_float(rec[TIME_COLUMN], self.src, row, TIME_COLUMN)
+        seen = self.at.setdefault(frame, (t, row))
+        if seen[0] != t:
+            raise MeasurementFileError(
+                f"frame {frame} has time stamp {t:.9g} s here and {seen[0]:.9g} s on row "
+                f"{seen[1]}; every row of a frame carries the frame's time",
+                source=self.src,
+                row=row,
+                field=TIME_COLUMN,
+            )
+
+    def array(self, frames: NDArray[np.int64]) -> FloatArray | None:
+        if not self.at:
+            return None
+        t = np.array([self.at[int(f)][0] for f in frames])
+        bad = np.flatnonzero(np.diff(t) <= 0)
+        if bad.size:
+            f = int(frames[bad[0] + 1])
+            raise MeasurementFileError(
+                f"frame {f}'s time stamp {t[bad[0] + 1]:.9g} s is not after frame "
+                f"{int(frames[bad[0]])}'s ({t[bad[0]]:.9g} s); time stamps increase with the "
+                "frame number",
+                source=self.src,
+                row=self.at[f][1],
+                field=TIME_COLUMN,
+            )
+        return t
+
+
 def _read_markers(
-    path: Path, markers: MarkerSet, exp_id: str = "", ranges: Mapping[str, Range] | None = None
-) -> tuple[NDArray[np.int64], FloatArray]:
+    path: Path,
+    markers: MarkerSet,
+    exp_id: str = "",
+    ranges: Mapping[str, Range] | None = None,
+    *,
+    need_time: bool = False,
+) -> tuple[NDArray[np.int64], FloatArray, FloatArray | None]:
     src = str(path)
+    times = _FrameTimes(src, need_time)
     slot = {
         (int(lk), int(i)): m
         for m, (lk, i) in enumerate(zip(markers.link, markers.index, strict=True))
@@ -467,8 +655,9 @@ def _read_markers(
     count = {int(lk): int(np.sum(markers.link == lk)) for lk in np.unique(markers.link)}
     data: dict[int, dict[int, FloatArray]] = {}
     first_row: dict[int, int] = {}
-    for row, rec in _rows(path, MARKER_COLUMNS):
+    for row, rec in _rows(path, MARKER_COLUMNS, (TIME_COLUMN,)):
         frame = _parse_int(rec["frame"], src, row, "frame")
+        times.add(frame, rec, row)
         link = _parse_int(rec["link"], src, row, "link")
         if link not in count:
             raise MeasurementFileError(
@@ -523,15 +712,19 @@ def _read_markers(
                     field="link",
                 )
             out[f_i, m] = got[m]
-    return frames, out
+    return frames, out, times.array(frames)
 
 
-def _read_angles(path: Path, n: int) -> tuple[NDArray[np.int64], FloatArray]:
+def _read_angles(
+    path: Path, n: int, *, need_time: bool = False
+) -> tuple[NDArray[np.int64], FloatArray, FloatArray | None]:
     src = str(path)
+    times = _FrameTimes(src, need_time)
     data: dict[int, dict[int, float]] = {}
     first_row: dict[int, int] = {}
-    for row, rec in _rows(path, ANGLE_COLUMNS):
+    for row, rec in _rows(path, ANGLE_COLUMNS, (TIME_COLUMN,)):
         frame = _parse_int(rec["frame"], src, row, "frame")
+        times.add(frame, rec, row)
         joint = _parse_int(rec["joint"], src, row, "joint")
         if not 1 <= joint <= n:
             raise MeasurementFileError(
@@ -564,7 +757,35 @@ def _read_angles(path: Path, n: int) -> tuple[NDArray[np.int64], FloatArray]:
                     field="joint",
                 )
             out[f_i, j - 1] = got[j]
-    return frames, out
+    return frames, out, times.array(frames)
+
+
+def _check_snap_times(
+    e: ExperimentSpec, time_s: FloatArray | None, frames: NDArray[np.int64], src: str
+) -> None:
+    """A snap's time stamps keep to its rate (no interval under MIN_INTERVAL_FRACTION of
+    1 / rate_hz) and reach past the unlock."""
+    if e.rate_hz is None or e.snap is None or time_s is None:  # pragma: no cover - validated
+        raise MeasurementFileError(f"experiment {e.id!r}: a snap needs rate_hz, snap, time_s")
+    dt = np.diff(time_s)
+    short = np.flatnonzero(dt < MIN_INTERVAL_FRACTION / e.rate_hz)
+    if short.size:
+        i = int(short[0])
+        raise MeasurementFileError(
+            f"experiment {e.id!r}: frames {int(frames[i])} and {int(frames[i + 1])} are "
+            f"{dt[i] * 1e3:.4g} ms apart, under half the frame interval of rate_hz "
+            f"{e.rate_hz:g} Hz ({1e3 / e.rate_hz:.4g} ms); is rate_hz the tracker's rate, "
+            "time_s in seconds?",
+            source=src,
+            field=TIME_COLUMN,
+        )
+    if time_s[-1] <= e.snap.at_s:
+        raise MeasurementFileError(
+            f"experiment {e.id!r}: the last frame's time stamp {time_s[-1]:.6g} s is not "
+            f"after the unlock (snap.at_s = {e.snap.at_s:g} s); the series must record the snap",
+            source=src,
+            field=TIME_COLUMN,
+        )
 
 
 def _check_plausible(
@@ -709,19 +930,69 @@ def load_measurements(folder: str | Path) -> Measurements:
                 )
             locked[j - 1] = True
             theta_lock[j - 1] = math.radians(a)
+        snap_kw: dict[str, Any] = {}
+        if e.snap is not None:
+            for j in e.snap.unlock:
+                where = dict(
+                    source=src,
+                    row=line("experiments", i, "snap", "unlock"),
+                    field=f"experiments[{i}].snap.unlock",
+                )
+                if not 1 <= j <= n:
+                    raise MeasurementFileError(
+                        f"joint {j} does not exist; {robot.name} has joints 1..{n}",
+                        **where,  # type: ignore[arg-type]
+                    )
+                if j not in e.locked:
+                    raise MeasurementFileError(
+                        f"experiment {e.id!r} unlocks joint {j}, which its locked set does not "
+                        f"hold; give its angle before the snap under locked (locked: {{{j}: 0.0}})",
+                        **where,  # type: ignore[arg-type]
+                    )
+            disp = np.full(4, np.nan)
+            for k, t in enumerate(TENDON_NAMES):
+                if t in e.snap.displacement_m:
+                    disp[k] = e.snap.displacement_m[t]
+            snap_kw = dict(
+                kind="snap",
+                rate_hz=float(e.rate_hz or 0.0),
+                unlock=tuple(j - 1 for j in e.snap.unlock),
+                unlock_at_s=float(e.snap.at_s),
+                displacement_m=disp,
+            )
         tension = np.array([e.tension_n.get(t, 0.0) for t in TENDON_NAMES])
         payload = None
         if e.payload is not None:
             payload = Payload(e.payload.mass_kg, tuple(e.payload.pulley_m))  # type: ignore[arg-type]
         path = folder / e.csv_name
+        snap = e.kind == "snap"
+        xyz = ang = None
         if e.markers_csv is not None:
-            frames, xyz = _read_markers(path, markers, e.id, robot.ranges)
-            experiments.append(
-                Experiment(e.id, locked, theta_lock, tension, payload, str(path), frames, xyz)
-            )
+            frames, xyz, time_s = _read_markers(path, markers, e.id, robot.ranges, need_time=snap)
         else:
-            frames, ang = _read_angles(path, n)
-            experiments.append(
-                Experiment(e.id, locked, theta_lock, tension, payload, str(path), frames, None, ang)
+            frames, ang, time_s = _read_angles(path, n, need_time=snap)
+        if snap:
+            _check_snap_times(e, time_s, frames, str(path))
+        experiments.append(
+            Experiment(
+                e.id,
+                locked,
+                theta_lock,
+                tension,
+                payload,
+                str(path),
+                frames,
+                xyz,
+                ang,
+                time_s=time_s,
+                **snap_kw,
             )
-    return Measurements(folder, robot, markers, tracker, tuple(experiments))
+        )
+    return Measurements(
+        folder,
+        robot,
+        markers,
+        tracker,
+        tuple(x for x in experiments if not x.is_snap),
+        tuple(x for x in experiments if x.is_snap),
+    )
