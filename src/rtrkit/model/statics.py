@@ -34,6 +34,7 @@ compliance :mod:`rtrkit.model.compliance`. Their names (public ones and the help
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from typing import Any, Literal
 
@@ -107,6 +108,119 @@ def _segment_tensions(prob: _Problem, theta: FloatArray, tension: FloatArray) ->
     return tension[:, None] * np.exp(-prob.sgn[:, None] * prob.mu * wrap[None, :])
 
 
+class _Derivation:
+    """The source of a :class:`StaticsResult`'s lazy fields (rtrkit.model.statics_result):
+    the packed problem (``fp`` and ``force`` with this solve's tip force) and the solver's
+    final state. Each group of fields is computed on the first access of one of them, by
+    the code that used to build the whole result at once."""
+
+    __slots__ = ("_ev", "base", "disp_state", "force", "fp", "tension", "theta", "var_state")
+
+    def __init__(
+        self,
+        base: _Problem,
+        fp: FloatArray,
+        force: FloatArray,
+        theta: FloatArray,
+        tension: FloatArray,
+        var_state: NDArray[np.int64],
+        disp_state: NDArray[np.int64],
+    ) -> None:
+        self.base, self.fp, self.force = base, fp, force
+        self.theta, self.tension = theta, tension
+        self.var_state, self.disp_state = var_state, disp_state
+        self._ev: tuple[FloatArray, ...] | None = None
+
+    def _evaluated(self) -> tuple[FloatArray, ...]:
+        if self._ev is None:
+            prob = self.base
+            if prob.fp is not self.fp:
+                prob = dataclasses.replace(prob, fp=self.fp, force=self.force)
+            self._ev = _evaluate(prob, self.theta, self.tension)
+        return self._ev
+
+    def derive(self, name: str) -> dict[str, Any]:
+        prob, theta = self.base, self.theta
+        robot = prob.robot
+        if name in ("stable", "stiffness_eigenvalues", "stop_moment_nm", "displacement_m"):
+            ev = self._evaluated()
+            a, b, g, _ = _reduce(prob, ev, self.var_state, self.disp_state)
+            eig, stable = _stability(a, b, g)
+            res, length = ev[0], ev[3]
+            stop_moment = np.zeros(robot.n_joints)
+            for j in range(robot.n_joints):
+                v = prob.var_index[j]
+                if v >= 0 and self.var_state[v] != 0:
+                    stop_moment[j] = res[j]
+            controlled = ~np.isnan(prob.disp_target)
+            disp = np.where(controlled, prob.disp_target, robot.n_joints * robot.pitch_m - length)
+            return {
+                "stable": stable,
+                "stiffness_eigenvalues": eig,
+                "stop_moment_nm": _ro(stop_moment),
+                "displacement_m": _ro(disp),
+            }
+        if name in ("tip_position_m", "tip_z_axis"):
+            # compiled kernels loaded: this process solves many times, the compiled FK pays
+            pos, rot = tip_pose_batch(
+                robot, theta, backend="numba" if _k.KERNELS.loaded else "auto"
+            )
+            return {"tip_position_m": _ro(pos), "tip_z_axis": _ro(rot[:, 2])}
+        if name == "segment_tension_n":
+            return {"segment_tension_n": _ro(_segment_tensions(prob, theta, self.tension))}
+        if name in ("at_stop", "slack", "controlled"):
+            at_stop = [
+                j + 1
+                for j in range(robot.n_joints)
+                if prob.var_index[j] >= 0 and self.var_state[prob.var_index[j]] != 0
+            ]
+            controlled = ~np.isnan(prob.disp_target)
+            return {
+                "at_stop": tuple(at_stop),
+                "slack": tuple(TENDON_NAMES[k] for k in range(4) if self.disp_state[k] == 2),
+                "controlled": tuple(TENDON_NAMES[k] for k in range(4) if controlled[k]),
+            }
+        return {  # the inputs
+            "locked": _ro(prob.locked, bool),
+            "theta_lock_rad": _ro(prob.theta_lock),
+            "tip_force_n": _ro(self.force),
+            "gravity_m_s2": _ro(prob.gravity),
+            "link_mass_kg": _ro(prob.mass),
+            "motion_sign": _ro(prob.sgn, np.int8),
+        }
+
+
+def _make_result(
+    base: _Problem,
+    fp: FloatArray,
+    force: FloatArray,
+    theta: FloatArray,
+    tension: FloatArray,
+    var_state: NDArray[np.int64],
+    disp_state: NDArray[np.int64],
+    info: FloatArray,
+    status: int,
+) -> StaticsResult:
+    """The result, its lazy fields to be derived from ``base`` (fp, force: this solve's
+    packed floats and tip force). ``theta`` and ``tension`` become the result's own
+    (read-only) arrays: pass arrays nothing else holds."""
+    theta.setflags(write=False)
+    tension.setflags(write=False)
+    return StaticsResult(
+        theta_rad=theta,
+        tension_n=tension,
+        residual_nm=float(info[0]),
+        converged=status == 0,
+        iterations=int(info[1]),
+        mu=base.mu,
+        tol=base.tol,
+        force_frame=base.force_frame,
+        status=_k.STATUS_TEXT[status],
+        payload=base.payload,
+        _source=_Derivation(base, fp, force, theta, tension, var_state, disp_state),
+    )
+
+
 def _result(
     prob: _Problem,
     theta: FloatArray,
@@ -116,49 +230,17 @@ def _result(
     info: FloatArray,
     status: int,
 ) -> StaticsResult:
-    robot = prob.robot
-    ev = _evaluate(prob, theta, tension)
-    a, b, g, _ = _reduce(prob, ev, var_state, disp_state)
-    eig, stable = _stability(a, b, g)
-    res, length = ev[0], ev[3]
-    stop_moment = np.zeros(robot.n_joints)
-    at_stop: list[int] = []
-    for j in range(robot.n_joints):
-        v = prob.var_index[j]
-        if v >= 0 and var_state[v] != 0:
-            at_stop.append(j + 1)
-            stop_moment[j] = res[j]
-    # compiled kernels loaded: this process solves many times, the compiled FK pays too
-    pos, rot = tip_pose_batch(robot, theta, backend="numba" if _k.KERNELS.loaded else "auto")
-    controlled = ~np.isnan(prob.disp_target)
-    disp = np.where(controlled, prob.disp_target, robot.n_joints * robot.pitch_m - length)
-    return StaticsResult(
-        theta_rad=_ro(theta),
-        tension_n=_ro(tension),
-        segment_tension_n=_ro(_segment_tensions(prob, theta, tension)),
-        displacement_m=_ro(disp),
-        tip_position_m=_ro(pos),
-        tip_z_axis=_ro(rot[:, 2]),
-        residual_nm=float(info[0]),
-        converged=status == 0,
-        stable=stable,
-        stiffness_eigenvalues=eig,
-        at_stop=tuple(at_stop),
-        slack=tuple(TENDON_NAMES[k] for k in range(4) if disp_state[k] == 2),
-        iterations=int(info[1]),
-        mu=prob.mu,
-        tol=prob.tol,
-        force_frame=prob.force_frame,
-        locked=_ro(prob.locked, bool),
-        theta_lock_rad=_ro(prob.theta_lock),
-        controlled=tuple(TENDON_NAMES[k] for k in range(4) if controlled[k]),
-        tip_force_n=_ro(prob.force),
-        gravity_m_s2=_ro(prob.gravity),
-        link_mass_kg=_ro(prob.mass),
-        motion_sign=_ro(prob.sgn, np.int8),
-        stop_moment_nm=_ro(stop_moment),
-        status=_k.STATUS_TEXT[status],
-        payload=prob.payload,
+    """The result of a solve of ``prob`` that ended in this state (copies of the arrays)."""
+    return _make_result(
+        prob,
+        prob.fp,
+        prob.force,
+        np.array(theta, dtype=float),
+        np.array(tension, dtype=float),
+        np.array(var_state),
+        np.array(disp_state),
+        info,
+        status,
     )
 
 
@@ -181,6 +263,8 @@ _BUILT_MAX = 64
 def _bytes(x: Any) -> Any:
     if x is None or isinstance(x, str):
         return x
+    if type(x) is float or type(x) is int:  # (not bool, not numpy scalars)
+        return float(x)
     a = np.asarray(x, dtype=float)
     return (a.shape, a.tobytes())
 
@@ -208,11 +292,26 @@ def _build_key(robot: Robot, locked: ArrayLike, args: tuple[Any, ...]) -> tuple[
         return None
 
 
+def _checked(value: ArrayLike | None, shape: tuple[int, ...], name: str) -> FloatArray:
+    """:func:`_vec`'s check and copy, without its generality for the common case (a float
+    array of the right shape, every entry finite: then its sum is finite)."""
+    if (
+        type(value) is np.ndarray
+        and value.shape == shape
+        and value.dtype == np.float64
+        and math.isfinite(value.sum())
+    ):
+        return value.copy()
+    return _vec(value, shape, name)
+
+
 def _cached_build(
     robot: Robot, locked: ArrayLike, theta_lock_rad: ArrayLike, **kw: Any
-) -> _Problem:
+) -> tuple[_Problem, FloatArray, FloatArray, FloatArray]:
     """:func:`_build`, re-using the packed problem of an earlier solve that differed only in
-    its tensions and tip force (those two are checked and patched in here)."""
+    its tensions and tip force (those two are checked and patched in here). Returns the
+    problem, its packed floats with this tip force, this solve's tensions (a new array)
+    and tip force."""
     tension_n = kw.pop("tension_n")
     tip_force_n = kw.pop("tip_force_n")
     key = _build_key(
@@ -241,17 +340,21 @@ def _cached_build(
             if len(_BUILT) >= _BUILT_MAX:
                 _BUILT.pop(next(iter(_BUILT)))
             _BUILT[key] = prob
-        return prob
-    tension = _vec(tension_n, (4,), "tension_n")
-    if np.any(tension < 0):  # the same checks as _build's
+        return prob, prob.fp, prob.tension0.copy(), prob.force
+    tension = _checked(tension_n, (4,), "tension_n")
+    if min(tension.tolist()) < 0:  # the same checks as _build's
         raise CommandError(
             f"tension_n: {tension.tolist()} N; tensions must be >= 0 (a tendon cannot push)"
         )
-    force = _vec(tip_force_n, (3,), "tip_force_n")
+    force = _checked(tip_force_n, (3,), "tip_force_n") if tip_force_n is not None else _ZERO3
     fp = prob.fp.copy()
     o_force = _k.HDR_F + 2 * robot.n_joints + 4
     fp[o_force : o_force + 3] = force
-    return dataclasses.replace(prob, fp=fp, tension0=tension, force=force)
+    return prob, fp, tension, force
+
+
+_ZERO3 = np.zeros(3)
+_ZERO3.setflags(write=False)
 
 
 def solve(
@@ -286,7 +389,7 @@ def solve(
     (N·m). Raises :class:`ConvergenceError` (``best`` = the unconverged result) when the
     solve fails.
     """
-    prob = _cached_build(
+    prob, fp, tension, force = _cached_build(
         robot,
         locked,
         theta_lock_rad,
@@ -303,8 +406,16 @@ def solve(
         max_iter=max_iter,
         payload=payload,
     )
-    th, tn, vs, ds, info, status = _run(prob, prob.theta0, prob.tension0)
-    result = _result(prob, th, tn, vs, ds, info, status)
+    th = prob.theta0.copy()
+    vs = np.zeros(max(prob.nvar, 1), dtype=np.int64)[: prob.nvar]
+    ds = prob.disp_state0.copy()
+    info = np.zeros(3)
+    kernel = _k.solve_one.compiled if _k.KERNELS.loaded else None
+    if kernel is not None and kernel.signatures:  # the dispatcher itself: no wrapper
+        status = int(kernel(th, tension, prob.ip, fp, vs, ds, info))
+    else:
+        status = int(_k.solve_one(th, tension, prob.ip, fp, vs, ds, info))
+    result = _make_result(prob, fp, force, th, tension, vs, ds, info, status)
     if status != 0:
         cause = antagonist_conflict(prob.disp_target) or _k.STATUS_TEXT[status]
         raise ConvergenceError(
