@@ -66,7 +66,15 @@ def test_next_command_with_port_and_journal_resumes(
         rb, start_state=start, speed=SPEED, faults=[FaultSpec.parse("stall:motor=rail:after=4")]
     ).start()
     try:
-        args = ["run", str(plan_dir), "--port", sim.device, "--journal", str(journal)]
+        args = [
+            "run",
+            str(plan_dir),
+            "--accept-unverified",
+            "--port",
+            sim.device,
+            "--journal",
+            str(journal),
+        ]
         assert cli([*args, "--ack-timeout", "0.1"]) == 1
         argv = _next_command(capsys.readouterr().err)
         assert argv[argv.index("--port") + 1] == sim.device
@@ -94,7 +102,7 @@ def test_next_command_with_sim_resumes(
     """``--sim``: the in-process pack ends with the command, its state stays beside the
     journal, and the printed command (without the fault: repaired) powers it up again."""
     extra = ["--journal", str(tmp_path / "j.sqlite")] if journal_opt else []
-    args = ["run", str(plan_dir), "--sim", "--speed", f"{SPEED:g}", *extra]
+    args = ["run", str(plan_dir), "--accept-unverified", "--sim", "--speed", f"{SPEED:g}", *extra]
     assert cli([*args, "--fault", fault, "--ack-timeout", "0.1"]) == 1
     err = capsys.readouterr().err
     argv = _next_command(err)
@@ -108,7 +116,17 @@ def test_next_command_with_sim_resumes(
 def test_interrupt_hint_and_json_result_carry_the_command(
     plan_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    args = ["run", str(plan_dir), "--sim", "--speed", "50", "--fault", "stall:after=6", "--json"]
+    args = [
+        "run",
+        str(plan_dir),
+        "--accept-unverified",
+        "--sim",
+        "--speed",
+        "50",
+        "--fault",
+        "stall:after=6",
+        "--json",
+    ]
     assert cli(args) == 1
     out = json.loads(capsys.readouterr().out)
     argv = shlex.split(out["resume_command"])
@@ -118,10 +136,21 @@ def test_interrupt_hint_and_json_result_carry_the_command(
 @pytest.mark.parametrize(
     "argv, phrase",
     [
-        (["run", "{empty}", "--sim", "--json"], "no program.json"),
+        (["run", "{empty}", "--accept-unverified", "--sim", "--json"], "no program.json"),
         (["journal", "show", "{empty}/none.sqlite", "--json"], "no such file"),
         (["pack", "status", "--port", "/dev/nope", "--json"], "no such device"),
-        (["run", "{plan}", "--sim", "--fault", "no-switch:joint=9", "--json"], "1..7"),
+        (
+            [
+                "run",
+                "{plan}",
+                "--accept-unverified",
+                "--sim",
+                "--fault",
+                "no-switch:joint=9",
+                "--json",
+            ],
+            "1..7",
+        ),
         (["run", "--json"], "Missing argument"),  # a usage error
         (["pack", "status", "--sim", "--bogus", "--json"], "No such option"),
     ],
@@ -151,7 +180,7 @@ def test_fault_on_a_joint_out_of_range_or_never_operated(
     wound = sorted({o.joint for o in ops if o.verb == "WIND"})
     idle = [j for j in range(1, rb.n_joints + 1) if j not in wound]
     assert rb.n_joints == 7 and idle  # the demo plan leaves some joints alone
-    run = ["run", str(plan_dir), "--sim", "--speed", "50"]
+    run = ["run", str(plan_dir), "--accept-unverified", "--sim", "--speed", "50"]
     assert cli([*run, "--fault", "no-switch:joint=9"]) == 2
     err = capsys.readouterr().err
     assert "joint=9" in err and "1..7" in err
@@ -172,7 +201,20 @@ def test_fault_on_a_joint_out_of_range_or_never_operated(
 def test_noisy_line_message_is_consistent(
     plan_dir: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    assert cli(["run", str(plan_dir), "--sim", "--fault", "drop:rate=0.05", "--json"]) == 2
+    assert (
+        cli(
+            [
+                "run",
+                str(plan_dir),
+                "--accept-unverified",
+                "--sim",
+                "--fault",
+                "drop:rate=0.05",
+                "--json",
+            ]
+        )
+        == 2
+    )
     msg = json.loads(capsys.readouterr().out)["error"]
     m = re.search(r"(\d+) tries of HELLO", msg)
     assert m and int(m.group(1)) == 200  # the driver's try budget, not a silence
@@ -186,6 +228,7 @@ def test_stall_names_its_motor(
     args = [
         "run",
         str(plan_dir),
+        "--accept-unverified",
         "--sim",
         "--speed",
         "20",

@@ -592,6 +592,7 @@ TABLE: dict[str, Command] = {
             "planar": [
                 "run",
                 "{plan}",
+                "--accept-unverified",  # {plan}: planned quasi-statically (no replay)
                 "--sim",
                 "--speed",
                 "50",
@@ -647,6 +648,9 @@ TABLE: dict[str, Command] = {
             "--ack-timeout": per([Case(("0.5",), "runs"), Case(("0",), "refused")], []),
             # what the viewer drew: tests/test_cli_pack.py::test_run_view_follows_the_run
             "--view": per([Case((), "runs")], []),
+            # without it the base call's plan (quasi-static only: no dynamic check) is
+            # refused: tests/test_run_verification.py
+            "--accept-unverified": per([Case((), "runs")], []),
         },
     ),
     "simulate": Command(
@@ -1123,7 +1127,16 @@ def test_pack_serve_options_and_run_resume(tmp_path: Path) -> None:
     try:
         _wait(link.exists, proc, tmp_path, "the simulated pack's link")
         assert link.is_symlink() and os.readlink(link).startswith("/dev/")
-        run_args = ["run", str(plan), "--port", str(link), "--journal", str(journal), "--json"]
+        run_args = [
+            "run",
+            str(plan),
+            "--accept-unverified",
+            "--port",
+            str(link),
+            "--journal",
+            str(journal),
+            "--json",
+        ]
         code, out, err = _call(run_args)
         assert code == 1, err
         stopped = json.loads(out)

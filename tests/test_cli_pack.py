@@ -32,20 +32,41 @@ def _error(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
 def test_bad_input_exits_2_naming_the_problem(
     plan_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    assert "no such device" in _error(capsys, ["run", str(plan_dir), "--port", "/dev/nope"])
-    assert "--port DEVICE (a pack) or --sim" in _error(capsys, ["run", str(plan_dir)])
-    assert "not both" in _error(capsys, ["run", str(plan_dir), "--sim", "--port", "/dev/null"])
-    assert "unknown kind" in _error(capsys, ["run", str(plan_dir), "--sim", "--fault", "fire"])
-    assert "out of range" in _error(
-        capsys, ["run", str(plan_dir), "--sim", "--fault", "corrupt:rate=2"]
+    assert "no such device" in _error(
+        capsys, ["run", str(plan_dir), "--accept-unverified", "--port", "/dev/nope"]
     )
-    assert "no program.json" in _error(capsys, ["run", str(tmp_path), "--sim"])
+    assert "--port DEVICE (a pack) or --sim" in _error(
+        capsys, ["run", str(plan_dir), "--accept-unverified"]
+    )
+    assert "not both" in _error(
+        capsys, ["run", str(plan_dir), "--accept-unverified", "--sim", "--port", "/dev/null"]
+    )
+    assert "unknown kind" in _error(
+        capsys, ["run", str(plan_dir), "--accept-unverified", "--sim", "--fault", "fire"]
+    )
+    assert "out of range" in _error(
+        capsys, ["run", str(plan_dir), "--accept-unverified", "--sim", "--fault", "corrupt:rate=2"]
+    )
+    assert "no program.json" in _error(
+        capsys, ["run", str(tmp_path), "--accept-unverified", "--sim"]
+    )
     err = _error(
-        capsys, ["run", str(plan_dir), "--sim", "--resume", "--journal", str(tmp_path / "x")]
+        capsys,
+        [
+            "run",
+            str(plan_dir),
+            "--accept-unverified",
+            "--sim",
+            "--resume",
+            "--journal",
+            str(tmp_path / "x"),
+        ],
     )
     assert "does not exist" in err
     # a program for another robot: planar-7's program on paper-prototype
-    err = _error(capsys, ["run", str(plan_dir), "--sim", "--robot", "paper-prototype"])
+    err = _error(
+        capsys, ["run", str(plan_dir), "--accept-unverified", "--sim", "--robot", "paper-prototype"]
+    )
     assert "planned for planar-7, not paper-prototype" in err and "another robot" in err
 
 
@@ -56,16 +77,18 @@ def test_program_for_another_robot_is_refused(
     program["parameters"]["rail"]["pulley_pitch"] = 0.02
     bad = tmp_path / "program.json"
     bad.write_text(json.dumps(program))
-    err = _error(capsys, ["run", str(bad), "--sim", "--robot", "planar-7"])
+    err = _error(capsys, ["run", str(bad), "--accept-unverified", "--sim", "--robot", "planar-7"])
     assert "another actuation pack" in err and "rail" in err
-    assert "does not name its robot" in _error(capsys, ["run", str(bad), "--sim"])
+    assert "does not name its robot" in _error(
+        capsys, ["run", str(bad), "--accept-unverified", "--sim"]
+    )
 
 
 def test_pack_of_another_geometry_is_refused(
     plan_dir: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     with PackSimulator(load_robot("planar-6")) as sim:
-        err = _error(capsys, ["run", str(plan_dir), "--port", sim.device])
+        err = _error(capsys, ["run", str(plan_dir), "--accept-unverified", "--port", sim.device])
     assert "does not fit planar-7" in err and "GEOMETRY" in err and "joints=6" in err
 
 
@@ -74,13 +97,27 @@ def test_robot_not_in_the_start_posture_is_refused(
 ) -> None:
     folder = write_plan("confined-channel", tmp_path / "cc")  # starts bent, joints 1-4 at 20°
     with PackSimulator(load_robot("planar-7")) as sim:  # powered up straight
-        err = _error(capsys, ["run", str(folder), "--port", sim.device])
+        err = _error(capsys, ["run", str(folder), "--accept-unverified", "--port", sim.device])
     assert "not in the plan's start posture" in err
 
 
 def test_journal_show(plan_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     journal = tmp_path / "j.sqlite"
-    assert cli(["run", str(plan_dir), "--sim", "--speed", "50", "--journal", str(journal)]) == 0
+    assert (
+        cli(
+            [
+                "run",
+                str(plan_dir),
+                "--accept-unverified",
+                "--sim",
+                "--speed",
+                "50",
+                "--journal",
+                str(journal),
+            ]
+        )
+        == 0
+    )
     capsys.readouterr()
     assert cli(["journal", "show", str(journal), "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
@@ -142,7 +179,15 @@ def test_resume_refuses_motors_moved_outside_the_job(
     with PackSimulator(
         rb, start_state=start, speed=50, faults=[FaultSpec.parse("stall:motor=rail:after=6")]
     ) as sim:
-        args = ["run", str(plan_dir), "--port", sim.device, "--journal", str(journal)]
+        args = [
+            "run",
+            str(plan_dir),
+            "--accept-unverified",
+            "--port",
+            sim.device,
+            "--journal",
+            str(journal),
+        ]
         assert cli(args) == 1
         capsys.readouterr()
         with Pack(sim.device) as pk:  # someone moves a motor on the bench
@@ -165,7 +210,16 @@ def test_run_view_follows_the_run(tmp_path: Path, capsys: pytest.CaptureFixture[
 
     folder = tmp_path / "narrow-gap"
     write_outputs(plan("narrow-gap", statics=True), folder, animation=False, progress=False)
-    args = ["run", str(folder), "--sim", "--speed", "20", "--journal", str(tmp_path / "j.sqlite")]
+    args = [
+        "run",
+        str(folder),
+        "--accept-unverified",
+        "--sim",
+        "--speed",
+        "20",
+        "--journal",
+        str(tmp_path / "j.sqlite"),
+    ]
     assert cli([*args, "--view", "--json"]) == 0
     captured = capsys.readouterr()
     res = json.loads(captured.out)
@@ -181,5 +235,7 @@ def test_run_view_follows_the_run(tmp_path: Path, capsys: pytest.CaptureFixture[
     alone = tmp_path / "alone"
     alone.mkdir()
     (alone / "program.json").write_text((folder / "program.json").read_text())
-    err = _error(capsys, ["run", str(alone), "--robot", "planar-7", "--sim", "--view"])
+    err = _error(
+        capsys, ["run", str(alone), "--accept-unverified", "--robot", "planar-7", "--sim", "--view"]
+    )
     assert "--view" in err and "no plan.json" in err

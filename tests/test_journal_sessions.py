@@ -62,7 +62,7 @@ def _show(capsys: pytest.CaptureFixture[str], journal: Path) -> dict:
 
 def test_second_run_keeps_the_first(plan_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
     n_ops = _n_ops(plan_dir)
-    run = ["run", str(plan_dir), "--sim", "--speed", "50", "--json"]
+    run = ["run", str(plan_dir), "--accept-unverified", "--sim", "--speed", "50", "--json"]
     assert cli(run) == 0  # the default journal: journal.sqlite beside the plan
     assert cli(run) == 0
     data = _show(capsys, plan_dir / "journal.sqlite")
@@ -89,7 +89,21 @@ def test_an_existing_file_is_opened_never_truncated(
     notes = tmp_path / "notes.txt"
     notes.write_bytes(b"my notes, not a journal\n" * 20)
     before = notes.read_bytes()
-    assert cli(["run", str(plan_dir), "--sim", "--speed", "50", "--journal", str(notes)]) == 2
+    assert (
+        cli(
+            [
+                "run",
+                str(plan_dir),
+                "--accept-unverified",
+                "--sim",
+                "--speed",
+                "50",
+                "--journal",
+                str(notes),
+            ]
+        )
+        == 2
+    )
     err = capsys.readouterr().err
     assert "not a usable SQLite file" in err and str(notes) in err
     assert notes.read_bytes() == before
@@ -144,7 +158,17 @@ def test_schema_1_file_is_migrated_and_kept(
         assert j.frame_count()["tx"] == 1 and j.frame_count()["rx"] == 1
     # a run into it adds a job beside the old one
     n_ops = _n_ops(plan_dir)
-    run = ["run", str(plan_dir), "--sim", "--speed", "50", "--journal", str(path), "--json"]
+    run = [
+        "run",
+        str(plan_dir),
+        "--accept-unverified",
+        "--sim",
+        "--speed",
+        "50",
+        "--journal",
+        str(path),
+        "--json",
+    ]
     assert cli(run) == 0
     data = _show(capsys, path)
     assert data["jobs"][0]["job"] == "0badc0de1234"
@@ -171,6 +195,15 @@ def test_resume_finds_its_job_among_others(
         assert j.latest_job(inp.program_hash) is None
     rb, start, _ = plan_start(plan_dir)
     with PackSimulator(rb, start_state=start, speed=50) as sim:
-        args = ["run", str(plan_dir), "--port", sim.device, "--journal", str(path), "--resume"]
+        args = [
+            "run",
+            str(plan_dir),
+            "--accept-unverified",
+            "--port",
+            sim.device,
+            "--journal",
+            str(path),
+            "--resume",
+        ]
         assert cli(args) == 2
     assert "holds no job of this program" in capsys.readouterr().err

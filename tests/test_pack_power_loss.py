@@ -141,7 +141,16 @@ def test_kill_pack_at_seeded_operations_then_resume(tmp_path: Path) -> None:
         return proc
 
     command = shlex.join(
-        ["rtr", "run", str(folder), "--port", str(link), "--journal", str(journal)]
+        [
+            "rtr",
+            "run",
+            str(folder),
+            "--accept-unverified",
+            "--port",
+            str(link),
+            "--journal",
+            str(journal),
+        ]
     )
     try:
         for k, event in kills:

@@ -138,6 +138,7 @@ def test_kill_driver_at_random_moments_then_resume(tmp_path: Path) -> None:
                 *rtr,
                 "run",
                 str(folder),
+                "--accept-unverified",  # the quasi-static plan of pack_plans (no replay)
                 "--port",
                 str(link),
                 "--journal",

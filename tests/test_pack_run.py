@@ -41,7 +41,18 @@ def _sim(folder: Path, faults: tuple[str, ...] = (), speed: float = SPEED) -> Pa
 
 
 def _run(folder: Path, device: str, journal: Path, *extra: str) -> int:
-    return cli(["run", str(folder), "--port", device, "--journal", str(journal), *extra])
+    return cli(
+        [
+            "run",
+            str(folder),
+            "--accept-unverified",
+            "--port",
+            device,
+            "--journal",
+            str(journal),
+            *extra,
+        ]
+    )
 
 
 @pytest.mark.parametrize("name", ["obstacle-avoidance", "narrow-gap", "confined-channel"])

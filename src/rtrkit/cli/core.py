@@ -345,6 +345,9 @@ def demo(
             resume=False,
             robot=robot,
             progress=True,
+            # --no-replay: the user chose a plan checked quasi-statically only; it runs on
+            # the simulated pack, and the run's notes and journal say so
+            accept_unverified=not replay,
         )
         report_run(res, str(out), as_json=False)
         if not res.completed:

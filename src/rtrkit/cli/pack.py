@@ -132,9 +132,11 @@ def resume_command(
     journal: Path | None,
     robot: str | None,
     ack_timeout_s: float,
+    accept_unverified: bool = False,
 ) -> str:
     """The command that resumes this run, complete: run literally, it finds the same pack
-    (``--port``, or the simulated pack's saved state with ``--sim``) and journal."""
+    (``--port``, or the simulated pack's saved state with ``--sim``) and journal (and says
+    ``--accept-unverified`` again when the run did)."""
     import shlex
 
     argv = ["rtr", "run", plan]
@@ -148,6 +150,8 @@ def resume_command(
         argv += ["--robot", robot]
     if ack_timeout_s != 0.2:
         argv += ["--ack-timeout", f"{ack_timeout_s:g}"]
+    if accept_unverified:
+        argv.append("--accept-unverified")
     argv.append("--resume")
     return shlex.join(argv)
 
@@ -204,13 +208,20 @@ def run_plan(
     progress: bool,
     ack_timeout_s: float = 0.2,
     view: dict[str, Any] | None = None,
+    accept_unverified: bool = False,
 ) -> RunResult:
     """Load, connect, execute with a progress bar; the library does the work. With ``view``
     (a dict), the browser viewer follows the run (:class:`RunView`) and its summary (URL,
-    updates, last pack time drawn) is put in ``view``; the viewer stops with the run."""
+    updates, last pack time drawn) is put in ``view``; the viewer stops with the run.
+
+    A plan whose dynamic check (``plan.json`` → ``dynamic_certification``) failed or was
+    not run is refused (:class:`CommandError`, naming the step and its dynamic clearance)
+    unless ``accept_unverified``; the session's journal record says which
+    (:func:`verification_record`)."""
     from rtrkit.pack.execute import load_run_input
 
     inp = load_run_input(plan, robot)
+    record = verification_record(plan, inp.plan, accept_unverified=accept_unverified)
     jpath = journal_path if journal_path is not None else inp.plan_dir / "journal.sqlite"
     if resume and not jpath.is_file():
         raise CommandError(f"--resume: journal {jpath} does not exist (give --journal FILE)")
@@ -224,24 +235,57 @@ def run_plan(
         journal=journal_path,
         robot=robot,
         ack_timeout_s=ack_timeout_s,
+        accept_unverified=accept_unverified,
     )
     if view is None:
-        res = _execute(inp, jpath, port, sim, speed, faults, resume, progress, ack_timeout_s)
+        res = _execute(
+            inp, jpath, port, sim, speed, faults, resume, progress, ack_timeout_s, None, record
+        )
         res.resume_command = again
-        return res
+        return _noted(res, record)
     watcher = RunView(inp.plan_dir, float(inp.program.get("total_time_s", 0.0)) or 1.0)
     err_console.print(f"viewer: {watcher.url} (follows the run; stops with it)")
     try:
         res = _execute(
-            inp, jpath, port, sim, speed, faults, resume, progress, ack_timeout_s, watcher
+            inp, jpath, port, sim, speed, faults, resume, progress, ack_timeout_s, watcher, record
         )
         res.resume_command = again
         if res.completed:
             watcher.at(0.0)
         view.update(watcher.summary())
-        return res
+        return _noted(res, record)
     finally:
         watcher.close()
+
+
+def verification_record(
+    plan: str, data: dict[str, Any] | None, *, accept_unverified: bool
+) -> dict[str, Any]:
+    """The dynamic verification of the plan ``data`` (a parsed plan.json, None for a
+    program alone; :func:`rtrkit.pack.verification.dynamic_verification`) as the journal
+    records it (``accepted_unverified`` True when it is not verified and
+    ``--accept-unverified`` ran it anyway). Not verified and not accepted: one
+    :class:`CommandError` line naming the step and its dynamic clearance, or why the check
+    did not run."""
+    from rtrkit.pack.verification import dynamic_verification
+
+    verdict = dynamic_verification(data)
+    if not verdict.verified and not accept_unverified:
+        raise CommandError(
+            f"{plan}: not run: {verdict.reason}; re-plan it with the MuJoCo replay (rtr plan, "
+            "the sim extra) or give --accept-unverified to run it anyway (the journal records it)"
+        )
+    return {**verdict.to_dict(), "accepted_unverified": not verdict.verified}
+
+
+def _noted(res: RunResult, record: dict[str, Any]) -> RunResult:
+    """Say in the run's notes that an unverified plan ran by --accept-unverified."""
+    if record["accepted_unverified"]:
+        res.notes.append(
+            f"--accept-unverified: ran a plan that is not dynamically verified ({record['reason']}); "
+            "the journal's session records it"
+        )
+    return res
 
 
 def check_plan_faults(faults: list[str], inp: Any, *, resume: bool) -> None:
@@ -272,6 +316,7 @@ def _execute(
     progress: bool,
     ack_timeout_s: float,
     watcher: RunView | None = None,
+    verification: dict[str, Any] | None = None,
 ) -> RunResult:
     from rich.progress import BarColumn, Progress, TextColumn
 
@@ -280,7 +325,7 @@ def _execute(
 
     total = float(inp.program.get("total_time_s", 0.0)) or 1.0
     with (
-        Journal(jpath) as journal,
+        Journal(jpath, verification=verification) as journal,
         open_pack(
             port,
             sim,
@@ -362,13 +407,24 @@ def run_command(
             "port 8080 or the next free one); it stops with the run",
         ),
     ] = False,
+    accept_unverified: Annotated[
+        bool,
+        typer.Option(
+            "--accept-unverified",
+            help="run a plan whose dynamic check (the MuJoCo replay of rtr plan) failed or was "
+            "not run (--no-replay); refused without it; the journal's session records it",
+        ),
+    ] = False,
     as_json: Annotated[bool, typer.Option("--json", help="print the result as JSON")] = False,
 ) -> None:
     """Execute a plan on the actuation pack (or a simulated one), journaling every frame.
 
-    Exit status: 0 the plan is done; 1 a safe stop (fault, lost link, Ctrl-C), with the
-    bending motors holding, no joint unlocked, and a message saying what to do, ending with
-    the complete command that resumes the run; 2 bad input.
+    Refuses a plan whose dynamic check failed or was not run (plan.json's
+    dynamic_certification), naming the step and its dynamic clearance, unless
+    --accept-unverified (then the journal's session records it). Exit status: 0 the plan is
+    done; 1 a safe stop (fault, lost link, Ctrl-C), with the bending motors holding, no joint
+    unlocked, and a message saying what to do, ending with the complete command that resumes
+    the run; 2 bad input.
     """
     if speed is not None and not sim:
         raise CommandError("--speed is the simulated pack's clock: it needs --sim")
@@ -390,6 +446,7 @@ def run_command(
         progress=not as_json,
         ack_timeout_s=ack_timeout,
         view=shown if view else None,
+        accept_unverified=accept_unverified,
     )
     report_run(res, plan, as_json=as_json, view=shown)
     if not res.completed:
@@ -668,13 +725,14 @@ def journal_show(
     console.print(
         table(
             "sessions",
-            ["id", "job", "kind", "outcome", "retransmissions", "bad frames", "fault"],
+            ["id", "job", "kind", "outcome", "verified", "retransmissions", "bad frames", "fault"],
             [
                 (
                     s["id"],
                     s["job"] or "-",
                     s["kind"],
                     s["outcome"] or "(killed)",
+                    _verified_cell(s.get("verification")),
                     s["retransmissions"],
                     s["bad_frames"],
                     (s["fault"] or {}).get("code", "") if s["fault"] else "",
@@ -683,6 +741,11 @@ def journal_show(
             ],
         )
     )
+    if any((s.get("verification") or {}).get("accepted_unverified") for s in data["sessions"]):
+        console.print(
+            "verified: the plan's dynamic check as the run found it; 'no (why), accepted': not "
+            "verified, run by --accept-unverified"
+        )
     console.print(
         table(
             f"operations of job {meta.get('job')}",
@@ -698,3 +761,12 @@ def journal_show(
         f"frames: {fr['tx']} sent ({fr['retransmit']} retransmissions), {fr['rx']} received "
         f"({fr['bad']} bad)"
     )
+
+
+def _verified_cell(rec: dict[str, Any] | None) -> str:
+    """A session's verification for the sessions table ('-': not recorded)."""
+    if not rec:
+        return "-"
+    if rec.get("verified"):
+        return "yes"
+    return f"no ({rec.get('status')}), accepted" if rec.get("accepted_unverified") else "no"

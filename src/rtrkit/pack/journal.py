@@ -3,13 +3,17 @@
 A journal **never forgets**: every run into it (a new job or a resume) appends a session;
 a new run into an existing file adds a job beside the earlier ones (``rtr demo``'s run
 and a later ``rtr run`` of the same plan both stay in ``journal.sqlite``). Tables
-(schema version 2; docs/cli.md, "Driving the actuation pack"):
+(schema version 3; docs/cli.md, "Driving the actuation pack"):
 
 * ``meta`` key/value: ``schema_version``;
 * ``jobs``: one row per job (a new run): its id, program, program hash, robot, operation
   and step counts, creation time;
 * ``sessions``: one row per driver run (``new`` or ``resume``) of a job, its port,
-  outcome, fault, retransmission and bad-frame counters;
+  outcome, fault, retransmission and bad-frame counters, and ``verification`` (JSON): the
+  plan's dynamic verification as ``rtr run`` found it (:mod:`rtrkit.pack.verification`:
+  ``verified``, ``status``, ``reason``, ``unsafe_steps``) and ``accepted_unverified``, true
+  when the plan was not verified and ran by ``--accept-unverified``; null when the driver
+  gave none (the library's :func:`~rtrkit.pack.execute.execute` called directly);
 * ``frames``: every frame sent (``tx``) and received (``rx``) in a session, with a note
   (``retransmit``, ``bad: <why>``);
 * ``ops``: every confirmed operation of a job (job, id, verb, program command, how it was
@@ -18,7 +22,8 @@ and a later ``rtr run`` of the same plan both stay in ``journal.sqlite``). Table
 
 A file of schema version 1 (one job, wiped by every new run: ``meta`` held the job's
 keys, ``ops`` had no job column) is migrated when opened, in one transaction: its job
-becomes a ``jobs`` row and its sessions and operations are kept under it.
+becomes a ``jobs`` row and its sessions and operations are kept under it. A file of
+schema version 2 gets the ``sessions.verification`` column (null in its earlier rows).
 
 Frames are buffered in memory and written together with the confirmation of the
 operation they belong to, in **one transaction per operation**; a safe stop or the end of
@@ -42,7 +47,7 @@ from typing import Any
 
 from rtrkit.model.errors import PackError
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 
 #: the job's keys (``jobs`` columns besides ``id``), as :meth:`Journal.meta` returns them
 JOB_KEYS = ("job", "program", "program_hash", "robot", "ops_total", "steps_total", "created")
@@ -55,7 +60,7 @@ CREATE TABLE IF NOT EXISTS jobs (
 CREATE TABLE IF NOT EXISTS sessions (
     id INTEGER PRIMARY KEY, started REAL NOT NULL, kind TEXT NOT NULL, port TEXT,
     ended REAL, outcome TEXT, fault TEXT, retransmissions INTEGER DEFAULT 0,
-    bad_frames INTEGER DEFAULT 0, frames INTEGER DEFAULT 0, job TEXT);
+    bad_frames INTEGER DEFAULT 0, frames INTEGER DEFAULT 0, job TEXT, verification TEXT);
 CREATE TABLE IF NOT EXISTS frames (
     id INTEGER PRIMARY KEY, session INTEGER NOT NULL, t REAL NOT NULL, dir TEXT NOT NULL,
     text TEXT NOT NULL, note TEXT NOT NULL DEFAULT '');
@@ -74,11 +79,14 @@ _OPS_COLUMNS = (
 
 class Journal:
     """One journal file. ``Journal(path)`` creates or opens it (never truncates it; a
-    schema-1 file is migrated); ``close()`` when done. The *current job* is the latest
-    one (:meth:`new_job` adds one, :meth:`use_job` picks an earlier one for a resume)."""
+    schema-1 or -2 file is migrated); ``close()`` when done. The *current job* is the latest
+    one (:meth:`new_job` adds one, :meth:`use_job` picks an earlier one for a resume).
+    ``verification`` (a JSON-able dict, see the module docstring) is written into every
+    session this object starts."""
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, *, verification: dict[str, Any] | None = None):
         self.path = Path(path)
+        self.verification = verification
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._db = sqlite3.connect(str(self.path), isolation_level=None, timeout=5.0)
@@ -108,6 +116,9 @@ class Journal:
             for stmt in SCHEMA.split(";"):
                 if stmt.strip():
                     self._db.execute(stmt)
+            cols = {r[1] for r in self._db.execute("PRAGMA table_info(sessions)")}
+            if "verification" not in cols:  # schema 2 -> 3
+                self._db.execute("ALTER TABLE sessions ADD COLUMN verification TEXT")
             version = self._db.execute(
                 "SELECT value FROM meta WHERE key = 'schema_version'"
             ).fetchone()
@@ -217,10 +228,14 @@ class Journal:
     # ---- sessions and frames ----------------------------------------------------------------
 
     def start_session(self, kind: str, port: str) -> int:
+        """Open a session (``kind`` ``new`` or ``resume``) of the current job, with the
+        journal's ``verification`` record."""
+        ver = json.dumps(self.verification) if self.verification is not None else None
         with self._tx():
             cur = self._db.execute(
-                "INSERT INTO sessions (started, kind, port, job) VALUES (?, ?, ?, ?)",
-                (time.time(), kind, port, self.job),
+                "INSERT INTO sessions (started, kind, port, job, verification)"
+                " VALUES (?, ?, ?, ?, ?)",
+                (time.time(), kind, port, self.job, ver),
             )
         self.session = int(cur.lastrowid or 0)
         return self.session
@@ -339,7 +354,7 @@ class Journal:
     def sessions(self) -> list[dict[str, Any]]:
         rows = self._db.execute(
             "SELECT id, job, started, kind, port, ended, outcome, fault, retransmissions,"
-            " bad_frames, frames FROM sessions ORDER BY id"
+            " bad_frames, frames, verification FROM sessions ORDER BY id"
         ).fetchall()
         keys = (
             "id",
@@ -353,11 +368,13 @@ class Journal:
             "retransmissions",
             "bad_frames",
             "frames",
+            "verification",
         )
         out = []
         for r in rows:
             d = dict(zip(keys, r, strict=True))
             d["fault"] = json.loads(d["fault"]) if d["fault"] else None
+            d["verification"] = json.loads(d["verification"]) if d["verification"] else None
             out.append(d)
         return out
 
