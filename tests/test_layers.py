@@ -36,7 +36,7 @@ _BASE = {"numpy", "scipy", "pydantic", "yaml", "numba"}
 ALLOWED_THIRD_PARTY: dict[str, set[str]] = {
     "model": _BASE,
     "analysis": _BASE | {"dask", "distributed"},
-    "pack": _BASE | {"serial"},
+    "pack": _BASE | {"serial", "pyigtl", "sksurgerynditracker", "mcap", "mcap_ros2"},
     "planning": _BASE,
     "export": _BASE | {"mujoco"},
     "sim": _BASE | {"mujoco", "imageio", "imageio_ffmpeg", "PIL"},

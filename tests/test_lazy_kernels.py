@@ -18,7 +18,20 @@ from rtrkit.model.robot import load_robot
 from rtrkit.model.state import RobotState
 
 SRC = str(Path(__file__).resolve().parents[1] / "src")
-HEAVY = ("numba", "matplotlib", "mujoco", "dask", "distributed", "scipy", "viser", "serial")
+HEAVY = (
+    "numba",
+    "matplotlib",
+    "mujoco",
+    "dask",
+    "distributed",
+    "scipy",
+    "viser",
+    "serial",
+    "pyigtl",
+    "mcap",
+    "mcap_ros2",
+    "sksurgerynditracker",
+)
 
 
 def _python(code: str, **env: str) -> subprocess.CompletedProcess[str]:

@@ -27,6 +27,7 @@ from rtrkit.cli import (  # noqa: F401
     plan,
     statics,
     calibrate,
+    capture,
     workspace,
     dexterity,
     sweep,
