@@ -13,22 +13,124 @@ motion, each with clearance above half of it, prove every intermediate posture c
 whole snap box is tried first (cheap far from obstacles), then every edge of it; then the
 drive segment. The search (:mod:`rtrkit.planning.search`) calls it lazily on every edge it
 takes, and :func:`rtrkit.planning.planner.replay` re-certifies every step of a plan.
+
+**In motion** (docs/model.md#dynamic-envelope): given the tensions the step holds when it
+unlocks (``tension_n``), the snap is also certified dynamically. The joints that unlock
+swing within the energy envelope of :mod:`rtrkit.planning.envelope` (every posture they
+can reach with the spring energy the unlock releases, whatever the damping and the
+inertia); that whole joint-space box must keep the certification margin
+(``margin_m``, by default ``resolution_m / 2``) to every obstacle: it is certified with
+the links inflated by the margin. The result (:class:`StepCheck`) carries the envelope
+and the least clearance found in it (``dynamic_clearance_m``); a step whose envelope is
+not clear is not clear.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from rtrkit.model import ideal
 from rtrkit.model.robot import Robot
 from rtrkit.model.state import RobotState
 from rtrkit.planning.collision import CollisionModel, MotionCheck, certify_boxes, certify_segment
+from rtrkit.planning.envelope import SnapEnvelope, snap_envelope
 
 FloatArray = NDArray[np.float64]
-__all__ = ["certify_step", "snap_angles", "step_waypoints"]
+__all__ = ["StepCheck", "certify_envelope", "certify_step", "snap_angles", "step_waypoints"]
+
+#: Work bound of the envelope's branch and bound (cells); beyond it the envelope is not
+#: certified (the step is rejected, never passed unchecked).
+ENVELOPE_MAX_EVALUATIONS = 20_000
+
+#: Whether :func:`certify_step` checks the envelope when it is given the held tensions
+#: (the benchmark ``benchmarks/run.py envelope`` plans with it off for the comparison).
+DYNAMIC_ENVELOPE = True
+
+
+@dataclass(frozen=True)
+class StepCheck(MotionCheck):
+    """A step's certificate: the quasi-static :class:`MotionCheck` fields, and, when the
+    held tensions were given, the dynamic envelope of its unlock (``envelope``), whether
+    the whole envelope keeps ``margin_m`` to every obstacle (``dynamic_clear``), the least
+    clearance evaluated in it (``dynamic_clearance_m``, m: the real links, not the
+    inflated ones) and the cells the envelope's certification evaluated."""
+
+    envelope: SnapEnvelope | None = None
+    dynamic_clear: bool | None = None
+    dynamic_clearance_m: float | None = None
+    margin_m: float | None = None
+    envelope_samples: int = 0
+
+    def dynamic_dict(self) -> dict[str, object] | None:
+        """The dynamic part as plain values (None when not checked)."""
+        if self.envelope is None:
+            return None
+        return {
+            "dynamic_clear": self.dynamic_clear,
+            "dynamic_clearance_m": self.dynamic_clearance_m,
+            "margin_m": self.margin_m,
+            "envelope_samples": self.envelope_samples,
+            "envelope": self.envelope.to_dict(),
+        }
+
+
+_INFLATED: dict[int, tuple[CollisionModel, dict[float, CollisionModel]]] = {}
+
+
+def _inflated(model: CollisionModel, margin_m: float) -> CollisionModel:
+    """``model`` with every link ``margin_m`` thicker (clearance − margin), cached for the
+    last few models (by identity; the entry keeps the model alive, so the id stays its)."""
+    entry = _INFLATED.get(id(model))
+    if entry is None or entry[0] is not model:
+        if len(_INFLATED) >= 8:
+            _INFLATED.pop(next(iter(_INFLATED)))
+        entry = (model, {})
+        _INFLATED[id(model)] = entry
+    per = entry[1]
+    if margin_m not in per:
+        per[margin_m] = dataclasses.replace(model, link_radius_m=model.link_radius_m + margin_m)
+    return per[margin_m]
+
+
+def certify_envelope(
+    model: CollisionModel,
+    envelope: SnapEnvelope,
+    resolution_m: float,
+    margin_m: float,
+    *,
+    want_contact: bool = False,
+) -> MotionCheck:
+    """Certify that every posture of ``envelope``'s box keeps ``margin_m`` to every
+    obstacle (branch and bound on the links inflated by the margin). The returned
+    clearance is of the real links."""
+    base, dirs = envelope.box()
+    fat = _inflated(model, margin_m)
+    if dirs.shape[0] == 0:
+        c = float(fat.min_clearance(base[None])[0])
+        ok = c > 0.5 * resolution_m
+        return MotionCheck(
+            ok,
+            c + margin_m,
+            0,
+            resolution_m,
+            1,
+            None if ok or not want_contact else model.contact(base),
+        )
+    chk = certify_boxes(
+        fat,
+        base[None],
+        dirs[None],
+        resolution_m,
+        max_evaluations=ENVELOPE_MAX_EVALUATIONS,
+        want_contact=want_contact,
+    )
+    return dataclasses.replace(chk, min_clearance_m=chk.min_clearance_m + margin_m)
 
 
 def snap_angles(robot: Robot, state: RobotState) -> dict[int, float]:
@@ -75,9 +177,58 @@ def certify_step(
     resolution_m: float,
     *,
     want_contact: bool = True,
-) -> MotionCheck:
+    tension_n: ArrayLike | None = None,
+    unlock: Sequence[int] | None = None,
+    margin_m: float | None = None,
+) -> StepCheck:
     """Certify the whole motion of a step: the snap in every unlocking order (the whole box
-    spanned by the snapping joints, or else every edge of it), the drive, the lock."""
+    spanned by the snapping joints, or else every edge of it), the drive, the lock.
+
+    With ``tension_n`` (4,), the tensions held when the step unlocks, the snap is also
+    certified in motion: the energy envelope of unlocking ``unlock`` (0-based; default the
+    joints whose angle changes in the step) must keep ``margin_m`` (default
+    ``resolution_m / 2``) to every obstacle (see the module docstring).
+    """
+    chk = _certify_quasi_static(
+        model, theta_before, theta_snapped, theta_after, resolution_m, want_contact=want_contact
+    )
+    fields = {f.name: getattr(chk, f.name) for f in dataclasses.fields(MotionCheck)}
+    if tension_n is None or not DYNAMIC_ENVELOPE:
+        return StepCheck(**fields)
+    margin = 0.5 * resolution_m if margin_m is None else float(margin_m)
+    if unlock is None:
+        moved = (np.abs(theta_snapped - theta_before) > 1e-12) | (
+            np.abs(theta_after - theta_snapped) > 1e-12
+        )
+        free: Sequence[int] | NDArray[np.int64] = np.flatnonzero(moved)
+    else:
+        free = unlock
+    env = snap_envelope(model.robot, theta_before, tension_n, free)
+    if not chk.clear:  # rejected already: the envelope is not certified (not evaluated)
+        return StepCheck(**fields, envelope=env, dynamic_clear=False, margin_m=margin)
+    dyn = certify_envelope(model, env, resolution_m, margin, want_contact=want_contact)
+    if not dyn.clear:
+        fields.update(clear=False, contact=dyn.contact)
+    return StepCheck(
+        **fields,
+        envelope=env,
+        dynamic_clear=dyn.clear,
+        dynamic_clearance_m=dyn.min_clearance_m,
+        margin_m=margin,
+        envelope_samples=dyn.samples,
+    )
+
+
+def _certify_quasi_static(
+    model: CollisionModel,
+    theta_before: FloatArray,
+    theta_snapped: FloatArray,
+    theta_after: FloatArray,
+    resolution_m: float,
+    *,
+    want_contact: bool = True,
+) -> MotionCheck:
+    """The quasi-static certificate (snaps as jumps, see :func:`certify_step`)."""
     # Quick rejection: the posture after the snap or at the end collides.
     ends = model.min_clearance(np.stack([theta_snapped, theta_after]))
     if ends.min() <= 0.0:

@@ -155,9 +155,9 @@ def suffix_actions(
 
 def _replay_ends(
     robot: Robot, scenario: Scenario, actions: Sequence[Action]
-) -> list[tuple[FloatArray, FloatArray, FloatArray, StepMotion]] | None:
+) -> list[tuple[FloatArray, FloatArray, FloatArray, StepMotion, FloatArray]] | None:
     """The ideal replay of ``actions`` from the scenario's start: per step (before,
-    snapped, after, the pack's motion); None when a step is impossible (a joint limit,
+    snapped, after, the pack's motion, the tensions held at the unlock); None when a step is impossible (a joint limit,
     an equilibrium beyond a stop)."""
     state = scenario.start
     out = []
@@ -170,7 +170,15 @@ def _replay_ends(
                 displacements(robot, res.unlocked.theta_rad),
                 displacements(robot, res.after.theta_rad),
             )
-            out.append((res.before.theta_rad, res.unlocked.theta_rad, res.after.theta_rad, motion))
+            out.append(
+                (
+                    res.before.theta_rad,
+                    res.unlocked.theta_rad,
+                    res.after.theta_rad,
+                    motion,
+                    res.before.tension_n,
+                )
+            )
             state = res.after
     except RtrError:
         return None
@@ -221,14 +229,23 @@ def suffix_plan(
         ):
             continue
         program = compile_program(rb, [e[3] for e in ends])
-        built.append((program.total_time_s, gi, acts, [e[:3] for e in ends]))
+        built.append((program.total_time_s, gi, acts, [(*e[:3], e[4]) for e in ends]))
     built.sort(key=lambda b: (b[0], b[1]))
     for k, (cost, gi, acts, motion) in enumerate(built):
         if time.perf_counter() > deadline:
             break
         if all(
-            certify_step(scenario.model, b, s, a, spec.sample_spacing, want_contact=False).clear
-            for b, s, a in motion
+            certify_step(
+                scenario.model,
+                b,
+                s,
+                a,
+                spec.sample_spacing,
+                want_contact=False,
+                tension_n=tn,
+                unlock=act[0],
+            ).clear
+            for (b, s, a, tn), act in zip(motion, acts, strict=True)
         ):
             return SuffixPlan(
                 acts,
