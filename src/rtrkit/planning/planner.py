@@ -588,6 +588,8 @@ def replay(
             res.unlocked.theta_rad,
             res.after.theta_rad,
             scenario.planner.sample_spacing,
+            tension_n=res.before.tension_n,  # the energy envelope of the unlock (issue 22)
+            unlock=u,
         )
         if not chk.clear:
             raise PlanningError(

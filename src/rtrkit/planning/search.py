@@ -362,6 +362,8 @@ class _Search:
             node.theta,
             self.spec.sample_spacing,
             want_contact=False,
+            tension_n=parent.tension,  # the energy envelope of the unlock (issue 22)
+            unlock=node.unlock,
         )
         if chk.clear and self.spec.lock_failure == "avoid":
             from rtrkit.planning.safety import edge_failsafe
