@@ -19,7 +19,7 @@ EXTRAS_TEST := $(EXTRAS_CORE) --extra test --extra dask --extra docs --extra tra
 SYNC := $(UV) sync --locked --no-dev --python $(PY) --quiet
 LINT_DIRS := $(wildcard src tests benchmarks examples docs tools)
 
-.PHONY: demo test bench lint typecheck clean examples system-deps upgrade setup-time
+.PHONY: demo test bench lint typecheck clean examples system-deps upgrade setup-time firmware firmware-check
 
 $(UV): tools/uv-requirements.txt
 	$(PY) -m venv $(UVENV)
@@ -46,6 +46,18 @@ demo: $(STAMP_CORE)
 # otherwise one line names what is missing and which tests will skip).
 system-deps:
 	@bash tools/system-deps.sh
+
+# The reference pack firmware (firmware/, docs/firmware.md): the ATmega2560 image for
+# FW_ROBOT (default the demo's robot) with avr-size's flash and RAM figures.
+FW_ROBOT ?= paper-prototype
+firmware: $(STAMP_CORE) system-deps
+	$(BIN)/python -m rtrkit.pack.firmware build $(FW_ROBOT)
+
+# The firmware's longer checks: the core's unit tests on the host, then power cuts at 50
+# seeded instants of the demo plan in simavr (benchmarks/bench_firmware.py).
+firmware-check: $(STAMP_TEST) system-deps
+	$(BIN)/python -m pytest -q tests/test_firmware.py
+	$(BIN)/python benchmarks/run.py firmware
 
 lint: $(STAMP_TEST)
 	$(BIN)/ruff check $(LINT_DIRS)

@@ -1,0 +1,33 @@
+# The reference pack firmware. Targets:
+#   avr      the ATmega2560 image: $(OUT)/rtr-pack.elf, .hex (and avr-size's figures)
+#   native-test   the core's unit tests on the host (gcc)
+#   harness  the simavr harness $(HOUT)/rtr-simavr (against Debian's libsimavr)
+# OUT holds rtr_config.h (python -m rtrkit.pack.firmware config ROBOT > OUT/rtr_config.h).
+OUT ?= ../build/firmware/default
+HOUT ?= ../build/firmware
+CORE := core/pack.c core/proto.c core/motion.c
+HDRS := core/rtr.h core/proto.h $(OUT)/rtr_config.h
+AVR_CFLAGS := -std=c99 -mmcu=atmega2560 -DF_CPU=16000000UL -Os -Wall -Wextra -Werror \
+	-ffunction-sections -fdata-sections -Wl,--gc-sections -Icore -I$(OUT)
+NATIVE_CFLAGS := -std=c99 -O1 -g -Wall -Wextra -Werror -Icore -Iboard -I$(OUT)
+
+.PHONY: avr native-test harness
+avr: $(OUT)/rtr-pack.elf $(OUT)/rtr-pack.hex
+
+$(OUT)/rtr-pack.elf: $(CORE) board/avr.c $(HDRS)
+	avr-gcc $(AVR_CFLAGS) -o $@ $(CORE) board/avr.c -lm
+	avr-size --format=avr --mcu=atmega2560 $@ > $(OUT)/size.txt
+
+$(OUT)/rtr-pack.hex: $(OUT)/rtr-pack.elf
+	avr-objcopy -O ihex -R .eeprom $< $@
+
+$(OUT)/test_core: $(CORE) board/native.c board/native.h test/test_core.c $(HDRS)
+	cc $(NATIVE_CFLAGS) -o $@ $(CORE) board/native.c test/test_core.c -lm
+
+native-test: $(OUT)/test_core
+	$(OUT)/test_core
+
+$(HOUT)/rtr-simavr: harness/harness.c
+	mkdir -p $(HOUT)
+	cc -std=gnu99 -O2 -Wall -Wextra -o $@ harness/harness.c -lsimavr -lutil -lm -lpthread
+harness: $(HOUT)/rtr-simavr
