@@ -31,6 +31,7 @@ from typing import Any
 
 from rtrkit.model.errors import PackError
 from rtrkit.model.robot import Robot
+from rtrkit.model.state import RobotState
 
 #: microsteps per motor turn (200-step motors, 1/16 microstepping)
 STEPS_PER_REV = 3200
@@ -222,6 +223,7 @@ class FirmwarePack:
         faults: list[str] | None = None,
         fresh: bool = False,
         log: str | Path | None = None,
+        start_state: RobotState | None = None,
     ):
         self.robot = robot
         self.config = FirmwareConfig.of(robot)
@@ -232,6 +234,7 @@ class FirmwarePack:
         self.log_path = Path(log) if log is not None else self.state_dir / "harness.log"
         self.proc: subprocess.Popen[bytes] | None = None
         self.device = ""
+        self.start_state = start_state
 
     @property
     def op_log_path(self) -> Path:
@@ -252,6 +255,8 @@ class FirmwarePack:
         if self.fresh:
             for name in ("eeprom.bin", "world.json", "oplog.jsonl"):
                 (self.state_dir / name).unlink(missing_ok=True)
+        if not (self.state_dir / "eeprom.bin").exists():
+            self._assemble()
         ptyfile = self.state_dir / "pty"
         ptyfile.unlink(missing_ok=True)
         argv = [
@@ -282,6 +287,39 @@ class FirmwarePack:
             self.link.symlink_to(self.device)
         return self
 
+    def _assemble(self) -> None:
+        """A new pack: the EEPROM holds no job and the joints' lock states, the mechanism
+        (world.json) the bending motors at the start posture's displacements."""
+        import numpy as np
+
+        from rtrkit.model.state import RobotState
+        from rtrkit.model.tendons import displacements
+
+        st = self.start_state or RobotState.straight(self.robot)
+        locks = "".join("L" if v else "F" for v in st.locked)
+        (self.state_dir / "eeprom.bin").write_bytes(nv_image(locks))
+        disp = np.asarray(displacements(self.robot, st.theta_rad), dtype=float)
+        bend = [round(float(v) * self.config.bend_steps_per_m) for v in disp]
+        home = (self.config.home_pulley - 1) * self.config.rail_steps_per_pitch
+        world = {
+            "bend": bend,
+            "carriage": home,
+            "wound": 0,
+            "wind_pos": 0,
+            "pulses": [0] * 6,
+        }
+        (self.state_dir / "world.json").write_text(_world_text(world))
+
+    def world(self) -> dict[str, Any]:
+        """The mechanism as the harness last saved it (steps): ``bend`` (4), ``carriage``,
+        ``pulses`` (the step pulses counted per motor)."""
+        return dict(json.loads((self.state_dir / "world.json").read_text()))
+
+    def cut_power(self) -> None:
+        """A power cut now (the harness resets the AVR; EEPROM and mechanism kept)."""
+        if self.proc is not None and self.proc.poll() is None:
+            os.kill(self.proc.pid, signal.SIGUSR1)
+
     def stop(self, sig: int = signal.SIGTERM) -> None:
         p = self.proc
         if p is not None and p.poll() is None:
@@ -300,6 +338,47 @@ class FirmwarePack:
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
+
+
+NV_SLOT0 = 16  # EEPROM address of the record's first slot (firmware/core/pack.c)
+NV_SIZE = 40
+
+
+def nv_image(locks: str, *, job: str = "", op_done: int = 0) -> bytes:
+    """A 4 KiB EEPROM image holding one valid record (slot 0, sequence 0): no operation
+    running, no fault, ``locks`` one of L/F/? per joint (firmware/core/pack.c's nv_t)."""
+    import struct
+
+    from rtrkit.pack.protocol import crc16_ccitt_false
+
+    body = struct.pack(
+        "<I17sHHHB7sBBB",
+        0,
+        job.encode("ascii"),
+        op_done,
+        0,
+        0,
+        0,
+        locks.encode("ascii").ljust(7, b"L"),
+        0xFF,
+        0,
+        0,
+    )
+    rec = body + struct.pack("<H", crc16_ccitt_false(body))
+    assert len(rec) == NV_SIZE
+    ee = bytearray(b"\xff" * 4096)
+    ee[NV_SLOT0 : NV_SLOT0 + NV_SIZE] = rec
+    return bytes(ee)
+
+
+def _world_text(w: dict[str, Any]) -> str:
+    """world.json in the harness's own layout (it reads it with a fixed scanf format)."""
+    b, p = w["bend"], w["pulses"]
+    return (
+        f'{{"bend": [{b[0]}, {b[1]}, {b[2]}, {b[3]}], "carriage": {w["carriage"]}, '
+        f'"wound": {w["wound"]}, "wind_pos": {w["wind_pos"]}, '
+        f'"pulses": [{p[0]}, {p[1]}, {p[2]}, {p[3]}, {p[4]}, {p[5]}]}}\n'
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
