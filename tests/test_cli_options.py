@@ -538,6 +538,13 @@ TABLE: dict[str, Command] = {
             "--noise-mm": per([Case(("0.5",)), Case(("-1",), "refused")], []),
             "--frames": per([Case(("4",), base_value=("3",)), Case(("0",), "refused")], []),
             "--seed": per([Case(("2",))], []),
+            # the snaps (MuJoCo, seconds) are walked in tests/test_dynamics_fit_mujoco.py;
+            # here: --snaps refuses the base call's statics --frames, and the snap options
+            # need --snaps
+            "--snaps": per([Case((), "refused")], []),
+            "--link-mass": per([Case(("0.002",), "refused")], []),
+            "--damping": per([Case(("2e-4",), "refused")], []),
+            "--rate-hz": per([Case(("500",), "refused")], []),
         },
     ),
     "calibrate": Command(
@@ -546,7 +553,23 @@ TABLE: dict[str, Command] = {
             "spatial": None,
         },
         options={
-            "--fit": per([Case(("mu,k_free",)), Case(("nope",), "refused")], []),
+            "--fit": per(
+                [
+                    Case(("mu,k_free",)),
+                    Case(("nope",), "refused"),
+                    Case(("mu,damping",), "refused"),  # the statics and the dynamics at once
+                    # the dynamics fit needs snaps; {meas} has postures only
+                    Case(
+                        ("damping,link_mass",),
+                        "refused",
+                        drop=("--bootstrap",),
+                        names="no snap experiment",
+                    ),
+                    # the statics fit's bootstrap means nothing to the dynamics fit
+                    Case(("damping",), "refused", names="--bootstrap"),
+                ],
+                [],
+            ),
             # the default trains on the experiments without locks and payload
             "--train": per(
                 [Case(("free-t2-0.98,free-t2-1.96,free-pay",)), Case(("nope",), "refused")], []
@@ -741,6 +764,8 @@ TABLE: dict[str, Command] = {
             "--state": per([Case(("{tmp}",), "refused")], []),
             # nothing to overwrite without --state or --link
             "--fresh": per([Case((), "refused")], []),
+            # the firmware runs in real time: no --speed (valid use: test_firmware_conformance)
+            "--firmware": per([Case((), "refused", context=("--speed", "2"))], []),
         },
     ),
     "pack status": Command(

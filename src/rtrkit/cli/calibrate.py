@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -37,14 +38,60 @@ def measure_synth_command(
     noise_mm: Annotated[
         float, typer.Option("--noise-mm", help="tracker noise, 3-D RMS per marker and frame, mm")
     ] = 0.25,
-    frames: Annotated[int, typer.Option("--frames", help="tracked frames per experiment")] = 50,
+    frames: Annotated[
+        int | None, typer.Option("--frames", help="tracked frames per experiment [default: 50]")
+    ] = None,
     seed: Annotated[int, typer.Option("--seed", help="random seed (tracker pose, noise)")] = 1,
+    snaps: Annotated[
+        bool,
+        typer.Option(
+            "--snaps",
+            help="write snaps instead (time series of unlocks, simulated in MuJoCo at the "
+            "true dynamics) for rtr calibrate --fit damping,link_mass",
+        ),
+    ] = False,
+    link_mass: Annotated[
+        float | None,
+        typer.Option("--link-mass", help="--snaps: true link mass, kg (default: the robot's)"),
+    ] = None,
+    damping: Annotated[
+        float | None,
+        typer.Option(
+            "--damping", help="--snaps: true joint damping, N·m·s/rad (default: the robot's)"
+        ),
+    ] = None,
+    rate_hz: Annotated[
+        float | None,
+        typer.Option("--rate-hz", help="--snaps: the tracker's frame rate, Hz [default: 250]"),
+    ] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Simulate tracked measurements through the statics (a measurement folder + truth.json)."""
     from rtrkit.analysis.calibration.synth import load_conditions, synthesize
 
     rb = get_robot(robot)
+    if snaps:
+        for name, given in (
+            ("--experiments", experiments != "paper"),
+            ("--mu", mu is not None),
+            ("--k-free", k_free is not None),
+            ("--frames", frames is not None),
+        ):
+            if given:
+                raise CommandError(
+                    f"{name} sets the statics' experiments; --snaps writes the snap protocol "
+                    "(its frames follow from --rate-hz)"
+                )
+        _measure_snaps(robot, rb, out, link_mass, damping, noise_mm, rate_hz, seed, as_json)
+        return
+    for name, given in (
+        ("--link-mass", link_mass is not None),
+        ("--damping", damping is not None),
+        ("--rate-hz", rate_hz is not None),
+    ):
+        if given:
+            raise CommandError(f"{name} sets the snaps; give --snaps with it")
+    frames = 50 if frames is None else frames
     if experiments == "paper":
         conds, markers = None, None
     else:
@@ -77,6 +124,58 @@ def measure_synth_command(
             f"{truth.k_free:g} N·m/rad, noise {truth.noise_mm:g} mm RMS, {truth.frames} frames, "
             f"seed {truth.seed})",
             ["experiment", "true theta_deg (joints 1..N)"],
+            rows,
+        )
+    )
+    console.print(f"wrote {out / 'experiments.yaml'}, {len(rows)} CSV files and truth.json")
+
+
+def _measure_snaps(
+    robot: str,
+    rb: Any,
+    out: Path,
+    link_mass: float | None,
+    damping: float | None,
+    noise_mm: float,
+    rate_hz: float | None,
+    seed: int,
+    as_json: bool,
+) -> None:
+    """``rtr measure-synth --snaps``: the snap protocol simulated in MuJoCo."""
+    from rtrkit.analysis.calibration.synth import synthesize_snaps
+    from rtrkit.sim.snaps import simulate_snap
+
+    if out.exists() and not out.is_dir():
+        raise CommandError(f"--out {out}: exists and is not a folder")
+    for name, v in (("--link-mass", link_mass), ("--damping", damping)):
+        if v is not None and not (v > 0 and math.isfinite(v)):
+            raise CommandError(f"{name}: {v}; it must be > 0")
+    ref = robot if not Path(robot).is_file() else None
+    truth = synthesize_snaps(
+        rb,
+        out,
+        simulate_snap,
+        link_mass_kg=link_mass,
+        joint_damping=damping,
+        noise_mm=noise_mm,
+        rate_hz=250.0 if rate_hz is None else rate_hz,
+        seed=seed,
+        robot_ref=ref,
+    )
+    summary: dict[str, Any] = {"folder": str(out), **truth.to_dict()}
+    if as_json:
+        print_json(summary)
+        return
+    rows = [
+        (sid, f"{int(v['joint'])}", f"{v['extreme_deg']:.2f}", f"{v['final_deg']:.2f}")
+        for sid, v in truth.snaps.items()
+    ]
+    console.print(
+        table(
+            f"{rb.name}: synthetic snaps in {out} (link_mass {truth.link_mass_kg:g} kg, "
+            f"joint_damping {truth.joint_damping_nms_per_rad:g} N·m·s/rad, noise "
+            f"{truth.noise_mm:g} mm RMS, {truth.rate_hz:g} Hz, seed {truth.seed})",
+            ["snap", "joint", "extreme deg", "final deg"],
             rows,
         )
     )
@@ -124,19 +223,25 @@ def _compact(title: str, columns: list[str], rows: list[tuple[Any, ...]]) -> Any
 def calibrate_command(
     folder: Annotated[Path, typer.Argument(help="measurement folder (holds experiments.yaml)")],
     fit: Annotated[
-        str, typer.Option("--fit", help="parameters: mu[,k_free][,tendon_offsets]")
+        str,
+        typer.Option(
+            "--fit",
+            help="parameters: mu[,k_free][,tendon_offsets] (the statics, from postures) or "
+            "damping[,link_mass] (the dynamics, from snaps)",
+        ),
     ] = "mu",
     train: Annotated[
         str | None,
         typer.Option(
             "--train",
             help="experiment ids to fit on, e.g. free-t2-0.98,free-t2-1.96 (default: those "
-            "without locks and payload); the rest validate",
+            "without locks and payload; for the dynamics: every snap); the rest validate",
         ),
     ] = None,
     bootstrap: Annotated[
-        int, typer.Option("--bootstrap", help="bootstrap resamples (0: none)")
-    ] = 200,
+        int | None,
+        typer.Option("--bootstrap", help="bootstrap resamples (0: none) [default: 200]"),
+    ] = None,
     bootstrap_over: Annotated[
         str,
         typer.Option(
@@ -160,8 +265,36 @@ def calibrate_command(
 ) -> None:
     """Fit the statics (μ, k_free, tension offsets) to measured postures; the paper's Table III."""
     from rtrkit.analysis.calibration import calibrate, estimate, load_measurements, parse_fit
+    from rtrkit.analysis.calibration.dynamics_fit import DYNAMICS_FIT_CHOICES
     from rtrkit.viz.plotting import figure_path
 
+    items = [f.strip() for f in fit.split(",") if f.strip()]
+    dyn = [f for f in items if f in DYNAMICS_FIT_CHOICES]
+    if dyn:
+        if len(dyn) != len(items):
+            raise CommandError(
+                f"--fit {fit}: fit the statics ({', '.join(i for i in items if i not in dyn)}) "
+                f"and the dynamics ({', '.join(dyn)}) in separate runs (the dynamics fit uses "
+                "the robot file's statics)"
+            )
+        for name, given in (
+            ("--bootstrap", bootstrap is not None),
+            ("--bootstrap-over", bootstrap_over != "auto"),
+            ("--seed", seed is not None),
+        ):
+            if given:
+                raise CommandError(
+                    f"{name} sets the statics fit's bootstrap; the dynamics fit's intervals are "
+                    "profile likelihoods"
+                )
+        if plot is not None and no_plot:
+            raise CommandError("--plot FILE and --no-plot: give one (a figure, or none)")
+        if write_robot is not None and write_robot.is_dir():
+            raise CommandError(f"--write-robot {write_robot}: is a folder; give a file name")
+        fig = None if no_plot else figure_path(plot or folder / "dynamics.png")
+        _calibrate_dynamics(folder, dyn, train, fig, write_robot, as_json)
+        return
+    bootstrap = 200 if bootstrap is None else bootstrap
     names = parse_fit(fit)
     if bootstrap_over not in ("auto", "experiments", "frames"):
         raise CommandError(
@@ -204,6 +337,79 @@ def calibrate_command(
         print_json(out)
         return
     _print_calibration(meas, res, out, fig_path, write_robot)
+
+
+def _calibrate_dynamics(
+    folder: Path,
+    names: list[str],
+    train: str | None,
+    fig_path: Path | None,
+    write_robot: Path | None,
+    as_json: bool,
+) -> None:
+    """``rtr calibrate DIR --fit damping,link_mass``: the dynamics from the snaps."""
+    from rtrkit.analysis.calibration import load_measurements
+    from rtrkit.analysis.calibration.dynamics_fit import fit_dynamics
+
+    train_ids = None if train is None else [t.strip() for t in train.split(",") if t.strip()]
+    meas = load_measurements(folder)
+    res = fit_dynamics(meas, names, train=train_ids)
+    out = res.to_dict()
+    if fig_path is not None:
+        from rtrkit.viz.dynamics_plots import plot_dynamics_fit
+
+        out["plot"] = str(plot_dynamics_fit(meas, res, fig_path))
+    if write_robot is not None:
+        write_robot.parent.mkdir(parents=True, exist_ok=True)
+        res.robot.save(write_robot)
+        out["robot_file"] = str(write_robot)
+    if as_json:
+        print_json(out)
+        return
+    prow = [
+        (
+            p.name,
+            f"{p.value:.4e}",
+            f"{p.stderr:.2e}",
+            f"[{p.ci95_profile[0]:.4e}, {p.ci95_profile[1]:.4e}]",
+            p.unit,
+        )
+        for p in res.parameters
+    ]
+    fixed = "".join(f"; {k} = {v:g} (robot file)" for k, v in res.fixed.items())
+    console.print(
+        _compact(
+            f"{meas.robot.name}: dynamics fit on {len(res.snaps)} snaps ({res.n_frames} "
+            f"frames, chi2/dof {res.chi2_per_dof:.3g}{fixed})",
+            ["param", "value", "stderr", "ci95 (profile likelihood)", "unit"],
+            prow,
+        )
+    )
+    srow = [
+        (
+            s.id,
+            s.joint,
+            f"{s.rate_hz:g}/{s.needed_rate_hz:.3g}",
+            f"{s.natural_hz:.3g}",
+            f"{s.damping_ratio:.3g}",
+            f"{s.peak_speed_deg_s:.0f}",
+            f"{s.overshoot_deg:.2f}",
+            f"{s.rms_residual_deg:.3f}",
+        )
+        for s in res.snaps
+    ]
+    console.print(
+        _compact(
+            "snaps at the fit (rate: recorded/needed Hz; swing linearised at rest)",
+            ["snap", "joint", "rate Hz", "f_n Hz", "zeta", "peak °/s", "overshoot°", "rms°"],
+            srow,
+        )
+    )
+    console.print("(the Jacobian intervals and every snap's fitted unlock instant: --json)")
+    if fig_path is not None:
+        console.print(f"figure: {out['plot']}")
+    if write_robot is not None:
+        console.print(f"calibrated robot: {write_robot}")
 
 
 def _print_calibration(
