@@ -52,7 +52,11 @@
 
 static avr_t *avr;
 static char state_dir[1024];
-static int pitch = 960, home_pulley = 1, trigger = 255, pulleys = 12, dead_switch = 0;
+static int pitch = 960, home_pulley = 1, trigger = 255, pulleys = 12;
+static unsigned dead_mask; /* bit p-1: pulley p's switch never closes */
+static int dead_any; /* the first pulley wound gets a dead switch */
+static long cut_nth = -1, ops_started; /* cut half-way through the nth operation started */
+static char oplog_path[1024];
 static int stall_motor = -1;
 static long stall_after = 0, stall_count = 0;
 static double corrupt_rate = 0, drop_rate = 0;
@@ -147,7 +151,7 @@ static void load_world(void) {
 static void set_switches(void) {
     int home_closed = carriage <= (long long)(home_pulley - 1) * pitch;
     int at = (carriage % pitch == 0) ? (int)(carriage / pitch) + 1 : 0;
-    int wind_closed = at >= 1 && at <= pulleys && at != dead_switch && wound >= trigger;
+    int wind_closed = at >= 1 && at <= pulleys && !(dead_mask >> (at - 1) & 1u) && wound >= trigger;
     avr_raise_irq(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('K'), 0), home_closed ? 0 : 1);
     avr_raise_irq(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('K'), 1), wind_closed ? 0 : 1);
 }
@@ -180,6 +184,10 @@ static void step(int m) {
     } else {
         wind_pos += neg ? -1 : 1;
         wound = neg ? 0 : wound + 1;
+        if (dead_any && !neg && carriage % pitch == 0) {
+            dead_mask |= 1u << (carriage / pitch);
+            dead_any = 0;
+        }
     }
     set_switches();
 }
@@ -239,6 +247,15 @@ static void on_uart_out(struct avr_irq_t *irq, uint32_t value, void *param) {
     }
     if (outline_n < (int)sizeof outline - 1) outline[outline_n++] = (char)c;
     if (c == '\n') {
+        outline[outline_n] = 0;
+        if (outline[0] != '!' && strstr(outline, " ACK ") && strstr(outline, " dur_us=")) {
+            ops_started++;
+            if (cut_nth > 0 && ops_started == cut_nth) {
+                long long dur = atoll(strstr(outline, " dur_us=") + 8);
+                cut_at_cycle = avr->cycle + (uint64_t)(dur / 2) * 16;
+                if (!cut_at_cycle) cut_at_cycle = 1;
+            }
+        }
         if (reply_pending && outline[0] != '!') {
             uint64_t d = avr->cycle - lf_cycle;
             if (d > reply_max) reply_max = d;
@@ -430,7 +447,19 @@ int main(int argc, char **argv) {
         else if (!strncmp(a, "--home=", 7)) home_pulley = atoi(a + 7);
         else if (!strncmp(a, "--trigger=", 10)) trigger = atoi(a + 10);
         else if (!strncmp(a, "--pulleys=", 10)) pulleys = atoi(a + 10);
-        else if (!strncmp(a, "--dead-switch=", 14)) dead_switch = atoi(a + 14);
+        else if (!strncmp(a, "--dead-switch=", 14)) {
+            const char *q = a + 14;
+            if (!strcmp(q, "any")) dead_any = 1;
+            else
+                while (*q) {
+                    int p = atoi(q);
+                    if (p >= 1 && p <= 32) dead_mask |= 1u << (p - 1);
+                    q = strchr(q, ',');
+                    if (!q) break;
+                    q++;
+                }
+        } else if (!strncmp(a, "--cut-nth-op=", 13)) cut_nth = atol(a + 13);
+        else if (!strncmp(a, "--oplog=", 8)) snprintf(oplog_path, sizeof oplog_path, "%s", a + 8);
         else if (!strncmp(a, "--stall=", 8)) {
             const char *m = a + 8;
             stall_motor = !strncmp(m, "rail", 4) ? 4 : !strncmp(m, "winding", 7) ? 5
@@ -489,7 +518,7 @@ int main(int argc, char **argv) {
     {
         char p[1100];
         path_in(p, sizeof p, "oplog.jsonl");
-        oplog = fopen(p, "a");
+        oplog = fopen(oplog_path[0] ? oplog_path : p, "a");
     }
     if (openpty(&master_fd, &slave_fd, NULL, NULL, NULL) != 0) {
         perror("openpty");

@@ -415,6 +415,14 @@ def run_command(
             "not run (--no-replay); refused without it; the journal's session records it",
         ),
     ] = False,
+    record_mcap: Annotated[
+        Path | None,
+        typer.Option(
+            "--record",
+            help="also write the run as MCAP with ROS 2 types (joint states with lock states, "
+            "link frames, the pack's operations; docs/capture.md#recordings)",
+        ),
+    ] = None,
     as_json: Annotated[bool, typer.Option("--json", help="print the result as JSON")] = False,
 ) -> None:
     """Execute a plan on the actuation pack (or a simulated one), journaling every frame.
@@ -433,6 +441,8 @@ def run_command(
         raise CommandError(f"--speed {speed}: must be > 0")
     if not ack_timeout > 0:
         raise CommandError(f"--ack-timeout {ack_timeout}: must be > 0 s (default 0.2)")
+    if record_mcap is not None and record_mcap.is_dir():
+        raise CommandError(f"--record {record_mcap}: is a folder; give a file name (run.mcap)")
     shown: dict[str, Any] = {}  # the viewer's summary, with --view
     res = run_plan(
         plan,
@@ -448,6 +458,14 @@ def run_command(
         view=shown if view else None,
         accept_unverified=accept_unverified,
     )
+    if record_mcap is not None:
+        from rtrkit.pack.execute import load_run_input
+        from rtrkit.pack.recording import record_run
+
+        inp = load_run_input(plan, robot)
+        record_run(record_mcap, res.journal, inp.robot, inp.plan)
+        if not as_json:
+            console.print(f"recording: {record_mcap}")
     report_run(res, plan, as_json=as_json, view=shown)
     if not res.completed:
         raise typer.Exit(code=1)
@@ -507,12 +525,22 @@ def serve_command(
         bool,
         typer.Option("--fresh", help="power up a new pack, overwriting the --state file"),
     ] = False,
+    firmware: Annotated[
+        bool,
+        typer.Option(
+            "--firmware",
+            help="serve the reference firmware (firmware/) built for ROBOT, run on a "
+            "simulated ATmega2560 (simavr) in real time; --state is then a folder (EEPROM "
+            "image, mechanism; default LINK.firmware beside --link)",
+        ),
+    ] = False,
 ) -> None:
     """Serve a simulated pack on a pseudo-terminal until interrupted (SIGINT/SIGTERM).
 
     Its non-volatile memory outlives the process (``--state``): a pack killed (a power
     loss) and served again on the same file powers up where it was, and ``rtr run PLAN
-    --port LINK --resume`` continues the job."""
+    --port LINK --resume`` continues the job. With ``--firmware`` the pack is the reference
+    firmware's compiled image in the simavr harness (docs/firmware.md)."""
     import signal
     import threading
 
@@ -520,6 +548,9 @@ def serve_command(
     from rtrkit.pack.sim import FaultSpec, PackSimulator
 
     rb = get_robot(robot)
+    if firmware:
+        _serve_firmware(rb, robot, speed, fault, link, start, op_log, state_file, fresh)
+        return
     if link is not None and link.exists() and not link.is_symlink():
         raise CommandError(f"--link {link}: exists and is not a symlink; give a new path")
     if op_log is not None and op_log.is_dir():
@@ -564,6 +595,81 @@ def serve_command(
             )
         while not stop.wait(0.2):
             pass
+
+
+def _serve_firmware(
+    rb: Robot,
+    robot: str,
+    speed: float,
+    fault: list[str] | None,
+    link: Path | None,
+    start: str | None,
+    op_log: Path | None,
+    state_dir: Path | None,
+    fresh: bool,
+) -> None:
+    """``rtr pack serve --firmware``: the firmware image in the simavr harness on a pty."""
+    import signal
+    import tempfile
+    import threading
+
+    from rtrkit.model.errors import PackError
+    from rtrkit.pack.firmware import FirmwarePack, harness_faults
+    from rtrkit.pack.sim import FaultSpec
+
+    if speed != 1.0:
+        raise CommandError(
+            f"--speed {speed:g} with --firmware: the firmware runs in real time on the "
+            "simulated AVR (its clock is the CPU's cycles); leave --speed out"
+        )
+    if link is not None and link.exists() and not link.is_symlink():
+        raise CommandError(f"--link {link}: exists and is not a symlink; give a new path")
+    if op_log is not None and op_log.is_dir():
+        raise CommandError(f"--op-log {op_log}: is a folder; give a file name")
+    specs = [FaultSpec.parse(f) for f in fault or []]
+    check_fault_joints(specs, rb)
+    if state_dir is None and link is not None:
+        state_dir = link.with_name(f"{link.name}.firmware")
+    if fresh and state_dir is None:
+        raise CommandError("--fresh starts the --state folder over: give --state or --link")
+    if state_dir is not None and state_dir.exists() and not state_dir.is_dir():
+        raise CommandError(f"--state {state_dir} with --firmware: is a file; give a folder")
+    state = None
+    if start is not None:
+        from rtrkit.pack.execute import load_run_input
+
+        state = load_run_input(start, robot).start
+    try:
+        args = harness_faults(specs, rb)
+    except PackError as exc:
+        raise CommandError(str(exc)) from None
+    folder = state_dir or Path(tempfile.mkdtemp(prefix="rtr-firmware-"))
+    stop = threading.Event()
+
+    def handler(signum: int, frame: object) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGTERM, handler)
+    signal.signal(signal.SIGINT, handler)
+    pk = FirmwarePack(
+        rb, folder, link=link, faults=args, fresh=fresh, start_state=state, op_log=op_log
+    )
+    try:
+        pk.start()
+    except PackError as exc:
+        raise CommandError(str(exc)) from None
+    try:
+        print(pk.device, flush=True)
+        err_console.print(
+            f"firmware for {rb.name} on a simulated ATmega2560, pty {pk.device}"
+            + (f" (link {link})" if link is not None else "")
+            + f"; EEPROM and mechanism in {folder}"
+        )
+        while not stop.wait(0.2):
+            if pk.proc is None or pk.proc.poll() is not None:
+                raise CommandError(f"the simavr harness stopped; see {pk.log_path}")
+    finally:
+        pk.stop()
 
 
 def _manual(port: str | None, sim: bool, robot: str, body: Any) -> Any:

@@ -224,6 +224,7 @@ class FirmwarePack:
         fresh: bool = False,
         log: str | Path | None = None,
         start_state: RobotState | None = None,
+        op_log: str | Path | None = None,
     ):
         self.robot = robot
         self.config = FirmwareConfig.of(robot)
@@ -235,10 +236,11 @@ class FirmwarePack:
         self.proc: subprocess.Popen[bytes] | None = None
         self.device = ""
         self.start_state = start_state
+        self._op_log = Path(op_log) if op_log is not None else None
 
     @property
     def op_log_path(self) -> Path:
-        return self.state_dir / "oplog.jsonl"
+        return self._op_log or self.state_dir / "oplog.jsonl"
 
     def op_log(self) -> list[dict[str, Any]]:
         """The harness's record of the operations the firmware ran (from the pins and the
@@ -265,6 +267,7 @@ class FirmwarePack:
             f"--state={self.state_dir}",
             *self.config.harness_args(),
             *self.faults,
+            *([f"--oplog={self._op_log}"] if self._op_log is not None else []),
         ]
         with open(self.log_path, "ab") as log:
             self.proc = subprocess.Popen(argv, stdout=log, stderr=log, start_new_session=True)
@@ -338,6 +341,46 @@ class FirmwarePack:
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
+
+
+def harness_faults(specs: list[Any], robot: Robot) -> list[str]:
+    """The harness options for ``--fault`` specifications (:mod:`rtrkit.pack.faults`):
+    ``no-switch[:joint=N]`` (that joint's two pulleys, or the first pulley wound),
+    ``corrupt`` / ``drop`` (``rate=`` or ``every=``, ``seed=``), ``reset[:after=K]`` (a
+    power cut half-way through the (K+1)-th operation the pack starts), ``stall:motor=M``
+    (the motor's pulses move nothing from power-up on). :class:`PackError` for what the
+    harness cannot inject (``silent``, ``after=`` other than on reset, ``joint=`` on a stall)."""
+    from rtrkit.pack.program import pulley_index
+
+    out: list[str] = []
+    for f in specs:
+        where = f"--fault {f.text or f.kind} with --firmware"
+        if f.kind == "reset":
+            if f.joint is not None:
+                raise PackError(f"{where}: reset takes after=K only (a joint is the simulator's)")
+            out.append(f"--cut-nth-op={f.after + 1}")
+            continue
+        if f.after:
+            raise PackError(f"{where}: after= is taken by reset only on the firmware harness")
+        if f.kind == "no-switch":
+            if f.joint is None:
+                out.append("--dead-switch=any")
+            else:
+                ps = [pulley_index(robot, f.joint - 1, a) + 1 for a in ("lock", "unlock")]
+                out.append(f"--dead-switch={ps[0]},{ps[1]}")
+        elif f.kind in ("corrupt", "drop"):
+            rate = f.rate if f.rate is not None else 1.0 / (f.every or 200)
+            out += [f"--{f.kind}={rate:g}", f"--seed={f.seed}"]
+        elif f.kind == "stall":
+            if f.joint is not None or f.motor is None:
+                raise PackError(f"{where}: give stall:motor=rail|winding|bending (no joint=)")
+            out.append(f"--stall={f.motor}:0")
+        else:
+            raise PackError(
+                f"{where}: the harness injects no-switch, stall, corrupt, drop and reset; "
+                f"{f.kind} is the Python simulator's (rtr pack serve without --firmware)"
+            )
+    return out
 
 
 NV_SLOT0 = 16  # EEPROM address of the record's first slot (firmware/core/pack.c)
