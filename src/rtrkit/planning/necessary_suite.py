@@ -132,7 +132,8 @@ def _witness(
         (s3, _off_lattice(rng, 4.0, 20.0)),
     ]
     if steps == 4:  # the tip part again, with a joint left at step 2's angle: a snap
-        s4 = tuple(sorted({*range(int(rng.integers(4, 7)), n), int(rng.integers(s2[0], s3[0]))}))
+        left = [j for j in s2 if j not in s3]
+        s4 = tuple(sorted({*range(int(rng.integers(4, 7)), n), left[int(rng.integers(len(left)))]}))
         plan.append((s4, _off_lattice(rng, -12.0, 12.0)))
     state = RobotState.straight(robot)
     out = []
