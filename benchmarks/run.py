@@ -71,7 +71,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.quick:
         os.environ["BENCH_QUICK"] = "1"
-    names = [n.removeprefix("bench_").removesuffix(".py") for n in args.names] or list(available)
+    names = [
+        n.removeprefix("bench_").removesuffix(".py").replace("-", "_") for n in args.names
+    ] or list(available)  # dynamics-fit names bench_dynamics_fit.py
     unknown = [n for n in names if n not in available]
     if unknown:
         print(

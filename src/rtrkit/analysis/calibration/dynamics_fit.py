@@ -4,10 +4,11 @@
 :mod:`~rtrkit.analysis.calibration.measurements`) is the time series of one unlock: every
 joint locked, the motors holding tensions, one joint unlocked at the time stamp ``at_s``.
 The tracked markers are registered into the base frame (Kabsch from the base markers, as
-the statics fit does) and reduced frame by frame to the unlocked joint's angle: first every
-joint by the per-frame kinematic fit (:func:`~rtrkit.analysis.calibration.angles.fit_frame_angles`),
-then the locked joints held at their mean over the series (they do not move) and the
-unlocked joint's angle refitted alone in each frame, from every marker it moves (links j..N).
+the statics fit does) and reduced to the unlocked joint's angle per frame by least squares
+through the kinematics (as :func:`~rtrkit.analysis.calibration.angles.fit_frame_angles`),
+with the structure of a snap: the locked joints one constant each over the series (they do
+not move), the unlocked joint free in every frame, fitted from every marker it moves
+(links j..N).
 Its variance per frame, ``σ² / (J_jᵀ J_j)`` (σ² the marker noise per coordinate pooled
 from the residuals), weights the fit. Encoder series (``angles_csv``) are used as they are,
 unweighted.
@@ -74,7 +75,7 @@ from numpy.typing import NDArray
 from scipy import optimize, stats
 
 from rtrkit.analysis.calibration import _snap_kernel
-from rtrkit.analysis.calibration.angles import _residual_and_jacobian, fit_frame_angles
+from rtrkit.analysis.calibration.angles import _residual_and_jacobian
 from rtrkit.analysis.calibration.errors import CalibrationError
 from rtrkit.analysis.calibration.measurements import Experiment, Measurements
 from rtrkit.analysis.calibration.registration import Registration, kabsch, to_base
@@ -308,6 +309,50 @@ def _registration(meas: Measurements) -> Registration | None:
     return kabsch(np.concatenate(xs), np.concatenate(bs).reshape(-1, 3))
 
 
+def _locked_series_angles(
+    robot: Robot,
+    j: int,
+    theta_lock_rad: FloatArray,
+    lk: NDArray[np.int64],
+    off: FloatArray,
+    y: FloatArray,
+    exp_id: str,
+    max_rounds: int = 100,
+) -> FloatArray:
+    """Per-frame angles (F, n) of a snap's markers ``y`` (F, M, 3) (base frame, links >= 1):
+    joint ``j`` free in every frame, the others one constant each over the series (they are
+    locked). Gauss-Newton over all of them at once from the declared lock posture, the normal
+    equations solved through the Schur complement of the per-frame (diagonal) block; steps
+    capped at 0.3 rad, until the step is below 1e-12 rad."""
+    f, n = y.shape[0], robot.n_joints
+    theta = np.broadcast_to(np.asarray(theta_lock_rad, dtype=float), (f, n)).copy()
+    others = np.array([i for i in range(n) if i != j], dtype=np.int64)
+    for _ in range(max_rounds):
+        r, jac = _residual_and_jacobian(robot, theta, lk, off, y)
+        col = jac[:, :, j]  # (F, 3M)
+        jo = jac[:, :, others]  # (F, 3M, n - 1)
+        d = np.einsum("fi,fi->f", col, col)  # the per-frame block: diagonal
+        g_j = np.einsum("fi,fi->f", col, r)
+        bmat = np.einsum("fi,fik->fk", col, jo)  # (F, n - 1)
+        cmat = np.einsum("fik,fil->kl", jo, jo)
+        g_c = np.einsum("fik,fi->k", jo, r)
+        # Schur complement of the diagonal block: the constants first, then every frame
+        schur = cmat - np.einsum("fk,f,fl->kl", bmat, 1.0 / d, bmat)
+        d_c = np.linalg.solve(schur, -g_c + bmat.T @ (g_j / d)) if others.size else d[:0]
+        d_j = (-g_j - bmat @ d_c) / d
+        big = max(float(np.abs(d_j).max()), float(np.abs(d_c).max(initial=0.0)))
+        scale = min(1.0, 0.3 / max(big, 1e-300))
+        theta[:, j] += scale * d_j
+        theta[:, others] += scale * d_c
+        if big < 1e-12:
+            return theta
+    raise CalibrationError(
+        f"experiment {exp_id!r}: the snap's angles did not converge in {max_rounds} iterations "
+        f"(joint {j + 1} per frame, the locked joints constant): do the markers fit "
+        f"{robot.name}'s geometry (metres expected), and are the other joints locked?"
+    )
+
+
 def snap_series(meas: Measurements, ids: Sequence[str] | None = None) -> list[SnapSeries]:
     """The snaps of ``meas`` (those of ``ids``, default all) as angle series."""
     robot = meas.robot
@@ -335,25 +380,15 @@ def snap_series(meas: Measurements, ids: Sequence[str] | None = None) -> list[Sn
             raise CalibrationError(f"experiment {e.id!r}: a snap needs time stamps (time_s)")
         if e.markers_tracker_m is not None and reg is not None:
             y = to_base(reg.T_base_tracker, e.markers_tracker_m)
-            # started from the declared lock posture (one joint swings, by tens of degrees)
-            fa = fit_frame_angles(robot, mk.link, mk.offset_m, y, theta_init_rad=e.theta_lock_rad)
-            theta = fa.theta_rad.mean(axis=0)[None].repeat(e.frames.size, axis=0)
-            theta[:, j] = fa.theta_rad[:, j]
             keep = mk.link > 0
             lk, off, yk = mk.link[keep], mk.offset_m[keep], y[:, keep]
-            for _ in range(50):  # Gauss-Newton on the unlocked joint alone
-                r, jac = _residual_and_jacobian(robot, theta, lk, off, yk)
-                col = jac[:, :, j]
-                step = -np.einsum("fi,fi->f", col, r) / np.einsum("fi,fi->f", col, col)
-                theta[:, j] += step
-                if np.abs(step).max() < 1e-13:
-                    break
+            theta = _locked_series_angles(robot, j, e.theta_lock_rad, lk, off, yk, e.id)
             r, jac = _residual_and_jacobian(robot, theta, lk, off, yk)
             col = jac[:, :, j]
             dof = r.size - e.frames.size
             sigma2 = float(np.sum(r**2) / dof)
             sigma = np.sqrt(sigma2 / np.einsum("fi,fi->f", col, col))
-            posture = theta[0].copy()
+            posture = theta[0].copy()  # the locked joints' fitted constants
             rms = float(np.sqrt(np.mean(np.sum(r.reshape(r.shape[0], -1, 3) ** 2, axis=2))))
             series = theta[:, j]
             if not np.all(sigma > 0):
