@@ -161,6 +161,13 @@ class PlanStepEntry(_FileModel):
     check_spacing_bound_m: float = Field(
         description="largest distance any link point moves between two samples. Unit: m."
     )
+    dynamic_envelope: dict[str, Any] | None = Field(
+        default=None,
+        description="the unlock's energy envelope and its certificate (docs/model.md"
+        "#dynamic-envelope): dynamic_clear, dynamic_clearance_m (least clearance found in the "
+        "envelope, m), margin_m, envelope_samples, envelope (joints, released_energy_j, "
+        "start/rest/lo/hi/swing_bound_deg, at_stop, grid_step_deg); absent when not checked",
+    )
 
 
 class PlanObstacle(_FileModel):

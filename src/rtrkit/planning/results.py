@@ -63,7 +63,16 @@ class PlanStep:
             "min_clearance_m": self.check.min_clearance_m,
             "check_samples": self.check.samples,
             "check_spacing_bound_m": self.check.spacing_bound_m,
+            **_dynamic(self.check),
         }
+
+
+def _dynamic(check: MotionCheck) -> dict[str, Any]:
+    """The certificate's energy envelope, when it has one
+    (:class:`rtrkit.planning.certify.StepCheck`)."""
+    fn = getattr(check, "dynamic_dict", None)
+    d = fn() if fn is not None else None
+    return {"dynamic_envelope": d} if d is not None else {}
 
 
 @dataclass(frozen=True)
