@@ -44,6 +44,10 @@ if TYPE_CHECKING:
 __all__ = ["CaptureOptions", "CaptureResult", "capture", "load_capture_spec"]
 
 
+#: frames after which a name the stream has never carried stops the capture
+NEVER_SEEN_FRAMES = 10
+
+
 class CaptureError(CommandError):
     """A bad stream or a capture that cannot go on: one line, exit 2."""
 
@@ -52,6 +56,8 @@ class CaptureError(CommandError):
 
 
 def _spec_models() -> type[FrozenSpec]:
+    from rtrkit.analysis.calibration.measurements import ConditionSpec as _Condition
+    from rtrkit.pack.tracker.layout import TrackerLayout as _Layout
 
     class CaptureSpec(FrozenSpec):
         robot: str = Field(min_length=1, description="robot preset or file, relative to this file")
@@ -59,6 +65,9 @@ def _spec_models() -> type[FrozenSpec]:
         tracker_to_base: Literal["estimate"] | list[list[float]] = "estimate"
         experiments: list[ConditionSpec] = Field(min_length=1)
 
+    CaptureSpec.model_rebuild(
+        _types_namespace={"TrackerLayout": _Layout, "ConditionSpec": _Condition}
+    )
     return CaptureSpec
 
 
@@ -289,6 +298,7 @@ class _Stream:
         self.seen: set[str] = set()
         self.last_ts: float | None = None
         self.raw: list[TrackerFrame] = []
+        self.count = 0
         self.units = getattr(source, "units", "?")
 
     def drain(self) -> int:
@@ -334,7 +344,17 @@ class _Stream:
         self.raw.append(f)
         if self.rec is not None:
             self.rec.tracker(f)
+        self.count += 1
         absent = [n for n in self.layout.names if not f.visible(n)]
+        never = [n for n in absent if n not in self.seen]
+        if never and (required or self.count >= NEVER_SEEN_FRAMES):
+            n0 = never[0]
+            sends = ", ".join(sorted(f.names)) or "nothing"
+            raise CaptureError(
+                f"{where}: the stream never carried {n0} (link {self.layout.link_of(n0)}) in "
+                f"{self.count} frames: a link missing from the tracker's set-up? It sends: "
+                f"{sends}; nothing written"
+            )
         if absent and required:
             n0 = absent[0]
             link = self.layout.link_of(n0)
@@ -585,12 +605,26 @@ def _settle(
     stream.drain()
     t_end = time.monotonic() + opts.settle_timeout_s
     window: list[tuple[float, np.ndarray]] = []
+    last_complete = time.monotonic()
     n = 0
     v = math.inf
     while True:
         f = stream.next(exp, n, required=False)
         n += 1
+        now = time.monotonic()
+        if f is None and now - last_complete > opts.dropout_s:
+            lost = [
+                nm
+                for nm in stream.layout.names
+                if nm not in stream.raw[-1].names or not stream.raw[-1].visible(nm)
+            ]
+            raise CaptureError(
+                f"experiment {exp}, frame {n - 1}: tracker dropout: {lost[0]} (link "
+                f"{stream.layout.link_of(lost[0])}) missing for {now - last_complete:.2g} s while "
+                "settling; nothing written, capture again with the markers in view"
+            )
         if f is not None:
+            last_complete = now
             if series is not None:
                 series.append(f)
             window.append((f.timestamp_s, stream.layout.positions(f.points_m, f.tools_m)))
@@ -651,6 +685,22 @@ def _check_fit(
                 f"{opts.max_residual_mm:g} mm): a base marker swapped or misplaced?"
             )
     y = to_base(t_bt, xyz)
+    # reach: a point on link k is at most |origin of link k, straight| + |its offset| from
+    # the base origin, whatever the angles (the links are rigid, the joints turn)
+    from rtrkit.model.kinematics import link_frames
+
+    straight = link_frames(spec.robot, np.zeros(spec.robot.n_joints))[:, :3, 3]
+    reach = np.linalg.norm(straight[lk], axis=1) + np.linalg.norm(off, axis=1)
+    dist = np.linalg.norm(y, axis=2).max(axis=0)  # (M,) farthest over the frames
+    over = dist - reach
+    worst = int(np.argmax(over))
+    if over[worst] * 1e3 > opts.max_residual_mm:
+        link, name = rows[worst][0], rows[worst][1]
+        raise CaptureError(
+            f"experiment {exp}, frame 0: {name} (link {link}) is {dist[worst] * 1e3:.4g} mm from "
+            f"the base, beyond link {link}'s reach of {reach[worst] * 1e3:.4g} mm: swapped with "
+            "a marker of a link farther out, or declared on the wrong link? nothing written"
+        )
     try:
         fa = fit_frame_angles(spec.robot, lk, off, y)
         err = np.linalg.norm(marker_positions(spec.robot, fa.theta_rad, lk, off) - y, axis=2)

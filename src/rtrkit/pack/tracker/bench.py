@@ -42,8 +42,8 @@ __all__ = ["BenchFaults", "SimulatedBench"]
 
 @dataclass
 class BenchFaults:
-    """What goes wrong in the stream. Frame numbers count the frames streamed since the
-    bench started (0-based); ``after_loads`` = n: count from the n-th :meth:`hang` call."""
+    """What goes wrong in the stream. Frame numbers count the frames streamed to a
+    connected client (0-based); ``after_loads`` = n: count from the n-th :meth:`hang` call."""
 
     swap: tuple[str, str] | None = None  # two names' positions exchanged
     never_send: tuple[str, ...] = ()  # names the stream never carries
@@ -183,11 +183,11 @@ class SimulatedBench:
 
     def _send(self, theta: FloatArray, last_ts: float) -> None:
         f = self.faults
+        if not self.streamer.connected:
+            return
         i = self.frames_sent
         rel = None if self._count_from is None else i - self._count_from
         self.frames_sent += 1
-        if not self.streamer.connected:
-            return
         if rel is not None and f.stop_at is not None and rel >= f.stop_at:
             return
         frames = link_frames(self.robot, theta)
@@ -210,8 +210,6 @@ class SimulatedBench:
             for d in (points, tools):
                 if a in d and b in d:
                     d[a], d[b] = d[b], d[a]
-            if a in points and b in points:
-                pass
         for name in f.never_send:
             points.pop(name, None)
             tools.pop(name, None)

@@ -174,6 +174,7 @@ class IgtlStreamer:
         self.units = units
         self._per_m = 1.0 / units_factor(units)
         self._server = pyigtl.OpenIGTLinkServer(port=port, local_server=True)
+        self._server.RequestHandlerClass = _quiet_handler()
         self.port = int(self._server.server_address[1])
         self._lock = threading.Lock()
         self.sent = 0
@@ -216,3 +217,30 @@ class IgtlStreamer:
             self._server._close_server()
         except Exception:
             pass
+
+
+def _quiet_handler() -> type:
+    """pyigtl's request handler without its tracebacks: a client that disconnects ends
+    the connection quietly (the next client is served as before)."""
+    from pyigtl.comm import TCPRequestHandler
+
+    class QuietHandler(TCPRequestHandler):  # type: ignore[misc]
+        def handle(self) -> None:
+            srv = self.server
+            srv._connected = True
+            self.request.settimeout(0.01)
+            try:
+                while not srv.communication_thread_stop_requested:
+                    while srv._receive_message_from_socket(self.request):
+                        if srv.communication_thread_stop_requested:
+                            break
+                    while srv._send_queued_message_from_socket(self.request):
+                        pass
+            except OSError:
+                pass
+            finally:
+                srv._connected = False
+                with srv.lock_outgoing_messages:
+                    srv.outgoing_messages.clear()
+
+    return QuietHandler

@@ -1,0 +1,126 @@
+"""Bad streams stop ``rtr capture`` with one line, exit 2, naming the experiment and the
+frame, and nothing that looks complete is left: no ``--out`` folder, no partial folder,
+the ``--record`` file only under its ``.partial`` name.
+
+Each case streams a real OpenIGTLink stream from the simulated bench, with one fault,
+into ``rtr capture`` run in-process (``--yes``: no person; one experiment, every joint
+locked straight, so that the pack does nothing but home).
+"""
+
+from __future__ import annotations
+
+import csv
+import re
+from pathlib import Path
+
+import pytest
+import yaml
+
+from rtrkit.analysis.calibration.measurements import ConditionSpec
+from rtrkit.cli import run as cli
+from rtrkit.model.robot import Robot
+from rtrkit.pack.tracker.bench import BenchFaults
+from test_capture import FAST, paper_layout, start_bench
+
+pytest.importorskip("pyigtl")
+
+LOCKED = ConditionSpec(id="straight", locked={j: 0.0 for j in range(1, 8)})
+
+
+def _experiments(tmp: Path, rb: Robot) -> Path:
+    doc = {"robot": rb.name, "tracker": paper_layout(rb), "experiments": [LOCKED.model_dump()]}
+    path = tmp / "capture.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+    return path
+
+
+#: faults at frame 30-40 of the stream (100 Hz): a recording of 200 frames is still going
+#: then, however long the pack's homing and the settling took (the frame counts from the
+#: connection, not from the recording)
+LONG = ("--frames", "200")
+
+CASES = {
+    # the bench streams mm; the command is told m: every value 1000x too large
+    "mm-as-m": (BenchFaults(), ("--tracker-units", "m"), r"1000× too large: the stream is in mm"),
+    "swapped": (
+        BenchFaults(swap=("L2", "L5")),
+        (),
+        r"L2 \(link 2\) is .* mm from the base, beyond link 2's reach of .* mm: swapped",
+    ),
+    "missing-link": (
+        BenchFaults(never_send=("L4",)),
+        (),
+        r"the stream never carried L4 \(link 4\) .* a link missing from the tracker's set-up",
+    ),
+    "stops": (
+        BenchFaults(stop_at=40),
+        LONG,
+        r"the tracker stream stopped \(no frame for 0.5 s\)",
+    ),
+    "out-of-order": (BenchFaults(back_at=30), LONG, r"timestamps out of order"),
+    "dropout": (
+        BenchFaults(drop=("L3", 30, 100000)),
+        LONG,
+        r"tracker dropout: L3 \(link 3\) missing",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_bad_stream_one_line_exit_2_nothing_complete(
+    case: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    faults, extra, pattern = CASES[case]
+    rb = Robot.load("paper-prototype")
+    exp = _experiments(tmp_path, rb)
+    out, rec = tmp_path / "m", tmp_path / "run.mcap"
+    sim, bench = start_bench(rb, paper_layout(rb), faults)
+    try:
+        code = cli(
+            [
+                "capture",
+                str(exp),
+                "--port",
+                sim.device,
+                "--tracker",
+                bench.url,
+                "--out",
+                str(out),
+                "--record",
+                str(rec),
+                "--yes",
+                "--dropout",
+                "0.5",
+                *FAST,
+                *extra,
+            ]
+        )
+    finally:
+        bench.stop()
+        sim.stop()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert len(err) == 1, err
+    assert "experiment straight, frame " in err[0]
+    assert re.search(pattern, err[0]), err[0]
+    assert not out.exists() and not rec.exists()
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == [".run.mcap.partial"]
+
+
+def test_calibrate_on_a_folder_in_mm_says_mm(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A measurement folder whose CSVs hold millimetres (a tracker's export) where metres
+    belong: rtr calibrate names the unit, not a fit that did not converge."""
+    folder = tmp_path / "m"
+    assert cli(["measure-synth", "paper-prototype", "--frames", "3", "--out", str(folder)]) == 0
+    for p in folder.glob("*.csv"):
+        rows = list(csv.reader(p.open()))
+        rows[1:] = [r[:3] + [str(float(v) * 1000) for v in r[3:]] for r in rows[1:]]
+        with p.open("w", newline="") as fh:
+            csv.writer(fh).writerows(rows)
+    capsys.readouterr()
+    assert cli(["calibrate", str(folder), "--no-plot"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "did you mean" in err[0] and " mm" in err[0], err
+    assert "did not converge" not in err[0]
