@@ -169,10 +169,12 @@ class SnapModel:
                 return th
         raise CalibrationError(f"joint {self.joint + 1}: no equilibrium found from {theta0_rad}")
 
-    def poles(self, damping: float, link_mass_kg: float, theta0_rad: float) -> FloatArray:
+    def poles(
+        self, damping: float, link_mass_kg: float, theta0_rad: float
+    ) -> NDArray[np.complex128]:
         """The linearised swing's poles about the equilibrium (1/s, complex)."""
         k = -float(self.torque_slope(self.equilibrium(theta0_rad)))
-        return np.roots([self.inertia(link_mass_kg), damping, k])
+        return np.asarray(np.roots([self.inertia(link_mass_kg), damping, k]), dtype=complex)
 
     def step_limit_s(self, damping: float, link_mass_kg: float, theta0_rad: float) -> float:
         """The integrator's largest step: RK4_STEP_S, or RK4_STEP_FRACTION of the fastest

@@ -766,7 +766,9 @@ def _check_snap_times(
     """A snap's time stamps keep to its rate (no interval under MIN_INTERVAL_FRACTION of
     1 / rate_hz) and reach past the unlock."""
     if e.rate_hz is None or e.snap is None or time_s is None:  # pragma: no cover - validated
-        raise MeasurementFileError(f"experiment {e.id!r}: a snap needs rate_hz, snap, time_s")
+        raise MeasurementFileError(
+            f"experiment {e.id!r}: a snap needs rate_hz, snap, time_s", source=src
+        )
     dt = np.diff(time_s)
     short = np.flatnonzero(dt < MIN_INTERVAL_FRACTION / e.rate_hz)
     if short.size:
