@@ -74,6 +74,7 @@ typedef struct {
     uint8_t run_verb;  /* the operation running (C_*), 0xFF none */
     uint8_t run_joint; /* its joint (WIND) */
     uint8_t run_sw;    /* its switch closed already */
+    uint16_t run_op;   /* its id (0: a bench operation) */
     uint16_t crc;
 } nv_t;
 #define NV_SLOT(i) ((uint16_t)(16 + (i) * 64))
@@ -556,6 +557,7 @@ static void start_op(uint8_t cmd, const vals_t *vals, rec_t *r) {
     /* the operation starts: its id reaches the EEPROM before the ACK */
     if (op > 0) nv.op_run = op;
     nv.run_verb = cmd;
+    nv.run_op = op;
     nv.run_joint = cur.joint;
     nv.run_sw = 0;
     nv_save();

@@ -48,7 +48,7 @@
 #define F_CPU 16000000ULL
 #define BYTE_CYCLES (F_CPU * 10 / 115200) /* one byte at 115200 8N1 */
 #define NV_SLOT0 16
-#define NV_SIZE 40
+#define NV_SIZE 42 /* firmware/core/pack.c's nv_t */
 
 static avr_t *avr;
 static char state_dir[1024];
@@ -345,16 +345,19 @@ static void check_record(void) {
         int ojob = o ? memcmp(o + 4, n + 4, 17) == 0 : 0;
         int odone = o && ojob ? u16(o + 21) : 0, ndone = u16(n + 21);
         int orun = o ? o[35] : 0xFF, nrun = n[35];
-        int nop = u16(n + 23);
-        if (nrun != 0xFF && (orun == 0xFF || !o || u16(o + 23) != nop)) {
+        int nop = u16(n + 38); /* run_op */
+        if (nrun != 0xFF && (orun == 0xFF || !o || u16(o + 38) != nop)) {
             fprintf(oplog, "{\"op\": %d, \"verb\": \"%s\", \"event\": \"start\", \"cycle\": %llu}\n",
                     nop, nrun < 7 ? VERBS[nrun] : "?", (unsigned long long)avr->cycle);
             if (cut_op >= 0 && nop == cut_op && !cut_at_cycle)
                 cut_at_cycle = avr->cycle + (uint64_t)cut_delay_us * 16;
         }
         if (ndone > odone && nrun == 0xFF)
-            fprintf(oplog, "{\"op\": %d, \"verb\": \"%s\", \"event\": \"done\", \"cycle\": %llu}\n",
-                    ndone, orun < 7 ? VERBS[orun] : "?", (unsigned long long)avr->cycle);
+            fprintf(oplog,
+                    "{\"op\": %d, \"verb\": \"%s\", \"event\": \"done\", \"cycle\": %llu, "
+                    "\"bend\": [%lld, %lld, %lld, %lld], \"carriage\": %lld}\n",
+                    ndone, orun < 7 ? VERBS[orun] : "?", (unsigned long long)avr->cycle, bend[0],
+                    bend[1], bend[2], bend[3], carriage);
         if (n[27] != 0 && (!o || o[27] != n[27] || u16(o + 25) != u16(n + 25)))
             fprintf(oplog, "{\"op\": %d, \"event\": \"fault\", \"code\": %d, \"cycle\": %llu}\n",
                     u16(n + 25), n[27], (unsigned long long)avr->cycle);

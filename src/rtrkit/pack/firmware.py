@@ -384,7 +384,7 @@ def harness_faults(specs: list[Any], robot: Robot) -> list[str]:
 
 
 NV_SLOT0 = 16  # EEPROM address of the record's first slot (firmware/core/pack.c)
-NV_SIZE = 40
+NV_SIZE = 42
 
 
 def nv_image(locks: str, *, job: str = "", op_done: int = 0) -> bytes:
@@ -395,7 +395,7 @@ def nv_image(locks: str, *, job: str = "", op_done: int = 0) -> bytes:
     from rtrkit.pack.protocol import crc16_ccitt_false
 
     body = struct.pack(
-        "<I17sHHHB7sBBB",
+        "<I17sHHHB7sBBBH",
         0,
         job.encode("ascii"),
         op_done,
@@ -404,6 +404,7 @@ def nv_image(locks: str, *, job: str = "", op_done: int = 0) -> bytes:
         0,
         locks.encode("ascii").ljust(7, b"L"),
         0xFF,
+        0,
         0,
         0,
     )

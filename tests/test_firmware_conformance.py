@@ -1,0 +1,534 @@
+"""One conformance suite, two packs: the Python simulated pack and the reference firmware's
+compiled image on a simulated ATmega2560 (simavr), both on a real pty through pyserial.
+
+``pack_impl`` runs each frame-level rule of docs/protocol.md's conformance table against
+both packs with the answer the specification gives (not either pack's output);
+``test_both_packs_answer_a_seeded_script_alike`` sends the same 400 seeded frames (valid
+commands and single-fault mutations of them: duplicate, unknown, missing and bare-word
+fields, non-canonical and out-of-range values, bad verbs, sequence faults) to both and
+requires the same replies byte for byte, so each implementation is the other's
+independent reference. The end-to-end cases run the firmware only (the Python pack's are
+tests/test_pack_run.py, test_pack_resume.py, test_pack_power_loss.py): a plan to
+completion with motor positions from the step pulses, a kill -9 of the driver then
+``--resume``, a power cut mid-operation then ``--resume``, a dead switch, corrupted bytes.
+The firmware runs in real time, so these are few and short (the 20 kills and 50 power
+cuts are ``benchmarks/bench_firmware.py``, ``make firmware-check``). Every process is
+stopped by its pid in a ``finally``. Skipped, with the reason, without avr-gcc/simavr.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+import random
+import re
+import signal
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import pytest
+import serial
+
+from pack_plans import op_counts, plan_start, write_plan
+from rtrkit.cli import run as cli
+from rtrkit.model.robot import Robot, load_robot
+from rtrkit.model.state import RobotState
+from rtrkit.pack import firmware as F
+from rtrkit.pack import protocol as P
+from rtrkit.pack.execute import expand_program
+
+PROBLEM = F.toolchain_problem()
+needs_firmware = pytest.mark.skipif(PROBLEM is not None, reason=f"firmware: {PROBLEM}")
+IMPLS = [
+    "python",
+    pytest.param("firmware", marks=needs_firmware),
+]
+SEED = 20261225
+
+
+@contextmanager
+def running_pack(
+    impl: str,
+    robot: Robot,
+    folder: Path,
+    *,
+    start: RobotState | None = None,
+    faults: list[str] | None = None,
+) -> Iterator[Any]:
+    """A pack of ``impl`` on a pty (its ``device``), stopped on exit."""
+    if impl == "python":
+        from rtrkit.pack.sim import PackSimulator
+
+        sim = PackSimulator(robot, start_state=start).start()
+        try:
+            yield sim
+        finally:
+            sim.stop()
+    else:
+        fw = F.FirmwarePack(robot, folder, fresh=True, start_state=start, faults=faults)
+        fw.start()
+        try:
+            yield fw
+        finally:
+            fw.stop()
+
+
+class Line:
+    """Raw frames over pyserial: send a command text (CRC added), read the next reply
+    (events, lines starting with "!", are kept apart in ``events``)."""
+
+    def __init__(self, device: str):
+        self.port = serial.Serial(device, 115200, timeout=2.0)
+        self.events: list[bytes] = []
+
+    def close(self) -> None:
+        self.port.close()
+
+    def send_raw(self, raw: bytes) -> None:
+        self.port.write(raw)
+
+    def read(self, timeout_s: float = 2.0) -> bytes:
+        self.port.timeout = timeout_s
+        while True:
+            line = self.port.readline()
+            if not line.startswith(b"!"):
+                return line
+            self.events.append(line)
+
+    def ask(self, text: str) -> bytes:
+        body = text.encode()
+        self.send_raw(body + b"*" + f"{P.crc16_ccitt_false(body):04X}".encode() + b"\n")
+        return self.read()
+
+
+def frame(text: str) -> bytes:
+    body = text.encode()
+    return body + b"*" + f"{P.crc16_ccitt_false(body):04X}".encode() + b"\n"
+
+
+def reply_text(raw: bytes) -> str:
+    """The reply without its CRC, after checking the CRC (an independent CRC: binascii)."""
+    import binascii
+
+    body, _, crc = raw.rstrip(b"\n").rpartition(b"*")
+    assert int(crc, 16) == binascii.crc_hqx(body, 0xFFFF), raw
+    return body.decode()
+
+
+HELLO6 = "HELLO ver=1 joints=6 pulleys=12"
+
+
+def _first_line(device: str, timeout_s: float = 10.0) -> bytes:
+    """The first line waiting on the pty, read without flushing it."""
+    import select
+
+    fd = os.open(device, os.O_RDWR | os.O_NOCTTY)
+    buf = b""
+    try:
+        t_end = time.monotonic() + timeout_s
+        while b"\n" not in buf and time.monotonic() < t_end:
+            r, _, _ = select.select([fd], [], [], 0.1)
+            if r:
+                buf += os.read(fd, 256)
+    finally:
+        os.close(fd)
+    return buf.split(b"\n")[0] + b"\n"
+
+
+@pytest.fixture(scope="module", params=IMPLS)
+def pack_impl(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Any:
+    """(impl, Line, the first line the pack wrote, the answer to a command before HELLO)
+    for a planar-6 pack, straight, every joint locked."""
+    impl = request.param
+    rb = load_robot("planar-6")
+    with running_pack(impl, rb, tmp_path_factory.mktemp(f"pack-{impl}")) as pk:
+        first = _first_line(pk.device)  # (pyserial flushes the input when it opens)
+        line = Line(pk.device)
+        try:
+            before = line.ask("3 STATUS")
+            yield impl, line, first, before
+        finally:
+            line.close()
+
+
+def test_boot_reset_and_no_session(pack_impl: Any) -> None:
+    _, _, first, before = pack_impl
+    assert reply_text(first) == "!1 RESET cause=BOOT fault_op=0"
+    assert reply_text(before) == "3 NAK NOSESSION"
+
+
+def _session(line: Line, seq: int) -> None:
+    assert reply_text(line.ask(f"{seq} {HELLO6}")).startswith(f"{seq} ACK HELLO ver=1 joints=6")
+
+
+def test_frames_that_fail_the_grammar(pack_impl: Any) -> None:
+    _, line, _, _ = pack_impl
+    _session(line, 100)
+    good = frame("101 POLL")
+    bad = [
+        b"101 POLL*" + good[-5:-1].lower() + b"\n",  # lower-case CRC digits
+        frame("0101 POLL"),  # leading zero
+        frame("101  POLL"),  # two spaces
+        frame("101 JOB id=x WORD"),  # a word after a field
+        frame("101 " + "A" * 17),  # a verb over 16 characters
+        frame("101 JOB " + "k" * 17 + "=1"),  # a key over 16 characters
+        good[:5] + good[6:],  # a dropped byte
+        good[:4] + bytes([good[4] ^ 0x04]) + good[5:],  # a corrupted byte
+        b"\r" + good[:-1] + b"\r\r\n",  # CR CR LF
+        b"9" * 300 + b"\n",  # over 240 bytes
+    ]
+    for raw in bad:
+        line.send_raw(raw)
+        assert reply_text(line.read()) == "0 NAK CRC", raw
+    line.send_raw(b"\n\r\n")  # empty lines: no answer
+    line.send_raw(good[:-1] + b"\r\n")  # CR LF: as LF
+    assert reply_text(line.read()).startswith("101 ACK POLL state=idle")
+
+
+def test_sequence_numbers(pack_impl: Any) -> None:
+    _, line, _, _ = pack_impl
+    _session(line, 65534)
+    assert reply_text(line.ask("0 POLL")) == "0 NAK SEQ expected=65535"
+    assert reply_text(line.ask("!65535 POLL")) == "65535 NAK UNKNOWN"  # not consumed
+    assert reply_text(line.ask("65535 ACK POLL")) == "65535 NAK UNKNOWN"
+    first = line.ask("65535 POLL")
+    assert reply_text(first).startswith("65535 ACK POLL")
+    assert line.ask("65535 POLL") == first  # a retransmission: the same bytes
+    assert reply_text(line.ask("7 POLL")) == "7 NAK SEQ expected=1"
+    assert reply_text(line.ask("1 FOO")) == "1 NAK UNKNOWN"  # consumed
+    assert reply_text(line.ask("2 POLL")).startswith("2 ACK POLL")  # 65535 -> 1 -> 2
+
+
+def test_hello_rules(pack_impl: Any) -> None:
+    _, line, _, _ = pack_impl
+    _session(line, 500)
+    assert reply_text(line.ask("900 HELLO ver=2 joints=x")) == "900 NAK VERSION have=1"
+    assert reply_text(line.ask("900 HELLO ver=1 joints=6")) == (
+        "900 NAK ARGS field=pulleys why=missing valid=0..255"
+    )
+    assert reply_text(line.ask("900 HELLO ver=1 joints=7 pulleys=14")) == (
+        "900 NAK GEOMETRY joints=6 pulleys=12"
+    )
+    # a refused HELLO changed nothing: the session goes on at 501
+    assert reply_text(line.ask("501 POLL")).startswith("501 ACK POLL")
+
+
+def test_field_grammar(pack_impl: Any) -> None:
+    _, line, _, _ = pack_impl
+    _session(line, 1000)
+    cases = [
+        ("RAIL op=2 p=2 p=999", "NAK ARGS field=p why=duplicate valid=once"),
+        ("RAIL op=2 p=2 q=1", "NAK ARGS field=q why=unknown valid=op,p"),
+        ("RAIL WORD op=2 p=2", "NAK ARGS field=WORD why=word valid=none"),
+        ("RAIL op=+2 p=2", "NAK ARGS field=op why=format valid=0..65535"),
+        ("RAIL op=2 p=02", "NAK ARGS field=p why=format valid=1..12"),
+        ("RAIL op=-0 p=2", "NAK ARGS field=op why=format valid=0..65535"),
+        ("RAIL op=2 p=13", "NAK ARGS field=p why=range valid=1..12"),
+        ("RAIL op=2", "NAK ARGS field=p why=missing valid=1..12"),
+        (
+            "BEND op=1 t1_nm=0 t2_nm=0 t3_nm=0 t4_nm=0 dur_us=10000000000000",
+            "NAK ARGS field=dur_us why=range valid=0..600000000",
+        ),
+        (
+            "BEND op=1 t1_nm=200000001 t2_nm=0 t3_nm=0 t4_nm=0 dur_us=0",
+            "NAK ARGS field=t1_nm why=range valid=-200000000..200000000",
+        ),
+        (
+            "WIND op=1 p=1 limit_nm=0 timeout_ms=1",
+            "NAK ARGS field=limit_nm why=range valid=1..1000000000",
+        ),
+        (
+            "JOB id=" + "a" * 200,
+            "NAK ARGS field=id why=format valid=[A-Za-z0-9][A-Za-z0-9_-]{0,15}",
+        ),
+        ("JOB id=_x", "NAK ARGS field=id why=format valid=[A-Za-z0-9][A-Za-z0-9_-]{0,15}"),
+        ("STATUS x=1", "NAK ARGS field=x why=unknown valid=none"),
+        ("HOME op=1", "NAK NOJOB"),
+    ]
+    seq = 1001
+    for text, want in cases:
+        assert reply_text(line.ask(f"{seq} {text}")) == f"{seq} {want}", text
+        seq += 1
+
+
+def test_operation_order_and_at_most_once(pack_impl: Any) -> None:
+    """NOJOB, OPSEQ, NOTHOMED; a HOME done, then already=1; FAULTED after ESTOP before
+    BUSY and OPSEQ; CLEAR."""
+    impl, line, _, _ = pack_impl
+    _session(line, 2000)
+    job = f"conf{impl}"
+    assert reply_text(line.ask(f"2001 JOB id={job}")) == f"2001 ACK JOB id={job} op_done=0 op_run=0"
+    assert reply_text(line.ask("2002 RAIL op=2 p=2")) == "2002 NAK OPSEQ expected=1"
+    assert reply_text(line.ask("2003 RAIL op=1 p=2")) == "2003 NAK NOTHOMED"
+    assert re.fullmatch(r"2004 ACK HOME op=1 dur_us=\d+", reply_text(line.ask("2004 HOME op=1")))
+    seq = 2005
+    while "op_done=1" not in reply_text(line.ask(f"{seq} POLL")):  # the DONE's time
+        seq += 1
+        time.sleep(0.05)
+    ask = []
+    for text, want in [
+        ("HOME op=1", "ACK HOME op=1 already=1"),
+        ("WIND op=2 p=3 limit_nm=4000000 timeout_ms=2000", "NAK POSITION rail=1"),
+        ("ESTOP", "ACK ESTOP op_run=0"),
+        ("RAIL op=9 p=2", "NAK FAULTED fault=NONE fault_op=0"),
+        ("CLEAR", "ACK CLEAR"),
+        ("RAIL op=9 p=2", "NAK OPSEQ expected=2"),
+        ("STATUS", "ACK STATUS"),
+    ]:
+        seq += 1
+        got = reply_text(line.ask(f"{seq} {text}"))
+        assert got.startswith(f"{seq} {want}"), (text, got)
+        ask.append(got)
+    st = ask[-1]
+    assert f"state=idle job={job} op_done=1 op_run=0 rail=1 " in st
+    assert "sw=000000000000 locks=LLLLLL fault=NONE fault_op=0 clock_us=" in st
+
+
+def _script(rng: random.Random, n: int) -> list[bytes]:
+    """``n`` seeded frames for planar-6 that start no motion (no HOME: every carriage
+    command is NOTHOMED, every job operation out of order or refused)."""
+    valid = [
+        "STATUS",
+        "POLL",
+        "CLEAR",
+        "JOB id=abc",
+        "JOB id=Z9_-x",
+        "RAIL op=0 p=2",
+        "WIND op=0 p=1 limit_nm=4000000 timeout_ms=2000",
+        "SLACK op=0 p=12 dist_nm=1500000",
+        "RAIL op=5 p=1",
+        "BEND op=7 t1_nm=0 t2_nm=0 t3_nm=0 t4_nm=0 dur_us=0",
+        "HOME op=9",
+    ]
+    values = ["+1", "01", "-0", "1.5", "1e3", "x", "-1", "65536", "10000000000000", "200000001"]
+    out: list[bytes] = []
+    seq = rng.randrange(1, 60000)
+    out.append(frame(f"{seq} {HELLO6}"))
+    for _ in range(n):
+        base = rng.choice(valid)
+        verb, *fields = base.split(" ")
+        kind = rng.randrange(10)
+        if kind == 1 and fields:
+            fields.append(rng.choice(fields))  # duplicate
+        elif kind == 2 and fields:
+            fields.pop(rng.randrange(len(fields)))  # missing
+        elif kind == 3:
+            fields.insert(rng.randrange(len(fields) + 1), "zz=1")  # unknown
+        elif kind == 4:
+            fields.insert(0, "WORD")  # bare word
+        elif kind == 5 and fields:
+            i = rng.randrange(len(fields))
+            fields[i] = fields[i].split("=")[0] + "=" + rng.choice(values)
+        elif kind == 6:
+            verb = rng.choice(["FOO", "SIMSTATEX", "STATU"])
+        seqk = rng.randrange(10)
+        if seqk == 0:
+            s = 0
+        elif seqk == 1:
+            s = rng.randrange(1, 65536)  # out of order (or, by chance, in the window)
+        else:
+            seq = seq % 65535 + 1
+            s = seq
+        out.append(frame(" ".join([str(s), verb, *fields])))
+        if rng.randrange(20) == 0:
+            out.append(out[-1])  # a retransmission
+    return out
+
+
+def _normal(raw: bytes) -> str:
+    """A reply as both packs must give it: STATUS's clock and the simulator's HELLO
+    extras (sim=1 speed=S) removed, the rest byte for byte."""
+    t = reply_text(raw)
+    t = re.sub(r" clock_us=\d+", "", t)
+    return re.sub(r" sim=1 speed=\S+", "", t)
+
+
+@needs_firmware
+def test_both_packs_answer_a_seeded_script_alike(tmp_path: Path) -> None:
+    rb = load_robot("planar-6")
+    script = _script(random.Random(SEED), 400)
+    answers: dict[str, list[str]] = {}
+    for impl in ("python", "firmware"):
+        with running_pack(impl, rb, tmp_path / impl) as pk:
+            _first_line(pk.device)  # the boot's RESET, whole, before pyserial opens
+            line = Line(pk.device)
+            try:
+                got = []
+                for raw in script:
+                    line.send_raw(raw)
+                    got.append(_normal(line.read()))
+                answers[impl] = got
+            finally:
+                line.close()
+    diffs = [
+        (raw, a, b)
+        for raw, a, b in zip(script, answers["python"], answers["firmware"], strict=True)
+        if a != b
+    ]
+    assert not diffs, diffs[:5]
+    kinds = {a.split(" ")[1] + " " + a.split(" ")[2] for a in answers["python"]}
+    assert {"NAK ARGS", "NAK SEQ", "NAK UNKNOWN", "NAK NOTHOMED", "ACK STATUS"} <= kinds
+
+
+# ---- end to end, the firmware in simavr -------------------------------------------------------
+
+
+def _run(plan: Path, device: str, journal: Path, *extra: str) -> int:
+    return cli(
+        [
+            "run",
+            str(plan),
+            "--accept-unverified",
+            "--port",
+            device,
+            "--journal",
+            str(journal),
+            *extra,
+        ]
+    )
+
+
+def _check_positions(fw: F.FirmwarePack, rb: Robot, plan: Path, start_done: int = 0) -> None:
+    """At every operation's end, the mechanism reconstructed from the step pulses is where
+    the program puts it: each bending motor within one step of its target, the carriage
+    exactly at its pulley."""
+    ops = expand_program(rb, json.loads((plan / "program.json").read_text()))
+    cfg = fw.config
+    done = {r["op"]: r for r in fw.op_log() if r["event"] == "done"}
+    target: list[int] | None = None
+    rail: int | None = None
+    for k, op in enumerate(ops, start=1):
+        if op.verb == "BEND":
+            target = [
+                round(op.fields[f"t{i}_nm"] * 1e-9 * cfg.bend_steps_per_m) for i in (1, 2, 3, 4)
+            ]
+        if op.verb == "RAIL":
+            rail = (op.fields["p"] - 1) * cfg.rail_steps_per_pitch
+        if op.verb == "HOME":
+            rail = (cfg.home_pulley - 1) * cfg.rail_steps_per_pitch
+        rec = done[k]
+        if target is not None:
+            # one step: the firmware rounds each target in single precision
+            assert max(abs(a - b) for a, b in zip(rec["bend"], target, strict=True)) <= 1, (k, rec)
+        if rail is not None:
+            assert rec["carriage"] == rail, (k, rec)
+
+
+@needs_firmware
+def test_the_demo_plan_runs_on_the_firmware(tmp_path: Path) -> None:
+    plan = write_plan("obstacle-avoidance", tmp_path / "plan")  # the demo's plan
+    rb, start, _ = plan_start(plan)
+    with running_pack("firmware", rb, tmp_path / "fw", start=start) as fw:
+        assert _run(plan, fw.device, tmp_path / "j.sqlite") == 0
+        _check_positions(fw, rb, plan)
+        starts, dones = op_counts(fw.op_log())
+        n = len(expand_program(rb, json.loads((plan / "program.json").read_text())))
+        assert dones == {k: 1 for k in range(1, n + 1)} and starts == dones
+        line = Line(fw.device)
+        try:
+            _session_any(line, rb)
+            st = reply_text(line.ask("2 STATUS"))
+            assert "locks=" + "L" * rb.n_joints in st and f"op_done={n} " in st
+        finally:
+            line.close()
+
+
+def _session_any(line: Line, rb: Robot) -> None:
+    r = reply_text(line.ask(f"1 HELLO ver=1 joints={rb.n_joints} pulleys={2 * rb.n_joints}"))
+    assert r.startswith("1 ACK HELLO"), r
+
+
+def _drive(plan: Path, device: str, journal: Path, go: Any) -> None:
+    from rtrkit.pack.driver import Pack
+    from rtrkit.pack.execute import execute, load_run_input
+    from rtrkit.pack.journal import Journal
+
+    inp = load_run_input(plan)
+    with Journal(journal) as j, Pack(device) as pack:
+        resume = bool(j.meta())
+        go.set()
+        execute(pack, inp, j, resume=resume)
+
+
+@needs_firmware
+def test_kill_the_driver_then_resume_on_the_firmware(tmp_path: Path) -> None:
+    """Two seeded kill -9 of the driver (a representative pair; 20 are the benchmark's),
+    then ``rtr run --resume``: every operation done once by the firmware's own record."""
+    plan = write_plan("confined-channel", tmp_path / "plan")
+    rb, start, _ = plan_start(plan)
+    rng = random.Random(SEED)
+    journal = tmp_path / "j.sqlite"
+    ctx = multiprocessing.get_context("fork")
+    with running_pack("firmware", rb, tmp_path / "fw", start=start) as fw:
+        for _ in range(2):
+            go = ctx.Event()
+            driver = ctx.Process(target=_drive, args=(plan, fw.device, journal, go))
+            driver.start()
+            try:
+                assert go.wait(30)
+                time.sleep(rng.uniform(0.5, 2.0))
+            finally:
+                if driver.pid is not None and driver.is_alive():
+                    os.kill(driver.pid, signal.SIGKILL)
+                driver.join(timeout=10)
+        assert _run(plan, fw.device, journal, "--resume") == 0
+        starts, dones = op_counts(fw.op_log())
+        n = len(expand_program(rb, json.loads((plan / "program.json").read_text())))
+        assert dones == {k: 1 for k in range(1, n + 1)}
+        assert all(c == 1 for c in starts.values())  # a killed driver cuts no operation
+        _check_positions(fw, rb, plan)
+
+
+@needs_firmware
+def test_a_power_cut_mid_operation_then_resume(tmp_path: Path) -> None:
+    """The harness cuts the power half-way through the 6th operation (EEPROM and mechanism
+    kept); the run stops safely, ``--resume`` finishes it; nothing completed twice."""
+    plan = write_plan("confined-channel", tmp_path / "plan")
+    rb, start, _ = plan_start(plan)
+    journal = tmp_path / "j.sqlite"
+    with running_pack(
+        "firmware", rb, tmp_path / "fw", start=start, faults=["--cut-nth-op=6"]
+    ) as fw:
+        assert _run(plan, fw.device, journal) == 1
+        assert _run(plan, fw.device, journal, "--resume") == 0
+        starts, dones = op_counts(fw.op_log())
+        n = len(expand_program(rb, json.loads((plan / "program.json").read_text())))
+        assert dones == {k: 1 for k in range(1, n + 1)}
+        assert starts[6] == 2 and all(c == 1 for k, c in starts.items() if k != 6)
+        assert any(r["event"] == "power-loss" for r in fw.op_log())
+        _check_positions(fw, rb, plan)
+
+
+@needs_firmware
+def test_a_dead_switch_stops_the_run_safely(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    plan = write_plan("confined-channel", tmp_path / "plan")
+    rb, start, _ = plan_start(plan)
+    with running_pack(
+        "firmware", rb, tmp_path / "fw", start=start, faults=["--dead-switch=any"]
+    ) as fw:
+        assert _run(plan, fw.device, tmp_path / "j.sqlite") == 1
+        err = capsys.readouterr().err
+        assert "NOSWITCH" in err and "--resume" in err
+        faults = [r for r in fw.op_log() if r["event"] == "fault"]
+        assert faults and faults[0]["code"] == 1  # NOSWITCH
+
+
+@needs_firmware
+def test_corrupted_and_dropped_bytes_cost_retransmissions_only(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    plan = write_plan("confined-channel", tmp_path / "plan")
+    rb, start, _ = plan_start(plan)
+    faults = ["--corrupt=0.002", "--drop=0.001", "--seed=7"]
+    with running_pack("firmware", rb, tmp_path / "fw", start=start, faults=faults) as fw:
+        assert _run(plan, fw.device, tmp_path / "j.sqlite", "--json") == 0
+        out = json.loads(capsys.readouterr().out)
+        assert out["completed"] and out["retransmissions"] > 0
+        starts, dones = op_counts(fw.op_log())
+        assert all(c == 1 for c in dones.values()) and all(c == 1 for c in starts.values())
