@@ -215,3 +215,69 @@ class McapRecorder:
 
     def __exit__(self, exc_type: object, *rest: object) -> None:
         self.close(complete=exc_type is None)
+
+
+def run_postures_deg(plan: dict[str, Any] | None, n: int) -> dict[int, list[float]]:
+    """Step number -> the plan's posture at the end of that step (degrees); step 0 is the
+    plan's start. Without a plan (a program alone): empty."""
+    if not plan:
+        return {}
+    out = {0: [float(v) for v in plan["scenario"]["start"]["theta_deg"]]}
+    for i, s in enumerate(plan.get("steps", []), start=1):
+        out[i] = [float(v) for v in s["theta_deg"]]
+    return {k: v for k, v in out.items() if len(v) == n}
+
+
+def journal_ops(journal: str | Path) -> tuple[str | None, list[dict[str, Any]]]:
+    """The latest session's job and its confirmed operations, oldest first: op, verb,
+    step, label, confirmed (host time, s), confirmed_by, state (dict or None)."""
+    import json
+    import sqlite3
+
+    db = sqlite3.connect(f"file:{Path(journal)}?mode=ro", uri=True)
+    try:
+        row = db.execute("SELECT job FROM sessions ORDER BY id DESC LIMIT 1").fetchone()
+        job = None if row is None else row[0]
+        rows = db.execute(
+            "SELECT op, verb, step, label, confirmed, confirmed_by, state FROM ops"
+            " WHERE job = ? ORDER BY op",
+            (job,),
+        ).fetchall()
+    finally:
+        db.close()
+    keys = ("op", "verb", "step", "label", "confirmed", "confirmed_by", "state")
+    ops = []
+    for r in rows:
+        d = dict(zip(keys, r, strict=True))
+        d["state"] = json.loads(d["state"]) if d["state"] else None
+        ops.append(d)
+    return job, ops
+
+
+def record_run(path: str | Path, journal: str | Path, robot: Any, plan: dict[str, Any] | None) -> dict[str, int]:
+    """Write the MCAP of ``rtr run --record``: from the journal's latest session's job, per
+    confirmed operation (at its confirmation time) a ``/rosout`` line, a ``/joint_states``
+    (the plan's posture at the end of the operation's step; the pack's lock states) and
+    the ``/tf`` link frames of that posture. Returns the message count per topic."""
+    from rtrkit.model.kinematics import link_frames
+
+    job, ops = journal_ops(journal)
+    n = robot.n_joints
+    postures = run_postures_deg(plan, n)
+    with McapRecorder(path) as rec:
+        for o in ops:
+            t = float(o["confirmed"])
+            st = o["state"] or {}
+            locks = str(st.get("locks", "?" * n))
+            rec.log(
+                f"op {o['op']} {o['verb']}: {o['label']} (step {o['step']}, job {job}, "
+                f"confirmed by {o['confirmed_by']})",
+                t_s=t,
+            )
+            deg = postures.get(int(o["step"] or 0))
+            theta = np.radians(deg) if deg is not None else np.full(n, np.nan)
+            rec.joints(theta, locks, t_s=t)
+            if deg is not None:
+                rec.links(link_frames(robot, theta), t_s=t)
+        counts = dict(rec.counts)
+    return counts
