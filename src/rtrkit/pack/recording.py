@@ -254,7 +254,9 @@ def journal_ops(journal: str | Path) -> tuple[str | None, list[dict[str, Any]]]:
     return job, ops
 
 
-def record_run(path: str | Path, journal: str | Path, robot: Any, plan: dict[str, Any] | None) -> dict[str, int]:
+def record_run(
+    path: str | Path, journal: str | Path, robot: Any, plan: dict[str, Any] | None
+) -> dict[str, int]:
     """Write the MCAP of ``rtr run --record``: from the journal's latest session's job, per
     confirmed operation (at its confirmation time) a ``/rosout`` line, a ``/joint_states``
     (the plan's posture at the end of the operation's step; the pack's lock states) and
