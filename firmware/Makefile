@@ -11,12 +11,17 @@ AVR_CFLAGS := -std=c99 -mmcu=atmega2560 -DF_CPU=16000000UL -Os -Wall -Wextra -We
 	-ffunction-sections -fdata-sections -Wl,--gc-sections -Icore -I$(OUT)
 NATIVE_CFLAGS := -std=c99 -O1 -g -Wall -Wextra -Werror -Icore -Iboard -I$(OUT)
 
-.PHONY: avr native-test harness
+.PHONY: avr native-test harness isr-bench
 avr: $(OUT)/rtr-pack.elf $(OUT)/rtr-pack.hex
 
 $(OUT)/rtr-pack.elf: $(CORE) board/avr.c $(HDRS)
 	avr-gcc $(AVR_CFLAGS) -o $@ $(CORE) board/avr.c -lm
 	avr-size --format=avr --mcu=atmega2560 $@ > $(OUT)/size.txt
+
+# a timing build: six motors at top speed from power-up (benchmarks/bench_firmware.py)
+$(OUT)/rtr-isr-bench.elf: $(CORE) board/avr.c $(HDRS)
+	avr-gcc $(AVR_CFLAGS) -DRTR_ISR_BENCH -o $@ $(CORE) board/avr.c -lm
+isr-bench: $(OUT)/rtr-isr-bench.elf
 
 $(OUT)/rtr-pack.hex: $(OUT)/rtr-pack.elf
 	avr-objcopy -O ihex -R .eeprom $< $@

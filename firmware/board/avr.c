@@ -114,6 +114,14 @@ int main(void) {
     TIMSK1 = _BV(OCIE1A);
     sei();
     rtr_init();
+#ifdef RTR_ISR_BENCH
+    { /* the interrupt's load: all six motors at their top speed (a timing build only) */
+        const int32_t bend[RTR_NMOTORS] = {1000000L, 1000000L, 1000000L, 1000000L, 0, 0};
+        const int32_t cart[RTR_NMOTORS] = {0, 0, 0, 0, 1000000L, 1000000L};
+        rtr_move_start(0, bend, RTR_BEND_VMAX, RTR_BEND_ACC, 0);
+        rtr_move_start(1, cart, RTR_RAIL_VMAX, RTR_RAIL_ACC, 0);
+    }
+#endif
     set_sleep_mode(SLEEP_MODE_IDLE);
     for (;;) {
         uint8_t any = 0;

@@ -12,6 +12,10 @@
 #include <math.h>
 #include "rtr.h"
 
+#if defined(__AVR__)
+#pragma GCC optimize("O2") /* the interrupt's path: speed over size (the rest is -Os) */
+#endif
+
 volatile int32_t rtr_pos[RTR_NMOTORS];
 rtr_move_t rtr_moves[2];
 
@@ -110,15 +114,19 @@ static uint8_t tick_move(rtr_move_t *m) {
     if (m->phase == 2) m->v = (m->v > m->vmin + m->a) ? m->v - m->a : m->vmin;
     nf = m->frac + m->v;
     if (nf < m->frac) { /* carry: the master steps */
+        uint8_t bit = 1, mask = m->mask;
         m->done++;
-        for (i = 0; i < RTR_NMOTORS; i++) {
-            if (!m->d[i]) continue;
-            m->err[i] += m->d[i];
-            if (m->err[i] >= m->total) {
-                m->err[i] -= m->total;
-                steps |= (uint8_t)(1u << i);
-                if (m->dirneg & (1u << i)) rtr_pos[i]--; else rtr_pos[i]++;
+        for (i = 0; mask; i++, bit = (uint8_t)(bit << 1)) {
+            uint32_t e;
+            if (!(mask & bit)) continue;
+            mask &= (uint8_t)~bit;
+            e = m->err[i] + m->d[i];
+            if (e >= m->total) {
+                e -= m->total;
+                steps |= bit;
+                if (m->dirneg & bit) rtr_pos[i]--; else rtr_pos[i]++;
             }
+            m->err[i] = e;
         }
         if (m->done == m->total) m->active = 0;
     }
