@@ -66,7 +66,7 @@ def measure_synth_command(
     ] = None,
     as_json: JsonOpt = False,
 ) -> None:
-    """Simulate tracked measurements through the statics (a measurement folder + truth.json)."""
+    """Simulate tracked measurements through the statics, or snaps in MuJoCo (--snaps): a measurement folder + truth.json."""
     from rtrkit.analysis.calibration.synth import load_conditions, synthesize
 
     rb = get_robot(robot)
@@ -263,7 +263,7 @@ def calibrate_command(
     ] = None,
     as_json: JsonOpt = False,
 ) -> None:
-    """Fit the statics (μ, k_free, tension offsets) to measured postures; the paper's Table III."""
+    """Fit the statics (μ, k_free, tension offsets) to measured postures (the paper's Table III), or the dynamics (damping, link mass) to snaps."""
     from rtrkit.analysis.calibration import calibrate, estimate, load_measurements, parse_fit
     from rtrkit.analysis.calibration.dynamics_fit import DYNAMICS_FIT_CHOICES
     from rtrkit.viz.plotting import figure_path
