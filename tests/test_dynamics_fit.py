@@ -212,3 +212,32 @@ def test_snap_format_checks(tmp_path: Path) -> None:
     rows = csv.read_text().splitlines()
     csv.write_text("\n".join(",".join(r.split(",")[:1] + r.split(",")[2:]) for r in rows) + "\n")
     assert "time_s missing" in load_with({})
+
+
+def test_statics_fit_ignores_snaps_and_posture_time_stamps(tmp_path: Path) -> None:
+    # a folder of postures and snaps: the μ fit sees the postures only, the dynamics fit
+    # the snaps only; a posture CSV may carry time_s (a live capture writes it)
+    from rtrkit.analysis.calibration import calibrate, estimate
+    from rtrkit.analysis.calibration.synth import paper_conditions, synthesize
+
+    rb = Robot.load(ROBOT)
+    folder = tmp_path / "mixed"
+    synthesize(rb, folder, conditions=paper_conditions()[:2], frames=3, seed=1)
+    csv = folder / "free-t2-0.98.csv"
+    rows = csv.read_text().splitlines()
+    stamped = [rows[0] + ",time_s"] + [r + f",{0.01 * int(r.split(',')[0]):.3f}" for r in rows[1:]]
+    csv.write_text("\n".join(stamped) + "\n")
+    t, th, _ = _released(1, 5.0, 1e-3, 1e-4, 250.0, 0.0, 1)
+    snap_dir = _write_snap_folder(tmp_path / "snap", {"rel": (t, th, 1)}, rate_hz=250.0)
+    doc = yaml.safe_load((folder / "experiments.yaml").read_text())
+    snap = yaml.safe_load((snap_dir / "experiments.yaml").read_text())["experiments"][0]
+    (folder / "rel.csv").write_text((snap_dir / "rel.csv").read_text())
+    doc["experiments"].append(snap)
+    (folder / "experiments.yaml").write_text(yaml.safe_dump(doc, sort_keys=False))
+    meas = load_measurements(folder)
+    assert [e.id for e in meas.experiments] == ["free-t2-0.98", "free-t2-1.96"]
+    assert [e.id for e in meas.snaps] == ["rel"]
+    assert meas.experiments[0].time_s is not None and meas.experiments[1].time_s is None
+    res = calibrate(estimate(meas), ("mu",), bootstrap=0)
+    assert [e.id for e in res.experiments] == ["free-t2-0.98", "free-t2-1.96"]
+    assert meas.experiment("rel").is_snap
