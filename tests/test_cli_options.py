@@ -466,6 +466,16 @@ TABLE: dict[str, Command] = {
             "--replay-rounds": per(
                 [Case(("3",), "refused"), Case(("0",), drop=("--no-replay",))], []
             ),
+            # the joint damping factors of the replays: nothing to replay under --no-replay
+            # (refused); one factor (x1) against the default three (the record's factors)
+            "--replay-damping": per(
+                [
+                    Case(("1,0.1",), "refused"),
+                    Case(("1",), drop=("--no-replay",)),
+                    Case(("1,x",), "refused", drop=("--no-replay",)),
+                ],
+                [],
+            ),
         },
     ),
     "demo": Command(
@@ -674,6 +684,38 @@ TABLE: dict[str, Command] = {
             # without it the base call's plan (quasi-static only: no dynamic check) is
             # refused: tests/test_run_verification.py
             "--accept-unverified": per([Case((), "runs")], []),
+            # what the file holds: tests/test_mcap.py
+            "--record": per(
+                [
+                    Case(("{tmp}/run.mcap",), "file", file="run.mcap"),
+                    Case(("{tmp}",), "refused"),  # a folder
+                ],
+                [],
+            ),
+        },
+    ),
+    "capture": Command(
+        base={"planar": None, "spatial": None},
+        skip="needs a pack and a tracker stream: tests/test_capture.py (every option's use "
+        "and the bad streams) and tests/test_capture_bad.py",
+        options={
+            o: {}
+            for o in (
+                "--port",
+                "--tracker",
+                "--out",
+                "--tracker-units",
+                "--rom",
+                "--frames",
+                "--settle-mm-s",
+                "--settle-window",
+                "--settle-timeout",
+                "--dropout",
+                "--rate",
+                "--max-residual-mm",
+                "--record",
+                "--yes",
+            )
         },
     ),
     "simulate": Command(
@@ -713,6 +755,20 @@ TABLE: dict[str, Command] = {
                 [
                     Case(("2",), "refused"),
                     Case(("0",), "refused", context=("--video", "{tmp}/v.gif")),
+                ],
+                [],
+            ),
+            # the snaps in slow motion: nothing without --video; 0 (none) writes the video
+            "--slow-motion": per(
+                [
+                    Case(("3",), "refused"),
+                    Case(("100",), "refused", context=("--video", "{tmp}/v.gif")),
+                    Case(
+                        ("0",),
+                        "file",
+                        file="v.gif",
+                        context=("--video", "{tmp}/v.gif", "--fps", "2", "--speed", "4"),
+                    ),
                 ],
                 [],
             ),
