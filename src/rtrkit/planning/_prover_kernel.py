@@ -488,6 +488,7 @@ def bnb(
     cap = 64 * nv + 64
     c_stack = np.zeros((cap, nv))
     w_stack = np.zeros((cap, nv))
+    lb_stack = np.full(cap, -1e300)
     top = 0
     for v in range(nv):
         c_stack[0, v] = 0.5 * (lo[v] + hi[v]) if active[v] else 0.0
@@ -504,6 +505,7 @@ def bnb(
         top -= 1
         c = c_stack[top].copy()
         w = w_stack[top].copy()
+        lb = lb_stack[top]
         cells += 1
         if cells > max_cells:
             status = 2
@@ -535,8 +537,11 @@ def bnb(
             if w[v] > wmax:
                 wmax = w[v]
                 vmax = v
-        clear = 1e300
-        if bound <= collide_below or wmax <= w_min:
+        # ``lb``: a lower bound on the clearance along the motion of every plan of the cell
+        # (from an ancestor's test): when it is above margin - B, no sample of the centre
+        # plan can prune the cell, and the test is skipped
+        clear = lb
+        if lb <= margin - bound and (bound <= collide_below or wmax <= w_min):
             # the final posture alone first (one sample; where pockets bite)
             clear = clearance(
                 pts, planar, rounds, poly_v, poly_off, capsules, link_r, margin - bound
@@ -565,6 +570,9 @@ def bnb(
             if clear <= margin - bound:
                 stats[2] += 1
                 continue
+            # every plan of the cell: within B of the centre plan, whose motion is within
+            # spacing / 2 of a sample
+            lb = max(lb, clear - 0.5 * spacing - bound)
         # a centre plan that collides is refined further (down to w_min / 16) before its
         # cell is left unresolved: the collision is shallower than the cell's bound
         if wmax <= w_min and (clear > margin or wmax <= w_min / 16.0):
@@ -586,6 +594,7 @@ def bnb(
             for v in range(nv):
                 c_stack[top, v] = c[v]
                 w_stack[top, v] = w[v]
+            lb_stack[top] = lb
             c_stack[top, vmax] = c[vmax] + (w[vmax] if side == 1 else -w[vmax])
             top += 1
     stats[0] += cells

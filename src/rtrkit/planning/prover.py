@@ -27,11 +27,12 @@ down to ``w_min_deg``; a cell left is *unresolved*.
 
 **What a result says.** ``proven`` (no cell left, no budget exhausted): *no* plan with
 fewer than k steps, with any unlock sets and any commanded angles, puts the tip inside
-the goal window without a collision along its motion (touching counts as a collision) —
-a proof over the continuum, not only a lattice, up to floating point and the ideal step
-model. Not proven: the candidate with the largest sampled clearance among unresolved
-cells whose centre reaches the window is reported (a plan, or nearly one), with the
-count of unresolved cells.
+the goal window while keeping a clearance above ``margin_m`` along its whole motion in
+every unlocking order — a proof over the continuum of angles, not only a lattice, up to
+floating point and the ideal step model. Not proven: the candidate with the largest
+sampled clearance among unresolved cells whose centre reaches the window is reported (a
+plan, or nearly one), with the count of unresolved cells. docs/planning.md ("The
+necessary-witness suite") gives the argument and the figures.
 """
 
 from __future__ import annotations
@@ -61,8 +62,8 @@ MAX_CELLS = 200_000
 """default cell budget per unlock-set sequence."""
 MARGIN_M = 0.0001
 """default clearance margin (m): the proof excludes every plan whose clearance exceeds it
-along the whole motion. The planner certifies only plans whose sampled clearance exceeds
-half its sample spacing (0.25 mm by default), so these are all excluded."""
+along its whole motion; a plan that grazes an obstacle (least clearance in (0, margin])
+is not excluded (docs/planning.md, "The necessary-witness suite")."""
 COLLIDE_BELOW_M = 0.004
 """cells whose bound B exceeds this are split on the goal test alone (a collision prune
 needs a penetration deeper than B; coarse cells almost never have one)."""
