@@ -66,6 +66,7 @@ nav:
   - Planning: planning.md
   - Simulation: simulation.md
   - Actuation-pack protocol: protocol.md
+  - Pack firmware: firmware.md
   - Browser viewer: viewer.md
   - Development: development.md
   - Performance:
