@@ -59,10 +59,13 @@ def _plan(capsys, tmp_path, name: str, *extra: str) -> tuple[int, str]:
     return rc, capsys.readouterr().out
 
 
-def test_demo_scenario_flags_step_4(capsys, tmp_path):
-    """obstacle-avoidance on paper-prototype, no re-planning (``--replay-rounds 0``): the
-    quasi-static plan's step 4 passes into the bar in the replay; the warning gives the
-    replay's own figure, and the plan is not dynamically certified."""
+def test_demo_scenario_flags_step_4(capsys, tmp_path, monkeypatch):
+    """obstacle-avoidance on paper-prototype, no re-planning (``--replay-rounds 0``) and
+    without the planner's energy envelope (``rtrkit.planning.certify.DYNAMIC_ENVELOPE``,
+    which keeps the search off that step now): the quasi-static plan's step 4 passes into
+    the bar in the replay at the robot file's damping; the warning gives the replay's own
+    figure, and the plan is not dynamically certified."""
+    monkeypatch.setattr("rtrkit.planning.certify.DYNAMIC_ENVELOPE", False)
     rc, out = _plan(capsys, tmp_path, "obstacle-avoidance", "--json", "--replay-rounds", "0")
     assert rc == 0
     data = json.loads(out)
@@ -71,6 +74,10 @@ def test_demo_scenario_flags_step_4(capsys, tmp_path):
     margin_m = 0.5 * demo_scenario().planner.sample_spacing
     assert dyn["ran"] is True
     assert dyn["margin_m"] == pytest.approx(margin_m, abs=1e-15)
+    # the replay at the robot file's damping (factor 1, the first) rejects step 4, so the
+    # other factors are not replayed: the figures are that replay's
+    assert dyn["damping_factors"][0] == 1.0
+    assert [s["min_clearance_by_damping_m"] for s in dyn["steps"]] == [[c] for c in direct]
     assert dyn["min_clearance_m"] == pytest.approx(direct, abs=1e-9)
     assert dyn["unsafe_steps"] == [i + 1 for i, c in enumerate(direct) if c < margin_m]
     assert 4 in dyn["unsafe_steps"]
@@ -86,8 +93,8 @@ def test_demo_scenario_flags_step_4(capsys, tmp_path):
     assert CERTIFIED in flat
     assert "every step certified collision-free (" not in flat
     line = (
-        f"step 4: the dynamic replay passes {-direct[3] * 1e3:.2f} mm into an obstacle; "
-        "this plan is not safe in motion"
+        f"step 4: the dynamic replay at joint damping ×1 passes {-direct[3] * 1e3:.2f} mm "
+        "into an obstacle; this plan is not safe in motion"
     )
     assert line in flat
     assert "dyn mm" in flat
@@ -103,12 +110,19 @@ def test_dynamically_clear_plan_prints_no_warning(capsys, tmp_path):
     direct = _direct(tmp_path / "out")
     margin_m = 0.5 * load_plan(tmp_path / "out").scenario.planner.sample_spacing
     assert min(direct) > margin_m
+    rec = json.loads((tmp_path / "out" / "plan.json").read_text())["dynamic_certification"]
+    # at the file's damping the record is the direct replay's; the line's least clearance
+    # is the least over the three dampings' replays
+    at_1 = [s["min_clearance_by_damping_m"][0] for s in rec["steps"]]
+    assert at_1 == pytest.approx(direct, abs=1e-9)
+    least = min(min(s["min_clearance_by_damping_m"]) for s in rec["steps"])
+    assert least <= min(direct)
     flat = _flat(text)
     assert CERTIFIED in flat
     assert "warning" not in flat and "not safe in motion" not in flat
     assert (
-        f"every step dynamically clear in the MuJoCo replay (margin {margin_m * 1e3:.2f} mm; "
-        f"least clearance {min(direct) * 1e3:.2f} mm)"
+        "every step dynamically clear in the MuJoCo replays at joint damping ×1, ×0.1, ×10 "
+        f"(margin {margin_m * 1e3:.2f} mm; least clearance {least * 1e3:.2f} mm)"
     ) in flat
 
 
@@ -149,7 +163,15 @@ def test_demo_plans_clear_in_motion(capsys, tmp_path, monkeypatch):
     margin_m = 0.5 * demo_scenario().planner.sample_spacing
     assert min(direct) >= margin_m
     assert "the dynamic replay" not in flat and "not safe in motion" not in flat
+    rec = json.loads((tmp_path / "d" / "plan.json").read_text())["dynamic_certification"]
+    assert [s["min_clearance_by_damping_m"][0] for s in rec["steps"]] == pytest.approx(
+        direct, abs=1e-9
+    )
+    least = min(min(s["min_clearance_by_damping_m"]) for s in rec["steps"])
+    assert least >= margin_m  # at every damping
     assert (
-        f"every step dynamically clear in the MuJoCo replay (margin {margin_m * 1e3:.2f} mm; "
-        f"least clearance {min(direct) * 1e3:.2f} mm; after"
+        "every step dynamically clear in the MuJoCo replays at joint damping ×1, ×0.1, ×10 "
+        f"(margin {margin_m * 1e3:.2f} mm; least clearance {least * 1e3:.2f} mm"
     ) in flat
+    # the replayed motion is written beside the plan, and the animation plays it
+    assert (tmp_path / "d" / "motion.json").is_file()

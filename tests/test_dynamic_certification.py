@@ -24,6 +24,7 @@ Budgets are counts (the planners' defaults) with the generous time limit of
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -33,6 +34,7 @@ import pytest
 from planning_budgets import scenario, scenario_file
 from rtrkit.cli import run
 from rtrkit.model.errors import CommandError
+from rtrkit.model.robot import Robot
 from rtrkit.planning.forbidden import ForbiddenEdge
 from rtrkit.planning.plan_file import load_plan
 from rtrkit.planning.planner import plan
@@ -74,7 +76,16 @@ def _before_deg(step: dict) -> list[float]:
     return [a - s for a, s in zip(step["theta_after_unlock_deg"], step["snap_deg"], strict=True)]
 
 
-def test_demo_scenario_gets_a_plan_clear_in_motion(tmp_path, capsys):
+@pytest.fixture
+def no_envelope(monkeypatch):
+    """The planner without its energy envelope (rtrkit.planning.certify.DYNAMIC_ENVELOPE):
+    the quasi-static search of the issue, whose demo plan passes into the bar in motion, so
+    that the replay in the loop has a step to forbid (with the envelope the demo's first
+    plan is clear in motion already)."""
+    monkeypatch.setattr("rtrkit.planning.certify.DYNAMIC_ENVELOPE", False)
+
+
+def test_demo_scenario_gets_a_plan_clear_in_motion(tmp_path, capsys, no_envelope):
     sc = scenario("obstacle-avoidance")
     margin_m = _margin_m(sc)
     # the quasi-static plan alone, replayed here: which of its steps are below the margin
@@ -106,7 +117,15 @@ def test_demo_scenario_gets_a_plan_clear_in_motion(tmp_path, capsys):
     direct = [s["min_clearance_m"] for s in replay(load_plan(out)).steps]
     assert len(direct) == len(data["steps"])
     assert min(direct) >= margin_m
-    assert rec["min_clearance_m"] == pytest.approx(direct, abs=1e-9)
+    # the record's figures at the robot file's damping (factor 1, replayed first) are the
+    # direct replay's; its min_clearance_m is the least over every damping factor
+    assert rec["damping_factors"][0] == 1.0
+    at_1 = [s["min_clearance_by_damping_m"][0] for s in rec["steps"]]
+    assert at_1 == pytest.approx(direct, abs=1e-9)
+    assert all(
+        s["min_clearance_m"] == min(s["min_clearance_by_damping_m"]) >= margin_m
+        for s in rec["steps"]
+    )
     assert data["dynamic_check"]["unsafe_steps"] == []
 
     # round 0 forbade exactly the steps of the quasi-static plan that fail in motion
@@ -134,9 +153,59 @@ def test_clear_scenario_keeps_its_plan():
     assert looped.total_time_s == pytest.approx(alone.total_time_s, abs=1e-12)
     assert "forbidden_edges" not in looped.settings
     assert min(rec["min_clearance_m"]) >= _margin_m(sc)
+    # replayed at every damping factor; the x10 figures against a replay run here on a
+    # robot built from the robot file's dictionary with ten times its joint damping
+    assert rec["damping_factors"] == [1.0, 0.1, 10.0]
+    assert all(len(st["min_clearance_by_damping_m"]) == 3 for st in rec["steps"])
+    rb = sc.robot
+    data = rb.to_dict()
+    data["dynamics"] = {**data.get("dynamics", {}), "joint_damping": 10 * 1e-4}
+    assert rb.dynamics.joint_damping == 1e-4  # the file's default, which the x10 is of
+    heavy = Robot.from_dict(data, source="x10")
+    again = replay(dataclasses.replace(looped, scenario=dataclasses.replace(sc, robot=heavy)))
+    assert [st["min_clearance_by_damping_m"][2] for st in rec["steps"]] == pytest.approx(
+        [st["min_clearance_m"] for st in again.steps], abs=1e-9
+    )
+    assert rec["joint_damping_nms_per_rad"] == pytest.approx([1e-4, 1e-5, 1e-3], rel=1e-12)
 
 
-def test_zero_rounds_on_the_demo_is_not_certified():
+def test_a_step_unsafe_at_one_damping_only_is_forbidden(monkeypatch):
+    """A stand-in replay that passes every step at the robot file's damping and puts step 1
+    inside an obstacle at ten times it: the step is forbidden (the plan is planned again),
+    and the record names the damping; a plan clear at every damping needs each replayed."""
+    seen: list[float] = []
+
+    class Fake:
+        def __init__(self, p):
+            c = p.scenario.robot.dynamics.joint_damping
+            seen.append(c)
+            bad = c > 5e-4 and len(seen) <= 3  # the first plan's x10 replay only
+            self.steps = tuple(
+                {
+                    "step": i + 1,
+                    "min_clearance_m": -1.0 if (bad and i == 0) else 1.0,
+                    "quasi_static_min_clearance_m": 0.0,
+                }
+                for i in range(len(p.steps))
+            )
+
+    monkeypatch.setattr(certified, "replay", lambda p, options=None: Fake(p))
+    looped = plan_certified(scenario("narrow-gap"), rounds=2, statics=False)
+    rec = looped.dynamic
+    # round 0: x1 clear, x0.1 clear, x10 rejects step 1; round 1: all three clear
+    assert seen == pytest.approx([1e-4, 1e-5, 1e-3, 1e-4, 1e-5, 1e-3], rel=1e-12)
+    assert rec["rounds"] == 1 and rec["dynamically_certified"] is True
+    assert rec["history"][0]["unsafe_steps"] == [1] and len(rec["forbidden_edges"]) == 1
+    assert rec["history"][0]["damping_factors"] == [1.0, 0.1, 10.0]
+
+
+@pytest.mark.parametrize("factors", [(), (0.0,), (1.0, 1.0), (1e4,)])
+def test_bad_damping_factors_are_refused(factors):
+    with pytest.raises(CommandError, match="damping"):
+        plan_certified(scenario("narrow-gap"), damping_factors=factors)
+
+
+def test_zero_rounds_on_the_demo_is_not_certified(no_envelope):
     sc = scenario("obstacle-avoidance")
     alone = plan(sc, statics=False)
     looped = plan_certified(sc, rounds=0, statics=False)

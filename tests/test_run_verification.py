@@ -48,11 +48,15 @@ def _refusal(capsys: pytest.CaptureFixture[str], argv: list[str]) -> str:
 
 @pytest.fixture(scope="module")
 def failed_plan(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The demo scenario planned with the replay but no re-planning round: the quasi-static
-    plan, its step 4 rejected by the replay (``dynamically_certified: false``)."""
+    """The demo scenario planned with the replay but no re-planning round and without the
+    planner's energy envelope (:data:`rtrkit.planning.certify.DYNAMIC_ENVELOPE`, which now
+    keeps the search off that step): the quasi-static plan of the issue, its step 4
+    rejected by the replay (``dynamically_certified: false``)."""
     out = tmp_path_factory.mktemp("failed") / "oa"
     argv = ["plan", "obstacle-avoidance", "--replay-rounds", "0", "--no-animation"]
-    assert cli([*argv, "--no-statics", "--json", "--out", str(out)]) == 0
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr("rtrkit.planning.certify.DYNAMIC_ENVELOPE", False)
+        assert cli([*argv, "--no-statics", "--json", "--out", str(out)]) == 0
     data = json.loads((out / "plan.json").read_text())
     assert data["dynamically_certified"] is False
     return out

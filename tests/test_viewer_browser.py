@@ -7,6 +7,7 @@ or viser is missing; ``.ci/run`` installs Chromium so that CI always runs them.
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import os
@@ -129,12 +130,22 @@ def settle(browser: Chromium) -> np.ndarray:
 
 
 def test_rtr_view_serves_a_plan_folder_that_a_browser_connects_to(tmp_path: Path) -> None:
-    """``rtr view PLAN-FOLDER`` as a user runs it (the folder ``rtr plan`` writes)."""
+    """``rtr view PLAN-FOLDER`` as a user runs it (the folder ``rtr plan`` writes, with the
+    replayed motion, ``motion.json``, when MuJoCo is there: the page says it plays it)."""
     from rtrkit.cli.plan import write_outputs
     from rtrkit.planning.planner import plan
 
     folder = tmp_path / "narrow-gap"
-    write_outputs(plan("narrow-gap", statics=True), folder, animation=False, progress=False)
+    p = plan("narrow-gap", statics=True)
+    motion = None
+    with contextlib.suppress(ImportError):
+        import mujoco  # noqa: F401
+
+        from rtrkit.sim.motion import motion_series
+        from rtrkit.sim.replay import replay
+
+        motion = motion_series(replay(p))
+    write_outputs(p, folder, animation=False, progress=False, motion=motion)
     port = free_port()
     status = tmp_path / "status.json"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
@@ -197,6 +208,8 @@ def test_rtr_view_serves_a_plan_folder_that_a_browser_connects_to(tmp_path: Path
             # and the page shows the timeline
             text = browser.evaluate("document.body.innerText")
             assert "time (s)" in text and "play / pause" in text and "3 steps" in text
+            if motion is not None:  # the swing: the replayed motion is what is drawn
+                assert "motion: the MuJoCo replay" in text and "(MuJoCo replay)" in text
         finally:
             browser.close()
         wait_for(lambda: json.loads(status.read_text())["clients"] == 0, 20, "the client to leave")

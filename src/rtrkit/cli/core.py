@@ -288,7 +288,12 @@ def demo(
     and warns about any left (--no-replay skips it: certified quasi-statically only); then
     runs the plan on a simulated pack (pty, pyserial, journal) with a progress bar.
     """
-    from rtrkit.cli.plan import plan_for_cli, print_plan, run_dynamic_check, write_outputs
+    from rtrkit.cli.plan import (
+        plan_and_motion_for_cli,
+        print_plan,
+        run_dynamic_check,
+        write_outputs,
+    )
     from rtrkit.planning.scenario import demo_scenario
 
     if pack_speed is not None and not run_pack:
@@ -301,8 +306,8 @@ def demo(
     sc = demo_scenario(robot)
     rb = sc.robot
     with console.status(f"planning {sc.name} on {rb.name} ..."):
-        result = plan_for_cli(sc, statics=True, replay=replay)
-    files = write_outputs(result, out)
+        result, motion = plan_and_motion_for_cli(sc, statics=True, replay=replay)
+    files = write_outputs(result, out, motion=motion)
     print_plan(result, run_dynamic_check(result, replay=replay, quiet=False))
     if not result.feasible:
         raise typer.Exit(code=1)

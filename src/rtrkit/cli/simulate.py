@@ -48,8 +48,11 @@ def _fmt_opt(v: float | None, spec: str) -> str:
 
 
 def print_replay(res: ReplayResult) -> None:
+    from rtrkit.cli.plan import step_clearances
+
     sc = res.plan.scenario
     rows: list[list[Any]] = []
+    qs = step_clearances(res.plan)
     for s in res.steps:
         rows.append(
             [
@@ -60,7 +63,7 @@ def print_replay(res: ReplayResult) -> None:
                 f"{s['overshoot_deg']:.2f}",
                 _fmt_opt(s["snap_settling_time_s"], ".2f"),
                 f"{s['lock_drift_deg']:.4f}",
-                f"{s['quasi_static_min_clearance_m'] * 1e3:.2f}",
+                f"{qs[s['step'] - 1].lower_bound_m * 1e3:.2f}",
                 f"{s['min_clearance_m'] * 1e3:.2f}",
                 "[bold red]HIT[/]" if s["dynamic_collision"] else "ok",
             ]
@@ -76,8 +79,9 @@ def print_replay(res: ReplayResult) -> None:
     console.print(
         "Δ: settled posture at the step's end against the mu = 0 statics (the replay is "
         "frictionless); peak, over, settle: the snaps of the unlocked joints; drift: the "
-        "locks' largest slip; qs / dyn: least clearance of the certified quasi-static "
-        "motion / of the dynamic trajectory"
+        "locks' largest slip; qs: least clearance along the step's whole quasi-static motion "
+        "(every unlock order, the drive; a lower bound); dyn: least clearance of the dynamic "
+        "trajectory"
     )
     flagged = res.flagged_steps
     if flagged:
@@ -119,6 +123,14 @@ def simulate_command(
         float | None,
         typer.Option("--speed", help="video: replay seconds per video second (default 1)"),
     ] = None,
+    slow_motion: Annotated[
+        float | None,
+        typer.Option(
+            "--slow-motion",
+            help="video: a frame at least every this many degrees of the fastest joint's "
+            "travel, so the snaps' swing shows in slow motion (default 3; 0: none)",
+        ),
+    ] = None,
     strict: Annotated[
         bool,
         typer.Option("--strict", help="exit with status 1 when a step collides dynamically"),
@@ -134,16 +146,20 @@ def simulate_command(
     from rtrkit.cli.statics import parse_vector3
     from rtrkit.model.errors import CommandError
 
-    for name, value in (("--fps", fps), ("--speed", speed)):
+    for name, value in (("--fps", fps), ("--speed", speed), ("--slow-motion", slow_motion)):
         if value is not None and video is None:
             raise CommandError(f"{name} sets the video; give --video FILE (.gif or .mp4)")
+    if slow_motion is not None and not (0 <= slow_motion <= 90):
+        raise CommandError(f"--slow-motion {slow_motion:g}: valid range [0, 90] degrees")
     fps = 20.0 if fps is None else fps
     speed = 1.0 if speed is None else speed
     # MuJoCo reads MUJOCO_GL when first imported: software rendering unless told otherwise
     if video is not None and ctypes.util.find_library("OSMesa"):
         os.environ.setdefault("MUJOCO_GL", "osmesa")
     from rtrkit.sim.replay import ReplayOptions, replay
-    from rtrkit.sim.video import check_video_settings
+    from rtrkit.sim.video import SLOW_MOTION_DEG, check_video_settings
+
+    slow_deg = SLOW_MOTION_DEG if slow_motion is None else slow_motion
 
     grav = (0.0, 0.0, 0.0)
     if gravity:
@@ -173,19 +189,28 @@ def simulate_command(
         from rtrkit.sim.video import frame_count, write_video
 
         if as_json:
-            written = write_video(res, video, fps=fps, speed=speed)
+            written = write_video(res, video, fps=fps, speed=speed, slow_motion_deg=slow_deg)
         else:
             from rich.progress import Progress
 
             with Progress(console=err_console, transient=True) as bar:
-                task = bar.add_task(
-                    "rendering the video", total=frame_count(res, fps=fps, speed=speed)
-                )
+                total = frame_count(res, fps=fps, speed=speed, slow_motion_deg=slow_deg)
+                task = bar.add_task("rendering the video", total=total)
                 written = write_video(
-                    res, video, fps=fps, speed=speed, on_frame=lambda: bar.advance(task)
+                    res,
+                    video,
+                    fps=fps,
+                    speed=speed,
+                    on_frame=lambda: bar.advance(task),
+                    slow_motion_deg=slow_deg,
                 )
     if as_json:
+        from rtrkit.cli.plan import step_clearances
+
         data = res.to_dict()
+        # the least clearance along each step's quasi-static motion, a lower bound (the
+        # steps' quasi_static_min_clearance_m is the certificate's sampled figure)
+        data["quasi_static_step_clearance"] = [c.to_dict() for c in step_clearances(res.plan)]
         if written is not None:
             data["video"] = str(written)
         print_json(data)

@@ -42,6 +42,7 @@ failing at once.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
@@ -151,13 +152,45 @@ def slip_clearance(
     """
     a = np.asarray(theta_from_rad, dtype=float)
     b = np.asarray(theta_to_rad, dtype=float)
-    d = b - a
     chk = certify_segment(model, a, b, spacing_m, want_contact=False)
+    best, best_u, tolerance, evaluations = least_clearance_along(
+        model, a, b, spacing_m, tol_m=tol_m, max_evaluations=max_evaluations
+    )
+    theta = a + best_u * (b - a)
+    return SlipClearance(
+        min_clearance_m=best,
+        fraction=best_u,
+        theta_rad=theta,
+        tolerance_m=tolerance,
+        certified_clear=bool(chk.clear) and best > 0.0,
+        contact=model.contact(theta),
+        evaluations=evaluations + chk.samples,
+    )
+
+
+def least_clearance_along(
+    model: CollisionModel,
+    theta_from_rad: FloatArray,
+    theta_to_rad: FloatArray,
+    spacing_m: float,
+    *,
+    tol_m: float = SLIP_CLEARANCE_TOL_M,
+    max_evaluations: int = SLIP_CLEARANCE_MAX_EVALUATIONS,
+) -> tuple[float, float, float, int]:
+    """The least clearance along the straight joint-space move from ``theta_from_rad`` to
+    ``theta_to_rad`` (n,), both ends included, by the branch and bound of
+    :func:`slip_clearance`: ``(best, u, tolerance_m, evaluations)``, ``best`` the clearance
+    of the posture at fraction ``u`` of the move and the move's true minimum in
+    ``[best - tolerance_m, best]`` (``tolerance_m`` is ``tol_m`` unless ``max_evaluations``
+    stopped the refining first)."""
+    a = np.asarray(theta_from_rad, dtype=float)
+    b = np.asarray(theta_to_rad, dtype=float)
+    d = b - a
     lip = float(motion_bound_m(model, d))
     lip_link = link_motion_bounds_m(model.robot, d)
     floor = clearance_floor_m(model)
     ends = model.min_clearance(np.stack([a, b]))
-    evaluations = 2 + chk.samples
+    evaluations = 2
     if ends[0] <= ends[1]:
         best, best_u = float(ends[0]), 0.0
     else:
@@ -186,14 +219,88 @@ def slip_clearance(
                 break
             half *= 0.5
             centre = np.concatenate([centre - half, centre + half])
-    theta = a + best_u * d
-    return SlipClearance(
-        min_clearance_m=best,
-        fraction=best_u,
+    return best, best_u, max(tolerance, 0.0), evaluations
+
+
+@dataclasses.dataclass(frozen=True)
+class StepClearance:
+    """The least clearance of a step's motion (:func:`step_clearance`).
+
+    ``lower_bound_m``: no posture of the motion has less (``min_clearance_m - tolerance_m``);
+    ``min_clearance_m``: the clearance of ``theta_rad``, a posture of the motion, on
+    ``segment`` (``"snap J3"``, ``"snap J1 after J3"``, ``"drive"``); ``segments``: the
+    straight moves examined; ``evaluations``: postures evaluated."""
+
+    lower_bound_m: float
+    min_clearance_m: float
+    tolerance_m: float
+    theta_rad: FloatArray
+    segment: str
+    segments: int
+    evaluations: int
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "lower_bound_m": self.lower_bound_m,
+            "min_clearance_m": self.min_clearance_m,
+            "tolerance_m": self.tolerance_m,
+            "theta_deg": [math.degrees(float(v)) for v in self.theta_rad],
+            "segment": self.segment,
+            "segments": self.segments,
+            "evaluations": self.evaluations,
+        }
+
+
+def step_clearance(
+    model: CollisionModel,
+    theta_before_rad: FloatArray,
+    theta_snapped_rad: FloatArray,
+    theta_after_rad: FloatArray,
+    spacing_m: float,
+    *,
+    tol_m: float = SLIP_CLEARANCE_TOL_M,
+) -> StepClearance:
+    """The least clearance along the whole motion of a step, a true lower bound
+    (:class:`StepClearance`): the snap in every unlocking order — the joints whose angle
+    changes at unlock move one at a time, each straight from its angle to the snapped one,
+    which is every edge of the box they span (the paths the quasi-static certificate of
+    :func:`rtrkit.planning.certify.certify_step` covers) — then the drive, straight from
+    the snapped posture to the final one; both ends of every move included. Each move by
+    :func:`least_clearance_along`. The certificate's own ``min_clearance_m`` is not that:
+    it is the least clearance of the sample cells it evaluated, and can lie above the
+    motion's minimum (issue 22)."""
+    before = np.asarray(theta_before_rad, dtype=float)
+    snapped = np.asarray(theta_snapped_rad, dtype=float)
+    after = np.asarray(theta_after_rad, dtype=float)
+    snapping = [int(j) for j in np.flatnonzero(np.abs(snapped - before) > 1e-12)]
+    moves: list[tuple[str, FloatArray, FloatArray]] = []
+    for bits in itertools.product((0, 1), repeat=len(snapping)):
+        base = before.copy()
+        done = [j for b, j in zip(bits, snapping, strict=True) if b]
+        base[done] = snapped[done]
+        for j in snapping:
+            if j in done:
+                continue
+            end = base.copy()
+            end[j] = snapped[j]
+            after_txt = f" after {','.join(f'J{k + 1}' for k in done)}" if done else ""
+            moves.append((f"snap J{j + 1}{after_txt}", base, end))
+    moves.append(("drive", snapped, after))
+    best = (math.inf, 0.0, before, "drive")
+    evaluations = 0
+    for name, a, b in moves:
+        c, u, tol, ev = least_clearance_along(model, a, b, spacing_m, tol_m=tol_m)
+        evaluations += ev
+        if c - tol < best[0] - best[1] or (not math.isfinite(best[0])):
+            best = (c, tol, a + u * (b - a), name)
+    c, tol, theta, name = best
+    return StepClearance(
+        lower_bound_m=c - tol,
+        min_clearance_m=c,
+        tolerance_m=tol,
         theta_rad=theta,
-        tolerance_m=max(tolerance, 0.0),
-        certified_clear=bool(chk.clear) and best > 0.0,
-        contact=model.contact(theta),
+        segment=name,
+        segments=len(moves),
         evaluations=evaluations,
     )
 

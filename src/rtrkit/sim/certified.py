@@ -7,7 +7,21 @@ step's least dynamic clearance is below the certification margin (``sample_spaci
 :func:`rtrkit.planning.planner.certification_margin_m`), *forbids* that step — its start
 posture, lock set and commanded angles (:class:`rtrkit.planning.forbidden.ForbiddenEdge`) —
 and plans again with every edge forbidden so far, for at most ``rounds`` re-plannings (a
-count). The first plan whose every step is dynamically clear is returned with
+count).
+
+**Across a damping range.** The replay's dynamics are assumed, not measured (the robot
+file's ``dynamics:``; joint damping 1e-4 N·m·s/rad by default), and a snap's swing depends
+on the damping: less damping overshoots further, more damping can make a neighbour lag
+behind. So each plan is replayed at the robot file's joint damping times each of
+``damping_factors`` (default :data:`DEFAULT_DAMPING_FACTORS`: ×1, ×0.1, ×10; the link
+masses and everything else as in the file), in that order, and a step is clear only when
+its least clearance is at or above the margin in *every* replay. A replay that rejects a
+step ends the round (the later factors are not needed to forbid it); a plan that passes
+has been replayed at every factor. Each step's record gives its least clearance at every
+factor replayed (``min_clearance_by_damping_m``, in the order of ``damping_factors``), the
+least of them (``min_clearance_m``) and the factor it came from (``worst_damping_factor``).
+
+The first plan whose every step is dynamically clear is returned with
 ``dynamic["dynamically_certified"]`` True; otherwise the last plan found is returned marked
 False, with the reason (the rounds ran out, the planner found no plan without the forbidden
 edges, or the replay failed). The
@@ -27,7 +41,9 @@ Sim layer: it may import the planning layer, not the other way round (tests/test
 
 from __future__ import annotations
 
+import math
 import time
+from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -39,19 +55,36 @@ from rtrkit.planning.planner import certification_margin_m
 from rtrkit.planning.planner import plan as plan_quasi_static
 from rtrkit.planning.results import Plan
 from rtrkit.planning.scenario import Scenario, load_scenario
-from rtrkit.sim.replay import ReplayOptions, replay
+from rtrkit.sim.replay import ReplayOptions, ReplayResult, replay
 
 DEFAULT_ROUNDS = 8
 """re-plannings :func:`plan_certified` may do after the first plan (a count)."""
 MAX_ROUNDS = 100
+DEFAULT_DAMPING_FACTORS = (1.0, 0.1, 10.0)
+"""factors on the robot file's joint damping at which every plan is replayed (module
+docstring): the file's own value first."""
+DAMPING_FACTOR_RANGE = (1e-3, 1e3)
+"""valid range of each damping factor."""
 PRODUCED_BY = (
     "rtrkit.sim.certified.plan_certified: plan (rtrkit.planning.planner.plan, quasi-static "
     "certificate), replay the motor program in MuJoCo (rtrkit.sim.replay.replay, default "
-    "options, as rtr simulate), forbid every step whose least dynamic clearance is below "
+    "options, as rtr simulate) at the robot file's joint damping times each of "
+    "damping_factors, forbid every step whose least dynamic clearance in any replay is below "
     "margin_m (its start posture, lock set and commanded angles) and plan again, at most "
     "max_rounds times"
 )
-__all__ = ["DEFAULT_ROUNDS", "MAX_ROUNDS", "PRODUCED_BY", "plan_certified", "step_records"]
+__all__ = [
+    "DAMPING_FACTOR_RANGE",
+    "DEFAULT_DAMPING_FACTORS",
+    "DEFAULT_ROUNDS",
+    "MAX_ROUNDS",
+    "PRODUCED_BY",
+    "certify_plan",
+    "check_damping_factors",
+    "plan_certified",
+    "step_records",
+    "with_damping",
+]
 
 
 def step_records(replayed: Any, margin_m: float) -> list[dict[str, Any]]:
@@ -71,20 +104,89 @@ def step_records(replayed: Any, margin_m: float) -> list[dict[str, Any]]:
     return out
 
 
+def check_damping_factors(factors: Sequence[float]) -> tuple[float, ...]:
+    """``factors`` as a tuple, each finite in :data:`DAMPING_FACTOR_RANGE`, at least one, no
+    repeats; :class:`CommandError` naming the value and the range otherwise."""
+    out = tuple(float(f) for f in factors)
+    lo, hi = DAMPING_FACTOR_RANGE
+    if not out:
+        raise CommandError("damping_factors is empty; give at least one factor (e.g. 1)")
+    for f in out:
+        if not (math.isfinite(f) and lo <= f <= hi):
+            raise CommandError(f"damping factor {f:g}; valid range [{lo:g}, {hi:g}]")
+    if len(set(out)) != len(out):
+        raise CommandError(f"damping_factors {list(out)} repeats a factor")
+    return out
+
+
+def with_damping(plan: Plan, factor: float) -> Plan:
+    """``plan`` with its robot's joint damping (``dynamics.joint_damping``) times
+    ``factor``; everything else the same (the replay reads only the robot's dynamics from
+    it). ``factor`` 1: ``plan`` itself. A product outside the robot file's range
+    (:class:`~rtrkit.model.robot.DynamicsSpec`): :class:`CommandError`."""
+    if factor == 1.0:
+        return plan
+    rb = plan.scenario.robot
+    c = rb.dynamics.joint_damping * factor
+    try:
+        robot = rb.with_changes(dynamics=rb.dynamics.model_copy(update={"joint_damping": c}))
+    except (RtrError, ValueError) as exc:
+        raise CommandError(
+            f"damping factor {factor:g}: joint_damping {c:g} N·m·s/rad is not valid ({exc})"
+        ) from None
+    return replace(plan, scenario=replace(plan.scenario, robot=robot))
+
+
+def _merge(
+    per_factor: list[list[dict[str, Any]]], factors: Sequence[float], margin_m: float
+) -> list[dict[str, Any]]:
+    """Per step: the records of every factor replayed merged (least clearance over them)."""
+    out = []
+    for recs in zip(*per_factor, strict=True):
+        by = [r["min_clearance_m"] for r in recs]
+        k = int(np.argmin(by))
+        rec = dict(recs[k])
+        rec["min_clearance_by_damping_m"] = by
+        rec["worst_damping_factor"] = factors[k]
+        rec["unsafe"] = bool(by[k] < margin_m)
+        out.append(rec)
+    return out
+
+
 def plan_certified(
     scenario: str | Scenario,
     *,
     rounds: int = DEFAULT_ROUNDS,
     statics: bool = True,
     options: ReplayOptions | None = None,
+    damping_factors: Sequence[float] = DEFAULT_DAMPING_FACTORS,
 ) -> Plan:
-    """Plan ``scenario`` until the MuJoCo replay finds every step clear by the certification
-    margin, forbidding the steps it rejects, for at most ``rounds`` re-plannings (module
-    docstring). The result's :attr:`~rtrkit.planning.results.Plan.dynamic` says whether it
-    holds (``dynamically_certified``) and why not; an infeasible first plan is returned as
-    it is (with the record). ``rounds`` outside 0..MAX_ROUNDS: :class:`CommandError`."""
+    """:func:`certify_plan`'s plan (without its replay)."""
+    return certify_plan(
+        scenario, rounds=rounds, statics=statics, options=options, damping_factors=damping_factors
+    )[0]
+
+
+def certify_plan(
+    scenario: str | Scenario,
+    *,
+    rounds: int = DEFAULT_ROUNDS,
+    statics: bool = True,
+    options: ReplayOptions | None = None,
+    damping_factors: Sequence[float] = DEFAULT_DAMPING_FACTORS,
+) -> tuple[Plan, ReplayResult | None]:
+    """(plan, its replay): plan ``scenario`` until the MuJoCo replays (at the robot's joint damping times each
+    of ``damping_factors``) find every step clear by the certification margin, forbidding
+    the steps they reject, for at most ``rounds`` re-plannings (module docstring). The
+    result's :attr:`~rtrkit.planning.results.Plan.dynamic` says whether it holds
+    (``dynamically_certified``) and why not; an infeasible first plan is returned as it is
+    (with the record). ``rounds`` outside 0..MAX_ROUNDS, or a bad factor:
+    :class:`CommandError`. The replay returned is the returned plan's at the robot file's
+    own damping (factor 1, else the first factor), for the motion it shows
+    (:mod:`rtrkit.sim.motion`); None when it was not replayed."""
     if not (isinstance(rounds, int) and 0 <= rounds <= MAX_ROUNDS):
         raise CommandError(f"rounds is {rounds!r}; valid range 0..{MAX_ROUNDS} (an integer)")
+    factors = check_damping_factors(damping_factors)
     sc = load_scenario(scenario)
     margin_m = certification_margin_m(sc)
     forbidden: list[ForbiddenEdge] = []
@@ -92,6 +194,7 @@ def plan_certified(
     plan_s = replay_s = 0.0
     last: Plan | None = None
     last_steps: list[dict[str, Any]] = []
+    last_replay: ReplayResult | None = None
     certified = False
     reason: str | None = None
     for r in range(rounds + 1):
@@ -116,21 +219,33 @@ def plan_certified(
                 last = result
             break
         t = time.perf_counter()
-        try:
-            replayed = replay(result, options)
-        except (RtrError, ImportError, OSError) as exc:
-            replay_s += time.perf_counter() - t
-            last, last_steps = result, []
-            reason = f"the replay failed: {exc}"
-            break
+        per_factor: list[list[dict[str, Any]]] = []
+        failed: str | None = None
+        shown: ReplayResult | None = None
+        for f in factors:
+            try:
+                replayed = replay(with_damping(result, f), options)
+            except (RtrError, ImportError, OSError) as exc:
+                failed = f"the replay at joint damping ×{f:g} failed: {exc}"
+                break
+            if shown is None or f == 1.0:
+                shown = replayed
+            per_factor.append(step_records(replayed, margin_m))
+            if any(s["unsafe"] for s in per_factor[-1]):
+                break  # a rejected step: forbidden whatever the other factors say
         replay_s += time.perf_counter() - t
-        steps = step_records(replayed, margin_m)
-        last, last_steps = result, steps
+        if failed is not None:
+            last, last_steps, last_replay = result, [], None
+            reason = failed
+            break
+        steps = _merge(per_factor, factors, margin_m)
+        last, last_steps, last_replay = result, steps, shown
         unsafe = [s["step"] for s in steps if s["unsafe"]]
         entry.update(
             {
                 "total_time_s": result.total_time_s,
                 "steps": len(result.steps),
+                "damping_factors": list(factors[: len(per_factor)]),
                 "min_clearance_m": [s["min_clearance_m"] for s in steps],
                 "unsafe_steps": unsafe,
             }
@@ -148,9 +263,11 @@ def plan_certified(
             reason = f"round {r}: the plan takes a forbidden step again (internal)"
             break
         if r == rounds:
+            at = ", ×".join(f"{steps[i - 1]['worst_damping_factor']:g}" for i in unsafe)
             reason = (
                 f"steps {unsafe} of the last plan are below the {margin_m * 1e3:.4g} mm margin "
-                f"in the replay and the {rounds} re-planning rounds allowed are used up"
+                f"in the replay (at joint damping ×{at}) and the {rounds} re-planning rounds "
+                "allowed are used up"
             )
             break
         entry["forbidden"] = [e.to_dict() for e in new]
@@ -161,6 +278,16 @@ def plan_certified(
         "reason": None if certified else reason,
         "produced_by": PRODUCED_BY,
         "margin_m": margin_m,
+        "damping_factors": list(factors),
+        "joint_damping_nms_per_rad": [float(sc.robot.dynamics.joint_damping) * f for f in factors],
+        # per factor, the least over the steps; None for a factor the last plan was not
+        # replayed at (an earlier one rejected a step)
+        "least_clearance_by_damping_m": [
+            min(s["min_clearance_by_damping_m"][k] for s in last_steps)
+            if last_steps and len(last_steps[0]["min_clearance_by_damping_m"]) > k
+            else None
+            for k in range(len(factors))
+        ],
         "max_rounds": rounds,
         "rounds": len(history) - 1,
         "forbidden_edges": [e.to_dict() for e in forbidden],
@@ -173,4 +300,4 @@ def plan_certified(
         "replay_time_s": replay_s,
         "first_total_time_s": history[0].get("total_time_s"),
     }
-    return replace(last, dynamic=record)
+    return replace(last, dynamic=record), last_replay

@@ -6,8 +6,10 @@ capsules and boxes as they are; a planar robot's discs, boxes and polygons (in t
 plane) as cylinders, boxes and edge capsules along x. The camera looks along −x at the
 robot's plane (planar robots) or obliquely (spatial ones). Frames are taken from the
 recorded trajectory by linear interpolation in time, ``speed`` seconds of replay per
-second of video; each is labelled with the time, the step and the phase, in red where the
-robot overlaps an obstacle (the collision model's clearance ≤ 0).
+second of video, plus the snaps in slow motion (:func:`frame_times`: a frame every
+``slow_motion_deg`` of the fastest joint's travel, labelled "slow motion"); each is labelled
+with the time, the step and the phase, in red where the robot overlaps an obstacle (the
+collision model's clearance ≤ 0).
 
 Speed (software rendering costs ~0.3 s a frame at 480×360 with MuJoCo's defaults): by
 default the renderer draws no shadows, no floor reflection and no multisampling (5× less
@@ -40,6 +42,7 @@ from rtrkit.planning.collision import Box2D, Box3D, Capsule, Circle, Polygon, Sp
 from rtrkit.planning.scenario import Scenario
 from rtrkit.sim.replay import ReplayResult, simulate_theta_at
 
+FloatArray = NDArray[np.float64]
 OBSTACLE_RGBA = "0.85 0.45 0.2 0.55"
 
 
@@ -131,6 +134,47 @@ def check_video_settings(*, fps: float, speed: float) -> None:
         raise CommandError(f"speed is {speed}; valid range (0, 100]")
 
 
+#: Slow motion (:func:`frame_times`): a frame at least every this many degrees of the
+#: fastest joint's travel, so that a snap (over in a tenth of a second at 500-2300 °/s)
+#: shows its swing and overshoot instead of one or two frames.
+SLOW_MOTION_DEG = 3.0
+
+
+def frame_times(
+    result: ReplayResult,
+    *,
+    fps: float = 20.0,
+    speed: float = 1.0,
+    slow_motion_deg: float = SLOW_MOTION_DEG,
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """(times (F,) s of the replay, slow (F,)): the video's frames. One every ``speed /
+    fps`` seconds of the replay, and, where the joints move faster than that shows
+    (``slow_motion_deg`` > 0), one each time the largest single-joint travel along the
+    replay passes another multiple of ``slow_motion_deg``: the video slows down there
+    (``slow`` marks those frames; each is shown for one frame period)."""
+    tr = result.trajectory
+    t0, t1 = float(tr.time_s[0]), float(tr.time_s[-1])
+    n_frames = max(2, math.floor((t1 - t0) / speed * fps) + 1)
+    grid = t0 + np.arange(n_frames) * speed / fps
+    grid = grid[grid <= t1 + 1e-12]
+    if not slow_motion_deg > 0:
+        return grid, np.zeros(grid.size, dtype=bool)
+    th = np.asarray(tr.theta_rad, dtype=float)
+    travel = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(th, axis=0)).max(axis=1))])
+    bins = np.floor(travel / math.radians(slow_motion_deg))
+    cross = np.asarray(tr.time_s, dtype=float)[1:][np.diff(bins) != 0]
+    # only where the regular frames would leave a gap of more than one bin
+    at = np.searchsorted(grid, cross)
+    lo = grid[np.clip(at - 1, 0, grid.size - 1)]
+    hi = grid[np.clip(at, 0, grid.size - 1)]
+    ti = np.interp(cross, tr.time_s, travel)
+    gap = np.interp(hi, tr.time_s, travel) - np.interp(lo, tr.time_s, travel)
+    extra = cross[(gap > math.radians(slow_motion_deg)) & (ti > 0)]
+    times = np.union1d(grid, extra)
+    slow = np.isin(times, extra)
+    return times, slow
+
+
 def write_video(
     result: ReplayResult,
     path: str | Path,
@@ -142,13 +186,15 @@ def write_video(
     on_frame: Callable[[], None] | None = None,
     shadows: bool = False,
     reuse_tol_deg: float = 1e-3,
+    slow_motion_deg: float = SLOW_MOTION_DEG,
 ) -> Path:
     """Render ``result`` to ``path`` (``.gif`` or ``.mp4``); returns the path.
 
     ``speed``: replay seconds per video second (0.25 = four times slower). ``shadows``:
     MuJoCo's shadows, floor reflection and 4× multisampling (5× slower in software).
     ``reuse_tol_deg``: a frame whose angles are within this of the last rendered frame's
-    reuses its render (0: render every frame)."""
+    reuses its render (0: render every frame). ``slow_motion_deg``: the snaps in slow
+    motion (:func:`frame_times`; 0: real time throughout, ``speed`` permitting)."""
     out = Path(path)
     suffix = out.suffix.lower()
     if suffix not in (".gif", ".mp4"):
@@ -167,10 +213,8 @@ def write_video(
             ) from None
     sc = result.plan.scenario
     tr = result.trajectory
-    t0, t1 = float(tr.time_s[0]), float(tr.time_s[-1])
-    n_frames = max(2, math.floor((t1 - t0) / speed * fps) + 1)
-    times = t0 + np.arange(n_frames) * speed / fps
-    times = times[times <= t1 + 1e-12]
+    t0 = float(tr.time_s[0])
+    times, slow = frame_times(result, fps=fps, speed=speed, slow_motion_deg=slow_motion_deg)
     thetas = simulate_theta_at(tr, times)
     phase_at = np.searchsorted(tr.time_s, times, side="right") - 1
     touching = (
@@ -204,6 +248,8 @@ def write_video(
             assert img is not None
             p = tr.phases[int(tr.phase[max(int(phase_at[k]), 0)])]
             label = f"t = {t - t0:6.2f} s   step {p.step}   {p.kind}"
+            if slow[k]:
+                label += "   slow motion"
             if touching[k]:
                 label += "   IN CONTACT WITH AN OBSTACLE"
             frames.append(_label(img, label, bool(touching[k])))
@@ -247,7 +293,12 @@ def save_gif(path: Path, frames: list[Any], *, fps: float, sample: int = 8) -> N
     )
 
 
-def frame_count(result: ReplayResult, *, fps: float = 20.0, speed: float = 1.0) -> int:
+def frame_count(
+    result: ReplayResult,
+    *,
+    fps: float = 20.0,
+    speed: float = 1.0,
+    slow_motion_deg: float = SLOW_MOTION_DEG,
+) -> int:
     """How many frames :func:`write_video` renders (for progress bars)."""
-    tr = result.trajectory
-    return max(2, math.floor((tr.time_s[-1] - tr.time_s[0]) / speed * fps) + 1)
+    return int(frame_times(result, fps=fps, speed=speed, slow_motion_deg=slow_motion_deg)[0].size)

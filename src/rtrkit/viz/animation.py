@@ -3,7 +3,9 @@
 Planar robots are drawn in the base y-z plane; spatial robots in two projections (y-z and
 x-z), obstacles projected (spheres as discs, boxes as rectangles, capsules as stadiums).
 Links are drawn as capsules of the scenario's link radius (to scale). Locked joints are
-filled squares, free joints open circles (as in :mod:`rtrkit.viz.plotting`).
+filled squares, free joints open circles (as in :mod:`rtrkit.viz.plotting`). The GIF plays
+the plan's MuJoCo replay when one is given (:func:`replay_frames`: the snaps' swing in slow
+motion), else the planner's motion model (snaps as jumps to equilibrium).
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
 
     from rtrkit.planning.planner import Plan
+    from rtrkit.sim.motion import MotionSeries
 
 MM = 1e3
 
@@ -182,12 +185,61 @@ def _timeline(plan: Plan) -> list[dict[str, Any]]:
     return out
 
 
-def motion_frames(
-    plan: Plan, per_step: int = 9
+#: Replayed motion (:func:`replay_frames`): a frame each time some joint has moved this far
+#: since the last frame (the snaps' swing in slow motion) ...
+REPLAY_FRAME_DEG = 5.0
+#: ... and at least one per this much of the pack's time.
+REPLAY_FRAME_GAP_S = 0.5
+
+
+def replay_frames(
+    plan: Plan,
+    motion: MotionSeries,
+    *,
+    frame_deg: float = REPLAY_FRAME_DEG,
+    gap_s: float = REPLAY_FRAME_GAP_S,
 ) -> list[tuple[NDArray[np.float64], NDArray[np.bool_], str, float]]:
-    """(theta, locked, caption, time) frames of the whole motion: for each step the unlocks
-    one at a time in the motor program's order (each with its snap), the drive, the locks;
-    times from the motor program."""
+    """(theta, locked, caption, time) frames of the replayed motion (``motion``, the plan's
+    MuJoCo replay, :mod:`rtrkit.sim.motion`): a frame wherever some joint has moved
+    ``frame_deg`` along the replay since the last one (so a snap's swing, over in tenths of
+    a second, gets as many frames as its travel needs: slow motion), at least one every
+    ``gap_s`` of the pack's time, and one at every lock change; captions from the motor
+    program's phases (:class:`rtrkit.viz.viewer.timeline.Timeline`), "(MuJoCo replay)" and
+    "slow motion" where the frames are closer in time than ``gap_s / 4``."""
+    from rtrkit.viz.viewer.timeline import Timeline
+
+    tl = Timeline.from_plan(plan)
+    t = motion.time_s
+    th = motion.theta_rad
+    travel = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(th, axis=0)).max(axis=1))])
+    keep = np.zeros(t.size, dtype=bool)
+    keep[0] = keep[-1] = True
+    keep[1:] |= np.diff(np.floor(travel / np.radians(frame_deg))) != 0
+    keep[1:] |= np.diff(np.floor(t / gap_s)) != 0
+    keep[1:] |= np.any(motion.locked[1:] != motion.locked[:-1], axis=1)
+    idx = np.flatnonzero(keep)
+    frames: list[tuple[NDArray[np.float64], NDArray[np.bool_], str, float]] = []
+    end = tl.total_time_s
+    for k, i in enumerate(idx):
+        ti = float(t[i])
+        phase = tl.at(min(ti, end))[2] if ti <= end else f"done: {end:.1f} s on the pack"
+        dt_next = float(t[idx[k + 1]] - ti) if k + 1 < idx.size else gap_s
+        dt_prev = float(ti - t[idx[k - 1]]) if k else gap_s
+        slow = min(dt_next, dt_prev) < gap_s / 4
+        caption = f"{phase} (MuJoCo replay{', slow motion' if slow else ''})"
+        frames.append((th[i].copy(), motion.locked[i].copy(), caption, ti))
+    return frames
+
+
+def motion_frames(
+    plan: Plan, per_step: int = 9, *, motion: MotionSeries | None = None
+) -> list[tuple[NDArray[np.float64], NDArray[np.bool_], str, float]]:
+    """(theta, locked, caption, time) frames of the whole motion. With ``motion`` (the
+    plan's replay): :func:`replay_frames`. Without: the planner's motion model, for each
+    step the unlocks one at a time in the motor program's order (each with its snap as a
+    jump to equilibrium), the drive, the locks; times from the motor program."""
+    if motion is not None:
+        return replay_frames(plan, motion)
     frames: list[tuple[NDArray[np.float64], NDArray[np.bool_], str, float]] = []
     st0 = plan.scenario.start
     frames.append((st0.theta_rad, st0.locked, "start", 0.0))
@@ -267,12 +319,19 @@ def _new_axes(
 
 
 def write_animation(
-    plan: Plan, path: str | Path, *, fps: float = 8.0, on_frame: Any = None
+    plan: Plan,
+    path: str | Path,
+    *,
+    fps: float = 8.0,
+    on_frame: Any = None,
+    motion: MotionSeries | None = None,
 ) -> Path:
-    """Write the GIF of the whole motion (obstacles, links to scale, joint lock states)."""
+    """Write the GIF of the whole motion (obstacles, links to scale, joint lock states):
+    the replayed motion when ``motion`` is given (:func:`replay_frames`), else the
+    planner's motion model."""
     import imageio.v2 as imageio
 
-    frames = motion_frames(plan)
+    frames = motion_frames(plan, motion=motion)
     thetas = np.stack([f[0] for f in frames])
     rb = plan.scenario.robot
     images = []

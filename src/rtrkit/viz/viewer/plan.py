@@ -5,7 +5,10 @@ play / pause button (real time × a speed slider, in a thread of its own), the p
 ("step 2/4: lock J7"), the swept tip path, and when the plan has a statics re-simulation a
 translucent red ghost of the predicted posture after the last completed step (the
 re-simulation records the ends of steps only) with its largest deviation from the ideal.
-The tendons carry the ideal model's holding tensions.
+The tendons carry the ideal model's holding tensions. A plan folder with ``motion.json``
+(the plan's MuJoCo replay, :mod:`rtrkit.sim.motion`) is drawn as replayed: the joint
+angles and lock states of the replay at each time, so the snaps swing; the phase and the
+ghost stay the timeline's.
 """
 
 from __future__ import annotations
@@ -25,6 +28,8 @@ class PlanControls(SceneDrawing):
     """The timeline of a plan target."""
 
     _time: float
+    shown_theta_rad: np.ndarray | None = None
+    """the joint angles drawn last (the replayed motion's where the plan has one)"""
     _playing: threading.Event
     _play_thread: threading.Thread | None
 
@@ -33,7 +38,9 @@ class PlanControls(SceneDrawing):
         assert tl is not None  # a plan target always has one (ViewTarget)
         gui = self.server.gui
         rb = self.robot
-        tips, _ = tip_pose_batch(rb, tl.sample(600))
+        motion = self.target.motion
+        path = tl.sample(600) if motion is None else motion.theta_rad
+        tips, _ = tip_pose_batch(rb, path)
         self._extent_points = tips
         seg = np.stack([tips[:-1], tips[1:]], axis=1).astype(np.float32)
         self._handles["/plan/tip_path"] = self.server.scene.add_line_segments(
@@ -109,6 +116,9 @@ class PlanControls(SceneDrawing):
                 with self._quietly():
                     self.gui["time"].value = round(t, 2)
             theta, locked, phase, step = tl.at(t)
+            if self.target.motion is not None:  # the replayed motion: the snaps' swing
+                theta, locked, _, _ = self.target.motion.at(t)
+            self.shown_theta_rad = np.array(theta, dtype=float)
             p = self.model.posture(theta, locked, tension_n=tl.tension_at(t))
             self._draw_posture(p)
             ghost_on = "statics ghost" in self.gui and bool(self.gui["statics ghost"].value)
@@ -128,6 +138,8 @@ class PlanControls(SceneDrawing):
                             h.visible = True
             self.last_update_s = time.perf_counter() - t0
             text = f"**{phase}**  \nt = {t:.2f} s of {tl.total_time_s:.2f} s"
+            if self.target.motion is not None:
+                text += " (MuJoCo replay)"
             if shown is not None:
                 text += (
                     f"  \nred ghost: statics-predicted posture after step {shown[0]}, "
@@ -173,6 +185,13 @@ def _plan_markdown(target: ViewTarget) -> str:
         f"**{target.name}** on {target.robot.name}: {int(tl.step.max())} steps, "
         f"{tl.total_time_s:.2f} s on the pack"
     ]
+    if target.motion is not None:
+        out.append(
+            "motion: the MuJoCo replay (motion.json; joint damping "
+            f"{target.motion.joint_damping_nms_per_rad:g} N·m·s/rad): the snaps swing"
+        )
+    else:
+        out.append("motion: the planner's model (snaps as jumps to equilibrium; no motion.json)")
     st = target.statics
     if st is not None:
         out.append(

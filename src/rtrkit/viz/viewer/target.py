@@ -32,6 +32,7 @@ from rtrkit.viz.viewer.timeline import Timeline
 if TYPE_CHECKING:
     from rtrkit.planning.results import Plan
     from rtrkit.planning.scenario import Scenario
+    from rtrkit.sim.motion import MotionSeries
 
 
 @dataclass(frozen=True)
@@ -51,6 +52,9 @@ class ViewTarget:
     statics: dict[str, Any] | None = None
     goal: dict[str, Any] | None = None
     source: str = ""
+    motion: MotionSeries | None = None
+    """a plan's replayed motion (``motion.json`` beside ``plan.json``,
+    :mod:`rtrkit.sim.motion`): the posture the viewer draws at each time when given."""
 
 
 def from_robot(robot: Robot, *, source: str = "") -> ViewTarget:
@@ -184,6 +188,19 @@ def load_plan_files(plan_path: Path) -> ViewTarget:
     statics = plan.get("statics")
     if not (isinstance(statics, dict) and "steps" in statics):
         statics = None
+    timeline = Timeline.from_json(plan, program)
+    from rtrkit.sim.motion import load_motion
+
+    motion = load_motion(folder)
+    if motion is not None and (
+        motion.theta_rad.shape[1] != robot.n_joints or motion.end_s < timeline.total_time_s - 1e-3
+    ):
+        raise CommandError(
+            f"{folder / 'motion.json'}: its replayed motion does not belong to {pj.name} "
+            f"({motion.theta_rad.shape[1]} joints, {motion.end_s:.3f} s; the plan has "
+            f"{robot.n_joints} joints, {timeline.total_time_s:.3f} s): re-plan (rtr plan) or "
+            "delete it"
+        )
     return ViewTarget(
         "plan",
         str(sc.get("name", pj.parent.name)),
@@ -191,10 +208,11 @@ def load_plan_files(plan_path: Path) -> ViewTarget:
         start,
         obstacles,
         link_radius,
-        Timeline.from_json(plan, program),
+        timeline,
         statics,
         sc.get("goal"),
         str(pj),
+        motion,
     )
 
 
