@@ -58,6 +58,7 @@ __all__ = [
     "jit",
     "solve_many",
     "solve_one",
+    "solve_packed",
     "workspace_size",
 ]
 
@@ -269,6 +270,7 @@ def newton(
     disp_state: np.ndarray,
     info: np.ndarray,
     ws: np.ndarray,
+    scratch: Scratch,
 ) -> int:
     """Damped Newton on the active unknowns (free vars and taut displaced tendons).
 
@@ -283,7 +285,7 @@ def newton(
     var_lim = _var_lim(ip, fp)
     col_of_var, col_of_t, nang, q = _columns(var_state, disp_state, nvar)
     constrained = q > nang
-    scratch = _scratch(n)
+    # scratch: the caller's buffers for evaluate (res, jac, dres_dt, length, dlen)
     big_r = np.zeros(q)
     big_a = np.zeros((q, q))
     th_trial = np.empty(n)
@@ -299,6 +301,7 @@ def newton(
         info[0] = norm
         return 1
     poor = 0
+    prev_norm = -1.0  # the residual one iteration back (none yet)
     for it in range(max_iter + 1):
         info[0] = norm
         if norm <= tol:
@@ -330,12 +333,33 @@ def newton(
                 amax = max(amax, abs(dx[col_of_var[v]]))
         alpha = 1.0 if amax <= 0.3 else 0.3 / amax
         m2 = merit
+        # the first (full or capped) trial also forms its Jacobian into big_a (the LU
+        # solve has used it up): where that trial is taken, the next iteration has it
+        # without evaluating the same point again. Not where quadratic convergence
+        # (r_next ≈ C r², C from the last two residuals) predicts the trial to end the
+        # solve: that Jacobian would not be used. Either way the same point gets the same
+        # Jacobian (formed now or after the step), so the iterates do not depend on it.
+        first_jac = not (
+            prev_norm > 0.0 and norm * norm * norm < 1e-2 * tol * prev_norm * prev_norm
+        )
+        trial_jac = False
         for _ls in range(40):
             _take_step(
                 th_trial, t_trial, theta, tension, dx, alpha, var_index, col_of_var, col_of_t
             )
+            trial_jac = first_jac and _ls == 0
             m2 = _assemble(
-                th_trial, t_trial, ip, fp, False, col_of_var, col_of_t, r_trial, big_a, scratch, ws
+                th_trial,
+                t_trial,
+                ip,
+                fp,
+                trial_jac,
+                col_of_var,
+                col_of_t,
+                r_trial,
+                big_a,
+                scratch,
+                ws,
             )
             if m2 <= (1.0 - 1e-4 * alpha) * merit or m2 == 0.0:
                 break
@@ -353,13 +377,19 @@ def newton(
         # decide (it releases the stop again if the stop would have to pull)
         if _mark_stops(theta, var_index, var_state, var_lim, 0.0):
             return 4
+        prev_norm = norm
         norm = _max_abs(r_trial)
         if norm <= tol:
             info[0] = norm
             return 0
-        merit = _assemble(
-            theta, tension, ip, fp, True, col_of_var, col_of_t, big_r, big_a, scratch, ws
-        )
+        if trial_jac:  # the accepted point is the first trial: its residual and Jacobian
+            for i in range(q):
+                big_r[i] = r_trial[i]
+            merit = m2
+        else:
+            merit = _assemble(
+                theta, tension, ip, fp, True, col_of_var, col_of_t, big_r, big_a, scratch, ws
+            )
         norm = _max_abs(big_r)
         if not math.isfinite(merit):
             info[0] = norm
@@ -377,6 +407,7 @@ def ptc(
     disp_state: np.ndarray,
     info: np.ndarray,
     ws: np.ndarray,
+    scratch: Scratch,
     max_steps: int,
 ) -> int:
     """Pseudo-transient continuation, the fallback when plain Newton stalls: steps
@@ -391,7 +422,7 @@ def ptc(
     kscale = fp[7] * fp[2]  # len_scale · r = mean joint stiffness
     var_lim = _var_lim(ip, fp)
     col_of_var, col_of_t, nang, q = _columns(var_state, disp_state, nvar)
-    scratch = _scratch(n)
+    # scratch: the caller's buffers for evaluate
     big_r = np.zeros(q)
     big_a = np.zeros((q, q))
     dx = np.empty(q)
@@ -466,7 +497,8 @@ def _active_set(
     tol = fp[6]
     var_lim = _var_lim(ip, fp)
     avail = _avail(ip, fp)
-    res, jac, dres_dt, length, dlen = _scratch(n)
+    scratch = _scratch(n)
+    res, jac, dres_dt, length, dlen = scratch
     qsum = np.zeros(max(nvar, 1))
     ws = np.empty(workspace_size(n))
     th_start = np.empty(n)
@@ -483,14 +515,16 @@ def _active_set(
             th_start[i] = theta[i]
         for k in range(4):
             t_start[k] = tension[k]
-        status = newton(theta, tension, ip, fp, var_state, disp_state, info, ws)
+        status = newton(theta, tension, ip, fp, var_state, disp_state, info, ws, scratch)
         if status == 1 or status == 2:
             # Newton stalled: restart from the same point with pseudo-transient continuation
             for i in range(n):
                 theta[i] = th_start[i]
             for k in range(4):
                 tension[k] = t_start[k]
-            status = ptc(theta, tension, ip, fp, var_state, disp_state, info, ws, 20 * ip[3])
+            status = ptc(
+                theta, tension, ip, fp, var_state, disp_state, info, ws, scratch, 20 * ip[3]
+            )
         if status == 4:
             continue
         if status != 0:
@@ -598,21 +632,52 @@ def solve_one(
     info[1] = 0.0
     # a displacement-controlled tendon whose path at the start is shorter than what the
     # motor let out starts slack (the active set tightens it again where needed)
-    res, jac, dres_dt, length, dlen = _scratch(n)
-    ws = np.empty(workspace_size(n))
-    evaluate(theta, tension, ip, fp, False, res, jac, dres_dt, length, dlen, ws)
-    avail = _avail(ip, fp)
+    any_taut = False
     for k in range(4):
-        if disp_state[k] == 1 and length[k] < avail[k]:
-            disp_state[k] = 2
-            tension[k] = 0.0
+        if disp_state[k] == 1:
+            any_taut = True
+    if any_taut:
+        res, jac, dres_dt, length, dlen = _scratch(n)
+        ws = np.empty(workspace_size(n))
+        evaluate(theta, tension, ip, fp, False, res, jac, dres_dt, length, dlen, ws)
+        avail = _avail(ip, fp)
+        for k in range(4):
+            if disp_state[k] == 1 and length[k] < avail[k]:
+                disp_state[k] = 2
+                tension[k] = 0.0
     th0 = theta.copy()
     t0 = tension.copy()
     vs0 = var_state.copy()
     ds0 = disp_state.copy()
+    status = _active_set(theta, tension, ip, fp, var_state, disp_state, info)
+    if status == 0:
+        return 0
+    status = _ramped(theta, tension, ip, fp, var_state, disp_state, info, th0, t0, vs0, ds0)
+    if status != 0:
+        start_norm = _start_norm(th0, t0, ip, fp, ds0)
+        if not _sane(theta, tension, info, start_norm, fp[6]):
+            # a failed solve that ran away (non-finite, or far worse than its start)
+            # reports its start as the best iterate, not the runaway one
+            theta[:] = th0
+            tension[:] = t0
+            var_state[:] = vs0
+            disp_state[:] = ds0
+            info[0] = start_norm
+    return status
+
+
+@jit
+def _start_norm(
+    theta: np.ndarray, tension: np.ndarray, ip: np.ndarray, fp: np.ndarray, disp_state: np.ndarray
+) -> float:
+    """The start's residual as the solver measures it: free joints' moments, taut
+    displacement-controlled tendons' length errors scaled by len_scale (only a failed
+    solve needs it)."""
+    n = ip[0]
+    res, jac, dres_dt, length, dlen = _scratch(n)
+    ws = np.empty(workspace_size(n))
     evaluate(theta, tension, ip, fp, False, res, jac, dres_dt, length, dlen, ws)
-    # the start's residual as the solver measures it: free joints' moments, taut
-    # displacement-controlled tendons' length errors scaled by len_scale
+    avail = _avail(ip, fp)
     var_index = ip[HDR_I + n : HDR_I + 2 * n]
     start_norm = 0.0
     for i in range(n):
@@ -621,19 +686,29 @@ def solve_one(
     for k in range(4):
         if disp_state[k] == 1:
             start_norm = max(start_norm, fp[7] * abs(length[k] - avail[k]))
-    status = _active_set(theta, tension, ip, fp, var_state, disp_state, info)
-    if status == 0:
-        return 0
-    status = _ramped(theta, tension, ip, fp, var_state, disp_state, info, th0, t0, vs0, ds0)
-    if status != 0 and not _sane(theta, tension, info, start_norm, fp[6]):
-        # a failed solve that ran away (non-finite, or far worse than its start) reports
-        # its start as the best iterate, not the runaway one
-        theta[:] = th0
-        tension[:] = t0
-        var_state[:] = vs0
-        disp_state[:] = ds0
-        info[0] = start_norm
-    return status
+    return start_norm
+
+
+@jit
+def solve_packed(
+    theta: np.ndarray, tension: np.ndarray, ip: np.ndarray, fpx: np.ndarray, st: np.ndarray
+) -> int:
+    """:func:`solve_one` for :class:`rtrkit.model.statics.PreparedSolve`, its state packed
+    into two arrays (each array argument costs the dispatcher ~0.2 µs): ``fpx`` is ``fp``
+    (``st[0]`` floats) followed by ``info`` (3,); ``st`` (int64) is ``[len(fp),
+    var_state (nvar), disp_state (4), disp_state0 (4)]``. Resets the active set (every
+    unknown free, disp_state = disp_state0) and info first."""
+    m = st[0]
+    nvar = ip[1]
+    fp = fpx[:m]
+    info = fpx[m : m + 3]
+    var_state = st[1 : 1 + nvar]
+    disp_state = st[1 + nvar : 5 + nvar]
+    disp_state0 = st[5 + nvar : 9 + nvar]
+    var_state[:] = 0
+    disp_state[:] = disp_state0
+    info[:] = 0.0
+    return solve_one(theta, tension, ip, fp, var_state, disp_state, info)
 
 
 @jit

@@ -65,6 +65,34 @@ def form_derivs(
 
 
 @jit
+def _on_axis_form(c: float, s: float, d1: float, d3: float) -> tuple[float, float, float]:
+    """:func:`form_derivs` of the on-axis form (0) from c = cos θ, s = sin θ."""
+    f = math.sqrt(d1 * d1 + d3 * d3 + 2.0 * d1 * d3 * c)
+    f1 = -d1 * d3 * s / f
+    f2 = (-d1 * d3 * c - f1 * f1) / f
+    return f, f1, f2
+
+
+@jit
+def _bent_form(
+    c: float, s: float, form: int, d1: float, d3: float, r: float
+) -> tuple[float, float, float]:
+    """:func:`form_derivs` of a bent form (±1) from c = cos θ, s = sin θ: the cosine and
+    sine of form·θ are c and form·s."""
+    s = form * s
+    u = d3 + d1 * c + r * s
+    v = d1 * s - r * c + r
+    du = -d1 * s + r * c
+    dv = d1 * c + r * s
+    ddu = -d1 * c - r * s
+    ddv = -d1 * s + r * c
+    f = math.sqrt(u * u + v * v)
+    f1 = (u * du + v * dv) / f
+    f2 = (du * du + u * ddu + dv * dv + v * ddv - f1 * f1) / f
+    return f, form * f1, f2
+
+
+@jit
 def _cross_dot(
     w0: float, w1: float, w2: float, a: np.ndarray, i: int, b: np.ndarray, j: int
 ) -> float:
@@ -178,13 +206,20 @@ def _load_jacobian(
         go[b] = grav[0] * om[b, 0] + grav[1] * om[b, 1] + grav[2] * om[b, 2]
         gd[b] = grav[0] * dmass[b, 0] + grav[1] * dmass[b, 1] + grav[2] * dmass[b, 2]
     for i in range(n):
-        for m in range(n):
+        # without the follower term the entry depends on min(i, m), max(i, m) only: each
+        # pair once, written to both places (tip frame: every entry)
+        for m in range(i if tipframe == 0 else 0, n):
             a = i if i < m else m
             b = m if i < m else i
             oo = om[a, 0] * om[b, 0] + om[a, 1] * om[b, 1] + om[a, 2] * om[b, 2]
             ox = om[a, 0] * lever[b, 0] + om[a, 1] * lever[b, 1] + om[a, 2] * lever[b, 2]
             od = om[a, 0] * dmass[b, 0] + om[a, 1] * dmass[b, 1] + om[a, 2] * dmass[b, 2]
             d = fo[b] * ox - fx[b] * oo + go[b] * od - gd[b] * oo
+            if tipframe == 0:
+                jac[i, m] -= d
+                if m != i:
+                    jac[m, i] -= d
+                continue
             if tipframe == 1:
                 # follower force F = R_N f: ∂F/∂θ_m = ω_m × F, moment lever ω_i × X_i
                 wx = om[m, 1] * fw[2] - om[m, 2] * fw[1]
@@ -272,16 +307,35 @@ def evaluate(
     fw[2] += pay[3] * uz
 
     # ---- tendons with the exponential friction law ------------------------------------
+    # per joint one cos and one sin (the bent forms take cos and sin of ±θ: c, ±s, exact),
+    # one on-axis form for the other axis's two tendons, and one exp per motion sign
+    # present (exp(−s μ w) for s = ±1 is exp(∓μ w), bit for bit)
     for k in range(4):
         length[k] = 0.0
+    has_pos = False
+    has_neg = False
+    for k in range(4):
+        if sgn[k] == 1.0:
+            has_pos = True
+        elif sgn[k] == -1.0:
+            has_neg = True
     wrap = 0.0  # Σ_{j=2..n} |θ_j| up to the current joint (the whole wrap on the next joint)
     for j in range(n):
         if j > 0:
             wrap += abs(theta[j])
         rj = kk[j] * (theta[j] - th0[j])
         djj = kk[j]
+        c = math.cos(theta[j])
+        s = math.sin(theta[j])
+        f0, f01, f02 = _on_axis_form(c, s, d1, d3)
+        fa, fa1, fa2 = _bent_form(c, s, 1, d1, d3, r)
+        fb, fb1, fb2 = _bent_form(c, s, -1, d1, d3, r)
+        e_pos = math.exp(-mu * wrap) if has_pos else 1.0
+        e_neg = math.exp(mu * wrap) if has_neg else 1.0
+        ax = axis[j]
+        gsum = 0.0
         for k in range(4):
-            ax = axis[j]
+            # the form of tendon k across this joint (rtrkit.model.tendons.FORM)
             form = 0
             if ax == 0:
                 if k == 0:
@@ -293,21 +347,33 @@ def evaluate(
                     form = -1
                 elif k == 3:
                     form = 1
-            f, f1, f2 = form_derivs(theta[j], form, d1, d3, r)
+            if form == 0:
+                f, f1, f2 = f0, f01, f02
+            elif form == 1:
+                f, f1, f2 = fa, fa1, fa2
+            else:
+                f, f1, f2 = fb, fb1, fb2
             length[k] += f
             dlen[j, k] = f1
-            e = math.exp(-sgn[k] * mu * wrap)
+            sk = sgn[k]
+            if sk == 1.0:
+                e = e_pos
+            elif sk == -1.0:
+                e = e_neg
+            else:
+                e = math.exp(-sk * mu * wrap)
             tseg = tension[k] * e
             rj += tseg * f1
             dres_dt[j, k] = e * f1
             if want_jac:
                 djj += tseg * f2
-                # friction: ∂T_{k,j}/∂θ_m = −s_k μ sign(θ_m) T_{k,j} for 2 <= m <= j (1-based)
-                if mu != 0.0:
-                    g = -sgn[k] * mu * tseg * f1
-                    for m in range(1, j + 1):
-                        sm = 1.0 if theta[m] > 0 else (-1.0 if theta[m] < 0 else 0.0)
-                        jac[j, m] += g * sm
+                gsum += -sk * mu * tseg * f1
+        if want_jac and mu != 0.0:
+            # friction: ∂T_{k,j}/∂θ_m = −s_k μ sign(θ_m) T_{k,j} for 2 <= m <= j (1-based),
+            # summed over k first (sign(θ_m) is ±1 or 0: the same sum, exactly)
+            for m in range(1, j + 1):
+                sm = 1.0 if theta[m] > 0 else (-1.0 if theta[m] < 0 else 0.0)
+                jac[j, m] += gsum * sm
         # external and gravity moments about joint j
         tau = 0.0
         tau += _cross_dot(fw[0], fw[1], fw[2], om, j, lever, j)

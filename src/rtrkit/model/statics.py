@@ -457,20 +457,24 @@ class PreparedSolve:
         self.problem = _build(robot, locked, theta_lock_rad, **kwargs)
         _k.KERNELS.load()  # a prepared solve runs many times: the compiled kernel
         n = robot.n_joints
+        prob = self.problem
+        m = prob.fp.size
         self._o_force = _k.HDR_F + 2 * n + 4
-        self._fp = self.problem.fp.copy()
-        self._vs = np.zeros(self.problem.nvar, dtype=np.int64)
-        self._ds = self.problem.disp_state0.copy()
-        self._info = np.zeros(3)
-        self._theta0 = np.array(self.problem.theta0, dtype=float)
-        self._tension0 = np.array(self.problem.tension0, dtype=float)
-        self._ds0 = self.problem.disp_state0.copy()
-        self._ip = self.problem.ip
+        # the kernel's state in two arrays (rtrkit.model._statics_kernel.solve_packed):
+        # fp then info (3,); [len(fp), var_state, disp_state, disp_state0]
+        self._fpx = np.concatenate([prob.fp, np.zeros(3)])
+        self._st = np.concatenate(
+            [[m], np.zeros(prob.nvar, dtype=np.int64), prob.disp_state0, prob.disp_state0]
+        ).astype(np.int64)
+        self._m = m
+        self._theta0 = np.array(prob.theta0, dtype=float)
+        self._tension0 = np.array(prob.tension0, dtype=float)
+        self._ip = prob.ip
         # the numba dispatcher itself once loaded (skips two Python calls per solve)
-        self._solve = _k.solve_one.compiled if _k.KERNELS.loaded else _k.solve_one
-        if self._solve is _k.solve_one.compiled:
+        self._solve = _k.solve_packed.compiled if _k.KERNELS.loaded else _k.solve_packed
+        if self._solve is _k.solve_packed.compiled:
             theta, tension = self._theta0.copy(), self._tension0.copy()
-            _k.solve_one(theta, tension, self._ip, self._fp, self._vs, self._ds, self._info)
+            _k.solve_packed(theta, tension, self._ip, self._fpx, self._st)
 
     def __call__(
         self,
@@ -483,13 +487,9 @@ class PreparedSolve:
         )
         tension = self._tension0.copy() if tension_n is None else np.array(tension_n, dtype=float)
         if tip_force_n is not None:
-            self._fp[self._o_force : self._o_force + 3] = tip_force_n
-        self._vs.fill(0)
-        np.copyto(self._ds, self._ds0)
-        info = self._info
-        info.fill(0.0)
-        status = self._solve(theta, tension, self._ip, self._fp, self._vs, self._ds, info)
-        return theta, tension, float(info[0]), status == 0
+            self._fpx[self._o_force : self._o_force + 3] = tip_force_n
+        status = self._solve(theta, tension, self._ip, self._fpx, self._st)
+        return theta, tension, float(self._fpx[self._m]), status == 0
 
 
 # ---- reference residual (vectorised numpy) ----------------------------------------------------
