@@ -40,12 +40,34 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rtrkit.model._jit import numba_available
 from rtrkit.model.errors import CommandError
 from rtrkit.model.robot import Robot
+from rtrkit.planning import _collision_kernel as _ck
 
 FloatArray = NDArray[np.float64]
 
 GOLDEN_ITERATIONS = 60
+
+
+def compiled() -> bool:
+    """Whether the clearances and the motion certificate run compiled
+    (:mod:`rtrkit.planning._collision_kernel`: numba installed, ``RTRKIT_NO_NUMBA`` unset);
+    otherwise the numpy kernels of this module run (the same formulas)."""
+    global _COMPILED
+    if _COMPILED is None:
+        _COMPILED = numba_available()
+    return _COMPILED
+
+
+_COMPILED: bool | None = None
+
+
+def _checked(robot: Robot, theta_rad: ArrayLike) -> FloatArray:
+    t = np.asarray(theta_rad, dtype=float)
+    if t.ndim == 0 or t.shape[-1] != robot.n_joints:
+        raise CommandError(f"joint angles have shape {t.shape}; expected (..., {robot.n_joints})")
+    return t
 
 
 # ---- obstacles ------------------------------------------------------------------------------
@@ -473,8 +495,50 @@ class CollisionModel:
     def _round_radii(self) -> FloatArray:
         return np.array([self.obstacles[i].radius_m for i in self._round_idx], dtype=float)  # type: ignore[union-attr]
 
+    @functools.cached_property
+    def _packed(self) -> tuple[Any, ...]:
+        """The obstacles as arrays for :mod:`rtrkit.planning._collision_kernel`: (joint
+        axes, (d3, pitch, tip offset, link radius), kinds, parameters (k, 7), polygon
+        vertices (v, 2), each obstacle's vertex rows (k, 2))."""
+        kinds, pars, verts, ranges = [], [], [], []
+        for ob in self.obstacles:
+            par = np.zeros(7)
+            lo = sum(len(v) for v in verts)
+            if isinstance(ob, Circle):
+                kinds.append(0)
+                par[:3] = [*ob.centre_m, ob.radius_m]
+            elif isinstance(ob, Box2D | Polygon):
+                kinds.append(1)
+                verts.append(np.asarray(ob.vertices(), dtype=float))
+            elif isinstance(ob, Sphere):
+                kinds.append(2)
+                par[:4] = [*ob.centre_m, ob.radius_m]
+            elif isinstance(ob, Box3D):
+                kinds.append(3)
+                par[:6] = [*ob.centre_m, *(0.5 * np.asarray(ob.size_m))]
+            else:
+                kinds.append(4)
+                par[:7] = [*ob.a_m, *ob.b_m, ob.radius_m]
+            pars.append(par)
+            ranges.append((lo, sum(len(v) for v in verts)))
+        rb = self.robot
+        return (
+            np.asarray(rb.axis_index, dtype=np.int64),
+            np.array([rb.d3, rb.pitch_m, rb.tip_offset_m, self.link_radius_m], dtype=float),
+            np.array(kinds, dtype=np.int64),
+            np.array(pars, dtype=float).reshape(-1, 7),
+            np.concatenate(verts) if verts else np.zeros((0, 2)),
+            np.array(ranges, dtype=np.int64).reshape(-1, 2),
+        )
+
     def clearances(self, theta_rad: ArrayLike) -> FloatArray:
         """Clearance of every link to every obstacle: (..., n_links, n_obstacles), m."""
+        if self.obstacles and compiled():
+            t = _checked(self.robot, theta_rad)
+            flat = np.ascontiguousarray(t.reshape(-1, self.robot.n_joints))
+            out = np.empty((flat.shape[0], self.robot.n_joints + 1, len(self.obstacles)))
+            _ck.all_clearances(flat, *self._packed, out)
+            return out.reshape((*t.shape[:-1], *out.shape[1:]))
         seg = link_segments(self.robot, theta_rad)
         a, b = seg[..., 0, :], seg[..., 1, :]
         if not self.obstacles:
@@ -495,6 +559,12 @@ class CollisionModel:
 
     def min_clearance(self, theta_rad: ArrayLike) -> FloatArray:
         """Least clearance over links and obstacles: (...), m (inf without obstacles)."""
+        if self.obstacles and compiled():
+            t = _checked(self.robot, theta_rad)
+            flat = np.ascontiguousarray(t.reshape(-1, self.robot.n_joints))
+            out = np.empty(flat.shape[0])
+            _ck.min_clearances(flat, *self._packed, out)
+            return out.reshape(t.shape[:-1])
         c = self.clearances(theta_rad)
         if c.shape[-1] == 0:
             return np.full(c.shape[:-2], np.inf)
@@ -627,6 +697,29 @@ def certify_boxes(
     cells = mesh.shape[0]
     prob = np.repeat(np.arange(p_n), cells)
     centre = np.tile(mesh, (p_n, 1))
+    if model.obstacles and compiled():
+        fail_theta = np.empty(b.shape[1])
+        res = np.empty(4)
+        _ck.certify_cells(
+            np.ascontiguousarray(b),
+            np.ascontiguousarray(v),
+            np.ascontiguousarray(w),
+            per_dim.astype(np.int64),
+            float(resolution_m),
+            int(max_evaluations),
+            *model._packed,
+            fail_theta,
+            res,
+        )
+        ok = res[0] > 0.5
+        return MotionCheck(
+            bool(ok),
+            float(res[1]),
+            int(res[3]),
+            resolution_m,
+            int(res[2]),
+            None if ok or not want_contact else model.contact(fail_theta),
+        )
     half = np.tile(0.5 / per_dim.astype(float), (p_n * cells, 1))
     evaluations = 0
     worst = math.inf

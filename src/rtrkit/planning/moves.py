@@ -130,13 +130,15 @@ def goal_configurations(
     iterations: int = 40,
     count: int | None = None,
     random_starts: int = 0,
+    blocked: Any = None,
 ) -> list[FloatArray]:
     """Collision-free configurations meeting a tip goal, ranked by how few joints change.
 
     Candidates: the start posture with 1..3 contiguous joint blocks set to common angles per
     group (block unknowns: one angle per group present); all candidates are solved at once
     by damped Gauss–Newton (Levenberg–Marquardt) with numeric Jacobians, projected onto the
-    joint limits.
+    joint limits. ``blocked`` (a :class:`~rtrkit.planning.failure.FailureTracker`, optional)
+    is charged with the obstacle nearest to each candidate rejected for its clearance.
     """
     robot = scenario.robot
     goal = scenario.goal
@@ -189,7 +191,10 @@ def goal_configurations(
     if not ok.any():
         return []
     cand = theta[ok]
-    clear = scenario.model.min_clearance(cand) > 0.5 * scenario.planner.sample_spacing
+    per_obstacle = scenario.model.clearances(cand).min(axis=-2)  # (C, obstacles)
+    clear = per_obstacle.min(axis=-1, initial=np.inf) > 0.5 * scenario.planner.sample_spacing
+    if blocked is not None:  # a FailureTracker: which obstacles the rejected goals meet
+        blocked.note_colliding(per_obstacle[~clear])
     cand = cand[clear]
     if cand.shape[0] == 0:
         return []
@@ -259,6 +264,8 @@ class Actions:
     via_goal: FloatArray | None = None
     """(C, n) for the first step of a two-step shot, the goal posture after its second
     step (NaN on other actions; None: no such action). The search's heuristic may take it."""
+    snap_clearances: FloatArray | None = None
+    """(S, obstacles) each set's snapped posture's clearance to every obstacle, m."""
 
 
 def _moved_lengths(robot: Robot, masks: NDArray[np.bool_], assigns: FloatArray) -> FloatArray:
@@ -344,13 +351,7 @@ class MoveGenerator:
         snaps = self.snaps(theta, tension)
         if snaps is None:
             return None
-        free0 = self.start_free if root else ()
-        if free0:
-            sets = [tuple(sorted(set(s) | set(free0))) for s in self.sets]
-            sets = list(dict.fromkeys([tuple(free0), *sets]))
-        else:
-            sets = self.sets
-        new_unlock = [tuple(j for j in s if j not in free0) for s in sets]
+        sets, new_unlock = self.node_sets(root)
         masks, assigns, set_idx, angs, moved_len, set_masks = self.template(sets)
         via = None
         extra: list[Shots] = []
@@ -381,6 +382,78 @@ class MoveGenerator:
             set_idx = np.concatenate([set_idx, e.set_idx])
             angs = [*angs, *e.angles]
             moved_len = np.concatenate([moved_len, _moved_lengths(rb, e.masks, e.assigns)])
+        return self._actions(
+            theta,
+            snaps,
+            sets,
+            new_unlock,
+            set_masks,
+            (masks, assigns, set_idx, angs, moved_len),
+            g_s,
+            carriage,
+            via,
+        )
+
+    def node_sets(self, root: bool) -> tuple[list[tuple[int, ...]], list[tuple[int, ...]]]:
+        """(the joints free during each set's step, the joints each set unlocks) of a node;
+        at the ``root`` the start's free joints are part of every set."""
+        free0 = self.start_free if root else ()
+        if free0:
+            sets = [tuple(sorted(set(s) | set(free0))) for s in self.sets]
+            sets = list(dict.fromkeys([tuple(free0), *sets]))
+        else:
+            sets = self.sets
+        return sets, [tuple(j for j in s if j not in free0) for s in sets]
+
+    def actions(
+        self,
+        theta: FloatArray,
+        tension: FloatArray,
+        g_s: float,
+        carriage: int,
+        shots: Shots,
+        *,
+        root: bool,
+    ) -> Actions | None:
+        """The given actions only (``shots``: continuous commanded angles, ``set_idx`` into
+        :meth:`node_sets`) from the posture ``theta``, as :meth:`expand` computes them
+        (postures, snaps, pack time); None when a snap passes a stop."""
+        snaps = self.snaps(theta, tension)
+        if snaps is None:
+            return None
+        sets, new_unlock = self.node_sets(root)
+        set_masks = np.zeros((len(sets), self.robot.n_joints), dtype=bool)
+        for i, st in enumerate(sets):
+            set_masks[i, list(st)] = True
+        moved = _moved_lengths(self.robot, shots.masks, shots.assigns)
+        return self._actions(
+            theta,
+            snaps,
+            sets,
+            new_unlock,
+            set_masks,
+            (shots.masks, shots.assigns, shots.set_idx, list(shots.angles), moved),
+            g_s,
+            carriage,
+            None,
+        )
+
+    def _actions(
+        self,
+        theta: FloatArray,
+        snaps: dict[int, float],
+        sets: list[tuple[int, ...]],
+        new_unlock: list[tuple[int, ...]],
+        set_masks: NDArray[np.bool_],
+        acts: tuple[Any, ...],
+        g_s: float,
+        carriage: int,
+        via: FloatArray | None,
+    ) -> Actions:
+        """Postures, snaps and pack time of the actions ``acts`` (masks, assigns, set index,
+        angle dicts, moved tendon lengths) from ``theta`` (:meth:`expand`)."""
+        rb = self.robot
+        masks, assigns, set_idx, angs, moved_len = acts
         snap_vec = np.array([snaps.get(int(g), 0.0) for g in rb.axis_index])
         snapped_sets = np.where(set_masks, snap_vec[None, :], theta[None, :])
         q = np.where(masks, assigns, theta[None, :])
@@ -397,7 +470,8 @@ class MoveGenerator:
         )
         g_new = g_s + ops[set_idx] + rail_t[set_idx] + bend
         # Actions whose snapped posture already collides are dropped (one batch per node).
-        snap_ok = self.model.min_clearance(snapped_sets) > 0.0
+        snap_clr = self.model.clearances(snapped_sets).min(axis=-2)  # (S, obstacles)
+        snap_ok = snap_clr.min(axis=-1, initial=np.inf) > 0.0
         return Actions(
             sets,
             new_unlock,
@@ -412,6 +486,7 @@ class MoveGenerator:
             snap_ok,
             rail_end,
             via,
+            snap_clr,
         )
 
     def _second_steps(

@@ -282,6 +282,12 @@ class PlanFile(_FileModel):
         description="the replay in the loop's record: produced_by, reason (when not certified), "
         "margin_m, max_rounds, rounds, forbidden_edges, per-step min_clearance_m, history",
     )
+    failure: dict[str, Any] | None = Field(
+        default=None,
+        description="infeasible after a search: why (rtrkit.planning.failure): goal_set_empty, "
+        "goal_configurations, closest (theta_deg, tip_distance_m, heading_error_deg, "
+        "joint_error_deg, steps), blocked_moves, blocked_by (obstacle, moves; most first)",
+    )
     notes: list[str] | None = Field(default=None, description="remarks, for people")
 
 

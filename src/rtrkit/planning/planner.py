@@ -88,6 +88,7 @@ from rtrkit.model.tendons import displacements
 from rtrkit.pack.program import MotorProgram, StepMotion, compile_program
 from rtrkit.planning.certify import certify_step, snap_angles, step_waypoints
 from rtrkit.planning.collision import CollisionModel
+from rtrkit.planning.failure import FailureTracker
 from rtrkit.planning.forbidden import ForbiddenEdge
 from rtrkit.planning.moves import STOP_INSET_RAD, angle_values, goal_configurations, unlock_sets
 from rtrkit.planning.results import GROUP_NAMES, Plan, PlanStep
@@ -128,6 +129,7 @@ def _infeasible(
     expansions: int = 0,
     goals: Sequence[FloatArray] = (),
     stopped_by: str | None = None,
+    failure: Any = None,
 ) -> Plan:
     return Plan(
         scenario,
@@ -140,6 +142,7 @@ def _infeasible(
         _settings(scenario),
         tuple(goals),
         stopped_by=stopped_by,
+        failure=failure,
     )
 
 
@@ -149,7 +152,12 @@ def _settings(scenario: Scenario) -> dict[str, Any]:
         "algorithm": "A* over ideal time-phased steps; cost = pack execution time, tie-break step count"
         + (
             "; continuous goal shots from every state, sampled goal set"
-            if scenario.planner.method == "refine"
+            if scenario.planner.method in ("refine", "continuous")
+            else ""
+        )
+        + (
+            "; then a seeded tree of steps with continuous commanded angles"
+            if scenario.planner.method == "continuous"
             else ""
         ),
     }
@@ -246,9 +254,13 @@ def _goal_postures(sc: Scenario, t0: float) -> list[FloatArray] | Plan:
         return goals
     if goals:
         return goals
+    tracker = FailureTracker(sc)
+    goal_configurations(sc, blocked=tracker)  # which obstacles the candidates meet
     return _infeasible(
         sc,
-        "no collision-free configuration within the joint limits meets the tip goal "
+        failure=tracker.record([], "goal set (no search)", goal_set_empty=True),
+        t0=t0,
+        reason="no collision-free configuration within the joint limits meets the tip goal "
         f"(position ±{goal.position_tolerance_m * 1e3:g} mm"
         + (
             f", direction ±{math.degrees(goal.heading_tolerance_rad):g}°"
@@ -256,7 +268,6 @@ def _goal_postures(sc: Scenario, t0: float) -> list[FloatArray] | Plan:
             else ""
         )
         + "; tried the start posture with 1-3 blocks of joints bent)",
-        t0,
     )
 
 
@@ -352,7 +363,9 @@ def _staged_search(
         if resume:  # go on with stage 1's queue, shots on every node expanded from now
             search.enable_shots(goals)
         else:  # stage 1 searched its whole lattice: start again with the shots
+            lattice = search
             search = _Search(sc, goals, shots=True, forbidden=forbidden)
+            search.failure.merge(lattice.failure)
         if suffix is not None:  # the lattice was exhausted: stage 2 must beat the plan
             search.upper_bound = suffix.total_time_s
         search.deadline = deadline
@@ -385,6 +398,66 @@ def _staged_search(
             # the suffix plan stands; the goal shots were cut short only if stopped by a limit
             return _Staged(suffix.path(sc), search, goals, expansions, "", stages, stopped)
     return _Staged(path, search, goals, expansions, reason, stages, stopped)
+
+
+def _continuous(
+    sc: Scenario,
+    goals: list[FloatArray],
+    deadline: float,
+    forbidden: tuple[ForbiddenEdge, ...],
+) -> tuple[_Staged, list[Any] | None]:
+    """``method: continuous``: method refine's stages on ``lattice_expansions`` (within
+    ``max_expansions``; 0: none), then, when they fail, the continuous tree
+    (:mod:`rtrkit.planning.continuous`) on ``tree_samples``. A tree plan comes back with a
+    lattice search for the improvement passes whose lattice carries the plan's postures
+    (their commanded angles), so a pass can only return it or something cheaper. Returns
+    (the stages' result, the tree's path or None)."""
+    from rtrkit.planning.continuous import grow_tree
+
+    spec = sc.planner
+    first = dataclasses.replace(
+        sc,
+        planner=spec.model_copy(
+            update={
+                "method": "refine",
+                "max_expansions": min(spec.lattice_expansions, spec.max_expansions),
+            }
+        ),
+    )
+    if spec.lattice_expansions == 0:  # the tree alone (its goal set: refine's sampled one)
+        tip = not isinstance(sc.goal, ConfigGoal)
+        found = _Staged(
+            None,
+            _Search(sc, goals, forbidden=forbidden),
+            _goal_set(sc, goals) if tip else goals,
+            0,
+            "",
+            [],
+            None,
+        )
+    else:
+        found = _staged_search(first, goals, deadline, forbidden)
+    stopped_early = found.stopped_by == "time_limit" or "collides" in found.reason
+    if found.path is not None or stopped_early or spec.tree_samples == 0:
+        found.search.sc = sc  # its budgets and settings for the improvement passes: the user's
+        found.search.spec = spec
+        return found, None
+    tip = not isinstance(sc.goal, ConfigGoal)
+    tree_goals = found.goals if tip and found.goals else goals
+    tree = grow_tree(sc, tree_goals, deadline, forbidden)
+    tree.search.failure.merge(found.search.failure)
+    stages = [*found.stages, tree.record]
+    if tree.path is None:
+        reason = f"{found.reason}; then {tree.reason}" if found.reason else tree.reason
+        return (
+            _Staged(
+                None, tree.search, tree_goals, found.expansions, reason, stages, tree.stopped_by
+            ),
+            None,
+        )
+    improve = _Search(sc, goals, forbidden=forbidden)
+    improve.moves.extra_confs = [*improve.moves.extra_confs, *(n.theta for n in tree.path[1:])]
+    return _Staged(tree.path, improve, tree_goals, found.expansions, "", stages, None), tree.path
 
 
 @dataclass
@@ -514,17 +587,23 @@ def _plan(
             tuple(goals),
             notes=("the start already meets the goal",),
         )
-    found = _staged_search(sc, goals, deadline, forbidden)
+    tree_path = None
+    if sc.planner.method == "continuous":
+        found, tree_path = _continuous(sc, goals, deadline, forbidden)
+    else:
+        found = _staged_search(sc, goals, deadline, forbidden)
     path, search, goals, expansions = found.path, found.search, found.goals, found.expansions
     if path is None and sc.planner.lock_failure == "avoid":
         from rtrkit.planning.safety import plan_ignoring_lock_failure
 
         return plan_ignoring_lock_failure(sc, found.reason, plan, statics=statics)
     if path is None:
-        return _infeasible(sc, found.reason, t0, expansions, goals, found.stopped_by)
+        failure = found.search.failure.record(goals, f"method {sc.planner.method}")
+        return _infeasible(sc, found.reason, t0, expansions, goals, found.stopped_by, failure)
     path, exp_i, passes, bound, stopped = _improve(sc, search, path, deadline)
-    # a suffix plan that no refinement pass beat is not a search result: no bound on its cost
-    suffix_only = isinstance(path[-1], PathStep)
+    # a suffix plan or tree plan that no refinement pass beat is not a lattice search
+    # result: no bound on its cost
+    suffix_only = isinstance(path[-1], PathStep) or path is tree_path
     steps, program = replay(sc, [(n.unlock, n.moving, n.angles) for n in path[1:]])
     settings = _settings(sc)
     settings["passes"] = passes

@@ -100,6 +100,10 @@ class Plan:
     """the replay in the loop's record (:func:`rtrkit.sim.certified.plan_certified`, a dict
     with ``dynamically_certified``, its ``reason``, the rounds, the forbidden edges and each
     step's dynamic clearance), or None when the plan was not checked in motion."""
+    failure: Any = None
+    """a failed search's record (:class:`rtrkit.planning.failure.SearchFailure`: the closest
+    posture reached and its steps, the obstacles most often in the way, whether the goal set
+    is empty), or None."""
 
     @property
     def total_time_s(self) -> float:
@@ -138,6 +142,8 @@ class Plan:
         if self.dynamic is not None:
             out["dynamically_certified"] = bool(self.dynamic["dynamically_certified"])
             out["dynamic_certification"] = self.dynamic
+        if self.failure is not None:
+            out["failure"] = self.failure.to_dict()
         if self.notes:
             out["notes"] = list(self.notes)
         return out

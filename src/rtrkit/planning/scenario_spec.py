@@ -316,10 +316,26 @@ class PlannerSpec(_Spec):
         le=100,
         description="tip goals: final configurations whose angles join the lattice",
     )
-    method: Literal["lattice", "refine"] = Field(
+    method: Literal["lattice", "refine", "continuous"] = Field(
         default="refine",
         description="lattice: A* on the angle lattice only (the planner before issue 14); "
-        "refine: the lattice plus continuous goal shots from every state and a sampled goal set",
+        "refine: the lattice plus continuous goal shots from every state and a sampled goal "
+        "set; continuous: refine on lattice_expansions, then a seeded tree of steps with "
+        "continuous commanded angles (rtrkit.planning.continuous) on tree_samples",
+    )
+    lattice_expansions: int = Field(
+        default=400,
+        ge=0,
+        le=10_000_000,
+        description="method continuous: the expansions of its first stage (method refine's "
+        "search, within max_expansions) before the tree; 0: the tree alone",
+    )
+    tree_samples: int = Field(
+        default=600,
+        ge=0,
+        le=1_000_000,
+        description="method continuous: samples (tree extensions) of the continuous tree, a "
+        "count with planner.seed (the same plan on any machine)",
     )
     goal_samples: int = Field(
         default=300,
@@ -340,7 +356,11 @@ class PlannerSpec(_Spec):
         description="avoid: keep only steps whose single-lock failures stay collision-free "
         "(rtrkit.planning.safety); falls back to ignore when no such plan exists",
     )
-    seed: int = Field(default=0, description="seed of the goal sampling (method refine)")
+    seed: int = Field(
+        default=0,
+        description="seed of the goal sampling (method refine) and of the tree's samples "
+        "(method continuous)",
+    )
 
     improve_time_s: float | None = Field(
         default=None,

@@ -39,6 +39,7 @@ from rtrkit.model.errors import RtrError
 from rtrkit.model.kinematics import tip_pose_batch
 from rtrkit.pack.program import home_position, pulley_index, rail_time
 from rtrkit.planning.certify import certify_step
+from rtrkit.planning.failure import FailureTracker
 from rtrkit.planning.forbidden import ForbiddenEdge, forbidden_actions
 from rtrkit.planning.moves import MoveGenerator
 from rtrkit.planning.scenario import ConfigGoal, Scenario, TipGoal
@@ -120,6 +121,9 @@ class _Search:
         rng = np.random.default_rng(12345)
         self._hash = rng.integers(1, 2**62, size=rb.n_joints, dtype=np.int64) | 1
         self._h_table = self._heuristic_table()
+        # why it fails (rtrkit.planning.failure): the closest accepted posture, the obstacle
+        # most often in the way of the dropped moves
+        self.failure = FailureTracker(scenario)
 
     @property
     def time_limit_s(self) -> float:
@@ -320,6 +324,7 @@ class _Search:
                         )
                     continue
             self.closed.add(key)
+            self.failure.note_postures(node.theta[None, :], lambda _i, n=ni: self.actions(n))
             if self.is_goal(node.theta):
                 path = [node]
                 while path[-1].parent >= 0:
@@ -345,6 +350,17 @@ class _Search:
             ),
         )
 
+    def actions(self, ni: int) -> list[tuple[tuple[int, ...], tuple[int, ...], dict[int, float]]]:
+        """The steps (unlock, lock, commanded angles) from the start to node ``ni``."""
+        assert self._open is not None
+        nodes = self._open[0]
+        out = []
+        while ni > 0:
+            nd = nodes[ni]
+            out.append((nd.unlock, nd.moving, dict(nd.angles)))
+            ni = nd.parent
+        return out[::-1]
+
     def _validate(self, parent: _Node, node: _Node) -> bool:
         """Lazy edge check: tensions after the step, then the certified motion."""
         rb = self.robot
@@ -361,10 +377,12 @@ class _Search:
             node.snapped,
             node.theta,
             self.spec.sample_spacing,
-            want_contact=False,
+            want_contact=True,
             tension_n=parent.tension,  # the energy envelope of the unlock (issue 22)
             unlock=node.unlock,
         )
+        if not chk.clear and chk.contact is not None:
+            self.failure.note_obstacle(chk.contact.obstacle)
         if chk.clear and self.spec.lock_failure == "avoid":
             from rtrkit.planning.safety import edge_failsafe
 
@@ -401,6 +419,9 @@ class _Search:
         first = np.ones(order.size, dtype=bool)
         first[1:] = hashes[order[1:]] != hashes[order[:-1]]
         idx = order[first]
+        snap_hit = idx[acts.changed[idx] & ~acts.snap_clear[set_idx[idx]]]
+        if snap_hit.size and acts.snap_clearances is not None:
+            self.failure.note_colliding(acts.snap_clearances[set_idx[snap_hit]])
         idx = idx[acts.changed[idx] & acts.snap_clear[set_idx[idx]] & allowed[idx]]
         h = self.heuristic(acts.theta_after[idx], acts.rail_end[set_idx[idx]])
         if acts.via_goal is not None:
@@ -448,7 +469,9 @@ class _Search:
         if sl.size:
             # Eager end-posture check for this slice (one batch); the motion is checked lazily.
             q_sl = np.where(masks[sl], assigns[sl], node.theta[None, :])
-            end_ok = self.model.min_clearance(q_sl) > 0.0
+            clr = self.model.clearances(q_sl).min(axis=-2)  # (C, obstacles)
+            end_ok = clr.min(axis=-1, initial=np.inf) > 0.0
+            self.failure.note_colliding(clr[~end_ok])
         else:
             end_ok = np.zeros(0, dtype=bool)
         for c, k, fc, ok in zip(

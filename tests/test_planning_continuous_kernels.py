@@ -1,0 +1,76 @@
+"""The compiled collision kernels (rtrkit.planning._collision_kernel, issue 23) against the
+numpy kernels of rtrkit.planning.collision, a second formulation (vectorised broadcasts over
+postures, links and obstacles, not scalar loops): every clearance of every obstacle kind,
+and the branch-and-bound certificate's decision, evaluation count and least clearance."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rtrkit.model.robot import load_robot
+from rtrkit.planning import collision as col
+
+PLANAR = (
+    col.Circle((0.01, 0.05), 0.004, "disc"),
+    col.Box2D((-0.012, 0.04), (0.01, 0.004), math.radians(25.0), "tilted box"),
+    col.Polygon(((0.0, 0.07), (0.02, 0.08), (0.005, 0.075), (0.015, 0.095)), "bow tie"),
+)
+SPATIAL = (
+    col.Sphere((0.01, -0.01, 0.05), 0.005, "ball"),
+    col.Box3D((-0.015, 0.01, 0.045), (0.01, 0.02, 0.006), "box"),
+    col.Capsule((-0.02, -0.02, 0.07), (0.02, 0.01, 0.08), 0.003, "rod"),
+)
+
+
+def _models() -> list[col.CollisionModel]:
+    return [
+        col.CollisionModel(load_robot("planar-7"), PLANAR, 0.002),
+        col.CollisionModel(load_robot("spatial-7"), SPATIAL, 0.002),
+    ]
+
+
+def _both(fn, monkeypatch: pytest.MonkeyPatch):  # type: ignore[no-untyped-def]
+    monkeypatch.setattr(col, "_COMPILED", True)
+    a = fn()
+    monkeypatch.setattr(col, "_COMPILED", False)
+    return a, fn()
+
+
+@pytest.mark.skipif(not col.numba_available(), reason="numba is not installed")
+@pytest.mark.parametrize("which", [0, 1])
+def test_clearances_match_the_numpy_kernels(which: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    model = _models()[which]
+    rng = np.random.default_rng(7)
+    theta = rng.uniform(-1.0, 1.0, (400, 7)) * model.robot.limit_rad
+    (ca, ma), (cb, mb) = _both(
+        lambda: (model.clearances(theta), model.min_clearance(theta)), monkeypatch
+    )
+    assert ca.shape == cb.shape == (400, 8, 3)
+    # 1e-12 m: the same formulas in float64, summed in another order (the golden section on
+    # the box converges to 3e-13 of the segment, below 1e-13 m)
+    np.testing.assert_allclose(ca, cb, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ma, mb, rtol=0, atol=1e-12)
+    assert (ma <= 0).any() and (ma > 0).any()  # both colliding and clear postures tested
+
+
+@pytest.mark.skipif(not col.numba_available(), reason="numba is not installed")
+@pytest.mark.parametrize("which", [0, 1])
+def test_certificate_matches_the_numpy_branch_and_bound(
+    which: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    model = _models()[which]
+    rng = np.random.default_rng(3)
+    decisions = []
+    for _ in range(30):
+        base = rng.uniform(-0.6, 0.6, (1, 7)) * model.robot.limit_rad
+        dirs = rng.normal(size=(1, int(rng.integers(1, 3)), 7)) * 0.08
+        a, b = _both(lambda b0=base, d0=dirs: col.certify_boxes(model, b0, d0, 0.0005), monkeypatch)
+        assert a.clear == b.clear
+        if a.clear:  # every cell evaluated: the same cells, the same least clearance
+            assert a.samples == b.samples
+            assert abs(a.min_clearance_m - b.min_clearance_m) < 1e-12
+        decisions.append(a.clear)
+    assert any(decisions) and not all(decisions)  # both outcomes exercised
