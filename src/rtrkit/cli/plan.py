@@ -7,8 +7,10 @@ joint swings, its neighbours are thrown): when the ``sim`` extra (MuJoCo) is imp
 ``rtr plan`` and ``rtr demo`` also replay the plan's motor program in MuJoCo
 (:func:`rtrkit.sim.replay.replay`, as ``rtr simulate`` does; about 2 s) *in the loop*
 (:func:`rtrkit.sim.certified.plan_certified`): a step whose dynamic clearance is below the
-certification margin (half the planner's sample spacing) is forbidden and the planner plans
-again, at most ``--replay-rounds`` times (default 8). The output gives each step's least
+certification margin (half the planner's sample spacing) in any of the replays at the
+robot file's joint damping ×1, ×0.1 and ×10 (``--replay-damping``) is forbidden and the
+planner plans again, at most ``--replay-rounds`` times (default 8). The output gives each
+step's least
 dynamic clearance beside the quasi-static one (:func:`dynamic_check`) and says "every step
 dynamically clear in the MuJoCo replay" only when that holds; otherwise a warning line per
 step still below the margin (a report, not a refusal: the exit status stays 0).
@@ -41,10 +43,18 @@ ScenarioArg = Annotated[
 
 
 def write_outputs(
-    result: Plan, out: Path, *, animation: bool = True, progress: bool = True
+    result: Plan,
+    out: Path,
+    *,
+    animation: bool = True,
+    progress: bool = True,
+    motion: Any = None,
 ) -> dict[str, str]:
     """plan.json, program.json, trajectory.png and animation.gif into ``out`` (with the
-    scenario.yaml and robot.yaml that ``rtr simulate`` reads the plan back with)."""
+    scenario.yaml and robot.yaml that ``rtr simulate`` reads the plan back with). With
+    ``motion`` (the plan's replayed :class:`rtrkit.sim.motion.MotionSeries`) also
+    motion.json, and the animation plays the replayed motion (the swing of the snaps)
+    instead of the planner's jumps to equilibrium."""
     from rtrkit.planning.plan_file import save_inputs
     from rtrkit.viz.animation import motion_frames, write_animation, write_trajectory_figure
 
@@ -62,20 +72,31 @@ def write_outputs(
         json.dumps(to_jsonable(result.program.to_dict()), indent=2), encoding="utf-8"
     )
     files["program"] = str(out / "program.json")
+    if motion is not None:
+        from rtrkit.sim.motion import MOTION_FILE, write_motion
+
+        files["motion"] = str(write_motion(motion, out / MOTION_FILE))
+    else:
+        (out / "motion.json").unlink(missing_ok=True)  # an older plan's motion
     files["trajectory"] = str(write_trajectory_figure(result, out / "trajectory.png"))
     if animation:
         if progress:
             from rich.progress import Progress
 
             with Progress(console=err_console, transient=True) as bar:
-                task = bar.add_task("rendering the animation", total=len(motion_frames(result)))
+                task = bar.add_task(
+                    "rendering the animation", total=len(motion_frames(result, motion=motion))
+                )
                 files["animation"] = str(
                     write_animation(
-                        result, out / "animation.gif", on_frame=lambda: bar.advance(task)
+                        result,
+                        out / "animation.gif",
+                        on_frame=lambda: bar.advance(task),
+                        motion=motion,
                     )
                 )
         else:
-            files["animation"] = str(write_animation(result, out / "animation.gif"))
+            files["animation"] = str(write_animation(result, out / "animation.gif", motion=motion))
     return files
 
 
@@ -94,6 +115,14 @@ ReplayOption = Annotated[
         help="replay the plan in MuJoCo (the sim extra; ~2 s a round), forbid the steps below "
         "the certification margin in motion and plan again; report each step's dynamic "
         "clearance beside the quasi-static one",
+    ),
+]
+ReplayDampingOption = Annotated[
+    str | None,
+    typer.Option(
+        "--replay-damping",
+        help="factors on the robot file's joint damping at which the plan is replayed, comma "
+        "separated; a step must be clear in every replay (default 1,0.1,10)",
     ),
 ]
 DEFAULT_REPLAY_ROUNDS = 8
@@ -154,6 +183,8 @@ def dynamic_check(result: Plan, *, replay: bool = True) -> dict[str, Any]:
             "rounds": rec["rounds"],
             "max_rounds": rec["max_rounds"],
             "first_total_time_s": rec["first_total_time_s"],
+            "damping_factors": list(rec.get("damping_factors") or [1.0]),
+            "least_clearance_by_damping_m": rec.get("least_clearance_by_damping_m"),
             "certification_reason": rec["reason"],
             "loop_planning_time_s": rec["planning_time_s"],
             "loop_replay_time_s": rec["replay_time_s"],
@@ -182,19 +213,67 @@ def dynamic_check(result: Plan, *, replay: bool = True) -> dict[str, Any]:
     }
 
 
-def plan_for_cli(
-    scenario: Any, *, statics: bool, replay: bool, rounds: int = DEFAULT_REPLAY_ROUNDS
-) -> Plan:
-    """The plan ``rtr plan`` and ``rtr demo`` print: with ``replay`` and MuJoCo importable,
-    :func:`rtrkit.sim.certified.plan_certified` (the replay in the loop, ``rounds``
-    re-plannings at most); else :func:`rtrkit.planning.planner.plan` (quasi-static only)."""
-    if replay and _mujoco_problem() is None:
-        from rtrkit.sim.certified import plan_certified
+def parse_damping_factors(text: str | None) -> tuple[float, ...] | None:
+    """``--replay-damping 1,0.1,10`` as factors (None: the default); one line naming the
+    option otherwise."""
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise CommandError(
+            f"--replay-damping {text!r}: give factors separated by commas, e.g. 1,0.1,10"
+        ) from None
+    from rtrkit.sim.certified import check_damping_factors
 
-        return plan_certified(scenario, rounds=rounds, statics=statics)
+    try:
+        return check_damping_factors(values)
+    except CommandError as exc:
+        raise CommandError(f"--replay-damping {text!r}: {exc}") from None
+
+
+def plan_for_cli(
+    scenario: Any,
+    *,
+    statics: bool,
+    replay: bool,
+    rounds: int = DEFAULT_REPLAY_ROUNDS,
+    damping_factors: tuple[float, ...] | None = None,
+) -> Plan:
+    """The plan ``rtr plan`` and ``rtr demo`` print (:func:`plan_and_motion_for_cli`)."""
+    return plan_and_motion_for_cli(
+        scenario, statics=statics, replay=replay, rounds=rounds, damping_factors=damping_factors
+    )[0]
+
+
+def plan_and_motion_for_cli(
+    scenario: Any,
+    *,
+    statics: bool,
+    replay: bool,
+    rounds: int = DEFAULT_REPLAY_ROUNDS,
+    damping_factors: tuple[float, ...] | None = None,
+) -> tuple[Plan, Any]:
+    """(plan, its replayed motion or None). With ``replay`` and MuJoCo importable,
+    :func:`rtrkit.sim.certified.certify_plan` (the replay in the loop, ``rounds``
+    re-plannings at most, at the joint damping factors ``damping_factors``, default
+    ×1, ×0.1, ×10) and the :class:`rtrkit.sim.motion.MotionSeries` of the plan's replay at
+    the robot file's damping; else :func:`rtrkit.planning.planner.plan` (quasi-static
+    only) and None."""
+    if replay and _mujoco_problem() is None:
+        from rtrkit.sim.certified import DEFAULT_DAMPING_FACTORS, certify_plan
+        from rtrkit.sim.motion import motion_series
+
+        result, replayed = certify_plan(
+            scenario,
+            rounds=rounds,
+            statics=statics,
+            damping_factors=damping_factors or DEFAULT_DAMPING_FACTORS,
+        )
+        return result, (motion_series(replayed) if replayed is not None else None)
     from rtrkit.planning.planner import plan as run_plan
 
-    return run_plan(scenario, statics=statics)
+    return run_plan(scenario, statics=statics), None
 
 
 def run_dynamic_check(result: Plan, *, replay: bool, quiet: bool) -> dict[str, Any]:
@@ -225,8 +304,10 @@ def dynamic_lines(dynamic: dict[str, Any]) -> list[str]:
             else f"comes within {c_mm:.2f} mm of an obstacle (the certification margin is "
             f"{margin_mm:.2f} mm)"
         )
+        at = s.get("worst_damping_factor")
+        where = f" at joint damping ×{at:g}" if at is not None else ""
         lines.append(
-            f"[bold red]warning:[/] step {s['step']}: the dynamic replay {what}; "
+            f"[bold red]warning:[/] step {s['step']}: the dynamic replay{where} {what}; "
             "this plan is not safe in motion"
         )
     rounds = dynamic.get("rounds")
@@ -240,8 +321,14 @@ def dynamic_lines(dynamic: dict[str, Any]) -> list[str]:
                 f"pack before, {dynamic['loop_planning_time_s']:.2f} s planning and "
                 f"{dynamic['loop_replay_time_s']:.2f} s replay in all"
             )
+        factors = dynamic.get("damping_factors") or [1.0]
+        replays = (
+            "the MuJoCo replay"
+            if factors == [1.0]
+            else "the MuJoCo replays at joint damping " + ", ".join(f"×{f:g}" for f in factors)
+        )
         lines.append(
-            f"every step dynamically clear in the MuJoCo replay (margin {margin_mm:.2f} mm; "
+            f"every step dynamically clear in {replays} (margin {margin_mm:.2f} mm; "
             f"least clearance {least * 1e3:.2f} mm{how})"
         )
     elif dynamic.get("dynamically_certified") is False:
@@ -249,6 +336,27 @@ def dynamic_lines(dynamic: dict[str, Any]) -> list[str]:
             "[bold red]not dynamically certified:[/] " + str(dynamic["certification_reason"])
         )
     return lines
+
+
+def step_clearances(result: Plan) -> list[Any]:
+    """Per step the least clearance along its whole quasi-static motion, a true lower bound
+    (:func:`rtrkit.planning.safety.step_clearance`: every unlock order, the drive; to
+    1e-6 m): what the step table's "clear mm" shows. The certificate's own figure (plan.json
+    ``steps[].min_clearance_m``) is the least of the sample cells it evaluated and can lie
+    above it."""
+    from rtrkit.planning.safety import step_clearance
+
+    sc = result.scenario
+    return [
+        step_clearance(
+            sc.model,
+            s.before.theta_rad,
+            s.snapped.theta_rad,
+            s.after.theta_rad,
+            sc.planner.sample_spacing,
+        )
+        for s in result.steps
+    ]
 
 
 def print_plan(result: Plan, dynamic: dict[str, Any] | None = None) -> None:
@@ -264,6 +372,7 @@ def print_plan(result: Plan, dynamic: dict[str, Any] | None = None) -> None:
     rows: list[list[Any]] = []
     safety = result.safety["steps"] if result.safety is not None else None
     dyn = dynamic["steps"] if dynamic is not None and dynamic["ran"] else None
+    clear = step_clearances(result)
     for i, s in enumerate(result.steps, start=1):
         row = [
             i,
@@ -271,7 +380,7 @@ def print_plan(result: Plan, dynamic: dict[str, Any] | None = None) -> None:
             " ".join(f"{v * 1e3:+.2f}" for v in s.displacement_m),
             " ".join(_angle(v) for v in s.after.theta_deg),
             f"{s.duration_s:.2f}",
-            f"{s.check.min_clearance_m * 1e3:.2f}",
+            f"{clear[i - 1].lower_bound_m * 1e3:.2f}",
         ]
         if dyn is not None:
             c_mm = dyn[i - 1]["min_clearance_m"] * 1e3
@@ -313,11 +422,22 @@ def print_plan(result: Plan, dynamic: dict[str, Any] | None = None) -> None:
     console.print(
         f"planned in {result.planning_time_s:.2f} s ({how}); {CERTIFIED}, in any unlock order"
     )
+    console.print(
+        "clear mm: least clearance along the step's whole quasi-static motion (the snap in "
+        "every unlock order, the drive), a lower bound"
+    )
     if dynamic is not None:
         if dyn is not None:
+            factors = dynamic.get("damping_factors") or [1.0]
+            over = (
+                ""
+                if factors == [1.0]
+                else ", the least over the replays at the robot file's joint damping "
+                + ", ".join(f"×{f:g}" for f in factors)
+            )
             console.print(
-                "clear mm / dyn mm: least clearance of the certified quasi-static motion / of "
-                "the dynamic trajectory (MuJoCo replay, as `rtr simulate`)"
+                "dyn mm: least clearance of the dynamic trajectory (MuJoCo replay, as "
+                f"`rtr simulate`{over})"
             )
         for line in dynamic_lines(dynamic):
             console.print(line)
@@ -374,6 +494,7 @@ def plan_command(
     ] = False,
     replay: ReplayOption = True,
     replay_rounds: ReplayRoundsOption = None,
+    replay_damping: ReplayDampingOption = None,
 ) -> None:
     """Plan unlock–drive–lock steps from the start to the goal around the obstacles.
 
@@ -394,22 +515,37 @@ def plan_command(
             f"--replay-rounds {replay_rounds}: the re-planning rounds of the MuJoCo replay; "
             "--no-replay runs none"
         )
+    if replay_damping is not None and not replay:
+        raise CommandError(
+            f"--replay-damping {replay_damping}: the joint damping factors of the MuJoCo "
+            "replay; --no-replay runs none"
+        )
+    factors = parse_damping_factors(replay_damping)
     rounds = DEFAULT_REPLAY_ROUNDS if replay_rounds is None else replay_rounds
     sc = load_scenario(scenario)
+
+    def planned() -> tuple[Plan, Any]:
+        return plan_and_motion_for_cli(
+            sc, statics=statics, replay=replay, rounds=rounds, damping_factors=factors
+        )
+
     if as_json:
-        result = plan_for_cli(sc, statics=statics, replay=replay, rounds=rounds)
+        result, motion = planned()
     else:
         with console.status(f"planning {sc.name} on {sc.robot.name} ..."):
-            result = plan_for_cli(sc, statics=statics, replay=replay, rounds=rounds)
+            result, motion = planned()
     if lock_failure and result.safety is None:
         from rtrkit.planning.safety import with_lock_failure
 
         result = with_lock_failure(result)
     folder = out if out is not None else Path("rtr-plan") / sc.name
-    files = write_outputs(result, folder, animation=animation, progress=not as_json)
+    files = write_outputs(result, folder, animation=animation, progress=not as_json, motion=motion)
     dynamic = run_dynamic_check(result, replay=replay, quiet=as_json)
     if as_json:
         data = result.to_dict()
+        if result.feasible:
+            # the step table's "clear mm": a true lower bound along each step's motion
+            data["step_clearance"] = [c.to_dict() for c in step_clearances(result)]
         data["dynamic_check"] = dynamic
         data["files"] = files
         print_json(data)
