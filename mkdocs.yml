@@ -61,6 +61,7 @@ nav:
   - Statics: statics.md
   - Coupling: coupling.md
   - Calibration: calibration.md
+  - Capture on the bench: capture.md
   - Workspace and dexterity: workspace.md
   - Confined spaces: confined.md
   - Planning: planning.md
