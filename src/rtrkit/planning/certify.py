@@ -203,9 +203,9 @@ def certify_step(
         free: Sequence[int] | NDArray[np.int64] = np.flatnonzero(moved)
     else:
         free = unlock
+    if not chk.clear:  # rejected already: the envelope is neither built nor certified
+        return StepCheck(**fields, dynamic_clear=False, margin_m=margin)
     env = snap_envelope(model.robot, theta_before, tension_n, free)
-    if not chk.clear:  # rejected already: the envelope is not certified (not evaluated)
-        return StepCheck(**fields, envelope=env, dynamic_clear=False, margin_m=margin)
     dyn = certify_envelope(model, env, resolution_m, margin, want_contact=want_contact)
     if not dyn.clear:
         fields.update(clear=False, contact=dyn.contact)

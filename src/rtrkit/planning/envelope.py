@@ -80,11 +80,13 @@ def joint_potential_j(
     return 0.5 * k * th * th + lengths @ t
 
 
-_GRID_CACHE: dict[tuple[int, int], tuple[Robot, FloatArray, FloatArray]] = {}
+_GRID_CACHE: dict[tuple[int, int], tuple[Robot, FloatArray, FloatArray, FloatArray]] = {}
 
 
-def _grid_lengths(robot: Robot, grid_points: int) -> tuple[FloatArray, FloatArray]:
-    """(θ grid (n, G) over each joint's range, per-joint tendon lengths there (n, G, 4)),
+def _grid_lengths(robot: Robot, grid_points: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(θ grid (n, G) over each joint's range, per-joint tendon lengths there (n, G, 4),
+    the largest |l''| of each joint's tendons on its grid (n, 4), from second differences
+    (a bound on the grid's own curvature, which is what the minimum's correction needs)),
     cached for the last few robots (the entry keeps the robot, so its id stays its own)."""
     key = (id(robot), grid_points)
     hit = _GRID_CACHE.get(key)
@@ -95,9 +97,30 @@ def _grid_lengths(robot: Robot, grid_points: int) -> tuple[FloatArray, FloatArra
         grid = lim[:, None] * np.linspace(-1.0, 1.0, grid_points)[None, :]
         form = FORM[robot.axis_index]  # (n, 4)
         lengths = form_length(grid[..., None], form[:, None, :], robot.d1, robot.d3, robot.r)
-        hit = (robot, grid, lengths)
+        h = 2.0 * lim / (grid_points - 1)
+        curv = np.abs(np.diff(lengths, 2, axis=1)).max(axis=1) / (h * h)[:, None]  # (n, 4)
+        hit = (robot, grid, lengths, curv)
         _GRID_CACHE[key] = hit
-    return hit[1], hit[2]
+    return hit[1], hit[2], hit[3]
+
+
+_V_CACHE: list[tuple[Robot, bytes, int, FloatArray]] = []
+
+
+def _potential_grid(
+    robot: Robot, grid: FloatArray, lengths: FloatArray, tension_n: FloatArray
+) -> FloatArray:
+    """v_j on every joint's grid (n, G) under ``tension_n``; the search asks for the same
+    tensions for every child of a node, so the last few are kept."""
+    key = tension_n.tobytes()
+    for rb, kb, g, v in _V_CACHE:
+        if rb is robot and kb == key and g == grid.shape[1]:
+            return v
+    v = 0.5 * robot.k_free_per_joint[:, None] * grid * grid + lengths @ tension_n
+    v.setflags(write=False)
+    _V_CACHE.insert(0, (robot, key, grid.shape[1], v))
+    del _V_CACHE[4:]
+    return v
 
 
 @dataclass(frozen=True)
@@ -195,17 +218,18 @@ def snap_envelope(
         )
     lim = robot.limit_rad[js]  # (J,)
     u = np.linspace(-1.0, 1.0, grid_points)
-    grid_all, lengths_all = _grid_lengths(robot, grid_points)
+    grid_all, lengths_all, curv_all = _grid_lengths(robot, grid_points)
     grid = grid_all[js]  # (J, G)
     step = 2.0 * lim / (grid_points - 1)
     k = robot.k_free_per_joint[js]
-    v = 0.5 * k[:, None] * grid * grid + lengths_all[js] @ t  # (J, G)
+    v = _potential_grid(robot, grid_all, lengths_all, t)[js]  # (J, G)
     start = th0[js]
     v0 = joint_potential_j(robot, js, start, t)  # (J,)
     # least of v_j: the grid minimum, lowered by the most v can dip between two grid points
-    # (|v''| <= k + Σ T |l''|, bounded on the grid by finite differences with a factor 2)
+    # (a parabola of curvature |v''| dips at most |v''| h² / 8 below its grid values; the
+    # factor 2 covers the finite-difference estimate of |l''|)
     imin = np.argmin(v, axis=1)
-    curv = np.abs(np.diff(v, 2, axis=1)).max(axis=1) / step**2
+    curv = k + curv_all[js] @ t  # |v''| <= k + Σ T |l''|
     m = v[np.arange(js.size), imin] - 2.0 * curv * step**2 / 8.0
     m = np.minimum(m, v0)
     du = float(np.sum(v0 - m))
