@@ -62,7 +62,7 @@ def person(experiment, prompt: str) -> bool:
     if prompt.startswith("unload"):
         bench.hang()
     else:
-        pay = None if c.payload is None else Payload(c.payload.mass_kg, tuple(c.payload.pulley_m))
+        pay = None if c.payload is None else Payload(c.payload.mass_kg, tuple(c.payload.pulley_m))  # type: ignore[arg-type]
         bench.hang(c.tension_n, pay)
     return True
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import sqlite3
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -56,7 +57,7 @@ def test_run_record_matches_the_journal(tmp_path: Path, capsys: pytest.CaptureFi
     ).fetchall()
     db.close()
     assert len(ops) == out["ops_total"] > 5
-    msgs: dict[str, list[tuple[int, object]]] = {}
+    msgs: dict[str, list[tuple[int, Any]]] = {}
     with AnyReader([rec]) as reader:
         for conn, t_ns, data in reader.messages():
             msgs.setdefault(conn.topic, []).append((t_ns, reader.deserialize(data, conn.msgtype)))

@@ -231,7 +231,7 @@ def _set_locks(
             "(a winding was cut short); settle them with rtr pack before capturing"
         )
     w = robot.actuation.winding
-    commands = []
+    commands: list[dict[str, Any]] = []
     for j in range(robot.n_joints):
         is_locked = locks[j] == "L"
         if bool(want[j]) == is_locked:
@@ -707,30 +707,27 @@ def _check_fit(
     except CalibrationError:
         err = None
         fa = None
-    per = None if err is None else np.sqrt(np.mean(err**2, axis=0))  # (M,)
-    if per is None or float(per.max()) * 1e3 > opts.max_residual_mm:
-        order = [] if per is None else list(np.argsort(per)[::-1])
-        worst = [rows[i] for i in order[:2]]
-        if len(worst) == 2 and worst[0][0] != worst[1][0]:
-            (l1, n1, _, _), (l2, n2, _, _) = worst
-            raise CaptureError(
-                f"experiment {exp}, frame 0: {n1} (link {l1}) and {n2} (link {l2}) do not fit "
-                f"the robot (residuals {per[order[0]] * 1e3:.3g} and {per[order[1]] * 1e3:.3g} mm, "
-                f"at most {opts.max_residual_mm:g} mm): swapped between links {l1} and {l2}? "
-                "nothing written"
-            )
-        if worst:
-            l1, n1, _, _ = worst[0]
-            raise CaptureError(
-                f"experiment {exp}, frame 0: {n1} (link {l1}) does not fit the robot (residual "
-                f"{per[order[0]] * 1e3:.3g} mm, at most {opts.max_residual_mm:g} mm): misplaced "
-                "or declared on the wrong link? nothing written"
-            )
+    if fa is None or err is None:
         raise CaptureError(
             f"experiment {exp}, frame 0: the markers do not fit {spec.robot.name}'s geometry "
             "(the per-frame joint-angle fit failed): wrong offsets or units? nothing written"
         )
-    assert fa is not None
+    per = np.sqrt(np.mean(err**2, axis=0))  # (M,) RMS over the frames
+    if float(per.max()) * 1e3 > opts.max_residual_mm:
+        order = [int(i) for i in np.argsort(per)[::-1]]
+        a, b = rows[order[0]], rows[order[1]] if len(order) > 1 else rows[order[0]]
+        if a[0] != b[0]:
+            raise CaptureError(
+                f"experiment {exp}, frame 0: {a[1]} (link {a[0]}) and {b[1]} (link {b[0]}) do "
+                f"not fit the robot (residuals {per[order[0]] * 1e3:.3g} and "
+                f"{per[order[1]] * 1e3:.3g} mm, at most {opts.max_residual_mm:g} mm): swapped "
+                f"between links {a[0]} and {b[0]}? nothing written"
+            )
+        raise CaptureError(
+            f"experiment {exp}, frame 0: {a[1]} (link {a[0]}) does not fit the robot (residual "
+            f"{per[order[0]] * 1e3:.3g} mm, at most {opts.max_residual_mm:g} mm): misplaced "
+            "or declared on the wrong link? nothing written"
+        )
     return np.asarray(fa.theta_rad)
 
 
