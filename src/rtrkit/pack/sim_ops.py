@@ -15,7 +15,11 @@ from the robot file's ``actuation:`` section with the laws of :mod:`rtrkit.pack.
   ``microswitch_s`` later; a travel limit below the trigger travel (or a dead switch)
   ends in NOSWITCH, a timeout shorter than either in TIMEOUT;
 - SLACK: the switch opens at once; the operation ends after the travel plus ``settle_s``;
-- BEND: the four bending motors move to the goal in ``max(dur, bend_time)``.
+- BEND: the four bending motors move to the goal in ``max(dur, bend_time)``; a BEND whose
+  goal is where the motors are (all four deltas 0 to the nanometre of the wire) with
+  ``dur > 0`` is a **dwell** (a settle): the pack holds for ``dur``, nothing moves, and the
+  step in progress is not finished (the joints unlocked so far stay free, the held
+  tensions stay), see :func:`is_dwell`.
 
 The stall / reset / silent faults (:mod:`rtrkit.pack.faults`) strike half-way through the
 operation they target (:func:`strike_midway`).
@@ -206,10 +210,24 @@ def plan_slack(sim: SimulatorLike, f: P.Frame, o: _Op) -> float | P.Frame:
     return pack_dt
 
 
+def is_dwell(motor_m: Any, goal_nm: Any, dur_us: int) -> bool:
+    """Whether a BEND to ``goal_nm`` (4,) (wire nanometres) over ``dur_us`` is a dwell: the
+    goal is the motors' position ``motor_m`` (4,) m rounded to the wire's nanometre, and
+    the duration is positive."""
+    here = np.rint(np.asarray(motor_m, dtype=float) * 1e9).astype(np.int64)
+    return dur_us > 0 and bool(np.array_equal(here, np.asarray(goal_nm, dtype=np.int64)))
+
+
 def plan_bend(sim: SimulatorLike, f: P.Frame, o: _Op) -> float | P.Frame:
     rb = sim.robot
-    goal_m = np.array([P.nm_to_m(f.int(f"t{k}_nm")) for k in (1, 2, 3, 4)])
+    goal_nm = [f.int(f"t{k}_nm") for k in (1, 2, 3, 4)]
+    goal_m = np.array([P.nm_to_m(v) for v in goal_nm])
     dur = P.us_to_s(f.int("dur_us"))
+    if is_dwell(sim.world.motor_m, goal_nm, f.int("dur_us")):
+        # a hold: no drive, no statics, the step's ideal twin is not committed
+        o.motor, o.from_m, o.to_m = "bending", sim.world.motor_m.copy(), sim.world.motor_m.copy()
+        o.phases.append((dur, lambda: None))
+        return dur
     pack_dt = max(dur, float(bend_time(rb, goal_m - sim.world.motor_m)))
     o.motor, o.from_m, o.to_m = "bending", sim.world.motor_m.copy(), goal_m
 
