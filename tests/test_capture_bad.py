@@ -124,3 +124,80 @@ def test_calibrate_on_a_folder_in_mm_says_mm(
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "did you mean" in err[0] and " mm" in err[0], err
     assert "did not converge" not in err[0]
+
+
+def test_ndi_dummy_tools_never_seen_stop_the_capture(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``--tracker ndi:dummy``: scikit-surgerynditracker's offline mode reports every
+    ROM's tool and never a pose; the capture names the first tool it never saw."""
+    pytest.importorskip("sksurgerynditracker")
+    from rtrkit.pack.sim import PackSimulator
+
+    rb = Robot.load("paper-prototype")
+    tools = {f"T{k}": {"link": k} for k in range(rb.n_joints + 1)}
+    doc = {"robot": rb.name, "tracker": {"tools": tools}, "experiments": [LOCKED.model_dump()]}
+    exp = tmp_path / "capture.yaml"
+    exp.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+    roms = []
+    for name in tools:
+        (tmp_path / f"{name}.rom").write_bytes(b"\0")
+        roms += ["--rom", f"{name}={tmp_path / f'{name}.rom'}"]
+    sim = PackSimulator(rb, speed=50.0).start()
+    try:
+        code = cli(
+            [
+                "capture",
+                str(exp),
+                "--port",
+                sim.device,
+                "--tracker",
+                "ndi:dummy",
+                "--out",
+                str(tmp_path / "m"),
+                "--yes",
+                *roms,
+            ]
+        )
+    finally:
+        sim.stop()
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1, err
+    assert re.search(
+        r"experiment straight, frame 9: the stream never showed \(reported, never seen\) T0 "
+        r"\(link 0\) in 10 frames",
+        err[0],
+    ), err[0]
+    assert not (tmp_path / "m").exists()
+
+
+def test_quality_beyond_the_limit_is_a_dropout(tmp_path: Path) -> None:
+    """A recording replayed (``file:`` source) whose tool quality rises past
+    ``--max-quality`` in its third frame: a dropout of that tool, named with its figure."""
+    import numpy as np
+
+    from rtrkit.cli.capture import CaptureError, CaptureOptions, _Stream
+    from rtrkit.pack.tracker import TrackerFrame, open_tracker
+    from rtrkit.pack.tracker.files import write_frames
+    from rtrkit.pack.tracker.layout import TrackerLayout
+
+    layout = TrackerLayout.model_validate({"tools": {"Base": {"link": 0}}})
+    frames = [
+        TrackerFrame(1.0 + 0.01 * i, i, {}, {"Base": np.eye(4)}, {"Base": q})
+        for i, q in enumerate((0.2, 0.4, 1.7))
+    ]
+    write_frames(tmp_path / "rec.csv", frames, units="mm")
+    stream = _Stream(
+        open_tracker(f"file:{tmp_path / 'rec.csv'}", units="mm"),
+        layout,
+        CaptureOptions(max_quality=1.0),
+        None,
+    )
+    assert stream.next("e1", 0, required=True) is not None
+    assert stream.next("e1", 1, required=True) is not None
+    with pytest.raises(
+        CaptureError,
+        match=r"experiment e1, frame 2: tracker dropout: Base "
+        r"\(link 0\) at quality 1.7, beyond --max-quality 1 during the recording",
+    ):
+        stream.next("e1", 2, required=True)

@@ -713,6 +713,7 @@ TABLE: dict[str, Command] = {
                 "--dropout",
                 "--rate",
                 "--max-residual-mm",
+                "--max-quality",
                 "--record",
                 "--yes",
             )

@@ -190,6 +190,7 @@ class CaptureOptions:
     rate_hz: float | None = None
     max_residual_mm: float = 5.0
     yes: bool = False
+    max_quality: float = math.inf
 
 
 @dataclass
@@ -345,31 +346,36 @@ class _Stream:
         if self.rec is not None:
             self.rec.tracker(f)
         self.count += 1
-        absent = [n for n in self.layout.names if not f.visible(n)]
+        mq = self.opts.max_quality
+        poor = {
+            n: q
+            for n, q in f.quality.items()
+            if n in self.layout.names and math.isfinite(q) and q > mq
+        }
+        absent = [n for n in self.layout.names if not f.visible(n) or n in poor]
         never = [n for n in absent if n not in self.seen]
         if never and (required or self.count >= NEVER_SEEN_FRAMES):
             n0 = never[0]
+            how = "carried" if n0 not in f.names else "showed (reported, never seen)"
             sends = ", ".join(sorted(f.names)) or "nothing"
             raise CaptureError(
-                f"{where}: the stream never carried {n0} (link {self.layout.link_of(n0)}) in "
+                f"{where}: the stream never {how} {n0} (link {self.layout.link_of(n0)}) in "
                 f"{self.count} frames: a link missing from the tracker's set-up? It sends: "
                 f"{sends}; nothing written"
             )
         if absent and required:
             n0 = absent[0]
-            link = self.layout.link_of(n0)
-            if n0 not in self.seen:
-                sends = ", ".join(sorted(f.names)) or "nothing"
-                raise CaptureError(
-                    f"{where}: the stream never carried {n0} (link {link}): a link missing "
-                    f"from the tracker's set-up? It sends: {sends}"
-                )
             q = f.quality.get(n0)
-            why = "reported but not seen" if q is not None and not math.isfinite(q) else "missing"
+            if n0 in poor:
+                why = f"at quality {poor[n0]:.3g}, beyond --max-quality {mq:g}"
+            elif q is not None and not math.isfinite(q):
+                why = "reported but not seen"
+            else:
+                why = "missing"
             raise CaptureError(
-                f"{where}: tracker dropout: {n0} (link {link}) {why} during the recording "
-                f"({len(absent)} name(s) lost); nothing written, capture again with the "
-                "markers in view"
+                f"{where}: tracker dropout: {n0} (link {self.layout.link_of(n0)}) {why} during "
+                f"the recording ({len(absent)} name(s) lost); nothing written, capture again "
+                "with the markers in view"
             )
         return None if absent else f
 
@@ -832,6 +838,14 @@ def capture_command(
             "--max-residual-mm", help="a marker farther from the robot's fit stops the capture, mm"
         ),
     ] = 5.0,
+    max_quality: Annotated[
+        float | None,
+        typer.Option(
+            "--max-quality",
+            help="a name whose quality figure is above this counts as lost (NDI: the RMS "
+            "error of the tool's markers, mm); default: any",
+        ),
+    ] = None,
     record: Annotated[
         Path | None, typer.Option("--record", help="also write an MCAP recording (ROS 2 types)")
     ] = None,
@@ -857,6 +871,8 @@ def capture_command(
     ):
         if not (v > 0) or not math.isfinite(v):
             raise CommandError(f"{name} {v}: must be a finite number > 0")
+    if max_quality is not None and not max_quality > 0:
+        raise CommandError(f"--max-quality {max_quality}: must be > 0")
     if rate is not None and not (0 < rate <= 100000):
         raise CommandError(f"--rate {rate}: valid range (0, 100000] Hz")
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
@@ -871,7 +887,15 @@ def capture_command(
         raise CommandError("--rom names NDI tools' ROM files: it needs --tracker ndi:DEVICE")
     spec = load_capture_spec(experiments)
     opts = CaptureOptions(
-        frames, settle_mm_s, settle_window, settle_timeout, dropout, rate, max_residual_mm, yes
+        frames,
+        settle_mm_s,
+        settle_window,
+        settle_timeout,
+        dropout,
+        rate,
+        max_residual_mm,
+        yes,
+        math.inf if max_quality is None else max_quality,
     )
     say = (lambda s: print(s, file=sys.stderr, flush=True)) if as_json else _say
     source = open_tracker(tracker, units=tracker_units, roms=roms)
