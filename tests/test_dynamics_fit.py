@@ -64,10 +64,11 @@ def test_sensitivities_match_finite_differences() -> None:
     c, m, th0 = 1.5e-4, 1.5e-3, 0.01
     t = np.linspace(0.01, 0.8, 80)
     _, _, sens = mod.simulate(t, th0, c, m)
-    for col, (dc, dm, d0) in enumerate(((1e-8, 0, 0), (0, 1e-7, 0), (0, 0, 1e-5))):
-        hi, _, _ = mod.simulate(t, th0 + d0, c + dc, m + dm)
-        lo, _, _ = mod.simulate(t, th0 - d0, c - dc, m - dm)
-        step = 2 * (dc or dm or d0)
+    steps = ((1e-8, 0, 0, 0), (0, 1e-7, 0, 0), (0, 0, 1e-5, 0), (0, 0, 0, 1e-7))
+    for col, (dc, dm, d0, db) in enumerate(steps):
+        hi, _, _ = mod.simulate(t, th0 + d0, c + dc, m + dm, db)
+        lo, _, _ = mod.simulate(t, th0 - d0, c - dc, m - dm, -db)
+        step = 2 * (dc or dm or d0 or db)
         fd = (hi - lo) / step
         # central differences at these steps: truncation and round-off ~1e-6 relative
         assert np.abs(sens[:, col] - fd).max() < 1e-4 * np.abs(fd).max()

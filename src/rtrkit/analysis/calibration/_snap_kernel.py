@@ -1,8 +1,9 @@
 """Scalar-loop integrator of the reduced snap model and its forward sensitivities.
 
 The model of :mod:`rtrkit.analysis.calibration.dynamics_fit`,
-``I θ'' + c θ' = τ(θ)``, with the sensitivities of θ to (c, m, θ0) carried along
-(state ``θ, θ', ∂θ/∂c, ∂θ'/∂c, ∂θ/∂m, ∂θ'/∂m, ∂θ/∂θ0, ∂θ'/∂θ0``), integrated by the
+``I θ'' + c θ' = τ(θ) + τ_b``, with the sensitivities of θ to (c, m, θ0, τ_b) carried
+along (state ``θ, θ', ∂θ/∂c, ∂θ'/∂c, ∂θ/∂m, ∂θ'/∂m, ∂θ/∂θ0, ∂θ'/∂θ0, ∂θ/∂τ_b,
+∂θ'/∂τ_b``), integrated by the
 classical fourth-order Runge-Kutta method from one output time to the next in equal
 substeps of at most ``h_max`` (every output time is reached exactly: no interpolation).
 Compiled with numba like the statics kernels (:mod:`rtrkit.model._jit`; same switch,
@@ -64,11 +65,12 @@ def _rhs(
     d1: float,
     d3: float,
     r: float,
+    bias: float,
 ) -> None:
     th = y[0]
     w = y[1]
     h = 1e-6
-    tau = torque(th, k, forms, tensions, d1, d3, r)
+    tau = torque(th, k, forms, tensions, d1, d3, r) + bias
     dtau = (
         torque(th + h, k, forms, tensions, d1, d3, r)
         - torque(th - h, k, forms, tensions, d1, d3, r)
@@ -82,6 +84,8 @@ def _rhs(
     dy[5] = (dtau * y[4] - c * y[5]) / inertia - acc * a / inertia
     dy[6] = y[7]
     dy[7] = (dtau * y[6] - c * y[7]) / inertia
+    dy[8] = y[9]
+    dy[9] = (dtau * y[8] - c * y[9] + 1.0) / inertia
 
 
 @jit(batch=True)
@@ -97,19 +101,22 @@ def integrate(
     d1: float,
     d3: float,
     r: float,
+    bias: float,
     h_max: float,
     out: np.ndarray,
 ) -> int:
-    """Fill ``out`` (F, 8) with the state at the times ``t_out`` (F,) (increasing, >= 0)
-    from θ(0) = th0, θ'(0) = 0; returns the number of RK4 steps taken."""
-    y = np.zeros(8)
+    """Fill ``out`` (F, 10) with the state at the times ``t_out`` (F,) (increasing, >= 0)
+    from θ(0) = th0, θ'(0) = 0 under the torque bias ``bias`` (N·m); returns the number of
+    RK4 steps taken."""
+    ns = 10
+    y = np.zeros(ns)
     y[0] = th0
     y[6] = 1.0
-    k1 = np.zeros(8)
-    k2 = np.zeros(8)
-    k3 = np.zeros(8)
-    k4 = np.zeros(8)
-    tmp = np.zeros(8)
+    k1 = np.zeros(ns)
+    k2 = np.zeros(ns)
+    k3 = np.zeros(ns)
+    k4 = np.zeros(ns)
+    tmp = np.zeros(ns)
     t = 0.0
     steps = 0
     for f in range(t_out.shape[0]):
@@ -118,20 +125,20 @@ def integrate(
             n_sub = math.ceil(span / h_max)
             h = span / n_sub
             for _ in range(n_sub):
-                _rhs(y, k1, c, inertia, a, k, forms, tensions, d1, d3, r)
-                for i in range(8):
+                _rhs(y, k1, c, inertia, a, k, forms, tensions, d1, d3, r, bias)
+                for i in range(ns):
                     tmp[i] = y[i] + 0.5 * h * k1[i]
-                _rhs(tmp, k2, c, inertia, a, k, forms, tensions, d1, d3, r)
-                for i in range(8):
+                _rhs(tmp, k2, c, inertia, a, k, forms, tensions, d1, d3, r, bias)
+                for i in range(ns):
                     tmp[i] = y[i] + 0.5 * h * k2[i]
-                _rhs(tmp, k3, c, inertia, a, k, forms, tensions, d1, d3, r)
-                for i in range(8):
+                _rhs(tmp, k3, c, inertia, a, k, forms, tensions, d1, d3, r, bias)
+                for i in range(ns):
                     tmp[i] = y[i] + h * k3[i]
-                _rhs(tmp, k4, c, inertia, a, k, forms, tensions, d1, d3, r)
-                for i in range(8):
+                _rhs(tmp, k4, c, inertia, a, k, forms, tensions, d1, d3, r, bias)
+                for i in range(ns):
                     y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
                 steps += 1
             t = t_out[f]
-        for i in range(8):
+        for i in range(ns):
             out[f, i] = y[i]
     return steps

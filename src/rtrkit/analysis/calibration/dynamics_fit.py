@@ -34,9 +34,14 @@ and a tenth of the fastest mode's time constant: a relative error near 1e-6 over
 of swing, far below the tracker noise; :mod:`._snap_kernel`); ``∂θ/∂t0 = −θ'``.
 
 **Fit.** ``min Σ_snaps Σ_frames ((θ_model(t_f) − θ̂_f) / σ_f)²`` over the fitted subset of
-(c, m), one value for every joint and link, plus two nuisance parameters per snap: the
-unlock's true instant t0 (the switch's latency; started at ``at_s``) and the angle θ0 the
-lock held (started at the declared lock angle). ``scipy.optimize.least_squares`` (trust
+(c, m), one value for every joint and link, plus three nuisance parameters per snap: the
+unlock's true instant t0 (the switch's latency; started at ``at_s``), the angle θ0 the
+lock held (started at the declared lock angle) and a torque bias τ_b added to τ (started
+at 0), which moves the rest angle: the statics' prediction of where the joint comes to
+rest is not taken as exact (a k_free or tension error, friction, and on the tracker's side
+a constant angle offset from the registration or the locked joints' fitted angles, shift
+it; without τ_b such an offset biased the mass at 0.1 mm noise by about 2 standard errors).
+The swing's frequency and decay, which carry m and c, do not depend on τ_b to first order. ``scipy.optimize.least_squares`` (trust
 region, exact Jacobian from the sensitivities).
 
 **Intervals: profile likelihood.** ``ci95`` is the set of values whose profile χ² (the
@@ -99,6 +104,8 @@ PROFILE_SPAN = 10.0
 MAX_RELATIVE_STDERR = 0.5
 #: χ²₁ quantile of the 95 % profile interval.
 CHI2_95 = float(stats.chi2.ppf(0.95, 1))
+#: Nuisance parameters per snap: the unlock instant t0, the start angle θ0, the torque bias τ_b.
+NUISANCE = 3
 #: The RK4 integrator's step: at most this, and at most RK4_STEP_FRACTION / max|λ|.
 RK4_STEP_S = 1e-3
 RK4_STEP_FRACTION = 0.1
@@ -153,11 +160,11 @@ class SnapModel:
         t = np.asarray(theta_rad, dtype=float)
         return np.asarray((self.torque(t + h) - self.torque(t - h)) / (2 * h))
 
-    def equilibrium(self, theta0_rad: float) -> float:
-        """θ* with τ(θ*) = 0, by Newton from ``theta0_rad`` (the snap's rest angle)."""
+    def equilibrium(self, theta0_rad: float, bias_nm: float = 0.0) -> float:
+        """θ* with τ(θ*) + τ_b = 0, by Newton from ``theta0_rad`` (the snap's start angle)."""
         th = float(theta0_rad)
         for _ in range(100):
-            f, g = float(self.torque(th)), float(self.torque_slope(th))
+            f, g = float(self.torque(th)) + bias_nm, float(self.torque_slope(th))
             if g >= 0:
                 raise CalibrationError(
                     f"joint {self.joint + 1}: the held tensions make no restoring moment at "
@@ -170,25 +177,33 @@ class SnapModel:
         raise CalibrationError(f"joint {self.joint + 1}: no equilibrium found from {theta0_rad}")
 
     def poles(
-        self, damping: float, link_mass_kg: float, theta0_rad: float
+        self, damping: float, link_mass_kg: float, theta0_rad: float, bias_nm: float = 0.0
     ) -> NDArray[np.complex128]:
         """The linearised swing's poles about the equilibrium (1/s, complex)."""
-        k = -float(self.torque_slope(self.equilibrium(theta0_rad)))
+        k = -float(self.torque_slope(self.equilibrium(theta0_rad, bias_nm)))
         return np.asarray(np.roots([self.inertia(link_mass_kg), damping, k]), dtype=complex)
 
-    def step_limit_s(self, damping: float, link_mass_kg: float, theta0_rad: float) -> float:
+    def step_limit_s(
+        self, damping: float, link_mass_kg: float, theta0_rad: float, bias_nm: float = 0.0
+    ) -> float:
         """The integrator's largest step: RK4_STEP_S, or RK4_STEP_FRACTION of the fastest
         linearised mode's time constant when that is shorter."""
-        fast = float(np.abs(self.poles(damping, link_mass_kg, theta0_rad)).max())
+        fast = float(np.abs(self.poles(damping, link_mass_kg, theta0_rad, bias_nm)).max())
         return min(RK4_STEP_S, RK4_STEP_FRACTION / max(fast, 1e-300))
 
     def simulate(
-        self, t_rel_s: FloatArray, theta0_rad: float, damping: float, link_mass_kg: float
+        self,
+        t_rel_s: FloatArray,
+        theta0_rad: float,
+        damping: float,
+        link_mass_kg: float,
+        bias_nm: float = 0.0,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """θ(t) (F,), θ'(t) (F,) and ∂θ/∂(c, m, θ0) (F, 3) at times ``t_rel_s`` after the
-        unlock (increasing, >= 0); fixed-step RK4 (:mod:`._snap_kernel`)."""
+        """θ(t) (F,), θ'(t) (F,) and ∂θ/∂(c, m, θ0, τ_b) (F, 4) at times ``t_rel_s`` after
+        the unlock (increasing, >= 0), under a torque bias τ_b (N·m); fixed-step RK4
+        (:mod:`._snap_kernel`)."""
         t = np.ascontiguousarray(t_rel_s, dtype=float)
-        out = np.zeros((t.size, 8))
+        out = np.zeros((t.size, 10))
         if t.size:
             _snap_kernel.integrate(
                 t,
@@ -202,10 +217,11 @@ class SnapModel:
                 self.d1,
                 self.d3,
                 self.r,
-                self.step_limit_s(damping, link_mass_kg, theta0_rad),
+                float(bias_nm),
+                self.step_limit_s(damping, link_mass_kg, theta0_rad, bias_nm),
                 out,
             )
-        return out[:, 0], out[:, 1], out[:, [2, 4, 6]]
+        return out[:, 0], out[:, 1], out[:, [2, 4, 6, 8]]
 
 
 def snap_model(robot: Robot, theta_rad: FloatArray, joint: int, tension_n: FloatArray) -> SnapModel:
@@ -467,6 +483,8 @@ class SnapReport:
     t0_s: float
     theta0_deg: float
     equilibrium_deg: float
+    bias_nm: float
+    rest_shift_deg: float
     rms_residual_deg: float
     peak_speed_deg_s: float
     overshoot_deg: float
@@ -554,7 +572,7 @@ class _Problem:
     def x0(self) -> FloatArray:
         x = [1.0] * self.n_global
         for s in self.series:
-            x += [s.experiment.unlock_at_s, float(s.posture_rad[s.joint])]
+            x += [s.experiment.unlock_at_s, float(s.posture_rad[s.joint]), 0.0]
         return np.array(x)
 
     def values(self, x: FloatArray) -> tuple[float, float]:
@@ -569,14 +587,14 @@ class _Problem:
         g = self.n_global
         rs, js = [], []
         for e_i, (s, mod) in enumerate(zip(self.series, self.models, strict=True)):
-            t0, th0 = float(x[g + 2 * e_i]), float(x[g + 2 * e_i + 1])
+            t0, th0, tb = (float(v) for v in x[g + NUISANCE * e_i : g + NUISANCE * (e_i + 1)])
             rel = s.time_s - t0
             after = rel > 0
             th = np.full(rel.size, th0)
             w = np.zeros(rel.size)
-            sens = np.zeros((rel.size, 3))
+            sens = np.zeros((rel.size, 4))
             sens[:, 2] = 1.0
-            th_a, w_a, s_a = mod.simulate(rel[after], th0, c, m)
+            th_a, w_a, s_a = mod.simulate(rel[after], th0, c, m, tb)
             th[after], w[after], sens[after] = th_a, w_a, s_a
             scale = 1.0 if s.sigma_rad is None else 1.0 / s.sigma_rad
             rs.append((th - s.theta_rad) * scale)
@@ -584,8 +602,10 @@ class _Problem:
             for i, name in enumerate(self.names):
                 col = 0 if name == "damping" else 1
                 jac[:, i] = sens[:, col] * self.start[name]
-            jac[:, g + 2 * e_i] = -w
-            jac[:, g + 2 * e_i + 1] = sens[:, 2]
+            at = g + NUISANCE * e_i
+            jac[:, at] = -w
+            jac[:, at + 1] = sens[:, 2]
+            jac[:, at + 2] = sens[:, 3]
             js.append(jac * (scale if np.ndim(scale) == 0 else np.asarray(scale)[:, None]))
         return np.concatenate(rs), np.concatenate(js)
 
@@ -762,12 +782,12 @@ def fit_dynamics(
         res = r[at : at + k] * (1.0 if s.sigma_rad is None else s.sigma_rad)
         at += k
         curves[s.id] = (s.time_s, s.theta_rad, s.theta_rad + res)
-        t0, th0 = float(x[g + 2 * e_i]), float(x[g + 2 * e_i + 1])
-        eq = mod.equilibrium(th0)
+        t0, th0, tb = (float(v) for v in x[g + NUISANCE * e_i : g + NUISANCE * (e_i + 1)])
+        eq = mod.equilibrium(th0, tb)
         kk = -float(mod.torque_slope(eq))
         inertia = mod.inertia(m)
         rel = np.linspace(0.0, max(float(s.time_s[-1] - t0), 1e-6), 2000)
-        th, w, _ = mod.simulate(rel, th0, c, m)
+        th, w, _ = mod.simulate(rel, th0, c, m, tb)
         if np.abs(th).max() > mod.limit_rad:
             raise CalibrationError(
                 f"experiment {s.id!r}: the fitted swing of joint {s.joint + 1} reaches its "
@@ -785,6 +805,8 @@ def fit_dynamics(
                 t0_s=t0,
                 theta0_deg=math.degrees(th0),
                 equilibrium_deg=math.degrees(eq),
+                bias_nm=tb,
+                rest_shift_deg=math.degrees(eq - mod.equilibrium(th0)),
                 rms_residual_deg=math.degrees(float(np.sqrt(np.mean(res**2)))),
                 peak_speed_deg_s=math.degrees(float(np.abs(w).max())),
                 overshoot_deg=max(0.0, math.degrees(float(np.max(direction * (th - eq))))),
