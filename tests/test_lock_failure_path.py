@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import rtrkit.planning.certify as certify
 from planning_budgets import scenario
 from rtrkit.model import statics
 from rtrkit.model.robot import Robot
@@ -32,11 +33,19 @@ for the slipped posture, which agrees with the direct solve here to 1e-9° (a jo
 
 @pytest.fixture(scope="module")
 def plans():
+    """The built-ins' plans of the quasi-static search (the planner's energy envelope off,
+    :data:`rtrkit.planning.certify.DYNAMIC_ENVELOPE`): the tester's figures are of those
+    plans, and the envelope changes the demo's."""
     cache: dict[str, object] = {}
 
     def get(name: str):
         if name not in cache:
-            p = plan(scenario(name), statics=False)
+            old = certify.DYNAMIC_ENVELOPE
+            certify.DYNAMIC_ENVELOPE = False
+            try:
+                p = plan(scenario(name), statics=False)
+            finally:
+                certify.DYNAMIC_ENVELOPE = old
             assert p.feasible, name
             cache[name] = (p, analyse(p))
         return cache[name]
