@@ -351,7 +351,7 @@ def write_animation(
         txt = fig.text(
             0.5,
             0.015,
-            f"{caption}    t = {t:.1f} s",
+            f"{caption}    t = {t:.2f} s",
             ha="center",
             va="bottom",
             fontsize=9,
