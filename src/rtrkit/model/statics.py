@@ -206,7 +206,10 @@ def _make_result(
     (read-only) arrays: pass arrays nothing else holds."""
     theta.setflags(write=False)
     tension.setflags(write=False)
-    return StaticsResult(
+    # the dataclass's fields set directly (what its generated __init__ does, one
+    # object.__setattr__ per field, at a fifth of the cost: this runs once per solve)
+    result = object.__new__(StaticsResult)
+    result.__dict__.update(
         theta_rad=theta,
         tension_n=tension,
         residual_nm=float(info[0]),
@@ -219,6 +222,7 @@ def _make_result(
         payload=base.payload,
         _source=_Derivation(base, fp, force, theta, tension, var_state, disp_state),
     )
+    return result
 
 
 def _result(
@@ -260,11 +264,17 @@ _BUILT: dict[tuple[Any, ...], _Problem] = {}
 _BUILT_MAX = 64
 
 
-def _bytes(x: Any) -> Any:
-    if x is None or isinstance(x, str):
+_PLAIN_TYPES = frozenset((type(None), str, float, int))
+
+
+def _part(x: Any) -> Any:
+    """One input as a hashable key part: plain values themselves (not bool, not numpy
+    scalars), arrays by dtype, shape and bytes, anything else as a float array."""
+    t = type(x)
+    if t is np.ndarray:
+        return (x.dtype.str, x.shape, x.tobytes())
+    if t in _PLAIN_TYPES:
         return x
-    if type(x) is float or type(x) is int:  # (not bool, not numpy scalars)
-        return float(x)
     a = np.asarray(x, dtype=float)
     return (a.shape, a.tobytes())
 
@@ -273,7 +283,6 @@ def _build_key(robot: Robot, locked: ArrayLike, args: tuple[Any, ...]) -> tuple[
     """The cache key of a solve's set-up, or None where an input is not plain numbers (the
     full check in :func:`_build` then reports it)."""
     try:
-        lk = np.asarray(locked)
         disp = (
             None
             if args[1] is None
@@ -281,11 +290,10 @@ def _build_key(robot: Robot, locked: ArrayLike, args: tuple[Any, ...]) -> tuple[
         )
         return (
             id(robot),
-            lk.shape,
-            lk.dtype.str,
-            lk.tobytes(),
+            _part(np.asarray(locked)),
             disp,
-            *(_bytes(a) for a in (args[0], *args[2:-1])),
+            _part(args[0]),
+            *map(_part, args[2:-1]),
             id(args[-1]),
         )
     except (TypeError, ValueError, AttributeError):
@@ -314,33 +322,48 @@ def _cached_build(
     and tip force."""
     tension_n = kw.pop("tension_n")
     tip_force_n = kw.pop("tip_force_n")
-    key = _build_key(
-        robot,
-        locked,
-        (
-            theta_lock_rad,
-            kw["displacement_m"],
-            kw["motion_sign"],
-            kw["mu"],
-            kw["force_frame"],
-            kw["gravity_m_s2"],
-            kw["link_mass_kg"],
-            kw["theta_init_rad"],
-            kw["tol"],
-            kw["max_iter"],
-            kw["payload"],
-        ),
-    )
+    key = _build_key(robot, locked, (theta_lock_rad, *(kw[k] for k in _KEY_ARGS)))
+    prob = _cached(key, robot, kw["payload"])
+    if prob is not None:
+        return _patched(prob, tension_n, tip_force_n)
+    prob = _build(robot, locked, theta_lock_rad, tension_n=tension_n, tip_force_n=tip_force_n, **kw)
+    _store(key, prob)
+    return prob, prob.fp, prob.tension0.copy(), prob.force
+
+
+#: the keyword inputs of solve() that the cache key covers, after theta_lock_rad
+_KEY_ARGS = (
+    "displacement_m",
+    "motion_sign",
+    "mu",
+    "force_frame",
+    "gravity_m_s2",
+    "link_mass_kg",
+    "theta_init_rad",
+    "tol",
+    "max_iter",
+    "payload",
+)
+
+
+def _cached(key: tuple[Any, ...] | None, robot: Robot, payload: Any) -> _Problem | None:
     prob = None if key is None else _BUILT.get(key)
-    if prob is None or prob.robot is not robot or prob.payload is not kw["payload"]:
-        prob = _build(
-            robot, locked, theta_lock_rad, tension_n=tension_n, tip_force_n=tip_force_n, **kw
-        )
-        if key is not None:
-            if len(_BUILT) >= _BUILT_MAX:
-                _BUILT.pop(next(iter(_BUILT)))
-            _BUILT[key] = prob
-        return prob, prob.fp, prob.tension0.copy(), prob.force
+    if prob is None or prob.robot is not robot or prob.payload is not payload:
+        return None
+    return prob
+
+
+def _store(key: tuple[Any, ...] | None, prob: _Problem) -> None:
+    if key is not None:
+        if len(_BUILT) >= _BUILT_MAX:
+            _BUILT.pop(next(iter(_BUILT)))
+        _BUILT[key] = prob
+
+
+def _patched(
+    prob: _Problem, tension_n: ArrayLike | None, tip_force_n: ArrayLike | None
+) -> tuple[_Problem, FloatArray, FloatArray, FloatArray]:
+    """A cached problem with this solve's tensions and tip force, checked as _build would."""
     tension = _checked(tension_n, (4,), "tension_n")
     if min(tension.tolist()) < 0:  # the same checks as _build's
         raise CommandError(
@@ -348,13 +371,15 @@ def _cached_build(
         )
     force = _checked(tip_force_n, (3,), "tip_force_n") if tip_force_n is not None else _ZERO3
     fp = prob.fp.copy()
-    o_force = _k.HDR_F + 2 * robot.n_joints + 4
+    o_force = _k.HDR_F + 2 * prob.theta0.size + 4
     fp[o_force : o_force + 3] = force
     return prob, fp, tension, force
 
 
 _ZERO3 = np.zeros(3)
 _ZERO3.setflags(write=False)
+#: solve_one's numba dispatcher, once the kernels are loaded and it has compiled
+_DIRECT: list[Any] = [None]
 
 
 def solve(
@@ -389,32 +414,57 @@ def solve(
     (N·m). Raises :class:`ConvergenceError` (``best`` = the unconverged result) when the
     solve fails.
     """
-    prob, fp, tension, force = _cached_build(
+    key = _build_key(
         robot,
         locked,
-        theta_lock_rad,
-        tension_n=tension_n,
-        displacement_m=displacement_m,
-        motion_sign=motion_sign,
-        mu=mu,
-        tip_force_n=tip_force_n,
-        force_frame=force_frame,
-        gravity_m_s2=gravity_m_s2,
-        link_mass_kg=link_mass_kg,
-        theta_init_rad=theta_init_rad,
-        tol=tol,
-        max_iter=max_iter,
-        payload=payload,
+        (
+            theta_lock_rad,
+            displacement_m,
+            motion_sign,
+            mu,
+            force_frame,
+            gravity_m_s2,
+            link_mass_kg,
+            theta_init_rad,
+            tol,
+            max_iter,
+            payload,
+        ),
     )
+    hit = _cached(key, robot, payload)
+    if hit is not None:  # validated and packed before: only tensions and tip force are new
+        prob, fp, tension, force = _patched(hit, tension_n, tip_force_n)
+    else:
+        prob = _build(
+            robot,
+            locked,
+            theta_lock_rad,
+            tension_n=tension_n,
+            displacement_m=displacement_m,
+            motion_sign=motion_sign,
+            mu=mu,
+            tip_force_n=tip_force_n,
+            force_frame=force_frame,
+            gravity_m_s2=gravity_m_s2,
+            link_mass_kg=link_mass_kg,
+            theta_init_rad=theta_init_rad,
+            tol=tol,
+            max_iter=max_iter,
+            payload=payload,
+        )
+        _store(key, prob)
+        fp, tension, force = prob.fp, prob.tension0.copy(), prob.force
     th = prob.theta0.copy()
     vs = np.zeros(max(prob.nvar, 1), dtype=np.int64)[: prob.nvar]
     ds = prob.disp_state0.copy()
     info = np.zeros(3)
-    kernel = _k.solve_one.compiled if _k.KERNELS.loaded else None
-    if kernel is not None and kernel.signatures:  # the dispatcher itself: no wrapper
+    kernel = _DIRECT[0]
+    if kernel is not None:  # the numba dispatcher itself: no wrapper
         status = int(kernel(th, tension, prob.ip, fp, vs, ds, info))
     else:
         status = int(_k.solve_one(th, tension, prob.ip, fp, vs, ds, info))
+        if _k.KERNELS.loaded and _k.solve_one.compiled.signatures:
+            _DIRECT[0] = _k.solve_one.compiled
     result = _make_result(prob, fp, force, th, tension, vs, ds, info, status)
     if status != 0:
         cause = antagonist_conflict(prob.disp_target) or _k.STATUS_TEXT[status]
