@@ -5,9 +5,12 @@ Issue 14's clutter suite runs each scene under a 10 s limit, and its spatial-7 s
 milliseconds per expansion of the lattice search (:class:`rtrkit.planning.search._Search`,
 the first 250 expansions, the ranked goal configurations) on two generated spatial-7 scenes
 (``clutter-spatial-11`` and ``-35``, on which the generator's baseline was blocked) for this
-tree and for ``SEARCH_BASE_REV`` (default ``59712af``: main before issue 14's speed-ups),
+tree and for ``SEARCH_BASE_REV`` (default ``edd2531``: main before issue 23's compiled
+clearance and certificate kernels, :mod:`rtrkit.planning._collision_kernel`),
 each in its own process (``PYTHONPATH`` = that tree's ``src``), rounds interleaved
-(``SEARCH_ROUNDS``, default 3), medians reported with their ratio. Both trees must expand
+(``SEARCH_ROUNDS``, default 3), medians reported with their ratio. Times are the processes'
+CPU time (``time.process_time``): on a shared machine the wall clock measures the other
+processes as much as this one (the wall-clock figures are kept in the JSON beside them). Both trees must expand
 the same states (the same expansion count and end state): the speed-ups do not change the
 search. Then the six built-in scenarios, planned by both trees with ``improve_time_s: 0``:
 best planning time of the rounds, pack time and expansions (the same in both). The earlier revision is checked out into a temporary git worktree (this must be a
@@ -34,25 +37,34 @@ import json, sys, time
 from rtrkit.planning.moves import goal_configurations
 from rtrkit.planning.scenario import Scenario
 from rtrkit.planning.search import _Search
+import numpy as np
+from rtrkit.model.kinematics import tip_pose_batch
+from rtrkit.planning.collision import certify_segment
+scenes = json.load(open(sys.argv[1]))
+warm = Scenario.from_dict(scenes[0])  # compiled kernels loaded before any timing
+warm.model.min_clearance(np.zeros((2, 7)))
+warm.model.clearances(np.zeros((2, 7)))
+certify_segment(warm.model, np.zeros(7), np.full(7, 0.01), 0.0005)
+tip_pose_batch(warm.robot, np.zeros((2, 7)))
 out = []
-for data in json.load(open(sys.argv[1])):
+for data in scenes:
     sc = Scenario.from_dict(data)
     search = _Search(sc, goal_configurations(sc))
     search.max_expansions, search.time_limit_s = int(sys.argv[2]), 600.0
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     path, expansions, _ = search.run()
-    dt = time.perf_counter() - t0
+    dt, dc = time.perf_counter() - t0, time.process_time() - c0
     end = None if path is None else [round(float(v), 9) for v in path[-1].theta]
-    out.append({"ms_per_expansion": 1e3 * dt / max(expansions, 1), "expansions": expansions, "end": end})
+    out.append({"ms_per_expansion": 1e3 * dc / max(expansions, 1), "wall_ms_per_expansion": 1e3 * dt / max(expansions, 1), "expansions": expansions, "end": end})
 import yaml
 from rtrkit.planning.planner import plan
 from rtrkit.planning.scenario import SCENARIOS
 for name in SCENARIOS:  # the six built-ins, improve_time_s 0: the search alone
     data = yaml.safe_load(SCENARIOS[name])
     data.setdefault("planner", {})["improve_time_s"] = 0
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     p = plan(Scenario.from_dict(data), statics=False)
-    out.append({"scenario": name, "planning_s": time.perf_counter() - t0, "pack_s": p.total_time_s, "expansions": p.expansions})
+    out.append({"scenario": name, "planning_s": time.process_time() - c0, "wall_s": time.perf_counter() - t0, "pack_s": p.total_time_s, "expansions": p.expansions})
 print(json.dumps(out))
 """
 
@@ -72,7 +84,7 @@ def _run(src: Path, scenes_file: str) -> list[dict[str, Any]]:
 def main() -> dict[str, Any]:
     from rtrkit.planning.clutter import generate_scene
 
-    rev = os.environ.get("SEARCH_BASE_REV", "59712af")
+    rev = os.environ.get("SEARCH_BASE_REV", "edd2531")
     rounds = int(os.environ.get("SEARCH_ROUNDS", "3"))
     scenes = [generate_scene(s, planar=False).scenario for s in SEEDS]
     with tempfile.TemporaryDirectory() as tmp:

@@ -74,3 +74,23 @@ def test_certificate_matches_the_numpy_branch_and_bound(
             assert abs(a.min_clearance_m - b.min_clearance_m) < 1e-12
         decisions.append(a.clear)
     assert any(decisions) and not all(decisions)  # both outcomes exercised
+
+
+@pytest.mark.skipif(not col.numba_available(), reason="numba is not installed")
+def test_heuristic_lookup_matches_the_numpy_masks(monkeypatch: pytest.MonkeyPatch) -> None:
+    from planning_budgets import scenario
+    from rtrkit.planning.moves import goal_configurations
+    from rtrkit.planning.search import _Search
+
+    sc = scenario("tip-behind-obstacle")
+    search = _Search(sc, goal_configurations(sc))
+    rng = np.random.default_rng(5)
+    goals = search.h_goals
+    # postures sharing some joints with the goals (the masks vary), random carriages
+    theta = np.where(rng.random((300, 7)) < 0.5, goals[rng.integers(len(goals), size=300)], 0.1)
+    carriage = rng.integers(0, 14, size=300)
+    per_row = goals[None].repeat(300, axis=0) + (rng.random((300, len(goals), 7)) < 0.2)
+    for g in (None, per_row):
+        a, b = _both(lambda gg=g: search.heuristic(theta, carriage, gg), monkeypatch)
+        np.testing.assert_array_equal(a, b)  # the same table entries: exactly equal
+        assert len(np.unique(a)) > 3

@@ -345,3 +345,30 @@ def certify_cells(base: np.ndarray, v: np.ndarray, w: np.ndarray, per_dim: np.nd
             result[0], result[1], result[2], result[3] = 0.0, worst, evaluations, p
             return
     result[0], result[1], result[2], result[3] = 1.0, worst, evaluations, 0.0
+
+
+# ---- the search's heuristic (rtrkit.planning.search._Search.heuristic) ---------------------
+
+
+@jit(batch=True)
+def heuristic_lookup(theta: np.ndarray, goals: np.ndarray, tol: float, rows: np.ndarray,
+                     table: np.ndarray, out: np.ndarray) -> None:  # fmt: skip
+    """``out[c]``: the least ``table[rows[c], mask]`` over the goals, ``mask`` the joints of
+    ``theta[c]`` more than ``tol`` from the goal's (bit j: joint j); ``goals`` (1, G, n)
+    shared or (C, G, n) per row."""
+    c_n, n = theta.shape
+    per_row = goals.shape[0] > 1
+    g_n = goals.shape[1]
+    for c in range(c_n):
+        best = np.inf
+        gi = c if per_row else 0
+        for g in range(g_n):
+            code = 0
+            for j in range(n):
+                gv = goals[gi, g, j]
+                if abs(theta[c, j] - gv) > tol:
+                    code |= 1 << j
+            v = table[rows[c], code]
+            if v < best:
+                best = v
+        out[c] = best

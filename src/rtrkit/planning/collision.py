@@ -500,10 +500,13 @@ class CollisionModel:
         """The obstacles as arrays for :mod:`rtrkit.planning._collision_kernel`: (joint
         axes, (d3, pitch, tip offset, link radius), kinds, parameters (k, 7), polygon
         vertices (v, 2), each obstacle's vertex rows (k, 2))."""
-        kinds, pars, verts, ranges = [], [], [], []
+        kinds: list[int] = []
+        pars: list[FloatArray] = []
+        verts: list[FloatArray] = []
+        ranges: list[tuple[int, int]] = []
         for ob in self.obstacles:
             par = np.zeros(7)
-            lo = sum(len(v) for v in verts)
+            lo = int(sum(v.shape[0] for v in verts))
             if isinstance(ob, Circle):
                 kinds.append(0)
                 par[:3] = [*ob.centre_m, ob.radius_m]
@@ -520,7 +523,7 @@ class CollisionModel:
                 kinds.append(4)
                 par[:7] = [*ob.a_m, *ob.b_m, ob.radius_m]
             pars.append(par)
-            ranges.append((lo, sum(len(v) for v in verts)))
+            ranges.append((lo, int(sum(v.shape[0] for v in verts))))
         rb = self.robot
         return (
             np.asarray(rb.axis_index, dtype=np.int64),

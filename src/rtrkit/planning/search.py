@@ -38,7 +38,9 @@ from rtrkit.model import ideal
 from rtrkit.model.errors import RtrError
 from rtrkit.model.kinematics import tip_pose_batch
 from rtrkit.pack.program import home_position, pulley_index, rail_time
+from rtrkit.planning import _collision_kernel as _ck
 from rtrkit.planning.certify import certify_step
+from rtrkit.planning.collision import compiled
 from rtrkit.planning.failure import FailureTracker
 from rtrkit.planning.forbidden import ForbiddenEdge, forbidden_actions
 from rtrkit.planning.moves import MoveGenerator
@@ -197,14 +199,26 @@ class _Search:
             mism = np.abs(theta[:, None, :] - h_goals) > self.tol  # (C, G, n)
             cpos = np.asarray(carriage, dtype=float)[:, None]
             return np.asarray(self._bound(mism, cpos).min(axis=1))
+        rows = np.asarray(carriage, dtype=np.int64)
+        if compiled():  # the same masks and look-ups, one loop (rtrkit.planning._collision_kernel)
+            out = np.empty(c_n)
+            g3 = h_goals if h_goals.shape[0] == c_n else h_goals[:1]  # (C or 1, G, n)
+            _ck.heuristic_lookup(
+                np.ascontiguousarray(theta, dtype=float),
+                np.ascontiguousarray(g3, dtype=float),
+                float(self.tol),
+                np.ascontiguousarray(np.broadcast_to(rows, (c_n,))),
+                self._h_table,
+                out,
+            )
+            return out
         # the mismatch mask of every (action, goal) as an integer, one joint at a time
         # (no (C, G, n) temporaries), then one look-up per (action, goal)
         code = np.zeros((c_n, h_goals.shape[1]), dtype=np.uint16)
         for j in range(theta.shape[1]):
             off = np.abs(theta[:, j, None] - h_goals[:, :, j]) > self.tol
             code |= off.view(np.uint8).astype(np.uint16) << j
-        rows = np.asarray(carriage, dtype=np.int64)[:, None]
-        return np.asarray(self._h_table[rows, code].min(axis=1))
+        return np.asarray(self._h_table[rows[:, None], code].min(axis=1))
 
     def is_goal(self, theta: FloatArray) -> bool:
         if self.goal_arr.shape[0] and np.any(
