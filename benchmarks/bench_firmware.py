@@ -179,7 +179,6 @@ def _power_cuts(n_cuts: int, seed: int, tmp: Path) -> dict[str, Any]:
     for each a seeded delay (0..0.3 s) after that operation started (during it, or after
     it, between operations), then ``--resume``."""
     from pack_plans import plan_start, write_plan
-
     from rtrkit.pack import firmware as F
     from rtrkit.pack.execute import expand_program
 
@@ -196,8 +195,10 @@ def _power_cuts(n_cuts: int, seed: int, tmp: Path) -> dict[str, Any]:
         with F.FirmwarePack(rb, folder, fresh=True, start_state=start) as fw:
             journal = folder / "j.sqlite"
             resume, done, plan_cuts, cut_ops = False, False, 0, set()
+            stops: list[str] = []
             for _ in range(200):
                 out: list[Any] = []
+                cut_now = False
                 th = threading.Thread(
                     target=_quiet_execute, args=(plan, fw.device, journal, resume, out)
                 )
@@ -216,6 +217,7 @@ def _power_cuts(n_cuts: int, seed: int, tmp: Path) -> dict[str, Any]:
                         if th.is_alive():
                             recs = fw.op_log()
                             fw.cut_power()
+                            cut_now = True
                             targets.pop(0)
                             cuts += 1
                             plan_cuts += 1
@@ -230,9 +232,16 @@ def _power_cuts(n_cuts: int, seed: int, tmp: Path) -> dict[str, Any]:
                 if res is not None and not isinstance(res, Exception) and res.completed:
                     done = True
                     break
+                if not cut_now:  # a stop no cut made: say why
+                    why = str(res) if isinstance(res, Exception) else (res.fault if res else None)
+                    stops.append(str(why)[:300])
+                    if len(stops) > 3:
+                        break
                 time.sleep(0.3)  # the harness's restart
             check = _check_plan(fw, rb, plan, cut_ops)
-            plans.append({"plan": name, "cuts": plan_cuts, "completed": done, **check})
+            plans.append(
+                {"plan": name, "cuts": plan_cuts, "completed": done, "stops": stops, **check}
+            )
     return {
         "cuts": cuts,
         "plans": plans,

@@ -369,6 +369,15 @@ def _reconcile(
                 )
             notes.append(f"joint {j} uncertain: operation {nxt} ({o.label}) winds it to its switch")
             continue
+        if o.verb == "WIND" and o.joint == j and (c == "L") == (o.action == "lock"):
+            # the power went after its switch closed and before its DONE: the joint is in
+            # the state the operation makes, which sending it again keeps (a winding stops
+            # at its switch); the firmware's record keeps a switch closure
+            notes.append(
+                f"joint {j} already {'locked' if c == 'L' else 'free'}: operation {nxt} "
+                f"({o.label}) was cut after its switch closed; it runs again"
+            )
+            continue
         if (c == "L") != want[j - 1]:
             raise PackError(
                 f"--resume: the pack says joint {j} is {'locked' if c == 'L' else 'free'} but the "
