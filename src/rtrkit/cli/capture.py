@@ -568,8 +568,8 @@ def capture(
             ),
             encoding="utf-8",
         )
-        if out.exists():
-            shutil.rmtree(out) if out.is_dir() and not any(out.iterdir()) else None
+        if out.is_dir() and not any(out.iterdir()):
+            out.rmdir()  # an empty folder given as --out (checked before anything moved)
         tmp.replace(out)
         ok = True
         say(
