@@ -201,3 +201,57 @@ def test_quality_beyond_the_limit_is_a_dropout(tmp_path: Path) -> None:
         r"\(link 0\) at quality 1.7, beyond --max-quality 1 during the recording",
     ):
         stream.next("e1", 2, required=True)
+
+
+def test_capture_from_a_recording_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``--tracker file:REC.csv --tracker-units mm``: a recording of the straight robot
+    (markers placed by the model's frames at θ = 0, in mm, a tracker 1.1 m away) replayed
+    through the command; the folder it writes holds the straight posture."""
+    import numpy as np
+
+    from rtrkit.analysis.calibration import estimate, load_measurements
+    from rtrkit.model.kinematics import link_frames
+    from rtrkit.pack.sim import PackSimulator
+    from rtrkit.pack.tracker import TrackerFrame
+    from rtrkit.pack.tracker.files import write_frames
+    from test_capture import tracker_pose
+
+    rb = Robot.load("paper-prototype")
+    layout = paper_layout(rb, tool_on_tip=False)
+    frames0 = link_frames(rb, np.zeros(rb.n_joints))
+    t_tb = tracker_pose()
+    pts = {
+        name: (t_tb @ frames0[p["link"]] @ np.append(p["offset_m"], 1.0))[:3]
+        for name, p in layout["points"].items()
+    }
+    rec = [TrackerFrame(5.0 + 0.01 * i, i, pts, {}, {}) for i in range(60)]
+    write_frames(tmp_path / "rec.csv", rec, units="mm")
+    exp = _experiments(tmp_path, rb)
+    doc = yaml.safe_load(exp.read_text())
+    doc["tracker"] = layout  # markers only: the recording carries no tool
+    exp.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+    sim = PackSimulator(rb, speed=50.0).start()
+    try:
+        code = cli(
+            [
+                "capture",
+                str(exp),
+                "--port",
+                sim.device,
+                "--tracker",
+                f"file:{tmp_path / 'rec.csv'}",
+                "--tracker-units",
+                "mm",
+                "--out",
+                str(tmp_path / "m"),
+                "--yes",
+                *FAST,
+            ]
+        )
+    finally:
+        sim.stop()
+    assert code == 0, capsys.readouterr().err
+    est = estimate(load_measurements(tmp_path / "m"))
+    # exact positions (no noise; 9 significant digits in the CSVs): straight to 1e-4°
+    np.testing.assert_allclose(np.degrees(est.angles["straight"].mean_rad), 0.0, atol=1e-4)
+    assert est.angles["straight"].n_frames == 20

@@ -306,6 +306,8 @@ class _Stream:
         """Drop the frames already waiting (they show the robot before the last prompt was
         answered); returns how many."""
         n = 0
+        if not getattr(self.source, "live", True):
+            return 0  # a recording replayed: nothing waited, every frame counts
         while n < 100000 and self.source.read(0.0) is not None:
             n += 1
         return n

@@ -169,6 +169,8 @@ def read_frames(path: str | Path, units: str | None) -> Iterator[TrackerFrame]:
 class FileSource:
     """A recording CSV replayed as a tracker (every frame at once, no waiting)."""
 
+    live = False  # frames are not produced in time: none of them is stale
+
     def __init__(self, path: str | Path, *, units: str | None):
         self.path = str(path)
         self.units = units or "?"
