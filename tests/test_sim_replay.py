@@ -11,6 +11,7 @@ import pytest
 
 from rtrkit.model import ideal, statics
 from rtrkit.model.robot import Robot
+from rtrkit.planning.certify import certify_step
 from rtrkit.planning.collision import backbone_points
 from rtrkit.planning.planner import plan
 from rtrkit.planning.resimulate import resimulate
@@ -31,7 +32,16 @@ PROTO = Robot.load("paper-prototype")
 
 @pytest.fixture(scope="module")
 def demo_plan():
-    return plan(demo_scenario(), statics=False)
+    """The demo's quasi-static plan (the planner's energy envelope off): two-joint and 90°
+    snaps, and a step that hits the bar in motion."""
+    import rtrkit.planning.certify as certify
+
+    old = certify.DYNAMIC_ENVELOPE
+    certify.DYNAMIC_ENVELOPE = False
+    try:
+        return plan(demo_scenario(), statics=False)
+    finally:
+        certify.DYNAMIC_ENVELOPE = old
 
 
 # ---- settled postures against the statics --------------------------------------------------
@@ -249,11 +259,27 @@ def _snap_past_pin(damping: float) -> Scenario:
     return dataclasses.replace(sc, robot=rb, model=model)
 
 
-def test_quasi_statically_clear_plan_flagged_dynamically():
+def test_quasi_statically_clear_plan_flagged_dynamically(monkeypatch):
+    # the quasi-static search: the planner's energy envelope would refuse this snap (checked
+    # below), and the point here is the replay's flag on a plan certified without it
+    monkeypatch.setattr("rtrkit.planning.certify.DYNAMIC_ENVELOPE", False)
     p = plan(_snap_past_pin(2e-6), statics=False)
     assert p.feasible and len(p.steps) == 1
     qs = p.steps[0].check
     assert qs.clear and 0.0 < qs.min_clearance_m < 0.001
+    monkeypatch.setattr("rtrkit.planning.certify.DYNAMIC_ENVELOPE", True)
+    st, sc = p.steps[0], p.scenario
+    env = certify_step(
+        sc.model,
+        st.before.theta_rad,
+        st.snapped.theta_rad,
+        st.after.theta_rad,
+        sc.planner.sample_spacing,
+        tension_n=st.before.tension_n,
+        unlock=st.unlock,
+    )
+    assert env.dynamic_clear is False  # the envelope sees the overshoot into the pin
+    monkeypatch.setattr("rtrkit.planning.certify.DYNAMIC_ENVELOPE", False)
     res = replay(p)
     s = res.steps[0]
     assert s["overshoot_deg"] > 5.0  # the snap overshoots its rest angle
