@@ -27,11 +27,15 @@ pyigtl = pytest.importorskip("pyigtl")
 
 @pytest.fixture
 def server():
+    import signal
+
     srv = pyigtl.OpenIGTLinkServer(port=0, local_server=True)
     try:
         yield srv
     finally:
         srv._close_server()
+        for sig, handler in srv._previous_signal_handlers.items():  # pyigtl leaves its own
+            signal.signal(sig, handler)
 
 
 def _read_all(src, n: int, timeout_s: float = 5.0) -> list[TrackerFrame]:

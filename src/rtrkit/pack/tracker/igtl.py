@@ -213,10 +213,18 @@ class IgtlStreamer:
             self.sent += 1
 
     def close(self) -> None:
+        import signal
+
         try:
             self._server._close_server()
         except Exception:
             pass
+        # pyigtl's server installs SIGTERM/SIGINT handlers and never puts the old ones back
+        for sig, handler in getattr(self._server, "_previous_signal_handlers", {}).items():
+            try:
+                signal.signal(sig, handler)
+            except (ValueError, TypeError):  # not the main thread, or no previous handler
+                pass
 
 
 def _quiet_handler() -> type:
