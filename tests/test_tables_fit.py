@@ -14,6 +14,7 @@ reach (RTR and TDR alike), and ``--compare tdr:3,3`` puts both in one table.
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import os
@@ -225,3 +226,30 @@ def test_dexterity_compare_side_by_side(capsys: pytest.CaptureFixture[str]) -> N
     out = json.loads(capsys.readouterr().out)
     assert out["status"] == "unreachable" and out["compared"][0]["status"] == "unreachable"
     assert run_at(far, 80, capsys).count("unreachable") >= 2
+
+
+def test_a_continued_title_stays_on_one_line() -> None:
+    """A title wider than its (narrow, continued) table is a line of its own above it, not
+    wrapped to the table's width ("demo plan: the steps as run on / the simulated pack
+    (continued)"); it only wraps at the terminal's width."""
+    from rich.console import Console
+
+    title = "demo plan: the steps as run on the simulated pack"
+    cols = ["step", *(f"joint {j} (deg)" for j in range(1, 6)), "tension t1 (N)", "time (s)"]
+    rows = [[i, 1.2345, -12.5, 3.0, 4.0, 5.0, 0.98, 1.25] for i in range(3)]
+    consoles = (_common.console,)
+    before = [c._width for c in consoles]
+    try:
+        _common.console.width = 80
+        rendered = _common.table(title, cols, rows)
+        out = Console(width=80, record=True, file=io.StringIO())
+        out.print(rendered)
+        text = out.export_text()
+    finally:
+        for c, w in zip(consoles, before, strict=True):
+            c._width = w
+    lines = [ln.rstrip() for ln in text.splitlines()]
+    check_fits(text, 80, "continued table")
+    assert lines.count(title) == 1, text  # the first part's title, whole
+    assert lines.count(f"{title} (continued)") >= 1, text  # each continued title, whole
+    assert not any(ln.startswith(("the simulated", "(continued)")) for ln in lines), text

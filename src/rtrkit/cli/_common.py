@@ -286,7 +286,7 @@ def table(title: str, columns: list[str], rows: Iterable[Iterable[Any]]) -> Any:
     whole = _table(title, columns, body)
     width = console.width
     if len(columns) <= 2 or _natural_width(whole) <= width:
-        return whole
+        return _titled(whole)
     from rich.console import Group
 
     parts: list[list[int]] = []
@@ -301,7 +301,7 @@ def table(title: str, columns: list[str], rows: Iterable[Iterable[Any]]) -> Any:
     parts.append(current)
     return Group(
         *[
-            _table(title if i == 0 else f"{title} (continued)", columns, body, [0, *cols])
+            _titled(_table(title if i == 0 else f"{title} (continued)", columns, body, [0, *cols]))
             for i, cols in enumerate(parts)
         ]
     )
@@ -322,6 +322,22 @@ def _table(
     for row in body:
         t.add_row(*[row[k] for k in keep])
     return t
+
+
+def _titled(t: Table) -> Any:
+    """``t``, or where its title is wider than the table (rich would wrap the title to the
+    table's width, e.g. a narrow "(continued)" part), the title as a line of its own above
+    the untitled table: it then wraps at the terminal's width only."""
+    from rich.cells import cell_len
+
+    title = t.title
+    if not isinstance(title, str) or cell_len(title) <= _natural_width(t):
+        return t
+    from rich.console import Group
+    from rich.text import Text
+
+    t.title = None
+    return Group(Text(title, style="table.title", justify="left"), t)
 
 
 def _natural_width(t: Table) -> int:

@@ -293,6 +293,22 @@ def _example_postures(res: DexterityResult, count: int = 4) -> list[tuple[FloatA
     return [(sols[order[i]], float(hs[order[i]])) for i in picks]
 
 
+def _dp_text(res: Any) -> str:
+    """D_p, and why it is 0 where it is: Q out of reach, or (fewer than 3 divisions, e.g. a
+    2-segment TDR) Q reached at finitely many headings, which span no arc."""
+    dp = f"D_p = {100 * res.dexterity:.2f} %"
+    if len(res.intervals_rad) or res.dexterity > 0:
+        return dp
+    k = len(res.directions_rad)
+    if k:
+        m = len(res.divisions)
+        heads = "heading" if k == 1 else "headings"
+        return f"{dp}: {k} isolated {heads} (dots)\n({m} divisions: finitely many, no arc)"
+    if res.solutions.shape[0] > 0:
+        return f"{dp}: Q reached, no arc of headings"
+    return f"{dp}: Q is unreachable"
+
+
 def plot_service_arc(
     results: Sequence[DexterityResult],
     robot: Robot,
@@ -395,7 +411,7 @@ def plot_service_arc(
         ax.set_xlabel("y (mm)")
         ax.set_ylabel("z (mm)")
         name = labels[i] if labels else res.description
-        ax.set_title(f"{name}\nD_p = {100 * res.dexterity:.2f} %", fontsize=10)
+        ax.set_title(f"{name}\n{_dp_text(res)}", fontsize=10)
         # the legend goes to the lower corner away from the target
         ax.legend(loc="lower right" if qy < 0 else "lower left", fontsize=7, framealpha=0.9)
     fig.suptitle(
