@@ -15,7 +15,8 @@ itself, each as a process (``bash -c LINE`` with the environment's ``rtr`` first
 in a scratch folder, in README order (``rtr demo`` writes the ``rtr-demo/`` the later lines
 use), warm (one round first, untimed), median of ``README_ROUNDS`` rounds (3; 1 with
 ``RTR_BENCH_QUICK``), beside the baseline ``python -c "import numpy"`` run the same way in
-every round; a command over ``README_LONG_S`` (60 s) in the warm-up round is timed by that
+every round (its ratio: the median over rounds of its time over that round's baseline, so
+that load changing between rounds cancels); a command over ``README_LONG_S`` (60 s) in the warm-up round is timed by that
 one run only (``rtr reproduce workspace``: minutes), and one still running after
 ``RTR_BENCH_README_TIMEOUT`` (1200 s) is stopped and reported as such. Skipped, with the reason printed: lines that need the real pack, a running
 ``rtr pack serve`` or a browser server. ``RTR_BENCH_README=0`` leaves this table out.
@@ -123,6 +124,7 @@ def readme_table(env: dict[str, str]) -> dict[str, Any]:
     skipped = {ln: why for ln in lines for key, why in README_SKIP if key in ln}
     run = [ln for ln in lines if ln not in skipped]
     times: dict[str, list[float]] = {ln: [] for ln in run}
+    ratios: dict[str, list[float]] = {ln: [] for ln in run}
     codes: dict[str, int] = {}
     base: list[float] = []
     long: set[str] = set()
@@ -136,6 +138,7 @@ def readme_table(env: dict[str, str]) -> dict[str, Any]:
                 codes[ln] = code
                 if r or t > README_LONG_S:  # a long command: its one run is its figure
                     times[ln].append(t)
+                    ratios[ln].append(t / b)  # against this round's baseline
                 if not r and t > README_LONG_S:
                     long.add(ln)
             if r:
@@ -151,11 +154,14 @@ def readme_table(env: dict[str, str]) -> dict[str, Any]:
     rows = []
     for ln in run:
         m = statistics.median(times[ln])
+        ratio = statistics.median(ratios[ln])
         rows.append(
             {
                 "command": ln,
                 "median_s": m,
-                "ratio": m / b_med,
+                "ratio": ratio,
+                "min_s": min(times[ln]),
+                "max_s": max(times[ln]),
                 "exit": codes[ln],
                 "runs": len(times[ln]),
             }
@@ -164,7 +170,7 @@ def readme_table(env: dict[str, str]) -> dict[str, Any]:
         note = "  (one run)" if ln in long else ""
         if codes[ln] == -9:
             note = f"  (stopped at the {timeout_s:g} s limit)"
-        print(f"{short:<72} {m:>9.2f} {m / b_med:>8.1f} {codes[ln]:>4}{note}")
+        print(f"{short:<72} {m:>9.2f} {ratio:>8.1f} {codes[ln]:>4}{note}")
     for ln, why in skipped.items():
         print(f"skipped: {ln}  ({why})")
     return {"baseline_s": b_med, "rounds": rounds, "rows": rows, "skipped": skipped}
