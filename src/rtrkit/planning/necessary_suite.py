@@ -8,12 +8,15 @@ budget a count, never the clock):
 1. **Witness** (:func:`_witness`, ideal steps from the straight, locked, untensioned start):
    the chain arcs right (unlock joints 1-7 or 2-7, -33° to -21°), its distal part curls
    back left (3-7 or 4-7, +36° to +52°), the tip part unrolls (5-7 or 6-7, +4° to +20°);
-   half of the time a proximal joint locked at step 1's angle joins step 3 and *snaps* to
-   step 2's angle. A 4-step witness adds a tip step (-12° to +12°) that unlocks a joint
-   left at step 2's angle (a snap). On spatial-7 the sets' y-joints get their own commanded
+   a quarter of the time a proximal joint locked at step 1's angle joins step 3 and *snaps*
+   to step 2's angle (a large snap, whose energy envelope rarely certifies among the
+   obstacles). A 4-step witness turns the tip part back by 3-9° only in step 3 and adds a
+   tip step (-6° to +16°) that unlocks a joint left at step 2's angle: it snaps by those
+   3-9°. On spatial-7 the sets' y-joints get their own commanded
    angle (-14° to +14°). Every commanded angle is at least 0.4° off every multiple of 3°
-   (off the planner's 9° and 6° lattices); a witness without a snap of 1° or more is drawn
-   again. The goal is the witness's tip (tolerance 1.5 mm).
+   (off the planner's 9° and 6° lattices); a 4-step witness without a snap of 1° or more
+   is drawn again. The witness must pass the planner's certificate (the snaps' energy
+   envelopes included) among the obstacles after every placement. The goal is the witness's tip (tolerance 1.5 mm).
 2. **Obstacles tight against the witness** (:class:`_Builder`): every obstacle is placed
    as close as ``KEEP_CLEAR_M`` to the witness's whole swept motion (every snap order, the
    drives; sampled every 0.1°): a *shelf* over the tip (a box on planar-7, a bar on
@@ -124,17 +127,19 @@ def _witness(
     s1 = tuple(range(int(rng.integers(0, 2)), n))
     s2 = tuple(range(int(rng.integers(2, 4)), n))
     s3 = tuple(range(int(rng.integers(4, 6)), n))
-    if rng.random() < 0.5:  # a proximal joint locked at step 1's angle joins: it snaps
+    if steps == 3 and rng.random() < 0.25:  # a joint locked at step 1's angle joins: a snap
         s3 = tuple(sorted({int(rng.integers(s1[0], s2[0])), *s3}))
+    a2 = _off_lattice(rng, 36.0, 52.0)
     plan = [
         (s1, _off_lattice(rng, -33.0, -21.0)),
-        (s2, _off_lattice(rng, 36.0, 52.0)),
-        (s3, _off_lattice(rng, 4.0, 20.0)),
+        (s2, a2),
+        (s3, _off_lattice(rng, 4.0, 20.0) if steps == 3 else _off_lattice(rng, a2 - 9, a2 - 3)),
     ]
-    if steps == 4:  # the tip part again, with a joint left at step 2's angle: a snap
+    if steps == 4:  # the tip part again, with a joint left at step 2's angle: it snaps by
+        # the 3-9° step 3 took the tip part from step 2's angle
         left = [j for j in s2 if j not in s3]
         s4 = tuple(sorted({*range(int(rng.integers(4, 7)), n), left[int(rng.integers(len(left)))]}))
-        plan.append((s4, _off_lattice(rng, -12.0, 12.0)))
+        plan.append((s4, _off_lattice(rng, -6.0, 16.0)))
     state = RobotState.straight(robot)
     out = []
     for s, a_deg in plan:
@@ -279,6 +284,22 @@ def _block(b: _Builder, results: list[Any], rng: np.random.Generator) -> bool:
     return False
 
 
+def _certifies(data: dict[str, Any], obstacles: list[dict[str, Any]], wsteps: list[Any]) -> bool:
+    """Whether the witness passes the planner's certificate among ``obstacles`` (the snaps'
+    energy envelopes included) with at least ``MIN_WITNESS_CLEARANCE_M``."""
+    from rtrkit.planning.planner import replay
+    from rtrkit.planning.scenario import Scenario
+
+    try:
+        steps, _ = replay(
+            Scenario.from_dict({**data, "obstacles": obstacles}),
+            [(u, u, a) for u, a, _ in wsteps],
+        )
+    except RtrError:
+        return False
+    return min(s.check.min_clearance_m for s in steps) >= MIN_WITNESS_CLEARANCE_M
+
+
 def generate_scene(
     seed: int,
     *,
@@ -307,7 +328,7 @@ def generate_scene(
             continue
         results = [r for _, _, r in wsteps]
         snaps = [float(np.degrees(np.max(np.abs(r.snap_rad)))) for r in results]
-        if max(snaps) < 1.0:
+        if steps == 4 and max(snaps) < 1.0:
             continue
         final = results[-1].after.theta_rad
         tip = backbone_points(rb, final)[-1]
@@ -329,7 +350,8 @@ def generate_scene(
         }
         b = _Builder(rb, _swept(rb, results))
         _shapes(b, tip, rng)
-        if not b.obstacles:
+        if not b.obstacles or not _certifies(data, b.obstacles, wsteps):
+            say(f"{name} attempt {attempt}: the witness does not certify among the shapes")
             continue
         blocked = 0
         proof = None
@@ -360,6 +382,9 @@ def generate_scene(
                 break
             if not _block(b, alt, rng):
                 say("  nothing placed across the candidate")
+                break
+            if not _certifies(data, b.obstacles, wsteps):
+                say("  the witness does not certify with the new obstacle")
                 break
             blocked += 1
         if proof is None:
