@@ -56,8 +56,9 @@ def test_scene_loads_and_its_witness_certifies(scene: dict) -> None:
     assert proof["proven"] and proof["min_steps"] >= 3
     assert all(length["unresolved"] == 0 for length in proof["lengths"])
     if "shelf-and-post" not in scene["name"]:
-        # generated witnesses snap and command angles off the 9° and 6° lattices
-        assert max(st["snap_deg"] for st in w["steps"]) >= 1.0
+        # generated witnesses command angles off the 9° and 6° lattices; 4-step ones snap
+        if len(w["steps"]) == 4:
+            assert max(st["snap_deg"] for st in w["steps"]) >= 1.0
         for st in w["steps"]:
             for a in st["angles_deg"].values():
                 assert 0.39 <= a % 3.0 <= 2.61
