@@ -64,6 +64,7 @@ def bench_one(n: int, *, n_fast: int, n_api: int, n_scipy: int) -> dict[str, Any
 
     fast = statics.PreparedSolve(robot, locked, theta_lock, **common)
     fast(tip_force_n=forces[0])  # compile / load the cache outside the timing
+    statics.solve(robot, locked, theta_lock, tip_force_n=forces[0], **common)  # the same
     statics.solve_batch(robot, locked, theta_lock, tip_force_n=forces[:2], **common)
 
     out_fast = np.empty((n_fast, n))
