@@ -87,6 +87,18 @@ def _plan(data: dict[str, Any], method: str, expansions: int) -> dict[str, Any]:
     return out
 
 
+def _warm_up(ms: list[str]) -> None:
+    """Plan a built-in once per method, untimed: numba's kernels load (or compile) here,
+    not inside the first scene's 10 s."""
+    from rtrkit.planning.planner import plan
+    from rtrkit.planning.scenario import Scenario
+
+    for m in ms:
+        data = Scenario.load("narrow-gap").spec.model_dump(mode="json")
+        data["planner"] = {**data["planner"], "method": m, "max_expansions": 50}
+        plan(Scenario.from_dict(data), statics=False)
+
+
 def main() -> dict[str, Any]:
     sys.path.insert(0, str(HERE.parent / "tests"))
     from rtrkit.planning.necessary_suite import load_suite
@@ -97,6 +109,7 @@ def main() -> dict[str, Any]:
         scenes = scenes[:8]
     ms = methods()
     expansions = int(os.environ.get("CLUTTER_EXPANSIONS", EXPANSIONS))
+    _warm_up(ms)
     print(
         f"{len(scenes)} scenes from {SUITE.name}/, methods {', '.join(ms)}, "
         f"max_expansions {expansions}, limit {LIMIT_S:g} s\n"
