@@ -14,7 +14,8 @@ Then (issue 24) every ``rtr`` command of the README's ``sh`` blocks, read from t
 itself, each as a process (``bash -c LINE`` with the environment's ``rtr`` first on PATH)
 in a scratch folder, in README order (``rtr demo`` writes the ``rtr-demo/`` the later lines
 use), warm (one round first, untimed), median of ``README_ROUNDS`` rounds (3; 1 with
-``RTR_BENCH_QUICK``), beside the baseline ``python -c "import numpy"`` run the same way in
+``RTR_BENCH_QUICK``; ``RTR_BENCH_README_ROUNDS`` sets it; each run's time goes to stderr
+as it ends), beside the baseline ``python -c "import numpy"`` run the same way in
 every round (its ratio: the median over rounds of its time over that round's baseline, so
 that load changing between rounds cancels); a command over ``README_LONG_S`` (60 s) in the warm-up round is timed by that
 one run only (``rtr reproduce workspace``: minutes), and one still running after
@@ -115,7 +116,11 @@ def _time_shell(line: str, env: dict[str, str], cwd: str, timeout_s: float) -> t
 
 def readme_table(env: dict[str, str]) -> dict[str, Any]:
     """The README's commands as processes, median wall time over rounds (module docstring)."""
-    rounds = 1 if os.environ.get("RTR_BENCH_QUICK") else README_ROUNDS
+    rounds = int(
+        os.environ.get(
+            "RTR_BENCH_README_ROUNDS", 1 if os.environ.get("RTR_BENCH_QUICK") else README_ROUNDS
+        )
+    )
     timeout_s = float(os.environ.get("RTR_BENCH_README_TIMEOUT", "1200"))
     bindir = str(Path(sys.executable).parent)
     env = {**env, "PATH": bindir + os.pathsep + env.get("PATH", "")}
@@ -136,6 +141,11 @@ def readme_table(env: dict[str, str]) -> dict[str, Any]:
                     continue
                 t, code = _time_shell(ln, env, work, timeout_s)
                 codes[ln] = code
+                print(
+                    f"  round {r}: {t:7.2f} s (base {b:.3f} s) {ln[:60]}",
+                    file=sys.stderr,
+                    flush=True,
+                )
                 if r or t > README_LONG_S:  # a long command: its one run is its figure
                     times[ln].append(t)
                     ratios[ln].append(t / b)  # against this round's baseline
