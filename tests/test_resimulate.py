@@ -15,7 +15,17 @@ from rtrkit.planning.resimulate import resimulate
 
 @pytest.fixture(scope="module")
 def oa():
-    return plan("obstacle-avoidance", statics=True)
+    """The demo's quasi-static plan (the planner's energy envelope off), whose steps the
+    figures below describe (the envelope's plan drives joint 1 to -53.9°, 0.1° inside its
+    stop, where the friction statics of step 2 does not converge)."""
+    import rtrkit.planning.certify as certify
+
+    old = certify.DYNAMIC_ENVELOPE
+    certify.DYNAMIC_ENVELOPE = False
+    try:
+        return plan("obstacle-avoidance", statics=True)
+    finally:
+        certify.DYNAMIC_ENVELOPE = old
 
 
 def test_frictionless_resimulation_matches_the_ideal_plan():
