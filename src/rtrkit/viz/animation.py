@@ -187,9 +187,9 @@ def _timeline(plan: Plan) -> list[dict[str, Any]]:
 
 #: Replayed motion (:func:`replay_frames`): a frame each time some joint has moved this far
 #: since the last frame (the snaps' swing in slow motion) ...
-REPLAY_FRAME_DEG = 5.0
+REPLAY_FRAME_DEG = 10.0
 #: ... and at least one per this much of the pack's time.
-REPLAY_FRAME_GAP_S = 0.5
+REPLAY_FRAME_GAP_S = 1.0
 
 
 def replay_frames(
