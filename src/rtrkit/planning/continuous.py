@@ -78,6 +78,9 @@ SHOT_RADIUS = 0.35
 """goal shots are tried only from nodes whose tip is within this share of the robot's
 length of the goal (a shot is a batched solve, ~30 ms on planar-7: most nodes are too far
 for one step to reach the window)."""
+CHAIN = 0.5
+"""share of the samples whose target is a goal configuration that extend the nearest
+node (or, half the time, the start) by the nested steps toward it (:meth:`_Tree._chain`)."""
 RANDOM_STEP = 0.25
 """share of the samples that extend a random node by a random step (a random unlock set
 at uniform commanded angles) instead of steering toward a target posture."""
@@ -161,12 +164,14 @@ class _Tree:
         self.theta = np.zeros((256, self.n))
         self.theta[0] = start.theta
         self.keys = {int(self.search.hash_keys(start.theta))}
+        self.index = {next(iter(self.keys)): 0}  # posture key -> node
         self.best: int | None = None
         self.shot_nodes = 0
         self.shot_goals = 0
         self.certified = 0
         self.rejected = 0
         self.failed: set[tuple[int, int]] = set()  # (parent, child key) rejected steps
+        self._is_goal_target = False
         self.search._open = (self.nodes, [])  # search.actions(i) walks these nodes
 
     # ---- the tree ------------------------------------------------------------------------
@@ -176,7 +181,9 @@ class _Tree:
         if i >= self.theta.shape[0]:
             self.theta = np.concatenate([self.theta, np.zeros_like(self.theta)])
         self.theta[i] = node.theta
-        self.keys.add(int(self.search.hash_keys(node.theta)))
+        key = int(self.search.hash_keys(node.theta))
+        self.keys.add(key)
+        self.index[key] = i
         self.search.failure.note_postures(node.theta[None, :], lambda _k: self.search.actions(i))
         return i
 
@@ -188,9 +195,54 @@ class _Tree:
         return np.asarray(g + h < self.nodes[self.best].g - 1e-9)
 
     def _target(self) -> FloatArray:
-        if self.goals.shape[0] and self.rng.random() < GOAL_BIAS:
+        self._is_goal_target = bool(self.goals.shape[0]) and self.rng.random() < GOAL_BIAS
+        if self._is_goal_target:
             return np.asarray(self.goals[int(self.rng.integers(self.goals.shape[0]))])
         return np.asarray(self.rng.uniform(-self.lim, self.lim))
+
+    def _chain(self, ni: int, target: FloatArray) -> None:
+        """Nested steps from node ``ni`` toward a goal configuration, base outward: for each
+        joint ``k`` where the target's angles change (its blocks), unlock joints ``k..n`` and
+        command the target's angle at ``k`` per group; each step certified (its snap under
+        the tensions the previous one left included), the chain stopped at the first that
+        fails or is not an allowed unlock set. The nodes it adds stay in the tree."""
+        rb = self.sc.robot
+        starts = [0] + [k for k in range(1, self.n) if abs(target[k] - target[k - 1]) > 1e-12]
+        for k in starts:
+            node = self.nodes[ni]
+            if node.steps >= self.spec.max_steps:
+                return
+            sets, _ = self.moves.node_sets(ni == 0)
+            suffix = tuple(range(k, self.n))
+            want = tuple(sorted(set(suffix) | (set(sets[0]) if ni == 0 and k == 0 else set())))
+            if want not in sets:
+                continue
+            si = sets.index(want)
+            js = np.array(want)
+            mask = np.zeros(self.n, dtype=bool)
+            mask[js] = True
+            a = np.zeros(self.n)
+            ad: dict[int, float] = {}
+            lim = float(np.min(self.lim[js]))
+            for g in sorted({int(rb.axis_index[j]) for j in js}):
+                jg = js[rb.axis_index[js] == g]
+                ad[g] = float(np.clip(target[jg[0]], -lim, lim))
+                a[rb.axis_index == g] = ad[g]
+            q = np.where(mask, a, node.theta)
+            known = self.index.get(int(self.search.hash_keys(q)))
+            if known is not None:  # the step's posture is in the tree already: go on from it
+                ni = known
+                continue
+            kids = self._children(
+                ni, Shots(mask[None], a[None], np.array([si], dtype=np.int64), [ad])
+            )
+            if not kids or not self._validate(kids[0]):
+                return
+            ni = self._add(kids[0])
+            if self.search.is_goal(kids[0].theta):
+                self._goal_reached(ni)
+                return
+        self._shots_from(ni)
 
     def _nearest(self, target: FloatArray) -> int | None:
         m = len(self.nodes)
@@ -369,6 +421,9 @@ class _Tree:
             ni = self._nearest(target)
             if ni is None:
                 break  # every node is at max_steps or cannot beat the plan
+            if self._is_goal_target and self.rng.random() < CHAIN:
+                self._chain(0 if self.rng.random() < 0.5 else ni, target)
+                continue
             if self.rng.random() < RANDOM_STEP:
                 ni, shots = self._random_step(ni)
             else:
