@@ -9,8 +9,9 @@ per link, three on the base) at the true dynamics link_mass = 1.5 g, joint_dampi
 simulated once in MuJoCo (:func:`rtrkit.sim.snaps.simulate_snap`) at a 1e-5 s step, five
 times finer than ``measure-synth``'s, so that MuJoCo's first-order step error (0.002°
 here) stays far below the smallest noise's angle error (~0.03° per frame at 0.1 mm);
-then, for each tracker noise (0.1, 0.25, 0.5 mm RMS in 3-D) and each of 50 seeds, a
-fresh tracker pose and noise draw (:func:`~rtrkit.analysis.calibration.synth.synthesize_snaps`
+then, for each tracker noise (0.1, 0.25, 0.5 mm RMS in 3-D) and each of 50 seeds (seeds
+1..50, 1001..1050, 2001..2050: the same seed would scale one noise draw), a fresh tracker
+pose and noise draw (:func:`~rtrkit.analysis.calibration.synth.synthesize_snaps`
 with the simulated trajectories reused), and the fit
 (:func:`~rtrkit.analysis.calibration.dynamics_fit.fit_dynamics`, both parameters).
 
@@ -77,7 +78,7 @@ def main() -> dict[str, Any]:
     summary = []
     ok = True
     with tempfile.TemporaryDirectory() as tmp:
-        for noise in NOISES_MM:
+        for level, noise in enumerate(NOISES_MM):
             errs: dict[str, list[float]] = {k: [] for k in truth}
             hits = {k: [0, 0] for k in truth}
             fit_s = 0.0
@@ -90,7 +91,7 @@ def main() -> dict[str, Any]:
                     link_mass_kg=MASS_KG,
                     joint_damping=DAMPING,
                     noise_mm=noise,
-                    seed=seed,
+                    seed=1000 * level + seed,  # independent draws per noise level
                     trajectories=cache,
                 )
                 t0 = time.perf_counter()
