@@ -14,22 +14,29 @@ This module grows a tree over the postures reachable by unlock–bend–lock ste
 2. **Nearest** tree node, by the motion bound ``Σ_j R_j |Δθ_j|`` (``R_j`` the chain length
    beyond joint ``j``: how far the robot's points move), among nodes with steps left and,
    once a plan is known, whose cost plus the admissible heuristic is below it.
-3. **Steer**: for every unlock set, four steps: the commanded common angle of each group
-   at the target's mean over the set's joints (the best common angle in the least-squares
-   sense), the same limited to ``STEER_STEP_RAD`` and to ``FINE_STEP_RAD`` from the set's
-   current mean, and the
-   *snap step* (commanded angle = the group's free equilibrium under the held tensions:
-   the joints snap and are locked where they land). Snapping is part of every step (the
-   certificate covers the snap in every unlocking order); the snap step makes it a move of
-   its own, as available as any other.
+3. **Steer**: for every unlock set, six commanded angles per group: the target's mean
+   over the set's joints (the best common angle in the least-squares sense), the same
+   limited to ``STEER_STEP_RAD`` and to ``FINE_STEP_RAD`` from the set's current mean, the
+   target's angle at the set's first and at its last joint of the group (nested steps
+   build a block-structured target block by block), and the *snap step* (the group's free
+   equilibrium under the held tensions: the joints snap and are locked where they land).
+   Snapping is part of every step (the certificate covers the snap in every unlocking
+   order); the snap step makes it a move of its own, as available as any other. With
+   probability ``RANDOM_STEP`` a random node takes a random step instead.
 4. Of those whose snapped and end postures are clear, not forbidden and new to the tree,
-   the nearest the target are **certified** (at most ``EXTEND_TRIES``, until ``EXTEND_BEST``
-   pass) (holding tensions, then
-   :func:`rtrkit.planning.certify.certify_step`, as the lattice search does for its
-   edges) and added.
-5. From every new node of a tip goal, **goal shots** (:func:`rtrkit.planning.shots.goal_shots`:
-   the last step's commanded angles solved continuously onto the tip window) are tried,
-   cheapest first, until one certifies; a configuration goal is met by the steer toward it.
+   ranked by :func:`_ranked`, at most ``EXTEND_TRIES`` are **certified** (holding tensions,
+   then :func:`rtrkit.planning.certify.certify_step` with the held tensions, as the lattice
+   search checks its edges) until ``EXTEND_BEST`` pass; a step rejected once is never
+   certified again.
+5. **Nested steps** (``CHAIN`` of the goal-targeted samples, :meth:`_Tree._chain`): from
+   the nearest node or the start, unlock joints ``k..n`` and command the goal
+   configuration's angle at ``k``, for each ``k`` where its angles change, each step
+   certified with the snaps the previous one's tensions cause (the witness structure of
+   issue 14's shelf-and-post scene).
+6. From every new node within ``SHOT_RADIUS`` of a tip goal, **goal shots**
+   (:func:`rtrkit.planning.shots.goal_shots`: the last step's commanded angles solved
+   continuously onto the tip window), cheapest first, until one certifies; a configuration
+   goal is met by the steer toward it.
 
 The tree keeps the lattice search's cost (pack execution time,
 :meth:`rtrkit.planning.moves.MoveGenerator.actions`) and its forbidden edges. **Anytime**:
