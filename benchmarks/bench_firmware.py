@@ -29,6 +29,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import itertools
 import json
 import multiprocessing
 import os
@@ -159,18 +160,26 @@ def _quiet_execute(plan: Path, device: str, journal: Path, resume: bool, out: li
 
 
 def _check_plan(fw: Any, rb: Any, plan: Path, cut_ops: set[int]) -> dict[str, Any]:
+    """Every operation completed exactly once; an operation started again only after a
+    power cut (a ``power-loss`` record between its starts in the firmware's record)."""
     from pack_plans import op_counts
     from rtrkit.pack.execute import expand_program
 
     n = len(expand_program(rb, json.loads((plan / "program.json").read_text())))
-    starts, dones = op_counts(fw.op_log())
-    ok_done = dones == {k: 1 for k in range(1, n + 1)}
-    repeated = {k for k, c in starts.items() if c > 1}
+    log = fw.op_log()
+    starts, dones = op_counts(log)
+    repeated = sorted(k for k, c in starts.items() if c > 1)
+    unexplained = []
+    for k in repeated:
+        idx = [i for i, r in enumerate(log) if r["event"] == "start" and r["op"] == k]
+        for a, b in itertools.pairwise(idx):
+            if not any(r["event"] == "power-loss" for r in log[a:b]):
+                unexplained.append(k)
     return {
         "ops": n,
-        "all_done_once": ok_done,
-        "restarted": sorted(repeated),
-        "repeat_ok": repeated <= cut_ops,
+        "all_done_once": dones == {k: 1 for k in range(1, n + 1)},
+        "restarted": repeated,
+        "repeat_ok": not unexplained,
     }
 
 
