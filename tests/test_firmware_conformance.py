@@ -10,7 +10,8 @@ requires the same replies byte for byte, so each implementation is the other's
 independent reference. The end-to-end cases run the firmware only (the Python pack's are
 tests/test_pack_run.py, test_pack_resume.py, test_pack_power_loss.py): a plan to
 completion with motor positions from the step pulses, a kill -9 of the driver then
-``--resume``, a power cut mid-operation then ``--resume``, a dead switch, corrupted bytes.
+``--resume`` on a line that corrupts and drops bytes, a power cut mid-operation then
+``--resume``, a dead switch.
 The firmware runs in real time, so these are few and short (the 20 kills and 50 power
 cuts are ``benchmarks/bench_firmware.py``, ``make firmware-check``). Every process is
 stopped by its pid in a ``finally``. Skipped, with the reason, without avr-gcc/simavr.
@@ -455,15 +456,20 @@ def _drive(plan: Path, device: str, journal: Path, go: Any) -> None:
 
 
 @needs_firmware
-def test_kill_the_driver_then_resume_on_the_firmware(tmp_path: Path) -> None:
+def test_kill_the_driver_then_resume_on_the_firmware(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     """Two seeded kill -9 of the driver (a representative pair; 20 are the benchmark's),
-    then ``rtr run --resume``: every operation done once by the firmware's own record."""
+    then ``rtr run --resume``, on a line that corrupts and drops bytes both ways: every
+    operation started and done once by the firmware's own record, the faults costing
+    retransmissions only."""
     plan = write_plan("confined-channel", tmp_path / "plan")
     rb, start, _ = plan_start(plan)
     rng = random.Random(SEED)
     journal = tmp_path / "j.sqlite"
     ctx = multiprocessing.get_context("fork")
-    with running_pack("firmware", rb, tmp_path / "fw", start=start) as fw:
+    faults = ["--corrupt=0.002", "--drop=0.001", "--seed=7"]
+    with running_pack("firmware", rb, tmp_path / "fw", start=start, faults=faults) as fw:
         for _ in range(2):
             go = ctx.Event()
             driver = ctx.Process(target=_drive, args=(plan, fw.device, journal, go))
@@ -475,7 +481,9 @@ def test_kill_the_driver_then_resume_on_the_firmware(tmp_path: Path) -> None:
                 if driver.pid is not None and driver.is_alive():
                     os.kill(driver.pid, signal.SIGKILL)
                 driver.join(timeout=10)
-        assert _run(plan, fw.device, journal, "--resume") == 0
+        capsys.readouterr()
+        assert _run(plan, fw.device, journal, "--resume", "--json") == 0
+        assert json.loads(capsys.readouterr().out)["retransmissions"] > 0
         starts, dones = op_counts(fw.op_log())
         n = len(expand_program(rb, json.loads((plan / "program.json").read_text())))
         assert dones == {k: 1 for k in range(1, n + 1)}
@@ -517,18 +525,3 @@ def test_a_dead_switch_stops_the_run_safely(
         assert "NOSWITCH" in err and "--resume" in err
         faults = [r for r in fw.op_log() if r["event"] == "fault"]
         assert faults and faults[0]["code"] == 1  # NOSWITCH
-
-
-@needs_firmware
-def test_corrupted_and_dropped_bytes_cost_retransmissions_only(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    plan = write_plan("confined-channel", tmp_path / "plan")
-    rb, start, _ = plan_start(plan)
-    faults = ["--corrupt=0.002", "--drop=0.001", "--seed=7"]
-    with running_pack("firmware", rb, tmp_path / "fw", start=start, faults=faults) as fw:
-        assert _run(plan, fw.device, tmp_path / "j.sqlite", "--json") == 0
-        out = json.loads(capsys.readouterr().out)
-        assert out["completed"] and out["retransmissions"] > 0
-        starts, dones = op_counts(fw.op_log())
-        assert all(c == 1 for c in dones.values()) and all(c == 1 for c in starts.values())
