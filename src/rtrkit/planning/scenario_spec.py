@@ -324,14 +324,14 @@ class PlannerSpec(_Spec):
         "continuous commanded angles (rtrkit.planning.continuous) on tree_samples",
     )
     lattice_expansions: int = Field(
-        default=400,
+        default=100,
         ge=0,
         le=10_000_000,
         description="method continuous: the expansions of its first stage (method refine's "
         "search, within max_expansions) before the tree; 0: the tree alone",
     )
     tree_samples: int = Field(
-        default=600,
+        default=300,
         ge=0,
         le=1_000_000,
         description="method continuous: samples (tree extensions) of the continuous tree, a "
