@@ -1,8 +1,9 @@
 /* rtr-simavr: the pack firmware's image on a simulated ATmega2560 (Debian's libsimavr).
  *
  *   rtr-simavr IMAGE.elf --state=DIR --pitch=STEPS --home=P --trigger=STEPS --pulleys=N
- *              [--dead-switch=P] [--stall=MOTOR:AFTER] [--corrupt=RATE] [--drop=RATE]
- *              [--seed=S] [--cut-after-start=OP:US] [--no-pace] [--quit-after-us=US]
+ *              [--dead-switch=P,P...|any] [--stall=rail|winding|bending:AFTER_PULSES]
+ *              [--corrupt=RATE] [--drop=RATE] [--seed=S] [--cut-after-start=OP:US]
+ *              [--cut-nth-op=N] [--oplog=FILE] [--no-pace] [--quit-after-us=US]
  *
  * UART0 is bridged to a pseudo-terminal (its path written to DIR/pty), at 115200 baud's
  * byte time. Step pulses (PA0..PA5, direction PC0..PC5) move the mechanism: the bending
