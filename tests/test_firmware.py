@@ -86,3 +86,27 @@ def test_the_config_matches_the_robot_file() -> None:
         w.trigger_travel / (2 * 3.141592653589793 * w.pulley_radius) * 3200
     )
     assert c.joints == rb.n_joints <= P.MAX_JOINTS
+
+
+def test_faults_map_to_the_harness_or_are_refused() -> None:
+    from rtrkit.model.errors import PackError
+    from rtrkit.pack.faults import FaultSpec
+
+    rb = load_robot("planar-6")  # paired layout: joint 3's pulleys are 5 (lock) and 6
+    got = F.harness_faults(
+        [
+            FaultSpec.parse(t)
+            for t in ("no-switch:joint=3", "no-switch", "reset:after=4", "corrupt:rate=0.01:seed=3")
+        ],
+        rb,
+    )
+    assert got == [
+        "--dead-switch=5,6",
+        "--dead-switch=any",
+        "--cut-nth-op=5",
+        "--corrupt=0.01",
+        "--seed=3",
+    ]
+    for text in ("silent", "no-switch:after=2", "stall:joint=1:motor=winding"):
+        with pytest.raises(PackError, match="--firmware"):
+            F.harness_faults([FaultSpec.parse(text)], rb)
