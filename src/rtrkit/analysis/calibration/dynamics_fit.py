@@ -106,6 +106,11 @@ MAX_RELATIVE_STDERR = 0.5
 CHI2_95 = float(stats.chi2.ppf(0.95, 1))
 #: Nuisance parameters per snap: the unlock instant t0, the start angle θ0, the torque bias τ_b.
 NUISANCE = 3
+#: The fitted globals stay within this factor of their start (the robot file's values).
+GLOBAL_SPAN = 1000.0
+#: Most RK4 steps one snap's integration may take (a swing whose fastest mode needs more
+#: is beyond what the data can show: an error, not an hour of integration).
+MAX_RK4_STEPS = 2_000_000
 #: The RK4 integrator's step: at most this, and at most RK4_STEP_FRACTION / max|λ|.
 RK4_STEP_S = 1e-3
 RK4_STEP_FRACTION = 0.1
@@ -204,6 +209,15 @@ class SnapModel:
         (:mod:`._snap_kernel`)."""
         t = np.ascontiguousarray(t_rel_s, dtype=float)
         out = np.zeros((t.size, 10))
+        h_max = self.step_limit_s(damping, link_mass_kg, theta0_rad, bias_nm)
+        if t.size and float(t[-1]) / h_max > MAX_RK4_STEPS:
+            raise CalibrationError(
+                f"joint {self.joint + 1}: at joint_damping {damping:.4g} N·m·s/rad and "
+                f"link_mass {link_mass_kg:.4g} kg the swing's fastest mode needs steps of "
+                f"{h_max:.2g} s ({float(t[-1]) / h_max:.3g} over the snap, more than "
+                f"{MAX_RK4_STEPS}): the snaps do not identify the dynamics there (an "
+                "overdamped swing hides the mass); fit damping alone, or record less damped snaps"
+            )
         if t.size:
             _snap_kernel.integrate(
                 t,
@@ -218,7 +232,7 @@ class SnapModel:
                 self.d3,
                 self.r,
                 float(bias_nm),
-                self.step_limit_s(damping, link_mass_kg, theta0_rad, bias_nm),
+                h_max,
                 out,
             )
         return out[:, 0], out[:, 1], out[:, [2, 4, 6, 8]]
@@ -633,12 +647,14 @@ class _Problem:
             return cache[key]
 
         lo = np.full(free.size, -np.inf)
-        lo[free < self.n_global] = 1e-6
+        hi = np.full(free.size, np.inf)
+        lo[free < self.n_global] = 1.0 / GLOBAL_SPAN  # the globals, scaled by their start
+        hi[free < self.n_global] = GLOBAL_SPAN
         sol = optimize.least_squares(
             lambda z: both(z)[0],
-            x0[free],
+            np.clip(x0[free], lo, hi),
             jac=lambda z: both(z)[1][:, free],
-            bounds=(lo, np.full(free.size, np.inf)),
+            bounds=(lo, hi),
             method="trf",
             x_scale="jac",
             xtol=tol,
