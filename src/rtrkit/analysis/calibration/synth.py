@@ -327,7 +327,7 @@ class SnapCondition:
 def default_snaps(robot: Robot) -> list[SnapCondition]:
     """Three snaps from the straight robot, every joint locked at 0°: joint 1 under 0.6 N
     on the tendon that bends it one way, joint 1 under 0.4 N the other way, and joint 2
-    under 0.6 N (tendon t1/t2 bend x-joints, t3/t4 y-joints; docs/model.md#tendons). The
+    under 0.6 N (tendon t1/t2 bend x-joints, t3/t4 y-joints; docs/model.md#numbering). The
     joints nearest the base carry the most inertia: the slowest, least damped swings."""
     n = robot.n_joints
     straight = {j: 0.0 for j in range(1, n + 1)}
