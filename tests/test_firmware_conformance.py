@@ -289,6 +289,160 @@ def test_operation_order_and_at_most_once(pack_impl: Any) -> None:
     assert "sw=000000000000 locks=LLLLLL fault=NONE fault_op=0 clock_us=" in st
 
 
+class Session:
+    """A session on the shared line: numbers in order from ``seq``; ``wait`` polls until a
+    reply satisfies a test, for at most the host's bound on an operation announced to take
+    ``dur_us`` (docs/protocol.md "Timing": 1.5 x time + 1 s), doubled for a loaded machine."""
+
+    def __init__(self, line: Line, seq: int):
+        self.line, self.seq = line, seq
+        _session(line, seq)
+
+    def ask(self, text: str) -> str:
+        self.seq = self.seq % P.MAX_SEQ + 1
+        return reply_text(self.line.ask(f"{self.seq} {text}"))
+
+    def expect(self, text: str, want: str) -> str:
+        got = self.ask(text)
+        assert got.startswith(f"{self.seq} {want}"), (text, got)
+        return got
+
+    def wait(self, text: str, ok: Any, dur_us: int) -> str:
+        t_end = time.monotonic() + 2 * (1.5 * dur_us * 1e-6 + 1.0)
+        while True:
+            got = self.ask(text)
+            if ok(got) or time.monotonic() > t_end:
+                return got
+            time.sleep(0.02)
+
+    def job_homed(self, job: str) -> None:
+        """A new job whose HOME (op 1) is done: op_done 1, the carriage at the home pulley."""
+        self.expect(f"JOB id={job}", f"ACK JOB id={job} op_done=0 op_run=0")
+        home = self.expect("HOME op=1", "ACK HOME op=1 dur_us=")
+        dur = int(home.rpartition("=")[2])
+        got = self.wait("STATUS", lambda r: " state=idle " in r and " op_done=1 " in r, dur)
+        assert " state=idle " in got and " op_done=1 op_run=0 rail=1 " in got, got
+
+
+def _field(reply: str, key: str) -> str:
+    m = re.search(rf" {key}=(\S+)", reply)
+    assert m, (key, reply)
+    return m.group(1)
+
+
+def test_a_winding_past_its_timeout_ends_in_fault_timeout(pack_impl: Any) -> None:
+    """``timeout_ms`` shorter than the winding to the switch: the ACK announces the timeout,
+    the FAULT names TIMEOUT, the joint is uncertain (docs/protocol.md's FAULT codes),
+    nothing is done; CLEAR returns to idle with op_done unchanged."""
+    impl, line, _, _ = pack_impl
+    s = Session(line, 3000)
+    s.job_homed(f"tmo{impl}")
+    locks = _field(s.expect("STATUS", "ACK STATUS"), "locks")
+    assert locks[0] == "L"  # pulley 1 is joint 1's (paired layout)
+    line.events.clear()
+    s.expect("WIND op=2 p=1 limit_nm=4000000 timeout_ms=1", "ACK WIND op=2 dur_us=1000")
+    st = s.wait("STATUS", lambda r: "state=fault" in r, 1000)
+    assert "state=fault" in st and " fault=TIMEOUT fault_op=2 " in st, st
+    # op_run: "an operation it started and did not finish" (docs/protocol.md)
+    assert " op_done=1 op_run=2 " in st and _field(st, "locks") == "?" + locks[1:], st
+    faults = [reply_text(e) for e in line.events if b" FAULT " in e]
+    assert len(faults) == 1 and re.fullmatch(r"!\d+ FAULT op=2 code=TIMEOUT", faults[0])
+    s.expect(
+        "WIND op=3 p=1 limit_nm=4000000 timeout_ms=2000", "NAK FAULTED fault=TIMEOUT fault_op=2"
+    )
+    s.expect("CLEAR", "ACK CLEAR")
+    s.expect("POLL", "ACK POLL state=idle op_done=1 op_run=2 fault=NONE")
+    s.expect("WIND op=3 p=1 limit_nm=4000000 timeout_ms=2000", "NAK OPSEQ expected=2")
+
+
+def test_busy_and_running_while_an_operation_runs(pack_impl: Any) -> None:
+    """The order of checks while an operation runs (docs/protocol.md "Order of checks",
+    rules 22-23): BUSY before OPSEQ, ``running=1`` for the running id, ``already=1`` for a
+    done one, the field grammar before either; after ESTOP, FAULTED before OPSEQ. The
+    operation is a 30 s dwell (a BEND to where the motors are): it runs throughout."""
+    impl, line, _, _ = pack_impl
+    s = Session(line, 4000)
+    s.job_homed(f"busy{impl}")
+    st = s.expect("STATUS", "ACK STATUS")
+    bend = "BEND op=2 " + " ".join(f"t{i}_nm={_field(st, f't{i}_nm')}" for i in (1, 2, 3, 4))
+    s.expect(bend + " dur_us=30000000", "ACK BEND op=2 dur_us=30000000")
+    s.expect("RAIL op=4 p=3", "NAK BUSY op_run=2")
+    assert s.ask(bend + " dur_us=30000000") == f"{s.seq} ACK BEND op=2 running=1"
+    assert s.ask("RAIL op=1 p=5") == f"{s.seq} ACK RAIL op=1 already=1"
+    assert s.ask("RAIL op=4 p=99") == f"{s.seq} NAK ARGS field=p why=range valid=1..12"
+    s.expect("JOB id=other", "NAK BUSY op_run=2")
+    s.expect("POLL", "ACK POLL state=busy op_done=1 op_run=2")
+    s.expect("ESTOP", "ACK ESTOP op_run=2")
+    s.expect("RAIL op=4 p=3", "NAK FAULTED fault=ESTOP fault_op=2")
+    s.expect("CLEAR", "ACK CLEAR")
+    s.expect("RAIL op=4 p=3", "NAK OPSEQ expected=2")
+    st = s.expect("STATUS", "ACK STATUS state=idle")
+    assert f" job=busy{impl} op_done=1 op_run=2 " in st and " fault=NONE fault_op=2 " in st, st
+
+
+def test_boundary_values_on_both_packs(pack_impl: Any) -> None:
+    """tests/test_pack_protocol_strict.py's boundary values (both ends of every range), each
+    in a new job homed at pulley 1 (op 0 aside): the ACK announces a time within the protocol's range
+    (a BEND at least the requested), the refusals name the state. A rail move is waited
+    for (an interrupted one would lose the rail); the others are stopped by ESTOP."""
+    from test_pack_protocol_strict import BOUNDARY_CASES
+
+    impl, line, _, _ = pack_impl
+    s = Session(line, 5000)
+    for k, (verb, fields, outcome) in enumerate(BOUNDARY_CASES):
+        if fields["op"] != 0 or k == 0:
+            s.job_homed(f"bnd{k}{impl}")
+        # (a bench operation, op 0, runs in the job before it where the carriage is: the
+        # rail case before it left it at pulley 12, which spares two 1.75 s rail moves)
+        text = " ".join([verb, *(f"{key}={v}" for key, v in fields.items())])
+        got = s.ask(text)
+        if outcome != "ACK":
+            assert re.fullmatch(rf"{s.seq} NAK {outcome}( \S+)*", got), (text, got)
+            s.expect("POLL", "ACK POLL state=idle op_done=1 op_run=0")
+            continue
+        m = re.fullmatch(rf"{s.seq} ACK {verb} op={fields['op']} dur_us=(\d+)", got)
+        assert m, (text, got)
+        dur = int(m.group(1))
+        assert 0 <= dur <= P.MAX_OP_US and dur >= fields.get("dur_us", 0), (text, got)
+        if verb == "RAIL":
+            st = s.wait("STATUS", lambda r: " state=idle " in r, dur)
+            assert "state=idle" in st and f"rail={fields['p']} " in st, (text, st)
+        else:
+            s.expect("ESTOP", "ACK ESTOP op_run=")
+            s.expect("CLEAR", "ACK CLEAR")
+
+
+@pytest.mark.parametrize("impl", IMPLS)
+def test_a_silent_pack_is_a_lost_link(impl: str, tmp_path: Path) -> None:
+    """A pack that stops answering mid-session (the Python pack's ``silent`` fault; the
+    firmware's harness stopped by SIGSTOP, a hung controller): the driver retransmits the
+    frame, then gives up with LinkLostError "does not answer" once nothing has come for
+    its silence time (1.5 s). The same fault in a plan run
+    is tests/test_pack_run.py's ``silent:after=9`` (a safe stop naming the lost link)."""
+    from rtrkit.model.errors import LinkLostError
+    from rtrkit.pack.driver import Pack
+
+    rb = load_robot("planar-6")
+    with running_pack(impl, rb, tmp_path / impl) as pk:
+        stopped: list[int] = []
+        try:
+            with Pack(pk.device) as host:
+                host.hello(rb)
+                assert host.status().locks == "LLLLLL"
+                if impl == "python":
+                    pk._go_silent()
+                else:
+                    assert pk.proc is not None
+                    os.kill(pk.proc.pid, signal.SIGSTOP)
+                    stopped.append(pk.proc.pid)
+                with pytest.raises(LinkLostError, match="does not answer"):
+                    host.status()
+                assert host.retransmissions >= 1
+        finally:
+            for pid in stopped:
+                os.kill(pid, signal.SIGCONT)
+
+
 def _script(rng: random.Random, n: int) -> list[bytes]:
     """``n`` seeded frames for planar-6 that start no motion (no HOME: every carriage
     command is NOTHOMED, every job operation out of order or refused)."""

@@ -262,37 +262,39 @@ def test_busy_is_checked_before_opseq_and_fields_before_both(bench: Bench) -> No
 # ---- boundary values are inside the ranges ----------------------------------------------
 
 
-@pytest.mark.parametrize(
-    "verb, fields, outcome",
-    [
-        ("RAIL", {"op": 2, "p": 1}, "ACK"),
-        ("RAIL", {"op": 2, "p": 12}, "ACK"),
-        ("RAIL", {"op": 0, "p": 12}, "ACK"),
-        ("RAIL", {"op": 65535, "p": 2}, "OPSEQ"),
-        ("WIND", {"op": 2, "p": 1, "limit_nm": 1, "timeout_ms": 1}, "ACK"),
-        ("WIND", {"op": 2, "p": 1, "limit_nm": 1_000_000_000, "timeout_ms": 600_000}, "ACK"),
-        ("WIND", {"op": 2, "p": 12, "limit_nm": 4_000_000, "timeout_ms": 5000}, "POSITION"),
-        ("SLACK", {"op": 2, "p": 1, "dist_nm": 0}, "ACK"),
-        ("SLACK", {"op": 2, "p": 1, "dist_nm": 1_000_000_000}, "ACK"),
-        (
-            "BEND",
-            {
-                "op": 2,
-                "t1_nm": 200_000_000,
-                "t2_nm": -200_000_000,
-                "t3_nm": 0,
-                "t4_nm": 0,
-                "dur_us": 0,
-            },
-            "ACK",
-        ),
-        (
-            "BEND",
-            {"op": 2, "t1_nm": 0, "t2_nm": 0, "t3_nm": 0, "t4_nm": 0, "dur_us": 600_000_000},
-            "ACK",
-        ),
-    ],
-)
+#: (verb, fields, outcome) at the ends of every range, with op_done 1 and the carriage
+#: homed at pulley 1 (also run on the firmware: tests/test_firmware_conformance.py)
+BOUNDARY_CASES: list[tuple[str, dict[str, int], str]] = [
+    ("RAIL", {"op": 2, "p": 1}, "ACK"),
+    ("RAIL", {"op": 2, "p": 12}, "ACK"),
+    ("RAIL", {"op": 0, "p": 12}, "ACK"),
+    ("RAIL", {"op": 65535, "p": 2}, "OPSEQ"),
+    ("WIND", {"op": 2, "p": 1, "limit_nm": 1, "timeout_ms": 1}, "ACK"),
+    ("WIND", {"op": 2, "p": 1, "limit_nm": 1_000_000_000, "timeout_ms": 600_000}, "ACK"),
+    ("WIND", {"op": 2, "p": 12, "limit_nm": 4_000_000, "timeout_ms": 5000}, "POSITION"),
+    ("SLACK", {"op": 2, "p": 1, "dist_nm": 0}, "ACK"),
+    ("SLACK", {"op": 2, "p": 1, "dist_nm": 1_000_000_000}, "ACK"),
+    (
+        "BEND",
+        {
+            "op": 2,
+            "t1_nm": 200_000_000,
+            "t2_nm": -200_000_000,
+            "t3_nm": 0,
+            "t4_nm": 0,
+            "dur_us": 0,
+        },
+        "ACK",
+    ),
+    (
+        "BEND",
+        {"op": 2, "t1_nm": 0, "t2_nm": 0, "t3_nm": 0, "t4_nm": 0, "dur_us": 600_000_000},
+        "ACK",
+    ),
+]
+
+
+@pytest.mark.parametrize("verb, fields, outcome", BOUNDARY_CASES)
 def test_boundary_values_are_accepted(
     bench: Bench, verb: str, fields: dict[str, int], outcome: str
 ) -> None:
