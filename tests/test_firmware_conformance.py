@@ -2,7 +2,9 @@
 compiled image on a simulated ATmega2560 (simavr), both on a real pty through pyserial.
 
 ``pack_impl`` runs each frame-level rule of docs/protocol.md's conformance table against
-both packs with the answer the specification gives (not either pack's output);
+both packs with the answer the specification gives (not either pack's output), among
+them the boundary values of tests/test_pack_protocol_strict.py, BUSY / ``running=1``
+while an operation runs, ``FAULT TIMEOUT`` and a pack gone silent;
 ``test_both_packs_answer_a_seeded_script_alike`` sends the same 400 seeded frames (valid
 commands and single-fault mutations of them: duplicate, unknown, missing and bare-word
 fields, non-canonical and out-of-range values, bad verbs, sequence faults) to both and
