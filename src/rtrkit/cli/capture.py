@@ -8,7 +8,11 @@ markers' velocity, a straight-line fit over ``--settle-window`` seconds, below
 positions a tracker can see, timestamps in order, the markers fitting the robot), then
 writes the measurement folder ``rtr calibrate`` reads (docs/calibration.md), the raw
 stream beside it (``raw/``) and, with ``--rate``, each condition's time series
-(``series/``). The folder is written under a temporary name and renamed when complete:
+(``series/``). An experiment of ``kind: snap`` is recorded through the unlock instead:
+from the settled pre-snap condition, the pack's unlock winding during the recording, the
+unlock's instant ``snap.at_s`` on the tracker's clock (the pack's SWITCH event, mapped by
+the frames' receipt), ``duration_s`` after it: a snap the dynamics fit reads
+(docs/capture.md#snaps). The folder is written under a temporary name and renamed when complete:
 a capture that stops leaves no folder that looks complete. docs/capture.md.
 """
 
@@ -55,18 +59,69 @@ class CaptureError(CommandError):
 # ---- the experiments file ------------------------------------------------------------------
 
 
+#: tracker seconds recorded before a snap's unlock is commanded (the settled start angle,
+#: and the frames that map the host's clock to the tracker's)
+SNAP_PRE_S = 0.2
+#: a snap's recording after the unlock when the experiment gives no duration_s, s
+SNAP_DURATION_S = 1.0
+
+
 def _spec_models() -> type[FrozenSpec]:
+    from pydantic import model_validator
+
     from rtrkit.analysis.calibration.measurements import ConditionSpec as _Condition
+    from rtrkit.analysis.calibration.measurements import SnapSpec
     from rtrkit.pack.tracker.layout import TrackerLayout as _Layout
+
+    class CaptureExperiment(_Condition):
+        """A capture's experiment: a posture (the statics fit), or a snap (the dynamics
+        fit): ``locked`` the locks before the unlock, ``snap.unlock`` the joints the pack
+        unlocks, ``rate_hz`` the series' rate, ``duration_s`` recorded after the unlock;
+        ``snap.at_s`` is not given: the capture records it."""
+
+        kind: Literal["posture", "snap"] = "posture"
+        rate_hz: float | None = Field(default=None, gt=0, le=100000)
+        snap: SnapSpec | None = None
+        duration_s: float | None = Field(default=None, gt=0, le=600)
+
+        @model_validator(mode="after")
+        def _kind(self) -> Any:
+            if self.kind == "snap":
+                if self.snap is None or self.rate_hz is None:
+                    raise ValueError(
+                        f"experiment {self.id!r} is a snap: give snap: {{unlock: [joint]}} and "
+                        "rate_hz (the series' rate, Hz)"
+                    )
+                if "at_s" in self.snap.model_fields_set:
+                    raise ValueError(
+                        f"experiment {self.id!r}: snap.at_s is recorded by rtr capture (the "
+                        "pack's SWITCH on the tracker's clock); leave it out"
+                    )
+                if self.snap.displacement_m:
+                    raise ValueError(
+                        f"experiment {self.id!r}: snap.displacement_m: rtr capture holds "
+                        "tensions only (hung weights); leave it out"
+                    )
+                if self.payload is not None:
+                    raise ValueError(
+                        f"experiment {self.id!r}: a snap with a payload; the dynamics fit "
+                        "models snaps without one"
+                    )
+            elif self.snap is not None or self.rate_hz is not None or self.duration_s is not None:
+                raise ValueError(
+                    f"experiment {self.id!r}: snap, rate_hz and duration_s belong to kind: "
+                    "snap (this one is a posture)"
+                )
+            return self
 
     class CaptureSpec(FrozenSpec):
         robot: str = Field(min_length=1, description="robot preset or file, relative to this file")
         tracker: TrackerLayout = Field(description="the tracker's names on the links")
         tracker_to_base: Literal["estimate"] | list[list[float]] = "estimate"
-        experiments: list[ConditionSpec] = Field(min_length=1)
+        experiments: list[CaptureExperiment] = Field(min_length=1)
 
     CaptureSpec.model_rebuild(
-        _types_namespace={"TrackerLayout": _Layout, "ConditionSpec": _Condition}
+        _types_namespace={"TrackerLayout": _Layout, "CaptureExperiment": CaptureExperiment}
     )
     return CaptureSpec
 
@@ -168,6 +223,16 @@ def load_capture_spec(path: str | Path) -> LoadedSpec:
                     source=src,
                     row=_yaml_line(root, ("experiments", i, "locked", j)),
                     field=f"experiments[{i}].locked.{j}",
+                )
+        snap = getattr(e, "snap", None)
+        for j in snap.unlock if snap is not None else []:
+            if j not in e.locked:
+                raise MeasurementFileError(
+                    f"snap.unlock joint {j} is not in locked ({sorted(e.locked)}): a snap "
+                    "unlocks a joint locked before it",
+                    source=src,
+                    row=_yaml_line(root, ("experiments", i, "snap", "unlock")),
+                    field=f"experiments[{i}].snap.unlock",
                 )
     ids = [e.id for e in spec.experiments]
     dup = next((x for x in ids if ids.count(x) > 1), None)
@@ -445,6 +510,13 @@ def capture(
         if rec is not None:
             rec.log("home the rail (HOME)")
         stream = _Stream(source, layout, opts, rec)
+        switches: list[tuple[float, Any]] = []  # (host time.time() at receipt, SWITCH frame)
+
+        @pack.on_event
+        def _on_switch(ev: Any) -> None:
+            if ev.verb == "SWITCH":
+                switches.append((time.time(), ev))
+
         hung = False
         exp_entries: list[dict[str, Any]] = []
         all_x: list[np.ndarray] = []
@@ -480,7 +552,15 @@ def capture(
             frames: list[np.ndarray] = []
             stamps: list[float] = []
             residuals: list[float] = []
-            for i in range(opts.frames):
+            snap_info: dict[str, Any] | None = None
+            if getattr(e, "kind", "posture") == "snap":
+                got, snap_info = _record_snap(pack, robot, stream, e, switches, say, rec)
+                for g in got:
+                    frames.append(layout.positions(g.points_m, g.tools_m))
+                    stamps.append(g.timestamp_s)
+                    if base.sum() >= 3:
+                        residuals.append(kabsch(frames[-1][base], off[base]).residual_rms_m)
+            for i in range(opts.frames if snap_info is None else 0):
                 f = stream.next(e.id, i, required=True)
                 assert f is not None  # required=True raises instead
                 series.append(f)
@@ -506,20 +586,32 @@ def capture(
                     rec.joints(theta[fi], locks_now, t_s=stamps[fi])
                     rec.links(link_frames(robot, theta[fi]), t_s=stamps[fi])
             name = f"{e.id}.csv"
-            _write_markers(tmp / name, xyz, lk, rows, np.array(stamps) - t0)
+            if snap_info is not None:  # time_s on the tracker's clock, from the first frame
+                t_ref = stamps[0]
+                _write_markers(tmp / name, xyz, lk, rows, np.array(stamps) - t_ref)
+                snap_info["at_s"] = snap_info.pop("at_tracker_s") - t_ref
+            else:
+                _write_markers(tmp / name, xyz, lk, rows, np.array(stamps) - t0)
             write_frames(tmp / "raw" / f"{e.id}.csv", stream.raw, units="m")
             stream.raw = []
-            if opts.rate_hz is not None:
+            if opts.rate_hz is not None and snap_info is None:
                 _write_series(
                     tmp / "series" / f"{e.id}.csv", series, layout, lk, rows, t0, opts.rate_hz
                 )
             entry = e.model_dump()
+            if snap_info is None:
+                for key in ("kind", "rate_hz", "snap", "duration_s"):
+                    entry.pop(key, None)
+            else:
+                entry.pop("duration_s", None)
+                entry["snap"] = {"unlock": list(entry["snap"]["unlock"]), "at_s": snap_info["at_s"]}
             entry["markers_csv"] = name
             exp_entries.append(entry)
             result.experiments.append(
                 {
                     "id": e.id,
-                    "frames": opts.frames,
+                    "frames": len(frames),
+                    **({} if snap_info is None else {"snap": snap_info}),
                     "settled_mm_s": v,
                     "locks": locks_now,
                     "registration_residual_m": float(np.sqrt(np.mean(np.square(residuals))))
@@ -587,6 +679,100 @@ def capture(
             result.record = str(rec.close(complete=ok))
         if not ok and tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _record_snap(
+    pack: Pack,
+    robot: Robot,
+    stream: _Stream,
+    e: Any,
+    switches: list[tuple[float, Any]],
+    say: Say,
+    rec: McapRecorder | None,
+) -> tuple[list[TrackerFrame], dict[str, Any]]:
+    """A snap, from the settled pre-snap condition: the rail to the first unlock pulley,
+    ``SNAP_PRE_S`` of frames, the unlock windings (WIND, then SLACK), frames until
+    ``duration_s`` after the unlock, thinned to about ``rate_hz``. The unlock instant is the
+    host's receipt of the pack's first SWITCH event, mapped to the tracker's clock by the
+    offset ``max(frame time stamp - host receipt)`` over the pre-snap frames (the frame
+    that travelled fastest) plus the source's delivery lag (docs/capture.md#snaps). Returns the frames and what the
+    unlock's time rests on (``at_tracker_s``, the offset, its bound)."""
+    from rtrkit.pack.operations import expand_program
+    from rtrkit.pack.program import pulley_index
+
+    w = robot.actuation.winding
+    commands: list[dict[str, Any]] = []
+    for j in e.snap.unlock:
+        p = pulley_index(robot, j - 1, "unlock") + 1
+        commands += [
+            {"index": len(commands), "step": 1, "motor": "rail", "to_pulley": p,
+             "pulley": f"J{j}-unlock", "duration_s": 0.0},
+            {"index": len(commands) + 1, "step": 1, "motor": "winding", "joint": j,
+             "action": "unlock", "pulley_position": p, "wind_m": w.trigger_travel,
+             "slacken_m": w.slack_travel},
+        ]  # fmt: skip
+    ops = expand_program(robot, {"commands": commands})[1:]
+    if ops and ops[0].verb == "RAIL" and pack.status().rail != ops[0].fields["p"]:
+        pack.run(ops[0].verb, 0, **ops[0].fields)  # before the recording: no posture change
+    if ops and ops[0].verb == "RAIL":
+        ops = ops[1:]
+    stream.drain()
+    frames: list[TrackerFrame] = []
+    offsets: list[float] = []
+    while not frames or frames[-1].timestamp_s - frames[0].timestamp_s < SNAP_PRE_S:
+        f = stream.next(e.id, len(frames), required=True)
+        assert f is not None  # required=True raises instead
+        offsets.append(f.timestamp_s - time.time())
+        frames.append(f)
+    # the fastest frame's time stamp minus its receipt: the tracker-host clock offset less
+    # the stream's least latency, which for a source that delivers a frame when the next
+    # begins (OpenIGTLink) includes a frame period: added back
+    period = float(np.median(np.diff([f.timestamp_s for f in frames])))
+    lag_s = getattr(stream.source, "delivery_lag_frames", 0) * period
+    offset = max(offsets) + lag_s
+    n_before = len(switches)
+    t_cmd = time.time()
+    for o in ops:
+        pack.run(o.verb, 0, **o.fields)
+        if o.verb == "SLACK":
+            say(f"  pack: {o.label.removesuffix(' (slacken)')} (the snap)")
+            if rec is not None:
+                rec.log(f"snap: {o.label.removesuffix(' (slacken)')}", name="rtr.capture")
+    got = switches[n_before:]
+    if not got:
+        raise CaptureError(
+            f"experiment {e.id}: the pack reported no SWITCH for the unlock of joint(s) "
+            f"{e.snap.unlock}; the unlock instant is unknown, nothing written"
+        )
+    t_switch_host = got[0][0]
+    at_tracker = t_switch_host + offset
+    duration = SNAP_DURATION_S if e.duration_s is None else float(e.duration_s)
+    while frames[-1].timestamp_s < at_tracker + duration:
+        f = stream.next(e.id, len(frames), required=True)
+        assert f is not None
+        frames.append(f)
+    kept: list[TrackerFrame] = []
+    for f in frames:  # thinned to rate_hz: no interval shorter than 0.75 / rate_hz (a
+        # stream at the rate keeps its jittered frames; the fit refuses below 0.5 / rate_hz)
+        if not kept or f.timestamp_s - kept[-1].timestamp_s >= 0.75 / e.rate_hz:
+            kept.append(f)
+    info = {
+        "at_tracker_s": at_tracker,
+        "clock": "the pack's first SWITCH event, received at host time "
+        f"{t_switch_host:.6f} s, + the tracker-host offset {offset:.6f} s",
+        "offset_s": offset,
+        "delivery_lag_s": lag_s,
+        "offset_spread_s": offset - float(np.median(offsets)),
+        "command_to_switch_s": t_switch_host - t_cmd,
+        "tracker_period_s": period,
+        "frames_before_unlock": int(sum(f.timestamp_s < at_tracker for f in kept)),
+    }
+    say(
+        f"  snap: unlock at {at_tracker:.4f} s (tracker clock; SWITCH "
+        f"{t_switch_host - t_cmd:.3f} s after the WIND command), {len(kept)} frames at "
+        f"{e.rate_hz:g} Hz over {duration:g} s"
+    )
+    return kept, info
 
 
 def _describe_loads(e: ConditionSpec) -> str:

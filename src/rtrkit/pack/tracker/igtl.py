@@ -43,6 +43,10 @@ class _AllMessages(dict):  # type: ignore[type-arg]
 class IgtlSource:
     """Frames from an OpenIGTLink server at ``host:port`` (``units``: what it sends)."""
 
+    #: a frame is known complete when the next one's first message arrives (its messages
+    #: share a time stamp), so it is delivered about one frame period after it was sent
+    delivery_lag_frames = 1
+
     def __init__(
         self,
         host: str,
