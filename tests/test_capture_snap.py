@@ -2,20 +2,20 @@
 joint during the recording, the simulated bench streams the posture over a real
 OpenIGTLink server on loopback, and the folder written is a snap the dynamics fit reads.
 
-What this tests and what it does not: the bench moves the posture to the statics'
-equilibrium with a first-order lag (``tau_s`` 0.03 s), not the swing of the robot's
-dynamics, so the series has the shape of an overdamped snap and the damping fitted on it
-is no property of a simulated robot. The test checks the capture path: the format, the
-unlock instant ``at_s`` on the tracker's clock against the motion seen in the frames (an
-independent reference: the bench starts moving the frame after the pack's world unlocks),
-the settled start and the end posture against the statics at the bench's true μ, and that
-``rtr calibrate OUT --fit damping`` reads the folder.
+The bench plays the snap's dynamics from MuJoCo (:func:`rtrkit.sim.snaps.simulate_snap`
+at a joint damping 1.5x the robot file's, computed here before the capture; the pack layer
+simulates no dynamics: docs/capture.md#snaps). Checked against independent references: the
+unlock instant ``at_s`` against the motion seen in the frames (the bench starts playing
+the snap at the frame after the pack's world unlocks), and ``rtr calibrate OUT --fit
+damping`` recovers MuJoCo's damping.
 """
 
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -26,20 +26,19 @@ from rtrkit.analysis.calibration.measurements import ConditionSpec
 from rtrkit.cli import run as cli
 from rtrkit.model.kinematics import link_frames
 from rtrkit.model.robot import Robot
-from rtrkit.pack.tracker.layout import tool_points
-from test_capture import (
-    FAST,
-    paper_layout,
-    run_capture_process,
-    start_bench,
-    tracker_pose,
-    true_theta_deg,
-)
+from rtrkit.pack.sim import PackSimulator
+from rtrkit.pack.tracker.bench import SimulatedBench
+from rtrkit.pack.tracker.layout import TrackerLayout, tool_points
+from test_capture import FAST, SPEED, TRUE_MU, paper_layout, run_capture_process, tracker_pose
 
 pytest.importorskip("pyigtl")
+pytest.importorskip("mujoco")
 
-RATE_HZ = 100.0  # the bench streams at 100 Hz; the snap is written at that rate
+#: the bench streams at 250 Hz (as rtr measure-synth's snaps: the fit's needed rate for
+#: joint 1 under 0.6 N is below it); the snap is written at that rate
+RATE_HZ = 250.0
 DURATION_S = 0.4
+DAMPING = 1.5e-4  # the truth: 1.5x the robot file's 1e-4 N·m·s/rad (the fit's start)
 
 
 def test_capture_a_snap_at_the_unlock_instant_and_the_fit_reads_it(
@@ -65,7 +64,30 @@ def test_capture_a_snap_at_the_unlock_instant_and_the_fit_reads_it(
         encoding="utf-8",
     )
     layout = paper_layout(rb)
-    sim, bench = start_bench(rb, layout)
+    from rtrkit.sim.snaps import simulate_snap
+
+    truth = rb.with_changes(
+        friction={"mu": TRUE_MU},
+        dynamics={**rb.dynamics.model_dump(), "joint_damping": DAMPING},
+    )
+    tension = np.array([0.6, 0.0, 0.0, 0.0])
+    t_snap, th_snap = simulate_snap(truth, np.zeros(n), tension, [0], duration_s=DURATION_S + 0.1)
+    calls: list[tuple[np.ndarray, tuple[int, ...], np.ndarray]] = []
+
+    def motion(theta: np.ndarray, unlocked: tuple[int, ...], t_n: np.ndarray) -> tuple[Any, Any]:
+        calls.append((theta, unlocked, t_n))
+        return t_snap, th_snap
+
+    sim = PackSimulator(rb, speed=SPEED).start()
+    bench = SimulatedBench(
+        truth,
+        sim,
+        TrackerLayout.model_validate(layout),
+        T_tracker_base=tracker_pose(),
+        noise_mm=0.25,
+        rate_hz=RATE_HZ,
+        snap_motion=motion,
+    ).start()
     out = tmp_path / "m"
     cond = ConditionSpec.model_validate({k: snap[k] for k in ("id", "locked", "tension_n")})
     try:
@@ -100,38 +122,75 @@ def test_capture_a_snap_at_the_unlock_instant_and_the_fit_reads_it(
     assert len(tip) == len(times)
     before = tip[times < at_s - 0.05]
     dev = np.linalg.norm(tip - before.mean(axis=0), axis=1) * 1e3  # mm
-    # the bench's noise: 0.25 mm 3-D RMS per position; 2 mm is > 10 sigma of one axis' scatter,
-    # and the first frame after the unlock moves the tip by ~28 % of its step (1 - exp(-0.01/0.03))
+    # the bench's noise: 0.25 mm 3-D RMS per position; 2 mm is > 10 sigma of one axis' scatter
     moved = times[np.argmax(dev > 2.0)]
-    assert dev.max() > 10.0  # the snap is there: joint 1's bend swings the tip by centimetres
-    # the bench moves from the first frame after the world unlocks (the SWITCH's instant), so
-    # the onset frame is within one period (10 ms) after the true unlock; at_s is the host's
-    # receipt of SWITCH plus the tracker-host offset: off by the pty's and loopback's
-    # latencies and the scheduling of two busy cores, allowed 30 ms either way
-    period = 1.0 / RATE_HZ
-    assert moved - period - 0.03 <= at_s <= moved + 0.03, (at_s, moved)
-    info = json.loads((out / "capture.json").read_text())["result"]["experiments"][0]["snap"]
-    assert info["frames_before_unlock"] >= 15
-    # the end posture: the tip where the statics at the true μ put it with joint 1 free (the
-    # bench's physics, solved here on its own), seen through the bench's tracker pose
-    truth = true_theta_deg(
-        rb,
-        ConditionSpec.model_validate(
-            {"id": "after", "locked": {j: 0.0 for j in range(2, n + 1)}, "tension_n": {"t1": 0.6}}
-        ),
-    )
-    assert abs(truth[0]) > 5.0  # a snap worth the name
+    assert dev.max() > 10.0  # the snap is there: joint 1's swing moves the tip by centimetres
+    # when the MuJoCo swing has moved the tip 2 mm (the swing starts at rest: not at once)
     tool = np.asarray(layout["tools"]["Tip"]["link_from_tool"])
-    want = tool_points(tracker_pose() @ link_frames(rb, np.radians(truth))[n] @ tool)[0]
-    # 0.4 s after the unlock the 0.03 s lag has settled (e^-13); the mean of 10 frames of
-    # 0.25 mm noise scatters by < 0.1 mm; 1 mm would still catch a frame of the swing
-    np.testing.assert_allclose(tip[-10:].mean(axis=0), want, atol=1e-3)
-    # --- rtr calibrate OUT --fit damping reads it -------------------------------------------
+    path = np.array([tool_points(link_frames(rb, th)[n] @ tool)[0] for th in th_snap[::20]])
+    t_2mm = t_snap[::20][np.argmax(np.linalg.norm(path - path[0], axis=1) > 2e-3)]
+    # the bench starts the swing at its first frame after the world unlocks (the SWITCH's
+    # instant): 0..1 period late, and the onset frame is 0..1 period after t_2mm (plus a
+    # frame either way for the noise); at_s is the host's receipt of SWITCH plus the
+    # tracker-host offset: off by the pty's and loopback's latencies and the scheduling of
+    # two busy cores, allowed 30 ms either way
+    period = 1.0 / RATE_HZ
+    unlock = moved - t_2mm  # within [true unlock, + 3 periods]
+    assert unlock - 3 * period - 0.03 <= at_s <= unlock + period + 0.03, (at_s, unlock)
+    info = json.loads((out / "capture.json").read_text())["result"]["experiments"][0]["snap"]
+    assert info["frames_before_unlock"] >= 40  # 0.2 s at 250 Hz: 50
+    # the bench played the precomputed snap once, from the straight locked posture (the
+    # capture starts from the pack's boot state: nothing to unlock before the snap)
+    assert len(calls) == 1 and calls[0][1] == (0,)
+    np.testing.assert_allclose(calls[0][0], 0.0, atol=1e-9)
+    np.testing.assert_allclose(calls[0][2], tension)
+    # --- rtr calibrate OUT --fit damping recovers MuJoCo's damping ---------------------------
     capsys.readouterr()
     assert cli(["calibrate", str(out), "--fit", "damping", "--no-plot", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     (s,) = doc["snaps"]
     assert s["joint"] == 1 and s["n_frames"] == len(times)
-    # the fit starts its unlock instant t0 at at_s; on the bench's lag (not a swing: module
-    # docstring) it may move it by the onset's frame and the latencies above, not more
-    assert abs(s["t0_s"] - at_s) < 0.05, (s, at_s)
+    assert s["needed_rate_hz"] <= RATE_HZ
+    c = doc["parameters"]["damping"]
+    # 3.5 of the fit's standard errors (a 1-in-2000 miss for a Gaussian estimate), as the
+    # capture's posture test; MuJoCo's first-order step against the fit's exact reduced
+    # model differs by 0.011° (sim/snaps.py), far below the noise's ~0.1°
+    assert abs(c["value"] - DAMPING) <= 3.5 * c["stderr"], c
+    assert abs(c["value"] - 1e-4) > 5 * c["stderr"], c  # moved away from the file's start
+    # the fitted unlock instant t0 starts at at_s and ends on the instant the bench began
+    # the swing: within the onset's frame and the latencies allowed above
+    assert abs(s["t0_s"] - at_s) < 3 * period + 0.03, (s, at_s)
+
+
+@pytest.mark.parametrize(
+    ("change", "says"),
+    [
+        ({"snap": {"unlock": [1], "at_s": 0.5}}, "snap.at_s is recorded by rtr capture"),
+        ({"snap": {"unlock": [1], "displacement_m": {"t2": 0.001}}}, "holds tensions only"),
+        ({"locked": {2: 0.0}}, "snap.unlock joint 1 is not in locked"),
+        ({"rate_hz": None}, "give snap: {unlock: [joint]} and rate_hz"),
+        ({"kind": "posture", "snap": None}, "belong to kind: snap"),
+    ],
+)
+def test_a_bad_snap_experiment_is_refused_before_the_pack_moves(
+    tmp_path: Path, change: dict[str, Any], says: str
+) -> None:
+    from rtrkit.analysis.calibration.errors import MeasurementFileError
+    from rtrkit.cli.capture import load_capture_spec
+
+    rb = Robot.load("paper-prototype")
+    e = {
+        "id": "s",
+        "kind": "snap",
+        "locked": {1: 0.0},
+        "tension_n": {"t1": 0.6},
+        "snap": {"unlock": [1]},
+        "rate_hz": 250.0,
+    }
+    e.update(change)
+    e = {k: v for k, v in e.items() if v is not None}
+    path = tmp_path / "capture.yaml"
+    doc = {"robot": rb.name, "tracker": paper_layout(rb), "experiments": [e]}
+    path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+    with pytest.raises(MeasurementFileError, match=re.escape(says)):
+        load_capture_spec(path)

@@ -756,6 +756,8 @@ def _record_snap(
         # stream at the rate keeps its jittered frames; the fit refuses below 0.5 / rate_hz)
         if not kept or f.timestamp_s - kept[-1].timestamp_s >= 0.75 / e.rate_hz:
             kept.append(f)
+    if kept[-1] is not frames[-1]:  # end on the frame past duration_s: it replaces the last
+        kept[-1] = frames[-1]  # kept one, so the interval before it only grows
     info = {
         "at_tracker_s": at_tracker,
         "clock": "the pack's first SWITCH event, received at host time "

@@ -11,6 +11,13 @@ the kinematics, puts them into the tracker's frame (``T_tracker_base``), adds Ga
 (``noise_mm`` 3-D RMS per position) and streams every frame at ``rate_hz`` through a real
 OpenIGTLink server on loopback (:class:`~rtrkit.pack.tracker.igtl.IgtlStreamer`).
 
+With ``snap_motion`` the bench plays a snap's dynamics: when the pack's world unlocks
+joints, ``snap_motion(theta_rad, unlocked, tension_n)`` (the posture then, the 0-based
+joints unlocked, the hung tensions) gives ``(time_s (K,), theta_rad (K, n))`` from the
+unlock, which the bench plays from the frame it sees the unlock (interpolated), then goes
+on with the lag from the series' last posture. The pack layer simulates no dynamics: a
+caller above it (a test, with MuJoCo's :func:`rtrkit.sim.snaps.simulate_snap`) gives them.
+
 Bad streams, for the tests and for rehearsing a capture (:class:`BenchFaults`): markers
 swapped, a name never sent (a link missing from the tracker's set-up), a dropout of a name
 over frames, the stream stopping, a timestamp going back, the stream's units (mm by
@@ -21,6 +28,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -36,6 +44,8 @@ from rtrkit.pack.tracker.igtl import IgtlStreamer
 from rtrkit.pack.tracker.layout import TrackerLayout, tool_points
 
 FloatArray = NDArray[np.float64]
+#: (posture (n,) rad, unlocked joints 0-based, tensions (4,) N) -> (time_s (K,), theta_rad (K, n))
+SnapMotion = Callable[[FloatArray, tuple[int, ...], FloatArray], tuple[Any, Any]]
 
 __all__ = ["BenchFaults", "SimulatedBench"]
 
@@ -75,6 +85,7 @@ class SimulatedBench:
         units: str = "mm",
         port: int = 0,
         faults: BenchFaults | None = None,
+        snap_motion: SnapMotion | None = None,
     ):
         self.robot = robot
         self.pack = pack
@@ -98,6 +109,11 @@ class SimulatedBench:
         self.frames_sent = 0
         self.notes: list[str] = []
         self.truth_deg: dict[str, list[float]] = {}
+        self.snap_motion = snap_motion
+        self._locked_before: FloatArray | None = None
+        self._play: tuple[float, FloatArray, FloatArray] | None = None
+        #: (time.time() when the bench saw each unlock, the joints): the streamed clock
+        self.unlocks_seen: list[tuple[float, tuple[int, ...]]] = []
 
     @property
     def url(self) -> str:
@@ -172,7 +188,25 @@ class SimulatedBench:
         while not self._stop.is_set():
             target = self._target()
             st = self._state
-            if st.theta is None:
+            now = time.monotonic()
+            if self.snap_motion is not None and st.theta is not None:
+                locked = np.array(self.pack.world.locked, dtype=bool)
+                prev = self._locked_before
+                self._locked_before = locked
+                if prev is not None and bool(np.any(prev & ~locked)):
+                    unlocked = tuple(int(j) for j in np.flatnonzero(prev & ~locked))
+                    with self._lock:
+                        tension = self.tension_n.copy()
+                    t_s, th = self.snap_motion(st.theta.copy(), unlocked, tension)
+                    self._play = (now, np.asarray(t_s, dtype=float), np.asarray(th, dtype=float))
+                    self.unlocks_seen.append((time.time(), unlocked))
+            if self._play is not None:
+                start, t_s, th = self._play
+                rel = now - start
+                st.theta = np.array([np.interp(rel, t_s, th[:, j]) for j in range(th.shape[1])])
+                if rel >= t_s[-1]:
+                    self._play = None  # then the lag, from the series' last posture
+            elif st.theta is None:
                 st.theta = target.copy()
             else:
                 st.theta = target + (st.theta - target) * np.exp(-dt / self.tau_s)
