@@ -102,6 +102,7 @@ def test_capture_a_snap_at_the_unlock_instant_and_the_fit_reads_it(
     assert code == 0, (lines, err)
     text = "\n".join(lines)
     assert "snap: unlock at" in text and "pack: unlock joint 1 (the snap)" in text
+    assert f"wrote {out}: 1 snap;" in text and f"rtr calibrate {out} --fit damping" in text
     # --- the folder is a snap the fit's loader reads ----------------------------------------
     meas = load_measurements(out)
     assert not meas.experiments and [e.id for e in meas.snaps] == [snap["id"]]

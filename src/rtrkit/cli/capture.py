@@ -667,9 +667,9 @@ def capture(
         tmp.replace(out)
         ok = True
         say(
-            f"wrote {out}: {len(exp_entries)} experiments, {opts.frames} frames each; "
+            f"wrote {out}: {_written(exp_entries, opts.frames)}; "
             f"registration residual {result.registration_residual_m * 1e3:.3f} mm RMS; "
-            f"next: rtr calibrate {out} --fit mu"
+            f"next: {_next(exp_entries, out)}"
         )
         if rec is not None:
             rec.log(f"capture complete: {out}", name="rtr.capture")
@@ -679,6 +679,24 @@ def capture(
             result.record = str(rec.close(complete=ok))
         if not ok and tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _written(entries: list[dict[str, Any]], frames: int) -> str:
+    n_snap = sum(x.get("kind") == "snap" for x in entries)
+    n_post = len(entries) - n_snap
+    parts = [f"{n_post} experiments, {frames} frames each"] if n_post else []
+    if n_snap:
+        parts.append(f"{n_snap} snap{'s' if n_snap > 1 else ''}")
+    return " and ".join(parts)
+
+
+def _next(entries: list[dict[str, Any]], out: Path) -> str:
+    snaps = any(x.get("kind") == "snap" for x in entries)
+    posts = any(x.get("kind") != "snap" for x in entries)
+    fits = [f"rtr calibrate {out} --fit mu"] if posts else []
+    if snaps:
+        fits.append(f"rtr calibrate {out} --fit damping")
+    return "; ".join(fits)
 
 
 def _record_snap(
