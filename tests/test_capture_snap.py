@@ -21,15 +21,24 @@ import numpy as np
 import pytest
 import yaml
 
-from rtrkit.analysis.calibration import load_measurements
+from rtrkit.analysis.calibration import estimate, load_measurements
 from rtrkit.analysis.calibration.measurements import ConditionSpec
+from rtrkit.analysis.calibration.synth import PAPER_CONDITIONS
 from rtrkit.cli import run as cli
 from rtrkit.model.kinematics import link_frames
 from rtrkit.model.robot import Robot
 from rtrkit.pack.sim import PackSimulator
 from rtrkit.pack.tracker.bench import SimulatedBench
 from rtrkit.pack.tracker.layout import TrackerLayout, tool_points
-from test_capture import FAST, SPEED, TRUE_MU, paper_layout, run_capture_process, tracker_pose
+from test_capture import (
+    FAST,
+    SPEED,
+    TRUE_MU,
+    paper_layout,
+    run_capture_process,
+    tracker_pose,
+    true_theta_deg,
+)
 
 pytest.importorskip("pyigtl")
 pytest.importorskip("mujoco")
@@ -55,10 +64,16 @@ def test_capture_a_snap_at_the_unlock_instant_and_the_fit_reads_it(
         "rate_hz": RATE_HZ,
         "duration_s": DURATION_S,
     }
+    # then a posture that needs other locks: the weights off, joints 2..7 unlocked, t2 hung
+    post = next(c for c in PAPER_CONDITIONS if c.id == "free-t2-0.98")
     exp = tmp_path / "capture.yaml"
     exp.write_text(
         yaml.safe_dump(
-            {"robot": rb.name, "tracker": paper_layout(rb), "experiments": [snap]},
+            {
+                "robot": rb.name,
+                "tracker": paper_layout(rb),
+                "experiments": [snap, post.model_dump()],
+            },
             sort_keys=False,
         ),
         encoding="utf-8",
@@ -76,6 +91,8 @@ def test_capture_a_snap_at_the_unlock_instant_and_the_fit_reads_it(
 
     def motion(theta: np.ndarray, unlocked: tuple[int, ...], t_n: np.ndarray) -> tuple[Any, Any]:
         calls.append((theta, unlocked, t_n))
+        if unlocked != (0,):  # the posture's unlocks, no weight on: nothing swings
+            return np.array([0.0, 1e-3]), np.stack([theta, theta])
         return t_snap, th_snap
 
     sim = PackSimulator(rb, speed=SPEED).start()
@@ -94,7 +111,7 @@ def test_capture_a_snap_at_the_unlock_instant_and_the_fit_reads_it(
         code, lines, err = run_capture_process(
             [str(exp), "--port", sim.device, "--tracker", bench.url, "--out", str(out), *FAST],
             bench,
-            {cond.id: cond},
+            {cond.id: cond, post.id: post},
         )
     finally:
         bench.stop()
@@ -102,10 +119,15 @@ def test_capture_a_snap_at_the_unlock_instant_and_the_fit_reads_it(
     assert code == 0, (lines, err)
     text = "\n".join(lines)
     assert "snap: unlock at" in text and "pack: unlock joint 1 (the snap)" in text
-    assert f"wrote {out}: 1 snap;" in text and f"rtr calibrate {out} --fit damping" in text
+    assert (
+        f"wrote {out}: 1 experiments, 20 frames each and 1 snap;" in text
+        and f"rtr calibrate {out} --fit damping" in text
+    )
     # --- the folder is a snap the fit's loader reads ----------------------------------------
     meas = load_measurements(out)
-    assert not meas.experiments and [e.id for e in meas.snaps] == [snap["id"]]
+    assert [e.id for e in meas.experiments] == [post.id]
+    assert [e.id for e in meas.snaps] == [snap["id"]]
+    assert "unload: experiment free-t2-0.98" in text  # the snap's weight off before relocking
     e = meas.snaps[0]
     assert e.kind == "snap" and tuple(e.unlock) == (0,)  # 0-based: joint 1
     assert e.rate_hz == RATE_HZ
@@ -142,9 +164,14 @@ def test_capture_a_snap_at_the_unlock_instant_and_the_fit_reads_it(
     assert info["frames_before_unlock"] >= 40  # 0.2 s at 250 Hz: 50
     # the bench played the precomputed snap once, from the straight locked posture (the
     # capture starts from the pack's boot state: nothing to unlock before the snap)
-    assert len(calls) == 1 and calls[0][1] == (0,)
+    assert [c[1] for c in calls] == [(0,), (1,), (2,), (3,), (4,), (5,), (6,)]
+    np.testing.assert_allclose(np.array([c[2] for c in calls[1:]]), 0.0)  # unloaded first
     np.testing.assert_allclose(calls[0][0], 0.0, atol=1e-9)
     np.testing.assert_allclose(calls[0][2], tension)
+    # the posture after the snap against the statics at the true μ (the bench's physics):
+    # 0.5° as tests/test_capture.py (0.25 mm noise, 20 frames: ~0.05° of scatter)
+    got = np.degrees(estimate(meas).angles[post.id].mean_rad)
+    np.testing.assert_allclose(got, true_theta_deg(rb, post), atol=0.5)
     # --- rtr calibrate OUT --fit damping recovers MuJoCo's damping ---------------------------
     capsys.readouterr()
     assert cli(["calibrate", str(out), "--fit", "damping", "--no-plot", "--json"]) == 0
