@@ -190,13 +190,63 @@ def test_a_step_unsafe_at_one_damping_only_is_forbidden(monkeypatch):
             )
 
     monkeypatch.setattr(certified, "replay", lambda p, options=None: Fake(p))
-    looped = plan_certified(scenario("narrow-gap"), rounds=2, statics=False)
+    # no gentler drives (slow_ladder=()): a rejected step is forbidden at once
+    looped = plan_certified(scenario("narrow-gap"), rounds=2, statics=False, slow_ladder=())
     rec = looped.dynamic
     # round 0: x1 clear, x0.1 clear, x10 rejects step 1; round 1: all three clear
     assert seen == pytest.approx([1e-4, 1e-5, 1e-3, 1e-4, 1e-5, 1e-3], rel=1e-12)
     assert rec["rounds"] == 1 and rec["dynamically_certified"] is True
     assert rec["history"][0]["unsafe_steps"] == [1] and len(rec["forbidden_edges"]) == 1
     assert rec["history"][0]["damping_factors"] == [1.0, 0.1, 10.0]
+
+
+def test_a_step_unsafe_at_full_speed_is_slowed_not_forbidden(monkeypatch):
+    """A stand-in replay that rejects step 1 while its drive is faster than a quarter of full
+    speed: the loop slows it along the ladder (2, then 4), keeps the plan (no re-planning,
+    nothing forbidden), and the plan's pack time grows by exactly (4 - 1) x step 1's drive
+    time at full speed (the trapezoid stretched: docs/model.md#step)."""
+    seen: list[tuple[float, ...]] = []
+
+    class Fake:
+        def __init__(self, p):
+            slow = tuple(s.bend_slowdown for s in p.steps)
+            seen.append(slow)
+            self.steps = tuple(
+                {
+                    "step": i + 1,
+                    "min_clearance_m": -1.0 if (i == 0 and slow[0] < 4.0) else 1.0,
+                    "quasi_static_min_clearance_m": 0.0,
+                }
+                for i in range(len(p.steps))
+            )
+
+    monkeypatch.setattr(certified, "replay", lambda p, options=None: Fake(p))
+    sc = scenario("narrow-gap")
+    alone = plan(sc, statics=False)
+    looped = plan_certified(sc, statics=False)
+    rec = looped.dynamic
+    assert rec["dynamically_certified"] is True and rec["rounds"] == 0
+    assert rec["forbidden_edges"] == []
+    assert _actions(looped) == _actions(alone)  # the same steps
+    n = len(alone.steps)
+    # x1 rejects (full speed); x2: x1 rejects again; x4: clear at x1, x0.1, x10
+    assert seen == [(1.0,) * n, (2.0,) + (1.0,) * (n - 1)] + [(4.0,) + (1.0,) * (n - 1)] * 3
+    assert rec["bend_slowdown"] == [4.0] + [1.0] * (n - 1)
+    assert rec["history"][0]["slowed"] == {"1": 4.0}
+    bend = [c for c in alone.program.commands if c.step == 1 and c.motor == "bending"]
+    assert len(bend) == 1
+    assert looped.total_time_s - alone.total_time_s == pytest.approx(
+        3.0 * bend[0].duration_s, rel=1e-12
+    )
+    # the same figure from the pack's own profile of the slowed drive (an independent
+    # formula: rest-to-rest trapezoid at v/4 and a/16 over the largest motor rotation)
+    b = sc.robot.actuation.bending
+    angle = max(abs(v) for v in bend[0].detail["motor_angle_rad"].values())
+    v, a = b.max_speed_rad_s / 4, b.accel_rad_s2 / 16
+    t4 = 2 * math.sqrt(angle / a) if angle <= v * v / a else angle / v + v / a
+    slowed = [c for c in looped.program.commands if c.step == 1 and c.motor == "bending"]
+    assert slowed[0].duration_s == pytest.approx(t4, rel=1e-12)
+    assert slowed[0].detail["bend_slowdown"] == 4.0
 
 
 @pytest.mark.parametrize("factors", [(), (0.0,), (1.0, 1.0), (1e4,)])
@@ -239,7 +289,7 @@ def test_round_bound_with_a_replay_that_rejects_everything(monkeypatch):
 
     monkeypatch.setattr(certified, "replay", fake_replay)
     sc = scenario("narrow-gap")
-    looped = plan_certified(sc, rounds=2, statics=False)
+    looped = plan_certified(sc, rounds=2, statics=False, slow_ladder=())
     rec = looped.dynamic
     assert len(seen) == 3  # the first plan and two re-plannings
     assert rec["rounds"] == 2 and rec["dynamically_certified"] is False

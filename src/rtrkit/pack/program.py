@@ -55,6 +55,7 @@ if TYPE_CHECKING:
 
 TENDONS = ("t1", "t2", "t3", "t4")
 MAX_EXACT_PHASE = 12  # Held–Karp is exact up to this many pulleys in one phase
+MAX_BEND_SLOWDOWN = 100.0  # the slowest drive a step may ask for (times its time at full speed)
 
 
 # ---- motion times --------------------------------------------------------------------------
@@ -251,12 +252,22 @@ def brute_force_rail_time(
 class StepMotion:
     """What the pack must do for one plan step: unlock ``unlock`` (0-based joints that are
     locked now), drive the tendons from ``displacement_from_m`` (4,) (after the snap) to
-    ``displacement_to_m`` (4,), lock ``lock`` (0-based)."""
+    ``displacement_to_m`` (4,), lock ``lock`` (0-based). ``bend_slowdown`` (>= 1) stretches
+    the drive: the four motors follow the same trapezoid at ``1/s`` of the top speed and
+    ``1/s²`` of the acceleration, which takes exactly ``s`` times as long (a gentler step:
+    the chain is driven more slowly, so it lags its quasi-static path less; docs/model.md#step).
+    """
 
     unlock: tuple[int, ...]
     lock: tuple[int, ...]
     displacement_from_m: NDArray[np.float64]
     displacement_to_m: NDArray[np.float64]
+    bend_slowdown: float = 1.0
+
+    def __post_init__(self) -> None:
+        s = self.bend_slowdown
+        if not (math.isfinite(s) and 1.0 <= s <= MAX_BEND_SLOWDOWN):
+            raise CommandError(f"bend_slowdown is {s!r}; valid range [1, {MAX_BEND_SLOWDOWN:g}]")
 
 
 @dataclass(frozen=True)
@@ -335,7 +346,9 @@ def compile_program(robot: Robot, steps: Sequence[StepMotion]) -> MotorProgram:
             (2 * si + 1, rail.orders[2 * si + 1]),
         ):
             if phase_i == 2 * si + 1:
-                dt = float(bend_time(robot, st.displacement_to_m - st.displacement_from_m))
+                dt = st.bend_slowdown * float(
+                    bend_time(robot, st.displacement_to_m - st.displacement_from_m)
+                )
                 cmds.append(
                     Command(
                         len(cmds),
@@ -363,6 +376,7 @@ def compile_program(robot: Robot, steps: Sequence[StepMotion]) -> MotorProgram:
                                 )
                             ),
                             "synchronised": True,
+                            "bend_slowdown": float(st.bend_slowdown),
                         },
                     )
                 )
@@ -506,6 +520,13 @@ class BendCommand(_CommandBase):
         description="each motor's rotation, (to - from) / drum_radius. Unit: rad."
     )
     synchronised: Literal[True] = Field(description="the four motors finish together")
+    bend_slowdown: float = Field(
+        default=1.0,
+        ge=1.0,
+        le=MAX_BEND_SLOWDOWN,
+        description="the drive at 1/s of the motors' top speed and 1/s² of their acceleration "
+        "(s times as long; a gentler step); 1 = full speed. Range: [1, 100].",
+    )
 
 
 ProgramCommand = Annotated[

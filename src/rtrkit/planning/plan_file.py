@@ -21,7 +21,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from rtrkit.model.errors import ScenarioError
+from rtrkit.model.errors import CommandError, ScenarioError
 from rtrkit.pack.program import TendonValues
 from rtrkit.planning.results import GROUP_NAMES, Plan
 from rtrkit.planning.scenario import Scenario
@@ -72,6 +72,7 @@ def load_plan(path: str | Path) -> Plan:
         )
     sc = Scenario.load(scen_path)
     actions: list[tuple[tuple[int, ...], tuple[int, ...], dict[int, float]]] = []
+    slowdown: list[float] = []
     try:
         for s in data["steps"]:
             angles = {
@@ -85,9 +86,13 @@ def load_plan(path: str | Path) -> Plan:
                     angles,
                 )
             )
+            slowdown.append(float(s.get("bend_slowdown", 1.0)))
     except (KeyError, TypeError, ValueError) as exc:
         raise ScenarioError(f"malformed step in the plan: {exc}", source=str(plan_path)) from None
-    steps, program = replay(sc, actions)
+    try:
+        steps, program = replay(sc, actions, slowdown)
+    except CommandError as exc:
+        raise ScenarioError(f"malformed step in the plan: {exc}", source=str(plan_path)) from None
     for i, (st, s) in enumerate(zip(steps, data["steps"], strict=True), start=1):
         dev = np.abs(st.after.theta_deg - np.asarray(s["theta_deg"], dtype=float)).max()
         if dev > MATCH_TOL_DEG:
@@ -154,6 +159,14 @@ class PlanStepEntry(_FileModel):
     theta_deg: list[float] = Field(description="every joint's angle after the step. Unit: deg.")
     state: PlanState = Field(description="the state after the step")
     duration_s: float = Field(ge=0, description="the step's time on the pack. Unit: s.")
+    bend_slowdown: float = Field(
+        default=1.0,
+        ge=1.0,
+        le=100.0,
+        description="the drive at 1/s of the bending motors' top speed and 1/s² of their "
+        "acceleration (s times as long), chosen when the replay in motion needs a gentler "
+        "step; 1 = full speed. Range: [1, 100].",
+    )
     min_clearance_m: float = Field(
         description="least distance of the links to an obstacle during the step. Unit: m."
     )

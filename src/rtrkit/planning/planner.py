@@ -636,10 +636,19 @@ def _plan(
 
 
 def replay(
-    scenario: Scenario, actions: Sequence[tuple[Sequence[int], Sequence[int], dict[int, float]]]
+    scenario: Scenario,
+    actions: Sequence[tuple[Sequence[int], Sequence[int], dict[int, float]]],
+    bend_slowdown: Sequence[float] | None = None,
 ) -> tuple[list[PlanStep], MotorProgram]:
     """Execute actions (unlock, lock, commanded angles) with :func:`rtrkit.model.ideal.step`,
-    certify every step's motion and compile the motor program."""
+    certify every step's motion and compile the motor program. ``bend_slowdown``: one factor
+    (>= 1) per action, the drive's slowdown (:class:`rtrkit.pack.program.StepMotion`);
+    None = every drive at full speed."""
+    slow = [1.0] * len(actions) if bend_slowdown is None else [float(v) for v in bend_slowdown]
+    if len(slow) != len(actions):
+        raise PlanningError(
+            f"bend_slowdown has {len(slow)} factors for {len(actions)} steps; give one per step"
+        )
     rb = scenario.robot
     state = scenario.start
     raw = []
@@ -655,8 +664,9 @@ def replay(
                 m,
                 displacements(rb, res.unlocked.theta_rad),
                 displacements(rb, res.after.theta_rad),
+                slow[i],
             )
-            for u, m, _, res in raw
+            for i, (u, m, _, res) in enumerate(raw)
         ],
     )
     steps = []
@@ -687,6 +697,7 @@ def replay(
                 res.displacement_m,
                 program.step_time_s[i],
                 chk,
+                slow[i],
             )
         )
     return steps, program

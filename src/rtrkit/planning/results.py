@@ -42,6 +42,9 @@ class PlanStep:
     displacement_m: FloatArray
     duration_s: float
     check: MotionCheck
+    bend_slowdown: float = 1.0
+    """the drive at ``1/s`` of the motors' speed (``s`` times as long; a gentler step chosen
+    by the dynamic check, :func:`rtrkit.sim.certified.plan_certified`); 1 = full speed."""
 
     def to_dict(self, index: int) -> dict[str, Any]:
         return {
@@ -60,6 +63,7 @@ class PlanStep:
             "theta_deg": [float(v) for v in self.after.theta_deg],
             "state": self.after.to_dict(),
             "duration_s": self.duration_s,
+            "bend_slowdown": self.bend_slowdown,
             "min_clearance_m": self.check.min_clearance_m,
             "check_samples": self.check.samples,
             "check_spacing_bound_m": self.check.spacing_bound_m,

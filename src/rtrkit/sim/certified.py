@@ -4,7 +4,10 @@ The planner (:func:`rtrkit.planning.planner.plan`) certifies every step quasi-st
 (snaps as jumps). :func:`plan_certified` plans, replays the plan's motor program in MuJoCo
 (:func:`rtrkit.sim.replay.replay`, default options: what ``rtr simulate`` runs) and, when a
 step's least dynamic clearance is below the certification margin (``sample_spacing / 2``,
-:func:`rtrkit.planning.planner.certification_margin_m`), *forbids* that step — its start
+:func:`rtrkit.planning.planner.certification_margin_m`), first tries the same steps with
+gentler drives — the rejected steps' bends slowed by 2, 4, then 8 (``slow_ladder``,
+:mod:`rtrkit.planning.gentle`: the same postures, more pack time), keeping the cheapest
+factors with which every replay clears every step — and, failing that, *forbids* that step — its start
 posture, lock set and commanded angles (:class:`rtrkit.planning.forbidden.ForbiddenEdge`) —
 and plans again with every edge forbidden so far, for at most ``rounds`` re-plannings (a
 count).
@@ -51,6 +54,7 @@ import numpy as np
 
 from rtrkit.model.errors import CommandError, RtrError
 from rtrkit.planning.forbidden import ForbiddenEdge, is_forbidden
+from rtrkit.planning.gentle import SLOWDOWN_LADDER, slow_bends
 from rtrkit.planning.planner import certification_margin_m
 from rtrkit.planning.planner import plan as plan_quasi_static
 from rtrkit.planning.results import Plan
@@ -69,9 +73,10 @@ PRODUCED_BY = (
     "rtrkit.sim.certified.plan_certified: plan (rtrkit.planning.planner.plan, quasi-static "
     "certificate), replay the motor program in MuJoCo (rtrkit.sim.replay.replay, default "
     "options, as rtr simulate) at the robot file's joint damping times each of "
-    "damping_factors, forbid every step whose least dynamic clearance in any replay is below "
-    "margin_m (its start posture, lock set and commanded angles) and plan again, at most "
-    "max_rounds times"
+    "damping_factors; a step whose least dynamic clearance in any replay is below margin_m "
+    "has its drive slowed along slow_ladder (rtrkit.planning.gentle: the same steps, more pack "
+    "time) until every replay clears it; failing that, it is forbidden (its start posture, lock "
+    "set and commanded angles) and the scenario planned again, at most max_rounds times"
 )
 __all__ = [
     "DAMPING_FACTOR_RANGE",
@@ -153,6 +158,58 @@ def _merge(
     return out
 
 
+def _replay_all(
+    plan: Plan, factors: Sequence[float], options: ReplayOptions | None, margin_m: float
+) -> tuple[list[dict[str, Any]], ReplayResult | None, str | None, int]:
+    """Replay ``plan`` at each damping factor, stopping at the first that rejects a step:
+    (merged step records, the replay to show, the failure or None, factors replayed)."""
+    per_factor: list[list[dict[str, Any]]] = []
+    shown: ReplayResult | None = None
+    for f in factors:
+        try:
+            replayed = replay(with_damping(plan, f), options)
+        except (RtrError, ImportError, OSError) as exc:
+            return [], None, f"the replay at joint damping ×{f:g} failed: {exc}", len(per_factor)
+        if shown is None or f == 1.0:
+            shown = replayed
+        per_factor.append(step_records(replayed, margin_m))
+        if any(s["unsafe"] for s in per_factor[-1]):
+            break  # a rejected step: forbidden whatever the other factors say
+    return _merge(per_factor, factors, margin_m), shown, None, len(per_factor)
+
+
+def _slow_until_clear(
+    plan: Plan,
+    unsafe: Sequence[int],
+    factors: Sequence[float],
+    options: ReplayOptions | None,
+    margin_m: float,
+    ladder: Sequence[float],
+) -> tuple[dict[int, float], dict[str, Any]]:
+    """Slow the drives of the ``unsafe`` steps along ``ladder`` (cheapest first; a step
+    rejected again climbs to the next factor, a newly rejected step joins) until every step
+    is clear in every replay. Returns (the factor kept per slowed step, a record with the
+    clear ``plan``, its ``steps`` and ``shown`` replay, or ``plan`` None when the ladder ran
+    out or a replay failed, and ``tried``: the factors tried per round)."""
+    rung = {i: -1 for i in unsafe}
+    tried: list[dict[str, float]] = []
+    trial = plan
+    pending = list(unsafe)
+    while pending:
+        for i in pending:
+            rung[i] = rung.get(i, -1) + 1
+            if rung[i] >= len(ladder):
+                return {}, {"plan": None, "tried": tried}
+        want = {i: float(ladder[k]) for i, k in rung.items()}
+        tried.append({str(i): f for i, f in want.items()})
+        trial = slow_bends(plan, want)
+        steps, shown, failed, _ = _replay_all(trial, factors, options, margin_m)
+        if failed is not None:
+            return {}, {"plan": None, "tried": tried}
+        pending = [s["step"] for s in steps if s["unsafe"]]
+    return want, {"plan": trial, "steps": steps, "shown": shown, "tried": tried}
+
+
 def plan_certified(
     scenario: str | Scenario,
     *,
@@ -160,10 +217,16 @@ def plan_certified(
     statics: bool = True,
     options: ReplayOptions | None = None,
     damping_factors: Sequence[float] = DEFAULT_DAMPING_FACTORS,
+    slow_ladder: Sequence[float] = SLOWDOWN_LADDER,
 ) -> Plan:
     """:func:`certify_plan`'s plan (without its replay)."""
     return certify_plan(
-        scenario, rounds=rounds, statics=statics, options=options, damping_factors=damping_factors
+        scenario,
+        rounds=rounds,
+        statics=statics,
+        options=options,
+        damping_factors=damping_factors,
+        slow_ladder=slow_ladder,
     )[0]
 
 
@@ -174,6 +237,7 @@ def certify_plan(
     statics: bool = True,
     options: ReplayOptions | None = None,
     damping_factors: Sequence[float] = DEFAULT_DAMPING_FACTORS,
+    slow_ladder: Sequence[float] = SLOWDOWN_LADDER,
 ) -> tuple[Plan, ReplayResult | None]:
     """(plan, its replay): plan ``scenario`` until the MuJoCo replays (at the robot's joint damping times each
     of ``damping_factors``) find every step clear by the certification margin, forbidding
@@ -219,33 +283,29 @@ def certify_plan(
                 last = result
             break
         t = time.perf_counter()
-        per_factor: list[list[dict[str, Any]]] = []
-        failed: str | None = None
-        shown: ReplayResult | None = None
-        for f in factors:
-            try:
-                replayed = replay(with_damping(result, f), options)
-            except (RtrError, ImportError, OSError) as exc:
-                failed = f"the replay at joint damping ×{f:g} failed: {exc}"
-                break
-            if shown is None or f == 1.0:
-                shown = replayed
-            per_factor.append(step_records(replayed, margin_m))
-            if any(s["unsafe"] for s in per_factor[-1]):
-                break  # a rejected step: forbidden whatever the other factors say
+        steps, shown, failed, n_replayed = _replay_all(result, factors, options, margin_m)
+        unsafe = [s["step"] for s in steps if s["unsafe"]]
+        if failed is None and unsafe and slow_ladder:
+            # gentler drives first (rtrkit.planning.gentle): the same steps, slower
+            slowed, trial = _slow_until_clear(
+                result, unsafe, factors, options, margin_m, slow_ladder
+            )
+            entry["slowdown_tried"] = trial["tried"]
+            if trial["plan"] is not None:
+                result, steps, shown = trial["plan"], trial["steps"], trial["shown"]
+                entry["slowed"] = {str(i): f for i, f in slowed.items()}
+                unsafe = []
         replay_s += time.perf_counter() - t
         if failed is not None:
             last, last_steps, last_replay = result, [], None
             reason = failed
             break
-        steps = _merge(per_factor, factors, margin_m)
         last, last_steps, last_replay = result, steps, shown
-        unsafe = [s["step"] for s in steps if s["unsafe"]]
         entry.update(
             {
                 "total_time_s": result.total_time_s,
                 "steps": len(result.steps),
-                "damping_factors": list(factors[: len(per_factor)]),
+                "damping_factors": list(factors[:n_replayed]),
                 "min_clearance_m": [s["min_clearance_m"] for s in steps],
                 "unsafe_steps": unsafe,
             }
@@ -289,6 +349,8 @@ def certify_plan(
             for k in range(len(factors))
         ],
         "max_rounds": rounds,
+        "slow_ladder": [float(f) for f in slow_ladder],
+        "bend_slowdown": [float(st.bend_slowdown) for st in last.steps],
         "rounds": len(history) - 1,
         "forbidden_edges": [e.to_dict() for e in forbidden],
         "steps": last_steps,

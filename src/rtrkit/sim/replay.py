@@ -148,16 +148,19 @@ def schedule(plan: Plan, options: ReplayOptions | None = None) -> list[Phase]:
                 delta = np.abs(d_end - np.asarray(step.displacement_from_m)) / b.drum_radius
                 k = int(np.argmax(delta))
                 dur, ramp = trapezoid_ramp_s(float(delta[k]), b.max_speed_rad_s, b.accel_rad_s2)
+                # the step's own slowdown (a gentler drive the plan chose: the program's
+                # duration already has it) times the replay option's (a what-if)
+                own = float(c.detail.get("bend_slowdown", 1.0))
                 slow = opt.bend_slowdown
                 tension = drive
                 phases.append(
                     Phase(
-                        max(c.duration_s, dur) * slow,
+                        max(c.duration_s, dur * own) * slow,
                         tension,
                         displacement_from_m=nan4,
                         displacement_to_m=d_end,
-                        profile_s=dur * slow,
-                        ramp_s=ramp * slow,
+                        profile_s=dur * own * slow,
+                        ramp_s=ramp * own * slow,
                         step=i + 1,
                         kind="bend",
                     )
