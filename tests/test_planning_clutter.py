@@ -246,8 +246,10 @@ def test_generated_scene_is_deterministic_with_baseline_rounds():
     # The blocking rounds run the baseline on an expansion budget (no wall-clock limit),
     # so a seed gives the same scene twice, obstacles and witness alike; a round placed
     # at least one obstacle across a baseline plan, every obstacle clear of the witness.
-    a = generate_scene(2, planar=True)
-    b = generate_scene(2, planar=True)
+    # Seed 4: a seed whose baseline plans survive the near obstacles, so that detour rounds
+    # run (since the energy envelope joined the certificate, seed 2's baseline fails first)
+    a = generate_scene(4, planar=True)
+    b = generate_scene(4, planar=True)
     assert a.scenario == b.scenario and a.witness == b.witness
     assert any(o["name"].startswith("detour") for o in a.scenario["obstacles"])
     assert a.witness_clearance_m >= 0.0012

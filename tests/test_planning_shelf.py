@@ -144,7 +144,20 @@ def test_rtr_plan_on_the_example_file_says_it_is_a_suffix_plan(capsys, tmp_path)
     # states), and no test may depend on the machine's speed. The statics re-simulation is
     # off to keep the test short (the plan is the same).
     scene = scenario_file(SCENE, tmp_path)
-    rc = run(["plan", str(scene), "--out", str(tmp_path / "o"), "--no-animation", "--no-statics"])
+    # --no-replay: this test is about the search (the suffix plan); the plan's check in motion
+    # (its second drive slowed x8 to clear at a tenth of the damping, docs/model.md#step) takes
+    # nine MuJoCo replays, ~2 min, and the slow-down loop is tested in test_dynamic_certification
+    rc = run(
+        [
+            "plan",
+            str(scene),
+            "--out",
+            str(tmp_path / "o"),
+            "--no-animation",
+            "--no-statics",
+            "--no-replay",
+        ]
+    )
     out = " ".join(capsys.readouterr().out.split())
     assert rc == 0, out
     assert "3 steps" in out

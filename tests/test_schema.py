@@ -15,6 +15,8 @@ import importlib.util
 import io
 import json
 import re
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -145,8 +147,17 @@ def _gen_formats() -> Any:
 
 
 def test_pages_are_up_to_date(tmp_path: Path) -> None:
-    with contextlib.redirect_stdout(io.StringIO()):
-        assert _gen_formats().main(["--out", str(tmp_path)]) == 0
+    # in a process of its own, as a developer runs it: the example plan's last digits depend
+    # on which statics/collision kernels (python or compiled, switched by call counts) the
+    # process has loaded, and this test process has run other tests before
+    res = subprocess.run(
+        [sys.executable, str(ROOT / "docs" / "gen_formats.py"), "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+    )
+    assert res.returncode == 0, res.stderr
     fresh = sorted(p.name for p in tmp_path.glob("*.md"))
     assert set(fresh) == {f"{n}.md" for n in NAMES} | {"index.md"}
     stale = [

@@ -176,7 +176,8 @@ class KernelGroup:
 
     def run_compiled(self, kernel: Kernel, args: tuple[Any, ...]) -> Any:
         disp = kernel.compiled
-        if self._reported or disp.signatures:
+        # NUMBA_DISABLE_JIT=1: numba.njit returns the plain function (no signatures)
+        if self._reported or getattr(disp, "signatures", True):
             return disp(*args)
         self._reported = True
         return call_with_notice(f"the {self.name} kernels", disp, args)
@@ -187,7 +188,7 @@ def call_with_notice(what: str, disp: Any, args: tuple[Any, ...]) -> Any:
     cache) for these argument types, with one line on stderr when numba compiles."""
     import numba
 
-    if disp.signatures:
+    if getattr(disp, "signatures", True):  # compiled already, or numba's JIT disabled
         return disp(*args)
     sig = tuple(numba.typeof(a) for a in args)
     cached = _has_cache(disp)
