@@ -329,14 +329,24 @@ def calibrate_command(
         from rtrkit.viz.calibration_plots import plot_calibration
 
         out["plot"] = str(plot_calibration(est, res, fig_path))
+    if _write_and_json(res.robot, out, write_robot, as_json):
+        return
+    _print_calibration(meas, res, out, fig_path, write_robot)
+
+
+def _write_and_json(
+    robot: Any, out: dict[str, Any], write_robot: Path | None, as_json: bool
+) -> bool:
+    """Save the fitted robot to ``write_robot`` (when given, noted in ``out``) and, with
+    ``--json``, print ``out``: True when the JSON was the answer."""
     if write_robot is not None:
         write_robot.parent.mkdir(parents=True, exist_ok=True)
-        res.robot.save(write_robot)
+        robot.save(write_robot)
         out["robot_file"] = str(write_robot)
     if as_json:
         print_json(out)
-        return
-    _print_calibration(meas, res, out, fig_path, write_robot)
+        return True
+    return False
 
 
 def _calibrate_dynamics(
@@ -359,12 +369,7 @@ def _calibrate_dynamics(
         from rtrkit.viz.dynamics_plots import plot_dynamics_fit
 
         out["plot"] = str(plot_dynamics_fit(meas, res, fig_path))
-    if write_robot is not None:
-        write_robot.parent.mkdir(parents=True, exist_ok=True)
-        res.robot.save(write_robot)
-        out["robot_file"] = str(write_robot)
-    if as_json:
-        print_json(out)
+    if _write_and_json(res.robot, out, write_robot, as_json):
         return
     prow = [
         (

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -262,23 +262,8 @@ def synthesize(
         entry = c.model_dump()
         entry["markers_csv"] = name
         exps.append(entry)
-    ref = robot_ref
-    if ref is None:
-        if robot.name in PRESETS and Robot.load(robot.name) == robot:
-            ref = robot.name
-        else:
-            robot.save(folder / "robot.yaml")
-            ref = "robot.yaml"
-    doc = {
-        "robot": ref,
-        "tracker_to_base": "estimate",
-        "markers": {int(k): v for k, v in mk.items()},
-        "experiments": exps,
-    }
-    (folder / EXPERIMENTS_FILE).write_text(
-        "# synthetic measurements (rtr measure-synth); the truth is in truth.json\n"
-        + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None),
-        encoding="utf-8",
+    _write_experiments(
+        folder, robot, robot_ref, mk, exps, "synthetic measurements (rtr measure-synth)"
     )
     truth = SynthTruth(
         mu=mu_v,
@@ -291,6 +276,36 @@ def synthesize(
     )
     (folder / "truth.json").write_text(json.dumps(truth.to_dict(), indent=2), encoding="utf-8")
     return truth
+
+
+def _write_experiments(
+    folder: Path,
+    robot: Robot,
+    robot_ref: str | None,
+    markers: Mapping[Any, Any],
+    exps: list[dict[str, Any]],
+    what: str,
+) -> None:
+    """Write ``experiments.yaml`` (and ``robot.yaml`` when the robot is not a preset and no
+    ``robot_ref`` names it) for a synthetic rig; ``what`` heads the file."""
+    ref = robot_ref
+    if ref is None:
+        if robot.name in PRESETS and Robot.load(robot.name) == robot:
+            ref = robot.name
+        else:
+            robot.save(folder / "robot.yaml")
+            ref = "robot.yaml"
+    doc = {
+        "robot": ref,
+        "tracker_to_base": "estimate",
+        "markers": {int(k): v for k, v in markers.items()},
+        "experiments": exps,
+    }
+    (folder / EXPERIMENTS_FILE).write_text(
+        f"# {what}; the truth is in truth.json\n"
+        + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None),
+        encoding="utf-8",
+    )
 
 
 # ---- snaps: time series of unlocks (the dynamics fit's data) ---------------------------------
@@ -484,23 +499,8 @@ def synthesize_snaps(
                 "markers_csv": name,
             }
         )
-    ref = robot_ref
-    if ref is None:
-        if robot.name in PRESETS and Robot.load(robot.name) == robot:
-            ref = robot.name
-        else:
-            robot.save(folder / "robot.yaml")
-            ref = "robot.yaml"
-    doc = {
-        "robot": ref,
-        "tracker_to_base": "estimate",
-        "markers": {int(k): v for k, v in mk.items()},
-        "experiments": exps,
-    }
-    (folder / EXPERIMENTS_FILE).write_text(
-        "# synthetic snaps (rtr measure-synth --snaps); the truth is in truth.json\n"
-        + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None),
-        encoding="utf-8",
+    _write_experiments(
+        folder, robot, robot_ref, mk, exps, "synthetic snaps (rtr measure-synth --snaps)"
     )
     truth = SnapTruth(
         link_mass_kg=float(truth_robot.link_mass_kg[0]),
