@@ -13,12 +13,12 @@ import pytest
 
 from plan_check import check_plan
 from rtrkit.model.robot import load_robot
+from rtrkit.planning.clutter import swept_postures
 from rtrkit.planning.collision import backbone_points
 from rtrkit.planning.necessary_suite import (
     MIN_WITNESS_CLEARANCE_M,
     _Builder,
     _shapes,
-    _swept,
     _witness,
     load_suite,
     witness_actions,
@@ -87,7 +87,7 @@ def _layout(robot: str, seed: int, steps: int) -> tuple[list, list]:
     rng = np.random.default_rng([seed, int(rb.is_planar), steps])
     drawn = _witness(rb, rng, steps)
     assert drawn is not None
-    b = _Builder(rb, _swept(rb, [r for _, _, r in drawn]))
+    b = _Builder(rb, swept_postures(rb, [r for _, _, r in drawn], 0.1))
     tip = backbone_points(rb, drawn[-1][2].after.theta_rad)[-1]
     _shapes(b, tip, rng)
     return [(u, ang) for u, ang, _ in drawn], b.obstacles

@@ -55,7 +55,7 @@ from rtrkit.planning.collision import backbone_points
 from rtrkit.planning.moves import unlock_sets
 
 FloatArray = NDArray[np.float64]
-__all__ = ["ClutterScene", "generate_scene", "generate_scenes"]
+__all__ = ["ClutterScene", "generate_scene", "generate_scenes", "swept_postures"]
 
 GOAL_TOLERANCE_M = 0.0015
 LINK_RADIUS_M = 0.002
@@ -87,7 +87,7 @@ def _block(
     """An obstacle across a plan's swept volume (on the point of its backbone farthest from
     the witness's swept capsules, radius up to 6 mm, at least ``min_gap`` from the witness);
     None when every point of the plan lies within 1.5 mm + ``min_gap`` of the witness."""
-    alt_swept = backbone_points(robot, _swept(robot, list(_results(alt)), 2.0))
+    alt_swept = backbone_points(robot, swept_postures(robot, list(_results(alt)), 2.0))
     cand = alt_swept[:, 2:, :].reshape(-1, 3)
     cand = cand[rng.permutation(cand.shape[0])[:300]]
     dist = _segment_distances(swept_pts, cand)
@@ -129,8 +129,9 @@ class _StepLike:
     after: RobotState
 
 
-def _swept(robot: Robot, steps: list[Any], step_deg: float = 0.25) -> FloatArray:
-    """(M, n) postures along every straight segment of a motion (``ideal.step`` results)."""
+def swept_postures(robot: Robot, steps: list[Any], step_deg: float = 0.25) -> FloatArray:
+    """(M, n) postures along every straight segment of a motion (``ideal.step`` results: the
+    snap edges of every unlocking order, then the drive), ``step_deg`` apart at most."""
     out = []
     for res in steps:
         edges, drive = step_waypoints(
@@ -223,7 +224,7 @@ def generate_scene(
             "goal": goal,
             "planner": {"time_limit_s": 10.0},
         }
-        swept_pts = backbone_points(robot, _swept(robot, results))  # (M, n + 2, 3)
+        swept_pts = backbone_points(robot, swept_postures(robot, results))  # (M, n + 2, 3)
         min_gap = LINK_RADIUS_M + KEEP_CLEAR_M
         obstacles: list[dict[str, Any]] = []
         # 3. block the one-step alternatives

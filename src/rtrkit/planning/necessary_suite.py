@@ -54,7 +54,7 @@ from rtrkit.model import ideal
 from rtrkit.model.errors import RtrError
 from rtrkit.model.robot import Robot, load_robot
 from rtrkit.model.state import RobotState
-from rtrkit.planning.certify import step_waypoints
+from rtrkit.planning.clutter import swept_postures
 from rtrkit.planning.collision import backbone_points
 
 FloatArray = NDArray[np.float64]
@@ -155,19 +155,6 @@ def _witness(
         out.append((s, angles, res))
         state = res.after
     return out
-
-
-def _swept(robot: Robot, results: list[Any], step_deg: float = 0.1) -> FloatArray:
-    """(M, n) postures along every straight segment of the motion of ``ideal.step`` results."""
-    out = []
-    for res in results:
-        edges, drive = step_waypoints(
-            res.before.theta_rad, res.unlocked.theta_rad, res.after.theta_rad
-        )
-        for a, b in [*edges, (drive[0], drive[1])]:
-            k = max(2, math.ceil(np.max(np.abs(b - a)) / math.radians(step_deg)) + 1)
-            out.append(a[None, :] + np.linspace(0.0, 1.0, k)[:, None] * (b - a)[None, :])
-    return np.concatenate(out)
 
 
 class _Builder:
@@ -275,7 +262,7 @@ def _block(b: _Builder, results: list[Any], rng: np.random.Generator) -> bool:
     """A tight disc/ball on a shorter plan's swept backbone, at the sampled point farthest
     from the witness's sweep; False when none fits."""
     robot = b.robot
-    alt = backbone_points(robot, _swept(robot, results, 0.5))[:, 2:, :].reshape(-1, 3)
+    alt = backbone_points(robot, swept_postures(robot, results, 0.5))[:, 2:, :].reshape(-1, 3)
     cand = alt[rng.permutation(alt.shape[0])[:300]]
     dist = np.array([b.distance(c) for c in cand])
     for i in np.argsort(-dist)[:6]:
@@ -348,7 +335,7 @@ def generate_scene(
             },
             "planner": {"time_limit_s": 10.0},
         }
-        b = _Builder(rb, _swept(rb, results))
+        b = _Builder(rb, swept_postures(rb, results, 0.1))
         _shapes(b, tip, rng)
         if not b.obstacles or not _certifies(data, b.obstacles, wsteps):
             say(f"{name} attempt {attempt}: the witness does not certify among the shapes")
