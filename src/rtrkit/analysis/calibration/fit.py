@@ -166,7 +166,8 @@ def parse_fit(spec: str | Sequence[str]) -> tuple[str, ...]:
     for it in items:
         if it not in FIT_CHOICES:
             raise CalibrationError(
-                f"--fit: {it!r} is unknown; choose from {', '.join(FIT_CHOICES)}"
+                f"--fit: {it!r} is unknown; choose from {', '.join(FIT_CHOICES)} (the statics) "
+                "or damping, link_mass (the dynamics, from snaps)"
             )
     if len(set(items)) != len(items):
         raise CalibrationError(f"--fit: {','.join(items)} names a parameter twice")
