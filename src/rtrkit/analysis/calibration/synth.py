@@ -214,16 +214,7 @@ def synthesize(
     if not 0 <= mu_v <= 2:
         raise CalibrationError(f"--mu: {mu_v}; valid range is [0, 2]")
     truth_robot = robot.with_changes(joints=joints, friction={"mu": mu_v})
-    rng = np.random.default_rng(seed)
-    rot = Rotation.random(random_state=rng).as_matrix()
-    t_bt = np.eye(4)
-    t_bt[:3, :3] = rot
-    t_bt[:3, 3] = rng.uniform(-1.0, 1.0, 3)
-    links = sorted(mk)
-    lk = np.array([link for link in links for _ in mk[link]], dtype=np.int64)
-    idx = np.array([i for link in links for i in range(len(mk[link]))], dtype=np.int64)
-    off = np.array([v for link in links for v in mk[link]], dtype=float).reshape(-1, 3)
-    sigma = noise_mm * 1e-3 / np.sqrt(3.0)
+    rng, t_bt, lk, idx, off, sigma = _rig(mk, seed, noise_mm)
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
     n = robot.n_joints
@@ -276,6 +267,26 @@ def synthesize(
     )
     (folder / "truth.json").write_text(json.dumps(truth.to_dict(), indent=2), encoding="utf-8")
     return truth
+
+
+def _rig(
+    mk: Mapping[int, Any], seed: int, noise_mm: float
+) -> tuple[
+    np.random.Generator, FloatArray, NDArray[np.int64], NDArray[np.int64], FloatArray, float
+]:
+    """A synthetic rig's draws: (the seeded generator, after the tracker pose was drawn from
+    it; T_base_tracker (4, 4); each marker's link (M,), its index on the link (M,), its
+    offset (M, 3); the per-axis noise sigma (m) of ``noise_mm`` RMS)."""
+    rng = np.random.default_rng(seed)
+    rot = Rotation.random(random_state=rng).as_matrix()
+    t_bt = np.eye(4)
+    t_bt[:3, :3] = rot
+    t_bt[:3, 3] = rng.uniform(-1.0, 1.0, 3)
+    links = sorted(mk)
+    lk = np.array([link for link in links for _ in mk[link]], dtype=np.int64)
+    idx = np.array([i for link in links for i in range(len(mk[link]))], dtype=np.int64)
+    off = np.array([v for link in links for v in mk[link]], dtype=float).reshape(-1, 3)
+    return rng, t_bt, lk, idx, off, float(noise_mm * 1e-3 / np.sqrt(3.0))
 
 
 def _write_experiments(
@@ -435,16 +446,7 @@ def synthesize_snaps(
     except RtrError as exc:
         raise CalibrationError(f"--link-mass / --damping: {exc}") from None
     mk = default_markers(robot) if markers is None else markers
-    rng = np.random.default_rng(seed)
-    rot = Rotation.random(random_state=rng).as_matrix()
-    t_bt = np.eye(4)
-    t_bt[:3, :3] = rot
-    t_bt[:3, 3] = rng.uniform(-1.0, 1.0, 3)
-    links = sorted(mk)
-    lk = np.array([link for link in links for _ in mk[link]], dtype=np.int64)
-    idx = np.array([i for link in links for i in range(len(mk[link]))], dtype=np.int64)
-    off = np.array([v for link in links for v in mk[link]], dtype=float).reshape(-1, 3)
-    sigma = noise_mm * 1e-3 / np.sqrt(3.0)
+    rng, t_bt, lk, idx, off, sigma = _rig(mk, seed, noise_mm)
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
     n = robot.n_joints
