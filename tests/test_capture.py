@@ -124,6 +124,29 @@ def true_theta_deg(robot: Robot, c: Any) -> np.ndarray:
     return np.asarray(res.theta_deg)
 
 
+#: chi-square bound on the posture's deviation (7 joints; a 1-in-10^6 miss for a Gaussian
+#: estimate): the mean angles' error is the frames' noise plus the registration's, strongly
+#: correlated between neighbouring joints (one marker per link: ~0.2 deg standard error per
+#: joint, anti-correlated zig-zags of ~0.7 deg are within the noise); a frame of the
+#: transient or a wrong pose is degrees off, a chi-square in the hundreds
+CHI2_BOUND_7 = 40.5
+
+
+def assert_posture_within_noise(est: Any, exp_id: str, truth_deg: np.ndarray) -> None:
+    """The experiment's mean angles against the true equilibrium, in the metric of their
+    covariance: the frames' (``cov_mean_rad2``) plus the registration's twist carried into
+    the angles (``d_mean_d_twist``), the covariance ``rtr calibrate`` weights them by."""
+    a = est.angles[exp_id]
+    d = a.mean_rad - np.radians(truth_deg)
+    g = a.d_mean_d_twist
+    cov = a.cov_mean_rad2 + g @ est.registration.cov_twist @ g.T
+    chi2 = float(d @ np.linalg.solve(cov, d))
+    sd_deg = np.degrees(np.sqrt(np.diag(cov)))
+    assert chi2 <= CHI2_BOUND_7 * d.size / 7, (exp_id, chi2, np.degrees(d), sd_deg)
+    # and no joint more than 1.5 deg off (7 standard errors): the bound in the user's unit
+    assert np.abs(np.degrees(d)).max() <= 1.5, (exp_id, np.degrees(d), sd_deg)
+
+
 def run_capture_process(
     args: list[str], bench: SimulatedBench, conditions: dict[str, Any], timeout_s: float = 120.0
 ) -> tuple[int, list[str], str]:
@@ -207,10 +230,7 @@ def test_capture_the_paper_experiments_and_calibrate_recovers_mu(tmp_path: Path)
     est = estimate(meas)
     for e in meas.experiments:  # every posture against the true equilibrium
         c = next(x for x in conds if x.id == e.id)
-        got = np.degrees(est.angles[e.id].mean_rad)
-        # 0.25 mm noise, 20 frames: the mean angles scatter by ~0.05° (the tool pins the
-        # last link); 0.5° would flag a frame of the transient or a wrong pose
-        np.testing.assert_allclose(got, true_theta_deg(rb, c), atol=0.5, err_msg=e.id)
+        assert_posture_within_noise(est, e.id, true_theta_deg(rb, c))
     res = calibrate(est, ("mu",), bootstrap=0)
     mu = res.parameter("mu")
     # the Jacobian interval is the one calibrate reports; the test allows 3.5 of its

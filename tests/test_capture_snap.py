@@ -34,6 +34,7 @@ from test_capture import (
     FAST,
     SPEED,
     TRUE_MU,
+    assert_posture_within_noise,
     paper_layout,
     run_capture_process,
     tracker_pose,
@@ -168,10 +169,9 @@ def test_capture_a_snap_at_the_unlock_instant_and_the_fit_reads_it(
     np.testing.assert_allclose(np.array([c[2] for c in calls[1:]]), 0.0)  # unloaded first
     np.testing.assert_allclose(calls[0][0], 0.0, atol=1e-9)
     np.testing.assert_allclose(calls[0][2], tension)
-    # the posture after the snap against the statics at the true μ (the bench's physics):
-    # 0.5° as tests/test_capture.py (0.25 mm noise, 20 frames: ~0.05° of scatter)
-    got = np.degrees(estimate(meas).angles[post.id].mean_rad)
-    np.testing.assert_allclose(got, true_theta_deg(rb, post), atol=0.5)
+    # the posture after the snap against the statics at the true μ (the bench's physics),
+    # within the estimate's noise as in tests/test_capture.py
+    assert_posture_within_noise(estimate(meas), post.id, true_theta_deg(rb, post))
     # --- rtr calibrate OUT --fit damping recovers MuJoCo's damping ---------------------------
     capsys.readouterr()
     assert cli(["calibrate", str(out), "--fit", "damping", "--no-plot", "--json"]) == 0

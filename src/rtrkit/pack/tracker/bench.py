@@ -185,10 +185,16 @@ class SimulatedBench:
         dt = 1.0 / self.rate_hz
         next_t = time.monotonic()
         last_ts = 0.0
+        last_now: float | None = None
         while not self._stop.is_set():
             target = self._target()
             st = self._state
             now = time.monotonic()
+            # the lag runs on the clock, not on the frame count: a bench thread the machine
+            # starves sends fewer frames, not a slower robot (whose settling the capture
+            # would then take for rest)
+            elapsed = dt if last_now is None else max(0.0, now - last_now)
+            last_now = now
             if self.snap_motion is not None and st.theta is not None:
                 locked = np.array(self.pack.world.locked, dtype=bool)
                 prev = self._locked_before
@@ -209,7 +215,7 @@ class SimulatedBench:
             elif st.theta is None:
                 st.theta = target.copy()
             else:
-                st.theta = target + (st.theta - target) * np.exp(-dt / self.tau_s)
+                st.theta = target + (st.theta - target) * np.exp(-elapsed / self.tau_s)
             self._send(st.theta, last_ts)
             last_ts = time.time()
             next_t += dt
