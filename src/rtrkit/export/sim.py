@@ -412,12 +412,14 @@ class ReplayModel:
     def tension_n(self) -> FloatArray:
         """(4,) present tendon tensions: motor force plus cable-limit force."""
         d = self.data
-        t = -np.array(d.actuator_force[:4], dtype=float)
-        nefc = int(d.nefc)
-        if nefc:
-            sel = d.efc_type[:nefc] == self._lim_type
-            if sel.any():
-                np.add.at(t, self._ten_k[d.efc_id[:nefc][sel]], d.efc_force[:nefc][sel])
+        t = -d.actuator_force[:4]  # a new array (negation copies)
+        nl = int(d.nl)
+        if nl:  # MuJoCo orders the constraint rows: equality, friction, limits, contacts
+            first = int(d.ne) + int(d.nf)
+            typ, ids, force = d.efc_type, d.efc_id, d.efc_force
+            for i in range(first, first + nl):  # a few rows; called at every step
+                if typ[i] == self._lim_type:
+                    t[self._ten_k[ids[i]]] += force[i]
         return t
 
     # ---- running ------------------------------------------------------------------------
@@ -445,17 +447,23 @@ class ReplayModel:
         used = 0
         bad_qacc = int(mj.mjtWarning.mjWARN_BADQACC)
 
+        cols = [buf[k] for k in ("t", "q", "w", "T", "lk", "ph")]  # local: record is hot
+        qpos, qvel, eq_active, eq = d.qpos, d.qvel, d.eq_active, self._eq
+        tension_n = self.tension_n
+
         def record(pi: int) -> None:
-            nonlocal used
-            if used == buf["t"].shape[0]:  # substepped phases record more often: grow
+            nonlocal used, cols
+            if used == cols[0].shape[0]:  # substepped phases record more often: grow
                 for key, arr in buf.items():
                     buf[key] = np.concatenate([arr, np.empty_like(arr)])
-            buf["t"][used] = d.time
-            buf["q"][used] = d.qpos[:n]
-            buf["w"][used] = d.qvel[:n]
-            buf["T"][used] = self.tension_n()
-            buf["lk"][used] = d.eq_active[self._eq]
-            buf["ph"][used] = pi
+                cols = [buf[k] for k in ("t", "q", "w", "T", "lk", "ph")]
+            c_t, c_q, c_w, c_T, c_lk, c_ph = cols
+            c_t[used] = d.time
+            c_q[used] = qpos[:n]
+            c_w[used] = qvel[:n]
+            c_T[used] = tension_n()
+            c_lk[used] = eq_active[eq]
+            c_ph[used] = pi
             used += 1
 
         try:
