@@ -107,6 +107,15 @@ def test_faults_map_to_the_harness_or_are_refused() -> None:
         "--corrupt=0.01",
         "--seed=3",
     ]
-    for text in ("silent", "no-switch:after=2", "stall:joint=1:motor=winding"):
+    # the operation-armed faults, after=K counting completed operations as the Python pack
+    got = F.harness_faults(
+        [
+            FaultSpec.parse(t)
+            for t in ("no-switch:joint=3:after=2", "stall:motor=rail:after=4", "silent:after=9")
+        ],
+        rb,
+    )
+    assert got == ["--dead-switch=5,6", "--dead-after=2", "--stall-op=rail:4", "--silent-op=9"]
+    for text in ("silent:joint=2", "corrupt:rate=0.1:after=2", "stall:joint=1:motor=winding"):
         with pytest.raises(PackError, match="--firmware"):
             F.harness_faults([FaultSpec.parse(text)], rb)

@@ -61,18 +61,27 @@ def running_pack(
     *,
     start: RobotState | None = None,
     faults: list[str] | None = None,
+    fault: tuple[str, ...] = (),
+    speed: float = 1.0,
 ) -> Iterator[Any]:
-    """A pack of ``impl`` on a pty (its ``device``), stopped on exit."""
+    """A pack of ``impl`` on a pty (its ``device``), stopped on exit. ``fault``: ``rtr
+    --fault`` texts (rtrkit.pack.faults), given to either pack (the firmware's through
+    ``harness_faults``); ``faults``: raw harness options (firmware only); ``speed``: the
+    Python pack's clock (the firmware's is its CPU's cycles, paced to real time)."""
+    from rtrkit.pack.faults import FaultSpec
+
+    specs = [FaultSpec.parse(t) for t in fault]
     if impl == "python":
         from rtrkit.pack.sim import PackSimulator
 
-        sim = PackSimulator(robot, start_state=start).start()
+        sim = PackSimulator(robot, start_state=start, faults=specs, speed=speed).start()
         try:
             yield sim
         finally:
             sim.stop()
     else:
-        fw = F.FirmwarePack(robot, folder, fresh=True, start_state=start, faults=faults)
+        opts = [*F.harness_faults(specs, robot), *(faults or [])]
+        fw = F.FirmwarePack(robot, folder, fresh=True, start_state=start, faults=opts)
         fw.start()
         try:
             yield fw
@@ -681,3 +690,177 @@ def test_a_dead_switch_stops_the_run_safely(
         assert "NOSWITCH" in err and "--resume" in err
         faults = [r for r in fw.op_log() if r["event"] == "fault"]
         assert faults and faults[0]["code"] == 1  # NOSWITCH
+
+
+# ---- fuzzed frames, both packs side by side ---------------------------------------------------
+
+#: commands that start no motion on a pack never homed (no HOME; BEND only as an operation
+#: out of order): whatever a mutation makes of them, no reply depends on time
+FUZZ_VALID = [
+    "STATUS",
+    "POLL",
+    "CLEAR",
+    "ESTOP",
+    "JOB id=abc",
+    "JOB id=Z9_-x",
+    "RAIL op=0 p=2",
+    "RAIL op=5 p=1",
+    "WIND op=0 p=1 limit_nm=4000000 timeout_ms=2000",
+    "SLACK op=0 p=12 dist_nm=1500000",
+    "BEND op=7 t1_nm=0 t2_nm=0 t3_nm=0 t4_nm=0 dur_us=0",
+    HELLO6,
+    "HELLO ver=1 joints=7 pulleys=14",
+    "HELLO ver=2 joints=6 pulleys=12",
+]
+#: values a mutation puts in a field: non-canonical, out of range, or in range but never an
+#: operation id that could start one (0, or 1 after a JOB)
+FUZZ_VALUES = ["+1", "01", "-0", "1.5", "1e3", "x", "-1", "65536", "10000000000000", "7", "13"]
+
+
+def _fuzz_lines() -> Any:
+    """A hypothesis strategy: a list of 1..6 lines (each ending in LF) for a planar-6 pack:
+    random bytes, valid commands, and valid commands with a mutated field, verb, sequence
+    number or byte. A sequence number is drawn relative to the next one the packs expect
+    (``0`` stands for it: :func:`_resolve` fills it in), so that many frames are consumed."""
+    from hypothesis import strategies as st
+
+    def text_frame(draw: Any) -> tuple[str, str]:
+        base = draw(st.sampled_from(FUZZ_VALID))
+        verb, *fields = base.split(" ")
+        kind = draw(st.sampled_from(["valid", "dup", "drop", "unknown", "word", "value", "verb"]))
+        if kind == "dup" and fields:
+            fields.append(draw(st.sampled_from(fields)))
+        elif kind == "drop" and fields:
+            fields.pop(draw(st.integers(0, len(fields) - 1)))
+        elif kind == "unknown":
+            fields.insert(draw(st.integers(0, len(fields))), "zz=1")
+        elif kind == "word":
+            fields.insert(draw(st.integers(0, len(fields))), "WORD")
+        elif kind == "value" and fields:
+            i = draw(st.integers(0, len(fields) - 1))
+            fields[i] = fields[i].split("=")[0] + "=" + draw(st.sampled_from(FUZZ_VALUES))
+        elif kind == "verb":
+            verb = draw(st.sampled_from(["FOO", "STATU", "SIMSTATEX", "ACK", "NAK", "!5"]))
+        seq = draw(st.sampled_from(["next", "next", "next", "again", "zero", "far"]))
+        return seq, " ".join([verb, *fields])
+
+    @st.composite
+    def line(draw: Any) -> tuple[str, Any]:
+        kind = draw(st.sampled_from(["random", "frame", "frame", "frame", "bytes"]))
+        if kind == "random":
+            raw = draw(st.binary(max_size=300)).replace(b"\n", b"")
+            return "raw", raw + b"\n"
+        seq, text = text_frame(draw)
+        if kind == "frame":
+            return seq, (text, None)
+        # a byte of the framed line flipped, dropped or doubled (the CRC must catch it)
+        op = draw(st.sampled_from(["flip", "drop", "dup"]))
+        return seq, (text, (op, draw(st.integers(0, 10_000)), draw(st.integers(0, 7))))
+
+    return st.lists(line(), min_size=1, max_size=6)
+
+
+def _resolve(item: tuple[str, Any], expected: int) -> tuple[bytes, int]:
+    """The line's bytes for the next expected sequence number ``expected``; the number
+    the packs expect after it if the frame is consumed (its reply says whether it was)."""
+    seq_kind, what = item
+    if seq_kind == "raw":
+        return what, expected
+    text, mutation = what
+    seq = {
+        "next": expected,
+        "again": (expected - 2) % P.MAX_SEQ + 1,  # the last number: a retransmission
+        "zero": 0,
+        "far": (expected + 999) % P.MAX_SEQ + 1,
+    }[seq_kind]
+    raw = frame(f"{seq} {text}")
+    if mutation is not None:
+        op, pos, bit = mutation
+        i = pos % (len(raw) - 1)  # never the LF
+        if op == "flip":
+            flipped = raw[i] ^ (1 << bit)
+            raw = raw[:i] + bytes([flipped if flipped != 0x0A else raw[i] ^ 0x01]) + raw[i + 1 :]
+        elif op == "drop":
+            raw = raw[:i] + raw[i + 1 :]
+        else:
+            raw = raw[:i] + raw[i : i + 1] + raw[i:]
+    return raw, expected
+
+
+def _n_replies(raw: bytes) -> int:
+    """How many replies the lines of ``raw`` get (rule 25): one per line, but none for an
+    empty line or a lone CR."""
+    return sum(1 for ln in raw.split(b"\n")[:-1] if ln not in (b"", b"\r"))
+
+
+@pytest.fixture(scope="module")
+def both_packs(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Line]]:
+    """A planar-6 Python pack and firmware side by side, each on its line, in a session
+    whose next sequence number is 1."""
+    rb = load_robot("planar-6")
+    root = tmp_path_factory.mktemp("fuzz")
+    with (
+        running_pack("python", rb, root / "python") as py,
+        running_pack("firmware", rb, root / "firmware") as fw,
+    ):
+        lines: dict[str, Line] = {}
+        try:
+            for impl, pk in (("python", py), ("firmware", fw)):
+                _first_line(pk.device)
+                lines[impl] = Line(pk.device)
+                assert reply_text(lines[impl].ask(f"65535 {HELLO6}")).startswith("65535 ACK")
+            yield lines
+        finally:
+            for ln in lines.values():
+                ln.close()
+
+
+@needs_firmware
+def test_fuzzed_frames_get_byte_identical_replies_on_both_packs(
+    both_packs: dict[str, Line],
+) -> None:
+    """Hypothesis draws lines (random bytes; valid commands and commands with a duplicate,
+    missing, unknown or bare-word field, a non-canonical or out-of-range value, a bad verb;
+    the next sequence number, a retransmission, 0 or one out of the window; a flipped,
+    dropped or doubled byte) and sends each batch to both packs: their replies must be the
+    same byte for byte (STATUS's clock and the simulator's HELLO extras aside), as many as
+    the lines that are not empty (rule 25), each with a good CRC, and after every batch both
+    must answer a probe (``0 POLL``: ``0 NAK SEQ expected=N``, consuming nothing, which gives
+    the next number). 50 examples, derandomized (the same on every run, not by load), no
+    deadline (the firmware runs in real time)."""
+    from hypothesis import HealthCheck, given, settings
+
+    state = {"expected": 1}
+
+    @settings(
+        max_examples=50,
+        deadline=None,
+        derandomize=True,
+        database=None,
+        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+    )
+    @given(_fuzz_lines())
+    def run(batch: list[tuple[str, Any]]) -> None:
+        raws = [_resolve(item, state["expected"])[0] for item in batch]
+        got: dict[str, list[str]] = {}
+        for impl, line in both_packs.items():
+            replies = []
+            for raw in raws:
+                line.send_raw(raw)
+                for _ in range(_n_replies(raw)):
+                    r = line.read()
+                    assert r.endswith(b"\n"), (impl, raw, r)  # it answered (no 2 s silence)
+                    replies.append(_normal(r))
+            probe = reply_text(line.ask("0 POLL"))
+            assert probe.startswith("0 NAK SEQ expected="), (impl, probe)
+            replies.append(probe)
+            got[impl] = replies
+        assert got["python"] == got["firmware"], (raws, got)
+        state["expected"] = int(got["python"][-1].rpartition("=")[2])
+        kinds.update(r.split(" ")[1] + " " + r.split(" ")[2] for r in got["python"][:-1])
+
+    kinds: set[str] = set()
+    run()
+    # the draws reached the link layer and the field grammar, not only the CRC check
+    assert {"NAK CRC", "NAK SEQ", "NAK ARGS", "NAK UNKNOWN"} <= kinds, kinds
+    assert any(k.startswith("ACK ") for k in kinds), kinds

@@ -1,6 +1,7 @@
 /* The native board: the core on the host (gcc), for fast unit tests. Time, the line, the
  * switches, the EEPROM (with a power cut after N bytes) and the encoders are variables the
- * test drives; native_run_us() runs the timer interrupt's ticks. */
+ * test drives; native_run_us() runs the timer interrupt's ticks (the bending motors'
+ * encoders follow their steps unless native_bend_stall). */
 #include <string.h>
 #include "native.h"
 
@@ -11,6 +12,7 @@ uint8_t native_home_sw, native_wind_sw;
 uint8_t native_ee[4096];
 int32_t native_ee_budget = -1; /* bytes the EEPROM may still write; -1 = no cut */
 int32_t native_enc[4];
+uint8_t native_bend_stall; /* 1: the bending motors' pulses move nothing (their encoders stay) */
 
 uint32_t board_now_us(void) { return native_now; }
 void board_tx(const uint8_t *p, uint16_t n) {
@@ -39,7 +41,9 @@ void native_run_us(uint32_t us) {
     uint32_t t;
     for (t = 0; t < us; t += 1000000u / RTR_TICK_HZ) {
         uint8_t dir;
-        rtr_motion_tick(&dir);
+        uint8_t mask = rtr_motion_tick(&dir), i;
+        for (i = 0; i < 4; i++) /* the mechanism: the encoders follow the steps */
+            if ((mask >> i & 1u) && !native_bend_stall) native_enc[i] += (dir >> i & 1u) ? -1 : 1;
         native_now += 1000000u / RTR_TICK_HZ;
         rtr_poll();
     }

@@ -8,5 +8,6 @@ extern uint8_t native_home_sw, native_wind_sw;
 extern uint8_t native_ee[4096];
 extern int32_t native_ee_budget;
 extern int32_t native_enc[4];
+extern uint8_t native_bend_stall;
 void native_run_us(uint32_t us);
 #endif

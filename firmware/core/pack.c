@@ -437,8 +437,13 @@ static void op_interrupt(void) {
     nv.run_verb = 0xFF;
 }
 
+/* with_p: 1 the pulley and travel (NOSWITCH), 2 the motor (STALL of the bending motors) */
 static void op_fault(uint8_t code, uint8_t with_p) {
     op_interrupt();
+    /* a winding whose switch did not close: a dead switch, a stalled winding motor and a
+     * carriage short of its pulley (a rail stall, which the board cannot sense) look the
+     * same, so the rail is unknown until HOME (docs/protocol.md, FAULT codes) */
+    if (cur.verb == C_WIND && (code == F_NOSWITCH || code == F_TIMEOUT)) rail_known = 0;
     state = S_FAULT;
     nv.fault = code;
     nv.fault_op = cur.op;
@@ -447,11 +452,60 @@ static void op_fault(uint8_t code, uint8_t with_p) {
     event_head("FAULT");
     b_ku(&out, "op", cur.op);
     b_ks(&out, "code", FAULTS[code]);
-    if (with_p) {
+    if (with_p == 1) {
         b_ku(&out, "p", (uint32_t)cur.pulley + 1u);
         b_kv(&out, "travel_nm", cur.limit_nm);
     }
+    if (with_p == 2) b_ks(&out, "motor", "bending");
     send_out();
+}
+
+/* ---- a stall of the bending motors: their absolute encoders behind the steps given ----
+ * A stepper that stalls loses whole steps (4 full steps = 64 microsteps at a time); a lag
+ * of more than STALL_STEPS microsteps is a stall. The encoders are read with interrupts on
+ * (a read takes ~0.1 ms), so a read taken while a motor steps may tear (bytes of two
+ * positions): two reads that agree within TEAR_STEPS are one good reading. */
+#define STALL_STEPS 32
+#define TEAR_STEPS 8
+#define STALL_CHECK_US 10000u
+static uint32_t stall_checked;
+
+static uint8_t read_encoders(int32_t enc[4]) {
+    int32_t again[4];
+    uint8_t tries, i, ok;
+    for (tries = 0; tries < 4; tries++) {
+        board_read_encoders(enc);
+        board_read_encoders(again);
+        ok = 1;
+        for (i = 0; i < 4; i++) {
+            int32_t d = again[i] - enc[i];
+            if (d > TEAR_STEPS || d < -TEAR_STEPS) ok = 0;
+        }
+        if (ok) return 1;
+    }
+    return 0;
+}
+
+/* 1 when a bending motor lags its steps by more than STALL_STEPS: the move is stopped and
+ * the motors' positions become the encoders' (they stopped where they are) */
+static uint8_t bend_stalled(void) {
+    int32_t enc[4], pos[4];
+    uint8_t i, bad = 0;
+    board_irq_off();
+    for (i = 0; i < 4; i++) pos[i] = rtr_pos[i];
+    board_irq_on();
+    if (!read_encoders(enc)) return 0; /* no good reading now: the next check */
+    for (i = 0; i < 4; i++) {
+        int32_t d = enc[i] - pos[i];
+        if (d > STALL_STEPS || d < -STALL_STEPS) bad = 1;
+    }
+    if (!bad) return 0;
+    rtr_move_stop(0);
+    board_read_encoders(enc); /* at rest now: one read is exact */
+    board_irq_off();
+    for (i = 0; i < 4; i++) rtr_pos[i] = enc[i];
+    board_irq_on();
+    return 1;
 }
 
 static void move1(uint8_t motor, int32_t delta, float v, float a, uint8_t stop_on) {
@@ -616,10 +670,19 @@ void rtr_poll(void) {
         }
         op_finish();
         return;
-    case P_DWELL:
-        if (rtr_move_active(0) || el < cur.dur_us) return;
+    case P_DWELL: {
+        uint8_t moving = rtr_move_active(0);
+        if (moving && now - stall_checked < STALL_CHECK_US) return;
+        if (!moving && el < cur.dur_us) return;
+        stall_checked = now;
+        if (bend_stalled()) {
+            op_fault(F_STALL, 2);
+            return;
+        }
+        if (moving) return;
         op_finish();
         return;
+    }
     case P_SETTLE:
         if (now - cur.tp < (uint32_t)RTR_SETTLE_US) return;
         op_finish();

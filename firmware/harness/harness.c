@@ -1,9 +1,11 @@
 /* rtr-simavr: the pack firmware's image on a simulated ATmega2560 (Debian's libsimavr).
  *
  *   rtr-simavr IMAGE.elf --state=DIR --pitch=STEPS --home=P --trigger=STEPS --pulleys=N
- *              [--dead-switch=P,P...|any] [--stall=rail|winding|bending:AFTER_PULSES]
- *              [--corrupt=RATE] [--drop=RATE] [--seed=S] [--cut-after-start=OP:US]
- *              [--cut-nth-op=N] [--oplog=FILE] [--no-pace] [--quit-after-us=US]
+ *              [--paired=0|1] [--dead-switch=P,P...|any] [--dead-after=K]
+ *              [--stall=rail|winding|bending:AFTER_PULSES] [--stall-op=MOTOR:K]
+ *              [--silent-op=K] [--corrupt=RATE] [--drop=RATE] [--seed=S]
+ *              [--cut-after-start=OP:US] [--cut-nth-op=N] [--oplog=FILE] [--no-pace]
+ *              [--quit-after-us=US]
  *
  * UART0 is bridged to a pseudo-terminal (its path written to DIR/pty), at 115200 baud's
  * byte time. Step pulses (PA0..PA5, direction PC0..PC5) move the mechanism: the bending
@@ -11,7 +13,20 @@
  * switch (PK0, low = closed) is closed while the carriage is at or below the home pulley;
  * the winding switch (PK1) closes once the winding motor has wound `trigger` steps forward
  * at a pulley (a reverse step or a carriage move starts that count again). The bending
- * motors' absolute encoders answer the byte select on PORTF with the byte on PINL.
+ * motors' absolute encoders answer the byte select on PORTF with the byte on PINL. The
+ * joints' true lock states (world.json "locks") change when a switch closes: pulley p's
+ * joint becomes locked or free (--paired: the layout of rtrkit.pack.program.pulley_index),
+ * as in the Python pack's world; a winding that does not reach its switch changes nothing.
+ *
+ * Faults armed by operations, as the Python pack's (rtrkit.pack.faults): K counts the DONE
+ * events the firmware sent (bench operations included); the first operation the firmware
+ * acknowledges (ACK .. dur_us=) once K are done is struck half-way through its announced
+ * time. --stall-op=MOTOR:K: that motor's pulses move nothing from then until the
+ * operation ends (its DONE or FAULT, or a power cut), once (bending: all four);
+ * --silent-op=K: the line goes dead both ways from then on, for good (the operation runs
+ * on). --dead-after=K: the --dead-switch pulleys (or "any": the first pulley wound) are
+ * dead only once K operations are done. --stall=M:N: from power-up, after N pulses, for
+ * good (a motor that never recovers).
  *
  * Kept in DIR across restarts (a restart is a power cycle): eeprom.bin (the AVR's EEPROM,
  * written when it changes) and world.json (the mechanism: carriage, bending motors, the
@@ -60,6 +75,17 @@ static long cut_nth = -1, ops_started; /* cut half-way through the nth operation
 static char oplog_path[1024];
 static int stall_motor = -1;
 static long stall_after = 0, stall_count = 0;
+static int paired = 1;
+static char true_locks[16]; /* the joints' true lock states, L/F/? */
+static long dead_after = 0; /* dead switches armed once this many DONE seen */
+static long dones_seen = 0;  /* DONE events the firmware sent */
+static int stall_op_motor = -1; /* 4 rail, 5 winding, 0 bending (all four); -1 none */
+static long stall_op_after = 0;
+static int stall_op_state; /* 0 armed, 1 waiting for half-way, 2 stalling, 3 used */
+static uint64_t stall_op_at;
+static long silent_after = -1;
+static int silent_state; /* 0 armed, 1 waiting for half-way, 2 silent, 3 never */
+static uint64_t silent_at;
 static double corrupt_rate = 0, drop_rate = 0;
 static uint64_t rng = 88172645463325252ULL;
 static int pace = 1;
@@ -70,6 +96,11 @@ static volatile sig_atomic_t want_cut, want_quit;
 
 /* the mechanism */
 static long long bend[4], carriage, wound, wind_pos;
+static int stalled(int m) {
+    if (stall_op_state == 2 && (m == stall_op_motor || (stall_op_motor == 0 && m < 4))) return 1;
+    return m == stall_motor && stall_count++ >= stall_after;
+}
+static int dead_armed(void) { return dones_seen >= dead_after; }
 static int dir_bits;
 static long long pulses[6];
 static int world_dirty = 1;
@@ -119,9 +150,10 @@ static void save_world(void) {
     char buf[512];
     int n = snprintf(buf, sizeof buf,
                      "{\"bend\": [%lld, %lld, %lld, %lld], \"carriage\": %lld, \"wound\": %lld, "
-                     "\"wind_pos\": %lld, \"pulses\": [%lld, %lld, %lld, %lld, %lld, %lld]}\n",
+                     "\"wind_pos\": %lld, \"pulses\": [%lld, %lld, %lld, %lld, %lld, %lld], "
+                     "\"locks\": \"%s\"}\n",
                      bend[0], bend[1], bend[2], bend[3], carriage, wound, wind_pos, pulses[0],
-                     pulses[1], pulses[2], pulses[3], pulses[4], pulses[5]);
+                     pulses[1], pulses[2], pulses[3], pulses[4], pulses[5], true_locks);
     write_atomic("world.json", buf, (size_t)n);
     world_dirty = 0;
 }
@@ -130,6 +162,8 @@ static void load_world(void) {
     char p[1100], buf[512];
     path_in(p, sizeof p, "world.json");
     FILE *f = fopen(p, "r");
+    memset(true_locks, 'L', (size_t)(pulleys / 2));
+    true_locks[pulleys / 2] = 0;
     if (!f) {
         carriage = (long long)(home_pulley - 1) * pitch;
         return;
@@ -139,12 +173,15 @@ static void load_world(void) {
     buf[n] = 0;
     if (sscanf(buf,
                "{\"bend\": [%lld, %lld, %lld, %lld], \"carriage\": %lld, \"wound\": %lld, "
-               "\"wind_pos\": %lld, \"pulses\": [%lld, %lld, %lld, %lld, %lld, %lld]}",
+               "\"wind_pos\": %lld, \"pulses\": [%lld, %lld, %lld, %lld, %lld, %lld], "
+               "\"locks\": \"%15[LF?]\"}",
                &bend[0], &bend[1], &bend[2], &bend[3], &carriage, &wound, &wind_pos, &pulses[0],
-               &pulses[1], &pulses[2], &pulses[3], &pulses[4], &pulses[5]) != 13) {
+               &pulses[1], &pulses[2], &pulses[3], &pulses[4], &pulses[5], true_locks) < 13) {
         fprintf(stderr, "rtr-simavr: %s unreadable; starting a fresh mechanism\n", p);
         memset(bend, 0, sizeof bend);
         carriage = (long long)(home_pulley - 1) * pitch;
+        memset(true_locks, 'L', (size_t)(pulleys / 2));
+        true_locks[pulleys / 2] = 0;
     }
 }
 
@@ -152,7 +189,8 @@ static void load_world(void) {
 static void set_switches(void) {
     int home_closed = carriage <= (long long)(home_pulley - 1) * pitch;
     int at = (carriage % pitch == 0) ? (int)(carriage / pitch) + 1 : 0;
-    int wind_closed = at >= 1 && at <= pulleys && !(dead_mask >> (at - 1) & 1u) && wound >= trigger;
+    int dead = at >= 1 && dead_armed() && (dead_mask >> (at - 1) & 1u);
+    int wind_closed = at >= 1 && at <= pulleys && !dead && wound >= trigger;
     avr_raise_irq(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('K'), 0), home_closed ? 0 : 1);
     avr_raise_irq(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('K'), 1), wind_closed ? 0 : 1);
 }
@@ -177,7 +215,7 @@ static void step(int m) {
     int neg = (dir_bits >> m) & 1;
     pulses[m] += neg ? -1 : 1;
     world_dirty = 1;
-    if (m == stall_motor && stall_count++ >= stall_after) return; /* pulses, no motion */
+    if (stalled(m)) return; /* pulses, no motion */
     if (m < 4) bend[m] += neg ? -1 : 1;
     else if (m == 4) {
         carriage += neg ? -1 : 1;
@@ -185,9 +223,17 @@ static void step(int m) {
     } else {
         wind_pos += neg ? -1 : 1;
         wound = neg ? 0 : wound + 1;
-        if (dead_any && !neg && carriage % pitch == 0) {
+        if (dead_any && dead_armed() && !neg && carriage % pitch == 0) {
             dead_mask |= 1u << (carriage / pitch);
             dead_any = 0;
+        }
+        if (wound == trigger && carriage % pitch == 0 && carriage / pitch < pulleys &&
+            !(dead_armed() && (dead_mask >> (carriage / pitch) & 1u))) {
+            /* the switch closes: the joint has reached its locked or free end */
+            int q = (int)(carriage / pitch), n = pulleys / 2, j, unlock;
+            if (paired) { j = q / 2; unlock = q % 2; }
+            else { j = q < n ? q : q - n; unlock = q >= n; }
+            true_locks[j] = unlock ? 'F' : 'L';
         }
     }
     set_switches();
@@ -249,7 +295,23 @@ static void on_uart_out(struct avr_irq_t *irq, uint32_t value, void *param) {
     if (outline_n < (int)sizeof outline - 1) outline[outline_n++] = (char)c;
     if (c == '\n') {
         outline[outline_n] = 0;
+        if (outline[0] == '!' && (strstr(outline, " DONE ") || strstr(outline, " FAULT "))) {
+            if (strstr(outline, " DONE ")) dones_seen++;
+            if (stall_op_state == 1 || stall_op_state == 2) stall_op_state = 3; /* it ended */
+        }
         if (outline[0] != '!' && strstr(outline, " ACK ") && strstr(outline, " dur_us=")) {
+            const char *v = strstr(outline, " ACK ") + 5;
+            int motor = !strncmp(v, "HOME", 4) || !strncmp(v, "RAIL", 4) ? 4
+                      : !strncmp(v, "WIND", 4) || !strncmp(v, "SLACK", 5) ? 5 : 0;
+            uint64_t half = (uint64_t)(atoll(strstr(outline, " dur_us=") + 8) / 2) * 16;
+            if (stall_op_state == 0 && stall_op_motor == motor && dones_seen >= stall_op_after) {
+                stall_op_state = 1;
+                stall_op_at = avr->cycle + half;
+            }
+            if (silent_state == 0 && silent_after >= 0 && dones_seen >= silent_after) {
+                silent_state = 1;
+                silent_at = avr->cycle + half;
+            }
             ops_started++;
             if (cut_nth > 0 && ops_started == cut_nth) {
                 long long dur = atoll(strstr(outline, " dur_us=") + 8);
@@ -266,6 +328,7 @@ static void on_uart_out(struct avr_irq_t *irq, uint32_t value, void *param) {
     }
     if (drop_rate > 0 && urand() < drop_rate) return;
     if (corrupt_rate > 0 && urand() < corrupt_rate) c ^= (unsigned char)(1u << (int)(urand() * 7));
+    if (silent_state == 2) return; /* the line is dead */
     if (master_fd >= 0) {
         ssize_t r = write(master_fd, &c, 1);
         (void)r;
@@ -276,7 +339,7 @@ static void pump_input(void) {
     unsigned char buf[1024];
     ssize_t n = read(master_fd, buf, sizeof buf);
     ssize_t i;
-    for (i = 0; i < n; i++) {
+    for (i = 0; i < n && silent_state != 2; i++) {
         unsigned char c = buf[i];
         if (drop_rate > 0 && urand() < drop_rate) continue;
         if (corrupt_rate > 0 && urand() < corrupt_rate)
@@ -437,6 +500,7 @@ static void power_up(void) {
     inq_head = inq_tail = 0;
     outline_n = 0;
     reply_pending = 0;
+    if (stall_op_state == 1 || stall_op_state == 2) stall_op_state = 3; /* the operation is cut */
 }
 
 int main(int argc, char **argv) {
@@ -451,6 +515,20 @@ int main(int argc, char **argv) {
         else if (!strncmp(a, "--home=", 7)) home_pulley = atoi(a + 7);
         else if (!strncmp(a, "--trigger=", 10)) trigger = atoi(a + 10);
         else if (!strncmp(a, "--pulleys=", 10)) pulleys = atoi(a + 10);
+        else if (!strncmp(a, "--paired=", 9)) paired = atoi(a + 9);
+        else if (!strncmp(a, "--dead-after=", 13)) dead_after = atol(a + 13);
+        else if (!strncmp(a, "--silent-op=", 12)) silent_after = atol(a + 12);
+        else if (!strncmp(a, "--stall-op=", 11)) {
+            const char *m = a + 11;
+            stall_op_motor = !strncmp(m, "rail", 4) ? 4 : !strncmp(m, "winding", 7) ? 5
+                           : !strncmp(m, "bending", 7) ? 0 : -1;
+            const char *c = strchr(m, ':');
+            stall_op_after = c ? atol(c + 1) : 0;
+            if (stall_op_motor < 0) {
+                fprintf(stderr, "rtr-simavr: %s: the motor is rail, winding or bending\n", a);
+                return 2;
+            }
+        }
         else if (!strncmp(a, "--dead-switch=", 14)) {
             const char *q = a + 14;
             if (!strcmp(q, "any")) dead_any = 1;
@@ -581,6 +659,11 @@ int main(int argc, char **argv) {
         if (world_dirty && avr->cycle >= next_world) {
             next_world = avr->cycle + 160000; /* at most every 10 ms */
             save_world();
+        }
+        if (stall_op_state == 1 && avr->cycle >= stall_op_at) stall_op_state = 2;
+        if (silent_state == 1 && avr->cycle >= silent_at) {
+            silent_state = 2;
+            inq_head = inq_tail = 0;
         }
         if (cut_at_cycle && avr->cycle >= cut_at_cycle) {
             cut_at_cycle = 0;

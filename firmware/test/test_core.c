@@ -53,6 +53,7 @@ static void reboot(void) {
 static void fresh(void) {
     memset(native_ee, 0xFF, sizeof native_ee);
     memset(native_enc, 0, sizeof native_enc);
+    native_bend_stall = 0;
     native_ee_budget = -1;
     native_home_sw = 1;
     native_wind_sw = 0;
@@ -238,6 +239,30 @@ static void test_wind(void) {
     CHECK(contains("FAULT op=4 code=NOSWITCH p=2 travel_nm="), "no switch: %s", (const char *)native_txbuf);
     feed("7 STATUS");
     CHECK(strstr(last_line(), "locks=?LLLLL") != NULL, "%s", last_line());
+    /* the switch did not close: the carriage may be short of its pulley, the rail unknown */
+    CHECK(strstr(last_line(), " rail=0 ") != NULL, "%s", last_line());
+}
+
+/* a bending motor that stalls (pulses, its encoder still): FAULT STALL motor=bending, the
+ * motors where the encoders say, the operation not done */
+static void test_bend_stall(void) {
+    int32_t want;
+    fresh();
+    feed("1 HELLO ver=1 joints=6 pulleys=12");
+    feed("2 JOB id=s");
+    feed("3 BEND op=1 t1_nm=2889254 t2_nm=0 t3_nm=0 t4_nm=0 dur_us=0");
+    native_run_us(100000);
+    CHECK(!contains("FAULT"), "no stall while the encoders follow");
+    native_bend_stall = 1;
+    want = native_enc[0];
+    native_run_us(100000);
+    CHECK(contains("FAULT op=1 code=STALL motor=bending*"), "%s", (const char *)native_txbuf);
+    CHECK(rtr_pos[0] == want && !contains("DONE op=1"), "at %d, want %d", (int)rtr_pos[0],
+          (int)want);
+    feed("4 STATUS");
+    CHECK(strstr(last_line(), " op_done=0 op_run=1 ") != NULL &&
+              strstr(last_line(), " fault=STALL fault_op=1 ") != NULL,
+          "%s", last_line());
 }
 
 int main(void) {
@@ -249,6 +274,7 @@ int main(void) {
     test_torn_writes();
     test_power_during_wind();
     test_wind();
+    test_bend_stall();
     if (failures) printf("%d failures\n", failures);
     else printf("all firmware core tests passed\n");
     return failures != 0;

@@ -113,12 +113,14 @@ class FirmwareConfig:
         return cfg
 
     def harness_args(self) -> list[str]:
-        """The mechanism the harness models (steps): pulley pitch, home, trigger travel."""
+        """The mechanism the harness models (steps): pulley pitch, home, trigger travel,
+        the pulleys and their layout (which joint each pulley locks or unlocks)."""
         return [
             f"--pitch={self.rail_steps_per_pitch}",
             f"--home={self.home_pulley}",
             f"--trigger={self.trigger_steps}",
             f"--pulleys={self.pulleys}",
+            f"--paired={int(self.paired)}",
         ]
 
 
@@ -310,13 +312,22 @@ class FirmwarePack:
             "wound": 0,
             "wind_pos": 0,
             "pulses": [0] * 6,
+            "locks": locks,
         }
         (self.state_dir / "world.json").write_text(_world_text(world))
 
     def world(self) -> dict[str, Any]:
         """The mechanism as the harness last saved it (steps): ``bend`` (4), ``carriage``,
-        ``pulses`` (the step pulses counted per motor)."""
+        ``pulses`` (the step pulses counted per motor), ``locks`` (the joints' true lock
+        states, L/F, changed only by a switch closing: the harness's model, not the
+        firmware's record)."""
         return dict(json.loads((self.state_dir / "world.json").read_text()))
+
+    def record(self) -> dict[str, Any]:
+        """The firmware's non-volatile record, read from the EEPROM image the harness keeps
+        (:func:`nv_record`): what the pack would report after a restart, readable while
+        its line is dead."""
+        return nv_record((self.state_dir / "eeprom.bin").read_bytes())
 
     def cut_power(self) -> None:
         """A power cut now (the harness resets the AVR; EEPROM and mechanism kept)."""
@@ -347,9 +358,13 @@ def harness_faults(specs: list[Any], robot: Robot) -> list[str]:
     """The harness options for ``--fault`` specifications (:mod:`rtrkit.pack.faults`):
     ``no-switch[:joint=N]`` (that joint's two pulleys, or the first pulley wound),
     ``corrupt`` / ``drop`` (``rate=`` or ``every=``, ``seed=``), ``reset[:after=K]`` (a
-    power cut half-way through the (K+1)-th operation the pack starts), ``stall:motor=M``
-    (the motor's pulses move nothing from power-up on). :class:`PackError` for what the
-    harness cannot inject (``silent``, ``after=`` other than on reset, ``joint=`` on a stall)."""
+    power cut half-way through the (K+1)-th operation the pack starts),
+    ``stall:motor=M[:after=K]`` (the first operation of that motor once K are done: its
+    pulses move nothing from half-way through it to its end, once), ``silent[:after=K]``
+    (the line dead both ways from half-way through the first operation once K are done).
+    ``after=K`` counts the operations the pack completed, as the Python pack's
+    (:mod:`rtrkit.pack.faults`). :class:`PackError` for what the harness cannot inject
+    (``after=`` on the line's byte faults, ``joint=`` on a stall, reset or silent)."""
     from rtrkit.pack.program import pulley_index
 
     out: list[str] = []
@@ -360,26 +375,29 @@ def harness_faults(specs: list[Any], robot: Robot) -> list[str]:
                 raise PackError(f"{where}: reset takes after=K only (a joint is the simulator's)")
             out.append(f"--cut-nth-op={f.after + 1}")
             continue
-        if f.after:
-            raise PackError(f"{where}: after= is taken by reset only on the firmware harness")
+        if f.after and f.kind in ("corrupt", "drop"):
+            raise PackError(f"{where}: after= on the line's byte faults is the Python pack's")
         if f.kind == "no-switch":
             if f.joint is None:
                 out.append("--dead-switch=any")
             else:
                 ps = [pulley_index(robot, f.joint - 1, a) + 1 for a in ("lock", "unlock")]
                 out.append(f"--dead-switch={ps[0]},{ps[1]}")
+            if f.after:
+                out.append(f"--dead-after={f.after}")
         elif f.kind in ("corrupt", "drop"):
             rate = f.rate if f.rate is not None else 1.0 / (f.every or 200)
             out += [f"--{f.kind}={rate:g}", f"--seed={f.seed}"]
         elif f.kind == "stall":
             if f.joint is not None or f.motor is None:
                 raise PackError(f"{where}: give stall:motor=rail|winding|bending (no joint=)")
-            out.append(f"--stall={f.motor}:0")
-        else:
-            raise PackError(
-                f"{where}: the harness injects no-switch, stall, corrupt, drop and reset; "
-                f"{f.kind} is the Python simulator's (rtr pack serve without --firmware)"
-            )
+            out.append(f"--stall-op={f.motor}:{f.after}")
+        elif f.kind == "silent":
+            if f.joint is not None:
+                raise PackError(f"{where}: silent takes after=K only (a joint is the simulator's)")
+            out.append(f"--silent-op={f.after}")
+        else:  # pragma: no cover - FaultSpec.parse admits no other kind
+            raise PackError(f"{where}: unknown fault kind {f.kind}")
     return out
 
 
@@ -395,7 +413,7 @@ def nv_image(locks: str, *, job: str = "", op_done: int = 0) -> bytes:
     from rtrkit.pack.protocol import crc16_ccitt_false
 
     body = struct.pack(
-        "<I17sHHHB7sBBBH",
+        NV_FORMAT,
         0,
         job.encode("ascii"),
         op_done,
@@ -415,13 +433,53 @@ def nv_image(locks: str, *, job: str = "", op_done: int = 0) -> bytes:
     return bytes(ee)
 
 
+NV_FORMAT = "<I17sHHHB7sBBBH"
+FAULT_CODES = ("NONE", "NOSWITCH", "TIMEOUT", "STALL", "ESTOP", "POWER", "INTERNAL")
+
+
+def nv_record(eeprom: bytes) -> dict[str, Any]:
+    """The newest valid record of an EEPROM image (two slots, sequence counter, CRC:
+    firmware/core/pack.c's nv_load): ``job``, ``op_done``, ``op_run``, ``fault_op``,
+    ``fault`` (its code's name), ``locks`` (one L/F/? per slot of the 7), ``running`` (the
+    operation's id saved as running, or None). :class:`PackError` when neither slot holds a
+    valid record."""
+    import struct
+
+    from rtrkit.pack.protocol import crc16_ccitt_false
+
+    best: tuple[int, tuple[Any, ...]] | None = None
+    for slot in (0, 1):
+        rec = eeprom[NV_SLOT0 + 64 * slot : NV_SLOT0 + 64 * slot + NV_SIZE]
+        if len(rec) < NV_SIZE:
+            continue
+        body, (crc,) = rec[:-2], struct.unpack("<H", rec[-2:])
+        f = struct.unpack(NV_FORMAT, body)
+        if crc != crc16_ccitt_false(body) or f[0] & 1 != slot:
+            continue
+        if best is None or ((f[0] - best[0]) & 0xFFFFFFFF) < 0x80000000:
+            best = (f[0], f)
+    if best is None:
+        raise PackError("the EEPROM image holds no valid record")
+    _seq, job, op_done, op_run, fault_op, fault, locks, run_verb, _j, _sw, run_op = best[1]
+    return {
+        "job": job.split(b"\0")[0].decode("ascii"),
+        "op_done": op_done,
+        "op_run": op_run,
+        "fault_op": fault_op,
+        "fault": FAULT_CODES[fault] if fault < len(FAULT_CODES) else str(fault),
+        "locks": locks.decode("ascii"),
+        "running": None if run_verb == 0xFF else run_op,
+    }
+
+
 def _world_text(w: dict[str, Any]) -> str:
     """world.json in the harness's own layout (it reads it with a fixed scanf format)."""
     b, p = w["bend"], w["pulses"]
     return (
         f'{{"bend": [{b[0]}, {b[1]}, {b[2]}, {b[3]}], "carriage": {w["carriage"]}, '
         f'"wound": {w["wound"]}, "wind_pos": {w["wind_pos"]}, '
-        f'"pulses": [{p[0]}, {p[1]}, {p[2]}, {p[3]}, {p[4]}, {p[5]}]}}\n'
+        f'"pulses": [{p[0]}, {p[1]}, {p[2]}, {p[3]}, {p[4]}, {p[5]}], '
+        f'"locks": "{w["locks"]}"}}\n'
     )
 
 

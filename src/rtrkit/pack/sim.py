@@ -649,6 +649,11 @@ class PackSimulator:
         if o is None:
             return
         self._interrupt(o)
+        if o.verb == "WIND" and code in ("NOSWITCH", "TIMEOUT"):
+            # a switch that did not close: a dead switch, a stalled winding motor and a
+            # carriage short of its pulley look the same to a pack (docs/protocol.md's FAULT
+            # codes), so the rail is unknown until HOME, as on the reference firmware
+            self.rail = None
         self.current = None
         self.state = "fault"
         self.fault, self.fault_op = code, o.op
