@@ -28,36 +28,43 @@ jit = kernel_group("statics").jit  # the statics kernels call these (rtrkit.mode
 
 
 @jit
-def cable_direction(ptip: np.ndarray, pay: np.ndarray) -> tuple[float, float, float, float]:
-    """Unit vector (ux, uy, uz) from the tip ``ptip`` (3,) to the pulley ``pay[:3]`` and
-    W / |P − p| (1/m · N), with ``pay[3]`` = W; all zero without a payload (W = 0) or
-    with the tip on the pulley (no direction)."""
-    if pay[3] == 0.0:
+def cable_direction(
+    px: float, py: float, pz: float, qx: float, qy: float, qz: float, weight: float
+) -> tuple[float, float, float, float]:
+    """Unit vector (ux, uy, uz) from the tip point p to the pulley point q and
+    W / |q − p| (1/m · N), W = ``weight``; all zero without a payload (W = 0) or with the
+    tip on the pulley (no direction). Scalars in and out: in compiled code each array
+    argument costs atomic reference counting."""
+    if weight == 0.0:
         return 0.0, 0.0, 0.0, 0.0
-    dx = pay[0] - ptip[0]
-    dy = pay[1] - ptip[1]
-    dz = pay[2] - ptip[2]
+    dx = qx - px
+    dy = qy - py
+    dz = qz - pz
     dist = math.sqrt(dx * dx + dy * dy + dz * dz)
     if dist < 1e-12:
         return 0.0, 0.0, 0.0, 0.0
-    return dx / dist, dy / dist, dz / dist, pay[3] / dist
+    return dx / dist, dy / dist, dz / dist, weight / dist
 
 
 @jit
 def cable_force_derivative(
-    om: np.ndarray,
-    lever: np.ndarray,
+    ws: np.ndarray,
+    o_om: int,
+    o_lever: int,
     m: int,
     ux: float,
     uy: float,
     uz: float,
     w_dist: float,
 ) -> tuple[float, float, float]:
-    """∂F/∂θ_m (3,) of the payload force: ``om`` (n, 3) joint axes, ``lever`` (n, 3) tip
-    minus joint origins, u the cable direction, ``w_dist`` = W / |P − p|."""
-    vx = om[m, 1] * lever[m, 2] - om[m, 2] * lever[m, 1]
-    vy = om[m, 2] * lever[m, 0] - om[m, 0] * lever[m, 2]
-    vz = om[m, 0] * lever[m, 1] - om[m, 1] * lever[m, 0]
+    """∂F/∂θ_m (3,) of the payload force: the joint axes ``om`` (n, 3) and the levers
+    ``lever`` (n, 3, tip minus joint origins) row-major in ``ws`` from ``o_om`` and
+    ``o_lever``, u the cable direction, ``w_dist`` = W / |P − p|."""
+    a = o_om + 3 * m
+    b = o_lever + 3 * m
+    vx = ws[a + 1] * ws[b + 2] - ws[a + 2] * ws[b + 1]
+    vy = ws[a + 2] * ws[b] - ws[a] * ws[b + 2]
+    vz = ws[a] * ws[b + 1] - ws[a + 1] * ws[b]
     uv = ux * vx + uy * vy + uz * vz
     return w_dist * (ux * uv - vx), w_dist * (uy * uv - vy), w_dist * (uz * uv - vz)
 
@@ -65,34 +72,39 @@ def cable_force_derivative(
 @jit
 def payload_jacobian(
     tipframe: int,
+    n: int,
     weight: float,
     ux: float,
     uy: float,
     uz: float,
     w_dist: float,
-    om: np.ndarray,
-    lever: np.ndarray,
+    ws: np.ndarray,
+    o_om: int,
+    o_lever: int,
     jac: np.ndarray,
 ) -> None:
     """Subtract the payload's terms ``ω_i · (X_i × ∂F/∂θ_m)`` from ``jac`` (n, n) (the
-    residual is the joint moment minus the load moment). The load Jacobian before it
-    treats the whole world force as fixed; with a tip-frame force (``tipframe`` 1) it
-    also took ``ω_m × F`` of the payload's share as a follower term: that part is undone
-    here. Nothing without a payload (``w_dist`` 0)."""
+    residual is the joint moment minus the load moment); ω (n, 3) and X (n, 3) row-major
+    in ``ws`` from ``o_om`` and ``o_lever``. The load Jacobian before it treats the whole
+    world force as fixed; with a tip-frame force (``tipframe`` 1) it also took ``ω_m × F``
+    of the payload's share as a follower term: that part is undone here. Nothing without
+    a payload (``w_dist`` 0)."""
     if w_dist == 0.0:
         return
-    n = om.shape[0]
     px = weight * ux
     py = weight * uy
     pz = weight * uz
     for m in range(n):
-        dfx, dfy, dfz = cable_force_derivative(om, lever, m, ux, uy, uz, w_dist)
+        dfx, dfy, dfz = cable_force_derivative(ws, o_om, o_lever, m, ux, uy, uz, w_dist)
         if tipframe == 1:
-            dfx -= om[m, 1] * pz - om[m, 2] * py
-            dfy -= om[m, 2] * px - om[m, 0] * pz
-            dfz -= om[m, 0] * py - om[m, 1] * px
+            a = o_om + 3 * m
+            dfx -= ws[a + 1] * pz - ws[a + 2] * py
+            dfy -= ws[a + 2] * px - ws[a] * pz
+            dfz -= ws[a] * py - ws[a + 1] * px
         for i in range(n):
-            cx = lever[i, 1] * dfz - lever[i, 2] * dfy
-            cy = lever[i, 2] * dfx - lever[i, 0] * dfz
-            cz = lever[i, 0] * dfy - lever[i, 1] * dfx
-            jac[i, m] -= om[i, 0] * cx + om[i, 1] * cy + om[i, 2] * cz
+            x = o_lever + 3 * i
+            w = o_om + 3 * i
+            cx = ws[x + 1] * dfz - ws[x + 2] * dfy
+            cy = ws[x + 2] * dfx - ws[x] * dfz
+            cz = ws[x] * dfy - ws[x + 1] * dfx
+            jac[i, m] -= ws[w] * cx + ws[w + 1] * cy + ws[w + 2] * cz

@@ -22,6 +22,11 @@ Status codes: 0 converged, 1 Newton stalled / iteration limit, 2 singular Jacobi
 This module holds the solver loop (Newton, pseudo-transient continuation, the stop /
 slack active set, the batch driver); the residual and Jacobian it calls, and the choice
 of compiler, are :mod:`rtrkit.model._statics_kernel_eval` (re-exported here).
+
+Numba's on-disk cache keys a function by its own module's source text: a compiled caller
+here keeps the callees it was compiled with until this file changes. After an edit of
+:mod:`rtrkit.model._statics_kernel_eval` or :mod:`rtrkit.model._loads_kernel`, bump
+:data:`KERNEL_REVISION`.
 """
 
 from __future__ import annotations
@@ -61,6 +66,9 @@ __all__ = [
     "solve_packed",
     "workspace_size",
 ]
+
+#: bumped with every change of the kernels this module calls (the module docstring)
+KERNEL_REVISION = 2
 
 STATUS_TEXT = {
     0: "converged",

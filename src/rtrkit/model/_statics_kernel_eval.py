@@ -5,7 +5,7 @@
 Jacobian ``∂r/∂θ`` (n, n) and ``∂r/∂T`` (n, 4), the tendon path lengths (4,) and their
 derivatives (n, 4): the closed-form tendon length derivatives (:func:`form_derivs`), the
 capstan friction along the chain, and the moments of the tip force and of gravity
-(:func:`_cross_dot`). This module also chooses the compiler (:data:`jit`:
+(:func:`_cross3`). This module also chooses the compiler (:data:`jit`:
 ``numba.njit(cache=True, nogil=True)``, or the identity when numba is missing or
 ``RTRKIT_NO_NUMBA`` is set); the Newton / active-set loop in
 :mod:`rtrkit.model._statics_kernel` calls these functions from compiled code.
@@ -93,14 +93,21 @@ def _bent_form(
 
 
 @jit
-def _cross_dot(
-    w0: float, w1: float, w2: float, a: np.ndarray, i: int, b: np.ndarray, j: int
+def _cross3(
+    w0: float,
+    w1: float,
+    w2: float,
+    a0: float,
+    a1: float,
+    a2: float,
+    b0: float,
+    b1: float,
+    b2: float,
 ) -> float:
-    """w · (a[i] × b[j]) for rows of (., 3) arrays: the moment of w about axis a[i] at
-    lever b[j]."""
-    cx = a[i, 1] * b[j, 2] - a[i, 2] * b[j, 1]
-    cy = a[i, 2] * b[j, 0] - a[i, 0] * b[j, 2]
-    cz = a[i, 0] * b[j, 1] - a[i, 1] * b[j, 0]
+    """w · (a × b): the moment of w about axis a at lever b."""
+    cx = a1 * b2 - a2 * b1
+    cy = a2 * b0 - a0 * b2
+    cz = a0 * b1 - a1 * b0
     return w0 * cx + w1 * cy + w2 * cz
 
 
@@ -111,110 +118,138 @@ def workspace_size(n: int) -> int:
 
 
 @jit
-def _frames(
-    theta: np.ndarray,
-    axis: np.ndarray,
-    d3: float,
-    pitch: float,
-    tip: float,
-    tipframe: int,
-    force: np.ndarray,
-    mass: np.ndarray,
-    rot: np.ndarray,
-    org: np.ndarray,
-    om: np.ndarray,
-    lever: np.ndarray,
-    dmass: np.ndarray,
-    ptip: np.ndarray,
-    fw: np.ndarray,
-    wsum: np.ndarray,
-) -> None:
-    """Frames of links 0..n (``rot`` (n+1, 3, 3), ``org`` (n+1, 3)), the joint axes in the
-    world ``om`` (n, 3), the tip point ``ptip`` (3,), the tip force in the world ``fw``
-    (3,), and per joint b the tip-force lever ``lever[b] = P − o_b`` and the mass moment
-    ``dmass[b] = Σ_{j>=b} m_j (c_j − o_b)`` (n, 3); ``wsum`` (3,) is scratch."""
-    n = om.shape[0]
+def ws_offsets(n: int) -> tuple[int, int, int, int, int, int]:
+    """Where :func:`evaluate`'s scratch ``ws`` keeps, for n joints, each (row-major) block:
+    the link rotations (n+1, 3, 3) at 0, then the link origins (n+1, 3), the joint axes in
+    the world ``om`` (n, 3), the tip-force levers ``lever`` (n, 3), the mass moments
+    ``dmass`` (n, 3), and (o5) the load-Jacobian scratch fo, fx, go, gd (n each), the tip
+    point (3), the world tip force ``fw`` (3) and a sum (3). Flat offsets instead of views:
+    in compiled code every view (and every array argument) costs an atomic reference count
+    increment and decrement, which made up a fifth of a solve."""
+    o1 = 9 * (n + 1)
+    o2 = o1 + 3 * (n + 1)
+    o3 = o2 + 3 * n
+    o4 = o3 + 3 * n
+    o5 = o4 + 3 * n
+    return o1, o2, o3, o4, o5, o5 + 4 * n
+
+
+@jit
+def _frames(theta: np.ndarray, ip: np.ndarray, fp: np.ndarray, ws: np.ndarray) -> None:
+    """Into ``ws`` (:func:`ws_offsets`): the frames of links 0..n (rotations, origins), the
+    joint axes in the world ``om``, the tip point, the tip force in the world ``fw``, and
+    per joint b the tip-force lever ``lever[b] = P − o_b`` and the mass moment
+    ``dmass[b] = Σ_{j>=b} m_j (c_j − o_b)``."""
+    n = ip[0]
+    tipframe = ip[2]
+    d3 = fp[1]
+    pitch = fp[3]
+    tip = fp[4]
+    of = HDR_F + 2 * n + 4  # force (3)
+    om_ = HDR_F + 2 * n + 10  # mass (n)
+    o1, o2, o3, o4, _, ot = ws_offsets(n)
     for a in range(3):
         for b in range(3):
-            rot[0, a, b] = 1.0 if a == b else 0.0
-        org[0, a] = 0.0
+            ws[3 * a + b] = 1.0 if a == b else 0.0
+        ws[o1 + a] = 0.0
     for j in range(n):
         step = d3 if j == 0 else pitch
         c = math.cos(theta[j])
         s = math.sin(theta[j])
+        ax = ip[HDR_I + j]
+        r0 = 9 * j
+        r1 = r0 + 9
         for a in range(3):
-            org[j + 1, a] = org[j, a] + step * rot[j, a, 2]
-            x = rot[j, a, 0]
-            y = rot[j, a, 1]
-            z = rot[j, a, 2]
-            if axis[j] == 0:
-                rot[j + 1, a, 0] = x
-                rot[j + 1, a, 1] = c * y + s * z
-                rot[j + 1, a, 2] = c * z - s * y
+            ws[o1 + 3 * j + 3 + a] = ws[o1 + 3 * j + a] + step * ws[r0 + 3 * a + 2]
+            x = ws[r0 + 3 * a]
+            y = ws[r0 + 3 * a + 1]
+            z = ws[r0 + 3 * a + 2]
+            if ax == 0:
+                ws[r1 + 3 * a] = x
+                ws[r1 + 3 * a + 1] = c * y + s * z
+                ws[r1 + 3 * a + 2] = c * z - s * y
             else:
-                rot[j + 1, a, 0] = c * x - s * z
-                rot[j + 1, a, 1] = y
-                rot[j + 1, a, 2] = s * x + c * z
+                ws[r1 + 3 * a] = c * x - s * z
+                ws[r1 + 3 * a + 1] = y
+                ws[r1 + 3 * a + 2] = s * x + c * z
     # joint axes in the world, tip point, world force
     for j in range(n):
+        ax = ip[HDR_I + j]
         for a in range(3):
-            om[j, a] = rot[j + 1, a, axis[j]]
+            ws[o2 + 3 * j + a] = ws[9 * (j + 1) + 3 * a + ax]
+    rn = 9 * n
     for a in range(3):
-        ptip[a] = org[n, a] + tip * rot[n, a, 2]
+        ws[ot + a] = ws[o1 + 3 * n + a] + tip * ws[rn + 3 * a + 2]
     if tipframe == 1:
         for a in range(3):
-            fw[a] = rot[n, a, 0] * force[0] + rot[n, a, 1] * force[1] + rot[n, a, 2] * force[2]
+            ws[ot + 3 + a] = (
+                ws[rn + 3 * a] * fp[of]
+                + ws[rn + 3 * a + 1] * fp[of + 1]
+                + ws[rn + 3 * a + 2] * fp[of + 2]
+            )
     else:
         for a in range(3):
-            fw[a] = force[a]
+            ws[ot + 3 + a] = fp[of + a]
     # X[b] = P - o_b (lever of the tip force about joint b); D[b] = Σ_{j>=b} m_j (c_j - o_b)
     msum = 0.0
     for a in range(3):
-        wsum[a] = 0.0
+        ws[ot + 6 + a] = 0.0
     for b in range(n - 1, -1, -1):
-        msum += mass[b]
+        mb = fp[om_ + b]
+        msum += mb
         for a in range(3):
-            wsum[a] += mass[b] * (org[b + 1, a] + 0.5 * pitch * rot[b + 1, a, 2])
+            ws[ot + 6 + a] += mb * (
+                ws[o1 + 3 * b + 3 + a] + 0.5 * pitch * ws[9 * b + 9 + 3 * a + 2]
+            )
         for a in range(3):
-            lever[b, a] = ptip[a] - org[b + 1, a]
-            dmass[b, a] = wsum[a] - msum * org[b + 1, a]
+            ws[o3 + 3 * b + a] = ws[ot + a] - ws[o1 + 3 * b + 3 + a]
+            ws[o4 + 3 * b + a] = ws[ot + 6 + a] - msum * ws[o1 + 3 * b + 3 + a]
 
 
 @jit
-def _load_jacobian(
-    tipframe: int,
-    fw: np.ndarray,
-    grav: np.ndarray,
-    om: np.ndarray,
-    lever: np.ndarray,
-    dmass: np.ndarray,
-    fo: np.ndarray,
-    fx: np.ndarray,
-    go: np.ndarray,
-    gd: np.ndarray,
-    jac: np.ndarray,
-) -> None:
-    """Subtract the Jacobian of the tip-force and gravity moments from ``jac`` (n, n);
-    ``fo``, ``fx``, ``go``, ``gd`` (n,) are scratch."""
-    n = om.shape[0]
+def _load_jacobian(ip: np.ndarray, fp: np.ndarray, ws: np.ndarray, jac: np.ndarray) -> None:
+    """Subtract the Jacobian of the tip-force and gravity moments from ``jac`` (n, n),
+    from the frames :func:`_frames` left in ``ws`` (its fo, fx, go, gd: scratch)."""
+    n = ip[0]
+    tipframe = ip[2]
+    og = HDR_F + 2 * n + 7  # gravity (3)
+    g0 = fp[og]
+    g1 = fp[og + 1]
+    g2 = fp[og + 2]
+    _, o2, o3, o4, o5, ot = ws_offsets(n)
+    f0 = ws[ot + 3]
+    f1 = ws[ot + 4]
+    f2 = ws[ot + 5]
     # ---- Jacobian of the load moments ------------------------------------------------------
     # world-fixed force F at lever X_b: ∂τ_n/∂θ_m = (F·ω_b)(ω_a·X_b) − (F·X_b)(ω_a·ω_b),
     # a = min(n, m), b = max(n, m); the same with (g, D_b) for gravity.
     for b in range(n):
-        fo[b] = fw[0] * om[b, 0] + fw[1] * om[b, 1] + fw[2] * om[b, 2]
-        fx[b] = fw[0] * lever[b, 0] + fw[1] * lever[b, 1] + fw[2] * lever[b, 2]
-        go[b] = grav[0] * om[b, 0] + grav[1] * om[b, 1] + grav[2] * om[b, 2]
-        gd[b] = grav[0] * dmass[b, 0] + grav[1] * dmass[b, 1] + grav[2] * dmass[b, 2]
+        ob = o2 + 3 * b
+        xb = o3 + 3 * b
+        db = o4 + 3 * b
+        ws[o5 + b] = f0 * ws[ob] + f1 * ws[ob + 1] + f2 * ws[ob + 2]
+        ws[o5 + n + b] = f0 * ws[xb] + f1 * ws[xb + 1] + f2 * ws[xb + 2]
+        ws[o5 + 2 * n + b] = g0 * ws[ob] + g1 * ws[ob + 1] + g2 * ws[ob + 2]
+        ws[o5 + 3 * n + b] = g0 * ws[db] + g1 * ws[db + 1] + g2 * ws[db + 2]
     for i in range(n):
         # without the follower term the entry depends on min(i, m), max(i, m) only: each
         # pair once, written to both places (tip frame: every entry)
         for m in range(i if tipframe == 0 else 0, n):
             a = i if i < m else m
             b = m if i < m else i
-            oo = om[a, 0] * om[b, 0] + om[a, 1] * om[b, 1] + om[a, 2] * om[b, 2]
-            ox = om[a, 0] * lever[b, 0] + om[a, 1] * lever[b, 1] + om[a, 2] * lever[b, 2]
-            od = om[a, 0] * dmass[b, 0] + om[a, 1] * dmass[b, 1] + om[a, 2] * dmass[b, 2]
-            d = fo[b] * ox - fx[b] * oo + go[b] * od - gd[b] * oo
+            oa = o2 + 3 * a
+            ob = o2 + 3 * b
+            xb = o3 + 3 * b
+            db = o4 + 3 * b
+            oo = ws[oa] * ws[ob] + ws[oa + 1] * ws[ob + 1] + ws[oa + 2] * ws[ob + 2]
+            ox = ws[oa] * ws[xb] + ws[oa + 1] * ws[xb + 1] + ws[oa + 2] * ws[xb + 2]
+            od = ws[oa] * ws[db] + ws[oa + 1] * ws[db + 1] + ws[oa + 2] * ws[db + 2]
+            d = (
+                ws[o5 + b] * ox
+                - ws[o5 + n + b] * oo
+                + ws[o5 + 2 * n + b] * od
+                - ws[o5 + 3 * n + b] * oo
+            )
             if tipframe == 0:
                 jac[i, m] -= d
                 if m != i:
@@ -222,10 +257,17 @@ def _load_jacobian(
                 continue
             if tipframe == 1:
                 # follower force F = R_N f: ∂F/∂θ_m = ω_m × F, moment lever ω_i × X_i
-                wx = om[m, 1] * fw[2] - om[m, 2] * fw[1]
-                wy = om[m, 2] * fw[0] - om[m, 0] * fw[2]
-                wz = om[m, 0] * fw[1] - om[m, 1] * fw[0]
-                d += _cross_dot(wx, wy, wz, om, i, lever, i)
+                om0 = ws[o2 + 3 * m]
+                om1 = ws[o2 + 3 * m + 1]
+                om2 = ws[o2 + 3 * m + 2]
+                wx = om1 * f2 - om2 * f1
+                wy = om2 * f0 - om0 * f2
+                wz = om0 * f1 - om1 * f0
+                oi = o2 + 3 * i
+                xi = o3 + 3 * i
+                d += _cross3(
+                    wx, wy, wz, ws[oi], ws[oi + 1], ws[oi + 2], ws[xi], ws[xi + 1], ws[xi + 2]
+                )
             jac[i, m] -= d
 
 
@@ -245,66 +287,35 @@ def evaluate(
 ) -> None:
     """Joint residuals (n,), their Jacobian (n, n; accumulated into, zero it first),
     ∂res/∂T (n, 4), tendon lengths (4,) and ∂length/∂θ (n, 4) at ``theta`` (n,) with
-    motor tensions ``tension`` (4,). ``ws``: scratch of :func:`workspace_size` floats."""
+    motor tensions ``tension`` (4,). ``ws``: scratch of :func:`workspace_size` floats
+    (layout: :func:`ws_offsets`). The packed inputs are read by offset, not through
+    views (see :func:`ws_offsets`)."""
     n = ip[0]
-    tipframe = ip[2]
-    axis = ip[HDR_I : HDR_I + n]
     d1 = fp[0]
     d3 = fp[1]
     r = fp[2]
-    pitch = fp[3]
-    tip = fp[4]
     mu = fp[5]
-    o = HDR_F
-    kk = fp[o : o + n]
-    th0 = fp[o + n : o + 2 * n]
-    sgn = fp[o + 2 * n : o + 2 * n + 4]
-    force = fp[o + 2 * n + 4 : o + 2 * n + 7]
-    grav = fp[o + 2 * n + 7 : o + 2 * n + 10]
-    mass = fp[o + 2 * n + 10 : o + 3 * n + 10]
-
+    o = HDR_F  # K (n), theta0 (n), sgn (4), force (3), gravity (3), mass (n)
+    osg = o + 2 * n
+    og = o + 2 * n + 7
+    g0 = fp[og]
+    g1 = fp[og + 1]
+    g2 = fp[og + 2]
+    _, o2, o3, o4, _, ot = ws_offsets(n)
     # ---- frames: rotation columns of link j (j = 0..n) and origins --------------------
-    o1 = 9 * (n + 1)
-    o2 = o1 + 3 * (n + 1)
-    o3 = o2 + 3 * n
-    o4 = o3 + 3 * n
-    o5 = o4 + 3 * n
-    rot = ws[:o1].reshape((n + 1, 3, 3))
-    org = ws[o1:o2].reshape((n + 1, 3))
-    om = ws[o2:o3].reshape((n, 3))
-    lever = ws[o3:o4].reshape((n, 3))
-    dmass = ws[o4:o5].reshape((n, 3))
-    fo = ws[o5 : o5 + n]
-    fx = ws[o5 + n : o5 + 2 * n]
-    go = ws[o5 + 2 * n : o5 + 3 * n]
-    gd = ws[o5 + 3 * n : o5 + 4 * n]
-    ptip = ws[o5 + 4 * n : o5 + 4 * n + 3]
-    fw = ws[o5 + 4 * n + 3 : o5 + 4 * n + 6]
-    wsum = ws[o5 + 4 * n + 6 : o5 + 4 * n + 9]
-    _frames(
-        theta,
-        axis,
-        d3,
-        pitch,
-        tip,
-        tipframe,
-        force,
-        mass,
-        rot,
-        org,
-        om,
-        lever,
-        dmass,
-        ptip,
-        fw,
-        wsum,
-    )
+    _frames(theta, ip, fp, ws)
     # payload over a pulley: W u, u the unit vector from the tip to the pulley
-    pay = _payload(ip, fp)
-    ux, uy, uz, w_dist = _ld.cable_direction(ptip, pay)
-    fw[0] += pay[3] * ux
-    fw[1] += pay[3] * uy
-    fw[2] += pay[3] * uz
+    op = _payload_offset(ip)
+    weight = fp[op + 3]
+    ux, uy, uz, w_dist = _ld.cable_direction(
+        ws[ot], ws[ot + 1], ws[ot + 2], fp[op], fp[op + 1], fp[op + 2], weight
+    )
+    ws[ot + 3] += weight * ux
+    ws[ot + 4] += weight * uy
+    ws[ot + 5] += weight * uz
+    fw0 = ws[ot + 3]
+    fw1 = ws[ot + 4]
+    fw2 = ws[ot + 5]
 
     # ---- tendons with the exponential friction law ------------------------------------
     # per joint one cos and one sin (the bent forms take cos and sin of ±θ: c, ±s, exact),
@@ -315,16 +326,17 @@ def evaluate(
     has_pos = False
     has_neg = False
     for k in range(4):
-        if sgn[k] == 1.0:
+        if fp[osg + k] == 1.0:
             has_pos = True
-        elif sgn[k] == -1.0:
+        elif fp[osg + k] == -1.0:
             has_neg = True
     wrap = 0.0  # Σ_{j=2..n} |θ_j| up to the current joint (the whole wrap on the next joint)
     for j in range(n):
         if j > 0:
             wrap += abs(theta[j])
-        rj = kk[j] * (theta[j] - th0[j])
-        djj = kk[j]
+        kj = fp[o + j]
+        rj = kj * (theta[j] - fp[o + n + j])
+        djj = kj
         c = math.cos(theta[j])
         s = math.sin(theta[j])
         f0, f01, f02 = _on_axis_form(c, s, d1, d3)
@@ -332,7 +344,7 @@ def evaluate(
         fb, fb1, fb2 = _bent_form(c, s, -1, d1, d3, r)
         e_pos = math.exp(-mu * wrap) if has_pos else 1.0
         e_neg = math.exp(mu * wrap) if has_neg else 1.0
-        ax = axis[j]
+        ax = ip[HDR_I + j]
         gsum = 0.0
         for k in range(4):
             # the form of tendon k across this joint (rtrkit.model.tendons.FORM)
@@ -355,7 +367,7 @@ def evaluate(
                 f, f1, f2 = fb, fb1, fb2
             length[k] += f
             dlen[j, k] = f1
-            sk = sgn[k]
+            sk = fp[osg + k]
             if sk == 1.0:
                 e = e_pos
             elif sk == -1.0:
@@ -375,17 +387,29 @@ def evaluate(
                 sm = 1.0 if theta[m] > 0 else (-1.0 if theta[m] < 0 else 0.0)
                 jac[j, m] += gsum * sm
         # external and gravity moments about joint j
+        oj = o2 + 3 * j
+        xj = o3 + 3 * j
+        dj = o4 + 3 * j
         tau = 0.0
-        tau += _cross_dot(fw[0], fw[1], fw[2], om, j, lever, j)
-        tau += _cross_dot(grav[0], grav[1], grav[2], om, j, dmass, j)
+        tau += _cross3(
+            fw0, fw1, fw2, ws[oj], ws[oj + 1], ws[oj + 2], ws[xj], ws[xj + 1], ws[xj + 2]
+        )
+        tau += _cross3(g0, g1, g2, ws[oj], ws[oj + 1], ws[oj + 2], ws[dj], ws[dj + 1], ws[dj + 2])
         res[j] = rj - tau
         if want_jac:
             jac[j, j] += djj
     if not want_jac:
         return
-    _load_jacobian(tipframe, fw, grav, om, lever, dmass, fo, fx, go, gd, jac)
+    _load_jacobian(ip, fp, ws, jac)
     # payload over a pulley: its direction follows the tip (rtrkit.model._loads_kernel)
-    _ld.payload_jacobian(tipframe, pay[3], ux, uy, uz, w_dist, om, lever, jac)
+    if w_dist != 0.0:
+        _ld.payload_jacobian(ip[2], n, weight, ux, uy, uz, w_dist, ws, o2, o3, jac)
+
+
+@jit
+def _payload_offset(ip: np.ndarray) -> int:
+    """Where the pulley point (3,) and the payload weight m·g (N) start in ``fp``."""
+    return HDR_F + 3 * ip[0] + 10 + ip[1] + 4
 
 
 @jit
@@ -405,7 +429,7 @@ def _avail(ip: np.ndarray, fp: np.ndarray) -> np.ndarray:
 @jit
 def _payload(ip: np.ndarray, fp: np.ndarray) -> np.ndarray:
     """Pulley point (3,) and payload weight m·g (N) as (4,): a view into ``fp``."""
-    o = HDR_F + 3 * ip[0] + 10 + ip[1] + 4
+    o = _payload_offset(ip)
     return fp[o : o + 4]
 
 
