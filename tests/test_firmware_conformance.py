@@ -9,14 +9,17 @@ while an operation runs, ``FAULT TIMEOUT`` and a pack gone silent;
 commands and single-fault mutations of them: duplicate, unknown, missing and bare-word
 fields, non-canonical and out-of-range values, bad verbs, sequence faults) to both and
 requires the same replies byte for byte, so each implementation is the other's
-independent reference. The end-to-end cases run the firmware only (the Python pack's are
-tests/test_pack_run.py, test_pack_resume.py, test_pack_power_loss.py): a plan to
-completion with motor positions from the step pulses, a kill -9 of the driver then
+independent reference; ``test_fuzzed_frames_get_byte_identical_replies_on_both_packs``
+does the same with hypothesis-drawn batches (random bytes, mutated frames and bytes)
+sent to both packs side by side. The end-to-end cases run the firmware only (the Python
+pack's are tests/test_pack_run.py, test_pack_resume.py, test_pack_power_loss.py): a plan
+to completion with motor positions from the step pulses, 20 kill -9 of the driver then
 ``--resume`` on a line that corrupts and drops bytes, a power cut mid-operation then
-``--resume``, a dead switch.
-The firmware runs in real time, so these are few and short (the 20 kills and 50 power
-cuts are ``benchmarks/bench_firmware.py``, ``make firmware-check``). Every process is
-stopped by its pid in a ``finally``. Skipped, with the reason, without avr-gcc/simavr.
+``--resume``, a dead switch; the plan-level fault matrix on both packs is
+tests/test_pack_run.py's ``test_fault_matrix`` (``running_pack`` here starts either pack).
+The firmware runs in real time, so these are few and short (the 50 power cuts are
+``benchmarks/bench_firmware.py``, ``make firmware-check``). Every process is stopped by
+its pid in a ``finally``. Skipped, with the reason, without avr-gcc/simavr.
 """
 
 from __future__ import annotations
@@ -624,29 +627,33 @@ def _drive(plan: Path, device: str, journal: Path, go: Any) -> None:
 def test_kill_the_driver_then_resume_on_the_firmware(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """Two seeded kill -9 of the driver (a representative pair; 20 are the benchmark's),
-    then ``rtr run --resume``, on a line that corrupts and drops bytes both ways: every
-    operation started and done once by the firmware's own record, the faults costing
-    retransmissions only."""
-    plan = write_plan("confined-channel", tmp_path / "plan")
+    """20 seeded kill -9 of the driver during the demo plan (each 0.05-0.6 s after the
+    driver is in its session, so that the plan, 12 s of operations, is still running at the
+    20th), then ``rtr run --resume``, on a line that corrupts and drops bytes both ways:
+    every kill struck a running driver, every operation started and done once by the
+    firmware's own record, the faults costing retransmissions only."""
+    plan = write_plan("obstacle-avoidance", tmp_path / "plan")
     rb, start, _ = plan_start(plan)
     rng = random.Random(SEED)
     journal = tmp_path / "j.sqlite"
     ctx = multiprocessing.get_context("fork")
     faults = ["--corrupt=0.002", "--drop=0.001", "--seed=7"]
+    struck = 0
     with running_pack("firmware", rb, tmp_path / "fw", start=start, faults=faults) as fw:
-        for _ in range(2):
+        for _ in range(20):
             go = ctx.Event()
             driver = ctx.Process(target=_drive, args=(plan, fw.device, journal, go))
             driver.start()
             try:
                 assert go.wait(30)
-                time.sleep(rng.uniform(0.5, 2.0))
+                time.sleep(rng.uniform(0.05, 0.6))
             finally:
                 if driver.pid is not None and driver.is_alive():
                     os.kill(driver.pid, signal.SIGKILL)
+                    struck += 1
                 driver.join(timeout=10)
         capsys.readouterr()
+        assert struck == 20  # none had finished the plan: each kill cut a run
         assert _run(plan, fw.device, journal, "--resume", "--json") == 0
         assert json.loads(capsys.readouterr().out)["retransmissions"] > 0
         starts, dones = op_counts(fw.op_log())
