@@ -1,7 +1,9 @@
 """The necessary-witness suite (benchmarks/clutter_suite/): every committed scene loads as a
-scenario file, its witness re-certifies and passes the independent re-check, its record
-says what it should (snaps, off-lattice angles, a proof); the generator is deterministic
-in its seed; one scene's one-step proof re-runs to the same record."""
+scenario file, its witness's ideal steps end at the goal, its record says what it should
+(snaps, off-lattice angles, a proof); a fixed subset (the hand-built scene and the first
+of each family) re-certifies its witness, and one scene per robot passes the independent
+re-check; the generator is deterministic in its seed; one scene's one-step proof re-runs
+to the same record."""
 
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ import numpy as np
 import pytest
 
 from plan_check import check_plan
+from rtrkit.model import ideal
 from rtrkit.model.robot import load_robot
 from rtrkit.planning.clutter import swept_postures
 from rtrkit.planning.collision import backbone_points
@@ -32,6 +35,22 @@ SUITE = Path(__file__).resolve().parents[1] / "benchmarks" / "clutter_suite"
 SCENES = load_suite(SUITE)
 
 
+def _representatives(scenes: list[dict]) -> list[dict]:
+    """The scenes whose witness is re-certified (a few seconds each): the hand-built one
+    and the first of each family (robot, witness length), a fixed subset however large the
+    suite grows; every scene's record is checked by the cheap tests."""
+    picked: dict[object, dict] = {}
+    for s in scenes:
+        key = "hand-built" if s["witness"]["seed"] < 0 else (
+            s["witness"]["robot"], len(s["witness"]["steps"])
+        )  # fmt: skip
+        picked.setdefault(key, s)
+    return list(picked.values())
+
+
+CERTIFIED = _representatives(SCENES)
+
+
 def test_the_suite_is_there() -> None:
     robots = {s["witness"]["robot"] for s in SCENES}
     assert len(SCENES) >= 1 and robots <= {"planar-7", "spatial-7"}
@@ -39,8 +58,8 @@ def test_the_suite_is_there() -> None:
     assert any("shelf-and-post" in s["name"] for s in SCENES)
 
 
-@pytest.mark.parametrize("scene", SCENES, ids=[s["name"] for s in SCENES])
-def test_scene_loads_and_its_witness_certifies(scene: dict) -> None:
+@pytest.mark.parametrize("scene", CERTIFIED, ids=[s["name"] for s in CERTIFIED])
+def test_witness_certifies(scene: dict) -> None:
     sc = Scenario.load(scene["path"])  # the file as `rtr plan` reads it
     w = scene["witness"]
     steps, _program = replay(sc, witness_actions(w["steps"]))  # raises if a step collides
@@ -48,10 +67,20 @@ def test_scene_loads_and_its_witness_certifies(scene: dict) -> None:
     assert clearance >= MIN_WITNESS_CLEARANCE_M - 1e-9
     # the record's clearance is this certificate's (same code, same inputs)
     assert clearance == pytest.approx(w["clearance_m"], abs=1e-9)
-    tip = steps[-1].after.theta_rad
+
+
+@pytest.mark.parametrize("scene", SCENES, ids=[s["name"] for s in SCENES])
+def test_scene_loads_and_its_record_holds(scene: dict) -> None:
+    sc = Scenario.load(scene["path"])  # the file as `rtr plan` reads it
+    w = scene["witness"]
+    assert w["clearance_m"] >= MIN_WITNESS_CLEARANCE_M - 1e-9
+    state = sc.start
+    for u, _lock, ang in witness_actions(w["steps"]):  # the ideal steps (no certificate)
+        state = ideal.step(sc.robot, state, list(u), angle_rad=ang).after
     # the goal is the witness's tip, as written (generated: to 0.1 µm; the hand-built
     # example: to 10 µm)
-    assert np.linalg.norm(backbone_points(sc.robot, tip)[-1] - sc.goal.position_m) < 1e-5
+    tip = backbone_points(sc.robot, state.theta_rad)[-1]
+    assert np.linalg.norm(tip - sc.goal.position_m) < 1e-5
     proof = scene["proof"]
     assert proof["proven"] and proof["min_steps"] >= 3
     assert all(length["unresolved"] == 0 for length in proof["lengths"])

@@ -13,21 +13,24 @@ budget a count, never the clock):
    obstacles). A 4-step witness turns the tip part back by 3-9° only in step 3 and adds a
    tip step (-6° to +16°) that unlocks a joint left at step 2's angle: it snaps by those
    3-9°. On spatial-7 the sets' y-joints get their own commanded
-   angle (-14° to +14°). Every commanded angle is at least 0.4° off every multiple of 3°
+   angle (±0.4° to ±2.6°: a sweep a few mm out of the plane). Every commanded angle is at least 0.4° off every multiple of 3°
    (off the planner's 9° and 6° lattices); a 4-step witness without a snap of 1° or more
    is drawn again. The witness must pass the planner's certificate (the snaps' energy
    envelopes included) among the obstacles after every placement. The goal is the witness's tip (tolerance 1.5 mm).
 2. **Obstacles tight against the witness** (:class:`_Builder`): every obstacle is placed
    as close as ``KEEP_CLEAR_M`` to the witness's whole swept motion (every snap order, the
    drives; sampled every 0.1°): a *shelf* over the tip (a box on planar-7, a bar on
-   spatial-7) lowered until it is tight, a *post* below it, by chance a *pocket* wall past
-   the tip and a *channel* post on the other side; on spatial-7 two balls on either side
-   in x (walls against swinging out of the plane).
+   spatial-7) lowered to the first height clear of the sweep and then until it is tight,
+   a *post* below it, by chance a *pocket* wall past the tip and a *channel* post on the
+   other side; on spatial-7 two *channel walls*, one on either side in x (vertical
+   capsules of 0.5 m radius, nearly flat), against swinging out of the plane.
 3. **Shorter plans blocked, then proven absent.** The prover
    (:func:`rtrkit.planning.prover.prove_steps`; stopping early at a candidate with 0.3 mm
    of sampled clearance) looks for a plan with fewer steps; while it finds one, a tight
-   disc/ball goes on the point of that plan's swept backbone farthest from the witness's,
-   for at most ``BLOCK_ROUNDS`` rounds. The scene is kept when the prover proves that no
+   disc/ball goes on the point of that plan's swept backbone farthest from the witness's
+   (or, where that point is too near the witness's sweep for a disc of 1.5 mm, a larger
+   one centred 2-6 mm beyond it that the plan's link enters by 0.5 mm or more), for at
+   most ``BLOCK_ROUNDS`` rounds. The scene is kept when the prover proves that no
    plan with fewer than ``min(steps, 3)`` steps exists (4-step witnesses: no 1- or 2-step
    plan; the 3-step search, ``(2^7 - 1)^3`` unlock sequences, is beyond the prover's
    budget) and the witness re-certifies with the planner's own certificate
@@ -73,9 +76,15 @@ KEEP_CLEAR_M = 0.0015
 """least distance (m) between an obstacle and the witness's sampled swept links (beyond the
 link radius); the sampling (0.1°) may overstate it by up to ~0.25 mm on 7 joints."""
 MIN_WITNESS_CLEARANCE_M = 0.001
-BLOCK_ROUNDS = 6
+BLOCK_ROUNDS = 16
 ATTEMPTS = 6
 LATTICE_OFFSET_DEG = 0.4
+SPATIAL_Y_DEG = 2.6
+"""spatial-7 witnesses: the y-groups' commanded angles lie in ±[0.4°, 2.6°] (off the
+lattices, and a sweep a few mm out of the plane, so that the channel walls confine it)."""
+WALL_RADIUS_M = 0.5
+"""spatial-7 channel walls: vertical capsules this thick (nearly flat over the chain's
+reach: 1 mm of curvature over ±30 mm)."""
 PROVER_W_MIN_DEG = 1.0 / 32.0
 ROBOTS = {"planar": "planar-7", "spatial": "spatial-7"}
 
@@ -145,7 +154,7 @@ def _witness(
     for s, a_deg in plan:
         angles = {0: math.radians(a_deg)}
         if not robot.is_planar and any(j in y for j in s):
-            angles[1] = math.radians(_off_lattice(rng, -14.0, 14.0))
+            angles[1] = math.radians(_off_lattice(rng, -SPATIAL_Y_DEG, SPATIAL_Y_DEG))
         if not any(j in x for j in s):
             return None
         try:
@@ -175,16 +184,46 @@ class _Builder:
         t = np.clip(((c - self.seg_a) * ab).sum(1) / den, 0.0, 1.0)
         return float(np.min(np.linalg.norm(self.seg_a + t[:, None] * ab - c, axis=1)))
 
+    def nearest(self, c: FloatArray) -> FloatArray:
+        """The point of the swept link centre-lines nearest to ``c``."""
+        ab = self.seg_b - self.seg_a
+        den = np.maximum((ab * ab).sum(1), 1e-18)
+        t = np.clip(((c - self.seg_a) * ab).sum(1) / den, 0.0, 1.0)
+        q = self.seg_a + t[:, None] * ab
+        return q[int(np.argmin(np.linalg.norm(q - c, axis=1)))]
+
     def bar_distance(self, a: FloatArray, b: FloatArray) -> float:
         """Least distance from the segment a-b to the swept centre-lines (sampled 0.2 mm)."""
         k = max(2, math.ceil(float(np.linalg.norm(b - a)) / 0.0002) + 1)
-        return min(self.distance(p) for p in np.linspace(a, b, k))
+        # only the swept segments that can hold the least distance (the same value as over
+        # all of them): a segment's distance to the bar is at least its midpoint's minus
+        # half its length, and the sampled distance at most its midpoint's plus half its
+        # length plus the 0.1 mm sampling
+        mid = 0.5 * (self.seg_a + self.seg_b)
+        half = 0.5 * np.linalg.norm(self.seg_b - self.seg_a, axis=1)
+        ba = b - a
+        tm = np.clip(((mid - a) @ ba) / max(float(ba @ ba), 1e-18), 0.0, 1.0)
+        dm = np.linalg.norm(a + tm[:, None] * ba - mid, axis=1)
+        keep = dm - half <= float(np.min(dm + half)) + 0.0002
+        seg_a, seg_b = self.seg_a[keep], self.seg_b[keep]
+        ab = seg_b - seg_a
+        den = np.maximum((ab * ab).sum(1), 1e-18)
+        best = math.inf
+        for c in np.linspace(a, b, k):  # distance()'s formulas on those segments
+            t = np.clip(((c - seg_a) * ab).sum(1) / den, 0.0, 1.0)
+            best = min(best, float(np.min(np.linalg.norm(seg_a + t[:, None] * ab - c, axis=1))))
+        return best
 
     def tight_round(self, c: FloatArray, name: str, r_lo: float, r_hi: float) -> bool:
         """A disc/ball at ``c`` as large as the clearance rule allows (at most ``r_hi``)."""
         r = min(r_hi, self.distance(c) - LINK_RADIUS_M - KEEP_CLEAR_M)
         if r < r_lo or c[2] - r < 0.002:
             return False
+        self.round_at(c, r, name)
+        return True
+
+    def round_at(self, c: FloatArray, r: float, name: str) -> None:
+        """A disc (planar; y, z of ``c``) or ball of radius ``r`` at ``c``."""
         spec: dict[str, Any] = (
             {"type": "circle", "name": name, "centre": [float(c[1]), float(c[2])]}
             if self.planar
@@ -192,11 +231,56 @@ class _Builder:
         )
         spec["radius"] = round(r, 6)
         self.obstacles.append(spec)
+
+    def wall(self, side: float, y_c: float, name: str) -> bool:
+        """A channel wall on the ``side`` (±1) of the plane x = 0: a vertical capsule of
+        ``WALL_RADIUS_M`` with its axis at y = ``y_c`` over z in [-0.05, 0.2] (the whole
+        chain's height), pushed in from x = ±(0.04 + R) until it is tight. Its clearance to
+        a link is exactly the horizontal distance from the axis to the link minus R."""
+        r = WALL_RADIUS_M
+        a2 = self.seg_a[:, :2]
+        ab = self.seg_b[:, :2] - a2
+        den = np.maximum((ab * ab).sum(1), 1e-18)
+
+        def gap(x: float) -> float:
+            c = np.array([x, y_c])
+            t = np.clip(((c - a2) * ab).sum(1) / den, 0.0, 1.0)
+            return (
+                float(np.min(np.linalg.norm(a2 + t[:, None] * ab - c, axis=1))) - r - LINK_RADIUS_M
+            )
+
+        z = np.concatenate([self.seg_a[:, 2], self.seg_b[:, 2]])
+        if z.min() < -0.05 or z.max() > 0.2:
+            return False  # the chain leaves the wall's height (cannot happen on spatial-7)
+        x = side * (0.04 + r)
+        for _ in range(40):  # the gap falls at most as fast as the wall moves in
+            d = gap(x) - KEEP_CLEAR_M
+            if d < -1e-6:
+                return False
+            if d < 1e-7:
+                break
+            x -= side * d
+        if gap(x) < KEEP_CLEAR_M - 1e-6:
+            return False
+        self.obstacles.append(
+            {"type": "capsule", "name": name, "a": [round(x, 6), round(y_c, 6), -0.05],
+             "b": [round(x, 6), round(y_c, 6), 0.2], "radius": r}
+        )  # fmt: skip
         return True
 
-    def shelf(self, y0: float, y1: float, z_top: float, thick: float, name: str) -> bool:
-        """A horizontal shelf from y0 to y1, lowered from ``z_top`` until it is tight."""
+    def shelf(
+        self, y0: float, y1: float, z_top: float, z_bottom: float, thick: float, name: str
+    ) -> bool:
+        """A horizontal shelf from y0 to y1 (top face at z), lowered from ``z_top`` in
+        1 mm steps to the first height where it is clear of the witness's sweep (not below
+        ``z_bottom``), then until it is tight."""
         z = z_top
+        for _ in range(round((z_top - z_bottom) / 0.001)):  # the first free height
+            a = np.array([0.0, y0, z - 0.5 * thick])
+            b = np.array([0.0, y1, z - 0.5 * thick])
+            if self.bar_distance(a, b) - LINK_RADIUS_M - 0.5 * thick - KEEP_CLEAR_M >= 0.0:
+                break
+            z -= 0.001
         for _ in range(4):  # the clearance falls at most as fast as the shelf moves
             a = np.array([0.0, y0, z - 0.5 * thick])
             b = np.array([0.0, y1, z - 0.5 * thick])
@@ -226,7 +310,7 @@ def _shapes(b: _Builder, tip: FloatArray, rng: np.random.Generator) -> None:
     tip, a post under it, and (by chance) a pocket disc past the tip and a channel post."""
     y_t, z_t = float(tip[1]), float(tip[2])
     b.shelf(y_t - float(rng.uniform(0.03, 0.045)), y_t + float(rng.uniform(0.002, 0.008)),
-            z_t + 0.02, 0.006, "shelf")  # fmt: skip
+            z_t + 0.02, z_t + 0.006, 0.006, "shelf")  # fmt: skip
     for _ in range(20):
         c = np.array([0.0, y_t - float(rng.uniform(0.004, 0.016)), float(rng.uniform(0.018, 0.04))])
         if not b.planar:
@@ -249,13 +333,10 @@ def _shapes(b: _Builder, tip: FloatArray, rng: np.random.Generator) -> None:
             c = np.array([0.0, float(rng.uniform(0.005, 0.03)), float(rng.uniform(0.02, 0.06))])
             if b.tight_round(c, "channel", 0.003, 0.006):
                 break
-    if not b.planar:  # walls in x so that the chain cannot swing around out of the plane
+    if not b.planar:  # channel walls in x: the chain cannot swing out of the plane
+        y_c = 0.5 * (float(b.seg_a[:, 1].min()) + float(b.seg_a[:, 1].max()))
         for side in (-1.0, 1.0):
-            for _ in range(20):
-                c = np.array([side * float(rng.uniform(0.008, 0.016)), y_t - float(rng.uniform(0.0, 0.02)),
-                              z_t + float(rng.uniform(-0.01, 0.005))])  # fmt: skip
-                if b.tight_round(c, f"wall{'-+'[side > 0]}", 0.003, 0.008):
-                    break
+            b.wall(side, y_c, f"wall{'-+'[side > 0]}")
 
 
 def _block(b: _Builder, results: list[Any], rng: np.random.Generator) -> bool:
@@ -265,9 +346,26 @@ def _block(b: _Builder, results: list[Any], rng: np.random.Generator) -> bool:
     alt = backbone_points(robot, swept_postures(robot, results, 0.5))[:, 2:, :].reshape(-1, 3)
     cand = alt[rng.permutation(alt.shape[0])[:300]]
     dist = np.array([b.distance(c) for c in cand])
-    for i in np.argsort(-dist)[:6]:
+    order = np.argsort(-dist)[:6]
+    for i in order:
         if b.tight_round(cand[i], f"block{len(b.obstacles)}", 0.0015, 0.006):
             return True
+    # the farthest points lie too near the witness's sweep, or below the base plane, for
+    # such a disc: the first point (farthest first) where a disc centred on it or 2-6 mm
+    # beyond it (away from the nearest witness point) fits, kept tight against the
+    # witness's sweep and above z = 2 mm, and the shorter plan's link enters it by >= 0.5 mm
+    for i in np.argsort(-dist):
+        p = cand[i]
+        u = p - b.nearest(p)
+        norm = float(np.linalg.norm(u))
+        for t in (0.0, 0.002, 0.004, 0.006):
+            if t > 0.0 and norm < 1e-9:
+                break
+            c = p + (t / max(norm, 1e-9)) * u
+            r = min(0.006, b.distance(c) - LINK_RADIUS_M - KEEP_CLEAR_M, float(c[2]) - 0.002)
+            if r >= 0.0015 and r + LINK_RADIUS_M - t >= 0.0005:
+                b.round_at(c, r, f"block{len(b.obstacles)}")
+                return True
     return False
 
 
