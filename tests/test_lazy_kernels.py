@@ -150,7 +150,7 @@ def test_solve_runs_python_until_the_budget_then_compiled() -> None:
         k.KERNELS.python_calls = _jit.PYTHON_BUDGET_CALLS - 1  # as if many python solves ran
         statics.solve(rb, z.astype(bool), z, tension_n=[0, 0.98, 0, 0])
         statics.solve(rb, z.astype(bool), z, tension_n=[0, 0.5, 0, 0])
-        print(before, ("numba" in sys.modules, k.KERNELS.loaded), k.solve_one.compiled.signatures != [])
+        print(before, ("numba" in sys.modules, k.KERNELS.loaded), k.solve_packed.compiled.signatures != [])
         """
     )
     assert p.returncode == 0, p.stderr

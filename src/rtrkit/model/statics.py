@@ -110,32 +110,42 @@ def _segment_tensions(prob: _Problem, theta: FloatArray, tension: FloatArray) ->
 
 class _Derivation:
     """The source of a :class:`StaticsResult`'s lazy fields (rtrkit.model.statics_result):
-    the packed problem (``fp`` and ``force`` with this solve's tip force) and the solver's
-    final state. Each group of fields is computed on the first access of one of them, by
-    the code that used to build the whole result at once."""
+    the packed problem and the solver's final state as the kernel left it
+    (:func:`rtrkit.model._statics_kernel.solve_packed`: ``fpx`` is this solve's ``fp``, its
+    tip force patched in, then info; ``st`` holds the var and disp states). Each group of
+    fields is computed on the first access of one of them, by the code that used to build
+    the whole result at once."""
 
-    __slots__ = ("_ev", "base", "disp_state", "force", "fp", "tension", "theta", "var_state")
+    __slots__ = ("_ev", "base", "force", "fpx", "st", "tension", "theta")
 
     def __init__(
         self,
         base: _Problem,
-        fp: FloatArray,
+        fpx: FloatArray,
+        st: NDArray[np.int64],
         force: FloatArray,
         theta: FloatArray,
         tension: FloatArray,
-        var_state: NDArray[np.int64],
-        disp_state: NDArray[np.int64],
     ) -> None:
-        self.base, self.fp, self.force = base, fp, force
+        self.base, self.fpx, self.st, self.force = base, fpx, st, force
         self.theta, self.tension = theta, tension
-        self.var_state, self.disp_state = var_state, disp_state
         self._ev: tuple[FloatArray, ...] | None = None
+
+    @property
+    def var_state(self) -> NDArray[np.int64]:
+        return self.st[1 : 1 + self.base.nvar]
+
+    @property
+    def disp_state(self) -> NDArray[np.int64]:
+        nvar = self.base.nvar
+        return self.st[1 + nvar : 5 + nvar]
 
     def _evaluated(self) -> tuple[FloatArray, ...]:
         if self._ev is None:
             prob = self.base
-            if prob.fp is not self.fp:
-                prob = dataclasses.replace(prob, fp=self.fp, force=self.force)
+            fp = self.fpx[: prob.fp.size]
+            if not np.array_equal(fp, prob.fp):
+                prob = dataclasses.replace(prob, fp=fp, force=self.force)
             self._ev = _evaluate(prob, self.theta, self.tension)
         return self._ev
 
@@ -192,37 +202,48 @@ class _Derivation:
 
 def _make_result(
     base: _Problem,
-    fp: FloatArray,
+    fpx: FloatArray,
+    st: NDArray[np.int64],
     force: FloatArray,
     theta: FloatArray,
     tension: FloatArray,
-    var_state: NDArray[np.int64],
-    disp_state: NDArray[np.int64],
-    info: FloatArray,
     status: int,
 ) -> StaticsResult:
-    """The result, its lazy fields to be derived from ``base`` (fp, force: this solve's
-    packed floats and tip force). ``theta`` and ``tension`` become the result's own
-    (read-only) arrays: pass arrays nothing else holds."""
+    """The result, its lazy fields to be derived from ``base`` (fpx, st: this solve's
+    packed floats and info, and its states, as :func:`_k.solve_packed` left them; force:
+    its tip force). ``theta`` and ``tension`` become the result's own (read-only) arrays:
+    pass arrays nothing else holds."""
     theta.setflags(write=False)
     tension.setflags(write=False)
+    m = base.fp.size
     # the dataclass's fields set directly (what its generated __init__ does, one
     # object.__setattr__ per field, at a fifth of the cost: this runs once per solve)
     result = object.__new__(StaticsResult)
     result.__dict__.update(
         theta_rad=theta,
         tension_n=tension,
-        residual_nm=float(info[0]),
+        residual_nm=fpx.item(m),
         converged=status == 0,
-        iterations=int(info[1]),
+        iterations=int(fpx.item(m + 1)),
         mu=base.mu,
         tol=base.tol,
         force_frame=base.force_frame,
         status=_k.STATUS_TEXT[status],
         payload=base.payload,
-        _source=_Derivation(base, fp, force, theta, tension, var_state, disp_state),
+        _source=_Derivation(base, fpx, st, force, theta, tension),
     )
     return result
+
+
+def _packed_state(
+    prob: _Problem, var_state: ArrayLike, disp_state: ArrayLike, info: ArrayLike
+) -> tuple[FloatArray, NDArray[np.int64]]:
+    """``fpx`` and ``st`` of :func:`_k.solve_packed` for ``prob`` in this state."""
+    fpx = np.concatenate([prob.fp, np.asarray(info, dtype=float)])
+    st = np.concatenate(
+        [[prob.fp.size], np.asarray(var_state), np.asarray(disp_state), prob.disp_state0]
+    ).astype(np.int64)
+    return fpx, st
 
 
 def _result(
@@ -235,15 +256,14 @@ def _result(
     status: int,
 ) -> StaticsResult:
     """The result of a solve of ``prob`` that ended in this state (copies of the arrays)."""
+    fpx, st = _packed_state(prob, var_state, disp_state, info)
     return _make_result(
         prob,
-        prob.fp,
+        fpx,
+        st,
         prob.force,
         np.array(theta, dtype=float),
         np.array(tension, dtype=float),
-        np.array(var_state),
-        np.array(disp_state),
-        info,
         status,
     )
 
@@ -258,9 +278,27 @@ def _run(prob: _Problem, theta: FloatArray, tension: FloatArray) -> tuple[Any, .
     return th, tn, vs, ds, info, status
 
 
+class _Packed:
+    """A checked, packed problem as :func:`solve` re-uses it: the problem, and the start
+    of :func:`_k.solve_packed`'s two state arrays (``fpx``: fp then info (3,) zeroed;
+    ``st``: [len(fp), var_state, disp_state, disp_state0]) with the tip force's offset."""
+
+    __slots__ = ("fpx", "o_force", "payload", "prob", "robot", "st", "theta0")
+
+    def __init__(self, prob: _Problem) -> None:
+        self.prob = prob
+        self.robot = prob.robot
+        self.payload = prob.payload
+        self.fpx, self.st = _packed_state(
+            prob, np.zeros(prob.nvar, dtype=np.int64), prob.disp_state0, np.zeros(3)
+        )
+        self.theta0 = prob.theta0
+        self.o_force = _k.HDR_F + 2 * prob.theta0.size + 4
+
+
 #: problems already built by :func:`solve`, keyed by everything but the tensions and the tip
 #: force (a loop over loads on one robot and lock pattern validates and packs once)
-_BUILT: dict[tuple[Any, ...], _Problem] = {}
+_BUILT: dict[tuple[Any, ...], _Packed] = {}
 _BUILT_MAX = 64
 
 
@@ -269,10 +307,11 @@ _PLAIN_TYPES = frozenset((type(None), str, float, int))
 
 def _part(x: Any) -> Any:
     """One input as a hashable key part: plain values themselves (not bool, not numpy
-    scalars), arrays by dtype, shape and bytes, anything else as a float array."""
+    scalars), arrays by dtype (byte order included), shape and bytes, anything else as a
+    float array."""
     t = type(x)
     if t is np.ndarray:
-        return (x.dtype.str, x.shape, x.tobytes())
+        return (x.dtype, x.shape, x.tobytes())
     if t in _PLAIN_TYPES:
         return x
     a = np.asarray(x, dtype=float)
@@ -281,7 +320,8 @@ def _part(x: Any) -> Any:
 
 def _build_key(robot: Robot, locked: ArrayLike, args: tuple[Any, ...]) -> tuple[Any, ...] | None:
     """The cache key of a solve's set-up, or None where an input is not plain numbers (the
-    full check in :func:`_build` then reports it)."""
+    full check in :func:`_build` then reports it). ``args``: theta_lock_rad and the
+    keywords of :data:`_KEY_ARGS` in that order."""
     try:
         disp = (
             None
@@ -293,42 +333,28 @@ def _build_key(robot: Robot, locked: ArrayLike, args: tuple[Any, ...]) -> tuple[
             _part(np.asarray(locked)),
             disp,
             _part(args[0]),
-            *map(_part, args[2:-1]),
+            *[None if x is None else _part(x) for x in args[2:-1]],
             id(args[-1]),
         )
     except (TypeError, ValueError, AttributeError):
         return None
 
 
+_F8 = np.dtype(np.float64)
+
+
 def _checked(value: ArrayLike | None, shape: tuple[int, ...], name: str) -> FloatArray:
     """:func:`_vec`'s check and copy, without its generality for the common case (a float
-    array of the right shape, every entry finite: then its sum is finite)."""
+    array of the right shape, every entry finite: then the sum of its entries, as Python
+    floats, is finite; numpy's own sum costs ~1.5 µs on 4 numbers)."""
     if (
         type(value) is np.ndarray
         and value.shape == shape
-        and value.dtype == np.float64
-        and math.isfinite(value.sum())
+        and value.dtype is _F8
+        and math.isfinite(sum(value.tolist()))
     ):
         return value.copy()
     return _vec(value, shape, name)
-
-
-def _cached_build(
-    robot: Robot, locked: ArrayLike, theta_lock_rad: ArrayLike, **kw: Any
-) -> tuple[_Problem, FloatArray, FloatArray, FloatArray]:
-    """:func:`_build`, re-using the packed problem of an earlier solve that differed only in
-    its tensions and tip force (those two are checked and patched in here). Returns the
-    problem, its packed floats with this tip force, this solve's tensions (a new array)
-    and tip force."""
-    tension_n = kw.pop("tension_n")
-    tip_force_n = kw.pop("tip_force_n")
-    key = _build_key(robot, locked, (theta_lock_rad, *(kw[k] for k in _KEY_ARGS)))
-    prob = _cached(key, robot, kw["payload"])
-    if prob is not None:
-        return _patched(prob, tension_n, tip_force_n)
-    prob = _build(robot, locked, theta_lock_rad, tension_n=tension_n, tip_force_n=tip_force_n, **kw)
-    _store(key, prob)
-    return prob, prob.fp, prob.tension0.copy(), prob.force
 
 
 #: the keyword inputs of solve() that the cache key covers, after theta_lock_rad
@@ -346,39 +372,36 @@ _KEY_ARGS = (
 )
 
 
-def _cached(key: tuple[Any, ...] | None, robot: Robot, payload: Any) -> _Problem | None:
-    prob = None if key is None else _BUILT.get(key)
-    if prob is None or prob.robot is not robot or prob.payload is not payload:
+def _cached(key: tuple[Any, ...] | None, robot: Robot, payload: Any) -> _Packed | None:
+    entry = None if key is None else _BUILT.get(key)
+    if entry is None or entry.robot is not robot or entry.payload is not payload:
         return None
-    return prob
+    return entry
 
 
-def _store(key: tuple[Any, ...] | None, prob: _Problem) -> None:
+def _store(key: tuple[Any, ...] | None, entry: _Packed) -> None:
     if key is not None:
         if len(_BUILT) >= _BUILT_MAX:
             _BUILT.pop(next(iter(_BUILT)))
-        _BUILT[key] = prob
+        _BUILT[key] = entry
 
 
-def _patched(
-    prob: _Problem, tension_n: ArrayLike | None, tip_force_n: ArrayLike | None
-) -> tuple[_Problem, FloatArray, FloatArray, FloatArray]:
-    """A cached problem with this solve's tensions and tip force, checked as _build would."""
+def _loads_checked(
+    tension_n: ArrayLike | None, tip_force_n: ArrayLike | None
+) -> tuple[FloatArray, FloatArray]:
+    """This solve's tensions and tip force (new arrays), checked as _build checks them."""
     tension = _checked(tension_n, (4,), "tension_n")
     if min(tension.tolist()) < 0:  # the same checks as _build's
         raise CommandError(
             f"tension_n: {tension.tolist()} N; tensions must be >= 0 (a tendon cannot push)"
         )
     force = _checked(tip_force_n, (3,), "tip_force_n") if tip_force_n is not None else _ZERO3
-    fp = prob.fp.copy()
-    o_force = _k.HDR_F + 2 * prob.theta0.size + 4
-    fp[o_force : o_force + 3] = force
-    return prob, fp, tension, force
+    return tension, force
 
 
 _ZERO3 = np.zeros(3)
 _ZERO3.setflags(write=False)
-#: solve_one's numba dispatcher, once the kernels are loaded and it has compiled
+#: solve_packed's numba dispatcher, once the kernels are loaded and it has compiled
 _DIRECT: list[Any] = [None]
 
 
@@ -431,9 +454,13 @@ def solve(
             payload,
         ),
     )
-    hit = _cached(key, robot, payload)
-    if hit is not None:  # validated and packed before: only tensions and tip force are new
-        prob, fp, tension, force = _patched(hit, tension_n, tip_force_n)
+    entry = None if key is None else _BUILT.get(key)
+    if entry is not None and entry.robot is robot and entry.payload is payload:
+        # validated and packed before: only tensions and tip force are new
+        tension, force = _loads_checked(tension_n, tip_force_n)
+        fpx = entry.fpx.copy()
+        o = entry.o_force
+        fpx[o], fpx[o + 1], fpx[o + 2] = force.tolist()
     else:
         prob = _build(
             robot,
@@ -452,27 +479,29 @@ def solve(
             max_iter=max_iter,
             payload=payload,
         )
-        _store(key, prob)
-        fp, tension, force = prob.fp, prob.tension0.copy(), prob.force
-    th = prob.theta0.copy()
-    vs = np.zeros(max(prob.nvar, 1), dtype=np.int64)[: prob.nvar]
-    ds = prob.disp_state0.copy()
-    info = np.zeros(3)
+        entry = _Packed(prob)
+        _store(key, entry)
+        tension, force = prob.tension0.copy(), prob.force
+        fpx = entry.fpx.copy()
+    prob = entry.prob
+    th = entry.theta0.copy()
+    st = entry.st.copy()
     kernel = _DIRECT[0]
     if kernel is not None:  # the numba dispatcher itself: no wrapper
-        status = int(kernel(th, tension, prob.ip, fp, vs, ds, info))
+        status = kernel(th, tension, prob.ip, fpx, st)
     else:
-        status = int(_k.solve_one(th, tension, prob.ip, fp, vs, ds, info))
-        if _k.KERNELS.loaded and _k.solve_one.compiled.signatures:
-            _DIRECT[0] = _k.solve_one.compiled
-    result = _make_result(prob, fp, force, th, tension, vs, ds, info, status)
+        status = int(_k.solve_packed(th, tension, prob.ip, fpx, st))
+        if _k.KERNELS.loaded and _k.solve_packed.compiled.signatures:
+            _DIRECT[0] = _k.solve_packed.compiled
+    result = _make_result(prob, fpx, st, force, th, tension, status)
     if status != 0:
         cause = antagonist_conflict(prob.disp_target) or _k.STATUS_TEXT[status]
+        m = prob.fp.size
         raise ConvergenceError(
             f"statics of {robot.name}: {cause}",
-            residual=float(info[0]),
+            residual=fpx.item(m),
             best=result,
-            iterations=int(info[1]),
+            iterations=int(fpx.item(m + 1)),
         )
     return result
 
