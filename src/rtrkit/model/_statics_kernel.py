@@ -68,7 +68,7 @@ __all__ = [
 ]
 
 #: bumped with every change of the kernels this module calls (the module docstring)
-KERNEL_REVISION = 3
+KERNEL_REVISION = 4
 
 STATUS_TEXT = {
     0: "converged",

@@ -123,9 +123,10 @@ def ws_offsets(n: int) -> tuple[int, int, int, int, int, int]:
     the link rotations (n+1, 3, 3) at 0, then the link origins (n+1, 3), the joint axes in
     the world ``om`` (n, 3), the tip-force levers ``lever`` (n, 3), the mass moments
     ``dmass`` (n, 3), and (o5) the load-Jacobian scratch fo, fx, go, gd (n each), the tip
-    point (3), the world tip force ``fw`` (3) and a sum (3). Flat offsets instead of views:
-    in compiled code every view (and every array argument) costs an atomic reference count
-    increment and decrement, which made up a fifth of a solve."""
+    point (3), the world tip force ``fw`` (3), a sum (3) and (cos θ_j, sin θ_j) per joint
+    (2n). Flat offsets instead of views: in compiled code every view (and every array
+    argument) costs an atomic reference count increment and decrement, which made up a
+    fifth of a solve."""
     o1 = 9 * (n + 1)
     o2 = o1 + 3 * (n + 1)
     o3 = o2 + 3 * n
@@ -156,6 +157,8 @@ def _frames(theta: np.ndarray, ip: np.ndarray, fp: np.ndarray, ws: np.ndarray) -
         step = d3 if j == 0 else pitch
         c = math.cos(theta[j])
         s = math.sin(theta[j])
+        ws[ot + 9 + 2 * j] = c  # kept for the tendon terms (evaluate)
+        ws[ot + 10 + 2 * j] = s
         ax = ip[HDR_I + j]
         r0 = 9 * j
         r1 = r0 + 9
@@ -318,7 +321,8 @@ def evaluate(
     fw2 = ws[ot + 5]
 
     # ---- tendons with the exponential friction law ------------------------------------
-    # per joint one cos and one sin (the bent forms take cos and sin of ±θ: c, ±s, exact),
+    # per joint one cos and one sin, those of the frames (the bent forms take cos and sin
+    # of ±θ: c, ±s, exact),
     # one on-axis form for the other axis's two tendons, and one exp per motion sign
     # present (exp(−s μ w) for s = ±1 is exp(∓μ w), bit for bit)
     for k in range(4):
@@ -337,8 +341,8 @@ def evaluate(
         kj = fp[o + j]
         rj = kj * (theta[j] - fp[o + n + j])
         djj = kj
-        c = math.cos(theta[j])
-        s = math.sin(theta[j])
+        c = ws[ot + 9 + 2 * j]  # cos θ_j, sin θ_j (from _frames)
+        s = ws[ot + 10 + 2 * j]
         f0, f01, f02 = _on_axis_form(c, s, d1, d3)
         fa, fa1, fa2 = _bent_form(c, s, 1, d1, d3, r)
         fb, fb1, fb2 = _bent_form(c, s, -1, d1, d3, r)
