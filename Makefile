@@ -66,9 +66,11 @@ lint: $(STAMP_TEST)
 typecheck: $(STAMP_TEST)
 	$(BIN)/mypy
 
+# pytest --dist loadgroup: the tests marked xdist_group("demo") share one `rtr demo` run
+# on one worker (tests/demo_run.py); every other test is distributed as by the default
 test: system-deps lint typecheck
 	MPLBACKEND=Agg $(BIN)/python examples/run_all.py
-	MPLBACKEND=Agg $(BIN)/python -m pytest -n 2 --durations=15 tests
+	MPLBACKEND=Agg $(BIN)/python -m pytest -n 2 --dist loadgroup --durations=15 tests
 
 bench: $(STAMP_BENCH)
 	MPLBACKEND=Agg $(BIN)/python benchmarks/run.py

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
+from demo_run import DemoRun
 from rtrkit import Robot
 from rtrkit.cli import run
 from rtrkit.model.tendons import displacements
@@ -89,16 +90,17 @@ def test_reproduce_table2(capsys):
     assert "-19.43" in capsys.readouterr().out
 
 
-def test_demo_writes_figures(capsys, tmp_path):
-    assert run(["demo", "--out", str(tmp_path / "d")]) == 0
-    out = capsys.readouterr().out
-    pngs = sorted(p.name for p in (tmp_path / "d").glob("*.png"))
+@pytest.mark.xdist_group("demo")
+def test_demo_writes_figures(demo_run: DemoRun):
+    # the session's one `rtr demo --out DIR` (tests/demo_run.py), read only
+    out, d = demo_run.out, demo_run.folder
+    pngs = sorted(p.name for p in d.glob("*.png"))
     assert "summary.png" in pngs and len(pngs) >= 3
-    assert str(tmp_path / "d") in out.replace("\n", "")
+    assert str(d) in out.replace("\n", "")
     # ... and ran the plan on the simulated pack, saying where its journal is
     assert "locked joints 1, 2, 3, 4, 5, 6, 7" in out.replace("\n", " ").replace(",  ", ", ")
-    assert (tmp_path / "d" / "journal.sqlite").is_file()
-    assert f"journal: {tmp_path / 'd' / 'journal.sqlite'}" in out.replace("\n", "")
+    assert (d / "journal.sqlite").is_file()
+    assert f"journal: {d / 'journal.sqlite'}" in out.replace("\n", "")
 
 
 def _bad(capsys, tmp_path, mutate):

@@ -13,12 +13,12 @@ did not run (certified quasi-statically only). The exit status stays 0 either wa
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import pytest
 
-from planning_budgets import GENEROUS_TIME_LIMIT_S, scenario_file
+from demo_run import DemoRun
+from planning_budgets import scenario_file
 from rtrkit.cli import run
 from rtrkit.planning.plan_file import load_plan
 from rtrkit.planning.scenario import demo_scenario
@@ -142,28 +142,20 @@ def test_no_replay_says_it_did_not_run(capsys, tmp_path):
     assert "unsafe_steps" not in dyn
 
 
-def test_demo_plans_clear_in_motion(capsys, tmp_path, monkeypatch):
-    """`rtr demo` (no pack run): the replay in the loop by default; the plan it wrote is
-    clear of the margin in a direct replay, no step is flagged, and the line says so. (The
-    demo's scenario gets the tests' generous time limit: its plan must not depend on the
-    machine's speed.) --no-replay is the same code path as `rtr plan --no-replay` (above)."""
-    import rtrkit.planning.scenario as scenario_module
-
-    def generous(robot: str = "paper-prototype"):
-        sc = demo_scenario(robot)
-        return dataclasses.replace(
-            sc, planner=sc.planner.model_copy(update={"time_limit_s": GENEROUS_TIME_LIMIT_S})
-        )
-
-    monkeypatch.setattr(scenario_module, "demo_scenario", generous)
-    assert run(["demo", "--out", str(tmp_path / "d"), "--no-run"]) == 0
-    flat = _flat(capsys.readouterr().out)
-    direct = _direct(tmp_path / "d")
+@pytest.mark.xdist_group("demo")
+def test_demo_plans_clear_in_motion(demo_run: DemoRun):
+    """`rtr demo`: the replay in the loop by default; the plan it wrote is clear of the
+    margin in a direct replay, no step is flagged, and the line says so. (The session's one
+    demo run, tests/demo_run.py, read only: the demo's scenario with the tests' generous
+    time limit, since its plan must not depend on the machine's speed.) --no-replay is the
+    same code path as `rtr plan --no-replay` (above)."""
+    flat = _flat(demo_run.out)
+    direct = _direct(demo_run.folder)
     assert CERTIFIED in flat
     margin_m = 0.5 * demo_scenario().planner.sample_spacing
     assert min(direct) >= margin_m
     assert "the dynamic replay" not in flat and "not safe in motion" not in flat
-    rec = json.loads((tmp_path / "d" / "plan.json").read_text())["dynamic_certification"]
+    rec = json.loads((demo_run.folder / "plan.json").read_text())["dynamic_certification"]
     assert [s["min_clearance_by_damping_m"][0] for s in rec["steps"]] == pytest.approx(
         direct, abs=1e-9
     )
@@ -174,4 +166,4 @@ def test_demo_plans_clear_in_motion(capsys, tmp_path, monkeypatch):
         f"(margin {margin_m * 1e3:.2f} mm; least clearance {least * 1e3:.2f} mm"
     ) in flat
     # the replayed motion is written beside the plan, and the animation plays it
-    assert (tmp_path / "d" / "motion.json").is_file()
+    assert (demo_run.folder / "motion.json").is_file()

@@ -29,6 +29,7 @@ import pytest
 import yaml
 
 from cli_cases import DEXTERITY_CASES
+from demo_run import DemoRun
 from rtrkit.cli import run
 from rtrkit.viz.plotting import GOAL_COLOUR, capture_figures, pyplot
 
@@ -252,24 +253,17 @@ def test_statics_without_tip_force_says_so(capsys: pytest.CaptureFixture[str]) -
     assert "tip force world-fixed" in capsys.readouterr().out
 
 
-@pytest.fixture(scope="module")
-def demo_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Captured, Any]:
-    from rtrkit.planning.scenario import demo_scenario
-
-    out = tmp_path_factory.mktemp("demo")
-    sc = demo_scenario("paper-prototype")
-    cap = run_capturing(["demo", "--out", str(out), "--no-run", "--no-replay"], scenario=sc)
-    return cap, sc
-
-
-def test_demo_figures_draw_the_obstacle_and_keep_the_contract(
-    demo_run: tuple[Captured, Any],
-) -> None:
-    cap, sc = demo_run
+@pytest.mark.xdist_group("demo")
+def test_demo_figures_draw_the_obstacle_and_keep_the_contract(demo_run: DemoRun) -> None:
+    """The figures of the session's one ``rtr demo`` (tests/demo_run.py: the command as a
+    user runs it, the replay in the loop and the pack run on), checked by :class:`Captured`
+    on the very figures it wrote."""
+    sc = demo_run.scenario
     assert sc.obstacles, "the demo scenario has its bar"
-    names = set(cap.figures)
+    names = set(demo_run.figures)
     assert {"summary.png", "trajectory.png", "animation.gif", "step1.png"} <= names
-    assert_contract(cap)
+    bad = {name: probs for name, probs in demo_run.figures.items() if probs}
+    assert not bad, bad
 
 
 def test_calibration_figure_shows_the_pulley(tmp_path: Path) -> None:

@@ -170,10 +170,12 @@ def test_generated_scenes_plan_and_recheck(scenes):
 
 
 def test_scene_the_baseline_could_not_plan_is_planned_and_rechecks():
-    # Benchmark scene 19 (spatial-7): the generator's blocking rounds ended with the
-    # baseline (lattice, 200 expansions) failing; the planner on its default method with
-    # 400 expansions plans it (230 today), and the plan passes the independent re-check.
-    s = generate_scene(19, planar=False)
+    # Scene 11 (spatial-7; benchmarks/bench_search_speed.py's blocked scene): the
+    # generator's blocking rounds ended with the baseline (lattice, 200 expansions)
+    # failing; the planner on its default method with 400 expansions plans it (202 today),
+    # and the plan passes the independent re-check. (Seed 11, not 19 as before: the same
+    # claim on a scene whose blocking rounds cost ~11 s of CPU to generate, not ~56 s.)
+    s = generate_scene(11, planar=False)
     assert s.baseline_fails
     data = copy.deepcopy(s.scenario)
     p = plan(scenario(data, max_expansions=400, improve_expansions=0), statics=False)
