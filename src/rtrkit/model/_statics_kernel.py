@@ -85,8 +85,9 @@ def _columns(
     """Columns of the reduced system: col_of_var (nvar,) for the free unknowns, then
     col_of_t (4,) for the taut displacement-controlled tendons (-1: not an unknown);
     also the number of angle columns and of all columns."""
-    col_of_var = np.full(nvar, -1, dtype=np.int64)
-    col_of_t = np.full(4, -1, dtype=np.int64)
+    cols = np.full(nvar + 4, -1, dtype=np.int64)  # one allocation, two views
+    col_of_var = cols[:nvar]
+    col_of_t = cols[nvar:]
     q = 0
     for v in range(nvar):
         if var_state[v] == 0:
@@ -172,9 +173,11 @@ def _assemble(
     unknowns; returns the squared 2-norm of the residual. ``scratch``: from
     :func:`_scratch`."""
     n = ip[0]
-    var_index = ip[HDR_I + n : HDR_I + 2 * n]
+    ov = (
+        HDR_I + n
+    )  # var_index (n) in ip, read by offset (no views: see _statics_kernel_eval.ws_offsets)
     len_scale = fp[7]
-    avail = _avail(ip, fp)
+    oa = HDR_F + 3 * n + 10 + ip[1]  # avail (4) in fp (_avail)
     res, jac, dres_dt, length, dlen = scratch
     q = big_r.size
     if want_jac:
@@ -184,13 +187,15 @@ def _assemble(
     if want_jac:
         big_a[:, :] = 0.0
     for i in range(n):
-        row = _joint_col(var_index, col_of_var, i)
+        vi = ip[ov + i]
+        row = col_of_var[vi] if vi >= 0 else -1  # _joint_col
         if row < 0:
             continue
         big_r[row] += res[i]
         if want_jac:
             for m in range(n):
-                col = _joint_col(var_index, col_of_var, m)
+                vm = ip[ov + m]
+                col = col_of_var[vm] if vm >= 0 else -1
                 if col >= 0:
                     big_a[row, col] += jac[i, m]
             for k in range(4):
@@ -200,10 +205,11 @@ def _assemble(
         row = col_of_t[k]
         if row < 0:
             continue
-        big_r[row] = len_scale * (length[k] - avail[k])
+        big_r[row] = len_scale * (length[k] - fp[oa + k])
         if want_jac:
             for m in range(n):
-                col = _joint_col(var_index, col_of_var, m)
+                vm = ip[ov + m]
+                col = col_of_var[vm] if vm >= 0 else -1
                 if col >= 0:
                     big_a[row, col] += len_scale * dlen[m, k]
     # the sum of squares, or inf once a residual is beyond MERIT_MAX_ABS (or not finite):
@@ -294,12 +300,15 @@ def newton(
     col_of_var, col_of_t, nang, q = _columns(var_state, disp_state, nvar)
     constrained = q > nang
     # scratch: the caller's buffers for evaluate (res, jac, dres_dt, length, dlen)
-    big_r = np.zeros(q)
-    big_a = np.zeros((q, q))
-    th_trial = np.empty(n)
-    t_trial = np.empty(4)
-    r_trial = np.zeros(q)
-    dx = np.empty(q)
+    # one allocation for the step's buffers (_assemble zeroes the residuals, and the
+    # Jacobian where it forms one; the first call forms one)
+    buf = np.empty(3 * q + n + 4 + q * q)
+    big_r = buf[:q]
+    r_trial = buf[q : 2 * q]
+    dx = buf[2 * q : 3 * q]
+    th_trial = buf[3 * q : 3 * q + n]
+    t_trial = buf[3 * q + n : 3 * q + n + 4]
+    big_a = buf[3 * q + n + 4 :].reshape((q, q))
     if q == 0:
         info[0] = 0.0
         return 0
@@ -431,9 +440,10 @@ def ptc(
     var_lim = _var_lim(ip, fp)
     col_of_var, col_of_t, nang, q = _columns(var_state, disp_state, nvar)
     # scratch: the caller's buffers for evaluate
-    big_r = np.zeros(q)
-    big_a = np.zeros((q, q))
-    dx = np.empty(q)
+    buf = np.empty(2 * q + q * q)  # as in newton
+    big_r = buf[:q]
+    dx = buf[q : 2 * q]
+    big_a = buf[2 * q :].reshape((q, q))
     if q == 0:
         info[0] = 0.0
         return 0
@@ -507,10 +517,10 @@ def _active_set(
     avail = _avail(ip, fp)
     scratch = _scratch(n)
     res, jac, dres_dt, length, dlen = scratch
-    qsum = np.zeros(max(nvar, 1))
     ws = np.empty(workspace_size(n))
-    th_start = np.empty(n)
-    t_start = np.empty(4)
+    start = np.empty(n + 4)
+    th_start = start[:n]
+    t_start = start[n:]
     for _outer in range(4 * (nvar + 4) + 8):
         for i in range(n):
             vi = var_index[i]
@@ -555,7 +565,7 @@ def _active_set(
         if not constrained:
             return 0
         evaluate(theta, tension, ip, fp, False, res, jac, dres_dt, length, dlen, ws)
-        qsum[:] = 0.0
+        qsum = np.zeros(max(nvar, 1))
         for i in range(n):
             vi = var_index[i]
             if vi >= 0:
