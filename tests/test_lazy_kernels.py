@@ -194,3 +194,26 @@ def test_first_compile_prints_one_line(tmp_path: Path) -> None:
     assert len(lines) == 1 and lines[0].startswith("rtrkit: compiling the tiny kernels")
     assert " done in " in lines[0]
     assert second.stderr == ""  # cached: nothing to say
+
+
+def test_compiled_callers_change_with_their_callees() -> None:
+    """numba's on-disk cache keys a compiled function by the text of its own file: a cached
+    caller keeps the code of a callee in another module after that module is edited (and
+    crashed on it: "'descr' is NULL"). Each statics kernel module that calls another's
+    kernels holds the sha256 of that module's source, so an edit there changes it too."""
+    import hashlib
+
+    from rtrkit.model import _loads_kernel, _statics_kernel_eval
+
+    def text(mod: object) -> bytes:
+        return Path(str(getattr(mod, "__file__", ""))).read_bytes()
+
+    loads = hashlib.sha256(text(_loads_kernel)).hexdigest()
+    callees = hashlib.sha256(text(_statics_kernel_eval) + text(_loads_kernel)).hexdigest()
+    assert _statics_kernel_eval.LOADS_KERNEL_SHA256 == loads, (
+        f"set LOADS_KERNEL_SHA256 in _statics_kernel_eval.py to {loads!r} (then this test "
+        "gives the new CALLEE_SOURCES_SHA256)"
+    )
+    assert _k.CALLEE_SOURCES_SHA256 == callees, (
+        f"set CALLEE_SOURCES_SHA256 in _statics_kernel.py to {callees!r}"
+    )

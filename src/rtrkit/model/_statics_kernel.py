@@ -24,9 +24,9 @@ slack active set, the batch driver); the residual and Jacobian it calls, and the
 of compiler, are :mod:`rtrkit.model._statics_kernel_eval` (re-exported here).
 
 Numba's on-disk cache keys a function by its own module's source text: a compiled caller
-here keeps the callees it was compiled with until this file changes. After an edit of
-:mod:`rtrkit.model._statics_kernel_eval` or :mod:`rtrkit.model._loads_kernel`, bump
-:data:`KERNEL_REVISION`.
+here keeps the callees it was compiled with until this file changes (and a stale caller
+can crash: "'descr' is NULL"). :data:`CALLEE_SOURCES_SHA256` makes this file change with
+its callees' modules; tests/test_lazy_kernels.py checks it.
 """
 
 from __future__ import annotations
@@ -67,8 +67,9 @@ __all__ = [
     "workspace_size",
 ]
 
-#: bumped with every change of the kernels this module calls (the module docstring)
-KERNEL_REVISION = 4
+#: sha256 of the source of :mod:`rtrkit.model._statics_kernel_eval` followed by that of
+#: :mod:`rtrkit.model._loads_kernel`, the kernels this module calls (the module docstring)
+CALLEE_SOURCES_SHA256 = "4b23bb834a141fd9cf30197fb0bcf4b69dcf148c6c22ddb7af808f5c735e2375"
 
 STATUS_TEXT = {
     0: "converged",

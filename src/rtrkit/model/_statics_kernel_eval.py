@@ -29,6 +29,12 @@ HDR_F = 8
 Scratch = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 
+#: sha256 of :mod:`rtrkit.model._loads_kernel`'s source, whose kernels :func:`evaluate` calls:
+#: numba's on-disk cache keys a compiled function by its own file's text, so a cached
+#: :func:`evaluate` would keep an edited payload kernel's old code (or crash on it) until this
+#: file changes too (tests/test_lazy_kernels.py checks the value)
+LOADS_KERNEL_SHA256 = "f0a8ec5a690d8be70d8154c3df70e117e19bf171d4e9ecf46b7e85e4aa61bc15"
+
 #: numba compiles the statics kernels lazily (rtrkit.model._jit): one solve runs them as
 #: plain Python, batches and PreparedSolve load the compiled versions
 KERNELS = kernel_group("statics")
