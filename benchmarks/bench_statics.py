@@ -44,6 +44,10 @@ def _cases(n_cases: int, seed: int = 0) -> np.ndarray:
     return forces
 
 
+#: interleaved rounds of the solve() / PreparedSolve comparison
+ROUNDS = 7
+
+
 def _per_second(fn: Any, count: int) -> tuple[float, float]:
     t0 = time.perf_counter()
     fn()
@@ -104,17 +108,21 @@ def bench_one(n: int, *, n_fast: int, n_api: int, n_scipy: int) -> dict[str, Any
     warm_rate, warm_us = _per_second(run_sweep, n_fast)
 
     # the checked API's overhead over PreparedSolve: interleaved rounds, median of the ratio
-    # of their times per solve in the same round (the machine's load changes between rounds)
-    overhead = []
-    for _ in range(5):
-        t0 = time.perf_counter()
+    # of their times per solve in the same round (the machine's load changes between rounds),
+    # in wall time and in this process's CPU time (time.process_time: less sensitive to the
+    # other jobs on a shared machine); PreparedSolve's CPU time per solve from the same rounds
+    overhead, overhead_cpu, prepared_cpu_us = [], [], []
+    for _ in range(ROUNDS):
+        t0, c0 = time.perf_counter(), time.process_time()
         for i in range(n_api):
             fast(tip_force_n=forces[i])
-        t_fast = time.perf_counter() - t0
-        t0 = time.perf_counter()
+        t_fast, c_fast = time.perf_counter() - t0, time.process_time() - c0
+        t0, c0 = time.perf_counter(), time.process_time()
         for i in range(n_api):
             statics.solve(robot, locked, theta_lock, tip_force_n=forces[i], **common)
         overhead.append((time.perf_counter() - t0) / t_fast)
+        overhead_cpu.append((time.process_time() - c0) / c_fast)
+        prepared_cpu_us.append(c_fast / n_api * 1e6)
 
     free = ~locked
     out_scipy = np.empty((n_scipy, n))
@@ -154,6 +162,9 @@ def bench_one(n: int, *, n_fast: int, n_api: int, n_scipy: int) -> dict[str, Any
         "ratio_api_vs_scipy": api_rate / scipy_rate,
         "api_over_prepared_median": float(np.median(overhead)),
         "api_over_prepared_rounds": overhead,
+        "api_over_prepared_cpu_median": float(np.median(overhead_cpu)),
+        "prepared_cpu_us_median": float(np.median(prepared_cpu_us)),
+        "prepared_cpu_per_s_median": 1e6 / float(np.median(prepared_cpu_us)),
         "max_disagreement_vs_scipy_deg": agree_deg,
         "compiled": statics.has_compiled_kernel(),
     }
@@ -184,14 +195,22 @@ def main() -> dict[str, Any]:
         print(f"{'':>6} max |θ_fast − θ_scipy| = {r['max_disagreement_vs_scipy_deg']:.2e}°")
         print(
             f"{'':>6} solve() / PreparedSolve time per solve: median "
-            f"{r['api_over_prepared_median']:.1f}x over 5 interleaved rounds "
-            f"({', '.join(f'{v:.1f}' for v in r['api_over_prepared_rounds'])})"
+            f"{r['api_over_prepared_median']:.2f}x wall, "
+            f"{r['api_over_prepared_cpu_median']:.2f}x CPU time over {ROUNDS} interleaved "
+            f"rounds (wall: {', '.join(f'{v:.2f}' for v in r['api_over_prepared_rounds'])}; "
+            "target <= 3x)"
+        )
+        print(
+            f"{'':>6} PreparedSolve CPU time per solve in those rounds: median "
+            f"{r['prepared_cpu_us_median']:.2f} µs ({r['prepared_cpu_per_s_median']:,.0f} /s"
+            + ("; target >= 100,000 /s)" if r["n_joints"] == 7 else ")")
         )
     summary = [
         f"{r['n_joints']} joints: {r['prepared_per_s']:,.0f} solves/s prepared "
         f"({r['ratio_prepared_vs_scipy']:.0f}× scipy), batch {r['batch_cold_per_s']:,.0f}/s "
         f"({r['ratio_batch_vs_scipy']:.0f}×), solve() {r['solve_api_per_s']:,.0f}/s "
-        f"({r['api_over_prepared_median']:.1f}x PreparedSolve's time)"
+        f"({r['api_over_prepared_median']:.2f}x PreparedSolve's time; CPU "
+        f"{r['prepared_cpu_per_s_median']:,.0f} /s prepared)"
         for r in rows
     ]
     return {"rows": rows, "summary": summary}
