@@ -53,8 +53,14 @@ def demo_plan():
 @pytest.mark.parametrize("name", ["obstacle-avoidance", "narrow-gap", "confined-channel"])
 def test_settled_postures_equal_mu0_statics(name, demo_plan):
     p = demo_plan if name == "obstacle-avoidance" else plan(name, statics=False)
-    res = replay(p, ReplayOptions(bend_slowdown=5.0))
+    calls: list[tuple[float, float]] = []
+    res = replay(p, ReplayOptions(bend_slowdown=5.0), on_progress=lambda d, t: calls.append((d, t)))
     ref = resimulate(p, mu=0.0).statics  # the statics, solved independently of MuJoCo
+    # the progress feed (the CLI's bar): one call per phase, rising to the simulated time
+    done = np.array([c[0] for c in calls])
+    assert len(calls) == len(res.trajectory.phases) and np.all(np.diff(done) >= 0)
+    assert {c[1] for c in calls} == {calls[-1][1]} and done[-1] == calls[-1][1]
+    assert done[-1] == pytest.approx(res.trajectory.time_s[-1] - res.trajectory.time_s[0], abs=1e-3)
     assert len(res.steps) == len(p.steps) == len(ref["steps"])
     for s, q in zip(res.steps, ref["steps"], strict=True):
         dev = np.abs(np.asarray(s["theta_deg"]) - np.asarray(q["theta_deg"])).max()

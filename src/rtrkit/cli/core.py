@@ -291,6 +291,7 @@ def demo(
     from rtrkit.cli.plan import (
         plan_and_motion_for_cli,
         print_plan,
+        replay_progress,
         run_dynamic_check,
         write_outputs,
     )
@@ -305,8 +306,10 @@ def demo(
 
     sc = demo_scenario(robot)
     rb = sc.robot
-    with console.status(f"planning {sc.name} on {rb.name} ..."):
-        result, motion = plan_and_motion_for_cli(sc, statics=True, replay=replay)
+    with replay_progress(f"planning {sc.name} on {rb.name} ...") as on_progress:
+        result, motion = plan_and_motion_for_cli(
+            sc, statics=True, replay=replay, on_progress=on_progress
+        )
     files = write_outputs(result, out, motion=motion)
     print_plan(result, run_dynamic_check(result, replay=replay, quiet=False))
     if not result.feasible:

@@ -20,7 +20,9 @@ quasi-statically only.
 
 from __future__ import annotations
 
+import contextlib
 import json
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -246,6 +248,42 @@ def plan_for_cli(
     )[0]
 
 
+@contextlib.contextmanager
+def replay_progress(title: str | None = None) -> Iterator[Callable[[str, float, float], None]]:
+    """Progress on stderr: a spinner line ``title`` (the planning) and a bar with the time
+    left for each MuJoCo replay; yields ``on_progress(label, done_s, total_s)``, one bar
+    per label (damping factor) while its replay runs."""
+    from rich.progress import (
+        BarColumn,
+        Progress,
+        SpinnerColumn,
+        TaskProgressColumn,
+        TextColumn,
+        TimeRemainingColumn,
+    )
+
+    columns = (
+        SpinnerColumn(),
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TaskProgressColumn(),
+        TimeRemainingColumn(),
+    )
+    with Progress(*columns, console=err_console, transient=True) as bar:
+        if title is not None:
+            bar.add_task(title, total=None)
+        tasks: dict[str, Any] = {}  # label -> the task of its replay now running
+
+        def on_progress(label: str, done: float, total: float) -> None:
+            if label not in tasks:  # a replay starts (again, in a later round)
+                tasks[label] = bar.add_task(label, total=total)
+            bar.update(tasks[label], completed=done, total=total)
+            if done >= total:
+                bar.remove_task(tasks.pop(label))
+
+        yield on_progress
+
+
 def plan_and_motion_for_cli(
     scenario: Any,
     *,
@@ -253,8 +291,10 @@ def plan_and_motion_for_cli(
     replay: bool,
     rounds: int = DEFAULT_REPLAY_ROUNDS,
     damping_factors: tuple[float, ...] | None = None,
+    on_progress: Callable[[str, float, float], None] | None = None,
 ) -> tuple[Plan, Any]:
-    """(plan, its replayed motion or None). With ``replay`` and MuJoCo importable,
+    """(plan, its replayed motion or None); ``on_progress`` is fed by the replays
+    (:func:`replay_progress`). With ``replay`` and MuJoCo importable,
     :func:`rtrkit.sim.certified.certify_plan` (the replay in the loop, ``rounds``
     re-plannings at most, at the joint damping factors ``damping_factors``, default
     ×1, ×0.1, ×10) and the :class:`rtrkit.sim.motion.MotionSeries` of the plan's replay at
@@ -269,6 +309,7 @@ def plan_and_motion_for_cli(
             rounds=rounds,
             statics=statics,
             damping_factors=damping_factors or DEFAULT_DAMPING_FACTORS,
+            on_progress=on_progress,
         )
         return result, (motion_series(replayed) if replayed is not None else None)
     from rtrkit.planning.planner import plan as run_plan
@@ -524,16 +565,21 @@ def plan_command(
     rounds = DEFAULT_REPLAY_ROUNDS if replay_rounds is None else replay_rounds
     sc = load_scenario(scenario)
 
-    def planned() -> tuple[Plan, Any]:
+    def planned(on_progress: Callable[[str, float, float], None] | None = None) -> tuple[Plan, Any]:
         return plan_and_motion_for_cli(
-            sc, statics=statics, replay=replay, rounds=rounds, damping_factors=factors
+            sc,
+            statics=statics,
+            replay=replay,
+            rounds=rounds,
+            damping_factors=factors,
+            on_progress=on_progress,
         )
 
     if as_json:
         result, motion = planned()
     else:
-        with console.status(f"planning {sc.name} on {sc.robot.name} ..."):
-            result, motion = planned()
+        with replay_progress(f"planning {sc.name} on {sc.robot.name} ...") as on_progress:
+            result, motion = planned(on_progress)
     if lock_failure and result.safety is None:
         from rtrkit.planning.safety import with_lock_failure
 

@@ -182,8 +182,11 @@ def simulate_command(
     if as_json:
         res = replay(plan, opts)
     else:
-        with console.status(f"replaying {plan.scenario.name} in MuJoCo ..."):
-            res = replay(plan, opts)
+        from rtrkit.cli.plan import replay_progress
+
+        label = f"replaying {plan.scenario.name} in MuJoCo"
+        with replay_progress() as on_progress:
+            res = replay(plan, opts, on_progress=lambda d, t: on_progress(label, d, t))
     written = None
     if video is not None:
         from rtrkit.sim.video import frame_count, write_video

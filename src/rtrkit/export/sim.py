@@ -52,7 +52,7 @@ import ctypes.util
 import math
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -424,8 +424,15 @@ class ReplayModel:
 
     # ---- running ------------------------------------------------------------------------
 
-    def run(self, phases: Sequence[Phase], *, record_every: int = 1) -> Trajectory:
-        """Step through ``phases`` in order, recording every ``record_every``-th step."""
+    def run(
+        self,
+        phases: Sequence[Phase],
+        *,
+        record_every: int = 1,
+        on_progress: Callable[[float, float], None] | None = None,
+    ) -> Trajectory:
+        """Step through ``phases`` in order, recording every ``record_every``-th step;
+        ``on_progress(done_s, total_s)`` (simulated seconds) after each phase."""
         import time
 
         mj, m, d = self._mj, self.model, self.data
@@ -443,6 +450,8 @@ class ReplayModel:
         }
         starts: list[int] = []
         steps_dt: list[float] = []
+        total_s = float(sum(p.duration_s for p in phases))
+        done_s = 0.0
         t_wall = time.perf_counter()
         used = 0
         bad_qacc = int(mj.mjtWarning.mjWARN_BADQACC)
@@ -504,6 +513,9 @@ class ReplayModel:
                     mj.mj_step(m, d)
                     if (i + 1) % every == 0 or i == n_steps - 1:
                         record(pi)
+                done_s += p.duration_s
+                if on_progress is not None:
+                    on_progress(done_s, total_s)
                 if d.warning[bad_qacc].number > 0:
                     raise CommandError(
                         f"the simulation went unstable in phase {pi + 1} ({p.kind} of step "

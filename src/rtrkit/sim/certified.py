@@ -46,7 +46,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -60,6 +60,9 @@ from rtrkit.planning.planner import plan as plan_quasi_static
 from rtrkit.planning.results import Plan
 from rtrkit.planning.scenario import Scenario, load_scenario
 from rtrkit.sim.replay import ReplayOptions, ReplayResult, replay
+
+#: ``on_progress(label, done_s, total_s)``: a replay's progress in simulated seconds
+ProgressHook = Callable[[str, float, float], None]
 
 DEFAULT_ROUNDS = 8
 """re-plannings :func:`plan_certified` may do after the first plan (a count)."""
@@ -159,15 +162,26 @@ def _merge(
 
 
 def _replay_all(
-    plan: Plan, factors: Sequence[float], options: ReplayOptions | None, margin_m: float
+    plan: Plan,
+    factors: Sequence[float],
+    options: ReplayOptions | None,
+    margin_m: float,
+    on_progress: ProgressHook | None = None,
 ) -> tuple[list[dict[str, Any]], ReplayResult | None, str | None, int]:
     """Replay ``plan`` at each damping factor, stopping at the first that rejects a step:
     (merged step records, the replay to show, the failure or None, factors replayed)."""
     per_factor: list[list[dict[str, Any]]] = []
     shown: ReplayResult | None = None
     for f in factors:
+        hook = None
+        if on_progress is not None:
+            label = f"replaying in MuJoCo at joint damping ×{f:g}"
+
+            def hook(done: float, total: float, label: str = label) -> None:
+                on_progress(label, done, total)
+
         try:
-            replayed = replay(with_damping(plan, f), options)
+            replayed = replay(with_damping(plan, f), options, on_progress=hook)
         except (RtrError, ImportError, OSError) as exc:
             return [], None, f"the replay at joint damping ×{f:g} failed: {exc}", len(per_factor)
         if shown is None or f == 1.0:
@@ -185,6 +199,7 @@ def _slow_until_clear(
     options: ReplayOptions | None,
     margin_m: float,
     ladder: Sequence[float],
+    on_progress: ProgressHook | None = None,
 ) -> tuple[dict[int, float], dict[str, Any]]:
     """Slow the drives of the ``unsafe`` steps along ``ladder`` (cheapest first; a step
     rejected again climbs to the next factor, a newly rejected step joins) until every step
@@ -203,7 +218,7 @@ def _slow_until_clear(
         want = {i: float(ladder[k]) for i, k in rung.items()}
         tried.append({str(i): f for i, f in want.items()})
         trial = slow_bends(plan, want)
-        steps, shown, failed, _ = _replay_all(trial, factors, options, margin_m)
+        steps, shown, failed, _ = _replay_all(trial, factors, options, margin_m, on_progress)
         if failed is not None:
             return {}, {"plan": None, "tried": tried}
         pending = [s["step"] for s in steps if s["unsafe"]]
@@ -238,6 +253,7 @@ def certify_plan(
     options: ReplayOptions | None = None,
     damping_factors: Sequence[float] = DEFAULT_DAMPING_FACTORS,
     slow_ladder: Sequence[float] = SLOWDOWN_LADDER,
+    on_progress: ProgressHook | None = None,
 ) -> tuple[Plan, ReplayResult | None]:
     """(plan, its replay): plan ``scenario`` until the MuJoCo replays (at the robot's joint damping times each
     of ``damping_factors``) find every step clear by the certification margin, forbidding
@@ -247,7 +263,8 @@ def certify_plan(
     (with the record). ``rounds`` outside 0..MAX_ROUNDS, or a bad factor:
     :class:`CommandError`. The replay returned is the returned plan's at the robot file's
     own damping (factor 1, else the first factor), for the motion it shows
-    (:mod:`rtrkit.sim.motion`); None when it was not replayed."""
+    (:mod:`rtrkit.sim.motion`); None when it was not replayed. ``on_progress(label, done_s,
+    total_s)`` reports each replay as it runs (simulated seconds; a progress bar's feed)."""
     if not (isinstance(rounds, int) and 0 <= rounds <= MAX_ROUNDS):
         raise CommandError(f"rounds is {rounds!r}; valid range 0..{MAX_ROUNDS} (an integer)")
     factors = check_damping_factors(damping_factors)
@@ -283,12 +300,14 @@ def certify_plan(
                 last = result
             break
         t = time.perf_counter()
-        steps, shown, failed, n_replayed = _replay_all(result, factors, options, margin_m)
+        steps, shown, failed, n_replayed = _replay_all(
+            result, factors, options, margin_m, on_progress
+        )
         unsafe = [s["step"] for s in steps if s["unsafe"]]
         if failed is None and unsafe and slow_ladder:
             # gentler drives first (rtrkit.planning.gentle): the same steps, slower
             slowed, trial = _slow_until_clear(
-                result, unsafe, factors, options, margin_m, slow_ladder
+                result, unsafe, factors, options, margin_m, slow_ladder, on_progress
             )
             entry["slowdown_tried"] = trial["tried"]
             if trial["plan"] is not None:

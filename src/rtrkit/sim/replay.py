@@ -30,6 +30,7 @@ certified quasi-static motion is clear but whose dynamic trajectory is not is fl
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -272,8 +273,10 @@ def replay(
     *,
     extra_worldbody: str = "",
     keep_model: bool = False,
+    on_progress: Callable[[float, float], None] | None = None,
 ) -> ReplayResult:
-    """Run ``plan`` in MuJoCo and measure every step (see the module docstring)."""
+    """Run ``plan`` in MuJoCo and measure every step (see the module docstring);
+    ``on_progress(done_s, total_s)`` in simulated seconds as the replay goes."""
     opt = options or ReplayOptions()
     phases = schedule(plan, opt)
     sc = plan.scenario
@@ -295,7 +298,7 @@ def replay(
         gravity_m_s2=grav,
         extra_worldbody=extra_worldbody,
     ) as model:
-        tr = model.run(phases, record_every=opt.record_every)
+        tr = model.run(phases, record_every=opt.record_every, on_progress=on_progress)
     drift = lock_drift_rad(tr)
     steps = tuple(_step_figures(plan, tr, ref, opt, i, drift) for i in range(len(plan.steps)))
     return ReplayResult(plan, tr, steps, ref, opt)
