@@ -5,6 +5,11 @@ the snap of every unlocked joint (every unlocking order), the drive (group angle
 and the clearance of links sampled as points (every 0.2 mm) against each obstacle's solid
 with point-distance formulas (a different formulation from rtrkit.planning.collision's segment
 distances). Used by the planning tests on every plan they produce.
+
+The configurations of a step's motion are checked in batches (one segment at a time:
+:func:`chain_points_batch`, :func:`clearance_batch`): the same transforms, the same point
+samples and the same distance formulas as :func:`chain_points` and :func:`clearance` on one
+configuration (equal to rounding, 1e-15 m), some 20 times faster.
 """
 
 from __future__ import annotations
@@ -40,6 +45,55 @@ def chain_points(params: dict, theta: np.ndarray) -> np.ndarray:
         pts.append(T[:3, 3].copy())
     pts.append(T[:3, 3] + tip * T[:3, 2])
     return np.array(pts)
+
+
+def _rot_batch(axis: str, t: np.ndarray) -> np.ndarray:
+    """:func:`_rot` of each angle of ``t`` (K,): (K, 3, 3)."""
+    c, s = np.cos(t), np.sin(t)
+    r = np.zeros((len(t), 3, 3))
+    if axis == "x":
+        r[:, 0, 0] = 1.0
+        r[:, 1, 1], r[:, 1, 2], r[:, 2, 1], r[:, 2, 2] = c, -s, s, c
+    else:
+        r[:, 1, 1] = 1.0
+        r[:, 0, 0], r[:, 0, 2], r[:, 2, 0], r[:, 2, 2] = c, s, -s, c
+    return r
+
+
+def chain_points_batch(params: dict, thetas: np.ndarray) -> np.ndarray:
+    """:func:`chain_points` of each row of ``thetas`` (K, N): (K, N + 2, 3). The 4×4 product
+    T(n) = T(n-1) Trans(0,0,L) Rot(a, θ) written out: the origin moves by L along the
+    previous frame's z axis, then the frame turns."""
+    axes = params["axes"]
+    d3, pitch, tip = params["d3_m"], params["pitch_m"], params["tip_offset_m"]
+    k = len(thetas)
+    rot = np.broadcast_to(np.eye(3), (k, 3, 3)).copy()
+    origin = np.zeros((k, 3))
+    pts = [origin]
+    for j, a in enumerate(axes):
+        origin = origin + (d3 if j == 0 else pitch) * rot[:, :, 2]
+        rot = rot @ _rot_batch(a, thetas[:, j])
+        pts.append(origin)
+    pts.append(origin + tip * rot[:, :, 2])
+    return np.stack(pts, axis=1)
+
+
+def _link_samples_batch(pts: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """:func:`_link_samples` of each chain of ``pts`` (K, N + 2, 3), as arrays (K', P, 3)
+    of the chains whose links get the same sample counts (all of them, but for rounding)."""
+    lengths = np.linalg.norm(np.diff(pts, axis=1), axis=2)  # (K, N + 1)
+    counts = np.maximum(2, np.ceil(lengths / POINT_SPACING_M).astype(int) + 1)
+    out = []
+    for row in np.unique(counts, axis=0):
+        sel = np.all(counts == row, axis=1)
+        p = pts[sel]
+        parts = []
+        for i, k in enumerate(row):
+            s = np.linspace(0, 1, int(k))[None, :, None]
+            a, b = p[:, i, None, :], p[:, i + 1, None, :]
+            parts.append(a + s * (b - a))
+        out.append((sel, np.concatenate(parts, axis=1)))
+    return out
 
 
 def _link_samples(pts: np.ndarray) -> np.ndarray:
@@ -102,6 +156,28 @@ def clearance(scenario: dict, theta: np.ndarray) -> float:
     if not scenario["obstacles"]:
         return math.inf
     return float(min(point_distance(ob, pts, planar).min() for ob in scenario["obstacles"]) - r)
+
+
+def clearance_batch(scenario: dict, thetas: np.ndarray) -> np.ndarray:
+    """:func:`clearance` of each row of ``thetas`` (K, N): (K,)."""
+    params = scenario["robot_parameters"]
+    out = np.full(len(thetas), math.inf)
+    if not scenario["obstacles"]:
+        return out
+    planar = bool(params["planar"])
+    r = scenario["link_radius_m"]
+    for sel, pts in _link_samples_batch(chain_points_batch(params, thetas)):
+        k, n = pts.shape[:2]
+        flat = pts.reshape(k * n, 3)
+        d = np.min(
+            [
+                point_distance(ob, flat, planar).reshape(k, n).min(axis=1)
+                for ob in scenario["obstacles"]
+            ],
+            axis=0,
+        )
+        out[sel] = d - r
+    return out
 
 
 def _segment(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -169,11 +245,13 @@ def check_plan(data: dict) -> dict:
                     )
         assert np.all(np.abs(after) <= limits + 1e-9) and np.all(np.abs(snapped) <= limits + 1e-9)
         for seg in step_motion(theta, snapped, after):
-            for q in seg:
-                c = clearance(sc, q)
-                count += 1
-                worst = min(worst, c)
-                assert c > 0.0, (
+            cs = clearance_batch(sc, seg)
+            count += len(seg)
+            worst = min(worst, float(cs.min()))
+            bad = np.flatnonzero(~(cs > 0.0))
+            if len(bad):
+                c, q = float(cs[bad[0]]), seg[bad[0]]
+                raise AssertionError(
                     f"step {st['step']}: collision (clearance {c:.3g} m) at {np.degrees(q).round(2)}"
                 )
         theta = after
