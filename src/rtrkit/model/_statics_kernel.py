@@ -69,7 +69,7 @@ __all__ = [
 
 #: sha256 of the source of :mod:`rtrkit.model._statics_kernel_eval` followed by that of
 #: :mod:`rtrkit.model._loads_kernel`, the kernels this module calls (the module docstring)
-CALLEE_SOURCES_SHA256 = "4b23bb834a141fd9cf30197fb0bcf4b69dcf148c6c22ddb7af808f5c735e2375"
+CALLEE_SOURCES_SHA256 = "9a920738e6a27f5b41c45bd37ca8cf5fc0b57b58fc9df33b61b985a9f4f219f9"
 
 STATUS_TEXT = {
     0: "converged",
@@ -516,12 +516,22 @@ def _active_set(
     tol = fp[6]
     var_lim = _var_lim(ip, fp)
     avail = _avail(ip, fp)
-    scratch = _scratch(n)
-    res, jac, dres_dt, length, dlen = scratch
-    ws = np.empty(workspace_size(n))
-    start = np.empty(n + 4)
-    th_start = start[:n]
-    t_start = start[n:]
+    # evaluate's outputs (as _scratch makes them), its workspace and the start copy: one
+    # allocation
+    nn = n * n
+    o_ws = 9 * n + nn + 4
+    n_ws = workspace_size(n)
+    buf = np.empty(o_ws + n_ws + n + 4)
+    res = buf[:n]
+    jac = buf[n : n + nn].reshape((n, n))
+    jac[:, :] = 0.0
+    dres_dt = buf[n + nn : 5 * n + nn].reshape((n, 4))
+    length = buf[5 * n + nn : 5 * n + nn + 4]
+    dlen = buf[5 * n + nn + 4 : o_ws].reshape((n, 4))
+    scratch = (res, jac, dres_dt, length, dlen)
+    ws = buf[o_ws : o_ws + n_ws]
+    th_start = buf[o_ws + n_ws : o_ws + n_ws + n]
+    t_start = buf[o_ws + n_ws + n : o_ws + n_ws + n + 4]
     for _outer in range(4 * (nvar + 4) + 8):
         for i in range(n):
             vi = var_index[i]
@@ -664,10 +674,18 @@ def solve_one(
             if disp_state[k] == 1 and length[k] < avail[k]:
                 disp_state[k] = 2
                 tension[k] = 0.0
-    th0 = theta.copy()
-    t0 = tension.copy()
-    vs0 = var_state.copy()
-    ds0 = disp_state.copy()
+    # the start, for the ramp (two allocations, not four)
+    nvar = ip[1]
+    save = np.empty(n + 4)
+    th0 = save[:n]
+    t0 = save[n:]
+    th0[:] = theta
+    t0[:] = tension
+    isave = np.empty(nvar + 4, dtype=np.int64)
+    vs0 = isave[:nvar]
+    ds0 = isave[nvar:]
+    vs0[:] = var_state
+    ds0[:] = disp_state
     status = _active_set(theta, tension, ip, fp, var_state, disp_state, info)
     if status == 0:
         return 0

@@ -352,8 +352,9 @@ def evaluate(
         f0, f01, f02 = _on_axis_form(c, s, d1, d3)
         fa, fa1, fa2 = _bent_form(c, s, 1, d1, d3, r)
         fb, fb1, fb2 = _bent_form(c, s, -1, d1, d3, r)
-        e_pos = math.exp(-mu * wrap) if has_pos else 1.0
-        e_neg = math.exp(mu * wrap) if has_neg else 1.0
+        # (exp(±0) = 1 exactly: no exp before the first wrap)
+        e_pos = math.exp(-mu * wrap) if has_pos and wrap != 0.0 else 1.0
+        e_neg = math.exp(mu * wrap) if has_neg and wrap != 0.0 else 1.0
         ax = ip[HDR_I + j]
         gsum = 0.0
         for k in range(4):
