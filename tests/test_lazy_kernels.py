@@ -217,3 +217,28 @@ def test_compiled_callers_change_with_their_callees() -> None:
     assert _k.CALLEE_SOURCES_SHA256 == callees, (
         f"set CALLEE_SOURCES_SHA256 in _statics_kernel.py to {callees!r}"
     )
+
+
+def test_solve_with_numba_jit_disabled() -> None:
+    """NUMBA_DISABLE_JIT=1 makes numba.njit return the plain function: solve() and
+    PreparedSolve, kernels loaded, still answer (each an equilibrium of the independent
+    numpy residual, 1e-8 N·m: the solver's tol 1e-10 with margin)."""
+    pytest.importorskip("numba")
+    p = _python(
+        """
+        import numpy as np
+        from rtrkit.model import statics, _statics_kernel as k
+        from rtrkit.model.robot import load_robot
+        rb = load_robot("planar-7")
+        z = np.zeros(7)
+        k.KERNELS.load()
+        r = statics.solve(rb, z.astype(bool), z, tension_n=[0, 0.98, 0, 0])
+        worst = np.abs(statics.equilibrium_residual(rb, r.theta_rad, r.tension_n)).max()
+        th, tn, _, ok = statics.PreparedSolve(rb, z.astype(bool), z, tension_n=[0, 0.7, 0, 0])()
+        worst = max(worst, np.abs(statics.equilibrium_residual(rb, th, tn)).max())
+        print(ok, worst < 1e-8)
+        """,
+        NUMBA_DISABLE_JIT="1",
+    )
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.split() == ["True", "True"]

@@ -491,7 +491,8 @@ def solve(
         status = kernel(th, tension, prob.ip, fpx, st)
     else:
         status = int(_k.solve_packed(th, tension, prob.ip, fpx, st))
-        if _k.KERNELS.loaded and _k.solve_packed.compiled.signatures:
+        # (NUMBA_DISABLE_JIT=1: the "compiled" kernel is the plain function, no signatures)
+        if _k.KERNELS.loaded and getattr(_k.solve_packed.compiled, "signatures", None):
             _DIRECT[0] = _k.solve_packed.compiled
     result = _make_result(prob, fpx, st, force, th, tension, status)
     if status != 0:
