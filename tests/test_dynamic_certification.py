@@ -85,12 +85,24 @@ def no_envelope(monkeypatch):
     monkeypatch.setattr("rtrkit.planning.certify.DYNAMIC_ENVELOPE", False)
 
 
-def test_demo_scenario_gets_a_plan_clear_in_motion(tmp_path, capsys, no_envelope):
-    sc = scenario("obstacle-avoidance")
+@pytest.fixture(scope="module")
+def quasi_static_demo():
+    """The demo scenario's quasi-static plan (the planner alone, without its energy
+    envelope) and each step's least clearance in a replay run here, for the two tests
+    below that need both (a frozen Plan and a tuple: nothing to mutate)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr("rtrkit.planning.certify.DYNAMIC_ENVELOPE", False)
+        sc = scenario("obstacle-avoidance")
+        first = plan(sc, statics=False)
+    return sc, first, tuple(s["min_clearance_m"] for s in replay(first).steps)
+
+
+def test_demo_scenario_gets_a_plan_clear_in_motion(
+    tmp_path, capsys, no_envelope, quasi_static_demo
+):
+    sc, first, first_clear = quasi_static_demo
     margin_m = _margin_m(sc)
     # the quasi-static plan alone, replayed here: which of its steps are below the margin
-    first = plan(sc, statics=False)
-    first_clear = [s["min_clearance_m"] for s in replay(first).steps]
     unsafe_first = [i for i, c in enumerate(first_clear) if c < margin_m]
     assert unsafe_first, "the demo's quasi-static plan was expected to fail in motion"
 
@@ -255,18 +267,15 @@ def test_bad_damping_factors_are_refused(factors):
         plan_certified(scenario("narrow-gap"), damping_factors=factors)
 
 
-def test_zero_rounds_on_the_demo_is_not_certified(no_envelope):
-    sc = scenario("obstacle-avoidance")
-    alone = plan(sc, statics=False)
+def test_zero_rounds_on_the_demo_is_not_certified(no_envelope, quasi_static_demo):
+    sc, alone, alone_clear = quasi_static_demo
     looped = plan_certified(sc, rounds=0, statics=False)
     rec = looped.dynamic
     assert rec["dynamically_certified"] is False
     assert "0 re-planning rounds" in rec["reason"]
     assert rec["rounds"] == 0 and rec["forbidden_edges"] == []
     assert _actions(looped) == _actions(alone)
-    assert rec["unsafe_steps"] == [
-        i + 1 for i, s in enumerate(replay(alone).steps) if s["min_clearance_m"] < _margin_m(sc)
-    ]
+    assert rec["unsafe_steps"] == [i + 1 for i, c in enumerate(alone_clear) if c < _margin_m(sc)]
     assert looped.to_dict()["dynamically_certified"] is False
 
 
