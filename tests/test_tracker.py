@@ -38,7 +38,19 @@ def server():
             signal.signal(sig, handler)
 
 
-def _read_all(src, n: int, timeout_s: float = 5.0) -> list[TrackerFrame]:
+SAFETY_NET_S = 120.0
+"""s: the waits below stop a hung connection only (they return as soon as the condition
+holds); at 5 s a loaded machine (other jobs on both cores) could fail them."""
+
+
+def _connected(server) -> None:
+    t_wait = time.monotonic() + SAFETY_NET_S
+    while not server.is_connected():
+        assert time.monotonic() < t_wait, f"no client connected within {SAFETY_NET_S} s"
+        time.sleep(0.01)
+
+
+def _read_all(src, n: int, timeout_s: float = SAFETY_NET_S) -> list[TrackerFrame]:
     out: list[TrackerFrame] = []
     t_end = time.monotonic() + timeout_s
     while len(out) < n and time.monotonic() < t_end:
@@ -52,9 +64,7 @@ def test_igtl_transform_point_position_in_mm_become_metres(server) -> None:
     port = int(server.server_address[1])
     src = open_tracker(f"igtl://127.0.0.1:{port}")  # default units: mm (PLUS, NDI)
     try:
-        t_wait = time.monotonic() + 5
-        while not server.is_connected() and time.monotonic() < t_wait:
-            time.sleep(0.01)
+        _connected(server)
         pose = np.eye(4)
         pose[:3, :3] = Rotation.from_euler("z", 30, degrees=True).as_matrix()
         pose[:3, 3] = [100.0, -250.0, 1200.0]  # mm
@@ -100,9 +110,7 @@ def test_igtl_timestamps_out_of_order_are_reported(server) -> None:
     port = int(server.server_address[1])
     src = open_tracker(f"igtl://127.0.0.1:{port}", units="m")
     try:
-        t_wait = time.monotonic() + 5
-        while not server.is_connected() and time.monotonic() < t_wait:
-            time.sleep(0.01)
+        _connected(server)
         for ts in (10.0, 10.01, 9.5):
             server.send_message(
                 pyigtl.PointMessage(positions=[0.1, 0.2, 0.3], names=["A"], timestamp=ts),
