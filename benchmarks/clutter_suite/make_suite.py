@@ -1,7 +1,9 @@
 """Write the necessary-witness suite's files into this folder.
 
-    python benchmarks/clutter_suite/make_suite.py planar:3:0-11 spatial:3:0-11 planar:4:0-7
+    python benchmarks/clutter_suite/make_suite.py planar:3:0-4 planar:4:0-4
     python benchmarks/clutter_suite/make_suite.py shelf-and-post
+
+(``spatial:3:…`` runs, but its 2-step proofs do not finish: README.md, "Cost".)
 
 Each ``ROBOT:STEPS:SEEDS`` runs :func:`rtrkit.planning.necessary_suite.generate_scene` for
 every seed (deterministic in the seed, the robot and the step count; every budget a
