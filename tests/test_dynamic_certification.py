@@ -201,7 +201,7 @@ def test_a_step_unsafe_at_one_damping_only_is_forbidden(monkeypatch):
                 for i in range(len(p.steps))
             )
 
-    monkeypatch.setattr(certified, "replay", lambda p, options=None: Fake(p))
+    monkeypatch.setattr(certified, "replay", lambda p, options=None, on_progress=None: Fake(p))
     # no gentler drives (slow_ladder=()): a rejected step is forbidden at once
     looped = plan_certified(scenario("narrow-gap"), rounds=2, statics=False, slow_ladder=())
     rec = looped.dynamic
@@ -232,7 +232,7 @@ def test_a_step_unsafe_at_full_speed_is_slowed_not_forbidden(monkeypatch):
                 for i in range(len(p.steps))
             )
 
-    monkeypatch.setattr(certified, "replay", lambda p, options=None: Fake(p))
+    monkeypatch.setattr(certified, "replay", lambda p, options=None, on_progress=None: Fake(p))
     sc = scenario("narrow-gap")
     alone = plan(sc, statics=False)
     looped = plan_certified(sc, statics=False)
@@ -292,7 +292,7 @@ def test_round_bound_with_a_replay_that_rejects_everything(monkeypatch):
                 for i in range(len(p.steps))
             )
 
-    def fake_replay(p, options=None):
+    def fake_replay(p, options=None, on_progress=None):
         seen.append(p)
         return Fake(p)
 
