@@ -242,3 +242,34 @@ def test_solve_with_numba_jit_disabled() -> None:
     )
     assert p.returncode == 0, p.stderr
     assert p.stdout.split() == ["True", "True"]
+
+
+def test_a_kernel_registered_after_its_group_loaded_runs_both_ways(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A module imported after its group was loaded (a test loading the compiled kernels
+    at import, then a solver module imported later) registers kernels with no twins yet:
+    they get them on their first call, compiled and plain, and call each other's kind."""
+    import importlib
+
+    from rtrkit.model._jit import kernel_group, numba_available
+
+    head = "from rtrkit.model._jit import kernel_group\ng = kernel_group('test-late')\n"
+    (tmp_path / "rtr_late_first.py").write_text(
+        head + "@g.jit\ndef early(x):\n    return 2.0 * x\n", encoding="utf-8"
+    )
+    (tmp_path / "rtr_late_second.py").write_text(
+        head + "from rtr_late_first import early\n\n"
+        "@g.jit\ndef late(x):\n    return early(x) + 1.0\n",
+        encoding="utf-8",
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache"))
+    first = importlib.import_module("rtr_late_first")
+    group = kernel_group("test-late")
+    group.load()
+    second = importlib.import_module("rtr_late_second")  # after load(): no twins yet
+    assert group.plain(second.late)(3.0) == 7.0  # the python twin, calling early's
+    if numba_available():
+        assert second.late(3.0) == 7.0  # the group is loaded: the compiled twin
+        assert second.late.compiled is not None and first.early.compiled is not None

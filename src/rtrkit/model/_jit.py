@@ -155,7 +155,9 @@ class KernelGroup:
                     ov[name] = twins[value.__name__]
 
     def plain(self, kernel: Kernel) -> Callable[..., Any]:
-        if not self._plain_ready:
+        # a kernel registered after the twins were made (its module imported later) gets
+        # them now: the group's twins are made again, so that they call each other
+        if not self._plain_ready or kernel.python is None:
             self._twins(lambda f: f, "python")
             self._plain_ready = True
         assert kernel.python is not None
@@ -176,6 +178,11 @@ class KernelGroup:
 
     def run_compiled(self, kernel: Kernel, args: tuple[Any, ...]) -> Any:
         disp = kernel.compiled
+        if disp is None:  # registered after load() (its module imported later): twin again
+            import numba
+
+            self._twins(numba.njit(cache=True, nogil=True), "compiled")
+            disp = kernel.compiled
         # NUMBA_DISABLE_JIT=1: numba.njit returns the plain function (no signatures)
         if self._reported or getattr(disp, "signatures", True):
             return disp(*args)
