@@ -169,6 +169,11 @@ def test_play_advances_the_pack_clock() -> None:
         v.gui["speed"].value = 2.0  # 0.6 s of play: about 1.2 s of the 4.35 s plan
         v.toggle_play()
         time.sleep(0.6)
+        # a loaded machine may not have drawn a frame yet: wait (30 s at most) until the
+        # clock has passed 0.5 s of the plan, the play thread's real time x the speed
+        deadline = time.monotonic() + 30.0
+        while v._time <= 0.5 and time.monotonic() < deadline:
+            time.sleep(0.05)
         v.toggle_play()  # pause
         t_paused = v._time
         assert 0.5 < t_paused <= v.target.timeline.total_time_s
