@@ -503,6 +503,15 @@ static void power_up(void) {
     if (stall_op_state == 1 || stall_op_state == 2) stall_op_state = 3; /* the operation is cut */
 }
 
+/* "rail|winding|bending[:K]" -> the motor index (rail 4, winding 5, bending 0; -1 when
+   unknown), K into *after (0 when absent). */
+static int parse_stall(const char *m, long *after) {
+    const char *c = strchr(m, ':');
+    *after = c ? atol(c + 1) : 0;
+    return !strncmp(m, "rail", 4) ? 4 : !strncmp(m, "winding", 7) ? 5
+         : !strncmp(m, "bending", 7) ? 0 : -1;
+}
+
 int main(int argc, char **argv) {
     elf_firmware_t fw;
     int i;
@@ -519,11 +528,7 @@ int main(int argc, char **argv) {
         else if (!strncmp(a, "--dead-after=", 13)) dead_after = atol(a + 13);
         else if (!strncmp(a, "--silent-op=", 12)) silent_after = atol(a + 12);
         else if (!strncmp(a, "--stall-op=", 11)) {
-            const char *m = a + 11;
-            stall_op_motor = !strncmp(m, "rail", 4) ? 4 : !strncmp(m, "winding", 7) ? 5
-                           : !strncmp(m, "bending", 7) ? 0 : -1;
-            const char *c = strchr(m, ':');
-            stall_op_after = c ? atol(c + 1) : 0;
+            stall_op_motor = parse_stall(a + 11, &stall_op_after);
             if (stall_op_motor < 0) {
                 fprintf(stderr, "rtr-simavr: %s: the motor is rail, winding or bending\n", a);
                 return 2;
@@ -542,13 +547,7 @@ int main(int argc, char **argv) {
                 }
         } else if (!strncmp(a, "--cut-nth-op=", 13)) cut_nth = atol(a + 13);
         else if (!strncmp(a, "--oplog=", 8)) snprintf(oplog_path, sizeof oplog_path, "%s", a + 8);
-        else if (!strncmp(a, "--stall=", 8)) {
-            const char *m = a + 8;
-            stall_motor = !strncmp(m, "rail", 4) ? 4 : !strncmp(m, "winding", 7) ? 5
-                        : !strncmp(m, "bending", 7) ? 0 : -1;
-            const char *c = strchr(m, ':');
-            stall_after = c ? atol(c + 1) : 0;
-        } else if (!strncmp(a, "--corrupt=", 10)) corrupt_rate = atof(a + 10);
+        else if (!strncmp(a, "--stall=", 8)) stall_motor = parse_stall(a + 8, &stall_after); else if (!strncmp(a, "--corrupt=", 10)) corrupt_rate = atof(a + 10);
         else if (!strncmp(a, "--drop=", 7)) drop_rate = atof(a + 7);
         else if (!strncmp(a, "--seed=", 7)) rng = 88172645463325252ULL ^ (uint64_t)atoll(a + 7) * 2654435761ULL;
         else if (!strncmp(a, "--cut-after-start=", 18)) {
