@@ -25,10 +25,11 @@ import json
 import os
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
+
+from _worktree import trees as worktree_trees
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -80,31 +81,13 @@ def _replay_loop_times() -> dict[str, float] | None:
 def main() -> dict[str, Any]:
     rev = os.environ.get("CERT_BASE_REV", "3497943")
     rounds = int(os.environ.get("CERT_ROUNDS", "3"))
-    with tempfile.TemporaryDirectory() as tmp:
-        base = Path(tmp) / "base"
-        made = subprocess.run(
-            ["git", "-C", str(ROOT), "worktree", "add", "-q", "--detach", str(base), rev],
-            capture_output=True,
-            text=True,
-        )
-        trees = {"this tree": ROOT / "src"}
-        if made.returncode == 0:
-            trees = {f"base {rev}": base / "src", **trees}
-        else:
-            print(f"no worktree of {rev} ({made.stderr.strip()}): this tree only")
+    with worktree_trees(rev) as trees:
         res: dict[str, list[dict[str, Any]]] = {k: [] for k in trees}
-        try:
-            for r in range(rounds):
-                for name, src in trees.items():
-                    res[name].append(_run(src))
-                    cpu = " ".join(f"{v['cpu_s']:.2f}" for v in res[name][-1].values())
-                    print(f"round {r + 1} {name:<14} CPU s {cpu}", flush=True)
-        finally:
-            if made.returncode == 0:
-                subprocess.run(
-                    ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(base)],
-                    capture_output=True,
-                )
+        for r in range(rounds):
+            for name, src in trees.items():
+                res[name].append(_run(src))
+                cpu = " ".join(f"{v['cpu_s']:.2f}" for v in res[name][-1].values())
+                print(f"round {r + 1} {name:<14} CPU s {cpu}", flush=True)
     names = list(res)
     scen = list(res[names[-1]][0])
     summary = []

@@ -28,6 +28,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from _worktree import trees as worktree_trees
+
 ROOT = Path(__file__).resolve().parent.parent
 SEEDS = (11, 35)
 EXPANSIONS = 250
@@ -87,33 +89,15 @@ def main() -> dict[str, Any]:
     rev = os.environ.get("SEARCH_BASE_REV", "edd2531")
     rounds = int(os.environ.get("SEARCH_ROUNDS", "3"))
     scenes = [generate_scene(s, planar=False).scenario for s in SEEDS]
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as tmp, worktree_trees(rev) as trees:
         scenes_file = str(Path(tmp) / "scenes.json")
         Path(scenes_file).write_text(json.dumps(scenes))
-        base = Path(tmp) / "base"
-        made = subprocess.run(
-            ["git", "-C", str(ROOT), "worktree", "add", "-q", "--detach", str(base), rev],
-            capture_output=True,
-            text=True,
-        )
-        trees = {"this tree": ROOT / "src"}
-        if made.returncode == 0:
-            trees = {f"base {rev}": base / "src", **trees}
-        else:
-            print(f"no worktree of {rev} ({made.stderr.strip()}): this tree only")
-        try:
-            res: dict[str, list[list[dict[str, Any]]]] = {k: [] for k in trees}
-            for r in range(rounds):
-                for name, src in trees.items():
-                    res[name].append(_run(src, scenes_file))
-                    ms = [f"{x['ms_per_expansion']:.2f}" for x in res[name][-1][: len(SEEDS)]]
-                    print(f"round {r + 1} {name:<16} ms/expansion {' '.join(ms)}", flush=True)
-        finally:
-            if made.returncode == 0:
-                subprocess.run(
-                    ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(base)],
-                    capture_output=True,
-                )
+        res: dict[str, list[list[dict[str, Any]]]] = {k: [] for k in trees}
+        for r in range(rounds):
+            for name, src in trees.items():
+                res[name].append(_run(src, scenes_file))
+                ms = [f"{x['ms_per_expansion']:.2f}" for x in res[name][-1][: len(SEEDS)]]
+                print(f"round {r + 1} {name:<16} ms/expansion {' '.join(ms)}", flush=True)
     summary = []
     medians: dict[str, list[float]] = {}
     for name, runs in res.items():
