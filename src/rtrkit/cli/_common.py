@@ -387,6 +387,42 @@ def progress_bar(description: str, *, enabled: bool = True) -> Iterator[Callable
         yield update
 
 
+@contextlib.contextmanager
+def replay_progress(title: str | None = None) -> Iterator[Callable[[str, float, float], None]]:
+    """Progress on stderr: a spinner line ``title`` (the planning) and a bar with the time
+    left for each MuJoCo replay; yields ``on_progress(label, done_s, total_s)``, one bar
+    per label (damping factor) while its replay runs."""
+    from rich.progress import (
+        BarColumn,
+        Progress,
+        SpinnerColumn,
+        TaskProgressColumn,
+        TextColumn,
+        TimeRemainingColumn,
+    )
+
+    columns = (
+        SpinnerColumn(),
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TaskProgressColumn(),
+        TimeRemainingColumn(),
+    )
+    with Progress(*columns, console=err_console, transient=True) as bar:
+        if title is not None:
+            bar.add_task(title, total=None)
+        tasks: dict[str, Any] = {}  # label -> the task of its replay now running
+
+        def on_progress(label: str, done: float, total: float) -> None:
+            if label not in tasks:  # a replay starts (again, in a later round)
+                tasks[label] = bar.add_task(label, total=total)
+            bar.update(tasks[label], completed=done, total=total)
+            if done >= total:
+                bar.remove_task(tasks.pop(label))
+
+        yield on_progress
+
+
 def parse_target_m(text: str) -> tuple[float, float, float]:
     """``X,Y,Z`` lengths (bare numbers: metres) in the base frame -> metres."""
     parts = [p for p in text.replace(" ", "").split(",") if p]

@@ -22,6 +22,7 @@ from rtrkit.cli._common import (
     parse_locks,
     parse_tendon_values,
     print_json,
+    replay_progress,
     table,
 )
 from rtrkit.model import ideal
@@ -291,7 +292,6 @@ def demo(
     from rtrkit.cli.plan import (
         plan_and_motion_for_cli,
         print_plan,
-        replay_progress,
         run_dynamic_check,
         write_outputs,
     )

@@ -20,16 +20,22 @@ quasi-statically only.
 
 from __future__ import annotations
 
-import contextlib
 import json
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
 from rtrkit.cli._app import app
-from rtrkit.cli._common import console, err_console, print_json, table, to_jsonable
+from rtrkit.cli._common import (
+    console,
+    err_console,
+    print_json,
+    replay_progress,
+    table,
+    to_jsonable,
+)
 from rtrkit.model.errors import CommandError, RtrError
 
 if TYPE_CHECKING:
@@ -248,42 +254,6 @@ def plan_for_cli(
     )[0]
 
 
-@contextlib.contextmanager
-def replay_progress(title: str | None = None) -> Iterator[Callable[[str, float, float], None]]:
-    """Progress on stderr: a spinner line ``title`` (the planning) and a bar with the time
-    left for each MuJoCo replay; yields ``on_progress(label, done_s, total_s)``, one bar
-    per label (damping factor) while its replay runs."""
-    from rich.progress import (
-        BarColumn,
-        Progress,
-        SpinnerColumn,
-        TaskProgressColumn,
-        TextColumn,
-        TimeRemainingColumn,
-    )
-
-    columns = (
-        SpinnerColumn(),
-        TextColumn("{task.description}"),
-        BarColumn(),
-        TaskProgressColumn(),
-        TimeRemainingColumn(),
-    )
-    with Progress(*columns, console=err_console, transient=True) as bar:
-        if title is not None:
-            bar.add_task(title, total=None)
-        tasks: dict[str, Any] = {}  # label -> the task of its replay now running
-
-        def on_progress(label: str, done: float, total: float) -> None:
-            if label not in tasks:  # a replay starts (again, in a later round)
-                tasks[label] = bar.add_task(label, total=total)
-            bar.update(tasks[label], completed=done, total=total)
-            if done >= total:
-                bar.remove_task(tasks.pop(label))
-
-        yield on_progress
-
-
 def plan_and_motion_for_cli(
     scenario: Any,
     *,
@@ -294,7 +264,7 @@ def plan_and_motion_for_cli(
     on_progress: Callable[[str, float, float], None] | None = None,
 ) -> tuple[Plan, Any]:
     """(plan, its replayed motion or None); ``on_progress`` is fed by the replays
-    (:func:`replay_progress`). With ``replay`` and MuJoCo importable,
+    (:func:`rtrkit.cli._common.replay_progress`). With ``replay`` and MuJoCo importable,
     :func:`rtrkit.sim.certified.certify_plan` (the replay in the loop, ``rounds``
     re-plannings at most, at the joint damping factors ``damping_factors``, default
     ×1, ×0.1, ×10) and the :class:`rtrkit.sim.motion.MotionSeries` of the plan's replay at

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from rtrkit.cli._app import app
-from rtrkit.cli._common import console, err_console, print_json, table
+from rtrkit.cli._common import console, err_console, print_json, replay_progress, table
 
 if TYPE_CHECKING:
     from rtrkit.planning.results import Plan
@@ -182,8 +182,6 @@ def simulate_command(
     if as_json:
         res = replay(plan, opts)
     else:
-        from rtrkit.cli.plan import replay_progress
-
         label = f"replaying {plan.scenario.name} in MuJoCo"
         with replay_progress() as on_progress:
             res = replay(plan, opts, on_progress=lambda d, t: on_progress(label, d, t))
