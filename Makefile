@@ -16,7 +16,12 @@ STAMP_TEST := $(VENV)/.installed-test
 STAMP_BENCH := $(VENV)/.installed-bench
 EXTRAS_CORE := --extra fast --extra anim --extra hw --extra sim --extra viewer
 EXTRAS_TEST := $(EXTRAS_CORE) --extra test --extra dask --extra docs --extra tracker --extra ndi
-SYNC := $(UV) sync --locked --no-dev --python $(PY) --quiet
+# --compile-bytecode, and compileall over src/ (the editable rtrkit) after each sync: every
+# command starts from .pyc files, also where PYTHONDONTWRITEBYTECODE is set (as on CI and
+# this project's machines), where Python would otherwise compile ~270 modules on every start
+# (~0.6 s of each `rtr` command)
+SYNC := $(UV) sync --locked --no-dev --python $(PY) --quiet --compile-bytecode
+COMPILE_SRC := $(BIN)/python -m compileall -q src
 LINT_DIRS := $(wildcard src tests benchmarks examples docs tools)
 
 .PHONY: demo test bench lint typecheck clean examples system-deps upgrade setup-time firmware firmware-check
@@ -29,14 +34,17 @@ $(UV): tools/uv-requirements.txt
 
 $(STAMP_CORE): pyproject.toml uv.lock | $(UV)
 	$(SYNC) $(EXTRAS_CORE)
+	$(COMPILE_SRC)
 	touch $@
 
 $(STAMP_TEST): pyproject.toml uv.lock | $(UV)
 	$(SYNC) $(EXTRAS_TEST)
+	$(COMPILE_SRC)
 	touch $@ $(STAMP_CORE)
 
 $(STAMP_BENCH): pyproject.toml uv.lock | $(UV)
 	$(SYNC) $(EXTRAS_TEST) --extra bench
+	$(COMPILE_SRC)
 	touch $@ $(STAMP_TEST) $(STAMP_CORE)
 
 demo: $(STAMP_CORE)

@@ -389,9 +389,11 @@ def progress_bar(description: str, *, enabled: bool = True) -> Iterator[Callable
 
 @contextlib.contextmanager
 def replay_progress(title: str | None = None) -> Iterator[Callable[[str, float, float], None]]:
-    """Progress on stderr: a spinner line ``title`` (the planning) and a bar with the time
-    left for each MuJoCo replay; yields ``on_progress(label, done_s, total_s)``, one bar
-    per label (damping factor) while its replay runs."""
+    """Progress on stderr: a bar ``title`` for the planning search (its expansions and tree
+    samples against the scenario's count budget, :mod:`rtrkit.planning.progress`: the time
+    left it shows, "≤ 0:00:31", is the most the search can take at its pace) and a bar with the time left
+    for each MuJoCo replay; yields ``on_progress(label, done_s, total_s)``, one bar per
+    label (damping factor) while its replay runs."""
     from rich.progress import (
         BarColumn,
         Progress,
@@ -401,26 +403,45 @@ def replay_progress(title: str | None = None) -> Iterator[Callable[[str, float, 
         TimeRemainingColumn,
     )
 
+    from rtrkit.planning import progress as search_progress
+
+    class _TimeLeft(TimeRemainingColumn):  # "≤ 0:00:31" for the search: a bound
+        def render(self, task: Any) -> Any:
+            text = super().render(task)
+            if task.fields.get("bound") and not task.finished:
+                text.plain = "≤" + text.plain
+            return text
+
     columns = (
         SpinnerColumn(),
         TextColumn("{task.description}"),
-        BarColumn(),
+        BarColumn(bar_width=24),
         TaskProgressColumn(),
-        TimeRemainingColumn(),
+        _TimeLeft(),
     )
     with Progress(*columns, console=err_console, transient=True) as bar:
-        if title is not None:
-            bar.add_task(title, total=None)
+        search = None if title is None else bar.add_task(title, total=None)
         tasks: dict[str, Any] = {}  # label -> the task of its replay now running
+
+        def on_search(done: int, budget: int) -> None:
+            if search is None:
+                return
+            if done == 0:  # a search starts (again, in a later round of the replay loop)
+                bar.reset(search, total=budget, description=f"{title}: search", bound=True)
+            bar.update(search, completed=done, total=budget)
 
         def on_progress(label: str, done: float, total: float) -> None:
             if label not in tasks:  # a replay starts (again, in a later round)
                 tasks[label] = bar.add_task(label, total=total)
+                if search is not None:  # the search before it has ended
+                    total = bar.tasks[search].total or 1
+                    bar.update(search, description=f"{title}: searched", completed=total)
             bar.update(tasks[label], completed=done, total=total)
             if done >= total:
                 bar.remove_task(tasks.pop(label))
 
-        yield on_progress
+        with search_progress.listen(on_search):
+            yield on_progress
 
 
 def parse_target_m(text: str) -> tuple[float, float, float]:

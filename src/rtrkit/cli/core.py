@@ -306,7 +306,7 @@ def demo(
 
     sc = demo_scenario(robot)
     rb = sc.robot
-    with replay_progress(f"planning {sc.name} on {rb.name} ...") as on_progress:
+    with replay_progress(f"planning {sc.name}") as on_progress:
         result, motion = plan_and_motion_for_cli(
             sc, statics=True, replay=replay, on_progress=on_progress
         )

@@ -548,7 +548,7 @@ def plan_command(
     if as_json:
         result, motion = planned()
     else:
-        with replay_progress(f"planning {sc.name} on {sc.robot.name} ...") as on_progress:
+        with replay_progress(f"planning {sc.name}") as on_progress:
             result, motion = planned(on_progress)
     if lock_failure and result.safety is None:
         from rtrkit.planning.safety import with_lock_failure

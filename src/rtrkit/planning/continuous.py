@@ -58,6 +58,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from rtrkit.planning import progress
 from rtrkit.planning.failure import goal_distance
 from rtrkit.planning.forbidden import ForbiddenEdge, forbidden_actions
 from rtrkit.planning.scenario import Scenario, TipGoal
@@ -424,6 +425,7 @@ class _Tree:
                 stopped = "time_limit"
                 break
             samples += 1
+            progress.tick()
             target = self._target()
             ni = self._nearest(target)
             if ni is None:

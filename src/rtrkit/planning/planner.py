@@ -86,6 +86,7 @@ from rtrkit.model import ideal
 from rtrkit.model.errors import PlanningError
 from rtrkit.model.tendons import displacements
 from rtrkit.pack.program import MotorProgram, StepMotion, compile_program
+from rtrkit.planning import progress
 from rtrkit.planning.certify import certify_step, snap_angles, step_waypoints
 from rtrkit.planning.collision import CollisionModel
 from rtrkit.planning.failure import FailureTracker
@@ -568,6 +569,9 @@ def _plan(
     sc: Scenario, t0: float, *, statics: bool, forbidden: tuple[ForbiddenEdge, ...] = ()
 ) -> Plan:
     deadline = t0 + float(sc.planner.time_limit_s)
+    spec = sc.planner
+    tree = spec.tree_samples if spec.method == "continuous" else 0
+    progress.start(spec.max_expansions + spec.improve_expansions + tree)
     refused = _refusal(sc, t0)
     if refused is not None:
         return refused

@@ -39,6 +39,7 @@ from rtrkit.model.errors import RtrError
 from rtrkit.model.kinematics import tip_pose_batch
 from rtrkit.pack.program import home_position, pulley_index, rail_time
 from rtrkit.planning import _collision_kernel as _ck
+from rtrkit.planning import progress
 from rtrkit.planning.certify import certify_step
 from rtrkit.planning.collision import compiled
 from rtrkit.planning.failure import FailureTracker
@@ -345,6 +346,7 @@ class _Search:
                     path.append(nodes[path[-1].parent])
                 return path[::-1], expansions, ""
             expansions += 1
+            progress.tick()
             if node.steps >= self.spec.max_steps:
                 continue
             self._push_slice(ni, nodes, heap, -math.inf, fval + delta)
