@@ -120,6 +120,33 @@ def test_a_verified_plan_runs_and_the_journal_says_verified(
     assert s["verification"]["verified"] is True
     assert s["verification"]["accepted_unverified"] is False
     assert s["verification"]["status"] == "certified"
+    # the verification speaks for that plan's motion only: another program beside it (a
+    # planar-7 program of another scenario, or this one edited) is refused before it runs
+    other = write_plan("narrow-gap", tmp_path / "ng")
+    mine = json.loads((out / "program.json").read_text())
+    for name, program in (
+        ("swapped", json.loads((other / "program.json").read_text())),
+        ("edited", _edited(mine)),
+    ):
+        folder = Path(shutil.copytree(out, tmp_path / name))
+        (folder / "program.json").write_text(json.dumps(program))
+        (folder / "journal.sqlite").unlink(missing_ok=True)
+        line = _refusal(capsys, ["run", str(folder), "--sim", "--speed", "50"])
+        assert "is not the program of" in line and "plan.json" in line, (name, line)
+        assert not (folder / "journal.sqlite").exists()
+
+
+def _edited(program: dict) -> dict:
+    """``program`` with its first drive ending 0.5 mm further on t2 (as by hand)."""
+    out = json.loads(json.dumps(program))
+    steps = [c["step"] for c in out["commands"] if c.get("action") == "bend"]
+    last = max(
+        i
+        for i, c in enumerate(out["commands"])
+        if c.get("action") == "bend" and c["step"] == steps[0]
+    )
+    out["commands"][last]["to_displacement_m"]["t2"] += 5e-4
+    return out
 
 
 #: schema version 2 of the journal, verbatim (before sessions.verification)

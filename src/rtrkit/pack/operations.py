@@ -111,6 +111,7 @@ def load_run_input(path: str | Path, robot: str | None = None) -> RunInput:
         raise PackError(f"{program_path}: a program alone does not name its robot; give --robot")
     if plan is not None:
         _check_plan_robot(rb, plan, str(plan_path))
+        check_program_of_plan(program, plan, str(program_path), str(plan_path))
         start = RobotState.from_dict(rb, plan["scenario"]["start"])
     else:
         start = RobotState.straight(rb)
@@ -139,6 +140,56 @@ def _check_plan_robot(robot: Robot, plan: dict[str, Any], source: str) -> None:
             + "; ".join(diff[:3])
             + ": a program for another robot"
         )
+
+
+PLAN_MATCH_TOL_M = 1e-9
+"""how far a program's bend target may be from its plan step's displacement (m): both are
+written from the same floats, so only a program for another plan differs."""
+
+
+def check_program_of_plan(
+    program: dict[str, Any], plan: dict[str, Any], program_source: str, plan_source: str
+) -> None:
+    """Refuse a ``program.json`` that is not the program of the ``plan.json`` beside it:
+    the plan's dynamic verification (which ``rtr run`` checks) speaks for that plan's
+    motion only. Step by step, the program must unlock and lock the plan step's joints, end
+    its drive at the step's displacements (to :data:`PLAN_MATCH_TOL_M`) at the step's
+    ``bend_slowdown``, and have as many steps."""
+    steps = plan.get("steps")
+    if not isinstance(steps, list):
+        return
+    by_step: dict[int, list[dict[str, Any]]] = {}
+    for c in program["commands"]:
+        by_step.setdefault(int(c.get("step", 0)), []).append(c)
+    head = f"{program_source} is not the program of {plan_source}"
+    moving = [k for k in by_step if k > 0]
+    if sorted(moving) != list(range(1, len(steps) + 1)):
+        raise PackError(
+            f"{head}: the program has steps {sorted(moving)}, the plan {len(steps)}; re-run "
+            "rtr plan, or move the program out of the plan folder to run it alone (--robot)"
+        )
+    for i, st in enumerate(steps, start=1):
+        cmds = by_step[i]
+        for action, key in (("unlock", "unlock"), ("lock", "lock")):
+            mine = sorted(int(c["joint"]) for c in cmds if c.get("action") == action)
+            theirs = sorted(int(j) for j in st.get(key) or [])
+            if mine != theirs:
+                raise PackError(
+                    f"{head}: step {i} {action}s joints {mine} in the program, {theirs} in "
+                    "the plan; re-run rtr plan"
+                )
+        bends = [c for c in cmds if c.get("action") == "bend"]
+        want = st.get("displacement_m")
+        if not bends or not isinstance(want, dict):
+            continue
+        got = bends[-1].get("to_displacement_m") or {}
+        off = max(abs(float(got.get(t, 0.0)) - float(want.get(t, 0.0))) for t in TENDONS)
+        slow = (float(bends[-1].get("bend_slowdown", 1.0)), float(st.get("bend_slowdown", 1.0)))
+        if off > PLAN_MATCH_TOL_M or not np.isclose(*slow, rtol=1e-12):
+            raise PackError(
+                f"{head}: step {i}'s drive ends {off * 1e3:.4g} mm from the plan's "
+                f"displacements (slowdown {slow[0]:g} against {slow[1]:g}); re-run rtr plan"
+            )
 
 
 def check_program(robot: Robot, program: dict[str, Any], source: str) -> None:
