@@ -63,6 +63,14 @@ def _drive(folder: Path, link: Path, journal_path: Path, go: Any) -> None:
         execute(pack, inp, journal, resume=resume)
 
 
+def _dones(oplog: Path) -> int:
+    """The highest operation id the pack has completed (0: none yet)."""
+    if not oplog.exists():
+        return 0
+    recs = [json.loads(x) for x in oplog.read_text().splitlines() if x.strip()]
+    return max((r["op"] for r in recs if r["event"] == "done"), default=0)
+
+
 def _starts(oplog: Path) -> int:
     if not oplog.exists():
         return 0
@@ -105,7 +113,7 @@ def test_kill_driver_at_random_moments_then_resume(tmp_path: Path) -> None:
             assert server.poll() is None, server.stderr.read().decode() if server.stderr else ""
             assert time.monotonic() < t_end, "the simulated pack did not start"
             time.sleep(0.1)
-        progressed = 0
+        progressed = mid_plan = 0
         last_done = 0
         for _ in range(KILLS):
             go = ctx.Event()
@@ -126,11 +134,11 @@ def test_kill_driver_at_random_moments_then_resume(tmp_path: Path) -> None:
             else:  # during the handshake and the reconciliation
                 time.sleep(rng.uniform(0.0, 0.1))
             assert driver.pid is not None
+            mid_plan += _dones(oplog) < n_ops  # the plan not yet finished at this kill
             os.kill(driver.pid, signal.SIGKILL)
             driver.join(timeout=10)
             driver = None
-            recs = [json.loads(x) for x in oplog.read_text().splitlines()] if oplog.exists() else []
-            done_now = max((r["op"] for r in recs if r["event"] == "done"), default=0)
+            done_now = _dones(oplog)
             progressed += done_now > last_done
             last_done = done_now
         final = subprocess.run(
@@ -166,6 +174,8 @@ def test_kill_driver_at_random_moments_then_resume(tmp_path: Path) -> None:
     assert sorted(dones) == list(range(1, n_ops + 1)), "an operation was skipped"
     assert set(dones.values()) == {1}, "an operation completed twice"
     assert set(starts.values()) == {1}, "an operation was started twice"
-    # the kills fell while the plan ran, not all before or after it
-    assert progressed >= KILLS // 2
+    # the kills fell while the plan ran, not all before or after it: most before its last
+    # operation was done (counted at each kill, so however fast or slow the machine ran
+    # the drivers), and the plan went on between kills
+    assert mid_plan >= KILLS // 2 and progressed >= 1, (mid_plan, progressed)
     np.testing.assert_allclose(truth, resim_final_deg(plan), atol=0.01, rtol=0)
