@@ -20,6 +20,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+from make_before_after import NAMES as CHANGES
 from make_gallery import NAMES as GALLERY
 
 DOCS = Path(__file__).resolve().parent
@@ -37,6 +38,8 @@ FIGURES: dict[str, tuple[str, ...]] = {
 }
 # the gallery (docs/gallery.md): docs/make_gallery.py writes each of its figures by name
 FIGURES.update({f"gallery/{name}": ("make_gallery.py", "{out}") for name in GALLERY})
+# before/after pictures (docs/gallery.md, "Before and after"): docs/make_before_after.py
+FIGURES.update({f"gallery/changes/{n}": ("make_before_after.py", "{out}") for n in CHANGES})
 
 #: plans the demo into a folder (``rtr demo --out DIR --no-run``)
 DEMO = "import sys; from rtrkit.cli import run; sys.exit(run(['demo', '--out', sys.argv[1], '--no-run']))"
