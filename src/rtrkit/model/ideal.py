@@ -47,7 +47,8 @@ GROUP_NAMES = ("x", "y")
 
 def _group_k(robot: Robot, joints: NDArray[np.int64], g: int) -> float:
     k = robot.k_free_per_joint[joints]
-    if k.size and not np.allclose(k, k[0]):
+    # np.allclose(k, k[0]) (rtol 1e-5, atol 1e-8) without its generality (~60 µs a call)
+    if k.size and not bool(np.all(np.abs(k - k[0]) <= 1e-8 + 1e-5 * abs(k[0]))):
         raise CommandError(
             f"the ideal model needs equal k_free within the {GROUP_NAMES[g]}-group; "
             f"free joints {[int(j) + 1 for j in joints]} have {k.tolist()} (use the statics solver)"
@@ -146,12 +147,12 @@ def holding_tensions(
     ks = {g: _group_k(robot, robot.groups[g][free_mask[robot.groups[g]]], g) for g in angle}
     a = np.zeros((len(active), len(active)))
     b = np.zeros(len(active))
+    pulled = np.zeros(4, dtype=bool)
+    pulled[[pull[h] for h in active]] = True
     for row, g in enumerate(active):
         th = angle[g]
         dl = form_length_derivative(th, FORM[g], robot.d1, robot.d3, robot.r)  # (4,)
-        b[row] = -ks[g] * th - dl @ np.where(
-            np.isin(np.arange(4), [pull[h] for h in active]), 0.0, tension
-        )
+        b[row] = -ks[g] * th - dl @ np.where(pulled, 0.0, tension)
         for col, h in enumerate(active):
             a[row, col] = dl[pull[h]]
     sol = np.linalg.solve(a, b)

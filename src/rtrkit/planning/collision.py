@@ -592,10 +592,16 @@ class CollisionModel:
 
     def reach_from_joint_m(self) -> FloatArray:
         """(n,) upper bound on the distance from joint j's axis to any point of the links
-        beyond it (the chain length from joint j to the tip point)."""
+        beyond it (the chain length from joint j to the tip point). Read-only."""
+        return self._reach_m
+
+    @functools.cached_property
+    def _reach_m(self) -> FloatArray:
         n = self.robot.n_joints
         pitch = self.robot.pitch_m
-        return np.array([(n - 1 - j) * pitch + self.robot.tip_offset_m for j in range(n)])
+        out = np.array([(n - 1 - j) * pitch + self.robot.tip_offset_m for j in range(n)])
+        out.setflags(write=False)
+        return out
 
 
 def motion_bound_m(model: CollisionModel, dtheta_rad: ArrayLike) -> FloatArray:
@@ -695,11 +701,6 @@ def certify_boxes(
     per_dim = np.clip(
         np.ceil(w.max(axis=0) / initial_cell_m), 1, max(1, int(64 ** (1.0 / d)))
     ).astype(int)
-    grids = [(np.arange(k) + 0.5) / k for k in per_dim]
-    mesh = np.stack(np.meshgrid(*grids, indexing="ij"), axis=-1).reshape(-1, d)
-    cells = mesh.shape[0]
-    prob = np.repeat(np.arange(p_n), cells)
-    centre = np.tile(mesh, (p_n, 1))
     if model.obstacles and compiled():
         fail_theta = np.empty(b.shape[1])
         res = np.empty(4)
@@ -723,6 +724,11 @@ def certify_boxes(
             int(res[2]),
             None if ok or not want_contact else model.contact(fail_theta),
         )
+    grids = [(np.arange(k) + 0.5) / k for k in per_dim]
+    mesh = np.stack(np.meshgrid(*grids, indexing="ij"), axis=-1).reshape(-1, d)
+    cells = mesh.shape[0]
+    prob = np.repeat(np.arange(p_n), cells)
+    centre = np.tile(mesh, (p_n, 1))
     half = np.tile(0.5 / per_dim.astype(float), (p_n * cells, 1))
     evaluations = 0
     worst = math.inf
