@@ -196,6 +196,16 @@ def test_fault_on_a_joint_out_of_range_or_never_operated(
     assert "not a joint" in capsys.readouterr().err
     assert cli(["pack", "serve", "paper-prototype", "--fault", "stall:joint=8"]) == 2
     assert "1..7" in capsys.readouterr().err
+    # op=K names the job's operation K: one past the last is refused, as is op= on the
+    # line's byte faults; kill would cut rtr run's own process with --sim
+    assert cli([*run, "--fault", f"stall:op={len(ops) + 1}"]) == 2
+    assert f"the plan has {len(ops)} operations" in capsys.readouterr().err
+    assert cli([*run, "--fault", "corrupt:op=2"]) == 2
+    assert "not an operation" in capsys.readouterr().err
+    assert cli([*run, "--fault", "stall:op=0"]) == 2
+    assert "op >= 1" in capsys.readouterr().err
+    assert cli([*run, "--fault", "kill:op=2"]) == 2
+    assert "rtr pack serve" in capsys.readouterr().err
 
 
 def test_noisy_line_message_is_consistent(

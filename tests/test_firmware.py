@@ -116,6 +116,12 @@ def test_faults_map_to_the_harness_or_are_refused() -> None:
         rb,
     )
     assert got == ["--dead-switch=5,6", "--dead-after=2", "--stall-op=rail:4", "--silent-op=9"]
-    for text in ("silent:joint=2", "corrupt:rate=0.1:after=2", "stall:joint=1:motor=winding"):
+    for text in (
+        "silent:joint=2",
+        "corrupt:rate=0.1:after=2",
+        "stall:joint=1:motor=winding",
+        "kill:op=3",  # the Python pack's real power cut of its own process
+        "reset:op=3",  # op= is the Python pack's
+    ):
         with pytest.raises(PackError, match="--firmware"):
             F.harness_faults([FaultSpec.parse(text)], rb)

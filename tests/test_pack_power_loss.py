@@ -7,9 +7,11 @@ run (the robot was no longer in the start posture). Now the pack keeps it in a s
 
 End to end with real processes: the pack (``rtr pack serve``) and the driver (``rtr run
 --port``) each in its own process. The pack is killed (SIGKILL, by pid) at seeded points
-chosen by operation count (when its operation log shows operation K started, i.e. during
-K, or done, i.e. between K and K + 1), served again on the same state file, and the run
-resumed with the exact command its safe stop printed. The pack's operation log must show
+chosen by operation count (during operation K, or between K and K + 1), served again on the same state file, and the run
+resumed with the exact command its safe stop printed. A kill *during* operation K is the
+pack's own ``--fault kill:op=K`` (it sends itself SIGKILL half-way through K, so the cut
+falls inside K however loaded the machine is); a kill *between* operations is sent from
+here once the log shows K done (it may land in K + 1 as it begins, which the checks allow). The pack's operation log must show
 every operation completed exactly once and none started more than twice (an operation
 the power cut is started again: the protocol's only repetition, docs/protocol.md); the
 robot must end where the plan's statics re-simulation puts it. Every process is stopped
@@ -42,7 +44,7 @@ from rtrkit.pack.sim import PackSimulator
 HERE = Path(__file__).resolve().parent
 SEED = 20261222
 KILLS = 4
-SPEED = 1.0  # a winding takes 0.23 s: a kill at its start lands inside it
+SPEED = 1.0
 RTR = [sys.executable, "-c", "from rtrkit.cli import main; main()"]
 
 
@@ -114,12 +116,15 @@ def test_kill_pack_at_seeded_operations_then_resume(tmp_path: Path) -> None:
         + [(rng.randrange(2, n_ops), "done")]
     )
     assert len({k for k, _ in kills}) == KILLS
+    # a kill between K and K + 1 may land as K + 1 begins (started twice); a cut of K + 1
+    # then would start it a third time: the seeded kills are not so placed
+    assert not {k + 1 for k, e in kills if e == "done"} & {k for k, e in kills if e == "start"}
     link, oplog, state = tmp_path / "pack", tmp_path / "ops.jsonl", tmp_path / "pack.state"
     journal = tmp_path / "j.sqlite"
     server: subprocess.Popen[bytes] | None = None
     driver: subprocess.Popen[bytes] | None = None
 
-    def serve() -> subprocess.Popen[bytes]:
+    def serve(fault: list[str]) -> subprocess.Popen[bytes]:
         if link.is_symlink():
             link.unlink()  # the killed pack's link points at its dead pty
         proc = subprocess.Popen(
@@ -127,7 +132,7 @@ def test_kill_pack_at_seeded_operations_then_resume(tmp_path: Path) -> None:
                 *RTR,
                 *("pack", "serve", "paper-prototype", "--speed", str(SPEED)),
                 *("--link", str(link), "--start", str(folder), "--op-log", str(oplog)),
-                *("--state", str(state)),
+                *("--state", str(state), *fault),
             ],
             env=_env(),
             stdout=subprocess.DEVNULL,
@@ -154,7 +159,7 @@ def test_kill_pack_at_seeded_operations_then_resume(tmp_path: Path) -> None:
     )
     try:
         for k, event in kills:
-            server = serve()
+            server = serve(["--fault", f"kill:op={k}"] if event == "start" else [])
             argv = shlex.split(command)
             assert argv[:2] == ["rtr", "run"]
             driver = subprocess.Popen(
@@ -163,13 +168,20 @@ def test_kill_pack_at_seeded_operations_then_resume(tmp_path: Path) -> None:
                 stdout=subprocess.PIPE,
                 stderr=subprocess.PIPE,
             )
-            t_end = time.monotonic() + 120
-            while not _seen(oplog, k, event):
-                assert driver.poll() is None, b"\n".join(driver.communicate()).decode()
-                assert time.monotonic() < t_end, f"operation {k} never reached {event}"
-                time.sleep(0.002)
-            os.kill(server.pid, signal.SIGKILL)  # the power loss
-            server.wait(timeout=10)
+            if event == "start":  # the pack cuts its own power half-way through k
+                try:
+                    assert server.wait(timeout=120) == -signal.SIGKILL  # a safety net
+                except subprocess.TimeoutExpired:
+                    raise AssertionError(f"the pack was not cut during operation {k}") from None
+                assert _seen(oplog, k, "power-cut") and not _seen(oplog, k, "done")
+            else:
+                t_end = time.monotonic() + 120
+                while not _seen(oplog, k, event):
+                    assert driver.poll() is None, b"\n".join(driver.communicate()).decode()
+                    assert time.monotonic() < t_end, f"operation {k} never reached {event}"
+                    time.sleep(0.002)
+                os.kill(server.pid, signal.SIGKILL)  # the power loss
+                server.wait(timeout=10)
             out, err = driver.communicate(timeout=60)
             assert driver.returncode == 1, err.decode()
             res = json.loads(out)
@@ -178,7 +190,7 @@ def test_kill_pack_at_seeded_operations_then_resume(tmp_path: Path) -> None:
             command = res["resume_command"]
             assert "--resume" in command and f"--port {link}" in command
             driver = None
-        server = serve()
+        server = serve([])
         final = subprocess.run(
             [*RTR, *shlex.split(command)[1:], "--json"],
             env=_env(),
@@ -202,7 +214,7 @@ def test_kill_pack_at_seeded_operations_then_resume(tmp_path: Path) -> None:
     twice = {k for k, n in starts.items() if n == 2}
     assert max(starts.values()) <= 2
     assert twice <= {k for k, _ in kills} | {k + 1 for k, e in kills if e == "done"}
-    assert any(starts[k] == 2 for k, e in kills if e == "start"), "no kill cut an operation"
+    assert all(starts[k] == 2 for k, e in kills if e == "start"), "a cut operation not redone"
     with Journal(journal) as j:
         sessions = j.sessions()
         assert sorted(j.confirmed()) == list(range(1, n_ops + 1))

@@ -49,10 +49,12 @@ FaultOpt = Annotated[
     list[str] | None,
     typer.Option(
         "--fault",
-        help="simulated pack: inject a fault KIND[:joint=N][:after=K]... (no-switch, stall, "
-        "corrupt, drop, silent, reset; repeatable). after=K: armed once the simulated pack "
-        "completed K operations; stall, silent, reset fire once, no-switch fails every later "
-        "winding on its pulley, corrupt/drop strike every byte; a fault that cannot fire "
+        help="simulated pack: inject a fault KIND[:joint=N][:after=K][:op=K]... (no-switch, "
+        "stall, corrupt, drop, silent, reset, kill; repeatable). after=K: armed once the "
+        "simulated pack completed K operations; op=K: the job's operation K only; stall, "
+        "silent, reset, kill fire once, no-switch fails every later winding on its pulley, "
+        "corrupt/drop strike every byte; kill: the pack's process sends itself SIGKILL "
+        "half-way through the operation (rtr pack serve only); a fault that cannot fire "
         "(a joint out of range or never operated) is refused",
     ),
 ]
@@ -90,6 +92,12 @@ def open_pack(
             yield pk, port
         return
     specs = [FaultSpec.parse(f) for f in faults or []]
+    if any(f.kind == "kill" for f in specs):
+        raise CommandError(
+            "--fault kill cuts the power of the simulated pack's own process; with --sim the "
+            "pack runs inside rtr run: serve it with `rtr pack serve --fault kill...` and run "
+            "with --port"
+        )
     check_fault_joints(specs, robot)
     if sim_restore and sim_state is not None and not sim_state.is_file():
         raise CommandError(

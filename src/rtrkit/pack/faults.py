@@ -16,7 +16,17 @@ fires once armed:
 * ``silent`` — the link goes dead both ways half-way through the first matching operation,
   **once** and for good (the simulator never speaks again);
 * ``reset`` — power loss half-way through the first matching operation; the pack reboots,
-  is deaf for ``BOOT_S`` and reports ``RESET``, **once**.
+  is deaf for ``BOOT_S`` and reports ``RESET``, **once**;
+* ``kill`` — a real power cut of the simulated pack's process: half-way through the first
+  matching operation it sends itself SIGKILL (nothing more is written; its state file is
+  what it last saved). For power-loss tests that must cut an operation on a loaded machine,
+  where a kill sent from outside may land after the operation ended. The Python pack's only
+  (the firmware harness's power cut is ``reset``).
+
+``op=K`` restricts a fault to the job's operation K (its number in the program's expanded
+operations, as the operation log and the journal count them; never a bench operation):
+a resumed run's ``after=`` count includes the bench operations it starts with, ``op=``
+does not.
 
 ``after=K`` arms a fault once the simulated pack has completed K operations since it
 started — every operation it completed, the job's and the bench ones (``op=0``: the
@@ -37,15 +47,16 @@ from typing import Any
 
 from rtrkit.model.errors import PackError
 
-FAULT_KINDS = ("no-switch", "stall", "corrupt", "drop", "silent", "reset")
-_FAULT_KEYS = {"joint", "after", "every", "rate", "seed", "motor"}
+FAULT_KINDS = ("no-switch", "stall", "corrupt", "drop", "silent", "reset", "kill")
+_FAULT_KEYS = {"joint", "after", "every", "rate", "seed", "motor", "op"}
 
 
 @dataclass(frozen=True)
 class FaultSpec:
     """One injected fault: ``kind`` (one of FAULT_KINDS), ``joint`` (1-based, or None for
     any), ``after`` (operations completed before it arms), ``every``/``rate``/``seed`` (byte
-    faults), ``motor`` (stall: rail, winding or bending; None = the operation's own)."""
+    faults), ``motor`` (stall: rail, winding or bending; None = the operation's own),
+    ``op`` (the job's operation it strikes, 1-based; None = any)."""
 
     kind: str
     joint: int | None = None
@@ -54,6 +65,7 @@ class FaultSpec:
     rate: float | None = None
     seed: int = 0
     motor: str | None = None
+    op: int | None = None
     text: str = field(default="", compare=False)  # as given on the command line
 
     @classmethod
@@ -83,16 +95,20 @@ class FaultSpec:
                     kw[key] = value
                 else:
                     kw[key] = int(value)
-                    if kw[key] < (1 if key in ("joint", "every") else 0):
+                    if kw[key] < (1 if key in ("joint", "every", "op") else 0):
                         raise ValueError
             except ValueError:
                 raise PackError(
-                    f"--fault {text!r}: {key}={value!r} out of range (joint, every >= 1; "
+                    f"--fault {text!r}: {key}={value!r} out of range (joint, every, op >= 1; "
                     "after, seed >= 0; 0 < rate < 1; motor rail|winding|bending)"
                 ) from None
         if kind in ("corrupt", "drop") and "joint" in kw:
             raise PackError(
                 f"--fault {text!r}: {kind} strikes the line's bytes, not a joint; drop joint="
+            )
+        if kind in ("corrupt", "drop") and "op" in kw:
+            raise PackError(
+                f"--fault {text!r}: {kind} strikes the line's bytes, not an operation; drop op="
             )
         if kind in ("corrupt", "drop") and "every" not in kw and "rate" not in kw:
             kw["every"] = 200
@@ -116,6 +132,8 @@ def never_fires(spec: FaultSpec, ops: Sequence[Any], *, count_after: bool = True
     (a resume's count starts again and includes its bench operations: not checked)."""
 
     def matches(o: Any) -> bool:
+        if spec.op is not None and getattr(o, "op", None) != spec.op:
+            return False
         if spec.joint is not None and not (o.verb in ("WIND", "SLACK") and o.joint == spec.joint):
             return False
         if spec.kind == "no-switch":
@@ -124,6 +142,8 @@ def never_fires(spec: FaultSpec, ops: Sequence[Any], *, count_after: bool = True
             return VERB_MOTOR.get(o.verb) == spec.motor
         return True
 
+    if spec.op is not None and spec.op > len(ops):
+        return f"op={spec.op}: the plan has {len(ops)} operations"
     candidates = [i for i, o in enumerate(ops) if matches(o)]
     if not candidates:
         if spec.joint is not None:

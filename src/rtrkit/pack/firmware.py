@@ -370,6 +370,12 @@ def harness_faults(specs: list[Any], robot: Robot) -> list[str]:
     out: list[str] = []
     for f in specs:
         where = f"--fault {f.text or f.kind} with --firmware"
+        if f.kind == "kill":
+            raise PackError(
+                f"{where}: kill is the Python pack's; the firmware's power cut is reset"
+            )
+        if f.op is not None:
+            raise PackError(f"{where}: op= is the Python pack's; give after=K")
         if f.kind == "reset":
             if f.joint is not None:
                 raise PackError(f"{where}: reset takes after=K only (a joint is the simulator's)")

@@ -50,6 +50,7 @@ import json
 import os
 import random
 import select
+import signal
 import sys
 import threading
 import time
@@ -526,11 +527,13 @@ class PackSimulator:
             return p // 2, ("lock" if p % 2 == 0 else "unlock")
         return (p, "lock") if p < n else (p - n, "unlock")
 
-    def _fault_for(self, kind: str, joint: int | None) -> FaultSpec | None:
+    def _fault_for(self, kind: str, joint: int | None, op: int | None = None) -> FaultSpec | None:
         for i, f in enumerate(self.faults):
             if f.kind != kind or i in self._used:
                 continue
             if self.completed < f.after:
+                continue
+            if f.op is not None and f.op != op:
                 continue
             if f.joint is not None and (joint is None or f.joint != joint + 1):
                 continue
@@ -538,7 +541,7 @@ class PackSimulator:
         return None
 
     def _fire(self, f: FaultSpec) -> None:
-        if f.kind in ("stall", "reset", "silent"):
+        if f.kind in ("stall", "reset", "silent", "kill"):
             self._used.add(self.faults.index(f))
 
     def _start_op(self, f: P.Frame, op: int) -> P.Frame:
@@ -715,6 +718,13 @@ class PackSimulator:
 
     def _go_silent(self) -> None:
         self._silent = True
+
+    def _kill_self(self) -> None:
+        """The ``kill`` fault: a real power cut of this process (SIGKILL: no handler, no
+        flush, no state written after what was saved already)."""
+        if self.current is not None:
+            self._log(self.current, "power-cut")  # the op log is the bench's, not the pack's
+        os.kill(os.getpid(), signal.SIGKILL)
 
     def status_fields(self) -> dict[str, object]:
         m = self.world.motor_m

@@ -76,7 +76,10 @@ class SimulatorLike(Protocol):
     _dead_switch: set[int]
 
     def _pulley_joint(self, p: int) -> tuple[int, str]: ...
-    def _fault_for(self, kind: str, joint: int | None) -> FaultSpec | None: ...
+    def _fault_for(
+        self, kind: str, joint: int | None, op: int | None = None
+    ) -> FaultSpec | None: ...
+    def _kill_self(self) -> None: ...
     def _fire(self, f: FaultSpec) -> None: ...
     def _op_fault(self, code: str, **fields: object) -> None: ...
     def _ahead(self, change: Callable[[World], object]) -> Future[World]: ...
@@ -241,11 +244,11 @@ def plan_bend(sim: SimulatorLike, f: P.Frame, o: _Op) -> float | P.Frame:
 
 
 def strike_midway(sim: SimulatorLike, o: _Op, pack_dt: float) -> None:
-    """stall / reset / silent faults strike half-way through the operation: the first one
-    that targets ``o`` replaces its phases from half-way on."""
+    """stall / reset / silent / kill faults strike half-way through the operation: the first
+    one that targets ``o`` replaces its phases from half-way on."""
     joint = o.joint
-    for kind in ("stall", "reset", "silent"):
-        ff = sim._fault_for(kind, joint)
+    for kind in ("stall", "reset", "silent", "kill"):
+        ff = sim._fault_for(kind, joint, o.op)
         if ff is None:
             continue
         if kind == "stall" and ff.motor is not None and ff.motor != o.motor:
@@ -259,6 +262,8 @@ def strike_midway(sim: SimulatorLike, o: _Op, pack_dt: float) -> None:
         o.phases = [ph for ph in o.phases if ph[0] < half]
         if kind == "stall":
             o.phases.append((half, lambda: sim._op_fault("STALL", motor=o.motor)))
+        elif kind == "kill":
+            o.phases.append((half, sim._kill_self))
         else:
             o.phases.append((half, sim._power_loss))
         break
