@@ -4,7 +4,6 @@ sequence number and per operation id, ordering, wrap-around, bad frames, no sess
 from __future__ import annotations
 
 import json
-import time
 from collections.abc import Iterator
 
 import pytest
@@ -65,7 +64,8 @@ def test_a_sequence_number_is_executed_at_most_once(
     first = _say(port, 12, "HOME", op=1)
     again = _say(port, 12, "HOME", op=1)  # a retransmission: the stored reply, byte for byte
     assert again == first
-    time.sleep(0.1)
+    # the simulator logs an operation's start before it sends the ACK (PackSimulator._start_op),
+    # so a second start, had the retransmission run HOME again, is in the log by now
     starts = [r for r in sim.op_log if r["event"] == "start"]
     assert len(starts) == 1
     # the same operation under a new sequence number: done already, not run again
