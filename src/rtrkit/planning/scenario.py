@@ -223,8 +223,18 @@ class Scenario:
         key = str(name_or_path)
         if key in SCENARIOS:
             return cls.from_yaml(SCENARIOS[key], source=f"scenario {key}")
+        if "\n" in key:
+            raise ScenarioError(
+                "is a scenario's YAML text, not a built-in name or a file: give it to "
+                "Scenario.from_yaml(text)",
+                source=key.splitlines()[0][:60] + " ...",
+            )
         path = Path(key)
-        if not path.exists() or path.is_dir():
+        try:
+            missing = not path.exists() or path.is_dir()
+        except OSError as exc:  # a name too long for the file system, say
+            raise ScenarioError(f"cannot read: {exc.strerror}", source=key[:80]) from None
+        if missing:
             raise ScenarioError(
                 "no such scenario file, and not a built-in scenario "
                 f"(built-ins: {', '.join(SCENARIOS)})",
