@@ -113,10 +113,10 @@ def test_demo_scenario_for_other_robots():
 def test_load_says_what_it_was_given():
     """Scenario.load takes a built-in name or a file; YAML text, an over-long name or a
     missing file each get a ScenarioError naming what was given (no OSError)."""
-    with pytest.raises(ScenarioError, match="YAML text.*Scenario.from_yaml"):
+    with pytest.raises(ScenarioError, match=r"YAML text.*Scenario\.from_yaml"):
         Scenario.load(SCENARIOS["narrow-gap"])
     with pytest.raises(ScenarioError, match="cannot read"):
         Scenario.load("x" * 5000)
-    with pytest.raises(ScenarioError, match="nope.yaml.*built-ins: obstacle-avoidance"):
+    with pytest.raises(ScenarioError, match=r"nope\.yaml.*built-ins: obstacle-avoidance"):
         Scenario.load("nope.yaml")
     assert Scenario.from_yaml(SCENARIOS["narrow-gap"]).name == "narrow-gap"
