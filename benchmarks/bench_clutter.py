@@ -14,7 +14,12 @@ per method, in the style of MotionBenchMaker (scenes as files, one command, a ta
 share solved, the median planning time, the median cost (pack execution time) against the
 witness's, by family (robot and witness length) and over the suite.
 
-``--quick`` / ``BENCH_QUICK=1``: the first 8 scenes.
+``--quick`` / ``BENCH_QUICK=1``: the first 8 scenes. ``CLUTTER_LIMIT_S=none`` (or
+``--budget-only``): no wall-clock limit at all, a scene solved when its plan comes back
+within the expansion budget and passes the re-check: the counts then depend on the
+scenes and the budget only, not on the machine or its load. Each plan's CPU time
+(``time.process_time``, less sensitive to other jobs than the wall clock) is kept beside
+its wall-clock time, and the table gives its median too.
 """
 
 from __future__ import annotations
@@ -32,6 +37,17 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 SUITE = HERE / "clutter_suite"
 LIMIT_S = 10.0
+
+
+def limit_s() -> float | None:
+    """The wall-clock limit: :data:`LIMIT_S`, ``CLUTTER_LIMIT_S`` (seconds, or ``none``), or
+    None with ``--budget-only``."""
+    text = os.environ.get("CLUTTER_LIMIT_S", "")
+    if "--budget-only" in sys.argv[1:] or text.lower() == "none":
+        return None
+    return float(text) if text else LIMIT_S
+
+
 EXPANSIONS = 3000
 """``max_expansions`` per plan: at the lattice search's 2-4 ms per expansion on these scenes
 on one core, about the 10 s limit; the limit itself only stops a search early (the result
@@ -53,7 +69,9 @@ def methods() -> list[str]:
     return list(typing.get_args(PlannerSpec.model_fields["method"].annotation))
 
 
-def _plan(data: dict[str, Any], method: str, expansions: int) -> dict[str, Any]:
+def _plan(
+    data: dict[str, Any], method: str, expansions: int, limit: float | None
+) -> dict[str, Any]:
     from plan_check import check_plan
     from rtrkit.planning.planner import plan
     from rtrkit.planning.scenario import Scenario
@@ -62,16 +80,17 @@ def _plan(data: dict[str, Any], method: str, expansions: int) -> dict[str, Any]:
     d["planner"] = {
         **(d.get("planner") or {}),
         "method": method,
-        "time_limit_s": LIMIT_S,
+        "time_limit_s": 1e6 if limit is None else limit,
         "max_expansions": expansions,
     }
     sc = Scenario.from_dict(d, source=str(SUITE), base_dir=SUITE)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     p = plan(sc, statics=False)
-    dt = time.perf_counter() - t0
+    dt, dc = time.perf_counter() - t0, time.process_time() - c0
     out: dict[str, Any] = {
         "feasible": bool(p.feasible),
         "planning_s": dt,
+        "cpu_s": dc,
         "expansions": int(p.expansions),
         "stopped_by": p.stopped_by,
         "cost_s": float(p.total_time_s) if p.feasible else None,
@@ -83,7 +102,8 @@ def _plan(data: dict[str, Any], method: str, expansions: int) -> dict[str, Any]:
             out["checked"] = check_plan(p.to_dict())["min_clearance_m"]
         except AssertionError as exc:  # the independent check refuses the plan
             out["checked"] = f"refused: {exc}"
-    out["solved"] = bool(p.feasible and dt <= LIMIT_S and isinstance(out["checked"], float))
+    in_time = limit is None or dt <= limit
+    out["solved"] = bool(p.feasible and in_time and isinstance(out["checked"], float))
     return out
 
 
@@ -109,10 +129,13 @@ def main() -> dict[str, Any]:
         scenes = scenes[:8]
     ms = methods()
     expansions = int(os.environ.get("CLUTTER_EXPANSIONS", EXPANSIONS))
+    limit = limit_s()
     _warm_up(ms)
     print(
         f"{len(scenes)} scenes from {SUITE.name}/, methods {', '.join(ms)}, "
-        f"max_expansions {expansions}, limit {LIMIT_S:g} s\n"
+        f"max_expansions {expansions}, "
+        + ("no time limit (budget only)" if limit is None else f"limit {limit:g} s")
+        + "\n"
         f"{'scene':<34} {'wit':>3} {'wit s':>7} "
         + " ".join(f"{m[:9] + ' s':>11} {'cost':>6}" for m in ms)
     )
@@ -127,7 +150,7 @@ def main() -> dict[str, Any]:
             "proven_min_steps": sc["proof"]["min_steps"] if sc["proof"] else None,
         }
         for m in ms:
-            r = _plan(sc["scenario"], m, expansions)
+            r = _plan(sc["scenario"], m, expansions, limit)
             r["cost_ratio"] = r["cost_s"] / w["pack_time_s"] if r["cost_s"] is not None else None
             row[m] = r
         rows.append(row)
@@ -157,27 +180,36 @@ def main() -> dict[str, Any]:
                     "median_planning_s": float(np.median([r[m]["planning_s"] for r in sel]))
                     if sel
                     else float("nan"),
+                    "median_cpu_s": float(np.median([r[m]["cpu_s"] for r in sel]))
+                    if sel
+                    else float("nan"),
                     "median_cost_ratio": float(np.median(ratios)) if ratios else float("nan"),
                     "refused_by_check": sum(isinstance(r[m]["checked"], str) for r in sel),
                 }
             )
     print(
-        "\n| family | method | solved | median planning s | median cost / witness |\n"
-        "|---|---|---|---|---|"
+        "\n| family | method | solved | median planning s | median CPU s | median cost / witness |\n"
+        "|---|---|---|---|---|---|"
     )
     summary = []
     for t in table:
         line = (
             f"| {t['family']} | {t['method']} | {t['solved']}/{t['scenes']} "
             f"({100 * t['success_rate']:.0f} %) | {t['median_planning_s']:.2f} | "
-            f"{t['median_cost_ratio']:.3f} |"
+            f"{t['median_cpu_s']:.2f} | {t['median_cost_ratio']:.3f} |"
         )
         print(line)
         if t["family"] == "all":
             summary.append(line)
     refused = sum(t["refused_by_check"] for t in table if t["family"] == "all")
     summary.append(f"plans refused by tests/plan_check.py: {refused}")
-    return {"rows": rows, "table": table, "summary": summary, "expansions": expansions}
+    return {
+        "rows": rows,
+        "table": table,
+        "summary": summary,
+        "expansions": expansions,
+        "limit_s": limit,
+    }
 
 
 if __name__ == "__main__":

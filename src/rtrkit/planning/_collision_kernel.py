@@ -372,3 +372,84 @@ def heuristic_lookup(theta: np.ndarray, goals: np.ndarray, tol: float, rows: np.
             if v < best:
                 best = v
         out[c] = best
+
+
+# ---- a node's actions (rtrkit.planning.moves.MoveGenerator._actions) -----------------------
+
+
+@jit(batch=True)
+def action_costs(masks: np.ndarray, assigns: np.ndarray, theta: np.ndarray,
+                 moved_len: np.ndarray, lt: np.ndarray, d_theta: np.ndarray,
+                 d_snap: np.ndarray, set_idx: np.ndarray, base: np.ndarray, drum: float,
+                 vmax: float, accel: float, q: np.ndarray, changed: np.ndarray,
+                 g_new: np.ndarray) -> None:  # fmt: skip
+    """Per action c (masks, assigns (C, n); moved_len (C, 4); set_idx (C,)): the posture
+    ``q[c]`` (the commanded angles on the moved joints, ``theta`` elsewhere), whether it
+    changes (``changed[c]``: a joint moved by more than 1e-12 rad) and the time at its end
+    ``g_new[c] = base[set] + bend``: ``bend`` the trapezoid of the largest tendon travel from
+    the snapped posture (``d_snap[set]``) to the displacements after the action,
+    ``d_theta - moved_len[c] + Σ_{moved j} lt[j]`` (lengths per joint, as in
+    :func:`rtrkit.pack.program.bend_time`: the same operations in the same order)."""
+    c_n, n = masks.shape
+    tri_d = vmax * vmax / accel
+    for c in range(c_n):
+        ch = False
+        m0 = 0.0
+        m1 = 0.0
+        m2 = 0.0
+        m3 = 0.0
+        for j in range(n):
+            if masks[c, j]:
+                a = assigns[c, j]
+                q[c, j] = a
+                if abs(a - theta[j]) > 1e-12:
+                    ch = True
+                m0 += lt[j, 0]
+                m1 += lt[j, 1]
+                m2 += lt[j, 2]
+                m3 += lt[j, 3]
+            else:
+                q[c, j] = theta[j]
+        changed[c] = ch
+        s = set_idx[c]
+        d = abs((d_theta[0] - moved_len[c, 0]) + m0 - d_snap[s, 0])
+        v = abs((d_theta[1] - moved_len[c, 1]) + m1 - d_snap[s, 1])
+        if v > d:
+            d = v
+        v = abs((d_theta[2] - moved_len[c, 2]) + m2 - d_snap[s, 2])
+        if v > d:
+            d = v
+        v = abs((d_theta[3] - moved_len[c, 3]) + m3 - d_snap[s, 3])
+        if v > d:
+            d = v
+        angle = d / drum
+        if angle <= tri_d:
+            bend = 2.0 * math.sqrt(angle / accel)
+        else:
+            bend = angle / vmax + vmax / accel
+        g_new[c] = base[s] + bend
+
+
+@jit(batch=True)
+def first_of_each_key(hashes: np.ndarray, key: np.ndarray, order: np.ndarray,
+                      out: np.ndarray) -> int:  # fmt: skip
+    """``order``: the indices sorted by ``hashes`` (any sort: equal hashes contiguous, in
+    ascending hash order). Writes into ``out`` one index per distinct hash, in ascending
+    hash order: the one of least ``key``, ties to the lowest index (what
+    ``np.lexsort((key, hashes))`` puts first in each run of equal hashes); returns how many."""
+    n_out = 0
+    i = 0
+    size = order.shape[0]
+    while i < size:
+        h = hashes[order[i]]
+        best = order[i]
+        k = i + 1
+        while k < size and hashes[order[k]] == h:
+            o = order[k]
+            if key[o] < key[best] or (key[o] == key[best] and o < best):
+                best = o
+            k += 1
+        out[n_out] = best
+        n_out += 1
+        i = k
+    return n_out

@@ -44,7 +44,9 @@ from rtrkit.model.robot import Robot
 from rtrkit.model.state import RobotState
 from rtrkit.model.tendons import displacements, joint_tendon_lengths
 from rtrkit.pack.program import bend_time, operation_time, pulley_index, rail_time
+from rtrkit.planning import _collision_kernel as _ck
 from rtrkit.planning.certify import snap_angles
+from rtrkit.planning.collision import compiled
 from rtrkit.planning.results import GROUP_NAMES
 from rtrkit.planning.scenario import Scenario, TipGoal
 from rtrkit.planning.shots import (
@@ -456,19 +458,43 @@ class MoveGenerator:
         masks, assigns, set_idx, angs, moved_len = acts
         snap_vec = np.array([snaps.get(int(g), 0.0) for g in rb.axis_index])
         snapped_sets = np.where(set_masks, snap_vec[None, :], theta[None, :])
-        q = np.where(masks, assigns, theta[None, :])
-        changed = np.any(np.abs(q - theta[None, :]) > 1e-12, axis=1)
         # displacements by per-joint length differences (exact; lengths are per joint)
         lt = joint_tendon_lengths(theta, rb.axis_index, rb.d1, rb.d3, rb.r)  # (n, 4)
         d_theta = displacements(rb, theta)
-        d_q = d_theta - moved_len + masks.astype(float) @ lt
         d_snap = displacements(rb, snapped_sets)
-        bend = bend_time(rb, d_q - d_snap[set_idx])
         rail_t, rail_end = self.rail(carriage, sets, new_unlock)
         ops = np.array(
             [self.op_t * (len(u) + len(s)) for u, s in zip(new_unlock, sets, strict=True)]
         )
-        g_new = g_s + ops[set_idx] + rail_t[set_idx] + bend
+        if compiled():  # the same arithmetic, one pass over the actions (no (C, n) temporaries)
+            c_n = masks.shape[0]
+            q = np.empty((c_n, rb.n_joints))
+            changed = np.empty(c_n, dtype=bool)
+            g_new = np.empty(c_n)
+            b = rb.actuation.bending
+            _ck.action_costs(
+                np.ascontiguousarray(masks),
+                np.ascontiguousarray(assigns, dtype=float),
+                np.ascontiguousarray(theta, dtype=float),
+                np.ascontiguousarray(moved_len, dtype=float),
+                np.ascontiguousarray(lt),
+                np.ascontiguousarray(d_theta),
+                np.ascontiguousarray(d_snap),
+                np.ascontiguousarray(set_idx, dtype=np.int64),
+                g_s + ops + rail_t,
+                float(b.drum_radius),
+                float(b.max_speed_rad_s),
+                float(b.accel_rad_s2),
+                q,
+                changed,
+                g_new,
+            )
+        else:
+            q = np.where(masks, assigns, theta[None, :])
+            changed = np.any(np.abs(q - theta[None, :]) > 1e-12, axis=1)
+            d_q = d_theta - moved_len + masks.astype(float) @ lt
+            bend = bend_time(rb, d_q - d_snap[set_idx])
+            g_new = g_s + ops[set_idx] + rail_t[set_idx] + bend
         # Actions whose snapped posture already collides are dropped (one batch per node).
         snap_clr = self.model.clearances(snapped_sets).min(axis=-2)  # (S, obstacles)
         snap_ok = snap_clr.min(axis=-1, initial=np.inf) > 0.0

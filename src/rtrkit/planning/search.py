@@ -431,10 +431,16 @@ class _Search:
         # Several (set, angle) actions can reach the same posture: keep the cheapest allowed
         # one; drop those that change nothing, whose snap collides or that are forbidden
         # (before the heuristic, which is then taken on the kept ones only).
-        order = np.lexsort((np.where(allowed, g_new, np.inf), hashes))
-        first = np.ones(order.size, dtype=bool)
-        first[1:] = hashes[order[1:]] != hashes[order[:-1]]
-        idx = order[first]
+        key = np.where(allowed, g_new, np.inf)
+        if compiled():  # one sort by hash, then a pass: the same pick as the lexsort below
+            out = np.empty(hashes.size, dtype=np.int64)
+            kept = _ck.first_of_each_key(hashes, key, np.argsort(hashes), out)
+            idx = out[:kept]
+        else:
+            order = np.lexsort((key, hashes))
+            first = np.ones(order.size, dtype=bool)
+            first[1:] = hashes[order[1:]] != hashes[order[:-1]]
+            idx = order[first]
         snap_hit = idx[acts.changed[idx] & ~acts.snap_clear[set_idx[idx]]]
         if snap_hit.size and acts.snap_clearances is not None:
             self.failure.note_colliding(acts.snap_clearances[set_idx[snap_hit]])
