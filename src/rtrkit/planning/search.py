@@ -433,9 +433,9 @@ class _Search:
         # (before the heuristic, which is then taken on the kept ones only).
         key = np.where(allowed, g_new, np.inf)
         if compiled():  # one sort by hash, then a pass: the same pick as the lexsort below
-            out = np.empty(hashes.size, dtype=np.int64)
-            kept = _ck.first_of_each_key(hashes, key, np.argsort(hashes), out)
-            idx = out[:kept]
+            picked = np.empty(hashes.size, dtype=np.int64)
+            kept = _ck.first_of_each_key(hashes, key, np.argsort(hashes), picked)
+            idx = picked[:kept]
         else:
             order = np.lexsort((key, hashes))
             first = np.ones(order.size, dtype=bool)
