@@ -94,3 +94,73 @@ def test_heuristic_lookup_matches_the_numpy_masks(monkeypatch: pytest.MonkeyPatc
         a, b = _both(lambda gg=g: search.heuristic(theta, carriage, gg), monkeypatch)
         np.testing.assert_array_equal(a, b)  # the same table entries: exactly equal
         assert len(np.unique(a)) > 3
+
+
+@pytest.mark.skipif(not col.numba_available(), reason="numba is not installed")
+@pytest.mark.parametrize("scene", ["nec-planar-3step-0", "clutter-spatial-11"])
+def test_node_actions_match_the_numpy_formulas(scene: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """MoveGenerator._actions, compiled (one pass, rtrkit.planning._collision_kernel.
+    action_costs) against numpy (broadcasts and a matrix product; rtrkit.pack.program.
+    bend_time): bit-identical postures, changes and pack times on the first nodes a search
+    expands, planar-7 (a suite scene) and spatial-7 (a generated clutter scene). Exact, not
+    within a tolerance: the search breaks ties between equal times by order, so a last-bit
+    difference could change a plan."""
+    from pathlib import Path
+
+    from rtrkit.planning.clutter import generate_scene
+    from rtrkit.planning.moves import MoveGenerator, goal_configurations
+    from rtrkit.planning.scenario import Scenario
+    from rtrkit.planning.search import _Search
+
+    suite = Path(__file__).resolve().parents[1] / "benchmarks" / "clutter_suite"
+    sc = (
+        Scenario.from_dict(generate_scene(11, planar=False).scenario)
+        if scene.startswith("clutter")
+        else Scenario.load(suite / f"{scene}.yaml")
+    )
+    seen: list[int] = []
+    orig = MoveGenerator._actions
+
+    def both(self, *args):  # type: ignore[no-untyped-def]
+        monkeypatch.setattr(col, "_COMPILED", True)
+        a = orig(self, *args)
+        monkeypatch.setattr(col, "_COMPILED", False)
+        b = orig(self, *args)
+        monkeypatch.setattr(col, "_COMPILED", True)
+        assert np.array_equal(a.theta_after, b.theta_after)
+        assert np.array_equal(a.changed, b.changed)
+        assert np.array_equal(a.g_s, b.g_s)  # bitwise: no tolerance
+        assert a.changed.any() and not a.changed.all()  # both kinds of action present
+        seen.append(a.g_s.size)
+        return a
+
+    monkeypatch.setattr(MoveGenerator, "_actions", both)
+    search = _Search(sc, goal_configurations(sc))
+    search.max_expansions, search.time_limit_s = 12, 600.0
+    search.run()
+    assert len(seen) >= 5 and min(seen) > 100  # nodes of ~400 (planar) to ~10,000 actions
+
+
+@pytest.mark.skipif(not col.numba_available(), reason="numba is not installed")
+def test_first_of_each_key_is_the_lexsort_pick() -> None:
+    """The search's pick of one action per posture key: the compiled pass over an argsort
+    by key (rtrkit.planning._collision_kernel.first_of_each_key) against np.lexsort's first
+    of each run: the least cost, ties to the lowest index, in ascending key order. Many
+    duplicate keys, equal costs and infinite (forbidden) costs."""
+    from rtrkit.planning import _collision_kernel as ck
+
+    rng = np.random.default_rng(11)
+    for size in (1, 2, 17, 1000, 20_000):
+        hashes = rng.integers(-(2**62), 2**62, size=max(1, size // 7))[
+            rng.integers(0, max(1, size // 7), size)
+        ]
+        key = np.round(rng.uniform(0, 3, size), 1)  # many exact ties
+        key[rng.random(size) < 0.2] = np.inf
+        order = np.lexsort((key, hashes))
+        first = np.ones(order.size, dtype=bool)
+        first[1:] = hashes[order[1:]] != hashes[order[:-1]]
+        want = order[first]
+        out = np.empty(size, dtype=np.int64)
+        for sort in (np.argsort(hashes), np.argsort(hashes, kind="stable")):
+            n = ck.first_of_each_key(hashes, key, sort, out)
+            assert np.array_equal(out[:n], want)
