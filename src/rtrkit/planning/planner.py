@@ -88,7 +88,7 @@ from rtrkit.model.tendons import displacements
 from rtrkit.pack.program import MotorProgram, StepMotion, compile_program
 from rtrkit.planning import progress
 from rtrkit.planning.certify import certify_step, snap_angles, step_waypoints
-from rtrkit.planning.collision import CollisionModel
+from rtrkit.planning.collision import CollisionModel, compiled
 from rtrkit.planning.failure import FailureTracker
 from rtrkit.planning.forbidden import ForbiddenEdge
 from rtrkit.planning.moves import STOP_INSET_RAD, angle_values, goal_configurations, unlock_sets
@@ -558,11 +558,25 @@ def plan(
     :func:`rtrkit.sim.certified.plan_certified`); ``planner.forbidden_edges`` lists them."""
     t0 = time.perf_counter()
     sc = load_scenario(scenario)
+    _pin_fk_backend()
     result = _plan(sc, t0, statics=statics, forbidden=tuple(forbidden))
     note = _retired_note(sc)
     if note and not set(note) <= set(result.notes):
         result = dataclasses.replace(result, notes=(*result.notes, *note))
     return result
+
+
+def _pin_fk_backend() -> None:
+    """The same forward kinematics for every pose of every plan of this process: with numba
+    installed (the compiled collision kernels run), the compiled FK kernel from the first
+    call on. ``tip_pose_batch``'s ``auto`` backend otherwise switches from numpy to numba
+    after a count of calls made in this process (the two agree to ~1e-16 relative, not
+    bitwise), so a second plan of the same scenario in one process could differ from the
+    first in the last bits and, through the search's ties, in its steps."""
+    from rtrkit.model.kinematics import has_compiled_kernels
+
+    if compiled():
+        has_compiled_kernels()  # loads the FK kernel: ``auto`` runs it from now on
 
 
 def _plan(
