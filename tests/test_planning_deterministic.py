@@ -169,3 +169,53 @@ def test_retired_improve_time_s():
     assert any(f"improve_expansions = {IMPROVE_EXPANSIONS}" in n for n in p.notes)
     with pytest.raises(ScenarioError, match="improve_expansions = 5"):
         scenario("narrow-gap", improve_time_s=0, improve_expansions=5)
+
+
+_TWICE = r"""
+import json, sys
+from rtrkit.model import kinematics
+from rtrkit.planning import planner
+if sys.argv[1] == "unpinned":
+    planner._pin_fk_backend = lambda: None  # the planner before the pin
+def fp():
+    d = planner.plan("narrow-gap", statics=False).to_dict()
+    d.pop("planning_time_s", None)
+    return json.dumps(d, sort_keys=True, default=repr)
+first = fp()
+# this process has now made as many numpy FK calls as tip_pose_batch's auto backend allows
+kinematics._numpy_calls = kinematics.NUMPY_BUDGET_CALLS
+print(json.dumps(first == fp()))
+"""
+
+
+@pytest.mark.skipif(
+    not planner_mod.compiled(), reason="numba is not installed: the numpy FK runs always"
+)
+def test_a_second_plan_in_one_process_is_the_first():
+    """A plan does not depend on what the process did before it: the FK backend is pinned
+    (compiled from a plan's first pose on), where ``tip_pose_batch``'s ``auto`` backend
+    would switch from numpy to numba after a count of calls, and the two agree to ~1 ulp,
+    not bitwise. Each case in a fresh interpreter (this test's own process may have loaded
+    the FK kernel already); the unpinned planner shows the test can fail."""
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    src = str(Path(__file__).resolve().parents[1] / "src")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([src, os.environ.get("PYTHONPATH", "")])}
+
+    def same(mode: str) -> bool:
+        out = subprocess.run(
+            [sys.executable, "-c", _TWICE, mode],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+            check=True,
+        )
+        return bool(json.loads(out.stdout.strip().splitlines()[-1]))
+
+    assert same("pinned")
+    assert not same("unpinned")  # narrow-gap's tip position differs in its last bits
