@@ -40,7 +40,9 @@ This module grows a tree over the postures reachable by unlock–bend–lock ste
 
 The tree keeps the lattice search's cost (pack execution time,
 :meth:`rtrkit.planning.moves.MoveGenerator.actions`) and its forbidden edges. **Anytime**:
-after the first plan the sampling goes on for the rest of ``tree_samples``, pruning every
+after the first plan the sampling goes on for up to ``tree_improve_samples`` more samples
+(within ``tree_samples``: a hard scene gets the whole budget to find its first plan, an
+easy one stops soon after it), pruning every
 node whose cost plus heuristic cannot beat the incumbent; the planner then re-runs the
 lattice search's improvement passes with the tree plan's postures added to the lattice
 (their commanded angles become lattice values), bounded by the tree plan's cost, so a
@@ -420,10 +422,15 @@ class _Tree:
         start = self.nodes[0]
         self._shots_from(0)
         budget = int(self.spec.tree_samples)
+        found_at: int | None = None  # the sample count at the first plan
         while samples < budget:
             if time.perf_counter() > self.deadline:
                 stopped = "time_limit"
                 break
+            if self.best is not None:
+                found_at = samples if found_at is None else found_at
+                if samples - found_at >= int(self.spec.tree_improve_samples):
+                    break  # improved for tree_improve_samples after the first plan
             samples += 1
             progress.tick()
             target = self._target()

@@ -331,11 +331,18 @@ class PlannerSpec(_Spec):
         "search, within max_expansions) before the tree; 0: the tree alone",
     )
     tree_samples: int = Field(
-        default=300,
+        default=1000,
         ge=0,
         le=1_000_000,
         description="method continuous: samples (tree extensions) of the continuous tree, a "
         "count with planner.seed (the same plan on any machine)",
+    )
+    tree_improve_samples: int = Field(
+        default=300,
+        ge=0,
+        le=1_000_000,
+        description="method continuous: after the tree's first plan, at most this many more "
+        "samples improve it (within tree_samples); a count",
     )
     goal_samples: int = Field(
         default=300,
