@@ -80,7 +80,7 @@ def _plan(
     d["planner"] = {
         **(d.get("planner") or {}),
         "method": method,
-        "time_limit_s": 1e6 if limit is None else limit,
+        "time_limit_s": 3600.0 if limit is None else limit,  # the schema's largest
         "max_expansions": expansions,
     }
     sc = Scenario.from_dict(d, source=str(SUITE), base_dir=SUITE)
