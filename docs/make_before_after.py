@@ -30,16 +30,7 @@ RUNS: list[tuple[str, list[str]]] = [
     ("demo", ["demo", "--out", "plan"]),  # the step figures: the demo writes them
     (
         "workspace",
-        [
-            "workspace",
-            "planar-6",
-            "--compare",
-            "tdr:3,3",
-            "--compare",
-            "tdr:2,2,2",
-            "--plot",
-            "workspace.png",
-        ],
+        "workspace planar-6 --compare tdr:3,3 --compare tdr:2,2,2 --plot workspace.png".split(),
     ),
     ("synth", ["measure-synth", "paper-prototype", "--out", "m"]),
     ("calibrate", ["calibrate", "m", "--fit", "mu"]),
