@@ -43,7 +43,7 @@ def limit_s() -> float | None:
     """The wall-clock limit: :data:`LIMIT_S`, ``CLUTTER_LIMIT_S`` (seconds, or ``none``), or
     None with ``--budget-only``."""
     text = os.environ.get("CLUTTER_LIMIT_S", "")
-    if "--budget-only" in sys.argv[1:] or text.lower() == "none":
+    if "--budget-only" in sys.argv[1:] or text.lower() == "none":  # run.py sets the variable
         return None
     return float(text) if text else LIMIT_S
 

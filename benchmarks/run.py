@@ -68,9 +68,17 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="a short run where a benchmark offers one (sets BENCH_QUICK=1; e.g. clutter: 8 scenes)",
     )
+    parser.add_argument(
+        "--budget-only",
+        action="store_true",
+        help="clutter: no wall-clock limit, the expansion and sample budgets alone decide "
+        "(sets CLUTTER_LIMIT_S=none)",
+    )
     args = parser.parse_args(argv)
     if args.quick:
         os.environ["BENCH_QUICK"] = "1"
+    if args.budget_only:
+        os.environ["CLUTTER_LIMIT_S"] = "none"
     names = [
         n.removeprefix("bench_").removesuffix(".py").replace("-", "_") for n in args.names
     ] or list(available)  # dynamics-fit names bench_dynamics_fit.py
