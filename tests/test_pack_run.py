@@ -322,3 +322,44 @@ def test_noisy_line_completes_with_retransmissions(
     np.testing.assert_allclose(sim.world.theta_deg, resim_final_deg(plan), atol=TOL_DEG, rtol=0)
     _, dones = op_counts(sim.op_log)
     assert set(dones.values()) == {1}
+
+
+@pytest.mark.parametrize("cut", [0.5, 1.0])
+def test_a_bend_stalled_at_its_end_then_resumed_ends_where_the_plan_does(
+    plans: dict[str, Path],
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    cut: float,
+) -> None:
+    """A bending stall cut at ``cut`` of the BEND's pack time (``_Op.cut_frac``: the
+    scheduled point, not the wall clock when the phase ran, so a loaded machine cuts it
+    where an idle one does), then ``--resume``: the robot ends where the plan's statics
+    re-simulation puts it. At 1.0 the motors are at the goal already when the BEND comes
+    again; that BEND completes the stopped step (its twin committed) and is no dwell: taken
+    for one, it left the next steps' twin behind and the demo's last bend singular, joint 1
+    at 0° instead of -20.1° (seen under load, when the cut phase ran late)."""
+    from rtrkit.pack import sim as sim_mod
+    from rtrkit.pack import sim_ops
+
+    real = sim_ops.strike_midway
+
+    def at(sim: Any, o: Any, pack_dt: float) -> None:
+        real(sim, o, pack_dt)
+        if o.cut_frac is not None:
+            o.cut_frac = cut
+
+    monkeypatch.setattr(sim_mod, "strike_midway", at)
+    folder = plans["obstacle-avoidance"]
+    _, _, plan = plan_start(folder)
+    journal = tmp_path / "j.sqlite"
+    sim = _sim(folder, ("stall:motor=bending:after=14",))
+    try:
+        assert _run(folder, sim.device, journal, "--ack-timeout", "0.1") == 1
+        assert "motor stalled" in capsys.readouterr().err
+        assert _run(folder, sim.device, journal, "--resume", "--json") == 0
+        assert json.loads(capsys.readouterr().out)["completed"]
+        np.testing.assert_allclose(sim.world.theta_deg, resim_final_deg(plan), atol=TOL_DEG, rtol=0)
+        assert not sim.world.stopped_bend
+    finally:
+        sim.stop()

@@ -679,9 +679,12 @@ class PackSimulator:
             if self._switch_closed is None:
                 self.locks[o.joint] = "?"
         elif o.motor == "bending":
-            now = time.monotonic()
-            span = max(o.end_wall - o.start_wall, 1e-9)
-            frac = min(1.0, max(0.0, (now - o.start_wall) / span))
+            if o.cut_frac is not None:  # a scheduled fault: where it was scheduled
+                frac = o.cut_frac
+            else:
+                now = time.monotonic()
+                span = max(o.end_wall - o.start_wall, 1e-9)
+                frac = min(1.0, max(0.0, (now - o.start_wall) / span))
             mid = o.from_m + frac * (o.to_m - o.from_m)
             self.world.bend(mid, commit=False)
 

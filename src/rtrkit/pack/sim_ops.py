@@ -60,6 +60,10 @@ class _Op:
     to_m: Any = None
     done_fields: dict[str, Any] = field(default_factory=dict)
     pack_time_s: float = 0.0
+    cut_frac: float | None = None
+    """where a scheduled fault stops the operation, as a fraction of its pack time (the
+    fault's phase time); None: where the wall clock is when it stops (an ESTOP, a lost
+    link), as a real pack would be"""
 
 
 class SimulatorLike(Protocol):
@@ -226,7 +230,9 @@ def plan_bend(sim: SimulatorLike, f: P.Frame, o: _Op) -> float | P.Frame:
     goal_nm = [f.int(f"t{k}_nm") for k in (1, 2, 3, 4)]
     goal_m = np.array([P.nm_to_m(v) for v in goal_nm])
     dur = P.us_to_s(f.int("dur_us"))
-    if is_dwell(sim.world.motor_m, goal_nm, f.int("dur_us")):
+    # (after a bend stopped at its very end, the motors are at the goal already: the BEND
+    # sent again completes that step, its twin committed, and is no dwell)
+    if not sim.world.stopped_bend and is_dwell(sim.world.motor_m, goal_nm, f.int("dur_us")):
         # a hold: no drive, no statics, the step's ideal twin is not committed
         o.motor, o.from_m, o.to_m = "bending", sim.world.motor_m.copy(), sim.world.motor_m.copy()
         o.phases.append((dur, lambda: None))
@@ -255,6 +261,7 @@ def strike_midway(sim: SimulatorLike, o: _Op, pack_dt: float) -> None:
             continue
         sim._fire(ff)
         half = 0.5 * pack_dt
+        o.cut_frac = 0.5  # not the wall clock when the phase runs: a loaded machine runs it late
         if kind == "silent":  # only the link dies: the operation runs to its end
             o.phases.insert(0, (half, sim._go_silent))
             o.phases.sort(key=lambda ph: ph[0])

@@ -64,6 +64,9 @@ class World:
         self.twin = st
         self.motor_m: FloatArray = np.asarray(displacements(robot, st.theta_rad), dtype=float)
         self._step_before: RobotState | None = None
+        #: a bend was stopped on its way (``bend(commit=False)``) and not yet completed: a BEND
+        #: to where the motors already are is then that bend's completion, not a dwell
+        self.stopped_bend = False
         self.notes: list[str] = []
 
     def copy(self) -> World:
@@ -75,6 +78,7 @@ class World:
         w.twin = self.twin
         w.motor_m = self.motor_m.copy()
         w._step_before = self._step_before
+        w.stopped_bend = self.stopped_bend
         w.notes = list(self.notes)
         return w
 
@@ -128,6 +132,7 @@ class World:
         free = ~self.locked
         if not free.any():
             self.motor_m = target.copy()
+            self.stopped_bend = False  # nothing moves: nothing left to complete
             return BendOutcome({}, True, ())
         before = self._step_before if self._step_before is not None else self.twin
         snapped = self.twin
@@ -185,6 +190,7 @@ class World:
             cur = np.asarray(res.theta_rad, dtype=float)
         self.theta_rad = cur.copy()
         self.motor_m = target.copy()
+        self.stopped_bend = not commit
         if commit:
             self.twin = after
             self._step_before = None
