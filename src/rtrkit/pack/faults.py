@@ -48,6 +48,9 @@ from typing import Any
 from rtrkit.model.errors import PackError
 
 FAULT_KINDS = ("no-switch", "stall", "corrupt", "drop", "silent", "reset", "kill")
+#: the kinds that strike half-way through their operation, once
+#: (:func:`rtrkit.pack.sim_ops.strike_midway`)
+MIDWAY_KINDS = ("stall", "reset", "silent", "kill")
 _FAULT_KEYS = {"joint", "after", "every", "rate", "seed", "motor", "op"}
 
 
@@ -126,13 +129,13 @@ VERB_MOTOR = {
 
 
 def never_fires(spec: FaultSpec, ops: Sequence[Any], *, count_after: bool = True) -> str:
-    """Why ``spec`` can never fire on a job of operations ``ops`` (objects with ``verb``
-    and ``joint``, 1-based; :class:`rtrkit.pack.operations.PackOp`), or "" when it can.
+    """Why ``spec`` can never fire on a job of operations ``ops`` (objects with ``op``,
+    ``verb`` and ``joint``, 1-based; :class:`rtrkit.pack.operations.PackOp`), or "" when it can.
     ``count_after``: a new run, where operation i (0-based) starts after i completed ones
     (a resume's count starts again and includes its bench operations: not checked)."""
 
     def matches(o: Any) -> bool:
-        if spec.op is not None and getattr(o, "op", None) != spec.op:
+        if spec.op is not None and o.op != spec.op:
             return False
         if spec.joint is not None and not (o.verb in ("WIND", "SLACK") and o.joint == spec.joint):
             return False

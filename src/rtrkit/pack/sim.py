@@ -65,7 +65,7 @@ from rtrkit.model.errors import PackError, ProtocolError
 from rtrkit.model.robot import Robot
 from rtrkit.model.state import RobotState
 from rtrkit.pack import protocol as P
-from rtrkit.pack.faults import FAULT_KINDS, FaultSpec  # noqa: F401  (re-exported)
+from rtrkit.pack.faults import FAULT_KINDS, MIDWAY_KINDS, FaultSpec  # noqa: F401  (re-exported)
 from rtrkit.pack.program import n_pulleys, pulley_index
 from rtrkit.pack.sim_ops import _Op, plan_operation, strike_midway
 from rtrkit.pack.world import World
@@ -541,7 +541,7 @@ class PackSimulator:
         return None
 
     def _fire(self, f: FaultSpec) -> None:
-        if f.kind in ("stall", "reset", "silent", "kill"):
+        if f.kind in MIDWAY_KINDS:
             self._used.add(self.faults.index(f))
 
     def _start_op(self, f: P.Frame, op: int) -> P.Frame:

@@ -41,7 +41,7 @@ import numpy as np
 
 from rtrkit.model.robot import Robot
 from rtrkit.pack import protocol as P
-from rtrkit.pack.faults import FaultSpec
+from rtrkit.pack.faults import MIDWAY_KINDS, FaultSpec
 from rtrkit.pack.program import bend_time, move_time, rail_time
 from rtrkit.pack.world import World
 
@@ -253,7 +253,7 @@ def strike_midway(sim: SimulatorLike, o: _Op, pack_dt: float) -> None:
     """stall / reset / silent / kill faults strike half-way through the operation: the first
     one that targets ``o`` replaces its phases from half-way on."""
     joint = o.joint
-    for kind in ("stall", "reset", "silent", "kill"):
+    for kind in MIDWAY_KINDS:
         ff = sim._fault_for(kind, joint, o.op)
         if ff is None:
             continue
@@ -261,11 +261,11 @@ def strike_midway(sim: SimulatorLike, o: _Op, pack_dt: float) -> None:
             continue
         sim._fire(ff)
         half = 0.5 * pack_dt
-        o.cut_frac = 0.5  # not the wall clock when the phase runs: a loaded machine runs it late
         if kind == "silent":  # only the link dies: the operation runs to its end
             o.phases.insert(0, (half, sim._go_silent))
             o.phases.sort(key=lambda ph: ph[0])
             break
+        o.cut_frac = 0.5  # not the wall clock when the phase runs: a loaded machine runs it late
         o.phases = [ph for ph in o.phases if ph[0] < half]
         if kind == "stall":
             o.phases.append((half, lambda: sim._op_fault("STALL", motor=o.motor)))
