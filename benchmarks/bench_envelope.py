@@ -155,7 +155,7 @@ def builtin_rows(envelope_on: bool) -> tuple[list[dict[str, Any]], dict[str, Any
             tr = r.trajectory
             rb = p.scenario.robot
             for i, s in enumerate(p.steps):
-                env = snap_envelope(rb, s.before.theta_rad, s.before.tension_n, s.unlock)
+                env = snap_envelope(rb, s.before.theta_rad, s.unlock_state.tension_n, s.unlock)
                 ph = [k for k, q in enumerate(tr.phases) if q.step == i + 1]
                 unl = [k for k in ph if tr.phases[k].unlock]
                 bend = [k for k in ph if tr.phases[k].kind == "bend"]

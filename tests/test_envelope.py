@@ -136,7 +136,7 @@ def test_the_demo_plan_stays_inside_and_the_envelope_sees_its_collision() -> Non
     rq = replay(q)
     tr = rq.trajectory
     for i, s in enumerate(q.steps):
-        env = snap_envelope(sc.robot, s.before.theta_rad, s.before.tension_n, s.unlock)
+        env = snap_envelope(sc.robot, s.before.theta_rad, s.unlock_state.tension_n, s.unlock)
         ph = [k for k, p in enumerate(tr.phases) if p.step == i + 1]
         a = int(tr.phase_start[next(k for k in ph if tr.phases[k].unlock)])
         b = int(tr.phase_start[next(k for k in ph if tr.phases[k].kind == "bend")])
@@ -145,12 +145,14 @@ def test_the_demo_plan_stays_inside_and_the_envelope_sees_its_collision() -> Non
     assert hits, "the quasi-static demo plan no longer collides in the replay"
     for h in hits:
         s = q.steps[h["step"] - 1]
-        env = snap_envelope(sc.robot, s.before.theta_rad, s.before.tension_n, s.unlock)
+        env = snap_envelope(sc.robot, s.before.theta_rad, s.unlock_state.tension_n, s.unlock)
         hit = np.radians(h["collision"]["theta_deg"])
         js = list(env.joints)
         assert np.all(hit[js] >= env.lo_rad - TOL_RAD) and np.all(hit[js] <= env.hi_rad + TOL_RAD)
         args = (s.before.theta_rad, s.snapped.theta_rad, s.after.theta_rad)
         spacing = sc.planner.sample_spacing
         assert certify_step(sc.model, *args, spacing).clear  # quasi-statically clear
-        chk = certify_step(sc.model, *args, spacing, tension_n=s.before.tension_n, unlock=s.unlock)
+        chk = certify_step(
+            sc.model, *args, spacing, tension_n=s.unlock_state.tension_n, unlock=s.unlock
+        )
         assert chk.dynamic_clear is False and not chk.clear

@@ -62,7 +62,7 @@ def _instant(p, i, name):
     if name == "after_unlock":
         free = np.zeros(p.scenario.robot.n_joints, dtype=bool)
         free[list(st.lock)] = True
-        return st.snapped.theta_rad, ~free, st.before.tension_n, st.before.motion_sign
+        return st.snapped.theta_rad, ~free, st.unlock_state.tension_n, st.before.motion_sign
     return st.after.theta_rad, st.after.locked, st.after.tension_n, st.after.motion_sign
 
 

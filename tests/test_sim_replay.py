@@ -281,7 +281,7 @@ def test_quasi_statically_clear_plan_flagged_dynamically(monkeypatch):
         st.snapped.theta_rad,
         st.after.theta_rad,
         sc.planner.sample_spacing,
-        tension_n=st.before.tension_n,
+        tension_n=st.unlock_state.tension_n,
         unlock=st.unlock,
     )
     assert env.dynamic_clear is False  # the envelope sees the overshoot into the pin

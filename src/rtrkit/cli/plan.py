@@ -387,7 +387,7 @@ def print_plan(result: Plan, dynamic: dict[str, Any] | None = None) -> None:
     for i, s in enumerate(result.steps, start=1):
         row = [
             i,
-            ",".join(str(j + 1) for j in s.unlock) or "-",
+            (",".join(str(j + 1) for j in s.unlock) or "-") + ("*" if s.relax else ""),
             " ".join(f"{v * 1e3:+.2f}" for v in s.displacement_m),
             " ".join(_angle(v) for v in s.after.theta_deg),
             f"{s.duration_s:.2f}",
@@ -411,6 +411,14 @@ def print_plan(result: Plan, dynamic: dict[str, Any] | None = None) -> None:
             rows,
         )
     )
+    relaxed = [(i, s) for i, s in enumerate(result.steps, start=1) if s.relax]
+    if relaxed:
+        console.print(
+            "*: the step first pays out "
+            + "; ".join(f"{'/'.join(f't{k + 1}' for k in s.relax)} (step {i})" for i, s in relaxed)
+            + " with every joint locked, so the joints it unlocks snap under the spring "
+            "instead of the held tension; the drive takes the slack up"
+        )
     if safety is not None:
         unsafe = result.safety["unsafe_steps"]
         console.print(

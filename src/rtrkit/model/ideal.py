@@ -297,6 +297,16 @@ class StepResult:
     displacement_m: FloatArray
     snap_rad: FloatArray
     slack: tuple[int, ...] = ()
+    relaxed: RobotState | None = None
+    """the state the joints unlocked from when the step relaxed tendons first (``before``
+    with the relaxed tendons at zero tension, :func:`relax`); None: no relaxation."""
+    relax: tuple[int, ...] = ()
+    """the tendons (0-based) the step paid out before its unlocks (:func:`relax`)."""
+
+    @property
+    def unlock_state(self) -> RobotState:
+        """The state the joints unlock from: ``relaxed`` if the step relaxed, else ``before``."""
+        return self.relaxed if self.relaxed is not None else self.before
 
     @property
     def moved(self) -> NDArray[np.bool_]:
@@ -329,6 +339,34 @@ def snap(robot: Robot, state: RobotState, unlock: Sequence[int]) -> RobotState:
     return state.replace(theta_rad=theta, locked=locked)
 
 
+def relax_tendons(robot: Robot, state: RobotState, groups: Sequence[int]) -> tuple[int, ...]:
+    """The tendons (0-based, sorted) that relaxing ``groups`` pays out: those of each group
+    that hold tension in ``state`` (the pulling one; its antagonist is slack already)."""
+    out: list[int] = []
+    for g in sorted(set(int(v) for v in groups)):
+        if g not in (0, 1):
+            raise CommandError(f"relax: group {g!r}; valid groups are 0 (x) and 1 (y)")
+        out.extend(int(k) for k in np.flatnonzero(TENDON_GROUP == g) if state.tension_n[k] > 0)
+    return tuple(int(k) for k in out)
+
+
+def relax(robot: Robot, state: RobotState, groups: Sequence[int]) -> RobotState:
+    """Pay out the tendons of ``groups`` (0 = x, 1 = y) with every joint locked
+    (docs/model.md#relaxing-before-an-unlock): nothing moves, and on inextensible tendons any
+    pay-out leaves the tendon slack, so the state holds zero tension on them. A joint then
+    unlocked in that group snaps to its spring's rest (0°, less the other group's on-axis
+    pull) instead of the equilibrium under the held tension. Refused with free joints."""
+    if not bool(np.all(state.locked)):
+        free = [int(j) + 1 for j in np.flatnonzero(~state.locked)]
+        raise CommandError(
+            f"relax: joints {free} are free; tendons are relaxed with every joint locked"
+        )
+    tendons = relax_tendons(robot, state, groups)
+    t = state.tension_n.copy()
+    t[list(tendons)] = 0.0
+    return state.replace(tension_n=t)
+
+
 def step(
     robot: Robot,
     state: RobotState,
@@ -338,6 +376,7 @@ def step(
     angle_rad: Mapping[int, float] | None = None,
     relative: bool = False,
     relock: bool = True,
+    relax_groups: Sequence[int] = (),
 ) -> StepResult:
     """One ideal time-phased step.
 
@@ -345,12 +384,35 @@ def step(
     displacement_m: tendon index (0..3) -> target displacement Δ (from straight, or from
     the post-snap posture when ``relative``); at most one tendon per axis group.
     angle_rad: group (0 = x, 1 = y) -> commanded common free angle.
+    relax_groups: groups (0 = x, 1 = y) whose tendons are paid out before the unlocks
+    (:func:`relax`); each must have joints unlocked in the step and be commanded (the drive
+    takes the slack up again).
     """
     displacement_m = dict(displacement_m or {})
     angle_rad = dict(angle_rad or {})
     if displacement_m:
         _one_tendon_set(robot, "tendon displacements")
-    unlocked = snap(robot, state, unlock)
+    relaxed: RobotState | None = None
+    relaxed_tendons: tuple[int, ...] = ()
+    if relax_groups:
+        idx_u = parse_unlock(robot, unlock)
+        commanded = set(angle_rad) | {int(TENDON_GROUP[k]) for k in displacement_m}
+        for g in sorted(set(int(v) for v in relax_groups)):
+            if g not in (0, 1):
+                raise CommandError(f"relax: group {g!r}; valid groups are 0 (x) and 1 (y)")
+            if not np.any(robot.axis_index[idx_u] == g):
+                raise CommandError(
+                    f"relax: the {GROUP_NAMES[g]}-group has no joint unlocked in this step; "
+                    "relax only a group whose joints unlock"
+                )
+            if g not in commanded:
+                raise CommandError(
+                    f"relax: the {GROUP_NAMES[g]}-group is not commanded; a relaxed group needs "
+                    "a drive to take its slack up"
+                )
+        relaxed_tendons = relax_tendons(robot, state, relax_groups)
+        relaxed = relax(robot, state, relax_groups)
+    unlocked = snap(robot, relaxed if relaxed is not None else state, unlock)
     free = unlocked.free
     theta = unlocked.theta_rad.copy()
     d_now = displacements(robot, theta)
@@ -431,6 +493,8 @@ def step(
         displacement_m=d_after,
         snap_rad=unlocked.theta_rad - state.theta_rad,
         slack=tuple(sorted(slack)),
+        relaxed=relaxed,
+        relax=relaxed_tendons,
     )
 
 

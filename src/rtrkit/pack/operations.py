@@ -154,7 +154,8 @@ def check_program_of_plan(
     the plan's dynamic verification (which ``rtr run`` checks) speaks for that plan's
     motion only. Step by step, the program must unlock and lock the plan step's joints, end
     its drive at the step's displacements (to :data:`PLAN_MATCH_TOL_M`) at the step's
-    ``bend_slowdown``, and have as many steps."""
+    ``bend_slowdown``, relax (pay out) exactly where the plan step does, and have as many
+    steps."""
     steps = plan.get("steps")
     if not isinstance(steps, list):
         return
@@ -177,6 +178,24 @@ def check_program_of_plan(
                 raise PackError(
                     f"{head}: step {i} {action}s joints {mine} in the program, {theirs} in "
                     "the plan; re-run rtr plan"
+                )
+        relaxes = [c for c in cmds if c.get("action") == "relax"]
+        rel = st.get("relax")
+        if bool(relaxes) != bool(rel):
+            raise PackError(
+                f"{head}: step {i} relaxes tendons {'in the program' if relaxes else 'in the plan'}"
+                f" only; re-run rtr plan"
+            )
+        if relaxes and isinstance(rel, dict) and isinstance(rel.get("displacement_m"), dict):
+            got_r = relaxes[-1].get("to_displacement_m") or {}
+            off_r = max(
+                abs(float(got_r.get(t, 0.0)) - float(rel["displacement_m"].get(t, 0.0)))
+                for t in TENDONS
+            )
+            if off_r > PLAN_MATCH_TOL_M:
+                raise PackError(
+                    f"{head}: step {i}'s relaxation ends {off_r * 1e3:.4g} mm from the plan's; "
+                    "re-run rtr plan"
                 )
         bends = [c for c in cmds if c.get("action") == "bend"]
         want = st.get("displacement_m")
@@ -285,7 +304,7 @@ def expand_program(robot: Robot, program: dict[str, Any]) -> list[PackOp]:
                 },
                 command=idx,
                 step=step,
-                label="bend",
+                label="relax" if c.get("action") == "relax" else "bend",
                 expected_s=float(c["duration_s"]),
             )
         else:

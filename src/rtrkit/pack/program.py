@@ -57,6 +57,11 @@ TENDONS = ("t1", "t2", "t3", "t4")
 MAX_EXACT_PHASE = 12  # Held–Karp is exact up to this many pulleys in one phase
 MAX_BEND_SLOWDOWN = 100.0  # the slowest drive a step may ask for (times its time at full speed)
 
+#: How far past slack a relaxed tendon is paid out (m, motor travel; docs/model.md,
+#: "Relaxing before an unlock"): on inextensible tendons any pay-out slackens the tendon;
+#: the margin keeps it slack against the tendon's stretch and the motors' position error.
+RELAX_SLACK_M = 0.5e-3
+
 
 # ---- motion times --------------------------------------------------------------------------
 
@@ -263,11 +268,38 @@ class StepMotion:
     displacement_from_m: NDArray[np.float64]
     displacement_to_m: NDArray[np.float64]
     bend_slowdown: float = 1.0
+    relax_from_m: NDArray[np.float64] | None = None
+    """with ``relax_to_m``: before its unlocks the step moves the motors (every joint locked)
+    from ``relax_from_m`` (4,) to ``relax_to_m`` (4,), paying the relaxed tendons out
+    (:func:`relax_targets_m`); ``displacement_from_m`` then has the relaxed tendons there."""
+    relax_to_m: NDArray[np.float64] | None = None
+    relax_tendons: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         s = self.bend_slowdown
         if not (math.isfinite(s) and 1.0 <= s <= MAX_BEND_SLOWDOWN):
             raise CommandError(f"bend_slowdown is {s!r}; valid range [1, {MAX_BEND_SLOWDOWN:g}]")
+        if (self.relax_from_m is None) != (self.relax_to_m is None):
+            raise CommandError("a relaxing step needs both relax_from_m and relax_to_m")
+
+
+def relax_targets_m(
+    before_m: ArrayLike, snapped_m: ArrayLike, tendons: Sequence[int]
+) -> NDArray[np.float64]:
+    """The motor positions (4,) of a relaxation: each relaxed tendon paid out to
+    ``RELAX_SLACK_M`` below the least displacement its path needs over the unlock (the
+    posture before, ``before_m``, and after the relaxed snap, ``snapped_m``: a snap that
+    lengthens its path must not take the slack up), the others where they are."""
+    out = np.array(before_m, dtype=float)
+    snapped = np.asarray(snapped_m, dtype=float)
+    for k in tendons:
+        out[k] = min(out[k], float(snapped[k])) - RELAX_SLACK_M
+    return out
+
+
+def relax_time(robot: Robot, from_m: ArrayLike, to_m: ArrayLike) -> float:
+    """Pack time (s) of a relaxation: one synchronised move of the bending motors."""
+    return float(bend_time(robot, np.asarray(to_m, dtype=float) - np.asarray(from_m, dtype=float)))
 
 
 @dataclass(frozen=True)
@@ -341,6 +373,41 @@ def compile_program(robot: Robot, steps: Sequence[StepMotion]) -> MotorProgram:
 
     for si, st in enumerate(steps):
         t_step = 0.0
+        if st.relax_to_m is not None and st.relax_from_m is not None:
+            dt = relax_time(robot, st.relax_from_m, st.relax_to_m)
+            cmds.append(
+                Command(
+                    len(cmds),
+                    si + 1,
+                    "bending",
+                    "relax",
+                    dt,
+                    None,
+                    {
+                        "from_displacement_m": dict(
+                            zip(TENDONS, map(float, st.relax_from_m), strict=True)
+                        ),
+                        "to_displacement_m": dict(
+                            zip(TENDONS, map(float, st.relax_to_m), strict=True)
+                        ),
+                        "motor_angle_rad": dict(
+                            zip(
+                                TENDONS,
+                                map(
+                                    float,
+                                    (st.relax_to_m - st.relax_from_m)
+                                    / robot.actuation.bending.drum_radius,
+                                ),
+                                strict=True,
+                            )
+                        ),
+                        "synchronised": True,
+                        "bend_slowdown": 1.0,
+                        "relax_tendons": [TENDONS[k] for k in st.relax_tendons],
+                    },
+                )
+            )
+            t_step += dt
         for phase_i, order in (
             (2 * si, rail.orders[2 * si]),
             (2 * si + 1, rail.orders[2 * si + 1]),
@@ -508,7 +575,10 @@ class BendCommand(_CommandBase):
     """The four bending motors move together to new tendon displacements."""
 
     motor: Literal["bending"] = Field(description="the four bending motors")
-    action: Literal["bend"] = Field(description="a synchronised bend")
+    action: Literal["bend", "relax"] = Field(
+        description="bend: a step's synchronised drive; relax: before a step's unlocks, with "
+        "every joint locked, pay the relaxed tendons out (they go slack)"
+    )
     waits_for: None = Field(description="null: the move completes")
     from_displacement_m: TendonValues = Field(
         description="tendon displacements before the bend (after the snap). Unit: m."
@@ -526,6 +596,9 @@ class BendCommand(_CommandBase):
         le=MAX_BEND_SLOWDOWN,
         description="the drive at 1/s of the motors' top speed and 1/s² of their acceleration "
         "(s times as long; a gentler step); 1 = full speed. Range: [1, 100].",
+    )
+    relax_tendons: list[Literal["t1", "t2", "t3", "t4"]] | None = Field(
+        default=None, description="relax only: the tendons paid out (they go slack)"
     )
 
 

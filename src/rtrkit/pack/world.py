@@ -13,7 +13,9 @@ re-simulation state (docs/model.md#step, :mod:`rtrkit.planning.resimulate`), one
   displacement target needs it) is displacement controlled to its target in
   ``DRIVE_SAMPLES`` increments, its antagonist is slack, the other tendons keep their
   held tensions;
-* **lock** joint j: nothing moves; j keeps the angle the statics gave it.
+* **lock** joint j: nothing moves; j keeps the angle the statics gave it;
+* **bend with every joint locked**: nothing moves; a tendon paid out that held tension goes
+  slack (a relaxation before an unlock), so the joints unlocked next snap without it.
 
 What the tendons hold between bends is the one thing the pack cannot measure: it holds
 the tensions of the ideal model for the commanded posture (the planner's assumption,
@@ -67,6 +69,9 @@ class World:
         #: a bend was stopped on its way (``bend(commit=False)``) and not yet completed: a BEND
         #: to where the motors already are is then that bend's completion, not a dwell
         self.stopped_bend = False
+        #: tendons paid out slack with every joint locked (a relaxation) and not yet taken up
+        #: by a drive: their motors stay where they were paid out to while joints unlock
+        self.relaxed: set[int] = set()
         self.notes: list[str] = []
 
     def copy(self) -> World:
@@ -79,6 +84,7 @@ class World:
         w.motor_m = self.motor_m.copy()
         w._step_before = self._step_before
         w.stopped_bend = self.stopped_bend
+        w.relaxed = set(self.relaxed)
         w.notes = list(self.notes)
         return w
 
@@ -112,7 +118,10 @@ class World:
             self.notes.append(f"unlock joint {j + 1}: {exc}")
         self.theta_rad = np.asarray(res.theta_rad, dtype=float).copy()
         self.locked = locked
-        self.motor_m = np.asarray(displacements(self.robot, self.theta_rad), dtype=float)
+        motor = np.asarray(displacements(self.robot, self.theta_rad), dtype=float)
+        for k in self.relaxed:  # a slack tendon's motor holds where it was paid out to
+            motor[k] = self.motor_m[k]
+        self.motor_m = motor
 
     def lock(self, j: int) -> None:
         self.locked[j] = True
@@ -131,6 +140,20 @@ class World:
         start_m = self.motor_m.copy()
         free = ~self.locked
         if not free.any():
+            # every joint locked: nothing moves. A tendon paid out that held tension goes
+            # slack (inextensible tendons; a relaxation before an unlock, docs/model.md), so
+            # the joints unlocked next snap without it; the drive takes the slack up again
+            paid_out = (target < start_m - 1e-12) & (self.twin.tension_n > 0)
+            if paid_out.any():
+                t = np.array(self.twin.tension_n, dtype=float)
+                t[paid_out] = 0.0
+                self.twin = self.twin.replace(tension_n=t)
+                self.relaxed |= {int(k) for k in np.flatnonzero(paid_out)}
+                self.notes.append(
+                    "relaxed "
+                    + ", ".join(f"t{int(k) + 1}" for k in np.flatnonzero(paid_out))
+                    + " (slack) with every joint locked"
+                )
             self.motor_m = target.copy()
             self.stopped_bend = False  # nothing moves: nothing left to complete
             return BendOutcome({}, True, ())
@@ -194,6 +217,7 @@ class World:
         if commit:
             self.twin = after
             self._step_before = None
+            self.relaxed = set()  # the drive took the slack up
         self.notes.extend(notes)
         return BendOutcome({k: b for k, (_, b) in driven.items()}, ok_all, tuple(notes))
 

@@ -53,5 +53,5 @@ def slow_bends(plan: Plan, slowdown: Mapping[int, float]) -> Plan:
     from rtrkit.planning.planner import replay  # the planner imports the step model
 
     actions = [(s.unlock, s.lock, dict(s.angle_rad)) for s in plan.steps]
-    steps, program = replay(plan.scenario, actions, factors)
+    steps, program = replay(plan.scenario, actions, factors, [s.relax_groups for s in plan.steps])
     return dataclasses.replace(plan, steps=tuple(steps), program=program)

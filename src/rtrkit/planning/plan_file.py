@@ -73,6 +73,7 @@ def load_plan(path: str | Path) -> Plan:
     sc = Scenario.load(scen_path)
     actions: list[tuple[tuple[int, ...], tuple[int, ...], dict[int, float]]] = []
     slowdown: list[float] = []
+    relax: list[tuple[int, ...]] = []
     try:
         for s in data["steps"]:
             angles = {
@@ -87,10 +88,14 @@ def load_plan(path: str | Path) -> Plan:
                 )
             )
             slowdown.append(float(s.get("bend_slowdown", 1.0)))
+            rel = s.get("relax") or {}
+            relax.append(
+                tuple(sorted({0 if str(t) in ("t1", "t2") else 1 for t in rel.get("tendons", ())}))
+            )
     except (KeyError, TypeError, ValueError) as exc:
         raise ScenarioError(f"malformed step in the plan: {exc}", source=str(plan_path)) from None
     try:
-        steps, program = replay(sc, actions, slowdown)
+        steps, program = replay(sc, actions, slowdown, relax)
     except CommandError as exc:
         raise ScenarioError(f"malformed step in the plan: {exc}", source=str(plan_path)) from None
     for i, (st, s) in enumerate(zip(steps, data["steps"], strict=True), start=1):
@@ -137,6 +142,20 @@ class PlanState(_FileModel):
     )
 
 
+class PlanRelax(_FileModel):
+    """A step's relaxation: the tendons paid out before its unlocks and the motors there."""
+
+    tendons: list[Literal["t1", "t2", "t3", "t4"]] = Field(
+        description="the tendons paid out (they go slack)"
+    )
+    displacement_m: dict[str, float] = Field(
+        description="the motor positions while the step unlocks (t1..t4). Unit: m."
+    )
+    tension_at_unlock_n: list[float] = Field(
+        description="the tensions t1..t4 the unlocked joints snap under. Unit: N."
+    )
+
+
 class PlanStepEntry(_FileModel):
     """One unlock-bend-lock step (:meth:`rtrkit.planning.results.PlanStep.to_dict`)."""
 
@@ -166,6 +185,11 @@ class PlanStepEntry(_FileModel):
         description="the drive at 1/s of the bending motors' top speed and 1/s² of their "
         "acceleration (s times as long), chosen when the replay in motion needs a gentler "
         "step; 1 = full speed. Range: [1, 100].",
+    )
+    relax: PlanRelax | None = Field(
+        default=None,
+        description="null, or the tendons the step pays out (every joint locked) before its "
+        "unlocks, so that the joints it unlocks snap under less tension",
     )
     min_clearance_m: float = Field(
         description="least distance of the links to an obstacle during the step. Unit: m."

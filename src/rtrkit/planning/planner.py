@@ -85,7 +85,7 @@ from numpy.typing import NDArray
 from rtrkit.model import ideal
 from rtrkit.model.errors import PlanningError
 from rtrkit.model.tendons import displacements
-from rtrkit.pack.program import MotorProgram, StepMotion, compile_program
+from rtrkit.pack.program import MotorProgram, StepMotion, compile_program, relax_targets_m
 from rtrkit.planning import progress
 from rtrkit.planning.certify import certify_step, snap_angles, step_waypoints
 from rtrkit.planning.collision import CollisionModel, compiled
@@ -622,7 +622,11 @@ def _plan(
     # a suffix plan or tree plan that no refinement pass beat is not a lattice search
     # result: no bound on its cost
     suffix_only = isinstance(path[-1], PathStep) or path is tree_path
-    steps, program = replay(sc, [(n.unlock, n.moving, n.angles) for n in path[1:]])
+    steps, program = replay(
+        sc,
+        [(n.unlock, n.moving, n.angles) for n in path[1:]],
+        relax=[getattr(n, "relax", ()) for n in path[1:]],
+    )
     settings = _settings(sc)
     settings["passes"] = passes
     settings["stages"] = found.stages
@@ -657,36 +661,54 @@ def replay(
     scenario: Scenario,
     actions: Sequence[tuple[Sequence[int], Sequence[int], dict[int, float]]],
     bend_slowdown: Sequence[float] | None = None,
+    relax: Sequence[Sequence[int]] | None = None,
 ) -> tuple[list[PlanStep], MotorProgram]:
     """Execute actions (unlock, lock, commanded angles) with :func:`rtrkit.model.ideal.step`,
     certify every step's motion and compile the motor program. ``bend_slowdown``: one factor
     (>= 1) per action, the drive's slowdown (:class:`rtrkit.pack.program.StepMotion`);
-    None = every drive at full speed."""
+    None = every drive at full speed. ``relax``: per action the axis groups whose tendons
+    are paid out before its unlocks (docs/model.md, "Relaxing before an unlock"); None = none."""
     slow = [1.0] * len(actions) if bend_slowdown is None else [float(v) for v in bend_slowdown]
     if len(slow) != len(actions):
         raise PlanningError(
             f"bend_slowdown has {len(slow)} factors for {len(actions)} steps; give one per step"
         )
+    rel = [()] * len(actions) if relax is None else [tuple(int(g) for g in r) for r in relax]
+    if len(rel) != len(actions):
+        raise PlanningError(
+            f"relax has {len(rel)} entries for {len(actions)} steps; give one per step"
+        )
     rb = scenario.robot
     state = scenario.start
     raw = []
-    for unlock, moving, angles in actions:
-        res = ideal.step(rb, state, list(moving), angle_rad=dict(angles))
+    for i, (unlock, moving, angles) in enumerate(actions):
+        res = ideal.step(rb, state, list(moving), angle_rad=dict(angles), relax_groups=rel[i])
         raw.append((tuple(unlock), tuple(moving), dict(angles), res))
         state = res.after
-    program = compile_program(
-        rb,
-        [
+    motions = []
+    relax_m: list[FloatArray | None] = []
+    for i, (u, m, _, res) in enumerate(raw):
+        d_from = displacements(rb, res.unlocked.theta_rad)
+        r_from = r_to = None
+        if res.relax:
+            r_from = displacements(rb, res.before.theta_rad)
+            r_to = relax_targets_m(r_from, d_from, res.relax)
+            d_from = d_from.copy()
+            d_from[list(res.relax)] = r_to[list(res.relax)]
+        relax_m.append(r_to)
+        motions.append(
             StepMotion(
                 u,
                 m,
-                displacements(rb, res.unlocked.theta_rad),
+                d_from,
                 displacements(rb, res.after.theta_rad),
                 slow[i],
+                relax_from_m=r_from,
+                relax_to_m=r_to,
+                relax_tendons=res.relax,
             )
-            for i, (u, m, _, res) in enumerate(raw)
-        ],
-    )
+        )
+    program = compile_program(rb, motions)
     steps = []
     for i, (u, m, a, res) in enumerate(raw):
         chk = certify_step(
@@ -695,7 +717,7 @@ def replay(
             res.unlocked.theta_rad,
             res.after.theta_rad,
             scenario.planner.sample_spacing,
-            tension_n=res.before.tension_n,  # the energy envelope of the unlock (issue 22)
+            tension_n=res.unlock_state.tension_n,  # the energy envelope of the unlock (issue 22)
             unlock=u,
         )
         if not chk.clear:
@@ -711,11 +733,14 @@ def replay(
                 res.before,
                 res.unlocked,
                 res.after,
-                displacements(rb, res.unlocked.theta_rad),
+                motions[i].displacement_from_m,
                 res.displacement_m,
                 program.step_time_s[i],
                 chk,
                 slow[i],
+                relax=res.relax,
+                relaxed=res.relaxed,
+                relax_displacement_m=relax_m[i],
             )
         )
     return steps, program

@@ -63,7 +63,7 @@ def _resimulate_step(
     moving = np.zeros(n, dtype=bool)
     moving[list(step.lock)] = True
     locked = ~moving
-    held = step.before.tension_n.copy()
+    held = step.unlock_state.tension_n.copy()  # the tensions the unlocks feel (relaxed ones slack)
     sign = step.after.motion_sign
     notes: list[str] = []
     # unlock: force control at the held tensions

@@ -45,6 +45,24 @@ class PlanStep:
     bend_slowdown: float = 1.0
     """the drive at ``1/s`` of the motors' speed (``s`` times as long; a gentler step chosen
     by the dynamic check, :func:`rtrkit.sim.certified.plan_certified`); 1 = full speed."""
+    relax: tuple[int, ...] = ()
+    """the tendons (0-based) the step pays out before its unlocks (docs/model.md, "Relaxing
+    before an unlock"); () = none."""
+    relaxed: RobotState | None = None
+    """``before`` with the relaxed tendons slack (zero tension): the state the joints unlock
+    from; None when the step does not relax."""
+    relax_displacement_m: FloatArray | None = None
+    """the motor positions (4,) of the relaxation (the relaxed tendons paid out)."""
+
+    @property
+    def unlock_state(self) -> RobotState:
+        """The state the joints unlock from (its tensions are the ones the snap feels)."""
+        return self.relaxed if self.relaxed is not None else self.before
+
+    @property
+    def relax_groups(self) -> tuple[int, ...]:
+        """The axis groups (0 = x, 1 = y) whose tendons the step relaxes."""
+        return tuple(sorted({0 if k < 2 else 1 for k in self.relax}))
 
     def to_dict(self, index: int) -> dict[str, Any]:
         return {
@@ -64,6 +82,15 @@ class PlanStep:
             "state": self.after.to_dict(),
             "duration_s": self.duration_s,
             "bend_slowdown": self.bend_slowdown,
+            "relax": None
+            if not self.relax or self.relax_displacement_m is None
+            else {
+                "tendons": [TENDON_NAMES[k] for k in self.relax],
+                "displacement_m": dict(
+                    zip(TENDON_NAMES, map(float, self.relax_displacement_m), strict=True)
+                ),
+                "tension_at_unlock_n": [float(v) for v in self.unlock_state.tension_n],
+            },
             "min_clearance_m": self.check.min_clearance_m,
             "check_samples": self.check.samples,
             "check_spacing_bound_m": self.check.spacing_bound_m,

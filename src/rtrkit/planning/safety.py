@@ -352,7 +352,13 @@ def _instants(plan: Plan, i: int) -> list[tuple[str, FloatArray, NDArray[np.bool
             st.before.tension_n,
             st.before.motion_sign,
         ),
-        ("after_unlock", st.snapped.theta_rad, ~moving, st.before.tension_n, st.before.motion_sign),
+        (
+            "after_unlock",
+            st.snapped.theta_rad,
+            ~moving,
+            st.unlock_state.tension_n,  # a relaxed tendon is slack while the joints are free
+            st.before.motion_sign,
+        ),
         ("after", st.after.theta_rad, st.after.locked, st.after.tension_n, st.after.motion_sign),
     ]
 

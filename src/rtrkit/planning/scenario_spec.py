@@ -363,6 +363,12 @@ class PlannerSpec(_Spec):
         description="avoid: keep only steps whose single-lock failures stay collision-free "
         "(rtrkit.planning.safety); falls back to ignore when no such plan exists",
     )
+    relax: bool = Field(
+        default=True,
+        description="methods lattice and refine: a step whose motion is not certified may "
+        "first pay out (relax) the tendons of the groups it unlocks under tension, so its "
+        "joints snap under less tension, at the pack time of that move (docs/model.md)",
+    )
     seed: int = Field(
         default=0,
         description="seed of the goal sampling (method refine) and of the tree's samples "

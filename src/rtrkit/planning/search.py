@@ -70,6 +70,8 @@ class _Node:
     angles: dict[int, float]
     snapped: FloatArray | None  # posture after the snap of the step reaching it
     upto: float = -math.inf  # successors with f <= upto are queued
+    relax: tuple[int, ...] = ()  # groups relaxed before the step's unlocks (planning.relax)
+    validated: bool = False  # its edge was certified (a relaxed one re-queued at its new g)
 
 
 class _Search:
@@ -312,9 +314,39 @@ class _Search:
             key = int(self.hash_keys(node.theta))
             if key in self.closed:
                 continue
-            if ni != 0:
+            if ni != 0 and not node.validated:
                 parent = nodes[node.parent]
-                if not self._validate(parent, node):
+                g_plain = node.g
+                ok = self._validate(parent, node)
+                if ok and node.g > g_plain:
+                    # the edge is certified relaxed only, at more pack time: queue it again at
+                    # its new f (and the best alternative edge to the same posture beside it)
+                    self.best_g[key] = node.g
+                    h = float(self.heuristic(node.theta[None, :], np.array([node.carriage]))[0])
+                    heapq.heappush(
+                        heap, (node.g + self.weight * h, node.steps, next(self.tie), ni, 0)
+                    )
+                    alts = self.alternates.get(key, [])
+                    if alts:
+                        alts.sort(key=lambda i: nodes[i].g)
+                        nxt = alts.pop(0)
+                        h2 = float(
+                            self.heuristic(
+                                nodes[nxt].theta[None, :], np.array([nodes[nxt].carriage])
+                            )[0]
+                        )
+                        heapq.heappush(
+                            heap,
+                            (
+                                nodes[nxt].g + self.weight * h2,
+                                nodes[nxt].steps,
+                                next(self.tie),
+                                nxt,
+                                0,
+                            ),
+                        )
+                    continue
+                if not ok:
                     rejected_motion += 1
                     self.best_g[key] = math.inf
                     alts = self.alternates.get(key, [])
@@ -399,6 +431,25 @@ class _Search:
         )
         if not chk.clear and chk.contact is not None:
             self.failure.note_obstacle(chk.contact.obstacle)
+        if not chk.clear and self.spec.relax:
+            from rtrkit.planning.relax import relaxed_variant
+
+            var = relaxed_variant(
+                self.model,
+                parent.theta,
+                parent.tension,
+                node.unlock,
+                node.angles,
+                node.theta,
+                node.snapped,
+                self.spec.sample_spacing,
+            )
+            if var is not None:
+                node.relax = var.groups
+                node.snapped = var.snapped_rad
+                node.g += var.extra_time_s
+                chk = var.check
+        node.validated = chk.clear
         if chk.clear and self.spec.lock_failure == "avoid":
             from rtrkit.planning.safety import edge_failsafe
 
@@ -444,7 +495,18 @@ class _Search:
         snap_hit = idx[acts.changed[idx] & ~acts.snap_clear[set_idx[idx]]]
         if snap_hit.size and acts.snap_clearances is not None:
             self.failure.note_colliding(acts.snap_clearances[set_idx[snap_hit]])
-        idx = idx[acts.changed[idx] & acts.snap_clear[set_idx[idx]] & allowed[idx]]
+        snap_ok = acts.snap_clear
+        if self.spec.relax and not bool(snap_ok.all()):
+            # a set whose snap collides may still be taken relaxed (rtrkit.planning.relax): its
+            # unlocks in a group that holds tension snap under the spring alone instead; the
+            # lazy check tries that, at the relaxation's extra pack time
+            held = [g for g in (0, 1) if node.tension[2 * g : 2 * g + 2].max() > 0]
+            if held:
+                ax = self.robot.axis_index
+                snap_ok = snap_ok | np.array(
+                    [any(int(ax[j]) in held for j in u) for u in acts.new_unlock], dtype=bool
+                )
+        idx = idx[acts.changed[idx] & snap_ok[set_idx[idx]] & allowed[idx]]
         h = self.heuristic(acts.theta_after[idx], acts.rail_end[set_idx[idx]])
         if acts.via_goal is not None:
             # first steps of two-step shots: their own goal posture is a goal too (the

@@ -10,7 +10,9 @@ another, with their durations (rail moves and winding operations are waiting tim
 the robot). A joint unlocks (locks) when its microswitch closes: ``engage_s`` plus the
 winding time into the operation; a lock holds the angle the joint has at that instant.
 The tendons follow the model of the statics re-simulation (:mod:`rtrkit.planning.resimulate`):
-during the unlocks every tendon is force controlled at the tensions the step holds;
+during the unlocks every tendon is force controlled at the tensions the step holds
+(a tendon the step relaxed first, its ``relax`` command, is position controlled at its
+paid-out position instead: slack, it pulls nothing);
 from the bend on, the pulling tendon of every bent group is position controlled along the
 bend command's synchronised trapezoid (from where it is to the program's displacement),
 its antagonist is slack and the other group's tendons keep their held tensions.
@@ -122,17 +124,44 @@ def schedule(plan: Plan, options: ReplayOptions | None = None) -> list[Phase]:
         drive, _ = drive_tensions(plan, i)
         tension = held
         d_end = np.asarray(step.displacement_m, dtype=float)
+        # where position-controlled tendons are held until the bend: a relaxed tendon at its
+        # paid-out position (the unlocks then pull nothing through it), afterwards the end
+        d_hold = d_end
         cmds = [c for c in plan.program.commands if c.step == i + 1]
         for c in cmds:
+            if c.motor == "bending" and c.action == "relax":
+                # every joint locked: the relaxed tendons become position controlled and are
+                # paid out along the command's trapezoid; they stay there through the unlocks
+                d_hold = np.array(
+                    [float(c.detail["to_displacement_m"][t]) for t in TENDON_NAMES], dtype=float
+                )
+                tension = held.copy()
+                tension[list(step.relax)] = np.nan
+                d_from = [float(c.detail["from_displacement_m"][t]) for t in TENDON_NAMES]
+                delta = np.abs(d_hold - np.asarray(d_from)) / b.drum_radius
+                dur, ramp = trapezoid_ramp_s(float(delta.max()), b.max_speed_rad_s, b.accel_rad_s2)
+                phases.append(
+                    Phase(
+                        max(c.duration_s, dur),
+                        tension,
+                        displacement_from_m=nan4,
+                        displacement_to_m=d_hold,
+                        profile_s=dur,
+                        ramp_s=ramp,
+                        step=i + 1,
+                        kind="relax",
+                    )
+                )
+                continue
             if c.motor == "rail":
                 phases.append(
-                    Phase(c.duration_s, tension, step=i + 1, kind="rail", **_hold(tension, d_end))
+                    Phase(c.duration_s, tension, step=i + 1, kind="rail", **_hold(tension, d_hold))
                 )
             elif c.motor == "winding":
                 j = int(c.detail["joint"]) - 1
                 t1 = min(t_switch, c.duration_s)
                 phases.append(
-                    Phase(t1, tension, step=i + 1, kind=c.action, **_hold(tension, d_end))
+                    Phase(t1, tension, step=i + 1, kind=c.action, **_hold(tension, d_hold))
                 )
                 toggle = {"unlock": (j,)} if c.action == "unlock" else {"lock": (j,)}
                 phases.append(
@@ -142,7 +171,7 @@ def schedule(plan: Plan, options: ReplayOptions | None = None) -> list[Phase]:
                         step=i + 1,
                         kind=f"{c.action}ed",
                         **toggle,  # type: ignore[arg-type]
-                        **_hold(tension, d_end),
+                        **_hold(tension, d_hold),
                     )
                 )
             elif c.motor == "bending":
@@ -154,6 +183,7 @@ def schedule(plan: Plan, options: ReplayOptions | None = None) -> list[Phase]:
                 own = float(c.detail.get("bend_slowdown", 1.0))
                 slow = opt.bend_slowdown
                 tension = drive
+                d_hold = d_end
                 phases.append(
                     Phase(
                         max(c.duration_s, dur * own) * slow,

@@ -180,7 +180,7 @@ def _timeline(plan: Plan) -> list[dict[str, Any]]:
         rec = out[c.step - 1]
         if c.motor == "winding":
             rec[c.action].append((int(c.detail["joint"]) - 1, t))
-        elif c.motor == "bending":
+        elif c.motor == "bending" and c.action == "bend":  # a relax moves nothing
             rec["bend"] = (t0, t)
     return out
 

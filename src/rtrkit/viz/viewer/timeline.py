@@ -207,7 +207,20 @@ class Timeline:
             theta = np.array(st.before_rad, dtype=float)
             locked = np.array(st.locked_before, dtype=bool)
             bend_seen = False
+            held = np.array(st.tension_before_n, dtype=float)  # what the unlocks feel
             for c, t0, t1 in by_step.get(i, []):
+                if c["motor"] == "bending" and c.get("action") == "relax":
+                    # every joint locked: nothing moves, the relaxed tendons go slack
+                    names = list(c.get("relax_tendons") or [])
+                    for name in names:
+                        held[int(str(name)[1:]) - 1] = 0.0
+                    times.append(t1)
+                    thetas.append(theta.copy())
+                    locks.append(locked.copy())
+                    phases.append(f"{head}: relax {', '.join(names)} (slack)")
+                    step_of.append(i)
+                    tensions.append(held.copy())
+                    continue
                 if c["motor"] == "winding" and c["action"] == "unlock":
                     j = int(c["joint"]) - 1
                     locked[j] = False
@@ -218,7 +231,7 @@ class Timeline:
                     locks.append(locked.copy())
                     phases.append(f"{head}: unlock J{j + 1}" + (" (snap)" if snap else ""))
                     step_of.append(i)
-                    tensions.append(np.array(st.tension_before_n, dtype=float))
+                    tensions.append(held.copy())
                 elif c["motor"] == "bending":
                     bend_seen = True
                     locked[list(st.lock)] = False  # free at the start (no unlock operation)
@@ -229,7 +242,7 @@ class Timeline:
                     locks.append(locked.copy())
                     phases.append(f"{head}: drive starts")
                     step_of.append(i)
-                    tensions.append(np.array(st.tension_before_n, dtype=float))
+                    tensions.append(held.copy())
                     progress = _bend_progress(c, bending, DRIVE_SAMPLES)
                     for k in range(1, DRIVE_SAMPLES + 1):
                         times.append(t0 + (t1 - t0) * k / DRIVE_SAMPLES)
@@ -239,7 +252,7 @@ class Timeline:
                         step_of.append(i)
                         tensions.append(
                             np.array(
-                                st.tension_after_n if k == DRIVE_SAMPLES else st.tension_before_n,
+                                st.tension_after_n if k == DRIVE_SAMPLES else held,
                                 dtype=float,
                             )
                         )

@@ -1,0 +1,130 @@
+"""Relaxing before an unlock: the step the search takes when the plain one is not safe.
+
+A step that unlocks joints of a group whose pulling tendon holds tension makes them snap to
+the equilibrium under that tension (docs/model.md#snap). The pack can first pay that
+tendon out with every joint locked (:func:`rtrkit.model.ideal.relax`): on inextensible
+tendons it goes slack, nothing moves, and the joints then unlock under the group's spring
+alone — a joint locked at its rest (0°) does not snap at all, and the spring energy the
+unlock releases (the dynamic envelope's ΔU, docs/model.md#dynamic-envelope) is that of the
+springs only. The drive takes the slack up again; the step ends at the same posture with
+the same holding tensions, so the relaxation changes the step's motion and its time, not
+where it goes.
+
+:func:`relaxed_variant` is the search's repair (:meth:`rtrkit.planning.search._Search._validate`):
+for an edge whose plain motion is not certified, it tries relaxing each group whose joints
+unlock under tension (each alone, then both), certifies each variant's whole motion (the
+relaxed snap, its envelope, the drive) and returns the clear one of least pack time, with
+the time it adds: the relaxation's motor move, plus the longer drive from the paid-out
+motors (:func:`rtrkit.pack.program.relax_targets_m`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rtrkit.model import ideal
+from rtrkit.model.errors import RtrError
+from rtrkit.model.robot import Robot
+from rtrkit.model.state import RobotState
+from rtrkit.model.tendons import TENDON_GROUP, displacements
+from rtrkit.pack.program import bend_time, relax_targets_m, relax_time
+from rtrkit.planning.certify import StepCheck, certify_step
+from rtrkit.planning.collision import CollisionModel
+
+FloatArray = NDArray[np.float64]
+__all__ = ["RelaxedStep", "relax_candidates", "relaxed_variant"]
+
+
+@dataclass(frozen=True)
+class RelaxedStep:
+    """A relaxed variant of a step: the groups relaxed, the tendons paid out, the posture
+    after the relaxed snap (n,), the tensions it unlocks under (4,), its certificate and the
+    pack time it adds to the plain step (s, >= 0)."""
+
+    groups: tuple[int, ...]
+    tendons: tuple[int, ...]
+    snapped_rad: FloatArray
+    tension_n: FloatArray
+    check: StepCheck
+    extra_time_s: float
+
+
+def relax_candidates(
+    robot: Robot, tension_n: FloatArray, unlock: Sequence[int], angles: Mapping[int, float]
+) -> list[tuple[int, ...]]:
+    """The relaxations worth trying for a step: each commanded group with a joint in
+    ``unlock`` whose tendons hold tension, alone, then all of them together."""
+    idx = np.asarray(list(unlock), dtype=np.int64)
+    groups = [
+        g
+        for g in (0, 1)
+        if g in angles
+        and idx.size
+        and bool(np.any(robot.axis_index[idx] == g))
+        and bool(np.any(tension_n[TENDON_GROUP == g] > 0))
+    ]
+    out: list[tuple[int, ...]] = [(g,) for g in groups]
+    if len(groups) > 1:
+        out.append(tuple(groups))
+    return out
+
+
+def relaxed_variant(
+    model: CollisionModel,
+    theta_before: FloatArray,
+    tension_n: FloatArray,
+    unlock: Sequence[int],
+    angles: Mapping[int, float],
+    theta_after: FloatArray,
+    snapped_plain: FloatArray,
+    resolution_m: float,
+) -> RelaxedStep | None:
+    """The clear relaxed variant of least added pack time of the step from
+    ``theta_before`` (n,, every joint locked, holding ``tension_n`` (4,)) unlocking
+    ``unlock`` (0-based) to ``theta_after`` (n,) with commanded ``angles``; None when no
+    relaxation makes it clear. ``snapped_plain``: the plain step's posture after its snap
+    (for the time the relaxation adds)."""
+    robot = model.robot
+    cands = relax_candidates(robot, tension_n, unlock, angles)
+    if not cands:
+        return None
+    before = RobotState(theta_before, np.ones(robot.n_joints, dtype=bool), tension_n)
+    d_before = displacements(robot, theta_before)
+    d_after = displacements(robot, theta_after)
+    t_plain = float(bend_time(robot, d_after - displacements(robot, snapped_plain)))
+    best: RelaxedStep | None = None
+    for groups in cands:
+        try:
+            relaxed = ideal.relax(robot, before, groups)
+            snapped = ideal.snap(robot, relaxed, unlock).theta_rad
+        except RtrError:
+            continue
+        tendons = ideal.relax_tendons(robot, before, groups)
+        d_snap = displacements(robot, snapped)
+        to_m = relax_targets_m(d_before, d_snap, tendons)
+        d_from = d_snap.copy()
+        d_from[list(tendons)] = to_m[list(tendons)]
+        extra = (
+            relax_time(robot, d_before, to_m) + float(bend_time(robot, d_after - d_from)) - t_plain
+        )
+        if best is not None and extra >= best.extra_time_s:
+            continue
+        chk = certify_step(
+            model,
+            theta_before,
+            snapped,
+            theta_after,
+            resolution_m,
+            want_contact=False,
+            tension_n=relaxed.tension_n,
+            unlock=unlock,
+        )
+        if chk.clear:
+            best = RelaxedStep(
+                tuple(groups), tendons, snapped, relaxed.tension_n, chk, max(extra, 0.0)
+            )
+    return best
