@@ -65,10 +65,20 @@ def test_paper_demonstrations_need_several_steps(plans):
 
 def test_replay_matches_ideal_steps(plans):
     p = plans["both-sides"]
-    steps, program = replay(p.scenario, [(s.unlock, s.lock, s.angle_rad) for s in p.steps])
+    steps, program = replay(
+        p.scenario,
+        [(s.unlock, s.lock, s.angle_rad) for s in p.steps],
+        relax=[s.relax_groups for s in p.steps],
+    )
     state = p.scenario.start
     for s in steps:
-        res = ideal.step(p.scenario.robot, state, list(s.lock), angle_rad=s.angle_rad)
+        res = ideal.step(
+            p.scenario.robot,
+            state,
+            list(s.lock),
+            angle_rad=s.angle_rad,
+            relax_groups=s.relax_groups,
+        )
         np.testing.assert_allclose(res.after.theta_rad, s.after.theta_rad, atol=0)
         state = res.after
     assert program.total_time_s == pytest.approx(p.total_time_s, rel=1e-12)

@@ -30,6 +30,7 @@ STATUS), never used by the driver.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -195,21 +196,27 @@ class World:
         ok_all = True
         for s in np.linspace(0.0, 1.0, DRIVE_SAMPLES + 1)[1:]:
             disp = {k: d0 + s * (d1 - d0) for k, (d0, d1) in driven.items()}
+            kw: dict[str, Any] = dict(
+                locked=self.locked,
+                theta_lock_rad=lock_angles,
+                tension_n=tension,
+                displacement_m=disp or None,
+                motion_sign=after.motion_sign,
+                mu=rb.mu,
+            )
             try:
-                res = statics.solve(
-                    rb,
-                    locked=self.locked,
-                    theta_lock_rad=lock_angles,
-                    tension_n=tension,
-                    displacement_m=disp or None,
-                    motion_sign=after.motion_sign,
-                    mu=rb.mu,
-                    theta_init_rad=np.where(free, cur, lock_angles),
-                )
+                res = statics.solve(rb, theta_init_rad=np.where(free, cur, lock_angles), **kw)
             except ConvergenceError as exc:
-                res = exc.best
-                ok_all = False
-                notes.append(f"bend at {s:.2f}: {exc}")
+                # Newton from the last sample can overshoot onto a stop the answer is just
+                # short of; start again from the ideal twin's posture of this sample (as
+                # the statics re-simulation does)
+                guess = snapped.theta_rad + s * (after.theta_rad - snapped.theta_rad)
+                try:
+                    res = statics.solve(rb, theta_init_rad=np.where(free, guess, lock_angles), **kw)
+                except ConvergenceError:
+                    res = exc.best
+                    ok_all = False
+                    notes.append(f"bend at {s:.2f}: {exc}")
             cur = np.asarray(res.theta_rad, dtype=float)
         self.theta_rad = cur.copy()
         self.motor_m = target.copy()

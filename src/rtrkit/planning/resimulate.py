@@ -98,18 +98,27 @@ def _resimulate_step(
     ok_drive = True
     for s in np.linspace(0.0, 1.0, DRIVE_SAMPLES + 1)[1:]:
         disp = {k: d0 + s * (d1 - d0) for k, (d0, d1) in driven.items()}
-        res, ok, msg = _solve(
-            statics,
-            rb,
+        kw = dict(
             locked=locked,
             theta_lock_rad=theta,
             tension_n=tension,
             displacement_m=disp or None,
             motion_sign=sign,
             mu=mu,
-            theta_init_rad=np.where(moving, cur, theta),
             **loads,
         )
+        res, ok, msg = _solve(statics, rb, theta_init_rad=np.where(moving, cur, theta), **kw)
+        if not ok:
+            # Newton from the last sample can overshoot onto a stop the answer is just short
+            # of (the stop then leaves the driven tendon nothing to move: singular); start
+            # again from the ideal posture of this sample (the certified drive's, group
+            # angles linear), which the frictionless answer equals
+            guess = step.snapped.theta_rad + s * (step.after.theta_rad - step.snapped.theta_rad)
+            res2, ok2, msg2 = _solve(
+                statics, rb, theta_init_rad=np.where(moving, guess, theta), **kw
+            )
+            if ok2:
+                res, ok, msg = res2, ok2, msg2
         if not ok:
             ok_drive = False
             notes.append(f"drive at {s:.2f}: {msg}")
