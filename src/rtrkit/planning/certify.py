@@ -29,8 +29,10 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
-from collections.abc import Sequence
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any, TypeVar, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -42,6 +44,7 @@ from rtrkit.planning.collision import CollisionModel, MotionCheck, certify_boxes
 from rtrkit.planning.envelope import SnapEnvelope, snap_envelope
 
 FloatArray = NDArray[np.float64]
+T = TypeVar("T")
 __all__ = ["StepCheck", "certify_envelope", "certify_step", "snap_angles", "step_waypoints"]
 
 #: Work bound of the envelope's branch and bound (cells); beyond it the envelope is not
@@ -205,8 +208,19 @@ def certify_step(
         free = unlock
     if not chk.clear:  # rejected already: the envelope is neither built nor certified
         return StepCheck(**fields, dynamic_clear=False, margin_m=margin)
-    env = snap_envelope(model.robot, theta_before, tension_n, free)
-    dyn = certify_envelope(model, env, resolution_m, margin, want_contact=want_contact)
+    t_held = np.asarray(tension_n, dtype=float)
+    free_t = tuple(int(j) for j in free)
+
+    def build() -> tuple[SnapEnvelope, MotionCheck]:
+        env = snap_envelope(model.robot, theta_before, t_held, free_t)
+        return env, certify_envelope(model, env, resolution_m, margin, want_contact=want_contact)
+
+    env, dyn = _memo(
+        _ENVELOPES,
+        model,
+        (theta_before.tobytes(), t_held.tobytes(), free_t, resolution_m, margin, want_contact),
+        build,
+    )
     if not dyn.clear:
         fields.update(clear=False, contact=dyn.contact)
     return StepCheck(
@@ -237,9 +251,69 @@ def _certify_quasi_static(
         return MotionCheck(
             False, float(ends[i]), i, resolution_m, 2, model.contact(th) if want_contact else None
         )
-    snapping = np.flatnonzero(np.abs(theta_snapped - theta_before) > 1e-12)
     evaluations = 2
     worst = float(ends.min())
+    box_chk, box_evals = _memo(
+        _SNAP_BOXES,
+        model,
+        (theta_before.tobytes(), theta_snapped.tobytes(), resolution_m, want_contact),
+        lambda: _certify_snap_box(
+            model, theta_before, theta_snapped, theta_after, resolution_m, want_contact
+        ),
+    )
+    evaluations += box_evals
+    if box_chk is not None:
+        if not box_chk.clear:
+            return dataclasses.replace(box_chk, samples=evaluations)
+        worst = min(worst, box_chk.min_clearance_m)
+    chk = certify_segment(
+        model, theta_snapped, theta_after, resolution_m, want_contact=want_contact
+    )
+    evaluations += chk.samples
+    worst = min(worst, chk.min_clearance_m)
+    return MotionCheck(chk.clear, worst, chk.worst_index, resolution_m, evaluations, chk.contact)
+
+
+_SNAP_BOXES: dict[tuple[object, ...], tuple[CollisionModel, object]] = {}
+_ENVELOPES: dict[tuple[object, ...], tuple[CollisionModel, object]] = {}
+_MEMO_SIZE = 512
+
+
+def _memo(
+    store: dict[tuple[object, ...], tuple[CollisionModel, Any]],
+    model: CollisionModel,
+    key: tuple[object, ...],
+    fn: Callable[[], T],
+) -> T:
+    """``fn()`` remembered under ``key`` for ``model`` (the last ``_MEMO_SIZE`` keys; by
+    identity of the model, whose entry keeps it alive). The certificates are pure functions
+    of their inputs, so a remembered one is the one ``fn`` would compute: a node's children
+    share the snap of their unlock set and its envelope, and only their drives differ."""
+    k = (id(model), *key)
+    hit = store.get(k)
+    if hit is not None and hit[0] is model:
+        return cast(T, hit[1])
+    val = fn()
+    if len(store) >= _MEMO_SIZE:
+        store.pop(next(iter(store)))
+    store[k] = (model, val)
+    return val
+
+
+def _certify_snap_box(
+    model: CollisionModel,
+    theta_before: FloatArray,
+    theta_snapped: FloatArray,
+    theta_after: FloatArray,
+    resolution_m: float,
+    want_contact: bool,
+) -> tuple[MotionCheck | None, int]:
+    """The snap's part of the quasi-static certificate: (its check, None when nothing
+    snaps; the cells it evaluated). Independent of ``theta_after`` (used only to list the
+    snap box's edges)."""
+    snapping = np.flatnonzero(np.abs(theta_snapped - theta_before) > 1e-12)
+    evaluations = 0
+    worst = math.inf
     if snapping.size:
         n = theta_before.size
         dirs = np.zeros((1, snapping.size, n))
@@ -264,12 +338,16 @@ def _certify_quasi_static(
             )
             evaluations += chk.samples
         if not chk.clear:
-            return MotionCheck(
-                False, chk.min_clearance_m, chk.worst_index, resolution_m, evaluations, chk.contact
+            return (
+                MotionCheck(
+                    False,
+                    chk.min_clearance_m,
+                    chk.worst_index,
+                    resolution_m,
+                    evaluations,
+                    chk.contact,
+                ),
+                evaluations,
             )
-    chk = certify_segment(
-        model, theta_snapped, theta_after, resolution_m, want_contact=want_contact
-    )
-    evaluations += chk.samples
-    worst = min(worst, chk.min_clearance_m)
-    return MotionCheck(chk.clear, worst, chk.worst_index, resolution_m, evaluations, chk.contact)
+        return MotionCheck(True, worst, 0, resolution_m, evaluations, None), evaluations
+    return None, 0

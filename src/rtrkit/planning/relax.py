@@ -29,7 +29,6 @@ from numpy.typing import NDArray
 from rtrkit.model import ideal
 from rtrkit.model.errors import RtrError
 from rtrkit.model.robot import Robot
-from rtrkit.model.state import RobotState
 from rtrkit.model.tendons import TENDON_GROUP, displacements
 from rtrkit.pack.program import bend_time, relax_targets_m, relax_time
 from rtrkit.planning.certify import StepCheck, certify_step
@@ -73,6 +72,51 @@ def relax_candidates(
     return out
 
 
+#: relaxed snaps of the last few (posture, tensions, unlock set, groups): every child of a
+#: node with the same unlock set shares its relaxed snap
+_SNAPS: dict[bytes, tuple[FloatArray, FloatArray, tuple[int, ...]] | None] = {}
+
+
+def _relaxed_snap(
+    robot: Robot,
+    theta_before: FloatArray,
+    tension_n: FloatArray,
+    unlock: Sequence[int],
+    groups: tuple[int, ...],
+) -> tuple[FloatArray, FloatArray, tuple[int, ...]] | None:
+    """(posture after the relaxed snap (n,), the relaxed tensions (4,), the tendons paid
+    out), as :func:`rtrkit.model.ideal.relax` then :func:`rtrkit.model.ideal.snap` give
+    them (the same formulas, without building states); None when the relaxed snap is not
+    possible (an equilibrium beyond a stop)."""
+    key = (
+        theta_before.tobytes() + tension_n.tobytes() + bytes(str((tuple(unlock), groups)), "ascii")
+    )
+    if key in _SNAPS:
+        return _SNAPS[key]
+    t = np.array(tension_n, dtype=float)
+    tendons: list[int] = []
+    for g in groups:
+        for k in np.flatnonzero(TENDON_GROUP == g):
+            if t[k] > 0:
+                tendons.append(int(k))
+                t[k] = 0.0
+    idx = np.asarray(sorted(set(int(j) for j in unlock)), dtype=np.int64)
+    theta = np.array(theta_before, dtype=float)
+    out: tuple[FloatArray, FloatArray, tuple[int, ...]] | None
+    try:
+        for g in (0, 1):
+            joints = idx[robot.axis_index[idx] == g]
+            if joints.size:
+                theta[joints] = ideal.free_angle_under_tension(robot, g, t, joints=joints)
+        out = (theta, t, tuple(tendons))
+    except RtrError:
+        out = None
+    if len(_SNAPS) >= 256:
+        _SNAPS.pop(next(iter(_SNAPS)))
+    _SNAPS[key] = out
+    return out
+
+
 def relaxed_variant(
     model: CollisionModel,
     theta_before: FloatArray,
@@ -89,30 +133,17 @@ def relaxed_variant(
     relaxation makes it clear. ``snapped_plain``: the plain step's posture after its snap
     (for the time the relaxation adds)."""
     robot = model.robot
+    tension_n = np.asarray(tension_n, dtype=float)
     cands = relax_candidates(robot, tension_n, unlock, angles)
     if not cands:
         return None
-    before = RobotState(theta_before, np.ones(robot.n_joints, dtype=bool), tension_n)
-    d_before = displacements(robot, theta_before)
-    d_after = displacements(robot, theta_after)
-    t_plain = float(bend_time(robot, d_after - displacements(robot, snapped_plain)))
     best: RelaxedStep | None = None
+    times: tuple[FloatArray, FloatArray, float] | None = None
     for groups in cands:
-        try:
-            relaxed = ideal.relax(robot, before, groups)
-            snapped = ideal.snap(robot, relaxed, unlock).theta_rad
-        except RtrError:
+        snap = _relaxed_snap(robot, theta_before, tension_n, unlock, groups)
+        if snap is None:
             continue
-        tendons = ideal.relax_tendons(robot, before, groups)
-        d_snap = displacements(robot, snapped)
-        to_m = relax_targets_m(d_before, d_snap, tendons)
-        d_from = d_snap.copy()
-        d_from[list(tendons)] = to_m[list(tendons)]
-        extra = (
-            relax_time(robot, d_before, to_m) + float(bend_time(robot, d_after - d_from)) - t_plain
-        )
-        if best is not None and extra >= best.extra_time_s:
-            continue
+        snapped, relaxed_t, tendons = snap
         chk = certify_step(
             model,
             theta_before,
@@ -120,11 +151,24 @@ def relaxed_variant(
             theta_after,
             resolution_m,
             want_contact=False,
-            tension_n=relaxed.tension_n,
+            tension_n=relaxed_t,
             unlock=unlock,
         )
-        if chk.clear:
-            best = RelaxedStep(
-                tuple(groups), tendons, snapped, relaxed.tension_n, chk, max(extra, 0.0)
-            )
+        if not chk.clear:
+            continue
+        if times is None:  # the pack times, only for a clear variant (most are not)
+            d_after = displacements(robot, theta_after)
+            t_plain = float(bend_time(robot, d_after - displacements(robot, snapped_plain)))
+            times = (displacements(robot, theta_before), d_after, t_plain)
+        d_before, d_after, t_plain = times
+        d_snap = displacements(robot, snapped)
+        to_m = relax_targets_m(d_before, d_snap, tendons)
+        d_from = d_snap.copy()
+        d_from[list(tendons)] = to_m[list(tendons)]
+        extra = max(
+            relax_time(robot, d_before, to_m) + float(bend_time(robot, d_after - d_from)) - t_plain,
+            0.0,
+        )
+        if best is None or extra < best.extra_time_s:
+            best = RelaxedStep(tuple(groups), tendons, snapped, relaxed_t, chk, extra)
     return best

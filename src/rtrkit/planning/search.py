@@ -129,6 +129,8 @@ class _Search:
         # why it fails (rtrkit.planning.failure): the closest accepted posture, the obstacle
         # most often in the way of the dropped moves
         self.failure = FailureTracker(scenario)
+        # a relaxation pays tendons out with every joint locked: not from a start with free joints
+        self._start_locked = bool(np.all(scenario.start.locked))
 
     @property
     def time_limit_s(self) -> float:
@@ -431,7 +433,7 @@ class _Search:
         )
         if not chk.clear and chk.contact is not None:
             self.failure.note_obstacle(chk.contact.obstacle)
-        if not chk.clear and self.spec.relax:
+        if not chk.clear and self.spec.relax and (node.parent != 0 or self._start_locked):
             from rtrkit.planning.relax import relaxed_variant
 
             var = relaxed_variant(
