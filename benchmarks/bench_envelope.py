@@ -16,7 +16,13 @@ Sources: every step of the six built-ins' plans, planned with the envelope off (
 quasi-static plans, which include the snaps that hit obstacles) and on, replayed with
 :func:`rtrkit.sim.replay.replay`; and random unlocks on planar-7 and spatial-7 (seeded):
 a random locked posture, random held tensions, a random set of 1–4 joints unlocked one by
-one in random order with random gaps (0–0.3 s), then 1 s of hold.
+one in random order with random gaps (0–0.3 s), then 1 s of hold. And random *relaxed*
+unlocks (docs/model.md, "Relaxing before an unlock"): the same, but first every tendon of a
+random group that holds tension is paid out ``RELAX_SLACK_M`` past where it is and held
+there (position controlled, a one-sided length limit) through the unlocks; the envelope is
+that of the relaxed tensions (those tendons at 0 N). A swing that lengthens the relaxed
+tendon's path by more than the slack meets the limit, which the envelope ignores: it can
+only stop the motion.
 
 A random run that leaves its envelope at the replay's default time step (2e-4 s) is run
 again at 5e-5 s and 1e-5 s (:data:`REFINE_TIMESTEPS_S`): at the default step the explicit
@@ -37,6 +43,8 @@ import numpy as np
 
 N_RANDOM_PER_ROBOT = 120
 SEED = 20261222
+#: random *relaxed* unlocks per robot (a separate seeded stream: the plain ones unchanged)
+N_RELAXED_PER_ROBOT = 40
 HOLD_S = 1.0
 
 
@@ -75,6 +83,27 @@ def random_unlock(rng: np.random.Generator, robot: Any) -> dict[str, Any]:
     return {"theta0": theta0, "tension": tension, "order": order, "gaps": gaps}
 
 
+def random_relaxed_unlock(rng: np.random.Generator, robot: Any) -> dict[str, Any]:
+    """A random unlock (:func:`random_unlock`) after relaxing a random group that holds
+    tension (see the module docstring); a group with none gets a random pull first."""
+    from rtrkit.model.tendons import displacements
+    from rtrkit.pack.program import RELAX_SLACK_M
+
+    spec = random_unlock(rng, robot)
+    groups = [g for g in (0, 1) if robot.groups[g].size]
+    g = groups[int(rng.integers(len(groups)))]
+    pair = (0, 1) if g == 0 else (2, 3)
+    t = spec["tension"]
+    if not np.any(t[list(pair)] > 0):
+        t[pair[int(rng.integers(2))]] = rng.uniform(0.2, 1.2)
+    relax = [k for k in pair if t[k] > 0]
+    to_m = np.asarray(displacements(robot, spec["theta0"]), dtype=float)
+    to_m[relax] -= RELAX_SLACK_M
+    spec["relax"] = relax
+    spec["relax_to_m"] = to_m
+    return spec
+
+
 #: Finer MuJoCo time steps (s) a run is repeated at when it leaves its envelope at the
 #: default one: the replay's explicit integrator is unstable for some light, fast chains at
 #: 2e-4 s (the stable-step estimate of ``ReplayModel`` counts the springs and the damping,
@@ -88,10 +117,20 @@ def _run_once(robot: Any, spec: dict[str, Any], timestep_s: float) -> dict[str, 
     from rtrkit.planning.envelope import snap_envelope
 
     t = spec["tension"]
-    phases = [Phase(0.02, t, kind="wait")]
+    relax = spec.get("relax") or []
+    hold: dict[str, Any] = {}
+    if relax:  # the relaxed tendons held at their paid-out position, the envelope without them
+        t_phase = t.copy()
+        t_phase[relax] = np.nan
+        hold = {"displacement_from_m": spec["relax_to_m"], "displacement_to_m": spec["relax_to_m"]}
+        t_env = t.copy()
+        t_env[relax] = 0.0
+    else:
+        t_phase = t_env = t
+    phases = [Phase(0.02, t_phase, kind="wait", **hold)]
     for j, gap in zip(spec["order"], spec["gaps"], strict=True):
-        phases.append(Phase(gap, t, unlock=(j,), kind="unlocked"))
-    phases.append(Phase(HOLD_S, t, kind="hold"))
+        phases.append(Phase(gap, t_phase, unlock=(j,), kind="unlocked", **hold))
+    phases.append(Phase(HOLD_S, t_phase, kind="hold", **hold))
     with ReplayModel(
         robot,
         theta_rad=spec["theta0"],
@@ -99,7 +138,7 @@ def _run_once(robot: Any, spec: dict[str, Any], timestep_s: float) -> dict[str, 
         timestep_s=timestep_s or DEFAULT_TIMESTEP_S,
     ) as m:
         tr = m.run(phases)
-    env = snap_envelope(robot, spec["theta0"], t, spec["order"])
+    env = snap_envelope(robot, spec["theta0"], t_env, spec["order"])
     a = int(tr.phase_start[1])
     th = tr.theta_rad[a:][:, list(env.joints)]
     use, swing, over = usage(env, th)
@@ -225,8 +264,16 @@ def main() -> dict[str, Any]:
             row = run_unlock(robot, random_unlock(rng, robot))
             row["robot"] = name
             rand.append(row)
+    rng_r = np.random.default_rng(SEED + 1)
+    relaxed: list[dict[str, Any]] = []
+    for name in ("planar-7", "spatial-7"):
+        robot = load_robot(name)
+        for _ in range(N_RELAXED_PER_ROBOT):
+            row = run_unlock(robot, random_relaxed_unlock(rng_r, robot))
+            row["robot"] = name
+            relaxed.append(row)
     t_rand = time.perf_counter() - t0
-    refined = [r for r in rand if "default_step" in r]
+    refined = [r for r in rand + relaxed if "default_step" in r]
     rows_off, timing_off = builtin_rows(False)
     rows_on, timing_on = builtin_rows(True)
     blt = rows_off + rows_on
@@ -249,6 +296,12 @@ def main() -> dict[str, Any]:
             f"worst use is {max(r['use'].max() for r in refined):.4f} (the two fine steps "
             f"agree: {all(r['refine_agree'] for r in refined)})"
         )
+    print(
+        f"random relaxed unlocks: {len(relaxed)} ({N_RELAXED_PER_ROBOT} each), "
+        f"{sum(r['use'].size for r in relaxed)} joints"
+    )
+    for key, what in (("use", "envelope use"), ("swing", "swing ratio"), ("over", "overshoot")):
+        print(f"  {what:13s} {_dist(cat(relaxed, key))}")
     at_stop = np.concatenate([r["at_stop"] for r in rand])
     print(
         f"  joints whose envelope reaches a stop: {int(at_stop.sum())}; worst use among them "
@@ -285,10 +338,11 @@ def main() -> dict[str, Any]:
             f"{tt['on'] / tt['off']:6.2f} {off['pack_s']:10.3f} {on['pack_s']:10.3f} "
             f"{least_on.get(name, math.nan) * 1e3:31.2f}"
         )
-    worst = float(max(cat(rand, "use").max(), cat(blt, "use").max()))
+    worst = float(max(cat(rand, "use").max(), cat(relaxed, "use").max(), cat(blt, "use").max()))
     return {
         "worst_use": worst,
         "random": {k: cat(rand, k) for k in ("use", "swing", "over")},
+        "relaxed": {k: cat(relaxed, k) for k in ("use", "swing", "over")},
         "builtin": {k: cat(blt, k) for k in ("use", "swing", "over")},
         "timing_off": timing_off,
         "timing_on": timing_on,
@@ -296,7 +350,8 @@ def main() -> dict[str, Any]:
         "refined_runs": len(refined),
         "summary": [
             f"worst envelope use (replay / envelope) {worst:.4f} over {len(rand)} random "
-            f"unlocks and {len(blt)} built-in steps (must be <= 1)",
+            f"unlocks, {len(relaxed)} random relaxed unlocks and {len(blt)} built-in steps "
+            "(must be <= 1)",
         ],
     }
 
