@@ -39,6 +39,7 @@ from rtrkit.pack.operations import (  # noqa: F401  (re-exported: the run's voca
     PackOp,
     RunInput,
     check_program,
+    dwell_fields,
     expand_program,
     expected_locks,
     load_run_input,
@@ -155,7 +156,9 @@ def execute(
             if on_progress is not None:
                 on_progress(o, sum(x.expected_s for x in ops[o.op - 1 :]))
             t0 = time.monotonic()
-            res = pack.run(o.verb, o.op, **o.fields)
+            # a settle holds the motors where the pack has them (a dwell)
+            fields = dwell_fields(o, pack.status().motor_m) if o.action == "settle" else o.fields
+            res = pack.run(o.verb, o.op, **fields)
             wall = time.monotonic() - t0
             pack_time += res.pack_time_s
             state = _state_after(pack, o.op, res.fields)

@@ -197,6 +197,14 @@ def check_program_of_plan(
                     f"{head}: step {i}'s relaxation ends {off_r * 1e3:.4g} mm from the plan's; "
                     "re-run rtr plan"
                 )
+        settles = [float(c.get("duration_s", 0.0)) for c in cmds if c.get("action") == "settle"]
+        want_settle = float(st.get("settle_s") or 0.0)
+        n_unlock = len(st.get("unlock") or [])
+        if settles != ([want_settle] * n_unlock if want_settle > 0 else []):
+            raise PackError(
+                f"{head}: step {i} settles {settles} s in the program, {want_settle:g} s after "
+                f"each of its {n_unlock} unlocks in the plan; re-run rtr plan"
+            )
         bends = [c for c in cmds if c.get("action") == "bend"]
         want = st.get("displacement_m")
         if not bends or not isinstance(want, dict):
@@ -294,6 +302,18 @@ def expand_program(robot: Robot, program: dict[str, Any]) -> list[PackOp]:
                 action=action,
                 needs_rail=p,
             )
+        elif c["motor"] == "bending" and c.get("action") == "settle":
+            # a dwell: the targets are the pack's own motor positions, filled in by the
+            # driver when it sends the operation (:func:`dwell_fields`)
+            add(
+                verb="BEND",
+                fields={"dur_us": round(float(c["duration_s"]) * 1e6)},
+                command=idx,
+                step=step,
+                label="settle",
+                expected_s=float(c["duration_s"]),
+                action="settle",
+            )
         elif c["motor"] == "bending":
             tgt = c["to_displacement_m"]
             add(
@@ -310,6 +330,18 @@ def expand_program(robot: Robot, program: dict[str, Any]) -> list[PackOp]:
         else:
             raise PackError(f"program command {idx}: unknown motor {c['motor']!r}")
     return ops
+
+
+def dwell_fields(o: PackOp, motor_m: Any) -> dict[str, Any]:
+    """The fields of operation ``o``: a settle's BEND gets the four targets where the
+    motors are (``motor_m`` (4,) m, as the pack reports them), which the pack executes as a
+    dwell (it holds for ``dur_us``, nothing moves); any other operation its own."""
+    if o.action != "settle":
+        return o.fields
+    return {
+        **{f"{k}_nm": round(float(v) * 1e9) for k, v in zip(TENDONS, motor_m, strict=True)},
+        **o.fields,
+    }
 
 
 def expected_locks(start: RobotState, ops: list[PackOp], upto: int) -> list[bool]:

@@ -57,6 +57,8 @@ TENDONS = ("t1", "t2", "t3", "t4")
 MAX_EXACT_PHASE = 12  # Held–Karp is exact up to this many pulleys in one phase
 MAX_BEND_SLOWDOWN = 100.0  # the slowest drive a step may ask for (times its time at full speed)
 
+MAX_SETTLE_S = 60.0  # the longest dwell a step may ask for after each unlock (s)
+
 #: How far past slack a relaxed tendon is paid out (m, motor travel; docs/model.md,
 #: "Relaxing before an unlock"): on inextensible tendons any pay-out slackens the tendon;
 #: the margin keeps it slack against the tendon's stretch and the motors' position error.
@@ -274,11 +276,18 @@ class StepMotion:
     (:func:`relax_targets_m`); ``displacement_from_m`` then has the relaxed tendons there."""
     relax_to_m: NDArray[np.float64] | None = None
     relax_tendons: tuple[int, ...] = ()
+    settle_s: float = 0.0
+    """a dwell after each of the step's unlocks (s, >= 0): the pack holds, every motor where
+    it is, so the unlocked joints' swing decays before the next unlock and the drive."""
 
     def __post_init__(self) -> None:
         s = self.bend_slowdown
         if not (math.isfinite(s) and 1.0 <= s <= MAX_BEND_SLOWDOWN):
             raise CommandError(f"bend_slowdown is {s!r}; valid range [1, {MAX_BEND_SLOWDOWN:g}]")
+        if not (math.isfinite(self.settle_s) and 0.0 <= self.settle_s <= MAX_SETTLE_S):
+            raise CommandError(
+                f"settle_s is {self.settle_s!r}; valid range [0, {MAX_SETTLE_S:g}] s"
+            )
         if (self.relax_from_m is None) != (self.relax_to_m is None):
             raise CommandError("a relaxing step needs both relax_from_m and relax_to_m")
 
@@ -489,6 +498,30 @@ def compile_program(robot: Robot, steps: Sequence[StepMotion]) -> MotorProgram:
                     )
                 )
                 t_step += op_t
+                if action == "unlock" and st.settle_s > 0:
+                    # a dwell: the bending motors hold where they are (the driver sends the
+                    # pack's own positions); the motors' positions here are the ideal ones
+                    # after the step's unlocks, for people
+                    here = dict(zip(TENDONS, map(float, st.displacement_from_m), strict=True))
+                    cmds.append(
+                        Command(
+                            len(cmds),
+                            si + 1,
+                            "bending",
+                            "settle",
+                            float(st.settle_s),
+                            None,
+                            {
+                                "from_displacement_m": here,
+                                "to_displacement_m": dict(here),
+                                "motor_angle_rad": dict.fromkeys(TENDONS, 0.0),
+                                "synchronised": True,
+                                "bend_slowdown": 1.0,
+                                "dwell": True,
+                            },
+                        )
+                    )
+                    t_step += float(st.settle_s)
         step_times.append(t_step)
     total = float(sum(c.duration_s for c in cmds))
     return MotorProgram(
@@ -575,9 +608,10 @@ class BendCommand(_CommandBase):
     """The four bending motors move together to new tendon displacements."""
 
     motor: Literal["bending"] = Field(description="the four bending motors")
-    action: Literal["bend", "relax"] = Field(
+    action: Literal["bend", "relax", "settle"] = Field(
         description="bend: a step's synchronised drive; relax: before a step's unlocks, with "
-        "every joint locked, pay the relaxed tendons out (they go slack)"
+        "every joint locked, pay the relaxed tendons out (they go slack); settle: after an "
+        "unlock, hold every motor where it is for duration_s (a dwell)"
     )
     waits_for: None = Field(description="null: the move completes")
     from_displacement_m: TendonValues = Field(
@@ -599,6 +633,11 @@ class BendCommand(_CommandBase):
     )
     relax_tendons: list[Literal["t1", "t2", "t3", "t4"]] | None = Field(
         default=None, description="relax only: the tendons paid out (they go slack)"
+    )
+    dwell: bool | None = Field(
+        default=None,
+        description="settle only: true; the driver sends the pack's own motor positions (the "
+        "displacements here are the ideal ones, for people)",
     )
 
 

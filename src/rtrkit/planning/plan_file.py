@@ -74,6 +74,7 @@ def load_plan(path: str | Path) -> Plan:
     actions: list[tuple[tuple[int, ...], tuple[int, ...], dict[int, float]]] = []
     slowdown: list[float] = []
     relax: list[tuple[int, ...]] = []
+    settle: list[float] = []
     try:
         for s in data["steps"]:
             angles = {
@@ -88,6 +89,7 @@ def load_plan(path: str | Path) -> Plan:
                 )
             )
             slowdown.append(float(s.get("bend_slowdown", 1.0)))
+            settle.append(float(s.get("settle_s") or 0.0))
             rel = s.get("relax") or {}
             relax.append(
                 tuple(sorted({0 if str(t) in ("t1", "t2") else 1 for t in rel.get("tendons", ())}))
@@ -95,7 +97,7 @@ def load_plan(path: str | Path) -> Plan:
     except (KeyError, TypeError, ValueError) as exc:
         raise ScenarioError(f"malformed step in the plan: {exc}", source=str(plan_path)) from None
     try:
-        steps, program = replay(sc, actions, slowdown, relax)
+        steps, program = replay(sc, actions, slowdown, relax, settle)
     except CommandError as exc:
         raise ScenarioError(f"malformed step in the plan: {exc}", source=str(plan_path)) from None
     for i, (st, s) in enumerate(zip(steps, data["steps"], strict=True), start=1):
@@ -185,6 +187,14 @@ class PlanStepEntry(_FileModel):
         description="the drive at 1/s of the bending motors' top speed and 1/s² of their "
         "acceleration (s times as long), chosen when the replay in motion needs a gentler "
         "step; 1 = full speed. Range: [1, 100].",
+    )
+    settle_s: float = Field(
+        default=0.0,
+        ge=0.0,
+        le=60.0,
+        description="a dwell after each of the step's unlocks (the pack holds, the swing "
+        "decays), chosen when the replay in motion needs a gentler step; 0 = none. Unit: s. "
+        "Range: [0, 60].",
     )
     relax: PlanRelax | None = Field(
         default=None,

@@ -662,12 +662,14 @@ def replay(
     actions: Sequence[tuple[Sequence[int], Sequence[int], dict[int, float]]],
     bend_slowdown: Sequence[float] | None = None,
     relax: Sequence[Sequence[int]] | None = None,
+    settle_s: Sequence[float] | None = None,
 ) -> tuple[list[PlanStep], MotorProgram]:
     """Execute actions (unlock, lock, commanded angles) with :func:`rtrkit.model.ideal.step`,
     certify every step's motion and compile the motor program. ``bend_slowdown``: one factor
     (>= 1) per action, the drive's slowdown (:class:`rtrkit.pack.program.StepMotion`);
     None = every drive at full speed. ``relax``: per action the axis groups whose tendons
-    are paid out before its unlocks (docs/model.md, "Relaxing before an unlock"); None = none."""
+    are paid out before its unlocks (docs/model.md, "Relaxing before an unlock"); None = none.
+    ``settle_s``: per action the dwell after each of its unlocks (s); None = none."""
     slow = [1.0] * len(actions) if bend_slowdown is None else [float(v) for v in bend_slowdown]
     if len(slow) != len(actions):
         raise PlanningError(
@@ -677,6 +679,11 @@ def replay(
     if len(rel) != len(actions):
         raise PlanningError(
             f"relax has {len(rel)} entries for {len(actions)} steps; give one per step"
+        )
+    settle = [0.0] * len(actions) if settle_s is None else [float(v) for v in settle_s]
+    if len(settle) != len(actions):
+        raise PlanningError(
+            f"settle_s has {len(settle)} entries for {len(actions)} steps; give one per step"
         )
     rb = scenario.robot
     state = scenario.start
@@ -706,6 +713,7 @@ def replay(
                 relax_from_m=r_from,
                 relax_to_m=r_to,
                 relax_tendons=res.relax,
+                settle_s=settle[i],
             )
         )
     program = compile_program(rb, motions)
@@ -741,6 +749,7 @@ def replay(
                 relax=res.relax,
                 relaxed=res.relaxed,
                 relax_displacement_m=relax_m[i],
+                settle_s=settle[i],
             )
         )
     return steps, program

@@ -53,6 +53,9 @@ class PlanStep:
     from; None when the step does not relax."""
     relax_displacement_m: FloatArray | None = None
     """the motor positions (4,) of the relaxation (the relaxed tendons paid out)."""
+    settle_s: float = 0.0
+    """a dwell after each unlock of the step (s; the pack holds, the swing decays), chosen
+    by the dynamic check (:func:`rtrkit.sim.certified.plan_certified`); 0 = none."""
 
     @property
     def unlock_state(self) -> RobotState:
@@ -82,6 +85,7 @@ class PlanStep:
             "state": self.after.to_dict(),
             "duration_s": self.duration_s,
             "bend_slowdown": self.bend_slowdown,
+            "settle_s": self.settle_s,
             "relax": None
             if not self.relax or self.relax_displacement_m is None
             else {

@@ -54,7 +54,7 @@ import numpy as np
 
 from rtrkit.model.errors import CommandError, RtrError
 from rtrkit.planning.forbidden import ForbiddenEdge, is_forbidden
-from rtrkit.planning.gentle import SLOWDOWN_LADDER, slow_bends
+from rtrkit.planning.gentle import SETTLE_LADDER, SLOWDOWN_LADDER, gentler
 from rtrkit.planning.planner import certification_margin_m
 from rtrkit.planning.planner import plan as plan_quasi_static
 from rtrkit.planning.results import Plan
@@ -192,6 +192,13 @@ def _replay_all(
     return _merge(per_factor, factors, margin_m), shown, None, len(per_factor)
 
 
+def _rungs(slow: Sequence[float], settle: Sequence[float]) -> list[tuple[float, float]]:
+    """The gentler variants a rejected step climbs, cheapest first: each slowdown of
+    ``slow`` at full settle (none), then each settle of ``settle`` on the slowest drive."""
+    top = max((float(f) for f in slow), default=1.0)
+    return [(float(f), 0.0) for f in slow] + [(top, float(d)) for d in settle]
+
+
 def _slow_until_clear(
     plan: Plan,
     unsafe: Sequence[int],
@@ -200,24 +207,37 @@ def _slow_until_clear(
     margin_m: float,
     ladder: Sequence[float],
     on_progress: ProgressHook | None = None,
-) -> tuple[dict[int, float], dict[str, Any]]:
-    """Slow the drives of the ``unsafe`` steps along ``ladder`` (cheapest first; a step
-    rejected again climbs to the next factor, a newly rejected step joins) until every step
-    is clear in every replay. Returns (the factor kept per slowed step, a record with the
-    clear ``plan``, its ``steps`` and ``shown`` replay, or ``plan`` None when the ladder ran
-    out or a replay failed, and ``tried``: the factors tried per round)."""
+    settle_ladder: Sequence[float] = (),
+) -> tuple[dict[int, tuple[float, float]], dict[str, Any]]:
+    """Make the ``unsafe`` steps gentler along the rungs of ``ladder`` (slowdowns) then
+    ``settle_ladder`` (settles on the slowest drive), cheapest first: a step rejected again
+    climbs to the next rung, a newly rejected step joins, until every step is clear in
+    every replay. Returns ((slowdown, settle) kept per step, a record with the clear
+    ``plan``, its ``steps`` and ``shown`` replay, or ``plan`` None when the rungs ran out or
+    a replay failed, and ``tried``: the slowdowns (and settles) tried per round)."""
+    rungs = _rungs(ladder, settle_ladder)
     rung = {i: -1 for i in unsafe}
-    tried: list[dict[str, float]] = []
+    tried: list[dict[str, Any]] = []
     trial = plan
     pending = list(unsafe)
+    want: dict[int, tuple[float, float]] = {}
     while pending:
         for i in pending:
             rung[i] = rung.get(i, -1) + 1
-            if rung[i] >= len(ladder):
+            if rung[i] >= len(rungs):
                 return {}, {"plan": None, "tried": tried}
-        want = {i: float(ladder[k]) for i, k in rung.items()}
-        tried.append({str(i): f for i, f in want.items()})
-        trial = slow_bends(plan, want)
+        want = {i: rungs[k] for i, k in rung.items()}
+        tried.append(
+            {
+                str(i): (f if d == 0.0 else {"bend_slowdown": f, "settle_s": d})
+                for i, (f, d) in want.items()
+            }
+        )
+        trial = gentler(
+            plan,
+            slowdown={i: f for i, (f, _) in want.items()},
+            settle_s={i: d for i, (_, d) in want.items()},
+        )
         steps, shown, failed, _ = _replay_all(trial, factors, options, margin_m, on_progress)
         if failed is not None:
             return {}, {"plan": None, "tried": tried}
@@ -233,6 +253,7 @@ def plan_certified(
     options: ReplayOptions | None = None,
     damping_factors: Sequence[float] = DEFAULT_DAMPING_FACTORS,
     slow_ladder: Sequence[float] = SLOWDOWN_LADDER,
+    settle_ladder: Sequence[float] = SETTLE_LADDER,
 ) -> Plan:
     """:func:`certify_plan`'s plan (without its replay)."""
     return certify_plan(
@@ -242,6 +263,7 @@ def plan_certified(
         options=options,
         damping_factors=damping_factors,
         slow_ladder=slow_ladder,
+        settle_ladder=settle_ladder,
     )[0]
 
 
@@ -253,6 +275,7 @@ def certify_plan(
     options: ReplayOptions | None = None,
     damping_factors: Sequence[float] = DEFAULT_DAMPING_FACTORS,
     slow_ladder: Sequence[float] = SLOWDOWN_LADDER,
+    settle_ladder: Sequence[float] = SETTLE_LADDER,
     on_progress: ProgressHook | None = None,
 ) -> tuple[Plan, ReplayResult | None]:
     """(plan, its replay): plan ``scenario`` until the MuJoCo replays (at the robot's joint damping times each
@@ -304,15 +327,25 @@ def certify_plan(
             result, factors, options, margin_m, on_progress
         )
         unsafe = [s["step"] for s in steps if s["unsafe"]]
-        if failed is None and unsafe and slow_ladder:
-            # gentler drives first (rtrkit.planning.gentle): the same steps, slower
+        if failed is None and unsafe and (slow_ladder or settle_ladder):
+            # gentler steps first (rtrkit.planning.gentle): the same steps, slower, settled
             slowed, trial = _slow_until_clear(
-                result, unsafe, factors, options, margin_m, slow_ladder, on_progress
+                result,
+                unsafe,
+                factors,
+                options,
+                margin_m,
+                slow_ladder,
+                on_progress,
+                settle_ladder,
             )
             entry["slowdown_tried"] = trial["tried"]
             if trial["plan"] is not None:
                 result, steps, shown = trial["plan"], trial["steps"], trial["shown"]
-                entry["slowed"] = {str(i): f for i, f in slowed.items()}
+                entry["slowed"] = {str(i): f for i, (f, d) in slowed.items()}
+                settled = {str(i): d for i, (_, d) in slowed.items() if d > 0}
+                if settled:
+                    entry["settled_s"] = settled
                 unsafe = []
         replay_s += time.perf_counter() - t
         if failed is not None:
@@ -370,6 +403,8 @@ def certify_plan(
         "max_rounds": rounds,
         "slow_ladder": [float(f) for f in slow_ladder],
         "bend_slowdown": [float(st.bend_slowdown) for st in last.steps],
+        "settle_ladder_s": [float(d) for d in settle_ladder],
+        "settle_s": [float(st.settle_s) for st in last.steps],
         "rounds": len(history) - 1,
         "forbidden_edges": [e.to_dict() for e in forbidden],
         "steps": last_steps,

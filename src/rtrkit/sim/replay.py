@@ -16,7 +16,9 @@ paid-out position instead: slack, it pulls nothing);
 from the bend on, the pulling tendon of every bent group is position controlled along the
 bend command's synchronised trapezoid (from where it is to the program's displacement),
 its antagonist is slack and the other group's tendons keep their held tensions.
-``bend_slowdown`` stretches every bend (a slower profile, for quasi-static checks).
+``bend_slowdown`` stretches every bend (a slower profile, for quasi-static checks). A
+step's ``settle`` commands (dwells after its unlocks) are phases in which every motor
+holds and the free joints swing on.
 
 **Figures per step** (:func:`replay`): the posture at the end of the step against the
 μ = 0 statics re-simulation (MuJoCo's tendons have no friction); for each unlocked
@@ -150,6 +152,14 @@ def schedule(plan: Plan, options: ReplayOptions | None = None) -> list[Phase]:
                         ramp_s=ramp,
                         step=i + 1,
                         kind="relax",
+                    )
+                )
+                continue
+            if c.motor == "bending" and c.action == "settle":
+                # a dwell after an unlock: every motor holds, the free joints swing on
+                phases.append(
+                    Phase(
+                        c.duration_s, tension, step=i + 1, kind="settle", **_hold(tension, d_hold)
                     )
                 )
                 continue

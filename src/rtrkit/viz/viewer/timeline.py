@@ -221,6 +221,15 @@ class Timeline:
                     step_of.append(i)
                     tensions.append(held.copy())
                     continue
+                if c["motor"] == "bending" and c.get("action") == "settle":
+                    # a dwell: the motors hold (the quasi-static posture does not change)
+                    times.append(t1)
+                    thetas.append(theta.copy())
+                    locks.append(locked.copy())
+                    phases.append(f"{head}: settle {float(c['duration_s']):g} s")
+                    step_of.append(i)
+                    tensions.append(held.copy())
+                    continue
                 if c["motor"] == "winding" and c["action"] == "unlock":
                     j = int(c["joint"]) - 1
                     locked[j] = False
