@@ -202,8 +202,10 @@ def test_a_step_unsafe_at_one_damping_only_is_forbidden(monkeypatch):
             )
 
     monkeypatch.setattr(certified, "replay", lambda p, options=None, on_progress=None: Fake(p))
-    # no gentler drives (slow_ladder=()): a rejected step is forbidden at once
-    looped = plan_certified(scenario("narrow-gap"), rounds=2, statics=False, slow_ladder=())
+    # no gentler steps (no slowdowns, no settles): a rejected step is forbidden at once
+    looped = plan_certified(
+        scenario("narrow-gap"), rounds=2, statics=False, slow_ladder=(), settle_ladder=()
+    )
     rec = looped.dynamic
     # round 0: x1 clear, x0.1 clear, x10 rejects step 1; round 1: all three clear
     assert seen == pytest.approx([1e-4, 1e-5, 1e-3, 1e-4, 1e-5, 1e-3], rel=1e-12)
@@ -298,7 +300,7 @@ def test_round_bound_with_a_replay_that_rejects_everything(monkeypatch):
 
     monkeypatch.setattr(certified, "replay", fake_replay)
     sc = scenario("narrow-gap")
-    looped = plan_certified(sc, rounds=2, statics=False, slow_ladder=())
+    looped = plan_certified(sc, rounds=2, statics=False, slow_ladder=(), settle_ladder=())
     rec = looped.dynamic
     assert len(seen) == 3  # the first plan and two re-plannings
     assert rec["rounds"] == 2 and rec["dynamically_certified"] is False
