@@ -79,6 +79,28 @@ def free_angle_under_tension(
     if not np.any(tension):
         return 0.0
     lim = float(np.min(robot.limit_rad[idx])) if idx.size else float(np.min(robot.limit_rad))
+    # a pure function of (robot, group, tensions, k, limit): the planner asks for the same
+    # one for every unlock set of a node, so the last few answers are kept (by the robot's
+    # identity; the entry keeps the robot alive, so the id stays its)
+    # (an equilibrium beyond a stop is not kept: its error names the joints asked about)
+    key = (id(robot), g, tension.tobytes(), k, lim)
+    hit = _FREE_ANGLES.get(key)
+    if hit is not None and hit[0] is robot:
+        return hit[1]
+    out = _free_angle(robot, g, tension, idx, k, lim)
+    if len(_FREE_ANGLES) >= 512:
+        _FREE_ANGLES.pop(next(iter(_FREE_ANGLES)))
+    _FREE_ANGLES[key] = (robot, out)
+    return out
+
+
+_FREE_ANGLES: dict[tuple[object, ...], tuple[Robot, float]] = {}
+
+
+def _free_angle(
+    robot: Robot, g: int, tension: FloatArray, idx: NDArray[np.int64], k: float, lim: float
+) -> float:
+    """:func:`free_angle_under_tension`'s root search (see there)."""
     grid = np.linspace(-lim, lim, 401)
     res = equilibrium_residual(robot, g, grid, tension, k)
     if abs(res[200]) < 1e-15:
