@@ -97,6 +97,11 @@ def free_angle_under_tension(
 _FREE_ANGLES: dict[tuple[object, ...], tuple[Robot, float]] = {}
 
 
+def clear_memos() -> None:
+    """Forget the remembered free angles (the planner does at the start of a plan)."""
+    _FREE_ANGLES.clear()
+
+
 def _free_angle(
     robot: Robot, g: int, tension: FloatArray, idx: NDArray[np.int64], k: float, lim: float
 ) -> float:

@@ -279,6 +279,12 @@ _ENVELOPES: dict[tuple[object, ...], tuple[CollisionModel, object]] = {}
 _MEMO_SIZE = 512
 
 
+def clear_memos() -> None:
+    """Forget every remembered certificate (the planner does at the start of a plan)."""
+    _SNAP_BOXES.clear()
+    _ENVELOPES.clear()
+
+
 def _memo(
     store: dict[tuple[object, ...], tuple[CollisionModel, Any]],
     model: CollisionModel,

@@ -559,11 +559,27 @@ def plan(
     t0 = time.perf_counter()
     sc = load_scenario(scenario)
     _pin_fk_backend()
+    _clear_memos()
     result = _plan(sc, t0, statics=statics, forbidden=tuple(forbidden))
     note = _retired_note(sc)
     if note and not set(note) <= set(result.notes):
         result = dataclasses.replace(result, notes=(*result.notes, *note))
     return result
+
+
+def _clear_memos() -> None:
+    """Forget the certificates, relaxed snaps and free angles an earlier plan remembered
+    (:mod:`rtrkit.planning.certify`, :mod:`rtrkit.planning.relax`,
+    :func:`rtrkit.model.ideal.free_angle_under_tension`): they are pure functions, so this
+    changes no result, but every plan then costs what it costs alone (a benchmark's second
+    plan of a scenario is not faster than its first) and holds no memory of the last."""
+    from rtrkit.model import ideal as _ideal
+    from rtrkit.planning import certify as _certify
+    from rtrkit.planning import relax as _relax
+
+    _certify.clear_memos()
+    _relax.clear_memos()
+    _ideal.clear_memos()
 
 
 def _pin_fk_backend() -> None:

@@ -74,7 +74,14 @@ def relax_candidates(
 
 #: relaxed snaps of the last few (posture, tensions, unlock set, groups): every child of a
 #: node with the same unlock set shares its relaxed snap
-_SNAPS: dict[bytes, tuple[FloatArray, FloatArray, tuple[int, ...]] | None] = {}
+_SNAPS: dict[
+    tuple[int, bytes], tuple[Robot, tuple[FloatArray, FloatArray, tuple[int, ...]] | None]
+] = {}
+
+
+def clear_memos() -> None:
+    """Forget the remembered relaxed snaps (the planner does at the start of a plan)."""
+    _SNAPS.clear()
 
 
 def _relaxed_snap(
@@ -89,10 +96,12 @@ def _relaxed_snap(
     them (the same formulas, without building states); None when the relaxed snap is not
     possible (an equilibrium beyond a stop)."""
     key = (
-        theta_before.tobytes() + tension_n.tobytes() + bytes(str((tuple(unlock), groups)), "ascii")
+        id(robot),
+        theta_before.tobytes() + tension_n.tobytes() + str((tuple(unlock), groups)).encode(),
     )
-    if key in _SNAPS:
-        return _SNAPS[key]
+    hit = _SNAPS.get(key)
+    if hit is not None and hit[0] is robot:  # (the entry keeps the robot alive: its id)
+        return hit[1]
     t = np.array(tension_n, dtype=float)
     tendons: list[int] = []
     for g in groups:
@@ -113,7 +122,7 @@ def _relaxed_snap(
         out = None
     if len(_SNAPS) >= 256:
         _SNAPS.pop(next(iter(_SNAPS)))
-    _SNAPS[key] = out
+    _SNAPS[key] = (robot, out)
     return out
 
 
