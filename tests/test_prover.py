@@ -28,7 +28,9 @@ from rtrkit.planning.scenario import Scenario
 SHELF = Path(__file__).resolve().parents[1] / "examples" / "shelf-and-post.yaml"
 
 
-def _trace(sc: Scenario, sets: list[list[int]], angles: list[dict[int, float]]) -> np.ndarray:
+def _trace(
+    sc: Scenario, sets: list[list[int]], angles: list[dict[int, float]], relax_bits: int = 0
+) -> np.ndarray:
     arr = scene_arrays(sc)
     n = sc.robot.n_joints
     masks = np.zeros((len(sets), n), dtype=bool)
@@ -42,7 +44,7 @@ def _trace(sc: Scenario, sets: list[list[int]], angles: list[dict[int, float]]) 
     _k.plan_motion(
         vals, masks, arr["axis"], arr["reach"], 0.01, arr["geo"], arr["planar"],
         np.zeros((0, 4)), np.zeros((0, 2)), np.zeros(1, dtype=np.int64), np.zeros((0, 7)),
-        0.002, -1e300, final, trace,
+        0.002, -1e300, final, trace, relax_bits,
     )  # fmt: skip
     return trace
 
@@ -82,6 +84,53 @@ def test_snap_rule_matches_the_ideal_step(robot: str, steps: int) -> None:
             snapped += bool(np.any(np.abs(res.snap_rad) > 1e-6))
         checked += 1
     assert snapped >= 10  # the cases do exercise snaps
+
+
+@pytest.mark.parametrize(("robot", "steps"), [("planar-7", 2), ("planar-7", 3)])
+def test_relaxed_snap_rule_matches_the_ideal_step(robot: str, steps: int) -> None:
+    """The prover's rule for a relaxed step (its relaxed groups snap to 0) against
+    :func:`rtrkit.model.ideal.step` with ``relax_groups`` (the relaxed tensions solved for
+    the free equilibrium), on random sequences that relax a random choice of the groups
+    an earlier step commanded (planar: the prover refuses relaxations on spatial robots,
+    whose relaxed group moves the other group's equilibrium)."""
+    rb = load_robot(robot)
+    data = {
+        "name": "snap-rule",
+        "robot": robot,
+        "obstacles": [],
+        "goal": {"tip_position": [0.0, 0.07] if rb.is_planar else [0.0, 0.0, 0.07]},
+    }
+    sc = Scenario.from_dict(data)
+    rng = np.random.default_rng(11)
+    checked = relaxed_snaps = 0
+    while checked < 25:
+        sets, angles, results = [], [], []
+        bits = 0
+        commanded: set[int] = set()
+        state = RobotState.straight(rb)
+        try:
+            for i in range(steps):
+                s = [int(j) for j in np.flatnonzero(rng.random(rb.n_joints) < 0.5)] or [3]
+                groups = {int(rb.axis_index[j]) for j in s}
+                a = {g: float(rng.uniform(-0.8, 0.8)) for g in groups}
+                relax = [g for g in sorted(groups & commanded) if rng.random() < 0.7]
+                res = ideal.step(rb, state, s, angle_rad=a, relax_groups=relax)
+                for g in relax:
+                    bits |= 1 << (2 * i + g)
+                sets.append(s)
+                angles.append(a)
+                results.append(res)
+                commanded |= groups
+                state = res.after
+        except RtrError:
+            continue
+        tr = _trace(sc, sets, angles, bits)
+        for i, res in enumerate(results):
+            np.testing.assert_allclose(tr[i, 0], res.unlocked.theta_rad, atol=1e-9)
+            np.testing.assert_allclose(tr[i, 1], res.after.theta_rad, atol=1e-9)
+            relaxed_snaps += bool(res.relax)
+        checked += 1
+    assert relaxed_snaps >= 10  # the cases do relax
 
 
 def _brute_one_step(sc: Scenario, step_deg: float, margin_m: float) -> list[tuple[int, float]]:

@@ -43,3 +43,4 @@ goal:
   position_tolerance: 0.0015
 planner:
   time_limit_s: 10.0
+  relax: false

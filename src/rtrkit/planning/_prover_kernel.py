@@ -330,9 +330,12 @@ def plan_motion(
     stop_below: float,
     final: np.ndarray,
     trace: np.ndarray,
+    relax_bits: int = 0,
 ) -> float:
     """The motion of one plan: step i unlocks ``masks[i]``; each unlocked joint of group g
-    snaps to the latest earlier command of its group (0 before any: no tension); then the
+    snaps to the latest earlier command of its group (0 before any: no tension; 0 too when
+    bit ``2 i + g`` of ``relax_bits`` is set: the step relaxed that group's tendon first,
+    docs/model.md, "Relaxing before an unlock"); then the
     unlocked joints are driven to ``vals[2 i + g]`` (``trace[i]``: the snapped posture and the
     posture after step i, as far as the motion was followed). Samples the snap edges in the
     proximal-first and in the distal-first unlocking order and the drive; returns the least
@@ -352,7 +355,8 @@ def plan_motion(
             s[j] = q[j]
             if masks[i, j]:
                 v = last[axis[j]]
-                s[j] = vals[v] if v >= 0 else 0.0
+                relaxed = (relax_bits >> (2 * i + axis[j])) & 1
+                s[j] = vals[v] if (v >= 0 and relaxed == 0) else 0.0
         for j in range(n):
             a[j] = s[j]
             if masks[i, j]:
@@ -472,8 +476,14 @@ def bnb(
     margin: float,
     best_vals: np.ndarray,
     stats: np.ndarray,
+    relax: bool = False,
 ) -> int:
     """Branch and bound over the commanded angles of one unlock-set sequence.
+
+    ``relax``: a step may also relax (pay out) the tendon of a group it unlocks that an
+    earlier step commanded, so that group's joints snap to 0 instead of its last command
+    (docs/model.md, "Relaxing before an unlock"): a cell is pruned by collision only when
+    every such variant of its centre plan collides.
 
     ``lo``/``hi`` (2k,): bounds of each variable (``active`` marks the variables that exist:
     group g has a joint in step i's set). Returns 0: every cell pruned (no plan of this
@@ -501,6 +511,32 @@ def bnb(
     pts = np.zeros((n + 2, 3))
     cells = 0
     status = 0
+    # the relaxation variants: every subset of the (step, group) pairs that can relax
+    bits = np.zeros(2 * k, dtype=np.int64)
+    nb = 0
+    if relax:
+        for i in range(1, k):
+            for g in range(2):
+                here = False
+                before = False
+                for j in range(n):
+                    if axis[j] == g:
+                        if masks[i, j]:
+                            here = True
+                        for ii in range(i):
+                            if masks[ii, j]:
+                                before = True
+                if here and before:
+                    bits[nb] = 2 * i + g
+                    nb += 1
+    n_var = 1 << nb
+    variants = np.zeros(n_var, dtype=np.int64)
+    for vv in range(n_var):
+        code = 0
+        for b in range(nb):
+            if (vv >> b) & 1:
+                code |= 1 << bits[b]
+        variants[vv] = code
     while top > 0:
         top -= 1
         c = c_stack[top].copy()
@@ -550,23 +586,31 @@ def bnb(
                 stats[2] += 1
                 continue
             spacing = max(bound, s_min)
-            clear = plan_motion(
-                c,
-                masks,
-                axis,
-                reach,
-                spacing,
-                geo,
-                planar,
-                rounds,
-                poly_v,
-                poly_off,
-                capsules,
-                link_r,
-                margin - bound,
-                final,
-                trace,
-            )
+            # the cell is pruned only if every relaxation variant of the centre plan collides
+            clear = -1e300
+            for vv in range(n_var):
+                cv = plan_motion(
+                    c,
+                    masks,
+                    axis,
+                    reach,
+                    spacing,
+                    geo,
+                    planar,
+                    rounds,
+                    poly_v,
+                    poly_off,
+                    capsules,
+                    link_r,
+                    margin - bound,
+                    final,
+                    trace,
+                    variants[vv],
+                )
+                if cv > clear:
+                    clear = cv
+                if clear > margin - bound:
+                    break
             if clear <= margin - bound:
                 stats[2] += 1
                 continue
@@ -627,6 +671,7 @@ def prove_length(
     out_vals: np.ndarray,
     stats: np.ndarray,
     status_count: np.ndarray,
+    relax: bool = False,
 ) -> None:
     """Every sequence of ``m`` unlock sets (rows of ``sets`` (S, n) bool, each step any
     row): :func:`bnb` on each. ``lim`` (S, 2): the largest commanded angle of each set per
@@ -680,6 +725,7 @@ def prove_length(
             margin,
             vals,
             stats,
+            relax,
         )
         status_count[st] += 1
         if stats[4] > before:

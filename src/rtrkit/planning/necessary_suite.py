@@ -24,7 +24,10 @@ budget a count, never the clock):
    a *post* below it, by chance a *pocket* wall past the tip and a *channel* post on the
    other side; on spatial-7 two *channel walls*, one on either side in x (vertical
    capsules of 0.5 m radius, nearly flat), against swinging out of the plane.
-3. **Shorter plans blocked, then proven absent.** The prover
+3. **Shorter plans blocked, then proven absent** (in the step model without relaxations,
+   issue 22: a step that pays a tendon out before its unlocks is not searched, and the
+   scenes set ``planner.relax: false``; with relaxations the prover finds a certified
+   two-step plan in ``nec-planar-3step-0``, docs/planning.md). The prover
    (:func:`rtrkit.planning.prover.prove_steps`; stopping early at a candidate with 0.3 mm
    of sampled clearance) looks for a plan with fewer steps; while it finds one, a tight
    disc/ball goes on the point of that plan's swept backbone farthest from the witness's
@@ -431,7 +434,9 @@ def generate_scene(
                 else [round(float(v), 7) for v in tip],
                 "position_tolerance": GOAL_TOLERANCE_M,
             },
-            "planner": {"time_limit_s": 10.0},
+            # the proofs cover the step model without relaxations (issue 22): its scenes plan
+            # in that model, where the witness is necessary
+            "planner": {"time_limit_s": 10.0, "relax": False},
         }
         b = _Builder(rb, swept_postures(rb, results, 0.1))
         _shapes(b, tip, rng)
@@ -443,7 +448,9 @@ def generate_scene(
         for _round in range(block_rounds + 1):
             rounds_used += 1
             sc = Scenario.from_dict({**data, "obstacles": b.obstacles})
-            pr = prove_steps(sc, min_steps, w_min_deg=PROVER_W_MIN_DEG, stop_clear_m=0.0003)
+            pr = prove_steps(
+                sc, min_steps, w_min_deg=PROVER_W_MIN_DEG, stop_clear_m=0.0003, relax=False
+            )
             cand = pr.candidate
             say(
                 f"{name} attempt {attempt} round {_round}: {len(b.obstacles)} obstacles, "
@@ -531,10 +538,10 @@ def example_scene(
     from rtrkit.planning.scenario import Scenario
 
     data = yaml.safe_load(path.read_text())
-    data["planner"] = {"time_limit_s": 10.0}
+    data["planner"] = {"time_limit_s": 10.0, "relax": False}
     sc = Scenario.from_dict(data)
     steps, program = replay(sc, witness_actions(witness))
-    proof = prove_steps(sc, min(len(witness), 3), w_min_deg=PROVER_W_MIN_DEG)
+    proof = prove_steps(sc, min(len(witness), 3), w_min_deg=PROVER_W_MIN_DEG, relax=False)
     snaps = [float(np.degrees(np.max(np.abs(s.snapped.theta_rad - s.before.theta_rad))))
              for s in steps]  # fmt: skip
     return NecessaryScene(

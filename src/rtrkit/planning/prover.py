@@ -10,7 +10,9 @@ the snap edges (each unlocking order) and the straight drive.
 
 **Snap targets.** Under the held tensions of the step before, the free equilibrium of a
 group is the angle that step commanded (the holding tensions are solved for it), or 0
-when the group never was commanded (no tension on its tendons; on spatial robots a group's
+when the group never was commanded, or 0 too when the step relaxes that group's tendon
+before its unlocks (docs/model.md, "Relaxing before an unlock"; the planner's
+``planner.relax``: every such variant of a plan must fail for the plan to be excluded) (no tension on its tendons; on spatial robots a group's
 on-axis terms under the other group's tendons vanish at 0 by symmetry). This is exact for
 every step count on a planar robot and for two steps on a spatial one (after two steps
 with one group each, a spatial group's equilibrium moves with the other group's tension):
@@ -125,9 +127,16 @@ class StepProof:
     def to_dict(self) -> dict[str, Any]:
         return {
             "claim": f"no plan with fewer than {self.min_steps} steps (any unlock subsets, any "
-            "commanded angles within the limits) reaches the goal window with a clearance "
+            "commanded angles within the limits"
+            + (
+                ", with or without relaxing a tendon before a step's unlocks"
+                if self.settings.get("relaxations")
+                else ""
+            )
+            + ") reaches the goal window with a clearance "
             f"above {self.settings.get('margin_m', 0.0) * 1e3:g} mm along its whole motion",
             "proven": self.proven,
+            "relaxations": bool(self.settings.get("relaxations", False)),
             "min_steps": self.min_steps,
             "robot": self.robot,
             "w_min_deg": self.w_min_deg,
@@ -224,11 +233,19 @@ def prove_steps(
     max_cells: int = MAX_CELLS,
     stop_clear_m: float | None = None,
     margin_m: float = MARGIN_M,
+    relax: bool | None = None,
 ) -> StepProof:
     """Decide whether every plan with fewer than ``min_steps`` steps fails (module doc).
 
     ``stop_clear_m``: stop at the first candidate whose sampled clearance exceeds it (a
-    plan with fewer steps almost surely exists: not proven); None searches everything."""
+    plan with fewer steps almost surely exists: not proven); None searches everything.
+    ``relax`` True: the plans searched include every relaxation the planner can make (a
+    step that pays out a commanded group's tendon before its unlocks, so its joints snap to
+    0: a plan is excluded only when each of its variants is); False: the step model without
+    relaxations; None (default): True on a planar robot, False on a spatial one. On a
+    spatial robot relaxing one group moves the other group's equilibrium (the on-axis
+    terms), which the snap rule cannot follow: ``relax=True`` is refused there, and a
+    spatial proof does not cover relaxed steps."""
     rb = scenario.robot
     if not 2 <= min_steps <= 4:
         raise CommandError(f"min_steps is {min_steps}; the prover handles 2..4")
@@ -239,6 +256,13 @@ def prove_steps(
         )
     if not w_min_deg > 0.0:
         raise CommandError(f"w_min_deg is {w_min_deg}; it must be > 0")
+    if relax is None:
+        relax = bool(rb.is_planar)
+    if relax and not rb.is_planar:
+        raise CommandError(
+            f"relax=True on the spatial {rb.name}: relaxing one group moves the other's free "
+            "equilibrium, which the prover's snap rule does not follow (use relax=False)"
+        )
     arr = scene_arrays(scenario)
     sets, lim = _all_sets(scenario)
     lengths = []
@@ -253,7 +277,7 @@ def prove_steps(
             arr["planar"], arr["rounds"], arr["poly_v"], arr["poly_off"], arr["capsules"],
             arr["link_r"], math.radians(w_min_deg), sample_m, max_cells, COLLIDE_BELOW_M,
             math.inf if stop_clear_m is None else stop_clear_m, margin_m, seq, vals, stats,
-            counts,
+            counts, bool(relax),
         )  # fmt: skip
         cand = None
         if seq[0] >= 0:
@@ -291,7 +315,7 @@ def prove_steps(
         sample_m,
         max_cells,
         rb.name,
-        {"margin_m": margin_m, "collide_below_m": COLLIDE_BELOW_M},
+        {"margin_m": margin_m, "collide_below_m": COLLIDE_BELOW_M, "relaxations": bool(relax)},
     )
 
 
