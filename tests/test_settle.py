@@ -130,26 +130,28 @@ def test_the_simulated_pack_dwells_through_a_pty(narrow, tmp_path, capsys, monke
     assert out["pack_time_s"] > narrow.total_time_s + 0.2 * len(settles)
 
 
-def test_in_the_replay_the_swing_has_decayed_when_the_drive_starts(narrow):
+def test_in_the_replay_the_swing_has_decayed_when_the_drive_starts():
+    """The demo's plan in MuJoCo: its step 1's snap still rings when the drive starts (over
+    50 °/s); with a second of settling after the unlock, at the file's damping, it has
+    decayed to below a hundredth of that (a damped chain: the replay's own physics)."""
     pytest.importorskip("mujoco")
     from rtrkit.sim.replay import replay
 
-    i = _snapping_step(narrow)
-    plain = replay(narrow)
-    settled_plan = gentler(narrow, settle_s={i: 1.0})
-    settled = replay(settled_plan)
+    demo = plan(scenario("obstacle-avoidance"), statics=False)
 
-    def at_drive_start(res) -> float:
+    def at_drive_start(res, i: int) -> float:
         tr = res.trajectory
         k = next(k for k, ph in enumerate(tr.phases) if ph.step == i and ph.kind == "bend")
         return math.degrees(float(np.abs(tr.omega_rad_s[int(tr.phase_start[k])]).max()))
 
+    plain = replay(demo)
+    ringing = [i for i in range(1, len(demo.steps) + 1) if at_drive_start(plain, i) > 50.0]
+    assert ringing, "no step of the demo rings at its drive"
+    i = ringing[0]
+    settled = replay(gentler(demo, settle_s={i: 1.0}))
     kinds = [ph.kind for ph in settled.trajectory.phases if ph.step == i]
-    assert kinds.count("settle") == len(narrow.steps[i - 1].unlock)
-    w_plain, w_settled = at_drive_start(plain), at_drive_start(settled)
-    # the unlocked joints still swing when the plain drive starts; after a second of dwell
-    # at the file's damping the swing has decayed (a damped chain, the replay's own physics)
-    assert w_settled < 0.1 * w_plain
+    assert kinds.count("settle") == len(demo.steps[i - 1].unlock)
+    assert at_drive_start(settled, i) < 0.01 * at_drive_start(plain, i)
 
 
 def test_the_loop_settles_a_step_no_slowdown_clears(monkeypatch):
