@@ -80,3 +80,35 @@ def op_counts(op_log: list[dict[str, Any]]) -> tuple[dict[int, int], dict[int, i
         elif r["event"] == "done":
             dones[r["op"]] = dones.get(r["op"], 0) + 1
     return starts, dones
+
+
+def run_plan_on_simulated_pack(
+    plan: Any, folder: Path, speed: float = 50.0
+) -> tuple[int, dict[str, Any], np.ndarray, list[dict[str, Any]]]:
+    """Write ``plan`` (a :class:`rtrkit.planning.results.Plan`) to ``folder`` and run it with
+    ``rtr run --json`` on a simulated pack through a real pty (stopped in a ``finally``).
+    Returns (exit code, program as written, the robot's true final angles (deg), the
+    simulator's operation log); ``rtr run``'s JSON goes to standard output."""
+    from rtrkit.cli import run as cli
+    from rtrkit.pack.sim import PackSimulator
+
+    prog = to_jsonable(plan.program.to_dict())
+    (folder / "plan.json").write_text(json.dumps(to_jsonable(plan.to_dict())), encoding="utf-8")
+    (folder / "program.json").write_text(json.dumps(prog), encoding="utf-8")
+    sim = PackSimulator(plan.scenario.robot, start_state=plan.scenario.start, speed=speed).start()
+    try:
+        code = cli(
+            [
+                "run",
+                str(folder),
+                "--accept-unverified",
+                "--port",
+                sim.device,
+                "--journal",
+                str(folder / "j.sqlite"),
+                "--json",
+            ]
+        )
+        return code, prog, np.asarray(sim.world.theta_deg), list(sim.op_log)
+    finally:
+        sim.stop()

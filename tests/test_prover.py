@@ -49,16 +49,23 @@ def _trace(
     return trace
 
 
+def _rule_scene(robot: str) -> Scenario:
+    """An empty scene on ``robot`` (the snap-rule tests need its arrays only)."""
+    planar = load_robot(robot).is_planar
+    return Scenario.from_dict(
+        {
+            "name": "snap-rule",
+            "robot": robot,
+            "obstacles": [],
+            "goal": {"tip_position": [0.0, 0.07] if planar else [0.0, 0.0, 0.07]},
+        }
+    )
+
+
 @pytest.mark.parametrize(("robot", "steps"), [("planar-7", 3), ("spatial-7", 2)])
 def test_snap_rule_matches_the_ideal_step(robot: str, steps: int) -> None:
     rb = load_robot(robot)
-    data = {
-        "name": "snap-rule",
-        "robot": robot,
-        "obstacles": [],
-        "goal": {"tip_position": [0.0, 0.07] if rb.is_planar else [0.0, 0.0, 0.07]},
-    }
-    sc = Scenario.from_dict(data)
+    sc = _rule_scene(robot)
     rng = np.random.default_rng(7)
     checked = snapped = 0
     while checked < 25:
@@ -94,13 +101,7 @@ def test_relaxed_snap_rule_matches_the_ideal_step(robot: str, steps: int) -> Non
     an earlier step commanded (planar: the prover refuses relaxations on spatial robots,
     whose relaxed group moves the other group's equilibrium)."""
     rb = load_robot(robot)
-    data = {
-        "name": "snap-rule",
-        "robot": robot,
-        "obstacles": [],
-        "goal": {"tip_position": [0.0, 0.07] if rb.is_planar else [0.0, 0.0, 0.07]},
-    }
-    sc = Scenario.from_dict(data)
+    sc = _rule_scene(robot)
     rng = np.random.default_rng(11)
     checked = relaxed_snaps = 0
     while checked < 25:

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from pack_plans import run_plan_on_simulated_pack
 from plan_check import check_plan
 from rtrkit.cli._common import to_jsonable
 from rtrkit.model import ideal, statics
@@ -172,33 +173,11 @@ def test_the_simulated_pack_runs_the_relaxed_program_through_a_pty(relaxed_plan,
     """program → simulated pack (real pty, pyserial, the ``rtr run`` driver) → the robot's
     true posture at the end against the plan's statics re-simulation (0.01°, the pack
     tests' bound); the relaxation's BEND is one of the operations it ran."""
-    from rtrkit.cli import run as cli
     from rtrkit.pack.execute import expand_program
-    from rtrkit.pack.sim import PackSimulator
 
     p = relaxed_plan
-    (tmp_path / "plan.json").write_text(json.dumps(to_jsonable(p.to_dict())), encoding="utf-8")
-    prog = to_jsonable(p.program.to_dict())
-    (tmp_path / "program.json").write_text(json.dumps(prog), encoding="utf-8")
     rb = p.scenario.robot
-    sim = PackSimulator(rb, start_state=p.scenario.start, speed=50.0).start()
-    try:
-        code = cli(
-            [
-                "run",
-                str(tmp_path),
-                "--accept-unverified",
-                "--port",
-                sim.device,
-                "--journal",
-                str(tmp_path / "j.sqlite"),
-                "--json",
-            ]
-        )
-        truth = np.asarray(sim.world.theta_deg)
-        log = list(sim.op_log)
-    finally:
-        sim.stop()
+    code, prog, truth, log = run_plan_on_simulated_pack(p, tmp_path)
     assert code == 0
     want = np.asarray(p.statics["steps"][-1]["theta_deg"], dtype=float)
     np.testing.assert_allclose(truth, want, atol=0.01, rtol=0)

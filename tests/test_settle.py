@@ -17,6 +17,7 @@ import math
 import numpy as np
 import pytest
 
+from pack_plans import run_plan_on_simulated_pack
 from planning_budgets import scenario
 from rtrkit.cli._common import to_jsonable
 from rtrkit.model.errors import CommandError, PackError
@@ -76,9 +77,7 @@ def test_the_simulated_pack_dwells_through_a_pty(narrow, tmp_path, capsys, monke
     """program → simulated pack (real pty, the ``rtr run`` driver): every settle is a BEND
     the pack executes as a dwell (to its own motor positions, nothing moves), the run
     ends at the plan's statics re-simulation (0.01°) and its pack time is the program's."""
-    from rtrkit.cli import run as cli
     from rtrkit.pack import sim_ops
-    from rtrkit.pack.sim import PackSimulator
 
     dwells: list[int] = []
     real = sim_ops.is_dwell
@@ -92,29 +91,9 @@ def test_the_simulated_pack_dwells_through_a_pty(narrow, tmp_path, capsys, monke
     monkeypatch.setattr(sim_ops, "is_dwell", spy)
     i = _snapping_step(narrow)
     p = gentler(narrow, settle_s={i: 0.3})
-    prog = to_jsonable(p.program.to_dict())
-    (tmp_path / "plan.json").write_text(json.dumps(to_jsonable(p.to_dict())), encoding="utf-8")
-    (tmp_path / "program.json").write_text(json.dumps(prog), encoding="utf-8")
     rb = p.scenario.robot
-    sim = PackSimulator(rb, start_state=p.scenario.start, speed=50.0).start()
-    try:
-        code = cli(
-            [
-                "run",
-                str(tmp_path),
-                "--accept-unverified",
-                "--port",
-                sim.device,
-                "--journal",
-                str(tmp_path / "j.sqlite"),
-                "--json",
-            ]
-        )
-        out = json.loads(capsys.readouterr().out)
-        truth = np.asarray(sim.world.theta_deg)
-        log = list(sim.op_log)
-    finally:
-        sim.stop()
+    code, prog, truth, log = run_plan_on_simulated_pack(p, tmp_path)
+    out = json.loads(capsys.readouterr().out)
     assert code == 0 and out["completed"] is True
     np.testing.assert_allclose(
         truth, np.asarray(p.statics["steps"][-1]["theta_deg"], dtype=float), atol=0.01, rtol=0

@@ -360,6 +360,25 @@ class MotorProgram:
         }
 
 
+def _bend_detail(
+    robot: Robot, from_m: ArrayLike, to_m: ArrayLike, slowdown: float, **extra: Any
+) -> dict[str, Any]:
+    """A bending command's fields: the displacements (4,) m from and to, each motor's
+    rotation, the slowdown, and ``extra``."""
+    a = np.asarray(from_m, dtype=float)
+    b = np.asarray(to_m, dtype=float)
+    return {
+        "from_displacement_m": dict(zip(TENDONS, map(float, a), strict=True)),
+        "to_displacement_m": dict(zip(TENDONS, map(float, b), strict=True)),
+        "motor_angle_rad": dict(
+            zip(TENDONS, map(float, (b - a) / robot.actuation.bending.drum_radius), strict=True)
+        ),
+        "synchronised": True,
+        "bend_slowdown": float(slowdown),
+        **extra,
+    }
+
+
 def compile_program(robot: Robot, steps: Sequence[StepMotion]) -> MotorProgram:
     """Compile plan steps into a motor program with rail-optimal pulley order."""
     phases: list[list[int]] = []
@@ -392,28 +411,13 @@ def compile_program(robot: Robot, steps: Sequence[StepMotion]) -> MotorProgram:
                     "relax",
                     dt,
                     None,
-                    {
-                        "from_displacement_m": dict(
-                            zip(TENDONS, map(float, st.relax_from_m), strict=True)
-                        ),
-                        "to_displacement_m": dict(
-                            zip(TENDONS, map(float, st.relax_to_m), strict=True)
-                        ),
-                        "motor_angle_rad": dict(
-                            zip(
-                                TENDONS,
-                                map(
-                                    float,
-                                    (st.relax_to_m - st.relax_from_m)
-                                    / robot.actuation.bending.drum_radius,
-                                ),
-                                strict=True,
-                            )
-                        ),
-                        "synchronised": True,
-                        "bend_slowdown": 1.0,
-                        "relax_tendons": [TENDONS[k] for k in st.relax_tendons],
-                    },
+                    _bend_detail(
+                        robot,
+                        st.relax_from_m,
+                        st.relax_to_m,
+                        1.0,
+                        relax_tendons=[TENDONS[k] for k in st.relax_tendons],
+                    ),
                 )
             )
             t_step += dt
@@ -433,27 +437,9 @@ def compile_program(robot: Robot, steps: Sequence[StepMotion]) -> MotorProgram:
                         "bend",
                         dt,
                         None,
-                        {
-                            "from_displacement_m": dict(
-                                zip(TENDONS, map(float, st.displacement_from_m), strict=True)
-                            ),
-                            "to_displacement_m": dict(
-                                zip(TENDONS, map(float, st.displacement_to_m), strict=True)
-                            ),
-                            "motor_angle_rad": dict(
-                                zip(
-                                    TENDONS,
-                                    map(
-                                        float,
-                                        (st.displacement_to_m - st.displacement_from_m)
-                                        / robot.actuation.bending.drum_radius,
-                                    ),
-                                    strict=True,
-                                )
-                            ),
-                            "synchronised": True,
-                            "bend_slowdown": float(st.bend_slowdown),
-                        },
+                        _bend_detail(
+                            robot, st.displacement_from_m, st.displacement_to_m, st.bend_slowdown
+                        ),
                     )
                 )
                 t_step += dt
@@ -502,7 +488,6 @@ def compile_program(robot: Robot, steps: Sequence[StepMotion]) -> MotorProgram:
                     # a dwell: the bending motors hold where they are (the driver sends the
                     # pack's own positions); the motors' positions here are the ideal ones
                     # after the step's unlocks, for people
-                    here = dict(zip(TENDONS, map(float, st.displacement_from_m), strict=True))
                     cmds.append(
                         Command(
                             len(cmds),
@@ -511,14 +496,13 @@ def compile_program(robot: Robot, steps: Sequence[StepMotion]) -> MotorProgram:
                             "settle",
                             float(st.settle_s),
                             None,
-                            {
-                                "from_displacement_m": here,
-                                "to_displacement_m": dict(here),
-                                "motor_angle_rad": dict.fromkeys(TENDONS, 0.0),
-                                "synchronised": True,
-                                "bend_slowdown": 1.0,
-                                "dwell": True,
-                            },
+                            _bend_detail(
+                                robot,
+                                st.displacement_from_m,
+                                st.displacement_from_m,
+                                1.0,
+                                dwell=True,
+                            ),
                         )
                     )
                     t_step += float(st.settle_s)

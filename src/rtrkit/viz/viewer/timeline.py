@@ -209,24 +209,20 @@ class Timeline:
             bend_seen = False
             held = np.array(st.tension_before_n, dtype=float)  # what the unlocks feel
             for c, t0, t1 in by_step.get(i, []):
-                if c["motor"] == "bending" and c.get("action") == "relax":
-                    # every joint locked: nothing moves, the relaxed tendons go slack
+                if c["motor"] == "bending" and c.get("action") in ("relax", "settle"):
+                    # nothing moves: a relaxation (every joint locked) slackens its tendons,
+                    # a settle (a dwell) holds the motors
                     names = list(c.get("relax_tendons") or [])
                     for name in names:
                         held[int(str(name)[1:]) - 1] = 0.0
                     times.append(t1)
                     thetas.append(theta.copy())
                     locks.append(locked.copy())
-                    phases.append(f"{head}: relax {', '.join(names)} (slack)")
-                    step_of.append(i)
-                    tensions.append(held.copy())
-                    continue
-                if c["motor"] == "bending" and c.get("action") == "settle":
-                    # a dwell: the motors hold (the quasi-static posture does not change)
-                    times.append(t1)
-                    thetas.append(theta.copy())
-                    locks.append(locked.copy())
-                    phases.append(f"{head}: settle {float(c['duration_s']):g} s")
+                    phases.append(
+                        f"{head}: relax {', '.join(names)} (slack)"
+                        if c.get("action") == "relax"
+                        else f"{head}: settle {float(c['duration_s']):g} s"
+                    )
                     step_of.append(i)
                     tensions.append(held.copy())
                     continue
