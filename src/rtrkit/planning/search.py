@@ -324,53 +324,18 @@ class _Search:
                     # the edge is certified relaxed only, at more pack time: queue it again at
                     # its new f (and the best alternative edge to the same posture beside it)
                     self.best_g[key] = node.g
-                    h = float(self.heuristic(node.theta[None, :], np.array([node.carriage]))[0])
-                    heapq.heappush(
-                        heap, (node.g + self.weight * h, node.steps, next(self.tie), ni, 0)
-                    )
-                    alts = self.alternates.get(key, [])
-                    if alts:
-                        alts.sort(key=lambda i: nodes[i].g)
-                        nxt = alts.pop(0)
-                        h2 = float(
-                            self.heuristic(
-                                nodes[nxt].theta[None, :], np.array([nodes[nxt].carriage])
-                            )[0]
-                        )
-                        heapq.heappush(
-                            heap,
-                            (
-                                nodes[nxt].g + self.weight * h2,
-                                nodes[nxt].steps,
-                                next(self.tie),
-                                nxt,
-                                0,
-                            ),
-                        )
+                    self._queue(nodes, heap, ni)
+                    nxt = self._next_alternate(key, nodes)
+                    if nxt is not None:
+                        self._queue(nodes, heap, nxt)
                     continue
                 if not ok:
                     rejected_motion += 1
                     self.best_g[key] = math.inf
-                    alts = self.alternates.get(key, [])
-                    if alts:
-                        alts.sort(key=lambda i: nodes[i].g)
-                        nxt = alts.pop(0)
+                    nxt = self._next_alternate(key, nodes)
+                    if nxt is not None:
                         self.best_g[key] = nodes[nxt].g
-                        h = float(
-                            self.heuristic(
-                                nodes[nxt].theta[None, :], np.array([nodes[nxt].carriage])
-                            )[0]
-                        )
-                        heapq.heappush(
-                            heap,
-                            (
-                                nodes[nxt].g + self.weight * h,
-                                nodes[nxt].steps,
-                                next(self.tie),
-                                nxt,
-                                0,
-                            ),
-                        )
+                        self._queue(nodes, heap, nxt)
                     continue
             self.closed.add(key)
             self.failure.note_postures(node.theta[None, :], lambda _i, n=ni: self.actions(n))
@@ -399,6 +364,22 @@ class _Search:
                 )
             ),
         )
+
+    def _queue(
+        self, nodes: list[_Node], heap: list[tuple[float, int, int, int, int]], i: int
+    ) -> None:
+        """Push node ``i`` at its f = g + weight · h."""
+        nd = nodes[i]
+        h = float(self.heuristic(nd.theta[None, :], np.array([nd.carriage]))[0])
+        heapq.heappush(heap, (nd.g + self.weight * h, nd.steps, next(self.tie), i, 0))
+
+    def _next_alternate(self, key: int, nodes: list[_Node]) -> int | None:
+        """The cheapest alternative edge kept for posture ``key`` (taken off its list)."""
+        alts = self.alternates.get(key, [])
+        if not alts:
+            return None
+        alts.sort(key=lambda i: nodes[i].g)
+        return alts.pop(0)
 
     def actions(self, ni: int) -> list[tuple[tuple[int, ...], tuple[int, ...], dict[int, float]]]:
         """The steps (unlock, lock, commanded angles) from the start to node ``ni``."""
