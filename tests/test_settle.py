@@ -71,6 +71,11 @@ def test_a_program_that_settles_otherwise_than_its_plan_is_refused(narrow):
     plain = json.loads(json.dumps(to_jsonable(narrow.program.to_dict())))
     with pytest.raises(PackError, match="settles"):
         check_program_of_plan(plain, plan_d, "program.json", "plan.json")
+    # a hand-edited plan.json with a settle out of range, and no settle in its program
+    bad = json.loads(json.dumps(to_jsonable(narrow.to_dict())))
+    bad["steps"][i - 1]["settle_s"] = -1.0
+    with pytest.raises(PackError, match=r"settle_s is -1.0; valid range \[0, 60\] s"):
+        check_program_of_plan(plain, bad, "program.json", "plan.json")
 
 
 def test_the_simulated_pack_dwells_through_a_pty(narrow, tmp_path, capsys, monkeypatch):

@@ -374,7 +374,7 @@ def relax_tendons(robot: Robot, state: RobotState, groups: Sequence[int]) -> tup
         if g not in (0, 1):
             raise CommandError(f"relax: group {g!r}; valid groups are 0 (x) and 1 (y)")
         out.extend(int(k) for k in np.flatnonzero(TENDON_GROUP == g) if state.tension_n[k] > 0)
-    return tuple(int(k) for k in out)
+    return tuple(out)
 
 
 def relax(robot: Robot, state: RobotState, groups: Sequence[int]) -> RobotState:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,7 +25,7 @@ import numpy as np
 from rtrkit.model.errors import PackError
 from rtrkit.model.robot import Robot, load_robot
 from rtrkit.model.state import RobotState
-from rtrkit.pack.program import move_time, validate_program
+from rtrkit.pack.program import MAX_SETTLE_S, move_time, validate_program
 
 TENDONS = ("t1", "t2", "t3", "t4")
 LIMIT_FACTOR = 2.0
@@ -199,6 +200,11 @@ def check_program_of_plan(
                 )
         settles = [float(c.get("duration_s", 0.0)) for c in cmds if c.get("action") == "settle"]
         want_settle = float(st.get("settle_s") or 0.0)
+        if not (math.isfinite(want_settle) and 0.0 <= want_settle <= MAX_SETTLE_S):
+            raise PackError(
+                f"{plan_source}: steps.{i - 1}.settle_s is {want_settle!r}; valid range "
+                f"[0, {MAX_SETTLE_S:g}] s"
+            )
         n_unlock = len(st.get("unlock") or [])
         if settles != ([want_settle] * n_unlock if want_settle > 0 else []):
             raise PackError(

@@ -215,7 +215,7 @@ def certify_step(
         env = snap_envelope(model.robot, theta_before, t_held, free_t)
         return env, certify_envelope(model, env, resolution_m, margin, want_contact=want_contact)
 
-    env, dyn = _memo(
+    env, dyn = memo_by_model(
         _ENVELOPES,
         model,
         (theta_before.tobytes(), t_held.tobytes(), free_t, resolution_m, margin, want_contact),
@@ -253,7 +253,7 @@ def _certify_quasi_static(
         )
     evaluations = 2
     worst = float(ends.min())
-    box_chk, box_evals = _memo(
+    box_chk, box_evals = memo_by_model(
         _SNAP_BOXES,
         model,
         (theta_before.tobytes(), theta_snapped.tobytes(), resolution_m, want_contact),
@@ -285,16 +285,17 @@ def clear_memos() -> None:
     _ENVELOPES.clear()
 
 
-def _memo(
+def memo_by_model(
     store: dict[tuple[object, ...], tuple[CollisionModel, Any]],
     model: CollisionModel,
     key: tuple[object, ...],
     fn: Callable[[], T],
 ) -> T:
-    """``fn()`` remembered under ``key`` for ``model`` (the last ``_MEMO_SIZE`` keys; by
-    identity of the model, whose entry keeps it alive). The certificates are pure functions
-    of their inputs, so a remembered one is the one ``fn`` would compute: a node's children
-    share the snap of their unlock set and its envelope, and only their drives differ."""
+    """``fn()`` remembered in ``store`` under ``key`` for ``model`` (the last ``_MEMO_SIZE``
+    keys; by identity of the model, whose entry keeps it alive). For pure functions of
+    their inputs only, so a remembered value is the one ``fn`` would compute: a node's
+    children share the snap of their unlock set and its envelope (here) and its relaxed
+    snap (:mod:`rtrkit.planning.relax`), and only their drives differ."""
     k = (id(model), *key)
     hit = store.get(k)
     if hit is not None and hit[0] is model:

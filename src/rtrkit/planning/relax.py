@@ -31,7 +31,7 @@ from rtrkit.model.errors import RtrError
 from rtrkit.model.robot import Robot
 from rtrkit.model.tendons import TENDON_GROUP, displacements
 from rtrkit.pack.program import bend_time, relax_targets_m, relax_time
-from rtrkit.planning.certify import StepCheck, certify_step
+from rtrkit.planning.certify import StepCheck, certify_step, memo_by_model
 from rtrkit.planning.collision import CollisionModel
 
 FloatArray = NDArray[np.float64]
@@ -74,9 +74,7 @@ def relax_candidates(
 
 #: relaxed snaps of the last few (posture, tensions, unlock set, groups): every child of a
 #: node with the same unlock set shares its relaxed snap
-_SNAPS: dict[
-    tuple[int, bytes], tuple[Robot, tuple[FloatArray, FloatArray, tuple[int, ...]] | None]
-] = {}
+_SNAPS: dict[tuple[object, ...], tuple[CollisionModel, object]] = {}
 
 
 def clear_memos() -> None:
@@ -85,7 +83,7 @@ def clear_memos() -> None:
 
 
 def _relaxed_snap(
-    robot: Robot,
+    model: CollisionModel,
     theta_before: FloatArray,
     tension_n: FloatArray,
     unlock: Sequence[int],
@@ -94,36 +92,30 @@ def _relaxed_snap(
     """(posture after the relaxed snap (n,), the relaxed tensions (4,), the tendons paid
     out), as :func:`rtrkit.model.ideal.relax` then :func:`rtrkit.model.ideal.snap` give
     them (the same formulas, without building states); None when the relaxed snap is not
-    possible (an equilibrium beyond a stop)."""
-    key = (
-        id(robot),
-        theta_before.tobytes() + tension_n.tobytes() + str((tuple(unlock), groups)).encode(),
-    )
-    hit = _SNAPS.get(key)
-    if hit is not None and hit[0] is robot:  # (the entry keeps the robot alive: its id)
-        return hit[1]
-    t = np.array(tension_n, dtype=float)
-    tendons: list[int] = []
-    for g in groups:
-        for k in np.flatnonzero(TENDON_GROUP == g):
-            if t[k] > 0:
-                tendons.append(int(k))
-                t[k] = 0.0
-    idx = np.asarray(sorted(set(int(j) for j in unlock)), dtype=np.int64)
-    theta = np.array(theta_before, dtype=float)
-    out: tuple[FloatArray, FloatArray, tuple[int, ...]] | None
-    try:
-        for g in (0, 1):
-            joints = idx[robot.axis_index[idx] == g]
-            if joints.size:
-                theta[joints] = ideal.free_angle_under_tension(robot, g, t, joints=joints)
-        out = (theta, t, tuple(tendons))
-    except RtrError:
-        out = None
-    if len(_SNAPS) >= 256:
-        _SNAPS.pop(next(iter(_SNAPS)))
-    _SNAPS[key] = (robot, out)
-    return out
+    possible (an equilibrium beyond a stop). Remembered per model (:func:`memo_by_model`)."""
+    robot = model.robot
+
+    def compute() -> tuple[FloatArray, FloatArray, tuple[int, ...]] | None:
+        t = np.array(tension_n, dtype=float)
+        tendons: list[int] = []
+        for g in groups:
+            for k in np.flatnonzero(TENDON_GROUP == g):
+                if t[k] > 0:
+                    tendons.append(int(k))
+                    t[k] = 0.0
+        idx = np.asarray(sorted(set(int(j) for j in unlock)), dtype=np.int64)
+        theta = np.array(theta_before, dtype=float)
+        try:
+            for g in (0, 1):
+                joints = idx[robot.axis_index[idx] == g]
+                if joints.size:
+                    theta[joints] = ideal.free_angle_under_tension(robot, g, t, joints=joints)
+        except RtrError:
+            return None
+        return theta, t, tuple(tendons)
+
+    key = (theta_before.tobytes(), tension_n.tobytes(), tuple(unlock), groups)
+    return memo_by_model(_SNAPS, model, key, compute)
 
 
 def relaxed_variant(
@@ -149,7 +141,7 @@ def relaxed_variant(
     best: RelaxedStep | None = None
     times: tuple[FloatArray, FloatArray, float] | None = None
     for groups in cands:
-        snap = _relaxed_snap(robot, theta_before, tension_n, unlock, groups)
+        snap = _relaxed_snap(model, theta_before, tension_n, unlock, groups)
         if snap is None:
             continue
         snapped, relaxed_t, tendons = snap
