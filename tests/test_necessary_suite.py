@@ -148,7 +148,13 @@ def test_a_proof_re_runs_to_its_record() -> None:
     s = SCENES[0]
     sc = Scenario.load(s["path"])
     rec = s["proof"]
-    again = prove_steps(sc, 2, w_min_deg=rec["w_min_deg"], margin_m=rec["margin_m"])
+    again = prove_steps(
+        sc,
+        2,
+        w_min_deg=rec["w_min_deg"],
+        margin_m=rec["margin_m"],
+        taylor=rec.get("bound", "lipschitz") == "taylor",
+    )
     one = rec["lengths"][0]
     got = again.lengths[0]
     assert got.proven

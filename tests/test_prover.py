@@ -205,3 +205,124 @@ def test_prover_refuses_what_it_cannot_prove() -> None:
     data["start"] = {"theta_deg": [5, 0, 0, 0, 0, 0, 0]}
     with pytest.raises(CommandError, match="straight"):
         prove_steps(Scenario.from_dict(data), 2)
+
+
+def _bound_scene(robot: str) -> Scenario:
+    """Obstacles of every kind the kernel handles, within reach of the robot."""
+    if load_robot(robot).is_planar:
+        obstacles = [
+            {"type": "circle", "centre": [0.02, 0.05], "radius": 0.004},
+            {"type": "circle", "centre": [-0.03, 0.075], "radius": 0.006},
+            {"type": "box", "centre": [-0.035, 0.059], "size": [0.05, 0.006]},
+        ]
+        goal = [0.0, 0.07]
+    else:
+        obstacles = [
+            {"type": "sphere", "centre": [0.01, -0.02, 0.06], "radius": 0.005},
+            {
+                "type": "capsule",
+                "a": [-0.08, 0.012, 0.0],
+                "b": [0.08, 0.012, 0.12],
+                "radius": 0.003,
+            },
+            # a channel wall: a nearly flat side of a large capsule
+            {"type": "capsule", "a": [0.506, 0.0, -0.2], "b": [0.506, 0.0, 0.3], "radius": 0.5},
+        ]
+        goal = [0.0, 0.0, 0.07]
+    return Scenario.from_dict(
+        {"name": "bounds", "robot": robot, "obstacles": obstacles, "goal": {"tip_position": goal}}
+    )
+
+
+def _cell_plans(
+    rng: np.random.Generator, vals: np.ndarray, w: np.ndarray, count: int
+) -> np.ndarray:
+    """The corners of the cell ``vals ± w`` and ``count`` random points inside it."""
+    nv = vals.size
+    corners = ((np.arange(2**nv)[:, None] >> np.arange(nv)[None, :]) & 1) * 2.0 - 1.0
+    inside = rng.uniform(-1.0, 1.0, (count, nv))
+    return vals[None, :] + np.vstack([corners, inside]) * w[None, :]
+
+
+def _angles(u: np.ndarray, var: np.ndarray) -> np.ndarray:
+    """Joint angles (m, n) of plans ``u`` (m, nv) where joint j's angle is ``u[var[j]]``
+    (0 where var[j] is -1)."""
+    return np.where(var[None, :] >= 0, u[:, np.maximum(var, 0)], 0.0)
+
+
+@pytest.mark.parametrize("robot", ["planar-7", "spatial-7"])
+def test_first_order_rise_bounds_the_clearance_over_a_cell(robot: str) -> None:
+    # rise_bound: no plan of a cell has a clearance (the CollisionModel's own segment
+    # distances) above the centre's plus the bound, at the same sample of a straight move
+    sc = _bound_scene(robot)
+    arr = scene_arrays(sc)
+    n, nv = sc.robot.n_joints, 4
+    rng = np.random.default_rng(11)
+    pts, axes, wit, coef = np.zeros((n + 2, 3)), np.zeros((n, 3)), np.zeros(5), np.zeros(nv)
+    sharper = tight = 0
+    for _ in range(300):
+        vals = rng.uniform(-0.7, 0.7, nv)
+        w = 10.0 ** rng.uniform(-4.5, -1.5, nv)
+        va, vb = rng.integers(-1, nv, n), rng.integers(-1, nv, n)
+        sp = float(rng.uniform())
+        q = (1.0 - sp) * _angles(vals[None, :], va)[0] + sp * _angles(vals[None, :], vb)[0]
+        _k.backbone(q, arr["axis"], *arr["geo"], pts, axes)
+        c = _k.clearance(
+            pts, arr["planar"], arr["rounds"], arr["poly_v"], arr["poly_off"], arr["capsules"],
+            arr["link_r"], -1e300, wit,
+        )  # fmt: skip
+        assert c == pytest.approx(float(sc.model.min_clearance(q)), abs=1e-9)
+        dev = np.maximum(np.where(va >= 0, w[va], 0.0), np.where(vb >= 0, w[vb], 0.0))
+        bound = float(dev @ arr["reach"])
+        rise = _k.rise_bound(pts, axes, wit, va, vb, sp, w, coef, float(dev.sum()), bound)
+        u = _cell_plans(rng, vals, w, 200)
+        got = sc.model.min_clearance((1.0 - sp) * _angles(u, va) + sp * _angles(u, vb))
+        assert got.max() <= c + rise + 1e-12
+        if wit[0] >= 0:
+            # sharper: the witness pair itself, its link point by the project's kinematics
+            li, t, y = int(wit[0]), wit[1], wit[2:5]
+            pu = backbone_points(sc.robot, (1.0 - sp) * _angles(u, va) + sp * _angles(u, vb))
+            x = (1.0 - t) * pu[:, li] + t * pu[:, li + 1]
+            x0 = (1.0 - t) * pts[li] + t * pts[li + 1]
+            if arr["planar"]:
+                x[:, 0] = 0.0
+            rises = np.linalg.norm(x - y, axis=1) - np.linalg.norm(x0 - y)
+            assert rises.max() <= rise + 1e-12
+            tight += rises.max() > 0.5 * rise
+        sharper += rise < 0.5 * bound
+    assert sharper >= 80  # the bound is sharper than B on many cells (else it prunes nothing)
+    assert tight >= 80  # and a cell's plans come near it (it is not loose)
+
+
+@pytest.mark.parametrize("robot", ["planar-7", "spatial-7"])
+def test_first_order_goal_gap_bounds_the_tip_distance(robot: str) -> None:
+    # goal_gap_bound: no plan of a cell puts the tip nearer the goal (the project's forward
+    # kinematics, backbone_points) than the bound
+    sc = _bound_scene(robot)
+    arr = scene_arrays(sc)
+    rb = sc.robot
+    n, k = rb.n_joints, 2
+    nv = 2 * k
+    rng = np.random.default_rng(12)
+    pts, axes, coef = np.zeros((n + 2, 3)), np.zeros((n, 3)), np.zeros(nv)
+    dev, dev_f, var_f = np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.int64)
+    sharper = 0
+    for _ in range(300):
+        masks = rng.uniform(size=(k, n)) < 0.5
+        masks[:, 0] |= ~masks.any(axis=1)
+        vals = rng.uniform(-0.7, 0.7, nv)
+        w = 10.0 ** rng.uniform(-4.5, -1.5, nv)
+        _k._deviation(masks, arr["axis"], w, dev, dev_f, var_f)
+        final = _angles(vals[None, :], var_f)[0]
+        _k.backbone(final, arr["axis"], *arr["geo"], pts, axes)
+        bound_tip = float(dev_f @ arr["reach"])
+        # a goal beside the tip, up to twice the Lipschitz bound away in a random direction
+        d = rng.normal(size=3)
+        if arr["planar"]:
+            d[0] = 0.0
+        goal = pts[-1] + d / np.linalg.norm(d) * rng.uniform(0.0, 2.0) * bound_tip
+        lb = _k.goal_gap_bound(pts, axes, goal, var_f, w, coef, float(dev_f.sum()), bound_tip)
+        tips = backbone_points(rb, _angles(_cell_plans(rng, vals, w, 200), var_f))[:, -1, :]
+        assert np.linalg.norm(tips - goal, axis=1).min() >= lb - 1e-12
+        sharper += lb > float(np.linalg.norm(pts[-1] - goal)) - 0.5 * bound_tip
+    assert sharper >= 80

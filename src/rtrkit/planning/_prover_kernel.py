@@ -32,9 +32,17 @@ jit = kernel_group("prover").jit
 
 @jit
 def backbone(
-    theta: np.ndarray, axis: np.ndarray, d3: float, pitch: float, tip: float, out: np.ndarray
+    theta: np.ndarray,
+    axis: np.ndarray,
+    d3: float,
+    pitch: float,
+    tip: float,
+    out: np.ndarray,
+    ax_out: np.ndarray,
 ) -> None:
-    """Centre-line points (n + 2, 3) of a posture into ``out`` (base, joints, tip)."""
+    """Centre-line points (n + 2, 3) of a posture into ``out`` (base, joints, tip); the
+    world direction of each joint's rotation axis (n, 3) into ``ax_out`` (joint j turns
+    about it at ``out[j + 1]``, positive angles right-handed)."""
     n = theta.size
     cx0, cx1, cx2 = 1.0, 0.0, 0.0
     cy0, cy1, cy2 = 0.0, 1.0, 0.0
@@ -54,11 +62,13 @@ def backbone(
         c = math.cos(theta[j])
         s = math.sin(theta[j])
         if axis[j] == 0:
+            ax_out[j, 0], ax_out[j, 1], ax_out[j, 2] = cx0, cx1, cx2
             ny0, ny1, ny2 = c * cy0 + s * cz0, c * cy1 + s * cz1, c * cy2 + s * cz2
             nz0, nz1, nz2 = c * cz0 - s * cy0, c * cz1 - s * cy1, c * cz2 - s * cy2
             cy0, cy1, cy2 = ny0, ny1, ny2
             cz0, cz1, cz2 = nz0, nz1, nz2
         else:
+            ax_out[j, 0], ax_out[j, 1], ax_out[j, 2] = cy0, cy1, cy2
             nx0, nx1, nx2 = c * cx0 - s * cz0, c * cx1 - s * cz1, c * cx2 - s * cz2
             nz0, nz1, nz2 = s * cx0 + c * cz0, s * cx1 + c * cz1, s * cx2 + c * cz2
             cx0, cx1, cx2 = nx0, nx1, nx2
@@ -66,6 +76,30 @@ def backbone(
     out[n + 1, 0] = p0 + tip * cz0
     out[n + 1, 1] = p1 + tip * cz1
     out[n + 1, 2] = p2 + tip * cz2
+
+
+@jit
+def point_segment_t(
+    px: float,
+    py: float,
+    pz: float,
+    ax: float,
+    ay: float,
+    az: float,
+    bx: float,
+    by: float,
+    bz: float,
+) -> tuple[float, float]:
+    """Distance from a point to a segment (3-D; pass 0 for an unused coordinate) and the
+    parameter (0 at a, 1 at b) of the segment's nearest point."""
+    ux, uy, uz = bx - ax, by - ay, bz - az
+    den = ux * ux + uy * uy + uz * uz
+    t = 0.0
+    if den > 0.0:
+        t = ((px - ax) * ux + (py - ay) * uy + (pz - az) * uz) / den
+        t = min(1.0, max(0.0, t))
+    dx, dy, dz = ax + t * ux - px, ay + t * uy - py, az + t * uz - pz
+    return math.sqrt(dx * dx + dy * dy + dz * dz), t
 
 
 @jit
@@ -81,18 +115,11 @@ def point_segment(
     bz: float,
 ) -> float:
     """Distance from a point to a segment (3-D; pass 0 for an unused coordinate)."""
-    ux, uy, uz = bx - ax, by - ay, bz - az
-    den = ux * ux + uy * uy + uz * uz
-    t = 0.0
-    if den > 0.0:
-        t = ((px - ax) * ux + (py - ay) * uy + (pz - az) * uz) / den
-        t = min(1.0, max(0.0, t))
-    dx, dy, dz = ax + t * ux - px, ay + t * uy - py, az + t * uz - pz
-    return math.sqrt(dx * dx + dy * dy + dz * dz)
+    return point_segment_t(px, py, pz, ax, ay, az, bx, by, bz)[0]
 
 
 @jit
-def segment_segment(
+def segment_segment_st(
     ax: float,
     ay: float,
     az: float,
@@ -105,8 +132,9 @@ def segment_segment(
     dx: float,
     dy: float,
     dz: float,
-) -> float:
-    """Distance between segments a-b and c-d in 3-D (Ericson, §5.1.9)."""
+) -> tuple[float, float, float]:
+    """Distance between segments a-b and c-d in 3-D (Ericson, §5.1.9) and the parameters
+    of the nearest points (0 at a / c, 1 at b / d)."""
     d1x, d1y, d1z = bx - ax, by - ay, bz - az
     d2x, d2y, d2z = dx - cx, dy - cy, dz - cz
     rx, ry, rz = ax - cx, ay - cy, az - cz
@@ -115,7 +143,7 @@ def segment_segment(
     f = d2x * rx + d2y * ry + d2z * rz
     eps = 1e-30
     if a <= eps and e <= eps:
-        return math.sqrt(rx * rx + ry * ry + rz * rz)
+        return math.sqrt(rx * rx + ry * ry + rz * rz), 0.0, 0.0
     if a <= eps:
         s = 0.0
         t = min(1.0, max(0.0, f / e))
@@ -138,7 +166,26 @@ def segment_segment(
     qx = ax + d1x * s - (cx + d2x * t)
     qy = ay + d1y * s - (cy + d2y * t)
     qz = az + d1z * s - (cz + d2z * t)
-    return math.sqrt(qx * qx + qy * qy + qz * qz)
+    return math.sqrt(qx * qx + qy * qy + qz * qz), s, t
+
+
+@jit
+def segment_segment(
+    ax: float,
+    ay: float,
+    az: float,
+    bx: float,
+    by: float,
+    bz: float,
+    cx: float,
+    cy: float,
+    cz: float,
+    dx: float,
+    dy: float,
+    dz: float,
+) -> float:
+    """Distance between segments a-b and c-d in 3-D."""
+    return segment_segment_st(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)[0]
 
 
 @jit
@@ -196,11 +243,15 @@ def clearance(
     capsules: np.ndarray,
     link_r: float,
     stop_below: float,
+    wit: np.ndarray,
 ) -> float:
     """Least clearance of the links (segments between consecutive ``pts``) to the
     obstacles: discs/balls ``rounds`` (m, 4: x, y, z, r; planar uses y, z), planar polygons
     (``poly_v`` rows ``poly_off[i]:poly_off[i + 1]``), capsules (m, 7: a, b, r). Returns as
-    soon as a clearance below ``stop_below`` is found (that value)."""
+    soon as a clearance below ``stop_below`` is found (that value). ``wit`` (5,): the pair
+    that gave it: the link, the parameter of the link's point (0 at ``pts[link]``), and the
+    obstacle point it was measured from (a disc's centre, the nearest point of a capsule's
+    axis); the link is -1 when it was a polygon (no such point)."""
     best = 1e300
     nl = pts.shape[0] - 1
     for li in range(nl):
@@ -211,10 +262,12 @@ def clearance(
             bx = 0.0
         for o in range(rounds.shape[0]):
             cx = 0.0 if planar else rounds[o, 0]
-            d = point_segment(cx, rounds[o, 1], rounds[o, 2], ax, ay, az, bx, by, bz)
+            d, t = point_segment_t(cx, rounds[o, 1], rounds[o, 2], ax, ay, az, bx, by, bz)
             c = d - rounds[o, 3] - link_r
             if c < best:
                 best = c
+                wit[0], wit[1] = li, t
+                wit[2], wit[3], wit[4] = cx, rounds[o, 1], rounds[o, 2]
                 if best < stop_below:
                     return best
         for o in range(poly_off.size - 1):
@@ -222,10 +275,11 @@ def clearance(
             c = d - link_r
             if c < best:
                 best = c
+                wit[0] = -1.0
                 if best < stop_below:
                     return best
         for o in range(capsules.shape[0]):
-            d = segment_segment(
+            d, s, t = segment_segment_st(
                 ax,
                 ay,
                 az,
@@ -242,39 +296,86 @@ def clearance(
             c = d - capsules[o, 6] - link_r
             if c < best:
                 best = c
+                wit[0], wit[1] = li, s
+                for i in range(3):
+                    wit[2 + i] = capsules[o, i] + t * (capsules[o, 3 + i] - capsules[o, i])
                 if best < stop_below:
                     return best
     return best
 
 
 @jit
-def _posture_clear(
-    theta: np.ndarray,
-    axis: np.ndarray,
-    geo: np.ndarray,
+def rise_bound(
     pts: np.ndarray,
-    planar: bool,
-    rounds: np.ndarray,
-    poly_v: np.ndarray,
-    poly_off: np.ndarray,
-    capsules: np.ndarray,
-    link_r: float,
-    stop_below: float,
+    axes: np.ndarray,
+    wit: np.ndarray,
+    va: np.ndarray,
+    vb: np.ndarray,
+    sp: float,
+    w: np.ndarray,
+    coef: np.ndarray,
+    dev_sum: float,
+    bound: float,
 ) -> float:
-    backbone(theta, axis, geo[0], geo[1], geo[2], pts)
-    return clearance(pts, planar, rounds, poly_v, poly_off, capsules, link_r, stop_below)
+    """How far the clearance of the pair ``wit`` (:func:`clearance`) can rise over a cell:
+    at most ``bound`` (B: no point moves farther), and at most the first-order Taylor bound
+
+        Σ_v w_v |n · ∂x/∂u_v| + (Σ_j δ_j) B + B² / (2 d)
+
+    for the link point x, its distance d to the obstacle point y and n = (x - y) / d. The
+    posture is ``(1 - sp) qa + sp qb`` where joint j's angle in ``qa`` is the variable
+    ``va[j]`` (-1: a constant), so ∂x/∂u_v = Σ_j ∂q_j/∂u_v a_j × (x - p_j) (a_j, p_j:
+    joint j's axis and position, ``axes``, ``pts[j + 1]``). The second term bounds the
+    remainder: along u = c + τ Δu the joint rates are at most δ_j (``dev_sum`` = Σ_j δ_j)
+    and |ẍ| <= Σ_j δ_j (|ȧ_j| |x - p_j| + |ẋ - ṗ_j|) <= 2 (Σ_j δ_j) B. The third: the
+    distance to the fixed point y is at most d + n · Δx + |Δx|² / (2 d), |Δx| <= B, and
+    bounds the clearance from above (y is one point of the obstacle, its radius the same).
+    docs/planning.md ("The necessary-witness suite") gives the derivation."""
+    li = int(wit[0])
+    if li < 0:
+        return bound
+    t = wit[1]
+    x0 = pts[li, 0] + t * (pts[li + 1, 0] - pts[li, 0])
+    x1 = pts[li, 1] + t * (pts[li + 1, 1] - pts[li, 1])
+    x2 = pts[li, 2] + t * (pts[li + 1, 2] - pts[li, 2])
+    n0, n1, n2 = x0 - wit[2], x1 - wit[3], x2 - wit[4]
+    d = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+    if d <= 1e-9:
+        return bound
+    n0, n1, n2 = n0 / d, n1 / d, n2 / d
+    for v in range(coef.size):
+        coef[v] = 0.0
+    for j in range(li):
+        r0 = x0 - pts[j + 1, 0]
+        r1 = x1 - pts[j + 1, 1]
+        r2 = x2 - pts[j + 1, 2]
+        a0, a1, a2 = axes[j, 0], axes[j, 1], axes[j, 2]
+        # n · (a × r)
+        g = n0 * (a1 * r2 - a2 * r1) + n1 * (a2 * r0 - a0 * r2) + n2 * (a0 * r1 - a1 * r0)
+        if va[j] >= 0:
+            coef[va[j]] += (1.0 - sp) * g
+        if vb[j] >= 0:
+            coef[vb[j]] += sp * g
+    rise = dev_sum * bound + bound * bound / (2.0 * d)
+    for v in range(coef.size):
+        rise += abs(coef[v]) * w[v]
+    return min(rise, bound)
 
 
 @jit
 def _segment_min(
     qa: np.ndarray,
     qb: np.ndarray,
+    va: np.ndarray,
+    vb: np.ndarray,
     reach: np.ndarray,
     spacing: float,
     work: np.ndarray,
     axis: np.ndarray,
     geo: np.ndarray,
     pts: np.ndarray,
+    axes: np.ndarray,
+    wit: np.ndarray,
     planar: bool,
     rounds: np.ndarray,
     poly_v: np.ndarray,
@@ -282,15 +383,23 @@ def _segment_min(
     capsules: np.ndarray,
     link_r: float,
     stop_below: float,
-) -> float:
+    taylor: bool,
+    margin: float,
+    w: np.ndarray,
+    coef: np.ndarray,
+    dev_sum: float,
+    bound: float,
+) -> tuple[float, bool]:
     """Least clearance at samples of the straight move qa -> qb (both ends included), no
-    point of the robot moving more than ``spacing`` between samples; stops below
-    ``stop_below``."""
+    point of the robot moving more than ``spacing`` between samples, and whether a sample
+    prunes the cell: its clearance is below ``stop_below`` (margin - B), or (``taylor``)
+    its clearance plus :func:`rise_bound` is at most ``margin``. Stops at a pruning
+    sample."""
     n = qa.size
-    bound = 0.0
+    travel = 0.0
     for j in range(n):
-        bound += abs(qb[j] - qa[j]) * reach[j]
-    count = int(math.ceil(bound / spacing)) + 1  # noqa: RUF046 (numba: ceil is a float)
+        travel += abs(qb[j] - qa[j]) * reach[j]
+    count = int(math.ceil(travel / spacing)) + 1  # noqa: RUF046 (numba: ceil is a float)
     if count < 2:
         count = 2
     best = 1e300
@@ -303,14 +412,126 @@ def _segment_min(
             s = i / (count - 1)
             for j in range(n):
                 work[j] = qa[j] + s * (qb[j] - qa[j])
-            c = _posture_clear(
-                work, axis, geo, pts, planar, rounds, poly_v, poly_off, capsules, link_r, stop_below
-            )
+            backbone(work, axis, geo[0], geo[1], geo[2], pts, axes)
+            c = clearance(pts, planar, rounds, poly_v, poly_off, capsules, link_r, stop_below, wit)
             if c < best:
                 best = c
-                if best < stop_below:
-                    return best
-    return best
+            if c < stop_below:
+                return best, True
+            if taylor and c <= margin:
+                rise = rise_bound(pts, axes, wit, va, vb, s, w, coef, dev_sum, bound)
+                if c + rise <= margin:
+                    return best, True
+    return best, False
+
+
+@jit
+def _motion(
+    vals: np.ndarray,
+    masks: np.ndarray,
+    axis: np.ndarray,
+    reach: np.ndarray,
+    spacing: float,
+    geo: np.ndarray,
+    planar: bool,
+    rounds: np.ndarray,
+    poly_v: np.ndarray,
+    poly_off: np.ndarray,
+    capsules: np.ndarray,
+    link_r: float,
+    stop_below: float,
+    final: np.ndarray,
+    trace: np.ndarray,
+    relax_bits: int,
+    taylor: bool,
+    margin: float,
+    w: np.ndarray,
+    dev_sum: float,
+    bound: float,
+) -> tuple[float, bool]:
+    """:func:`plan_motion`, and whether a sample pruned the cell (:func:`_segment_min`)."""
+    k, n = masks.shape
+    q = np.zeros(n)
+    s = np.zeros(n)
+    a = np.zeros(n)
+    e0 = np.zeros(n)
+    e1 = np.zeros(n)
+    # the variable each joint angle is (-1: the constant 0), for the Taylor bound
+    qv = np.full(n, -1)
+    sv = np.full(n, -1)
+    av = np.full(n, -1)
+    e0v = np.full(n, -1)
+    e1v = np.full(n, -1)
+    work = np.zeros(n)
+    pts = np.zeros((n + 2, 3))
+    axes = np.zeros((n, 3))
+    wit = np.zeros(5)
+    coef = np.zeros(w.size)
+    best = 1e300
+    last = np.full(2, -1)
+    for i in range(k):
+        for j in range(n):
+            s[j] = q[j]
+            sv[j] = qv[j]
+            if masks[i, j]:
+                v = last[axis[j]]
+                relaxed = (relax_bits >> (2 * i + axis[j])) & 1
+                if v >= 0 and relaxed == 0:
+                    s[j] = vals[v]
+                    sv[j] = v
+                else:
+                    s[j] = 0.0
+                    sv[j] = -1
+        for j in range(n):
+            a[j] = s[j]
+            av[j] = sv[j]
+            if masks[i, j]:
+                a[j] = vals[2 * i + axis[j]]
+                av[j] = 2 * i + axis[j]
+            trace[i, 0, j] = s[j]
+            trace[i, 1, j] = a[j]
+        # the posture after the step first (the most likely to collide), then the drive
+        c, hit = _segment_min(
+            s, a, sv, av, reach, spacing, work, axis, geo, pts, axes, wit, planar, rounds,
+            poly_v, poly_off, capsules, link_r, stop_below, taylor, margin, w, coef, dev_sum,
+            bound,
+        )  # fmt: skip
+        best = min(best, c)
+        if hit:
+            return best, True
+        # snap edges, two unlocking orders
+        for order in range(2):
+            for j in range(n):
+                e0[j] = q[j]
+                e0v[j] = qv[j]
+            for jj in range(n):
+                j = jj if order == 0 else n - 1 - jj
+                if abs(s[j] - q[j]) > 1e-12:
+                    for t in range(n):
+                        e1[t] = e0[t]
+                        e1v[t] = e0v[t]
+                    e1[j] = s[j]
+                    e1v[j] = sv[j]
+                    c, hit = _segment_min(
+                        e0, e1, e0v, e1v, reach, spacing, work, axis, geo, pts, axes, wit,
+                        planar, rounds, poly_v, poly_off, capsules, link_r, stop_below, taylor,
+                        margin, w, coef, dev_sum, bound,
+                    )  # fmt: skip
+                    best = min(best, c)
+                    if hit:
+                        return best, True
+                    e0[j] = s[j]
+                    e0v[j] = sv[j]
+        for j in range(n):
+            q[j] = a[j]
+            qv[j] = av[j]
+        for g in range(2):
+            for j in range(n):
+                if masks[i, j] and axis[j] == g:
+                    last[g] = 2 * i + g
+    for j in range(n):
+        final[j] = q[j]
+    return best, False
 
 
 @jit
@@ -340,102 +561,30 @@ def plan_motion(
     posture after step i, as far as the motion was followed). Samples the snap edges in the
     proximal-first and in the distal-first unlocking order and the drive; returns the least
     sampled clearance (stops below ``stop_below``); the final posture into ``final``."""
-    k, n = masks.shape
-    q = np.zeros(n)
-    s = np.zeros(n)
-    a = np.zeros(n)
-    e0 = np.zeros(n)
-    e1 = np.zeros(n)
-    work = np.zeros(n)
-    pts = np.zeros((n + 2, 3))
-    best = 1e300
-    last = np.full(2, -1)
-    for i in range(k):
-        for j in range(n):
-            s[j] = q[j]
-            if masks[i, j]:
-                v = last[axis[j]]
-                relaxed = (relax_bits >> (2 * i + axis[j])) & 1
-                s[j] = vals[v] if (v >= 0 and relaxed == 0) else 0.0
-        for j in range(n):
-            a[j] = s[j]
-            if masks[i, j]:
-                a[j] = vals[2 * i + axis[j]]
-            trace[i, 0, j] = s[j]
-            trace[i, 1, j] = a[j]
-        # the posture after the step first (the most likely to collide), then the drive
-        c = _segment_min(
-            s,
-            a,
-            reach,
-            spacing,
-            work,
-            axis,
-            geo,
-            pts,
-            planar,
-            rounds,
-            poly_v,
-            poly_off,
-            capsules,
-            link_r,
-            stop_below,
-        )
-        best = min(best, c)
-        if best < stop_below:
-            return best
-        # snap edges, two unlocking orders
-        for order in range(2):
-            for j in range(n):
-                e0[j] = q[j]
-            for jj in range(n):
-                j = jj if order == 0 else n - 1 - jj
-                if abs(s[j] - q[j]) > 1e-12:
-                    for t in range(n):
-                        e1[t] = e0[t]
-                    e1[j] = s[j]
-                    c = _segment_min(
-                        e0,
-                        e1,
-                        reach,
-                        spacing,
-                        work,
-                        axis,
-                        geo,
-                        pts,
-                        planar,
-                        rounds,
-                        poly_v,
-                        poly_off,
-                        capsules,
-                        link_r,
-                        stop_below,
-                    )
-                    best = min(best, c)
-                    if best < stop_below:
-                        return best
-                    e0[j] = s[j]
-        for j in range(n):
-            q[j] = a[j]
-        for g in range(2):
-            for j in range(n):
-                if masks[i, j] and axis[j] == g:
-                    last[g] = 2 * i + g
-    for j in range(n):
-        final[j] = q[j]
-    return best
+    w = np.zeros(vals.size)
+    return _motion(
+        vals, masks, axis, reach, spacing, geo, planar, rounds, poly_v, poly_off, capsules,
+        link_r, stop_below, final, trace, relax_bits, False, 0.0, w, 0.0, 0.0,
+    )[0]  # fmt: skip
 
 
 @jit
 def _deviation(
-    masks: np.ndarray, axis: np.ndarray, w: np.ndarray, dev: np.ndarray, dev_final: np.ndarray
+    masks: np.ndarray,
+    axis: np.ndarray,
+    w: np.ndarray,
+    dev: np.ndarray,
+    dev_final: np.ndarray,
+    var_final: np.ndarray,
 ) -> None:
     """Per-joint bound on the angle difference to the centre plan: along the whole motion
-    (``dev``) and at the end (``dev_final``)."""
+    (``dev``) and at the end (``dev_final``); the variable each joint's final angle is
+    (``var_final``, -1: it stays 0)."""
     k, n = masks.shape
     for j in range(n):
         dev[j] = 0.0
         dev_final[j] = 0.0
+        var_final[j] = -1
     last = np.full(2, -1)
     for i in range(k):
         for j in range(n):
@@ -445,10 +594,52 @@ def _deviation(
                 wc = w[2 * i + axis[j]]
                 dev[j] = max(dev[j], max(ws, wc))
                 dev_final[j] = wc
+                var_final[j] = 2 * i + axis[j]
         for g in range(2):
             for j in range(n):
                 if masks[i, j] and axis[j] == g:
                     last[g] = 2 * i + g
+
+
+@jit
+def goal_gap_bound(
+    pts: np.ndarray,
+    axes: np.ndarray,
+    goal: np.ndarray,
+    var_final: np.ndarray,
+    w: np.ndarray,
+    coef: np.ndarray,
+    dev_f_sum: float,
+    bound_tip: float,
+) -> float:
+    """A lower bound on the tip's distance to ``goal`` over a cell, from the centre plan's
+    final posture (``pts``, ``axes``): the larger of |e| - B_tip (Lipschitz) and the
+    first-order bound |e| - Σ_v w_v |n · ∂tip/∂u_v| - (Σ_j δ_j) B_tip along n = e / |e|
+    (e: the centre's tip minus the goal; the remainder as in :func:`rise_bound`)."""
+    n = var_final.size
+    e0 = pts[n + 1, 0] - goal[0]
+    e1 = pts[n + 1, 1] - goal[1]
+    e2 = pts[n + 1, 2] - goal[2]
+    d = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+    if d <= 1e-12:
+        return d - bound_tip
+    n0, n1, n2 = e0 / d, e1 / d, e2 / d
+    for v in range(coef.size):
+        coef[v] = 0.0
+    for j in range(n):
+        if var_final[j] < 0:
+            continue
+        r0 = pts[n + 1, 0] - pts[j + 1, 0]
+        r1 = pts[n + 1, 1] - pts[j + 1, 1]
+        r2 = pts[n + 1, 2] - pts[j + 1, 2]
+        a0, a1, a2 = axes[j, 0], axes[j, 1], axes[j, 2]
+        coef[var_final[j]] += (
+            n0 * (a1 * r2 - a2 * r1) + n1 * (a2 * r0 - a0 * r2) + n2 * (a0 * r1 - a1 * r0)
+        )
+    drop = dev_f_sum * bound_tip
+    for v in range(coef.size):
+        drop += abs(coef[v]) * w[v]
+    return d - min(drop, bound_tip)
 
 
 @jit(batch=True)
@@ -477,13 +668,16 @@ def bnb(
     best_vals: np.ndarray,
     stats: np.ndarray,
     relax: bool = False,
+    taylor: bool = False,
 ) -> int:
     """Branch and bound over the commanded angles of one unlock-set sequence.
 
     ``relax``: a step may also relax (pay out) the tendon of a group it unlocks that an
     earlier step commanded, so that group's joints snap to 0 instead of its last command
     (docs/model.md, "Relaxing before an unlock"): a cell is pruned by collision only when
-    every such variant of its centre plan collides.
+    every such variant of its centre plan collides. ``taylor``: the goal and collision tests
+    also use the first-order bounds (:func:`goal_gap_bound`, :func:`rise_bound`), which
+    prune where the Lipschitz bound B alone does not; the verdicts mean the same.
 
     ``lo``/``hi`` (2k,): bounds of each variable (``active`` marks the variables that exist:
     group g has a joint in step i's set). Returns 0: every cell pruned (no plan of this
@@ -506,9 +700,13 @@ def bnb(
     top = 1
     dev = np.zeros(n)
     dev_f = np.zeros(n)
+    var_f = np.full(n, -1)
+    coef = np.zeros(nv)
     trace = np.zeros((k, 2, n))
     final = np.zeros(n)
     pts = np.zeros((n + 2, 3))
+    axes = np.zeros((n, 3))
+    wit = np.zeros(5)
     cells = 0
     status = 0
     # the relaxation variants: every subset of the (step, group) pairs that can relax
@@ -546,12 +744,16 @@ def bnb(
         if cells > max_cells:
             status = 2
             break
-        _deviation(masks, axis, w, dev, dev_f)
+        _deviation(masks, axis, w, dev, dev_f, var_f)
         bound = 0.0
         bound_tip = 0.0
+        dev_sum = 0.0
+        dev_f_sum = 0.0
         for j in range(n):
             bound += dev[j] * reach[j]
             bound_tip += dev_f[j] * reach[j]
+            dev_sum += dev[j]
+            dev_f_sum += dev_f[j]
         # the final posture: the goal test
         for j in range(n):
             final[j] = 0.0
@@ -559,12 +761,15 @@ def bnb(
             for j in range(n):
                 if masks[i, j]:
                     final[j] = c[2 * i + axis[j]]
-        backbone(final, axis, geo[0], geo[1], geo[2], pts)
+        backbone(final, axis, geo[0], geo[1], geo[2], pts, axes)
         dx = pts[n + 1, 0] - goal[0]
         dy = pts[n + 1, 1] - goal[1]
         dz = pts[n + 1, 2] - goal[2]
         dtip = math.sqrt(dx * dx + dy * dy + dz * dz)
-        if dtip - bound_tip > tol:
+        gap = dtip - bound_tip
+        if taylor and gap <= tol:
+            gap = goal_gap_bound(pts, axes, goal, var_f, w, coef, dev_f_sum, bound_tip)
+        if gap > tol:
             stats[1] += 1
             continue
         wmax = 0.0
@@ -574,44 +779,34 @@ def bnb(
                 wmax = w[v]
                 vmax = v
         # ``lb``: a lower bound on the clearance along the motion of every plan of the cell
-        # (from an ancestor's test): when it is above margin - B, no sample of the centre
-        # plan can prune the cell, and the test is skipped
+        # (from an ancestor's test): when it is above the threshold a sample must reach to
+        # prune (margin - B; margin with the Taylor bound), the test is skipped
         clear = lb
-        if lb <= margin - bound and (bound <= collide_below or wmax <= w_min):
+        reach_below = margin if taylor else margin - bound
+        if lb <= reach_below and (bound <= collide_below or wmax <= w_min):
             # the final posture alone first (one sample; where pockets bite)
             clear = clearance(
-                pts, planar, rounds, poly_v, poly_off, capsules, link_r, margin - bound
+                pts, planar, rounds, poly_v, poly_off, capsules, link_r, margin - bound, wit
             )
             if clear <= margin - bound:
                 stats[2] += 1
                 continue
             spacing = max(bound, s_min)
             # the cell is pruned only if every relaxation variant of the centre plan collides
+            pruned = True
             clear = -1e300
             for vv in range(n_var):
-                cv = plan_motion(
-                    c,
-                    masks,
-                    axis,
-                    reach,
-                    spacing,
-                    geo,
-                    planar,
-                    rounds,
-                    poly_v,
-                    poly_off,
-                    capsules,
-                    link_r,
-                    margin - bound,
-                    final,
-                    trace,
-                    variants[vv],
-                )
-                if cv > clear:
+                cv, hit = _motion(
+                    c, masks, axis, reach, spacing, geo, planar, rounds, poly_v, poly_off,
+                    capsules, link_r, margin - bound, final, trace, variants[vv], taylor,
+                    margin, w, dev_sum, bound,
+                )  # fmt: skip
+                if not hit:
+                    # fully sampled and clear: this variant's least sample bounds the cell
+                    pruned = False
                     clear = cv
-                if clear > margin - bound:
                     break
-            if clear <= margin - bound:
+            if pruned:
                 stats[2] += 1
                 continue
             # every plan of the cell: within B of the centre plan, whose motion is within
@@ -672,6 +867,7 @@ def prove_length(
     stats: np.ndarray,
     status_count: np.ndarray,
     relax: bool = False,
+    taylor: bool = False,
 ) -> None:
     """Every sequence of ``m`` unlock sets (rows of ``sets`` (S, n) bool, each step any
     row): :func:`bnb` on each. ``lim`` (S, 2): the largest commanded angle of each set per
@@ -726,6 +922,7 @@ def prove_length(
             vals,
             stats,
             relax,
+            taylor,
         )
         status_count[st] += 1
         if stats[4] > before:

@@ -234,6 +234,7 @@ def prove_steps(
     stop_clear_m: float | None = None,
     margin_m: float = MARGIN_M,
     relax: bool | None = None,
+    taylor: bool = True,
 ) -> StepProof:
     """Decide whether every plan with fewer than ``min_steps`` steps fails (module doc).
 
@@ -245,7 +246,9 @@ def prove_steps(
     relaxations; None (default): True on a planar robot, False on a spatial one. On a
     spatial robot relaxing one group moves the other group's equilibrium (the on-axis
     terms), which the snap rule cannot follow: ``relax=True`` is refused there, and a
-    spatial proof does not cover relaxed steps."""
+    spatial proof does not cover relaxed steps. ``taylor`` (default True): the cells are
+    also tested with the first-order bounds (module doc), which prune more cells; False:
+    the Lipschitz bound B alone (how the proofs before it were made; the same claim)."""
     rb = scenario.robot
     if not 2 <= min_steps <= 4:
         raise CommandError(f"min_steps is {min_steps}; the prover handles 2..4")
@@ -277,7 +280,7 @@ def prove_steps(
             arr["planar"], arr["rounds"], arr["poly_v"], arr["poly_off"], arr["capsules"],
             arr["link_r"], math.radians(w_min_deg), sample_m, max_cells, COLLIDE_BELOW_M,
             math.inf if stop_clear_m is None else stop_clear_m, margin_m, seq, vals, stats,
-            counts, bool(relax),
+            counts, bool(relax), bool(taylor),
         )  # fmt: skip
         cand = None
         if seq[0] >= 0:
@@ -315,7 +318,12 @@ def prove_steps(
         sample_m,
         max_cells,
         rb.name,
-        {"margin_m": margin_m, "collide_below_m": COLLIDE_BELOW_M, "relaxations": bool(relax)},
+        {
+            "margin_m": margin_m,
+            "collide_below_m": COLLIDE_BELOW_M,
+            "relaxations": bool(relax),
+            "bound": "taylor" if taylor else "lipschitz",
+        },
     )
 
 
