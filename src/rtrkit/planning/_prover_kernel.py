@@ -13,6 +13,11 @@ its snap targets included), and every point of the robot by at most
   ``<= margin - B`` (clearance is 1-Lipschitz in the points' positions: every plan of the
   cell then comes within ``margin`` of an obstacle at the corresponding posture).
 
+With ``taylor`` the tests also use first-order bounds (:func:`goal_gap_bound`,
+:func:`rise_bound`): the centre's Jacobian along the direction that matters (the goal's,
+an obstacle's normal) and a bound on the remainder, sharper than B where the variables
+barely move a point along that direction (a channel wall's normal).
+
 Other cells are halved along their widest variable down to ``w_min``; a cell left at that
 width is *unresolved* (a candidate plan). The kernels run compiled with numba when it is
 available (``rtrkit.model._jit``, group "prover"), else as plain Python (slow; the same

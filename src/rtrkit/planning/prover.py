@@ -24,7 +24,9 @@ branch and bound over the box of commanded angles. Every plan in a cell of half-
 ``w`` moves every point of the robot at most ``B = Σ_j δ_j R_j`` away from where the
 cell's centre plan puts it (the same path parameter), so a cell is dropped when the centre
 plan's tip lies farther than ``tol + B`` from the goal, or when one sample of its motion
-has clearance ``<= -B`` (every plan of the cell then collides there). Cells are halved
+has clearance ``<= -B`` (every plan of the cell then collides there); by default also by
+first-order (Taylor) bounds along the goal's and the obstacle's direction, with a bounded
+remainder (docs/planning.md gives the derivation). Cells are halved
 down to ``w_min_deg``; a cell left is *unresolved*.
 
 **What a result says.** ``proven`` (no cell left, no budget exhausted): *no* plan with
