@@ -674,6 +674,7 @@ def bnb(
     stats: np.ndarray,
     relax: bool = False,
     taylor: bool = False,
+    max_unresolved: int = 0,
 ) -> int:
     """Branch and bound over the commanded angles of one unlock-set sequence.
 
@@ -689,7 +690,10 @@ def bnb(
     sequence); 1: unresolved cells left (the one whose centre plan has the largest sampled
     clearance among those whose tip lies inside the goal window is written to
     ``best_vals``); 2: the cell budget ran out; 3: a candidate with a sampled clearance
-    above ``stop_clear_m`` was found (stopped there). The collision test runs on cells whose
+    above ``stop_clear_m`` was found (stopped there). ``max_unresolved`` > 0: the search
+    ends (status 1) at that many unresolved cells; the sequence is not excluded either way,
+    and a grazing family of near-plans (clearance just above ``margin``) can leave tens of
+    thousands. The collision test runs on cells whose
     bound is at most ``collide_below`` (m; coarser cells rarely prune by collision). ``stats`` (5,) accumulates: cells, goal
     prunes, collision prunes, unresolved cells, the best candidate's clearance (max)."""
     k, n = masks.shape
@@ -714,6 +718,7 @@ def bnb(
     wit = np.zeros(5)
     cells = 0
     status = 0
+    unresolved = 0
     # the relaxation variants: every subset of the (step, group) pairs that can relax
     bits = np.zeros(2 * k, dtype=np.int64)
     nb = 0
@@ -822,6 +827,7 @@ def bnb(
         if wmax <= w_min and (clear > margin or wmax <= w_min / 16.0):
             stats[3] += 1
             status = 1
+            unresolved += 1
             if dtip <= tol and clear > stats[4]:
                 stats[4] = clear
                 for v in range(nv):
@@ -829,6 +835,8 @@ def bnb(
                 if stop_clear_m < clear:
                     stats[0] += cells
                     return 3
+            if max_unresolved > 0 and unresolved >= max_unresolved:
+                break
             continue
         if top + 2 > cap:
             status = 2
@@ -873,6 +881,7 @@ def prove_length(
     status_count: np.ndarray,
     relax: bool = False,
     taylor: bool = False,
+    max_unresolved: int = 0,
 ) -> None:
     """Every sequence of ``m`` unlock sets (rows of ``sets`` (S, n) bool, each step any
     row): :func:`bnb` on each. ``lim`` (S, 2): the largest commanded angle of each set per
@@ -928,6 +937,7 @@ def prove_length(
             stats,
             relax,
             taylor,
+            max_unresolved,
         )
         status_count[st] += 1
         if stats[4] > before:

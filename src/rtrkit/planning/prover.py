@@ -68,6 +68,10 @@ MARGIN_M = 0.0001
 """default clearance margin (m): the proof excludes every plan whose clearance exceeds it
 along its whole motion; a plan that grazes an obstacle (least clearance in (0, margin])
 is not excluded (docs/planning.md, "The necessary-witness suite")."""
+MAX_UNRESOLVED = 256
+"""default cap on the unresolved cells of one sequence (its search ends there: the sequence
+cannot be excluded any more). A family of plans that graze an obstacle at just above the
+margin leaves tens of thousands of them (45 s of CPU for one spatial-7 sequence)."""
 COLLIDE_BELOW_M = 0.004
 """cells whose bound B exceeds this are split on the goal test alone (a collision prune
 needs a penetration deeper than B; coarse cells almost never have one)."""
@@ -237,6 +241,7 @@ def prove_steps(
     margin_m: float = MARGIN_M,
     relax: bool | None = None,
     taylor: bool = True,
+    max_unresolved: int = MAX_UNRESOLVED,
 ) -> StepProof:
     """Decide whether every plan with fewer than ``min_steps`` steps fails (module doc).
 
@@ -250,7 +255,10 @@ def prove_steps(
     terms), which the snap rule cannot follow: ``relax=True`` is refused there, and a
     spatial proof does not cover relaxed steps. ``taylor`` (default True): the cells are
     also tested with the first-order bounds (module doc), which prune more cells; False:
-    the Lipschitz bound B alone (how the proofs before it were made; the same claim)."""
+    the Lipschitz bound B alone (how the proofs before it were made; the same claim).
+    ``max_unresolved``: a sequence's search ends at that many unresolved cells (0: no
+    limit); such a sequence is not excluded either way, so a proof's verdict does not
+    change, only which candidate it reports (the best among the cells searched)."""
     rb = scenario.robot
     if not 2 <= min_steps <= 4:
         raise CommandError(f"min_steps is {min_steps}; the prover handles 2..4")
@@ -282,7 +290,7 @@ def prove_steps(
             arr["planar"], arr["rounds"], arr["poly_v"], arr["poly_off"], arr["capsules"],
             arr["link_r"], math.radians(w_min_deg), sample_m, max_cells, COLLIDE_BELOW_M,
             math.inf if stop_clear_m is None else stop_clear_m, margin_m, seq, vals, stats,
-            counts, bool(relax), bool(taylor),
+            counts, bool(relax), bool(taylor), int(max_unresolved),
         )  # fmt: skip
         cand = None
         if seq[0] >= 0:
@@ -325,6 +333,7 @@ def prove_steps(
             "collide_below_m": COLLIDE_BELOW_M,
             "relaxations": bool(relax),
             "bound": "taylor" if taylor else "lipschitz",
+            "max_unresolved": int(max_unresolved),
         },
     )
 
