@@ -179,6 +179,11 @@ def test_one_step_verdicts_agree_with_a_brute_force() -> None:
     code = sum(1 << (j - 1) for j in cand["unlock"][0])
     angles = [a for c, a in brute if c == code]
     assert angles and min(abs(a - cand["angles_deg"][0]["x"]) for a in angles) <= 0.1 + 1e-9
+    # the cap on a sequence's unresolved cells changes no sequence's exclusion
+    uncapped = prove_steps(sc, 2, max_unresolved=0)
+    for a, b in zip(proof.lengths, uncapped.lengths, strict=True):
+        assert a.excluded == b.excluded
+        assert a.unresolved + a.budget_exhausted == b.unresolved + b.budget_exhausted
     # (b) the shelf-and-post goal: no one-step plan, by both
     sc = Scenario.load(SHELF)
     assert _brute_one_step(sc, 0.1, 0.0001) == []

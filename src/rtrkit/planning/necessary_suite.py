@@ -80,11 +80,18 @@ KEEP_CLEAR_M = 0.0015
 link radius); the sampling (0.1°) may overstate it by up to ~0.25 mm on 7 joints."""
 MIN_WITNESS_CLEARANCE_M = 0.001
 BLOCK_ROUNDS = 16
+BLOCK_ENTER_M = 0.0005
+"""a block beside a shorter plan's sweep must take in that plan's link this deep (m)."""
+SPATIAL_BLOCK_RULE = (0.0012, 0.00025)
+"""spatial-7's blocks: (keep clear of the witness's sweep, enter the shorter plan's link)
+(m). Its four in-plane joints give shorter plans that hug the witness's sweep within
+~2 mm, which a block 1.5 mm clear of it and 0.5 mm into the plan's link cannot reach."""
 ATTEMPTS = 6
 LATTICE_OFFSET_DEG = 0.4
-SPATIAL_Y_DEG = 2.6
-"""spatial-7 witnesses: the y-groups' commanded angles lie in ±[0.4°, 2.6°] (off the
-lattices, and a sweep a few mm out of the plane, so that the channel walls confine it)."""
+SPATIAL_Y_DEG = 0.8
+"""spatial-7 witnesses: the y-groups' commanded angles lie in ±[0.4°, 0.8°] (off the
+lattices, and a sweep about a millimetre out of the plane, so that the channel walls
+confine it; at ±[0.4°, 2.6°] the channel let shorter plans through within its width)."""
 WALL_RADIUS_M = 0.5
 """spatial-7 channel walls: vertical capsules this thick (nearly flat over the chain's
 reach: 1 mm of curvature over ±30 mm)."""
@@ -217,9 +224,12 @@ class _Builder:
             best = min(best, float(np.min(np.linalg.norm(seg_a + t[:, None] * ab - c, axis=1))))
         return best
 
-    def tight_round(self, c: FloatArray, name: str, r_lo: float, r_hi: float) -> bool:
-        """A disc/ball at ``c`` as large as the clearance rule allows (at most ``r_hi``)."""
-        r = min(r_hi, self.distance(c) - LINK_RADIUS_M - KEEP_CLEAR_M)
+    def tight_round(
+        self, c: FloatArray, name: str, r_lo: float, r_hi: float, keep: float = KEEP_CLEAR_M
+    ) -> bool:
+        """A disc/ball at ``c`` as large as the clearance rule allows (at most ``r_hi``;
+        ``keep`` from the witness's sweep)."""
+        r = min(r_hi, self.distance(c) - LINK_RADIUS_M - keep)
         if r < r_lo or c[2] - r < 0.002:
             return False
         self.round_at(c, r, name)
@@ -346,12 +356,13 @@ def _block(b: _Builder, results: list[Any], rng: np.random.Generator) -> bool:
     """A tight disc/ball on a shorter plan's swept backbone, at the sampled point farthest
     from the witness's sweep; False when none fits."""
     robot = b.robot
+    keep, enter = (KEEP_CLEAR_M, BLOCK_ENTER_M) if b.planar else SPATIAL_BLOCK_RULE
     alt = backbone_points(robot, swept_postures(robot, results, 0.5))[:, 2:, :].reshape(-1, 3)
     cand = alt[rng.permutation(alt.shape[0])[:300]]
     dist = np.array([b.distance(c) for c in cand])
     order = np.argsort(-dist)[:6]
     for i in order:
-        if b.tight_round(cand[i], f"block{len(b.obstacles)}", 0.0015, 0.006):
+        if b.tight_round(cand[i], f"block{len(b.obstacles)}", 0.0015, 0.006, keep):
             return True
     # the farthest points lie too near the witness's sweep, or below the base plane, for
     # such a disc: the first point (farthest first) where a disc centred on it or 2-6 mm
@@ -365,8 +376,8 @@ def _block(b: _Builder, results: list[Any], rng: np.random.Generator) -> bool:
             if t > 0.0 and norm < 1e-9:
                 break
             c = p + (t / max(norm, 1e-9)) * u
-            r = min(0.006, b.distance(c) - LINK_RADIUS_M - KEEP_CLEAR_M, float(c[2]) - 0.002)
-            if r >= 0.0015 and r + LINK_RADIUS_M - t >= 0.0005:
+            r = min(0.006, b.distance(c) - LINK_RADIUS_M - keep, float(c[2]) - 0.002)
+            if r >= 0.0015 and r + LINK_RADIUS_M - t >= enter:
                 b.round_at(c, r, f"block{len(b.obstacles)}")
                 return True
     return False
