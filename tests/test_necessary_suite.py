@@ -154,6 +154,7 @@ def test_a_proof_re_runs_to_its_record() -> None:
         w_min_deg=rec["w_min_deg"],
         margin_m=rec["margin_m"],
         taylor=rec.get("bound", "lipschitz") == "taylor",
+        max_unresolved=rec.get("max_unresolved", 0),
     )
     one = rec["lengths"][0]
     got = again.lengths[0]

@@ -68,10 +68,11 @@ MARGIN_M = 0.0001
 """default clearance margin (m): the proof excludes every plan whose clearance exceeds it
 along its whole motion; a plan that grazes an obstacle (least clearance in (0, margin])
 is not excluded (docs/planning.md, "The necessary-witness suite")."""
-MAX_UNRESOLVED = 256
+MAX_UNRESOLVED = 16
 """default cap on the unresolved cells of one sequence (its search ends there: the sequence
-cannot be excluded any more). A family of plans that graze an obstacle at just above the
-margin leaves tens of thousands of them (45 s of CPU for one spatial-7 sequence)."""
+cannot be excluded any more, and the cap only limits the choice of its candidate). A
+family of plans that graze an obstacle at just above the margin leaves tens of thousands
+of them: 45 s of CPU for one spatial-7 sequence uncapped, 7.6 s to reach 256."""
 COLLIDE_BELOW_M = 0.004
 """cells whose bound B exceeds this are split on the goal test alone (a collision prune
 needs a penetration deeper than B; coarse cells almost never have one)."""
