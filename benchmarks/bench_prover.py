@@ -8,7 +8,7 @@ proof finishes within its cell budget. Two measurements:
 * ``examples/shelf-and-post.yaml`` (planar-7): the whole proof that no 1- or 2-step plan
   exists (16,256 unlock-set sequences), under each bound: cells, CPU seconds, proven;
 * the first spatial-7 scene of the necessary-witness suite (benchmarks/clutter_suite):
-  ``PROVER_SEQUENCES`` (default 300) two-step unlock-set sequences drawn with a fixed seed,
+  ``PROVER_SEQUENCES`` (default 100) two-step unlock-set sequences drawn with a fixed seed,
   each searched by :func:`rtrkit.planning._prover_kernel.bnb` under each bound: how many
   end excluded, how many run out of their 200,000-cell budget, cells, CPU seconds.
 
@@ -94,7 +94,7 @@ def main() -> dict[str, Any]:
     kernel_group("prover").load()
     result: dict[str, Any] = {"shelf-and-post": _full(ROOT / "examples" / "shelf-and-post.yaml")}
     spatial = sorted(SUITE.glob("nec-spatial-*.yaml"))
-    count = int(os.environ.get("PROVER_SEQUENCES", "300"))
+    count = int(os.environ.get("PROVER_SEQUENCES", "100"))
     if spatial:
         result[spatial[0].stem] = _sampled(spatial[0], count)
     summary = []
