@@ -13,7 +13,7 @@ budget a count, never the clock):
    obstacles). A 4-step witness turns the tip part back by 3-9° only in step 3 and adds a
    tip step (-6° to +16°) that unlocks a joint left at step 2's angle: it snaps by those
    3-9°. On spatial-7 the sets' y-joints get their own commanded
-   angle (±0.4° to ±2.6°: a sweep a few mm out of the plane). Every commanded angle is at least 0.4° off every multiple of 3°
+   angle (±0.4° to ±0.8°: a sweep about a millimetre out of the plane). Every commanded angle is at least 0.4° off every multiple of 3°
    (off the planner's 9° and 6° lattices); a 4-step witness without a snap of 1° or more
    is drawn again. The witness must pass the planner's certificate (the snaps' energy
    envelopes included) among the obstacles after every placement. The goal is the witness's tip (tolerance 1.5 mm).
@@ -32,7 +32,8 @@ budget a count, never the clock):
    of sampled clearance) looks for a plan with fewer steps; while it finds one, a tight
    disc/ball goes on the point of that plan's swept backbone farthest from the witness's
    (or, where that point is too near the witness's sweep for a disc of 1.5 mm, a larger
-   one centred 2-6 mm beyond it that the plan's link enters by 0.5 mm or more), for at
+   one centred 2-6 mm beyond it that the plan's link enters by 0.5 mm or more; on
+   spatial-7 ``SPATIAL_BLOCK_RULE``: 1.2 mm clear of the witness, 0.25 mm in), for at
    most ``BLOCK_ROUNDS`` rounds. The scene is kept when the prover proves that no
    plan with fewer than ``min(steps, 3)`` steps exists (4-step witnesses: no 1- or 2-step
    plan; the 3-step search, ``(2^7 - 1)^3`` unlock sequences, is beyond the prover's
