@@ -4,7 +4,8 @@ the benchmark's expansion budget (``max_expansions`` 3000; the clock never binds
 generous time limit of every planner test). Every plan must pass the independent re-check
 (tests/plan_check.py: own kinematics, point samples, every snap order) and have at least as
 many steps as the scene's proof says any plan needs: a shorter plan would mean that the
-proof or the planner's certificate is wrong."""
+proof or the planner's certificate is wrong. The first spatial-7 scene is planned the
+same way."""
 
 from __future__ import annotations
 
@@ -38,6 +39,9 @@ def _dozen() -> list[dict]:
 
 
 DOZEN = _dozen()
+SPATIAL = [s for s in sorted(load_suite(SUITE), key=lambda s: s["name"])
+           if s["witness"]["robot"] == "spatial-7"][:1]  # fmt: skip
+"""the first spatial-7 scene (the dozen are planar-7)."""
 
 
 def test_the_dozen_covers_both_witness_lengths() -> None:
@@ -45,7 +49,7 @@ def test_the_dozen_covers_both_witness_lengths() -> None:
     assert sorted(set(lengths)) == [3, 4] and len(DOZEN) == 2 * PER_FAMILY
 
 
-@pytest.mark.parametrize("scene", DOZEN, ids=[s["name"] for s in DOZEN])
+@pytest.mark.parametrize("scene", DOZEN + SPATIAL, ids=[s["name"] for s in DOZEN + SPATIAL])
 def test_suite_scene_plans_and_rechecks(scene: dict) -> None:
     data = copy.deepcopy(scene["scenario"])
     data["planner"] = {
