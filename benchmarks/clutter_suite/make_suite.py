@@ -3,7 +3,8 @@
     python benchmarks/clutter_suite/make_suite.py planar:3:0-4 planar:4:0-4
     python benchmarks/clutter_suite/make_suite.py shelf-and-post
 
-(``spatial:3:…`` runs, but its 2-step proofs do not finish: README.md, "Cost".)
+(``spatial:3:…`` and ``spatial:4:…`` run too; their 2-step proofs take minutes each:
+README.md, "Cost".)
 
 Each ``ROBOT:STEPS:SEEDS`` runs :func:`rtrkit.planning.necessary_suite.generate_scene` for
 every seed (deterministic in the seed, the robot and the step count; every budget a
