@@ -44,7 +44,7 @@ def _trace(
     _k.plan_motion(
         vals, masks, arr["axis"], arr["reach"], 0.01, arr["geo"], arr["planar"],
         np.zeros((0, 4)), np.zeros((0, 2)), np.zeros(1, dtype=np.int64), np.zeros((0, 7)),
-        0.002, -1e300, final, trace, relax_bits,
+        0.002, -1e300, final, trace, relax_bits, False, 0.0, np.zeros(vals.size), 0.0, 0.0,
     )  # fmt: skip
     return trace
 

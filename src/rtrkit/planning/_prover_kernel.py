@@ -108,22 +108,6 @@ def point_segment_t(
 
 
 @jit
-def point_segment(
-    px: float,
-    py: float,
-    pz: float,
-    ax: float,
-    ay: float,
-    az: float,
-    bx: float,
-    by: float,
-    bz: float,
-) -> float:
-    """Distance from a point to a segment (3-D; pass 0 for an unused coordinate)."""
-    return point_segment_t(px, py, pz, ax, ay, az, bx, by, bz)[0]
-
-
-@jit
 def segment_segment_st(
     ax: float,
     ay: float,
@@ -175,25 +159,6 @@ def segment_segment_st(
 
 
 @jit
-def segment_segment(
-    ax: float,
-    ay: float,
-    az: float,
-    bx: float,
-    by: float,
-    bz: float,
-    cx: float,
-    cy: float,
-    cz: float,
-    dx: float,
-    dy: float,
-    dz: float,
-) -> float:
-    """Distance between segments a-b and c-d in 3-D."""
-    return segment_segment_st(ax, ay, az, bx, by, bz, cx, cy, cz, dx, dy, dz)[0]
-
-
-@jit
 def _cross(ax: float, ay: float, bx: float, by: float, cx: float, cy: float) -> float:
     return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
 
@@ -224,12 +189,12 @@ def segment_polygon(
             return 0.0
         dist = min(
             min(
-                point_segment(0.0, ay, az, 0.0, py, pz, 0.0, qy, qz),
-                point_segment(0.0, by, bz, 0.0, py, pz, 0.0, qy, qz),
+                point_segment_t(0.0, ay, az, 0.0, py, pz, 0.0, qy, qz)[0],
+                point_segment_t(0.0, by, bz, 0.0, py, pz, 0.0, qy, qz)[0],
             ),
             min(
-                point_segment(0.0, py, pz, 0.0, ay, az, 0.0, by, bz),
-                point_segment(0.0, qy, qz, 0.0, ay, az, 0.0, by, bz),
+                point_segment_t(0.0, py, pz, 0.0, ay, az, 0.0, by, bz)[0],
+                point_segment_t(0.0, qy, qz, 0.0, ay, az, 0.0, by, bz)[0],
             ),
         )
         best = min(best, dist)
@@ -431,7 +396,7 @@ def _segment_min(
 
 
 @jit
-def _motion(
+def plan_motion(
     vals: np.ndarray,
     masks: np.ndarray,
     axis: np.ndarray,
@@ -454,7 +419,16 @@ def _motion(
     dev_sum: float,
     bound: float,
 ) -> tuple[float, bool]:
-    """:func:`plan_motion`, and whether a sample pruned the cell (:func:`_segment_min`)."""
+    """The motion of one plan: step i unlocks ``masks[i]``; each unlocked joint of group g
+    snaps to the latest earlier command of its group (0 before any: no tension; 0 too when
+    bit ``2 i + g`` of ``relax_bits`` is set: the step relaxed that group's tendon first,
+    docs/model.md, "Relaxing before an unlock"); then the
+    unlocked joints are driven to ``vals[2 i + g]`` (``trace[i]``: the snapped posture and the
+    posture after step i, as far as the motion was followed). Samples the snap edges in the
+    proximal-first and in the distal-first unlocking order and the drive; returns the least
+    sampled clearance (stops below ``stop_below``) and whether a sample pruned the cell
+    (:func:`_segment_min`: ``taylor``, ``margin``, the cell's half-widths ``w``, Σ_j δ_j
+    and B); the final posture into ``final``."""
     k, n = masks.shape
     q = np.zeros(n)
     s = np.zeros(n)
@@ -537,40 +511,6 @@ def _motion(
     for j in range(n):
         final[j] = q[j]
     return best, False
-
-
-@jit
-def plan_motion(
-    vals: np.ndarray,
-    masks: np.ndarray,
-    axis: np.ndarray,
-    reach: np.ndarray,
-    spacing: float,
-    geo: np.ndarray,
-    planar: bool,
-    rounds: np.ndarray,
-    poly_v: np.ndarray,
-    poly_off: np.ndarray,
-    capsules: np.ndarray,
-    link_r: float,
-    stop_below: float,
-    final: np.ndarray,
-    trace: np.ndarray,
-    relax_bits: int = 0,
-) -> float:
-    """The motion of one plan: step i unlocks ``masks[i]``; each unlocked joint of group g
-    snaps to the latest earlier command of its group (0 before any: no tension; 0 too when
-    bit ``2 i + g`` of ``relax_bits`` is set: the step relaxed that group's tendon first,
-    docs/model.md, "Relaxing before an unlock"); then the
-    unlocked joints are driven to ``vals[2 i + g]`` (``trace[i]``: the snapped posture and the
-    posture after step i, as far as the motion was followed). Samples the snap edges in the
-    proximal-first and in the distal-first unlocking order and the drive; returns the least
-    sampled clearance (stops below ``stop_below``); the final posture into ``final``."""
-    w = np.zeros(vals.size)
-    return _motion(
-        vals, masks, axis, reach, spacing, geo, planar, rounds, poly_v, poly_off, capsules,
-        link_r, stop_below, final, trace, relax_bits, False, 0.0, w, 0.0, 0.0,
-    )[0]  # fmt: skip
 
 
 @jit
@@ -806,7 +746,7 @@ def bnb(
             pruned = True
             clear = -1e300
             for vv in range(n_var):
-                cv, hit = _motion(
+                cv, hit = plan_motion(
                     c, masks, axis, reach, spacing, geo, planar, rounds, poly_v, poly_off,
                     capsules, link_r, margin - bound, final, trace, variants[vv], taylor,
                     margin, w, dev_sum, bound,
